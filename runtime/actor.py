@@ -1,0 +1,157 @@
+"""The actor: an asyncio task with its own mailbox, handling one message at a time.
+
+Subclass :class:`Actor` and override the hooks you need (Pykka's lifecycle):
+
+``on_start()``
+    Runs once when the actor starts, and again on the fresh instance after each restart.
+    Subscribe and publish initial messages here.  An exception here counts as a failure.
+``on_message(envelope)``
+    Runs for each delivered envelope, one at a time, in the order of publication across
+    the actor's inboxes.  Synchronous on purpose: only what can block is async, and
+    handling a message never blocks.  An exception is a failure: the supervisor restarts
+    a fresh instance (one-for-one) that keeps the mailbox; the message is not retried.
+``on_tick(tick)``
+    Periodic actors only (``hz`` set): runs at simulated time ``(tick + phase) / hz`` for
+    integer ``tick``, after the messages pending at that instant have been handled.
+``on_failure(exc, envelope)``
+    Runs on the failed instance before it is replaced; ``envelope`` is the message it was
+    handling (``None`` if it failed in ``on_start`` or ``on_tick``).  For cleanup only:
+    an exception here is logged and otherwise ignored.
+``on_stop()``
+    Runs once at the end of the run on the live instance (also after a failure of
+    another actor).  Exceptions are logged.
+
+``str(actor)`` is its name (e.g. ``schema.prey.12``), so a trace and a log read well.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from typing import TYPE_CHECKING, Any, ClassVar
+
+from runtime.mailbox import LATEST, Mailbox, Policy
+from runtime.messages import Envelope
+
+if TYPE_CHECKING:
+    from runtime.clock import Clock
+    from runtime.system import ActorSystem
+
+
+class HandlerFailed(Exception):
+    """Raised by the loops around an exception from ``on_message``, to tell which envelope."""
+
+    def __init__(self, envelope: Envelope) -> None:
+        super().__init__(envelope)
+        self.envelope = envelope
+
+
+class Actor:
+    """Base class of every actor; see the module docstring for the hooks."""
+
+    kind: ClassVar[str] = "actor"
+    #: Set to a rate in Hz to make the actor periodic.
+    hz: ClassVar[float | None] = None
+    #: Periodic actors tick at (tick + phase) / hz; a phase in [0, 1) orders actors within a period.
+    phase: ClassVar[float] = 0.0
+
+    # Bound by the system before on_start; instances are built from plain configuration.
+    name: str
+    clock: Clock
+    mailbox: Mailbox
+    system: ActorSystem
+    seed: int
+    seed_key: tuple[int, ...]
+    tick: int
+
+    def _bind(self, system: ActorSystem, name: str, mailbox: Mailbox, restarts: int) -> None:
+        self.system = system
+        self.name = name
+        self.clock = system.clock
+        self.mailbox = mailbox
+        self.seed = system.seed
+        # A per-actor key for its random generator: stable across processes (crc32, not
+        # hash(), which PYTHONHASHSEED changes), distinct for each restart.
+        self.seed_key = (zlib.crc32(name.encode("utf-8")), restarts)
+        self.tick = -1
+        self._publish = system.bus.publish
+
+    # -- the API an actor uses ------------------------------------------------------
+
+    def publish(self, topic: str, message: Any) -> None:
+        """Publish ``message`` on ``topic``; raises ``MailboxFull`` if a FIFO subscriber is full."""
+        self._publish(topic, message, self.name)
+
+    def subscribe(self, topic: str, policy: Policy = LATEST) -> None:
+        """Subscribe this actor's mailbox to ``topic`` (idempotent, so restarts do not duplicate)."""
+        self.system.bus.subscribe(topic, self.mailbox, policy)
+
+    @property
+    def log(self) -> Any:
+        return self.system.log.bind(actor=self.name)
+
+    # -- hooks ----------------------------------------------------------------------
+
+    def on_start(self) -> None:
+        pass
+
+    def on_message(self, envelope: Envelope) -> None:
+        pass
+
+    def on_tick(self, tick: int) -> None:
+        pass
+
+    def on_failure(self, exc: BaseException, envelope: Envelope | None) -> None:
+        pass
+
+    def on_stop(self) -> None:
+        pass
+
+    def __str__(self) -> str:
+        return getattr(self, "name", type(self).__name__)
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} {self}>"
+
+    # -- the loops (run by the supervisor) --------------------------------------------
+
+    async def _serve(self, end: float) -> None:
+        if self.hz is None:
+            await self._serve_messages()
+        else:
+            await self._serve_ticks(end)
+
+    async def _serve_messages(self) -> None:
+        mailbox = self.mailbox
+        get_nowait = mailbox.get_nowait
+        handle = self.on_message
+        while True:
+            envelope = get_nowait()
+            if envelope is None:
+                envelope = await mailbox.get()
+            try:
+                handle(envelope)
+            except Exception as exc:
+                raise HandlerFailed(envelope) from exc
+
+    async def _serve_ticks(self, end: float) -> None:
+        hz = float(self.hz)  # type: ignore[arg-type]
+        phase = self.phase
+        clock = self.clock
+        get_nowait = self.mailbox.get_nowait
+        handle = self.on_message
+        # First tick not in the past (a restarted actor resumes on the next instant).
+        tick = max(0, math.ceil(clock.now() * hz - phase - 1e-9))
+        while True:
+            t = (tick + phase) / hz
+            if t >= end:
+                return
+            await clock.sleep_until(t)
+            while (envelope := get_nowait()) is not None:
+                try:
+                    handle(envelope)
+                except Exception as exc:
+                    raise HandlerFailed(envelope) from exc
+            self.tick = tick
+            self.on_tick(tick)
+            tick += 1

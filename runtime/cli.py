@@ -1,0 +1,185 @@
+"""``schemabot``: the command line, and the one place where the layers are wired together.
+
+The runtime's own commands are ``run``, ``trace`` and ``scenarios``; a system (found by
+entry point, see :mod:`runtime.scenario`) adds its own (the robot system adds ``train``,
+``models``, ``experiment`` and ``report``).  Bad input of any kind — a flag, a scenario,
+a model file — prints one line ``schemabot <command>: error: ...`` and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any, NoReturn
+
+from runtime.errors import InputError
+from runtime.live import attach, newest_endpoint
+from runtime.runner import RunOptions, format_summary, run_scenario
+from runtime.scenario import available_systems, bundled_names, get_system, load_scenario, parse_override
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error: ``prog: error: what (see prog --help)``."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0 or value != value or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
+def _port(text: str) -> int:
+    value = _non_negative_int(text)
+    if value > 65535:
+        raise argparse.ArgumentTypeError(f"expected a port in 0..65535, got {text!r}")
+    return value
+
+
+def default_scenario() -> str:
+    import scenarios
+
+    return scenarios.DEFAULT
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="schemabot", description=__doc__.split("\n")[0].strip("`: "))
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
+
+    run = sub.add_parser("run", help="run a scenario and print what happened",
+                         description="Run a scenario (bundled name or .toml path) on the virtual clock, "
+                                     "or paced to the wall clock with --realtime/--speed.")
+    run.add_argument("scenario", nargs="?", default=None,
+                     help=f"bundled name or path (default: {default_scenario()})")
+    run.add_argument("--seed", type=_non_negative_int, help="override [scenario] seed")
+    run.add_argument("--duration", type=_positive_float, metavar="SECONDS", help="simulated seconds to run")
+    run.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                     help="override any scenario value (TOML syntax), repeatable")
+    run.add_argument("--realtime", action="store_true", help="pace the run to the wall clock")
+    run.add_argument("--speed", type=_positive_float, metavar="X",
+                     help="with --realtime: X times real time (implies --realtime)")
+    run.add_argument("--record", metavar="FILE", help="write the message trace as JSON lines (atomically)")
+    run.add_argument("--trace", action="store_true", help="open a live trace endpoint (a Unix socket, mode 0600)")
+    run.add_argument("--trace-port", type=_port, metavar="N", help="live trace on 127.0.0.1:N instead (0: any free port)")
+    run.add_argument("--trace-wait", action="store_true", help="wait for the first live client before starting")
+    run.add_argument("--log", metavar="FILE", help="where the log goes (default: a file in the temp directory)")
+    run.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+    run.set_defaults(main=_cmd_run)
+
+    trace = sub.add_parser("trace", help="attach to a running scenario and print its messages",
+                           description="Attach to the live trace of a run started with --trace or --trace-port.")
+    trace.add_argument("endpoint", nargs="?", help="socket path or [127.0.0.1:]PORT (default: the newest local run)")
+    trace.add_argument("--topic", action="append", default=[], metavar="GLOB",
+                       help="only topics matching GLOB (repeatable; filtered by the run)")
+    trace.add_argument("--json", action="store_true", help="print JSON lines instead of readable lines")
+    trace.set_defaults(main=_cmd_trace)
+
+    listing = sub.add_parser("scenarios", help="list the bundled scenarios",
+                             description="List the bundled scenarios with their one-line description.")
+    listing.set_defaults(main=_cmd_scenarios)
+
+    for spec in available_systems().values():
+        for command in spec.commands():
+            p = sub.add_parser(command.name, help=command.help, description=command.help)
+            command.add_arguments(p)
+            p.set_defaults(main=command.main)
+    return parser
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    overrides: dict[str, Any] = dict(parse_override(text) for text in args.set)
+    if args.seed is not None:
+        overrides["scenario.seed"] = args.seed
+    if args.duration is not None:
+        overrides["scenario.duration"] = args.duration
+    scenario = load_scenario(args.scenario or default_scenario(), overrides)
+    realtime = args.realtime or args.speed is not None
+    options = RunOptions(realtime=realtime, speed=args.speed or 1.0, record=args.record,
+                         trace=args.trace, trace_port=args.trace_port, trace_wait=args.trace_wait,
+                         log_path=args.log,
+                         on_endpoint=lambda ep: print(f"live trace: schemabot trace {ep}", file=sys.stderr, flush=True))
+    if args.trace_wait and not (args.trace or args.trace_port is not None):
+        raise InputError("--trace-wait needs --trace or --trace-port")
+    if args.record:
+        _check_writable(args.record)
+    result = run_scenario(scenario, options)
+    spec = get_system(scenario.system)
+    if args.json:
+        print(json.dumps(result.summary, sort_keys=True))
+    else:
+        print(format_summary(result.summary, spec.format_summary(result.summary)))
+    if result.failure is not None:
+        where = f" (traceback in {result.log_path})" if result.log_path else ""
+        print(f"schemabot run: error: {result.failure}{where}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_INTERRUPTED if result.outcome == "interrupted" else EXIT_OK
+
+
+def _check_writable(path: str) -> None:
+    import os
+
+    directory = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(directory):
+        raise InputError(f"--record {path}: directory {directory} does not exist")
+    if os.path.isdir(path):
+        raise InputError(f"--record {path}: is a directory, expected a file path")
+
+
+def _cmd_trace(args: argparse.Namespace) -> int:
+    endpoint = args.endpoint or newest_endpoint()
+    if endpoint is None:
+        raise InputError("no running scenario with a live trace found; start one with `schemabot run --trace`")
+    try:
+        return attach(endpoint, args.topic, as_json=args.json)
+    except KeyboardInterrupt:
+        return EXIT_OK
+
+
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    names = bundled_names()
+    width = max((len(n) for n in names), default=0)
+    default = default_scenario()
+    for name in names:
+        scenario = load_scenario(name)
+        mark = " (default)" if name == default else ""
+        print(f"{name:<{width}}  {scenario.description}{mark}")
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.main(args)
+    except InputError as exc:
+        print(f"{parser.prog} {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"{parser.prog} {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,93 @@
+"""The one clock of a run: virtual time by default, or real time paced by a speed factor.
+
+Domain code never reads the wall clock; it asks the clock injected into its actor.  Both
+clocks count simulated seconds from 0 at the start of the run.
+
+* :class:`VirtualClock` runs on a ``looptime`` event loop: when every task is waiting,
+  the loop jumps straight to the next timer, so a run goes as fast as the CPU allows and
+  its result depends only on its inputs.  ``noop_cycles=0`` matters here: looptime's
+  default of 42 no-op loop cycles before each jump costs ~130 µs per jump on these
+  machines (measured), i.e. most of a 60 Hz tick's budget.
+* :class:`RealtimeClock` runs on a plain asyncio loop and maps simulated time ``t`` to
+  wall time ``t / speed``.  When the run falls behind it does not sleep, it catches up,
+  and ``lag`` says by how much it was late at worst.
+
+Periodic actors compute each deadline from an integer tick count (``k / hz``), never by
+adding ``1/hz`` repeatedly, so there is no drift over long runs; looptime keeps its time
+as an integer number of microseconds (its ``resolution``), so instants are exact to 1 µs.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from typing import Protocol
+
+import looptime
+
+VIRTUAL_RESOLUTION = 1e-6  # [s] looptime's integer time step (its default)
+
+
+class Clock(Protocol):
+    """What actors see of time."""
+
+    virtual: bool
+
+    def now(self) -> float:
+        """Simulated seconds since the start of the run."""
+
+    async def sleep_until(self, t: float) -> None:
+        """Return at simulated time ``t`` (at once if it has passed)."""
+
+
+class VirtualClock:
+    """Simulated time on a looptime loop (the default)."""
+
+    virtual = True
+
+    def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
+        self._loop = loop
+        self.now = loop.time  # looptime's loop time *is* the simulated time (start=0)
+
+    async def sleep_until(self, t: float) -> None:
+        delay = t - self._loop.time()
+        if delay > 0:
+            await asyncio.sleep(delay)
+
+    @staticmethod
+    def new_loop(end: float | None = None) -> asyncio.AbstractEventLoop:
+        """A looptime loop at t = 0; ``end`` [s] is an end-of-time guard (tests)."""
+        return looptime.new_event_loop(start=0, end=end, noop_cycles=0)
+
+
+class RealtimeClock:
+    """Simulated time paced against the wall clock at ``speed`` × real time."""
+
+    virtual = False
+
+    def __init__(self, loop: asyncio.AbstractEventLoop, speed: float = 1.0) -> None:
+        if not speed > 0:
+            raise ValueError("speed must be > 0")
+        self._loop = loop
+        self.speed = speed
+        self._origin = loop.time()
+        self.lag = 0.0  # [s] simulated: the worst lateness seen by sleep_until
+
+    def now(self) -> float:
+        return (self._loop.time() - self._origin) * self.speed
+
+    async def sleep_until(self, t: float) -> None:
+        delay = self._origin + t / self.speed - self._loop.time()
+        if delay > 0:
+            await asyncio.sleep(delay)
+        elif -delay * self.speed > self.lag:
+            self.lag = -delay * self.speed
+
+    @staticmethod
+    def new_loop() -> asyncio.AbstractEventLoop:
+        return asyncio.new_event_loop()
+
+
+def wall_time() -> float:
+    """Wall-clock seconds (monotonic), for measuring how long a run took; never for the simulation."""
+    return time.perf_counter()

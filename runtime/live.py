@@ -1,0 +1,267 @@
+"""Live trace: a server inside the run that streams traced messages to attached clients.
+
+The server listens on a Unix-domain socket (mode 0600, in a private 0700 directory) or on
+127.0.0.1 TCP only.  The wire protocol is JSON lines in both directions:
+
+* the client sends one line, ``{"topics": ["percept.*", ...]}`` (an empty list: all);
+* the server answers ``{"hello": {...run info}}`` and then sends one line per traced message
+  whose topic matches — the filter runs on the server, so unwanted messages are never
+  serialised — plus ``{"dropped": N}`` whenever it had to drop messages for this client,
+  and ``{"end": {...}}`` when the run ends.
+
+A client can never slow, block or crash the run: writes never wait (asyncio transports
+buffer them), each client's buffer is bounded (``buffer_limit`` bytes), and past it the
+messages for that client are dropped and counted, and the count is told to that client as
+soon as its buffer has room again.  A client that sends garbage gets ``{"error": ...}`` and
+is disconnected; one that disconnects mid-stream is simply forgotten.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import glob
+import json
+import os
+import socket
+import stat
+import sys
+import tempfile
+from typing import Any, TextIO
+
+from runtime.clock import wall_time
+from runtime.errors import InputError
+from runtime.trace import TopicFilter, TraceEvent, Tracer
+
+BUFFER_LIMIT = 1 << 20  # [bytes] per client, ours: ~5 000 messages of a typical size
+HANDSHAKE_LIMIT = 64 * 1024  # [bytes] a longer first line is garbage
+SOCKET_PREFIX = "schemabot-trace-"
+
+
+class _Client(asyncio.Protocol):
+    """One attached client: a sink of the tracer once its handshake is accepted."""
+
+    def __init__(self, server: TraceServer) -> None:
+        self.server = server
+        self.transport: asyncio.WriteTransport | None = None
+        self.wants = TopicFilter()
+        self.buffer = b""
+        self.accepted = False
+        self.closed = False
+        self.sent = 0
+        self.dropped = 0  # dropped and not yet reported to the client
+        self.dropped_total = 0
+
+    # asyncio.Protocol ---------------------------------------------------------------
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = transport  # type: ignore[assignment]
+        self.server.connected.append(self)
+
+    def data_received(self, data: bytes) -> None:
+        if self.accepted or self.closed:
+            return  # anything after the handshake is ignored
+        self.buffer += data
+        if b"\n" not in self.buffer:
+            if len(self.buffer) > HANDSHAKE_LIMIT:
+                self._reject("handshake line too long")
+            return
+        line = self.buffer.split(b"\n", 1)[0]
+        try:
+            request = json.loads(line.decode("utf-8"))
+            topics = request.get("topics", []) if isinstance(request, dict) else None
+            if not isinstance(topics, list) or not all(isinstance(t, str) for t in topics):
+                raise ValueError
+        except (ValueError, UnicodeDecodeError, AttributeError):
+            self._reject('expected a first line like {"topics": ["percept.*"]}')
+            return
+        self.wants = TopicFilter(topics)
+        self.accepted = True
+        self._write_line(json.dumps({"hello": {**self.server.info, "topics": topics}}))
+        self.server.tracer.add(self)
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        self.closed = True
+        self.server.tracer.remove(self)
+        with contextlib.suppress(ValueError):
+            self.server.connected.remove(self)
+
+    # sink -----------------------------------------------------------------------------
+
+    def emit(self, event: TraceEvent) -> None:
+        transport = self.transport
+        if self.closed or transport is None or transport.is_closing():
+            return
+        if transport.get_write_buffer_size() > self.server.buffer_limit:
+            self.dropped += 1
+            self.dropped_total += 1
+            return
+        if self.dropped:
+            transport.write(b'{"dropped":%d}\n' % self.dropped)
+            self.dropped = 0
+        transport.write(event.json.encode("utf-8") + b"\n")
+        self.sent += 1
+
+    def close(self) -> None:
+        pass  # the server closes connections itself in TraceServer.close
+
+    # helpers --------------------------------------------------------------------------
+
+    def _write_line(self, text: str) -> None:
+        if self.transport is not None and not self.transport.is_closing():
+            self.transport.write(text.encode("utf-8") + b"\n")
+
+    def _reject(self, why: str) -> None:
+        self._write_line(json.dumps({"error": why}))
+        self.closed = True
+        if self.transport is not None:
+            self.transport.close()
+
+
+class TraceServer:
+    """The live endpoint of one run (``--trace`` / ``--trace-port``)."""
+
+    def __init__(self, tracer: Tracer, *, port: int | None = None, path: str | None = None,
+                 buffer_limit: int = BUFFER_LIMIT, info: dict[str, Any] | None = None) -> None:
+        self.tracer = tracer
+        self.port = port
+        self.path = path
+        self.buffer_limit = buffer_limit
+        self.info = info or {}
+        self.connected: list[_Client] = []
+        self.endpoint = ""
+        self._server: asyncio.AbstractServer | None = None
+        self._dir: str | None = None
+
+    async def start(self) -> str:
+        """Listen; return the endpoint as a client would name it (a path, or ``127.0.0.1:PORT``)."""
+        loop = asyncio.get_running_loop()
+        if self.port is not None:
+            self._server = await loop.create_server(lambda: _Client(self), host="127.0.0.1", port=self.port)
+            port = self._server.sockets[0].getsockname()[1]
+            self.endpoint = f"127.0.0.1:{port}"
+        else:
+            if self.path is None:
+                self._dir = tempfile.mkdtemp(prefix=SOCKET_PREFIX)  # mode 0700
+                self.path = os.path.join(self._dir, "trace.sock")
+            self._server = await loop.create_unix_server(lambda: _Client(self), path=self.path)
+            os.chmod(self.path, 0o600)
+            self.endpoint = self.path
+        return self.endpoint
+
+    @property
+    def clients(self) -> list[_Client]:
+        return [c for c in self.connected if c.accepted]
+
+    async def wait_for_client(self, poll: float = 0.02) -> None:
+        """Wait (in wall time) until one client has completed its handshake."""
+        while not self.clients:
+            await asyncio.sleep(poll)
+
+    async def close(self, end: dict[str, Any], drain_seconds: float = 0.5) -> None:
+        """Tell every client the run ended, let buffers drain briefly (wall time), disconnect."""
+        for client in list(self.connected):
+            if client.accepted and client.dropped:
+                client._write_line(json.dumps({"dropped": client.dropped}))
+                client.dropped = 0
+            if client.accepted:
+                client._write_line(json.dumps({"end": end}))
+            if client.transport is not None:
+                client.transport.close()
+        if self._server is not None:
+            self._server.close()
+        deadline = wall_time() + drain_seconds
+        while self.connected and wall_time() < deadline:
+            await asyncio.sleep(0.01)
+        for client in list(self.connected):  # a client that never reads
+            if client.transport is not None:
+                client.transport.abort()
+        await asyncio.sleep(0)
+        if self.path is not None:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(self.path)
+        if self._dir is not None:
+            with contextlib.suppress(OSError):
+                os.rmdir(self._dir)
+
+
+# -- the client (``schemabot trace``) ---------------------------------------------------
+
+
+def newest_endpoint() -> str | None:
+    """The Unix socket of the most recently started run on this machine, if any is live."""
+    pattern = os.path.join(tempfile.gettempdir(), SOCKET_PREFIX + "*", "trace.sock")
+    candidates = sorted(glob.glob(pattern), key=lambda p: os.stat(p).st_mtime, reverse=True)
+    for path in candidates:
+        if stat.S_ISSOCK(os.stat(path).st_mode):
+            return path
+    return None
+
+
+def connect(endpoint: str, timeout: float = 5.0) -> socket.socket:
+    """Connect to ``endpoint``: a socket path, ``HOST:PORT`` on loopback, or a port number."""
+    host_port = endpoint.rsplit(":", 1) if ":" in endpoint else None
+    try:
+        if endpoint.isdigit() or (host_port and host_port[1].isdigit() and not os.path.exists(endpoint)):
+            port = int(endpoint if endpoint.isdigit() else host_port[1])  # type: ignore[index]
+            host = "127.0.0.1" if endpoint.isdigit() else host_port[0]  # type: ignore[index]
+            sock = socket.create_connection((host, port), timeout=timeout)
+        else:
+            sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+            sock.settimeout(timeout)
+            sock.connect(endpoint)
+    except OSError as exc:
+        raise InputError(f"cannot attach to trace endpoint {endpoint!r}: {exc.strerror or exc}") from None
+    sock.settimeout(None)
+    return sock
+
+
+def format_event(event: dict[str, Any]) -> str:
+    """One readable line for a traced message."""
+    payload = event.get("payload")
+    if isinstance(payload, dict):
+        parts = []
+        for key, value in payload.items():
+            if isinstance(value, float):
+                parts.append(f"{key}={value:.4g}")
+            elif isinstance(value, list) and all(isinstance(v, float) for v in value):
+                parts.append(f"{key}=(" + ", ".join(f"{v:.3g}" for v in value) + ")")
+            else:
+                parts.append(f"{key}={value}")
+        body = ", ".join(parts)
+    else:
+        body = repr(payload)
+    return f"{event.get('t', 0.0):11.4f}  {event.get('topic', '?'):<24} {event.get('sender', '?'):<20} {event.get('type', '?')}({body})"
+
+
+def attach(endpoint: str, topics: list[str], *, as_json: bool, out: TextIO = sys.stdout,
+           err: TextIO = sys.stderr) -> int:
+    """Attach to a running scenario and print its messages until the run ends."""
+    sock = connect(endpoint)
+    with sock:
+        sock.sendall((json.dumps({"topics": topics}) + "\n").encode("utf-8"))
+        reader = sock.makefile("r", encoding="utf-8", newline="\n")
+        for line in reader:
+            try:
+                item = json.loads(line)
+            except ValueError:
+                continue
+            if "hello" in item:
+                info = item["hello"]
+                print(f"attached to {info.get('scenario', '?')} (seed {info.get('seed', '?')}); "
+                      f"topics: {', '.join(topics) or 'all'}", file=err)
+            elif "dropped" in item:
+                print(f"[the run dropped {item['dropped']} messages for this client: it read too slowly]", file=err)
+            elif "error" in item:
+                print(f"schemabot trace: error: {item['error']}", file=err)
+                return 2
+            elif "end" in item:
+                print(f"[run ended: {json.dumps(item['end'], sort_keys=True)}]", file=err)
+                return 0
+            elif as_json:
+                out.write(line if line.endswith("\n") else line + "\n")
+            else:
+                print(format_event(item), file=out)
+            out.flush()
+    print("[connection closed by the run]", file=err)
+    return 0

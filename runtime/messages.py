@@ -1,0 +1,72 @@
+"""Messages and the envelope that carries them across the bus.
+
+A message is a frozen, slotted dataclass defined once by whoever publishes it; declare one
+with :func:`message`.  The bus wraps each published message in an :class:`Envelope` that
+records who sent it, on which topic, at which virtual instant, and its bus-wide sequence
+number (a total order that makes ties reproducible, as in SimPy's event heap).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+
+def message(cls: type[T]) -> type[T]:
+    """Class decorator: make ``cls`` a frozen, slotted dataclass usable as a bus message."""
+    return dataclass(frozen=True, slots=True)(cls)
+
+
+@dataclass(frozen=True, slots=True)
+class Envelope:
+    """One delivery: ``message`` published on ``topic`` by ``sender`` at ``time``.
+
+    ``time`` is the clock's simulated time in seconds; ``seq`` counts publications on this
+    bus from 1, so two envelopes never compare equal and ordering by ``seq`` is the order
+    of publication.
+    """
+
+    topic: str
+    sender: str
+    time: float  # [s] simulated
+    seq: int
+    message: Any
+
+
+_FIELDS: dict[type, tuple[str, ...]] = {}
+
+
+def payload_of(msg: Any) -> Any:
+    """Return a JSON-able view of a message: dataclass fields by name, tuples as lists.
+
+    Used only by the trace, so only paid for when someone listens.
+    """
+    cls = type(msg)
+    names = _FIELDS.get(cls)
+    if names is None:
+        if dataclasses.is_dataclass(cls):
+            names = tuple(f.name for f in dataclasses.fields(cls))
+        else:
+            names = ()
+        _FIELDS[cls] = names
+    if names:
+        return {name: _jsonable(getattr(msg, name)) for name in names}
+    return _jsonable(msg)
+
+
+def _jsonable(value: Any) -> Any:
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    if isinstance(value, (tuple, list)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if dataclasses.is_dataclass(value):
+        return payload_of(value)
+    tolist = getattr(value, "tolist", None)  # numpy scalars and arrays
+    if tolist is not None:
+        return _jsonable(tolist())
+    return repr(value)

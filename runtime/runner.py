@@ -1,0 +1,151 @@
+"""Running a scenario: the loop, the clock, the sinks, signals, and the summary.
+
+``run_scenario`` is what ``schemabot run`` and the experiment workers call.  It is the same
+code on both clocks; only the event loop and the :class:`~runtime.clock.Clock` differ.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import signal
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from runtime.clock import RealtimeClock, VirtualClock, wall_time
+from runtime.errors import RunFailed
+from runtime.live import TraceServer
+from runtime.log import default_log_path, make_logger
+from runtime.scenario import Scenario, get_system
+from runtime.system import ActorSystem
+from runtime.trace import JsonlRecorder, Tracer
+
+
+@dataclass
+class RunOptions:
+    """How to run a scenario (everything but the scenario itself)."""
+
+    realtime: bool = False
+    speed: float = 1.0
+    record: str | None = None  # path of a JSON-lines trace
+    trace: bool = False  # open a live endpoint (Unix socket unless trace_port)
+    trace_port: int | None = None
+    trace_wait: bool = False  # wait for a first live client before starting
+    log_path: str | None = None
+    handle_sigint: bool = True
+    on_endpoint: Callable[[str], None] | None = None  # told the live endpoint once listening
+    on_system: Callable[[ActorSystem], None] | None = None  # tests: inspect the built system
+
+
+@dataclass
+class RunResult:
+    outcome: str  # "completed", "interrupted" or "failed"
+    summary: dict[str, Any]
+    failure: RunFailed | None = None
+    log_path: str | None = None
+    system: ActorSystem | None = field(default=None, repr=False)
+
+
+def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
+    """Build and run ``scenario`` to its duration on a fresh event loop.
+
+    Raises InputError (bad input, nothing written) before the run starts; a run that fails
+    past the restart intensity returns ``outcome == "failed"`` with ``failure`` set.
+    """
+    options = options or RunOptions()
+    loop = RealtimeClock.new_loop() if options.realtime else VirtualClock.new_loop()
+    try:
+        return loop.run_until_complete(run_scenario_async(scenario, options))
+    finally:
+        loop.run_until_complete(loop.shutdown_asyncgens())
+        loop.close()
+
+
+async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResult:
+    loop = asyncio.get_running_loop()
+    spec = get_system(scenario.system)
+    clock = RealtimeClock(loop, options.speed) if options.realtime else VirtualClock(loop)
+    log_path = options.log_path or default_log_path(scenario.name)
+    log, log_file = make_logger(log_path)
+    tracer = Tracer()
+    system = ActorSystem(clock, seed=scenario.seed, intensity=scenario.supervision, tracer=tracer, log=log)
+    spec.build(scenario, system)  # InputError propagates: nothing opened yet
+    if options.on_system is not None:
+        options.on_system(system)
+
+    recorder = JsonlRecorder(options.record) if options.record else None
+    server: TraceServer | None = None
+    try:
+        if recorder is not None:
+            tracer.add(recorder)
+        if options.trace or options.trace_port is not None:
+            server = TraceServer(tracer, port=options.trace_port,
+                                 info={"scenario": scenario.name, "seed": scenario.seed,
+                                       "duration": scenario.duration,
+                                       "clock": "virtual" if clock.virtual else f"realtime x{options.speed:g}"})
+            endpoint = await server.start()
+            if options.on_endpoint is not None:
+                options.on_endpoint(endpoint)
+            if options.trace_wait:
+                await server.wait_for_client()
+        installed = False
+        if options.handle_sigint:
+            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+                loop.add_signal_handler(signal.SIGINT, system.interrupt)
+                installed = True
+        started = wall_time()
+        try:
+            outcome = await system.run(scenario.duration)
+        finally:
+            if installed:
+                loop.remove_signal_handler(signal.SIGINT)
+        wall = wall_time() - started
+        summary = _summary(scenario, spec, system, outcome, wall)
+        if server is not None:
+            summary["trace_clients"] = [{"sent": c.sent, "dropped": c.dropped_total} for c in server.connected]
+            await server.close({"outcome": outcome, "sim_seconds": summary["sim_seconds"]})
+        if recorder is not None:
+            recorder.close()
+        if system.failure is not None:
+            log.error("run_failed", reason=str(system.failure))
+        return RunResult(outcome, summary, system.failure, log_path if log_file.lines else None, system)
+    except BaseException:
+        if recorder is not None:
+            recorder.discard()
+        raise
+    finally:
+        log_file.close()
+
+
+def _summary(scenario: Scenario, spec: Any, system: ActorSystem, outcome: str, wall: float) -> dict[str, Any]:
+    sim = min(system.clock.now(), scenario.duration)
+    summary: dict[str, Any] = {
+        "scenario": scenario.name,
+        "seed": scenario.seed,
+        "outcome": outcome,
+        "sim_seconds": round(sim, 6),
+        "wall_seconds": round(wall, 3),
+        "speed": round(sim / wall, 2) if wall > 0 else None,
+        **system.stats(),
+    }
+    summary.update(spec.summary(scenario, system))
+    return summary
+
+
+def format_summary(summary: dict[str, Any], extra: list[str]) -> str:
+    """A short human summary of a run."""
+    lines = [
+        f"{summary['scenario']} (seed {summary['seed']}): {summary['outcome']} after "
+        f"{summary['sim_seconds']:.1f} s simulated in {summary['wall_seconds']:.2f} s wall "
+        f"({summary['speed'] or 0:.1f}x real time)",
+        f"  messages {summary['messages']}, deliveries {summary['deliveries']}, "
+        f"skipped (latest-wins) {summary['skipped']}, restarts {summary['restarts']}",
+    ]
+    lines += [f"  {line}" for line in extra]
+    return "\n".join(lines)
+
+
+def print_error(prefix: str, message: str) -> None:
+    print(f"{prefix}: error: {message}", file=sys.stderr)

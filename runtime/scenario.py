@@ -1,0 +1,257 @@
+"""Scenario files: TOML, validated on load, naming the system that builds the actors.
+
+A scenario is a TOML file, bundled (``schemabot run random``) or given by path::
+
+    [scenario]
+    description = "one line shown by `schemabot scenarios`"
+    system = "robot"        # which system builds the actors (an entry point)
+    seed = 1
+    duration = 600.0        # [s] simulated
+
+    [supervision]           # optional
+    max_restarts = 3
+    within = 10.0           # [s] simulated
+
+    [world]                 # sections declared by the system, each a dataclass
+    ...
+
+The runtime knows nothing of robots: a *system* (see :class:`SystemSpec`) declares its
+sections and builds the actors from a validated scenario.  Systems are found through the
+``schemabot.systems`` entry-point group (this distribution registers ``robot``), or
+registered in-process with :func:`register_system` (tests do this).
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib.metadata
+import importlib.resources
+import os
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol
+
+from runtime.config import build_section
+from runtime.errors import ScenarioError
+from runtime.system import RestartIntensity
+
+if TYPE_CHECKING:
+    import argparse
+
+    from runtime.system import ActorSystem
+
+BUNDLED_PACKAGE = "scenarios"
+ENTRY_POINT_GROUP = "schemabot.systems"
+
+
+@dataclass(frozen=True, slots=True)
+class ScenarioHeader:
+    """The ``[scenario]`` section."""
+
+    description: str = field(default="", metadata={"doc": "one line for `schemabot scenarios`"})
+    system: str = field(default="robot", metadata={"doc": "the system that builds the actors"})
+    seed: int = field(default=1, metadata={"doc": "root of every random generator", "ge": 0})
+    duration: float = field(default=600.0, metadata={
+        "unit": "s", "doc": "simulated time to run", "gt": 0.0, "le": 1e7})
+
+
+@dataclass(frozen=True, slots=True)
+class SupervisionSection:
+    """The ``[supervision]`` section: the restart intensity."""
+
+    max_restarts: int = field(default=3, metadata={"doc": "restarts of one actor tolerated within `within`", "ge": 0})
+    within: float = field(default=10.0, metadata={"unit": "s", "doc": "window of the restart intensity", "gt": 0.0})
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """An extra CLI subcommand contributed by a system (e.g. ``train``)."""
+
+    name: str
+    help: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    main: Callable[[argparse.Namespace], int]
+
+
+class SystemSpec(Protocol):
+    """What a system provides to the runtime."""
+
+    name: str
+    #: Section name -> dataclass; a missing section takes the dataclass's defaults.
+    sections: Mapping[str, type]
+
+    def build(self, scenario: Scenario, system: ActorSystem) -> None:
+        """Spawn the actors of ``scenario`` into ``system``; raise InputError on bad input."""
+
+    def summary(self, scenario: Scenario, system: ActorSystem) -> dict[str, Any]:
+        """Figures of the finished (or interrupted) run, JSON-able, stable keys."""
+
+    def format_summary(self, summary: Mapping[str, Any]) -> list[str]:
+        """Lines for a person, after the runtime's own."""
+
+    def commands(self) -> list[Command]:
+        """Extra CLI subcommands."""
+
+
+_REGISTERED: dict[str, SystemSpec] = {}
+
+
+def register_system(spec: SystemSpec) -> None:
+    """Make ``spec`` available under ``spec.name`` in this process (tests, notebooks)."""
+    _REGISTERED[spec.name] = spec
+
+
+def unregister_system(name: str) -> None:
+    _REGISTERED.pop(name, None)
+
+
+def available_systems() -> dict[str, SystemSpec]:
+    """Registered systems plus those of the ``schemabot.systems`` entry points."""
+    found: dict[str, SystemSpec] = {}
+    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name not in _REGISTERED:
+            found[ep.name] = ep.load()
+    found.update(_REGISTERED)
+    return found
+
+
+def get_system(name: str, where: str = "") -> SystemSpec:
+    if name in _REGISTERED:
+        return _REGISTERED[name]
+    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name == name:
+            return ep.load()
+    known = ", ".join(sorted(available_systems())) or "none installed"
+    raise ScenarioError(f"{where}unknown system {name!r} (expected one of: {known})")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario; ``sections`` maps each system section to its dataclass instance."""
+
+    name: str
+    source: str  # the file it came from, as shown in messages
+    header: ScenarioHeader
+    supervision: RestartIntensity
+    sections: dict[str, Any]
+    table: dict[str, Any]  # the TOML after overrides (what an experiment records)
+
+    @property
+    def seed(self) -> int:
+        return self.header.seed
+
+    @property
+    def duration(self) -> float:
+        return self.header.duration
+
+    @property
+    def description(self) -> str:
+        return self.header.description
+
+    @property
+    def system(self) -> str:
+        return self.header.system
+
+    def section(self, name: str) -> Any:
+        return self.sections[name]
+
+
+def bundled_names() -> list[str]:
+    """Names of the bundled scenarios, sorted."""
+    root = importlib.resources.files(BUNDLED_PACKAGE)
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+
+
+def _read(spec: str) -> tuple[str, str, str]:
+    """(name, source shown in messages, text) for a bundled name or a path."""
+    looks_like_path = spec.endswith(".toml") or os.sep in spec or "/" in spec
+    if not looks_like_path:
+        resource = importlib.resources.files(BUNDLED_PACKAGE) / f"{spec}.toml"
+        if not resource.is_file():
+            known = ", ".join(bundled_names())
+            raise ScenarioError(f"no bundled scenario named {spec!r} (bundled: {known}; or give a path to a .toml file)")
+        return spec, f"scenarios/{spec}.toml", resource.read_text(encoding="utf-8")
+    path = Path(spec)
+    if not path.is_file():
+        raise ScenarioError(f"{spec}: no such scenario file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{spec}: cannot read scenario file ({exc.__class__.__name__})") from None
+    return path.stem, spec, text
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``section.key=value`` with a TOML value (``world.robot_mass=2.0``, ``controller.kind="serial"``)."""
+    key, sep, value = text.partition("=")
+    if not sep or "." not in key:
+        raise ScenarioError(f"override {text!r}: expected section.key=value")
+    try:
+        parsed = tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        parsed = value  # a bare word is taken as a string
+    return key.strip(), parsed
+
+
+def load_scenario(spec: str, overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Load and validate a bundled scenario (by name) or a scenario file (by path).
+
+    ``overrides`` maps ``"section.key"`` to a value applied before validation (CLI flags,
+    experiment conditions).  Raises :class:`ScenarioError` with one line on any problem.
+    """
+    name, source, text = _read(spec)
+    try:
+        table = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: not valid TOML ({exc})") from None
+    return scenario_from_table(table, name=name, source=source, overrides=overrides)
+
+
+def scenario_from_table(table: Mapping[str, Any], *, name: str, source: str,
+                        overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Validate an already-parsed scenario table (see :func:`load_scenario`)."""
+    table = copy.deepcopy(dict(table))
+    for dotted, value in (overrides or {}).items():
+        section, _, key = dotted.partition(".")
+        if not key:
+            raise ScenarioError(f"override {dotted!r}: expected section.key")
+        target = table.setdefault(section, {})
+        if not isinstance(target, dict):
+            raise ScenarioError(f"{source}: [{section}] is not a table")
+        target[key] = value
+    header = build_section(ScenarioHeader, table.get("scenario", {}), where=f"{source}: [scenario]")
+    sup = build_section(SupervisionSection, table.get("supervision", {}), where=f"{source}: [supervision]")
+    spec = get_system(header.system, where=f"{source}: [scenario] system: ")
+    sections: dict[str, Any] = {}
+    allowed = {"scenario", "supervision", *spec.sections}
+    for key in table:
+        if key not in allowed:
+            raise ScenarioError(f"{source}: unknown section [{key}] (expected: {', '.join(sorted(allowed))})")
+    for section_name, cls in spec.sections.items():
+        sections[section_name] = build_section(cls, table.get(section_name, {}),
+                                               where=f"{source}: [{section_name}]")
+    return Scenario(name=name, source=source, header=header,
+                    supervision=RestartIntensity(sup.max_restarts, sup.within),
+                    sections=sections, table=table)
+
+
+def with_header(scenario: Scenario, **changes: Any) -> Scenario:
+    """A copy of ``scenario`` with ``seed`` or ``duration`` changed (validated)."""
+    table = copy.deepcopy(scenario.table)
+    head = table.setdefault("scenario", {})
+    head.update(changes)
+    return scenario_from_table(table, name=scenario.name, source=scenario.source)
+
+
+def describe_sections(spec: SystemSpec) -> dict[str, list[tuple[str, str, str, str]]]:
+    from runtime.config import field_docs
+    return {name: field_docs(cls) for name, cls in spec.sections.items()}
+
+
+__all__ = [
+    "Command", "Scenario", "ScenarioHeader", "SystemSpec", "available_systems", "bundled_names",
+    "get_system", "load_scenario", "parse_override", "register_system", "scenario_from_table",
+    "unregister_system", "with_header",
+]

@@ -1,0 +1,289 @@
+"""The bus and the actor system: spawning, supervision, and running to a simulated instant.
+
+The :class:`Bus` delivers each published message to every mailbox subscribed to its topic,
+in subscription order (so the order in which subscribers wake is reproducible), through
+each subscription's policy.  The :class:`ActorSystem` owns the bus, the clock, the tracer
+and one supervisor task per actor.
+
+Supervision is one-for-one: when an actor's hook raises, its ``on_failure`` runs, a fresh
+instance is built from the same class and arguments, keeps the same mailbox (so no
+subscription is lost) and starts.  Each restart is published on ``runtime.supervisor`` (so
+it is in the trace) and logged.  Past the restart intensity — more than ``max_restarts``
+restarts of one actor within ``within`` simulated seconds — the whole run stops with
+:class:`~runtime.errors.RunFailed`, whose message names the actor, the message it was
+handling and the exception; the full traceback is in the log.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import traceback
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import structlog
+
+from runtime.actor import Actor, HandlerFailed
+from runtime.clock import Clock
+from runtime.errors import RunFailed
+from runtime.mailbox import Inbox, Mailbox, MailboxFull, Policy
+from runtime.messages import Envelope, message
+from runtime.trace import Tracer
+
+SUPERVISOR_TOPIC = "runtime.supervisor"
+
+
+@message
+class ActorRestarted:
+    """Published on ``runtime.supervisor`` each time a failed actor is replaced."""
+
+    actor: str
+    restarts: int
+    error: str
+    handling: str  # a short description of the envelope being handled, or "-"
+
+
+@dataclass(frozen=True, slots=True)
+class RestartIntensity:
+    """At most ``max_restarts`` restarts of one actor within ``within`` simulated seconds."""
+
+    max_restarts: int = 3
+    within: float = 10.0  # [s] simulated
+
+
+class Bus:
+    """Topics and their subscribers; publishes envelopes stamped with the clock's time."""
+
+    def __init__(self, clock: Clock, tracer: Tracer) -> None:
+        self._now = clock.now
+        self.tracer = tracer
+        self._subscribers: dict[str, list[Inbox]] = {}
+        self.seq = 0
+
+    def subscribe(self, topic: str, mailbox: Mailbox, policy: Policy) -> Inbox:
+        """Add an inbox with ``policy`` for ``topic`` to ``mailbox`` (idempotent per topic)."""
+        for inbox in mailbox.inboxes:
+            if inbox.topic == topic:
+                return inbox
+        inbox = mailbox.add_inbox(topic, policy)
+        self._subscribers.setdefault(topic, []).append(inbox)
+        return inbox
+
+    def subscribers(self, topic: str) -> list[Inbox]:
+        return list(self._subscribers.get(topic, ()))
+
+    def publish(self, topic: str, msg: Any, sender: str) -> None:
+        """Deliver ``msg`` to every subscriber of ``topic``.
+
+        Every subscriber that can take it gets it; if a FIFO inbox was full, the first
+        :class:`MailboxFull` is raised afterwards, to the sender.
+        """
+        self.seq += 1
+        envelope = Envelope(topic, sender, self._now(), self.seq, msg)
+        if self.tracer.active:
+            self.tracer.emit(envelope)
+        full: MailboxFull | None = None
+        for inbox in self._subscribers.get(topic, ()):
+            try:
+                inbox.put(envelope)
+            except MailboxFull as exc:
+                full = full or exc
+        if full is not None:
+            raise full
+
+
+def describe(envelope: Envelope | None) -> str:
+    """One line for an envelope in an error message."""
+    if envelope is None:
+        return "-"
+    text = repr(envelope.message)
+    if len(text) > 160:
+        text = text[:157] + "..."
+    return f"{text} from {envelope.sender} on {envelope.topic!r} at t={envelope.time:.6f} s"
+
+
+class _Child:
+    __slots__ = ("name", "factory", "actor", "mailbox", "restarts", "restart_times", "task")
+
+    def __init__(self, name: str, factory: Callable[[], Actor], mailbox: Mailbox) -> None:
+        self.name = name
+        self.factory = factory
+        self.actor: Actor | None = None
+        self.mailbox = mailbox
+        self.restarts = 0
+        self.restart_times: deque[float] = deque()
+        self.task: asyncio.Task[None] | None = None
+
+
+class ActorSystem:
+    """Actors, their bus and clock, supervised one-for-one, run until a simulated instant.
+
+    Build it inside a running event loop (``clock`` is bound to it), ``spawn`` the actors,
+    then ``await run(until)``.  ``outcome`` afterwards is ``"completed"``,
+    ``"interrupted"`` or ``"failed"``.
+    """
+
+    def __init__(self, clock: Clock, *, seed: int = 0, intensity: RestartIntensity | None = None,
+                 tracer: Tracer | None = None, log: Any = None) -> None:
+        self.clock = clock
+        self.seed = seed
+        self.intensity = intensity or RestartIntensity()
+        self.tracer = tracer if tracer is not None else Tracer()
+        self.bus = Bus(clock, self.tracer)
+        self.log = log if log is not None else structlog.get_logger("schemabot")
+        self.children: dict[str, _Child] = {}
+        self.end = float("inf")
+        self.outcome: str | None = None
+        self.failure: RunFailed | None = None
+        self._done: asyncio.Future[str] | None = None
+        self._running = False
+        self._all_started: asyncio.Event | None = None
+
+    # -- building -------------------------------------------------------------------
+
+    def spawn(self, cls: type[Actor], name: str, /, *args: Any, **kwargs: Any) -> Actor:
+        """Create actor ``name`` as ``cls(*args, **kwargs)``; restarts rebuild it the same way."""
+        if name in self.children:
+            raise ValueError(f"an actor named {name!r} exists already")
+        child = _Child(name, lambda: cls(*args, **kwargs), Mailbox(name))
+        self.children[name] = child
+        child.actor = self._instantiate(child)
+        if self._running:
+            self._start_child(child)
+        return child.actor
+
+    def actor(self, name: str) -> Actor:
+        actor = self.children[name].actor
+        assert actor is not None
+        return actor
+
+    def actors(self) -> list[Actor]:
+        return [c.actor for c in self.children.values() if c.actor is not None]
+
+    def _instantiate(self, child: _Child) -> Actor:
+        actor = child.factory()
+        actor._bind(self, child.name, child.mailbox, child.restarts)
+        return actor
+
+    # -- running --------------------------------------------------------------------
+
+    async def run(self, until: float) -> str:
+        """Run every actor until simulated time ``until`` [s], a failure, or :meth:`interrupt`."""
+        loop = asyncio.get_running_loop()
+        self.end = until
+        self._done = loop.create_future()
+        self._running = True
+        self._all_started = asyncio.Event()
+        for child in list(self.children.values()):
+            self._start_child(child)
+        # Every task runs its on_start (in spawn order) and parks; only then does anyone
+        # serve, so no actor publishes before all have subscribed.
+        await asyncio.sleep(0)
+        self._all_started.set()
+        stopper = loop.create_task(self._stop_at(until), name="runtime.stopper")
+        try:
+            self.outcome = await self._done
+        finally:
+            stopper.cancel()
+            await self._shutdown()
+        return self.outcome
+
+    def interrupt(self) -> None:
+        """Stop the run now (Ctrl-C); what ran so far is kept."""
+        self._finish("interrupted")
+
+    async def _stop_at(self, until: float) -> None:
+        await self.clock.sleep_until(until)
+        self._finish("completed")
+
+    def _finish(self, outcome: str) -> None:
+        if self._done is not None and not self._done.done():
+            self._done.set_result(outcome)
+
+    def _start_child(self, child: _Child) -> None:
+        child.task = asyncio.get_running_loop().create_task(self._supervise(child), name=child.name)
+
+    async def _supervise(self, child: _Child) -> None:
+        while True:
+            actor = child.actor
+            assert actor is not None
+            envelope: Envelope | None = None
+            try:
+                actor.on_start()
+                if not self._all_started.is_set():  # type: ignore[union-attr]
+                    await self._all_started.wait()  # type: ignore[union-attr]
+                await actor._serve(self.end)
+                return  # a periodic actor reached the end of the run
+            except asyncio.CancelledError:
+                raise
+            except HandlerFailed as wrapped:
+                envelope = wrapped.envelope
+                exc: BaseException = wrapped.__cause__ or wrapped
+            except Exception as error:
+                exc = error
+            if not self._restart(child, actor, exc, envelope):
+                return
+
+    def _restart(self, child: _Child, actor: Actor, exc: BaseException, envelope: Envelope | None) -> bool:
+        now = self.clock.now()
+        error = f"{type(exc).__name__}: {exc}"
+        tb = "".join(traceback.format_exception(exc))
+        try:
+            actor.on_failure(exc, envelope)
+        except Exception as cleanup_error:  # noqa: BLE001 — reported, the restart decision stands
+            self.log.error("on_failure_raised", actor=child.name, error=repr(cleanup_error))
+        times = child.restart_times
+        times.append(now)
+        while times and times[0] < now - self.intensity.within:
+            times.popleft()
+        if len(times) > self.intensity.max_restarts:
+            self.log.error("actor_failed", actor=child.name, t=now, handling=describe(envelope),
+                           error=error, traceback=tb)
+            self.failure = RunFailed(
+                f"actor {child.name} failed {len(times)} times within {self.intensity.within:g} s "
+                f"(restart intensity {self.intensity.max_restarts}); last while handling "
+                f"{describe(envelope)}: {error}")
+            self._finish("failed")
+            return False
+        child.restarts += 1
+        self.log.warning("actor_restarted", actor=child.name, t=now, restarts=child.restarts,
+                         handling=describe(envelope), error=error, traceback=tb)
+        self.bus.publish(SUPERVISOR_TOPIC,
+                         ActorRestarted(child.name, child.restarts, error, describe(envelope)),
+                         "runtime.supervisor")
+        child.actor = self._instantiate(child)
+        return True
+
+    async def _shutdown(self) -> None:
+        self._running = False
+        tasks = [c.task for c in self.children.values() if c.task is not None and not c.task.done()]
+        for task in tasks:
+            task.cancel()
+        if tasks:
+            await asyncio.gather(*tasks, return_exceptions=True)
+        for child in self.children.values():
+            if child.actor is None:
+                continue
+            try:
+                child.actor.on_stop()
+            except Exception as exc:  # noqa: BLE001 — every actor gets its on_stop
+                self.log.error("on_stop_raised", actor=child.name, error=repr(exc),
+                               traceback="".join(traceback.format_exception(exc)))
+
+    # -- figures --------------------------------------------------------------------
+
+    def stats(self) -> dict[str, int]:
+        """Messages published, delivered and skipped (latest-wins overwrites), restarts."""
+        delivered = skipped = 0
+        for child in self.children.values():
+            for inbox in child.mailbox.inboxes:
+                delivered += inbox.delivered
+                skipped += inbox.skipped
+        return {
+            "messages": self.bus.seq,
+            "deliveries": delivered,
+            "skipped": skipped,
+            "restarts": sum(c.restarts for c in self.children.values()),
+        }

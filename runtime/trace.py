@@ -1,0 +1,219 @@
+"""The message trace: every envelope crossing the bus can become a structured event.
+
+A :class:`Tracer` belongs to one run and holds its sinks.  With no sink attached the bus
+pays one attribute test per publication (``tracer.active``), which is what "nobody
+listening costs almost nothing" means; benchmarks measure it.  Each sink declares a topic
+filter that is checked *before* anything is built or serialised, so a filtered-out message
+costs a dictionary lookup.
+
+Events are rendered through structlog processors (``(logger, method_name, event_dict) ->
+event_dict``, a filter drops an event by raising ``structlog.DropEvent``), so a researcher
+can put their own processors in front of a sink.  The JSON form is canonical — sorted keys,
+compact separators, floats as ``repr`` — so two runs with the same inputs give byte-identical
+recordings.
+
+``capture_trace()`` is the test helper, modelled on ``structlog.testing.capture_logs``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fnmatch
+import json
+import os
+import tempfile
+from collections.abc import Callable, Iterable, Iterator
+from typing import Any, Protocol
+
+import structlog
+
+from runtime.messages import Envelope, payload_of
+
+Processor = Callable[[Any, str, dict], Any]
+
+
+def canonical_json(obj: Any) -> str:
+    """JSON with sorted keys and compact separators; rejects NaN (not valid JSON)."""
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+class TraceEvent:
+    """A traced envelope; ``fields`` and ``json`` are built on first use and shared by sinks."""
+
+    __slots__ = ("envelope", "_fields", "_json")
+
+    def __init__(self, envelope: Envelope) -> None:
+        self.envelope = envelope
+        self._fields: dict[str, Any] | None = None
+        self._json: str | None = None
+
+    @property
+    def fields(self) -> dict[str, Any]:
+        if self._fields is None:
+            env = self.envelope
+            self._fields = {
+                "t": env.time,
+                "seq": env.seq,
+                "topic": env.topic,
+                "sender": env.sender,
+                "type": type(env.message).__name__,
+                "payload": payload_of(env.message),
+            }
+        return self._fields
+
+    @property
+    def json(self) -> str:
+        if self._json is None:
+            self._json = canonical_json(self.fields)
+        return self._json
+
+
+class TopicFilter:
+    """Glob patterns over topic names (``fnmatch``); no pattern means every topic.
+
+    Results are cached per topic name: a run has few distinct topics.
+    """
+
+    __slots__ = ("patterns", "_cache")
+
+    def __init__(self, patterns: Iterable[str] = ()) -> None:
+        self.patterns = tuple(patterns)
+        self._cache: dict[str, bool] = {}
+
+    def __call__(self, topic: str) -> bool:
+        hit = self._cache.get(topic)
+        if hit is None:
+            hit = not self.patterns or any(fnmatch.fnmatchcase(topic, p) for p in self.patterns)
+            self._cache[topic] = hit
+        return hit
+
+
+class Sink(Protocol):
+    wants: Callable[[str], bool]
+
+    def emit(self, event: TraceEvent) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class ListSink:
+    """Appends each event's fields (a fresh dict) to ``events``."""
+
+    def __init__(self, events: list[dict[str, Any]], topics: Iterable[str] = ()) -> None:
+        self.events = events
+        self.wants = TopicFilter(topics)
+
+    def emit(self, event: TraceEvent) -> None:
+        self.events.append(dict(event.fields))
+
+    def close(self) -> None:
+        pass
+
+
+class ProcessorSink:
+    """Runs events through a structlog processor chain and hands the rendered string on.
+
+    The last processor must return a ``str`` (e.g. ``structlog.processors.JSONRenderer``).
+    """
+
+    def __init__(self, processors: list[Processor], write: Callable[[str], Any],
+                 topics: Iterable[str] = ()) -> None:
+        self.processors = processors
+        self.write = write
+        self.wants = TopicFilter(topics)
+
+    def emit(self, event: TraceEvent) -> None:
+        value: Any = dict(event.fields)
+        try:
+            for processor in self.processors:
+                value = processor(None, "trace", value)
+        except structlog.DropEvent:
+            return
+        self.write(value)
+
+    def close(self) -> None:
+        pass
+
+
+class JsonlRecorder:
+    """``--record FILE``: the trace as canonical JSON lines, written atomically.
+
+    Lines go to a temporary file beside ``path`` that replaces it on :meth:`close`, so a
+    reader never sees half a recording.  :meth:`discard` removes it instead.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], topics: Iterable[str] = ()) -> None:
+        self.path = os.fspath(path)
+        directory = os.path.dirname(os.path.abspath(self.path))
+        fd, self._tmp = tempfile.mkstemp(prefix=".trace-", suffix=".partial", dir=directory)
+        self._file = os.fdopen(fd, "w", encoding="utf-8", buffering=1 << 20, newline="\n")
+        self.wants = TopicFilter(topics)
+        self.lines = 0
+
+    def emit(self, event: TraceEvent) -> None:
+        self._file.write(event.json)
+        self._file.write("\n")
+        self.lines += 1
+
+    def close(self) -> None:
+        if self._file.closed:
+            return
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._file.close()
+        os.replace(self._tmp, self.path)
+
+    def discard(self) -> None:
+        if not self._file.closed:
+            self._file.close()
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self._tmp)
+
+
+_CAPTURES: list[ListSink] = []
+
+
+class Tracer:
+    """The sinks of one run.  ``active`` is False while nobody listens."""
+
+    def __init__(self) -> None:
+        self.sinks: list[Sink] = list(_CAPTURES)
+        self.active = bool(self.sinks)
+
+    def add(self, sink: Sink) -> None:
+        self.sinks.append(sink)
+        self.active = True
+
+    def remove(self, sink: Sink) -> None:
+        if sink in self.sinks:
+            self.sinks.remove(sink)
+        self.active = bool(self.sinks)
+
+    def emit(self, envelope: Envelope) -> None:
+        event: TraceEvent | None = None
+        topic = envelope.topic
+        for sink in self.sinks:
+            if sink.wants(topic):
+                if event is None:
+                    event = TraceEvent(envelope)
+                sink.emit(event)
+
+    def close(self) -> None:
+        for sink in list(self.sinks):
+            sink.close()
+
+
+@contextlib.contextmanager
+def capture_trace(topics: Iterable[str] = ()) -> Iterator[list[dict[str, Any]]]:
+    """Capture the trace of every run started inside the block, like ``capture_logs``.
+
+    Yields the list that receives one dict per traced message (``t``, ``seq``, ``topic``,
+    ``sender``, ``type``, ``payload``), optionally only for topics matching ``topics``.
+    """
+    events: list[dict[str, Any]] = []
+    sink = ListSink(events, topics)
+    _CAPTURES.append(sink)
+    try:
+        yield events
+    finally:
+        _CAPTURES.remove(sink)
