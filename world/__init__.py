@@ -1,0 +1,29 @@
+"""The simulated world (paper §4.1–4.2, §4.4): synchronous pymunk physics, no asyncio.
+
+Public surface: :class:`WorldParams`, :class:`World`, the tick period and the innate modal reward.
+"""
+
+from world.params import DEFAULT_WALLS, TICK_SECONDS, WorldParams, field_error
+from world.reward import (
+    MODAL_REWARD,
+    MODALITIES,
+    obstacle_reward,
+    predator_reward,
+    prey_reward,
+    total_reward,
+)
+from world.world import World
+
+__all__ = [
+    "DEFAULT_WALLS",
+    "MODAL_REWARD",
+    "MODALITIES",
+    "TICK_SECONDS",
+    "World",
+    "WorldParams",
+    "field_error",
+    "obstacle_reward",
+    "predator_reward",
+    "prey_reward",
+    "total_reward",
+]

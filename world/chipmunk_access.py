@@ -1,0 +1,82 @@
+"""Direct calls into the chipmunk library behind pymunk, for the world's per-tick hot paths.
+
+Why: pymunk's public accessors build Python objects on every call. Measured here (pymunk 7.4):
+``Space.segment_query_first`` costs ~6.8 µs per ray that hits (two ``Vec2d``, a
+``SegmentQueryInfo``, a fresh ``cpSegmentQueryInfo``), ``Body.position`` ~1.5 µs and setting
+``Body.velocity`` ~1.3 µs. The same C functions called through pymunk's own cffi handle, with one
+reused query record, cost ~1.8 µs, ~0.5 µs and ~0.5 µs. At 12 rays and 10 bodies per tick, 60 times
+per simulated second, that is most of a tick.
+
+This leans on two pymunk internals: the ``pymunk._chipmunk_cffi`` module and the ``_space`` /
+``_body`` handles of ``Space`` and ``Body``. pymunk is pinned to 7.x in pyproject.toml, and
+tests/world/test_chipmunk_access.py checks every function here against the public API, so a pymunk
+that changes them fails loudly rather than silently.
+"""
+
+import pymunk
+from pymunk._chipmunk_cffi import ffi, lib
+
+_get_position = lib.cpBodyGetPosition
+_get_velocity = lib.cpBodyGetVelocity
+_set_velocity = lib.cpBodySetVelocity
+
+
+def body_handle(body: pymunk.Body):
+    """Return the chipmunk handle of ``body`` (valid while ``body`` is alive)."""
+    return body._body
+
+
+def body_states(handles) -> tuple[tuple[float, float, float, float], ...]:
+    """Return (x, y, vx, vy) [m, m, m/s, m/s] of each body handle, world frame, in order."""
+    states = []
+    for handle in handles:
+        position = _get_position(handle)
+        velocity = _get_velocity(handle)
+        states.append((position.x, position.y, velocity.x, velocity.y))
+    return tuple(states)
+
+
+def set_body_velocities(handles, velocities) -> None:
+    """Set the velocity (vx, vy) [m/s] of each body handle, pairwise."""
+    for handle, velocity in zip(handles, velocities):
+        _set_velocity(handle, velocity)
+
+
+class SegmentCaster:
+    """Casts zero-radius segments through one space and returns the first hit's fraction.
+
+    ``first_hit_fractions(start, ends)`` is ``Space.segment_query_first(start, end, 0, filter)``
+    for each end, reduced to the hit's ``alpha`` in [0, 1], or None where nothing is hit.
+    """
+
+    __slots__ = ("_space", "_space_handle", "_shape_filter", "_info")
+
+    def __init__(self, space: pymunk.Space, shape_filter: pymunk.ShapeFilter) -> None:
+        self._space = space  # keeps the C space alive as long as this caster
+        self._space_handle = space._space
+        self._shape_filter = shape_filter
+        self._info = ffi.new("cpSegmentQueryInfo *")
+
+    def first_hit_fractions(self, start: tuple[float, float], ends) -> list[float | None]:
+        """Return, per end point [m], the fraction of start→end at the first hit, or None."""
+        query = lib.cpSpaceSegmentQueryFirst
+        space_handle, shape_filter, info = self._space_handle, self._shape_filter, self._info
+        fractions: list[float | None] = []
+        for end in ends:
+            if query(space_handle, start, end, 0.0, shape_filter, info):
+                fractions.append(info.alpha)
+            else:
+                fractions.append(None)
+        return fractions
+
+
+def rigid_state(handle) -> tuple[float, float, float, float]:
+    """Return (heading [rad], vx [m/s], vy [m/s], omega [rad/s]) of a body handle."""
+    velocity = _get_velocity(handle)
+    return lib.cpBodyGetAngle(handle), velocity.x, velocity.y, lib.cpBodyGetAngularVelocity(handle)
+
+
+def set_rigid_velocity(handle, vx: float, vy: float, omega: float) -> None:
+    """Set the linear (vx, vy) [m/s] and angular omega [rad/s] velocity of a body handle."""
+    _set_velocity(handle, (vx, vy))
+    lib.cpBodySetAngularVelocity(handle, omega)

@@ -1,0 +1,86 @@
+"""The innate modal reward (paper §4.4), defined once and shared by every schema.
+
+"A *Modal Reward* component that is external, shared by all schemas, and not subject to learning,
+i.e., it represents an innate system that returns a positive reward for proximity with prey, and
+negative rewards for proximity with predators and contact with walls."
+
+Each function takes ONE modality's preprocessed percept (4 floats, robot frame, see
+``actors.perception``) and returns a reward [dimensionless]. They are pure ``math``: they run for
+every candidate action of 150 schemas at 60 Hz, so no numpy and no allocation. The shapes and
+numbers below are ours; the paper gives only the signs.
+"""
+
+import math
+from collections.abc import Callable
+
+MODALITIES = ("obstacles", "prey", "predator")  # the modality names used everywhere, paper §4.2
+
+# Obstacles: −OBSTACLE_WEIGHT · Σ max(0, 1 − d / OBSTACLE_SAFE_DISTANCE)² over the four directions.
+OBSTACLE_SAFE_DISTANCE = 1.0  # [m] ours: rim-to-wall distance below which walls start to hurt (~3 robot radii)
+OBSTACLE_WEIGHT = 1.0  # [reward] ours: penalty per direction at contact (d = 0)
+# Prey: +PREY_WEIGHT · exp(−‖(x, y)‖ / PREY_LENGTH).
+PREY_WEIGHT = 1.0  # [reward] ours: reward with the prey at the robot's centre
+PREY_LENGTH = 2.0  # [m] ours: decay length; predictions up to ~6 m away (one action) still differ (e^−3 ≈ 0.05)
+# Predator: −PREDATOR_WEIGHT · exp(−‖(x, y)‖ / PREDATOR_LENGTH).
+PREDATOR_WEIGHT = 1.0  # [reward] ours: as much to lose from a predator as to win from a prey
+PREDATOR_LENGTH = 2.0  # [m] ours: same reach as the prey's, so neither modality dominates by range
+
+_INVERSE_SAFE_DISTANCE = 1.0 / OBSTACLE_SAFE_DISTANCE  # [1/m]
+_INVERSE_PREY_LENGTH = 1.0 / PREY_LENGTH  # [1/m]
+_INVERSE_PREDATOR_LENGTH = 1.0 / PREDATOR_LENGTH  # [1/m]
+
+
+def obstacle_reward(d_n: float, d_e: float, d_s: float, d_w: float) -> float:
+    """Reward ≤ 0 of the obstacle percept (rim-to-wall distances [m] North, East, South, West).
+
+    Zero when every distance is at least OBSTACLE_SAFE_DISTANCE; each closer direction adds
+    −OBSTACLE_WEIGHT · (1 − d / OBSTACLE_SAFE_DISTANCE)², down to −OBSTACLE_WEIGHT at contact.
+    Smooth (C¹) at the safe distance, steeper as contact approaches.
+    """
+    penalty = 0.0
+    closeness = 1.0 - d_n * _INVERSE_SAFE_DISTANCE
+    if closeness > 0.0:
+        penalty += closeness * closeness
+    closeness = 1.0 - d_e * _INVERSE_SAFE_DISTANCE
+    if closeness > 0.0:
+        penalty += closeness * closeness
+    closeness = 1.0 - d_s * _INVERSE_SAFE_DISTANCE
+    if closeness > 0.0:
+        penalty += closeness * closeness
+    closeness = 1.0 - d_w * _INVERSE_SAFE_DISTANCE
+    if closeness > 0.0:
+        penalty += closeness * closeness
+    return -OBSTACLE_WEIGHT * penalty
+
+
+def prey_reward(x: float, y: float, vx: float, vy: float) -> float:
+    """Reward > 0 of the closest prey at (x, y) [m] in the robot frame, larger the closer it is.
+
+    The velocity (vx, vy) [m/s] is ignored: the reward is for proximity (paper §4.4), and the
+    schemas predict the percept at the end of an action, where only where the prey is matters.
+    """
+    return PREY_WEIGHT * math.exp(-math.hypot(x, y) * _INVERSE_PREY_LENGTH)
+
+
+def predator_reward(x: float, y: float, vx: float, vy: float) -> float:
+    """Reward < 0 of the closest predator at (x, y) [m] in the robot frame, worse the closer it is.
+
+    The velocity (vx, vy) [m/s] is ignored, as for the prey.
+    """
+    return -PREDATOR_WEIGHT * math.exp(-math.hypot(x, y) * _INVERSE_PREDATOR_LENGTH)
+
+
+MODAL_REWARD: dict[str, Callable[[float, float, float, float], float]] = {
+    "obstacles": obstacle_reward,
+    "prey": prey_reward,
+    "predator": predator_reward,
+}
+
+
+def total_reward(
+    obstacles: tuple[float, float, float, float],
+    prey: tuple[float, float, float, float],
+    predator: tuple[float, float, float, float],
+) -> float:
+    """Sum of the three modal rewards (paper §4.6: the selection criterion Σ r_i)."""
+    return obstacle_reward(*obstacles) + prey_reward(*prey) + predator_reward(*predator)
