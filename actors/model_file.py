@@ -120,7 +120,9 @@ def models_document(models: SchemaModels) -> dict:
             modality: [models.model(modality, region).weights.tolist() for region in range(N_REGIONS)]
             for modality in MODALITIES
         },
-        "ranks": {modality: [models.ranks[(modality, region)] for region in range(N_REGIONS)] for modality in MODALITIES},
+        "ranks": {
+            modality: [models.ranks[(modality, region)] for region in range(N_REGIONS)] for modality in MODALITIES
+        },
     }
     document["sha256"] = content_hash(document)
     return document
@@ -243,7 +245,10 @@ class _Validator:
             and len(matrix) == PERCEPT_SIZE
             and all(isinstance(row, list) and len(row) == FEATURE_SIZE for row in matrix)
         ):
-            self.fail(f"{where} is not a {PERCEPT_SIZE}x{FEATURE_SIZE} matrix (expected {PERCEPT_SIZE} lists of {FEATURE_SIZE} numbers)")
+            self.fail(
+                f"{where} is not a {PERCEPT_SIZE}x{FEATURE_SIZE} matrix "
+                f"(expected {PERCEPT_SIZE} lists of {FEATURE_SIZE} numbers)"
+            )
         for i, row in enumerate(matrix):
             for j, value in enumerate(row):
                 if not _is_number(value):
@@ -281,7 +286,8 @@ def load_models(path) -> SchemaModels:
         raise ModelFileError(f"model file {check.name} is truncated or not JSON (it is not UTF-8 text)") from None
     except json.JSONDecodeError as error:
         raise ModelFileError(
-            f"model file {check.name} is truncated or not JSON ({error.msg} at line {error.lineno}, column {error.colno})"
+            f"model file {check.name} is truncated or not JSON "
+            f"({error.msg} at line {error.lineno}, column {error.colno})"
         ) from None
     except RecursionError:
         raise ModelFileError(f"model file {check.name} is truncated or not JSON (nested too deeply)") from None

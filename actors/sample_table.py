@@ -77,7 +77,9 @@ class SampleTable:
 
     def normalised(self, m, p, m_next) -> np.ndarray:
         """The joint vector (m, p, m_next) on which similarity is measured, shape (10,)."""
-        return np.concatenate([np.asarray(m) * self._scale + self._offset, p, np.asarray(m_next) * self._scale + self._offset])
+        scaled_m = np.asarray(m, dtype=float) * self._scale + self._offset
+        scaled_m_next = np.asarray(m_next, dtype=float) * self._scale + self._offset
+        return np.concatenate([scaled_m, np.asarray(p, dtype=float), scaled_m_next])
 
     def offer(self, m, p, m_next) -> bool:
         """Keep the sample (m, p, m_next) unless the table is full or it is too similar to one kept."""

@@ -52,8 +52,9 @@ FULL_RANK = FEATURE_SIZE
 _BORDER_SLACK = 1e-9  # [band widths]
 # ours: singular values of the design matrix below this fraction of the largest are treated as
 # zero.  The features span ranges that differ by at most ~1e3 (metres vs a 0.2-wide band of p),
-# so a ratio of 1e-10 is a collinearity, not information; LAPACK's default (machine epsilon)
-# would let rounding noise in exactly collinear columns count as rank.
+# so a ratio of 1e-10 is a collinearity, not information.  LAPACK's default (machine epsilon)
+# counts a column that repeats another up to 1e-12 as full rank and returns weights ~1e9 that
+# blow up on new percepts; with this cutoff the fit reports rank 6 and keeps weights ~1.
 RANK_CUTOFF = 1e-10  # [1]
 
 
@@ -256,7 +257,9 @@ class SchemaModels:
         if set(self.models) != expected:
             missing = sorted(expected - set(self.models))
             extra = sorted(set(self.models) - expected, key=repr)
-            raise ValueError(f"SchemaModels needs exactly the 150 (modality, region) keys; missing {missing[:3]}, extra {extra[:3]}")
+            raise ValueError(
+                f"SchemaModels needs exactly the 150 (modality, region) keys; missing {missing[:3]}, extra {extra[:3]}"
+            )
         if set(self.ranks) != expected:
             raise ValueError("SchemaModels needs a rank for each of the 150 (modality, region) keys")
         for key, model in self.models.items():
@@ -460,7 +463,8 @@ def quality_report(models: SchemaModels, held_out: Mapping[SchemaKey, tuple]) ->
             naive_residuals.append(naive_residual)
             targets.append(M_next)
             region_model, region_naive = _rmse(model_residual), _rmse(naive_residual)
-            regions.append(RegionQuality(region, len(M), region_model, region_naive, _ratio(region_model, region_naive)))
+            ratio = _ratio(region_model, region_naive)
+            regions.append(RegionQuality(region, len(M), region_model, region_naive, ratio))
         if not regions:
             continue
         model_residual = np.concatenate(model_residuals)
@@ -482,7 +486,9 @@ def quality_report(models: SchemaModels, held_out: Mapping[SchemaKey, tuple]) ->
 
 
 def _number(value: float, width: int, decimals: int) -> str:
-    return f"{value:{width}.{decimals}f}" if math.isfinite(value) else f"{'n/a' if math.isnan(value) else 'inf':>{width}}"
+    if math.isfinite(value):
+        return f"{value:{width}.{decimals}f}"
+    return f"{'n/a' if math.isnan(value) else 'inf':>{width}}"
 
 
 def format_quality_report(report: QualityReport | Mapping) -> str:
@@ -499,7 +505,9 @@ def format_quality_report(report: QualityReport | Mapping) -> str:
             f"{_number(quality.rmse_naive, 11, 4)} {_number(quality.r2_model, 9, 3)} {_number(quality.r2_naive, 9, 3)}"
         )
     lines.append("")
-    lines.append(f"worst {WORST_REGIONS_SHOWN} regions per modality by rmse model / rmse naive (below 1: the schema beats naive)")
+    lines.append(
+        f"worst {WORST_REGIONS_SHOWN} regions per modality by rmse model / rmse naive (below 1: the schema beats naive)"
+    )
     lines.append(f"{'modality':<10} {'region':>6} {'p1':>9} {'p2':>11} {'samples':>8} {'ratio':>7}")
     for quality in report.modalities:
         for region in quality.worst_regions:

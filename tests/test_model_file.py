@@ -177,7 +177,9 @@ def test_binary_garbage(saved):
     assert "is truncated or not JSON" in error_of(saved)
 
 
-@pytest.mark.parametrize("text", ['{"name": "a scenario"}', '{"format": "other-tool", "version": 1}', "[1, 2, 3]", '"x"'])
+@pytest.mark.parametrize(
+    "text", ['{"name": "a scenario"}', '{"format": "other-tool", "version": 1}', "[1, 2, 3]", '"x"']
+)
 def test_foreign_json(saved, text):
     saved.write_text(text)
     assert error_of(saved) == f'{saved} is not a schemabot model file (expected "format": "{FORMAT_NAME}")'

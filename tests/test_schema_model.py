@@ -50,7 +50,9 @@ def test_interior_points_fall_in_their_cell():
     assert region_index(0.5, 0.05) == 25
 
 
-@pytest.mark.parametrize(("p1", "p2"), [(-0.01, 0.0), (1.01, 0.0), (0.5, -1.01), (0.5, 1.01), (math.nan, 0.0), (0.5, math.inf)])
+@pytest.mark.parametrize(
+    ("p1", "p2"), [(-0.01, 0.0), (1.01, 0.0), (0.5, -1.01), (0.5, 1.01), (math.nan, 0.0), (0.5, math.inf)]
+)
 def test_out_of_domain_raises(p1, p2):
     with pytest.raises(ValueError):
         region_index(p1, p2)
@@ -115,6 +117,17 @@ def test_rank_deficiency_is_reported_and_the_minimum_norm_solution_kept():
     assert fit.rmse < 1e-9  # the data are still fitted exactly
     # minimum norm: the weight on the constant p2 and on the bias are split as 0.5 : 1
     np.testing.assert_allclose(fit.model.weights[:, 5] / fit.model.weights[:, 6], 0.5, rtol=1e-6)
+
+
+def test_nearly_collinear_columns_count_as_deficient_and_keep_small_weights():
+    rng = np.random.default_rng(3)
+    n = 80
+    M = rng.uniform(0.0, 10.0, size=(n, 4))
+    M[:, 3] = M[:, 2] + 1e-12 * rng.normal(size=n)
+    P = np.column_stack([rng.uniform(0.2, 0.4, n), rng.uniform(0.0, 0.2, n)])
+    fit = fit_linear_schema(M, P, M + rng.normal(0.0, 0.01, size=(n, 4)))
+    assert fit.rank == 6
+    assert np.abs(fit.model.weights).max() < 10.0
 
 
 def test_too_few_samples_are_rank_deficient():
