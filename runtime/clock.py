@@ -26,12 +26,16 @@ from typing import Protocol
 import looptime
 
 VIRTUAL_RESOLUTION = 1e-6  # [s] looptime's integer time step (its default)
+_PER_SECOND = round(1 / VIRTUAL_RESOLUTION)
 
 
 class Clock(Protocol):
     """What actors see of time."""
 
     virtual: bool
+
+    def start(self) -> None:
+        """Make the current instant simulated time 0 (the system calls it as the run starts)."""
 
     def now(self) -> float:
         """Simulated seconds since the start of the run."""
@@ -47,10 +51,22 @@ class VirtualClock:
 
     def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
         self._loop = loop
-        self.now = loop.time  # looptime's loop time *is* the simulated time (start=0)
+        self._origin_us = 0  # the loop time of simulated t = 0, in integer microseconds
+        self.now = loop.time  # the loop time *is* the simulated time while the origin is 0
+
+    def start(self) -> None:
+        self._origin_us = round(self._loop.time() * _PER_SECOND)
+        if self._origin_us:  # time passed before the run (e.g. waiting for a trace client)
+            self.now = self._shifted_now  # type: ignore[method-assign]
+
+    def _shifted_now(self) -> float:
+        return (round(self._loop.time() * _PER_SECOND) - self._origin_us) / _PER_SECOND
 
     async def sleep_until(self, t: float) -> None:
-        delay = t - self._loop.time()
+        # Aim at the microsecond grid looptime keeps time on.  Aiming between two grid
+        # points makes looptime stop at the lower one, asyncio find the timer not yet due,
+        # and looptime add a microsecond: every third 60 Hz tick would land 1 µs late.
+        delay = (round(t * _PER_SECOND) + self._origin_us) / _PER_SECOND - self._loop.time()
         if delay > 0:
             await asyncio.sleep(delay)
 
@@ -72,6 +88,9 @@ class RealtimeClock:
         self.speed = speed
         self._origin = loop.time()
         self.lag = 0.0  # [s] simulated: the worst lateness seen by sleep_until
+
+    def start(self) -> None:
+        self._origin = self._loop.time()
 
     def now(self) -> float:
         return (self._loop.time() - self._origin) * self.speed

@@ -16,7 +16,7 @@ from typing import Any
 
 from runtime.clock import RealtimeClock, VirtualClock, wall_time
 from runtime.errors import RunFailed
-from runtime.live import TraceServer
+from runtime.live import BUFFER_LIMIT, TraceServer
 from runtime.log import default_log_path, make_logger
 from runtime.scenario import Scenario, get_system
 from runtime.system import ActorSystem
@@ -33,6 +33,7 @@ class RunOptions:
     trace: bool = False  # open a live endpoint (Unix socket unless trace_port)
     trace_port: int | None = None
     trace_wait: bool = False  # wait for a first live client before starting
+    trace_buffer_limit: int = BUFFER_LIMIT  # [bytes] per live client
     log_path: str | None = None
     handle_sigint: bool = True
     on_endpoint: Callable[[str], None] | None = None  # told the live endpoint once listening
@@ -81,7 +82,7 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
         if recorder is not None:
             tracer.add(recorder)
         if options.trace or options.trace_port is not None:
-            server = TraceServer(tracer, port=options.trace_port,
+            server = TraceServer(tracer, port=options.trace_port, buffer_limit=options.trace_buffer_limit,
                                  info={"scenario": scenario.name, "seed": scenario.seed,
                                        "duration": scenario.duration,
                                        "clock": "virtual" if clock.virtual else f"realtime x{options.speed:g}"})

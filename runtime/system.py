@@ -57,7 +57,7 @@ class Bus:
     """Topics and their subscribers; publishes envelopes stamped with the clock's time."""
 
     def __init__(self, clock: Clock, tracer: Tracer) -> None:
-        self._now = clock.now
+        self._clock = clock
         self.tracer = tracer
         self._subscribers: dict[str, list[Inbox]] = {}
         self.seq = 0
@@ -81,7 +81,7 @@ class Bus:
         :class:`MailboxFull` is raised afterwards, to the sender.
         """
         self.seq += 1
-        envelope = Envelope(topic, sender, self._now(), self.seq, msg)
+        envelope = Envelope(topic, sender, self._clock.now(), self.seq, msg)
         if self.tracer.active:
             self.tracer.emit(envelope)
         full: MailboxFull | None = None
@@ -172,6 +172,7 @@ class ActorSystem:
     async def run(self, until: float) -> str:
         """Run every actor until simulated time ``until`` [s], a failure, or :meth:`interrupt`."""
         loop = asyncio.get_running_loop()
+        self.clock.start()
         self.end = until
         self._done = loop.create_future()
         self._running = True

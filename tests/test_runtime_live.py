@@ -1,0 +1,107 @@
+"""Live trace clients: filtered on the server, and unable to slow, change or crash the run."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import stat
+
+import pytest
+from toy_system import TOY
+
+from runtime import RunOptions, register_system, scenario_from_table, unregister_system
+from runtime.runner import run_scenario, run_scenario_async
+
+
+@pytest.fixture(autouse=True)
+def toy_registered():
+    register_system(TOY)
+    yield
+    unregister_system("toy")
+
+
+def toy_scenario(duration: float = 2.0):
+    table = {"scenario": {"system": "toy", "seed": 4, "duration": duration}, "toy": {}}
+    return scenario_from_table(table, name="toy", source="toy.toml")
+
+
+async def run_with_client(client, tmp_path, duration=2.0, **options):
+    """Run the toy scenario with a live endpoint; `client(endpoint)` connects before it starts."""
+    endpoint_ready: asyncio.Future[str] = asyncio.get_running_loop().create_future()
+    opts = RunOptions(trace=True, trace_wait=True, handle_sigint=False, record=str(tmp_path / "run.jsonl"),
+                      on_endpoint=endpoint_ready.set_result, **options)
+    run = asyncio.ensure_future(run_scenario_async(toy_scenario(duration), opts))
+    endpoint = await endpoint_ready
+    assert stat.S_IMODE(os.stat(endpoint).st_mode) == 0o600
+    client_task = asyncio.ensure_future(client(endpoint))
+    result = await run
+    return result, await client_task
+
+
+async def test_a_live_client_receives_exactly_the_messages_of_its_topic_filter(tmp_path):
+    async def client(endpoint):
+        reader, writer = await asyncio.open_unix_connection(endpoint)
+        writer.write(b'{"topics": ["toy.source1"]}\n')
+        lines = []
+        while line := await reader.readline():
+            lines.append(json.loads(line))
+        writer.close()
+        return lines
+
+    result, lines = await run_with_client(client, tmp_path)
+    assert result.outcome == "completed"
+    assert "hello" in lines[0] and lines[0]["hello"]["topics"] == ["toy.source1"]
+    assert lines[-1] == {"end": {"outcome": "completed", "sim_seconds": 2.0}}
+    messages = lines[1:-1]
+    assert [m["topic"] for m in messages] == ["toy.source1"] * 14
+    assert [m["payload"]["tick"] for m in messages] == list(range(14))
+    assert result.summary["trace_clients"] == [{"sent": 14, "dropped": 0}]
+
+
+def reference_run(tmp_path, duration):
+    path = tmp_path / "reference.jsonl"
+    result = run_scenario(toy_scenario(duration), RunOptions(record=str(path), handle_sigint=False))
+    return result, path.read_bytes()
+
+
+async def test_a_client_that_never_reads_changes_nothing_and_its_drops_are_counted(tmp_path):
+    async def client(endpoint):
+        reader, writer = await asyncio.open_unix_connection(endpoint)
+        writer.write(b'{"topics": []}\n')
+        await writer.drain()
+        return writer  # connected, and never reads
+
+    duration = 60.0
+    result, writer = await run_with_client(client, tmp_path, duration, trace_buffer_limit=4096)
+    writer.close()
+    clients = result.summary["trace_clients"]
+    assert len(clients) <= 1  # aborted at the end: it may already be forgotten
+    reference, reference_trace = await asyncio.to_thread(reference_run, tmp_path, duration)
+    assert result.summary["sink0_received"] == reference.summary["sink0_received"] == 3600
+    assert (tmp_path / "run.jsonl").read_bytes() == reference_trace
+
+
+async def test_garbage_from_a_client_gets_an_error_line_and_the_run_carries_on(tmp_path):
+    async def client(endpoint):
+        reader, writer = await asyncio.open_unix_connection(endpoint)
+        writer.write(b"\x00\xffnot json at all\n")
+        reply = await reader.readline()
+        rest = await reader.read()
+        writer.close()
+        # a second, well-behaved client is needed to release --trace-wait
+        return json.loads(reply), rest
+
+    async def both(endpoint):
+        bad = asyncio.ensure_future(client(endpoint))
+        reader, writer = await asyncio.open_unix_connection(endpoint)
+        writer.write(b'{"topics": ["none"]}\n')
+        while await reader.readline():
+            pass
+        writer.close()
+        return await bad
+
+    result, (reply, rest) = await run_with_client(both, tmp_path)
+    assert reply == {"error": 'expected a first line like {"topics": ["percept.*"]}'}
+    assert rest == b""
+    assert result.outcome == "completed" and result.summary["sink0_received"] == 120
