@@ -1,0 +1,137 @@
+"""The motor: executes one action at a time as a 2-D DMP, at 60 Hz, half a tick after the world.
+
+At each motor tick (t = (k + ½)/60 s, after every actor has reacted to the percepts of tick
+k) the motor:
+
+1. resolves the requests received since its last tick: the highest ``value`` wins, ties go
+   to the lowest region index — whatever order they arrived in;
+2. starts the winner if it is idle, or, if ``accept_while_busy`` (the continuous control
+   processes, §5.1), replaces the running action with it ("revisable at any time",
+   constraint 2).  A serial controller sets ``accept_while_busy = False``: requests that
+   arrive while an action runs are refused (counted);
+3. advances the DMP one tick and publishes the command it yields, y₁·F_max along the heading
+   and y₂·T_max (§4.3); when the DMP has converged the action ends and the command is zero.
+
+It publishes ``motor.action`` events (started / replaced / ended, and idle once at the start)
+and tells the blackboard, if there is one, which region is executing.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from actors.dmp import DmpTrajectory
+from actors.messages import ActionEvent, ActionRequest, MotorCommand
+from runtime import Actor, Envelope, fifo
+
+MOTOR_HZ = 60.0  # [Hz] paper §4.3
+MOTOR_PHASE = 0.5  # ours: half a tick after the world, so a tick's requests are all in
+REQUEST_INBOX = 256  # ours: room for every region's request of several ticks
+
+
+class MotorActor(Actor):
+    """``motor``: resolves action requests and drives the robot through a DMP."""
+
+    kind = "motor"
+    hz = MOTOR_HZ
+    phase = MOTOR_PHASE
+
+    def __init__(self, max_force: float, max_torque: float, accept_while_busy: bool,
+                 board: Any = None) -> None:
+        self.max_force = max_force  # [N]
+        self.max_torque = max_torque  # [N·m]
+        self.accept_while_busy = accept_while_busy
+        self.board = board
+        self.pending: list[ActionRequest] = []
+        self.trajectory: DmpTrajectory | None = None
+        self.current: ActionRequest | None = None
+        self.step_index = 0
+        self.action_id = 0
+        # figures
+        self.started = 0
+        self.replaced = 0
+        self.ended = 0
+        self.refused = 0
+        self.requests = 0
+        self.total_duration = 0.0  # [s] of the actions that ended or were replaced
+        self.finished = 0
+
+    def on_start(self) -> None:
+        self.subscribe("motor.request", fifo(REQUEST_INBOX))
+
+    def on_message(self, envelope: Envelope) -> None:
+        self.pending.append(envelope.message)
+        self.requests += 1
+
+    @property
+    def busy(self) -> bool:
+        return self.trajectory is not None
+
+    def on_tick(self, tick: int) -> None:
+        if tick == 0:
+            self._event("idle", None, tick)
+        if self.pending:
+            winner = max(self.pending, key=lambda r: (r.value, -r.region))
+            losers = len(self.pending) - 1
+            self.pending.clear()
+            if self.trajectory is None:
+                self._start(winner, tick, "started")
+                self.refused += losers
+            elif self.accept_while_busy:
+                self._close(tick)
+                self.replaced += 1
+                self._start(winner, tick, "replaced")
+                self.refused += losers
+            else:
+                self.refused += losers + 1
+        trajectory = self.trajectory
+        if trajectory is None:
+            return
+        if trajectory.converged_at(self.step_index):
+            current = self.current
+            self._close(tick)
+            self.ended += 1
+            self.trajectory = None
+            self.current = None
+            if self.board is not None:
+                self.board.action_ended()
+            self.publish("motor.command", MotorCommand(tick, 0.0, 0.0))
+            self._event("ended", current, tick)
+            return
+        y1, y2 = trajectory.value_at(self.step_index)
+        self.step_index += 1
+        self.publish("motor.command", MotorCommand(tick, self.max_force * y1, self.max_torque * y2))
+
+    def _start(self, request: ActionRequest, tick: int, kind: str) -> None:
+        self.trajectory = DmpTrajectory((request.p1, request.p2))
+        self.current = request
+        self.step_index = 0
+        self.action_id += 1
+        self.started += 1
+        self.start_tick = tick
+        if self.board is not None:
+            self.board.action_started(request.region, request.value, tick)
+        self._event(kind, request, tick)
+
+    def _close(self, tick: int) -> None:
+        self.total_duration += (tick - self.start_tick) / MOTOR_HZ
+        self.finished += 1
+
+    def _event(self, kind: str, request: ActionRequest | None, tick: int) -> None:
+        if request is None:
+            self.publish("motor.action", ActionEvent(kind, self.action_id, -1, 0.0, 0.0, 0.0, tick, 0.0))
+            return
+        duration = (tick - self.start_tick) / MOTOR_HZ
+        self.publish("motor.action", ActionEvent(kind, self.action_id, request.region, request.p1,
+                                                 request.p2, request.value, tick, duration))
+
+    def figures(self, sim_seconds: float) -> dict[str, Any]:
+        return {
+            "actions": self.started,
+            "actions_replaced": self.replaced,
+            "actions_completed": self.ended,
+            "requests": self.requests,
+            "requests_refused": self.refused,
+            "mean_action_duration": round(self.total_duration / self.finished, 4) if self.finished else None,
+            "decisions_per_second": round(self.started / sim_seconds, 4) if sim_seconds > 0 else None,
+        }

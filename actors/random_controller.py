@@ -1,0 +1,25 @@
+"""The random baseline: each time the motor is idle, request a uniformly random action p."""
+
+from __future__ import annotations
+
+from actors.messages import ActionRequest
+from actors.randomness import actor_generator
+from actors.schema_model import region_index
+from runtime import Actor, Envelope, fifo
+
+
+class RandomController(Actor):
+    """``controller.random``: p₁ ~ U[0, 1], p₂ ~ U[−1, 1] whenever an action ends (§6's floor)."""
+
+    kind = "controller.random"
+
+    def on_start(self) -> None:
+        self.rng = actor_generator(self.seed, self.seed_key)
+        self.subscribe("motor.action", fifo(16))
+
+    def on_message(self, envelope: Envelope) -> None:
+        event = envelope.message
+        if event.kind in ("idle", "ended"):
+            p1 = float(self.rng.uniform(0.0, 1.0))
+            p2 = float(self.rng.uniform(-1.0, 1.0))
+            self.publish("motor.request", ActionRequest(region_index(p1, p2), p1, p2, 0.0, event.tick))

@@ -1,0 +1,88 @@
+"""The world as an actor: steps the physics at 60 Hz and publishes each modality's raw data.
+
+At tick k (t = k/60 s) the actor first applies the latest motor command over the step
+[t_{k-1}, t_k], then senses and publishes ``raw.obstacles``, ``raw.prey`` and ``raw.predator``
+— three topics, so no sensor ever receives another modality's data (constraint 3, §4).
+The motor ticks half a period later (phase 0.5), after every schema has reacted to tick k,
+so the command it publishes is the one the world holds over [t_k, t_{k+1}].
+
+It also keeps the episode's figures.  The *accumulated reward* (the paper's measure, §5.1)
+is defined here, once: the time integral of the innate modal reward of the *true*
+(noise-free) percepts, Σ_k r(t_k)·Δt with r = r_obstacles + r_prey + r_predator, in reward·s.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from actors.messages import MotorCommand, RawCreatures, RawObstacles, ResetRobot
+from actors.perception import clip_to_bounds, closest_in_robot_frame, directional_minima, modality_bounds
+from actors.randomness import actor_seed_sequence
+from runtime import LATEST, Actor, Envelope, fifo
+from world import TICK_SECONDS, World, WorldParams
+from world.reward import obstacle_reward, predator_reward, prey_reward
+
+TICK_HZ = 60.0  # [Hz] perception and control rate, paper §4.2–4.3
+
+
+class WorldActor(Actor):
+    """Owns the :class:`~world.World`; the only actor that sees the global state."""
+
+    kind = "world"
+    hz = TICK_HZ
+    phase = 0.0
+
+    def __init__(self, params: WorldParams) -> None:
+        self.params = params
+        self.accumulated_reward = 0.0  # [reward·s]
+        self.reward_curve: list[float] = []  # accumulated reward at t = 0, 1, 2, ... s
+        self.resets = 0
+
+    def on_start(self) -> None:
+        self.world = World(self.params)
+        self.world.reset(actor_seed_sequence(self.seed, self.seed_key))
+        self._bounds = modality_bounds(self.params)
+        self.subscribe("motor.command", LATEST)
+        self.subscribe("world.reset_robot", fifo(8))
+
+    def on_message(self, envelope: Envelope) -> None:
+        msg = envelope.message
+        if isinstance(msg, MotorCommand):
+            self.world.set_motor(msg.force, msg.torque)
+        elif isinstance(msg, ResetRobot):
+            self.world.place_robot_at_random()
+            self.resets += 1
+
+    def on_tick(self, tick: int) -> None:
+        world = self.world
+        if tick > 0:
+            world.step(TICK_SECONDS)
+        rays = world.ray_distances()
+        pose = world.robot_pose()
+        prey = world.prey_states()
+        predators = world.predator_states()
+        # The episode's reward, from what is (not from what is sensed).
+        bounds = self._bounds
+        x, y, heading = pose
+        obstacles = clip_to_bounds(directional_minima(rays), bounds["obstacles"])
+        closest_prey = clip_to_bounds(closest_in_robot_frame(x, y, heading, prey), bounds["prey"])
+        closest_predator = clip_to_bounds(closest_in_robot_frame(x, y, heading, predators), bounds["predator"])
+        if tick % 60 == 0:
+            self.reward_curve.append(self.accumulated_reward)
+        self.accumulated_reward += TICK_SECONDS * (
+            obstacle_reward(*obstacles) + prey_reward(*closest_prey) + predator_reward(*closest_predator))
+        publish = self.publish
+        publish("raw.obstacles", RawObstacles(tick, rays))
+        publish("raw.prey", RawCreatures(tick, pose, prey))
+        publish("raw.predator", RawCreatures(tick, pose, predators))
+
+    def figures(self) -> dict[str, Any]:
+        world = self.world
+        return {
+            "accumulated_reward": round(self.accumulated_reward, 6),
+            "prey_eaten": world.prey_eaten,
+            "predator_catches": world.predator_catches,
+            "wall_contacts": world.wall_contacts,
+            "distance_travelled": round(world.distance_travelled, 3),
+            "robot_resets": self.resets,
+        }
