@@ -340,6 +340,16 @@ class WorldParams:
             "ge": 1,
         },
     )
+    collision_correction: float = field(
+        default=0.7,
+        metadata={
+            "unit": "1",
+            "doc": "fraction of an overlap the contact solver removes per tick (1/60 s)",
+            "source": "ours: pymunk's default 0.1 lets creatures, whose velocity is imposed, sink ~15 cm into walls",
+            "gt": 0.0,
+            "lt": 1.0,
+        },
+    )
     collision_slop: float = field(
         default=0.005,
         metadata={

@@ -10,7 +10,7 @@ import pymunk
 
 from world import chipmunk_access
 from world.creatures import CreatureController
-from world.params import WorldParams
+from world.params import TICK_SECONDS, WorldParams
 
 # Collision categories (bit masks) and collision types: walls are the only obstacles of the rays;
 # creatures touch the robot and the walls but never each other.
@@ -133,6 +133,8 @@ class World:
         space = pymunk.Space()
         space.iterations = params.physics_iterations
         space.collision_slop = params.collision_slop
+        # pymunk's collision_bias is the fraction of an overlap left after one second.
+        space.collision_bias = (1.0 - params.collision_correction) ** (1.0 / TICK_SECONDS)
         self._space = space
         self._build_walls(space)
         self._build_robot(space)

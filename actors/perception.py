@@ -1,0 +1,188 @@
+"""Perception preprocessing and sensor noise (paper §4.2): pure functions, no asyncio.
+
+Three modalities, each a percept of 4 floats in the robot frame (x forward, y left, angles
+counter-clockwise), named as in ``world.reward.MODALITIES``:
+
+- ``"obstacles"``: (d_N, d_E, d_S, d_W) [m], minima of consecutive rays (``directional_minima``);
+- ``"prey"`` / ``"predator"``: (x, y, vx, vy) [m, m, m/s, m/s] of the closest one
+  (``closest_in_robot_frame``).
+
+"10% of the sensory data is tampered with using white noise with a magnitude of 10% of the
+maximal sensory value" — see ``SensorNoise`` for how we read it.
+"""
+
+import math
+from statistics import NormalDist
+
+import numpy as np
+
+from world import MODALITIES, World, WorldParams
+
+Percept = tuple[float, float, float, float]
+Bounds = tuple[tuple[float, ...], tuple[float, ...]]  # (low, high) per component
+
+_direction_groups_cache: dict[int, tuple[tuple[int, ...], ...]] = {}
+
+
+def direction_ray_groups(ray_count: int) -> tuple[tuple[int, ...], ...]:
+    """Return the ray indices pooled into (N, E, S, W) for ``ray_count`` = 4k rays, k odd.
+
+    Ray i points 2πi/ray_count counter-clockwise from the heading. Each direction is the k
+    consecutive rays centred on it: North (ahead) on ray 0, West (left, +90°) on ray k, South
+    (behind) on ray 2k, East (right, −90°) on ray 3k. With 12 rays (paper §4.2):
+    N = (11, 0, 1), E = (8, 9, 10), S = (5, 6, 7), W = (2, 3, 4).
+    """
+    groups = _direction_groups_cache.get(ray_count)
+    if groups is not None:
+        return groups
+    quotient, remainder = divmod(ray_count, 4)
+    if ray_count < 4 or remainder or quotient % 2 == 0:
+        raise ValueError(f"ray_count must be a multiple of 4 with an odd quotient, got {ray_count}")
+    half_width = (quotient - 1) // 2
+    centre_by_direction = (0, 3 * quotient, 2 * quotient, quotient)  # N, E, S, W
+    groups = tuple(
+        tuple((centre + offset) % ray_count for offset in range(-half_width, half_width + 1))
+        for centre in centre_by_direction
+    )
+    _direction_groups_cache[ray_count] = groups
+    return groups
+
+
+def directional_minima(rays) -> Percept:
+    """Pool ray distances [m] into (d_N, d_E, d_S, d_W) [m], the paper's order (§4.2).
+
+    North is robot-forward, West the robot's left, East its right: each value is the minimum of
+    the k = len(rays)/4 consecutive rays centred on that direction (see ``direction_ray_groups``;
+    with 12 rays, N = min(rays[11], rays[0], rays[1])).
+    """
+    if len(rays) == 12:  # the paper's layout, unrolled: this runs every tick
+        return (
+            min(rays[11], rays[0], rays[1]),
+            min(rays[8], rays[9], rays[10]),
+            min(rays[5], rays[6], rays[7]),
+            min(rays[2], rays[3], rays[4]),
+        )
+    north, east, south, west = (min(rays[i] for i in group) for group in direction_ray_groups(len(rays)))
+    return north, east, south, west
+
+
+def closest_in_robot_frame(robot_x: float, robot_y: float, heading: float, objects) -> Percept:
+    """Return (x, y, vx, vy) of the object closest to the robot, in the robot's frame.
+
+    ``objects`` are (x, y, vx, vy) [m, m, m/s, m/s] in the world frame; the robot is at
+    (robot_x, robot_y) [m] facing ``heading`` [rad]. Closest is Euclidean; ties go to the lower
+    index. Position: relative to the robot, rotated by −heading (x forward, y left).
+    Velocity: the object's own world-frame velocity expressed in the robot's axes (rotated by
+    −heading) — NOT the velocity relative to the moving robot. Ours: the paper speaks of "the
+    corresponding velocity vector" of the prey/predator; keeping it free of the robot's own
+    translation and rotation makes it say where the creature is heading (chase or wander), and
+    leaves the robot's motion to the schemas, which predict its effect from the action p.
+    Raises ``ValueError`` when there are no objects.
+    """
+    best = None
+    best_squared = math.inf
+    for state in objects:
+        dx, dy = state[0] - robot_x, state[1] - robot_y
+        squared = dx * dx + dy * dy
+        if squared < best_squared:
+            best_squared, best = squared, state
+    if best is None:
+        raise ValueError("closest_in_robot_frame needs at least one object")
+    cos_h, sin_h = math.cos(heading), math.sin(heading)
+    dx, dy = best[0] - robot_x, best[1] - robot_y
+    vx, vy = best[2], best[3]
+    return (
+        cos_h * dx + sin_h * dy,
+        -sin_h * dx + cos_h * dy,
+        cos_h * vx + sin_h * vy,
+        -sin_h * vx + cos_h * vy,
+    )
+
+
+def modality_bounds(params: WorldParams) -> dict[str, Bounds]:
+    """Return (low, high) per component for each modality, from the world's declared ranges.
+
+    obstacles: each d in [0, ray_range] [m]; prey and predator: x, y in ±position_range [m],
+    vx, vy in ±velocity_range [m/s]. Percepts are clipped to these, and the noise is scaled by
+    each component's max |bound|.
+    """
+    ray_range, position, velocity = params.ray_range, params.position_range, params.velocity_range
+    creature: Bounds = ((-position, -position, -velocity, -velocity), (position, position, velocity, velocity))
+    return {
+        "obstacles": ((0.0, 0.0, 0.0, 0.0), (ray_range, ray_range, ray_range, ray_range)),
+        "prey": creature,
+        "predator": creature,
+    }
+
+
+def clip_to_bounds(percept, bounds: Bounds) -> Percept:
+    """Clip each component of ``percept`` into [low, high] of ``bounds``."""
+    low, high = bounds
+    return tuple(lo if value < lo else hi if value > hi else value for value, lo, hi in zip(percept, low, high))
+
+
+class SensorNoise:
+    """Tamper percepts with sparse white noise, then clip them to the modality's bounds (§4.2).
+
+    Our reading of "10% of the sensory data is tampered with using white noise with a magnitude
+    of 10% of the maximal sensory value": each of a percept's 4 components independently, with
+    probability ``noise_fraction``, gets zero-mean Gaussian noise of standard deviation
+    ``noise_magnitude`` × that component's max |bound| (obstacles: 0.1 × ray_range = 1 m; prey and
+    predator: 2 m on x, y and 0.3 m/s on vx, vy with the defaults). Every component is then
+    clipped to the bounds, tampered or not.
+
+    Determinism: each call draws exactly 8 standard normals from the generator (4 decide which
+    components are tampered: z < Φ⁻¹(noise_fraction), 4 are the noise), in one numpy call.
+    """
+
+    __slots__ = ("_rng", "_threshold", "_sigmas", "_bounds")
+
+    def __init__(self, params: WorldParams, rng: np.random.Generator) -> None:
+        self._rng = rng
+        fraction = params.noise_fraction
+        if fraction <= 0.0:
+            self._threshold = -math.inf
+        elif fraction >= 1.0:
+            self._threshold = math.inf
+        else:
+            self._threshold = NormalDist().inv_cdf(fraction)
+        self._bounds = modality_bounds(params)
+        self._sigmas = {
+            modality: tuple(params.noise_magnitude * max(abs(lo), abs(hi)) for lo, hi in zip(*bounds))
+            for modality, bounds in self._bounds.items()
+        }
+
+    @property
+    def bounds(self) -> dict[str, Bounds]:
+        """The (low, high) bounds per modality that percepts are clipped to."""
+        return self._bounds
+
+    def apply(self, modality: str, percept) -> Percept:
+        """Return ``percept`` of ``modality`` (one of MODALITIES) with noise, clipped to bounds."""
+        draws = self._rng.standard_normal(8).tolist()
+        threshold = self._threshold
+        sigmas = self._sigmas[modality]
+        low, high = self._bounds[modality]
+        out = []
+        for i in range(4):
+            value = percept[i]
+            if draws[i] < threshold:
+                value += sigmas[i] * draws[4 + i]
+            lo, hi = low[i], high[i]
+            out.append(lo if value < lo else hi if value > hi else value)
+        return tuple(out)
+
+
+def true_percepts(world: World) -> dict[str, Percept]:
+    """Return the noise-free preprocessed percept of every modality, clipped to the bounds.
+
+    Used to define an episode's accumulated reward (the reward of what is, not of what is sensed).
+    """
+    bounds = modality_bounds(world.params)
+    robot_x, robot_y, heading = world.robot_pose()
+    raw = {
+        "obstacles": directional_minima(world.ray_distances()),
+        "prey": closest_in_robot_frame(robot_x, robot_y, heading, world.prey_states()),
+        "predator": closest_in_robot_frame(robot_x, robot_y, heading, world.predator_states()),
+    }
+    return {modality: clip_to_bounds(raw[modality], bounds[modality]) for modality in MODALITIES}

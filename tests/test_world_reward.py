@@ -1,0 +1,60 @@
+"""The innate modal reward (paper §4.4): signs and shapes."""
+
+import pytest
+
+from world import MODAL_REWARD, MODALITIES, obstacle_reward, predator_reward, prey_reward, total_reward
+from world.reward import OBSTACLE_SAFE_DISTANCE
+
+
+def test_modalities_are_the_three_names_and_each_has_a_reward():
+    assert MODALITIES == ("obstacles", "prey", "predator")
+    assert tuple(MODAL_REWARD) == MODALITIES
+
+
+def test_obstacle_reward_is_zero_far_from_walls():
+    far = OBSTACLE_SAFE_DISTANCE
+    assert obstacle_reward(far, far, 10.0, 5.0) == 0.0
+
+
+def test_obstacle_reward_is_negative_and_grows_steeper_towards_contact():
+    distances = [0.0, 0.1, 0.3, 0.5, 0.7, 0.9]
+    rewards = [obstacle_reward(d, 10.0, 10.0, 10.0) for d in distances]
+    assert all(r < 0.0 for r in rewards)
+    assert rewards == sorted(rewards)  # closer is worse
+    steps = [b - a for a, b in zip(rewards, rewards[1:])]
+    assert steps[0] > steps[-1] > 0.0  # the penalty rises faster near contact
+
+
+def test_obstacle_reward_counts_each_close_direction():
+    one = obstacle_reward(0.2, 10.0, 10.0, 10.0)
+    for percept in [(10.0, 0.2, 10.0, 10.0), (10.0, 10.0, 0.2, 10.0), (10.0, 10.0, 10.0, 0.2)]:
+        assert obstacle_reward(*percept) == pytest.approx(one)
+    assert obstacle_reward(0.2, 0.2, 10.0, 10.0) == pytest.approx(2.0 * one)
+
+
+def test_prey_reward_is_positive_and_better_closer():
+    distances = [0.0, 0.5, 1.0, 2.0, 4.0, 6.0]
+    rewards = [prey_reward(d, 0.0, 0.0, 0.0) for d in distances]
+    assert all(r > 0.0 for r in rewards)
+    assert rewards == sorted(rewards, reverse=True) and len(set(rewards)) == len(rewards)
+    assert prey_reward(6.0, 0.0, 0.0, 0.0) > 0.01  # one action away still tells apart
+    assert prey_reward(20.0, 0.0, 0.0, 0.0) < 1e-3  # near zero far away
+
+
+def test_predator_reward_is_negative_and_worse_closer():
+    distances = [0.0, 0.5, 1.0, 2.0, 4.0, 6.0]
+    rewards = [predator_reward(0.0, d, 0.0, 0.0) for d in distances]
+    assert all(r < 0.0 for r in rewards)
+    assert rewards == sorted(rewards) and len(set(rewards)) == len(rewards)
+    assert predator_reward(20.0, 0.0, 0.0, 0.0) > -1e-3
+
+
+def test_creature_rewards_depend_on_distance_only():
+    assert prey_reward(3.0, 4.0, 1.0, -2.0) == pytest.approx(prey_reward(-5.0, 0.0, 0.0, 0.0))
+    assert predator_reward(0.0, -5.0, 3.0, 3.0) == pytest.approx(predator_reward(4.0, 3.0, 0.0, 0.0))
+
+
+def test_total_reward_is_the_sum_of_the_three():
+    obstacles, prey, predator = (0.5, 3.0, 3.0, 0.2), (1.0, 1.0, 0.0, 0.0), (2.0, -3.0, 1.0, 0.0)
+    expected = obstacle_reward(*obstacles) + prey_reward(*prey) + predator_reward(*predator)
+    assert total_reward(obstacles, prey, predator) == pytest.approx(expected)
