@@ -195,6 +195,10 @@ class ActorSystem:
         """Stop the run now (Ctrl-C); what ran so far is kept."""
         self._finish("interrupted")
 
+    def stop(self) -> None:
+        """End the run now as completed (an actor decided the work is done, e.g. training)."""
+        self._finish("completed")
+
     async def _stop_at(self, until: float) -> None:
         await self.clock.sleep_until(until)
         self._finish("completed")

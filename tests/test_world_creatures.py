@@ -10,22 +10,19 @@ from world.creatures import TOWARD, WANDER, CreatureController
 
 SEEDS = range(6)
 SECONDS = 20.0  # [s] per run
-SAMPLE_EVERY = 15  # [ticks]
 
 
-def mean_distance(params: WorldParams, which: str, robot_at: tuple[float, float]) -> float:
-    """Mean over seeds and time of the creature–reference distance [m]; the robot sits still."""
+def mean_prey_distance_from_centre(params: WorldParams) -> float:
+    """Mean prey–centre distance [m] over seeds and the last 40 of 60 s, the robot far away."""
     distances = []
-    for seed in SEEDS:
+    for seed in range(3):
         world = World(params)
         world.reset(seed)
-        world.place_robot(*robot_at, 0.0)
-        for tick in range(round(SECONDS / TICK_SECONDS)):
+        world.place_robot(60.0, 60.0, 0.0)  # out of the way, eating nothing
+        for tick in range(round(60.0 / TICK_SECONDS)):
             world.step(TICK_SECONDS)
-            if tick % SAMPLE_EVERY == 0:
-                states = world.predator_states() if which == "predator" else world.prey_states()
-                reference = robot_at if which == "predator" else (0.0, 0.0)
-                distances.extend(math.hypot(x - reference[0], y - reference[1]) for x, y, _, _ in states)
+            if tick % 60 == 0 and tick > round(20.0 / TICK_SECONDS):
+                distances.extend(math.hypot(x, y) for x, y, _, _ in world.prey_states())
     return float(np.mean(distances))
 
 
@@ -54,11 +51,11 @@ def test_predators_close_in_on_the_robot_more_than_random_walkers():
 
 
 def test_prey_stay_near_the_central_region_more_than_random_walkers():
-    far = (60.0, 60.0)  # [m] the robot out of the way, eating nothing
-    homing = mean_distance(WorldParams(), "prey", far)
-    wandering = mean_distance(WorldParams(prey_homing_probability=0.0), "prey", far)
-    assert homing < 0.8 * wandering
-    assert homing < WorldParams().region_half_size
+    crowd = dict(prey_count=12, predator_count=1)
+    homing = mean_prey_distance_from_centre(WorldParams(**crowd))
+    wandering = mean_prey_distance_from_centre(WorldParams(**crowd, prey_homing_probability=0.0))
+    assert homing < 0.7 * wandering
+    assert homing < 0.75 * WorldParams().region_half_size  # uniform over the region would be ~7.7 m
 
 
 def test_a_controller_alternates_modes_with_durations_in_range():
