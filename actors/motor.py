@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from actors.affordance import resolve_requests
 from actors.dmp import DmpTrajectory
 from actors.messages import ActionEvent, ActionRequest, MotorCommand
 from runtime import Actor, Envelope, fifo
@@ -71,7 +72,7 @@ class MotorActor(Actor):
         if tick == 0:
             self._event("idle", None, tick)
         if self.pending:
-            winner = max(self.pending, key=lambda r: (r.value, -r.region))
+            winner = self.pending[resolve_requests((r.value, r.region) for r in self.pending)]  # type: ignore[index]
             losers = len(self.pending) - 1
             self.pending.clear()
             if self.trajectory is None:

@@ -17,14 +17,24 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from actors.blackboard import Blackboard
+from actors.model_file import load_models, world_param_differences
 from actors.motor import MotorActor
+from actors.planner import ForwardSearchPlanner
+from actors.schema import SchemaActor, SchemaSettings
+from actors.schema_model import N_REGIONS, SchemaModels
 from actors.random_controller import RandomController
 from actors.sensor import SensorActor
 from actors.world_actor import WorldActor
-from runtime import ActorSystem, Command, Scenario
+from runtime import ActorSystem, Command, InputError, Scenario
 from world import MODALITIES, WorldParams
 
-CONTROLLER_KINDS = ("random",)
+CONTROLLER_KINDS = ("random", "serial", "continuous", "continuous-leaky", "forward-search")
+SCHEMA_KINDS = ("serial", "continuous", "continuous-leaky")
+# World parameters that change what a percept *means*: a model trained under other values
+# cannot be used (error).  Other differences (creatures, walls, dynamics) only warn: running
+# a model in a world it was not trained in is a legitimate experiment.
+SENSING_FIELDS = ("ray_count", "ray_range", "position_range", "velocity_range")
 
 
 @dataclass(frozen=True, slots=True)
@@ -32,7 +42,65 @@ class ControllerSection:
     """The ``[controller]`` section: which control process drives the motor, and its settings."""
 
     kind: str = field(default="random", metadata={
-        "doc": "the control process (§5.1)", "choices": CONTROLLER_KINDS, "source": "paper §5.1"})
+        "doc": "the control process", "choices": CONTROLLER_KINDS, "source": "paper §5.1"})
+    model: str = field(default="default", metadata={
+        "doc": "schema model file: 'default' (bundled) or a path", "source": "ours"})
+    tau_leak: float = field(default=0.5, metadata={
+        "unit": "s", "doc": "time constant of the schemas' leaky integrators", "gt": 0.0,
+        "source": "paper §6: any value in 0.25-1 s gave similar results; 0.5 s is ours"})
+    trigger_threshold: float = field(default=0.0, metadata={
+        "unit": "reward", "doc": "summed predicted reward gain a region needs to request the motor",
+        "source": "ours: 0 = better than the current percept's reward"})
+    urgency_rate: float = field(default=0.2, metadata={
+        "unit": "reward/s", "doc": "how fast the trigger bar falls while the motor is idle", "ge": 0.0,
+        "source": "ours: urgency gating (Cisek 2007); within ~1 s of idling any plausible action triggers"})
+    selection_margin: float = field(default=0.02, metadata={
+        "unit": "reward", "doc": "regions within this of the previous tick's best are refined", "ge": 0.0,
+        "source": "ours: a handful of regions are refined per tick (Fig. 4)"})
+    local_candidates: int = field(default=6, metadata={
+        "doc": "random actions around a selected region's action per tick (second pass)", "ge": 0, "le": 64,
+        "source": "ours"})
+    local_radius: float = field(default=0.5, metadata={
+        "unit": "region widths", "doc": "half-width of the local search", "gt": 0.0, "le": 1.0,
+        "source": "ours"})
+    replace_margin: float = field(default=0.0, metadata={
+        "unit": "reward", "doc": "how much a region must beat the executing one by to replace it", "ge": 0.0,
+        "source": "ours: 0, the paper's continuous process 'changes its mind' freely"})
+    search_depth: int = field(default=1, metadata={
+        "doc": "forward search: actions looked ahead", "ge": 1, "le": 4, "source": "paper §5.1 (1, 2, 3)"})
+    search_width: int = field(default=20, metadata={
+        "doc": "forward search: random actions per expanded state", "ge": 1, "le": 100, "source": "paper §5.1"})
+    publish_region_values: bool = field(default=False, metadata={
+        "doc": "publish every region's value each tick on blackboard.region (verbose)", "source": "ours"})
+
+
+def bundled_model_path(name: str = "default") -> str:
+    """Path of a bundled model file (``scenarios/models/<name>.json``)."""
+    import importlib.resources
+
+    return str(importlib.resources.files("scenarios") / "models" / f"{name}.json")
+
+
+def load_controller_models(spec: str, params: WorldParams, source: str, log: Any) -> SchemaModels:
+    """Load the model named by ``[controller] model`` and check it against the world.
+
+    A model trained under other sensing parameters is refused (one line, exit 2); other
+    world differences are warned about on stderr and in the log.
+    """
+    path = bundled_model_path() if spec == "default" else spec
+    models = load_models(path)
+    differences = world_param_differences(models.world, params.to_dict())
+    fatal = [d for d in differences if d.split(":")[0].strip() in SENSING_FIELDS]
+    if fatal:
+        raise InputError(f"{source}: [controller] model {spec}: the model does not match the world's "
+                         f"sensing ({'; '.join(fatal)})")
+    if differences:
+        import sys
+
+        text = "; ".join(differences)
+        print(f"schemabot: warning: model {spec} was trained in another world: {text}", file=sys.stderr)
+        log.warning("model_world_differs", model=spec, differences=differences)
+    return models
 
 
 class RobotSystem:
@@ -47,10 +115,27 @@ class RobotSystem:
         system.spawn(WorldActor, "world", params)
         for modality in MODALITIES:
             system.spawn(SensorActor, f"sensor.{modality}", modality, params)
-        accept_while_busy = controller.kind not in ("random",)
-        system.spawn(MotorActor, "motor", params.robot_max_force, params.robot_max_torque, accept_while_busy)
+        continuous = controller.kind in ("continuous", "continuous-leaky")
+        board = Blackboard() if controller.kind in SCHEMA_KINDS else None
+        system.spawn(MotorActor, "motor", params.robot_max_force, params.robot_max_torque, continuous, board)
         if controller.kind == "random":
             system.spawn(RandomController, "controller.random")
+            return
+        models = load_controller_models(controller.model, params, scenario.source, system.log)
+        if controller.kind == "forward-search":
+            system.spawn(ForwardSearchPlanner, "controller.forward-search", models, params,
+                         controller.search_depth, controller.search_width)
+            return
+        settings = SchemaSettings(
+            leaky=controller.kind == "continuous-leaky", tau_leak=controller.tau_leak, continuous=continuous,
+            trigger_threshold=controller.trigger_threshold, urgency_rate=controller.urgency_rate,
+            selection_margin=controller.selection_margin, local_candidates=controller.local_candidates,
+            local_radius=controller.local_radius, replace_margin=controller.replace_margin,
+            publish_region_values=controller.publish_region_values)
+        for modality in MODALITIES:
+            for region in range(N_REGIONS):
+                system.spawn(SchemaActor, f"schema.{modality}.{region}", modality, region,
+                             models.model(modality, region), board, settings)
 
     def summary(self, scenario: Scenario, system: ActorSystem) -> dict[str, Any]:
         world = system.actor("world")
@@ -59,6 +144,8 @@ class RobotSystem:
         figures: dict[str, Any] = {"controller": scenario.section("controller").kind}
         figures.update(world.figures())
         figures.update(motor.figures(sim))
+        if "controller.forward-search" in system.children:
+            figures.update(system.actor("controller.forward-search").figures())
         figures["reward_curve"] = [round(v, 6) for v in world.reward_curve]
         return figures
 

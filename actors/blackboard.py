@@ -1,0 +1,65 @@
+"""The reward-accumulator blackboard: the one piece of state the schema actors share (§4.6).
+
+Competition emerges here, not in a central loop.  The cells are region-major: region r owns
+cells 3r, 3r+1, 3r+2, one per modality (in ``MODALITIES`` order), and each schema writes only
+its own cell and reads its region's two siblings.  Each cell holds the tick it was written
+at, the schema's value for its region's current action (the instantaneous predicted reward
+gain, or its leaky integral) and, when the region is being refined, the schema's rewards for
+every local candidate.
+
+The *last* of a region's three schemas to write in a tick (it sees all three stamps equal
+to the tick) completes the region for that tick: it sums the three cells, keeps the best
+candidate as the region's action, updates the region's value, decides whether the region is
+selected for refinement at the next tick (the global pass), and requests the motor if the
+value reaches the trigger threshold and beats the executing action.  No code loops over the
+regions: each region's completer does its region's work, and regions see each other only
+through three shared numbers — the best region value of the previous tick (the selection
+bar of the global pass), the best value requested in the current tick (so weaker regions do
+not flood the motor), and what the motor is executing (written by the motor).
+
+    schema.obstacles.r ─┐ write cell 3r
+    schema.prey.r ──────┼─ write cell 3r+1      last writer of the tick: Σ cells → region value,
+    schema.predator.r ──┘ write cell 3r+2      best candidate, selection, ActionRequest ──▶ motor
+                                                                     ▲
+                         motor: executing region / idle since ───────┘
+"""
+
+from __future__ import annotations
+
+import math
+
+from actors.schema_model import N_REGIONS, region_centre
+
+
+class Blackboard:
+    """Cells of the 150 schemas, per-region results, and the motor's state."""
+
+    def __init__(self, n_regions: int = N_REGIONS) -> None:
+        cells = 3 * n_regions
+        self.stamp = [-1] * cells  # tick of each cell's last write
+        self.value = [0.0] * cells  # each schema's value for its region's current action [reward]
+        self.rewards: list[list[float] | None] = [None] * cells  # per-candidate rewards (refined regions)
+        self.centre = [region_centre(r) for r in range(n_regions)]
+        self.action = list(self.centre)  # each region's current action p* = (p1, p2)
+        self.selected = [False] * n_regions  # refine this region at the next tick (second pass)
+        self.region_value = [-math.inf] * n_regions  # the summed value at the region's last tick
+        # The global pass's bar: the best region value of the previous tick, and the running one.
+        self.best_tick = -1
+        self.best_value = -math.inf
+        self.previous_best = -math.inf
+        # The best value requested this tick.
+        self.request_tick = -1
+        self.request_value = -math.inf
+        # Written by the motor.
+        self.busy = False
+        self.executing_region = -1
+        self.idle_since_tick = 0
+
+    def action_started(self, region: int, value: float, tick: int) -> None:
+        self.busy = True
+        self.executing_region = region
+
+    def action_ended(self, tick: int) -> None:
+        self.busy = False
+        self.executing_region = -1
+        self.idle_since_tick = tick

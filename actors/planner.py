@@ -1,0 +1,120 @@
+"""The forward-search baseline (§5.1): serial control with random forward search in state space.
+
+At each decision — when the motor is idle — the planner takes the current percepts of all
+three modalities, predicts the state after each of ``width`` random actions with the same
+schema models, and, at depth 2 and 3, expands every predicted state with ``width`` more random
+actions (20, 400, 8 000 leaves for width 20).  The first action of the branch whose leaf has
+the best summed modal reward is executed.
+
+This planner reads all three modalities at once: it deliberately breaks constraint 3 (each
+modality processed separately), as the paper's baseline does — it exists to be compared.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from actors.messages import ActionRequest, Percept
+from actors.perception import modality_bounds
+from actors.randomness import actor_generator
+from actors.schema_model import N_REGIONS, SchemaModels
+from runtime import LATEST, Actor, Envelope, fifo
+from runtime.clock import wall_time
+from world import MODAL_REWARD, MODALITIES, WorldParams
+
+
+def region_indices(P: np.ndarray) -> np.ndarray:
+    """Vectorised ``region_index`` for actions P (n, 2): r = 10·band(p₁) + band(p₂)."""
+    i1 = np.clip(np.floor(P[:, 0] * 5.0 + 1e-9), 0, 4).astype(np.int64)
+    i2 = np.clip(np.floor((P[:, 1] + 1.0) * 5.0 + 1e-9), 0, 9).astype(np.int64)
+    return i1 * 10 + i2
+
+
+class ForwardSearch:
+    """The pure planner: ``decide(percepts, rng) -> ((p1, p2), predictions)``."""
+
+    def __init__(self, models: SchemaModels, params: WorldParams, depth: int, width: int) -> None:
+        self.depth = depth
+        self.width = width
+        # (3, 50, 4, 7): every schema's weights, gathered per leaf at prediction time
+        self.weights = np.stack([np.stack([models.model(mod, r).weights for r in range(N_REGIONS)])
+                                 for mod in MODALITIES])
+        bounds = modality_bounds(params)
+        self.low = np.array([bounds[mod][0] for mod in MODALITIES])  # (3, 4)
+        self.high = np.array([bounds[mod][1] for mod in MODALITIES])
+
+    def decide(self, percepts: np.ndarray, rng: np.random.Generator) -> tuple[tuple[float, float], int]:
+        """Best first action from ``percepts`` (3, 4); also returns how many predictions were made."""
+        states = percepts[np.newaxis]  # (n, 3, 4)
+        first = np.zeros(1, dtype=np.int64)
+        first_actions = None
+        predictions = 0
+        for level in range(self.depth):
+            n = len(states)
+            P = np.column_stack([rng.uniform(0.0, 1.0, n * self.width), rng.uniform(-1.0, 1.0, n * self.width)])
+            if level == 0:
+                first_actions = P
+                first = np.arange(self.width)
+            else:
+                first = np.repeat(first, self.width)
+            regions = region_indices(P)
+            parents = np.repeat(states, self.width, axis=0)  # (n·w, 3, 4)
+            ones = np.ones((len(P), 1))
+            nxt = np.empty_like(parents)
+            for mi in range(3):
+                X = np.concatenate([parents[:, mi, :], P, ones], axis=1)  # (n·w, 7)
+                nxt[:, mi, :] = np.einsum("nij,nj->ni", self.weights[mi][regions], X)
+            states = np.clip(nxt, self.low, self.high)
+            predictions += 3 * len(P)
+        rewards = [MODAL_REWARD[mod] for mod in MODALITIES]
+        leaves = states.tolist()
+        values = [rewards[0](*s[0]) + rewards[1](*s[1]) + rewards[2](*s[2]) for s in leaves]
+        best = int(np.argmax(values))
+        p1, p2 = first_actions[first[best]]  # type: ignore[index]
+        return (float(p1), float(p2)), predictions
+
+
+class ForwardSearchPlanner(Actor):
+    """``controller.forward-search``: decides when the motor is idle (a serial control process)."""
+
+    kind = "controller.forward-search"
+
+    def __init__(self, models: SchemaModels, params: WorldParams, depth: int, width: int) -> None:
+        self.search = ForwardSearch(models, params, depth, width)
+        self.latest: dict[str, tuple[float, ...]] = {}
+        self.decisions = 0
+        self.predictions = 0
+        self.decision_wall = 0.0  # [s] wall time spent deciding (runtime's wall clock)
+
+    def on_start(self) -> None:
+        self.rng = actor_generator(self.seed, self.seed_key)
+        for modality in MODALITIES:
+            self.subscribe(f"percept.{modality}", LATEST)
+        self.subscribe("motor.action", fifo(16))
+
+    def on_message(self, envelope: Envelope) -> None:
+        msg = envelope.message
+        if isinstance(msg, Percept):
+            self.latest[msg.modality] = msg.values
+            return
+        if msg.kind not in ("idle", "ended") or len(self.latest) < 3:
+            return
+        started = wall_time()
+        percepts = np.array([self.latest[mod] for mod in MODALITIES], dtype=float)
+        (p1, p2), predictions = self.search.decide(percepts, self.rng)
+        self.decision_wall += wall_time() - started
+        self.decisions += 1
+        self.predictions += predictions
+        self.publish("motor.request", ActionRequest(int(region_indices(np.array([[p1, p2]]))[0]),
+                                                    p1, p2, 0.0, msg.tick))
+
+    def figures(self) -> dict[str, Any]:
+        n = self.decisions
+        return {
+            "search_depth": self.search.depth,
+            "decisions": n,
+            "predictions_per_decision": self.predictions / n if n else None,
+            "decision_wall_ms": round(1000.0 * self.decision_wall / n, 3) if n else None,
+        }
