@@ -161,7 +161,9 @@ class RobotSystem:
         ]
 
     def commands(self) -> list[Command]:
-        return []
+        from actors.train_command import TRAIN_COMMANDS  # only the CLI needs it
+
+        return list(TRAIN_COMMANDS)
 
 
 ROBOT_SYSTEM = RobotSystem()

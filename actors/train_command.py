@@ -1,0 +1,256 @@
+"""The ``schemabot train`` and ``schemabot models`` commands (paper §4.5).
+
+``schemabot train [--samples-per-schema N] [--seed S] [--out FILE] [--scenario NAME_OR_PATH]``
+trains the 150 schema models in the world of a scenario (default: the bundled default
+scenario), shows its progress on stderr, prints the held-out quality report and writes the
+model file atomically.  The file records ``created_by``: the command line that reproduces it,
+with every option spelled out (defaults included), so it does not depend on how it was typed.
+
+``schemabot models FILE [--scenario NAME_OR_PATH]`` prints a model file's metadata, the world
+parameters that differ from the scenario's, and the stored quality report.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shlex
+import sys
+from collections.abc import Callable
+from typing import TextIO
+
+from runtime import Command, InputError
+from runtime.clock import wall_time
+
+SAMPLES_RANGE = (10, 1000)  # accepted --samples-per-schema (the issue: N from 10 to 1000)
+DEFAULT_OUT = "models.json"  # ours: in the current directory, like most tools' outputs
+PROGRESS_INTERVAL = 0.25  # [s] wall: at most 4 in-place updates per second on a terminal
+PROGRESS_STEP = 0.1  # [1] without a terminal: one line per 10% of the samples kept
+
+
+def _samples_per_schema(text: str) -> int:
+    low, high = SAMPLES_RANGE
+    try:
+        value = int(text)
+    except ValueError:
+        value = None
+    if value is None or not low <= value <= high:
+        raise argparse.ArgumentTypeError(f"expected an integer from {low} to {high}, got {text!r}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
+def _default_scenario() -> str:
+    import scenarios
+
+    return scenarios.DEFAULT
+
+
+def _duration(seconds: float) -> str:
+    """A short wall duration: 42s, 3m07s, 1h02m."""
+    if not math.isfinite(seconds):
+        return "?"
+    seconds = max(0, round(seconds))
+    if seconds < 60:
+        return f"{seconds}s"
+    minutes, seconds = divmod(seconds, 60)
+    if minutes < 60:
+        return f"{minutes}m{seconds:02d}s"
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours}h{minutes:02d}m"
+
+
+class ProgressDisplay:
+    """Training progress on a stream: updated in place on a terminal, one line per 10% otherwise.
+
+    Called with a :class:`~actors.training.TrainingSnapshot` after every action; it decides
+    by wall time whether to draw (``now`` is injectable for tests).  The ETA extrapolates the
+    wall time spent so far by the fraction of samples kept.
+    """
+
+    def __init__(self, stream: TextIO, *, tty: bool | None = None,
+                 now: Callable[[], float] = wall_time) -> None:
+        self.stream = stream
+        self.tty = stream.isatty() if tty is None else tty
+        self.now = now
+        self.started = now()
+        self.last_draw = -math.inf
+        self.next_step = PROGRESS_STEP
+        self.width = 0
+        self.printed = None  # the snapshot of the last line printed (no terminal)
+
+    def line(self, snapshot) -> str:
+        elapsed = self.now() - self.started
+        fraction = snapshot.fraction
+        eta = elapsed * (1.0 - fraction) / fraction if fraction > 0 else math.inf
+        speed = snapshot.sim_seconds / elapsed if elapsed > 0 else math.inf
+        return (f"schemas full {snapshot.filled}/150, samples kept {snapshot.kept}/{snapshot.target} "
+                f"({100 * fraction:.0f}%), rejected {snapshot.rejected}, "
+                f"{snapshot.sim_seconds:.0f} s simulated ({speed:.0f}x real time), ETA {_duration(eta)}")
+
+    def __call__(self, snapshot) -> None:
+        if self.tty:
+            now = self.now()
+            if now - self.last_draw >= PROGRESS_INTERVAL:
+                self.last_draw = now
+                self._draw(self.line(snapshot))
+        elif snapshot.fraction >= self.next_step - 1e-9:
+            while self.next_step <= snapshot.fraction + 1e-9:
+                self.next_step += PROGRESS_STEP
+            self._print(snapshot)
+
+    def _draw(self, text: str) -> None:
+        padding = " " * max(0, self.width - len(text))
+        self.width = len(text)
+        self.stream.write(f"\r{text}{padding}")
+        self.stream.flush()
+
+    def _print(self, snapshot) -> None:
+        self.printed = snapshot
+        print(self.line(snapshot), file=self.stream, flush=True)
+
+    def finish(self, snapshot) -> None:
+        """Draw the final state (the run is over) and end the line."""
+        if self.tty:
+            self._draw(self.line(snapshot))
+            self.stream.write("\n")
+            self.stream.flush()
+        elif self.printed is not snapshot:
+            self._print(snapshot)
+
+
+def command_line(args: argparse.Namespace) -> str:
+    """The canonical command line of a ``train`` run: every option, defaults included."""
+    words = ["schemabot", "train", "--samples-per-schema", str(args.samples_per_schema),
+             "--seed", str(args.seed), "--scenario", args.scenario or _default_scenario(), "--out", args.out]
+    return shlex.join(words)
+
+
+def _check_out(path: str) -> None:
+    """Refuse an output path that cannot be written, before minutes of training."""
+    directory = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        raise InputError(f"--out {path}: is a directory, expected a file path")
+    if not os.path.isdir(directory):
+        raise InputError(f"--out {path}: directory {directory} does not exist")
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise InputError(f"--out {path}: directory {directory} is not writable")
+
+
+def _world_of(spec: str):
+    from runtime import load_scenario
+
+    scenario = load_scenario(spec)
+    if "world" not in scenario.sections:
+        raise InputError(f"{scenario.source}: system {scenario.system!r} has no [world] section to train in")
+    return scenario
+
+
+def add_train_arguments(parser: argparse.ArgumentParser) -> None:
+    from actors.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA
+
+    low, high = SAMPLES_RANGE
+    parser.add_argument("--samples-per-schema", type=_samples_per_schema, default=SAMPLES_PER_SCHEMA, metavar="N",
+                        help=f"training samples per schema, {low} to {high} (default {SAMPLES_PER_SCHEMA}); "
+                             "N // 4 more per schema are held out for the quality report")
+    parser.add_argument("--seed", type=_seed, default=DEFAULT_SEED, metavar="S",
+                        help=f"root of every random generator of the run (default {DEFAULT_SEED})")
+    parser.add_argument("--out", default=DEFAULT_OUT, metavar="FILE",
+                        help=f"model file to write, atomically (default {DEFAULT_OUT} in the current directory)")
+    parser.add_argument("--scenario", default=None, metavar="NAME_OR_PATH",
+                        help=f"train in this scenario's world (default: {_default_scenario()})")
+
+
+def train_main(args: argparse.Namespace) -> int:
+    from actors.model_file import save_models
+    from actors.schema_model import format_quality_report
+    from actors.training import train_models
+    from runtime.log import default_log_path, make_logger
+
+    scenario = _world_of(args.scenario or _default_scenario())
+    _check_out(args.out)
+    created_by = command_line(args)
+    print(f"training 150 schemas, {args.samples_per_schema} samples each (+{args.samples_per_schema // 4} held out), "
+          f"seed {args.seed}, world of {scenario.source}", file=sys.stderr, flush=True)
+    display = ProgressDisplay(sys.stderr)
+    last = []
+
+    def on_progress(snapshot) -> None:
+        last[:] = [snapshot]
+        display(snapshot)
+
+    log, log_file = make_logger(default_log_path("train"))
+    try:
+        result = train_models(scenario.section("world"), args.samples_per_schema, args.seed,
+                              created_by=created_by, on_progress=on_progress, handle_sigint=True, log=log)
+    finally:
+        if last:
+            display.finish(last[0])
+        log_file.close()
+    digest = save_models(args.out, result.models)
+    print(f"trained 150 schemas in {result.sim_seconds:.0f} s simulated, {result.wall_seconds:.1f} s wall "
+          f"({result.speed:.0f}x real time): {result.actions} actions, {result.resets} robot resets, "
+          f"{result.kept} samples kept, {result.rejected} rejected as too similar, "
+          f"{result.surplus} for schemas already full")
+    deficient = result.models.rank_deficient()
+    if deficient:
+        print(f"rank-deficient fits: {len(deficient)} ({', '.join(f'{m}.{r}' for m, r in deficient[:5])}...)")
+    print(format_quality_report(result.report))
+    print(f"wrote {args.out} (sha256 {digest})")
+    return 0
+
+
+def add_models_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", metavar="FILE", help="a model file written by `schemabot train`")
+    parser.add_argument("--scenario", default=None, metavar="NAME_OR_PATH",
+                        help=f"compare the training world with this scenario's (default: {_default_scenario()})")
+
+
+def models_main(args: argparse.Namespace) -> int:
+    from actors.model_file import load_models, world_param_differences
+    from actors.schema_model import format_quality_report
+
+    models = load_models(args.file)  # validates everything, one line on failure
+    with open(args.file, encoding="utf-8") as stream:
+        document = json.load(stream)
+    scenario = _world_of(args.scenario or _default_scenario())
+    print(f"model file {args.file}")
+    print(f"  format {document['format']} version {document['version']}, sha256 {document['sha256']}")
+    print(f"  created by: {models.created_by or '-'}")
+    print(f"  created with: {', '.join(f'{k} {v}' for k, v in sorted(models.created_with.items())) or '-'}")
+    print(f"  seed {models.seed}, {models.samples_per_schema} samples per schema")
+    deficient = models.rank_deficient()
+    print(f"  rank-deficient fits: {len(deficient)}" + (
+        f" ({', '.join(f'{m}.{r}' for m, r in deficient[:5])}{'...' if len(deficient) > 5 else ''})"
+        if deficient else ""))
+    differences = world_param_differences(models.world, scenario.section("world").to_dict())
+    if differences:
+        print(f"  world: {len(differences)} parameters differ from {scenario.source}:")
+        for line in differences:
+            print(f"    {line}")
+    else:
+        print(f"  world: the {len(models.world)} parameters equal those of {scenario.source}")
+    if models.quality is None:
+        print("no quality report stored")
+    else:
+        print(format_quality_report(models.quality))
+    return 0
+
+
+TRAIN_COMMANDS: list[Command] = [
+    Command("train", "train the 150 schema models (paper §4.5) and write a model file",
+            add_train_arguments, train_main),
+    Command("models", "print a model file's metadata and held-out quality report",
+            add_models_arguments, models_main),
+]

@@ -1,0 +1,228 @@
+"""The training loop of the 150 schema models (paper §4.5): run the explorer until every schema is
+full, fit, and measure on held-out samples.
+
+``train_models`` builds an :class:`~runtime.ActorSystem` on the virtual clock with the world, the
+three sensors, a serial motor, the explorer and the three recorders (see :mod:`actors.explorer`),
+runs it until the explorer stops it — the instant the last of the 150 schemas is full — then fits
+each schema with ``fit_linear_schema`` on its N training samples and compares the 150 models with
+the naive predictor m_hat = m on the N // 4 held-out samples of each schema.
+
+The result is a pure function of (world parameters, N, seed, reset_every): the world, sensor noise
+and explorer draw from generators spawned from ``seed``, and the virtual clock makes the schedule
+independent of the machine.  ``on_progress`` sees a :class:`TrainingSnapshot` after every action.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import dataclasses
+import signal
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from actors.explorer import (
+    PROGRESS_TOPIC,
+    RESET_EVERY,
+    ExplorerActor,
+    RecorderActor,
+    RecorderProgress,
+    held_out_size,
+)
+from actors.motor import MotorActor
+from actors.perception import modality_bounds
+from actors.schema_model import (
+    MODALITIES,
+    N_REGIONS,
+    QualityReport,
+    SchemaKey,
+    SchemaModels,
+    fit_linear_schema,
+    quality_report,
+)
+from actors.sensor import SensorActor
+from actors.world_actor import WorldActor
+from runtime import Actor, ActorSystem, Envelope, InputError, VirtualClock, fifo
+from runtime.clock import wall_time
+from world import WorldParams
+
+SAMPLES_PER_SCHEMA = 100  # ours, default N: the paper finds good predictions with "< 100" (§4.5)
+DEFAULT_SEED = 2022  # ours: the seed of `schemabot train` and of the bundled default model
+# ours: a guard against a world in which some schema can never fill (a hang): the run gives up
+# after this much simulated time per sample slot.  An action takes ~3.1 s and yields a sample for
+# every slot of its region in the 3 modalities, so a normal run uses ~3.3 s per slot.
+MAX_SECONDS_PER_SLOT = 30.0  # [s] simulated
+
+
+class TrainingIncomplete(InputError):
+    """Training hit its time guard with some schema still short of samples (the world is at fault)."""
+
+
+@dataclass(frozen=True, slots=True)
+class TrainingSnapshot:
+    """Where a training run stands: what the progress display shows."""
+
+    sim_seconds: float  # [s] simulated so far
+    filled: int  # schemas full, 0..150
+    kept: int  # samples kept, training and held-out, over the 150 schemas
+    rejected: int  # samples refused by the similarity filter
+    surplus: int  # samples that arrived for a schema already full
+    target: int  # samples to keep in all: 150 x (N + N // 4)
+
+    @property
+    def fraction(self) -> float:
+        """The fraction of the samples kept, 0..1: what the ETA extrapolates."""
+        return self.kept / self.target if self.target else 1.0
+
+
+class TrainingMonitor(Actor):
+    """``training.monitor``: sums the recorders' progress and hands it to a callback."""
+
+    kind = "training.monitor"
+
+    def __init__(self, target: int, on_progress: Callable[[TrainingSnapshot], None] | None) -> None:
+        self.target = target
+        self.on_progress = on_progress
+        self.latest: dict[str, RecorderProgress] = {}
+
+    def on_start(self) -> None:
+        self.subscribe(PROGRESS_TOPIC, fifo(16 * len(MODALITIES)))
+
+    def on_message(self, envelope: Envelope) -> None:
+        progress: RecorderProgress = envelope.message
+        self.latest[progress.modality] = progress
+        if self.on_progress is not None and len(self.latest) == len(MODALITIES):
+            self.on_progress(self.snapshot())
+
+    def snapshot(self) -> TrainingSnapshot:
+        counts = self.latest.values()
+        return TrainingSnapshot(
+            sim_seconds=self.clock.now(),
+            filled=sum(c.filled for c in counts),
+            kept=sum(c.kept for c in counts),
+            rejected=sum(c.rejected for c in counts),
+            surplus=sum(c.surplus for c in counts),
+            target=self.target,
+        )
+
+
+@dataclass(frozen=True)
+class TrainingResult:
+    """The trained models (with their quality report) and how the run went."""
+
+    models: SchemaModels
+    report: QualityReport
+    held_out: dict[SchemaKey, tuple]  # (M, P, M_next) of each schema's held-out samples
+    sim_seconds: float  # [s] simulated: the instant the last schema filled
+    wall_seconds: float  # [s] wall time of the actor run (not of the fit)
+    actions: int  # actions executed (started)
+    resets: int  # robot resets
+    kept: int
+    rejected: int
+    surplus: int
+
+    @property
+    def speed(self) -> float:
+        """Simulated seconds per wall second of the actor run."""
+        return self.sim_seconds / self.wall_seconds if self.wall_seconds > 0 else float("inf")
+
+
+def spawn_training_actors(system: ActorSystem, params: WorldParams, samples_per_schema: int,
+                          reset_every: int = RESET_EVERY) -> dict[str, RecorderActor]:
+    """Spawn the world, sensors, serial motor, explorer and recorders; return the recorders."""
+    system.spawn(WorldActor, "world", params)
+    for modality in MODALITIES:
+        system.spawn(SensorActor, f"sensor.{modality}", modality, params)
+    system.spawn(MotorActor, "motor", params.robot_max_force, params.robot_max_torque, False)
+    system.spawn(ExplorerActor, "explorer", reset_every)
+    bounds = modality_bounds(params)
+    return {
+        modality: system.spawn(RecorderActor, f"recorder.{modality}", modality, bounds[modality], samples_per_schema)
+        for modality in MODALITIES
+    }
+
+
+def time_budget(samples_per_schema: int) -> float:
+    """[s] simulated after which training gives up (see MAX_SECONDS_PER_SLOT)."""
+    return MAX_SECONDS_PER_SLOT * N_REGIONS * (samples_per_schema + held_out_size(samples_per_schema))
+
+
+async def run_training(params: WorldParams, samples_per_schema: int, seed: int, *,
+                       reset_every: int = RESET_EVERY, created_by: str = "",
+                       on_progress: Callable[[TrainingSnapshot], None] | None = None,
+                       handle_sigint: bool = False, log=None) -> TrainingResult:
+    """Train on the running (looptime) event loop; see the module docstring.
+
+    Raises KeyboardInterrupt if interrupted (``handle_sigint``), RunFailed if an actor failed
+    past its restart intensity, TrainingIncomplete past the time budget.
+    """
+    if samples_per_schema < 1:
+        raise ValueError(f"samples_per_schema must be >= 1, got {samples_per_schema}")
+    loop = asyncio.get_running_loop()
+    system = ActorSystem(VirtualClock(loop), seed=seed, log=log)
+    recorders = spawn_training_actors(system, params, samples_per_schema, reset_every)
+    target = len(MODALITIES) * N_REGIONS * (samples_per_schema + held_out_size(samples_per_schema))
+    system.spawn(TrainingMonitor, "training.monitor", target, on_progress)
+    installed = False
+    if handle_sigint:
+        with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+            loop.add_signal_handler(signal.SIGINT, system.interrupt)
+            installed = True
+    budget = time_budget(samples_per_schema)
+    started = wall_time()
+    try:
+        outcome = await system.run(budget)
+    finally:
+        if installed:
+            loop.remove_signal_handler(signal.SIGINT)
+    wall = wall_time() - started
+    if outcome == "failed":
+        raise system.failure  # type: ignore[misc]
+    if outcome == "interrupted":
+        raise KeyboardInterrupt
+    explorer: ExplorerActor = system.actor("explorer")  # type: ignore[assignment]
+    if explorer.stopped_at is None:
+        filled = sum(recorder.filled for recorder in recorders.values())
+        raise TrainingIncomplete(
+            f"training gave up after {budget:.0f} s simulated with {filled}/{len(MODALITIES) * N_REGIONS} "
+            f"schemas full (rejected {sum(r.rejected for r in recorders.values())} samples as too similar): "
+            "this world does not give every region enough distinct samples")
+    motor: MotorActor = system.actor("motor")  # type: ignore[assignment]
+    fits, held_out = {}, {}
+    for modality, recorder in recorders.items():
+        for region in range(N_REGIONS):
+            training, held = recorder.split(region)
+            fits[(modality, region)] = fit_linear_schema(*training)
+            if len(held[0]):
+                held_out[(modality, region)] = held
+    models = SchemaModels.from_fits(fits, seed=seed, samples_per_schema=samples_per_schema,
+                                    world=params.to_dict(), created_by=created_by)
+    report = quality_report(models, held_out)
+    models = dataclasses.replace(models, quality=report.as_dict())
+    return TrainingResult(
+        models=models,
+        report=report,
+        held_out=held_out,
+        sim_seconds=explorer.stopped_at,
+        wall_seconds=wall,
+        actions=motor.started,
+        resets=explorer.resets,
+        kept=sum(r.kept for r in recorders.values()),
+        rejected=sum(r.rejected for r in recorders.values()),
+        surplus=sum(r.surplus for r in recorders.values()),
+    )
+
+
+def train_models(params: WorldParams, samples_per_schema: int = SAMPLES_PER_SCHEMA, seed: int = DEFAULT_SEED, *,
+                 reset_every: int = RESET_EVERY, created_by: str = "",
+                 on_progress: Callable[[TrainingSnapshot], None] | None = None,
+                 handle_sigint: bool = False, log=None) -> TrainingResult:
+    """Train the 150 schema models on a fresh virtual-clock loop (see ``run_training``)."""
+    loop = VirtualClock.new_loop()
+    try:
+        return loop.run_until_complete(run_training(
+            params, samples_per_schema, seed, reset_every=reset_every, created_by=created_by,
+            on_progress=on_progress, handle_sigint=handle_sigint, log=log))
+    finally:
+        loop.run_until_complete(loop.shutdown_asyncgens())
+        loop.close()
