@@ -59,6 +59,8 @@ class MotorActor(Actor):
 
     def on_start(self) -> None:
         self.subscribe("motor.request", fifo(REQUEST_INBOX))
+        if self.board is not None:  # a restarted motor executes nothing: say so
+            self.board.action_ended(max(0, round(self.clock.now() * MOTOR_HZ)))
 
     def on_message(self, envelope: Envelope) -> None:
         self.pending.append(envelope.message)
@@ -95,7 +97,7 @@ class MotorActor(Actor):
             self.trajectory = None
             self.current = None
             if self.board is not None:
-                self.board.action_ended()
+                self.board.action_ended(tick)
             self.publish("motor.command", MotorCommand(tick, 0.0, 0.0))
             self._event("ended", current, tick)
             return

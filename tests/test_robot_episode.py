@@ -1,0 +1,65 @@
+"""The robot system end to end: a random episode from the CLI, determinism, bad world parameters."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from runtime import RunOptions, load_scenario, run_scenario
+from runtime.cli import main
+
+EPISODE_KEYS = {"accumulated_reward", "prey_eaten", "predator_catches", "wall_contacts", "actions",
+                "sim_seconds", "wall_seconds", "messages", "distance_travelled", "actions_replaced",
+                "mean_action_duration", "decisions_per_second"}
+
+
+def figures(summary: dict) -> dict:
+    return {k: v for k, v in summary.items() if k not in ("wall_seconds", "speed")}
+
+
+def test_a_random_episode_from_the_cli_prints_its_figures_as_json(capsys):
+    assert main(["run", "random", "--duration", "30", "--seed", "1", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert EPISODE_KEYS <= set(summary)
+    assert summary["sim_seconds"] == 30.0 and summary["outcome"] == "completed"
+    assert summary["actions"] >= 5  # ~3 s per random action
+    assert summary["distance_travelled"] > 5.0
+    assert len(summary["reward_curve"]) == 30  # sampled at t = 0, 1, ..., 29 s
+
+
+def test_the_same_seed_gives_the_same_episode_and_another_seed_does_not():
+    runs = [run_scenario(load_scenario("random", {"scenario.duration": 20.0, "scenario.seed": s}),
+                         RunOptions(handle_sigint=False)).summary for s in (4, 4, 5)]
+    assert figures(runs[0]) == figures(runs[1])
+    assert figures(runs[0]) != figures(runs[2])
+
+
+def test_recorded_traces_of_a_random_episode_match_across_processes(tmp_path):
+    outputs = []
+    for hash_seed in ("1", "999"):
+        path = tmp_path / f"t{hash_seed}.jsonl"
+        env = {**os.environ, "PYTHONHASHSEED": hash_seed}
+        subprocess.run([sys.executable, "-m", "runtime.cli", "run", "random", "--duration", "5",
+                        "--record", str(path)], check=True, env=env, capture_output=True)
+        outputs.append(path.read_bytes())
+    assert outputs[0] == outputs[1]
+    topics = {json.loads(line)["topic"] for line in outputs[0].splitlines()}
+    assert {"raw.obstacles", "raw.prey", "raw.predator", "percept.obstacles", "percept.prey",
+            "percept.predator", "motor.request", "motor.command", "motor.action"} <= topics
+
+
+@pytest.mark.parametrize("override, expected", [
+    ("world.robot_mass=-1", "[world] robot_mass = -1: expected > 0 [kg]"),
+    ("world.ray_count=0", "[world] ray_count = 0: expected "),
+    ("world.robot_mas=2", "[world]: unknown key 'robot_mas' (did you mean 'robot_mass'?)"),
+    ("controller.kind=\"clever\"", "[controller] kind = string 'clever': expected one of 'random', 'serial'"),
+])
+def test_bad_world_or_controller_parameters_give_the_one_line_error(capsys, override, expected):
+    assert main(["run", "random", "--set", override]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"schemabot run: error: scenarios/random.toml: {expected}")
+    assert err.count("\n") == 1
