@@ -1,0 +1,10 @@
+"""The robot's actors and, beside each, the pure math it wraps.
+
+Actors: ``WorldActor`` (world_actor), ``SensorActor`` (sensor), ``SchemaActor`` (schema),
+``MotorActor`` (motor), ``RandomController`` (random_controller), ``ForwardSearchPlanner``
+(planner), the training explorer and recorders (explorer).  Pure cores: ``dmp``,
+``schema_model``, ``perception``, ``leaky``, ``affordance``, ``sample_table``, ``model_file``.
+The robot system that wires them for a scenario is ``actors.system.ROBOT_SYSTEM``.
+
+Nothing is imported here, so that importing one module does not pay for all of them.
+"""
