@@ -1,0 +1,149 @@
+"""The affordance competition: request resolution, serial vs continuous, candidates, isolation."""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+import pytest
+
+from actors.affordance import counter_uniforms, local_candidates, resolve_requests, trigger_threshold
+from actors.messages import ActionRequest
+from actors.model_file import save_models
+from actors.motor import MotorActor
+from actors.schema_model import N_REGIONS, SchemaModels, region_bounds, schema_keys
+from runtime import Actor, ActorSystem, RunOptions, VirtualClock, load_scenario, run_scenario
+from runtime.cli import main
+from world import WorldParams
+
+
+def synthetic_models(world: dict | None = None) -> SchemaModels:
+    """150 models that predict 'the percept moves by p': enough to drive the controllers."""
+    rng = np.random.default_rng(0)
+    models = {}
+    from actors.schema_model import LinearSchemaModel
+
+    for key in schema_keys():
+        w = np.zeros((4, 7))
+        w[:4, :4] = np.eye(4)
+        w[:, 4:6] = rng.normal(0.0, 0.5, (4, 2))
+        models[key] = LinearSchemaModel(w)
+    return SchemaModels(models=models, ranks={k: 7 for k in schema_keys()}, seed=0, samples_per_schema=10,
+                        world=world if world is not None else WorldParams().to_dict())
+
+
+@pytest.fixture(scope="module")
+def model_path(tmp_path_factory):
+    path = tmp_path_factory.mktemp("models") / "synthetic.json"
+    save_models(str(path), synthetic_models())
+    return str(path)
+
+
+def test_requests_of_one_tick_resolve_by_value_then_lowest_region_whatever_the_order():
+    requests = [(0.5, 7), (0.9, 30), (0.9, 12), (0.1, 2)]
+    for order in (requests, list(reversed(requests)), requests[2:] + requests[:2]):
+        assert order[resolve_requests(order)] == (0.9, 12)
+    assert resolve_requests([]) is None
+
+
+def test_the_three_schemas_of_a_region_derive_identical_candidates_from_seed_region_and_tick():
+    a = local_candidates(3, 17, 1200, (0.3, -0.5), 6, 0.5)
+    assert a == local_candidates(3, 17, 1200, (0.3, -0.5), 6, 0.5)
+    assert a != local_candidates(3, 17, 1201, (0.3, -0.5), 6, 0.5)
+    assert a != local_candidates(3, 18, 1200, (0.3, -0.5), 6, 0.5)
+    lo1, hi1, lo2, hi2 = region_bounds(17)
+    assert all(lo1 <= q1 <= hi1 and lo2 <= q2 <= hi2 for q1, q2 in a)
+    u = counter_uniforms(1, 2, 3, 20000)
+    assert abs(np.mean(u) - 0.5) < 0.01 and min(u) >= 0.0 and max(u) < 1.0
+
+
+def test_the_trigger_bar_falls_with_idle_time_only():
+    assert trigger_threshold(0.1, 0.2, 0.0) == 0.1
+    assert trigger_threshold(0.1, 0.2, 2.0) == pytest.approx(-0.3)
+
+
+class Scripted(Actor):
+    """Publishes ActionRequests at given motor ticks' preceding world instants."""
+
+    hz = 60.0
+
+    def __init__(self, script: dict[int, list[tuple[int, float]]]) -> None:
+        self.script = script
+
+    def on_tick(self, tick: int) -> None:
+        for region, value in self.script.get(tick, []):
+            self.publish("motor.request", ActionRequest(region, 0.9, 0.0, value, tick))
+
+
+class Events(Actor):
+    def __init__(self) -> None:
+        self.events = []
+
+    def on_start(self) -> None:
+        from runtime import fifo
+        self.subscribe("motor.action", fifo(64))
+
+    def on_message(self, envelope) -> None:
+        e = envelope.message
+        self.events.append((e.kind, e.region, e.tick))
+
+
+async def run_motor(accept_while_busy: bool, script) -> list:
+    system = ActorSystem(VirtualClock(asyncio.get_running_loop()))
+    system.spawn(Scripted, "script", script)
+    system.spawn(MotorActor, "motor", 12.0, 0.4, accept_while_busy)
+    events = system.spawn(Events, "events")
+    await system.run(5.0)
+    return events.events
+
+
+async def test_in_continuous_a_better_request_replaces_the_running_action_at_that_tick():
+    events = await run_motor(True, {1: [(5, 0.2)], 30: [(40, 0.5)]})
+    assert events[:3] == [("idle", -1, 0), ("started", 5, 1), ("replaced", 40, 30)]
+
+
+async def test_in_serial_a_request_while_busy_is_refused_and_the_action_runs_to_convergence():
+    from actors.dmp import DmpTrajectory
+
+    events = await run_motor(False, {1: [(5, 0.2)], 30: [(40, 0.5)], 250: [(41, 0.1)]})
+    # Started at motor tick 1, p = (0.9, 0) commands for `ticks` ticks and ends at 1 + ticks
+    # (196 ticks = 3.27 s); region 40's request at tick 30 was refused.
+    end = 1 + DmpTrajectory((0.9, 0.0)).ticks
+    assert end == 197
+    assert events == [("idle", -1, 0), ("started", 5, 1), ("ended", 5, end), ("started", 41, 250)]
+
+
+async def test_two_requests_in_the_same_tick_resolve_by_the_rule_whatever_their_order():
+    for pair in ([(8, 0.3), (3, 0.3)], [(3, 0.3), (8, 0.3)]):
+        events = await run_motor(True, {2: pair})
+        assert events[1] == ("started", 3, 2)
+
+
+def test_no_schema_receives_another_modalitys_percept_and_the_run_is_deterministic(model_path):
+    systems = []
+    summaries = []
+    for _ in range(2):
+        scenario = load_scenario("continuous-leaky", {"scenario.duration": 3.0, "controller.model": model_path})
+        result = run_scenario(scenario, RunOptions(handle_sigint=False, on_system=systems.append))
+        summaries.append({k: v for k, v in result.summary.items() if k not in ("wall_seconds", "speed")})
+    system = systems[0]
+    schemas = [c for name, c in system.children.items() if name.startswith("schema.")]
+    assert len(schemas) == 3 * N_REGIONS
+    for child in schemas:
+        modality = child.name.split(".")[1]
+        assert [inbox.topic for inbox in child.mailbox.inboxes] == [f"percept.{modality}"]
+        assert child.mailbox.inboxes[0].delivered == 180  # every tick of 3 s
+    assert summaries[0] == summaries[1]
+    assert summaries[0]["actions"] >= 1
+
+
+def test_a_model_trained_under_other_sensing_gives_the_one_line_error(tmp_path, capsys):
+    other = WorldParams().to_dict()
+    other["ray_range"] = 5.0
+    path = tmp_path / "other.json"
+    save_models(str(path), synthetic_models(other))
+    assert main(["run", "serial", "--duration", "1", "--set", f'controller.model="{path}"']) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"schemabot run: error: scenarios/serial.toml: [controller] model {path}: "
+                          "the model does not match the world's sensing (ray_range")
+    assert err.count("\n") == 1
