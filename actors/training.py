@@ -150,9 +150,11 @@ def time_budget(samples_per_schema: int) -> float:
 async def run_training(params: WorldParams, samples_per_schema: int, seed: int, *,
                        reset_every: int = RESET_EVERY, created_by: str = "",
                        on_progress: Callable[[TrainingSnapshot], None] | None = None,
-                       handle_sigint: bool = False, log=None) -> TrainingResult:
+                       handle_sigint: bool = False, log=None,
+                       on_system: Callable[[ActorSystem], None] | None = None) -> TrainingResult:
     """Train on the running (looptime) event loop; see the module docstring.
 
+    ``on_system`` is handed the built system before it runs (tests inspect the actors).
     Raises KeyboardInterrupt if interrupted (``handle_sigint``), RunFailed if an actor failed
     past its restart intensity, TrainingIncomplete past the time budget.
     """
@@ -163,6 +165,8 @@ async def run_training(params: WorldParams, samples_per_schema: int, seed: int, 
     recorders = spawn_training_actors(system, params, samples_per_schema, reset_every)
     target = len(MODALITIES) * N_REGIONS * (samples_per_schema + held_out_size(samples_per_schema))
     system.spawn(TrainingMonitor, "training.monitor", target, on_progress)
+    if on_system is not None:
+        on_system(system)
     installed = False
     if handle_sigint:
         with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
@@ -216,13 +220,14 @@ async def run_training(params: WorldParams, samples_per_schema: int, seed: int, 
 def train_models(params: WorldParams, samples_per_schema: int = SAMPLES_PER_SCHEMA, seed: int = DEFAULT_SEED, *,
                  reset_every: int = RESET_EVERY, created_by: str = "",
                  on_progress: Callable[[TrainingSnapshot], None] | None = None,
-                 handle_sigint: bool = False, log=None) -> TrainingResult:
+                 handle_sigint: bool = False, log=None,
+                 on_system: Callable[[ActorSystem], None] | None = None) -> TrainingResult:
     """Train the 150 schema models on a fresh virtual-clock loop (see ``run_training``)."""
     loop = VirtualClock.new_loop()
     try:
         return loop.run_until_complete(run_training(
             params, samples_per_schema, seed, reset_every=reset_every, created_by=created_by,
-            on_progress=on_progress, handle_sigint=handle_sigint, log=log))
+            on_progress=on_progress, handle_sigint=handle_sigint, log=log, on_system=on_system))
     finally:
         loop.run_until_complete(loop.shutdown_asyncgens())
         loop.close()

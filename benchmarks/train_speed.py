@@ -1,0 +1,98 @@
+"""Wall time of training the 150 schema models, as a multiple of the simulated time (paper §4.5).
+
+    python -m benchmarks.train_speed [--samples-per-schema 100] [--seed 2022] [--breakdown]
+
+Trains once (the run is deterministic; its wall time is not) and prints the simulated time, the
+wall time of the actor run and of the fit, and simulated seconds per wall second.  The paper ran
+its simulation at up to 10x real time (§4.1).
+
+``--breakdown`` instead runs ``BREAKDOWN_SECONDS`` of the training system built up one layer at a
+time — the world alone, + the 3 sensors, + the motor and explorer, + the 3 recorders — and prints
+the wall time per 60 Hz tick of each, so the cost of each layer is the difference of two rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+
+from actors.explorer import ExplorerActor
+from actors.motor import MotorActor
+from actors.sensor import SensorActor
+from actors.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA, spawn_training_actors, train_models
+from actors.world_actor import WorldActor
+from runtime import ActorSystem, VirtualClock
+from runtime.clock import wall_time
+from world import MODALITIES, WorldParams
+
+BREAKDOWN_SECONDS = 300.0  # [s] simulated per layer
+TICK_HZ = 60.0  # [Hz] paper §4.2
+
+
+def _world(system: ActorSystem, params: WorldParams) -> None:
+    system.spawn(WorldActor, "world", params)
+
+
+def _sensors(system: ActorSystem, params: WorldParams) -> None:
+    _world(system, params)
+    for modality in MODALITIES:
+        system.spawn(SensorActor, f"sensor.{modality}", modality, params)
+
+
+def _motor(system: ActorSystem, params: WorldParams) -> None:
+    _sensors(system, params)
+    system.spawn(MotorActor, "motor", params.robot_max_force, params.robot_max_torque, False)
+    system.spawn(ExplorerActor, "explorer")
+
+
+def _recorders(system: ActorSystem, params: WorldParams) -> None:
+    spawn_training_actors(system, params, samples_per_schema=1000)  # never full: runs to the end
+
+
+LAYERS = (("world", _world), ("+ 3 sensors", _sensors), ("+ motor, explorer", _motor),
+          ("+ 3 recorders", _recorders))
+
+
+def time_layer(build, seconds: float, seed: int) -> float:
+    """Wall seconds of ``seconds`` simulated with the actors ``build`` spawns."""
+    loop = VirtualClock.new_loop()
+
+    async def run() -> float:
+        system = ActorSystem(VirtualClock(asyncio.get_running_loop()), seed=seed)
+        build(system, WorldParams())
+        started = wall_time()
+        await system.run(seconds)
+        return wall_time() - started
+
+    try:
+        return loop.run_until_complete(run())
+    finally:
+        loop.close()
+
+
+def breakdown(seed: int) -> None:
+    print(f"{'actors':20}{'wall [s]':>10}{'x real':>8}{'us/tick':>9}")
+    for name, build in LAYERS:
+        wall = time_layer(build, BREAKDOWN_SECONDS, seed)
+        print(f"{name:20}{wall:10.2f}{BREAKDOWN_SECONDS / wall:8.1f}{1e6 * wall / (BREAKDOWN_SECONDS * TICK_HZ):9.1f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--samples-per-schema", type=int, default=SAMPLES_PER_SCHEMA)
+    parser.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    parser.add_argument("--breakdown", action="store_true", help="cost per tick of each layer of actors")
+    args = parser.parse_args()
+    if args.breakdown:
+        breakdown(args.seed)
+        return
+    started = wall_time()
+    result = train_models(WorldParams(), args.samples_per_schema, args.seed)
+    total = wall_time() - started
+    print(f"{'N':>5}{'sim [s]':>10}{'actions':>9}{'run wall [s]':>14}{'fit+report [s]':>16}{'sim s / wall s':>16}")
+    print(f"{args.samples_per_schema:5d}{result.sim_seconds:10.0f}{result.actions:9d}{result.wall_seconds:14.1f}"
+          f"{total - result.wall_seconds:16.2f}{result.sim_seconds / total:16.1f}")
+
+
+if __name__ == "__main__":
+    main()
