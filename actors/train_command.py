@@ -126,7 +126,7 @@ class ProgressDisplay:
             self._draw(self.line(snapshot))
             self.stream.write("\n")
             self.stream.flush()
-        elif self.printed is not snapshot:
+        elif self.printed is None or self.line(self.printed) != self.line(snapshot):
             self._print(snapshot)
 
 
@@ -206,7 +206,9 @@ def train_main(args: argparse.Namespace) -> int:
     deficient = result.models.rank_deficient()
     if deficient:
         print(f"rank-deficient fits: {len(deficient)} ({', '.join(f'{m}.{r}' for m, r in deficient[:5])}...)")
+    print()
     print(format_quality_report(result.report))
+    print()
     print(f"wrote {args.out} (sha256 {digest})")
     return 0
 
@@ -241,6 +243,7 @@ def models_main(args: argparse.Namespace) -> int:
             print(f"    {line}")
     else:
         print(f"  world: the {len(models.world)} parameters equal those of {scenario.source}")
+    print()
     if models.quality is None:
         print("no quality report stored")
     else:

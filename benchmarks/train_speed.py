@@ -1,6 +1,7 @@
 """Wall time of training the 150 schema models, as a multiple of the simulated time (paper §4.5).
 
     python -m benchmarks.train_speed [--samples-per-schema 100] [--seed 2022] [--breakdown]
+    python -m benchmarks.train_speed --quality 25 50 100 200 [--seed 2022]
 
 Trains once (the run is deterministic; its wall time is not) and prints the simulated time, the
 wall time of the actor run and of the fit, and simulated seconds per wall second.  The paper ran
@@ -9,6 +10,12 @@ its simulation at up to 10x real time (§4.1).
 ``--breakdown`` instead runs ``BREAKDOWN_SECONDS`` of the training system built up one layer at a
 time — the world alone, + the 3 sensors, + the motor and explorer, + the 3 recorders — and prints
 the wall time per 60 Hz tick of each, so the cost of each layer is the difference of two rows.
+
+``--quality N ...`` trains once per N (same seed) and prints, for each N and modality, the R² and
+RMSE of the schemas and of the naive predictor m_hat = m on two test sets: the run's own held-out
+samples (N // 4 per schema, what `schemabot train` reports) and one common test set of
+``TEST_SAMPLES`` samples per schema collected by an independent run (seed ``TEST_SEED``), so the
+rows for different N are measured on the same data.
 """
 
 from __future__ import annotations
@@ -25,6 +32,8 @@ from runtime import ActorSystem, VirtualClock
 from runtime.clock import wall_time
 from world import MODALITIES, WorldParams
 
+TEST_SEED = 99  # ours: any seed other than the training seeds
+TEST_SAMPLES = 25  # [samples per schema] of the common test set: 1250 per modality
 BREAKDOWN_SECONDS = 300.0  # [s] simulated per layer
 TICK_HZ = 60.0  # [Hz] paper §4.2
 
@@ -77,12 +86,57 @@ def breakdown(seed: int) -> None:
         print(f"{name:20}{wall:10.2f}{BREAKDOWN_SECONDS / wall:8.1f}{1e6 * wall / (BREAKDOWN_SECONDS * TICK_HZ):9.1f}")
 
 
+def common_test_set(seed: int = TEST_SEED, per_schema: int = TEST_SAMPLES) -> dict:
+    """(M, P, M_next) per schema from an independent run: every sample it kept, held out or not."""
+    built: list[ActorSystem] = []
+    # N + N // 4 = per_schema samples kept per schema
+    train_models(WorldParams(), per_schema - per_schema // 5, seed, on_system=built.append)
+    test = {}
+    for modality in MODALITIES:
+        recorder = built[0].actor(f"recorder.{modality}")
+        for region, table in enumerate(recorder.tables):
+            test[(modality, region)] = table.arrays()
+    return test
+
+
+def quality_table(sizes: list[int], seed: int) -> None:
+    from actors.schema_model import quality_report
+
+    test = common_test_set()
+    print(f"{'N':>5}{'modality':>11}{'held-out R2':>13}{'naive':>8}{'RMSE':>8}{'naive':>8}"
+          f"{'test R2':>10}{'naive':>8}{'RMSE':>8}{'naive':>8}{'regions worse than naive':>26}"
+          f"{'sim [s]':>9}{'wall [s]':>10}")
+    for n in sizes:
+        result = train_models(WorldParams(), n, seed)
+        own = {q.modality: q for q in result.report.modalities}
+        common = {q.modality: q for q in quality_report(result.models, test).modalities}
+        for modality in MODALITIES:
+            h, c = own[modality], common[modality]
+            worse = sum(1 for region in range(50) if _region_ratio(result.models, test, modality, region) > 1.0)
+            print(f"{n:5d}{modality:>11}{h.r2_model:13.3f}{h.r2_naive:8.3f}{h.rmse_model:8.3f}{h.rmse_naive:8.3f}"
+                  f"{c.r2_model:10.3f}{c.r2_naive:8.3f}{c.rmse_model:8.3f}{c.rmse_naive:8.3f}{worse:>23d}/50"
+                  f"{result.sim_seconds:9.0f}{result.wall_seconds:10.1f}", flush=True)
+
+
+def _region_ratio(models, test, modality: str, region: int) -> float:
+    import numpy as np
+
+    M, P, M_next = test[(modality, region)]
+    model = np.sqrt(np.mean((models.model(modality, region).predict(M, P) - M_next) ** 2))
+    naive = np.sqrt(np.mean((M - M_next) ** 2))
+    return float(model / naive) if naive > 0 else float("inf")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--samples-per-schema", type=int, default=SAMPLES_PER_SCHEMA)
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED)
     parser.add_argument("--breakdown", action="store_true", help="cost per tick of each layer of actors")
+    parser.add_argument("--quality", type=int, nargs="+", metavar="N", help="prediction quality for each N")
     args = parser.parse_args()
+    if args.quality:
+        quality_table(args.quality, args.seed)
+        return
     if args.breakdown:
         breakdown(args.seed)
         return

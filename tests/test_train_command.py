@@ -16,7 +16,8 @@ from runtime.cli import build_parser, main
 from world import WorldParams
 
 BUNDLED = importlib.resources.files("scenarios") / "models" / "default.json"
-BUNDLED_COMMAND = "schemabot train --samples-per-schema 100 --seed 2022 --scenario random --out scenarios/models/default.json"
+BUNDLED_COMMAND = ("schemabot train --samples-per-schema 100 --seed 2022 --scenario random "
+                   "--out scenarios/models/default.json")
 
 
 def _error_line(capsys) -> str:
