@@ -28,8 +28,9 @@ the quality report.  A schema is *full* when its table is.
 The explorer's choice of p (ours): p is drawn uniformly inside a region drawn uniformly among
 the regions that are not yet full for every modality.  It is still a uniformly random action
 while every region is open; it only stops spending actions on regions already full, so the
-last regions do not wait for coupon-collector luck (with 50 regions drawn uniformly, filling
-every one to N takes ~15-40% more actions than N·50, and the surplus samples are thrown away).
+last regions do not wait for coupon-collector luck (drawing p uniformly over the whole domain,
+filling all 50 regions to 125 samples, N = 100, takes ~22% more actions than 50 x 125, and ~45%
+more at N = 25; the surplus samples would be thrown away).
 Every ``reset_every`` actions the explorer publishes :class:`~actors.messages.ResetRobot` before
 its next request, so the robot is not cornered (§4.5); the world handles it at its next tick,
 before the motor starts that action, so the next start percept is taken after the reset.
