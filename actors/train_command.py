@@ -163,7 +163,8 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     low, high = SAMPLES_RANGE
     parser.add_argument("--samples-per-schema", type=_samples_per_schema, default=SAMPLES_PER_SCHEMA, metavar="N",
                         help=f"training samples per schema, {low} to {high} (default {SAMPLES_PER_SCHEMA}); "
-                             "N // 4 more per schema are held out for the quality report")
+                             "N // 4 more per schema are held out for the quality report; below ~25 the "
+                             "fits overfit (docs/learning.md)")
     parser.add_argument("--seed", type=_seed, default=DEFAULT_SEED, metavar="S",
                         help=f"root of every random generator of the run (default {DEFAULT_SEED})")
     parser.add_argument("--out", default=DEFAULT_OUT, metavar="FILE",
