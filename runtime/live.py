@@ -103,7 +103,7 @@ class _Client(asyncio.Protocol):
         self.sent += 1
 
     def close(self) -> None:
-        pass  # the server closes connections itself in TraceServer.close
+        """Nothing to do as a sink: :meth:`TraceServer.close` ends the connections itself."""
 
     # helpers --------------------------------------------------------------------------
 

@@ -70,11 +70,8 @@ class LatestInbox:
             self.skipped += 1
         self.slot = envelope
         self.delivered += 1
-        waiter = self.mailbox.waiter
-        if waiter is not None:
-            self.mailbox.waiter = None
-            if not waiter.done():
-                waiter.set_result(None)
+        if self.mailbox.waiter is not None:
+            self.mailbox.wake()
 
     def head_seq(self) -> int | None:
         return None if self.slot is None else self.slot.seq
@@ -106,11 +103,8 @@ class FifoInbox:
             raise MailboxFull(self.mailbox.owner, self.topic, self.maxsize)
         self.queue.append(envelope)
         self.delivered += 1
-        waiter = self.mailbox.waiter
-        if waiter is not None:
-            self.mailbox.waiter = None
-            if not waiter.done():
-                waiter.set_result(None)
+        if self.mailbox.waiter is not None:
+            self.mailbox.wake()
 
     def head_seq(self) -> int | None:
         return self.queue[0].seq if self.queue else None
@@ -139,6 +133,13 @@ class Mailbox:
         self.inboxes: list[Inbox] = []
         self.waiter: asyncio.Future[None] | None = None
         self._single: Inbox | None = None
+
+    def wake(self) -> None:
+        """Release the reader waiting in :meth:`get` (inboxes call it on put)."""
+        waiter = self.waiter
+        self.waiter = None
+        if waiter is not None and not waiter.done():
+            waiter.set_result(None)
 
     def add_inbox(self, topic: str, policy: Policy) -> Inbox:
         inbox: Inbox
