@@ -3,25 +3,44 @@
     python -m benchmarks.episode [SCENARIO ...] [--seconds 600] [--repeats 3] [--seed 1]
 
 Prints, per scenario, the median wall time, the speed as a multiple of real time and the
-episode's figures (identical across repeats: the run is deterministic).
+episode's figures (identical across repeats: the run is deterministic).  ``run_episode`` is
+one such run; ``python -m benchmarks`` uses it for its controller and tracing rows.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
+import tempfile
 
 from runtime import RunOptions, load_scenario, run_scenario
 
 
+def run_episode(name: str, seconds: float, seed: int, options: RunOptions | None = None) -> dict:
+    """The summary of one episode of scenario ``name``; its ``wall_seconds`` times ``system.run`` only.
+
+    Building the actors (and loading the model) is not timed.  ``options`` defaults to no sink
+    and no signal handler; a run that does not complete raises RuntimeError.
+    """
+    if options is None:
+        options = RunOptions(handle_sigint=False)
+    if options.log_path is None:  # the log is written only if something is logged; keep it out of /tmp clutter
+        options.log_path = os.path.join(tempfile.gettempdir(), f"schemabot-benchmark-{os.getpid()}.log")
+    scenario = load_scenario(name, {"scenario.duration": seconds, "scenario.seed": seed})
+    result = run_scenario(scenario, options)
+    if result.outcome != "completed":
+        raise RuntimeError(f"{name} (seed {seed}) ended {result.outcome}: {result.failure}")
+    return result.summary
+
+
 def time_episode(name: str, seconds: float, seed: int, repeats: int) -> tuple[float, dict]:
+    """Median wall seconds of ``repeats`` episodes, and the (deterministic) summary of the last."""
     walls = []
     summary: dict = {}
     for _ in range(repeats):
-        scenario = load_scenario(name, {"scenario.duration": seconds, "scenario.seed": seed})
-        result = run_scenario(scenario, RunOptions(handle_sigint=False))
-        walls.append(result.summary["wall_seconds"])
-        summary = result.summary
+        summary = run_episode(name, seconds, seed)
+        walls.append(summary["wall_seconds"])
     return statistics.median(walls), summary
 
 

@@ -2,6 +2,7 @@
 
     python -m benchmarks.train_speed [--samples-per-schema 100] [--seed 2022] [--breakdown]
     python -m benchmarks.train_speed --quality 25 50 100 200 [--seed 2022]
+    python -m benchmarks.train_speed --prefix 300 [--samples-per-schema 100]
 
 Trains once (the run is deterministic; its wall time is not) and prints the simulated time, the
 wall time of the actor run and of the fit, and simulated seconds per wall second.  The paper ran
@@ -10,6 +11,9 @@ its simulation at up to 10x real time (§4.1).
 ``--breakdown`` instead runs ``BREAKDOWN_SECONDS`` of the training system built up one layer at a
 time — the world alone, + the 3 sensors, + the motor and explorer, + the 3 recorders — and prints
 the wall time per 60 Hz tick of each, so the cost of each layer is the difference of two rows.
+
+``--prefix S`` runs only the first S simulated seconds of the training system (what
+``python -m benchmarks`` times: the whole training takes minutes).
 
 ``--quality N ...`` trains once per N (same seed) and prints, for each N and modality, the R² and
 RMSE of the schemas and of the naive predictor m_hat = m on two test sets: the run's own held-out
@@ -26,7 +30,8 @@ import asyncio
 from actors.explorer import ExplorerActor
 from actors.motor import MotorActor
 from actors.sensor import SensorActor
-from actors.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA, spawn_training_actors, train_models
+from actors.training import (DEFAULT_SEED, SAMPLES_PER_SCHEMA, TrainingMonitor, spawn_training_actors,
+                             train_models)
 from actors.world_actor import WorldActor
 from runtime import ActorSystem, VirtualClock
 from runtime.clock import wall_time
@@ -72,6 +77,31 @@ def time_layer(build, seconds: float, seed: int) -> float:
         started = wall_time()
         await system.run(seconds)
         return wall_time() - started
+
+    try:
+        return loop.run_until_complete(run())
+    finally:
+        loop.close()
+
+
+def time_training_prefix(seconds: float, samples_per_schema: int = SAMPLES_PER_SCHEMA,
+                         seed: int = DEFAULT_SEED) -> tuple[float, float]:
+    """(simulated, wall) seconds of the first ``seconds`` of training, without the fit.
+
+    The actors are those of ``train_models`` (world, sensors, serial motor, explorer, the three
+    recorders at ``samples_per_schema``, the monitor); the run stops early if training ends
+    first, which the simulated time returned says.
+    """
+    loop = VirtualClock.new_loop()
+
+    async def run() -> tuple[float, float]:
+        system = ActorSystem(VirtualClock(asyncio.get_running_loop()), seed=seed)
+        spawn_training_actors(system, WorldParams(), samples_per_schema)
+        system.spawn(TrainingMonitor, "training.monitor", 0, None)
+        started = wall_time()
+        await system.run(seconds)
+        wall = wall_time() - started
+        return min(system.clock.now(), seconds), wall
 
     try:
         return loop.run_until_complete(run())
@@ -133,7 +163,13 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED)
     parser.add_argument("--breakdown", action="store_true", help="cost per tick of each layer of actors")
     parser.add_argument("--quality", type=int, nargs="+", metavar="N", help="prediction quality for each N")
+    parser.add_argument("--prefix", type=float, metavar="S", help="time only the first S simulated seconds")
     args = parser.parse_args()
+    if args.prefix:
+        sim, wall = time_training_prefix(args.prefix, args.samples_per_schema, args.seed)
+        print(f"first {sim:g} s simulated of training at N = {args.samples_per_schema}: {wall:.2f} s wall, "
+              f"{sim / wall:.1f}x real time")
+        return
     if args.quality:
         quality_table(args.quality, args.seed)
         return

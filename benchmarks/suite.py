@@ -1,0 +1,692 @@
+"""The benchmark suite of issue 7: one command, one table, the targets met or not.
+
+    python -m benchmarks [--quick] [--only ROW ...] [--repeats N] [--seconds S] [--out PATH]
+
+Rows (``--only`` names): ``floor``; ``random``; the controllers ``serial``, ``continuous``,
+``continuous-leaky``, ``forward-search-1/2/3``; ``training``; ``tracing``; ``sweep``; ``memory``.
+
+How it measures, and why:
+
+* Every row runs on the virtual clock; its wall time is that of ``ActorSystem.run`` only (building
+  the actors and loading the model are not timed).  Every row but ``memory`` is run ``--repeats``
+  times, *interleaved*: one pass runs every row once, the next pass runs them in reverse order, and
+  so on, so that all rows see the same load on this shared 2-core machine.  The wall time shown is
+  the median over passes; a ratio (to the floor, to tracing compiled out, 2 workers to 1) is the
+  median of the ratios taken *within* each pass.
+* ``floor`` is ``benchmarks.floor``: 150 bare actors woken at 60 Hz through latest-wins delivery,
+  for the same simulated time as the episode rows.  ``× floor`` compares simulated seconds per wall
+  second, so it also applies to rows of another simulated length (training).
+* Episode rows are ``benchmarks.episode.run_episode`` of the bundled scenario (seed 1).
+* ``training`` times the first ``--training-seconds`` of the training system at N = 100 samples
+  per schema (``benchmarks.train_speed.time_training_prefix``): a whole training run simulates
+  about 19 400 s and takes minutes; its speed is steady, so a prefix measures it.
+* ``tracing`` runs the ``random`` scenario (the cheapest, so the relative cost of tracing is the
+  largest) five ways: tracing compiled out (``Bus.publish`` rebuilt from its own source without
+  its ``if self.tracer.active`` test, see :func:`publish_without_tracing`), nobody listening,
+  ``--record FILE``, one live client with no filter reading everything (a separate process that
+  reads and discards), and one client that connects and never reads.  A probe actor ticking once
+  a simulated second records the live client's write buffer (it must stay bounded).
+* ``sweep`` runs 8 short ``continuous-leaky`` episodes (seeds 1-8) on a process pool of 1 and of
+  2 workers, pool start-up included.  TODO: use ``runtime.experiment`` once it has landed.
+* ``memory`` runs ``benchmarks.memory`` once, in a fresh process: a 60-minute simulated
+  ``continuous-leaky`` episode with its peak RSS sampled at 10 and 60 simulated minutes.
+
+``--quick`` shrinks every duration and makes one pass: the smoke test uses it to keep the suite
+working; its figures mean nothing.
+"""
+
+from __future__ import annotations
+
+import __future__
+import argparse
+import ast
+import contextlib
+import datetime
+import gc
+import importlib.metadata
+import inspect
+import json
+import os
+import platform
+import shlex
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import textwrap
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any
+from unittest import mock
+
+import runtime.system
+from runtime import RunOptions
+from runtime.clock import wall_time
+from runtime.live import BUFFER_LIMIT
+
+from benchmarks.episode import run_episode
+from benchmarks.floor import HZ, run_floor
+from benchmarks.memory import probed
+from benchmarks.train_speed import time_training_prefix
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DEFAULT_OUT = os.path.join(REPO, "docs", "benchmarks.md")
+SEED = 1  # the bundled scenarios' seed
+FLOOR_ACTORS = 150  # as many as the schema actors
+CONTROLLERS = ("serial", "continuous", "continuous-leaky", "forward-search-1", "forward-search-2",
+               "forward-search-3")
+ROWS = ("floor", "random", *CONTROLLERS, "training", "tracing", "sweep", "memory")
+NEEDS_FLOOR = ("random", *CONTROLLERS, "training")
+TRAINING_SAMPLES = 100  # [samples per schema] issue 7
+FULL_TRAINING_SECONDS = 19369.0  # [s] simulated by a whole training at N = 100, seed 2022 (docs/learning.md)
+TRACING_SCENARIO = "random"
+SWEEP_SCENARIO = "continuous-leaky"
+SWEEP_EPISODES = 8
+MEMORY_SCENARIO = "continuous-leaky"
+BUFFER_SLACK = 64 * 1024  # [bytes] one message may go past the per-client limit
+
+
+@dataclass
+class Config:
+    """Durations of one suite run; the defaults make the full run take a few minutes."""
+
+    seconds: float = 60.0  # [s] simulated per episode row, the floor and the tracing rows
+    repeats: int = 3
+    training_seconds: float = 300.0  # [s] simulated prefix of training
+    sweep_seconds: float = 10.0  # [s] simulated per sweep episode
+    memory_seconds: float = 3600.0  # [s] simulated: the 60-minute episode of issue 7
+    memory_early: float = 600.0  # [s] simulated: the first sample, at 10 minutes
+    quick: bool = False
+
+    @classmethod
+    def quick_config(cls) -> Config:
+        return cls(seconds=2.0, repeats=1, training_seconds=4.0, sweep_seconds=1.0,
+                   memory_seconds=12.0, memory_early=2.0, quick=True)
+
+
+@dataclass
+class Row:
+    """One line of the table: a thing measured, once per pass."""
+
+    key: str
+    what: str
+    sim: float  # [s] simulated per run
+    walls: list[float] = field(default_factory=list)  # [s] one per pass
+    info: dict[str, Any] = field(default_factory=dict)  # the last run's extra figures
+    note: str = ""
+
+    @property
+    def wall(self) -> float:
+        return statistics.median(self.walls)
+
+    @property
+    def speed(self) -> float:
+        """Simulated seconds per wall second (× real time), from the median wall time."""
+        return self.sim / self.wall
+
+
+class Results:
+    """Rows in the order first measured."""
+
+    def __init__(self) -> None:
+        self.rows: dict[str, Row] = {}
+
+    def add(self, key: str, what: str, sim: float, wall: float, note: str = "", **info: Any) -> None:
+        row = self.rows.setdefault(key, Row(key, what, sim))
+        row.walls.append(wall)
+        row.info.update(info)
+        row.note = note or row.note
+
+    def get(self, key: str) -> Row | None:
+        return self.rows.get(key)
+
+    def ratio(self, key: str, base: str) -> float | None:
+        """Median over passes of (wall per simulated second of ``key``) / (that of ``base``)."""
+        a, b = self.rows.get(key), self.rows.get(base)
+        if a is None or b is None or len(a.walls) != len(b.walls):
+            return None
+        return statistics.median((wa / a.sim) / (wb / b.sim) for wa, wb in zip(a.walls, b.walls))
+
+
+# -- the benches: each runs its rows once ------------------------------------------------
+
+
+def _episode_wall(name: str, seconds: float, options: RunOptions | None = None) -> tuple[float, dict]:
+    gc.collect()  # the garbage of the previous row is not this row's cost
+    summary = run_episode(name, seconds, SEED, options)
+    return summary["wall_seconds"], summary
+
+
+def bench_floor(cfg: Config, results: Results, order: int) -> None:
+    gc.collect()
+    wall, deliveries = run_floor(FLOOR_ACTORS, cfg.seconds)
+    results.add("floor", f"{FLOOR_ACTORS} bare actors, one {HZ:g} Hz source, latest-wins", cfg.seconds, wall,
+                deliveries=deliveries)
+
+
+def bench_episode(name: str) -> Callable[[Config, Results, int], None]:
+    what = {
+        "random": "world, 3 sensors, motor, random controller",
+        "serial": "+ 150 schemas on the blackboard, serial",
+        "continuous": "+ 150 schemas on the blackboard, continuous",
+        "continuous-leaky": "+ 150 schemas on the blackboard, leaky integrators",
+    }.get(name) or f"world, sensors, motor, planner, depth {name[-1]}"
+
+    def bench(cfg: Config, results: Results, order: int) -> None:
+        wall, summary = _episode_wall(name, cfg.seconds)
+        results.add(name, what, cfg.seconds, wall, messages=summary["messages"], actions=summary["actions"])
+
+    return bench
+
+
+def bench_training(cfg: Config, results: Results, order: int) -> None:
+    gc.collect()
+    sim, wall = time_training_prefix(cfg.training_seconds, TRAINING_SAMPLES)
+    results.add("training", f"training system, N = {TRAINING_SAMPLES}, first {sim:g} s simulated", sim, wall)
+
+
+def publish_without_tracing() -> Callable[..., None] | None:
+    """``Bus.publish`` rebuilt from its own source without its ``if self.tracer.active:`` test.
+
+    This is "tracing compiled out": the same delivery code with no trace work at all.  Built
+    from the current source so that it follows changes to ``Bus.publish``; None if that test is
+    no longer there (the row is then left out and the report says why).
+    """
+    source = textwrap.dedent(inspect.getsource(runtime.system.Bus.publish))
+    tree = ast.parse(source)
+    removed = 0
+
+    class StripTrace(ast.NodeTransformer):
+        def visit_If(self, node: ast.If) -> Any:
+            nonlocal removed
+            if ast.unparse(node.test) == "self.tracer.active":
+                removed += 1
+                return node.orelse or None
+            return self.generic_visit(node)
+
+    tree = ast.fix_missing_locations(StripTrace().visit(tree))
+    if removed != 1:
+        return None
+    namespace = dict(vars(runtime.system))
+    code = compile(tree, inspect.getsourcefile(runtime.system.Bus) or "<Bus.publish>", "exec",
+                   flags=__future__.annotations.compiler_flag, dont_inherit=True)
+    exec(code, namespace)  # noqa: S102 — our own source, minus two lines
+    return namespace["publish"]
+
+
+READER = r"""
+import socket, sys
+sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+sock.connect(sys.argv[1])
+sock.sendall(b'{"topics": []}\n')
+total = 0
+while chunk := sock.recv(1 << 16):
+    total += len(chunk)
+print(total)
+"""
+
+
+@contextlib.contextmanager
+def _reading_client() -> Iterator[tuple[RunOptions, dict]]:
+    """Options whose live endpoint gets a client (another process) that reads and discards everything."""
+    state: dict[str, Any] = {}
+
+    def attach(endpoint: str) -> None:
+        state["process"] = subprocess.Popen([sys.executable, "-c", READER, endpoint], stdout=subprocess.PIPE, text=True)
+
+    try:
+        yield RunOptions(handle_sigint=False, trace=True, trace_wait=True, on_endpoint=attach), state
+    finally:
+        process = state.get("process")
+        if process is not None:
+            try:
+                out, _ = process.communicate(timeout=30)
+                state["bytes_read"] = int(out.strip() or 0)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.communicate()
+
+
+@contextlib.contextmanager
+def _silent_client() -> Iterator[tuple[RunOptions, dict]]:
+    """Options whose live endpoint gets a client that connects, asks for everything and never reads."""
+    state: dict[str, Any] = {}
+
+    def attach(endpoint: str) -> None:
+        sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        sock.connect(endpoint)  # the listen backlog takes it; the run accepts it on its loop
+        sock.sendall(b'{"topics": []}\n')
+        state["socket"] = sock
+
+    try:
+        yield RunOptions(handle_sigint=False, trace=True, trace_wait=True, on_endpoint=attach), state
+    finally:
+        if "socket" in state:
+            state["socket"].close()
+
+
+def bench_tracing(cfg: Config, results: Results, order: int) -> None:
+    name, seconds = TRACING_SCENARIO, cfg.seconds
+    compiled_out = publish_without_tracing()
+
+    def run(options: RunOptions) -> tuple[float, dict, list]:
+        samples: list = []
+        wall, summary = _episode_wall(name, seconds, probed(options, samples))
+        return wall, summary, samples
+
+    def off() -> None:
+        if compiled_out is None:
+            return
+        with mock.patch.object(runtime.system.Bus, "publish", compiled_out):
+            wall, summary, samples = run(RunOptions(handle_sigint=False))
+        results.add("tracing.off", f"{name}, tracing compiled out", seconds, wall)
+
+    def quiet() -> None:
+        wall, summary, samples = run(RunOptions(handle_sigint=False))
+        results.add("tracing.none", f"{name}, nobody listening", seconds, wall,
+                    rss_growth_kib=samples[-1][1] - samples[0][1])
+
+    def record() -> None:
+        with tempfile.TemporaryDirectory() as tmp:
+            path = os.path.join(tmp, "trace.jsonl")
+            wall, summary, samples = run(RunOptions(handle_sigint=False, record=path))
+            size = os.path.getsize(path)
+        results.add("tracing.record", f"{name}, --record FILE", seconds, wall, bytes=size,
+                    messages=summary["messages"])
+
+    def reader() -> None:
+        with _reading_client() as (options, state):
+            wall, summary, samples = run(options)
+        clients = summary.get("trace_clients") or [{"sent": 0, "dropped": 0}]
+        results.add("tracing.live", f"{name}, 1 live client, no filter, reads all", seconds, wall,
+                    sent=clients[0]["sent"], dropped=clients[0]["dropped"], bytes_read=state.get("bytes_read"))
+
+    def silent() -> None:
+        with _silent_client() as (options, state):
+            wall, summary, samples = run(options)
+        clients = summary.get("trace_clients") or [{"sent": 0, "dropped": 0}]
+        results.add("tracing.silent", f"{name}, 1 client that never reads", seconds, wall,
+                    sent=clients[0]["sent"], dropped=clients[0]["dropped"],
+                    peak_buffer=max(s[3] for s in samples), rss_growth_kib=samples[-1][1] - samples[0][1])
+
+    variants = [off, quiet, record, reader, silent]
+    for variant in variants if order % 2 == 0 else variants[::-1]:
+        variant()
+
+
+def _sweep_episode(seed: int, seconds: float) -> float:
+    return run_episode(SWEEP_SCENARIO, seconds, seed)["sim_seconds"]
+
+
+def time_sweep(workers: int, episodes: int, seconds: float) -> tuple[float, float]:
+    """(simulated, wall) seconds of ``episodes`` episodes on a pool of ``workers`` processes."""
+    gc.collect()
+    started = wall_time()
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        sims = list(pool.map(_sweep_episode, range(1, episodes + 1), [seconds] * episodes))
+    return sum(sims), wall_time() - started
+
+
+def bench_sweep(cfg: Config, results: Results, order: int) -> None:
+    for workers in (1, 2) if order % 2 == 0 else (2, 1):
+        sim, wall = time_sweep(workers, SWEEP_EPISODES, cfg.sweep_seconds)
+        plural = "s" if workers > 1 else ""
+        results.add(f"sweep.{workers}", f"{SWEEP_EPISODES} × {cfg.sweep_seconds:g} s {SWEEP_SCENARIO}, "
+                    f"{workers} worker{plural}", sim, wall)
+
+
+def bench_memory(cfg: Config, results: Results) -> None:
+    """The long episode, once, in a fresh process (its peak RSS is its own)."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [REPO, os.environ.get("PYTHONPATH")])))
+    command = [sys.executable, "-m", "benchmarks.memory", "--json", "--scenario", MEMORY_SCENARIO,
+               "--seconds", f"{cfg.memory_seconds:g}", "--early", f"{cfg.memory_early:g}"]
+    done = subprocess.run(command, capture_output=True, text=True, env=env, cwd=REPO, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"{shlex.join(command)} failed:\n{done.stderr}")
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    results.add("memory", f"{MEMORY_SCENARIO}, {cfg.memory_seconds / 60:g} simulated minutes, fresh process",
+                report["sim_seconds"], report["wall_seconds"], **report)
+
+
+BENCHES: dict[str, Callable[[Config, Results, int], None]] = {
+    "floor": bench_floor,
+    "random": bench_episode("random"),
+    **{name: bench_episode(name) for name in CONTROLLERS},
+    "training": bench_training,
+    "tracing": bench_tracing,
+    "sweep": bench_sweep,
+}
+
+
+def run_suite(cfg: Config, only: list[str], progress: Callable[[str], None] = lambda _: None) -> Results:
+    """Run the selected rows, interleaved over ``cfg.repeats`` passes, then the memory episode."""
+    results = Results()
+    selected = [name for name in BENCHES if name in only]
+    for order in range(cfg.repeats):
+        for name in selected if order % 2 == 0 else selected[::-1]:
+            started = wall_time()
+            BENCHES[name](cfg, results, order)
+            progress(f"pass {order + 1}/{cfg.repeats}: {name} ({wall_time() - started:.1f} s)")
+    if "memory" in only:
+        started = wall_time()
+        bench_memory(cfg, results)
+        progress(f"memory ({wall_time() - started:.1f} s)")
+    return results
+
+
+# -- targets -------------------------------------------------------------------------------
+
+
+@dataclass
+class Verdict:
+    what: str
+    target: str
+    figure: str  # the measured figure, or why there is none
+    met: bool | None  # None: not measured
+
+
+def _pct(ratio: float) -> str:
+    return f"{100 * (ratio - 1):+.1f} %"
+
+
+def verdicts(results: Results) -> list[Verdict]:
+    """The targets of issue 7, each with its figure from this run."""
+    out: list[Verdict] = []
+    r = results
+
+    def add(what: str, target: str, figure: str | None, met: bool | None) -> None:
+        out.append(Verdict(what, target, figure if figure is not None else "not measured", met))
+
+    leaky = r.ratio("continuous-leaky", "floor")
+    add("`continuous-leaky`", "≤ 2.0× the floor", leaky and f"{leaky:.2f}× the floor", leaky and leaky <= 2.0)
+    fs3 = r.get("forward-search-3")
+    add("`forward-search-3`", "≥ 20× real time", fs3 and f"{fs3.speed:.1f}× real time", fs3 and fs3.speed >= 20.0)
+    training = r.get("training")
+    add(f"training, {TRAINING_SAMPLES} samples/schema", "≥ 200× real time",
+        training and f"{training.speed:.1f}× real time", training and training.speed >= 200.0)
+    base = "tracing.off" if r.get("tracing.off") else "tracing.none"
+    quiet = r.ratio("tracing.none", "tracing.off")
+    add("tracing, nobody listening", "≤ 3 % slower than compiled out",
+        quiet and f"{_pct(quiet)} vs compiled out", quiet and quiet <= 1.03)
+    record = r.ratio("tracing.record", base)
+    add("tracing, recording to a file", "≤ 40 % slower",
+        record and f"{_pct(record)} vs {'compiled out' if base == 'tracing.off' else 'nobody listening'}",
+        record and record <= 1.40)
+    silent, row = r.ratio("tracing.silent", "tracing.none"), r.get("tracing.silent")
+    if silent is not None and row is not None:
+        peak = row.info["peak_buffer"]
+        bounded = peak <= BUFFER_LIMIT + BUFFER_SLACK
+        add("a client that never reads", "speed within 5 % of no client, memory bounded",
+            f"{_pct(silent)} vs nobody listening; its buffer peaked at {peak / 1024:.0f} KiB "
+            f"(limit {BUFFER_LIMIT // 1024} KiB), {row.info['dropped']} messages dropped",
+            silent <= 1.05 and bounded)
+    else:
+        add("a client that never reads", "speed within 5 % of no client, memory bounded", None, None)
+    memory = r.get("memory")
+    if memory is not None:
+        e, z = memory.info["early"], memory.info["end"]
+        growth = memory.info["peak_growth"]
+        add("memory, 60 vs 10 simulated minutes", "RSS grows ≤ 10 %",
+            f"peak RSS {e['peak_kib'] / 1024:.1f} MiB at {e['t'] / 60:g} min → {z['peak_kib'] / 1024:.1f} MiB "
+            f"at {z['t'] / 60:g} min ({_pct(1 + growth)})", growth <= 0.10)
+    else:
+        add("memory, 60 vs 10 simulated minutes", "RSS grows ≤ 10 %", None, None)
+    sweep = r.ratio("sweep.1", "sweep.2")
+    add("sweep, 2 workers vs 1", "≥ 1.8×", sweep and f"{sweep:.2f}× faster", sweep and sweep >= 1.8)
+    for v in out:
+        if v.met is not None:
+            v.met = bool(v.met)
+    return out
+
+
+# -- the table ---------------------------------------------------------------------------
+
+
+def _ratio_text(results: Results, row: Row) -> str:
+    if row.key in NEEDS_FLOOR:
+        ratio = results.ratio(row.key, "floor")
+        return f"{ratio:.2f}× floor" if ratio is not None else ""
+    if row.key.startswith("tracing.") and row.key != "tracing.off" and results.get("tracing.off"):
+        return f"{results.ratio(row.key, 'tracing.off'):.3f}× off"
+    if row.key == "sweep.2" and results.get("sweep.1"):
+        return f"{results.ratio('sweep.1', 'sweep.2'):.2f}× speed-up"
+    return ""
+
+
+def _target_of(row: Row, marks: dict[str, Verdict]) -> tuple[str, str]:
+    key = {"continuous-leaky": "`continuous-leaky`", "forward-search-3": "`forward-search-3`",
+           "training": f"training, {TRAINING_SAMPLES} samples/schema", "tracing.none": "tracing, nobody listening",
+           "tracing.record": "tracing, recording to a file", "tracing.silent": "a client that never reads",
+           "memory": "memory, 60 vs 10 simulated minutes", "sweep.2": "sweep, 2 workers vs 1"}.get(row.key)
+    verdict = marks.get(key) if key else None
+    if verdict is None:
+        return "", ""
+    return verdict.target, _met(verdict.met)
+
+
+def _met(met: bool | None) -> str:
+    return "—" if met is None else ("met" if met else "**not met**")
+
+
+def _note(row: Row) -> str:
+    i = row.info
+    if row.key == "floor":
+        return f"{i['deliveries']} deliveries, {row.wall / i['deliveries'] * 1e6:.2f} µs each"
+    if "messages" in i and "actions" in i:
+        return f"{i['messages']} messages, {i['actions']} actions"
+    if row.key == "training":
+        return (f"a whole training (~{FULL_TRAINING_SECONDS:.0f} s simulated) ≈ "
+                f"{FULL_TRAINING_SECONDS / row.speed / 60:.1f} min at this speed")
+    if row.key == "tracing.record":
+        return f"{i['messages']} lines, {i['bytes'] / 1e6:.1f} MB"
+    if row.key == "tracing.live":
+        return f"{i['sent']} sent, {i['dropped']} dropped, {(i.get('bytes_read') or 0) / 1e6:.1f} MB read"
+    if row.key == "tracing.silent":
+        return f"{i['sent']} sent, {i['dropped']} dropped, buffer ≤ {i['peak_buffer'] / 1024:.0f} KiB"
+    if row.key == "memory":
+        e, z = i["early"], i["end"]
+        return (f"peak RSS {e['peak_kib'] / 1024:.1f} MiB at {e['t']:g} s, "
+                f"{z['peak_kib'] / 1024:.1f} MiB at {z['t']:g} s")
+    return ""
+
+
+def table_rows(results: Results) -> list[list[str]]:
+    marks = {v.what: v for v in verdicts(results)}
+    rows = []
+    for row in results.rows.values():
+        target, met = _target_of(row, marks)
+        rows.append([row.key, row.what, f"{row.sim:g}", f"{row.wall:.2f}", f"{row.speed:.1f}",
+                     _ratio_text(results, row), target, met, _note(row)])
+    return rows
+
+
+HEADER = ["row", "what", "simulated [s]", "wall [s]", "× real time", "ratio", "target", "met", "figures"]
+
+
+def plain_table(header: list[str], rows: list[list[str]]) -> str:
+    widths = [max(len(str(c)) for c in column) for column in zip(header, *rows)]
+    lines = ["  ".join(str(c).ljust(w) for c, w in zip(line, widths)).rstrip() for line in [header, *rows]]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def markdown_table(header: list[str], rows: list[list[str]], right: set[int] = frozenset()) -> str:
+    lines = ["| " + " | ".join(header) + " |",
+             "|" + "|".join("---:" if i in right else "---" for i in range(len(header))) + "|"]
+    lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+# -- the machine and the report ------------------------------------------------------------
+
+
+def machine() -> dict[str, str]:
+    cpu = platform.processor() or platform.machine()
+    with contextlib.suppress(OSError):
+        with open("/proc/cpuinfo", encoding="utf-8") as info:
+            for line in info:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    versions = {}
+    for package in ("numpy", "pymunk", "looptime", "structlog", "scipy"):
+        try:
+            versions[package] = importlib.metadata.version(package)
+        except importlib.metadata.PackageNotFoundError:
+            versions[package] = "not installed"
+    commit = subprocess.run(["git", "-C", REPO, "describe", "--always", "--dirty"], capture_output=True,
+                            text=True, check=False).stdout.strip() or "unknown"
+    return {
+        "cpu": cpu, "cores": str(os.cpu_count()), "python": platform.python_version(),
+        "versions": ", ".join(f"{k} {v}" for k, v in versions.items()),
+        "platform": platform.platform(), "commit": commit,
+    }
+
+
+def report(results: Results, cfg: Config, command: str, started_at: datetime.datetime, took: float,
+           loads: tuple[tuple[float, ...], tuple[float, ...]]) -> str:
+    m = machine()
+    verdict_rows = [[v.what, v.target, v.figure, _met(v.met)] for v in verdicts(results)]
+    quick = ("\n> **`--quick` run: tiny durations and one pass. These figures mean nothing; "
+             "they only show that the suite works.**\n") if cfg.quick else ""
+    memory_series = ""
+    if (row := results.get("memory")) is not None:
+        points = ", ".join(f"{t / 60:.0f} min {rss / 1024:.1f}" for t, rss in row.info["series"])
+        memory_series = f"\nRSS over the memory episode [MiB]: {points}.\n"
+    return f"""# Benchmarks
+
+Written by `python -m benchmarks` (see `benchmarks/suite.py` for how each row is measured); do not
+edit by hand, rerun it.
+{quick}
+- **Command:** `{command}`
+- **Date:** {started_at.strftime('%Y-%m-%d %H:%M %Z')}; the run took {took / 60:.1f} min of wall time
+- **Machine:** {m['cpu']}, {m['cores']} cores, {m['platform']}; load average {loads[0][0]:.2f} at the start,
+  {loads[1][0]:.2f} at the end (the machine is shared: other jobs ran meanwhile)
+- **Software:** Python {m['python']}; {m['versions']}; schemabot at `{m['commit']}`
+- **Durations:** {cfg.seconds:g} s simulated per episode row, the floor and the tracing rows;
+  training: the first {cfg.training_seconds:g} s; sweep: {SWEEP_EPISODES} × {cfg.sweep_seconds:g} s;
+  memory: {cfg.memory_seconds:g} s sampled at {cfg.memory_early:g} s. Wall time is the median of
+  {cfg.repeats} interleaved passes (memory: one run); ratios are medians of per-pass ratios.
+
+## Results
+
+{markdown_table(HEADER, table_rows(results), right={2, 3, 4})}
+
+`ratio`: simulated seconds per wall second of the floor (or of the run with tracing compiled out:
+`× off`) over those of the row, taken within each pass; `× floor` below 1 would be faster than the
+floor. `sweep.2` shows the speed-up of 2 workers over 1.
+{memory_series}
+## Targets (issue 7)
+
+{markdown_table(["what", "target", "measured", "met"], verdict_rows)}
+
+## How each row is measured
+
+- **floor**: `benchmarks.floor.run_floor`: {FLOOR_ACTORS} bare actors subscribed latest-wins to one
+  {HZ:g} Hz source, no trace sink: the price of the actor model alone, which every schema actor pays
+  on every tick.
+- **random, controllers**: `benchmarks.episode.run_episode`: the bundled scenario, seed {SEED}, the
+  wall time of `ActorSystem.run` (building the actors and loading the model are not timed).
+- **training**: `benchmarks.train_speed.time_training_prefix`: the actors of `schemabot train`
+  (world, 3 sensors, serial motor, explorer, 3 recorders at N = {TRAINING_SAMPLES}, monitor) for the
+  first {cfg.training_seconds:g} s simulated; a whole training simulates ~{FULL_TRAINING_SECONDS:.0f} s
+  (docs/learning.md) and its speed is steady; the fit (0.1 s) is not timed.
+- **tracing**: the `{TRACING_SCENARIO}` scenario (the cheapest: there tracing costs the most, relatively).
+  *off*: `Bus.publish` rebuilt from its own source without its `if self.tracer.active:` test
+  (`publish_without_tracing`), i.e. no trace work at all; *none*: the normal run, nobody
+  listening; *record*: `--record FILE`; *live*: `--trace` with one client (another process)
+  asking for every topic and reading and discarding everything; *silent*: one client that asks
+  for every topic and never reads (its buffer is bounded at {BUFFER_LIMIT // 1024} KiB, past
+  which messages are dropped for it). A probe actor ticking once a simulated second, in all five,
+  records that client's buffer.
+- **sweep**: {SWEEP_EPISODES} `{SWEEP_SCENARIO}` episodes (seeds 1–{SWEEP_EPISODES}) on a
+  `concurrent.futures.ProcessPoolExecutor` of 1 and of 2 workers; the wall time includes starting
+  the pool.
+- **memory**: `python -m benchmarks.memory` in a fresh process: one `{MEMORY_SCENARIO}` episode;
+  a probe actor reads `VmRSS` and `VmHWM` from `/proc/self/status` once a simulated second; the
+  target compares the peak (`VmHWM`) at {cfg.memory_early / 60:g} and at {cfg.memory_seconds / 60:g}
+  simulated minutes.
+"""
+
+
+def write_atomically(path: str, text: str) -> None:
+    """Replace ``path`` with ``text`` in one rename: a reader never sees half a file."""
+    directory = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".benchmarks-", suffix=".partial", dir=directory)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as out:
+            out.write(text)
+            out.flush()
+            os.fsync(out.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks", description=__doc__.split("\n")[0],
+        epilog="Rows: " + ", ".join(ROWS) + ". The floor is added to any selection that is compared to it.")
+    parser.add_argument("--quick", action="store_true", help="tiny durations, one pass (the smoke test)")
+    parser.add_argument("--only", nargs="+", choices=ROWS, metavar="ROW", help="run only these rows")
+    parser.add_argument("--repeats", type=_positive_int, help="interleaved passes (default 3; --quick: 1)")
+    parser.add_argument("--seconds", type=_positive, help="simulated seconds per episode row (default 60)")
+    parser.add_argument("--training-seconds", type=_positive, help="simulated prefix of training (default 300)")
+    parser.add_argument("--sweep-seconds", type=_positive, help="simulated seconds per sweep episode (default 10)")
+    parser.add_argument("--memory-minutes", type=_positive, help="simulated minutes of the memory episode "
+                        "(default 60; sampled at 1/6 of it)")
+    parser.add_argument("--out", default=DEFAULT_OUT, help="the report to rewrite (default docs/benchmarks.md)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    cfg = Config.quick_config() if args.quick else Config()
+    if args.repeats:
+        cfg.repeats = args.repeats
+    if args.seconds:
+        cfg.seconds = args.seconds
+    if args.training_seconds:
+        cfg.training_seconds = args.training_seconds
+    if args.sweep_seconds:
+        cfg.sweep_seconds = args.sweep_seconds
+    if args.memory_minutes:
+        cfg.memory_seconds = 60.0 * args.memory_minutes
+        cfg.memory_early = cfg.memory_seconds / 6
+    only = list(args.only or ROWS)
+    if any(name in NEEDS_FLOOR for name in only) and "floor" not in only:
+        only.insert(0, "floor")
+    if not os.path.isdir(os.path.dirname(os.path.abspath(args.out))):
+        print(f"python -m benchmarks: error: --out {args.out}: no such directory", file=sys.stderr)
+        return 2
+    command = shlex.join(["python", "-m", "benchmarks", *(sys.argv[1:] if argv is None else argv)])
+    started_at = datetime.datetime.now().astimezone()
+    load_start = os.getloadavg()
+    started = wall_time()
+    results = run_suite(cfg, only, progress=lambda line: print(line, file=sys.stderr, flush=True))
+    took = wall_time() - started
+    print(plain_table(HEADER, table_rows(results)))
+    print()
+    print(plain_table(["target", "", "measured", "met"],
+                      [[v.what, v.target, v.figure, _met(v.met)] for v in verdicts(results)]))
+    write_atomically(args.out, report(results, cfg, command, started_at, took, (load_start, os.getloadavg())))
+    print(f"\n{took / 60:.1f} min; wrote {args.out}")
+    return 0

@@ -1,0 +1,57 @@
+"""The benchmark suite still runs: ``python -m benchmarks --quick`` writes its report where told.
+
+Not a measurement (``--quick`` figures mean nothing): it keeps the command, its rows and its
+report working.  It runs in a subprocess, as a user would, and never writes to ``docs/``.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+ROWS = ("floor", "random", "serial", "continuous", "continuous-leaky", "forward-search-1", "forward-search-2",
+        "forward-search-3", "training", "tracing.off", "tracing.none", "tracing.record", "tracing.live",
+        "tracing.silent", "sweep.1", "sweep.2", "memory")
+TARGETS = ("`continuous-leaky`", "`forward-search-3`", "training, 100 samples/schema", "tracing, nobody listening",
+           "tracing, recording to a file", "a client that never reads", "memory, 60 vs 10 simulated minutes",
+           "sweep, 2 workers vs 1")
+
+
+def run_benchmarks(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
+    return subprocess.run([sys.executable, "-m", "benchmarks", *args], cwd=REPO, env=env, capture_output=True,
+                          text=True, timeout=timeout, check=False)
+
+
+def test_quick_suite_prints_every_row_and_target_and_writes_the_report_atomically(tmp_path):
+    docs = REPO / "docs" / "benchmarks.md"
+    before = docs.read_bytes() if docs.exists() else None
+    out = tmp_path / "benchmarks.md"
+
+    done = run_benchmarks("--quick", "--out", str(out))
+
+    assert done.returncode == 0, done.stderr
+    report = out.read_text(encoding="utf-8")
+    for row in ROWS:
+        assert f"\n| {row} | " in report, row
+        assert f"\n{row} " in done.stdout, row
+    for target in TARGETS:
+        assert f"\n| {target} | " in report, target
+    assert "not measured" not in report
+    assert "`python -m benchmarks --quick --out " in report
+    assert "**Machine:**" in report and "numpy" in report and "pymunk" in report and "looptime" in report
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["benchmarks.md"]  # no partial file left
+    assert (docs.read_bytes() if docs.exists() else None) == before
+
+
+def test_an_unknown_row_is_refused_with_status_2_and_nothing_written(tmp_path):
+    out = tmp_path / "benchmarks.md"
+
+    done = run_benchmarks("--quick", "--only", "warp-drive", "--out", str(out), timeout=30.0)
+
+    assert done.returncode == 2
+    assert "warp-drive" in done.stderr
+    assert not out.exists()
