@@ -17,6 +17,8 @@ import argparse
 import json
 import resource
 import sys
+import time
+from dataclasses import dataclass, field
 
 from runtime import Actor, RunOptions
 
@@ -43,24 +45,46 @@ def rss_kib() -> tuple[int, int]:
     return current, peak
 
 
+@dataclass
+class ProbeRecord:
+    """What a :class:`MemoryProbe` saw of one run."""
+
+    # (t [s], rss [KiB], peak rss [KiB], largest live client write buffer [bytes])
+    samples: list[tuple[float, int, int, int]] = field(default_factory=list)
+    cpu_seconds: float = 0.0  # [s] CPU time of this process from the start to the end of the run
+
+    def at(self, t: float) -> tuple[float, int, int, int]:
+        """The first sample at or after simulated time ``t`` (the last one if none)."""
+        for sample in self.samples:
+            if sample[0] >= t - 1e-9:
+                return sample
+        return self.samples[-1]
+
+
 class MemoryProbe(Actor):
     """``benchmark.probe``: samples RSS (and live trace clients' buffers) once a simulated second.
 
-    ``samples`` gets ``(t [s], rss [KiB], peak rss [KiB], largest client write buffer [bytes])``
-    at every tick and once more in ``on_stop``.  It subscribes to nothing and publishes nothing,
-    so the run it watches is the same run.
+    Appends a sample to its :class:`ProbeRecord` at every tick and once more in ``on_stop``, and
+    the process's CPU time between ``on_start`` and ``on_stop`` (the run, without building it or
+    waiting for a client: a noise-free figure of the run's own work on a shared machine).  It
+    subscribes to nothing and publishes nothing, so the run it watches is the same run.
     """
 
     kind = "benchmark.probe"
     hz = PROBE_HZ
 
-    def __init__(self, samples: list[tuple[float, int, int, int]]) -> None:
-        self.samples = samples
+    def __init__(self, record: ProbeRecord) -> None:
+        self.record = record
+        self._cpu_started = 0.0
+
+    def on_start(self) -> None:
+        self._cpu_started = time.process_time()
 
     def on_tick(self, tick: int) -> None:
         self._sample()
 
     def on_stop(self) -> None:
+        self.record.cpu_seconds = time.process_time() - self._cpu_started
         self._sample()
 
     def _sample(self) -> None:
@@ -70,36 +94,30 @@ class MemoryProbe(Actor):
             transport = getattr(sink, "transport", None)
             if transport is not None and not transport.is_closing():
                 buffered = max(buffered, transport.get_write_buffer_size())
-        self.samples.append((self.clock.now(), current, peak, buffered))
+        self.record.samples.append((self.clock.now(), current, peak, buffered))
 
 
-def probed(options: RunOptions, samples: list) -> RunOptions:
-    """``options`` with a :class:`MemoryProbe` spawned into the built system."""
+def probed(options: RunOptions) -> tuple[RunOptions, ProbeRecord]:
+    """``options`` with a :class:`MemoryProbe` spawned into the built system, and its record."""
+    record = ProbeRecord()
     previous = options.on_system
 
     def on_system(system) -> None:
         if previous is not None:
             previous(system)
-        system.spawn(MemoryProbe, "benchmark.probe", samples)
+        system.spawn(MemoryProbe, "benchmark.probe", record)
 
     options.on_system = on_system
-    return options
-
-
-def sample_at(samples: list[tuple[float, int, int, int]], t: float) -> tuple[float, int, int, int]:
-    """The first sample at or after simulated time ``t`` (the last one if none)."""
-    for sample in samples:
-        if sample[0] >= t - 1e-9:
-            return sample
-    return samples[-1]
+    return options, record
 
 
 def measure(scenario: str, seconds: float, early: float, seed: int = 1) -> dict:
     """RSS of one episode at ``early`` and at the end, the episode's wall time and speed."""
-    samples: list[tuple[float, int, int, int]] = []
     before = rss_kib()[0]
-    summary = run_episode(scenario, seconds, seed, probed(RunOptions(handle_sigint=False), samples))
-    t0, rss0, peak0, _ = sample_at(samples, early)
+    options, record = probed(RunOptions(handle_sigint=False))
+    summary = run_episode(scenario, seconds, seed, options)
+    samples = record.samples
+    t0, rss0, peak0, _ = record.at(early)
     t1, rss1, peak1, _ = samples[-1]
     return {
         "scenario": scenario, "seed": seed, "sim_seconds": summary["sim_seconds"],

@@ -1,6 +1,10 @@
 """The benchmark suite of issue 7: one command, one table, the targets met or not.
 
     python -m benchmarks [--quick] [--only ROW ...] [--repeats N] [--seconds S] [--out PATH]
+                         [--training-seconds S] [--sweep-seconds S] [--memory-minutes M]
+                         [--tracing-scenario NAME]
+
+Defaults: 3 passes; 30 s simulated per episode row; training 300 s; sweep 8 x 10 s; memory 60 min.
 
 Rows (``--only`` names): ``floor``; ``random``; the controllers ``serial``, ``continuous``,
 ``continuous-leaky``, ``forward-search-1/2/3``; ``training``; ``tracing``; ``sweep``; ``memory``.
@@ -21,11 +25,15 @@ How it measures, and why:
   per schema (``benchmarks.train_speed.time_training_prefix``): a whole training run simulates
   about 19 400 s and takes minutes; its speed is steady, so a prefix measures it.
 * ``tracing`` runs the ``random`` scenario (the cheapest, so the relative cost of tracing is the
-  largest) five ways: tracing compiled out (``Bus.publish`` rebuilt from its own source without
-  its ``if self.tracer.active`` test, see :func:`publish_without_tracing`), nobody listening,
-  ``--record FILE``, one live client with no filter reading everything (a separate process that
-  reads and discards), and one client that connects and never reads.  A probe actor ticking once
-  a simulated second records the live client's write buffer (it must stay bounded).
+  largest; ``--tracing-scenario``) five ways: tracing compiled out (``Bus.publish`` rebuilt from
+  its own source without its ``if self.tracer.active`` test, see :func:`publish_without_tracing`),
+  nobody listening, ``--record FILE``, one live client with no filter reading everything (a
+  separate process that reads and discards), and one client that connects and never reads.  A
+  probe actor ticking once a simulated second (:class:`benchmarks.memory.MemoryProbe`) records
+  the silent client's write buffer (it must stay bounded) and the CPU time of the run, on which
+  the tracing targets are judged: the costs they test are smaller than the wall-time noise
+  other jobs add here.  Compiled out and nobody listening alternate ``TRACING_PAIRS`` times
+  per pass.
 * ``sweep`` runs 8 short ``continuous-leaky`` episodes (seeds 1-8) on a process pool of 1 and of
   2 workers, pool start-up included.  TODO: use ``runtime.experiment`` once it has landed.
 * ``memory`` runs ``benchmarks.memory`` once, in a fresh process: a 60-minute simulated
@@ -68,7 +76,7 @@ from runtime.live import BUFFER_LIMIT
 
 from benchmarks.episode import run_episode
 from benchmarks.floor import HZ, run_floor
-from benchmarks.memory import probed
+from benchmarks.memory import ProbeRecord, probed
 from benchmarks.train_speed import time_training_prefix
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -81,10 +89,10 @@ ROWS = ("floor", "random", *CONTROLLERS, "training", "tracing", "sweep", "memory
 NEEDS_FLOOR = ("random", *CONTROLLERS, "training")
 TRAINING_SAMPLES = 100  # [samples per schema] issue 7
 FULL_TRAINING_SECONDS = 19369.0  # [s] simulated by a whole training at N = 100, seed 2022 (docs/learning.md)
-TRACING_SCENARIO = "random"
 SWEEP_SCENARIO = "continuous-leaky"
 SWEEP_EPISODES = 8
 MEMORY_SCENARIO = "continuous-leaky"
+TRACING_PAIRS = 3  # ours: runs of (compiled out, nobody listening) per pass, see bench_tracing
 BUFFER_SLACK = 64 * 1024  # [bytes] one message may go past the per-client limit
 
 
@@ -92,12 +100,13 @@ BUFFER_SLACK = 64 * 1024  # [bytes] one message may go past the per-client limit
 class Config:
     """Durations of one suite run; the defaults make the full run take a few minutes."""
 
-    seconds: float = 60.0  # [s] simulated per episode row, the floor and the tracing rows
+    seconds: float = 30.0  # [s] simulated per episode row, the floor and the tracing rows
     repeats: int = 3
     training_seconds: float = 300.0  # [s] simulated prefix of training
     sweep_seconds: float = 10.0  # [s] simulated per sweep episode
     memory_seconds: float = 3600.0  # [s] simulated: the 60-minute episode of issue 7
     memory_early: float = 600.0  # [s] simulated: the first sample, at 10 minutes
+    tracing_scenario: str = "random"  # the cheapest scenario: there tracing costs the most, relatively
     quick: bool = False
 
     @classmethod
@@ -108,14 +117,15 @@ class Config:
 
 @dataclass
 class Row:
-    """One line of the table: a thing measured, once per pass."""
+    """One line of the table: a thing measured, once per pass (or a few times: see TRACING_PAIRS)."""
 
     key: str
     what: str
     sim: float  # [s] simulated per run
-    walls: list[float] = field(default_factory=list)  # [s] one per pass
+    walls: list[float] = field(default_factory=list)  # [s] one per run
+    passes: list[int] = field(default_factory=list)  # the pass of each run
+    cpus: list[float] = field(default_factory=list)  # [s] CPU time of each run, where measured
     info: dict[str, Any] = field(default_factory=dict)  # the last run's extra figures
-    note: str = ""
 
     @property
     def wall(self) -> float:
@@ -126,6 +136,13 @@ class Row:
         """Simulated seconds per wall second (× real time), from the median wall time."""
         return self.sim / self.wall
 
+    def by_pass(self, cpu: bool = False) -> dict[int, list[float]]:
+        """Wall (or CPU) seconds per simulated second of each run, grouped by pass."""
+        grouped: dict[int, list[float]] = {}
+        for order, seconds in zip(self.passes, self.cpus if cpu else self.walls):
+            grouped.setdefault(order, []).append(seconds / self.sim)
+        return grouped
+
 
 class Results:
     """Rows in the order first measured."""
@@ -133,21 +150,49 @@ class Results:
     def __init__(self) -> None:
         self.rows: dict[str, Row] = {}
 
-    def add(self, key: str, what: str, sim: float, wall: float, note: str = "", **info: Any) -> None:
+    def add(self, key: str, what: str, sim: float, wall: float, order: int, cpu: float | None = None,
+            **info: Any) -> None:
         row = self.rows.setdefault(key, Row(key, what, sim))
         row.walls.append(wall)
+        row.passes.append(order)
+        if cpu is not None:
+            row.cpus.append(cpu)
         row.info.update(info)
-        row.note = note or row.note
 
     def get(self, key: str) -> Row | None:
         return self.rows.get(key)
 
-    def ratio(self, key: str, base: str) -> float | None:
-        """Median over passes of (wall per simulated second of ``key``) / (that of ``base``)."""
+    def ratios(self, key: str, base: str, cpu: bool = False) -> list[float]:
+        """(wall per simulated second of ``key``) / (that of ``base``), taken within each pass.
+
+        Runs are paired one to one when both rows ran as often in every pass (the k-th run of
+        one with the k-th of the other, which ran next to it), else by the medians of each pass.
+        ``cpu``: CPU seconds instead of wall seconds (empty if a row has none).
+        """
         a, b = self.rows.get(key), self.rows.get(base)
-        if a is None or b is None or len(a.walls) != len(b.walls):
-            return None
-        return statistics.median((wa / a.sim) / (wb / b.sim) for wa, wb in zip(a.walls, b.walls))
+        if a is None or b is None or (cpu and not (a.cpus and b.cpus)):
+            return []
+        pa, pb = a.by_pass(cpu), b.by_pass(cpu)
+        out = []
+        for order in sorted(pa.keys() & pb.keys()):
+            wa, wb = pa[order], pb[order]
+            if len(wa) == len(wb):
+                out += [x / y for x, y in zip(wa, wb)]
+            else:
+                out.append(statistics.median(wa) / statistics.median(wb))
+        return out
+
+    def ratio(self, key: str, base: str, cpu: bool = False) -> float | None:
+        """The median of :meth:`ratios`, None if either row is missing."""
+        ratios = self.ratios(key, base, cpu)
+        return statistics.median(ratios) if ratios else None
+
+    def spread(self, key: str, base: str, cpu: bool = False) -> str:
+        """The range of the per-pass ratios as percentages, e.g. ``-1.2 … +2.0 %`` (empty for one)."""
+        ratios = self.ratios(key, base, cpu)
+        if len(ratios) < 2:
+            return ""
+        return f"{100 * (min(ratios) - 1):+.1f} … {100 * (max(ratios) - 1):+.1f} %"
 
 
 # -- the benches: each runs its rows once ------------------------------------------------
@@ -163,7 +208,7 @@ def bench_floor(cfg: Config, results: Results, order: int) -> None:
     gc.collect()
     wall, deliveries = run_floor(FLOOR_ACTORS, cfg.seconds)
     results.add("floor", f"{FLOOR_ACTORS} bare actors, one {HZ:g} Hz source, latest-wins", cfg.seconds, wall,
-                deliveries=deliveries)
+                order, deliveries=deliveries)
 
 
 def bench_episode(name: str) -> Callable[[Config, Results, int], None]:
@@ -176,7 +221,7 @@ def bench_episode(name: str) -> Callable[[Config, Results, int], None]:
 
     def bench(cfg: Config, results: Results, order: int) -> None:
         wall, summary = _episode_wall(name, cfg.seconds)
-        results.add(name, what, cfg.seconds, wall, messages=summary["messages"], actions=summary["actions"])
+        results.add(name, what, cfg.seconds, wall, order, messages=summary["messages"], actions=summary["actions"])
 
     return bench
 
@@ -184,7 +229,8 @@ def bench_episode(name: str) -> Callable[[Config, Results, int], None]:
 def bench_training(cfg: Config, results: Results, order: int) -> None:
     gc.collect()
     sim, wall = time_training_prefix(cfg.training_seconds, TRAINING_SAMPLES)
-    results.add("training", f"training system, N = {TRAINING_SAMPLES}, first {sim:g} s simulated", sim, wall)
+    results.add("training", f"training system, N = {TRAINING_SAMPLES}, first {sim:g} s simulated", sim, wall,
+                order)
 
 
 def publish_without_tracing() -> Callable[..., None] | None:
@@ -268,50 +314,51 @@ def _silent_client() -> Iterator[tuple[RunOptions, dict]]:
 
 
 def bench_tracing(cfg: Config, results: Results, order: int) -> None:
-    name, seconds = TRACING_SCENARIO, cfg.seconds
+    name, seconds = cfg.tracing_scenario, cfg.seconds
     compiled_out = publish_without_tracing()
 
-    def run(options: RunOptions) -> tuple[float, dict, list]:
-        samples: list = []
-        wall, summary = _episode_wall(name, seconds, probed(options, samples))
-        return wall, summary, samples
+    def run(options: RunOptions) -> tuple[float, dict, ProbeRecord]:
+        options, record = probed(options)
+        wall, summary = _episode_wall(name, seconds, options)
+        return wall, summary, record
 
     def off() -> None:
         if compiled_out is None:
             return
         with mock.patch.object(runtime.system.Bus, "publish", compiled_out):
-            wall, summary, samples = run(RunOptions(handle_sigint=False))
-        results.add("tracing.off", f"{name}, tracing compiled out", seconds, wall)
+            wall, summary, probe = run(RunOptions(handle_sigint=False))
+        results.add("tracing.off", f"{name}, tracing compiled out", seconds, wall, order, cpu=probe.cpu_seconds)
 
     def quiet() -> None:
-        wall, summary, samples = run(RunOptions(handle_sigint=False))
-        results.add("tracing.none", f"{name}, nobody listening", seconds, wall,
-                    rss_growth_kib=samples[-1][1] - samples[0][1])
+        wall, summary, probe = run(RunOptions(handle_sigint=False))
+        results.add("tracing.none", f"{name}, nobody listening", seconds, wall, order, cpu=probe.cpu_seconds)
 
     def record() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             path = os.path.join(tmp, "trace.jsonl")
-            wall, summary, samples = run(RunOptions(handle_sigint=False, record=path))
+            wall, summary, probe = run(RunOptions(handle_sigint=False, record=path))
             size = os.path.getsize(path)
-        results.add("tracing.record", f"{name}, --record FILE", seconds, wall, bytes=size,
-                    messages=summary["messages"])
+        results.add("tracing.record", f"{name}, --record FILE", seconds, wall, order, cpu=probe.cpu_seconds,
+                    bytes=size, lines=summary["messages"])
 
     def reader() -> None:
         with _reading_client() as (options, state):
-            wall, summary, samples = run(options)
+            wall, summary, probe = run(options)
         clients = summary.get("trace_clients") or [{"sent": 0, "dropped": 0}]
-        results.add("tracing.live", f"{name}, 1 live client, no filter, reads all", seconds, wall,
-                    sent=clients[0]["sent"], dropped=clients[0]["dropped"], bytes_read=state.get("bytes_read"))
+        results.add("tracing.live", f"{name}, 1 live client, no filter, reads all", seconds, wall, order,
+                    cpu=probe.cpu_seconds, sent=clients[0]["sent"], dropped=clients[0]["dropped"], bytes_read=state.get("bytes_read"))
 
     def silent() -> None:
         with _silent_client() as (options, state):
-            wall, summary, samples = run(options)
+            wall, summary, probe = run(options)
         clients = summary.get("trace_clients") or [{"sent": 0, "dropped": 0}]
-        results.add("tracing.silent", f"{name}, 1 client that never reads", seconds, wall,
-                    sent=clients[0]["sent"], dropped=clients[0]["dropped"],
-                    peak_buffer=max(s[3] for s in samples), rss_growth_kib=samples[-1][1] - samples[0][1])
+        results.add("tracing.silent", f"{name}, 1 client that never reads", seconds, wall, order,
+                    cpu=probe.cpu_seconds, sent=clients[0]["sent"], dropped=clients[0]["dropped"],
+                    peak_buffer=max(s[3] for s in probe.samples))
 
-    variants = [off, quiet, record, reader, silent]
+    # The cost of one attribute test per message is far below this machine's noise from one run
+    # to the next: off and none alternate TRACING_PAIRS times, each pair run back to back.
+    variants = [off, quiet] * TRACING_PAIRS + [record, reader, silent]
     for variant in variants if order % 2 == 0 else variants[::-1]:
         variant()
 
@@ -334,7 +381,7 @@ def bench_sweep(cfg: Config, results: Results, order: int) -> None:
         sim, wall = time_sweep(workers, SWEEP_EPISODES, cfg.sweep_seconds)
         plural = "s" if workers > 1 else ""
         results.add(f"sweep.{workers}", f"{SWEEP_EPISODES} × {cfg.sweep_seconds:g} s {SWEEP_SCENARIO}, "
-                    f"{workers} worker{plural}", sim, wall)
+                    f"{workers} worker{plural}", sim, wall, order, load=os.getloadavg()[0])
 
 
 def bench_memory(cfg: Config, results: Results) -> None:
@@ -347,7 +394,7 @@ def bench_memory(cfg: Config, results: Results) -> None:
         raise RuntimeError(f"{shlex.join(command)} failed:\n{done.stderr}")
     report = json.loads(done.stdout.strip().splitlines()[-1])
     results.add("memory", f"{MEMORY_SCENARIO}, {cfg.memory_seconds / 60:g} simulated minutes, fresh process",
-                report["sim_seconds"], report["wall_seconds"], **report)
+                report["sim_seconds"], report["wall_seconds"], 0, **report)
 
 
 BENCHES: dict[str, Callable[[Config, Results, int], None]] = {
@@ -399,28 +446,44 @@ def verdicts(results: Results) -> list[Verdict]:
     def add(what: str, target: str, figure: str | None, met: bool | None) -> None:
         out.append(Verdict(what, target, figure if figure is not None else "not measured", met))
 
+    def within(key: str, base: str) -> str:
+        spread = r.spread(key, base)
+        return f" (passes: {spread})" if spread else ""
+
     leaky = r.ratio("continuous-leaky", "floor")
-    add("`continuous-leaky`", "≤ 2.0× the floor", leaky and f"{leaky:.2f}× the floor", leaky and leaky <= 2.0)
+    add("`continuous-leaky`", "≤ 2.0× the floor",
+        leaky and f"{leaky:.2f}× the floor{within('continuous-leaky', 'floor')}", leaky and leaky <= 2.0)
     fs3 = r.get("forward-search-3")
     add("`forward-search-3`", "≥ 20× real time", fs3 and f"{fs3.speed:.1f}× real time", fs3 and fs3.speed >= 20.0)
     training = r.get("training")
     add(f"training, {TRAINING_SAMPLES} samples/schema", "≥ 200× real time",
         training and f"{training.speed:.1f}× real time", training and training.speed >= 200.0)
+    # Tracing is judged on the CPU time of the run (its own work), with the wall-time figure
+    # beside it: the costs tested (down to one attribute test per message) are smaller than the
+    # wall-time noise that other jobs on this 2-core machine add from one run to the next.
     base = "tracing.off" if r.get("tracing.off") else "tracing.none"
-    quiet = r.ratio("tracing.none", "tracing.off")
-    add("tracing, nobody listening", "≤ 3 % slower than compiled out",
-        quiet and f"{_pct(quiet)} vs compiled out", quiet and quiet <= 1.03)
-    record = r.ratio("tracing.record", base)
-    add("tracing, recording to a file", "≤ 40 % slower",
-        record and f"{_pct(record)} vs {'compiled out' if base == 'tracing.off' else 'nobody listening'}",
-        record and record <= 1.40)
-    silent, row = r.ratio("tracing.silent", "tracing.none"), r.get("tracing.silent")
+    base_name = "compiled out" if base == "tracing.off" else "nobody listening"
+
+    def tracing(key: str, against: str, name: str) -> tuple[float | None, str | None]:
+        cpu, wall = r.ratio(key, against, cpu=True), r.ratio(key, against)
+        if cpu is None or wall is None:
+            return None, None
+        spread = r.spread(key, against, cpu=True)
+        return cpu, (f"{_pct(cpu)} CPU vs {name}" + (f" (runs: {spread})" if spread else "")
+                     + f"; wall {_pct(wall)}")
+
+    quiet, figure = tracing("tracing.none", "tracing.off", "compiled out")
+    add("tracing, nobody listening", "≤ 3 % slower than compiled out", figure, quiet and quiet <= 1.03)
+    record, figure = tracing("tracing.record", base, base_name)
+    add("tracing, recording to a file", "≤ 40 % slower", figure, record and record <= 1.40)
+    silent, figure = tracing("tracing.silent", "tracing.none", "nobody listening")
+    row = r.get("tracing.silent")
     if silent is not None and row is not None:
         peak = row.info["peak_buffer"]
         bounded = peak <= BUFFER_LIMIT + BUFFER_SLACK
         add("a client that never reads", "speed within 5 % of no client, memory bounded",
-            f"{_pct(silent)} vs nobody listening; its buffer peaked at {peak / 1024:.0f} KiB "
-            f"(limit {BUFFER_LIMIT // 1024} KiB), {row.info['dropped']} messages dropped",
+            f"{figure}; its buffer peaked at {peak / 1024:.0f} KiB (limit {BUFFER_LIMIT // 1024} KiB), "
+            f"{row.info['dropped']} of {row.info['dropped'] + row.info['sent']} messages dropped",
             silent <= 1.05 and bounded)
     else:
         add("a client that never reads", "speed within 5 % of no client, memory bounded", None, None)
@@ -429,12 +492,13 @@ def verdicts(results: Results) -> list[Verdict]:
         e, z = memory.info["early"], memory.info["end"]
         growth = memory.info["peak_growth"]
         add("memory, 60 vs 10 simulated minutes", "RSS grows ≤ 10 %",
-            f"peak RSS {e['peak_kib'] / 1024:.1f} MiB at {e['t'] / 60:g} min → {z['peak_kib'] / 1024:.1f} MiB "
-            f"at {z['t'] / 60:g} min ({_pct(1 + growth)})", growth <= 0.10)
+            f"peak RSS {e['peak_kib'] / 1024:.1f} MiB at {e['t'] / 60:.3g} min → {z['peak_kib'] / 1024:.1f} MiB "
+            f"at {z['t'] / 60:.3g} min ({_pct(1 + growth)})", growth <= 0.10)
     else:
         add("memory, 60 vs 10 simulated minutes", "RSS grows ≤ 10 %", None, None)
     sweep = r.ratio("sweep.1", "sweep.2")
-    add("sweep, 2 workers vs 1", "≥ 1.8×", sweep and f"{sweep:.2f}× faster", sweep and sweep >= 1.8)
+    add("sweep, 2 workers vs 1", "≥ 1.8×", sweep and f"{sweep:.2f}× faster{within('sweep.1', 'sweep.2')}",
+        sweep and sweep >= 1.8)
     for v in out:
         if v.met is not None:
             v.met = bool(v.met)
@@ -470,7 +534,7 @@ def _met(met: bool | None) -> str:
     return "—" if met is None else ("met" if met else "**not met**")
 
 
-def _note(row: Row) -> str:
+def _note(results: Results, row: Row) -> str:
     i = row.info
     if row.key == "floor":
         return f"{i['deliveries']} deliveries, {row.wall / i['deliveries'] * 1e6:.2f} µs each"
@@ -479,12 +543,19 @@ def _note(row: Row) -> str:
     if row.key == "training":
         return (f"a whole training (~{FULL_TRAINING_SECONDS:.0f} s simulated) ≈ "
                 f"{FULL_TRAINING_SECONDS / row.speed / 60:.1f} min at this speed")
-    if row.key == "tracing.record":
-        return f"{i['messages']} lines, {i['bytes'] / 1e6:.1f} MB"
-    if row.key == "tracing.live":
-        return f"{i['sent']} sent, {i['dropped']} dropped, {(i.get('bytes_read') or 0) / 1e6:.1f} MB read"
-    if row.key == "tracing.silent":
-        return f"{i['sent']} sent, {i['dropped']} dropped, buffer ≤ {i['peak_buffer'] / 1024:.0f} KiB"
+    if row.key.startswith("tracing."):
+        cpu = f"CPU {statistics.median(row.cpus):.2f} s" + (
+            f" ({cpu_ratio:.3f}× off)" if (cpu_ratio := results.ratio(row.key, "tracing.off", cpu=True))
+            and row.key != "tracing.off" else "")
+        if row.key == "tracing.record":
+            return f"{cpu}; {i['lines']} lines, {i['bytes'] / 1e6:.1f} MB"
+        if row.key == "tracing.live":
+            return f"{cpu}; {i['sent']} sent, {i['dropped']} dropped, {(i.get('bytes_read') or 0) / 1e6:.1f} MB read"
+        if row.key == "tracing.silent":
+            return f"{cpu}; {i['sent']} sent, {i['dropped']} dropped, buffer ≤ {i['peak_buffer'] / 1024:.0f} KiB"
+        return cpu
+    if row.key.startswith("sweep."):
+        return f"load average {i['load']:.2f} after the last run"
     if row.key == "memory":
         e, z = i["early"], i["end"]
         return (f"peak RSS {e['peak_kib'] / 1024:.1f} MiB at {e['t']:g} s, "
@@ -498,7 +569,7 @@ def table_rows(results: Results) -> list[list[str]]:
     for row in results.rows.values():
         target, met = _target_of(row, marks)
         rows.append([row.key, row.what, f"{row.sim:g}", f"{row.wall:.2f}", f"{row.speed:.1f}",
-                     _ratio_text(results, row), target, met, _note(row)])
+                     _ratio_text(results, row), target, met, _note(results, row)])
     return rows
 
 
@@ -593,7 +664,10 @@ floor. `sweep.2` shows the speed-up of 2 workers over 1.
   (world, 3 sensors, serial motor, explorer, 3 recorders at N = {TRAINING_SAMPLES}, monitor) for the
   first {cfg.training_seconds:g} s simulated; a whole training simulates ~{FULL_TRAINING_SECONDS:.0f} s
   (docs/learning.md) and its speed is steady; the fit (0.1 s) is not timed.
-- **tracing**: the `{TRACING_SCENARIO}` scenario (the cheapest: there tracing costs the most, relatively).
+- **tracing**: the `{cfg.tracing_scenario}` scenario (`random`, the default, is the cheapest: there
+  tracing costs the most, relatively). Judged on the CPU time of the run's process (from the
+  first to the last instant of `ActorSystem.run`, by the probe actor), wall time beside it: the
+  costs tested are smaller than the wall-time noise other jobs add on this machine.
   *off*: `Bus.publish` rebuilt from its own source without its `if self.tracer.active:` test
   (`publish_without_tracing`), i.e. no trace work at all; *none*: the normal run, nobody
   listening; *record*: `--record FILE`; *live*: `--trace` with one client (another process)
@@ -648,11 +722,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--quick", action="store_true", help="tiny durations, one pass (the smoke test)")
     parser.add_argument("--only", nargs="+", choices=ROWS, metavar="ROW", help="run only these rows")
     parser.add_argument("--repeats", type=_positive_int, help="interleaved passes (default 3; --quick: 1)")
-    parser.add_argument("--seconds", type=_positive, help="simulated seconds per episode row (default 60)")
+    parser.add_argument("--seconds", type=_positive, help="simulated seconds per episode row (default 30)")
     parser.add_argument("--training-seconds", type=_positive, help="simulated prefix of training (default 300)")
     parser.add_argument("--sweep-seconds", type=_positive, help="simulated seconds per sweep episode (default 10)")
     parser.add_argument("--memory-minutes", type=_positive, help="simulated minutes of the memory episode "
                         "(default 60; sampled at 1/6 of it)")
+    parser.add_argument("--tracing-scenario", metavar="NAME", help="scenario of the tracing rows (default random)")
     parser.add_argument("--out", default=DEFAULT_OUT, help="the report to rewrite (default docs/benchmarks.md)")
     return parser
 
@@ -668,6 +743,8 @@ def main(argv: list[str] | None = None) -> int:
         cfg.training_seconds = args.training_seconds
     if args.sweep_seconds:
         cfg.sweep_seconds = args.sweep_seconds
+    if args.tracing_scenario:
+        cfg.tracing_scenario = args.tracing_scenario
     if args.memory_minutes:
         cfg.memory_seconds = 60.0 * args.memory_minutes
         cfg.memory_early = cfg.memory_seconds / 6
