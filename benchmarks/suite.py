@@ -34,8 +34,9 @@ How it measures, and why:
   the tracing targets are judged: the costs they test are smaller than the wall-time noise
   other jobs add here.  Compiled out and nobody listening alternate ``TRACING_PAIRS`` times
   per pass.
-* ``sweep`` runs 8 short ``continuous-leaky`` episodes (seeds 1-8) on a process pool of 1 and of
-  2 workers, pool start-up included.  TODO: use ``runtime.experiment`` once it has landed.
+* ``sweep`` runs 8 short ``continuous-leaky`` episodes (seeds 1-8) on a "spawn" process pool of
+  1 and of 2 workers, pool start-up included.  TODO: use ``runtime.experiment.run_experiment``
+  once it has landed in git (it was not, when this was written).
 * ``memory`` runs ``benchmarks.memory`` once, in a fresh process: a 60-minute simulated
   ``continuous-leaky`` episode with its peak RSS sampled at 10 and 60 simulated minutes.
 
@@ -54,6 +55,7 @@ import gc
 import importlib.metadata
 import inspect
 import json
+import multiprocessing
 import os
 import platform
 import shlex
@@ -358,7 +360,9 @@ def bench_tracing(cfg: Config, results: Results, order: int) -> None:
 
     # The cost of one attribute test per message is far below this machine's noise from one run
     # to the next: off and none alternate TRACING_PAIRS times, each pair run back to back.
-    variants = [off, quiet] * TRACING_PAIRS + [record, reader, silent]
+    # ABBA order, so that a drift within the pass does not favour either.
+    pairs = [variant for k in range(TRACING_PAIRS) for variant in ((off, quiet) if k % 2 == 0 else (quiet, off))]
+    variants = [*pairs, record, reader, silent]
     for variant in variants if order % 2 == 0 else variants[::-1]:
         variant()
 
@@ -371,7 +375,8 @@ def time_sweep(workers: int, episodes: int, seconds: float) -> tuple[float, floa
     """(simulated, wall) seconds of ``episodes`` episodes on a pool of ``workers`` processes."""
     gc.collect()
     started = wall_time()
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    # "spawn", as the experiment engine's LocalEngine: each worker imports the project afresh.
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         sims = list(pool.map(_sweep_episode, range(1, episodes + 1), [seconds] * episodes))
     return sum(sims), wall_time() - started
 
@@ -624,7 +629,7 @@ def report(results: Results, cfg: Config, command: str, started_at: datetime.dat
              "they only show that the suite works.**\n") if cfg.quick else ""
     memory_series = ""
     if (row := results.get("memory")) is not None:
-        points = ", ".join(f"{t / 60:.0f} min {rss / 1024:.1f}" for t, rss in row.info["series"])
+        points = ", ".join(f"{t / 60:.3g} min {rss / 1024:.1f}" for t, rss in row.info["series"])
         memory_series = f"\nRSS over the memory episode [MiB]: {points}.\n"
     return f"""# Benchmarks
 
@@ -645,9 +650,9 @@ edit by hand, rerun it.
 
 {markdown_table(HEADER, table_rows(results), right={2, 3, 4})}
 
-`ratio`: simulated seconds per wall second of the floor (or of the run with tracing compiled out:
-`× off`) over those of the row, taken within each pass; `× floor` below 1 would be faster than the
-floor. `sweep.2` shows the speed-up of 2 workers over 1.
+`ratio`: the row's wall time per simulated second over the floor's (`× floor`; 1.5× floor is 50 %
+slower than the floor) or over that of the same run with tracing compiled out (`× off`), taken
+within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times are the medians.
 {memory_series}
 ## Targets (issue 7)
 
@@ -663,8 +668,8 @@ floor. `sweep.2` shows the speed-up of 2 workers over 1.
 - **training**: `benchmarks.train_speed.time_training_prefix`: the actors of `schemabot train`
   (world, 3 sensors, serial motor, explorer, 3 recorders at N = {TRAINING_SAMPLES}, monitor) for the
   first {cfg.training_seconds:g} s simulated; a whole training simulates ~{FULL_TRAINING_SECONDS:.0f} s
-  (docs/learning.md) and its speed is steady; the fit (0.1 s) is not timed.
-- **tracing**: the `{cfg.tracing_scenario}` scenario (`random`, the default, is the cheapest: there
+  (docs/learning.md) and its speed is steady; the fit is not timed.
+- **tracing**: the `{cfg.tracing_scenario}` scenario (the default, `random`, is the cheapest: there
   tracing costs the most, relatively). Judged on the CPU time of the run's process (from the
   first to the last instant of `ActorSystem.run`, by the probe actor), wall time beside it: the
   costs tested are smaller than the wall-time noise other jobs add on this machine.
@@ -674,10 +679,11 @@ floor. `sweep.2` shows the speed-up of 2 workers over 1.
   asking for every topic and reading and discarding everything; *silent*: one client that asks
   for every topic and never reads (its buffer is bounded at {BUFFER_LIMIT // 1024} KiB, past
   which messages are dropped for it). A probe actor ticking once a simulated second, in all five,
-  records that client's buffer.
+  records that client's buffer. *off* and *none* alternate {TRACING_PAIRS} times per pass.
 - **sweep**: {SWEEP_EPISODES} `{SWEEP_SCENARIO}` episodes (seeds 1–{SWEEP_EPISODES}) on a
-  `concurrent.futures.ProcessPoolExecutor` of 1 and of 2 workers; the wall time includes starting
-  the pool.
+  `concurrent.futures.ProcessPoolExecutor` ("spawn", like the experiment engine) of 1 and of 2
+  workers; the wall time includes starting the pool and importing the project in each worker.
+  Any other job on the 2 cores takes its share from the 2-worker run.
 - **memory**: `python -m benchmarks.memory` in a fresh process: one `{MEMORY_SCENARIO}` episode;
   a probe actor reads `VmRSS` and `VmHWM` from `/proc/self/status` once a simulated second; the
   target compares the peak (`VmHWM`) at {cfg.memory_early / 60:g} and at {cfg.memory_seconds / 60:g}
