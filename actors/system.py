@@ -44,7 +44,8 @@ class ControllerSection:
     kind: str = field(default="random", metadata={
         "doc": "the control process", "choices": CONTROLLER_KINDS, "source": "paper §5.1"})
     model: str = field(default="default", metadata={
-        "doc": "schema model file: 'default' (bundled) or a path", "source": "ours"})
+        "doc": "schema model: a bundled name (scenarios/models/NAME.json, e.g. 'default') or a path",
+        "source": "ours"})
     tau_leak: float = field(default=0.5, metadata={
         "unit": "s", "doc": "time constant of the schemas' leaky integrators", "gt": 0.0,
         "source": "paper §6: any value in 0.25-1 s gave similar results; 0.5 s is ours"})
@@ -81,13 +82,34 @@ def bundled_model_path(name: str = "default") -> str:
     return str(importlib.resources.files("scenarios") / "models" / f"{name}.json")
 
 
+def bundled_model_names() -> list[str]:
+    """Names of the bundled model files, sorted."""
+    import importlib.resources
+
+    folder = importlib.resources.files("scenarios") / "models"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".json"))
+
+
+def _model_path(spec: str, source: str) -> str:
+    """A ``[controller] model`` value as a path: a bare name (no folder, no .json) is bundled."""
+    import os
+
+    if spec.endswith(".json") or "/" in spec or os.sep in spec:
+        return spec
+    path = bundled_model_path(spec)
+    if not os.path.isfile(path):
+        raise InputError(f"{source}: [controller] model {spec!r}: no bundled model of that name "
+                         f"(bundled: {', '.join(bundled_model_names())}; or give a path to a model file)")
+    return path
+
+
 def load_controller_models(spec: str, params: WorldParams, source: str, log: Any) -> SchemaModels:
     """Load the model named by ``[controller] model`` and check it against the world.
 
     A model trained under other sensing parameters is refused (one line, exit 2); other
     world differences are warned about on stderr and in the log.
     """
-    path = bundled_model_path() if spec == "default" else spec
+    path = _model_path(spec, source)
     models = load_models(path)
     differences = world_param_differences(models.world, params.to_dict())
     fatal = [d for d in differences if d.split(":")[0].strip() in SENSING_FIELDS]

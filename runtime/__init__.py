@@ -1,4 +1,5 @@
-"""The domain-free kernel: actors, mailboxes, topics, clocks, supervision, trace, scenarios, CLI.
+"""The domain-free kernel: actors, mailboxes, topics, clocks, supervision, trace, scenarios,
+experiments, CLI.
 
 It knows nothing of robots: ``runtime`` never imports ``actors`` or ``world``.
 """
@@ -7,6 +8,8 @@ from runtime.actor import Actor
 from runtime.clock import Clock, RealtimeClock, VirtualClock
 from runtime.config import build_section, section_to_dict
 from runtime.errors import InputError, RunFailed, ScenarioError
+from runtime.experiment import (ExperimentFailed, ExperimentOptions, ExperimentResult, ExperimentSpec,
+                                load_experiment, run_experiment)
 from runtime.mailbox import LATEST, MailboxFull, Policy, fifo
 from runtime.messages import Envelope, message, payload_of
 from runtime.runner import RunOptions, RunResult, run_scenario
@@ -16,9 +19,11 @@ from runtime.system import ActorRestarted, ActorSystem, RestartIntensity
 from runtime.trace import capture_trace
 
 __all__ = [
-    "LATEST", "Actor", "ActorRestarted", "ActorSystem", "Clock", "Command", "Envelope", "InputError",
+    "LATEST", "Actor", "ActorRestarted", "ActorSystem", "Clock", "Command", "Envelope",
+    "ExperimentFailed", "ExperimentOptions", "ExperimentResult", "ExperimentSpec", "InputError",
     "MailboxFull", "Policy", "RealtimeClock", "RestartIntensity", "RunFailed", "RunOptions",
     "RunResult", "Scenario", "ScenarioError", "SystemSpec", "VirtualClock", "build_section",
-    "capture_trace", "fifo", "load_scenario", "message", "payload_of", "register_system",
-    "run_scenario", "scenario_from_table", "section_to_dict", "unregister_system",
+    "capture_trace", "fifo", "load_experiment", "load_scenario", "message", "payload_of",
+    "register_system", "run_experiment", "run_scenario", "scenario_from_table", "section_to_dict",
+    "unregister_system",
 ]

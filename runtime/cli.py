@@ -1,9 +1,10 @@
 """``schemabot``: the command line, and the one place where the layers are wired together.
 
-The runtime's own commands are ``run``, ``trace`` and ``scenarios``; a system (found by
-entry point, see :mod:`runtime.scenario`) adds its own (the robot system adds ``train``,
-``models``, ``experiment`` and ``report``).  Bad input of any kind — a flag, a scenario,
-a model file — prints one line ``schemabot <command>: error: ...`` and exits with status 2.
+The runtime's own commands are ``run``, ``trace``, ``scenarios``, ``experiment`` and
+``report`` (:mod:`runtime.experiment`); a system (found by entry point, see
+:mod:`runtime.scenario`) adds its own (the robot system adds ``train`` and ``models``).
+Bad input of any kind — a flag, a scenario, a model file, an experiment spec — prints one
+line ``schemabot <command>: error: ...`` and exits with status 2.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from runtime.errors import InputError
+from runtime.experiment import COMMANDS as EXPERIMENT_COMMANDS
 from runtime.live import attach, newest_endpoint
 from runtime.runner import RunOptions, format_summary, run_scenario
 from runtime.scenario import available_systems, bundled_names, get_system, load_scenario, parse_override
@@ -98,11 +100,13 @@ def build_parser() -> argparse.ArgumentParser:
                              description="List the bundled scenarios with their one-line description.")
     listing.set_defaults(main=_cmd_scenarios)
 
+    commands = list(EXPERIMENT_COMMANDS)
     for spec in available_systems().values():
-        for command in spec.commands():
-            p = sub.add_parser(command.name, help=command.help, description=command.help)
-            command.add_arguments(p)
-            p.set_defaults(main=command.main)
+        commands += spec.commands()
+    for command in commands:
+        p = sub.add_parser(command.name, help=command.help, description=command.help)
+        command.add_arguments(p)
+        p.set_defaults(main=command.main)
     return parser
 
 

@@ -1,0 +1,551 @@
+"""An experiment's report, rebuilt from ``episodes.jsonl`` alone: summary.md, claims.md, PNG figures.
+
+The episodes file's header holds the spec, so the report needs nothing else.  What the report
+shows is declared by the spec in data — ``[experiment] metric`` and ``columns``, ``[[metric]]``
+(derived figures), ``[[figure]]`` and ``[[claim]]`` — so this module stays domain-free.
+
+Only the episodes of the header's conditions and seeds 1..seeds are used (a file resumed with
+fewer seeds keeps its other episodes but the report describes the spec it was last run with).
+
+Decision rules of the claims (also written at the top of every claims.md):
+
+* every p-value the claims of one experiment need is Holm-corrected together (one family);
+* a claim whose test cannot reach p < α with the episodes available is inconclusive (a rank
+  test has a floor: 2 against 2 episodes never give p < 1/3);
+* ``greater`` (a beats b): holds if the test is significant with a larger; does not hold if
+  it is significant with b larger, or not significant with Cliff's δ < ``small_effect``
+  (no sign that a is better); otherwise inconclusive (a looks better, not significantly);
+* ``less`` is ``greater`` with a and b swapped; ``not_greater`` (a is no better than b) is the
+  negation of ``greater``: holds where greater does not hold, and the other way round;
+* ``similar``: does not hold if any pair differs significantly; holds if no pair does and
+  every |δ| < ``small_effect``; otherwise inconclusive;
+* ``less_spread`` (a is more consistent than b): Brown–Forsythe test of equal spread; holds if
+  significant with sd(a) < sd(b); does not hold if significant the other way or sd(a) ≥ sd(b);
+  otherwise inconclusive;
+* ``ratio``: holds if mean(a)/mean(b) lies within [expected/tolerance, expected·tolerance];
+  no test (for deterministic or nearly deterministic figures, e.g. predictions per decision).
+"""
+
+from __future__ import annotations
+
+import io
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from runtime.experiment import (EPISODES_FILE, ClaimSection, EpisodesFile, ExperimentSpec, FigureSection,
+                                format_duration, read_episodes, spec_from_table, write_atomically)
+from runtime.errors import InputError
+from runtime.stats import (MIN_SPREAD_SAMPLE, TEST_NAMES, Comparison, Description, SpreadComparison, compare, compare_spread,
+                           describe, describe_curves, holm)
+
+SUMMARY_FILE = "summary.md"
+CLAIMS_FILE = "claims.md"
+DPI = 120  # [dots/inch] of the PNG figures (ours: readable on screen, small files)
+HOLDS, DOES_NOT_HOLD, INCONCLUSIVE = "holds", "does not hold", "inconclusive"
+
+
+def _number(value: Any) -> float | None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    return float(value) if math.isfinite(value) else None
+
+
+@dataclass
+class ExperimentData:
+    """The episodes of a spec, by condition, in seed order."""
+
+    spec: ExperimentSpec
+    file: EpisodesFile
+    episodes: dict[str, list[dict[str, Any]]]  # condition -> episode records sorted by seed
+
+    def value(self, figures: dict[str, Any], metric: str) -> float | None:
+        derived = self.spec.derived(metric)
+        if derived is None:
+            return _number(figures.get(metric))
+        numerator = _number(figures.get(derived.numerator))
+        denominator = _number(figures.get(derived.denominator))
+        if numerator is None or not denominator:
+            return None
+        return numerator / denominator
+
+    def values(self, condition: str, metric: str) -> list[float]:
+        """The metric of every episode of ``condition`` that has a value, in seed order."""
+        found = (self.value(e["figures"], metric) for e in self.episodes.get(condition, []))
+        return [v for v in found if v is not None]
+
+    def series(self, condition: str, metric: str) -> list[list[float]]:
+        return [list(e["figures"][metric]) for e in self.episodes.get(condition, [])
+                if isinstance(e["figures"].get(metric), list)]
+
+    @property
+    def count(self) -> int:
+        return sum(len(v) for v in self.episodes.values())
+
+
+def load_data(directory: str | Path) -> ExperimentData:
+    """Read ``DIR/episodes.jsonl`` and rebuild its spec from the header."""
+    path = Path(directory) / EPISODES_FILE
+    file = read_episodes(path)
+    header = file.header
+    try:
+        spec = spec_from_table(header["spec"], name=header["experiment"], source=f"{path} (header)")
+    except (KeyError, TypeError):
+        raise InputError(f"{path}: the header has no experiment spec") from None
+    episodes: dict[str, list[dict[str, Any]]] = {c: [] for c in spec.condition_names}
+    for record in file.episodes:
+        if record["condition"] in episodes and 1 <= record["seed"] <= spec.seeds:
+            episodes[record["condition"]].append(record)
+    for records in episodes.values():
+        records.sort(key=lambda r: r["seed"])
+    return ExperimentData(spec, file, episodes)
+
+
+# --- the numbers ---------------------------------------------------------------------------
+
+@dataclass
+class ConditionRow:
+    name: str
+    description: str
+    metric: Description
+    columns: dict[str, Description]
+    wall_seconds: Description
+
+
+@dataclass
+class PairRow:
+    a: str
+    b: str
+    comparison: Comparison
+    p_holm: float | None
+
+
+@dataclass
+class ClaimResult:
+    number: int
+    claim: ClaimSection
+    verdict: str
+    measured: str
+    why: str
+
+
+@dataclass
+class Report:
+    data: ExperimentData
+    conditions: list[ConditionRow]
+    pairs: list[PairRow]
+    claims: list[ClaimResult]
+    claim_tests: int  # size of the claims' Holm family
+    notes: list[str] = field(default_factory=list)
+
+
+def build_report(data: ExperimentData) -> Report:
+    spec = data.spec
+    head = spec.header
+    rows = [ConditionRow(c.name, c.description, describe(data.values(c.name, head.metric)),
+                         {col: describe(data.values(c.name, col)) for col in head.columns},
+                         describe(data.values(c.name, "wall_seconds")))
+            for c in spec.conditions]
+    pairs = [(a, b, compare(data.values(a, head.metric), data.values(b, head.metric), head.test))
+             for a, b in itertools.combinations(spec.condition_names, 2)]
+    adjusted = holm([c.p for _, _, c in pairs])
+    pair_rows = [PairRow(a, b, c, p) for (a, b, c), p in zip(pairs, adjusted)]
+    claims, family = _evaluate_claims(data)
+    notes = []
+    if data.file.dropped_partial:
+        notes.append("The last line of episodes.jsonl was cut short (a crash while writing) and is ignored.")
+    if data.file.duplicates:
+        notes.append(f"{data.file.duplicates} duplicate episode records were ignored (the first of each is used).")
+    return Report(data, rows, pair_rows, claims, family, notes)
+
+
+class _ClaimTests:
+    """The claims' p-values, collected first so that they are Holm-corrected as one family."""
+
+    def __init__(self) -> None:
+        self.p: list[float | None] = []
+        self.adjusted: list[float | None] = []
+
+    def add(self, p: float | None) -> int:
+        self.p.append(p)
+        return len(self.p) - 1
+
+    def correct(self) -> None:
+        self.adjusted = holm(self.p)
+
+
+def _evaluate_claims(data: ExperimentData) -> tuple[list[ClaimResult], int]:
+    spec = data.spec
+    head = spec.header
+    tests = _ClaimTests()
+    prepared = []
+    for claim in spec.claims:
+        metric = claim.metric or head.metric
+        if claim.kind in ("greater", "less", "not_greater"):
+            a, b = (claim.b, claim.a) if claim.kind == "less" else (claim.a, claim.b)
+            c = compare(data.values(a, metric), data.values(b, metric), head.test)
+            prepared.append((claim, metric, ("pair", a, b, c, tests.add(c.p))))
+        elif claim.kind == "similar":
+            members = [(a, b, compare(data.values(a, metric), data.values(b, metric), head.test))
+                       for a, b in itertools.combinations(claim.conditions, 2)]
+            prepared.append((claim, metric, ("similar", [(a, b, c, tests.add(c.p)) for a, b, c in members])))
+        elif claim.kind == "less_spread":
+            s = compare_spread(data.values(claim.a, metric), data.values(claim.b, metric))
+            prepared.append((claim, metric, ("spread", s, tests.add(s.p))))
+        else:
+            prepared.append((claim, metric, ("ratio",)))
+    tests.correct()
+    results = []
+    for number, (claim, metric, item) in enumerate(prepared, 1):
+        verdict, measured, why = _decide(data, claim, metric, item, tests.adjusted)
+        results.append(ClaimResult(number, claim, verdict, measured, why))
+    return results, sum(p is not None for p in tests.p)
+
+
+def _summary_text(data: ExperimentData, condition: str, metric: str) -> str:
+    d = describe(data.values(condition, metric))
+    return f"{condition} {_num(d.mean)} {_ci(d)}"
+
+
+def _decide(data: ExperimentData, claim: ClaimSection, metric: str, item: tuple,
+            adjusted: list[float | None]) -> tuple[str, str, str]:
+    head = data.spec.header
+    alpha, small = head.alpha, head.small_effect
+    test = TEST_NAMES[head.test]
+    if item[0] == "pair":
+        _, a, b, c, index = item
+        p = adjusted[index]
+        measured = (f"{metric}: {_summary_text(data, claim.a, metric)} vs {_summary_text(data, claim.b, metric)}; "
+                    f"{test} p {_p_is(c.p)}, Holm p {_p_is(p)}, Cliff's δ({a} vs {b}) = {_signed(c.cliffs_delta)}")
+        verdict, why = _decide_greater(c, p, alpha, small, head.test, a, b)
+        if claim.kind == "not_greater":
+            verdict = {HOLDS: DOES_NOT_HOLD, DOES_NOT_HOLD: HOLDS}.get(verdict, verdict)
+        return verdict, measured, why
+    if item[0] == "similar":
+        members = item[1]
+        means = ", ".join(_summary_text(data, name, metric) for name in claim.conditions)
+        worst = max(members, key=lambda m: abs(m[2].cliffs_delta) if m[2].cliffs_delta is not None else math.inf)
+        ps = [adjusted[i] for *_, i in members]
+        known = [p for p in ps if p is not None]
+        measured = (f"{metric}: {means}; largest |δ| = {_num2(abs(worst[2].cliffs_delta) if worst[2].cliffs_delta is not None else None)}"
+                    f" ({worst[0]} vs {worst[1]}); smallest Holm p {_p_is(min(known) if known else None)}")
+        if len(known) < len(ps):
+            return INCONCLUSIVE, measured, "too few episodes for a test"
+        floor = max(c.smallest_p or 0.0 for _a, _b, c, _i in members)
+        if floor >= alpha:
+            return INCONCLUSIVE, measured, (f"too few episodes: the test cannot reach p < {alpha:g} "
+                                            f"(smallest p {_p_is(floor)})")
+        significant = [(a, b) for (a, b, _c, i) in members if adjusted[i] < alpha]
+        if significant:
+            a, b = significant[0]
+            return DOES_NOT_HOLD, measured, f"{a} and {b} differ significantly (Holm p < {alpha:g})"
+        if all(abs(c.cliffs_delta) < small for _a, _b, c, _i in members):
+            return HOLDS, measured, f"no significant difference and every |δ| < {small:g}"
+        return INCONCLUSIVE, measured, f"no significant difference, but |δ| ≥ {small:g} for {worst[0]} vs {worst[1]}"
+    if item[0] == "spread":
+        _, s, index = item
+        p = adjusted[index]
+        da, db = describe(data.values(claim.a, metric)), describe(data.values(claim.b, metric))
+        measured = (f"sd of {metric}: {claim.a} {_num(da.sd)} vs {claim.b} {_num(db.sd)} "
+                    f"(ratio {_num2(s.sd_ratio)}); Brown–Forsythe p {_p_is(s.p)}, Holm p {_p_is(p)}")
+        if p is None or s.sd_ratio is None:
+            return INCONCLUSIVE, measured, (f"too few episodes (fewer than {MIN_SPREAD_SAMPLE} per condition) "
+                                            "or zero spread for a test")
+        if p < alpha:
+            if s.sd_ratio < 1:
+                return HOLDS, measured, f"significantly smaller spread (Holm p < {alpha:g})"
+            return DOES_NOT_HOLD, measured, f"significantly larger spread (Holm p < {alpha:g})"
+        if s.sd_ratio >= 1:
+            return DOES_NOT_HOLD, measured, "not significant, and the spread is not smaller"
+        return INCONCLUSIVE, measured, "smaller spread, not significantly"
+    ma = describe(data.values(claim.a, metric)).mean
+    mb = describe(data.values(claim.b, metric)).mean
+    low, high = claim.expected / claim.tolerance, claim.expected * claim.tolerance
+    ratio = ma / mb if ma is not None and mb else None
+    measured = (f"mean {metric}: {claim.a} {_num(ma)} / {claim.b} {_num(mb)} = {_num2(ratio)}x "
+                f"(claimed about {claim.expected:g}x; accepted {low:.3g}x to {high:.3g}x)")
+    if ratio is None:
+        return INCONCLUSIVE, measured, "no value (no episodes, or a zero denominator)"
+    if low <= ratio <= high:
+        return HOLDS, measured, "within the accepted range"
+    return DOES_NOT_HOLD, measured, "outside the accepted range"
+
+
+def _decide_greater(c: Comparison, p: float | None, alpha: float, small: float, test: str,
+                    a: str, b: str) -> tuple[str, str]:
+    if p is None or c.cliffs_delta is None:
+        return INCONCLUSIVE, "too few episodes for a test"
+    if c.smallest_p is not None and c.smallest_p >= alpha:
+        return INCONCLUSIVE, f"too few episodes: the test cannot reach p < {alpha:g} (smallest p {_p_is(c.smallest_p)})"
+    direction = c.cliffs_delta if test == "mann-whitney" else (c.mean_difference or 0.0)
+    if p < alpha:
+        if direction > 0:
+            return HOLDS, f"{a} significantly larger (Holm p < {alpha:g})"
+        return DOES_NOT_HOLD, f"{b} significantly larger (Holm p < {alpha:g})"
+    if c.cliffs_delta < small:
+        return DOES_NOT_HOLD, f"not significant and δ < {small:g}: no sign that {a} is larger"
+    return INCONCLUSIVE, f"{a} looks larger (δ ≥ {small:g}) but not significantly"
+
+
+# --- formatting ----------------------------------------------------------------------------
+
+def _num(value: float | None) -> str:
+    if value is None:
+        return "—"
+    if abs(value) >= 1000:
+        return f"{value:.0f}"
+    if abs(value) >= 100:
+        return f"{value:.1f}"
+    return f"{value:.3f}"
+
+
+def _num2(value: float | None) -> str:
+    return "—" if value is None else f"{value:.2f}"
+
+
+def _signed(value: float | None) -> str:
+    return "—" if value is None else f"{value:+.2f}"
+
+
+def _p(value: float | None) -> str:
+    if value is None:
+        return "—"
+    return "< 0.0001" if value < 0.0001 else f"{value:.4f}"
+
+
+def _p_is(value: float | None) -> str:
+    """A p-value in a sentence: "= 0.0123", "< 0.0001" or "n/a"."""
+    if value is None:
+        return "n/a"
+    return "< 0.0001" if value < 0.0001 else f"= {value:.4f}"
+
+
+def _ci(d: Description) -> str:
+    return "[—]" if d.ci_low is None else f"[{_num(d.ci_low)}, {_num(d.ci_high)}]"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]], right: Sequence[bool]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |",
+             "|" + "|".join("---:" if r else "---" for r in right) + "|"]
+    lines += ["| " + " | ".join(str(cell).replace("|", "\\|") for cell in row) + " |" for row in rows]
+    return lines
+
+
+def _label(spec: ExperimentSpec, metric: str) -> str:
+    derived = spec.derived(metric)
+    return f"{metric} ({derived.numerator}/{derived.denominator})" if derived else metric
+
+
+def render_summary(report: Report) -> str:
+    data, spec = report.data, report.data.spec
+    head = spec.header
+    total = len(spec.conditions) * spec.seeds
+    lines = [f"# {spec.name}: summary", ""]
+    if head.description:
+        lines += [head.description, ""]
+    lines += [f"{data.count} of {total} episodes ({len(spec.conditions)} conditions × {spec.seeds} seeds × "
+              f"{spec.duration:g} s simulated), from `{EPISODES_FILE}` (episodes sha256 "
+              f"`{data.file.header.get('episodes_sha256', '?')[:16]}`). Seeds 1 to {spec.seeds} in every "
+              f"condition: the same worlds start every condition (a paired design is possible; the tests "
+              f"below are unpaired). Rebuild with `schemabot report DIR`.", ""]
+    lines += [f"*{note}*" for note in report.notes] + ([""] if report.notes else [])
+
+    lines += [f"## {_label(spec, head.metric)} per condition", ""]
+    header = ["condition", "n", "mean", "sd", "95% CI"] + [_label(spec, c) for c in head.columns]
+    rows = [[r.name, str(r.metric.n), _num(r.metric.mean), _num(r.metric.sd), _ci(r.metric)]
+            + [_num(r.columns[c].mean) for c in head.columns] for r in report.conditions]
+    lines += _table(header, rows, [False] + [True] * (len(header) - 1)) + [""]
+    if head.columns:
+        lines += [f"Mean, sd and the 95% CI (Student's t) are of {head.metric} per episode; the columns after "
+                  "the CI are means per episode.", ""]
+    described = [(c.name, c.description) for c in spec.conditions if c.description]
+    if described:
+        lines += [f"- **{name}**: {text}" for name, text in described] + [""]
+
+    lines += [f"## Pairwise comparisons of {head.metric}", "",
+              f"{TEST_NAMES[head.test]} test, two-sided; p Holm-corrected over the {len(report.pairs)} pairs "
+              "(α = " f"{head.alpha:g}); Cliff's δ = P(a > b) − P(a < b); Cohen's d with the pooled sd.", ""]
+    statistic = "U" if head.test == "mann-whitney" else "t"
+    rows = [[p.a, p.b, _num(p.comparison.mean_difference), _num(p.comparison.statistic), _p(p.comparison.p),
+             _p(p.p_holm) + (" *" if p.p_holm is not None and p.p_holm < head.alpha else ""),
+             _signed(p.comparison.cliffs_delta), _signed(p.comparison.cohens_d)] for p in report.pairs]
+    lines += _table(["a", "b", "mean a − b", statistic, "p", "p (Holm)", "Cliff's δ", "Cohen's d"], rows,
+                    [False, False, True, True, True, True, True, True])
+    lines += ["", "\\* significant at α after Holm's correction.", ""]
+
+    lines += ["## Compute", ""]
+    rows = [[r.name, _num(r.wall_seconds.mean), _num(spec.duration / r.wall_seconds.mean)
+             if r.wall_seconds.mean else "—"] for r in report.conditions]
+    lines += _table(["condition", "wall s per episode", "× real time"], rows, [False, True, True]) + [""]
+    sessions = data.file.sessions
+    if sessions:
+        wall = sum(s.get("wall_seconds", 0.0) for s in sessions)
+        engines = "; ".join(sorted({s.get("engine_description", s.get("engine", "?")) for s in sessions}))
+        lines += [f"{len(sessions)} session(s), {format_duration(wall)} wall in total ({engines}). "
+                  "Wall times depend on the machine and its load; every other figure is a pure function of "
+                  "the episode.", ""]
+    if spec.figures:
+        lines += ["## Figures", ""] + [f"- [{f.file}]({f.file}): {f.title or f.metric}" for f in spec.figures] + [""]
+    if spec.claims:
+        lines += [f"Claims of the paper: [{CLAIMS_FILE}]({CLAIMS_FILE}).", ""]
+    return "\n".join(lines)
+
+
+_RULES = {
+    "greater": "**a beats b** (`greater`): holds if the test is significant with a larger; does not hold if it "
+               "is significant with b larger, or not significant with δ(a vs b) < {small}; otherwise "
+               "inconclusive (a looks better, not significantly: more seeds could decide).",
+    "less": "**a below b** (`less`): `greater` with a and b swapped.",
+    "not_greater": "**a is no better than b** (`not_greater`): the negation of `greater` — holds where a-beats-b "
+                   "does not hold, does not hold where it holds, inconclusive otherwise.",
+    "similar": "**similar** (`similar`): does not hold if any pair differs significantly; holds if none does "
+               "and every |δ| < {small}; otherwise inconclusive.",
+    "less_spread": "**a more consistent than b** (`less_spread`): Brown–Forsythe test of equal spread; holds if "
+                   "significant with sd(a) < sd(b); does not hold if significant the other way or if "
+                   "sd(a) ≥ sd(b); otherwise inconclusive.",
+    "ratio": "**ratio** (`ratio`): holds if mean(a)/mean(b) lies within [expected/tolerance, "
+             "expected × tolerance]; no test.",
+}
+
+
+def render_claims(report: Report) -> str:
+    spec = report.data.spec
+    head = spec.header
+    lines = [f"# {spec.name}: claims of the paper", ""]
+    if not report.claims:
+        return "\n".join(lines + ["This experiment declares no claims.", ""])
+    kinds = list(dict.fromkeys(c.claim.kind for c in report.claims))
+    lines += [f"How a claim is decided: α = {head.alpha:g}; the p-values of the {report.claim_tests} tests the "
+              f"claims below need are Holm-corrected together; {TEST_NAMES[head.test]} test, two-sided; "
+              f"a small effect is |Cliff's δ| < {head.small_effect:g}. A claim whose test cannot reach "
+              f"p < α with the episodes available (a rank test's floor) is inconclusive.", ""]
+    lines += [f"- {_RULES[k].format(small=f'{head.small_effect:g}')}" for k in kinds] + [""]
+    rows = [[str(c.number), c.claim.text, c.claim.source or "—", c.measured, f"**{c.verdict}**", c.why]
+            for c in report.claims]
+    lines += _table(["#", "claim", "paper", "measured", "verdict", "why"], rows,
+                    [True, False, False, False, False, False]) + [""]
+    counts = {v: sum(c.verdict == v for c in report.claims) for v in (HOLDS, DOES_NOT_HOLD, INCONCLUSIVE)}
+    lines += [f"{counts[HOLDS]} hold, {counts[DOES_NOT_HOLD]} do not hold, {counts[INCONCLUSIVE]} inconclusive "
+              f"({report.data.count} episodes).", ""]
+    return "\n".join(lines)
+
+
+# --- figures -------------------------------------------------------------------------------
+
+def _new_figure() -> tuple[Any, Any]:
+    from matplotlib.figure import Figure  # no pyplot: no global state, no display needed
+
+    figure = Figure(figsize=(7.0, 4.5), layout="constrained")
+    return figure, figure.add_subplot()
+
+
+def _save(figure: Any, path: Path) -> None:
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=DPI)
+    write_atomically(path, buffer.getvalue())
+
+
+def _draw_curve(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
+    """Mean and 95% CI band of a per-second series (t = 0, 1, 2, ... s), one line per condition;
+    with ``end_metric``, each curve is closed by that figure at t = duration."""
+    duration = data.spec.duration
+    for name in spec.conditions or data.spec.condition_names:
+        records = [r for r in data.episodes.get(name, []) if isinstance(r["figures"].get(spec.metric), list)]
+        if not records:
+            continue
+        length = min(len(r["figures"][spec.metric]) for r in records)
+        curves = [[float(v) for v in r["figures"][spec.metric][:length]] for r in records]
+        t = [float(i) for i in range(length)]
+        ends = [_number(r["figures"].get(spec.end_metric)) for r in records] if spec.end_metric else []
+        if ends and all(e is not None for e in ends) and duration > length - 1:
+            curves = [c + [e] for c, e in zip(curves, ends)]
+            t.append(duration)
+        mean, low, high = describe_curves(curves)
+        line, = ax.plot(t, mean, label=f"{name} (n = {len(curves)})")
+        ax.fill_between(t, low, high, color=line.get_color(), alpha=0.2, linewidth=0)
+    ax.set_xlabel(spec.xlabel or "simulated time [s]")
+
+
+def _draw_bars(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
+    names = list(spec.conditions or data.spec.condition_names)
+    for i, name in enumerate(names):
+        values = data.values(name, spec.metric)
+        d = describe(values)
+        if d.mean is None:
+            continue
+        error = None if d.ci_low is None else [[d.mean - d.ci_low], [d.ci_high - d.mean]]
+        ax.bar(i, d.mean, yerr=error, capsize=4, color=f"C{i}", alpha=0.6)
+        offsets = [(k - (len(values) - 1) / 2) * 0.5 / max(len(values), 1) for k in range(len(values))]
+        ax.plot([i + o for o in offsets], values, ".", color="black", markersize=3)
+    counts = [len(data.values(name, spec.metric)) for name in names]
+    ax.set_xticks(range(len(names)), [f"{name}\n(n = {n})" for name, n in zip(names, counts)])
+    ax.axhline(0.0, color="grey", linewidth=0.5)
+    if spec.secondary:
+        twin = ax.twinx()
+        means = [describe(data.values(name, spec.secondary)).mean for name in names]
+        shown = [(i, m) for i, m in enumerate(means) if m is not None and m > 0]
+        if shown:
+            twin.plot([i for i, _ in shown], [m for _, m in shown], "D:", color="dimgrey")
+            twin.set_yscale("log")
+        twin.set_ylabel(f"{spec.secondary_label or spec.secondary} (diamonds)")
+
+
+def _draw_sweep(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
+    xs, means, lows, highs = [], [], [], []
+    for name, x in zip(spec.conditions, spec.x):
+        d = describe(data.values(name, spec.metric))
+        if d.mean is None:
+            continue
+        xs.append(x)
+        means.append(d.mean)
+        lows.append(d.mean - (d.ci_low if d.ci_low is not None else d.mean))
+        highs.append((d.ci_high if d.ci_high is not None else d.mean) - d.mean)
+        values = data.values(name, spec.metric)
+        ax.plot([x] * len(values), values, ".", color="grey", markersize=3)
+    if xs:
+        ax.errorbar(xs, means, yerr=[lows, highs], fmt="o-", capsize=4, label="mean, 95% CI")
+    for i, name in enumerate(spec.reference):
+        d = describe(data.values(name, spec.metric))
+        if d.mean is None:
+            continue
+        ax.axhline(d.mean, color=f"C{i + 1}", linestyle="--", label=f"{name} (n = {d.n})")
+        if d.ci_low is not None:
+            ax.axhspan(d.ci_low, d.ci_high, color=f"C{i + 1}", alpha=0.15, linewidth=0)
+    ax.set_xscale(spec.xscale)
+    if spec.x:
+        ax.set_xticks(list(spec.x), [f"{x:g}" for x in spec.x])
+        ax.minorticks_off()
+    ax.set_xlabel(spec.xlabel or "condition")
+
+
+def draw_figure(data: ExperimentData, spec: FigureSection, path: Path) -> Path:
+    """Draw one declared figure into ``path`` (PNG, atomically)."""
+    figure, ax = _new_figure()
+    {"curve": _draw_curve, "bars": _draw_bars, "sweep": _draw_sweep}[spec.kind](data, spec, ax)
+    ax.set_ylabel(spec.ylabel or _label(data.spec, spec.metric))
+    ax.set_title(spec.title or f"{data.spec.name}: {spec.metric}")
+    ax.grid(alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize="small")
+    _save(figure, path)
+    return path
+
+
+def write_report(directory: str | Path) -> list[Path]:
+    """Rebuild summary.md, claims.md and every declared figure in ``directory`` from its episodes file."""
+    directory = Path(directory)
+    report = build_report(load_data(directory))
+    written = []
+    for name, text in ((SUMMARY_FILE, render_summary(report)), (CLAIMS_FILE, render_claims(report))):
+        write_atomically(directory / name, text)
+        written.append(directory / name)
+    for figure in report.data.spec.figures:
+        written.append(draw_figure(report.data, figure, directory / figure.file))
+    return written
+
+
+__all__ = ["ClaimResult", "ConditionRow", "ExperimentData", "PairRow", "Report", "build_report", "draw_figure",
+           "load_data", "render_claims", "render_summary", "write_report"]
