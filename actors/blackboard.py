@@ -13,8 +13,8 @@ candidate as the region's action, updates the region's value, decides whether th
 selected for refinement at the next tick (the global pass), and requests the motor if the
 value reaches the trigger threshold and beats the executing action.  No code loops over the
 regions: each region's completer does its region's work, and regions see each other only
-through three shared numbers — the best region value of the previous tick (the selection
-bar of the global pass), the best value requested in the current tick (so weaker regions do
+through a few shared numbers — the best region value of the previous tick and its k-th best
+(the selection bars of the global pass; a small heap holds the running tick's best k), the best value requested in the current tick (so weaker regions do
 not flood the motor), and what the motor is executing (written by the motor).
 
     schema.obstacles.r ─┐ write cell 3r
@@ -41,12 +41,21 @@ class Blackboard:
         self.rewards: list[list[float] | None] = [None] * cells  # per-candidate rewards (refined regions)
         self.centre = [region_centre(r) for r in range(n_regions)]
         self.action = list(self.centre)  # each region's current action p* = (p1, p2)
-        self.selected = [False] * n_regions  # refine this region at the next tick (second pass)
+        # the local candidates of a selected region, with the tick they were drawn for
+        self.candidates: list[tuple[int, list[tuple[float, float]]]] = [(-1, [])] * n_regions
+        self.selected = [False] * n_regions  # the region is refined this tick (second pass)
+        self.decided = [-1] * n_regions  # the tick ``selected`` was decided for
         self.region_value = [-math.inf] * n_regions  # the summed value at the region's last tick
-        # The global pass's bar: the best region value of the previous tick, and the running one.
-        self.best_tick = -1
+        self.value_tick = [-1] * n_regions  # ... and that tick
+        # The global pass's bars: the best region value and the best ``refined_regions`` values
+        # (a min-heap) of the running tick ``top_tick``, and the best and k-th best of the tick
+        # before it.  A region is refined at tick t if its value at t-1 reached both bars of t-1.
+        self.top_tick = -1
         self.best_value = -math.inf
+        self.top: list[float] = []
+        self.previous_tick = -1
         self.previous_best = -math.inf
+        self.previous_kth = -math.inf
         # The best value requested this tick.
         self.request_tick = -1
         self.request_value = -math.inf

@@ -37,12 +37,15 @@ class Percept:
     """``percept.<modality>``: one modality's preprocessed, noisy percept m_i (§4.2).
 
     obstacles: (d_N, d_E, d_S, d_W) [m]; prey and predator: (x, y, vx, vy) [m, m/s] of the
-    closest one in the robot's frame (x forward, y left).
+    closest one in the robot's frame (x forward, y left).  ``reward`` is the innate modal
+    reward of these values, r_i(m_i) (§4.4), computed once by the sensor for the 50 schemas
+    that value their predictions as a gain over it.
     """
 
     modality: str
     tick: int
     values: Vector4
+    reward: float
 
 
 @message

@@ -4,7 +4,12 @@ Each schema subscribes to its own modality's percepts only (constraint 3).  On e
 m (60 Hz) it predicts, with its linear model, the percept at the end of the actions it
 evaluates, and values each prediction with the shared innate modal reward, as a *gain* over
 the reward of the current percept (r(m̂) − r(m): the same ranking as r(m̂), with a bar that
-means "better than now").  Then it writes its blackboard cell; if it is the last of its
+means "better than now"; r(m) comes with the percept, computed once by the sensor).
+
+What is precomputed per region: the prediction at the region's centre is affine in m
+(m̂ = A m + (B p_c + b)), so the centre's r(m̂) is one fused straight-line function of the
+percept (``world.reward.affine_reward``); a region that is not being refined evaluates only
+that.  Only the selected regions (typically a handful) evaluate their local candidates.  Then it writes its blackboard cell; if it is the last of its
 region's three schemas to do so this tick it completes the region (see
 :mod:`actors.blackboard`).
 
@@ -23,26 +28,28 @@ integrators.  Without, the region's value is the instantaneous sum.
 
 from __future__ import annotations
 
+import heapq
 import math
 
 from actors.affordance import argmax, local_candidates, trigger_threshold
 from actors.blackboard import Blackboard
 from actors.leaky import leak_factor
 from actors.messages import ActionRequest, RegionValue
-from actors.schema_model import LinearSchemaModel
+from actors.schema_model import LinearSchemaModel, region_centre
 from runtime import LATEST, Actor, Envelope
 from world import MODAL_REWARD, MODALITIES, TICK_SECONDS
+from world.reward import affine_reward
 
 
 class SchemaSettings:
     """What every schema of a control process shares (from the ``[controller]`` section)."""
 
     __slots__ = ("leaky", "tau_leak", "continuous", "trigger_threshold", "urgency_rate",
-                 "selection_margin", "local_candidates", "local_radius", "replace_margin",
+                 "selection_margin", "refined_regions", "local_candidates", "local_radius", "replace_margin",
                  "publish_region_values")
 
     def __init__(self, *, leaky: bool, tau_leak: float, continuous: bool, trigger_threshold: float,
-                 urgency_rate: float, selection_margin: float, local_candidates: int,
+                 urgency_rate: float, selection_margin: float, refined_regions: int, local_candidates: int,
                  local_radius: float, replace_margin: float, publish_region_values: bool) -> None:
         self.leaky = leaky
         self.tau_leak = tau_leak  # [s]
@@ -50,6 +57,7 @@ class SchemaSettings:
         self.trigger_threshold = trigger_threshold  # [reward]
         self.urgency_rate = urgency_rate  # [reward/s]
         self.selection_margin = selection_margin  # [reward]
+        self.refined_regions = refined_regions
         self.local_candidates = local_candidates
         self.local_radius = local_radius  # fraction of the region's width
         self.replace_margin = replace_margin  # [reward]
@@ -70,8 +78,13 @@ class SchemaActor(Actor):
         self.settings = settings
         self.cell = 3 * region + MODALITIES.index(modality)
         self.first_cell = 3 * region
+        self.sibling_a, self.sibling_b = (c for c in range(3 * region, 3 * region + 3) if c != self.cell)
         self.reward = MODAL_REWARD[modality]
+        # Precomputed per region: r(m_hat) at the region's centre, fused into one function of m.
+        self.centre_reward = affine_reward(modality, *model.affine_at(*region_centre(region)))
+        self.leaky = settings.leaky
         self.decay = leak_factor(TICK_SECONDS, settings.tau_leak)
+        self.feed = 1.0 - self.decay
         self.integral = 0.0  # the leaky integrator [reward]
 
     def on_start(self) -> None:
@@ -79,40 +92,72 @@ class SchemaActor(Actor):
 
     def on_message(self, envelope: Envelope) -> None:
         percept = envelope.message
-        m = percept.values
         tick = percept.tick
         board = self.board
         region = self.region
-        model = self.model
-        reward = self.reward
-        base = model.base(m)
-        now = reward(*m)
-        p1, p2 = action = board.action[region]
-        selected = board.selected[region]
-        if selected:
-            settings = self.settings
-            candidates = [action, *local_candidates(self.seed, region, tick, action,
-                                                    settings.local_candidates, settings.local_radius)]
+        if board.decided[region] != tick:
+            self._decide_refinement(tick)
+        if board.selected[region]:
+            # The local pass: the region's action and its random neighbours (same for all three).
+            # Each schema can derive them alone (counter-based); the first of the three this
+            # tick leaves them in the region's cell so the other two need not redo the work.
+            tick_drawn, candidates = board.candidates[region]
+            if tick_drawn != tick:
+                settings = self.settings
+                action = board.action[region]
+                candidates = [action, *local_candidates(self.seed, region, tick, action,
+                                                        settings.local_candidates, settings.local_radius)]
+                board.candidates[region] = (tick, candidates)
+            model = self.model
+            reward = self.reward
+            now = percept.reward
+            base = model.base(percept.values)
             predict = model.predict_from_base
             rewards = [reward(*predict(base, q1, q2)) - now for q1, q2 in candidates]
+            board.rewards[self.cell] = rewards  # read this tick only: every sibling is selected too
             gain = rewards[0]
         else:
+            # The global pass: the region's centre (its action whenever it is not selected).
             candidates = None
-            rewards = None
-            gain = reward(*model.predict_from_base(base, p1, p2)) - now
-        if self.settings.leaky:
-            decay = self.decay
-            self.integral = value = decay * self.integral + (1.0 - decay) * gain
+            gain = self.centre_reward(*percept.values) - percept.reward
+        if self.leaky:
+            self.integral = value = self.decay * self.integral + self.feed * gain
         else:
             value = gain
-        cell = self.cell
-        board.value[cell] = value
-        board.rewards[cell] = rewards
+        board.value[self.cell] = value
         stamp = board.stamp
-        stamp[cell] = tick
-        first = self.first_cell
-        if stamp[first] == tick and stamp[first + 1] == tick and stamp[first + 2] == tick:
+        stamp[self.cell] = tick
+        if stamp[self.sibling_a] == tick and stamp[self.sibling_b] == tick:
             self._complete_region(tick, candidates)
+
+    def _decide_refinement(self, tick: int) -> None:
+        """The first schema of the region this tick: is the region refined (the global pass)?
+
+        Yes when its value at the previous tick was within ``selection_margin`` of that tick's
+        best and among its best ``refined_regions`` (ties included).  A region that is not
+        refined evaluates its centre again.  The decision is written in the region's cells,
+        so the other two schemas of the region follow it.
+        """
+        board = self.board
+        region = self.region
+        board.decided[region] = tick
+        last = tick - 1
+        if last < 0:  # the first tick: nothing is known yet
+            best = kth = math.inf
+        elif board.top_tick == last:  # no region has completed this tick yet: last tick's heap is whole
+            top = board.top
+            best = board.best_value
+            kth = top[0] if len(top) >= self.settings.refined_regions else -math.inf
+        elif board.previous_tick == last:
+            best = board.previous_best
+            kth = board.previous_kth
+        else:  # no region completed last tick
+            best = kth = math.inf
+        value = board.region_value[region]
+        selected = board.value_tick[region] == last and value >= kth and value >= best - self.settings.selection_margin
+        if not selected and board.selected[region]:
+            board.action[region] = board.centre[region]
+        board.selected[region] = selected
 
     def _complete_region(self, tick: int, candidates: list[tuple[float, float]] | None) -> None:
         """The last schema of the region this tick: value, refinement, selection, request."""
@@ -130,17 +175,23 @@ class SchemaActor(Actor):
         else:
             value = values[first] + values[first + 1] + values[first + 2]
         board.region_value[region] = value
-        # The global pass: select the regions near the best of the previous tick.
-        if board.best_tick != tick:
+        board.value_tick[region] = tick
+        # The running tick's best value and best ``refined_regions`` values (a min-heap), for
+        # the selection of the next tick; the previous tick's are kept until then.
+        top = board.top
+        if board.top_tick != tick:
+            board.previous_tick = board.top_tick
             board.previous_best = board.best_value
+            board.previous_kth = top[0] if len(top) >= settings.refined_regions else -math.inf
+            board.top_tick = tick
             board.best_value = -math.inf
-            board.best_tick = tick
+            top.clear()
         if value > board.best_value:
             board.best_value = value
-        selected = value >= board.previous_best - settings.selection_margin
-        if not selected and board.selected[region]:
-            board.action[region] = board.centre[region]
-        board.selected[region] = selected
+        if len(top) < settings.refined_regions:
+            heapq.heappush(top, value)
+        elif value > top[0]:
+            heapq.heapreplace(top, value)
         if settings.publish_region_values:
             q1, q2 = board.action[region]
             self.publish("blackboard.region", RegionValue(region, tick, value, q1, q2))

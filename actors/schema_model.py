@@ -148,6 +148,14 @@ class LinearSchemaModel:
         c00, c01, c10, c11, c20, c21, c30, c31 = self._action
         return (b0 + c00 * p1 + c01 * p2, b1 + c10 * p1 + c11 * p2, b2 + c20 * p1 + c21 * p2, b3 + c30 * p1 + c31 * p2)
 
+    def affine_at(self, p1: float, p2: float) -> tuple[tuple[tuple[float, ...], ...], tuple[float, ...]]:
+        """(L, o) with m_hat = L·m + o for the fixed action p: L = A, o = B p + b (4 rows)."""
+        a = self._affine
+        c = self._action
+        linear = tuple(a[5 * i:5 * i + 4] for i in range(PERCEPT_SIZE))
+        offset = tuple(a[5 * i + 4] + c[2 * i] * p1 + c[2 * i + 1] * p2 for i in range(PERCEPT_SIZE))
+        return linear, offset
+
     def predict_one(self, m, p1: float, p2: float) -> tuple[float, float, float, float]:
         """The predicted percept for one (m, p), on the pure-Python path."""
         return self.predict_from_base(self.base(m), p1, p2)

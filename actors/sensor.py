@@ -1,7 +1,8 @@
 """One sensor actor per modality: preprocess the raw data, add the noise, publish (§4.2).
 
 Each sensor subscribes to its own modality's raw topic only and publishes
-``percept.<modality>``; it never sees another modality (constraint 3).
+``percept.<modality>`` with the modality's innate reward of the percept (the "now" that the
+schemas' predicted gains are measured against); it never sees another modality (constraint 3).
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from actors.messages import Percept
 from actors.perception import SensorNoise, closest_in_robot_frame, directional_minima
 from actors.randomness import actor_generator
 from runtime import LATEST, Actor, Envelope
-from world import MODALITIES, WorldParams
+from world import MODAL_REWARD, MODALITIES, WorldParams
 
 
 class SensorActor(Actor):
@@ -24,6 +25,7 @@ class SensorActor(Actor):
         self.modality = modality
         self.params = params
         self.topic = f"percept.{modality}"
+        self.reward = MODAL_REWARD[modality]
 
     def on_start(self) -> None:
         self.noise = SensorNoise(self.params, actor_generator(self.seed, self.seed_key))
@@ -36,4 +38,5 @@ class SensorActor(Actor):
         else:
             x, y, heading = raw.robot
             clean = closest_in_robot_frame(x, y, heading, raw.creatures)
-        self.publish(self.topic, Percept(self.modality, raw.tick, self.noise.apply(self.modality, clean)))
+        values = self.noise.apply(self.modality, clean)
+        self.publish(self.topic, Percept(self.modality, raw.tick, values, self.reward(*values)))

@@ -58,6 +58,9 @@ class ControllerSection:
     selection_margin: float = field(default=0.02, metadata={
         "unit": "reward", "doc": "regions within this of the previous tick's best are refined", "ge": 0.0,
         "source": "ours: a handful of regions are refined per tick (Fig. 4)"})
+    refined_regions: int = field(default=4, metadata={
+        "doc": "at most this many regions (the previous tick's best) are refined per tick", "ge": 1, "le": 50,
+        "source": "ours: bounds the second pass when many regions are within selection_margin of the best"})
     local_candidates: int = field(default=6, metadata={
         "doc": "random actions around a selected region's action per tick (second pass)", "ge": 0, "le": 64,
         "source": "ours"})
@@ -151,7 +154,8 @@ class RobotSystem:
         settings = SchemaSettings(
             leaky=controller.kind == "continuous-leaky", tau_leak=controller.tau_leak, continuous=continuous,
             trigger_threshold=controller.trigger_threshold, urgency_rate=controller.urgency_rate,
-            selection_margin=controller.selection_margin, local_candidates=controller.local_candidates,
+            selection_margin=controller.selection_margin, refined_regions=controller.refined_regions,
+            local_candidates=controller.local_candidates,
             local_radius=controller.local_radius, replace_margin=controller.replace_margin,
             publish_region_values=controller.publish_region_values)
         for modality in MODALITIES:

@@ -35,6 +35,7 @@ class WorldActor(Actor):
     def __init__(self, params: WorldParams) -> None:
         self.params = params
         self.accumulated_reward = 0.0  # [reward·s]
+        self.modal_reward = [0.0, 0.0, 0.0]  # [reward·s] the same integral, per modality
         self.reward_curve: list[float] = []  # accumulated reward at t = 0, 1, 2, ... s
         self.resets = 0
 
@@ -69,8 +70,14 @@ class WorldActor(Actor):
         closest_predator = clip_to_bounds(closest_in_robot_frame(x, y, heading, predators), bounds["predator"])
         if tick % 60 == 0:
             self.reward_curve.append(self.accumulated_reward)
-        self.accumulated_reward += TICK_SECONDS * (
-            obstacle_reward(*obstacles) + prey_reward(*closest_prey) + predator_reward(*closest_predator))
+        r_obstacles = obstacle_reward(*obstacles)
+        r_prey = prey_reward(*closest_prey)
+        r_predator = predator_reward(*closest_predator)
+        modal = self.modal_reward
+        modal[0] += TICK_SECONDS * r_obstacles
+        modal[1] += TICK_SECONDS * r_prey
+        modal[2] += TICK_SECONDS * r_predator
+        self.accumulated_reward += TICK_SECONDS * (r_obstacles + r_prey + r_predator)
         publish = self.publish
         publish("raw.obstacles", RawObstacles(tick, rays))
         publish("raw.prey", RawCreatures(tick, pose, prey))
@@ -80,6 +87,9 @@ class WorldActor(Actor):
         world = self.world
         return {
             "accumulated_reward": round(self.accumulated_reward, 6),
+            "reward_obstacles": round(self.modal_reward[0], 6),
+            "reward_prey": round(self.modal_reward[1], 6),
+            "reward_predator": round(self.modal_reward[2], 6),
             "prey_eaten": world.prey_eaten,
             "predator_catches": world.predator_catches,
             "wall_contacts": world.wall_contacts,

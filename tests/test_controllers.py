@@ -147,3 +147,50 @@ def test_a_model_trained_under_other_sensing_gives_the_one_line_error(tmp_path, 
     assert err.startswith(f"schemabot run: error: scenarios/serial.toml: [controller] model {path}: "
                           "the model does not match the world's sensing (ray_range")
     assert err.count("\n") == 1
+
+
+def test_the_schemas_centre_value_is_the_models_prediction_valued_by_the_innate_reward(model_path):
+    from actors.model_file import load_models
+    from actors.schema_model import region_centre
+    from world import MODAL_REWARD, MODALITIES
+    from world.reward import affine_reward
+
+    models = load_models(model_path)
+    rng = np.random.default_rng(3)
+    for modality in MODALITIES:
+        for region in (0, 9, 24, 49):
+            model = models.model(modality, region)
+            fused = affine_reward(modality, *model.affine_at(*region_centre(region)))
+            for m in rng.uniform(-4.0, 8.0, (20, 4)).tolist():
+                expected = MODAL_REWARD[modality](*model.predict_one(m, *region_centre(region)))
+                assert fused(*m) == pytest.approx(expected, rel=1e-9, abs=1e-12)
+
+
+def test_no_more_than_refined_regions_are_refined_per_tick(model_path):
+    """Even when every region is within selection_margin of the best (a flat landscape)."""
+    systems = []
+    counts = []
+
+    def watch(system):
+        systems.append(system)
+
+    scenario = load_scenario("continuous-leaky", {
+        "scenario.duration": 3.0, "controller.model": model_path,
+        "controller.selection_margin": 1000.0, "controller.refined_regions": 3})
+    import actors.schema as schema_module
+
+    original = schema_module.SchemaActor._complete_region
+
+    def complete(self, tick, candidates):
+        original(self, tick, candidates)
+        if self.region == N_REGIONS - 1:  # every region has decided this tick
+            counts.append(sum(self.board.selected))
+
+    schema_module.SchemaActor._complete_region = complete
+    try:
+        run_scenario(scenario, RunOptions(handle_sigint=False, on_system=watch))
+    finally:
+        schema_module.SchemaActor._complete_region = original
+    assert len(counts) == 180
+    assert counts[0] == 0  # nothing is known before the first tick
+    assert all(n == 3 for n in counts[1:])  # the previous tick's best 3 (no exact ties here)

@@ -119,9 +119,9 @@ async def test_one_executed_action_yields_a_sample_for_each_modality():
 
 async def test_recorder_rejects_a_near_duplicate_sample_and_reports_it():
     system = _system()
-    m = Percept("prey", 0, (1.0, 2.0, 0.1, -0.1))
-    m_next = Percept("prey", 0, (0.5, 2.5, 0.1, -0.1))
-    m_other = Percept("prey", 0, (-3.0, 4.0, 0.2, 0.0))
+    m = Percept("prey", 0, (1.0, 2.0, 0.1, -0.1), 0.0)
+    m_next = Percept("prey", 0, (0.5, 2.5, 0.1, -0.1), 0.0)
+    m_other = Percept("prey", 0, (-3.0, 4.0, 0.2, 0.0), 0.0)
     p1, p2 = 0.5, 0.1
     script = {
         1: [("percept.prey", m)], 2: [("motor.action", _event("started", 1, p1, p2, 2))],
@@ -146,10 +146,10 @@ async def test_recorder_rejects_a_near_duplicate_sample_and_reports_it():
 async def test_recorder_uses_its_own_modality_only():
     system = _system()
     script = {
-        1: [("percept.prey", Percept("prey", 1, (1.0, 1.0, 0.0, 0.0))),
-            ("percept.predator", Percept("predator", 1, (5.0, 5.0, 0.0, 0.0)))],
+        1: [("percept.prey", Percept("prey", 1, (1.0, 1.0, 0.0, 0.0), 0.0)),
+            ("percept.predator", Percept("predator", 1, (5.0, 5.0, 0.0, 0.0), 0.0))],
         2: [("motor.action", _event("started", 1, 0.3, 0.3, 2))],
-        3: [("percept.predator", Percept("predator", 3, (6.0, 6.0, 0.0, 0.0)))],
+        3: [("percept.predator", Percept("predator", 3, (6.0, 6.0, 0.0, 0.0), 0.0))],
         4: [("motor.action", _event("ended", 1, 0.3, 0.3, 4))],
     }
     system.spawn(Script, "script", script)

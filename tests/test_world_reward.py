@@ -58,3 +58,26 @@ def test_total_reward_is_the_sum_of_the_three():
     obstacles, prey, predator = (0.5, 3.0, 3.0, 0.2), (1.0, 1.0, 0.0, 0.0), (2.0, -3.0, 1.0, 0.0)
     expected = obstacle_reward(*obstacles) + prey_reward(*prey) + predator_reward(*predator)
     assert total_reward(obstacles, prey, predator) == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("modality", MODALITIES)
+def test_the_fused_affine_reward_equals_the_reward_of_the_affine_prediction(modality):
+    import numpy as np
+
+    from world.reward import affine_reward
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        linear = rng.normal(0.0, 1.0, (4, 4))
+        offset = rng.normal(0.0, 2.0, 4)
+        m = rng.uniform(-3.0, 3.0, 4)
+        fused = affine_reward(modality, linear.tolist(), offset.tolist())(*m.tolist())
+        prediction = (linear @ m + offset).tolist()
+        assert fused == pytest.approx(MODAL_REWARD[modality](*prediction), rel=1e-12, abs=1e-12)
+
+
+def test_the_fused_affine_reward_refuses_an_unknown_modality():
+    from world.reward import affine_reward
+
+    with pytest.raises(ValueError, match="unknown modality 'sound'"):
+        affine_reward("sound", [[0.0] * 4] * 4, [0.0] * 4)

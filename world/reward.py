@@ -84,3 +84,61 @@ def total_reward(
 ) -> float:
     """Sum of the three modal rewards (paper §4.6: the selection criterion Σ r_i)."""
     return obstacle_reward(*obstacles) + prey_reward(*prey) + predator_reward(*predator)
+
+
+# -- The reward of an affine prediction, fused ------------------------------------------------
+#
+# A schema values an action by r(m̂) with m̂ = L·m + o, a linear map of its percept m (§4.4).
+# Evaluated 9 000 times per simulated second, the prediction and the reward are fused here into
+# one straight-line Python function per (schema, action), with the coefficients bound as
+# closure constants: no tuple is built, and for prey and predators only the two position rows
+# are computed (the reward ignores the predicted velocity).  Each agrees with the functions
+# above to rounding (tested).
+
+AffineReward = Callable[[float, float, float, float], float]
+
+
+def affine_reward(modality: str, linear, offset) -> AffineReward:
+    """``f(m1, m2, m3, m4) = r(L·m + o)`` for one modality's reward.
+
+    ``linear`` is 4 rows of 4 floats (L), ``offset`` 4 floats (o), in the percept's component
+    order (obstacles: d_N, d_E, d_S, d_W; prey and predator: x, y, vx, vy).
+    """
+    (a00, a01, a02, a03), (a10, a11, a12, a13), (a20, a21, a22, a23), (a30, a31, a32, a33) = (
+        tuple(float(v) for v in row) for row in linear)
+    o0, o1, o2, o3 = (float(v) for v in offset)
+    exp = math.exp
+    hypot = math.hypot
+    if modality == "obstacles":
+        inv = _INVERSE_SAFE_DISTANCE
+        weight = OBSTACLE_WEIGHT
+
+        def obstacles(m1: float, m2: float, m3: float, m4: float) -> float:
+            penalty = 0.0
+            c = 1.0 - (a00 * m1 + a01 * m2 + a02 * m3 + a03 * m4 + o0) * inv
+            if c > 0.0:
+                penalty += c * c
+            c = 1.0 - (a10 * m1 + a11 * m2 + a12 * m3 + a13 * m4 + o1) * inv
+            if c > 0.0:
+                penalty += c * c
+            c = 1.0 - (a20 * m1 + a21 * m2 + a22 * m3 + a23 * m4 + o2) * inv
+            if c > 0.0:
+                penalty += c * c
+            c = 1.0 - (a30 * m1 + a31 * m2 + a32 * m3 + a33 * m4 + o3) * inv
+            if c > 0.0:
+                penalty += c * c
+            return -weight * penalty
+
+        return obstacles
+    if modality == "prey":
+        weight, inv = PREY_WEIGHT, _INVERSE_PREY_LENGTH
+    elif modality == "predator":
+        weight, inv = -PREDATOR_WEIGHT, _INVERSE_PREDATOR_LENGTH
+    else:
+        raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}")
+
+    def creature(m1: float, m2: float, m3: float, m4: float) -> float:
+        return weight * exp(-hypot(a00 * m1 + a01 * m2 + a02 * m3 + a03 * m4 + o0,
+                                   a10 * m1 + a11 * m2 + a12 * m3 + a13 * m4 + o1) * inv)
+
+    return creature
