@@ -668,7 +668,7 @@ def _first_difference(old: Any, new: Any, path: str = "") -> str:
 def _describe_change(old: Mapping[str, Any], new: Mapping[str, Any]) -> str:
     if old.get("duration") != new.get("duration"):
         return f"the duration was {old.get('duration')} s, now {new.get('duration')} s"
-    before, after = list(old.get("conditions", {})), list(new.get("conditions", {}))
+    before, after = sorted(old.get("conditions", {})), sorted(new.get("conditions", {}))
     if before != after:
         return f"the conditions were {', '.join(before)}; now {', '.join(after)}"
     return "condition " + _first_difference(old.get("conditions"), new.get("conditions"))
@@ -708,8 +708,8 @@ class LocalEngine:
             for future in as_completed(futures):
                 try:
                     record = future.result()
-                except BrokenProcessPool:
-                    raise ExperimentFailed("a worker process died (out of memory, or killed)") from None
+                except BrokenProcessPool as exc:
+                    raise ExperimentFailed(f"a worker process died ({exc})") from None
                 on_record(record)
         except BaseException:
             for future in futures:

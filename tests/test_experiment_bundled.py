@@ -1,0 +1,85 @@
+"""Every bundled experiment in miniature (2 seeds x 5 s simulated), one of them on Dask.
+
+The miniatures check that each spec runs end to end — its scenarios, overrides and models,
+every figure and claim it declares — not the paper's results: with 2 episodes per condition
+no claim that needs a test can be decided, and each must say "inconclusive".
+"""
+
+from __future__ import annotations
+
+import copy
+import multiprocessing
+import os
+
+import matplotlib.image
+import pytest
+
+from runtime.experiment import (EPISODES_FILE, ExperimentOptions, load_experiment, read_episodes, run_experiment,
+                                spec_from_table)
+
+MODELS = os.path.join(os.path.dirname(__file__), os.pardir, "scenarios", "models")
+TRAINED = all(os.path.isfile(os.path.join(MODELS, f"{name}.json")) for name in ("n25", "n50", "n200"))
+
+
+def check_miniature(spec, out, result) -> None:
+    assert result.outcome == "completed"
+    assert (result.done, result.total) == (len(spec.conditions) * spec.seeds,) * 2
+    file = read_episodes(out / EPISODES_FILE)
+    assert sorted((e["condition"], e["seed"]) for e in file.episodes) == sorted(
+        (c, s) for c in spec.condition_names for s in range(1, spec.seeds + 1))
+    for figure in spec.figures:
+        image = matplotlib.image.imread(out / figure.file)
+        assert image.shape[0] > 200 and image.size > 0
+    claims = (out / "claims.md").read_text(encoding="utf-8")
+    tested = [c for c in spec.claims if c.kind != "ratio"]  # a ratio of means needs no test
+    assert claims.count("**inconclusive**") == len(tested)
+    assert sum(claims.count(f"**{v}**") for v in ("holds", "does not hold", "inconclusive")) == len(spec.claims)
+    summary = (out / "summary.md").read_text(encoding="utf-8")
+    for condition in spec.condition_names:
+        assert f"| {condition} | {spec.seeds} |" in summary
+
+
+@pytest.mark.slow
+def test_figure5_left_in_miniature(tmp_path):
+    spec = load_experiment("figure5-left", seeds=2, duration=5.0)
+    result = run_experiment(spec, ExperimentOptions(out=tmp_path, workers=2, progress=None))
+    check_miniature(spec, tmp_path, result)
+    figures = {e["condition"]: e["figures"] for e in read_episodes(tmp_path / EPISODES_FILE).episodes}
+    assert figures["serial"]["actions_replaced"] == 0  # serial never changes its mind mid-flight
+
+
+@pytest.mark.slow
+def test_figure5_right_in_miniature_on_a_dask_local_cluster(tmp_path):
+    spec = load_experiment("figure5-right", seeds=2, duration=5.0)
+    result = run_experiment(spec, ExperimentOptions(out=tmp_path, engine="dask", workers=2, progress=None))
+    check_miniature(spec, tmp_path, result)
+    assert multiprocessing.active_children() == []  # the LocalCluster's workers are gone
+    per_decision = {e["condition"]: e["figures"]["predictions_per_decision"]
+                    for e in read_episodes(tmp_path / EPISODES_FILE).episodes}
+    assert per_decision == {"depth-1": 60.0, "depth-2": 1260.0, "depth-3": 25260.0}  # 3 x (20, 420, 8420)
+
+
+@pytest.mark.slow
+def test_leak_tau_in_miniature(tmp_path):
+    spec = load_experiment("leak-tau", seeds=2, duration=5.0)
+    check_miniature(spec, tmp_path, run_experiment(spec, ExperimentOptions(out=tmp_path, workers=2, progress=None)))
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not TRAINED, reason="scenarios/models/n25.json, n50.json, n200.json are not trained yet "
+                                        "(docs/experiments.md gives the commands)")
+def test_training_size_in_miniature(tmp_path):
+    spec = load_experiment("training-size", seeds=2, duration=5.0)
+    check_miniature(spec, tmp_path, run_experiment(spec, ExperimentOptions(out=tmp_path, workers=2, progress=None)))
+
+
+@pytest.mark.slow
+def test_training_size_figures_and_claims_in_miniature_with_the_default_model_for_every_size(tmp_path):
+    """Until the n25/n50/n200 models are bundled: the same spec, every condition on `default`."""
+    original = load_experiment("training-size", seeds=2, duration=5.0)
+    table = copy.deepcopy(original.table)
+    for condition in table["condition"]:
+        if "set" in condition:
+            condition["set"] = {"controller": {"model": "default"}}
+    spec = spec_from_table(table, name="training-size-default", source="test")
+    check_miniature(spec, tmp_path, run_experiment(spec, ExperimentOptions(out=tmp_path, workers=2, progress=None)))

@@ -1,0 +1,289 @@
+"""Running experiments: identical episodes whatever the engine and workers; resume; Ctrl-C; progress.
+
+A tiny spec (random and continuous-leaky, 2 seeds x 4 s simulated) keeps every run to a few
+seconds of wall time, most of it starting worker processes.  Episodes are compared without
+their wall-time figures (``wall_seconds``, ``speed`` and names containing ``_wall_``), which
+are the only ones that depend on the machine.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import multiprocessing
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from runtime import InputError
+from runtime.cli import main
+from runtime.experiment import (EPISODES_FILE, ExperimentOptions, ExperimentProgress, is_wall_time_figure,
+                                load_experiment, read_episodes, run_experiment)
+
+TINY = """
+[experiment]
+description = "tiny"
+seeds = 2
+duration = 4.0
+
+[[condition]]
+name = "random"
+scenario = "random"
+
+[[condition]]
+name = "leaky"
+scenario = "continuous-leaky"
+set = { controller.tau_leak = 0.25 }
+
+[[figure]]
+kind = "curve"
+file = "curve.png"
+metric = "reward_curve"
+end_metric = "accumulated_reward"
+
+[[claim]]
+text = "leaky beats random"
+kind = "greater"
+a = "leaky"
+b = "random"
+"""
+
+
+@pytest.fixture(scope="module")
+def tiny_spec(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("spec") / "tiny.toml"
+    path.write_text(TINY, encoding="utf-8")
+    return path
+
+
+def episodes(directory: Path) -> dict[tuple[str, int], dict]:
+    """(condition, seed) -> figures without the wall-time ones."""
+    found = read_episodes(directory / EPISODES_FILE).episodes
+    return {(e["condition"], e["seed"]): {k: v for k, v in e["figures"].items() if not is_wall_time_figure(k)}
+            for e in found}
+
+
+def run(spec_path: Path, out: Path, **options) -> object:
+    options.setdefault("progress", None)
+    return run_experiment(load_experiment(str(spec_path)), ExperimentOptions(out=out, **options))
+
+
+@pytest.fixture(scope="module")
+def one_worker(tiny_spec, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("one") / "out"
+    result = run(tiny_spec, out, workers=1)
+    assert (result.outcome, result.done, result.ran) == ("completed", 4, 4)
+    return out
+
+
+def test_wall_time_figures_are_told_apart_by_name():
+    assert [is_wall_time_figure(n) for n in ("wall_seconds", "speed", "decision_wall_ms", "wall_contacts")] \
+        == [True, True, True, False]
+
+
+def test_one_and_two_workers_give_identical_episodes(tiny_spec, one_worker, tmp_path):
+    run(tiny_spec, tmp_path / "two", workers=2)
+    first, second = episodes(one_worker), episodes(tmp_path / "two")
+    assert sorted(first) == [("leaky", 1), ("leaky", 2), ("random", 1), ("random", 2)]
+    assert first == second
+    assert first[("leaky", 1)] != first[("leaky", 2)]  # the seed matters
+    assert len(first[("leaky", 1)]["reward_curve"]) == 4  # t = 0, 1, 2, 3 s
+
+
+def test_the_dask_engine_gives_the_same_episodes_and_shuts_its_cluster_down(tiny_spec, one_worker, tmp_path):
+    result = run(tiny_spec, tmp_path / "dask", engine="dask", workers=2)
+    assert result.outcome == "completed"
+    assert episodes(tmp_path / "dask") == episodes(one_worker)
+    assert multiprocessing.active_children() == []
+    session = read_episodes(tmp_path / "dask" / EPISODES_FILE).sessions[0]
+    assert session["engine_description"] == "dask LocalCluster, 2 worker processes"
+
+
+def test_a_finished_run_writes_the_report_and_the_file_has_header_episodes_session(one_worker):
+    names = sorted(p.name for p in one_worker.iterdir())
+    assert names == ["claims.md", "curve.png", EPISODES_FILE, "summary.md"]
+    lines = (one_worker / EPISODES_FILE).read_text().splitlines()
+    kinds = [json.loads(line)["type"] for line in lines]
+    assert kinds == ["header", "episode", "episode", "episode", "episode", "session"]
+    header = json.loads(lines[0])
+    assert header["spec"]["experiment"]["seeds"] == 2 and len(header["episodes_sha256"]) == 64
+
+
+def test_an_existing_episodes_file_needs_resume(tiny_spec, one_worker, capsys):
+    before = (one_worker / EPISODES_FILE).read_bytes()
+    assert main(["experiment", str(tiny_spec), "--out", str(one_worker)]) == 2
+    err = capsys.readouterr().err
+    assert "episodes.jsonl exists: add --resume to continue that experiment, or choose another --out" in err
+    assert (one_worker / EPISODES_FILE).read_bytes() == before
+
+
+def test_resume_refuses_a_changed_spec_and_says_what_changed(tiny_spec, one_worker, tmp_path, capsys):
+    changed = tmp_path / "tiny.toml"
+    changed.write_text(TINY.replace("tau_leak = 0.25", "tau_leak = 0.5"), encoding="utf-8")
+    before = (one_worker / EPISODES_FILE).read_bytes()
+    assert main(["experiment", str(changed), "--out", str(one_worker), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "the experiment changed since its episodes were run (condition leaky.controller.tau_leak was 0.25, " \
+           "now 0.5); use another --out" in err
+    assert main(["experiment", str(tiny_spec), "--out", str(one_worker), "--resume", "--duration", "3"]) == 2
+    assert "the duration was 4.0 s, now 3.0 s" in capsys.readouterr().err
+    assert (one_worker / EPISODES_FILE).read_bytes() == before
+
+
+def test_resume_after_an_interruption_runs_only_the_missing_episodes(tiny_spec, one_worker, tmp_path):
+    out = tmp_path / "out"
+    stored = []
+
+    def interrupt_after_two(record):
+        stored.append((record["condition"], record["seed"]))
+        if len(stored) == 2:
+            raise KeyboardInterrupt  # as if Ctrl-C arrived after the second finished episode
+
+    with pytest.raises(KeyboardInterrupt):
+        run(tiny_spec, out, workers=1, on_record=interrupt_after_two)
+    assert multiprocessing.active_children() == []
+    file = read_episodes(out / EPISODES_FILE)
+    assert [(e["condition"], e["seed"]) for e in file.episodes] == stored
+    assert file.sessions[0]["outcome"] == "interrupted" and file.sessions[0]["episodes"] == 2
+    assert not (out / "summary.md").exists()
+
+    # A crash in the middle of the next append leaves part of a line: resume drops it.
+    with open(out / EPISODES_FILE, "a", encoding="utf-8") as stream:
+        stream.write('{"condition": "leaky", "figures": {"accumulated_')
+    assert read_episodes(out / EPISODES_FILE).dropped_partial
+
+    ran = []
+    result = run(tiny_spec, out, workers=1, resume=True, on_record=lambda r: ran.append((r["condition"], r["seed"])))
+    assert (result.outcome, result.done, result.ran) == ("completed", 4, 2)
+    assert sorted(ran + stored) == sorted(episodes(one_worker))
+    assert episodes(out) == episodes(one_worker)
+    file = read_episodes(out / EPISODES_FILE)
+    assert not file.dropped_partial and [s["outcome"] for s in file.sessions] == ["interrupted", "completed"]
+    assert (out / "summary.md").exists()
+
+    # Nothing left to run: resume only rebuilds the report (and appends no session).
+    result = run(tiny_spec, out, workers=1, resume=True)
+    assert (result.done, result.ran) == (4, 0)
+    assert len(read_episodes(out / EPISODES_FILE).sessions) == 2
+
+
+def test_resume_with_more_seeds_extends_the_experiment(tiny_spec, one_worker, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / EPISODES_FILE).write_bytes((one_worker / EPISODES_FILE).read_bytes())
+    experiment = load_experiment(str(tiny_spec), seeds=3)
+    result = run_experiment(experiment, ExperimentOptions(out=out, resume=True, workers=2, progress=None))
+    assert (result.total, result.done, result.ran) == (6, 6, 2)
+    assert sorted(episodes(out)) == sorted([*episodes(one_worker), ("leaky", 3), ("random", 3)])
+    assert "6 of 6 episodes" in (out / "summary.md").read_text()
+
+
+def test_ctrl_c_keeps_every_finished_episode_and_says_how_to_resume(tmp_path):
+    """A real SIGINT to a running `schemabot experiment`: the finished episodes survive, whole."""
+    spec = tmp_path / "many.toml"
+    spec.write_text(textwrap.dedent("""
+        [experiment]
+        seeds = 12
+        duration = 20.0
+        [[condition]]
+        name = "random"
+        scenario = "random"
+        """), encoding="utf-8")
+    out = tmp_path / "out"
+    child = subprocess.Popen([sys.executable, "-m", "runtime.cli", "experiment", str(spec), "--out", str(out),
+                              "--workers", "1"], stderr=subprocess.PIPE, text=True,
+                             env={**os.environ, "PYTHONUNBUFFERED": "1"},
+                             # a shell's background job inherits SIGINT ignored; a terminal's has it
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        for line in child.stderr:  # the progress lines: the start, then one per 10% of the episodes
+            if line.startswith("many: ") and not line.startswith("many: 0/12"):
+                child.send_signal(signal.SIGINT)
+                break
+        rest = child.stderr.read()
+        code = child.wait(timeout=60)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    assert code == 130, rest
+    assert "interrupted;" in rest and "--resume" in rest
+    file = read_episodes(out / EPISODES_FILE)
+    assert not file.dropped_partial
+    assert 1 <= len(file.episodes) < 12
+    assert file.sessions[-1]["outcome"] == "interrupted"
+    assert file.sessions[-1]["episodes"] == len(file.episodes)
+
+
+def test_two_experiments_cannot_write_to_one_folder(tiny_spec, one_worker):
+    import fcntl
+
+    descriptor = os.open(one_worker, os.O_RDONLY)
+    try:
+        fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(InputError, match="another schemabot experiment is writing to this folder"):
+            run(tiny_spec, one_worker, resume=True)
+    finally:
+        os.close(descriptor)
+
+
+# --- progress -------------------------------------------------------------------------------
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def record(condition: str, value: float) -> dict:
+    return {"condition": condition, "seed": 1, "figures": {"accumulated_reward": value}}
+
+
+def test_progress_without_a_terminal_prints_a_line_per_tenth_with_eta_and_running_means():
+    stream, clock = io.StringIO(), FakeClock()
+    progress = ExperimentProgress(stream, "demo", 20, "accumulated_reward", ["a", "b"], now=clock)
+    progress.start()
+    for i in range(20):
+        clock.t += 3.0
+        progress.episode(record("ab"[i % 2], float(i)))
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 11  # the start, then every 2 of 20 episodes
+    assert lines[0] == "demo: 0/20 episodes · 0s · ETA ? · mean accumulated_reward: a - (0) · b - (0)"
+    assert lines[1] == "demo: 2/20 episodes · 6s · ETA 54s · mean accumulated_reward: a 0 (1) · b 1 (1)"
+    assert lines[-1] == "demo: 20/20 episodes · 1m00s · ETA 0s · mean accumulated_reward: a 9 (10) · b 10 (10)"
+
+
+def test_progress_counts_resumed_episodes_but_not_in_the_eta():
+    stream, clock = io.StringIO(), FakeClock()
+    progress = ExperimentProgress(stream, "demo", 4, "accumulated_reward", ["a"],
+                                  done=[record("a", 1.0), record("a", 3.0)], now=clock)
+    clock.t += 10.0
+    progress.episode(record("a", 5.0))
+    assert stream.getvalue() == "demo: 3/4 episodes, 2 resumed · 10s · ETA 10s · mean accumulated_reward: a 3 (3)\n"
+
+
+def test_progress_on_a_terminal_redraws_in_place_at_most_four_times_a_second():
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    stream, clock = Terminal(), FakeClock()
+    progress = ExperimentProgress(stream, "demo", 3, "accumulated_reward", ["a"], now=clock)
+    progress.start()
+    clock.t += 0.1
+    progress.episode(record("a", 1.0))  # too soon after the start: not drawn
+    clock.t += 0.2
+    progress.episode(record("a", 2.0))
+    clock.t += 0.01
+    progress.episode(record("a", 3.0))  # the last one is always drawn
+    progress.close()
+    draws = stream.getvalue().split("\r")[1:]
+    assert [d.split(" episodes")[0] for d in draws] == ["demo: 0/3", "demo: 2/3", "demo: 3/3"]
+    assert stream.getvalue().endswith("\x1b[K\n")
