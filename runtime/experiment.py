@@ -687,22 +687,40 @@ def _ignore_sigint() -> None:
 
 class LocalEngine:
     """A ``concurrent.futures.ProcessPoolExecutor`` on this machine ("spawn" start method:
-    workers never inherit the parent's threads or event loops)."""
+    workers never inherit the parent's threads or event loops).
+
+    Use: ``with engine.started(n): engine.run(tasks, on_record)`` — ``started`` acquires what
+    the engine needs (a pool, a cluster connection) before anything is written.
+    """
 
     name = "local"
 
     def __init__(self, workers: int | None = None) -> None:
         self.workers = workers or os.cpu_count() or 1
+        self._executor: ProcessPoolExecutor | None = None
 
     def describe(self) -> str:
         return f"local process pool, {self.workers} worker{'s' if self.workers != 1 else ''}"
 
+    @contextlib.contextmanager
+    def started(self, episodes: int) -> Iterator[None]:
+        if episodes == 0:
+            yield
+            return
+        self._executor = ProcessPoolExecutor(max_workers=min(self.workers, episodes),
+                                             mp_context=multiprocessing.get_context("spawn"),
+                                             initializer=_ignore_sigint)
+        try:
+            yield
+        finally:
+            self._executor.shutdown(wait=True, cancel_futures=True)
+            self._executor = None
+
     def run(self, tasks: Sequence[EpisodeTask], on_record: OnRecord) -> None:
         if not tasks:
             return
-        executor = ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)),
-                                       mp_context=multiprocessing.get_context("spawn"),
-                                       initializer=_ignore_sigint)
+        executor = self._executor
+        assert executor is not None, "run() inside started()"
         futures = [executor.submit(run_episode, task) for task in tasks]
         try:
             for future in as_completed(futures):
@@ -716,8 +734,6 @@ class LocalEngine:
                 future.cancel()
             _terminate_workers(executor)
             raise
-        finally:
-            executor.shutdown(wait=True, cancel_futures=True)
 
 
 def _terminate_workers(executor: ProcessPoolExecutor) -> None:
@@ -733,21 +749,25 @@ def _terminate_workers(executor: ProcessPoolExecutor) -> None:
 
 class DaskEngine:
     """The same episodes on a ``dask.distributed`` cluster: ``--scheduler ADDRESS``, or a
-    ``LocalCluster`` of ``workers`` single-threaded worker processes when no address is given."""
+    ``LocalCluster`` of ``workers`` single-threaded worker processes when no address is given
+    (episodes are CPU-bound Python: one thread per process)."""
 
     name = "dask"
 
     def __init__(self, address: str | None = None, workers: int | None = None) -> None:
         self.address = address
         self.workers = workers or os.cpu_count() or 1
+        self._client: Any = None
 
     def describe(self) -> str:
         if self.address:
             return f"dask cluster at {self.address}"
         return f"dask LocalCluster, {self.workers} worker process{'es' if self.workers != 1 else ''}"
 
-    def run(self, tasks: Sequence[EpisodeTask], on_record: OnRecord) -> None:
-        if not tasks:
+    @contextlib.contextmanager
+    def started(self, episodes: int) -> Iterator[None]:
+        if episodes == 0:
+            yield
             return
         distributed = _import_distributed()
         import logging
@@ -755,27 +775,39 @@ class DaskEngine:
         with contextlib.ExitStack() as stack:
             if self.address:
                 try:
-                    client = stack.enter_context(distributed.Client(self.address, timeout=CONNECT_TIMEOUT))
+                    self._client = stack.enter_context(distributed.Client(self.address, timeout=CONNECT_TIMEOUT))
                 except (OSError, TimeoutError) as exc:
-                    raise InputError(f"--scheduler {self.address}: cannot reach the Dask scheduler "
-                                     f"({exc.__class__.__name__})") from None
+                    reason = str(exc).splitlines()[0][:160] if str(exc) else exc.__class__.__name__
+                    raise InputError(f"--scheduler {self.address}: cannot reach the Dask scheduler ({reason})") from None
             else:
+                self.workers = min(self.workers, episodes)
                 cluster = stack.enter_context(distributed.LocalCluster(
-                    n_workers=min(self.workers, len(tasks)), threads_per_worker=1, processes=True,
+                    n_workers=self.workers, threads_per_worker=1, processes=True,
                     dashboard_address=None, silence_logs=logging.ERROR))
-                client = stack.enter_context(distributed.Client(cluster))
-            futures = [client.submit(run_episode, task, pure=False) for task in tasks]
+                self._client = stack.enter_context(distributed.Client(cluster))
             try:
-                for future in distributed.as_completed(futures):
-                    try:
-                        record = future.result()
-                    except Exception as exc:  # the episode raised on a worker
-                        raise ExperimentFailed(f"an episode raised on a Dask worker: "
-                                               f"{exc.__class__.__name__}: {exc}") from exc
-                    on_record(record)
-            except BaseException:
-                client.cancel(futures)
-                raise
+                yield
+            finally:
+                self._client = None
+
+    def run(self, tasks: Sequence[EpisodeTask], on_record: OnRecord) -> None:
+        if not tasks:
+            return
+        client = self._client
+        assert client is not None, "run() inside started()"
+        distributed = _import_distributed()
+        futures = [client.submit(run_episode, task, pure=False) for task in tasks]
+        try:
+            for future in distributed.as_completed(futures):
+                try:
+                    record = future.result()
+                except Exception as exc:  # the episode raised on a worker
+                    raise ExperimentFailed(f"an episode raised on a Dask worker: "
+                                           f"{exc.__class__.__name__}: {exc}") from exc
+                on_record(record)
+        except BaseException:
+            client.cancel(futures)
+            raise
 
 
 def _import_distributed() -> Any:
@@ -942,6 +974,8 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
     if directory.exists() and not directory.is_dir():
         raise InputError(f"--out {directory}: exists and is not a folder")
     existing: EpisodesFile | None = None
+    if options.resume and not path.exists() and options.progress is not None:
+        print(f"{spec.name}: nothing to resume in {directory}; starting", file=options.progress)
     if path.exists():
         if not options.resume:
             raise InputError(f"{path} exists: add --resume to continue that experiment, or choose another --out")
@@ -951,17 +985,21 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
             raise InputError(f"--resume {directory}: the experiment changed since its episodes were run "
                              f"({_describe_change(old, plan.fingerprint)}); use another --out")
     preflight(plan)
+    done = existing.done() if existing else set()
+    todo = [t for t in plan.tasks if (t.condition, t.seed) not in done]
 
-    directory.mkdir(parents=True, exist_ok=True)
-    with _exclusive(directory):
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(engine.started(len(todo)))  # an unreachable cluster stops here: nothing written
+        directory.mkdir(parents=True, exist_ok=True)
+        stack.enter_context(_exclusive(directory))
         kept = []
         if existing is not None:
             existing = read_episodes(path)  # again, under the lock
             kept = existing.episodes + existing.sessions
+            done = existing.done()
+            todo = [t for t in plan.tasks if (t.condition, t.seed) not in done]
         header_text = "".join(canonical_json(r) + "\n" for r in [_header(spec, plan), *kept])
         write_atomically(path, header_text)  # new file, or resume: new header, partial tail dropped
-        done = existing.done() if existing else set()
-        todo = [t for t in plan.tasks if (t.condition, t.seed) not in done]
         in_spec = [e for e in (existing.episodes if existing else [])
                    if e["condition"] in spec.condition_names and e["seed"] <= spec.seeds]
         progress = ExperimentProgress(options.progress, spec.name, len(plan.tasks), spec.header.metric,

@@ -8,6 +8,7 @@ are the only ones that depend on the machine.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import multiprocessing
@@ -20,10 +21,10 @@ from pathlib import Path
 
 import pytest
 
-from runtime import InputError
+from runtime import InputError, experiment
 from runtime.cli import main
 from runtime.experiment import (EPISODES_FILE, ExperimentOptions, ExperimentProgress, is_wall_time_figure,
-                                load_experiment, read_episodes, run_experiment)
+                                load_experiment, read_episodes, run_episode, run_experiment)
 
 TINY = """
 [experiment]
@@ -287,3 +288,48 @@ def test_progress_on_a_terminal_redraws_in_place_at_most_four_times_a_second():
     draws = stream.getvalue().split("\r")[1:]
     assert [d.split(" episodes")[0] for d in draws] == ["demo: 0/3", "demo: 2/3", "demo: 3/3"]
     assert stream.getvalue().endswith("\x1b[K\n")
+
+
+# --- failures -------------------------------------------------------------------------------
+
+class FailingEngine:
+    """Stands in for a pool whose second episode fails past its restart intensity."""
+
+    name = "local"
+
+    def __init__(self, *args) -> None:
+        pass
+
+    def describe(self) -> str:
+        return "a failing engine"
+
+    @contextlib.contextmanager
+    def started(self, episodes):
+        yield
+
+    def run(self, tasks, on_record):
+        on_record(run_episode(tasks[0]))
+        on_record({"condition": tasks[1].condition, "seed": tasks[1].seed,
+                   "failure": "actor motor failed 4 times within 10 s", "log": "/tmp/x.log"})
+
+
+def test_a_failed_episode_stops_the_experiment_keeping_the_finished_ones(tiny_spec, tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(experiment, "make_engine", FailingEngine)
+    out = tmp_path / "out"
+    assert main(["experiment", str(tiny_spec), "--out", str(out), "--duration", "1"]) == 1
+    err = capsys.readouterr().err.splitlines()
+    assert err[-1] == (f"schemabot experiment: error: condition 'leaky' seed 1 failed: actor motor failed 4 times "
+                       f"within 10 s (log: /tmp/x.log); finished episodes are kept in {out / EPISODES_FILE}")
+    file = read_episodes(out / EPISODES_FILE)
+    assert [(e["condition"], e["seed"]) for e in file.episodes] == [("random", 1)]
+    assert file.sessions[0]["outcome"] == "failed"
+    assert not (out / "summary.md").exists()
+
+
+def test_an_unreachable_scheduler_is_one_line_and_writes_nothing(tiny_spec, tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(experiment, "CONNECT_TIMEOUT", "0.5s")
+    out = tmp_path / "out"
+    assert main(["experiment", str(tiny_spec), "--out", str(out), "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--scheduler tcp://127.0.0.1:9: cannot reach the Dask scheduler (" in err
+    assert not out.exists()
