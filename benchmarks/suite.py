@@ -622,8 +622,7 @@ def machine() -> dict[str, str]:
 
 
 def report(results: Results, cfg: Config, command: str, started_at: datetime.datetime, took: float,
-           loads: tuple[tuple[float, ...], tuple[float, ...]]) -> str:
-    m = machine()
+           loads: tuple[tuple[float, ...], tuple[float, ...]], m: dict[str, str]) -> str:
     verdict_rows = [[v.what, v.target, v.figure, _met(v.met)] for v in verdicts(results)]
     quick = ("\n> **`--quick` run: tiny durations and one pass. These figures mean nothing; "
              "they only show that the suite works.**\n") if cfg.quick else ""
@@ -763,6 +762,7 @@ def main(argv: list[str] | None = None) -> int:
     command = shlex.join(["python", "-m", "benchmarks", *(sys.argv[1:] if argv is None else argv)])
     started_at = datetime.datetime.now().astimezone()
     load_start = os.getloadavg()
+    measured = machine()  # the commit as the run starts: others may commit meanwhile
     started = wall_time()
     results = run_suite(cfg, only, progress=lambda line: print(line, file=sys.stderr, flush=True))
     took = wall_time() - started
@@ -770,6 +770,6 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print(plain_table(["target", "", "measured", "met"],
                       [[v.what, v.target, v.figure, _met(v.met)] for v in verdicts(results)]))
-    write_atomically(args.out, report(results, cfg, command, started_at, took, (load_start, os.getloadavg())))
+    write_atomically(args.out, report(results, cfg, command, started_at, took, (load_start, os.getloadavg()), measured))
     print(f"\n{took / 60:.1f} min; wrote {args.out}")
     return 0
