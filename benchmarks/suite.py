@@ -34,9 +34,8 @@ How it measures, and why:
   the tracing targets are judged: the costs they test are smaller than the wall-time noise
   other jobs add here.  Compiled out and nobody listening alternate ``TRACING_PAIRS`` times
   per pass.
-* ``sweep`` runs 8 short ``continuous-leaky`` episodes (seeds 1-8) on a "spawn" process pool of
-  1 and of 2 workers, pool start-up included.  TODO: use ``runtime.experiment.run_experiment``
-  once it has landed in git (it was not, when this was written).
+* ``sweep`` runs an experiment (``runtime.experiment.run_experiment``) of 8 short
+  ``continuous-leaky`` episodes (seeds 1-8) on 1 and on 2 workers of its local engine.
 * ``memory`` runs ``benchmarks.memory`` once, in a fresh process: a 60-minute simulated
   ``continuous-leaky`` episode with its peak RSS sampled at 10 and 60 simulated minutes.
 
@@ -55,7 +54,6 @@ import gc
 import importlib.metadata
 import inspect
 import json
-import multiprocessing
 import os
 import platform
 import shlex
@@ -66,7 +64,6 @@ import sys
 import tempfile
 import textwrap
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 from unittest import mock
@@ -151,6 +148,11 @@ class Results:
 
     def __init__(self) -> None:
         self.rows: dict[str, Row] = {}
+        self.notes: list[str] = []  # what could not be measured, and why
+
+    def note(self, text: str) -> None:
+        if text not in self.notes:
+            self.notes.append(text)
 
     def add(self, key: str, what: str, sim: float, wall: float, order: int, cpu: float | None = None,
             **info: Any) -> None:
@@ -318,6 +320,10 @@ def _silent_client() -> Iterator[tuple[RunOptions, dict]]:
 def bench_tracing(cfg: Config, results: Results, order: int) -> None:
     name, seconds = cfg.tracing_scenario, cfg.seconds
     compiled_out = publish_without_tracing()
+    if compiled_out is None:
+        results.note("tracing compiled out was not measured: `Bus.publish` no longer has exactly one "
+                     "`if self.tracer.active:` test for `benchmarks.suite.publish_without_tracing` to "
+                     "remove; the tracing targets are then taken against nobody listening")
 
     def run(options: RunOptions) -> tuple[float, dict, ProbeRecord]:
         options, record = probed(options)
@@ -367,18 +373,32 @@ def bench_tracing(cfg: Config, results: Results, order: int) -> None:
         variant()
 
 
-def _sweep_episode(seed: int, seconds: float) -> float:
-    return run_episode(SWEEP_SCENARIO, seconds, seed)["sim_seconds"]
+def sweep_spec(episodes: int, seconds: float) -> Any:
+    """The sweep as an experiment: one condition, ``SWEEP_SCENARIO``, seeds 1..episodes."""
+    from runtime.experiment import spec_from_table
+
+    table = {"experiment": {"description": "benchmark sweep", "seeds": episodes, "duration": seconds},
+             "condition": [{"name": "leaky", "scenario": SWEEP_SCENARIO}]}
+    return spec_from_table(table, name="benchmark-sweep", source="benchmarks/suite.py")
 
 
 def time_sweep(workers: int, episodes: int, seconds: float) -> tuple[float, float]:
-    """(simulated, wall) seconds of ``episodes`` episodes on a pool of ``workers`` processes."""
+    """(simulated, wall) seconds of ``episodes`` episodes run by ``runtime.experiment`` on ``workers``.
+
+    The wall time is the experiment's own (``ExperimentResult.wall_seconds``): its local
+    engine's "spawn" process pool from start-up to the last episode, workers importing the
+    project included; the preflight and the report are not timed (no report is written).
+    """
+    from runtime.experiment import ExperimentOptions, run_experiment
+
     gc.collect()
-    started = wall_time()
-    # "spawn", as the experiment engine's LocalEngine: each worker imports the project afresh.
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        sims = list(pool.map(_sweep_episode, range(1, episodes + 1), [seconds] * episodes))
-    return sum(sims), wall_time() - started
+    with tempfile.TemporaryDirectory() as tmp:
+        result = run_experiment(sweep_spec(episodes, seconds),
+                                ExperimentOptions(out=os.path.join(tmp, "sweep"), workers=workers,
+                                                  progress=None, report=False))
+    if result.outcome != "completed" or result.ran != episodes:
+        raise RuntimeError(f"the sweep on {workers} workers ended {result.outcome} after {result.ran} episodes")
+    return episodes * seconds, result.wall_seconds
 
 
 def bench_sweep(cfg: Config, results: Results, order: int) -> None:
@@ -626,6 +646,7 @@ def report(results: Results, cfg: Config, command: str, started_at: datetime.dat
     verdict_rows = [[v.what, v.target, v.figure, _met(v.met)] for v in verdicts(results)]
     quick = ("\n> **`--quick` run: tiny durations and one pass. These figures mean nothing; "
              "they only show that the suite works.**\n") if cfg.quick else ""
+    notes = "".join(f"\n**Note:** {note}.\n" for note in results.notes)
     memory_series = ""
     if (row := results.get("memory")) is not None:
         points = ", ".join(f"{t / 60:.3g} min {rss / 1024:.1f}" for t, rss in row.info["series"])
@@ -652,7 +673,7 @@ edit by hand, rerun it.
 `ratio`: the row's wall time per simulated second over the floor's (`× floor`; 1.5× floor is 50 %
 slower than the floor) or over that of the same run with tracing compiled out (`× off`), taken
 within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times are the medians.
-{memory_series}
+{memory_series}{notes}
 ## Targets (issue 7)
 
 {markdown_table(["what", "target", "measured", "met"], verdict_rows)}
@@ -679,10 +700,11 @@ within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times a
   for every topic and never reads (its buffer is bounded at {BUFFER_LIMIT // 1024} KiB, past
   which messages are dropped for it). A probe actor ticking once a simulated second, in all five,
   records that client's buffer. *off* and *none* alternate {TRACING_PAIRS} times per pass.
-- **sweep**: {SWEEP_EPISODES} `{SWEEP_SCENARIO}` episodes (seeds 1–{SWEEP_EPISODES}) on a
-  `concurrent.futures.ProcessPoolExecutor` ("spawn", like the experiment engine) of 1 and of 2
-  workers; the wall time includes starting the pool and importing the project in each worker.
-  Any other job on the 2 cores takes its share from the 2-worker run.
+- **sweep**: `runtime.experiment.run_experiment` of one condition, {SWEEP_EPISODES}
+  `{SWEEP_SCENARIO}` episodes (seeds 1–{SWEEP_EPISODES}), `workers` 1 and 2 of the local engine
+  (a "spawn" process pool); the wall time is the experiment's own `wall_seconds`: the pool's
+  start-up, each worker importing the project, and the episodes (not the preflight). Any other
+  job on the 2 cores takes its share from the 2-worker run.
 - **memory**: `python -m benchmarks.memory` in a fresh process: one `{MEMORY_SCENARIO}` episode;
   a probe actor reads `VmRSS` and `VmHWM` from `/proc/self/status` once a simulated second; the
   target compares the peak (`VmHWM`) at {cfg.memory_early / 60:g} and at {cfg.memory_seconds / 60:g}
@@ -771,5 +793,7 @@ def main(argv: list[str] | None = None) -> int:
     print(plain_table(["target", "", "measured", "met"],
                       [[v.what, v.target, v.figure, _met(v.met)] for v in verdicts(results)]))
     write_atomically(args.out, report(results, cfg, command, started_at, took, (load_start, os.getloadavg()), measured))
+    for note in results.notes:
+        print(f"note: {note}")
     print(f"\n{took / 60:.1f} min; wrote {args.out}")
     return 0
