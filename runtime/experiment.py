@@ -43,6 +43,7 @@ import shutil
 import signal
 import sys
 import tempfile
+import threading
 import tomllib
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -685,6 +686,21 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+@contextlib.contextmanager
+def _children_ignore_sigint() -> Iterator[None]:
+    """Processes started inside inherit SIGINT ignored (it survives exec, and Python then
+    installs no KeyboardInterrupt handler): a terminal's Ctrl-C reaches the whole process
+    group, and only the main process should act on it.  Used while a LocalCluster starts."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 class LocalEngine:
     """A ``concurrent.futures.ProcessPoolExecutor`` on this machine ("spawn" start method:
     workers never inherit the parent's threads or event loops).
@@ -713,7 +729,7 @@ class LocalEngine:
         try:
             yield
         finally:
-            self._executor.shutdown(wait=True, cancel_futures=True)
+            self._executor.shutdown(wait=True)
             self._executor = None
 
     def run(self, tasks: Sequence[EpisodeTask], on_record: OnRecord) -> None:
@@ -730,8 +746,9 @@ class LocalEngine:
                     raise ExperimentFailed(f"a worker process died ({exc})") from None
                 on_record(record)
         except BaseException:
-            for future in futures:
-                future.cancel()
+            # Not future.cancel(): the pool's manager thread then fails the pending futures
+            # itself (BrokenProcessPool), and Python 3.11 raises InvalidStateError in that
+            # thread for any future already cancelled.
             _terminate_workers(executor)
             raise
 
@@ -781,9 +798,10 @@ class DaskEngine:
                     raise InputError(f"--scheduler {self.address}: cannot reach the Dask scheduler ({reason})") from None
             else:
                 self.workers = min(self.workers, episodes)
-                cluster = stack.enter_context(distributed.LocalCluster(
-                    n_workers=self.workers, threads_per_worker=1, processes=True,
-                    dashboard_address=None, silence_logs=logging.ERROR))
+                with _children_ignore_sigint():
+                    cluster = stack.enter_context(distributed.LocalCluster(
+                        n_workers=self.workers, threads_per_worker=1, processes=True,
+                        dashboard_address=None, silence_logs=logging.ERROR))
                 self._client = stack.enter_context(distributed.Client(cluster))
             try:
                 yield
