@@ -146,7 +146,8 @@ class MetricSection:
 class FigureSection:
     """One ``[[figure]]`` table: a PNG of the report."""
 
-    kind: str = field(default="", metadata={"doc": "curve (a per-second series), bars or sweep", "choices": FIGURE_KINDS})
+    kind: str = field(default="", metadata={
+        "doc": "curve (a per-second series), bars or sweep", "choices": FIGURE_KINDS})
     file: str = field(default="", metadata={"doc": "PNG file name in the output folder", "check": _png_check})
     metric: str = field(default="", metadata={"doc": "episode figure drawn (curve: a list sampled every second)"})
     title: str = field(default="", metadata={"doc": "figure title"})
@@ -795,7 +796,8 @@ class DaskEngine:
                     self._client = stack.enter_context(distributed.Client(self.address, timeout=CONNECT_TIMEOUT))
                 except (OSError, TimeoutError) as exc:
                     reason = str(exc).splitlines()[0][:160] if str(exc) else exc.__class__.__name__
-                    raise InputError(f"--scheduler {self.address}: cannot reach the Dask scheduler ({reason})") from None
+                    raise InputError(f"--scheduler {self.address}: cannot reach the Dask scheduler "
+                                     f"({reason})") from None
             else:
                 self.workers = min(self.workers, episodes)
                 with _children_ignore_sigint():

@@ -39,7 +39,7 @@ from typing import Any
 from runtime.experiment import (EPISODES_FILE, ClaimSection, EpisodesFile, ExperimentSpec, FigureSection,
                                 format_duration, read_episodes, spec_from_table, write_atomically)
 from runtime.errors import InputError
-from runtime.stats import (MIN_SPREAD_SAMPLE, TEST_NAMES, Comparison, Description, SpreadComparison, compare, compare_spread,
+from runtime.stats import (MIN_SPREAD_SAMPLE, TEST_NAMES, Comparison, Description, compare, compare_spread,
                            describe, describe_curves, holm)
 
 SUMMARY_FILE = "summary.md"
@@ -228,10 +228,11 @@ def _decide(data: ExperimentData, claim: ClaimSection, metric: str, item: tuple,
         members = item[1]
         means = ", ".join(_summary_text(data, name, metric) for name in claim.conditions)
         worst = max(members, key=lambda m: abs(m[2].cliffs_delta) if m[2].cliffs_delta is not None else math.inf)
+        largest = abs(worst[2].cliffs_delta) if worst[2].cliffs_delta is not None else None
         ps = [adjusted[i] for *_, i in members]
         known = [p for p in ps if p is not None]
-        measured = (f"{metric}: {means}; largest |δ| = {_num2(abs(worst[2].cliffs_delta) if worst[2].cliffs_delta is not None else None)}"
-                    f" ({worst[0]} vs {worst[1]}); smallest Holm p {_p_is(min(known) if known else None)}")
+        measured = (f"{metric}: {means}; largest |δ| = {_num2(largest)} ({worst[0]} vs {worst[1]}); "
+                    f"smallest Holm p {_p_is(min(known) if known else None)}")
         if len(known) < len(ps):
             return INCONCLUSIVE, measured, "too few episodes for a test"
         floor = max(c.smallest_p or 0.0 for _a, _b, c, _i in members)

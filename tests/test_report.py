@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from runtime.cli import main
-from runtime.report import build_report, load_data, render_claims, render_summary, write_report
+from runtime.report import build_report, load_data, render_claims, render_summary
 from runtime.stats import compare, compare_spread, describe, describe_curves, holm, smallest_p
 
 
