@@ -527,7 +527,7 @@ def draw_figure(data: ExperimentData, spec: FigureSection, path: Path) -> Path:
     figure, ax = _new_figure()
     {"curve": _draw_curve, "bars": _draw_bars, "sweep": _draw_sweep}[spec.kind](data, spec, ax)
     ax.set_ylabel(spec.ylabel or _label(data.spec, spec.metric))
-    ax.set_title(spec.title or f"{data.spec.name}: {spec.metric}")
+    ax.set_title(spec.title or f"{data.spec.name}: {spec.metric}", fontsize="medium")
     ax.grid(alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="best", fontsize="small")
