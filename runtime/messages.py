@@ -57,6 +57,26 @@ def payload_of(msg: Any) -> Any:
     return _jsonable(msg)
 
 
+def json_default(value: Any) -> Any:
+    """``json.dumps(default=...)`` hook giving the same JSON as :func:`payload_of`, faster.
+
+    The json encoder handles tuples, lists, dicts and numbers natively (in C); only what it
+    cannot encode comes here: a dataclass becomes the dict of its fields (one level — the
+    encoder recurses), a numpy value its ``tolist()``, anything else its ``repr``.
+    """
+    cls = type(value)
+    names = _FIELDS.get(cls)
+    if names is None:
+        names = tuple(f.name for f in dataclasses.fields(cls)) if dataclasses.is_dataclass(cls) else ()
+        _FIELDS[cls] = names
+    if names:
+        return {name: getattr(value, name) for name in names}
+    tolist = getattr(value, "tolist", None)
+    if tolist is not None:
+        return tolist()
+    return repr(value)
+
+
 def _jsonable(value: Any) -> Any:
     if value is None or isinstance(value, (bool, int, float, str)):
         return value

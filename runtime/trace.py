@@ -27,14 +27,22 @@ from typing import Any, Protocol
 
 import structlog
 
-from runtime.messages import Envelope, payload_of
+from runtime.messages import Envelope, json_default, payload_of
 
 Processor = Callable[[Any, str, dict], Any]
 
 
 def canonical_json(obj: Any) -> str:
-    """JSON with sorted keys and compact separators; rejects NaN (not valid JSON)."""
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    """JSON with sorted keys and compact separators; rejects NaN (not valid JSON).
+
+    Messages (dataclasses) and numpy values anywhere inside ``obj`` are encoded as
+    :func:`~runtime.messages.payload_of` views them.
+    """
+    return _CANONICAL.encode(obj)
+
+
+# one encoder for every event (json.dumps would build one per call)
+_CANONICAL = json.JSONEncoder(sort_keys=True, separators=(",", ":"), allow_nan=False, default=json_default)
 
 
 class TraceEvent:
@@ -64,7 +72,11 @@ class TraceEvent:
     @property
     def json(self) -> str:
         if self._json is None:
-            self._json = canonical_json(self.fields)
+            env = self.envelope
+            # the message itself, not payload_of's copy: the encoder walks it (equal output)
+            self._json = canonical_json({"t": env.time, "seq": env.seq, "topic": env.topic,
+                                         "sender": env.sender, "type": type(env.message).__name__,
+                                         "payload": env.message})
         return self._json
 
 

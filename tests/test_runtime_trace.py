@@ -77,3 +77,32 @@ def test_a_failed_recording_leaves_no_file_behind(tmp_path):
     with pytest.raises(RuntimeError):
         run_scenario(toy_scenario(), RunOptions(record=str(target), trace=True, on_endpoint=explode))
     assert os.listdir(tmp_path) == []
+
+
+def test_the_trace_json_equals_the_canonical_json_of_the_payload_view():
+    """The fast encoder path gives byte-for-byte what encoding payload_of's view gives."""
+    import dataclasses
+    import json
+
+    import numpy as np
+
+    from runtime import Envelope, message, payload_of
+    from runtime.trace import TraceEvent
+
+    @message
+    class Inner:
+        values: tuple
+
+    @message
+    class Outer:
+        name: str
+        inner: Inner
+        items: tuple
+        mapping: dict
+        scalar: float
+
+    msg = Outer("x", Inner((1.5, 2, -0.0)), (Inner((3.25,)), (np.float64(0.1), 7)), {"a": [1, 2]}, np.float64(2.5))
+    event = TraceEvent(Envelope("topic.a", "sender", 0.25, 3, msg))
+    fields = {"t": 0.25, "seq": 3, "topic": "topic.a", "sender": "sender", "type": "Outer", "payload": payload_of(msg)}
+    assert event.json == json.dumps(fields, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    assert dataclasses.is_dataclass(msg)
