@@ -110,3 +110,9 @@ class RealtimeClock:
 def wall_time() -> float:
     """Wall-clock seconds (monotonic), for measuring how long a run took; never for the simulation."""
     return time.perf_counter()
+
+
+def cpu_time() -> float:
+    """CPU seconds of this process (user + system), for measuring what a run cost on a shared
+    machine, where other jobs inflate the wall time; never for the simulation."""
+    return time.process_time()

@@ -51,6 +51,7 @@ class _Client(asyncio.Protocol):
         self.sent = 0
         self.dropped = 0  # dropped and not yet reported to the client
         self.dropped_total = 0
+        self.peak_buffered = 0  # [bytes] the most this client's write buffer held
 
     # asyncio.Protocol ---------------------------------------------------------------
 
@@ -92,15 +93,19 @@ class _Client(asyncio.Protocol):
         transport = self.transport
         if self.closed or transport is None or transport.is_closing():
             return
-        if transport.get_write_buffer_size() > self.server.buffer_limit:
+        buffered = transport.get_write_buffer_size()
+        if buffered > self.server.buffer_limit:
             self.dropped += 1
             self.dropped_total += 1
             return
         if self.dropped:
             transport.write(b'{"dropped":%d}\n' % self.dropped)
             self.dropped = 0
-        transport.write(event.json.encode("utf-8") + b"\n")
+        line = event.json.encode("utf-8") + b"\n"
+        transport.write(line)
         self.sent += 1
+        if buffered + len(line) > self.peak_buffered:
+            self.peak_buffered = transport.get_write_buffer_size()
 
     def close(self) -> None:
         """Nothing to do as a sink: :meth:`TraceServer.close` ends the connections itself."""

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from runtime.clock import RealtimeClock, VirtualClock, wall_time
+from runtime.clock import RealtimeClock, VirtualClock, cpu_time, wall_time
 from runtime.errors import RunFailed
 from runtime.live import BUFFER_LIMIT, TraceServer
 from runtime.log import default_log_path, make_logger
@@ -97,6 +97,7 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
                 loop.add_signal_handler(signal.SIGINT, system.interrupt)
                 installed = True
         started = wall_time()
+        started_cpu = cpu_time()
         try:
             outcome = await system.run(scenario.duration)
         finally:
@@ -104,8 +105,10 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
                 loop.remove_signal_handler(signal.SIGINT)
         wall = wall_time() - started
         summary = _summary(scenario, spec, system, outcome, wall)
+        summary["cpu_seconds"] = round(cpu_time() - started_cpu, 3)
         if server is not None:
-            summary["trace_clients"] = [{"sent": c.sent, "dropped": c.dropped_total} for c in server.connected]
+            summary["trace_clients"] = [{"sent": c.sent, "dropped": c.dropped_total, "peak_buffered": c.peak_buffered}
+                                        for c in server.connected]
             await server.close({"outcome": outcome, "sim_seconds": summary["sim_seconds"]})
         if recorder is not None:
             recorder.close()

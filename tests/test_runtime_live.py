@@ -56,7 +56,9 @@ async def test_a_live_client_receives_exactly_the_messages_of_its_topic_filter(t
     messages = lines[1:-1]
     assert [m["topic"] for m in messages] == ["toy.source1"] * 14
     assert [m["payload"]["tick"] for m in messages] == list(range(14))
-    assert result.summary["trace_clients"] == [{"sent": 14, "dropped": 0}]
+    (stats,) = result.summary["trace_clients"]
+    assert (stats["sent"], stats["dropped"]) == (14, 0)
+    assert 0 <= stats["peak_buffered"] <= 64 * 1024
 
 
 def reference_run(tmp_path, duration):
@@ -77,6 +79,8 @@ async def test_a_client_that_never_reads_changes_nothing_and_its_drops_are_count
     writer.close()
     clients = result.summary["trace_clients"]
     assert len(clients) <= 1  # aborted at the end: it may already be forgotten
+    for stats in clients:  # bounded: the limit plus at most one line past it
+        assert stats["dropped"] > 0 and stats["peak_buffered"] <= 4096 + 1024
     reference, reference_trace = await asyncio.to_thread(reference_run, tmp_path, duration)
     assert result.summary["sink0_received"] == reference.summary["sink0_received"] == 3600
     assert (tmp_path / "run.jsonl").read_bytes() == reference_trace
