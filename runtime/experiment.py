@@ -75,12 +75,13 @@ _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 
 
 def is_wall_time_figure(name: str) -> bool:
-    """Whether an episode figure depends on the wall clock (and so differs between runs).
+    """Whether an episode figure depends on the machine's clocks (and so differs between runs).
 
-    By convention: ``wall_seconds``, ``speed``, and any name containing ``_wall_`` (e.g. the
-    planner's ``decision_wall_ms``).  Everything else is a pure function of the episode.
+    By convention: ``wall_seconds``, ``cpu_seconds``, ``speed``, and any name containing
+    ``_wall_`` or ``_cpu_`` (e.g. the planner's ``decision_wall_ms``).  Everything else is a
+    pure function of the episode.
     """
-    return name in ("wall_seconds", "speed") or "_wall_" in name
+    return name in ("wall_seconds", "cpu_seconds", "speed") or "_wall_" in name or "_cpu_" in name
 
 
 class ExperimentFailed(Exception):

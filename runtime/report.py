@@ -113,6 +113,7 @@ class ConditionRow:
     metric: Description
     columns: dict[str, Description]
     wall_seconds: Description
+    cpu_seconds: Description
 
 
 @dataclass
@@ -147,7 +148,7 @@ def build_report(data: ExperimentData) -> Report:
     head = spec.header
     rows = [ConditionRow(c.name, c.description, describe(data.values(c.name, head.metric)),
                          {col: describe(data.values(c.name, col)) for col in head.columns},
-                         describe(data.values(c.name, "wall_seconds")))
+                         describe(data.values(c.name, "wall_seconds")), describe(data.values(c.name, "cpu_seconds")))
             for c in spec.conditions]
     pairs = [(a, b, compare(data.values(a, head.metric), data.values(b, head.metric), head.test))
              for a, b in itertools.combinations(spec.condition_names, 2)]
@@ -378,9 +379,10 @@ def render_summary(report: Report) -> str:
     lines += ["", "\\* significant at α after Holm's correction.", ""]
 
     lines += ["## Compute", ""]
-    rows = [[r.name, _num(r.wall_seconds.mean), _num(spec.duration / r.wall_seconds.mean)
-             if r.wall_seconds.mean else "—"] for r in report.conditions]
-    lines += _table(["condition", "wall s per episode", "× real time"], rows, [False, True, True]) + [""]
+    rows = [[r.name, _num(r.wall_seconds.mean), _num(r.cpu_seconds.mean),
+             _num(spec.duration / r.wall_seconds.mean) if r.wall_seconds.mean else "—"] for r in report.conditions]
+    lines += _table(["condition", "wall s per episode", "CPU s per episode", "× real time"], rows,
+                    [False, True, True, True]) + [""]
     sessions = data.file.sessions
     if sessions:
         wall = sum(s.get("wall_seconds", 0.0) for s in sessions)

@@ -2,8 +2,8 @@
 
 A tiny spec (random and continuous-leaky, 2 seeds x 4 s simulated) keeps every run to a few
 seconds of wall time, most of it starting worker processes.  Episodes are compared without
-their wall-time figures (``wall_seconds``, ``speed`` and names containing ``_wall_``), which
-are the only ones that depend on the machine.
+their machine-time figures (``wall_seconds``, ``cpu_seconds``, ``speed`` and names containing
+``_wall_`` or ``_cpu_``), which are the only ones that depend on the machine.
 """
 
 from __future__ import annotations
@@ -83,8 +83,8 @@ def one_worker(tiny_spec, tmp_path_factory) -> Path:
 
 
 def test_wall_time_figures_are_told_apart_by_name():
-    assert [is_wall_time_figure(n) for n in ("wall_seconds", "speed", "decision_wall_ms", "wall_contacts")] \
-        == [True, True, True, False]
+    names = ("wall_seconds", "cpu_seconds", "speed", "decision_wall_ms", "wall_contacts", "accumulated_reward")
+    assert [is_wall_time_figure(n) for n in names] == [True, True, True, True, False, False]
 
 
 def test_one_and_two_workers_give_identical_episodes(tiny_spec, one_worker, tmp_path):
