@@ -1,7 +1,7 @@
 """The ``schemabot train`` and ``schemabot models`` commands (paper §4.5).
 
 ``schemabot train [--samples-per-schema N] [--seed S] [--out FILE] [--scenario NAME_OR_PATH]``
-trains the 150 schema models in the world of a scenario (default: the bundled default
+trains the 150 schema models in the world of a scenario (default: the bundled `random`
 scenario), shows its progress on stderr, prints the held-out quality report and writes the
 model file atomically.  The file records ``created_by``: the command line that reproduces it,
 with every option spelled out (defaults included), so it does not depend on how it was typed.
@@ -51,10 +51,14 @@ def _seed(text: str) -> int:
     return value
 
 
-def _default_scenario() -> str:
-    import scenarios
+# The world to train in when --scenario is not given: the bundled ``random`` scenario (the default
+# world; its controller plays no part in training).  Fixed here rather than taken from the
+# default scenario to run, so a model's canonical ``created_by`` does not change with it.
+TRAINING_SCENARIO = "random"
 
-    return scenarios.DEFAULT
+
+def _default_scenario() -> str:
+    return TRAINING_SCENARIO
 
 
 def _duration(seconds: float) -> str:

@@ -194,3 +194,71 @@ def test_no_more_than_refined_regions_are_refined_per_tick(model_path):
     assert len(counts) == 180
     assert counts[0] == 0  # nothing is known before the first tick
     assert all(n == 3 for n in counts[1:])  # the previous tick's best 3 (no exact ties here)
+
+
+class PerceptSource(Actor):
+    """Publishes a fixed percept per modality at 60 Hz (the three sensors' stand-in)."""
+
+    hz = 60.0
+
+    def __init__(self, percepts: dict) -> None:
+        self.percepts = percepts
+
+    def on_tick(self, tick: int) -> None:
+        from actors.messages import Percept
+        from world import MODAL_REWARD
+
+        for modality, values in self.percepts.items():
+            self.publish(f"percept.{modality}", Percept(modality, tick, values, MODAL_REWARD[modality](*values)))
+
+
+class Requests(Actor):
+    def __init__(self) -> None:
+        self.requests = []
+
+    def on_start(self) -> None:
+        from runtime import fifo
+        self.subscribe("motor.request", fifo(64))
+
+    def on_message(self, envelope) -> None:
+        self.requests.append(envelope.message)
+
+
+@pytest.mark.parametrize("tau", [0.25, 0.5, 1.0])
+async def test_a_leaky_region_requests_the_motor_at_the_exact_tick_its_value_crosses_the_threshold(tau):
+    """One region, constant predictions: prey at the robot (gain ~1), nothing else changes.
+
+    The region's value after k + 1 ticks is g (1 - d^(k+1)) with d = exp(-Δt/τ); the request
+    must come at the first tick where that reaches the threshold, not one earlier or later.
+    """
+    import math
+
+    from actors.blackboard import Blackboard
+    from actors.schema import SchemaActor, SchemaSettings
+    from actors.schema_model import LinearSchemaModel
+    from world import MODAL_REWARD, MODALITIES, TICK_SECONDS
+
+    region, threshold = 23, 0.5
+    percepts = {"obstacles": (2.0, 2.0, 2.0, 2.0), "prey": (15.0, 0.0, 0.0, 0.0), "predator": (15.0, 15.0, 0.0, 0.0)}
+    predicted = {"obstacles": (2.0, 2.0, 2.0, 2.0), "prey": (0.0, 0.0, 0.0, 0.0), "predator": (15.0, 15.0, 0.0, 0.0)}
+    settings = SchemaSettings(leaky=True, tau_leak=tau, continuous=True, trigger_threshold=threshold,
+                              urgency_rate=0.0, selection_margin=0.0, refined_regions=1, local_candidates=0,
+                              local_radius=0.5, replace_margin=0.0, publish_region_values=False)
+    board = Blackboard()
+    system = ActorSystem(VirtualClock(asyncio.get_running_loop()))
+    for modality in MODALITIES:
+        w = np.zeros((4, 7))
+        w[:, 6] = predicted[modality]  # a constant prediction: the bias only
+        system.spawn(SchemaActor, f"schema.{modality}.{region}", modality, region, LinearSchemaModel(w), board, settings)
+    system.spawn(PerceptSource, "sensors", percepts)
+    requests = system.spawn(Requests, "requests")
+    await system.run(3.0)
+    gain = sum(MODAL_REWARD[m](*predicted[m]) - MODAL_REWARD[m](*percepts[m]) for m in MODALITIES)
+    decay = math.exp(-TICK_SECONDS / tau)
+    expected = next(k for k in range(1000) if gain * (1.0 - decay ** (k + 1)) >= threshold)
+    assert requests.requests, "the region never requested the motor"
+    first = requests.requests[0]
+    assert (first.region, first.tick) == (region, expected)
+    assert first.value == pytest.approx(gain * (1.0 - decay ** (expected + 1)), rel=1e-9)
+    # nobody marks the motor busy here, so the region keeps asking each tick once above the bar
+    assert [r.tick for r in requests.requests[:3]] == [expected, expected + 1, expected + 2]
