@@ -26,6 +26,7 @@ Subclass :class:`Actor` and override the hooks you need (Pykka's lifecycle):
 
 from __future__ import annotations
 
+import asyncio
 import math
 import zlib
 from typing import TYPE_CHECKING, Any, ClassVar
@@ -122,13 +123,18 @@ class Actor:
             await self._serve_ticks(end)
 
     async def _serve_messages(self) -> None:
+        # Mailbox.get inlined: one future per wait, no coroutine frame per message (the hot
+        # path of every schema, 9 000 times per simulated second).
         mailbox = self.mailbox
         get_nowait = mailbox.get_nowait
+        create_future = asyncio.get_running_loop().create_future
         handle = self.on_message
         while True:
             envelope = get_nowait()
             if envelope is None:
-                envelope = await mailbox.get()
+                mailbox.waiter = waiter = create_future()
+                await waiter
+                continue
             try:
                 handle(envelope)
             except Exception as exc:
