@@ -125,7 +125,7 @@ def test_no_schema_receives_another_modalitys_percept_and_the_run_is_determinist
     for _ in range(2):
         scenario = load_scenario("continuous-leaky", {"scenario.duration": 3.0, "controller.model": model_path})
         result = run_scenario(scenario, RunOptions(handle_sigint=False, on_system=systems.append))
-        summaries.append({k: v for k, v in result.summary.items() if k not in ("wall_seconds", "speed")})
+        summaries.append({k: v for k, v in result.summary.items() if k not in ("wall_seconds", "cpu_seconds", "speed")})
     system = systems[0]
     schemas = [c for name, c in system.children.items() if name.startswith("schema.")]
     assert len(schemas) == 3 * N_REGIONS

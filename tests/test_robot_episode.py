@@ -18,7 +18,7 @@ EPISODE_KEYS = {"accumulated_reward", "prey_eaten", "predator_catches", "wall_co
 
 
 def figures(summary: dict) -> dict:
-    return {k: v for k, v in summary.items() if k not in ("wall_seconds", "speed")}
+    return {k: v for k, v in summary.items() if k not in ("wall_seconds", "cpu_seconds", "speed")}
 
 
 def test_a_random_episode_from_the_cli_prints_its_figures_as_json(capsys):
