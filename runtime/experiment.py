@@ -945,6 +945,35 @@ class ExperimentProgress:
 
 # --- running an experiment -----------------------------------------------------------------
 
+def _episode_key(resolved: Mapping[str, Any], duration: float, seed: int) -> str:
+    return canonical_json({"scenario": resolved, "duration": duration, "seed": seed})
+
+
+def reusable_episodes(folders: Iterable[str | os.PathLike[str]]) -> dict[str, tuple[dict[str, Any], str]]:
+    """Episodes of other experiments' folders, by what defines them: the condition's fully
+    resolved scenario (defaults included), the duration and the seed.
+
+    Episodes are deterministic, so an equal episode of another experiment *is* this one's —
+    if both ran the same code and the same model files, which the fingerprint does not cover
+    (the models are named, not hashed): reuse folders made by this schemabot, with these models.
+    """
+    found: dict[str, tuple[dict[str, Any], str]] = {}
+    for folder in folders:
+        path = Path(folder) / EPISODES_FILE
+        if not path.exists():
+            raise InputError(f"--reuse {folder}: no {EPISODES_FILE} there (expected an experiment's output folder)")
+        episodes = read_episodes(path)
+        fingerprint = episodes.header.get("fingerprint", {})
+        conditions = fingerprint.get("conditions", {})
+        duration = fingerprint.get("duration")
+        for record in episodes.episodes:
+            resolved = conditions.get(record["condition"])
+            if resolved is None or duration is None:
+                continue
+            found.setdefault(_episode_key(resolved, duration, record["seed"]), (record["figures"], str(folder)))
+    return found
+
+
 @dataclass
 class ExperimentOptions:
     """How to run an experiment (everything but the spec)."""
@@ -957,6 +986,7 @@ class ExperimentOptions:
     progress: TextIO | None = field(default_factory=lambda: sys.stderr)
     report: bool = True  # write the report into the folder when every episode is done
     on_record: Callable[[dict[str, Any]], None] | None = None  # tests: after each episode is stored
+    reuse: tuple[str | os.PathLike[str], ...] = ()  # other experiments' folders to copy equal episodes from
 
 
 @dataclass
@@ -1005,6 +1035,7 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
         if existing.header.get("episodes_sha256") != plan.sha256:
             raise InputError(f"--resume {directory}: the experiment changed since its episodes were run "
                              f"({_describe_change(old, plan.fingerprint)}); use another --out")
+    pool = reusable_episodes(options.reuse) if options.reuse else {}
     preflight(plan)
     done = existing.done() if existing else set()
     todo = [t for t in plan.tasks if (t.condition, t.seed) not in done]
@@ -1039,6 +1070,8 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
                                        f"{record['failure']}{where}")
             entry = {"type": "episode", "condition": record["condition"], "seed": record["seed"],
                      "figures": record["figures"]}
+            if "reused_from" in record:
+                entry["reused_from"] = record["reused_from"]
             appender.append(entry)
             ran += 1
             progress.episode(entry)
@@ -1047,6 +1080,17 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
 
         try:
             progress.start()
+            if pool:
+                conditions = plan.fingerprint["conditions"]
+                to_run = []
+                for task in todo:
+                    hit = pool.get(_episode_key(conditions[task.condition], spec.duration, task.seed))
+                    if hit is None:
+                        to_run.append(task)
+                    else:
+                        store({"condition": task.condition, "seed": task.seed, "figures": hit[0],
+                               "reused_from": hit[1]})
+                todo = to_run
             engine.run(todo, store)
             outcome = "completed"
         except KeyboardInterrupt:
@@ -1105,6 +1149,9 @@ def _experiment_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="DIR", help=f"output folder (default: {DEFAULT_OUT_ROOT}/<experiment name>)")
     parser.add_argument("--resume", action="store_true",
                         help="continue DIR/episodes.jsonl: skip finished episodes (refused if the spec changed)")
+    parser.add_argument("--reuse", action="append", default=[], metavar="DIR",
+                        help="copy episodes equal to this experiment's (same resolved scenario, duration and "
+                             "seed) from another experiment's folder instead of running them; repeatable")
 
 
 def _cmd_experiment(args: argparse.Namespace) -> int:
@@ -1121,7 +1168,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     engine = args.engine or ("dask" if args.scheduler else "local")
     spec = load_experiment(args.spec, seeds=args.seeds, duration=args.duration)
     options = ExperimentOptions(out=args.out, resume=args.resume, engine=engine, workers=args.workers,
-                                scheduler=args.scheduler)
+                                scheduler=args.scheduler, reuse=tuple(args.reuse))
     out = Path(args.out) if args.out else default_out(spec)
     resume_hint = f"schemabot experiment {args.spec} --out {out} --resume"
     try:

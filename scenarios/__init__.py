@@ -4,4 +4,4 @@
 ``schemabot run`` with no argument runs.
 """
 
-DEFAULT = "random"
+DEFAULT = "continuous-leaky"  # the paper's best control process (§5.1), with the bundled model

@@ -333,3 +333,45 @@ def test_an_unreachable_scheduler_is_one_line_and_writes_nothing(tiny_spec, tmp_
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--scheduler tcp://127.0.0.1:9: cannot reach the Dask scheduler (" in err
     assert not out.exists()
+
+
+def test_reuse_copies_equal_episodes_from_another_experiment_and_runs_the_rest(one_worker, tmp_path):
+    """An equal condition (same resolved scenario, duration, seed), under another name, is
+    copied and marked; a condition that differs (another tau_leak) is run."""
+    other = tmp_path / "other.toml"
+    other.write_text(textwrap.dedent("""
+        [experiment]
+        description = "reuse"
+        seeds = 2
+        duration = 4.0
+
+        [[condition]]
+        name = "floor"
+        scenario = "random"
+
+        [[condition]]
+        name = "leaky-half"
+        scenario = "continuous-leaky"
+        set = { controller.tau_leak = 0.5 }
+    """), encoding="utf-8")
+    reused = []
+    result = run(other, tmp_path / "reused", workers=1, reuse=(one_worker,), report=False,
+                 on_record=reused.append)
+    assert result.outcome == "completed"
+    by_condition = {(r["condition"], r["seed"]): r for r in reused}
+    assert {k for k, r in by_condition.items() if "reused_from" in r} == {("floor", 1), ("floor", 2)}
+    assert by_condition[("floor", 1)]["reused_from"] == str(one_worker)
+    mine, theirs = episodes(tmp_path / "reused"), episodes(one_worker)
+    assert mine[("floor", 1)] == theirs[("random", 1)]
+    # and what was run is what a run without reuse gives
+    fresh = run(other, tmp_path / "fresh", workers=1, report=False)
+    assert fresh.outcome == "completed"
+    assert episodes(tmp_path / "fresh") == mine
+
+
+def test_reuse_of_a_folder_without_episodes_is_one_line(tiny_spec, tmp_path, capsys):
+    code = main(["experiment", str(tiny_spec), "--out", str(tmp_path / "out"), "--reuse", str(tmp_path / "nothing")])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--reuse" in err and "episodes.jsonl" in err
+    assert not (tmp_path / "out").exists()

@@ -131,9 +131,10 @@ def test_noise_output_is_always_within_bounds():
 def test_noise_tampers_the_declared_fraction_of_components():
     params = WorldParams()
     noise = SensorNoise(params, np.random.default_rng(1))
-    percept = (5.0, 5.0, 5.0, 5.0)  # mid-range: clipping never hides a draw
+    mid = params.ray_range / 2.0
+    percept = (mid,) * 4  # mid-range: clipping almost never hides a draw (|noise| > 5 sigma)
     draws = 5000
-    tampered = sum(value != 5.0 for _ in range(draws) for value in noise.apply("obstacles", percept))
+    tampered = sum(value != mid for _ in range(draws) for value in noise.apply("obstacles", percept))
     result = stats.binomtest(tampered, 4 * draws, params.noise_fraction)
     assert result.pvalue > 1e-3, (tampered, 4 * draws)
 

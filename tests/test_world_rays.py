@@ -20,11 +20,11 @@ def wall_facing(distance: float, bearing: float, half_length: float = 0.5) -> tu
 def test_a_short_wall_shows_in_exactly_the_ray_pointing_at_it(heading, ray):
     params = WorldParams()
     bearing = heading + 2.0 * math.pi * ray / params.ray_count
-    world = World(WorldParams(walls=(wall_facing(3.0, bearing),)))
+    world = World(WorldParams(walls=(wall_facing(1.5, bearing),)))
     world.reset(0)
     world.place_robot(0.0, 0.0, heading)
     rays = world.ray_distances()
-    expected = 3.0 - params.wall_radius - params.robot_radius  # from the rim to the wall's surface
+    expected = 1.5 - params.wall_radius - params.robot_radius  # from the rim to the wall's surface
     assert rays[ray] == pytest.approx(expected, abs=1e-9)
     assert all(d == params.ray_range for i, d in enumerate(rays) if i != ray)
 

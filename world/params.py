@@ -277,11 +277,12 @@ class WorldParams:
         },
     )
     ray_range: float = field(
-        default=10.0,
+        default=2.0,
         metadata={
             "unit": "m",
             "doc": "longest distance a ray reports, from the robot's rim; also the obstacle modality's max",
-            "source": "ours: half the region, more than one maximal action (6 m)",
+            "source": "ours: twice the wall penalty's reach (1 m); a linear model of distances that "
+                      "saturate far beyond it ranks actions near walls poorly (docs/learning.md)",
             "gt": 0.0,
         },
     )
