@@ -24,8 +24,8 @@ How it measures, and why:
 * ``training`` times the first ``--training-seconds`` of the training system at N = 100 samples
   per schema (``benchmarks.train_speed.time_training_prefix``): a whole training run simulates
   about 19 400 s and takes minutes; its speed is steady, so a prefix measures it.
-* ``tracing`` runs the ``random`` scenario (the cheapest, so the relative cost of tracing is the
-  largest; ``--tracing-scenario``) five ways: tracing compiled out (``Bus.publish`` rebuilt from
+* ``tracing`` runs the default scenario, ``continuous-leaky`` (``--tracing-scenario random``
+  gives the cheapest run, where the relative cost of tracing is largest) five ways: tracing compiled out (``Bus.publish`` rebuilt from
   its own source without its ``if self.tracer.active`` test, see :func:`publish_without_tracing`),
   nobody listening, ``--record FILE``, one live client with no filter reading everything (a
   separate process that reads and discards), and one client that connects and never reads.  A
@@ -105,7 +105,7 @@ class Config:
     sweep_seconds: float = 10.0  # [s] simulated per sweep episode
     memory_seconds: float = 3600.0  # [s] simulated: the 60-minute episode of issue 7
     memory_early: float = 600.0  # [s] simulated: the first sample, at 10 minutes
-    tracing_scenario: str = "random"  # the cheapest scenario: there tracing costs the most, relatively
+    tracing_scenario: str = "continuous-leaky"  # the default scenario: the run users trace
     quick: bool = False
 
     @classmethod
@@ -689,8 +689,9 @@ within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times a
   (world, 3 sensors, serial motor, explorer, 3 recorders at N = {TRAINING_SAMPLES}, monitor) for the
   first {cfg.training_seconds:g} s simulated; a whole training simulates ~{FULL_TRAINING_SECONDS:.0f} s
   (docs/learning.md) and its speed is steady; the fit is not timed.
-- **tracing**: the `{cfg.tracing_scenario}` scenario (the default, `random`, is the cheapest: there
-  tracing costs the most, relatively). Judged on the CPU time of the run's process (from the
+- **tracing**: the `{cfg.tracing_scenario}` scenario (the default is the default scenario,
+  `continuous-leaky`, the run a user traces; `--tracing-scenario random` measures the cheapest
+  run, where the same per-message cost is the largest fraction). Judged on the CPU time of the run's process (from the
   first to the last instant of `ActorSystem.run`, by the probe actor), wall time beside it: the
   costs tested are smaller than the wall-time noise other jobs add on this machine.
   *off*: `Bus.publish` rebuilt from its own source without its `if self.tracer.active:` test
@@ -754,7 +755,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--sweep-seconds", type=_positive, help="simulated seconds per sweep episode (default 10)")
     parser.add_argument("--memory-minutes", type=_positive, help="simulated minutes of the memory episode "
                         "(default 60; sampled at 1/6 of it)")
-    parser.add_argument("--tracing-scenario", metavar="NAME", help="scenario of the tracing rows (default random)")
+    parser.add_argument("--tracing-scenario", metavar="NAME", help="scenario of the tracing rows (default continuous-leaky)")
     parser.add_argument("--out", default=DEFAULT_OUT, help="the report to rewrite (default docs/benchmarks.md)")
     return parser
 
