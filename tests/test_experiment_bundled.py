@@ -1,4 +1,4 @@
-"""Every bundled experiment in miniature (2 seeds x 5 s simulated), one of them on Dask.
+"""Every bundled experiment in miniature (2 seeds x 20 s simulated), one of them on Dask.
 
 The miniatures check that each spec runs end to end — its scenarios, overrides and models,
 every figure and claim it declares — not the paper's results: with 2 episodes per condition
@@ -7,15 +7,13 @@ no claim that needs a test can be decided, and each must say "inconclusive".
 
 from __future__ import annotations
 
-import copy
 import multiprocessing
 import os
 
 import matplotlib.image
 import pytest
 
-from runtime.experiment import (EPISODES_FILE, ExperimentOptions, load_experiment, read_episodes, run_experiment,
-                                spec_from_table)
+from runtime.experiment import EPISODES_FILE, ExperimentOptions, load_experiment, read_episodes, run_experiment
 
 MODELS = os.path.join(os.path.dirname(__file__), os.pardir, "scenarios", "models")
 TRAINED = all(os.path.isfile(os.path.join(MODELS, f"{name}.json")) for name in ("n25", "n50", "n200"))
@@ -41,7 +39,7 @@ def check_miniature(spec, out, result) -> None:
 
 @pytest.mark.slow
 def test_figure5_left_in_miniature(tmp_path):
-    spec = load_experiment("figure5-left", seeds=2, duration=5.0)
+    spec = load_experiment("figure5-left", seeds=2, duration=20.0)
     result = run_experiment(spec, ExperimentOptions(out=tmp_path, workers=2, progress=None))
     check_miniature(spec, tmp_path, result)
     figures = {e["condition"]: e["figures"] for e in read_episodes(tmp_path / EPISODES_FILE).episodes}
@@ -50,7 +48,7 @@ def test_figure5_left_in_miniature(tmp_path):
 
 @pytest.mark.slow
 def test_figure5_right_in_miniature_on_a_dask_local_cluster(tmp_path):
-    spec = load_experiment("figure5-right", seeds=2, duration=5.0)
+    spec = load_experiment("figure5-right", seeds=2, duration=20.0)
     result = run_experiment(spec, ExperimentOptions(out=tmp_path, engine="dask", workers=2, progress=None))
     check_miniature(spec, tmp_path, result)
     assert multiprocessing.active_children() == []  # the LocalCluster's workers are gone
@@ -61,25 +59,12 @@ def test_figure5_right_in_miniature_on_a_dask_local_cluster(tmp_path):
 
 @pytest.mark.slow
 def test_leak_tau_in_miniature(tmp_path):
-    spec = load_experiment("leak-tau", seeds=2, duration=5.0)
+    spec = load_experiment("leak-tau", seeds=2, duration=20.0)
     check_miniature(spec, tmp_path, run_experiment(spec, ExperimentOptions(out=tmp_path, workers=2, progress=None)))
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not TRAINED, reason="scenarios/models/n25.json, n50.json, n200.json are not trained yet "
-                                        "(docs/experiments.md gives the commands)")
 def test_training_size_in_miniature(tmp_path):
-    spec = load_experiment("training-size", seeds=2, duration=5.0)
-    check_miniature(spec, tmp_path, run_experiment(spec, ExperimentOptions(out=tmp_path, workers=2, progress=None)))
-
-
-@pytest.mark.slow
-def test_training_size_figures_and_claims_in_miniature_with_the_default_model_for_every_size(tmp_path):
-    """Until the n25/n50/n200 models are bundled: the same spec, every condition on `default`."""
-    original = load_experiment("training-size", seeds=2, duration=5.0)
-    table = copy.deepcopy(original.table)
-    for condition in table["condition"]:
-        if "set" in condition:
-            condition["set"] = {"controller": {"model": "default"}}
-    spec = spec_from_table(table, name="training-size-default", source="test")
+    assert TRAINED, "scenarios/models/n25.json, n50.json and n200.json are bundled"
+    spec = load_experiment("training-size", seeds=2, duration=20.0)
     check_miniature(spec, tmp_path, run_experiment(spec, ExperimentOptions(out=tmp_path, workers=2, progress=None)))
