@@ -22,6 +22,7 @@ from collections.abc import Callable
 from typing import TextIO
 
 from runtime import Command, InputError
+from runtime.arguments import format_duration, non_negative_int
 from runtime.clock import wall_time
 
 SAMPLES_RANGE = (10, 1000)  # accepted --samples-per-schema (the issue: N from 10 to 1000)
@@ -41,16 +42,6 @@ def _samples_per_schema(text: str) -> int:
     return value
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return value
-
-
 # The world to train in when --scenario is not given: the bundled ``random`` scenario (the default
 # world; its controller plays no part in training).  Fixed here rather than taken from the
 # default scenario to run, so a model's canonical ``created_by`` does not change with it.
@@ -59,20 +50,6 @@ TRAINING_SCENARIO = "random"
 
 def _default_scenario() -> str:
     return TRAINING_SCENARIO
-
-
-def _duration(seconds: float) -> str:
-    """A short wall duration: 42s, 3m07s, 1h02m."""
-    if not math.isfinite(seconds):
-        return "?"
-    seconds = max(0, round(seconds))
-    if seconds < 60:
-        return f"{seconds}s"
-    minutes, seconds = divmod(seconds, 60)
-    if minutes < 60:
-        return f"{minutes}m{seconds:02d}s"
-    hours, minutes = divmod(minutes, 60)
-    return f"{hours}h{minutes:02d}m"
 
 
 class ProgressDisplay:
@@ -101,7 +78,7 @@ class ProgressDisplay:
         speed = snapshot.sim_seconds / elapsed if elapsed > 0 else math.inf
         return (f"schemas full {snapshot.filled}/150, samples kept {snapshot.kept}/{snapshot.target} "
                 f"({100 * fraction:.0f}%), rejected {snapshot.rejected}, "
-                f"{snapshot.sim_seconds:.0f} s simulated ({speed:.0f}x real time), ETA {_duration(eta)}")
+                f"{snapshot.sim_seconds:.0f} s simulated ({speed:.0f}x real time), ETA {format_duration(eta)}")
 
     def __call__(self, snapshot) -> None:
         if self.tty:
@@ -169,7 +146,7 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"training samples per schema, {low} to {high} (default {SAMPLES_PER_SCHEMA}); "
                              "N // 4 more per schema are held out for the quality report; below ~25 the "
                              "fits overfit (docs/learning.md)")
-    parser.add_argument("--seed", type=_seed, default=DEFAULT_SEED, metavar="S",
+    parser.add_argument("--seed", type=non_negative_int, default=DEFAULT_SEED, metavar="S",
                         help=f"root of every random generator of the run (default {DEFAULT_SEED})")
     parser.add_argument("--out", default=DEFAULT_OUT, metavar="FILE",
                         help=f"model file to write, atomically (default {DEFAULT_OUT} in the current directory)")

@@ -57,6 +57,9 @@ from runtime.config import build_section, section_to_dict
 from runtime.errors import InputError, ScenarioError
 from runtime.runner import RunOptions, run_scenario
 from runtime.scenario import BUNDLED_PACKAGE, Command, Scenario, load_scenario, scenario_from_table
+from runtime.arguments import format_duration
+from runtime.arguments import positive_float as _positive_float
+from runtime.arguments import positive_int as _positive_int
 from runtime.trace import canonical_json
 
 EXPERIMENTS_FOLDER = "experiments"  # inside the bundled scenarios package
@@ -854,20 +857,6 @@ def make_engine(engine: str, workers: int | None, scheduler: str | None) -> Loca
 
 # --- progress ------------------------------------------------------------------------------
 
-def format_duration(seconds: float) -> str:
-    """A short wall duration: 42s, 3m07s, 1h02m."""
-    if not math.isfinite(seconds):
-        return "?"
-    seconds = max(0, round(seconds))
-    if seconds < 60:
-        return f"{seconds}s"
-    minutes, seconds = divmod(seconds, 60)
-    if minutes < 60:
-        return f"{minutes}m{seconds:02d}s"
-    hours, minutes = divmod(minutes, 60)
-    return f"{hours}h{minutes:02d}m"
-
-
 class ExperimentProgress:
     """Episodes done/total, elapsed, ETA and the running mean of the metric per condition.
 
@@ -1113,26 +1102,6 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
 
 
 # --- the commands --------------------------------------------------------------------------
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
-    return value
-
 
 def _experiment_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("spec", nargs="?", metavar="SPEC", help="bundled experiment name or path to a .toml file")
