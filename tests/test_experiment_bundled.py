@@ -68,3 +68,11 @@ def test_training_size_in_miniature(tmp_path):
     assert TRAINED, "scenarios/models/n25.json, n50.json and n200.json are bundled"
     spec = load_experiment("training-size", seeds=2, duration=20.0)
     check_miniature(spec, tmp_path, run_experiment(spec, ExperimentOptions(out=tmp_path, workers=2, progress=None)))
+
+
+@pytest.mark.slow
+def test_no_walls_in_miniature(tmp_path):
+    spec = load_experiment("no-walls", seeds=2, duration=20.0)
+    check_miniature(spec, tmp_path, run_experiment(spec, ExperimentOptions(out=tmp_path, workers=2, progress=None)))
+    figures = [e["figures"] for e in read_episodes(tmp_path / EPISODES_FILE).episodes]
+    assert {f["wall_contacts"] for f in figures} == {0} and {f["reward_obstacles"] for f in figures} == {0.0}

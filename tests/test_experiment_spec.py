@@ -14,7 +14,7 @@ from runtime.cli import main
 from runtime.experiment import (ExperimentOptions, bundled_experiment_names, load_experiment, plan_episodes,
                                 run_experiment)
 
-BUNDLED = ["figure5-left", "figure5-right", "leak-tau", "training-size"]
+BUNDLED = ["figure5-left", "figure5-right", "leak-tau", "no-walls", "training-size"]
 
 MINIMAL = """
 [experiment]
@@ -33,7 +33,7 @@ def write_spec(tmp_path, text: str, name: str = "spec.toml"):
     return path
 
 
-def test_the_four_bundled_experiments_load_with_the_paper_protocol():
+def test_the_bundled_experiments_load_with_the_paper_protocol():
     assert bundled_experiment_names() == BUNDLED
     for name in BUNDLED:
         spec = load_experiment(name)
@@ -141,7 +141,7 @@ def test_an_unknown_experiment_lists_the_bundled_ones(capsys):
     assert main(["experiment", "figure6"]) == 2
     err = capsys.readouterr().err
     assert err == ("schemabot experiment: error: no bundled experiment named 'figure6' (bundled: figure5-left, "
-                   "figure5-right, leak-tau, training-size; or give a path to a .toml file)\n")
+                   "figure5-right, leak-tau, no-walls, training-size; or give a path to a .toml file)\n")
 
 
 @pytest.mark.parametrize("argv, expected", [
