@@ -123,9 +123,14 @@ def load_controller_models(spec: str, params: WorldParams, source: str, log: Any
         import sys
 
         text = "; ".join(differences)
-        print(f"schemabot: warning: model {spec} was trained in another world: {text}", file=sys.stderr)
+        if (path, text) not in _WARNED:  # once per process: an experiment builds it once per episode
+            _WARNED.add((path, text))
+            print(f"schemabot: warning: model {spec} was trained in another world: {text}", file=sys.stderr)
         log.warning("model_world_differs", model=spec, differences=differences)
     return models
+
+
+_WARNED: set[tuple[str, str]] = set()  # (model path, differences) already warned about on stderr
 
 
 class RobotSystem:

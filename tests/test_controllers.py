@@ -149,6 +149,17 @@ def test_a_model_trained_under_other_sensing_gives_the_one_line_error(tmp_path, 
     assert err.count("\n") == 1
 
 
+def test_a_model_trained_among_other_walls_is_warned_about_once_per_process_and_runs(tmp_path, capsys):
+    path = tmp_path / "walled.json"
+    save_models(str(path), synthetic_models())  # trained with the default walls
+    for _ in range(2):  # as an experiment's worker builds one system per episode
+        assert main(["run", "serial", "--duration", "1", "--json", "--set", f'controller.model="{path}"',
+                     "--set", "world.walls=[]"]) == 0
+    err = capsys.readouterr().err
+    assert err.count(f"schemabot: warning: model {path} was trained in another world: walls: ") == 1
+    assert err.count("\n") == 1
+
+
 def test_the_schemas_centre_value_is_the_models_prediction_valued_by_the_innate_reward(model_path):
     from actors.model_file import load_models
     from actors.schema_model import region_centre
