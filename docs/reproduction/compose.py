@@ -49,9 +49,23 @@ def section(name: str, results: Path) -> str:
             + demote((source / "claims.md").read_text(encoding="utf-8")))
 
 
+def wall_minutes(name: str, results: Path) -> float:
+    """Wall time of every session that ran episodes of RESULTS/<name> [min]."""
+    path = results / name / "episodes.jsonl"
+    if not path.exists():
+        return 0.0
+    lines = [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines()]
+    return sum(line["wall_seconds"] for line in lines if line["type"] == "session") / 60.0
+
+
 def main(argv: list[str]) -> int:
     results = Path(argv[0] if argv else "results")
-    parts = [(HERE / "head.md").read_text(encoding="utf-8")]
+    minutes = {name: wall_minutes(name, results) for name in EXPERIMENTS}
+    total = sum(minutes.values())
+    parts = [(HERE / "head.md").read_text(encoding="utf-8").rstrip() + "\n"
+             + f"- **Wall time:** {int(total // 60)} h {total % 60:.0f} min in all on the 2 cores ("
+             + ", ".join(f"{name} {m:.1f} min" for name, m in minutes.items() if m)
+             + "; episodes copied with `--reuse` cost nothing).\n"]
     parts += [section(name, results) for name in EXPERIMENTS]
     parts.append((HERE / "discussion.md").read_text(encoding="utf-8"))
     temporary = DOC.with_suffix(".md.tmp")
