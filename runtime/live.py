@@ -25,11 +25,11 @@ import json
 import os
 import socket
 import stat
+import threading
 import sys
 import tempfile
 from typing import Any, TextIO
 
-from runtime.clock import wall_time
 from runtime.errors import InputError
 from runtime.trace import TopicFilter, TraceEvent, Tracer
 
@@ -80,12 +80,15 @@ class _Client(asyncio.Protocol):
         self.accepted = True
         self._write_line(json.dumps({"hello": {**self.server.info, "topics": topics}}))
         self.server.tracer.add(self)
+        self.server.client_accepted.set()
 
     def connection_lost(self, exc: Exception | None) -> None:
         self.closed = True
         self.server.tracer.remove(self)
         with contextlib.suppress(ValueError):
             self.server.connected.remove(self)
+        if not self.server.connected:
+            self.server.all_gone.set()
 
     # sink -----------------------------------------------------------------------------
 
@@ -137,6 +140,10 @@ class TraceServer:
         self.endpoint = ""
         self._server: asyncio.AbstractServer | None = None
         self._dir: str | None = None
+        # Waits in wall time are on events, never polled: on the virtual clock a polling sleep
+        # returns at once, and a wait for a client or a drain would spin a core.
+        self.client_accepted = asyncio.Event()  # set by the first accepted handshake
+        self.all_gone = asyncio.Event()  # set when the last connected client is gone
 
     async def start(self) -> str:
         """Listen; return the endpoint as a client would name it (a path, or ``127.0.0.1:PORT``)."""
@@ -158,10 +165,9 @@ class TraceServer:
     def clients(self) -> list[_Client]:
         return [c for c in self.connected if c.accepted]
 
-    async def wait_for_client(self, poll: float = 0.02) -> None:
-        """Wait (in wall time) until one client has completed its handshake."""
-        while not self.clients:
-            await asyncio.sleep(poll)
+    async def wait_for_client(self) -> None:
+        """Wait (in wall time, without spinning) until one client has completed its handshake."""
+        await self.client_accepted.wait()
 
     async def close(self, end: dict[str, Any], drain_seconds: float = 0.5) -> None:
         """Tell every client the run ended, let buffers drain briefly (wall time), disconnect."""
@@ -175,9 +181,8 @@ class TraceServer:
                 client.transport.close()
         if self._server is not None:
             self._server.close()
-        deadline = wall_time() + drain_seconds
-        while self.connected and wall_time() < deadline:
-            await asyncio.sleep(0.01)
+        if self.connected:
+            await self._wall_wait(self.all_gone, drain_seconds)
         for client in list(self.connected):  # a client that never reads
             if client.transport is not None:
                 client.transport.abort()
@@ -189,6 +194,32 @@ class TraceServer:
             with contextlib.suppress(OSError):
                 os.rmdir(self._dir)
 
+
+    @staticmethod
+    async def _wall_wait(event: asyncio.Event, seconds: float) -> None:
+        """Wait until ``event`` is set or ``seconds`` of wall time have passed, whichever is first.
+
+        The deadline is a thread's timer, not a loop timer: on the virtual clock a loop timer
+        fires at once. Waiting on an event with no loop timer pending makes looptime block in
+        ``select`` until I/O or the timer's wake-up arrives, so the wait costs no CPU.
+        """
+        loop = asyncio.get_running_loop()
+        timeout = asyncio.Event()
+        def wake() -> None:
+            with contextlib.suppress(RuntimeError):  # the loop closed meanwhile: nobody waits
+                loop.call_soon_threadsafe(timeout.set)
+
+        timer = threading.Timer(seconds, wake)
+        timer.daemon = True
+        timer.start()
+        waits = [asyncio.ensure_future(event.wait()), asyncio.ensure_future(timeout.wait())]
+        try:
+            await asyncio.wait(waits, return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            timer.cancel()
+            for wait in waits:
+                wait.cancel()
+            await asyncio.gather(*waits, return_exceptions=True)
 
 # -- the client (``schemabot trace``) ---------------------------------------------------
 

@@ -11,7 +11,9 @@ import pytest
 from toy_system import TOY
 
 from runtime import RunOptions, register_system, scenario_from_table, unregister_system
+from runtime.live import TraceServer
 from runtime.runner import run_scenario, run_scenario_async
+from runtime.trace import Tracer
 
 
 @pytest.fixture(autouse=True)
@@ -109,3 +111,25 @@ async def test_garbage_from_a_client_gets_an_error_line_and_the_run_carries_on(t
     assert reply == {"error": 'expected a first line like {"topics": ["percept.*"]}'}
     assert rest == b""
     assert result.outcome == "completed" and result.summary["sink0_received"] == 120
+
+
+async def test_waiting_for_a_client_and_draining_one_that_never_reads_do_not_spin_the_virtual_clock():
+    # Both waits are in wall time. Polled with asyncio.sleep they would return at once on the
+    # virtual clock and spin a core; each poll would also move the loop's time.
+    server = TraceServer(Tracer())
+    endpoint = await server.start()
+    loop = asyncio.get_running_loop()
+    start = loop.time()
+    waiting = asyncio.ensure_future(server.wait_for_client())
+    await asyncio.sleep(0)
+    reader, writer = await asyncio.open_unix_connection(endpoint)
+    writer.write(b'{"topics": []}\n')
+    await writer.drain()
+    await waiting
+    assert loop.time() == start and len(server.clients) == 1
+    (client,) = server.clients
+    client.transport.write(b"x" * (8 << 20))  # far more than the socket takes: it cannot drain
+    await server.close({"outcome": "completed"}, drain_seconds=0.05)
+    assert loop.time() == start
+    assert server.connected == []  # aborted after the drain deadline
+    writer.close()
