@@ -102,7 +102,7 @@ class Config:
     seconds: float = 30.0  # [s] simulated per episode row, the floor and the tracing rows
     repeats: int = 3
     training_seconds: float = 300.0  # [s] simulated prefix of training
-    sweep_seconds: float = 10.0  # [s] simulated per sweep episode
+    sweep_seconds: float = 60.0  # [s] simulated per sweep episode: long enough that the pool start (~2.6 s) does not dominate
     memory_seconds: float = 3600.0  # [s] simulated: the 60-minute episode of issue 7
     memory_early: float = 600.0  # [s] simulated: the first sample, at 10 minutes
     tracing_scenario: str = "continuous-leaky"  # the default scenario: the run users trace
@@ -752,7 +752,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--repeats", type=_positive_int, help="interleaved passes (default 3; --quick: 1)")
     parser.add_argument("--seconds", type=_positive, help="simulated seconds per episode row (default 30)")
     parser.add_argument("--training-seconds", type=_positive, help="simulated prefix of training (default 300)")
-    parser.add_argument("--sweep-seconds", type=_positive, help="simulated seconds per sweep episode (default 10)")
+    parser.add_argument("--sweep-seconds", type=_positive, help="simulated seconds per sweep episode (default 60)")
     parser.add_argument("--memory-minutes", type=_positive, help="simulated minutes of the memory episode "
                         "(default 60; sampled at 1/6 of it)")
     parser.add_argument("--tracing-scenario", metavar="NAME", help="scenario of the tracing rows (default continuous-leaky)")
