@@ -9,8 +9,10 @@ means "better than now"; r(m) comes with the percept, computed once by the senso
 What is precomputed per region: the prediction at the region's centre is affine in m
 (m̂ = A m + (B p_c + b)), so the centre's r(m̂) is one fused straight-line function of the
 percept (``world.reward.affine_reward``); a region that is not being refined evaluates only
-that.  Only the selected regions (typically a handful) evaluate their local candidates.  Then it writes its blackboard cell; if it is the last of its
-region's three schemas to do so this tick it completes the region (see
+that.  Only the selected regions (at most ``refined_regions``) evaluate their local
+candidates, with A m + b computed once and C q added per candidate, again fused with the
+reward (``world.reward.affine_action_gains``).  Then it writes its blackboard cell; if it is
+the last of its region's three schemas to do so this tick it completes the region (see
 :mod:`actors.blackboard`).
 
 Two-pass search (Fig. 4): every region evaluates at least its current action — its centre,
@@ -38,7 +40,7 @@ from actors.messages import ActionRequest, RegionValue
 from actors.schema_model import LinearSchemaModel, region_centre
 from runtime import LATEST, Actor, Envelope
 from world import MODAL_REWARD, MODALITIES, TICK_SECONDS
-from world.reward import affine_reward
+from world.reward import affine_action_gains, affine_reward
 
 
 class SchemaSettings:
@@ -82,6 +84,8 @@ class SchemaActor(Actor):
         self.reward = MODAL_REWARD[modality]
         # Precomputed per region: r(m_hat) at the region's centre, fused into one function of m.
         self.centre_reward = affine_reward(modality, *model.affine_at(*region_centre(region)))
+        # And for the local pass: r(m_hat) − r(m) of several candidates, fused (same numbers).
+        self.local_gains = affine_action_gains(modality, *model.affine_parts())
         self.leaky = settings.leaky
         self.decay = leak_factor(TICK_SECONDS, settings.tau_leak)
         self.feed = 1.0 - self.decay
@@ -108,12 +112,7 @@ class SchemaActor(Actor):
                 candidates = [action, *local_candidates(self.seed, region, tick, action,
                                                         settings.local_candidates, settings.local_radius)]
                 board.candidates[region] = (tick, candidates)
-            model = self.model
-            reward = self.reward
-            now = percept.reward
-            base = model.base(percept.values)
-            predict = model.predict_from_base
-            rewards = [reward(*predict(base, q1, q2)) - now for q1, q2 in candidates]
+            rewards = self.local_gains(percept.values, candidates, percept.reward)
             board.rewards[self.cell] = rewards  # read this tick only: every sibling is selected too
             gain = rewards[0]
         else:

@@ -156,6 +156,15 @@ class LinearSchemaModel:
         offset = tuple(a[5 * i + 4] + c[2 * i] * p1 + c[2 * i + 1] * p2 for i in range(PERCEPT_SIZE))
         return linear, offset
 
+    def affine_parts(self) -> tuple[tuple[tuple[float, ...], ...], tuple[float, ...], tuple[tuple[float, float], ...]]:
+        """(A, b, C) with m_hat = A·m + b + C·p: A 4 rows of 4, b 4 floats, C 4 rows of 2."""
+        a = self._affine
+        c = self._action
+        linear = tuple(a[5 * i:5 * i + 4] for i in range(PERCEPT_SIZE))
+        offset = tuple(a[5 * i + 4] for i in range(PERCEPT_SIZE))
+        action = tuple((c[2 * i], c[2 * i + 1]) for i in range(PERCEPT_SIZE))
+        return linear, offset, action
+
     def predict_one(self, m, p1: float, p2: float) -> tuple[float, float, float, float]:
         """The predicted percept for one (m, p), on the pure-Python path."""
         return self.predict_from_base(self.base(m), p1, p2)

@@ -81,3 +81,30 @@ def test_the_fused_affine_reward_refuses_an_unknown_modality():
 
     with pytest.raises(ValueError, match="unknown modality 'sound'"):
         affine_reward("sound", [[0.0] * 4] * 4, [0.0] * 4)
+
+
+@pytest.mark.parametrize("modality", MODALITIES)
+def test_the_fused_local_pass_is_bitwise_the_models_prediction_valued_by_the_reward(modality):
+    # Bitwise, not approximately: the fused local pass replaced predict_from_base + reward in
+    # the schemas, and the episodes (and their traces) must not change by a single bit.
+    import numpy as np
+
+    from actors.schema_model import LinearSchemaModel
+    from world.reward import affine_action_gains
+
+    rng = np.random.default_rng(6)
+    for _ in range(100):
+        model = LinearSchemaModel(rng.normal(0.0, 1.0, (4, 7)))
+        m = tuple(rng.uniform(0.0, 2.0, 4).tolist())  # near walls and clear of them
+        candidates = [tuple(q) for q in rng.uniform(-1.0, 1.0, (7, 2)).tolist()]
+        now = float(rng.normal())
+        base = model.base(m)
+        expected = [MODAL_REWARD[modality](*model.predict_from_base(base, q1, q2)) - now for q1, q2 in candidates]
+        assert affine_action_gains(modality, *model.affine_parts())(m, candidates, now) == expected
+
+
+def test_the_fused_local_pass_refuses_an_unknown_modality():
+    from world.reward import affine_action_gains
+
+    with pytest.raises(ValueError, match="unknown modality 'sound'"):
+        affine_action_gains("sound", [[0.0] * 4] * 4, [0.0] * 4, [[0.0] * 2] * 4)

@@ -142,3 +142,70 @@ def affine_reward(modality: str, linear, offset) -> AffineReward:
                                    a10 * m1 + a11 * m2 + a12 * m3 + a13 * m4 + o1) * inv)
 
     return creature
+
+
+ActionGains = Callable[[tuple[float, float, float, float], list[tuple[float, float]], float], list[float]]
+
+
+def affine_action_gains(modality: str, linear, offset, action) -> ActionGains:
+    """``f(m, candidates, now) = [r(L·m + o + C·q) − now for q in candidates]``, fused.
+
+    The local pass of a selected region (§4.6, Fig. 4): one schema values several actions q
+    from one percept m.  ``linear`` is L (4 rows of 4), ``offset`` o (4), ``action`` C (4 rows
+    of 2).  The part L·m + o is computed once; per candidate only C·q is added, and for prey
+    and predators only the two position rows.  The operations are those of
+    ``LinearSchemaModel.predict_from_base`` followed by the modal reward, in the same order,
+    so the results are bitwise equal to them (tested).
+    """
+    (a00, a01, a02, a03), (a10, a11, a12, a13), (a20, a21, a22, a23), (a30, a31, a32, a33) = (
+        tuple(float(v) for v in row) for row in linear)
+    o0, o1, o2, o3 = (float(v) for v in offset)
+    (c00, c01), (c10, c11), (c20, c21), (c30, c31) = (tuple(float(v) for v in row) for row in action)
+    exp = math.exp
+    hypot = math.hypot
+    if modality == "obstacles":
+        inv = _INVERSE_SAFE_DISTANCE
+        weight = OBSTACLE_WEIGHT
+
+        def obstacles(m: tuple[float, float, float, float], candidates: list[tuple[float, float]],
+                      now: float) -> list[float]:
+            m1, m2, m3, m4 = m
+            b0 = a00 * m1 + a01 * m2 + a02 * m3 + a03 * m4 + o0
+            b1 = a10 * m1 + a11 * m2 + a12 * m3 + a13 * m4 + o1
+            b2 = a20 * m1 + a21 * m2 + a22 * m3 + a23 * m4 + o2
+            b3 = a30 * m1 + a31 * m2 + a32 * m3 + a33 * m4 + o3
+            gains = []
+            for q1, q2 in candidates:
+                penalty = 0.0
+                c = 1.0 - (b0 + c00 * q1 + c01 * q2) * inv
+                if c > 0.0:
+                    penalty += c * c
+                c = 1.0 - (b1 + c10 * q1 + c11 * q2) * inv
+                if c > 0.0:
+                    penalty += c * c
+                c = 1.0 - (b2 + c20 * q1 + c21 * q2) * inv
+                if c > 0.0:
+                    penalty += c * c
+                c = 1.0 - (b3 + c30 * q1 + c31 * q2) * inv
+                if c > 0.0:
+                    penalty += c * c
+                gains.append(-weight * penalty - now)
+            return gains
+
+        return obstacles
+    if modality == "prey":
+        weight, inv = PREY_WEIGHT, _INVERSE_PREY_LENGTH
+    elif modality == "predator":
+        weight, inv = -PREDATOR_WEIGHT, _INVERSE_PREDATOR_LENGTH
+    else:
+        raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}")
+
+    def creature(m: tuple[float, float, float, float], candidates: list[tuple[float, float]],
+                 now: float) -> list[float]:
+        m1, m2, m3, m4 = m
+        b0 = a00 * m1 + a01 * m2 + a02 * m3 + a03 * m4 + o0
+        b1 = a10 * m1 + a11 * m2 + a12 * m3 + a13 * m4 + o1
+        return [weight * exp(-hypot(b0 + c00 * q1 + c01 * q2, b1 + c10 * q1 + c11 * q2) * inv) - now
+                for q1, q2 in candidates]
+
+    return creature
