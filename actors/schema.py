@@ -39,7 +39,7 @@ from actors.leaky import leak_factor
 from actors.messages import ActionRequest, RegionValue
 from actors.schema_model import LinearSchemaModel, region_centre
 from runtime import LATEST, Actor, Envelope
-from world import MODAL_REWARD, MODALITIES, TICK_SECONDS
+from world import MODALITIES, TICK_SECONDS
 from world.reward import affine_action_gains, affine_reward
 
 
@@ -81,7 +81,6 @@ class SchemaActor(Actor):
         self.cell = 3 * region + MODALITIES.index(modality)
         self.first_cell = 3 * region
         self.sibling_a, self.sibling_b = (c for c in range(3 * region, 3 * region + 3) if c != self.cell)
-        self.reward = MODAL_REWARD[modality]
         # Precomputed per region: r(m_hat) at the region's centre, fused into one function of m.
         self.centre_reward = affine_reward(modality, *model.affine_at(*region_centre(region)))
         # And for the local pass: r(m_hat) − r(m) of several candidates, fused (same numbers).

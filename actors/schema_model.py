@@ -149,12 +149,9 @@ class LinearSchemaModel:
         return (b0 + c00 * p1 + c01 * p2, b1 + c10 * p1 + c11 * p2, b2 + c20 * p1 + c21 * p2, b3 + c30 * p1 + c31 * p2)
 
     def affine_at(self, p1: float, p2: float) -> tuple[tuple[tuple[float, ...], ...], tuple[float, ...]]:
-        """(L, o) with m_hat = L·m + o for the fixed action p: L = A, o = B p + b (4 rows)."""
-        a = self._affine
-        c = self._action
-        linear = tuple(a[5 * i:5 * i + 4] for i in range(PERCEPT_SIZE))
-        offset = tuple(a[5 * i + 4] + c[2 * i] * p1 + c[2 * i + 1] * p2 for i in range(PERCEPT_SIZE))
-        return linear, offset
+        """(L, o) with m_hat = L·m + o for the fixed action p: L = A, o = b + C p (4 rows)."""
+        linear, offset, action = self.affine_parts()
+        return linear, tuple(b + c1 * p1 + c2 * p2 for b, (c1, c2) in zip(offset, action))
 
     def affine_parts(self) -> tuple[tuple[tuple[float, ...], ...], tuple[float, ...], tuple[tuple[float, float], ...]]:
         """(A, b, C) with m_hat = A·m + b + C·p: A 4 rows of 4, b 4 floats, C 4 rows of 2."""

@@ -98,14 +98,27 @@ def total_reward(
 AffineReward = Callable[[float, float, float, float], float]
 
 
+def _rows(matrix) -> tuple[tuple[float, ...], ...]:
+    """The rows of ``matrix`` as tuples of Python floats, to bind as closure constants."""
+    return tuple(tuple(float(v) for v in row) for row in matrix)
+
+
+def _creature_constants(modality: str) -> tuple[float, float]:
+    """(signed weight, 1 / decay length) of the prey or predator reward w·exp(−‖(x, y)‖ / length)."""
+    if modality == "prey":
+        return PREY_WEIGHT, _INVERSE_PREY_LENGTH
+    if modality == "predator":
+        return -PREDATOR_WEIGHT, _INVERSE_PREDATOR_LENGTH
+    raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}")
+
+
 def affine_reward(modality: str, linear, offset) -> AffineReward:
     """``f(m1, m2, m3, m4) = r(L·m + o)`` for one modality's reward.
 
     ``linear`` is 4 rows of 4 floats (L), ``offset`` 4 floats (o), in the percept's component
     order (obstacles: d_N, d_E, d_S, d_W; prey and predator: x, y, vx, vy).
     """
-    (a00, a01, a02, a03), (a10, a11, a12, a13), (a20, a21, a22, a23), (a30, a31, a32, a33) = (
-        tuple(float(v) for v in row) for row in linear)
+    (a00, a01, a02, a03), (a10, a11, a12, a13), (a20, a21, a22, a23), (a30, a31, a32, a33) = _rows(linear)
     o0, o1, o2, o3 = (float(v) for v in offset)
     exp = math.exp
     hypot = math.hypot
@@ -130,12 +143,7 @@ def affine_reward(modality: str, linear, offset) -> AffineReward:
             return -weight * penalty
 
         return obstacles
-    if modality == "prey":
-        weight, inv = PREY_WEIGHT, _INVERSE_PREY_LENGTH
-    elif modality == "predator":
-        weight, inv = -PREDATOR_WEIGHT, _INVERSE_PREDATOR_LENGTH
-    else:
-        raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}")
+    weight, inv = _creature_constants(modality)
 
     def creature(m1: float, m2: float, m3: float, m4: float) -> float:
         return weight * exp(-hypot(a00 * m1 + a01 * m2 + a02 * m3 + a03 * m4 + o0,
@@ -157,10 +165,9 @@ def affine_action_gains(modality: str, linear, offset, action) -> ActionGains:
     ``LinearSchemaModel.predict_from_base`` followed by the modal reward, in the same order,
     so the results are bitwise equal to them (tested).
     """
-    (a00, a01, a02, a03), (a10, a11, a12, a13), (a20, a21, a22, a23), (a30, a31, a32, a33) = (
-        tuple(float(v) for v in row) for row in linear)
+    (a00, a01, a02, a03), (a10, a11, a12, a13), (a20, a21, a22, a23), (a30, a31, a32, a33) = _rows(linear)
     o0, o1, o2, o3 = (float(v) for v in offset)
-    (c00, c01), (c10, c11), (c20, c21), (c30, c31) = (tuple(float(v) for v in row) for row in action)
+    (c00, c01), (c10, c11), (c20, c21), (c30, c31) = _rows(action)
     exp = math.exp
     hypot = math.hypot
     if modality == "obstacles":
@@ -193,12 +200,7 @@ def affine_action_gains(modality: str, linear, offset, action) -> ActionGains:
             return gains
 
         return obstacles
-    if modality == "prey":
-        weight, inv = PREY_WEIGHT, _INVERSE_PREY_LENGTH
-    elif modality == "predator":
-        weight, inv = -PREDATOR_WEIGHT, _INVERSE_PREDATOR_LENGTH
-    else:
-        raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}")
+    weight, inv = _creature_constants(modality)
 
     def creature(m: tuple[float, float, float, float], candidates: list[tuple[float, float]],
                  now: float) -> list[float]:

@@ -22,6 +22,11 @@ DOC = HERE.parent / "reproduction.md"
 EXPERIMENTS = ("figure5-left", "figure5-right", "leak-tau", "training-size", "no-walls")
 
 
+def _lines(path: Path) -> list[dict]:
+    """The JSON lines of an experiment's episodes file: header, episodes and sessions."""
+    return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines()]
+
+
 def section(name: str, results: Path) -> str:
     source, dest = results / name, HERE / name
     if not (source / "summary.md").exists():
@@ -34,8 +39,8 @@ def section(name: str, results: Path) -> str:
         text = re.sub(r"^(#+) ", lambda m: "##" + m.group(1) + " ", text, flags=re.M)
         return re.sub(r"\]\(([^)/]+\.png)\)", rf"](reproduction/{name}/\1)", text)
 
-    lines = [json.loads(line) for line in (source / "episodes.jsonl").read_text(encoding="utf-8").splitlines()]
-    wall = sum(line["wall_seconds"] for line in lines if line["type"] == "session")
+    lines = _lines(source / "episodes.jsonl")
+    wall = wall_minutes(name, results) * 60.0
     episodes = [line for line in lines if line["type"] == "episode"]
     reused = sorted({Path(e["reused_from"]).name for e in episodes if "reused_from" in e})
     copied = sum(1 for e in episodes if "reused_from" in e)
@@ -54,8 +59,7 @@ def wall_minutes(name: str, results: Path) -> float:
     path = results / name / "episodes.jsonl"
     if not path.exists():
         return 0.0
-    lines = [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines()]
-    return sum(line["wall_seconds"] for line in lines if line["type"] == "session") / 60.0
+    return sum(line["wall_seconds"] for line in _lines(path) if line["type"] == "session") / 60.0
 
 
 def main(argv: list[str]) -> int:
