@@ -35,16 +35,24 @@ def counter_uniforms(seed: int, region: int, tick: int, count: int) -> list[floa
     """``count`` uniforms in [0, 1) that are a pure function of (seed, region, tick).
 
     Each SplitMix64 output gives four 16-bit lanes (a resolution of 1/65536 of the
-    region's width is far below anything the linear models can tell apart).
+    region's width is far below anything the linear models can tell apart).  The output
+    function is :func:`splitmix64`, inlined: this runs for every refined region every tick.
     """
     key = ((seed & 0xFFFFFFFF) << 32) ^ ((region & 0xFFFF) << 16) ^ (tick * 0x9E3779B1 & _MASK64)
     out: list[float] = []
-    counter = 0
-    while len(out) < count:
-        z = splitmix64((key + counter * 0xD1B54A32D192ED03) & _MASK64)
-        counter += 1
-        out.extend(((z >> s) & 0xFFFF) * _TO_UNIT for s in (0, 16, 32, 48))
-    return out[:count]
+    append = out.append
+    for counter in range((count + 3) >> 2):
+        # splitmix64((key + counter·C) mod 2⁶⁴), the two additions reduced once (same value).
+        z = (key + counter * 0xD1B54A32D192ED03 + 0x9E3779B97F4A7C15) & _MASK64
+        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK64
+        z ^= z >> 31
+        append((z & 0xFFFF) * _TO_UNIT)
+        append((z >> 16 & 0xFFFF) * _TO_UNIT)
+        append((z >> 32 & 0xFFFF) * _TO_UNIT)
+        append((z >> 48) * _TO_UNIT)
+    del out[count:]
+    return out
 
 
 def local_candidates(seed: int, region: int, tick: int, around: tuple[float, float],
@@ -59,10 +67,11 @@ def local_candidates(seed: int, region: int, tick: int, around: tuple[float, flo
     c1, c2 = around
     u = counter_uniforms(seed, region, tick, 2 * count)
     out = []
-    for i in range(count):
-        q1 = c1 + (2.0 * u[2 * i] - 1.0) * half1
-        q2 = c2 + (2.0 * u[2 * i + 1] - 1.0) * half2
-        out.append((min(max(q1, p1_lo), p1_hi), min(max(q2, p2_lo), p2_hi)))
+    for i in range(0, 2 * count, 2):
+        q1 = c1 + (2.0 * u[i] - 1.0) * half1
+        q2 = c2 + (2.0 * u[i + 1] - 1.0) * half2
+        out.append((p1_lo if q1 < p1_lo else p1_hi if q1 > p1_hi else q1,
+                    p2_lo if q2 < p2_lo else p2_hi if q2 > p2_hi else q2))
     return out
 
 

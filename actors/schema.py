@@ -89,6 +89,10 @@ class SchemaActor(Actor):
         self.decay = leak_factor(TICK_SECONDS, settings.tau_leak)
         self.feed = 1.0 - self.decay
         self.integral = 0.0  # the leaky integrator [reward]
+        # The board's lists, bound once: the hot path reads them on every percept.
+        self._stamp = board.stamp
+        self._value = board.value
+        self._selected = board.selected
 
     def on_start(self) -> None:
         self.subscribe(f"percept.{self.modality}", LATEST)
@@ -96,37 +100,48 @@ class SchemaActor(Actor):
     def on_message(self, envelope: Envelope) -> None:
         percept = envelope.message
         tick = percept.tick
-        board = self.board
-        region = self.region
-        if board.decided[region] != tick:
+        # Where this schema stands among its region's three this tick: the first decides
+        # whether the region is refined, the last completes it.
+        stamp = self._stamp
+        a_done = stamp[self.sibling_a] == tick
+        b_done = stamp[self.sibling_b] == tick
+        if not (a_done or b_done):
             self._decide_refinement(tick)
-        if board.selected[region]:
-            # The local pass: the region's action and its random neighbours (same for all three).
-            # Each schema can derive them alone (counter-based); the first of the three this
-            # tick leaves them in the region's cell so the other two need not redo the work.
-            tick_drawn, candidates = board.candidates[region]
-            if tick_drawn != tick:
-                settings = self.settings
-                action = board.action[region]
-                candidates = [action, *local_candidates(self.seed, region, tick, action,
-                                                        settings.local_candidates, settings.local_radius)]
-                board.candidates[region] = (tick, candidates)
+        if self._selected[self.region]:
+            candidates = self._region_candidates(tick)
             rewards = self.local_gains(percept.values, candidates, percept.reward)
-            board.rewards[self.cell] = rewards  # read this tick only: every sibling is selected too
+            self.board.rewards[self.cell] = rewards  # read this tick only: every sibling is selected too
             gain = rewards[0]
         else:
             # The global pass: the region's centre (its action whenever it is not selected).
             candidates = None
-            gain = self.centre_reward(*percept.values) - percept.reward
+            gain = self.centre_reward(percept.values) - percept.reward
         if self.leaky:
             self.integral = value = self.decay * self.integral + self.feed * gain
         else:
             value = gain
-        board.value[self.cell] = value
-        stamp = board.stamp
-        stamp[self.cell] = tick
-        if stamp[self.sibling_a] == tick and stamp[self.sibling_b] == tick:
+        cell = self.cell
+        self._value[cell] = value
+        stamp[cell] = tick
+        if a_done and b_done:
             self._complete_region(tick, candidates)
+
+    def _region_candidates(self, tick: int) -> list[tuple[float, float]]:
+        """The local pass: the region's action and its random neighbours (same for all three).
+
+        Each schema can derive them alone (counter-based); the first of the three this tick
+        leaves them in the region's cell so the other two need not redo the work.
+        """
+        board = self.board
+        region = self.region
+        tick_drawn, candidates = board.candidates[region]
+        if tick_drawn != tick:
+            settings = self.settings
+            action = board.action[region]
+            candidates = [action, *local_candidates(self.seed, region, tick, action,
+                                                    settings.local_candidates, settings.local_radius)]
+            board.candidates[region] = (tick, candidates)
+        return candidates
 
     def _decide_refinement(self, tick: int) -> None:
         """The first schema of the region this tick: is the region refined (the global pass)?
@@ -138,24 +153,21 @@ class SchemaActor(Actor):
         """
         board = self.board
         region = self.region
-        board.decided[region] = tick
         last = tick - 1
-        if last < 0:  # the first tick: nothing is known yet
-            best = kth = math.inf
-        elif board.top_tick == last:  # no region has completed this tick yet: last tick's heap is whole
-            top = board.top
-            best = board.best_value
-            kth = top[0] if len(top) >= self.settings.refined_regions else -math.inf
-        elif board.previous_tick == last:
-            best = board.previous_best
-            kth = board.previous_kth
-        else:  # no region completed last tick
-            best = kth = math.inf
-        value = board.region_value[region]
-        selected = board.value_tick[region] == last and value >= kth and value >= best - self.settings.selection_margin
-        if not selected and board.selected[region]:
+        selected = False
+        if last >= 0 and board.value_tick[region] == last:  # the region completed last tick
+            settings = self.settings
+            value = board.region_value[region]
+            if board.top_tick == last:  # no region has completed this tick yet: last tick's heap is whole
+                if value >= board.best_value - settings.selection_margin:
+                    top = board.top
+                    selected = value >= (top[0] if len(top) >= settings.refined_regions else -math.inf)
+            elif board.previous_tick == last:
+                selected = value >= board.previous_best - settings.selection_margin and value >= board.previous_kth
+        was_selected = self._selected
+        if not selected and was_selected[region]:
             board.action[region] = board.centre[region]
-        board.selected[region] = selected
+        was_selected[region] = selected
 
     def _complete_region(self, tick: int, candidates: list[tuple[float, float]] | None) -> None:
         """The last schema of the region this tick: value, refinement, selection, request."""
@@ -163,7 +175,7 @@ class SchemaActor(Actor):
         settings = self.settings
         region = self.region
         first = self.first_cell
-        values = board.value
+        values = self._value
         if candidates is not None:
             rw = board.rewards
             sums = [a + b + c for a, b, c in zip(rw[first], rw[first + 1], rw[first + 2])]  # type: ignore[arg-type]
@@ -194,16 +206,17 @@ class SchemaActor(Actor):
             q1, q2 = board.action[region]
             self.publish("blackboard.region", RegionValue(region, tick, value, q1, q2))
         # Trigger: reach the bar, and be free to run or beat what runs.
-        busy = board.busy
-        idle = 0.0 if busy else (tick - board.idle_since_tick) * TICK_SECONDS
-        if value < trigger_threshold(settings.trigger_threshold, settings.urgency_rate, idle):
-            return
-        if busy:
+        if board.busy:
+            if value < settings.trigger_threshold:
+                return
             executing = board.executing_region
             if not settings.continuous or executing == region:
                 return
             if value <= board.region_value[executing] + settings.replace_margin:
                 return
+        elif value < trigger_threshold(settings.trigger_threshold, settings.urgency_rate,
+                                       (tick - board.idle_since_tick) * TICK_SECONDS):
+            return
         if board.request_tick == tick and value <= board.request_value:
             return  # a better region already asked this tick
         board.request_tick = tick

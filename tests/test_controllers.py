@@ -174,7 +174,7 @@ def test_the_schemas_centre_value_is_the_models_prediction_valued_by_the_innate_
             fused = affine_reward(modality, *model.affine_at(*region_centre(region)))
             for m in rng.uniform(-4.0, 8.0, (20, 4)).tolist():
                 expected = MODAL_REWARD[modality](*model.predict_one(m, *region_centre(region)))
-                assert fused(*m) == pytest.approx(expected, rel=1e-9, abs=1e-12)
+                assert fused(tuple(m)) == pytest.approx(expected, rel=1e-9, abs=1e-12)
 
 
 def test_no_more_than_refined_regions_are_refined_per_tick(model_path):

@@ -79,3 +79,42 @@ def test_fast_body_states_agree_with_the_public_accessors():
     expected = tuple((*b.position, *b.velocity) for b in world._prey_bodies)
     assert world.prey_states() == expected
     assert world.robot_velocity()[:2] == tuple(world._robot_body.velocity)
+
+
+def test_the_point_probe_agrees_with_the_public_nearest_point_query():
+    world = World()
+    world.reset(8)
+    space = world._space
+    caster = SegmentCaster(space, world._ray_filter)
+    seen = set()
+    for _ in range(200):
+        world.place_robot_at_random()
+        x, y, _ = world.robot_pose()
+        for distance in (0.5, 1.0, 2.0, 3.0):
+            expected = space.point_query_nearest((x, y), distance, world._ray_filter) is not None
+            assert caster.any_within((x, y), distance) == expected
+            seen.add(expected)
+    assert seen == {True, False}  # both answers were exercised
+
+
+def test_rays_in_the_open_skip_casting_and_read_exactly_what_casting_gives():
+    """The one-query shortcut (no wall within reach) changes no ray, near walls or in the open."""
+    world = World()
+    world.reset(3)
+    caster = SegmentCaster(world._space, world._ray_filter)
+    params = world.params
+    reach = params.robot_radius + params.ray_range
+    open_count = 0
+    for _ in range(300):
+        world.place_robot_at_random()
+        world._version += 1  # invalidate the cache: a fresh reading per placement
+        x, y, heading = world.robot_pose()
+        cast = []
+        for i in range(params.ray_count):
+            a = heading + 2.0 * math.pi * i / params.ray_count
+            (fraction,) = caster.first_hit_fractions((x, y), [(x + reach * math.cos(a), y + reach * math.sin(a))])
+            cast.append(params.ray_range if fraction is None else max(fraction * reach - params.robot_radius, 0.0))
+        rays = world.ray_distances()
+        assert rays == pytest.approx(cast, abs=1e-12)
+        open_count += rays == (params.ray_range,) * params.ray_count
+    assert 0 < open_count < 300  # both branches were exercised

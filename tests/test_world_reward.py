@@ -71,7 +71,7 @@ def test_the_fused_affine_reward_equals_the_reward_of_the_affine_prediction(moda
         linear = rng.normal(0.0, 1.0, (4, 4))
         offset = rng.normal(0.0, 2.0, 4)
         m = rng.uniform(-3.0, 3.0, 4)
-        fused = affine_reward(modality, linear.tolist(), offset.tolist())(*m.tolist())
+        fused = affine_reward(modality, linear.tolist(), offset.tolist())(tuple(m.tolist()))
         prediction = (linear @ m + offset).tolist()
         assert fused == pytest.approx(MODAL_REWARD[modality](*prediction), rel=1e-12, abs=1e-12)
 

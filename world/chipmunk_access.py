@@ -47,15 +47,24 @@ class SegmentCaster:
 
     ``first_hit_fractions(start, ends)`` is ``Space.segment_query_first(start, end, 0, filter)``
     for each end, reduced to the hit's ``alpha`` in [0, 1], or None where nothing is hit.
+    ``any_within(point, distance)`` is ``Space.point_query_nearest(point, distance, filter)
+    is not None``: whether some shape the filter admits lies within ``distance`` of ``point``
+    (one query that can rule out every cast from that point).
     """
 
-    __slots__ = ("_space", "_space_handle", "_shape_filter", "_info")
+    __slots__ = ("_space", "_space_handle", "_shape_filter", "_info", "_point_info")
 
     def __init__(self, space: pymunk.Space, shape_filter: pymunk.ShapeFilter) -> None:
         self._space = space  # keeps the C space alive as long as this caster
         self._space_handle = space._space
         self._shape_filter = shape_filter
         self._info = ffi.new("cpSegmentQueryInfo *")
+        self._point_info = ffi.new("cpPointQueryInfo *")
+
+    def any_within(self, point: tuple[float, float], distance: float) -> bool:
+        """Whether a shape the filter admits lies within ``distance`` [m] of ``point``."""
+        return lib.cpSpacePointQueryNearest(self._space_handle, point, distance, self._shape_filter,
+                                            self._point_info) != ffi.NULL
 
     def first_hit_fractions(self, start: tuple[float, float], ends) -> list[float | None]:
         """Return, per end point [m], the fraction of start→end at the first hit, or None."""

@@ -95,7 +95,7 @@ def total_reward(
 # are computed (the reward ignores the predicted velocity).  Each agrees with the functions
 # above to rounding (tested).
 
-AffineReward = Callable[[float, float, float, float], float]
+AffineReward = Callable[[tuple[float, float, float, float]], float]
 
 
 def _rows(matrix) -> tuple[tuple[float, ...], ...]:
@@ -113,7 +113,7 @@ def _creature_constants(modality: str) -> tuple[float, float]:
 
 
 def affine_reward(modality: str, linear, offset) -> AffineReward:
-    """``f(m1, m2, m3, m4) = r(L·m + o)`` for one modality's reward.
+    """``f(m) = r(L·m + o)`` for one modality's reward, ``m`` a percept (a tuple of 4 floats).
 
     ``linear`` is 4 rows of 4 floats (L), ``offset`` 4 floats (o), in the percept's component
     order (obstacles: d_N, d_E, d_S, d_W; prey and predator: x, y, vx, vy).
@@ -126,7 +126,8 @@ def affine_reward(modality: str, linear, offset) -> AffineReward:
         inv = _INVERSE_SAFE_DISTANCE
         weight = OBSTACLE_WEIGHT
 
-        def obstacles(m1: float, m2: float, m3: float, m4: float) -> float:
+        def obstacles(m: tuple[float, float, float, float]) -> float:
+            m1, m2, m3, m4 = m
             penalty = 0.0
             c = 1.0 - (a00 * m1 + a01 * m2 + a02 * m3 + a03 * m4 + o0) * inv
             if c > 0.0:
@@ -145,7 +146,8 @@ def affine_reward(modality: str, linear, offset) -> AffineReward:
         return obstacles
     weight, inv = _creature_constants(modality)
 
-    def creature(m1: float, m2: float, m3: float, m4: float) -> float:
+    def creature(m: tuple[float, float, float, float]) -> float:
+        m1, m2, m3, m4 = m
         return weight * exp(-hypot(a00 * m1 + a01 * m2 + a02 * m3 + a03 * m4 + o0,
                                    a10 * m1 + a11 * m2 + a12 * m3 + a13 * m4 + o1) * inv)
 

@@ -26,6 +26,8 @@ PREY_TYPE = 4
 
 CREATURE_MASS = 1.0  # [kg] ours: irrelevant, creatures' velocities are imposed each step
 WALL_FRICTION = 1.0  # [1] ours: chipmunk multiplies frictions, so robot_friction decides
+# [m] A wall this much beyond the rays' reach is still cast for: only a clear miss skips casting.
+_CLEAR_MARGIN = 1e-6
 SPAWN_ATTEMPTS = 10_000  # ours: rejection-sampling budget before a layout is declared too crowded
 SPAWN_MARGIN = 0.2  # [m] ours: free space kept between a spawned body and the nearest wall
 
@@ -100,6 +102,7 @@ class World:
         )
         # Rays start at the centre and reach ray_range beyond the rim; distances are from the rim.
         self._ray_reach = params.robot_radius + params.ray_range  # [m]
+        self._clear_rays = (params.ray_range,) * params.ray_count  # what every ray reads in the open
         self._ray_filter = pymunk.ShapeFilter(mask=WALL_CATEGORY)
         self._space: pymunk.Space | None = None
         self._motor_force = 0.0  # [N]
@@ -460,6 +463,12 @@ class World:
         angle = body.angle
         cos_h, sin_h = math.cos(angle), math.sin(angle)
         reach = self._ray_reach
+        if not self._ray_caster.any_within((x, y), reach + _CLEAR_MARGIN):
+            # No wall within any ray's reach (the robot in the open, about half the time in
+            # the maze): every ray reads the range, exactly what casting them would give.
+            self._rays = self._clear_rays
+            self._rays_version = self._version
+            return self._rays
         ends = [
             (x + reach * (cos_h * dx - sin_h * dy), y + reach * (sin_h * dx + cos_h * dy)) for dx, dy in self._ray_directions
         ]
