@@ -19,6 +19,7 @@ import numpy as np
 from world import MODALITIES, World, WorldParams
 
 Percept = tuple[float, float, float, float]
+NOISE_BLOCK = 64  # percepts' worth of noise drawn per numpy call (ours: speed only, same stream)
 Bounds = tuple[tuple[float, ...], tuple[float, ...]]  # (low, high) per component
 
 _direction_groups_cache: dict[int, tuple[tuple[int, ...], ...]] = {}
@@ -116,9 +117,15 @@ def modality_bounds(params: WorldParams) -> dict[str, Bounds]:
 
 
 def clip_to_bounds(percept, bounds: Bounds) -> Percept:
-    """Clip each component of ``percept`` into [low, high] of ``bounds``."""
-    low, high = bounds
-    return tuple(lo if value < lo else hi if value > hi else value for value, lo, hi in zip(percept, low, high))
+    """Clip each component of ``percept`` (4 floats) into [low, high] of ``bounds``."""
+    (l0, l1, l2, l3), (h0, h1, h2, h3) = bounds
+    v0, v1, v2, v3 = percept
+    return (
+        l0 if v0 < l0 else h0 if v0 > h0 else v0,
+        l1 if v1 < l1 else h1 if v1 > h1 else v1,
+        l2 if v2 < l2 else h2 if v2 > h2 else v2,
+        l3 if v3 < l3 else h3 if v3 > h3 else v3,
+    )
 
 
 class SensorNoise:
@@ -131,11 +138,14 @@ class SensorNoise:
     predator: 2 m on x, y and 0.3 m/s on vx, vy with the defaults). Every component is then
     clipped to the bounds, tampered or not.
 
-    Determinism: each call draws exactly 8 standard normals from the generator (4 decide which
-    components are tampered: z < Φ⁻¹(noise_fraction), 4 are the noise), in one numpy call.
+    Determinism: each call consumes exactly 8 standard normals of the generator (4 decide which
+    components are tampered: z < Φ⁻¹(noise_fraction), 4 are the noise).  They are drawn
+    ``NOISE_BLOCK`` calls' worth at a time, one numpy call per block: numpy's generator yields
+    the same stream in blocks as one draw at a time (tested), and a numpy call costs more
+    than the arithmetic of a percept.
     """
 
-    __slots__ = ("_rng", "_threshold", "_sigmas", "_bounds")
+    __slots__ = ("_rng", "_threshold", "_sigmas", "_bounds", "_draws", "_next")
 
     def __init__(self, params: WorldParams, rng: np.random.Generator) -> None:
         self._rng = rng
@@ -151,6 +161,8 @@ class SensorNoise:
             modality: tuple(params.noise_magnitude * max(abs(lo), abs(hi)) for lo, hi in zip(*bounds))
             for modality, bounds in self._bounds.items()
         }
+        self._draws: list[float] = []
+        self._next = 0
 
     @property
     def bounds(self) -> dict[str, Bounds]:
@@ -159,18 +171,30 @@ class SensorNoise:
 
     def apply(self, modality: str, percept) -> Percept:
         """Return ``percept`` of ``modality`` (one of MODALITIES) with noise, clipped to bounds."""
-        draws = self._rng.standard_normal(8).tolist()
+        d = self._draws
+        k = self._next
+        if k == len(d):
+            self._draws = d = self._rng.standard_normal(8 * NOISE_BLOCK).tolist()
+            k = 0
+        self._next = k + 8
         threshold = self._threshold
-        sigmas = self._sigmas[modality]
-        low, high = self._bounds[modality]
-        out = []
-        for i in range(4):
-            value = percept[i]
-            if draws[i] < threshold:
-                value += sigmas[i] * draws[4 + i]
-            lo, hi = low[i], high[i]
-            out.append(lo if value < lo else hi if value > hi else value)
-        return tuple(out)
+        s0, s1, s2, s3 = self._sigmas[modality]
+        (l0, l1, l2, l3), (h0, h1, h2, h3) = self._bounds[modality]
+        v0, v1, v2, v3 = percept
+        if d[k] < threshold:
+            v0 += s0 * d[k + 4]
+        if d[k + 1] < threshold:
+            v1 += s1 * d[k + 5]
+        if d[k + 2] < threshold:
+            v2 += s2 * d[k + 6]
+        if d[k + 3] < threshold:
+            v3 += s3 * d[k + 7]
+        return (
+            l0 if v0 < l0 else h0 if v0 > h0 else v0,
+            l1 if v1 < l1 else h1 if v1 > h1 else v1,
+            l2 if v2 < l2 else h2 if v2 > h2 else v2,
+            l3 if v3 < l3 else h3 if v3 > h3 else v3,
+        )
 
 
 def true_percepts(world: World) -> dict[str, Percept]:

@@ -155,14 +155,31 @@ def test_noise_magnitude_is_the_declared_fraction_of_each_components_range():
         assert abs(np.mean(sample)) < 4 * sigma / math.sqrt(len(sample))
 
 
-def test_noise_draws_the_same_number_of_variates_every_call():
+def test_noise_consumes_eight_variates_per_call_in_blocks_without_changing_the_stream():
+    """Each call uses the next 8 normals of the stream, whatever the block size: the noisy
+    percepts equal those of the documented rule applied to one ``standard_normal(8)`` per call."""
+    from statistics import NormalDist
+
+    from actors.perception import NOISE_BLOCK
+
     params = WorldParams()
-    noisy, reference = np.random.default_rng(3), np.random.default_rng(3)
-    noise = SensorNoise(params, noisy)
-    for modality in ("obstacles", "prey", "predator", "obstacles"):
-        noise.apply(modality, (1.0, 2.0, 0.5, 0.1))
-        reference.standard_normal(8)
-    assert noisy.random() == reference.random()
+    noise = SensorNoise(params, np.random.default_rng(3))
+    reference = np.random.default_rng(3)
+    threshold = NormalDist().inv_cdf(params.noise_fraction)
+    modalities = ("obstacles", "prey", "predator") * (NOISE_BLOCK + 5)  # crosses block boundaries
+    tampered = 0
+    for index, modality in enumerate(modalities):
+        percept = (1.0 + 0.01 * index, -2.0, 0.5, 0.1) if modality != "obstacles" else (1.0, 0.2, 1.9, 0.7)
+        draws = reference.standard_normal(8).tolist()
+        sigmas = noise._sigmas[modality]
+        low, high = noise.bounds[modality]
+        expected = []
+        for i in range(4):
+            value = percept[i] + sigmas[i] * draws[4 + i] if draws[i] < threshold else percept[i]
+            tampered += draws[i] < threshold
+            expected.append(min(max(value, low[i]), high[i]))
+        assert noise.apply(modality, percept) == tuple(expected)
+    assert tampered > 0
 
 
 def test_no_noise_when_the_fraction_is_zero():
