@@ -109,13 +109,15 @@ class SchemaActor(Actor):
             self._decide_refinement(tick)
         if self._selected[self.region]:
             candidates = self._region_candidates(tick)
-            rewards = self.local_gains(percept.values, candidates, percept.reward)
+            local_gains = self.local_gains
+            rewards = local_gains(percept.values, candidates, percept.reward)
             self.board.rewards[self.cell] = rewards  # read this tick only: every sibling is selected too
             gain = rewards[0]
         else:
             # The global pass: the region's centre (its action whenever it is not selected).
             candidates = None
-            gain = self.centre_reward(percept.values) - percept.reward
+            centre_reward = self.centre_reward  # a function held by the instance: load, then call
+            gain = centre_reward(percept.values) - percept.reward
         if self.leaky:
             self.integral = value = self.decay * self.integral + self.feed * gain
         else:

@@ -75,13 +75,13 @@ class Actor:
         # hash(), which PYTHONHASHSEED changes), distinct for each restart.
         self.seed_key = (zlib.crc32(name.encode("utf-8")), restarts)
         self.tick = -1
-        self._publish = system.bus.publish
+        self._bus = system.bus
 
     # -- the API an actor uses ------------------------------------------------------
 
     def publish(self, topic: str, message: Any) -> None:
         """Publish ``message`` on ``topic``; raises ``MailboxFull`` if a FIFO subscriber is full."""
-        self._publish(topic, message, self.name)
+        self._bus.publish(topic, message, self.name)
 
     def subscribe(self, topic: str, policy: Policy = LATEST) -> None:
         """Subscribe this actor's mailbox to ``topic`` (idempotent, so restarts do not duplicate)."""

@@ -81,7 +81,8 @@ class Bus:
         :class:`MailboxFull` is raised afterwards, to the sender.
         """
         self.seq += 1
-        envelope = Envelope(topic, sender, self._clock.now(), self.seq, msg)
+        now = self._clock.now  # an attribute of the clock instance (see VirtualClock): load, then call
+        envelope = Envelope(topic, sender, now(), self.seq, msg)
         if self.tracer.active:
             self.tracer.emit(envelope)
         full: MailboxFull | None = None
