@@ -90,17 +90,34 @@ def total_reward(
 #
 # A schema values an action by r(m̂) with m̂ = L·m + o, a linear map of its percept m (§4.4).
 # Evaluated 9 000 times per simulated second, the prediction and the reward are fused here into
-# one straight-line Python function per (schema, action), with the coefficients bound as
-# closure constants: no tuple is built, and for prey and predators only the two position rows
-# are computed (the reward ignores the predicted velocity).  Each agrees with the functions
-# above to rounding (tested).
+# one straight-line Python function per (schema, action), its coefficients written into the code
+# as literals (the way ``dataclasses`` writes ``__init__``): a literal is the cheapest load
+# CPython has, and the function's frame holds only its few locals, not twenty closure cells.
+# ``repr`` of a float reads back as the same float, so the arithmetic is exactly that of the
+# functions above, in the same order; for prey and predators only the two position rows are
+# computed (the reward ignores the predicted velocity).  Each agrees with the functions above
+# (tested).
 
 AffineReward = Callable[[tuple[float, float, float, float]], float]
 
 
-def _rows(matrix) -> tuple[tuple[float, ...], ...]:
-    """The rows of ``matrix`` as tuples of Python floats, to bind as closure constants."""
-    return tuple(tuple(float(v) for v in row) for row in matrix)
+def _literals(prefix: str, matrix) -> dict[str, str]:
+    """``{prefix + "ij": "(v)"}`` for each entry v of ``matrix`` (rows of floats), as exact literals."""
+    out = {}
+    for i, row in enumerate(matrix):
+        for j, value in enumerate(row):
+            value = float(value)
+            if not math.isfinite(value):
+                raise ValueError(f"a fused reward needs finite coefficients, got {value!r}")
+            out[f"{prefix}{i}{j}"] = f"({value!r})"
+    return out
+
+
+def _compile(template: str, name: str, constants: dict[str, str]) -> Callable:
+    """The function ``name`` defined by ``template`` with ``constants`` written in."""
+    namespace = {"exp": math.exp, "hypot": math.hypot}
+    exec(compile(template.format(**constants), f"<fused {name}>", "exec"), namespace)  # noqa: S102 — our template
+    return namespace[name]
 
 
 def _creature_constants(modality: str) -> tuple[float, float]:
@@ -112,49 +129,91 @@ def _creature_constants(modality: str) -> tuple[float, float]:
     raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}")
 
 
+def _reward_constants(modality: str) -> dict[str, str]:
+    """The literals ``weight`` and ``inv`` of a modality's reward (obstacles: −weight)."""
+    if modality == "obstacles":
+        return {"neg_weight": f"({-OBSTACLE_WEIGHT!r})", "inv": f"({_INVERSE_SAFE_DISTANCE!r})"}
+    weight, inv = _creature_constants(modality)
+    return {"weight": f"({weight!r})", "inv": f"({inv!r})"}
+
+
+_OBSTACLES_AT = """
+def obstacles(m):
+    m1, m2, m3, m4 = m
+    penalty = 0.0
+    c = 1.0 - ({a00} * m1 + {a01} * m2 + {a02} * m3 + {a03} * m4 + {o00}) * {inv}
+    if c > 0.0:
+        penalty += c * c
+    c = 1.0 - ({a10} * m1 + {a11} * m2 + {a12} * m3 + {a13} * m4 + {o01}) * {inv}
+    if c > 0.0:
+        penalty += c * c
+    c = 1.0 - ({a20} * m1 + {a21} * m2 + {a22} * m3 + {a23} * m4 + {o02}) * {inv}
+    if c > 0.0:
+        penalty += c * c
+    c = 1.0 - ({a30} * m1 + {a31} * m2 + {a32} * m3 + {a33} * m4 + {o03}) * {inv}
+    if c > 0.0:
+        penalty += c * c
+    return {neg_weight} * penalty
+"""
+
+_CREATURE_AT = """
+def creature(m):
+    m1, m2, m3, m4 = m
+    return {weight} * exp(-hypot({a00} * m1 + {a01} * m2 + {a02} * m3 + {a03} * m4 + {o00},
+                                 {a10} * m1 + {a11} * m2 + {a12} * m3 + {a13} * m4 + {o01}) * {inv})
+"""
+
+
 def affine_reward(modality: str, linear, offset) -> AffineReward:
     """``f(m) = r(L·m + o)`` for one modality's reward, ``m`` a percept (a tuple of 4 floats).
 
     ``linear`` is 4 rows of 4 floats (L), ``offset`` 4 floats (o), in the percept's component
     order (obstacles: d_N, d_E, d_S, d_W; prey and predator: x, y, vx, vy).
     """
-    (a00, a01, a02, a03), (a10, a11, a12, a13), (a20, a21, a22, a23), (a30, a31, a32, a33) = _rows(linear)
-    o0, o1, o2, o3 = (float(v) for v in offset)
-    exp = math.exp
-    hypot = math.hypot
+    constants = _reward_constants(modality)
+    constants.update(_literals("a", linear))
+    constants.update(_literals("o", [offset]))
     if modality == "obstacles":
-        inv = _INVERSE_SAFE_DISTANCE
-        weight = OBSTACLE_WEIGHT
-
-        def obstacles(m: tuple[float, float, float, float]) -> float:
-            m1, m2, m3, m4 = m
-            penalty = 0.0
-            c = 1.0 - (a00 * m1 + a01 * m2 + a02 * m3 + a03 * m4 + o0) * inv
-            if c > 0.0:
-                penalty += c * c
-            c = 1.0 - (a10 * m1 + a11 * m2 + a12 * m3 + a13 * m4 + o1) * inv
-            if c > 0.0:
-                penalty += c * c
-            c = 1.0 - (a20 * m1 + a21 * m2 + a22 * m3 + a23 * m4 + o2) * inv
-            if c > 0.0:
-                penalty += c * c
-            c = 1.0 - (a30 * m1 + a31 * m2 + a32 * m3 + a33 * m4 + o3) * inv
-            if c > 0.0:
-                penalty += c * c
-            return -weight * penalty
-
-        return obstacles
-    weight, inv = _creature_constants(modality)
-
-    def creature(m: tuple[float, float, float, float]) -> float:
-        m1, m2, m3, m4 = m
-        return weight * exp(-hypot(a00 * m1 + a01 * m2 + a02 * m3 + a03 * m4 + o0,
-                                   a10 * m1 + a11 * m2 + a12 * m3 + a13 * m4 + o1) * inv)
-
-    return creature
+        return _compile(_OBSTACLES_AT, "obstacles", constants)
+    return _compile(_CREATURE_AT, "creature", constants)
 
 
 ActionGains = Callable[[tuple[float, float, float, float], list[tuple[float, float]], float], list[float]]
+
+_OBSTACLES_GAINS = """
+def obstacles(m, candidates, now):
+    m1, m2, m3, m4 = m
+    b0 = {a00} * m1 + {a01} * m2 + {a02} * m3 + {a03} * m4 + {o00}
+    b1 = {a10} * m1 + {a11} * m2 + {a12} * m3 + {a13} * m4 + {o01}
+    b2 = {a20} * m1 + {a21} * m2 + {a22} * m3 + {a23} * m4 + {o02}
+    b3 = {a30} * m1 + {a31} * m2 + {a32} * m3 + {a33} * m4 + {o03}
+    gains = []
+    for q1, q2 in candidates:
+        penalty = 0.0
+        c = 1.0 - (b0 + {c00} * q1 + {c01} * q2) * {inv}
+        if c > 0.0:
+            penalty += c * c
+        c = 1.0 - (b1 + {c10} * q1 + {c11} * q2) * {inv}
+        if c > 0.0:
+            penalty += c * c
+        c = 1.0 - (b2 + {c20} * q1 + {c21} * q2) * {inv}
+        if c > 0.0:
+            penalty += c * c
+        c = 1.0 - (b3 + {c30} * q1 + {c31} * q2) * {inv}
+        if c > 0.0:
+            penalty += c * c
+        gains.append({neg_weight} * penalty - now)
+    return gains
+"""
+
+_CREATURE_GAINS = """
+def creature(m, candidates, now):
+    m1, m2, m3, m4 = m
+    b0 = {a00} * m1 + {a01} * m2 + {a02} * m3 + {a03} * m4 + {o00}
+    b1 = {a10} * m1 + {a11} * m2 + {a12} * m3 + {a13} * m4 + {o01}
+    return [{weight} * exp(-hypot(b0 + {c00} * q1 + {c01} * q2, b1 + {c10} * q1 + {c11} * q2) * {inv}) - now
+            for q1, q2 in candidates]
+"""
 
 
 def affine_action_gains(modality: str, linear, offset, action) -> ActionGains:
@@ -167,49 +226,10 @@ def affine_action_gains(modality: str, linear, offset, action) -> ActionGains:
     ``LinearSchemaModel.predict_from_base`` followed by the modal reward, in the same order,
     so the results are bitwise equal to them (tested).
     """
-    (a00, a01, a02, a03), (a10, a11, a12, a13), (a20, a21, a22, a23), (a30, a31, a32, a33) = _rows(linear)
-    o0, o1, o2, o3 = (float(v) for v in offset)
-    (c00, c01), (c10, c11), (c20, c21), (c30, c31) = _rows(action)
-    exp = math.exp
-    hypot = math.hypot
+    constants = _reward_constants(modality)
+    constants.update(_literals("a", linear))
+    constants.update(_literals("o", [offset]))
+    constants.update(_literals("c", action))
     if modality == "obstacles":
-        inv = _INVERSE_SAFE_DISTANCE
-        weight = OBSTACLE_WEIGHT
-
-        def obstacles(m: tuple[float, float, float, float], candidates: list[tuple[float, float]],
-                      now: float) -> list[float]:
-            m1, m2, m3, m4 = m
-            b0 = a00 * m1 + a01 * m2 + a02 * m3 + a03 * m4 + o0
-            b1 = a10 * m1 + a11 * m2 + a12 * m3 + a13 * m4 + o1
-            b2 = a20 * m1 + a21 * m2 + a22 * m3 + a23 * m4 + o2
-            b3 = a30 * m1 + a31 * m2 + a32 * m3 + a33 * m4 + o3
-            gains = []
-            for q1, q2 in candidates:
-                penalty = 0.0
-                c = 1.0 - (b0 + c00 * q1 + c01 * q2) * inv
-                if c > 0.0:
-                    penalty += c * c
-                c = 1.0 - (b1 + c10 * q1 + c11 * q2) * inv
-                if c > 0.0:
-                    penalty += c * c
-                c = 1.0 - (b2 + c20 * q1 + c21 * q2) * inv
-                if c > 0.0:
-                    penalty += c * c
-                c = 1.0 - (b3 + c30 * q1 + c31 * q2) * inv
-                if c > 0.0:
-                    penalty += c * c
-                gains.append(-weight * penalty - now)
-            return gains
-
-        return obstacles
-    weight, inv = _creature_constants(modality)
-
-    def creature(m: tuple[float, float, float, float], candidates: list[tuple[float, float]],
-                 now: float) -> list[float]:
-        m1, m2, m3, m4 = m
-        b0 = a00 * m1 + a01 * m2 + a02 * m3 + a03 * m4 + o0
-        b1 = a10 * m1 + a11 * m2 + a12 * m3 + a13 * m4 + o1
-        return [weight * exp(-hypot(b0 + c00 * q1 + c01 * q2, b1 + c10 * q1 + c11 * q2) * inv) - now
-                for q1, q2 in candidates]
-
-    return creature
+        return _compile(_OBSTACLES_GAINS, "obstacles", constants)
+    return _compile(_CREATURE_GAINS, "creature", constants)
