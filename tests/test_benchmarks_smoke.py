@@ -55,3 +55,14 @@ def test_an_unknown_row_is_refused_with_status_2_and_nothing_written(tmp_path):
     assert done.returncode == 2
     assert "warp-drive" in done.stderr
     assert not out.exists()
+
+
+def test_the_instruction_benchmark_reads_callgrinds_total():
+    import pytest
+
+    from benchmarks.instructions import parse_refs
+
+    stderr = "==2369== Events    : Ir\n==2369== Collected : 1397043831\n==2369== \n==2369== I   refs:      1,397,043,831\n"
+    assert parse_refs(stderr) == 1_397_043_831
+    with pytest.raises(ValueError):
+        parse_refs("==1== valgrind: command not found\n")

@@ -1,0 +1,112 @@
+"""The cost of a simulated second in machine instructions: a ratio to the floor that the load cannot move.
+
+Wall time on a shared machine moves by ±20 % from one run to the next (docs/benchmarks.md), so a
+ratio near its target cannot be told from noise.  Here each run executes under valgrind's
+callgrind, which counts the instructions the CPU executes; the count depends only on the
+program, its inputs and the interpreter (the same count twice, whatever else the machine is
+doing).  The runs are deterministic, so one of each is enough.
+
+Each measurement is two runs of the same thing, ``SECONDS`` and ``2 × SECONDS`` simulated, counted
+only inside the timed call (``operator.call`` wraps it; callgrind toggles collection on that C
+function): their difference is the cost of ``SECONDS`` simulated seconds, without imports,
+model loading and actor building.  The floor is ``benchmarks.floor.run_floor`` (150 bare actors
+woken at 60 Hz through latest-wins delivery); the scenarios are ``benchmarks.episode.run_episode``.
+
+    python -m benchmarks.instructions [SCENARIO ...] [--seconds 2] [--jobs 2]
+
+An instruction ratio is a lower bound on the time ratio rather than an estimate of it:
+instructions are not equally expensive (a controller's working set of 150 models and closures
+misses the caches more often than 150 bare actors do), which the wall-time ratio of
+``python -m benchmarks`` includes.  Needs ``valgrind`` on the PATH and a CPython whose symbols
+name ``_operator_call`` (the usual builds do); a run takes about a minute per simulated second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import operator
+import os
+import re
+import shutil
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+_REFS = re.compile(r"I\s+refs:\s+([\d,]+)")
+
+
+def parse_refs(valgrind_stderr: str) -> int:
+    """The ``I refs`` total of a callgrind run's summary, or ValueError if there is none."""
+    match = _REFS.search(valgrind_stderr)
+    if match is None:
+        raise ValueError("no 'I refs' line in valgrind's output")
+    return int(match.group(1).replace(",", ""))
+
+
+def count(what: str, seconds: float) -> int:
+    """Instructions executed inside the timed call of one run of ``what`` (``floor`` or a scenario)."""
+    env = dict(os.environ, PYTHONHASHSEED="0",
+               PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
+    command = ["valgrind", "--tool=callgrind", "--collect-atstart=no", "--toggle-collect=_operator_call",
+               "--callgrind-out-file=/dev/null", sys.executable, "-m", "benchmarks.instructions",
+               "--child", what, str(seconds)]
+    done = subprocess.run(command, cwd=REPO, env=env, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"{what} ({seconds:g} s) under callgrind exited {done.returncode}: "
+                           f"{done.stderr.strip().splitlines()[-1] if done.stderr.strip() else ''}")
+    refs = parse_refs(done.stderr)
+    if refs == 0:
+        raise RuntimeError("callgrind counted nothing: this interpreter's symbols do not name _operator_call")
+    return refs
+
+
+def per_simulated_second(what: str, seconds: float, jobs: int) -> float:
+    """Instructions per simulated second of ``what``: (I(2s) − I(s)) / s."""
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        short, long = pool.map(lambda s: count(what, s), (seconds, 2 * seconds))
+    return (long - short) / seconds
+
+
+def _child(what: str, seconds: float) -> None:
+    from benchmarks.episode import run_episode
+    from benchmarks.floor import run_floor
+
+    if what == "floor":
+        operator.call(run_floor, 150, seconds)
+    else:
+        operator.call(run_episode, what, seconds, 1)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("scenarios", nargs="*", default=["continuous-leaky"])
+    parser.add_argument("--seconds", type=float, default=2.0, help="simulated seconds measured (default 2)")
+    parser.add_argument("--jobs", type=int, default=2, help="runs under callgrind at once (default 2)")
+    parser.add_argument("--child", nargs=2, metavar=("WHAT", "SECONDS"), help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.child:
+        _child(args.child[0], float(args.child[1]))
+        return 0
+    if shutil.which("valgrind") is None:
+        print("benchmarks.instructions: valgrind is not on the PATH (apt install valgrind)", file=sys.stderr)
+        return 2
+    if not args.seconds > 0:
+        print(f"benchmarks.instructions: --seconds must be > 0, got {args.seconds:g}", file=sys.stderr)
+        return 2
+    try:
+        floor = per_simulated_second("floor", args.seconds, args.jobs)
+        rows = [(name, per_simulated_second(name, args.seconds, args.jobs)) for name in args.scenarios]
+    except (RuntimeError, ValueError) as error:
+        print(f"benchmarks.instructions: {error}", file=sys.stderr)
+        return 1
+    print(f"instructions per simulated second (callgrind, {args.seconds:g} s measured, PYTHONHASHSEED=0)")
+    print(f"{'':20}{'instructions/s':>16}{'per tick':>12}{'× floor':>9}")
+    for name, value in [("floor", floor), *rows]:
+        print(f"{name:20}{value:16.4g}{value / 60:12.4g}{value / floor:9.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
