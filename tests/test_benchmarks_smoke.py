@@ -57,9 +57,10 @@ def test_an_unknown_row_is_refused_with_status_2_and_nothing_written(tmp_path):
     assert not out.exists()
 
 
-def test_the_instruction_benchmark_reads_callgrinds_total():
+def test_the_instruction_benchmark_reads_callgrinds_total(monkeypatch):
     import pytest
 
+    monkeypatch.syspath_prepend(str(REPO))  # benchmarks/ is run from the checkout, not installed
     from benchmarks.instructions import parse_refs
 
     stderr = "==2369== Events    : Ir\n==2369== Collected : 1397043831\n==2369== \n==2369== I   refs:      1,397,043,831\n"
