@@ -44,7 +44,6 @@ class Blackboard:
         # the local candidates of a selected region, with the tick they were drawn for
         self.candidates: list[tuple[int, list[tuple[float, float]]]] = [(-1, [])] * n_regions
         self.selected = [False] * n_regions  # the region is refined this tick (second pass)
-        self.decided = [-1] * n_regions  # the tick ``selected`` was decided for
         self.region_value = [-math.inf] * n_regions  # the summed value at the region's last tick
         self.value_tick = [-1] * n_regions  # ... and that tick
         # The global pass's bars: the best region value and the best ``refined_regions`` values

@@ -179,7 +179,6 @@ class SensorNoise:
         self._next = k + 8
         threshold = self._threshold
         s0, s1, s2, s3 = self._sigmas[modality]
-        (l0, l1, l2, l3), (h0, h1, h2, h3) = self._bounds[modality]
         v0, v1, v2, v3 = percept
         if d[k] < threshold:
             v0 += s0 * d[k + 4]
@@ -189,12 +188,7 @@ class SensorNoise:
             v2 += s2 * d[k + 6]
         if d[k + 3] < threshold:
             v3 += s3 * d[k + 7]
-        return (
-            l0 if v0 < l0 else h0 if v0 > h0 else v0,
-            l1 if v1 < l1 else h1 if v1 > h1 else v1,
-            l2 if v2 < l2 else h2 if v2 > h2 else v2,
-            l3 if v3 < l3 else h3 if v3 > h3 else v3,
-        )
+        return clip_to_bounds((v0, v1, v2, v3), self._bounds[modality])
 
 
 def true_percepts(world: World) -> dict[str, Percept]:

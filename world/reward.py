@@ -137,31 +137,43 @@ def _reward_constants(modality: str) -> dict[str, str]:
     return {"weight": f"({weight!r})", "inv": f"({inv!r})"}
 
 
-_OBSTACLES_AT = """
-def obstacles(m):
-    m1, m2, m3, m4 = m
-    penalty = 0.0
-    c = 1.0 - ({a00} * m1 + {a01} * m2 + {a02} * m3 + {a03} * m4 + {o00}) * {inv}
-    if c > 0.0:
-        penalty += c * c
-    c = 1.0 - ({a10} * m1 + {a11} * m2 + {a12} * m3 + {a13} * m4 + {o01}) * {inv}
-    if c > 0.0:
-        penalty += c * c
-    c = 1.0 - ({a20} * m1 + {a21} * m2 + {a22} * m3 + {a23} * m4 + {o02}) * {inv}
-    if c > 0.0:
-        penalty += c * c
-    c = 1.0 - ({a30} * m1 + {a31} * m2 + {a32} * m3 + {a33} * m4 + {o03}) * {inv}
-    if c > 0.0:
-        penalty += c * c
-    return {neg_weight} * penalty
-"""
+def _penalty_rows(distances: list[str], indent: str) -> str:
+    """Source lines adding each predicted distance's wall penalty to ``penalty`` (see obstacle_reward)."""
+    return "".join(f"{indent}c = 1.0 - ({d}) * {{inv}}\n{indent}if c > 0.0:\n{indent}    penalty += c * c\n"
+                   for d in distances)
 
-_CREATURE_AT = """
-def creature(m):
-    m1, m2, m3, m4 = m
-    return {weight} * exp(-hypot({a00} * m1 + {a01} * m2 + {a02} * m3 + {a03} * m4 + {o00},
-                                 {a10} * m1 + {a11} * m2 + {a12} * m3 + {a13} * m4 + {o01}) * {inv})
-"""
+
+_ROW = "{{a{i}0}} * m1 + {{a{i}1}} * m2 + {{a{i}2}} * m3 + {{a{i}3}} * m4 + {{o0{i}}}"  # row i of L·m + o
+
+_CENTRE = {  # f(m) = r(L·m + o)
+    "obstacles": "def obstacles(m):\n    m1, m2, m3, m4 = m\n    penalty = 0.0\n"
+                 + _penalty_rows([_ROW.format(i=i) for i in range(4)], "    ")
+                 + "    return {neg_weight} * penalty\n",
+    "creature": "def creature(m):\n    m1, m2, m3, m4 = m\n"
+                f"    return {{weight}} * exp(-hypot({_ROW.format(i=0)}, {_ROW.format(i=1)}) * {{inv}})\n",
+}
+
+_GAINS = {  # f(m, candidates, now) = [r(L·m + o + C·q) − now for q in candidates]
+    "obstacles": "def obstacles(m, candidates, now):\n    m1, m2, m3, m4 = m\n"
+                 + "".join(f"    b{i} = {_ROW.format(i=i)}\n" for i in range(4))
+                 + "    gains = []\n    for q1, q2 in candidates:\n        penalty = 0.0\n"
+                 + _penalty_rows([f"b{i} + {{c{i}0}} * q1 + {{c{i}1}} * q2" for i in range(4)], "        ")
+                 + "        gains.append({neg_weight} * penalty - now)\n    return gains\n",
+    "creature": "def creature(m, candidates, now):\n    m1, m2, m3, m4 = m\n"
+                + "".join(f"    b{i} = {_ROW.format(i=i)}\n" for i in range(2))
+                + "    return [{weight} * exp(-hypot(b0 + {c00} * q1 + {c01} * q2, b1 + {c10} * q1 + {c11} * q2)"
+                  " * {inv}) - now\n            for q1, q2 in candidates]\n",
+}
+
+
+def _fuse(templates: dict[str, str], modality: str, linear, offset, action=()) -> Callable:
+    """The template's function for ``modality`` with the reward's and the model's literals written in."""
+    constants = _reward_constants(modality)
+    constants.update(_literals("a", linear))
+    constants.update(_literals("o", [offset]))
+    constants.update(_literals("c", action))
+    name = "obstacles" if modality == "obstacles" else "creature"
+    return _compile(templates[name], name, constants)
 
 
 def affine_reward(modality: str, linear, offset) -> AffineReward:
@@ -170,50 +182,10 @@ def affine_reward(modality: str, linear, offset) -> AffineReward:
     ``linear`` is 4 rows of 4 floats (L), ``offset`` 4 floats (o), in the percept's component
     order (obstacles: d_N, d_E, d_S, d_W; prey and predator: x, y, vx, vy).
     """
-    constants = _reward_constants(modality)
-    constants.update(_literals("a", linear))
-    constants.update(_literals("o", [offset]))
-    if modality == "obstacles":
-        return _compile(_OBSTACLES_AT, "obstacles", constants)
-    return _compile(_CREATURE_AT, "creature", constants)
+    return _fuse(_CENTRE, modality, linear, offset)
 
 
 ActionGains = Callable[[tuple[float, float, float, float], list[tuple[float, float]], float], list[float]]
-
-_OBSTACLES_GAINS = """
-def obstacles(m, candidates, now):
-    m1, m2, m3, m4 = m
-    b0 = {a00} * m1 + {a01} * m2 + {a02} * m3 + {a03} * m4 + {o00}
-    b1 = {a10} * m1 + {a11} * m2 + {a12} * m3 + {a13} * m4 + {o01}
-    b2 = {a20} * m1 + {a21} * m2 + {a22} * m3 + {a23} * m4 + {o02}
-    b3 = {a30} * m1 + {a31} * m2 + {a32} * m3 + {a33} * m4 + {o03}
-    gains = []
-    for q1, q2 in candidates:
-        penalty = 0.0
-        c = 1.0 - (b0 + {c00} * q1 + {c01} * q2) * {inv}
-        if c > 0.0:
-            penalty += c * c
-        c = 1.0 - (b1 + {c10} * q1 + {c11} * q2) * {inv}
-        if c > 0.0:
-            penalty += c * c
-        c = 1.0 - (b2 + {c20} * q1 + {c21} * q2) * {inv}
-        if c > 0.0:
-            penalty += c * c
-        c = 1.0 - (b3 + {c30} * q1 + {c31} * q2) * {inv}
-        if c > 0.0:
-            penalty += c * c
-        gains.append({neg_weight} * penalty - now)
-    return gains
-"""
-
-_CREATURE_GAINS = """
-def creature(m, candidates, now):
-    m1, m2, m3, m4 = m
-    b0 = {a00} * m1 + {a01} * m2 + {a02} * m3 + {a03} * m4 + {o00}
-    b1 = {a10} * m1 + {a11} * m2 + {a12} * m3 + {a13} * m4 + {o01}
-    return [{weight} * exp(-hypot(b0 + {c00} * q1 + {c01} * q2, b1 + {c10} * q1 + {c11} * q2) * {inv}) - now
-            for q1, q2 in candidates]
-"""
 
 
 def affine_action_gains(modality: str, linear, offset, action) -> ActionGains:
@@ -226,10 +198,4 @@ def affine_action_gains(modality: str, linear, offset, action) -> ActionGains:
     ``LinearSchemaModel.predict_from_base`` followed by the modal reward, in the same order,
     so the results are bitwise equal to them (tested).
     """
-    constants = _reward_constants(modality)
-    constants.update(_literals("a", linear))
-    constants.update(_literals("o", [offset]))
-    constants.update(_literals("c", action))
-    if modality == "obstacles":
-        return _compile(_OBSTACLES_GAINS, "obstacles", constants)
-    return _compile(_CREATURE_GAINS, "creature", constants)
+    return _fuse(_GAINS, modality, linear, offset, action)
