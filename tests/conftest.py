@@ -7,7 +7,10 @@ pyproject.toml) is the wall-clock backstop for a test that spins without awaitin
 
 from __future__ import annotations
 
+import tempfile
+
 import looptime
+import pytest
 
 END_OF_TIME = 7200.0  # [s] virtual
 
@@ -18,3 +21,14 @@ def _virtual_loop():
 
 def pytest_asyncio_loop_factories(config, item):
     return {"virtual": _virtual_loop}
+
+
+@pytest.fixture(autouse=True)
+def _private_tempdir(tmp_path_factory, monkeypatch):
+    """The default temporary directory of each test (and of the commands it starts) is its own.
+
+    A run that logs something writes ``schemabot-<scenario>-<pid>.log`` in the temporary
+    directory (runtime/log.py); without this, the suite would leave such files in /tmp.
+    """
+    monkeypatch.setenv("TMPDIR", str(tmp_path_factory.mktemp("tmpdir")))  # beside tmp_path, not in it
+    monkeypatch.setattr(tempfile, "tempdir", None)  # gettempdir() reads TMPDIR again
