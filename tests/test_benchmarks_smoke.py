@@ -67,3 +67,28 @@ def test_the_instruction_benchmark_reads_callgrinds_total(monkeypatch):
     assert parse_refs(stderr) == 1_397_043_831
     with pytest.raises(ValueError):
         parse_refs("==1== valgrind: command not found\n")
+
+
+def test_the_paired_benchmark_summarises_the_median_of_its_ratios_with_an_interval(monkeypatch):
+    import pytest
+
+    monkeypatch.syspath_prepend(str(REPO))
+    from benchmarks.paired import summarise
+
+    ratios = [2.4, 1.9, 2.0, 2.1, 1.8, 2.2, 2.05, 1.95, 2.3]
+    summary = summarise(ratios)
+    assert summary.median == 2.05 and summary.pairs == 9
+    assert min(ratios) <= summary.low < summary.median < summary.high <= max(ratios)
+    assert summarise(ratios) == summary  # a fixed random_state: the same interval every time
+    with pytest.raises(ValueError, match="at least 2 pairs"):
+        summarise([2.0])
+
+
+def test_the_paired_benchmark_refuses_an_unknown_scenario_in_one_line():
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
+    done = subprocess.run([sys.executable, "-m", "benchmarks.paired", "warp-drive", "--pairs", "2"], cwd=REPO,
+                          env=env, capture_output=True, text=True, timeout=60, check=False)
+
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1 and "no bundled scenario named 'warp-drive'" in done.stderr
+    assert done.stdout == ""
