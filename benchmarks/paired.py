@@ -12,8 +12,12 @@ delivery is printed too, as a reading of the load: about 3 µs on a quiet day on
 
     python -m benchmarks.paired [SCENARIO] [--pairs 30] [--seconds 5] [--seed 1]
 
-About 2 minutes with the defaults.  What it cannot do is make a loaded machine quiet: the
-interval is that of the load the runs met, not of the code.
+About 2 minutes with the defaults.  Keep runs at 5 s or longer: the first second of an episode
+costs more per simulated second than the rest (measured: continuous-leaky 37 % more in 1 s runs
+than in 5 s runs, the floor 13 %; 5 s and 20 s runs gave the same ratio), so very short pairs
+bias the ratio upwards (100 pairs of 1 s gave 2.22× where 30 pairs of 5 s gave 1.95–2.23×).
+What it cannot do is make a loaded machine quiet: the interval is that of the load the runs
+met, not of the code.
 """
 
 from __future__ import annotations
