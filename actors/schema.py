@@ -166,10 +166,10 @@ class SchemaActor(Actor):
                     selected = value >= (top[0] if len(top) >= settings.refined_regions else -math.inf)
             elif board.previous_tick == last:
                 selected = value >= board.previous_best - settings.selection_margin and value >= board.previous_kth
-        was_selected = self._selected
-        if not selected and was_selected[region]:
+        regions_selected = self._selected
+        if not selected and regions_selected[region]:  # leaving the local pass: back to the centre
             board.action[region] = board.centre[region]
-        was_selected[region] = selected
+        regions_selected[region] = selected
 
     def _complete_region(self, tick: int, candidates: list[tuple[float, float]] | None) -> None:
         """The last schema of the region this tick: value, refinement, selection, request."""

@@ -7,7 +7,7 @@ import asyncio
 import numpy as np
 import pytest
 
-from actors.affordance import counter_uniforms, local_candidates, resolve_requests, trigger_threshold
+from actors.affordance import counter_uniforms, local_candidates, resolve_requests, splitmix64, trigger_threshold
 from actors.messages import ActionRequest
 from actors.model_file import save_models
 from actors.motor import MotorActor
@@ -55,6 +55,20 @@ def test_the_three_schemas_of_a_region_derive_identical_candidates_from_seed_reg
     assert all(lo1 <= q1 <= hi1 and lo2 <= q2 <= hi2 for q1, q2 in a)
     u = counter_uniforms(1, 2, 3, 20000)
     assert abs(np.mean(u) - 0.5) < 0.01 and min(u) >= 0.0 and max(u) < 1.0
+
+
+def test_the_candidate_uniforms_are_the_16_bit_lanes_of_splitmix64_on_a_keyed_counter():
+    """counter_uniforms inlines splitmix64; this pins it to the reference and its definition."""
+    mask = (1 << 64) - 1
+    assert splitmix64(0) == 0xE220A8397B1DCDAF  # the first output of SplitMix64 seeded with 0
+    seed, region, tick = 3, 17, 1200
+    key = ((seed & 0xFFFFFFFF) << 32) ^ ((region & 0xFFFF) << 16) ^ (tick * 0x9E3779B1 & mask)
+    expected = []
+    for counter in range(3):
+        z = splitmix64((key + counter * 0xD1B54A32D192ED03) & mask)
+        expected += [((z >> shift) & 0xFFFF) / 65536.0 for shift in (0, 16, 32, 48)]
+    assert counter_uniforms(seed, region, tick, 10) == expected[:10]
+    assert counter_uniforms(seed, region, tick, 12) == expected
 
 
 def test_the_trigger_bar_falls_with_idle_time_only():
