@@ -69,6 +69,28 @@ def test_the_instruction_benchmark_reads_callgrinds_total(monkeypatch):
         parse_refs("==1== valgrind: command not found\n")
 
 
+def test_the_instruction_benchmark_reads_the_cache_models_last_level_misses(monkeypatch):
+    import pytest
+
+    monkeypatch.syspath_prepend(str(REPO))
+    from benchmarks.instructions import parse_ll_misses
+
+    stderr = ("==15999== LLd misses:          412,812  (    140,162 rd +     272,650 wr)\n"
+              "==15999== LL refs:          38,972,395  ( 35,100,842 rd +   3,871,553 wr)\n"
+              "==15999== LL misses:         2,325,014  (  1,800,107 rd +     524,907 wr)\n")
+    assert parse_ll_misses(stderr) == 2_325_014  # the total, not the data-only line above it
+    with pytest.raises(ValueError, match="cache-sim"):
+        parse_ll_misses("==2369== I   refs:      1,397,043,831\n")
+
+
+def test_the_instruction_benchmark_refuses_an_l2_that_is_not_a_power_of_two():
+    done = subprocess.run([sys.executable, "-m", "benchmarks.instructions", "--l2", "1000000"],
+                          cwd=REPO, capture_output=True, text=True, check=False)
+    assert done.returncode == 2
+    assert done.stderr.strip() == ("benchmarks.instructions: --l2 must be a power of two of at least 65536 bytes, "
+                                   "got 1000000")
+
+
 def test_the_paired_benchmark_summarises_the_median_of_its_ratios_with_an_interval(monkeypatch):
     import pytest
 
