@@ -187,12 +187,19 @@ class TraceServer:
             if client.transport is not None:
                 client.transport.abort()
         await asyncio.sleep(0)
-        if self.path is not None:
+        self.remove_endpoint()
+
+    def remove_endpoint(self) -> None:
+        """Stop listening and remove the Unix socket and its directory (idempotent)."""
+        if self._server is not None:
+            self._server.close()
+        if self.port is None and self.path is not None:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(self.path)
         if self._dir is not None:
             with contextlib.suppress(OSError):
                 os.rmdir(self._dir)
+            self._dir = None
 
 
     @staticmethod

@@ -35,7 +35,7 @@ class RunOptions:
     trace_wait: bool = False  # wait for a first live client before starting
     trace_buffer_limit: int = BUFFER_LIMIT  # [bytes] per live client
     log_path: str | None = None
-    handle_sigint: bool = True
+    handle_sigint: bool = True  # Ctrl-C and SIGTERM interrupt the run cleanly (the name predates SIGTERM)
     on_endpoint: Callable[[str], None] | None = None  # told the live endpoint once listening
     on_system: Callable[[ActorSystem], None] | None = None  # tests: inspect the built system
 
@@ -78,6 +78,21 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
 
     recorder = JsonlRecorder(options.record) if options.record else None
     server: TraceServer | None = None
+    # Ctrl-C, and SIGTERM (what `kill`, `timeout` and batch schedulers send), stop the run
+    # cleanly: what ran is summarised, the trace endpoint is removed.  Installed before the
+    # endpoint opens, so a signal while --trace-wait waits for a client is handled too.
+    interrupted = asyncio.Event()
+    handled: list[int] = []
+
+    def interrupt() -> None:
+        interrupted.set()
+        system.interrupt()
+
+    if options.handle_sigint:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+                loop.add_signal_handler(signum, interrupt)
+                handled.append(signum)
     try:
         if recorder is not None:
             tracer.add(recorder)
@@ -90,19 +105,12 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
             if options.on_endpoint is not None:
                 options.on_endpoint(endpoint)
             if options.trace_wait:
-                await server.wait_for_client()
-        installed = False
-        if options.handle_sigint:
-            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
-                loop.add_signal_handler(signal.SIGINT, system.interrupt)
-                installed = True
+                await _first_of(server.wait_for_client(), interrupted.wait())
         started = wall_time()
         started_cpu = cpu_time()
-        try:
-            outcome = await system.run(scenario.duration)
-        finally:
-            if installed:
-                loop.remove_signal_handler(signal.SIGINT)
+        if interrupted.is_set():  # before the run: start the actors, then stop at once (t = 0)
+            loop.call_soon(system.interrupt)
+        outcome = await system.run(scenario.duration)
         wall = wall_time() - started
         summary = _summary(scenario, spec, system, outcome, wall)
         summary["cpu_seconds"] = round(cpu_time() - started_cpu, 3)
@@ -120,7 +128,22 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
             recorder.discard()
         raise
     finally:
+        for signum in handled:
+            loop.remove_signal_handler(signum)
+        if server is not None:
+            server.remove_endpoint()  # done by close() on the way out; here for an exception
         log_file.close()
+
+
+async def _first_of(*waits: Any) -> None:
+    """Wait until the first of these awaitables is done; cancel the others."""
+    tasks = [asyncio.ensure_future(w) for w in waits]
+    try:
+        await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        for task in tasks:
+            task.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
 
 
 def _summary(scenario: Scenario, spec: Any, system: ActorSystem, outcome: str, wall: float) -> dict[str, Any]:

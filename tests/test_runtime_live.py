@@ -133,3 +133,31 @@ async def test_waiting_for_a_client_and_draining_one_that_never_reads_do_not_spi
     assert loop.time() == start
     assert server.connected == []  # aborted after the drain deadline
     writer.close()
+
+
+@pytest.mark.parametrize("phase", ["--trace-wait", "--realtime"])
+def test_sigterm_stops_a_traced_run_cleanly_and_removes_its_socket(phase, tmp_path):
+    """`kill`, `timeout` and batch schedulers send SIGTERM: like Ctrl-C, it ends the run with
+    its summary and status 130, and leaves no socket behind — whether the run is waiting for a
+    first client (--trace-wait) or running (on the real-time clock, so it is still running)."""
+    import signal
+    import subprocess
+    import sys
+
+    child = subprocess.Popen([sys.executable, "-m", "runtime.cli", "run", "random", "--duration", "600", "--trace",
+                              phase], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             env={**os.environ, "TMPDIR": str(tmp_path), "PYTHONUNBUFFERED": "1"})
+    try:
+        line = child.stderr.readline()  # printed once the endpoint listens and the handlers are in
+        assert line.startswith("live trace: schemabot trace "), line
+        socket = line.split()[-1]
+        assert stat.S_ISSOCK(os.stat(socket).st_mode)
+        child.send_signal(signal.SIGTERM)
+        out, err = child.communicate(timeout=60)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    assert child.returncode == 130, err
+    assert out.startswith("random (seed 1): interrupted after"), out
+    assert not os.path.exists(os.path.dirname(socket))
+    assert [name for name in os.listdir(tmp_path) if name.startswith("schemabot-trace-")] == []
