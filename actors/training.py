@@ -167,18 +167,19 @@ async def run_training(params: WorldParams, samples_per_schema: int, seed: int, 
     system.spawn(TrainingMonitor, "training.monitor", target, on_progress)
     if on_system is not None:
         on_system(system)
-    installed = False
-    if handle_sigint:
-        with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
-            loop.add_signal_handler(signal.SIGINT, system.interrupt)
-            installed = True
+    handled: list[int] = []
+    if handle_sigint:  # Ctrl-C, and SIGTERM (kill, timeout, batch schedulers): stop cleanly, write nothing
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+                loop.add_signal_handler(signum, system.interrupt)
+                handled.append(signum)
     budget = time_budget(samples_per_schema)
     started = wall_time()
     try:
         outcome = await system.run(budget)
     finally:
-        if installed:
-            loop.remove_signal_handler(signal.SIGINT)
+        for signum in handled:
+            loop.remove_signal_handler(signum)
     wall = wall_time() - started
     if outcome == "failed":
         raise system.failure  # type: ignore[misc]

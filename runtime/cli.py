@@ -10,9 +10,12 @@ line ``schemabot <command>: error: ...`` and exits with status 2.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
 from typing import Any, NoReturn
 
 from runtime.arguments import non_negative_int as _non_negative_int
@@ -155,6 +158,11 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    with _sigterm_as_ctrl_c():
+        return _dispatch(parser, args)
+
+
+def _dispatch(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     try:
         return args.main(args)
     except InputError as exc:
@@ -165,6 +173,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_OK
+
+
+@contextlib.contextmanager
+def _sigterm_as_ctrl_c() -> Iterator[None]:
+    """SIGTERM — what `kill`, `timeout` and batch schedulers send — is handled as Ctrl-C is:
+    a run prints its summary, an experiment keeps its finished episodes, stops its workers and
+    says how to resume, a training run writes nothing; status 130.  (``schemabot run`` also
+    handles both on its event loop while it runs.)  Only from the main thread (tests call
+    ``main`` from others); the previous handler is restored on the way out."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

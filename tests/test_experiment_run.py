@@ -185,8 +185,10 @@ def test_resume_with_more_seeds_extends_the_experiment(tiny_spec, one_worker, tm
     assert "6 of 6 episodes" in (out / "summary.md").read_text()
 
 
-def test_ctrl_c_keeps_every_finished_episode_and_says_how_to_resume(tmp_path):
-    """A real SIGINT to a running `schemabot experiment`: the finished episodes survive, whole."""
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_ctrl_c_or_sigterm_keeps_every_finished_episode_and_says_how_to_resume(tmp_path, signum):
+    """A real SIGINT (Ctrl-C) or SIGTERM (`kill`, `timeout`, a batch scheduler) to a running
+    `schemabot experiment`: the finished episodes survive, whole, and the workers are stopped."""
     spec = tmp_path / "many.toml"
     spec.write_text(textwrap.dedent("""
         [experiment]
@@ -205,7 +207,7 @@ def test_ctrl_c_keeps_every_finished_episode_and_says_how_to_resume(tmp_path):
     try:
         for line in child.stderr:  # the progress lines: the start, then one per 10% of the episodes
             if line.startswith("many: ") and not line.startswith("many: 0/12"):
-                child.send_signal(signal.SIGINT)
+                child.send_signal(signum)
                 break
         rest = child.stderr.read()
         code = child.wait(timeout=60)

@@ -204,3 +204,31 @@ def test_progress_without_a_terminal_prints_a_line_every_tenth_with_an_eta():
     assert [line.split("(")[1].split("%")[0] for line in lines] == [str(p) for p in range(10, 101, 10)]
     assert lines[0].endswith("ETA 9s")  # 1 s for 10%: 9 s to go
     assert lines[-1].endswith("ETA 0s")
+
+
+def test_sigterm_stops_training_cleanly_with_status_130_and_writes_nothing(tmp_path):
+    """SIGTERM (`kill`, `timeout`, a batch scheduler) is handled as Ctrl-C: one line, no model
+    file, no traceback or pending-task noise from the event loop."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "models.json"
+    child = subprocess.Popen([sys.executable, "-m", "runtime.cli", "train", "--samples-per-schema", "10",
+                              "--out", str(out)],
+                             stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    try:
+        for line in child.stderr:  # the header, then a progress line per tenth once the actors run
+            if line.startswith("schemas full"):
+                child.send_signal(signal.SIGTERM)
+                break
+        _, rest = child.communicate(timeout=60)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    assert child.returncode == 130, rest
+    assert rest.splitlines()[-1] == "schemabot train: interrupted"
+    assert "Traceback" not in rest and "Task was destroyed" not in rest, rest
+    assert os.listdir(tmp_path) == []
