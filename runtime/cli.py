@@ -10,12 +10,10 @@ line ``schemabot <command>: error: ...`` and exits with status 2.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import signal
 import sys
-import threading
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from runtime.arguments import non_negative_int as _non_negative_int
@@ -25,6 +23,7 @@ from runtime.experiment import COMMANDS as EXPERIMENT_COMMANDS
 from runtime.live import attach, newest_endpoint
 from runtime.runner import RunOptions, format_summary, run_scenario
 from runtime.scenario import available_systems, bundled_names, get_system, load_scenario, parse_override
+from runtime.signals import handling
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -158,7 +157,11 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    with _sigterm_as_ctrl_c():
+    # SIGTERM — what `kill`, `timeout` and batch schedulers send — is handled as Ctrl-C is: a
+    # run prints its summary, an experiment keeps its finished episodes, stops its workers and
+    # says how to resume, a training run writes nothing; status 130.  (``schemabot run`` and
+    # training also handle both on their event loops while they run.)
+    with handling(signal.SIGTERM, signal.default_int_handler):
         return _dispatch(parser, args)
 
 
@@ -173,23 +176,6 @@ def _dispatch(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_OK
-
-
-@contextlib.contextmanager
-def _sigterm_as_ctrl_c() -> Iterator[None]:
-    """SIGTERM — what `kill`, `timeout` and batch schedulers send — is handled as Ctrl-C is:
-    a run prints its summary, an experiment keeps its finished episodes, stops its workers and
-    says how to resume, a training run writes nothing; status 130.  (``schemabot run`` also
-    handles both on its event loop while it runs.)  Only from the main thread (tests call
-    ``main`` from others); the previous handler is restored on the way out."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

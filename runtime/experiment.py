@@ -43,7 +43,6 @@ import shutil
 import signal
 import sys
 import tempfile
-import threading
 import tomllib
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -57,6 +56,7 @@ from runtime.config import build_section, section_to_dict
 from runtime.errors import InputError, ScenarioError
 from runtime.runner import RunOptions, run_scenario
 from runtime.scenario import BUNDLED_PACKAGE, Command, Scenario, load_scenario, scenario_from_table
+from runtime.signals import handling
 from runtime.arguments import format_duration
 from runtime.arguments import positive_float as _positive_float
 from runtime.arguments import positive_int as _positive_int
@@ -696,14 +696,8 @@ def _children_ignore_sigint() -> Iterator[None]:
     """Processes started inside inherit SIGINT ignored (it survives exec, and Python then
     installs no KeyboardInterrupt handler): a terminal's Ctrl-C reaches the whole process
     group, and only the main process should act on it.  Used while a LocalCluster starts."""
-    if threading.current_thread() is not threading.main_thread():
+    with handling(signal.SIGINT, signal.SIG_IGN):
         yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 class LocalEngine:
