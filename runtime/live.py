@@ -22,6 +22,7 @@ import asyncio
 import contextlib
 import glob
 import json
+import math
 import os
 import socket
 import stat
@@ -58,6 +59,7 @@ class _Client(asyncio.Protocol):
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
         self.transport = transport  # type: ignore[assignment]
         self.server.connected.append(self)
+        self.server.all_gone.clear()  # a client that came and went earlier (a probe) is not this one
 
     def data_received(self, data: bytes) -> None:
         if self.accepted or self.closed:
@@ -232,12 +234,30 @@ class TraceServer:
 
 
 def newest_endpoint() -> str | None:
-    """The Unix socket of the most recently started run on this machine, if any is live."""
+    """The Unix socket of the most recently started run on this machine that still listens.
+
+    A run killed outright (SIGKILL, the OOM killer) cannot remove its socket; such a stale
+    socket refuses a connection and is passed over.
+    """
+    def started(path: str) -> float:
+        try:
+            return os.stat(path).st_mtime
+        except FileNotFoundError:  # the run ended meanwhile
+            return -math.inf
+
     pattern = os.path.join(tempfile.gettempdir(), SOCKET_PREFIX + "*", "trace.sock")
-    candidates = sorted(glob.glob(pattern), key=lambda p: os.stat(p).st_mtime, reverse=True)
-    for path in candidates:
-        if stat.S_ISSOCK(os.stat(path).st_mode):
-            return path
+    for path in sorted(glob.glob(pattern), key=started, reverse=True):
+        try:
+            if not stat.S_ISSOCK(os.stat(path).st_mode):
+                continue
+        except FileNotFoundError:
+            continue
+        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as probe:
+            try:
+                probe.connect(path)  # the server drops a client that never says hello
+            except OSError:  # refused (stale) or gone
+                continue
+        return path
     return None
 
 

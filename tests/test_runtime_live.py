@@ -161,3 +161,31 @@ def test_sigterm_stops_a_traced_run_cleanly_and_removes_its_socket(phase, tmp_pa
     assert out.startswith("random (seed 1): interrupted after"), out
     assert not os.path.exists(os.path.dirname(socket))
     assert [name for name in os.listdir(tmp_path) if name.startswith("schemabot-trace-")] == []
+
+
+def test_trace_without_an_endpoint_attaches_to_the_newest_run_that_still_listens(tmp_path, monkeypatch):
+    """A run killed outright leaves its socket behind; `schemabot trace` must pass over it."""
+    import socket
+    import tempfile
+
+    from runtime.live import SOCKET_PREFIX, newest_endpoint
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+
+    def endpoint(name: str) -> str:
+        folder = tmp_path / f"{SOCKET_PREFIX}{name}"
+        folder.mkdir()
+        return str(folder / "trace.sock")
+
+    live_path, stale_path = endpoint("live"), endpoint("stale")
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as live:
+        live.bind(live_path)
+        live.listen()
+        assert newest_endpoint() == live_path
+        stale = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        stale.bind(stale_path)  # bound, never listening, closed without unlinking: a killed run's
+        stale.close()
+        os.utime(stale_path, (os.stat(live_path).st_mtime + 10,) * 2)  # and newer than the live one
+        assert newest_endpoint() == live_path
+    os.unlink(live_path)
+    assert newest_endpoint() is None
