@@ -15,9 +15,7 @@ independent of the machine.  ``on_progress`` sees a :class:`TrainingSnapshot` af
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import dataclasses
-import signal
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -44,6 +42,7 @@ from actors.sensor import SensorActor
 from actors.world_actor import WorldActor
 from runtime import Actor, ActorSystem, Envelope, InputError, VirtualClock, fifo
 from runtime.clock import wall_time
+from runtime.signals import stopping_on_signals
 from world import WorldParams
 
 SAMPLES_PER_SCHEMA = 100  # ours, default N: the paper finds good predictions with "< 100" (§4.5)
@@ -167,19 +166,10 @@ async def run_training(params: WorldParams, samples_per_schema: int, seed: int, 
     system.spawn(TrainingMonitor, "training.monitor", target, on_progress)
     if on_system is not None:
         on_system(system)
-    handled: list[int] = []
-    if handle_sigint:  # Ctrl-C, and SIGTERM (kill, timeout, batch schedulers): stop cleanly, write nothing
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
-                loop.add_signal_handler(signum, system.interrupt)
-                handled.append(signum)
     budget = time_budget(samples_per_schema)
     started = wall_time()
-    try:
+    with stopping_on_signals(loop, system.interrupt, enabled=handle_sigint):  # Ctrl-C, SIGTERM: write nothing
         outcome = await system.run(budget)
-    finally:
-        for signum in handled:
-            loop.remove_signal_handler(signum)
     wall = wall_time() - started
     if outcome == "failed":
         raise system.failure  # type: ignore[misc]

@@ -167,9 +167,13 @@ class TraceServer:
     def clients(self) -> list[_Client]:
         return [c for c in self.connected if c.accepted]
 
-    async def wait_for_client(self) -> None:
-        """Wait (in wall time, without spinning) until one client has completed its handshake."""
-        await self.client_accepted.wait()
+    async def wait_for_client(self, unless: asyncio.Event | None = None) -> None:
+        """Wait (in wall time, without spinning) until one client has completed its handshake,
+        or until ``unless`` is set (the run was interrupted meanwhile)."""
+        if unless is None:
+            await self.client_accepted.wait()
+        else:
+            await _first_of(self.client_accepted.wait(), unless.wait())
 
     async def close(self, end: dict[str, Any], drain_seconds: float = 0.5) -> None:
         """Tell every client the run ended, let buffers drain briefly (wall time), disconnect."""
@@ -221,14 +225,21 @@ class TraceServer:
         timer = threading.Timer(seconds, wake)
         timer.daemon = True
         timer.start()
-        waits = [asyncio.ensure_future(event.wait()), asyncio.ensure_future(timeout.wait())]
         try:
-            await asyncio.wait(waits, return_when=asyncio.FIRST_COMPLETED)
+            await _first_of(event.wait(), timeout.wait())
         finally:
             timer.cancel()
-            for wait in waits:
-                wait.cancel()
-            await asyncio.gather(*waits, return_exceptions=True)
+
+
+async def _first_of(*waits: Any) -> None:
+    """Wait until the first of these awaitables is done; cancel the others."""
+    tasks = [asyncio.ensure_future(w) for w in waits]
+    try:
+        await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        for task in tasks:
+            task.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
 
 # -- the client (``schemabot trace``) ---------------------------------------------------
 

@@ -7,8 +7,6 @@ code on both clocks; only the event loop and the :class:`~runtime.clock.Clock` d
 from __future__ import annotations
 
 import asyncio
-import contextlib
-import signal
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -19,6 +17,7 @@ from runtime.errors import RunFailed
 from runtime.live import BUFFER_LIMIT, TraceServer
 from runtime.log import default_log_path, make_logger
 from runtime.scenario import Scenario, get_system
+from runtime.signals import stopping_on_signals
 from runtime.system import ActorSystem
 from runtime.trace import JsonlRecorder, Tracer
 
@@ -82,68 +81,51 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
     # cleanly: what ran is summarised, the trace endpoint is removed.  Installed before the
     # endpoint opens, so a signal while --trace-wait waits for a client is handled too.
     interrupted = asyncio.Event()
-    handled: list[int] = []
 
     def interrupt() -> None:
         interrupted.set()
         system.interrupt()
 
-    if options.handle_sigint:
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
-                loop.add_signal_handler(signum, interrupt)
-                handled.append(signum)
-    try:
-        if recorder is not None:
-            tracer.add(recorder)
-        if options.trace or options.trace_port is not None:
-            server = TraceServer(tracer, port=options.trace_port, buffer_limit=options.trace_buffer_limit,
-                                 info={"scenario": scenario.name, "seed": scenario.seed,
-                                       "duration": scenario.duration,
-                                       "clock": "virtual" if clock.virtual else f"realtime x{options.speed:g}"})
-            endpoint = await server.start()
-            if options.on_endpoint is not None:
-                options.on_endpoint(endpoint)
-            if options.trace_wait:
-                await _first_of(server.wait_for_client(), interrupted.wait())
-        started = wall_time()
-        started_cpu = cpu_time()
-        if interrupted.is_set():  # before the run: start the actors, then stop at once (t = 0)
-            loop.call_soon(system.interrupt)
-        outcome = await system.run(scenario.duration)
-        wall = wall_time() - started
-        summary = _summary(scenario, spec, system, outcome, wall)
-        summary["cpu_seconds"] = round(cpu_time() - started_cpu, 3)
-        if server is not None:
-            summary["trace_clients"] = [{"sent": c.sent, "dropped": c.dropped_total, "peak_buffered": c.peak_buffered}
-                                        for c in server.connected]
-            await server.close({"outcome": outcome, "sim_seconds": summary["sim_seconds"]})
-        if recorder is not None:
-            recorder.close()
-        if system.failure is not None:
-            log.error("run_failed", reason=str(system.failure))
-        return RunResult(outcome, summary, system.failure, log_path if log_file.lines else None, system)
-    except BaseException:
-        if recorder is not None:
-            recorder.discard()
-        raise
-    finally:
-        for signum in handled:
-            loop.remove_signal_handler(signum)
-        if server is not None:
-            server.remove_endpoint()  # done by close() on the way out; here for an exception
-        log_file.close()
-
-
-async def _first_of(*waits: Any) -> None:
-    """Wait until the first of these awaitables is done; cancel the others."""
-    tasks = [asyncio.ensure_future(w) for w in waits]
-    try:
-        await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
-    finally:
-        for task in tasks:
-            task.cancel()
-        await asyncio.gather(*tasks, return_exceptions=True)
+    with stopping_on_signals(loop, interrupt, enabled=options.handle_sigint):
+        try:
+            if recorder is not None:
+                tracer.add(recorder)
+            if options.trace or options.trace_port is not None:
+                server = TraceServer(tracer, port=options.trace_port, buffer_limit=options.trace_buffer_limit,
+                                     info={"scenario": scenario.name, "seed": scenario.seed,
+                                           "duration": scenario.duration,
+                                           "clock": "virtual" if clock.virtual else f"realtime x{options.speed:g}"})
+                endpoint = await server.start()
+                if options.on_endpoint is not None:
+                    options.on_endpoint(endpoint)
+                if options.trace_wait:
+                    await server.wait_for_client(unless=interrupted)
+            started = wall_time()
+            started_cpu = cpu_time()
+            if interrupted.is_set():  # before the run: start the actors, then stop at once (t = 0)
+                loop.call_soon(system.interrupt)
+            outcome = await system.run(scenario.duration)
+            wall = wall_time() - started
+            summary = _summary(scenario, spec, system, outcome, wall)
+            summary["cpu_seconds"] = round(cpu_time() - started_cpu, 3)
+            if server is not None:
+                summary["trace_clients"] = [
+                    {"sent": c.sent, "dropped": c.dropped_total, "peak_buffered": c.peak_buffered}
+                    for c in server.connected]
+                await server.close({"outcome": outcome, "sim_seconds": summary["sim_seconds"]})
+            if recorder is not None:
+                recorder.close()
+            if system.failure is not None:
+                log.error("run_failed", reason=str(system.failure))
+            return RunResult(outcome, summary, system.failure, log_path if log_file.lines else None, system)
+        except BaseException:
+            if recorder is not None:
+                recorder.discard()
+            raise
+        finally:
+            if server is not None:
+                server.remove_endpoint()  # done by close() on the way out; here for an exception
+            log_file.close()
 
 
 def _summary(scenario: Scenario, spec: Any, system: ActorSystem, outcome: str, wall: float) -> dict[str, Any]:
