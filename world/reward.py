@@ -129,51 +129,68 @@ def _creature_constants(modality: str) -> tuple[float, float]:
     raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}")
 
 
-def _reward_constants(modality: str) -> dict[str, str]:
-    """The literals ``weight`` and ``inv`` of a modality's reward (obstacles: −weight)."""
-    if modality == "obstacles":
-        return {"neg_weight": f"({-OBSTACLE_WEIGHT!r})", "inv": f"({_INVERSE_SAFE_DISTANCE!r})"}
+def _scaled(expr: str, factor: float) -> str:
+    """Source for ``factor · (expr)``, leaving out a multiplication that is exact without.
+
+    x · 1.0 is x and x · (−1.0) is −x, bit for bit, so a unit constant (as bundled: the three
+    weights and the 1 m safe distance) costs nothing per call.
+    """
+    if factor == 1.0:
+        return f"({expr})"
+    if factor == -1.0:
+        return f"-({expr})"
+    return f"({expr}) * ({factor!r})"
+
+
+def _creature_reward(modality: str, norm: str) -> str:
+    """Source for w·exp(−norm / length), written w·exp(norm · (−1/length)): the same bits."""
     weight, inv = _creature_constants(modality)
-    return {"weight": f"({weight!r})", "inv": f"({inv!r})"}
+    return _scaled(f"exp({norm} * ({-inv!r}))", weight)
 
 
 def _penalty_rows(distances: list[str], indent: str) -> str:
     """Source lines adding each predicted distance's wall penalty to ``penalty`` (see obstacle_reward)."""
-    return "".join(f"{indent}c = 1.0 - ({d}) * {{inv}}\n{indent}if c > 0.0:\n{indent}    penalty += c * c\n"
-                   for d in distances)
+    return "".join(f"{indent}c = 1.0 - {_scaled(d, _INVERSE_SAFE_DISTANCE)}\n{indent}if c > 0.0:\n"
+                   f"{indent}    penalty += c * c\n" for d in distances)
 
 
 _ROW = "{{a{i}0}} * m1 + {{a{i}1}} * m2 + {{a{i}2}} * m3 + {{a{i}3}} * m4 + {{o0{i}}}"  # row i of L·m + o
-
-_CENTRE = {  # f(m) = r(L·m + o)
-    "obstacles": "def obstacles(m):\n    m1, m2, m3, m4 = m\n    penalty = 0.0\n"
-                 + _penalty_rows([_ROW.format(i=i) for i in range(4)], "    ")
-                 + "    return {neg_weight} * penalty\n",
-    "creature": "def creature(m):\n    m1, m2, m3, m4 = m\n"
-                f"    return {{weight}} * exp(-hypot({_ROW.format(i=0)}, {_ROW.format(i=1)}) * {{inv}})\n",
-}
-
-_GAINS = {  # f(m, candidates, now) = [r(L·m + o + C·q) − now for q in candidates]
-    "obstacles": "def obstacles(m, candidates, now):\n    m1, m2, m3, m4 = m\n"
-                 + "".join(f"    b{i} = {_ROW.format(i=i)}\n" for i in range(4))
-                 + "    gains = []\n    for q1, q2 in candidates:\n        penalty = 0.0\n"
-                 + _penalty_rows([f"b{i} + {{c{i}0}} * q1 + {{c{i}1}} * q2" for i in range(4)], "        ")
-                 + "        gains.append({neg_weight} * penalty - now)\n    return gains\n",
-    "creature": "def creature(m, candidates, now):\n    m1, m2, m3, m4 = m\n"
-                + "".join(f"    b{i} = {_ROW.format(i=i)}\n" for i in range(2))
-                + "    return [{weight} * exp(-hypot(b0 + {c00} * q1 + {c01} * q2, b1 + {c10} * q1 + {c11} * q2)"
-                  " * {inv}) - now\n            for q1, q2 in candidates]\n",
-}
+_OBSTACLE_REWARD = _scaled("penalty", -OBSTACLE_WEIGHT)
 
 
-def _fuse(templates: dict[str, str], modality: str, linear, offset, action=()) -> Callable:
-    """The template's function for ``modality`` with the reward's and the model's literals written in."""
-    constants = _reward_constants(modality)
-    constants.update(_literals("a", linear))
+def _centre_source(modality: str) -> str:
+    """f(m) = r(L·m + o), the model's literals still to be written in."""
+    if modality == "obstacles":
+        return ("def obstacles(m):\n    m1, m2, m3, m4 = m\n    penalty = 0.0\n"
+                + _penalty_rows([_ROW.format(i=i) for i in range(4)], "    ")
+                + f"    return {_OBSTACLE_REWARD}\n")
+    norm = f"hypot({_ROW.format(i=0)}, {_ROW.format(i=1)})"
+    return f"def creature(m):\n    m1, m2, m3, m4 = m\n    return {_creature_reward(modality, norm)}\n"
+
+
+def _gains_source(modality: str) -> str:
+    """f(m, candidates, now) = [r(L·m + o + C·q) − now for q in candidates], literals to be written in."""
+    if modality == "obstacles":
+        return ("def obstacles(m, candidates, now):\n    m1, m2, m3, m4 = m\n"
+                + "".join(f"    b{i} = {_ROW.format(i=i)}\n" for i in range(4))
+                + "    gains = []\n    for q1, q2 in candidates:\n        penalty = 0.0\n"
+                + _penalty_rows([f"b{i} + {{c{i}0}} * q1 + {{c{i}1}} * q2" for i in range(4)], "        ")
+                + f"        gains.append({_OBSTACLE_REWARD} - now)\n    return gains\n")
+    norm = "hypot(b0 + {c00} * q1 + {c01} * q2, b1 + {c10} * q1 + {c11} * q2)"
+    return ("def creature(m, candidates, now):\n    m1, m2, m3, m4 = m\n"
+            + "".join(f"    b{i} = {_ROW.format(i=i)}\n" for i in range(2))
+            + f"    return [{_creature_reward(modality, norm)} - now\n            for q1, q2 in candidates]\n")
+
+
+def _fuse(source, modality: str, linear, offset, action=()) -> Callable:
+    """The function ``source(modality)`` defines, with the model's literals written in."""
+    if modality not in MODALITIES:
+        raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}")
+    constants = _literals("a", linear)
     constants.update(_literals("o", [offset]))
     constants.update(_literals("c", action))
     name = "obstacles" if modality == "obstacles" else "creature"
-    return _compile(templates[name], name, constants)
+    return _compile(source(modality), name, constants)
 
 
 def affine_reward(modality: str, linear, offset) -> AffineReward:
@@ -182,7 +199,7 @@ def affine_reward(modality: str, linear, offset) -> AffineReward:
     ``linear`` is 4 rows of 4 floats (L), ``offset`` 4 floats (o), in the percept's component
     order (obstacles: d_N, d_E, d_S, d_W; prey and predator: x, y, vx, vy).
     """
-    return _fuse(_CENTRE, modality, linear, offset)
+    return _fuse(_centre_source, modality, linear, offset)
 
 
 ActionGains = Callable[[tuple[float, float, float, float], list[tuple[float, float]], float], list[float]]
@@ -198,4 +215,4 @@ def affine_action_gains(modality: str, linear, offset, action) -> ActionGains:
     ``LinearSchemaModel.predict_from_base`` followed by the modal reward, in the same order,
     so the results are bitwise equal to them (tested).
     """
-    return _fuse(_GAINS, modality, linear, offset, action)
+    return _fuse(_gains_source, modality, linear, offset, action)
