@@ -47,8 +47,10 @@ class Blackboard:
         self.region_value = [-math.inf] * n_regions  # the summed value at the region's last tick
         self.value_tick = [-1] * n_regions  # ... and that tick
         # The global pass's bars: the best region value and the best ``refined_regions`` values
-        # (a min-heap) of the running tick ``top_tick``, and the best and k-th best of the tick
-        # before it.  A region is refined at tick t if its value at t-1 reached both bars of t-1.
+        # (a min-heap of k values, filled with −inf: its top is the k-th best, −inf while fewer
+        # regions have completed) of the running tick ``top_tick``, and the best and k-th best of
+        # the tick before it.  A region is refined at tick t if its value at t-1 reached both
+        # bars of t-1.
         self.top_tick = -1
         self.best_value = -math.inf
         self.top: list[float] = []
@@ -62,6 +64,15 @@ class Blackboard:
         self.busy = False
         self.executing_region = -1
         self.idle_since_tick = 0
+
+    def open_tick(self, tick: int, refined_regions: int) -> None:
+        """The first region to complete at ``tick``: the running bars become the previous tick's."""
+        self.previous_tick = self.top_tick
+        self.previous_best = self.best_value
+        self.previous_kth = self.top[0] if self.top else -math.inf
+        self.top_tick = tick
+        self.best_value = -math.inf
+        self.top = [-math.inf] * refined_regions
 
     def action_started(self, region: int, value: float, tick: int) -> None:
         self.busy = True

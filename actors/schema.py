@@ -30,8 +30,7 @@ integrators.  Without, the region's value is the instantaneous sum.
 
 from __future__ import annotations
 
-import heapq
-import math
+from heapq import heapreplace
 
 from actors.affordance import argmax, local_candidates, trigger_threshold
 from actors.blackboard import Blackboard
@@ -70,6 +69,13 @@ class SchemaActor(Actor):
     """``schema.<modality>.<region>``: one schema, parameterised by (modality, region)."""
 
     kind = "schema"
+    # Slots: an attribute load on the hot path is then a fixed offset.  (With a dict, CPython
+    # 3.11 shares one key table per class only up to 30 keys; a schema has more, counting the
+    # runtime's, and every load would fall back to a hashed lookup.)
+    __slots__ = ("modality", "region", "model", "board", "settings", "cell", "first_cell", "sibling_a",
+                 "sibling_b", "centre_reward", "local_gains", "leaky", "continuous", "trigger_threshold",
+                 "urgency_rate", "selection_margin", "replace_margin", "publish_region_values", "decay",
+                 "feed", "integral", "_stamp", "_value", "_selected")
 
     def __init__(self, modality: str, region: int, model: LinearSchemaModel, board: Blackboard,
                  settings: SchemaSettings) -> None:
@@ -85,7 +91,14 @@ class SchemaActor(Actor):
         self.centre_reward = affine_reward(modality, *model.affine_at(*region_centre(region)))
         # And for the local pass: r(m_hat) − r(m) of several candidates, fused (same numbers).
         self.local_gains = affine_action_gains(modality, *model.affine_parts())
+        # The settings this schema reads per percept, bound once (the settings are fixed for a run).
         self.leaky = settings.leaky
+        self.continuous = settings.continuous
+        self.trigger_threshold = settings.trigger_threshold  # [reward]
+        self.urgency_rate = settings.urgency_rate  # [reward/s]
+        self.selection_margin = settings.selection_margin  # [reward]
+        self.replace_margin = settings.replace_margin  # [reward]
+        self.publish_region_values = settings.publish_region_values
         self.decay = leak_factor(TICK_SECONDS, settings.tau_leak)
         self.feed = 1.0 - self.decay
         self.integral = 0.0  # the leaky integrator [reward]
@@ -158,14 +171,11 @@ class SchemaActor(Actor):
         last = tick - 1
         selected = False
         if last >= 0 and board.value_tick[region] == last:  # the region completed last tick
-            settings = self.settings
             value = board.region_value[region]
-            if board.top_tick == last:  # no region has completed this tick yet: last tick's heap is whole
-                if value >= board.best_value - settings.selection_margin:
-                    top = board.top
-                    selected = value >= (top[0] if len(top) >= settings.refined_regions else -math.inf)
+            if board.top_tick == last:  # no region has completed this tick yet: last tick's bars are whole
+                selected = value >= board.best_value - self.selection_margin and value >= board.top[0]
             elif board.previous_tick == last:
-                selected = value >= board.previous_best - settings.selection_margin and value >= board.previous_kth
+                selected = value >= board.previous_best - self.selection_margin and value >= board.previous_kth
         regions_selected = self._selected
         if not selected and regions_selected[region]:  # leaving the local pass: back to the centre
             board.action[region] = board.centre[region]
@@ -174,49 +184,41 @@ class SchemaActor(Actor):
     def _complete_region(self, tick: int, candidates: list[tuple[float, float]] | None) -> None:
         """The last schema of the region this tick: value, refinement, selection, request."""
         board = self.board
-        settings = self.settings
         region = self.region
         first = self.first_cell
         values = self._value
-        if candidates is not None:
+        if candidates is None:
+            value = values[first] + values[first + 1] + values[first + 2]
+        else:
             rw = board.rewards
             sums = [a + b + c for a, b, c in zip(rw[first], rw[first + 1], rw[first + 2])]  # type: ignore[arg-type]
             best = argmax(sums)
             board.action[region] = candidates[best]
-            value = values[first] + values[first + 1] + values[first + 2] if settings.leaky else sums[best]
-        else:
-            value = values[first] + values[first + 1] + values[first + 2]
+            value = values[first] + values[first + 1] + values[first + 2] if self.leaky else sums[best]
         board.region_value[region] = value
         board.value_tick[region] = tick
-        # The running tick's best value and best ``refined_regions`` values (a min-heap), for
-        # the selection of the next tick; the previous tick's are kept until then.
-        top = board.top
+        # The running tick's best value and best ``refined_regions`` values (a min-heap, filled
+        # with −inf), for the selection of the next tick; the previous tick's are kept until then.
         if board.top_tick != tick:
-            board.previous_tick = board.top_tick
-            board.previous_best = board.best_value
-            board.previous_kth = top[0] if len(top) >= settings.refined_regions else -math.inf
-            board.top_tick = tick
-            board.best_value = -math.inf
-            top.clear()
+            board.open_tick(tick, self.settings.refined_regions)
         if value > board.best_value:
             board.best_value = value
-        if len(top) < settings.refined_regions:
-            heapq.heappush(top, value)
-        elif value > top[0]:
-            heapq.heapreplace(top, value)
-        if settings.publish_region_values:
+        top = board.top
+        if value > top[0]:
+            heapreplace(top, value)
+        if self.publish_region_values:
             q1, q2 = board.action[region]
             self.publish("blackboard.region", RegionValue(region, tick, value, q1, q2))
         # Trigger: reach the bar, and be free to run or beat what runs.
         if board.busy:
-            if value < settings.trigger_threshold:
+            if value < self.trigger_threshold:
                 return
             executing = board.executing_region
-            if not settings.continuous or executing == region:
+            if not self.continuous or executing == region:
                 return
-            if value <= board.region_value[executing] + settings.replace_margin:
+            if value <= board.region_value[executing] + self.replace_margin:
                 return
-        elif value < trigger_threshold(settings.trigger_threshold, settings.urgency_rate,
+        elif value < trigger_threshold(self.trigger_threshold, self.urgency_rate,
                                        (tick - board.idle_since_tick) * TICK_SECONDS):
             return
         if board.request_tick == tick and value <= board.request_value:

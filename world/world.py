@@ -92,6 +92,17 @@ class World:
     *begins*, per segment). Respawns happen after the substep that detected the touch.
     """
 
+    # Slots: the step and the sensing read these attributes every tick.  (A dict would share
+    # its key table only up to 30 keys in CPython 3.11, and every load would be a hashed lookup.)
+    __slots__ = ("params", "_walls", "_ray_directions", "_ray_reach", "_clear_rays", "_ray_filter", "_space",
+                 "_motor_force", "_motor_torque", "_placement_rng", "_respawn_rng", "_robot_rng", "_time",
+                 "_prey_eaten", "_predator_catches", "_wall_contacts", "_distance_travelled",
+                 "_pending_prey", "_pending_predators", "_rays_version", "_version", "_robot_body",
+                 "_robot_handle", "_robot_moment", "_decay_dt", "_predator_bodies", "_prey_bodies",
+                 "_creature_bodies", "_creature_velocities", "_predator_handles", "_prey_handles",
+                 "_creature_handles", "_ray_caster", "_controllers", "_rays", "_linear_decay",
+                 "_linear_gain", "_angular_decay", "_angular_gain")
+
     def __init__(self, params: WorldParams = WorldParams()) -> None:
         self.params = params
         self._walls = params.walls
