@@ -114,3 +114,34 @@ def test_the_paired_benchmark_refuses_an_unknown_scenario_in_one_line():
     assert done.returncode == 2
     assert done.stderr.count("\n") == 1 and "no bundled scenario named 'warp-drive'" in done.stderr
     assert done.stdout == ""
+
+
+def test_the_schema_percept_replay_records_every_schema_percept_in_order_and_replays_them_muted(monkeypatch):
+    monkeypatch.syspath_prepend(str(REPO))
+    from actors.schema import SchemaActor
+    from benchmarks.schema_percept import _MutedBus, record, replay
+
+    handler = SchemaActor.on_message
+    deliveries = record("continuous-leaky", 0.1)  # ticks 0..5
+
+    assert SchemaActor.on_message is handler  # the recording hook is gone
+    assert len(deliveries) == 150 * 6
+    assert len({id(actor) for actor, _ in deliveries}) == 150
+    ticks = [envelope.message.tick for _, envelope in deliveries]
+    assert ticks == sorted(ticks) and ticks[0] == 0 and ticks[-1] == 5
+    assert all(envelope.topic == f"percept.{actor.modality}" for actor, envelope in deliveries)
+    actors = list({id(actor): actor for actor, _ in deliveries}.values())
+    assert all(isinstance(actor._bus, _MutedBus) for actor in actors)  # a replayed request goes nowhere
+    integrals = [actor.integral for actor in actors]
+    replay(deliveries)
+    assert [actor.integral for actor in actors] != integrals  # the handlers ran again, on the same actors
+
+def test_the_schema_percept_replay_refuses_a_scenario_without_schemas_in_one_line():
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
+    done = subprocess.run([sys.executable, "-m", "benchmarks.schema_percept", "random"], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=60, check=False)
+
+    assert done.returncode == 2
+    assert done.stderr == ("benchmarks.schema_percept: scenario 'random' has controller kind 'random', which runs "
+                           "no schema actors; expected one of serial, continuous, continuous-leaky\n")
+    assert done.stdout == ""
