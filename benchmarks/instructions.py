@@ -22,7 +22,7 @@ twice), and still deterministic.
 An instruction ratio is a lower bound on the time ratio rather than an estimate of it:
 instructions are not equally expensive, which the wall-time ratio of ``python -m benchmarks``
 includes.  (Why they cost more in the controllers is open; it is not the L2 cache, though
-``continuous-leaky``'s working set does overflow it: see the README's Speed section.)  Needs ``valgrind`` on the PATH and a CPython whose symbols
+``continuous-leaky``'s working set does overflow it: see docs/speed.md.)  Needs ``valgrind`` on the PATH and a CPython whose symbols
 name ``_operator_call`` (the usual builds do); a run takes about a minute per simulated second.
 """
 
