@@ -108,3 +108,31 @@ def test_the_fused_local_pass_refuses_an_unknown_modality():
 
     with pytest.raises(ValueError, match="unknown modality 'sound'"):
         affine_action_gains("sound", [[0.0] * 4] * 4, [0.0] * 4, [[0.0] * 2] * 4)
+
+
+@pytest.mark.parametrize("modality", MODALITIES)
+def test_the_fused_rewards_stay_bitwise_the_reward_with_constants_other_than_one(monkeypatch, modality):
+    # The fused sources leave out multiplications by the bundled unit constants; with any others
+    # they must multiply, in the reward's order, and still give the reward's bits.
+    import numpy as np
+
+    import world.reward as reward
+    from actors.schema_model import LinearSchemaModel
+
+    for name, value in (("OBSTACLE_WEIGHT", 0.7), ("_INVERSE_SAFE_DISTANCE", 1.0 / 1.3), ("PREY_WEIGHT", 2.5),
+                        ("_INVERSE_PREY_LENGTH", 1.0 / 3.1), ("PREDATOR_WEIGHT", 0.3),
+                        ("_INVERSE_PREDATOR_LENGTH", 1.0 / 1.7)):
+        monkeypatch.setattr(reward, name, value)
+    rng = np.random.default_rng(7)
+    for _ in range(100):
+        model = LinearSchemaModel(rng.normal(0.0, 1.0, (4, 7)))
+        m = tuple(rng.uniform(0.0, 2.0, 4).tolist())
+        candidates = [tuple(q) for q in rng.uniform(-1.0, 1.0, (5, 2)).tolist()]
+        now = float(rng.normal())
+        value = reward.MODAL_REWARD[modality]
+        gains = reward.affine_action_gains(modality, *model.affine_parts())(m, candidates, now)
+        assert gains == [value(*model.predict_from_base(model.base(m), q1, q2)) - now for q1, q2 in candidates]
+        linear, offset = model.affine_at(0.3, -0.4)
+        prediction = [row[0] * m[0] + row[1] * m[1] + row[2] * m[2] + row[3] * m[3] + o
+                      for row, o in zip(linear, offset)]
+        assert reward.affine_reward(modality, linear, offset)(m) == value(*prediction)

@@ -155,7 +155,6 @@ def _penalty_rows(distances: list[str], indent: str) -> str:
 
 
 _ROW = "{{a{i}0}} * m1 + {{a{i}1}} * m2 + {{a{i}2}} * m3 + {{a{i}3}} * m4 + {{o0{i}}}"  # row i of L·m + o
-_OBSTACLE_REWARD = _scaled("penalty", -OBSTACLE_WEIGHT)
 
 
 def _centre_source(modality: str) -> str:
@@ -163,7 +162,7 @@ def _centre_source(modality: str) -> str:
     if modality == "obstacles":
         return ("def obstacles(m):\n    m1, m2, m3, m4 = m\n    penalty = 0.0\n"
                 + _penalty_rows([_ROW.format(i=i) for i in range(4)], "    ")
-                + f"    return {_OBSTACLE_REWARD}\n")
+                + f"    return {_scaled('penalty', -OBSTACLE_WEIGHT)}\n")
     norm = f"hypot({_ROW.format(i=0)}, {_ROW.format(i=1)})"
     return f"def creature(m):\n    m1, m2, m3, m4 = m\n    return {_creature_reward(modality, norm)}\n"
 
@@ -175,14 +174,14 @@ def _gains_source(modality: str) -> str:
                 + "".join(f"    b{i} = {_ROW.format(i=i)}\n" for i in range(4))
                 + "    gains = []\n    for q1, q2 in candidates:\n        penalty = 0.0\n"
                 + _penalty_rows([f"b{i} + {{c{i}0}} * q1 + {{c{i}1}} * q2" for i in range(4)], "        ")
-                + f"        gains.append({_OBSTACLE_REWARD} - now)\n    return gains\n")
+                + f"        gains.append({_scaled('penalty', -OBSTACLE_WEIGHT)} - now)\n    return gains\n")
     norm = "hypot(b0 + {c00} * q1 + {c01} * q2, b1 + {c10} * q1 + {c11} * q2)"
     return ("def creature(m, candidates, now):\n    m1, m2, m3, m4 = m\n"
             + "".join(f"    b{i} = {_ROW.format(i=i)}\n" for i in range(2))
             + f"    return [{_creature_reward(modality, norm)} - now\n            for q1, q2 in candidates]\n")
 
 
-def _fuse(source, modality: str, linear, offset, action=()) -> Callable:
+def _fuse(source: Callable[[str], str], modality: str, linear, offset, action=()) -> Callable:
     """The function ``source(modality)`` defines, with the model's literals written in."""
     if modality not in MODALITIES:
         raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}")
