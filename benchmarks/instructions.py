@@ -29,6 +29,7 @@ name ``_operator_call`` (the usual builds do); a run takes about a minute per si
 from __future__ import annotations
 
 import argparse
+import math
 import operator
 import os
 import re
@@ -108,8 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.child:
         _child(args.child[0], float(args.child[1]))
         return 0
-    if not args.seconds > 0:
-        print(f"benchmarks.instructions: --seconds must be > 0, got {args.seconds:g}", file=sys.stderr)
+    if not (args.seconds > 0 and math.isfinite(args.seconds)):
+        print(f"benchmarks.instructions: --seconds must be a finite number > 0, got {args.seconds:g}", file=sys.stderr)
         return 2
     if args.l2 is not None and not (args.l2 >= 65536 and args.l2 & (args.l2 - 1) == 0):
         print(f"benchmarks.instructions: --l2 must be a power of two of at least 65536 bytes, got {args.l2}",

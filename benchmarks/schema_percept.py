@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import math
 import operator
 import os
 import shutil
@@ -130,8 +131,8 @@ def main(argv: list[str] | None = None) -> int:
         _child(args.child[0], float(args.child[1]))
         return 0
     name = "benchmarks.schema_percept"
-    if not args.seconds > 0:
-        print(f"{name}: --seconds must be > 0, got {args.seconds:g}", file=sys.stderr)
+    if not (args.seconds > 0 and math.isfinite(args.seconds)):
+        print(f"{name}: --seconds must be a finite number > 0, got {args.seconds:g}", file=sys.stderr)
         return 2
     if args.rounds < 1:
         print(f"{name}: --rounds must be at least 1, got {args.rounds}", file=sys.stderr)

@@ -145,3 +145,14 @@ def test_the_schema_percept_replay_refuses_a_scenario_without_schemas_in_one_lin
     assert done.stderr == ("benchmarks.schema_percept: scenario 'random' has controller kind 'random', which runs "
                            "no schema actors; expected one of serial, continuous, continuous-leaky\n")
     assert done.stdout == ""
+
+
+def test_the_callgrind_benchmarks_refuse_an_endless_recording_in_one_line():
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
+    for module in ("benchmarks.schema_percept", "benchmarks.instructions"):
+        done = subprocess.run([sys.executable, "-m", module, "--seconds", "inf"], cwd=REPO, env=env,
+                              capture_output=True, text=True, timeout=60, check=False)
+
+        assert done.returncode == 2, module
+        assert done.stderr == f"{module}: --seconds must be a finite number > 0, got inf\n"
+        assert done.stdout == ""
