@@ -14,7 +14,10 @@ import os
 import statistics
 import tempfile
 
+from benchmarks import require_at_least, require_seconds
 from runtime import RunOptions, load_scenario, run_scenario
+
+PROG = "python -m benchmarks.episode"
 
 
 def run_episode(name: str, seconds: float, seed: int, options: RunOptions | None = None) -> dict:
@@ -45,12 +48,14 @@ def time_episode(name: str, seconds: float, seed: int, repeats: int) -> tuple[fl
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0])
     parser.add_argument("scenarios", nargs="*", default=["random"])
     parser.add_argument("--seconds", type=float, default=600.0)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
+    require_seconds(PROG, seconds=args.seconds)
+    require_at_least(PROG, 1, repeats=args.repeats)
     print(f"{'scenario':20}{'sim [s]':>9}{'wall [s]':>10}{'x real':>8}{'reward':>10}{'actions':>9}{'messages':>10}")
     for name in args.scenarios:
         wall, s = time_episode(name, args.seconds, args.seed, args.repeats)

@@ -17,11 +17,13 @@ import os
 import statistics
 import tempfile
 
+from benchmarks import require_at_least, require_seconds
 from runtime import LATEST, Actor, ActorSystem, VirtualClock, message
 from runtime.clock import wall_time
 from runtime.trace import JsonlRecorder, Tracer
 
 HZ = 60.0  # [Hz] the perception rate of the paper (§4.2)
+PROG = "python -m benchmarks.floor"
 
 
 @message
@@ -69,11 +71,13 @@ def run_floor(actors: int, seconds: float, record: str | None = None) -> tuple[f
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0])
     parser.add_argument("--actors", type=int, default=150)
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
+    require_seconds(PROG, seconds=args.seconds)
+    require_at_least(PROG, 1, actors=args.actors, repeats=args.repeats)
     plain, traced = [], []
     deliveries = 0
     with tempfile.TemporaryDirectory() as tmp:

@@ -29,7 +29,6 @@ name ``_operator_call`` (the usual builds do); a run takes about a minute per si
 from __future__ import annotations
 
 import argparse
-import math
 import operator
 import os
 import re
@@ -39,7 +38,10 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from benchmarks import refuse, require_at_least, require_seconds
+
 REPO = Path(__file__).resolve().parents[1]
+PROG = "python -m benchmarks.instructions"
 _REFS = re.compile(r"I\s+refs:\s+([\d,]+)")
 _LL_MISSES = re.compile(r"LL misses:\s+([\d,]+)")
 
@@ -98,7 +100,7 @@ def _child(what: str, seconds: float) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0])
     parser.add_argument("scenarios", nargs="*", default=["continuous-leaky"])
     parser.add_argument("--seconds", type=float, default=2.0, help="simulated seconds measured (default 2)")
     parser.add_argument("--jobs", type=int, default=2, help="runs under callgrind at once (default 2)")
@@ -109,29 +111,24 @@ def main(argv: list[str] | None = None) -> int:
     if args.child:
         _child(args.child[0], float(args.child[1]))
         return 0
-    if not (args.seconds > 0 and math.isfinite(args.seconds)):
-        print(f"benchmarks.instructions: --seconds must be a finite number > 0, got {args.seconds:g}", file=sys.stderr)
-        return 2
+    require_seconds(PROG, seconds=args.seconds)
+    require_at_least(PROG, 1, jobs=args.jobs)
     if args.l2 is not None and not (args.l2 >= 65536 and args.l2 & (args.l2 - 1) == 0):
-        print(f"benchmarks.instructions: --l2 must be a power of two of at least 65536 bytes, got {args.l2}",
-              file=sys.stderr)
-        return 2
+        refuse(PROG, f"--l2 must be a power of two of at least 65536 bytes, got {args.l2}")
     from runtime import InputError, load_scenario
 
     for name in args.scenarios:  # refuse a misspelt scenario now, not after minutes under valgrind
         try:
             load_scenario(name)
         except InputError as exc:
-            print(f"benchmarks.instructions: {exc}", file=sys.stderr)
-            return 2
+            refuse(PROG, str(exc))
     if shutil.which("valgrind") is None:
-        print("benchmarks.instructions: valgrind is not on the PATH (apt install valgrind)", file=sys.stderr)
-        return 2
+        refuse(PROG, "valgrind is not on the PATH (apt install valgrind)")
     try:
         floor = per_simulated_second("floor", args.seconds, args.jobs, args.l2)
         rows = [(name, per_simulated_second(name, args.seconds, args.jobs, args.l2)) for name in args.scenarios]
     except (RuntimeError, ValueError) as error:
-        print(f"benchmarks.instructions: {error}", file=sys.stderr)
+        print(f"{PROG}: error: {error}", file=sys.stderr)
         return 1
     cache = f", L2 {args.l2 // 1024} KiB 16-way" if args.l2 else ""
     print(f"instructions per simulated second (callgrind, {args.seconds:g} s measured, PYTHONHASHSEED=0{cache})")

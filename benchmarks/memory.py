@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 from runtime import Actor, RunOptions
 
+from benchmarks import refuse, require_seconds
 from benchmarks.episode import run_episode
 
 PROBE_HZ = 1.0  # [Hz] ours: one sample per simulated second costs ~20 µs, nothing next to 60 Hz actors
@@ -130,15 +131,16 @@ def measure(scenario: str, seconds: float, early: float, seed: int = 1) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.memory", description=__doc__.split("\n")[0])
     parser.add_argument("--scenario", default="continuous-leaky")
     parser.add_argument("--seconds", type=float, default=3600.0, help="simulated seconds of the episode")
     parser.add_argument("--early", type=float, default=600.0, help="simulated instant of the first sample [s]")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    if not 0 < args.early <= args.seconds:
-        parser.error("--early must be in (0, --seconds]")
+    require_seconds(parser.prog, seconds=args.seconds, early=args.early)
+    if not args.early <= args.seconds:
+        refuse(parser.prog, f"--early must be at most --seconds, got {args.early:g} and {args.seconds:g}")
     result = measure(args.scenario, args.seconds, args.early, args.seed)
     if args.json:
         json.dump(result, sys.stdout)

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from benchmarks import require_at_least, require_seconds
 from benchmarks.episode import run_episode
 from benchmarks.floor import run_floor
 from runtime import InputError, load_scenario
@@ -83,10 +84,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per run")
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args(argv)
-    if args.pairs < 2 or not args.seconds > 0:
-        print(f"{parser.prog}: error: --pairs must be ≥ 2 and --seconds > 0, got {args.pairs} and {args.seconds:g}",
-              file=sys.stderr)
-        return 2
+    require_at_least(parser.prog, 2, pairs=args.pairs)
+    require_seconds(parser.prog, seconds=args.seconds)
     try:
         load_scenario(args.scenario)
     except InputError as exc:

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import gc
-import math
 import operator
 import os
 import shutil
@@ -34,8 +33,10 @@ import sys
 import time
 from typing import Any
 
+from benchmarks import refuse, require_at_least, require_seconds
 from benchmarks.instructions import REPO, parse_refs
 
+PROG = "python -m benchmarks.schema_percept"
 SCHEMA_KINDS = ("serial", "continuous", "continuous-leaky")
 
 
@@ -119,7 +120,7 @@ def _child(scenario: str, seconds: float) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0])
     parser.add_argument("scenario", nargs="?", default="continuous-leaky",
                         help=f"a schema-based scenario ({', '.join(SCHEMA_KINDS)}; default continuous-leaky)")
     parser.add_argument("--seconds", type=float, default=1.0, help="simulated seconds recorded (default 1)")
@@ -130,27 +131,19 @@ def main(argv: list[str] | None = None) -> int:
     if args.child:
         _child(args.child[0], float(args.child[1]))
         return 0
-    name = "benchmarks.schema_percept"
-    if not (args.seconds > 0 and math.isfinite(args.seconds)):
-        print(f"{name}: --seconds must be a finite number > 0, got {args.seconds:g}", file=sys.stderr)
-        return 2
-    if args.rounds < 1:
-        print(f"{name}: --rounds must be at least 1, got {args.rounds}", file=sys.stderr)
-        return 2
+    require_seconds(PROG, seconds=args.seconds)
+    require_at_least(PROG, 1, rounds=args.rounds)
     from runtime import InputError, load_scenario
 
     try:
         kind = load_scenario(args.scenario).section("controller").kind
     except InputError as exc:
-        print(f"{name}: {exc}", file=sys.stderr)
-        return 2
+        refuse(PROG, str(exc))
     if kind not in SCHEMA_KINDS:
-        print(f"{name}: scenario {args.scenario!r} has controller kind {kind!r}, which runs no schema actors; "
-              f"expected one of {', '.join(SCHEMA_KINDS)}", file=sys.stderr)
-        return 2
+        refuse(PROG, f"scenario {args.scenario!r} has controller kind {kind!r}, which runs no schema actors; "
+                     f"expected one of {', '.join(SCHEMA_KINDS)}")
     if args.instructions and shutil.which("valgrind") is None:
-        print(f"{name}: valgrind is not on the PATH (apt install valgrind)", file=sys.stderr)
-        return 2
+        refuse(PROG, "valgrind is not on the PATH (apt install valgrind)")
     deliveries = record(args.scenario, args.seconds)
     times = wall_per_percept(deliveries, args.rounds)
     print(f"{args.scenario}, {args.seconds:g} s recorded: {len(deliveries)} schema percepts replayed")
@@ -160,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             per_percept, _ = instructions_per_percept(args.scenario, args.seconds)
         except (RuntimeError, ValueError) as error:
-            print(f"{name}: {error}", file=sys.stderr)
+            print(f"{PROG}: error: {error}", file=sys.stderr)
             return 1
         print(f"instructions per percept: {per_percept} (callgrind, one replay, PYTHONHASHSEED=0)")
     return 0

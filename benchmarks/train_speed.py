@@ -33,6 +33,7 @@ from actors.sensor import SensorActor
 from actors.training import (DEFAULT_SEED, SAMPLES_PER_SCHEMA, TrainingMonitor, spawn_training_actors,
                              train_models)
 from actors.world_actor import WorldActor
+from benchmarks import require_at_least, require_seconds
 from runtime import ActorSystem, VirtualClock
 from runtime.clock import wall_time
 from world import MODALITIES, WorldParams
@@ -158,13 +159,15 @@ def _region_ratio(models, test, modality: str, region: int) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.train_speed", description=__doc__.split("\n")[0])
     parser.add_argument("--samples-per-schema", type=int, default=SAMPLES_PER_SCHEMA)
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED)
     parser.add_argument("--breakdown", action="store_true", help="cost per tick of each layer of actors")
     parser.add_argument("--quality", type=int, nargs="+", metavar="N", help="prediction quality for each N")
     parser.add_argument("--prefix", type=float, metavar="S", help="time only the first S simulated seconds")
     args = parser.parse_args()
+    require_seconds(parser.prog, prefix=args.prefix)
+    require_at_least(parser.prog, 1, samples_per_schema=args.samples_per_schema)
     if args.prefix:
         sim, wall = time_training_prefix(args.prefix, args.samples_per_schema, args.seed)
         print(f"first {sim:g} s simulated of training at N = {args.samples_per_schema}: {wall:.2f} s wall, "

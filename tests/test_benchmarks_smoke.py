@@ -87,7 +87,7 @@ def test_the_instruction_benchmark_refuses_an_l2_that_is_not_a_power_of_two():
     done = subprocess.run([sys.executable, "-m", "benchmarks.instructions", "--l2", "1000000"],
                           cwd=REPO, capture_output=True, text=True, check=False)
     assert done.returncode == 2
-    assert done.stderr.strip() == ("benchmarks.instructions: --l2 must be a power of two of at least 65536 bytes, "
+    assert done.stderr.strip() == ("python -m benchmarks.instructions: error: --l2 must be a power of two of at least 65536 bytes, "
                                    "got 1000000")
 
 
@@ -142,17 +142,25 @@ def test_the_schema_percept_replay_refuses_a_scenario_without_schemas_in_one_lin
                           capture_output=True, text=True, timeout=60, check=False)
 
     assert done.returncode == 2
-    assert done.stderr == ("benchmarks.schema_percept: scenario 'random' has controller kind 'random', which runs "
-                           "no schema actors; expected one of serial, continuous, continuous-leaky\n")
+    assert done.stderr == ("python -m benchmarks.schema_percept: error: scenario 'random' has controller kind "
+                           "'random', which runs no schema actors; expected one of serial, continuous, continuous-leaky\n")
     assert done.stdout == ""
 
 
-def test_the_callgrind_benchmarks_refuse_an_endless_recording_in_one_line():
+def test_every_benchmark_script_refuses_a_bad_duration_or_count_in_one_line():
+    # --seconds inf used to be accepted (and run forever); a zero count crashed with a traceback.
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
-    for module in ("benchmarks.schema_percept", "benchmarks.instructions"):
-        done = subprocess.run([sys.executable, "-m", module, "--seconds", "inf"], cwd=REPO, env=env,
+    cases = [("benchmarks.schema_percept", ["--seconds", "inf"], "--seconds must be a finite number of seconds > 0, got inf"),
+             ("benchmarks.instructions", ["--seconds", "inf"], "--seconds must be a finite number of seconds > 0, got inf"),
+             ("benchmarks.paired", ["--seconds", "nan"], "--seconds must be a finite number of seconds > 0, got nan"),
+             ("benchmarks.episode", ["--seconds", "-1"], "--seconds must be a finite number of seconds > 0, got -1"),
+             ("benchmarks.floor", ["--repeats", "0"], "--repeats must be at least 1, got 0"),
+             ("benchmarks.memory", ["--early", "7200"], "--early must be at most --seconds, got 7200 and 3600"),
+             ("benchmarks.train_speed", ["--prefix", "inf"], "--prefix must be a finite number of seconds > 0, got inf")]
+    for module, args, problem in cases:
+        done = subprocess.run([sys.executable, "-m", module, *args], cwd=REPO, env=env,
                               capture_output=True, text=True, timeout=60, check=False)
 
         assert done.returncode == 2, module
-        assert done.stderr == f"{module}: --seconds must be a finite number > 0, got inf\n"
-        assert done.stdout == ""
+        assert done.stderr == f"python -m {module}: error: {problem}\n", module
+        assert done.stdout == "", module
