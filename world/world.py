@@ -94,6 +94,7 @@ class World:
 
     # Slots: the step and the sensing read these attributes every tick.  (A dict would share
     # its key table only up to 30 keys in CPython 3.11, and every load would be a hashed lookup.)
+    # A new attribute needs its name here; a subclass without __slots__ gets a dict as usual.
     __slots__ = ("params", "_walls", "_ray_directions", "_ray_reach", "_clear_rays", "_ray_filter", "_space",
                  "_motor_force", "_motor_torque", "_placement_rng", "_respawn_rng", "_robot_rng", "_time",
                  "_prey_eaten", "_predator_catches", "_wall_contacts", "_distance_travelled",
