@@ -62,15 +62,17 @@ def parse_ll_misses(valgrind_stderr: str) -> int:
     return int(match.group(1).replace(",", ""))
 
 
-def count(what: str, seconds: float, l2: int | None = None) -> tuple[int, int | None]:
-    """Instructions executed inside the timed call of one run of ``what`` (``floor`` or a scenario),
-    and with ``l2`` (bytes) the misses of an L2 of that size (16-way, 64-byte lines)."""
+def callgrind(module: str, what: str, seconds: float,
+              options: tuple[str, ...] = ()) -> tuple[int, subprocess.CompletedProcess]:
+    """Instructions counted inside ``operator.call`` in ``python -m module --child what seconds``
+    under callgrind (with extra valgrind ``options``), and the finished child process.
+
+    Raises RuntimeError if the child fails or callgrind counted nothing.
+    """
     env = dict(os.environ, PYTHONHASHSEED="0",
                PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
-    cache = ["--cache-sim=yes", f"--LL={l2},16,64"] if l2 else []
-    command = ["valgrind", "--tool=callgrind", *cache, "--collect-atstart=no", "--toggle-collect=_operator_call",
-               "--callgrind-out-file=/dev/null", sys.executable, "-m", "benchmarks.instructions",
-               "--child", what, str(seconds)]
+    command = ["valgrind", "--tool=callgrind", *options, "--collect-atstart=no", "--toggle-collect=_operator_call",
+               "--callgrind-out-file=/dev/null", sys.executable, "-m", module, "--child", what, str(seconds)]
     done = subprocess.run(command, cwd=REPO, env=env, capture_output=True, text=True, check=False)
     if done.returncode != 0:
         raise RuntimeError(f"{what} ({seconds:g} s) under callgrind exited {done.returncode}: "
@@ -78,6 +80,14 @@ def count(what: str, seconds: float, l2: int | None = None) -> tuple[int, int | 
     refs = parse_refs(done.stderr)
     if refs == 0:
         raise RuntimeError("callgrind counted nothing: this interpreter's symbols do not name _operator_call")
+    return refs, done
+
+
+def count(what: str, seconds: float, l2: int | None = None) -> tuple[int, int | None]:
+    """Instructions executed inside the timed call of one run of ``what`` (``floor`` or a scenario),
+    and with ``l2`` (bytes) the misses of an L2 of that size (16-way, 64-byte lines)."""
+    cache = ("--cache-sim=yes", f"--LL={l2},16,64") if l2 else ()
+    refs, done = callgrind("benchmarks.instructions", what, seconds, cache)
     return refs, parse_ll_misses(done.stderr) if l2 else None
 
 

@@ -25,16 +25,14 @@ from __future__ import annotations
 import argparse
 import gc
 import operator
-import os
 import shutil
 import statistics
-import subprocess
 import sys
 import time
 from typing import Any
 
 from benchmarks import refuse, require_at_least, require_seconds
-from benchmarks.instructions import REPO, parse_refs
+from benchmarks.instructions import callgrind
 
 PROG = "python -m benchmarks.schema_percept"
 SCHEMA_KINDS = ("serial", "continuous", "continuous-leaky")
@@ -95,18 +93,7 @@ def wall_per_percept(deliveries: list[tuple[Any, Any]], rounds: int) -> list[flo
 
 def instructions_per_percept(scenario: str, seconds: float) -> tuple[int, int]:
     """(instructions per percept, percepts) of one replay, counted by callgrind in a child process."""
-    env = dict(os.environ, PYTHONHASHSEED="0",
-               PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
-    command = ["valgrind", "--tool=callgrind", "--collect-atstart=no", "--toggle-collect=_operator_call",
-               "--callgrind-out-file=/dev/null", sys.executable, "-m", "benchmarks.schema_percept",
-               "--child", scenario, str(seconds)]
-    done = subprocess.run(command, cwd=REPO, env=env, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        last = done.stderr.strip().splitlines()[-1] if done.stderr.strip() else ""
-        raise RuntimeError(f"{scenario} ({seconds:g} s) under callgrind exited {done.returncode}: {last}")
-    refs = parse_refs(done.stderr)
-    if refs == 0:
-        raise RuntimeError("callgrind counted nothing: this interpreter's symbols do not name _operator_call")
+    refs, done = callgrind("benchmarks.schema_percept", scenario, seconds)
     percepts = int(done.stdout.split()[-1])
     return refs // percepts, percepts
 
