@@ -151,6 +151,25 @@ def test_no_schema_receives_another_modalitys_percept_and_the_run_is_determinist
     assert summaries[0]["actions"] >= 1
 
 
+def test_the_compiled_and_the_python_rewards_give_byte_identical_traces_with_the_bundled_model(tmp_path, monkeypatch):
+    import world.reward as reward
+
+    if reward._fused is None:
+        pytest.skip("world._fused is not built (installed without a C compiler)")
+    traces = []
+    for pure in ("0", "1"):
+        monkeypatch.setenv(reward.PURE_PYTHON_VARIABLE, pure)
+        path = tmp_path / f"pure-{pure}.jsonl"
+        scenario = load_scenario("continuous-leaky", {"scenario.duration": 4.0})
+        systems = []
+        result = run_scenario(scenario, RunOptions(handle_sigint=False, record=str(path), on_system=systems.append))
+        assert result.outcome == "completed" and result.summary["actions"] >= 1
+        schema = systems[0].children["schema.prey.7"].actor
+        assert ("compiled" in repr(schema.centre_reward)) == (pure == "0")
+        traces.append(path.read_bytes())
+    assert traces[0] == traces[1]
+
+
 def test_a_model_trained_under_other_sensing_gives_the_one_line_error(tmp_path, capsys):
     other = WorldParams().to_dict()
     other["ray_range"] = 5.0

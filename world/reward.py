@@ -11,6 +11,7 @@ numbers below are ours; the paper gives only the signs.
 """
 
 import math
+import os
 from collections.abc import Callable
 
 MODALITIES = ("obstacles", "prey", "predator")  # the modality names used everywhere, paper §4.2
@@ -99,6 +100,7 @@ def total_reward(
 # (tested).
 
 AffineReward = Callable[[tuple[float, float, float, float]], float]
+ActionGains = Callable[[tuple[float, float, float, float], list[tuple[float, float]], float], list[float]]
 
 
 def _literals(prefix: str, matrix) -> dict[str, str]:
@@ -183,8 +185,7 @@ def _gains_source(modality: str) -> str:
 
 def _fuse(source: Callable[[str], str], modality: str, linear, offset, action=()) -> Callable:
     """The function ``source(modality)`` defines, with the model's literals written in."""
-    if modality not in MODALITIES:
-        raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}")
+    _check_modality(modality)
     constants = _literals("a", linear)
     constants.update(_literals("o", [offset]))
     constants.update(_literals("c", action))
@@ -192,19 +193,90 @@ def _fuse(source: Callable[[str], str], modality: str, linear, offset, action=()
     return _compile(source(modality), name, constants)
 
 
-def affine_reward(modality: str, linear, offset) -> AffineReward:
+def _check_modality(modality: str) -> None:
+    if modality not in MODALITIES:
+        raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}")
+
+
+# -- The same functions, compiled -------------------------------------------------------------
+#
+# ``world/_fused.c`` computes the same expressions in C, in the same order and with the same
+# roundings (its header says how), so the compiled functions give the Python ones' bits (tested
+# on both).  They are the default when the extension was built at install time, which needs a C
+# compiler; without one the install still succeeds and the generated Python above runs, ~12 %
+# slower per episode and with identical results.  SCHEMABOT_PURE_PYTHON=1 in the environment
+# forces the Python functions (to compare, or to step through one in a debugger).
+
+try:
+    from world import _fused
+except ImportError:  # not built: no C compiler when the package was installed
+    _fused = None
+
+PURE_PYTHON_VARIABLE = "SCHEMABOT_PURE_PYTHON"
+
+
+def fused_implementation() -> str:
+    """What :func:`affine_reward` and :func:`affine_action_gains` build now: "compiled" or "python"."""
+    if _fused is None or os.environ.get(PURE_PYTHON_VARIABLE, "") not in ("", "0"):
+        return "python"
+    return "compiled"
+
+
+def _use_compiled(compiled: bool | None) -> bool:
+    if compiled is None:
+        return fused_implementation() == "compiled"
+    if compiled and _fused is None:
+        raise RuntimeError("world._fused is not built (the package was installed without a C compiler)")
+    return compiled
+
+
+def _floats(name: str, matrix, rows: int, columns: int) -> tuple[float, ...]:
+    """The ``rows`` × ``columns`` entries of ``matrix``, row-major, as finite floats."""
+    values = tuple(float(value) for row in matrix for value in row)
+    if len(values) != rows * columns or any(len(row) != columns for row in matrix):
+        raise ValueError(f"{name} must be {rows} rows of {columns} numbers")
+    for value in values:
+        if not math.isfinite(value):
+            raise ValueError(f"a fused reward needs finite coefficients, got {value!r}")
+    return values
+
+
+def _compiled_constants(modality: str) -> tuple[bool, float, float]:
+    """(creature?, inv, weight) as ``world/_fused.c`` takes them, read from this module now."""
+    if modality == "obstacles":
+        return False, _INVERSE_SAFE_DISTANCE, -OBSTACLE_WEIGHT
+    weight, inv = _creature_constants(modality)
+    return True, -inv, weight
+
+
+def _compiled_centre(modality: str, linear, offset) -> AffineReward:
+    _check_modality(modality)
+    creature, inv, weight = _compiled_constants(modality)
+    return _fused.centre(f"centre {modality}", creature, _floats("linear", linear, 4, 4),
+                         _floats("offset", [offset], 1, 4), inv, weight)
+
+
+def _compiled_gains(modality: str, linear, offset, action) -> ActionGains:
+    _check_modality(modality)
+    creature, inv, weight = _compiled_constants(modality)
+    return _fused.gains(f"gains {modality}", creature, _floats("linear", linear, 4, 4),
+                        _floats("offset", [offset], 1, 4), _floats("action", action, 4, 2), inv, weight)
+
+
+def affine_reward(modality: str, linear, offset, *, compiled: bool | None = None) -> AffineReward:
     """``f(m) = r(L·m + o)`` for one modality's reward, ``m`` a percept (a tuple of 4 floats).
 
     ``linear`` is 4 rows of 4 floats (L), ``offset`` 4 floats (o), in the percept's component
-    order (obstacles: d_N, d_E, d_S, d_W; prey and predator: x, y, vx, vy).
+    order (obstacles: d_N, d_E, d_S, d_W; prey and predator: x, y, vx, vy).  ``compiled``:
+    True for the C function, False for the generated Python one, None for
+    :func:`fused_implementation`'s choice; both give the same bits.
     """
+    if _use_compiled(compiled):
+        return _compiled_centre(modality, linear, offset)
     return _fuse(_centre_source, modality, linear, offset)
 
 
-ActionGains = Callable[[tuple[float, float, float, float], list[tuple[float, float]], float], list[float]]
-
-
-def affine_action_gains(modality: str, linear, offset, action) -> ActionGains:
+def affine_action_gains(modality: str, linear, offset, action, *, compiled: bool | None = None) -> ActionGains:
     """``f(m, candidates, now) = [r(L·m + o + C·q) − now for q in candidates]``, fused.
 
     The local pass of a selected region (§4.6, Fig. 4): one schema values several actions q
@@ -212,6 +284,8 @@ def affine_action_gains(modality: str, linear, offset, action) -> ActionGains:
     of 2).  The part L·m + o is computed once; per candidate only C·q is added, and for prey
     and predators only the two position rows.  The operations are those of
     ``LinearSchemaModel.predict_from_base`` followed by the modal reward, in the same order,
-    so the results are bitwise equal to them (tested).
+    so the results are bitwise equal to them (tested).  ``compiled`` as for :func:`affine_reward`.
     """
+    if _use_compiled(compiled):
+        return _compiled_gains(modality, linear, offset, action)
     return _fuse(_gains_source, modality, linear, offset, action)
