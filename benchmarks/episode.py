@@ -16,6 +16,7 @@ import tempfile
 
 from benchmarks import require_at_least, require_seconds
 from runtime import RunOptions, load_scenario, run_scenario
+from world.reward import fused_implementation
 
 PROG = "python -m benchmarks.episode"
 
@@ -61,6 +62,7 @@ def main() -> None:
         wall, s = time_episode(name, args.seconds, args.seed, args.repeats)
         print(f"{name:20}{args.seconds:9.0f}{wall:10.2f}{args.seconds / wall:8.1f}"
               f"{s['accumulated_reward']:10.2f}{s['actions']:9d}{s['messages']:10d}")
+    print(f"(the schemas' fused rewards: {fused_implementation()}; SCHEMABOT_PURE_PYTHON=1 for the Python ones)")
 
 
 if __name__ == "__main__":

@@ -16,6 +16,8 @@ About 2 minutes with the defaults.  Keep runs at 5 s or longer: the first second
 costs more per simulated second than the rest (measured: continuous-leaky 37 % more in 1 s runs
 than in 5 s runs, the floor 13 %; 5 s and 20 s runs gave the same ratio), so very short pairs
 bias the ratio upwards (100 pairs of 1 s gave 2.22× where 30 pairs of 5 s gave 1.95–2.23×).
+The schemas' rewards run compiled when ``world._fused`` is built (the line says which);
+``SCHEMABOT_PURE_PYTHON=1 python -m benchmarks.paired`` measures the generated Python instead.
 What it cannot do is make a loaded machine quiet: the interval is that of the load the runs
 met, not of the code.
 """
@@ -34,6 +36,7 @@ from benchmarks import require_at_least, require_seconds
 from benchmarks.episode import run_episode
 from benchmarks.floor import run_floor
 from runtime import InputError, load_scenario
+from world.reward import fused_implementation
 
 ACTORS = 150  # the floor's bare actors, as many as the schemas
 CONFIDENCE = 0.95
@@ -97,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{args.scenario} / floor, {summary.pairs} pairs of {args.seconds:g} s: median {summary.median:.3f}× "
           f"(95 % CI {summary.low:.3f}–{summary.high:.3f}; pairs {min(ratios):.2f}–{max(ratios):.2f}); "
           f"floor {statistics.median(per_delivery):.2f} µs/delivery "
-          f"({min(per_delivery):.2f}–{max(per_delivery):.2f})")
+          f"({min(per_delivery):.2f}–{max(per_delivery):.2f}); fused rewards {fused_implementation()}")
     return 0
 
 

@@ -634,9 +634,11 @@ def machine() -> dict[str, str]:
             versions[package] = "not installed"
     commit = subprocess.run(["git", "-C", REPO, "describe", "--always", "--dirty"], capture_output=True,
                             text=True, check=False).stdout.strip() or "unknown"
+    from world.reward import fused_implementation
+
     return {
         "cpu": cpu, "cores": str(os.cpu_count()), "python": platform.python_version(),
-        "versions": ", ".join(f"{k} {v}" for k, v in versions.items()),
+        "versions": ", ".join(f"{k} {v}" for k, v in versions.items()) + f"; fused rewards {fused_implementation()}",
         "platform": platform.platform(), "commit": commit,
     }
 
