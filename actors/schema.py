@@ -8,7 +8,7 @@ means "better than now"; r(m) comes with the percept, computed once by the senso
 
 What is precomputed per region: the prediction at the region's centre is affine in m
 (m̂ = A m + (B p_c + b)), so the centre's r(m̂) is one fused straight-line function of the
-percept (``world.reward.affine_reward``); a region that is not being refined evaluates only
+percept (``world.reward.affine_reward``, compiled when ``world._fused`` is built); a region that is not being refined evaluates only
 that.  Only the selected regions (at most ``refined_regions``) evaluate their local
 candidates, with A m + b computed once and C q added per candidate, again fused with the
 reward (``world.reward.affine_action_gains``).  Then it writes its blackboard cell; if it is
