@@ -203,7 +203,7 @@ def _check_modality(modality: str) -> None:
 # ``world/_fused.c`` computes the same expressions in C, in the same order and with the same
 # roundings (its header says how), so the compiled functions give the Python ones' bits (tested
 # on both).  They are the default when the extension was built at install time, which needs a C
-# compiler; without one the install still succeeds and the generated Python above runs, ~12 %
+# compiler; without one the install still succeeds and the generated Python above runs, ~10 %
 # slower per episode and with identical results.  SCHEMABOT_PURE_PYTHON=1 in the environment
 # forces the Python functions (to compare, or to step through one in a debugger).
 
