@@ -12,13 +12,19 @@ from world.reward import OBSTACLE_SAFE_DISTANCE
 REQUIRE_COMPILED = os.environ.get("SCHEMABOT_REQUIRE_COMPILED", "") not in ("", "0")
 
 
-@pytest.fixture(params=["python", "compiled"])
-def compiled(request):
-    """Each fused-reward test runs on both implementations (``compiled=`` of affine_reward)."""
-    if request.param == "compiled" and reward_module._fused is None:
+def _compiled_available():
+    """Skip (or, with SCHEMABOT_REQUIRE_COMPILED, fail) a test of the compiled rewards when they are not built."""
+    if reward_module._fused is None:
         if REQUIRE_COMPILED:
             pytest.fail("world._fused is not built, and SCHEMABOT_REQUIRE_COMPILED is set")
         pytest.skip("world._fused is not built (installed without a C compiler)")
+
+
+@pytest.fixture(params=["python", "compiled"])
+def compiled(request):
+    """Each fused-reward test runs on both implementations (``compiled=`` of affine_reward)."""
+    if request.param == "compiled":
+        _compiled_available()
     return request.param == "compiled"
 
 
@@ -153,12 +159,6 @@ def test_the_fused_rewards_stay_bitwise_the_reward_with_constants_other_than_one
                       for row, o in zip(linear, offset)]
         assert reward.affine_reward(modality, linear, offset, compiled=compiled)(m) == value(*prediction)
 
-
-def _compiled_available():
-    if reward_module._fused is None:
-        if REQUIRE_COMPILED:
-            pytest.fail("world._fused is not built, and SCHEMABOT_REQUIRE_COMPILED is set")
-        pytest.skip("world._fused is not built (installed without a C compiler)")
 
 
 @pytest.mark.parametrize("modality", MODALITIES)

@@ -108,11 +108,16 @@ def _literals(prefix: str, matrix) -> dict[str, str]:
     out = {}
     for i, row in enumerate(matrix):
         for j, value in enumerate(row):
-            value = float(value)
-            if not math.isfinite(value):
-                raise ValueError(f"a fused reward needs finite coefficients, got {value!r}")
-            out[f"{prefix}{i}{j}"] = f"({value!r})"
+            out[f"{prefix}{i}{j}"] = f"({_coefficient(value)!r})"
     return out
+
+
+def _coefficient(value) -> float:
+    """``value`` as a float, refused unless finite (a fused reward's coefficient, either implementation)."""
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"a fused reward needs finite coefficients, got {value!r}")
+    return value
 
 
 def _compile(template: str, name: str, constants: dict[str, str]) -> Callable:
@@ -185,7 +190,6 @@ def _gains_source(modality: str) -> str:
 
 def _fuse(source: Callable[[str], str], modality: str, linear, offset, action=()) -> Callable:
     """The function ``source(modality)`` defines, with the model's literals written in."""
-    _check_modality(modality)
     constants = _literals("a", linear)
     constants.update(_literals("o", [offset]))
     constants.update(_literals("c", action))
@@ -232,13 +236,9 @@ def _use_compiled(compiled: bool | None) -> bool:
 
 def _floats(name: str, matrix, rows: int, columns: int) -> tuple[float, ...]:
     """The ``rows`` × ``columns`` entries of ``matrix``, row-major, as finite floats."""
-    values = tuple(float(value) for row in matrix for value in row)
-    if len(values) != rows * columns or any(len(row) != columns for row in matrix):
+    if len(matrix) != rows or any(len(row) != columns for row in matrix):
         raise ValueError(f"{name} must be {rows} rows of {columns} numbers")
-    for value in values:
-        if not math.isfinite(value):
-            raise ValueError(f"a fused reward needs finite coefficients, got {value!r}")
-    return values
+    return tuple(_coefficient(value) for row in matrix for value in row)
 
 
 def _compiled_constants(modality: str) -> tuple[bool, float, float]:
@@ -250,14 +250,12 @@ def _compiled_constants(modality: str) -> tuple[bool, float, float]:
 
 
 def _compiled_centre(modality: str, linear, offset) -> AffineReward:
-    _check_modality(modality)
     creature, inv, weight = _compiled_constants(modality)
     return _fused.centre(f"centre {modality}", creature, _floats("linear", linear, 4, 4),
                          _floats("offset", [offset], 1, 4), inv, weight)
 
 
 def _compiled_gains(modality: str, linear, offset, action) -> ActionGains:
-    _check_modality(modality)
     creature, inv, weight = _compiled_constants(modality)
     return _fused.gains(f"gains {modality}", creature, _floats("linear", linear, 4, 4),
                         _floats("offset", [offset], 1, 4), _floats("action", action, 4, 2), inv, weight)
@@ -271,6 +269,7 @@ def affine_reward(modality: str, linear, offset, *, compiled: bool | None = None
     True for the C function, False for the generated Python one, None for
     :func:`fused_implementation`'s choice; both give the same bits.
     """
+    _check_modality(modality)
     if _use_compiled(compiled):
         return _compiled_centre(modality, linear, offset)
     return _fuse(_centre_source, modality, linear, offset)
@@ -286,6 +285,7 @@ def affine_action_gains(modality: str, linear, offset, action, *, compiled: bool
     ``LinearSchemaModel.predict_from_base`` followed by the modal reward, in the same order,
     so the results are bitwise equal to them (tested).  ``compiled`` as for :func:`affine_reward`.
     """
+    _check_modality(modality)
     if _use_compiled(compiled):
         return _compiled_gains(modality, linear, offset, action)
     return _fuse(_gains_source, modality, linear, offset, action)
