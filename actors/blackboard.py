@@ -63,6 +63,7 @@ class Blackboard:
         # Written by the motor.
         self.busy = False
         self.executing_region = -1
+        self.started_tick = -1  # the tick the executing action started at
         self.idle_since_tick = 0
 
     def open_tick(self, tick: int, refined_regions: int) -> None:
@@ -77,6 +78,7 @@ class Blackboard:
     def action_started(self, region: int, value: float, tick: int) -> None:
         self.busy = True
         self.executing_region = region
+        self.started_tick = tick
 
     def action_ended(self, tick: int) -> None:
         self.busy = False

@@ -22,7 +22,7 @@ from actors.randomness import actor_generator
 from actors.schema_model import N_REGIONS, SchemaModels
 from runtime import LATEST, Actor, Envelope, fifo
 from runtime.clock import wall_time
-from world import MODAL_REWARD, MODALITIES, WorldParams
+from world import DEFAULT_REWARD, MODALITIES, ModalReward, WorldParams
 
 
 def region_indices(P: np.ndarray) -> np.ndarray:
@@ -35,7 +35,9 @@ def region_indices(P: np.ndarray) -> np.ndarray:
 class ForwardSearch:
     """The pure planner: ``decide(percepts, rng) -> ((p1, p2), predictions)``."""
 
-    def __init__(self, models: SchemaModels, params: WorldParams, depth: int, width: int) -> None:
+    def __init__(self, models: SchemaModels, params: WorldParams, depth: int, width: int,
+                 reward: ModalReward = DEFAULT_REWARD) -> None:
+        self.reward = reward
         self.depth = depth
         self.width = width
         # (3, 50, 4, 7): every schema's weights, gathered per leaf at prediction time
@@ -68,7 +70,7 @@ class ForwardSearch:
                 nxt[:, mi, :] = np.einsum("nij,nj->ni", self.weights[mi][regions], X)
             states = np.clip(nxt, self.low, self.high)
             predictions += 3 * len(P)
-        rewards = [MODAL_REWARD[mod] for mod in MODALITIES]
+        rewards = [self.reward[mod] for mod in MODALITIES]
         leaves = states.tolist()
         values = [rewards[0](*s[0]) + rewards[1](*s[1]) + rewards[2](*s[2]) for s in leaves]
         best = int(np.argmax(values))
@@ -81,8 +83,9 @@ class ForwardSearchPlanner(Actor):
 
     kind = "controller.forward-search"
 
-    def __init__(self, models: SchemaModels, params: WorldParams, depth: int, width: int) -> None:
-        self.search = ForwardSearch(models, params, depth, width)
+    def __init__(self, models: SchemaModels, params: WorldParams, depth: int, width: int,
+                 reward: ModalReward = DEFAULT_REWARD) -> None:
+        self.search = ForwardSearch(models, params, depth, width, reward)
         self.latest: dict[str, tuple[float, ...]] = {}
         self.decisions = 0
         self.predictions = 0

@@ -38,7 +38,7 @@ from actors.leaky import leak_factor
 from actors.messages import ActionRequest, RegionValue
 from actors.schema_model import LinearSchemaModel, region_centre
 from runtime import LATEST, Actor, Envelope
-from world import MODALITIES, TICK_SECONDS
+from world import DEFAULT_REWARD, MODALITIES, TICK_SECONDS, ModalReward
 from world.reward import affine_action_gains, affine_reward
 
 
@@ -47,11 +47,11 @@ class SchemaSettings:
 
     __slots__ = ("leaky", "tau_leak", "continuous", "trigger_threshold", "urgency_rate",
                  "selection_margin", "refined_regions", "local_candidates", "local_radius", "replace_margin",
-                 "publish_region_values")
+                 "min_dwell", "publish_region_values")
 
     def __init__(self, *, leaky: bool, tau_leak: float, continuous: bool, trigger_threshold: float,
                  urgency_rate: float, selection_margin: float, refined_regions: int, local_candidates: int,
-                 local_radius: float, replace_margin: float, publish_region_values: bool) -> None:
+                 local_radius: float, replace_margin: float, min_dwell: float, publish_region_values: bool) -> None:
         self.leaky = leaky
         self.tau_leak = tau_leak  # [s]
         self.continuous = continuous
@@ -62,6 +62,7 @@ class SchemaSettings:
         self.local_candidates = local_candidates
         self.local_radius = local_radius  # fraction of the region's width
         self.replace_margin = replace_margin  # [reward]
+        self.min_dwell = min_dwell  # [s]
         self.publish_region_values = publish_region_values
 
 
@@ -74,11 +75,11 @@ class SchemaActor(Actor):
     # runtime's, and every load would fall back to a hashed lookup.)
     __slots__ = ("modality", "region", "model", "board", "settings", "cell", "first_cell", "sibling_a",
                  "sibling_b", "centre_reward", "local_gains", "leaky", "continuous", "trigger_threshold",
-                 "urgency_rate", "selection_margin", "replace_margin", "publish_region_values", "decay",
+                 "urgency_rate", "selection_margin", "replace_margin", "dwell_ticks", "publish_region_values", "decay",
                  "feed", "integral", "_stamp", "_value", "_selected")
 
     def __init__(self, modality: str, region: int, model: LinearSchemaModel, board: Blackboard,
-                 settings: SchemaSettings) -> None:
+                 settings: SchemaSettings, reward: ModalReward = DEFAULT_REWARD) -> None:
         self.modality = modality
         self.region = region
         self.model = model
@@ -88,9 +89,9 @@ class SchemaActor(Actor):
         self.first_cell = 3 * region
         self.sibling_a, self.sibling_b = (c for c in range(3 * region, 3 * region + 3) if c != self.cell)
         # Precomputed per region: r(m_hat) at the region's centre, fused into one function of m.
-        self.centre_reward = affine_reward(modality, *model.affine_at(*region_centre(region)))
+        self.centre_reward = affine_reward(modality, *model.affine_at(*region_centre(region)), reward=reward)
         # And for the local pass: r(m_hat) − r(m) of several candidates, fused (same numbers).
-        self.local_gains = affine_action_gains(modality, *model.affine_parts())
+        self.local_gains = affine_action_gains(modality, *model.affine_parts(), reward=reward)
         # The settings this schema reads per percept, bound once (the settings are fixed for a run).
         self.leaky = settings.leaky
         self.continuous = settings.continuous
@@ -98,6 +99,7 @@ class SchemaActor(Actor):
         self.urgency_rate = settings.urgency_rate  # [reward/s]
         self.selection_margin = settings.selection_margin  # [reward]
         self.replace_margin = settings.replace_margin  # [reward]
+        self.dwell_ticks = round(settings.min_dwell / TICK_SECONDS)  # ticks an action runs before it can be replaced
         self.publish_region_values = settings.publish_region_values
         self.decay = leak_factor(TICK_SECONDS, settings.tau_leak)
         self.feed = 1.0 - self.decay
@@ -217,6 +219,8 @@ class SchemaActor(Actor):
             if not self.continuous or executing == region:
                 return
             if value <= board.region_value[executing] + self.replace_margin:
+                return
+            if tick - board.started_tick < self.dwell_ticks:
                 return
         elif value < trigger_threshold(self.trigger_threshold, self.urgency_rate,
                                        (tick - board.idle_since_tick) * TICK_SECONDS):

@@ -11,7 +11,7 @@ from actors.messages import Percept
 from actors.perception import SensorNoise, closest_in_robot_frame, directional_minima
 from actors.randomness import actor_generator
 from runtime import LATEST, Actor, Envelope
-from world import MODAL_REWARD, MODALITIES, WorldParams
+from world import DEFAULT_REWARD, MODALITIES, ModalReward, WorldParams
 
 
 class SensorActor(Actor):
@@ -19,13 +19,13 @@ class SensorActor(Actor):
 
     kind = "sensor"
 
-    def __init__(self, modality: str, params: WorldParams) -> None:
+    def __init__(self, modality: str, params: WorldParams, reward: ModalReward = DEFAULT_REWARD) -> None:
         if modality not in MODALITIES:
             raise ValueError(f"unknown modality {modality!r}")
         self.modality = modality
         self.params = params
         self.topic = f"percept.{modality}"
-        self.reward = MODAL_REWARD[modality]
+        self.reward = reward[modality]
 
     def on_start(self) -> None:
         self.noise = SensorNoise(self.params, actor_generator(self.seed, self.seed_key))

@@ -27,7 +27,8 @@ from actors.random_controller import RandomController
 from actors.sensor import SensorActor
 from actors.world_actor import WorldActor
 from runtime import ActorSystem, Command, InputError, Scenario
-from world import MODALITIES, WorldParams
+from world import MODALITIES, ModalReward, RewardParams, WorldParams
+from world.reward import fused_implementation
 
 CONTROLLER_KINDS = ("random", "serial", "continuous", "continuous-leaky", "forward-search")
 SCHEMA_KINDS = ("serial", "continuous", "continuous-leaky")
@@ -70,6 +71,9 @@ class ControllerSection:
     replace_margin: float = field(default=0.0, metadata={
         "unit": "reward", "doc": "how much a region must beat the executing one by to replace it", "ge": 0.0,
         "source": "ours: 0, the paper's continuous process 'changes its mind' freely"})
+    min_dwell: float = field(default=0.0, metadata={
+        "unit": "s", "doc": "an executing action cannot be replaced before it has run this long", "ge": 0.0, "le": 10.0,
+        "source": "ours"})
     search_depth: int = field(default=1, metadata={
         "doc": "forward search: actions looked ahead", "ge": 1, "le": 4, "source": "paper §5.1 (1, 2, 3)"})
     search_width: int = field(default=20, metadata={
@@ -137,14 +141,15 @@ class RobotSystem:
     """The :class:`runtime.SystemSpec` of schemabot's robot."""
 
     name = "robot"
-    sections: Mapping[str, type] = {"world": WorldParams, "controller": ControllerSection}
+    sections: Mapping[str, type] = {"world": WorldParams, "reward": RewardParams, "controller": ControllerSection}
 
     def build(self, scenario: Scenario, system: ActorSystem) -> None:
         params: WorldParams = scenario.section("world")
         controller: ControllerSection = scenario.section("controller")
-        system.spawn(WorldActor, "world", params)
+        reward = ModalReward(scenario.section("reward"))
+        system.spawn(WorldActor, "world", params, reward)
         for modality in MODALITIES:
-            system.spawn(SensorActor, f"sensor.{modality}", modality, params)
+            system.spawn(SensorActor, f"sensor.{modality}", modality, params, reward)
         continuous = controller.kind in ("continuous", "continuous-leaky")
         board = Blackboard() if controller.kind in SCHEMA_KINDS else None
         system.spawn(MotorActor, "motor", params.robot_max_force, params.robot_max_torque, continuous, board)
@@ -154,25 +159,29 @@ class RobotSystem:
         models = load_controller_models(controller.model, params, scenario.source, system.log)
         if controller.kind == "forward-search":
             system.spawn(ForwardSearchPlanner, "controller.forward-search", models, params,
-                         controller.search_depth, controller.search_width)
+                         controller.search_depth, controller.search_width, reward)
             return
         settings = SchemaSettings(
             leaky=controller.kind == "continuous-leaky", tau_leak=controller.tau_leak, continuous=continuous,
             trigger_threshold=controller.trigger_threshold, urgency_rate=controller.urgency_rate,
             selection_margin=controller.selection_margin, refined_regions=controller.refined_regions,
             local_candidates=controller.local_candidates,
-            local_radius=controller.local_radius, replace_margin=controller.replace_margin,
+            local_radius=controller.local_radius, replace_margin=controller.replace_margin, min_dwell=controller.min_dwell,
             publish_region_values=controller.publish_region_values)
         for modality in MODALITIES:
             for region in range(N_REGIONS):
                 system.spawn(SchemaActor, f"schema.{modality}.{region}", modality, region,
-                             models.model(modality, region), board, settings)
+                             models.model(modality, region), board, settings, reward)
 
     def summary(self, scenario: Scenario, system: ActorSystem) -> dict[str, Any]:
         world = system.actor("world")
         motor = system.actor("motor")
         sim = min(system.clock.now(), scenario.duration)
-        figures: dict[str, Any] = {"controller": scenario.section("controller").kind}
+        kind = scenario.section("controller").kind
+        figures: dict[str, Any] = {"controller": kind}
+        # Which reward scored the episode (and valued the predictions), and what computed it.
+        figures["reward"] = world.reward.describe()
+        figures["reward_valuation"] = fused_implementation(world.reward) if kind in SCHEMA_KINDS else "python"
         figures.update(world.figures())
         figures.update(motor.figures(sim))
         if "controller.forward-search" in system.children:
@@ -185,6 +194,7 @@ class RobotSystem:
         mean_text = f"{mean:.2f} s" if mean is not None else "-"
         return [
             f"controller {summary['controller']}: accumulated reward {summary['accumulated_reward']:.3f} reward·s",
+            f"reward: {summary['reward']}",
             f"prey eaten {summary['prey_eaten']}, predator catches {summary['predator_catches']}, "
             f"wall contacts {summary['wall_contacts']}, distance travelled {summary['distance_travelled']:.1f} m",
             f"actions {summary['actions']} (replaced mid-flight {summary['actions_replaced']}, "

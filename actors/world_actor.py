@@ -8,7 +8,10 @@ so the command it publishes is the one the world holds over [t_k, t_{k+1}].
 
 It also keeps the episode's figures.  The *accumulated reward* (the paper's measure, §5.1)
 is defined here, once: the time integral of the innate modal reward of the *true*
-(noise-free) percepts, Σ_k r(t_k)·Δt with r = r_obstacles + r_prey + r_predator, in reward·s.
+(noise-free) percepts, Σ_k r(t_k)·Δt with r = r_obstacles + r_prey + r_predator, in reward·s,
+with the scenario's ``[reward]``.  The same integral is also kept under every obstacle shape
+(``accumulated_reward_contact``, ``accumulated_reward_proximity``: the episode scored by each
+yardstick, behaviour unchanged), with the time the robot spent in contact with a wall.
 """
 
 from __future__ import annotations
@@ -19,10 +22,10 @@ from actors.messages import MotorCommand, RawCreatures, RawObstacles, ResetRobot
 from actors.perception import clip_to_bounds, closest_in_robot_frame, directional_minima, modality_bounds
 from actors.randomness import actor_seed_sequence
 from runtime import LATEST, Actor, Envelope, fifo
-from world import TICK_SECONDS, World, WorldParams
-from world.reward import obstacle_reward, predator_reward, prey_reward
+from world import DEFAULT_REWARD, TICK_SECONDS, ModalReward, World, WorldParams
 
 TICK_HZ = 60.0  # [Hz] perception and control rate, paper §4.2–4.3
+CONTACT_GAP = 0.02  # [m] ours: a true rim-to-wall distance below this counts as contact (wall_contact_seconds)
 
 
 class WorldActor(Actor):
@@ -32,8 +35,12 @@ class WorldActor(Actor):
     hz = TICK_HZ
     phase = 0.0
 
-    def __init__(self, params: WorldParams) -> None:
+    def __init__(self, params: WorldParams, reward: ModalReward = DEFAULT_REWARD) -> None:
         self.params = params
+        self.reward = reward
+        self.yardsticks = reward.obstacle_yardsticks()  # obstacle shape -> its function
+        self.yardstick_reward = dict.fromkeys(self.yardsticks, 0.0)  # [reward·s] per obstacle shape
+        self.contact_ticks = 0  # ticks with the robot within CONTACT_GAP of a wall
         self.accumulated_reward = 0.0  # [reward·s]
         self.modal_reward = [0.0, 0.0, 0.0]  # [reward·s] the same integral, per modality
         self.reward_curve: list[float] = []  # accumulated reward at t = 0, 1, 2, ... s
@@ -70,14 +77,19 @@ class WorldActor(Actor):
         closest_predator = clip_to_bounds(closest_in_robot_frame(x, y, heading, predators), bounds["predator"])
         if tick % 60 == 0:
             self.reward_curve.append(self.accumulated_reward)
-        r_obstacles = obstacle_reward(*obstacles)
-        r_prey = prey_reward(*closest_prey)
-        r_predator = predator_reward(*closest_predator)
+        reward = self.reward
+        r_obstacles = reward["obstacles"](*obstacles)
+        r_prey = reward["prey"](*closest_prey)
+        r_predator = reward["predator"](*closest_predator)
         modal = self.modal_reward
         modal[0] += TICK_SECONDS * r_obstacles
         modal[1] += TICK_SECONDS * r_prey
         modal[2] += TICK_SECONDS * r_predator
         self.accumulated_reward += TICK_SECONDS * (r_obstacles + r_prey + r_predator)
+        for shape, function in self.yardsticks.items():
+            self.yardstick_reward[shape] += TICK_SECONDS * (function(*obstacles) + r_prey + r_predator)
+        if min(obstacles) < CONTACT_GAP:
+            self.contact_ticks += 1
         publish = self.publish
         publish("raw.obstacles", RawObstacles(tick, rays))
         publish("raw.prey", RawCreatures(tick, pose, prey))
@@ -90,6 +102,8 @@ class WorldActor(Actor):
             "reward_obstacles": round(self.modal_reward[0], 6),
             "reward_prey": round(self.modal_reward[1], 6),
             "reward_predator": round(self.modal_reward[2], 6),
+            **{f"accumulated_reward_{shape}": round(value, 6) for shape, value in self.yardstick_reward.items()},
+            "wall_contact_seconds": round(self.contact_ticks * TICK_SECONDS, 4),
             "prey_eaten": world.prey_eaten,
             "predator_catches": world.predator_catches,
             "wall_contacts": world.wall_contacts,

@@ -196,7 +196,7 @@ def test_a_model_trained_among_other_walls_is_warned_about_once_per_process_and_
 def test_the_schemas_centre_value_is_the_models_prediction_valued_by_the_innate_reward(model_path):
     from actors.model_file import load_models
     from actors.schema_model import region_centre
-    from world import MODAL_REWARD, MODALITIES
+    from world import DEFAULT_REWARD, MODALITIES
     from world.reward import affine_reward
 
     models = load_models(model_path)
@@ -206,7 +206,7 @@ def test_the_schemas_centre_value_is_the_models_prediction_valued_by_the_innate_
             model = models.model(modality, region)
             fused = affine_reward(modality, *model.affine_at(*region_centre(region)))
             for m in rng.uniform(-4.0, 8.0, (20, 4)).tolist():
-                expected = MODAL_REWARD[modality](*model.predict_one(m, *region_centre(region)))
+                expected = DEFAULT_REWARD[modality](*model.predict_one(m, *region_centre(region)))
                 assert fused(tuple(m)) == pytest.approx(expected, rel=1e-9, abs=1e-12)
 
 
@@ -250,10 +250,10 @@ class PerceptSource(Actor):
 
     def on_tick(self, tick: int) -> None:
         from actors.messages import Percept
-        from world import MODAL_REWARD
+        from world import DEFAULT_REWARD
 
         for modality, values in self.percepts.items():
-            self.publish(f"percept.{modality}", Percept(modality, tick, values, MODAL_REWARD[modality](*values)))
+            self.publish(f"percept.{modality}", Percept(modality, tick, values, DEFAULT_REWARD[modality](*values)))
 
 
 class Requests(Actor):
@@ -280,14 +280,14 @@ async def test_a_leaky_region_requests_the_motor_at_the_exact_tick_its_value_cro
     from actors.blackboard import Blackboard
     from actors.schema import SchemaActor, SchemaSettings
     from actors.schema_model import LinearSchemaModel
-    from world import MODAL_REWARD, MODALITIES, TICK_SECONDS
+    from world import DEFAULT_REWARD, MODALITIES, TICK_SECONDS
 
     region, threshold = 23, 0.5
     percepts = {"obstacles": (2.0, 2.0, 2.0, 2.0), "prey": (15.0, 0.0, 0.0, 0.0), "predator": (15.0, 15.0, 0.0, 0.0)}
     predicted = {"obstacles": (2.0, 2.0, 2.0, 2.0), "prey": (0.0, 0.0, 0.0, 0.0), "predator": (15.0, 15.0, 0.0, 0.0)}
     settings = SchemaSettings(leaky=True, tau_leak=tau, continuous=True, trigger_threshold=threshold,
                               urgency_rate=0.0, selection_margin=0.0, refined_regions=1, local_candidates=0,
-                              local_radius=0.5, replace_margin=0.0, publish_region_values=False)
+                              local_radius=0.5, replace_margin=0.0, min_dwell=0.0, publish_region_values=False)
     board = Blackboard()
     system = ActorSystem(VirtualClock(asyncio.get_running_loop()))
     for modality in MODALITIES:
@@ -297,7 +297,7 @@ async def test_a_leaky_region_requests_the_motor_at_the_exact_tick_its_value_cro
     system.spawn(PerceptSource, "sensors", percepts)
     requests = system.spawn(Requests, "requests")
     await system.run(3.0)
-    gain = sum(MODAL_REWARD[m](*predicted[m]) - MODAL_REWARD[m](*percepts[m]) for m in MODALITIES)
+    gain = sum(DEFAULT_REWARD[m](*predicted[m]) - DEFAULT_REWARD[m](*percepts[m]) for m in MODALITIES)
     decay = math.exp(-TICK_SECONDS / tau)
     expected = next(k for k in range(1000) if gain * (1.0 - decay ** (k + 1)) >= threshold)
     assert requests.requests, "the region never requested the motor"

@@ -1,15 +1,31 @@
-"""The innate modal reward (paper §4.4): signs and shapes."""
+"""The innate modal reward (paper §4.4): signs, shapes, the [reward] section, and the fused forms."""
 
+import math
 import os
 
 import pytest
 
 import world.reward as reward_module
-from world import MODAL_REWARD, MODALITIES, obstacle_reward, predator_reward, prey_reward, total_reward
-from world.reward import OBSTACLE_SAFE_DISTANCE
+from world import MODALITIES, ModalReward, RewardParams
+from world.reward import (
+    OBSTACLE_SHAPES,
+    predator_proximity,
+    prey_proximity,
+    wall_band,
+    wall_contact,
+    wall_proximity,
+)
 
 # CI sets this (.ci/run): there the compiled rewards must have been built, not skipped.
 REQUIRE_COMPILED = os.environ.get("SCHEMABOT_REQUIRE_COMPILED", "") not in ("", "0")
+DEFAULT = RewardParams()
+CONTACT = ModalReward(RewardParams(obstacles="contact"))
+PROXIMITY = ModalReward(RewardParams(obstacles="proximity"))
+# Constants other than the bundled ones (not unit, not powers of two), for every shape.
+ODD = RewardParams(contact_reach=0.37, safe_distance=1.3, obstacle_weight=0.7, prey_weight=2.5,
+                   prey_length=3.1, predator_weight=0.3, predator_length=1.7)
+REWARDS = {"contact": CONTACT, "proximity": PROXIMITY, "odd contact": ModalReward(ODD),
+           "odd proximity": ModalReward(RewardParams(**{**ODD.to_dict(), "obstacles": "proximity"}))}
 
 
 def _compiled_available():
@@ -28,13 +44,48 @@ def compiled(request):
     return request.param == "compiled"
 
 
+def obstacle_reward(*d):
+    return PROXIMITY["obstacles"](*d)
+
+
 def test_modalities_are_the_three_names_and_each_has_a_reward():
     assert MODALITIES == ("obstacles", "prey", "predator")
-    assert tuple(MODAL_REWARD) == MODALITIES
+    assert tuple(CONTACT.functions) == MODALITIES
+
+
+def test_the_default_wall_reward_is_contact_with_a_short_reach():
+    assert DEFAULT.obstacles == "contact" and 0.0 < DEFAULT.contact_reach < DEFAULT.safe_distance
+
+
+def test_contact_is_zero_beyond_its_reach_and_graded_inside_it():
+    reach = DEFAULT.contact_reach
+    contact = CONTACT["obstacles"]
+    assert contact(reach, reach, 2.0, 2.0) == 0.0
+    assert contact(0.5, 0.6, 1.0, 2.0) == 0.0  # near but not touching: no penalty (proximity would)
+    assert PROXIMITY["obstacles"](0.5, 0.6, 1.0, 2.0) < 0.0
+    assert contact(0.0, 2.0, 2.0, 2.0) == -DEFAULT.obstacle_weight  # touching one wall: the full weight
+    inside = [contact(d, 2.0, 2.0, 2.0) for d in (0.0, 0.25 * reach, 0.5 * reach, 0.75 * reach, 0.99 * reach)]
+    assert inside == sorted(inside) and len(set(inside)) == len(inside)  # graded: predictions can rank actions
+
+
+def test_a_prediction_nearer_contact_ranks_below_one_further_away():
+    # Two predicted percepts of two actions: the one that ends nearer a wall is worth less, even
+    # when neither prediction reaches contact (linear models never predict exact contact).
+    contact = CONTACT["obstacles"]
+    reach = DEFAULT.contact_reach
+    nearer, further = (0.4 * reach, 2.0, 2.0, 2.0), (0.8 * reach, 2.0, 2.0, 2.0)
+    assert contact(*nearer) < contact(*further) < 0.0
+
+
+def test_the_contact_and_proximity_shapes_are_the_same_band_with_their_own_reach():
+    d = (0.05, 0.2, 0.7, 1.5)
+    assert wall_contact(*d, contact_reach=0.3, obstacle_weight=2.0) == wall_band(*d, 0.3, 2.0)
+    assert wall_proximity(*d, safe_distance=1.0, obstacle_weight=2.0) == wall_band(*d, 1.0, 2.0)
+    assert wall_band(0.15, 9.0, 9.0, 9.0, 0.3, 1.0) == pytest.approx(-0.25)
 
 
 def test_obstacle_reward_is_zero_far_from_walls():
-    far = OBSTACLE_SAFE_DISTANCE
+    far = DEFAULT.safe_distance
     assert obstacle_reward(far, far, 10.0, 5.0) == 0.0
 
 
@@ -52,6 +103,17 @@ def test_obstacle_reward_counts_each_close_direction():
     for percept in [(10.0, 0.2, 10.0, 10.0), (10.0, 10.0, 0.2, 10.0), (10.0, 10.0, 10.0, 0.2)]:
         assert obstacle_reward(*percept) == pytest.approx(one)
     assert obstacle_reward(0.2, 0.2, 10.0, 10.0) == pytest.approx(2.0 * one)
+
+
+def prey_reward(*m):
+    return DEFAULT_REWARD["prey"](*m)
+
+
+def predator_reward(*m):
+    return DEFAULT_REWARD["predator"](*m)
+
+
+DEFAULT_REWARD = ModalReward()
 
 
 def test_prey_reward_is_positive_and_better_closer():
@@ -76,26 +138,53 @@ def test_creature_rewards_depend_on_distance_only():
     assert predator_reward(0.0, -5.0, 3.0, 3.0) == pytest.approx(predator_reward(4.0, 3.0, 0.0, 0.0))
 
 
+def test_the_sections_constants_reach_the_functions_by_name():
+    reward = ModalReward(ODD)
+    assert reward["prey"](3.1, 0.0, 0.0, 0.0) == pytest.approx(2.5 / math.e)
+    assert reward["predator"](0.0, 1.7, 0.0, 0.0) == pytest.approx(-0.3 / math.e)
+    assert reward["obstacles"](0.0, 5.0, 5.0, 5.0) == pytest.approx(-0.7)
+    assert prey_proximity(1.0, 0.0, 0.0, 0.0, prey_weight=1.0, prey_length=1.0) == pytest.approx(1 / math.e)
+    assert predator_proximity(1.0, 0.0, 0.0, 0.0, predator_weight=2.0, predator_length=1.0) == pytest.approx(-2 / math.e)
+
+
 def test_total_reward_is_the_sum_of_the_three():
-    obstacles, prey, predator = (0.5, 3.0, 3.0, 0.2), (1.0, 1.0, 0.0, 0.0), (2.0, -3.0, 1.0, 0.0)
-    expected = obstacle_reward(*obstacles) + prey_reward(*prey) + predator_reward(*predator)
-    assert total_reward(obstacles, prey, predator) == pytest.approx(expected)
+    percepts = {"obstacles": (0.5, 3.0, 3.0, 0.2), "prey": (1.0, 1.0, 0.0, 0.0), "predator": (2.0, -3.0, 1.0, 0.0)}
+    expected = sum(PROXIMITY[m](*percepts[m]) for m in MODALITIES)
+    assert PROXIMITY.total(percepts) == pytest.approx(expected)
 
 
+def test_the_yardsticks_are_every_obstacle_shape_with_the_scenarios_constants():
+    yardsticks = ModalReward(ODD).obstacle_yardsticks()
+    assert set(yardsticks) == set(OBSTACLE_SHAPES)
+    assert yardsticks["contact"](0.0, 9.0, 9.0, 9.0) == pytest.approx(-0.7)
+    assert yardsticks["proximity"](0.65, 9.0, 9.0, 9.0) == pytest.approx(-0.7 * 0.25)
+
+
+def test_the_description_names_the_shape_and_its_constants():
+    assert "contact (reach 0.3 m)" in CONTACT.describe()
+    assert "proximity (band 1 m)" in PROXIMITY.describe()
+
+
+@pytest.mark.parametrize("name", REWARDS)
 @pytest.mark.parametrize("modality", MODALITIES)
-def test_the_fused_affine_reward_equals_the_reward_of_the_affine_prediction(modality, compiled):
+def test_the_fused_affine_reward_is_bitwise_the_reward_of_the_affine_prediction(modality, name, compiled):
+    # Bitwise: the fused forms replace "predict, then call the reward" in the schemas, and the
+    # episodes (and their traces) must not change by a single bit.  Every shape, odd constants too.
     import numpy as np
 
+    from actors.schema_model import LinearSchemaModel
     from world.reward import affine_reward
 
+    reward = REWARDS[name]
     rng = np.random.default_rng(5)
-    for _ in range(200):
-        linear = rng.normal(0.0, 1.0, (4, 4))
-        offset = rng.normal(0.0, 2.0, 4)
-        m = rng.uniform(-3.0, 3.0, 4)
-        fused = affine_reward(modality, linear.tolist(), offset.tolist(), compiled=compiled)(tuple(m.tolist()))
-        prediction = (linear @ m + offset).tolist()
-        assert fused == pytest.approx(MODAL_REWARD[modality](*prediction), rel=1e-12, abs=1e-12)
+    for _ in range(100):
+        model = LinearSchemaModel(rng.normal(0.0, 1.0, (4, 7)))
+        m = tuple(rng.uniform(0.0, 2.0, 4).tolist())  # near walls and clear of them
+        linear, offset = model.affine_at(0.3, -0.4)
+        prediction = [row[0] * m[0] + row[1] * m[1] + row[2] * m[2] + row[3] * m[3] + o
+                      for row, o in zip(linear, offset)]
+        fused = affine_reward(modality, linear, offset, reward=reward, compiled=compiled)
+        assert fused(m) == reward[modality](*prediction)
 
 
 def test_the_fused_affine_reward_refuses_an_unknown_modality(compiled):
@@ -105,24 +194,25 @@ def test_the_fused_affine_reward_refuses_an_unknown_modality(compiled):
         affine_reward("sound", [[0.0] * 4] * 4, [0.0] * 4, compiled=compiled)
 
 
+@pytest.mark.parametrize("name", REWARDS)
 @pytest.mark.parametrize("modality", MODALITIES)
-def test_the_fused_local_pass_is_bitwise_the_models_prediction_valued_by_the_reward(modality, compiled):
-    # Bitwise, not approximately: the fused local pass replaced predict_from_base + reward in
-    # the schemas, and the episodes (and their traces) must not change by a single bit.
+def test_the_fused_local_pass_is_bitwise_the_models_prediction_valued_by_the_reward(modality, name, compiled):
     import numpy as np
 
     from actors.schema_model import LinearSchemaModel
     from world.reward import affine_action_gains
 
+    reward = REWARDS[name]
     rng = np.random.default_rng(6)
     for _ in range(100):
         model = LinearSchemaModel(rng.normal(0.0, 1.0, (4, 7)))
-        m = tuple(rng.uniform(0.0, 2.0, 4).tolist())  # near walls and clear of them
+        m = tuple(rng.uniform(0.0, 2.0, 4).tolist())
         candidates = [tuple(q) for q in rng.uniform(-1.0, 1.0, (7, 2)).tolist()]
         now = float(rng.normal())
         base = model.base(m)
-        expected = [MODAL_REWARD[modality](*model.predict_from_base(base, q1, q2)) - now for q1, q2 in candidates]
-        assert affine_action_gains(modality, *model.affine_parts(), compiled=compiled)(m, candidates, now) == expected
+        expected = [reward[modality](*model.predict_from_base(base, q1, q2)) - now for q1, q2 in candidates]
+        gains = affine_action_gains(modality, *model.affine_parts(), reward=reward, compiled=compiled)
+        assert gains(m, candidates, now) == expected
 
 
 def test_the_fused_local_pass_refuses_an_unknown_modality(compiled):
@@ -132,38 +222,27 @@ def test_the_fused_local_pass_refuses_an_unknown_modality(compiled):
         affine_action_gains("sound", [[0.0] * 4] * 4, [0.0] * 4, [[0.0] * 2] * 4, compiled=compiled)
 
 
+def test_a_shape_without_a_compiled_kernel_runs_its_python_definition(monkeypatch):
+    # A researcher's new shape: one function, no C.  The valuation runs it and says so.
+    def wall_dread(d_n, d_e, d_s, d_w, *, contact_reach, obstacle_weight):
+        return -obstacle_weight * (min(d_n, d_e, d_s, d_w) < contact_reach)
+
+    monkeypatch.setitem(OBSTACLE_SHAPES, "dread", wall_dread)
+    reward = ModalReward(RewardParams(obstacles="dread"))
+    fused = reward_module.affine_reward("obstacles", [[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, 0], [0, 0, 0, 1.0]],
+                                        [0.0] * 4, reward=reward)
+    assert fused((0.1, 1.0, 1.0, 1.0)) == -1.0 and fused((0.5, 1.0, 1.0, 1.0)) == 0.0
+    expected = "python" if reward_module._fused is None else "compiled+python"
+    assert reward_module.fused_implementation(reward) == expected
+    if reward_module._fused is not None:
+        with pytest.raises(RuntimeError, match="no compiled kernel"):
+            reward_module.affine_reward("obstacles", [[0.0] * 4] * 4, [0.0] * 4, reward=reward, compiled=True)
+
+
+@pytest.mark.parametrize("name", REWARDS)
 @pytest.mark.parametrize("modality", MODALITIES)
-def test_the_fused_rewards_stay_bitwise_the_reward_with_constants_other_than_one(monkeypatch, modality, compiled):
-    # The fused sources leave out multiplications by the bundled unit constants; with any others
-    # they must multiply, in the reward's order, and still give the reward's bits.
-    import numpy as np
-
-    import world.reward as reward
-    from actors.schema_model import LinearSchemaModel
-
-    for name, value in (("OBSTACLE_WEIGHT", 0.7), ("_INVERSE_SAFE_DISTANCE", 1.0 / 1.3), ("PREY_WEIGHT", 2.5),
-                        ("_INVERSE_PREY_LENGTH", 1.0 / 3.1), ("PREDATOR_WEIGHT", 0.3),
-                        ("_INVERSE_PREDATOR_LENGTH", 1.0 / 1.7)):
-        monkeypatch.setattr(reward, name, value)
-    rng = np.random.default_rng(7)
-    for _ in range(100):
-        model = LinearSchemaModel(rng.normal(0.0, 1.0, (4, 7)))
-        m = tuple(rng.uniform(0.0, 2.0, 4).tolist())
-        candidates = [tuple(q) for q in rng.uniform(-1.0, 1.0, (5, 2)).tolist()]
-        now = float(rng.normal())
-        value = reward.MODAL_REWARD[modality]
-        gains = reward.affine_action_gains(modality, *model.affine_parts(), compiled=compiled)(m, candidates, now)
-        assert gains == [value(*model.predict_from_base(model.base(m), q1, q2)) - now for q1, q2 in candidates]
-        linear, offset = model.affine_at(0.3, -0.4)
-        prediction = [row[0] * m[0] + row[1] * m[1] + row[2] * m[2] + row[3] * m[3] + o
-                      for row, o in zip(linear, offset)]
-        assert reward.affine_reward(modality, linear, offset, compiled=compiled)(m) == value(*prediction)
-
-
-
-@pytest.mark.parametrize("modality", MODALITIES)
-def test_the_compiled_rewards_give_the_python_ones_bits_at_the_edges(modality):
-    # Where the reward bends or saturates (contact, the safe distance, far away, zero), with
+def test_the_compiled_rewards_give_the_python_ones_bits_at_the_edges(modality, name):
+    # Where the reward bends or saturates (contact, the reach, far away, zero), with
     # a percept of ints or a list, and candidates as lists: every result bitwise the Python one.
     import numpy as np
 
@@ -176,8 +255,11 @@ def test_the_compiled_rewards_give_the_python_ones_bits_at_the_edges(modality):
         linear = rng.normal(0.0, 1.0, (4, 4)).tolist()
         offset = rng.normal(0.0, 1.5, 4).tolist()
         action = rng.normal(0.0, 2.0, (4, 2)).tolist()
-        centres = [reward_module.affine_reward(modality, linear, offset, compiled=c) for c in (False, True)]
-        gains = [reward_module.affine_action_gains(modality, linear, offset, action, compiled=c) for c in (False, True)]
+        reward = REWARDS[name]
+        centres = [reward_module.affine_reward(modality, linear, offset, reward=reward, compiled=c)
+                   for c in (False, True)]
+        gains = [reward_module.affine_action_gains(modality, linear, offset, action, reward=reward, compiled=c)
+                 for c in (False, True)]
         candidates = [tuple(q) for q in rng.uniform(-1.0, 1.0, (6, 2)).tolist()] + [[0.25, -0.5], (0, 1)]
         for m in percepts:
             python, compiled = centres[0](m), centres[1](m)

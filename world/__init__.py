@@ -4,26 +4,18 @@ Public surface: :class:`WorldParams`, :class:`World`, the tick period and the in
 """
 
 from world.params import DEFAULT_WALLS, TICK_SECONDS, WorldParams, field_error
-from world.reward import (
-    MODAL_REWARD,
-    MODALITIES,
-    obstacle_reward,
-    predator_reward,
-    prey_reward,
-    total_reward,
-)
+from world.reward import DEFAULT_REWARD, MODALITIES, OBSTACLE_SHAPES, ModalReward, RewardParams
 from world.world import World
 
 __all__ = [
+    "DEFAULT_REWARD",
     "DEFAULT_WALLS",
-    "MODAL_REWARD",
     "MODALITIES",
+    "OBSTACLE_SHAPES",
+    "ModalReward",
+    "RewardParams",
     "TICK_SECONDS",
     "World",
     "WorldParams",
     "field_error",
-    "obstacle_reward",
-    "predator_reward",
-    "prey_reward",
-    "total_reward",
 ]

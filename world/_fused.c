@@ -1,10 +1,11 @@
-/* world._fused: the fused affine rewards of world/reward.py, compiled.
+/* world._fused: compiled kernels for the reward shapes of world/reward.py, fused with the prediction.
  *
- * A schema values an action by r(m_hat) with m_hat = L m + o (world/reward.py explains the
- * fusion).  world/reward.py writes each schema's function as straight-line Python with its
- * coefficients as literals; this module computes the same expressions in C, in the same order,
+ * A schema values an action by r(m_hat) with m_hat = L m + o.  Two kernels: "band"
+ * (world.reward.wall_band: the contact and proximity wall shapes) and "exp" (prey_proximity,
+ * predator_proximity).  They compute the Python definitions' expressions in the same order,
  * with every operation rounded to double as Python rounds it, so the results are bitwise those
- * of the Python functions (tests/test_world_reward.py checks both on the same inputs).  What
+ * of the Python definitions (tests/test_world_reward.py checks every shape listed in
+ * world.reward._KERNELS on the same inputs).  A shape without a kernel runs in Python.  What
  * keeps the bits equal:
  *
  *   - each expression is written in Python's evaluation order (left to right, one rounding per
@@ -13,7 +14,6 @@
  *   - exp is the C library's, which is what math.exp calls;
  *   - hypot is math.hypot itself, called through the C API: CPython computes it with its own
  *     algorithm, not the C library's hypot, and that algorithm differs between versions;
- *   - a multiplication by 1.0 or -1.0, which the Python source leaves out, is exact.
  *
  * The module holds no Python objects per function, only doubles, so a call does no attribute
  * or constant loads: unpack the percept, compute, box the result.
@@ -34,8 +34,8 @@ typedef struct {
     double L[4][4];  /* the percept's coefficients, row i predicts component i */
     double o[4];     /* the offset */
     double C[4][2];  /* the action's coefficients (the local pass only) */
-    double inv;      /* obstacles: 1 / safe distance [1/m]; creatures: -1 / decay length [1/m] */
-    double weight;   /* obstacles: -weight; creatures: the signed weight */
+    double scale;    /* band: the reach [m]; exp: the decay length [m] */
+    double weight;   /* band: the weight; exp: the signed weight */
 } FusedReward;
 
 static int
@@ -86,20 +86,20 @@ row(const FusedReward *f, int i, const double m[4])
     return f->L[i][0] * m[0] + f->L[i][1] * m[1] + f->L[i][2] * m[2] + f->L[i][3] * m[3] + f->o[i];
 }
 
-/* obstacle_reward of the predicted distances d. */
+/* wall_band(d, reach, weight) of the predicted distances d. */
 static inline double
 obstacle_value(const FusedReward *f, const double d[4])
 {
     double penalty = 0.0;
     for (int i = 0; i < 4; i++) {
-        double closeness = 1.0 - d[i] * f->inv;
+        double closeness = 1.0 - d[i] / f->scale;
         if (closeness > 0.0)
             penalty += closeness * closeness;
     }
-    return penalty * f->weight;
+    return -f->weight * penalty;
 }
 
-/* prey_reward or predator_reward of the predicted position (x, y). */
+/* weight * exp(-hypot(x, y) / length) of the predicted position (x, y): prey_proximity, predator_proximity. */
 static int
 creature_value(const FusedReward *f, double x, double y, double *out)
 {
@@ -116,7 +116,7 @@ creature_value(const FusedReward *f, double x, double y, double *out)
         return -1;
     double h = PyFloat_AsDouble(norm);
     Py_DECREF(norm);
-    *out = exp(h * f->inv) * f->weight;
+    *out = f->weight * exp(-h / f->scale);
     return 0;
 }
 
@@ -262,12 +262,12 @@ build(PyObject *args, int gains)
 {
     PyObject *label, *linear, *offset, *action = NULL;
     int creature;
-    double inv, weight;
+    double scale, weight;
     if (gains) {
-        if (!PyArg_ParseTuple(args, "UpOOOdd:gains", &label, &creature, &linear, &offset, &action, &inv, &weight))
+        if (!PyArg_ParseTuple(args, "UpOOOdd:gains", &label, &creature, &linear, &offset, &action, &scale, &weight))
             return NULL;
     }
-    else if (!PyArg_ParseTuple(args, "UpOOdd:centre", &label, &creature, &linear, &offset, &inv, &weight))
+    else if (!PyArg_ParseTuple(args, "UpOOdd:centre", &label, &creature, &linear, &offset, &scale, &weight))
         return NULL;
     FusedReward *f = PyObject_New(FusedReward, &FusedRewardType);
     if (f == NULL)
@@ -276,7 +276,7 @@ build(PyObject *args, int gains)
     Py_INCREF(label);
     f->label = label;
     f->creature = creature;
-    f->inv = inv;
+    f->scale = scale;
     f->weight = weight;
     memset(f->C, 0, sizeof f->C);
     if (copy_floats(linear, "linear", 16, &f->L[0][0]) < 0 || copy_floats(offset, "offset", 4, f->o) < 0
@@ -301,9 +301,9 @@ gains(PyObject *module, PyObject *args)
 
 static PyMethodDef methods[] = {
     {"centre", centre, METH_VARARGS,
-     "centre(label, creature, linear16, offset4, inv, weight) -> f(m) = r(L m + o)"},
+     "centre(label, creature, linear16, offset4, scale, weight) -> f(m) = r(L m + o)"},
     {"gains", gains, METH_VARARGS,
-     "gains(label, creature, linear16, offset4, action8, inv, weight) -> f(m, candidates, now)"},
+     "gains(label, creature, linear16, offset4, action8, scale, weight) -> f(m, candidates, now)"},
     {NULL, NULL, 0, NULL},
 };
 

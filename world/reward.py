@@ -1,215 +1,208 @@
-"""The innate modal reward (paper §4.4), defined once and shared by every schema.
+"""The innate modal reward (paper §4.4), defined once, chosen by the scenario's ``[reward]`` section.
 
 "A *Modal Reward* component that is external, shared by all schemas, and not subject to learning,
 i.e., it represents an innate system that returns a positive reward for proximity with prey, and
 negative rewards for proximity with predators and contact with walls."
 
-Each function takes ONE modality's preprocessed percept (4 floats, robot frame, see
-``actors.perception``) and returns a reward [dimensionless]. They are pure ``math``: they run for
-every candidate action of 150 schemas at 60 Hz, so no numpy and no allocation. The shapes and
-numbers below are ours; the paper gives only the signs.
+A *shape* is one plain function of ONE modality's preprocessed percept (4 floats, robot frame,
+see ``actors.perception``) returning a reward [dimensionless].  Its keyword-only parameters are
+keys of :class:`RewardParams` (the ``[reward]`` section), so the scenario sets its constants by
+name.  The paper gives only the signs; the shapes and numbers are ours:
+
+- obstacles ``contact`` (the default, the paper's "contact with walls"): zero unless a direction
+  is within ``contact_reach`` of contact, graded inside that reach so that predictions can rank
+  actions; ``proximity``: the same penalty over a 1 m band (kept for comparison);
+- prey: +weight · exp(−distance / length); predator: −weight · exp(−distance / length).
+
+The same reward values the schemas' predictions and scores the episode (``actors.world_actor``).
+The schemas evaluate it ~9 000 times per simulated second on *affine predictions*; for that,
+:func:`affine_reward` and :func:`affine_action_gains` return the reward of a prediction fused
+with the prediction.  A shape listed in ``_KERNELS`` is computed by the compiled kernel of
+``world/_fused.c`` when it is built — bit for bit the function below, which the tests check for
+every such shape; any other shape (a new one a researcher adds) runs its Python definition, and
+:func:`fused_implementation` says which.  To add a shape: write its function here, add its
+constants to :class:`RewardParams` and its name to ``OBSTACLE_SHAPES`` (or the creature table).
 """
 
+from __future__ import annotations
+
+import inspect
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, fields
+from functools import partial
+from typing import Any
 
 MODALITIES = ("obstacles", "prey", "predator")  # the modality names used everywhere, paper §4.2
 
-# Obstacles: −OBSTACLE_WEIGHT · Σ max(0, 1 − d / OBSTACLE_SAFE_DISTANCE)² over the four directions.
-OBSTACLE_SAFE_DISTANCE = 1.0  # [m] ours: rim-to-wall distance below which walls start to hurt (~3 robot radii)
-OBSTACLE_WEIGHT = 1.0  # [reward] ours: penalty per direction at contact (d = 0)
-# Prey: +PREY_WEIGHT · exp(−‖(x, y)‖ / PREY_LENGTH).
-PREY_WEIGHT = 1.0  # [reward] ours: reward with the prey at the robot's centre
-PREY_LENGTH = 2.0  # [m] ours: decay length; predictions up to ~6 m away (one action) still differ (e^−3 ≈ 0.05)
-# Predator: −PREDATOR_WEIGHT · exp(−‖(x, y)‖ / PREDATOR_LENGTH).
-PREDATOR_WEIGHT = 1.0  # [reward] ours: as much to lose from a predator as to win from a prey
-PREDATOR_LENGTH = 2.0  # [m] ours: same reach as the prey's, so neither modality dominates by range
-
-_INVERSE_SAFE_DISTANCE = 1.0 / OBSTACLE_SAFE_DISTANCE  # [1/m]
-_INVERSE_PREY_LENGTH = 1.0 / PREY_LENGTH  # [1/m]
-_INVERSE_PREDATOR_LENGTH = 1.0 / PREDATOR_LENGTH  # [1/m]
+Percept = tuple[float, float, float, float]
+ModalFunction = Callable[[float, float, float, float], float]
 
 
-def obstacle_reward(d_n: float, d_e: float, d_s: float, d_w: float) -> float:
-    """Reward ≤ 0 of the obstacle percept (rim-to-wall distances [m] North, East, South, West).
+# -- The shapes ------------------------------------------------------------------------------
 
-    Zero when every distance is at least OBSTACLE_SAFE_DISTANCE; each closer direction adds
-    −OBSTACLE_WEIGHT · (1 − d / OBSTACLE_SAFE_DISTANCE)², down to −OBSTACLE_WEIGHT at contact.
-    Smooth (C¹) at the safe distance, steeper as contact approaches.
+
+def wall_band(d_n: float, d_e: float, d_s: float, d_w: float, reach: float, weight: float) -> float:
+    """−weight · Σ max(0, 1 − d / reach)² over the four rim-to-wall distances d [m].
+
+    Zero when every direction is at least ``reach`` [m] from a wall, −weight per direction in
+    contact (d = 0); smooth (C¹) at the reach and steeper as contact approaches.
     """
     penalty = 0.0
-    closeness = 1.0 - d_n * _INVERSE_SAFE_DISTANCE
+    closeness = 1.0 - d_n / reach
     if closeness > 0.0:
         penalty += closeness * closeness
-    closeness = 1.0 - d_e * _INVERSE_SAFE_DISTANCE
+    closeness = 1.0 - d_e / reach
     if closeness > 0.0:
         penalty += closeness * closeness
-    closeness = 1.0 - d_s * _INVERSE_SAFE_DISTANCE
+    closeness = 1.0 - d_s / reach
     if closeness > 0.0:
         penalty += closeness * closeness
-    closeness = 1.0 - d_w * _INVERSE_SAFE_DISTANCE
+    closeness = 1.0 - d_w / reach
     if closeness > 0.0:
         penalty += closeness * closeness
-    return -OBSTACLE_WEIGHT * penalty
+    return -weight * penalty
 
 
-def prey_reward(x: float, y: float, vx: float, vy: float) -> float:
+def wall_contact(d_n: float, d_e: float, d_s: float, d_w: float, *,
+                 contact_reach: float, obstacle_weight: float) -> float:
+    """Contact with walls (paper §4.4): ``wall_band`` with the short reach ``contact_reach``."""
+    return wall_band(d_n, d_e, d_s, d_w, contact_reach, obstacle_weight)
+
+
+def wall_proximity(d_n: float, d_e: float, d_s: float, d_w: float, *,
+                   safe_distance: float, obstacle_weight: float) -> float:
+    """Proximity to walls: ``wall_band`` over a band of ``safe_distance`` (ours, kept for comparison)."""
+    return wall_band(d_n, d_e, d_s, d_w, safe_distance, obstacle_weight)
+
+
+def prey_proximity(x: float, y: float, vx: float, vy: float, *, prey_weight: float, prey_length: float) -> float:
     """Reward > 0 of the closest prey at (x, y) [m] in the robot frame, larger the closer it is.
 
     The velocity (vx, vy) [m/s] is ignored: the reward is for proximity (paper §4.4), and the
     schemas predict the percept at the end of an action, where only where the prey is matters.
     """
-    return PREY_WEIGHT * math.exp(-math.hypot(x, y) * _INVERSE_PREY_LENGTH)
+    return prey_weight * math.exp(-math.hypot(x, y) / prey_length)
 
 
-def predator_reward(x: float, y: float, vx: float, vy: float) -> float:
-    """Reward < 0 of the closest predator at (x, y) [m] in the robot frame, worse the closer it is.
+def predator_proximity(x: float, y: float, vx: float, vy: float, *,
+                       predator_weight: float, predator_length: float) -> float:
+    """Reward < 0 of the closest predator at (x, y) [m] in the robot frame, worse the closer it is."""
+    return -predator_weight * math.exp(-math.hypot(x, y) / predator_length)
 
-    The velocity (vx, vy) [m/s] is ignored, as for the prey.
+
+OBSTACLE_SHAPES: dict[str, Callable[..., float]] = {"contact": wall_contact, "proximity": wall_proximity}
+CREATURE_SHAPES: dict[str, Callable[..., float]] = {"prey": prey_proximity, "predator": predator_proximity}
+
+
+# -- The [reward] section ----------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class RewardParams:
+    """The ``[reward]`` section: each modality's shape and constants (paper §4.4 gives the signs)."""
+
+    obstacles: str = field(default="contact", metadata={
+        "doc": "shape of the wall penalty: 'contact' (zero beyond contact_reach) or 'proximity' (a 1 m band)",
+        "choices": tuple(OBSTACLE_SHAPES),
+        "source": "paper §4.4: 'negative rewards for ... contact with walls'"})
+    contact_reach: float = field(default=0.3, metadata={
+        "unit": "m", "doc": "contact: rim-to-wall distance below which the penalty starts",
+        "gt": 0.0, "le": 2.0,
+        "source": "ours, chosen on development seeds 101-112 (docs/reproduction.md): 0.1 m let "
+                  "linear predictions miss contact (more contact time), 0.3 m did not"})
+    safe_distance: float = field(default=1.0, metadata={
+        "unit": "m", "doc": "proximity: rim-to-wall distance below which the penalty starts",
+        "gt": 0.0, "le": 2.0,
+        "source": "ours: ~3 robot radii, the band of earlier versions"})
+    obstacle_weight: float = field(default=1.0, metadata={
+        "unit": "reward", "doc": "wall penalty per direction in contact", "ge": 0.0, "le": 1e6,
+        "source": "ours: as much as a prey at the robot's centre"})
+    prey_weight: float = field(default=1.0, metadata={
+        "unit": "reward", "doc": "prey reward with the prey at the robot's centre", "ge": 0.0, "le": 1e6,
+        "source": "ours"})
+    prey_length: float = field(default=2.0, metadata={
+        "unit": "m", "doc": "decay length of the prey reward", "gt": 0.0, "le": 1e3,
+        "source": "ours: predictions up to ~6 m away (one action) still differ (e^-3 ~ 0.05)"})
+    predator_weight: float = field(default=1.0, metadata={
+        "unit": "reward", "doc": "predator penalty with the predator at the robot's centre", "ge": 0.0, "le": 1e6,
+        "source": "ours: as much to lose from a predator as to win from a prey"})
+    predator_length: float = field(default=2.0, metadata={
+        "unit": "m", "doc": "decay length of the predator penalty", "gt": 0.0, "le": 1e3,
+        "source": "ours: the prey's reach, so neither modality dominates by range"})
+
+    def to_dict(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def _bound(shape: Callable[..., float], params: RewardParams) -> ModalFunction:
+    """``shape`` with its keyword-only constants read from ``params`` by name."""
+    names = [p.name for p in inspect.signature(shape).parameters.values() if p.kind is p.KEYWORD_ONLY]
+    return partial(shape, **{name: getattr(params, name) for name in names})
+
+
+class ModalReward:
+    """The innate modal reward of one scenario: a plain function per modality (§4.4).
+
+    ``reward["prey"](x, y, vx, vy)`` is the reward of one percept; :meth:`total` sums the
+    modalities (§4.6: the selection criterion Σ r_i).
     """
-    return -PREDATOR_WEIGHT * math.exp(-math.hypot(x, y) * _INVERSE_PREDATOR_LENGTH)
+
+    __slots__ = ("params", "functions", "shapes")
+
+    def __init__(self, params: RewardParams = RewardParams()) -> None:
+        self.params = params
+        self.shapes = {"obstacles": params.obstacles, "prey": "prey", "predator": "predator"}
+        shape_functions = {"obstacles": OBSTACLE_SHAPES[params.obstacles], **CREATURE_SHAPES}
+        self.functions: dict[str, ModalFunction] = {m: _bound(shape_functions[m], params) for m in MODALITIES}
+
+    def __getitem__(self, modality: str) -> ModalFunction:
+        try:
+            return self.functions[modality]
+        except KeyError:
+            raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}") from None
+
+    def total(self, percepts: Mapping[str, Percept]) -> float:
+        """Σ over the modalities of the reward of each one's percept."""
+        return sum(self.functions[m](*percepts[m]) for m in MODALITIES)
+
+    def obstacle_yardsticks(self) -> dict[str, ModalFunction]:
+        """Every obstacle shape with this scenario's constants: each a way to score an episode."""
+        return {name: _bound(shape, self.params) for name, shape in OBSTACLE_SHAPES.items()}
+
+    def describe(self) -> str:
+        """One line saying which reward this is, for summaries and reports."""
+        p = self.params
+        walls = (f"contact (reach {p.contact_reach:g} m)" if p.obstacles == "contact"
+                 else f"{p.obstacles} (band {p.safe_distance:g} m)" if p.obstacles == "proximity" else p.obstacles)
+        return (f"walls {walls} ×{p.obstacle_weight:g}, prey ×{p.prey_weight:g} e^(-d/{p.prey_length:g} m), "
+                f"predator ×{p.predator_weight:g} e^(-d/{p.predator_length:g} m)")
 
 
-MODAL_REWARD: dict[str, Callable[[float, float, float, float], float]] = {
-    "obstacles": obstacle_reward,
-    "prey": prey_reward,
-    "predator": predator_reward,
-}
+DEFAULT_REWARD = ModalReward()
 
 
-def total_reward(
-    obstacles: tuple[float, float, float, float],
-    prey: tuple[float, float, float, float],
-    predator: tuple[float, float, float, float],
-) -> float:
-    """Sum of the three modal rewards (paper §4.6: the selection criterion Σ r_i)."""
-    return obstacle_reward(*obstacles) + prey_reward(*prey) + predator_reward(*predator)
-
-
-# -- The reward of an affine prediction, fused ------------------------------------------------
+# -- The reward of an affine prediction ------------------------------------------------------
 #
 # A schema values an action by r(m̂) with m̂ = L·m + o, a linear map of its percept m (§4.4).
-# Evaluated 9 000 times per simulated second, the prediction and the reward are fused here into
-# one straight-line Python function per (schema, action), its coefficients written into the code
-# as literals (the way ``dataclasses`` writes ``__init__``): a literal is the cheapest load
-# CPython has, and the function's frame holds only its few locals, not twenty closure cells.
-# ``repr`` of a float reads back as the same float, so the arithmetic is exactly that of the
-# functions above, in the same order; for prey and predators only the two position rows are
-# computed (the reward ignores the predicted velocity).  Each agrees with the functions above
-# (tested).
+# The compiled kernels compute a prediction's rows in the order of
+# ``LinearSchemaModel.predict_from_base`` (a0·m1 + a1·m2 + a2·m3 + a3·m4 + o, then + c0·q1 + c1·q2)
+# and the shape's expression in the order written above, with the same roundings (no fused
+# multiply-add; libm's exp, CPython's own hypot), so a compiled function's bits are the Python
+# definition's.  The Python path below computes exactly the same, by calling the shape.
 
-AffineReward = Callable[[tuple[float, float, float, float]], float]
-ActionGains = Callable[[tuple[float, float, float, float], list[tuple[float, float]], float], list[float]]
+AffineReward = Callable[[Percept], float]
+ActionGains = Callable[[Percept, list[tuple[float, float]], float], list[float]]
 
-
-def _literals(prefix: str, matrix) -> dict[str, str]:
-    """``{prefix + "ij": "(v)"}`` for each entry v of ``matrix`` (rows of floats), as exact literals."""
-    out = {}
-    for i, row in enumerate(matrix):
-        for j, value in enumerate(row):
-            out[f"{prefix}{i}{j}"] = f"({_coefficient(value)!r})"
-    return out
-
-
-def _coefficient(value) -> float:
-    """``value`` as a float, refused unless finite (a fused reward's coefficient, either implementation)."""
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"a fused reward needs finite coefficients, got {value!r}")
-    return value
-
-
-def _compile(template: str, name: str, constants: dict[str, str]) -> Callable:
-    """The function ``name`` defined by ``template`` with ``constants`` written in."""
-    namespace = {"exp": math.exp, "hypot": math.hypot}
-    exec(compile(template.format(**constants), f"<fused {name}>", "exec"), namespace)  # noqa: S102 — our template
-    return namespace[name]
-
-
-def _creature_constants(modality: str) -> tuple[float, float]:
-    """(signed weight, 1 / decay length) of the prey or predator reward w·exp(−‖(x, y)‖ / length)."""
-    if modality == "prey":
-        return PREY_WEIGHT, _INVERSE_PREY_LENGTH
-    if modality == "predator":
-        return -PREDATOR_WEIGHT, _INVERSE_PREDATOR_LENGTH
-    raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}")
-
-
-def _scaled(expr: str, factor: float) -> str:
-    """Source for ``factor · (expr)``, leaving out a multiplication that is exact without.
-
-    x · 1.0 is x and x · (−1.0) is −x, bit for bit, so a unit constant (as bundled: the three
-    weights and the 1 m safe distance) costs nothing per call.
-    """
-    if factor == 1.0:
-        return f"({expr})"
-    if factor == -1.0:
-        return f"-({expr})"
-    return f"({expr}) * ({factor!r})"
-
-
-def _creature_reward(modality: str, norm: str) -> str:
-    """Source for w·exp(−norm / length), written w·exp(norm · (−1/length)): the same bits."""
-    weight, inv = _creature_constants(modality)
-    return _scaled(f"exp({norm} * ({-inv!r}))", weight)
-
-
-def _penalty_rows(distances: list[str], indent: str) -> str:
-    """Source lines adding each predicted distance's wall penalty to ``penalty`` (see obstacle_reward)."""
-    return "".join(f"{indent}c = 1.0 - {_scaled(d, _INVERSE_SAFE_DISTANCE)}\n{indent}if c > 0.0:\n"
-                   f"{indent}    penalty += c * c\n" for d in distances)
-
-
-_ROW = "{{a{i}0}} * m1 + {{a{i}1}} * m2 + {{a{i}2}} * m3 + {{a{i}3}} * m4 + {{o0{i}}}"  # row i of L·m + o
-
-
-def _centre_source(modality: str) -> str:
-    """f(m) = r(L·m + o), the model's literals still to be written in."""
-    if modality == "obstacles":
-        return ("def obstacles(m):\n    m1, m2, m3, m4 = m\n    penalty = 0.0\n"
-                + _penalty_rows([_ROW.format(i=i) for i in range(4)], "    ")
-                + f"    return {_scaled('penalty', -OBSTACLE_WEIGHT)}\n")
-    norm = f"hypot({_ROW.format(i=0)}, {_ROW.format(i=1)})"
-    return f"def creature(m):\n    m1, m2, m3, m4 = m\n    return {_creature_reward(modality, norm)}\n"
-
-
-def _gains_source(modality: str) -> str:
-    """f(m, candidates, now) = [r(L·m + o + C·q) − now for q in candidates], literals to be written in."""
-    if modality == "obstacles":
-        return ("def obstacles(m, candidates, now):\n    m1, m2, m3, m4 = m\n"
-                + "".join(f"    b{i} = {_ROW.format(i=i)}\n" for i in range(4))
-                + "    gains = []\n    for q1, q2 in candidates:\n        penalty = 0.0\n"
-                + _penalty_rows([f"b{i} + {{c{i}0}} * q1 + {{c{i}1}} * q2" for i in range(4)], "        ")
-                + f"        gains.append({_scaled('penalty', -OBSTACLE_WEIGHT)} - now)\n    return gains\n")
-    norm = "hypot(b0 + {c00} * q1 + {c01} * q2, b1 + {c10} * q1 + {c11} * q2)"
-    return ("def creature(m, candidates, now):\n    m1, m2, m3, m4 = m\n"
-            + "".join(f"    b{i} = {_ROW.format(i=i)}\n" for i in range(2))
-            + f"    return [{_creature_reward(modality, norm)} - now\n            for q1, q2 in candidates]\n")
-
-
-def _fuse(source: Callable[[str], str], modality: str, linear, offset, action=()) -> Callable:
-    """The function ``source(modality)`` defines, with the model's literals written in."""
-    constants = _literals("a", linear)
-    constants.update(_literals("o", [offset]))
-    constants.update(_literals("c", action))
-    name = "obstacles" if modality == "obstacles" else "creature"
-    return _compile(source(modality), name, constants)
-
-
-def _check_modality(modality: str) -> None:
-    if modality not in MODALITIES:
-        raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}")
-
-
-# -- The same functions, compiled -------------------------------------------------------------
-#
-# ``world/_fused.c`` computes the same expressions in C, in the same order and with the same
-# roundings (its header says how), so the compiled functions give the Python ones' bits (tested
-# on both).  They are the default when the extension was built at install time, which needs a C
-# compiler; without one the install still succeeds and the generated Python above runs, ~10 %
-# slower per episode and with identical results.  SCHEMABOT_PURE_PYTHON=1 in the environment
-# forces the Python functions (to compare, or to step through one in a debugger).
+# The shapes a compiled kernel computes: shape name -> (kernel, constants(params)).  Kernel
+# "band": wall_band(d, reach, weight); kernel "exp": signed weight · exp(−‖(x, y)‖ / length).
+_KERNELS: dict[str, tuple[str, Callable[[RewardParams], tuple[float, float]]]] = {
+    "contact": ("band", lambda p: (p.contact_reach, p.obstacle_weight)),
+    "proximity": ("band", lambda p: (p.safe_distance, p.obstacle_weight)),
+    "prey": ("exp", lambda p: (p.prey_length, p.prey_weight)),
+    "predator": ("exp", lambda p: (p.predator_length, -p.predator_weight)),
+}
 
 try:
     from world import _fused
@@ -219,73 +212,103 @@ except ImportError:  # not built: no C compiler when the package was installed
 PURE_PYTHON_VARIABLE = "SCHEMABOT_PURE_PYTHON"
 
 
-def fused_implementation() -> str:
-    """What :func:`affine_reward` and :func:`affine_action_gains` build now: "compiled" or "python"."""
-    if _fused is None or os.environ.get(PURE_PYTHON_VARIABLE, "") not in ("", "0"):
-        return "python"
-    return "compiled"
+def fused_implementation(reward: ModalReward = DEFAULT_REWARD) -> str:
+    """What the schemas' valuation runs for ``reward``: "compiled", "python", or "compiled+python".
+
+    "compiled+python": some modalities' shapes have a compiled kernel and some do not.
+    """
+    kinds = {"compiled" if _use_compiled(None, reward.shapes[m]) else "python" for m in MODALITIES}
+    return "+".join(sorted(kinds))
 
 
-def _use_compiled(compiled: bool | None) -> bool:
+def _use_compiled(compiled: bool | None, shape: str) -> bool:
     if compiled is None:
-        return fused_implementation() == "compiled"
+        return (_fused is not None and shape in _KERNELS
+                and os.environ.get(PURE_PYTHON_VARIABLE, "") in ("", "0"))
     if compiled and _fused is None:
         raise RuntimeError("world._fused is not built (the package was installed without a C compiler)")
+    if compiled and shape not in _KERNELS:
+        raise RuntimeError(f"the reward shape {shape!r} has no compiled kernel")
     return compiled
 
 
-def _floats(name: str, matrix, rows: int, columns: int) -> tuple[float, ...]:
+def _coefficient(value: Any) -> float:
+    """``value`` as a float, refused unless finite (a prediction's coefficient)."""
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"a fused reward needs finite coefficients, got {value!r}")
+    return value
+
+
+def _floats(name: str, matrix: Any, rows: int, columns: int) -> tuple[float, ...]:
     """The ``rows`` × ``columns`` entries of ``matrix``, row-major, as finite floats."""
     if len(matrix) != rows or any(len(row) != columns for row in matrix):
         raise ValueError(f"{name} must be {rows} rows of {columns} numbers")
     return tuple(_coefficient(value) for row in matrix for value in row)
 
 
-def _compiled_constants(modality: str) -> tuple[bool, float, float]:
-    """(creature?, inv, weight) as ``world/_fused.c`` takes them, read from this module now."""
-    if modality == "obstacles":
-        return False, _INVERSE_SAFE_DISTANCE, -OBSTACLE_WEIGHT
-    weight, inv = _creature_constants(modality)
-    return True, -inv, weight
+def _check_modality(modality: str) -> None:
+    if modality not in MODALITIES:
+        raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}")
 
 
-def _compiled_centre(modality: str, linear, offset) -> AffineReward:
-    creature, inv, weight = _compiled_constants(modality)
-    return _fused.centre(f"centre {modality}", creature, _floats("linear", linear, 4, 4),
-                         _floats("offset", [offset], 1, 4), inv, weight)
+def _python_centre(function: ModalFunction, L: tuple[float, ...], o: tuple[float, ...]) -> AffineReward:
+    rows = [(L[4 * i], L[4 * i + 1], L[4 * i + 2], L[4 * i + 3], o[i]) for i in range(4)]
+
+    def centre(m: Percept) -> float:
+        m1, m2, m3, m4 = m
+        return function(*[a0 * m1 + a1 * m2 + a2 * m3 + a3 * m4 + b for a0, a1, a2, a3, b in rows])
+
+    return centre
 
 
-def _compiled_gains(modality: str, linear, offset, action) -> ActionGains:
-    creature, inv, weight = _compiled_constants(modality)
-    return _fused.gains(f"gains {modality}", creature, _floats("linear", linear, 4, 4),
-                        _floats("offset", [offset], 1, 4), _floats("action", action, 4, 2), inv, weight)
+def _python_gains(function: ModalFunction, L: tuple[float, ...], o: tuple[float, ...],
+                  C: tuple[float, ...]) -> ActionGains:
+    rows = [(L[4 * i], L[4 * i + 1], L[4 * i + 2], L[4 * i + 3], o[i]) for i in range(4)]
+    c00, c01, c10, c11, c20, c21, c30, c31 = C
+
+    def gains(m: Percept, candidates: list[tuple[float, float]], now: float) -> list[float]:
+        m1, m2, m3, m4 = m
+        b0, b1, b2, b3 = [a0 * m1 + a1 * m2 + a2 * m3 + a3 * m4 + b for a0, a1, a2, a3, b in rows]
+        return [function(b0 + c00 * q1 + c01 * q2, b1 + c10 * q1 + c11 * q2,
+                         b2 + c20 * q1 + c21 * q2, b3 + c30 * q1 + c31 * q2) - now
+                for q1, q2 in candidates]
+
+    return gains
 
 
-def affine_reward(modality: str, linear, offset, *, compiled: bool | None = None) -> AffineReward:
+def affine_reward(modality: str, linear: Any, offset: Any, *, reward: ModalReward = DEFAULT_REWARD,
+                  compiled: bool | None = None) -> AffineReward:
     """``f(m) = r(L·m + o)`` for one modality's reward, ``m`` a percept (a tuple of 4 floats).
 
     ``linear`` is 4 rows of 4 floats (L), ``offset`` 4 floats (o), in the percept's component
     order (obstacles: d_N, d_E, d_S, d_W; prey and predator: x, y, vx, vy).  ``compiled``:
-    True for the C function, False for the generated Python one, None for
+    True for the compiled kernel, False for the Python definition, None for
     :func:`fused_implementation`'s choice; both give the same bits.
     """
     _check_modality(modality)
-    if _use_compiled(compiled):
-        return _compiled_centre(modality, linear, offset)
-    return _fuse(_centre_source, modality, linear, offset)
+    shape = reward.shapes[modality]
+    L, o = _floats("linear", linear, 4, 4), _floats("offset", [offset], 1, 4)
+    if _use_compiled(compiled, shape):
+        kernel, constants = _KERNELS[shape]
+        return _fused.centre(f"centre {modality} {shape}", kernel == "exp", L, o, *constants(reward.params))
+    return _python_centre(reward[modality], L, o)
 
 
-def affine_action_gains(modality: str, linear, offset, action, *, compiled: bool | None = None) -> ActionGains:
-    """``f(m, candidates, now) = [r(L·m + o + C·q) − now for q in candidates]``, fused.
+def affine_action_gains(modality: str, linear: Any, offset: Any, action: Any, *,
+                        reward: ModalReward = DEFAULT_REWARD, compiled: bool | None = None) -> ActionGains:
+    """``f(m, candidates, now) = [r(L·m + o + C·q) − now for q in candidates]``.
 
     The local pass of a selected region (§4.6, Fig. 4): one schema values several actions q
     from one percept m.  ``linear`` is L (4 rows of 4), ``offset`` o (4), ``action`` C (4 rows
-    of 2).  The part L·m + o is computed once; per candidate only C·q is added, and for prey
-    and predators only the two position rows.  The operations are those of
-    ``LinearSchemaModel.predict_from_base`` followed by the modal reward, in the same order,
-    so the results are bitwise equal to them (tested).  ``compiled`` as for :func:`affine_reward`.
+    of 2).  L·m + o is computed once; per candidate only C·q is added, as in
+    ``LinearSchemaModel.predict_from_base``.  ``compiled`` as for :func:`affine_reward`.
     """
     _check_modality(modality)
-    if _use_compiled(compiled):
-        return _compiled_gains(modality, linear, offset, action)
-    return _fuse(_gains_source, modality, linear, offset, action)
+    shape = reward.shapes[modality]
+    L, o = _floats("linear", linear, 4, 4), _floats("offset", [offset], 1, 4)
+    C = _floats("action", action, 4, 2)
+    if _use_compiled(compiled, shape):
+        kernel, constants = _KERNELS[shape]
+        return _fused.gains(f"gains {modality} {shape}", kernel == "exp", L, o, C, *constants(reward.params))
+    return _python_gains(reward[modality], L, o, C)
