@@ -64,6 +64,7 @@ class Blackboard:
         self.busy = False
         self.executing_region = -1
         self.started_tick = -1  # the tick the executing action started at
+        self.executing_value = -math.inf  # the value the executing action won with (its bid)
         self.idle_since_tick = 0
 
     def open_tick(self, tick: int, refined_regions: int) -> None:
@@ -79,6 +80,7 @@ class Blackboard:
         self.busy = True
         self.executing_region = region
         self.started_tick = tick
+        self.executing_value = value
 
     def action_ended(self, tick: int) -> None:
         self.busy = False

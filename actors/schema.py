@@ -218,8 +218,8 @@ class SchemaActor(Actor):
             executing = board.executing_region
             if not self.continuous or executing == region:
                 return
-            if value <= board.region_value[executing] + self.replace_margin:
-                return
+            if value <= board.executing_value + self.replace_margin:
+                return  # a challenger must outbid the value the executing action won with
             if tick - board.started_tick < self.dwell_ticks:
                 return
         elif value < trigger_threshold(self.trigger_threshold, self.urgency_rate,

@@ -341,6 +341,19 @@ def _label(spec: ExperimentSpec, metric: str) -> str:
     return f"{metric} ({derived.numerator}/{derived.denominator})" if derived else metric
 
 
+def _scored_by(data: ExperimentData) -> list[str]:
+    """What scored the episodes: each condition's ``reward`` figure (a system's own words), if any."""
+    by_reward: dict[str, list[str]] = {}
+    for condition, episodes in data.episodes.items():
+        for text in dict.fromkeys(str(e["figures"]["reward"]) for e in episodes if "reward" in e["figures"]):
+            by_reward.setdefault(text, []).append(condition)
+    if not by_reward:
+        return []
+    if len(by_reward) == 1:
+        return [f"Scored by the reward: {next(iter(by_reward))}.", ""]
+    return ["Scored by the rewards:"] + [f"- {text}: {', '.join(names)}" for text, names in by_reward.items()] + [""]
+
+
 def render_summary(report: Report) -> str:
     data, spec = report.data, report.data.spec
     head = spec.header
@@ -354,6 +367,7 @@ def render_summary(report: Report) -> str:
               f"condition: the same worlds start every condition (a paired design is possible; the tests "
               f"below are unpaired). Rebuild with `schemabot report DIR`.", ""]
     lines += [f"*{note}*" for note in report.notes] + ([""] if report.notes else [])
+    lines += _scored_by(data)
 
     lines += [f"## {_label(spec, head.metric)} per condition", ""]
     header = ["condition", "n", "mean", "sd", "95% CI"] + [_label(spec, c) for c in head.columns]

@@ -161,7 +161,7 @@ def test_the_yardsticks_are_every_obstacle_shape_with_the_scenarios_constants():
 
 
 def test_the_description_names_the_shape_and_its_constants():
-    assert "contact (reach 0.3 m)" in CONTACT.describe()
+    assert f"contact (reach {DEFAULT.contact_reach:g} m)" in CONTACT.describe()
     assert "proximity (band 1 m)" in PROXIMITY.describe()
 
 

@@ -107,7 +107,7 @@ class RewardParams:
         "doc": "shape of the wall penalty: 'contact' (zero beyond contact_reach) or 'proximity' (a 1 m band)",
         "choices": tuple(OBSTACLE_SHAPES),
         "source": "paper §4.4: 'negative rewards for ... contact with walls'"})
-    contact_reach: float = field(default=0.3, metadata={
+    contact_reach: float = field(default=0.2, metadata={
         "unit": "m", "doc": "contact: rim-to-wall distance below which the penalty starts",
         "gt": 0.0, "le": 2.0,
         "source": "ours, chosen on development seeds 101-112 (docs/reproduction.md): 0.1 m let "
