@@ -1,0 +1,45 @@
+"""Training the 150 schema models from Python: :func:`train` (what ``schemabot train`` runs)."""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import os
+
+from actors.model_file import save_models
+from actors.train_command import DEFAULT_OUT, TRAINING_SCENARIO, command_line
+from actors.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA, TrainingResult, train_models
+from runtime import InputError, load_scenario
+from schemabot.episode import in_running_loop
+
+
+def train(scenario: str = TRAINING_SCENARIO, *, samples_per_schema: int = SAMPLES_PER_SCHEMA,
+          seed: int = DEFAULT_SEED, out: str | os.PathLike[str] | None = None) -> TrainingResult:
+    """Train the 150 schema models (paper §4.5) in the world of ``scenario``; write ``out`` if given.
+
+    The same run as ``schemabot train --samples-per-schema N --seed S --scenario SCENARIO``
+    (a pure function of the world, N and the seed).  The result holds the models
+    (``result.models``, usable as ``controller.model`` once saved), the held-out quality
+    report (``result.report``) and how the run went (``sim_seconds``, ``actions``, ...).
+    ``out`` is written atomically; the file records the command line that reproduces it.
+    Works where an event loop is running (then it trains in a worker thread).
+
+    Example::
+
+        result = schemabot.train(samples_per_schema=25, out="n25.json")
+        schemabot.run("continuous-leaky", overrides={"controller.model": "n25.json"})
+    """
+    if not 1 <= samples_per_schema:
+        raise InputError(f"samples_per_schema {samples_per_schema}: expected an integer >= 1")
+    world = load_scenario(scenario).section("world")
+    words = argparse.Namespace(samples_per_schema=samples_per_schema, seed=seed, scenario=scenario,
+                               out=os.fspath(out) if out is not None else DEFAULT_OUT)
+    arguments = (world, samples_per_schema, seed)
+    if in_running_loop():
+        with concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="schemabot-train") as pool:
+            result = pool.submit(train_models, *arguments, created_by=command_line(words)).result()
+    else:
+        result = train_models(*arguments, created_by=command_line(words), handle_sigint=True)
+    if out is not None:
+        save_models(out, result.models)
+    return result
