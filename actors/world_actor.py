@@ -25,6 +25,21 @@ from world.reward import obstacle_reward, predator_reward, prey_reward
 TICK_HZ = 60.0  # [Hz] perception and control rate, paper §4.2–4.3
 
 
+def true_modal_rewards(rays, pose, prey, predators, bounds) -> tuple[float, float, float]:
+    """(r_obstacles, r_prey, r_predator): the innate modal reward of the *true* percepts (§4.4).
+
+    What is, not what is sensed: the raw data of one instant (``rays`` [m], the robot's
+    ``pose`` (x, y, heading), ``prey`` and ``predators`` as world-frame (x, y, vx, vy)),
+    preprocessed as the sensors do, without noise, clipped to the modalities' ``bounds``
+    (:func:`~actors.perception.modality_bounds`).  The accumulated reward is Σ Δt·(their sum).
+    """
+    x, y, heading = pose
+    obstacles = clip_to_bounds(directional_minima(rays), bounds["obstacles"])
+    closest_prey = clip_to_bounds(closest_in_robot_frame(x, y, heading, prey), bounds["prey"])
+    closest_predator = clip_to_bounds(closest_in_robot_frame(x, y, heading, predators), bounds["predator"])
+    return obstacle_reward(*obstacles), prey_reward(*closest_prey), predator_reward(*closest_predator)
+
+
 class WorldActor(Actor):
     """Owns the :class:`~world.World`; the only actor that sees the global state."""
 
@@ -62,17 +77,9 @@ class WorldActor(Actor):
         pose = world.robot_pose()
         prey = world.prey_states()
         predators = world.predator_states()
-        # The episode's reward, from what is (not from what is sensed).
-        bounds = self._bounds
-        x, y, heading = pose
-        obstacles = clip_to_bounds(directional_minima(rays), bounds["obstacles"])
-        closest_prey = clip_to_bounds(closest_in_robot_frame(x, y, heading, prey), bounds["prey"])
-        closest_predator = clip_to_bounds(closest_in_robot_frame(x, y, heading, predators), bounds["predator"])
         if tick % 60 == 0:
             self.reward_curve.append(self.accumulated_reward)
-        r_obstacles = obstacle_reward(*obstacles)
-        r_prey = prey_reward(*closest_prey)
-        r_predator = predator_reward(*closest_predator)
+        r_obstacles, r_prey, r_predator = true_modal_rewards(rays, pose, prey, predators, self._bounds)
         modal = self.modal_reward
         modal[0] += TICK_SECONDS * r_obstacles
         modal[1] += TICK_SECONDS * r_prey

@@ -39,6 +39,16 @@ if TYPE_CHECKING:
     from runtime.system import ActorSystem
 
 
+def seed_key(name: str, restarts: int = 0) -> tuple[int, ...]:
+    """The key of actor ``name``'s random generator after ``restarts`` restarts.
+
+    Stable across processes (crc32, not ``hash()``, which PYTHONHASHSEED changes) and
+    distinct for each restart.  Code that rebuilds an actor's random streams outside an
+    actor system (the Gymnasium environment) derives them from this, as the system does.
+    """
+    return (zlib.crc32(name.encode("utf-8")), restarts)
+
+
 class HandlerFailed(Exception):
     """Raised by the loops around an exception from ``on_message``, to tell which envelope."""
 
@@ -71,9 +81,7 @@ class Actor:
         self.clock = system.clock
         self.mailbox = mailbox
         self.seed = system.seed
-        # A per-actor key for its random generator: stable across processes (crc32, not
-        # hash(), which PYTHONHASHSEED changes), distinct for each restart.
-        self.seed_key = (zlib.crc32(name.encode("utf-8")), restarts)
+        self.seed_key = seed_key(name, restarts)
         self.tick = -1
         self._bus = system.bus
 

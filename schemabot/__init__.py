@@ -23,6 +23,14 @@ from schemabot.episode import RunResult, arun, run
 from schemabot.experiments import experiment
 from schemabot.models import train
 
+try:  # the Gymnasium environment, when the [gym] extra is installed
+    from schemabot.env import register_environments
+except ModuleNotFoundError as missing:
+    if missing.name != "gymnasium":
+        raise
+else:
+    register_environments()
+
 try:
     __version__ = version("schemabot")
 except PackageNotFoundError:  # running from a source tree that was never installed
