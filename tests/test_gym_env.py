@@ -136,3 +136,17 @@ def test_the_environment_is_registered_by_importing_schemabot():
     env = gymnasium.make(ENV_ID, duration=5)
     assert isinstance(env.unwrapped, ForageEnv)
     assert schemabot.env.ForageEnv is ForageEnv
+
+
+def test_the_comparison_example_runs(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parent.parent / "docs" / "examples" / "gym_compare.py"
+    done = subprocess.run([sys.executable, str(script), "--duration", "4", "--seeds", "2"],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0] == "accumulated reward [reward·s] over 4 s, seeds 1, 2"
+    assert [line.split()[0] for line in lines[1:]] == ["random", "hand-written", "continuous-leaky"]
