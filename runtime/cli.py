@@ -22,7 +22,8 @@ from runtime.errors import InputError
 from runtime.experiment import COMMANDS as EXPERIMENT_COMMANDS
 from runtime.live import attach, newest_endpoint
 from runtime.runner import RunOptions, format_summary, run_scenario
-from runtime.scenario import available_systems, bundled_names, get_system, load_scenario, parse_override
+from runtime.scenario import (available_systems, bundled_names, describe_scenario, get_system, load_scenario,
+                              parse_override)
 from runtime.signals import handling
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -83,6 +84,15 @@ def build_parser() -> argparse.ArgumentParser:
     listing = sub.add_parser("scenarios", help="list the bundled scenarios",
                              description="List the bundled scenarios with their one-line description.")
     listing.set_defaults(main=_cmd_scenarios)
+
+    params = sub.add_parser("params", help="list every scenario key with its value, default, unit and bounds",
+                            description="List every key of every section of a scenario: its value there, "
+                                        "its default, unit, accepted values, meaning and source. "
+                                        "Set one with `schemabot run --set SECTION.KEY=VALUE` or in the file.")
+    params.add_argument("scenario", nargs="?", default=None,
+                        help=f"bundled name or path (default: {default_scenario()})")
+    params.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    params.set_defaults(main=_cmd_params)
 
     commands = list(EXPERIMENT_COMMANDS)
     for spec in available_systems().values():
@@ -152,6 +162,32 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
         mark = " (default)" if name == default else ""
         print(f"{name:<{width}}  {scenario.description}{mark}")
     return EXIT_OK
+
+
+def _cmd_params(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario or default_scenario())
+    sections = describe_scenario(scenario)
+    if args.json:
+        print(json.dumps({"scenario": scenario.name, "source": scenario.source, "sections": sections},
+                         sort_keys=True))
+        return EXIT_OK
+    print(f"{scenario.source}: every key, its value (* set by the file), default, unit and accepted values")
+    for name, rows in sections.items():
+        print(f"\n[{name}]")
+        cells = [(row["key"], _cell(row["value"]) + (" *" if row["set"] else ""), _cell(row["default"]),
+                  row["unit"] or "-", row["bounds"] or "-") for row in rows]
+        widths = [max(len(c[i]) for c in cells) for i in range(5)]
+        for row, cell in zip(rows, cells):
+            text = "  ".join(c.ljust(w) for c, w in zip(cell, widths))
+            about = row["doc"] + (f" ({row['source']})" if row["source"] else "")
+            print(f"  {text}  {about}".rstrip())
+    return EXIT_OK
+
+
+def _cell(value: Any) -> str:
+    """A value as TOML would spell it, shortened for a table cell."""
+    text = json.dumps(value) if not isinstance(value, bool) else ("true" if value else "false")
+    return text if len(text) <= 24 else text[:21] + "..."
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -151,6 +151,52 @@ def field_docs(cls: type) -> list[tuple[str, str, str, str]]:
             for f in dataclasses.fields(cls)]
 
 
+def _plain(value: Any) -> Any:
+    return [_plain(v) for v in value] if isinstance(value, tuple) else value
+
+
+# Values no field accepts: what a ``check`` says of the first it refuses is what it expects.
+_REFUSED_PROBES: tuple[Any, ...] = (None, math.nan, -1, "")
+
+
+def expectation(meta: Mapping[str, Any]) -> str:
+    """What a field accepts, in words: its bounds, choices and ``check`` ("" if anything goes)."""
+    parts = [_bounds_text(meta)] if _bounds_text(meta) else []
+    if "choices" in meta:
+        parts.append("one of " + ", ".join(repr(c) for c in meta["choices"]))
+    check = meta.get("check")
+    if check is not None:
+        for probe in _REFUSED_PROBES:
+            try:
+                said = check(probe)
+            except Exception:  # noqa: BLE001 — a probe of the wrong type: try the next
+                continue
+            if said:
+                parts.append(said)
+                break
+    return "; ".join(parts)
+
+
+def describe_section(cls: type, instance: Any = None, given: Mapping[str, Any] | None = None) -> list[dict[str, Any]]:
+    """One dict per field of a section dataclass: ``key``, ``value`` (of ``instance``, else the
+    default), ``default``, ``unit``, ``bounds`` (see :func:`expectation`), ``doc``, ``source``
+    and ``set`` (whether ``given``, the section's table, sets it).  Values are plain (JSON-able)."""
+    rows = []
+    for f in dataclasses.fields(cls):
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        else:
+            default = None
+        value = getattr(instance, f.name) if instance is not None else default
+        rows.append({"key": f.name, "value": _plain(value), "default": _plain(default),
+                     "unit": f.metadata.get("unit", ""), "bounds": expectation(f.metadata),
+                     "doc": f.metadata.get("doc", ""), "source": f.metadata.get("source", ""),
+                     "set": f.name in (given or {})})
+    return rows
+
+
 def build_section(cls: type[T], table: Mapping[str, Any], *, where: str) -> T:
     """Build ``cls`` from a TOML table, validating keys, types and bounds.
 

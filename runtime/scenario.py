@@ -250,8 +250,25 @@ def describe_sections(spec: SystemSpec) -> dict[str, list[tuple[str, str, str, s
     return {name: field_docs(cls) for name, cls in spec.sections.items()}
 
 
+def describe_scenario(scenario: Scenario) -> dict[str, list[dict[str, Any]]]:
+    """Every key of every section of ``scenario`` (``[scenario]``, ``[supervision]`` and the
+    system's), with its value, default, unit, bounds, doc and source (``schemabot params``)."""
+    from runtime.config import describe_section
+
+    table = scenario.table
+    supervision = build_section(SupervisionSection, table.get("supervision", {}), where=scenario.source)
+    described = {
+        "scenario": describe_section(ScenarioHeader, scenario.header, table.get("scenario")),
+        "supervision": describe_section(SupervisionSection, supervision, table.get("supervision")),
+    }
+    spec = get_system(scenario.system)
+    for name, cls in spec.sections.items():
+        described[name] = describe_section(cls, scenario.section(name), table.get(name))
+    return described
+
+
 __all__ = [
-    "Command", "Scenario", "ScenarioHeader", "SystemSpec", "available_systems", "bundled_names",
+    "Command", "Scenario", "ScenarioHeader", "SystemSpec", "available_systems", "bundled_names", "describe_scenario",
     "get_system", "load_scenario", "parse_override", "register_system", "scenario_from_table",
     "unregister_system", "with_header",
 ]
