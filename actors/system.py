@@ -191,6 +191,10 @@ class RobotSystem:
             f"mean duration {mean_text}, {summary['decisions_per_second'] or 0:.3f} decisions/s)",
         ]
 
+    def progress(self, system: ActorSystem) -> str:
+        """The progress line's figure: the accumulated reward so far [reward·s]."""
+        return f"reward {system.actor('world').accumulated_reward:.2f}"
+
     def commands(self) -> list[Command]:
         from actors.train_command import TRAIN_COMMANDS  # only the CLI needs it
 

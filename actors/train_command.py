@@ -192,11 +192,26 @@ def train_main(args: argparse.Namespace) -> int:
     print(format_quality_report(result.report))
     print()
     print(f"wrote {args.out} (sha256 {digest})")
+    for line in quality_warnings(result.report, args.samples_per_schema):
+        print(f"schemabot train: warning: {line}", file=sys.stderr)
     return 0
 
 
+def quality_warnings(report, samples_per_schema: int) -> list[str]:
+    """One line per modality whose models explain held-out data worse than its mean (R² < 0)."""
+    lines = []
+    for quality in report.modalities:
+        if quality.r2_model < 0:  # nan (no held-out data) compares false: nothing to warn about
+            lines.append(f"the {quality.modality} models predict held-out percepts worse than their mean "
+                         f"(R2 {quality.r2_model:.3g} < 0) with {samples_per_schema} samples per schema; "
+                         "more samples fit better (docs/learning.md)")
+    return lines
+
+
 def add_models_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("file", metavar="FILE", help="a model file written by `schemabot train`")
+    parser.add_argument("file", metavar="MODEL", nargs="?", default="default",
+                        help="a model file written by `schemabot train`, or a bundled model's name "
+                             "(as [controller] model takes it; default: default)")
     parser.add_argument("--scenario", default=None, metavar="NAME_OR_PATH",
                         help=f"compare the training world with this scenario's (default: {_default_scenario()})")
 
@@ -205,11 +220,25 @@ def models_main(args: argparse.Namespace) -> int:
     from actors.model_file import load_models, world_param_differences
     from actors.schema_model import format_quality_report
 
-    models = load_models(args.file)  # validates everything, one line on failure
-    with open(args.file, encoding="utf-8") as stream:
+    from actors.system import bundled_model_names, bundled_model_path
+
+    path = args.file
+    bare = not (path.endswith(".json") or "/" in path or os.sep in path)
+    if bare and not os.path.exists(path):  # a bundled name, as `[controller] model = "default"`
+        names = bundled_model_names()
+        if path not in names:
+            import difflib
+
+            close = difflib.get_close_matches(path, names, n=1)
+            hint = f"did you mean {close[0]}? " if close else ""
+            raise InputError(f"{path}: no such model file, nor a bundled model of that name "
+                             f"({hint}bundled: {', '.join(names)})")
+        path = bundled_model_path(path)
+    models = load_models(path)  # validates everything, one line on failure
+    with open(path, encoding="utf-8") as stream:
         document = json.load(stream)
     scenario = _world_of(args.scenario or _default_scenario())
-    print(f"model file {args.file}")
+    print(f"model file {path}" + (f" (bundled model {args.file})" if path != args.file else ""))
     print(f"  format {document['format']} version {document['version']}, sha256 {document['sha256']}")
     print(f"  created by: {models.created_by or '-'}")
     print(f"  created with: {', '.join(f'{k} {v}' for k, v in sorted(models.created_with.items())) or '-'}")

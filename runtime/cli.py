@@ -10,7 +10,9 @@ line ``schemabot <command>: error: ...`` and exits with status 2.
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
+import re
 import signal
 import sys
 from collections.abc import Sequence
@@ -30,10 +32,81 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line error: ``prog: error: what (see prog --help)``."""
+    """argparse with one-line errors from the command at fault, and did-you-mean for flags.
+
+    ``prog: error: what (see prog --help)``; an unknown flag is reported by the subcommand it
+    was given to, with the closest of its flags (difflib), e.g. ``schemabot run: error:
+    unrecognized argument --sed (did you mean --seed?)``.
+    """
+
+    commands: dict[str, argparse.ArgumentParser] = {}
 
     def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        choice = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)$", message)
+        if choice is not None:  # a misspelled command or choice
+            options = re.findall(r"'([^']*)'", choice.group(2))
+            close = difflib.get_close_matches(choice.group(1), options, n=1)
+            if close:
+                message += f" (did you mean {close[0]}?)"
+        hint = "" if "did you mean" in message else f" (see {self.prog} --help)"
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}{hint}\n")
+
+    def parse_args(self, args: Sequence[str] | None = None, namespace: Any = None) -> argparse.Namespace:  # type: ignore[override]
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:
+            at_fault = self.commands.get(getattr(parsed, "command", None) or "", self)
+            at_fault.error(_unrecognized(extras, at_fault))
+        return parsed
+
+
+def _unrecognized(extras: list[str], parser: argparse.ArgumentParser) -> str:
+    """``unrecognized argument --sed (did you mean --seed?)``: flags first, with suggestions."""
+    flags = [word for word in extras if word.startswith("-")] or extras
+    # Compared without their dashes, which would make every pair of long flags look alike.
+    known = {option.lstrip("-"): option for action in parser._actions for option in action.option_strings}
+    words = []
+    for word in flags:
+        name = word.split("=", 1)[0].lstrip("-")
+        close = difflib.get_close_matches(name, list(known), n=1) if word.startswith("-") and name else []
+        words.append(f"{word} (did you mean {known[close[0]]}?)" if close else word)
+    noun = "argument" if len(flags) == 1 else "arguments"
+    return f"unrecognized {noun} {', '.join(words)}"
+
+
+DESCRIPTION = """\
+{summary}.
+
+Runs the bundled scenarios (or your own .toml files) on a virtual clock, as fast as the CPU
+allows, and prints what happened; trains models, runs experiments over many seeds, and shows
+the live message trace of a run."""
+
+EXAMPLES = """\
+everyday commands:
+  schemabot scenarios                       the bundled scenarios, one line each
+  schemabot run --duration 60               the default scenario ({default}) for 60 simulated seconds
+  schemabot run random --seed 2 --duration 60 --json    another scenario and seed; the figures as JSON
+  schemabot params {default}         every key a scenario takes, with units and bounds
+  schemabot run --set controller.tau_leak=1.0 --duration 60    change a key for one run
+  schemabot experiment --list               the bundled experiments
+  schemabot COMMAND --help                  the options of one command"""
+
+
+def _summary() -> str:
+    from importlib.metadata import PackageNotFoundError, metadata
+
+    try:
+        return metadata("schemabot")["Summary"]
+    except PackageNotFoundError:
+        return "schemabot"
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("schemabot")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
 
 
 def _port(text: str) -> int:
@@ -50,27 +123,37 @@ def default_scenario() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="schemabot", description=__doc__.split("\n")[0].strip("`: "))
+    default = default_scenario()
+    parser = _Parser(prog="schemabot", description=DESCRIPTION.format(summary=_summary()),
+                     epilog=EXAMPLES.format(default=default), formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"schemabot {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
+    parser.commands = sub.choices
+    header = load_scenario(default).header
 
     run = sub.add_parser("run", help="run a scenario and print what happened",
                          description="Run a scenario (bundled name or .toml path) on the virtual clock, "
                                      "or paced to the wall clock with --realtime/--speed.")
     run.add_argument("scenario", nargs="?", default=None,
-                     help=f"bundled name or path (default: {default_scenario()})")
-    run.add_argument("--seed", type=_non_negative_int, help="override [scenario] seed")
-    run.add_argument("--duration", type=_positive_float, metavar="SECONDS", help="simulated seconds to run")
+                     help=f"bundled name or path (default: {default})")
+    run.add_argument("--seed", type=_non_negative_int,
+                     help=f"root of every random generator (default: the scenario's seed; {header.seed} in {default})")
+    run.add_argument("--duration", type=_positive_float, metavar="SECONDS",
+                     help=f"simulated seconds to run (default: the scenario's; {header.duration:g} s in {default}, "
+                          "which takes about a minute)")
     run.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                      help="override any scenario value (TOML syntax), repeatable")
     run.add_argument("--realtime", action="store_true", help="pace the run to the wall clock")
     run.add_argument("--speed", type=_positive_float, metavar="X",
-                     help="with --realtime: X times real time (implies --realtime)")
-    run.add_argument("--record", metavar="FILE", help="write the message trace as JSON lines (atomically)")
+                     help="with --realtime: X times real time (implies --realtime; default 1)")
+    run.add_argument("--record", metavar="FILE",
+                     help="write the message trace as JSON lines, atomically; gzip-compressed if FILE ends in .gz")
     run.add_argument("--trace", action="store_true", help="open a live trace endpoint (a Unix socket, mode 0600)")
     run.add_argument("--trace-port", type=_port, metavar="N", help="live trace on 127.0.0.1:N instead (0: any free port)")
     run.add_argument("--trace-wait", action="store_true", help="wait for the first live client before starting")
     run.add_argument("--log", metavar="FILE", help="where the log goes (default: a file in the temp directory)")
-    run.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+    run.add_argument("--json", action="store_true",
+                     help="print one JSON object instead of the summary (and no progress line)")
     run.set_defaults(main=_cmd_run)
 
     trace = sub.add_parser("trace", help="attach to a running scenario and print its messages",
@@ -90,7 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
                                         "its default, unit, accepted values, meaning and source. "
                                         "Set one with `schemabot run --set SECTION.KEY=VALUE` or in the file.")
     params.add_argument("scenario", nargs="?", default=None,
-                        help=f"bundled name or path (default: {default_scenario()})")
+                        help=f"bundled name or path (default: {default})")
     params.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     params.set_defaults(main=_cmd_params)
 
@@ -114,7 +197,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     realtime = args.realtime or args.speed is not None
     options = RunOptions(realtime=realtime, speed=args.speed or 1.0, record=args.record,
                          trace=args.trace, trace_port=args.trace_port, trace_wait=args.trace_wait,
-                         log_path=args.log,
+                         log_path=args.log, progress=_progress_stream(args),
                          on_endpoint=lambda ep: print(f"live trace: schemabot trace {ep}", file=sys.stderr, flush=True))
     if args.trace_wait and not (args.trace or args.trace_port is not None):
         raise InputError("--trace-wait needs --trace or --trace-port")
@@ -131,6 +214,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"schemabot run: error: {result.failure}{where}", file=sys.stderr)
         return EXIT_FAILED
     return EXIT_INTERRUPTED if result.outcome == "interrupted" else EXIT_OK
+
+
+def _progress_stream(args: argparse.Namespace):
+    """stderr if it is a terminal and the output is for a person (not --json); else None."""
+    stream = sys.stderr
+    return stream if not args.json and stream.isatty() else None
 
 
 def _check_writable(path: str) -> None:

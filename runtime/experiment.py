@@ -978,8 +978,9 @@ class ExperimentResult:
     outcome: str  # "completed", "interrupted" or "failed"
     total: int
     done: int  # episodes in the file (all sessions)
-    ran: int  # episodes run by this session
+    ran: int  # episodes stored by this session: run, or reused (copied from another experiment)
     wall_seconds: float
+    reused: int = 0  # of ``ran``, copied from another experiment's folder (--reuse) rather than run
     report_files: list[Path] = field(default_factory=list)
 
 
@@ -1040,13 +1041,13 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
         progress = ExperimentProgress(options.progress, spec.name, len(plan.tasks), spec.header.metric,
                                       spec.condition_names, in_spec)
         appender = EpisodeAppender(path)
-        ran = 0
+        ran = reused = 0
         outcome = "failed"
         started_at = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
         started = wall_time()
 
         def store(record: dict[str, Any]) -> None:
-            nonlocal ran
+            nonlocal ran, reused
             if "failure" in record:
                 where = f" (log: {record['log']})" if record.get("log") else ""
                 raise ExperimentFailed(f"condition {record['condition']!r} seed {record['seed']} failed: "
@@ -1055,6 +1056,7 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
                      "figures": record["figures"]}
             if "reused_from" in record:
                 entry["reused_from"] = record["reused_from"]
+                reused += 1
             appender.append(entry)
             ran += 1
             progress.episode(entry)
@@ -1074,6 +1076,8 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
                         store({"condition": task.condition, "seed": task.seed, "figures": hit[0],
                                "reused_from": hit[1]})
                 todo = to_run
+                if options.progress is not None:
+                    print(f"{spec.name}: {len(to_run)} to run, {reused} reused", file=options.progress)
             engine.run(todo, store)
             outcome = "completed"
         except KeyboardInterrupt:
@@ -1087,7 +1091,7 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
                                  "started": started_at, "wall_seconds": round(wall, 3), "episodes": ran,
                                  "outcome": outcome})
             appender.close()
-    result = ExperimentResult(directory, outcome, len(plan.tasks), len(in_spec) + ran, ran, wall)
+    result = ExperimentResult(directory, outcome, len(plan.tasks), len(in_spec) + ran, ran, wall, reused)
     if options.report:
         from runtime.report import write_report
 
@@ -1138,18 +1142,24 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         result = run_experiment(spec, options)
     except KeyboardInterrupt:
         kept = len(read_episodes(out / EPISODES_FILE).episodes) if (out / EPISODES_FILE).exists() else 0
-        print(f"schemabot experiment: interrupted; {kept} finished episodes kept in {out / EPISODES_FILE}; "
+        print(f"schemabot experiment: interrupted; {_count(kept, 'finished episode')} kept in {out / EPISODES_FILE}; "
               f"continue with: {resume_hint}", file=sys.stderr)
         return 130
     except ExperimentFailed as exc:
         print(f"schemabot experiment: error: {exc}; finished episodes are kept in {out / EPISODES_FILE}",
               file=sys.stderr)
         return 1
+    reused = f", {result.reused} reused" if result.reused else ""
     print(f"{spec.name}: {result.done}/{result.total} episodes in {out / EPISODES_FILE} "
-          f"({result.ran} run now in {format_duration(result.wall_seconds)})")
+          f"({result.ran - result.reused} run now{reused}, in {format_duration(result.wall_seconds)})")
     for path in result.report_files:
         print(f"  wrote {path}")
     return 0
+
+
+def _count(n: int, noun: str) -> str:
+    """``1 finished episode``, ``2 finished episodes``."""
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
 
 
 def _report_arguments(parser: argparse.ArgumentParser) -> None:

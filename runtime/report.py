@@ -304,6 +304,13 @@ def _num(value: float | None) -> str:
     return f"{value:.3f}"
 
 
+def _column(values: Sequence[float | None]) -> list[str]:
+    """One column of numbers in one format: the decimals :func:`_num` gives its largest value."""
+    biggest = max((abs(v) for v in values if v is not None), default=0.0)
+    decimals = 0 if biggest >= 1000 else 1 if biggest >= 100 else 3
+    return ["—" if v is None else f"{v:.{decimals}f}" for v in values]
+
+
 def _num2(value: float | None) -> str:
     return "—" if value is None else f"{value:.2f}"
 
@@ -357,8 +364,10 @@ def render_summary(report: Report) -> str:
 
     lines += [f"## {_label(spec, head.metric)} per condition", ""]
     header = ["condition", "n", "mean", "sd", "95% CI"] + [_label(spec, c) for c in head.columns]
-    rows = [[r.name, str(r.metric.n), _num(r.metric.mean), _num(r.metric.sd), _ci(r.metric)]
-            + [_num(r.columns[c].mean) for c in head.columns] for r in report.conditions]
+    means, sds = _column([r.metric.mean for r in report.conditions]), _column([r.metric.sd for r in report.conditions])
+    extra = {c: _column([r.columns[c].mean for r in report.conditions]) for c in head.columns}
+    rows = [[r.name, str(r.metric.n), means[i], sds[i], _ci(r.metric)] + [extra[c][i] for c in head.columns]
+            for i, r in enumerate(report.conditions)]
     lines += _table(header, rows, [False] + [True] * (len(header) - 1)) + [""]
     if head.columns:
         lines += [f"Mean, sd and the 95% CI (Student's t) are of {head.metric} per episode; the columns after "

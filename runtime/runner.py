@@ -10,12 +10,13 @@ import asyncio
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TextIO
 
 from runtime.clock import RealtimeClock, VirtualClock, cpu_time, wall_time
 from runtime.errors import RunFailed
 from runtime.live import BUFFER_LIMIT, TraceServer
 from runtime.log import default_log_path, make_logger
+from runtime.progress import RunProgress
 from runtime.scenario import Scenario, get_system
 from runtime.signals import stopping_on_signals
 from runtime.system import ActorSystem
@@ -37,6 +38,7 @@ class RunOptions:
     handle_sigint: bool = True  # Ctrl-C and SIGTERM interrupt the run cleanly (the name predates SIGTERM)
     on_endpoint: Callable[[str], None] | None = None  # told the live endpoint once listening
     on_system: Callable[[ActorSystem], None] | None = None  # tests: inspect the built system
+    progress: TextIO | None = None  # a terminal: draw a progress line there (runtime.progress)
 
 
 @dataclass
@@ -104,7 +106,14 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
             started_cpu = cpu_time()
             if interrupted.is_set():  # before the run: start the actors, then stop at once (t = 0)
                 loop.call_soon(system.interrupt)
-            outcome = await system.run(scenario.duration)
+            if options.progress is not None:
+                figure = getattr(spec, "progress", None)
+                progress = RunProgress(options.progress, clock, scenario.duration,
+                                       (lambda: figure(system)) if figure is not None else None)
+                async with progress.shown():
+                    outcome = await system.run(scenario.duration)
+            else:
+                outcome = await system.run(scenario.duration)
             wall = wall_time() - started
             summary = _summary(scenario, spec, system, outcome, wall)
             summary["cpu_seconds"] = round(cpu_time() - started_cpu, 3)

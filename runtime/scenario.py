@@ -94,6 +94,9 @@ class SystemSpec(Protocol):
     def commands(self) -> list[Command]:
         """Extra CLI subcommands."""
 
+    # Optional: ``progress(system) -> str``, a short figure of the run so far for the progress
+    # line of ``schemabot run`` on a terminal (e.g. "reward -3.20"); read, never changes anything.
+
 
 _REGISTERED: dict[str, SystemSpec] = {}
 

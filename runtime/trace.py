@@ -19,11 +19,13 @@ from __future__ import annotations
 
 import contextlib
 import fnmatch
+import gzip
+import io
 import json
 import os
 import tempfile
 from collections.abc import Callable, Iterable, Iterator
-from typing import Any, Protocol
+from typing import Any, Protocol, TextIO
 
 import structlog
 
@@ -147,18 +149,30 @@ class ProcessorSink:
         pass
 
 
+GZIP_LEVEL = 6  # ours: zlib's default; 9 compresses a trace ~5 % more for about twice the time
+GZIP_MAGIC = b"\x1f\x8b"
+
+
 class JsonlRecorder:
     """``--record FILE``: the trace as canonical JSON lines, written atomically.
 
     Lines go to a temporary file beside ``path`` that replaces it on :meth:`close`, so a
-    reader never sees half a recording.  :meth:`discard` removes it instead.
+    reader never sees half a recording.  :meth:`discard` removes it instead.  A ``path``
+    ending in ``.gz`` is gzip-compressed, reproducibly: no time stamp and no file name in
+    the gzip header, so equal traces are equal bytes (:func:`read_trace` reads both forms).
     """
 
     def __init__(self, path: str | os.PathLike[str], topics: Iterable[str] = ()) -> None:
         self.path = os.fspath(path)
         directory = os.path.dirname(os.path.abspath(self.path))
         fd, self._tmp = tempfile.mkstemp(prefix=".trace-", suffix=".partial", dir=directory)
-        self._file = os.fdopen(fd, "w", encoding="utf-8", buffering=1 << 20, newline="\n")
+        self._raw = os.fdopen(fd, "wb", buffering=1 << 20)
+        self._gzip: gzip.GzipFile | None = None
+        binary: Any = self._raw
+        if self.path.endswith(".gz"):
+            self._gzip = binary = gzip.GzipFile(filename="", mode="wb", compresslevel=GZIP_LEVEL,
+                                                fileobj=self._raw, mtime=0)
+        self._file = io.TextIOWrapper(binary, encoding="utf-8", newline="\n")
         self.wants = TopicFilter(topics)
         self.lines = 0
 
@@ -168,18 +182,37 @@ class JsonlRecorder:
         self.lines += 1
 
     def close(self) -> None:
-        if self._file.closed:
+        if self._raw.closed:
             return
         self._file.flush()
-        os.fsync(self._file.fileno())
-        self._file.close()
+        if self._gzip is not None:
+            self._gzip.close()  # writes the gzip trailer; leaves the file open
+        self._raw.flush()
+        os.fsync(self._raw.fileno())
+        self._raw.close()
         os.replace(self._tmp, self.path)
 
     def discard(self) -> None:
-        if not self._file.closed:
-            self._file.close()
+        if not self._raw.closed:
+            self._raw.close()
         with contextlib.suppress(FileNotFoundError):
             os.unlink(self._tmp)
+
+
+def open_trace(path: str | os.PathLike[str]) -> TextIO:
+    """Open a recorded trace for reading as text, gzip-compressed or not (told by its first bytes)."""
+    with open(path, "rb") as probe:
+        compressed = probe.read(2) == GZIP_MAGIC
+    if compressed:
+        return gzip.open(path, "rt", encoding="utf-8", newline="\n")
+    return open(path, encoding="utf-8", newline="\n")
+
+
+def read_trace(path: str | os.PathLike[str]) -> Iterator[dict[str, Any]]:
+    """The events of a recording (``--record``, plain or ``.gz``), one dict per line, in order."""
+    with open_trace(path) as lines:
+        for line in lines:
+            yield json.loads(line)
 
 
 _CAPTURES: list[ListSink] = []

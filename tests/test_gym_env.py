@@ -3,7 +3,6 @@ same accumulated reward when it replays a recorded run's actions."""
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -15,6 +14,7 @@ from gymnasium.utils.env_checker import check_env  # noqa: E402
 import schemabot  # noqa: E402  (registers schemabot/Forage-v0)
 from actors.dmp import DmpTrajectory  # noqa: E402
 from runtime import RunOptions, load_scenario, run_scenario  # noqa: E402
+from runtime.trace import read_trace  # noqa: E402
 from schemabot.env import ENV_ID, ForageEnv, episode_ticks  # noqa: E402
 
 SEED = 3
@@ -29,11 +29,11 @@ def test_the_environment_passes_gymnasiums_checker(kwargs):
 
 def recorded_run(tmp_path, seed: int, duration: float):
     """A recorded `schemabot run random`, its events and the world actor's exact reward."""
-    path = tmp_path / "run.jsonl"
+    path = tmp_path / "run.jsonl.gz"
     scenario = load_scenario("random", {"scenario.seed": seed, "scenario.duration": duration})
     systems = []
     run_scenario(scenario, RunOptions(record=str(path), handle_sigint=False, on_system=systems.append))
-    events = [json.loads(line) for line in path.read_text().splitlines()]
+    events = list(read_trace(path))
     return events, systems[0].actor("world").accumulated_reward
 
 

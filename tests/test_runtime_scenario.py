@@ -69,7 +69,7 @@ def test_an_unknown_system_is_named(tmp_path):
     (["run", "--speed", "0"], "schemabot run: error: argument --speed: expected a number > 0, got '0'"),
     (["run", "--seed", "x"], "schemabot run: error: argument --seed: expected an integer, got 'x'"),
     (["run", "--trace-port", "70000"], "schemabot run: error: argument --trace-port: expected a port in 0..65535, got '70000'"),
-    (["run", "--bogus"], "schemabot: error: unrecognized arguments: --bogus"),
+    (["run", "--bogus"], "schemabot run: error: unrecognized argument --bogus (see schemabot run --help)"),
     (["fly"], "schemabot: error: argument COMMAND: invalid choice: 'fly'"),
 ])
 def test_a_bad_flag_gives_one_line_and_exit_status_2(capsys, argv, expected):
