@@ -359,7 +359,7 @@ def test_reuse_copies_equal_episodes_from_another_experiment_and_runs_the_rest(o
     reused = []
     result = run(other, tmp_path / "reused", workers=1, reuse=(one_worker,), report=False,
                  on_record=reused.append)
-    assert result.outcome == "completed"
+    assert (result.outcome, result.ran, result.reused) == ("completed", 4, 2)
     by_condition = {(r["condition"], r["seed"]): r for r in reused}
     assert {k for k, r in by_condition.items() if "reused_from" in r} == {("floor", 1), ("floor", 2)}
     assert by_condition[("floor", 1)]["reused_from"] == str(one_worker)
@@ -377,3 +377,16 @@ def test_reuse_of_a_folder_without_episodes_is_one_line(tiny_spec, tmp_path, cap
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--reuse" in err and "episodes.jsonl" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_the_command_counts_reused_episodes_apart_from_those_it_ran(one_worker, tiny_spec, tmp_path, capsys):
+    out = tmp_path / "again"
+    assert main(["experiment", str(tiny_spec), "--out", str(out), "--workers", "1", "--reuse", str(one_worker)]) == 0
+    captured = capsys.readouterr()
+    assert "tiny: 0 to run, 4 reused\n" in captured.err
+    assert f"tiny: 4/4 episodes in {out / EPISODES_FILE} (0 run now, 4 reused, in " in captured.out
+
+
+def test_counts_are_spelled_with_their_plural():
+    assert [experiment._count(n, "finished episode") for n in (0, 1, 2)] == [
+        "0 finished episodes", "1 finished episode", "2 finished episodes"]
