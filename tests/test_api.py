@@ -112,3 +112,13 @@ def test_the_api_example_runs(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "random via arun: completed" in done.stdout
     assert done.stdout.count("accumulated reward") == 2
+
+
+def test_schemabot_imports_and_runs_without_gymnasium():
+    code = ("import sys; sys.modules['gymnasium'] = None\n"  # as if the [gym] extra were not installed
+            "import schemabot\n"
+            "assert not hasattr(schemabot, 'env')\n"
+            "print(schemabot.run('random', seed=3, duration=2).outcome)\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == "completed\n"
