@@ -193,8 +193,20 @@ class RobotSystem:
 
     def commands(self) -> list[Command]:
         from actors.train_command import TRAIN_COMMANDS  # only the CLI needs it
+        from actors.view.commands import VIEW_COMMANDS
 
-        return list(TRAIN_COMMANDS)
+        return list(TRAIN_COMMANDS) + list(VIEW_COMMANDS)
+
+    # ``schemabot run --view`` (actors/view; runtime/scenario.py says what these return)
+    def view_overrides(self, scenario: Scenario) -> dict[str, Any]:
+        from actors.view.commands import view_overrides
+
+        return view_overrides(scenario)
+
+    def live_view(self, scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
+        from actors.view.commands import live_view
+
+        return live_view(scenario, system, gate, port)
 
 
 ROBOT_SYSTEM = RobotSystem()

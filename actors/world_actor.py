@@ -25,6 +25,21 @@ from world.reward import obstacle_reward, predator_reward, prey_reward
 TICK_HZ = 60.0  # [Hz] perception and control rate, paper §4.2–4.3
 
 
+def true_modal_rewards(rays, pose, prey, predators, bounds) -> tuple[float, float, float]:
+    """The innate modal rewards (obstacles, prey, predator) [reward] of the *true* percepts.
+
+    ``rays`` [m], ``pose`` (x, y, heading) and the creatures (x, y, vx, vy) as the ``raw.*``
+    topics carry them; ``bounds`` from :func:`~actors.perception.modality_bounds`.  The one
+    definition of the episode's reward per tick: the world actor sums it, the view (which
+    sees only the trace) recomputes it from the same numbers.
+    """
+    x, y, heading = pose
+    obstacles = clip_to_bounds(directional_minima(rays), bounds["obstacles"])
+    closest_prey = clip_to_bounds(closest_in_robot_frame(x, y, heading, prey), bounds["prey"])
+    closest_predator = clip_to_bounds(closest_in_robot_frame(x, y, heading, predators), bounds["predator"])
+    return obstacle_reward(*obstacles), prey_reward(*closest_prey), predator_reward(*closest_predator)
+
+
 class WorldActor(Actor):
     """Owns the :class:`~world.World`; the only actor that sees the global state."""
 
@@ -63,16 +78,9 @@ class WorldActor(Actor):
         prey = world.prey_states()
         predators = world.predator_states()
         # The episode's reward, from what is (not from what is sensed).
-        bounds = self._bounds
-        x, y, heading = pose
-        obstacles = clip_to_bounds(directional_minima(rays), bounds["obstacles"])
-        closest_prey = clip_to_bounds(closest_in_robot_frame(x, y, heading, prey), bounds["prey"])
-        closest_predator = clip_to_bounds(closest_in_robot_frame(x, y, heading, predators), bounds["predator"])
         if tick % 60 == 0:
             self.reward_curve.append(self.accumulated_reward)
-        r_obstacles = obstacle_reward(*obstacles)
-        r_prey = prey_reward(*closest_prey)
-        r_predator = predator_reward(*closest_predator)
+        r_obstacles, r_prey, r_predator = true_modal_rewards(rays, pose, prey, predators, self._bounds)
         modal = self.modal_reward
         modal[0] += TICK_SECONDS * r_obstacles
         modal[1] += TICK_SECONDS * r_prey

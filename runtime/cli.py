@@ -68,6 +68,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--trace", action="store_true", help="open a live trace endpoint (a Unix socket, mode 0600)")
     run.add_argument("--trace-port", type=_port, metavar="N", help="live trace on 127.0.0.1:N instead (0: any free port)")
     run.add_argument("--trace-wait", action="store_true", help="wait for the first live client before starting")
+    run.add_argument("--view", action="store_true",
+                     help="watch the run in the browser: prints a 127.0.0.1 URL with a token; on the virtual "
+                          "clock the run waits for the page, which can pause, step and pace it (docs/view.md)")
+    run.add_argument("--view-port", type=_port, metavar="N", help="the view's port (default: any free port)")
     run.add_argument("--log", metavar="FILE", help="where the log goes (default: a file in the temp directory)")
     run.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
     run.set_defaults(main=_cmd_run)
@@ -101,10 +105,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.duration is not None:
         overrides["scenario.duration"] = args.duration
     scenario = load_scenario(args.scenario or default_scenario(), overrides)
+    if args.view_port is not None and not args.view:
+        raise InputError("--view-port needs --view")
+    if args.view:
+        # What the system's view needs turned on (the robot: each region's value for the heatmap).
+        needs = getattr(get_system(scenario.system), "view_overrides", lambda s: {})(scenario)
+        if needs:  # run_scenario turns them on
+            turned_on = ", ".join(f"{key}={json.dumps(value)}" for key, value in needs.items())
+            print(f"view: turned on {turned_on} for the view (more traced messages; same results)",
+                  file=sys.stderr, flush=True)
     realtime = args.realtime or args.speed is not None
     options = RunOptions(realtime=realtime, speed=args.speed or 1.0, record=args.record,
                          trace=args.trace, trace_port=args.trace_port, trace_wait=args.trace_wait,
-                         log_path=args.log,
+                         log_path=args.log, view=args.view, view_port=args.view_port,
+                         on_view=lambda url: print(f"view: open {url}" + (" (the run waits for the page)"
+                                                   if not realtime else ""), file=sys.stderr, flush=True),
                          on_endpoint=lambda ep: print(f"live trace: schemabot trace {ep}", file=sys.stderr, flush=True))
     if args.trace_wait and not (args.trace or args.trace_port is not None):
         raise InputError("--trace-wait needs --trace or --trace-port")

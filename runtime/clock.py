@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import asyncio
 import time
-from typing import Protocol
+from typing import Any, Protocol
 
 import looptime
 
@@ -69,6 +69,18 @@ class VirtualClock:
         delay = (round(t * _PER_SECOND) + self._origin_us) / _PER_SECOND - self._loop.time()
         if delay > 0:
             await asyncio.sleep(delay)
+
+    def hold_with(self, gate: Any) -> None:
+        """Pass every later ``sleep_until`` through ``gate`` (a :class:`runtime.pace.PaceGate`):
+        a live view's pause, step and pace.  Not called, the clock pays nothing for it."""
+        self._gate = gate
+        self.sleep_until = self._gated_sleep_until  # type: ignore[method-assign]
+
+    async def _gated_sleep_until(self, t: float) -> None:
+        gate = self._gate
+        if not gate.allows(t):
+            await gate.wait(t)
+        await VirtualClock.sleep_until(self, t)
 
     @staticmethod
     def new_loop(end: float | None = None) -> asyncio.AbstractEventLoop:

@@ -188,7 +188,7 @@ class TraceServer:
         if self._server is not None:
             self._server.close()
         if self.connected:
-            await self._wall_wait(self.all_gone, drain_seconds)
+            await wall_wait(self.all_gone, drain_seconds)
         for client in list(self.connected):  # a client that never reads
             if client.transport is not None:
                 client.transport.abort()
@@ -208,27 +208,26 @@ class TraceServer:
             self._dir = None
 
 
-    @staticmethod
-    async def _wall_wait(event: asyncio.Event, seconds: float) -> None:
-        """Wait until ``event`` is set or ``seconds`` of wall time have passed, whichever is first.
+async def wall_wait(event: asyncio.Event, seconds: float) -> None:
+    """Wait until ``event`` is set or ``seconds`` of wall time have passed, whichever is first.
 
-        The deadline is a thread's timer, not a loop timer: on the virtual clock a loop timer
-        fires at once. Waiting on an event with no loop timer pending makes looptime block in
-        ``select`` until I/O or the timer's wake-up arrives, so the wait costs no CPU.
-        """
-        loop = asyncio.get_running_loop()
-        timeout = asyncio.Event()
-        def wake() -> None:
-            with contextlib.suppress(RuntimeError):  # the loop closed meanwhile: nobody waits
-                loop.call_soon_threadsafe(timeout.set)
+    The deadline is a thread's timer, not a loop timer: on the virtual clock a loop timer
+    fires at once. Waiting on an event with no loop timer pending makes looptime block in
+    ``select`` until I/O or the timer's wake-up arrives, so the wait costs no CPU.
+    """
+    loop = asyncio.get_running_loop()
+    timeout = asyncio.Event()
+    def wake() -> None:
+        with contextlib.suppress(RuntimeError):  # the loop closed meanwhile: nobody waits
+            loop.call_soon_threadsafe(timeout.set)
 
-        timer = threading.Timer(seconds, wake)
-        timer.daemon = True
-        timer.start()
-        try:
-            await _first_of(event.wait(), timeout.wait())
-        finally:
-            timer.cancel()
+    timer = threading.Timer(seconds, wake)
+    timer.daemon = True
+    timer.start()
+    try:
+        await _first_of(event.wait(), timeout.wait())
+    finally:
+        timer.cancel()
 
 
 async def _first_of(*waits: Any) -> None:

@@ -13,13 +13,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from runtime.clock import RealtimeClock, VirtualClock, cpu_time, wall_time
-from runtime.errors import RunFailed
+from runtime.errors import InputError, RunFailed
 from runtime.live import BUFFER_LIMIT, TraceServer
 from runtime.log import default_log_path, make_logger
-from runtime.scenario import Scenario, get_system
+from runtime.pace import PaceGate
+from runtime.scenario import Scenario, get_system, scenario_from_table
 from runtime.signals import stopping_on_signals
 from runtime.system import ActorSystem
-from runtime.trace import JsonlRecorder, Tracer
+from runtime.trace import JsonlRecorder, Tracer, run_header
 
 
 @dataclass
@@ -37,6 +38,9 @@ class RunOptions:
     handle_sigint: bool = True  # Ctrl-C and SIGTERM interrupt the run cleanly (the name predates SIGTERM)
     on_endpoint: Callable[[str], None] | None = None  # told the live endpoint once listening
     on_system: Callable[[ActorSystem], None] | None = None  # tests: inspect the built system
+    view: bool = False  # open the system's live view (its ``live_view``); on the virtual clock, wait for a page
+    view_port: int | None = None  # 127.0.0.1 port of the view (None or 0: any free port)
+    on_view: Callable[[str], None] | None = None  # told the view's URL once listening
 
 
 @dataclass
@@ -66,6 +70,11 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
 async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResult:
     loop = asyncio.get_running_loop()
     spec = get_system(scenario.system)
+    if options.view:  # what the system's view needs turned on (e.g. the robot's region values)
+        needs = getattr(spec, "view_overrides", lambda s: {})(scenario)
+        if needs:
+            scenario = scenario_from_table(scenario.table, name=scenario.name, source=scenario.source,
+                                           overrides=needs)
     clock = RealtimeClock(loop, options.speed) if options.realtime else VirtualClock(loop)
     log_path = options.log_path or default_log_path(scenario.name)
     log, log_file = make_logger(log_path)
@@ -74,9 +83,13 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
     spec.build(scenario, system)  # InputError propagates: nothing opened yet
     if options.on_system is not None:
         options.on_system(system)
+    open_view = getattr(spec, "live_view", None) if options.view else None
+    if options.view and open_view is None:
+        raise InputError(f"--view: the {scenario.system!r} system has no live view")
 
-    recorder = JsonlRecorder(options.record) if options.record else None
+    recorder = JsonlRecorder(options.record, header=run_header(scenario_info(scenario))) if options.record else None
     server: TraceServer | None = None
+    view: Any = None
     # Ctrl-C, and SIGTERM (what `kill`, `timeout` and batch schedulers send), stop the run
     # cleanly: what ran is summarised, the trace endpoint is removed.  Installed before the
     # endpoint opens, so a signal while --trace-wait waits for a client is handled too.
@@ -100,6 +113,19 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
                     options.on_endpoint(endpoint)
                 if options.trace_wait:
                     await server.wait_for_client(unless=interrupted)
+            if open_view is not None:
+                # A live view sees the run through the tracer; on the virtual clock its page
+                # paces the run through a gate on the clock (runtime/pace.py), which decides
+                # only when each simulated instant runs, never what happens in it.
+                gate = PaceGate() if clock.virtual else None
+                if gate is not None:
+                    clock.hold_with(gate)  # type: ignore[attr-defined]
+                view = open_view(scenario, system, gate, options.view_port)
+                url = await view.start()
+                if options.on_view is not None:
+                    options.on_view(url)
+                if clock.virtual:
+                    await view.wait_for_client(unless=interrupted)
             started = wall_time()
             started_cpu = cpu_time()
             if interrupted.is_set():  # before the run: start the actors, then stop at once (t = 0)
@@ -113,6 +139,9 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
                     {"sent": c.sent, "dropped": c.dropped_total, "peak_buffered": c.peak_buffered}
                     for c in server.connected]
                 await server.close({"outcome": outcome, "sim_seconds": summary["sim_seconds"]})
+            if view is not None:
+                summary["view_pages"] = view.figures()
+                await view.close({"outcome": outcome, "sim_seconds": summary["sim_seconds"]})
             if recorder is not None:
                 recorder.close()
             if system.failure is not None:
@@ -125,7 +154,15 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
         finally:
             if server is not None:
                 server.remove_endpoint()  # done by close() on the way out; here for an exception
+            if view is not None:
+                await view.abort()  # idempotent: closed already on the way out
             log_file.close()
+
+
+def scenario_info(scenario: Scenario) -> dict[str, Any]:
+    """What ran, as JSON-able data: the header of a recording, the hello of a live view."""
+    return {"scenario": scenario.name, "source": scenario.source, "system": scenario.system,
+            "seed": scenario.seed, "duration": scenario.duration, "table": scenario.table}
 
 
 def _summary(scenario: Scenario, spec: Any, system: ActorSystem, outcome: str, wall: float) -> dict[str, Any]:

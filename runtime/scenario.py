@@ -94,6 +94,15 @@ class SystemSpec(Protocol):
     def commands(self) -> list[Command]:
         """Extra CLI subcommands."""
 
+    # Optional (``schemabot run --view``; a system without them has no live view):
+    #
+    # ``view_overrides(scenario) -> dict[str, Any]``: the ``section.key`` values the view
+    # needs turned on (the run applies them and says so).
+    # ``live_view(scenario, system, gate, port)``: an object with ``async start() -> url``,
+    # ``async wait_for_client(unless)``, ``figures()``, ``async close(end)`` and ``async
+    # abort()``; ``gate`` is the run's :class:`runtime.pace.PaceGate` on the virtual clock,
+    # None on the real clock.
+
 
 _REGISTERED: dict[str, SystemSpec] = {}
 

@@ -151,16 +151,21 @@ class JsonlRecorder:
     """``--record FILE``: the trace as canonical JSON lines, written atomically.
 
     Lines go to a temporary file beside ``path`` that replaces it on :meth:`close`, so a
-    reader never sees half a recording.  :meth:`discard` removes it instead.
+    reader never sees half a recording.  :meth:`discard` removes it instead.  ``header``, if
+    given, is written first as one line (``schemabot run`` writes :func:`run_header`).
     """
 
-    def __init__(self, path: str | os.PathLike[str], topics: Iterable[str] = ()) -> None:
+    def __init__(self, path: str | os.PathLike[str], topics: Iterable[str] = (),
+                 header: dict[str, Any] | None = None) -> None:
         self.path = os.fspath(path)
         directory = os.path.dirname(os.path.abspath(self.path))
         fd, self._tmp = tempfile.mkstemp(prefix=".trace-", suffix=".partial", dir=directory)
         self._file = os.fdopen(fd, "w", encoding="utf-8", buffering=1 << 20, newline="\n")
         self.wants = TopicFilter(topics)
         self.lines = 0
+        if header is not None:
+            self._file.write(canonical_json(header))
+            self._file.write("\n")
 
     def emit(self, event: TraceEvent) -> None:
         self._file.write(event.json)
@@ -180,6 +185,18 @@ class JsonlRecorder:
             self._file.close()
         with contextlib.suppress(FileNotFoundError):
             os.unlink(self._tmp)
+
+
+RUN_TOPIC = "runtime.run"  # the topic of a recording's first line, which says what ran
+
+
+def run_header(info: dict[str, Any]) -> dict[str, Any]:
+    """A recording's first line: shaped like a traced message (``seq`` 0, before every message
+    of the run) on ``runtime.run``, its payload ``info`` — the scenario as it ran (name,
+    source, system, seed, duration and its table after overrides), so a reader of the file
+    (``schemabot view``, ``schemabot render``) can rebuild what it needs.
+    """
+    return {"t": 0.0, "seq": 0, "topic": RUN_TOPIC, "sender": "runtime", "type": "RunInfo", "payload": info}
 
 
 _CAPTURES: list[ListSink] = []

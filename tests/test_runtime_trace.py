@@ -35,8 +35,11 @@ def test_two_recordings_of_the_same_run_are_byte_identical_and_another_seed_diff
     assert a == b
     assert a != c
     lines = a.decode().splitlines()
-    assert len(lines) == 120 + 14  # source0 at 60 Hz and source1 at 7 Hz for 2 s
-    first = json.loads(lines[0])
+    assert len(lines) == 1 + 120 + 14  # the header, source0 at 60 Hz and source1 at 7 Hz for 2 s
+    header = json.loads(lines[0])
+    assert (header["seq"], header["topic"], header["type"]) == (0, "runtime.run", "RunInfo")
+    assert header["payload"]["seed"] == 7 and header["payload"]["table"]["scenario"]["system"] == "toy"
+    first = json.loads(lines[1])
     assert set(first) == {"t", "seq", "topic", "sender", "type", "payload"}
     assert first["t"] == 0.0 and first["seq"] == 1 and first["type"] == "Sample"
     assert not [p for p in os.listdir(tmp_path) if p.endswith(".partial")]

@@ -1,0 +1,113 @@
+"""Clips of an episode: frames drawn by :mod:`actors.view.frame`, written as a GIF (Pillow) or
+an MP4 (ffmpeg, when it is installed), atomically."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Iterator
+
+import numpy as np
+
+from actors.view.frame import render_frame
+from actors.view.state import Episode
+from runtime import InputError
+from world import TICK_SECONDS
+
+FORMATS = (".gif", ".mp4")
+GIF_COLOURS = 64  # ours: the picture has a dozen colours plus antialiasing; 64 keeps GIFs small
+
+
+def clip_ticks(episode: Episode, start: float, end: float | None, fps: float) -> list[int]:
+    """The ticks drawn for a clip from ``start`` to ``end`` [s] at ``fps`` frames per second.
+
+    Frame i shows simulated time start + i/fps (the tick at or before it), up to ``end`` or
+    the episode's last tick.  Raises :class:`InputError` for an empty range.
+    """
+    last = (episode.ticks - 1) * TICK_SECONDS
+    if start > last:
+        raise InputError(f"--from {start:g}: past the end of the trace ({last:.3f} s)")
+    stop = last if end is None else min(end, last)
+    if stop < start:
+        raise InputError(f"--to {end:g}: before --from {start:g}")
+    count = int((stop - start) * fps + 1e-9) + 1
+    return [episode.tick_at(start + i / fps) for i in range(count)]
+
+
+def check_out(path: str) -> str:
+    """The clip's format (``.gif`` or ``.mp4``) if ``path`` can be written; else one-line InputError."""
+    extension = os.path.splitext(path)[1].lower()
+    if extension not in FORMATS:
+        raise InputError(f"--out {path}: expected a .gif or .mp4 file name")
+    directory = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(directory):
+        raise InputError(f"--out {path}: directory {directory} does not exist")
+    if os.path.isdir(path):
+        raise InputError(f"--out {path}: is a directory, expected a file path")
+    if not os.access(directory, os.W_OK):
+        raise InputError(f"--out {path}: directory {directory} is not writable")
+    if extension == ".mp4" and shutil.which("ffmpeg") is None:
+        raise InputError(f"--out {path}: an MP4 needs ffmpeg, which is not installed "
+                         "(apt-get install ffmpeg), or write a .gif")
+    return extension
+
+
+def frames(episode: Episode, ticks: list[int], size: tuple[int, int]) -> Iterator[np.ndarray]:
+    for tick in ticks:
+        yield render_frame(episode.frame_state(tick), size)
+
+
+def write_clip(episode: Episode, path: str, ticks: list[int], fps: float, size: tuple[int, int]) -> None:
+    """Draw ``ticks`` and write them to ``path`` (.gif or .mp4), replacing it only when complete."""
+    extension = check_out(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    fd, partial = tempfile.mkstemp(prefix=".clip-", suffix=extension, dir=directory)
+    os.close(fd)
+    try:
+        if extension == ".gif":
+            _write_gif(episode, partial, ticks, fps, size)
+        else:
+            _write_mp4(episode, partial, ticks, fps, size)
+        os.chmod(partial, 0o644)
+        os.replace(partial, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(partial)
+        raise
+
+
+def _write_gif(episode: Episode, path: str, ticks: list[int], fps: float, size: tuple[int, int]) -> None:
+    from PIL import Image
+
+    # One palette for every frame (the first frame's: the picture's colours do not change),
+    # so that unchanged pixels stay the same index and the GIF's LZW compresses them.
+    palette = None
+    images = []
+    for frame in frames(episode, ticks, size):
+        image = Image.fromarray(frame)
+        if palette is None:
+            palette = image.quantize(colors=GIF_COLOURS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+        images.append(image.quantize(palette=palette, dither=Image.Dither.NONE))
+    images[0].save(path, format="GIF", save_all=True, append_images=images[1:],
+                   duration=round(1000.0 / fps), loop=0, optimize=True, disposal=1)
+
+
+def _write_mp4(episode: Episode, path: str, ticks: list[int], fps: float, size: tuple[int, int]) -> None:
+    width, height = size
+    command = ["ffmpeg", "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24",
+               "-s", f"{width}x{height}", "-r", f"{fps:g}", "-i", "-",
+               "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-pix_fmt", "yuv420p", "-f", "mp4", path]
+    process = subprocess.Popen(command, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert process.stdin is not None
+    try:
+        for frame in frames(episode, ticks, size):
+            process.stdin.write(frame.tobytes())
+        process.stdin.close()
+    except BrokenPipeError:
+        pass
+    error = process.stderr.read().decode("utf-8", "replace").strip() if process.stderr else ""
+    if process.wait() != 0:
+        raise InputError(f"ffmpeg failed writing {path}: {error.splitlines()[-1] if error else 'no message'}")

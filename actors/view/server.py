@@ -1,0 +1,462 @@
+"""The page's server: HTTP and WebSocket on 127.0.0.1 (the ``websockets`` library), live or replay.
+
+One server serves the page (``static/``) and its WebSocket under a secret path,
+``http://127.0.0.1:PORT/TOKEN/`` (the token from :func:`secrets.token_urlsafe`, as Jupyter
+prints it): any other path, a wrong or a missing token gets 403.  The protocol is JSON text
+messages:
+
+* server → page: ``{"type": "hello", ...}`` once (the world's geometry, the colours, the
+  run, and for a replay its moments and reward curve), then ``{"type": "frame", ...}``
+  (:meth:`actors.view.state.Episode.frame_json` and the controls' state), and ``{"type":
+  "end"}`` when a live run ends;
+* page → server: ``{"cmd": "ack"}`` after drawing a frame, and the controls: ``pause``,
+  ``play``, ``step``, ``pace`` (``speed``: simulated s per wall s, 0 for as fast as
+  possible), and for a replay ``seek`` (``t`` [s]), ``next`` / ``prev`` (the next or previous
+  moment: action start, contact, catch, prey eaten).
+
+Flow control, so that a page never slows a run: frames are *latest-wins* per page and one is
+in flight at a time (the next is sent after the page's ack), so a slow page sees fewer frames
+and a stalled page none; the frames it missed are counted (``dropped``).  Frames are built
+from the episode only when a page is ready for one.  On the virtual clock a live run waits
+for its first page, and the page's pause, step and pace move the run's
+:class:`~runtime.pace.PaceGate`; on the real clock the page follows.  Nothing the page does
+changes what the run computes: the gate only decides when, in wall time, each instant runs.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import http
+import importlib.resources
+import json
+import math
+import secrets
+from typing import Any
+
+from websockets.asyncio.server import ServerConnection, serve
+from websockets.datastructures import Headers
+from websockets.exceptions import ConnectionClosed
+from websockets.http11 import Request, Response
+
+from actors.messages import ActionEvent, RawCreatures, RawObstacles, RegionValue
+from actors.schema_model import N_REGIONS
+from actors.view.frame import COLOURS
+from actors.view.state import MOMENTS, TOPICS, Episode
+from runtime.live import wall_wait
+from runtime.trace import TopicFilter, TraceEvent
+from world import TICK_SECONDS
+
+STATIC = {"": ("index.html", "text/html; charset=utf-8"), "index.html": ("index.html", "text/html; charset=utf-8"),
+          "view.js": ("view.js", "text/javascript; charset=utf-8"), "view.css": ("view.css", "text/css; charset=utf-8")}
+LIVE_WINDOW = 600  # [ticks] a live episode keeps the last 10 s (the trail and the log need less)
+HOLD_PHASE = 0.75  # [ticks] a held run stops between the motor's half-tick and the next world tick
+MESSAGE_LIMIT = 64 * 1024  # [bytes] a page's control message longer than this is garbage
+END_DRAIN = 1.0  # [s] wall: how long the last frame and the end may take to reach the pages
+
+
+def _static(name: str) -> bytes:
+    return (importlib.resources.files("actors.view") / "static" / name).read_bytes()
+
+
+class _Page:
+    """One connected page: its socket, the frames offered and sent, its flow control."""
+
+    def __init__(self, connection: ServerConnection) -> None:
+        self.connection = connection
+        self.wake = asyncio.Event()  # a newer frame is there
+        self.ready = asyncio.Event()  # the page drew the last frame (acked)
+        self.ready.set()
+        self.offered = 0
+        self.sent = 0
+        self.tick = 0  # replay: the page's own position
+        self.playing = False
+        self.speed = 1.0  # replay: simulated s per wall s (0: as fast as the page draws)
+
+    @property
+    def dropped(self) -> int:
+        return max(0, self.offered - self.sent)
+
+    def offer(self) -> None:
+        self.offered += 1
+        self.wake.set()
+
+    def figures(self) -> dict[str, int]:
+        return {"sent": self.sent, "dropped": self.dropped}
+
+
+class ViewServer:
+    """HTTP (the page) and WebSocket (its data) on 127.0.0.1; see the module docstring."""
+
+    def __init__(self, source: Any, port: int | None = None, token: str | None = None) -> None:
+        self.source = source  # LiveView or ReplayView: hello(), frame_for(page), control(page, msg)
+        self.port = port or 0
+        self.token = token or secrets.token_urlsafe(24)
+        self.pages: list[_Page] = []
+        self.everyone: list[_Page] = []  # every page that connected, for the figures
+        self.page_arrived = asyncio.Event()
+        self.url = ""
+        self._server: Any = None
+        self._tasks: set[asyncio.Task] = set()
+
+    async def start(self) -> str:
+        self._server = await serve(self._handle, "127.0.0.1", self.port, process_request=self._process_request,
+                                   open_timeout=None, ping_interval=None, close_timeout=1.0,
+                                   max_size=MESSAGE_LIMIT, max_queue=64, server_header=None)
+        port = self._server.sockets[0].getsockname()[1] if hasattr(self._server, "sockets") else self.port
+        self.port = port
+        self.url = f"http://127.0.0.1:{port}/{self.token}/"
+        return self.url
+
+    # -- HTTP ----------------------------------------------------------------------------
+
+    def _process_request(self, connection: ServerConnection, request: Request) -> Response | None:
+        path = request.path.split("?", 1)[0]
+        prefix = f"/{self.token}/"
+        if not secrets.compare_digest(path[:len(prefix)].encode(), prefix.encode()):
+            return connection.respond(http.HTTPStatus.FORBIDDEN, "403 Forbidden: wrong or missing token\n")
+        rest = path[len(prefix):]
+        if rest == "ws":
+            return None  # the WebSocket handshake goes on
+        if rest not in STATIC:
+            return connection.respond(http.HTTPStatus.NOT_FOUND, "404 Not Found\n")
+        name, content_type = STATIC[rest]
+        body = _static(name)
+        headers = Headers([("Content-Type", content_type), ("Content-Length", str(len(body))),
+                           ("Cache-Control", "no-store"), ("Connection", "close")])
+        return Response(200, "OK", headers, body)
+
+    # -- WebSocket -----------------------------------------------------------------------
+
+    async def _handle(self, connection: ServerConnection) -> None:
+        page = _Page(connection)
+        self.pages.append(page)
+        self.everyone.append(page)
+        sender = asyncio.ensure_future(self._send_frames(page))
+        try:
+            await connection.send(json.dumps(self.source.hello(page)))
+            self.page_arrived.set()
+            self.source.page_joined(page)
+            async for text in connection:
+                try:
+                    message = json.loads(text)
+                    if not isinstance(message, dict):
+                        raise ValueError
+                except ValueError:
+                    await connection.send(json.dumps({"type": "error", "error": "expected a JSON object"}))
+                    continue
+                if message.get("cmd") == "ack":
+                    page.ready.set()
+                else:
+                    self.source.control(page, message)
+        except ConnectionClosed:
+            pass
+        finally:
+            sender.cancel()
+            with contextlib.suppress(asyncio.CancelledError, ConnectionClosed):
+                await sender
+            with contextlib.suppress(ValueError):
+                self.pages.remove(page)
+            self.source.page_left(page)
+
+    async def _send_frames(self, page: _Page) -> None:
+        while True:
+            await page.wake.wait()
+            await page.ready.wait()
+            page.wake.clear()
+            page.ready.clear()
+            frame = self.source.frame_for(page)
+            if frame is None:
+                page.ready.set()
+                continue
+            await page.connection.send(frame)
+            page.sent += 1
+
+    def offer_all(self) -> None:
+        for page in self.pages:
+            page.offer()
+
+    async def say_to_all(self, message: dict[str, Any], seconds: float = END_DRAIN) -> None:
+        """Send ``message`` to every page, waiting at most ``seconds`` of wall time in all."""
+        if not self.pages:
+            return
+        text = json.dumps(message)
+        done = asyncio.Event()
+
+        async def send_all() -> None:
+            for page in list(self.pages):
+                with contextlib.suppress(ConnectionClosed):
+                    await page.connection.send(text)
+            done.set()
+
+        task = asyncio.ensure_future(send_all())
+        await wall_wait(done, seconds)
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await task
+
+    async def close(self) -> None:
+        if self._server is None:
+            return
+        server, self._server = self._server, None
+        server.close(close_connections=True)
+        with contextlib.suppress(Exception):
+            await server.wait_closed()
+
+    def figures(self) -> list[dict[str, int]]:
+        return [page.figures() for page in self.everyone]
+
+
+class _LiveFeed:
+    """The live run's trace sink: feeds the episode and offers the pages a frame per tick."""
+
+    def __init__(self, view: LiveView) -> None:
+        self.view = view
+        self.wants = TopicFilter(TOPICS)
+
+    def emit(self, event: TraceEvent) -> None:
+        message = event.envelope.message
+        episode = self.view.episode
+        if isinstance(message, RegionValue):
+            episode.region(message.region, message.tick, message.value, message.p1, message.p2)
+            self.view.region_seen(message.tick)
+        elif isinstance(message, RawObstacles):
+            self.view.tick_done(message.tick - 1)  # the previous tick is whole (its regions, its action)
+            episode.obstacles(message.tick, message.rays)
+        elif isinstance(message, RawCreatures):
+            kind = "prey" if event.envelope.topic == "raw.prey" else "predator"
+            episode.creatures(kind, message.tick, message.robot, message.creatures)
+            if kind == "predator" and not self.view.expect_regions:
+                self.view.tick_done(message.tick)
+        elif isinstance(message, ActionEvent):
+            episode.action(message.kind, message.action, message.region, message.p1, message.p2,
+                           message.value, message.tick, message.duration)
+            self.view.changed()
+
+    def close(self) -> None:
+        pass
+
+
+class LiveView:
+    """The live view of one run (``schemabot run --view``): what runtime's ``run`` drives.
+
+    ``start()`` listens and returns the URL; ``wait_for_client()`` waits for the first page;
+    ``close(end)`` sends the last frame and the end and closes; ``figures()`` per page.
+    """
+
+    def __init__(self, episode: Episode, tracer: Any, clock: Any, gate: Any, *, port: int | None,
+                 expect_regions: bool, notes: list[str]) -> None:
+        self.episode = episode
+        self.tracer = tracer
+        self.clock = clock
+        self.gate = gate  # a PaceGate on the virtual clock, None on the real clock
+        self.expect_regions = expect_regions
+        self.notes = notes
+        self.server = ViewServer(self, port)
+        self.feed = _LiveFeed(self)
+        self.shown = -1  # the last whole tick offered to the pages
+        self._regions = (-1, 0)  # (tick, how many region values of it arrived)
+        self._cache: tuple[tuple[int, int], str] | None = None
+        self.version = 0  # bumped when the shown tick's frame changes (an action event)
+        self.ended = False
+
+    # -- runtime's side ------------------------------------------------------------------
+
+    async def start(self) -> str:
+        url = await self.server.start()
+        self.tracer.add(self.feed)
+        return url
+
+    async def wait_for_client(self, unless: asyncio.Event | None = None) -> None:
+        waits = [self.server.page_arrived.wait()] + ([unless.wait()] if unless is not None else [])
+        tasks = [asyncio.ensure_future(w) for w in waits]
+        try:
+            await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            for task in tasks:
+                task.cancel()
+            await asyncio.gather(*tasks, return_exceptions=True)
+
+    def figures(self) -> list[dict[str, int]]:
+        return self.server.figures()
+
+    async def close(self, end: dict[str, Any]) -> None:
+        self.tracer.remove(self.feed)
+        self.ended = True
+        if self.episode.ticks:
+            self.shown = self.episode.ticks - 1
+            self.version += 1
+            frame = self._frame_text()
+            await self.server.say_to_all(json.loads(frame))
+        await self.server.say_to_all({"type": "end", **end})
+        await self.server.close()
+
+    async def abort(self) -> None:
+        await self.server.close()
+
+    # -- the feed's side -------------------------------------------------------------------
+
+    def region_seen(self, tick: int) -> None:
+        seen_tick, count = self._regions
+        count = count + 1 if seen_tick == tick else 1
+        self._regions = (tick, count)
+        if count == N_REGIONS:
+            self.tick_done(tick)
+
+    def tick_done(self, tick: int) -> None:
+        if tick > self.shown and tick < self.episode.ticks:
+            self.shown = tick
+            self.server.offer_all()
+
+    def changed(self) -> None:
+        self.version += 1
+        self.server.offer_all()
+
+    # -- the server's side -----------------------------------------------------------------
+
+    def hello(self, page: _Page) -> dict[str, Any]:
+        return {"type": "hello", "mode": "live", "clock": "virtual" if self.gate is not None else "realtime",
+                "info": self.episode.info, "world": self.episode.world_json(), "colours": COLOURS,
+                "tick_seconds": TICK_SECONDS, "regions": self.expect_regions, "notes": self.notes,
+                "moment_kinds": list(MOMENTS)}
+
+    def page_joined(self, page: _Page) -> None:
+        if self.shown >= 0:
+            page.offer()
+
+    def page_left(self, page: _Page) -> None:
+        if not self.server.pages and self.gate is not None and not self.ended:
+            self.gate.free()  # nobody to wait for: the run goes on as fast as it can
+
+    def _frame_text(self) -> str:
+        key = (self.shown, self.version)
+        if self._cache is None or self._cache[0] != key:
+            frame = self.episode.frame_json(self.shown)
+            frame["state"] = self._state()
+            self._cache = (key, json.dumps(frame, separators=(",", ":")))
+        return self._cache[1]
+
+    def frame_for(self, page: _Page) -> str | None:
+        if self.shown < 0 or self.shown < self.episode.first:
+            return None
+        text = self._frame_text()
+        return text[:-1] + f',"dropped":{page.dropped}}}'
+
+    def _state(self) -> dict[str, Any]:
+        gate = self.gate
+        if gate is None:
+            return {"paused": False, "speed": getattr(self.clock, "speed", 1.0), "ended": self.ended}
+        return {"paused": gate.hold is not None, "speed": gate.speed, "ended": self.ended}
+
+    def control(self, page: _Page, message: dict[str, Any]) -> None:
+        gate = self.gate
+        if gate is None or self.ended:
+            return  # on the real clock the page follows
+        cmd = message.get("cmd")
+        now = self.clock.now()
+        hold = (math.ceil(now / TICK_SECONDS - HOLD_PHASE - 1e-9) + HOLD_PHASE) * TICK_SECONDS
+        if cmd == "pause":
+            gate.hold_at(hold if gate.hold is None else gate.hold)
+        elif cmd == "step":
+            ticks = int(message.get("ticks", 1)) if str(message.get("ticks", 1)).isdigit() else 1
+            base = gate.hold if gate.hold is not None else hold
+            gate.hold_at(base + max(1, ticks) * TICK_SECONDS)
+        elif cmd in ("play", "pace"):
+            speed = message.get("speed", 0)
+            if isinstance(speed, (int, float)) and speed > 0 and math.isfinite(speed):
+                gate.pace(float(speed), now)
+            else:
+                gate.free()
+        self.changed()
+
+
+class ReplayView:
+    """``schemabot view run.jsonl``: the same page over a recording, each page with its own
+    position, play state and speed (a timeline to scrub, moments to jump between)."""
+
+    def __init__(self, episode: Episode, port: int | None = None, notes: list[str] | None = None) -> None:
+        self.episode = episode
+        self.notes = notes or []
+        self.server = ViewServer(self, port)
+        self._players: dict[_Page, asyncio.Task] = {}
+
+    async def start(self) -> str:
+        return await self.server.start()
+
+    async def close(self) -> None:
+        for task in self._players.values():
+            task.cancel()
+        await self.server.close()
+
+    def hello(self, page: _Page) -> dict[str, Any]:
+        e = self.episode
+        return {"type": "hello", "mode": "replay", "clock": "replay", "info": {k: v for k, v in e.info.items() if k != "table"},
+                "world": e.world_json(), "colours": COLOURS, "tick_seconds": TICK_SECONDS,
+                "regions": e.regions_seen, "notes": self.notes, "first": e.first, "ticks": e.ticks,
+                "moments": [[m.tick, m.kind, m.detail] for m in e.moments], "curve": e.curve,
+                "moment_kinds": list(MOMENTS)}
+
+    def page_joined(self, page: _Page) -> None:
+        page.tick = self.episode.first
+        page.offer()
+        self._players[page] = asyncio.ensure_future(self._play(page))
+
+    def page_left(self, page: _Page) -> None:
+        task = self._players.pop(page, None)
+        if task is not None:
+            task.cancel()
+
+    def frame_for(self, page: _Page) -> str:
+        frame = self.episode.frame_json(page.tick)
+        frame["state"] = {"paused": not page.playing, "speed": page.speed, "ended": False}
+        frame["dropped"] = page.dropped
+        return json.dumps(frame, separators=(",", ":"))
+
+    def control(self, page: _Page, message: dict[str, Any]) -> None:
+        e = self.episode
+        cmd = message.get("cmd")
+        if cmd == "pause":
+            page.playing = False
+        elif cmd in ("play", "pace"):
+            speed = message.get("speed", page.speed)
+            if isinstance(speed, (int, float)) and speed >= 0 and math.isfinite(speed):
+                page.speed = float(speed)
+            page.playing = True
+        elif cmd == "step":
+            page.playing = False
+            direction = -1 if message.get("direction", 1) == -1 else 1
+            page.tick = min(max(page.tick + direction, e.first), e.ticks - 1)
+        elif cmd == "seek":
+            t = message.get("t")
+            if isinstance(t, (int, float)) and math.isfinite(t):
+                page.tick = e.tick_at(float(t))
+        elif cmd in ("next", "prev"):
+            kinds = tuple(k for k in message.get("kinds", MOMENTS) if k in MOMENTS) or MOMENTS
+            moment = e.next_moment(page.tick, 1 if cmd == "next" else -1, kinds)
+            if moment is not None:
+                page.tick = moment.tick
+                page.playing = False
+        page.offer()
+
+    async def _play(self, page: _Page) -> None:
+        """Advance a playing page's position in wall time (this loop is a plain asyncio loop)."""
+        loop = asyncio.get_running_loop()
+        last = loop.time()
+        position = float(page.tick)
+        while True:
+            await asyncio.sleep(1 / 60)
+            now = loop.time()
+            if not page.playing:
+                position = float(page.tick)
+            else:
+                if int(position) != page.tick:  # moved by a control
+                    position = float(page.tick)
+                step = (now - last) / TICK_SECONDS * page.speed if page.speed > 0 else 8.0  # max: 8 ticks a frame
+                position = min(position + step, self.episode.ticks - 1)
+                if int(position) != page.tick:
+                    page.tick = int(position)
+                    page.offer()
+                if page.tick >= self.episode.ticks - 1:
+                    page.playing = False
+                    page.offer()
+            last = now

@@ -1,0 +1,388 @@
+"""Frame states from the trace: what the world looks like at tick k, the competition, the log.
+
+An :class:`Episode` is fed the traced messages of a run in order — ``raw.obstacles``,
+``raw.prey``, ``raw.predator`` (the world at each tick), ``blackboard.region`` (each
+region's summed value, when ``[controller] publish_region_values`` is on) and
+``motor.action`` (the action log) — from a live run (:mod:`actors.view.server`) or from a
+recording (:func:`read_trace`).  It keeps, per tick, what a frame needs and derives what
+the trace does not carry:
+
+* the three modal rewards of the true percepts and the accumulated reward, recomputed from
+  the raw data by the world actor's own function (:func:`actors.world_actor.true_modal_rewards`),
+  so the view's total equals the run's ``accumulated_reward``;
+* the moments of the episode: a prey eaten or a predator's catch (the creature jumps to its
+  respawn point: it moved farther in one tick than it can), a wall contact (a ray reads
+  about zero: ``CONTACT_RAY_DISTANCE``; a contact between two rays is missed), an action
+  started or replaced (``motor.action``);
+* the regions being refined: a region's action is off its centre only during the local
+  pass (the candidates themselves are not traced).
+
+A live episode keeps a ``window`` of recent ticks; a replay keeps them all.
+"""
+
+from __future__ import annotations
+
+import bisect
+import json
+import math
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+from actors.dmp import DmpTrajectory
+from actors.perception import modality_bounds
+from actors.schema_model import N_REGIONS, region_centre
+from actors.view.frame import FrameEvent, FrameState
+from actors.world_actor import TICK_HZ, true_modal_rewards
+from runtime import InputError
+from world import TICK_SECONDS, WorldParams
+
+TOPICS = ("raw.obstacles", "raw.prey", "raw.predator", "blackboard.region", "motor.action")
+TRAIL_SECONDS = 4.0  # [s] ours: the robot's trail shows its last few seconds
+TRAIL_STRIDE = 3  # [ticks] ours: one trail point every 3 ticks (20 Hz) is smooth enough
+EVENT_SECONDS = 0.6  # [s] ours: how long a moment (eaten, catch, contact) stays ringed
+LOG_LENGTH = 12  # ours: action-log entries a frame carries
+JUMP_DISTANCE = 1.0  # [m] ours: a creature moves < 0.03 m per tick; a respawn moves it metres
+CONTACT_RAY_DISTANCE = 0.02  # [m] ours: a ray this short touches the wall (12 rays, r = 0.3 m)
+CURVE_STRIDE = 6  # [ticks] ours: the reward chart's resolution (10 Hz)
+MOMENTS = ("action", "contact", "catch", "eaten")  # what "next event" jumps between
+
+
+@dataclass(frozen=True, slots=True)
+class Moment:
+    """Something that happened at ``tick``: an action started, a contact, a catch, a prey eaten."""
+
+    tick: int
+    kind: str  # one of MOMENTS
+    x: float  # [m] where
+    y: float  # [m]
+    detail: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class LogEntry:
+    """One ``motor.action`` event, as the action log shows it."""
+
+    tick: int
+    kind: str  # started / replaced / ended
+    action: int
+    region: int
+    p1: float
+    p2: float
+    value: float
+    duration: float  # [s]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"tick": self.tick, "t": round(self.tick * TICK_SECONDS, 4), "kind": self.kind,
+                "action": self.action, "region": self.region, "p1": round(self.p1, 4),
+                "p2": round(self.p2, 4), "value": round(self.value, 5), "duration": round(self.duration, 3)}
+
+
+class Episode:
+    """The view's account of one run, tick by tick (see the module docstring)."""
+
+    def __init__(self, params: WorldParams, info: dict[str, Any] | None = None,
+                 window: int | None = None) -> None:
+        self.params = params
+        self.info = info or {}
+        self.window = window  # [ticks] kept (live), or None: every tick (replay)
+        self._bounds = modality_bounds(params)
+        self.first = 0  # the tick stored at index 0
+        self.poses: list[tuple[float, float, float]] = []
+        self.rays: list[tuple[float, ...]] = []
+        self.prey: list[tuple] = []
+        self.predators: list[tuple] = []
+        self.rewards: list[tuple[float, float, float]] = []
+        self.accumulated: list[float] = []  # [reward·s] through each tick
+        self.region_values: list[list[float] | None] = []
+        self.region_actions: list[list[tuple[float, float]] | None] = []
+        self.moments: list[Moment] = []
+        self.log: list[LogEntry] = []
+        self.curve: list[tuple[float, float, float, float, float]] = []  # (t, accumulated, r_o, r_p, r_q)
+        self.total = 0.0  # [reward·s]
+        self.regions_seen = False
+        self._pending: dict[str, Any] = {}
+        self._pending_tick = -1
+        self._in_contact = False
+
+    # -- feeding (in trace order) -----------------------------------------------------
+
+    @property
+    def ticks(self) -> int:
+        """One past the last complete tick."""
+        return self.first + len(self.poses)
+
+    def obstacles(self, tick: int, rays) -> None:
+        self._pending = {"rays": tuple(rays)}
+        self._pending_tick = tick
+
+    def creatures(self, kind: str, tick: int, robot, creatures) -> None:
+        if tick != self._pending_tick:
+            return  # a tick whose rays were not seen (a live page joined mid-tick)
+        self._pending[kind] = (tuple(robot), tuple(tuple(c) for c in creatures))
+        if "prey" in self._pending and "predator" in self._pending:
+            self._complete(tick)
+
+    def region(self, region: int, tick: int, value: float, p1: float, p2: float) -> None:
+        index = tick - self.first
+        if not 0 <= index < len(self.poses):
+            return
+        values = self.region_values[index]
+        if values is None:
+            values = self.region_values[index] = [math.nan] * N_REGIONS
+            self.region_actions[index] = list(_CENTRES)
+        values[region] = value
+        self.region_actions[index][region] = (p1, p2)  # type: ignore[index]
+        self.regions_seen = True
+
+    def action(self, kind: str, action: int, region: int, p1: float, p2: float, value: float,
+               tick: int, duration: float) -> None:
+        if kind == "idle":
+            return
+        entry = LogEntry(tick, kind, action, region, p1, p2, value, duration)
+        self.log.append(entry)
+        if kind in ("started", "replaced"):
+            x, y = self.poses[-1][:2] if self.poses else (0.0, 0.0)
+            self.moments.append(Moment(tick, "action", x, y, f"{kind} #{action} region {region}"))
+        self._trim_lists()
+
+    def feed(self, event: dict[str, Any]) -> None:
+        """One traced message as a dict (``topic``, ``payload``), e.g. a line of a recording."""
+        topic = event.get("topic")
+        p = event.get("payload")
+        if topic == "raw.obstacles":
+            self.obstacles(p["tick"], p["rays"])
+        elif topic == "raw.prey":
+            self.creatures("prey", p["tick"], p["robot"], p["creatures"])
+        elif topic == "raw.predator":
+            self.creatures("predator", p["tick"], p["robot"], p["creatures"])
+        elif topic == "blackboard.region":
+            self.region(p["region"], p["tick"], p["value"], p["p1"], p["p2"])
+        elif topic == "motor.action":
+            self.action(p["kind"], p["action"], p["region"], p["p1"], p["p2"], p["value"], p["tick"], p["duration"])
+
+    def _complete(self, tick: int) -> None:
+        pending = self._pending
+        pose, prey = pending["prey"]
+        _, predators = pending["predator"]
+        rays = pending["rays"]
+        self._pending = {}
+        if self.poses and tick != self.ticks:  # a gap (dropped messages): start afresh
+            self.first = tick
+            for column in self._columns():
+                column.clear()
+        rewards = true_modal_rewards(rays, pose, prey, predators, self._bounds)
+        self.total += TICK_SECONDS * (rewards[0] + rewards[1] + rewards[2])  # as the world actor sums it
+        if self.poses:
+            self._detect_moments(tick, pose, prey, predators)
+        contact = min(rays) <= CONTACT_RAY_DISTANCE if rays else False
+        if contact and not self._in_contact:
+            self.moments.append(Moment(tick, "contact", pose[0], pose[1], "wall contact (a ray reads ~0)"))
+        self._in_contact = contact
+        self.poses.append(pose)
+        self.rays.append(rays)
+        self.prey.append(tuple((c[0], c[1]) for c in prey))
+        self.predators.append(tuple((c[0], c[1]) for c in predators))
+        self.rewards.append(rewards)
+        self.accumulated.append(self.total)
+        self.region_values.append(None)
+        self.region_actions.append(None)
+        if tick % CURVE_STRIDE == 0:
+            self.curve.append((round(tick * TICK_SECONDS, 4), round(self.total, 5), *(round(r, 5) for r in rewards)))
+        if self.window is not None and len(self.poses) > 2 * self.window:
+            cut = len(self.poses) - self.window
+            for column in self._columns():
+                del column[:cut]
+            self.first += cut
+
+    def _detect_moments(self, tick: int, pose, prey, predators) -> None:
+        before_prey, before_predators = self.prey[-1], self.predators[-1]
+        for (x0, y0), now in zip(before_prey, prey):
+            if math.hypot(now[0] - x0, now[1] - y0) > JUMP_DISTANCE:
+                self.moments.append(Moment(tick, "eaten", x0, y0, "prey eaten"))
+        for (x0, y0), now in zip(before_predators, predators):
+            if math.hypot(now[0] - x0, now[1] - y0) > JUMP_DISTANCE:
+                self.moments.append(Moment(tick, "catch", pose[0], pose[1], "caught by a predator"))
+        self._trim_lists()
+
+    def _trim_lists(self) -> None:
+        if self.window is not None:
+            for items in (self.moments, self.log):
+                if len(items) > 4 * LOG_LENGTH:
+                    del items[:-2 * LOG_LENGTH]
+            if len(self.curve) > 4 * self.window:
+                del self.curve[:-2 * self.window]
+
+    def _columns(self) -> list[list]:
+        return [self.poses, self.rays, self.prey, self.predators, self.rewards, self.accumulated,
+                self.region_values, self.region_actions]
+
+    # -- reading ------------------------------------------------------------------------
+
+    def tick_at(self, t: float) -> int:
+        """The tick shown at simulated time ``t`` [s], within what is stored."""
+        tick = int(math.floor(t * TICK_HZ + 1e-9))
+        return min(max(tick, self.first), self.ticks - 1)
+
+    def moments_between(self, start: int, end: int) -> list[Moment]:
+        ticks = [m.tick for m in self.moments]
+        return self.moments[bisect.bisect_left(ticks, start):bisect.bisect_right(ticks, end)]
+
+    def next_moment(self, tick: int, direction: int, kinds: tuple[str, ...] = MOMENTS) -> Moment | None:
+        """The first moment strictly after (direction +1) or before (−1) ``tick``."""
+        ticks = [m.tick for m in self.moments]
+        if direction > 0:
+            candidates = self.moments[bisect.bisect_right(ticks, tick):]
+        else:
+            candidates = reversed(self.moments[:bisect.bisect_left(ticks, tick)])
+        return next((m for m in candidates if m.kind in kinds), None)
+
+    def log_until(self, tick: int) -> list[LogEntry]:
+        """The last ``LOG_LENGTH`` action events at or before ``tick``."""
+        end = bisect.bisect_right([e.tick for e in self.log], tick)
+        return self.log[max(0, end - LOG_LENGTH):end]
+
+    def executing(self, tick: int) -> dict[str, Any] | None:
+        """The action running at ``tick``: its region, p, and the DMP's progress (0 to 1)."""
+        entries = self.log_until(tick)
+        if not entries or entries[-1].kind not in ("started", "replaced"):
+            return None
+        e = entries[-1]
+        length = DmpTrajectory((e.p1, e.p2)).ticks
+        progress = 1.0 if length == 0 else min(1.0, (tick - e.tick) / length)
+        return {"region": e.region, "action": e.action, "p": [round(e.p1, 4), round(e.p2, 4)],
+                "value": round(e.value, 5), "since": e.tick, "progress": round(progress, 4)}
+
+    def trail(self, tick: int) -> list[tuple[float, float]]:
+        index = tick - self.first
+        start = max(0, index - int(TRAIL_SECONDS * TICK_HZ))
+        points = [self.poses[i][:2] for i in range(start, index + 1, TRAIL_STRIDE)]
+        points.append(self.poses[index][:2])
+        return points
+
+    def frame_state(self, tick: int, caption: bool = True) -> FrameState:
+        """The world at ``tick`` as :func:`~actors.view.frame.render_frame` draws it."""
+        index = tick - self.first
+        recent = self.moments_between(tick - int(EVENT_SECONDS * TICK_HZ), tick)
+        events = tuple(FrameEvent(m.kind, m.x, m.y) for m in recent if m.kind != "action")
+        text = f"reward {self.accumulated[index]:+7.3f} reward·s" if caption else ""
+        return FrameState.of(self.params, self.poses[index], self.rays[index], self.prey[index],
+                             self.predators[index], trail=tuple(self.trail(tick)), events=events,
+                             t=tick * TICK_SECONDS, caption=text)
+
+    def frame_json(self, tick: int) -> dict[str, Any]:
+        """What the page draws at ``tick`` (floats rounded to what a pixel can show)."""
+        index = tick - self.first
+        values = self.region_values[index]
+        actions = self.region_actions[index]
+        selected = [] if actions is None else [r for r, p in enumerate(actions) if p != _CENTRES[r]]
+        recent = self.moments_between(tick - int(EVENT_SECONDS * TICK_HZ), tick)
+        x, y, heading = self.poses[index]
+        return {
+            "type": "frame", "tick": tick, "t": round(tick * TICK_SECONDS, 4),
+            "robot": [round(x, 4), round(y, 4), round(heading, 4)],
+            "rays": [round(r, 4) for r in self.rays[index]],
+            "prey": [[round(a, 3), round(b, 3)] for a, b in self.prey[index]],
+            "predators": [[round(a, 3), round(b, 3)] for a, b in self.predators[index]],
+            "trail": [[round(a, 3), round(b, 3)] for a, b in self.trail(tick)],
+            "events": [{"kind": m.kind, "x": round(m.x, 3), "y": round(m.y, 3), "tick": m.tick} for m in recent],
+            "regions": None if values is None else [None if math.isnan(v) else round(v, 5) for v in values],
+            "actions": None if actions is None else [[round(a, 4), round(b, 4)] for a, b in actions],
+            "selected": selected,
+            "executing": self.executing(tick),
+            "rewards": [round(r, 5) for r in self.rewards[index]],
+            "accumulated": round(self.accumulated[index], 5),
+            "log": [e.to_json() for e in self.log_until(tick)],
+        }
+
+    def world_json(self) -> dict[str, Any]:
+        """The fixed geometry, for the page."""
+        p = self.params
+        return {"region_half_size": p.region_half_size, "walls": [list(w) for w in p.walls],
+                "wall_radius": p.wall_radius, "robot_radius": p.robot_radius, "prey_radius": p.prey_radius,
+                "predator_radius": p.predator_radius, "ray_range": p.ray_range}
+
+
+_CENTRES = [region_centre(r) for r in range(N_REGIONS)]
+
+
+# -- recordings ---------------------------------------------------------------------------
+
+
+def _lines(path: str) -> Iterator[tuple[int, str]]:
+    try:
+        handle = open(path, encoding="utf-8", newline="\n")
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such trace file") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the trace ({exc.strerror or exc})") from None
+    with handle:
+        try:
+            yield from enumerate(handle, start=1)
+        except UnicodeDecodeError:
+            raise InputError(f"{path}: not a text file, expected a JSON-lines trace (schemabot run --record)") from None
+
+
+_WANTED = tuple(f'"topic":"{t}"' for t in TOPICS)
+
+
+def read_trace(path: str | os.PathLike[str]) -> Episode:
+    """The episode of a recording (``schemabot run --record FILE``), every tick kept.
+
+    Raises :class:`InputError` (one line) for a file that is missing, not JSON lines,
+    truncated, of another format (no run header, another system) or without world messages.
+    """
+    path = os.fspath(path)
+    lines = _lines(path)
+    first = next(lines, None)
+    if first is None:
+        raise InputError(f"{path}: empty file, expected a JSON-lines trace (schemabot run --record)")
+    header = _parse(path, *first)
+    if header.get("topic") != "runtime.run" or not isinstance(header.get("payload"), dict):
+        raise InputError(f"{path}: not a schemabot recording (line 1 is not its run header); "
+                         "record one with `schemabot run --record FILE`")
+    info = header["payload"]
+    if info.get("system") != "robot":
+        raise InputError(f"{path}: a trace of system {info.get('system')!r}; the view draws the robot system's")
+    params = _world_params(path, info)
+    episode = Episode(params, info)
+    number, last = first
+    for number, line in lines:
+        last = line
+        if not any(key in line for key in _WANTED):
+            continue  # percepts, commands, requests: parsed only to be skipped otherwise
+        try:
+            episode.feed(json.loads(line))
+        except (ValueError, KeyError, TypeError, IndexError) as exc:
+            raise InputError(f"{path}: line {number}: not a trace event ({type(exc).__name__}); "
+                             "the file is damaged or truncated") from None
+    if not last.endswith("\n"):
+        raise InputError(f"{path}: line {number}: truncated (the last line is incomplete)")
+    if episode.ticks == 0:
+        raise InputError(f"{path}: no world messages (raw.obstacles, raw.prey, raw.predator) in the trace; "
+                         "was it recorded with --record and no topic filter?")
+    return episode
+
+
+def _parse(path: str, number: int, line: str) -> dict[str, Any]:
+    try:
+        value = json.loads(line)
+    except ValueError:
+        raise InputError(f"{path}: line {number}: not JSON, expected a JSON-lines trace (schemabot run --record)") from None
+    if not isinstance(value, dict):
+        raise InputError(f"{path}: line {number}: not a trace event (a JSON object)")
+    return value
+
+
+def _world_params(path: str, info: dict[str, Any]) -> WorldParams:
+    from runtime import scenario_from_table
+
+    table = info.get("table")
+    if not isinstance(table, dict):
+        raise InputError(f"{path}: the run header has no scenario table")
+    try:
+        scenario = scenario_from_table(table, name=str(info.get("scenario", "?")), source=f"{path} (header)")
+    except InputError as exc:
+        raise InputError(f"{path}: the recorded scenario does not load here: {exc}") from None
+    return scenario.section("world")
