@@ -12,13 +12,26 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from actors.view.frame import render_frame
+from actors.view.frame import COLOURS, hex_rgb, render_frame
 from actors.view.state import Episode
 from runtime import InputError
 from world import TICK_SECONDS
 
 FORMATS = (".gif", ".mp4")
-GIF_COLOURS = 64  # ours: the picture has a dozen colours plus antialiasing; 64 keeps GIFs small
+BLENDS = (0.25, 0.5, 0.75)  # ours: how much of each colour its antialiased edges keep
+
+
+def gif_palette() -> list[int]:
+    """RGB triples, flattened: the frame's colours, their blends with the background, black."""
+    background = np.array(hex_rgb(COLOURS["background"]), dtype=float)
+    colours: list[tuple[int, int, int]] = []
+    for colour in dict.fromkeys(COLOURS.values()):
+        rgb = np.array(hex_rgb(colour), dtype=float)
+        for share in (1.0, *BLENDS):
+            colours.append(tuple(int(round(v)) for v in share * rgb + (1.0 - share) * background))
+    colours.append((0, 0, 0))
+    unique = list(dict.fromkeys(colours))
+    return [v for rgb in unique for v in rgb]
 
 
 def clip_ticks(episode: Episode, start: float, end: float | None, fps: float) -> list[int]:
@@ -82,15 +95,13 @@ def write_clip(episode: Episode, path: str, ticks: list[int], fps: float, size: 
 def _write_gif(episode: Episode, path: str, ticks: list[int], fps: float, size: tuple[int, int]) -> None:
     from PIL import Image
 
-    # One palette for every frame (the first frame's: the picture's colours do not change),
-    # so that unchanged pixels stay the same index and the GIF's LZW compresses them.
-    palette = None
-    images = []
-    for frame in frames(episode, ticks, size):
-        image = Image.fromarray(frame)
-        if palette is None:
-            palette = image.quantize(colors=GIF_COLOURS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
-        images.append(image.quantize(palette=palette, dither=Image.Dither.NONE))
+    # One palette for every frame, made of the picture's own colours and their blends with the
+    # background (antialiased edges): the colours are exact, and unchanged pixels keep their
+    # index from frame to frame, which the GIF's LZW compresses.
+    palette = Image.new("P", (1, 1))
+    palette.putpalette(gif_palette())
+    images = [Image.fromarray(frame).quantize(palette=palette, dither=Image.Dither.NONE)
+              for frame in frames(episode, ticks, size)]
     images[0].save(path, format="GIF", save_all=True, append_images=images[1:],
                    duration=round(1000.0 / fps), loop=0, optimize=True, disposal=1)
 

@@ -1,0 +1,150 @@
+"""Clips and replays of recordings: what `schemabot render` draws, what the trace reader refuses."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from actors.view.frame import COLOURS, hex_rgb, world_to_pixel
+from actors.view.state import read_trace
+from runtime import RunOptions, load_scenario, run_scenario
+from runtime.cli import main
+from world import TICK_SECONDS
+
+DURATION = 4.0  # [s] simulated
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    """A short continuous-leaky run recorded with its region values, and its summary."""
+    path = tmp_path_factory.mktemp("recording") / "run.jsonl"
+    scenario = load_scenario("continuous-leaky", {"scenario.duration": DURATION,
+                                                  "controller.publish_region_values": True})
+    result = run_scenario(scenario, RunOptions(handle_sigint=False, record=str(path)))
+    assert result.outcome == "completed"
+    return path, result.summary
+
+
+def raw_poses(path) -> dict[int, tuple[float, float, float]]:
+    poses = {}
+    for line in path.read_text().splitlines():
+        event = json.loads(line)
+        if event["topic"] == "raw.prey":
+            poses[event["payload"]["tick"]] = tuple(event["payload"]["robot"])
+    return poses
+
+
+def test_the_episode_of_a_recording_has_every_tick_and_the_runs_accumulated_reward_and_counts(recording):
+    path, summary = recording
+    episode = read_trace(path)
+    assert episode.ticks == round(DURATION / TICK_SECONDS)
+    assert round(episode.total, 6) == summary["accumulated_reward"]
+    kinds = [m.kind for m in episode.moments]
+    assert kinds.count("eaten") == summary["prey_eaten"] and kinds.count("catch") == summary["predator_catches"]
+    assert kinds.count("action") == summary["actions"]
+    assert episode.regions_seen and all(v is not None for v in episode.region_values)
+
+
+def test_a_gif_has_one_frame_per_step_of_its_size_and_shows_the_robot_where_the_trace_has_it(recording, tmp_path, capsys):
+    path, _ = recording
+    out = tmp_path / "clip.gif"
+    assert main(["render", str(path), "--out", str(out), "--from", "1", "--to", "3", "--fps", "10",
+                 "--size", "200x160"]) == 0
+    gif = Image.open(out)
+    assert gif.n_frames == 21 and gif.size == (200, 160)
+    episode = read_trace(path)
+    poses = raw_poses(path)
+    for index in (0, 20):
+        gif.seek(index)
+        frame = np.asarray(gif.convert("RGB"))
+        tick = round((1.0 + index / 10) / TICK_SECONDS)
+        x, y, _ = poses[tick]
+        column, row = world_to_pixel(episode.frame_state(tick), (200, 160), x, y)
+        drawn = frame[int(row), int(column)].astype(int)
+        assert np.abs(drawn - hex_rgb(COLOURS["robot"])).max() <= 12  # the GIF's palette is shared
+    assert "wrote" in capsys.readouterr().err
+
+
+def test_an_mp4_needs_ffmpeg_and_says_so_in_one_line(recording, tmp_path, capsys, monkeypatch):
+    path, _ = recording
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    assert main(["render", str(path), "--out", str(tmp_path / "clip.mp4")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("schemabot render: error: --out ") and "ffmpeg" in err and err.count("\n") == 1
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="ffmpeg is not installed")
+def test_an_mp4_is_written_when_ffmpeg_is_there(recording, tmp_path):
+    path, _ = recording
+    out = tmp_path / "clip.mp4"
+    assert main(["render", str(path), "--out", str(out), "--to", "1", "--size", "120x120"]) == 0
+    assert out.stat().st_size > 0
+
+
+def bad_inputs(path, tmp_path):
+    text = path.read_text()
+    lines = text.splitlines(keepends=True)
+    truncated = tmp_path / "truncated.jsonl"
+    truncated.write_text("".join(lines[:200]) + lines[200][:40])
+    garbage = tmp_path / "garbage.jsonl"
+    garbage.write_bytes(b"\x00\xff\xfe not a trace at all\n")
+    headless = tmp_path / "other-format.jsonl"  # a JSON-lines file of something else
+    headless.write_text("".join(lines[1:50]))
+    empty = tmp_path / "empty.jsonl"
+    empty.write_text("")
+    return {
+        "truncated": ([str(truncated), "--out", str(tmp_path / "a.gif")], "truncated"),
+        "garbage": ([str(garbage), "--out", str(tmp_path / "b.gif")], "not"),
+        "another format": ([str(headless), "--out", str(tmp_path / "c.gif")], "not a schemabot recording"),
+        "empty": ([str(empty), "--out", str(tmp_path / "d.gif")], "empty"),
+        "missing": ([str(tmp_path / "none.jsonl"), "--out", str(tmp_path / "e.gif")], "no such trace file"),
+        "--from past the end": ([str(path), "--out", str(tmp_path / "f.gif"), "--from", "99"], "past the end"),
+        "unwritable --out": ([str(path), "--out", str(tmp_path / "no" / "such" / "g.gif")], "does not exist"),
+        "--out a directory": ([str(path), "--out", str(tmp_path)], "expected a .gif or .mp4"),
+        "--size": ([str(path), "--out", str(tmp_path / "h.gif"), "--size", "big"], "WIDTHxHEIGHT"),
+    }
+
+
+@pytest.mark.parametrize("case", ["truncated", "garbage", "another format", "empty", "missing",
+                                  "--from past the end", "unwritable --out", "--out a directory", "--size"])
+def test_bad_input_to_render_is_one_line_exit_2_and_writes_nothing(recording, tmp_path, capsys, case):
+    path, _ = recording
+    argv, expected = bad_inputs(path, tmp_path)[case]
+    before = set(tmp_path.rglob("*"))
+    assert cli(["render", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("schemabot render: error: ") and expected in err and err.count("\n") == 1, err
+    assert set(tmp_path.rglob("*")) == before
+
+
+def test_view_refuses_a_trace_of_another_system_in_one_line(tmp_path, capsys):
+    import sys
+
+    sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
+    from toy_system import TOY
+    from runtime import register_system, scenario_from_table, unregister_system
+
+    register_system(TOY)
+    try:
+        path = tmp_path / "toy.jsonl"
+        table = {"scenario": {"system": "toy", "seed": 1, "duration": 0.5}, "toy": {}}
+        run_scenario(scenario_from_table(table, name="toy", source="toy.toml"),
+                     RunOptions(handle_sigint=False, record=str(path)))
+    finally:
+        unregister_system("toy")
+    assert main(["view", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"schemabot view: error: {path}: a trace of system 'toy'; the view draws the robot system's\n"
+
+
+def cli(argv: list[str]) -> int:
+    """The exit status of ``schemabot ARGV`` (argparse's errors exit through SystemExit)."""
+    try:
+        return main(argv)
+    except SystemExit as exit_:
+        return int(exit_.code)
