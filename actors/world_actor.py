@@ -26,12 +26,12 @@ TICK_HZ = 60.0  # [Hz] perception and control rate, paper §4.2–4.3
 
 
 def true_modal_rewards(rays, pose, prey, predators, bounds) -> tuple[float, float, float]:
-    """(r_obstacles, r_prey, r_predator): the innate modal reward of the *true* percepts (§4.4).
+    """The innate modal rewards (obstacles, prey, predator) [reward] of the *true* percepts.
 
-    What is, not what is sensed: the raw data of one instant (``rays`` [m], the robot's
-    ``pose`` (x, y, heading), ``prey`` and ``predators`` as world-frame (x, y, vx, vy)),
-    preprocessed as the sensors do, without noise, clipped to the modalities' ``bounds``
-    (:func:`~actors.perception.modality_bounds`).  The accumulated reward is Σ Δt·(their sum).
+    ``rays`` [m], ``pose`` (x, y, heading) and the creatures (x, y, vx, vy) as the ``raw.*``
+    topics carry them; ``bounds`` from :func:`~actors.perception.modality_bounds`.  The one
+    definition of the episode's reward per tick: the world actor sums it, the view (which
+    sees only the trace) recomputes it from the same numbers.
     """
     x, y, heading = pose
     obstacles = clip_to_bounds(directional_minima(rays), bounds["obstacles"])
@@ -77,6 +77,7 @@ class WorldActor(Actor):
         pose = world.robot_pose()
         prey = world.prey_states()
         predators = world.predator_states()
+        # The episode's reward, from what is (not from what is sensed).
         if tick % 60 == 0:
             self.reward_curve.append(self.accumulated_reward)
         r_obstacles, r_prey, r_predator = true_modal_rewards(rays, pose, prey, predators, self._bounds)

@@ -160,9 +160,11 @@ class JsonlRecorder:
     reader never sees half a recording.  :meth:`discard` removes it instead.  A ``path``
     ending in ``.gz`` is gzip-compressed, reproducibly: no time stamp and no file name in
     the gzip header, so equal traces are equal bytes (:func:`read_trace` reads both forms).
+    ``header``, if given, is written first as one line (``schemabot run`` writes :func:`run_header`).
     """
 
-    def __init__(self, path: str | os.PathLike[str], topics: Iterable[str] = ()) -> None:
+    def __init__(self, path: str | os.PathLike[str], topics: Iterable[str] = (),
+                 header: dict[str, Any] | None = None) -> None:
         self.path = os.fspath(path)
         directory = os.path.dirname(os.path.abspath(self.path))
         fd, self._tmp = tempfile.mkstemp(prefix=".trace-", suffix=".partial", dir=directory)
@@ -175,6 +177,9 @@ class JsonlRecorder:
         self._file = io.TextIOWrapper(binary, encoding="utf-8", newline="\n")
         self.wants = TopicFilter(topics)
         self.lines = 0
+        if header is not None:
+            self._file.write(canonical_json(header))
+            self._file.write("\n")
 
     def emit(self, event: TraceEvent) -> None:
         self._file.write(event.json)
@@ -213,6 +218,18 @@ def read_trace(path: str | os.PathLike[str]) -> Iterator[dict[str, Any]]:
     with open_trace(path) as lines:
         for line in lines:
             yield json.loads(line)
+
+
+RUN_TOPIC = "runtime.run"  # the topic of a recording's first line, which says what ran
+
+
+def run_header(info: dict[str, Any]) -> dict[str, Any]:
+    """A recording's first line: shaped like a traced message (``seq`` 0, before every message
+    of the run) on ``runtime.run``, its payload ``info`` — the scenario as it ran (name,
+    source, system, seed, duration and its table after overrides), so a reader of the file
+    (``schemabot view``, ``schemabot render``) can rebuild what it needs.
+    """
+    return {"t": 0.0, "seq": 0, "topic": RUN_TOPIC, "sender": "runtime", "type": "RunInfo", "payload": info}
 
 
 _CAPTURES: list[ListSink] = []

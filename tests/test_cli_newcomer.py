@@ -18,6 +18,7 @@ import pytest
 import actors.training
 from actors.schema_model import ModalityQuality, QualityReport
 from actors.train_command import quality_warnings
+from runtime import InputError
 from runtime.cli import main
 from runtime.trace import read_trace
 
@@ -164,6 +165,15 @@ def test_a_gz_recording_is_gzip_reproducible_and_reads_as_the_plain_one(capsys, 
     assert a == b  # the same bytes, run after run
     assert gzip.decompress(a) == plain
     assert list(read_trace(paths[0])) == list(read_trace(paths[2])) != []
+    from actors.view.state import read_trace as read_episode  # the view's reader takes both too
+
+    compressed, uncompressed = read_episode(paths[0]), read_episode(paths[2])
+    assert compressed.ticks == uncompressed.ticks == 300
+    truncated = tmp_path / "cut.jsonl.gz"
+    truncated.write_bytes(a[: len(a) // 2])
+    with pytest.raises(InputError, match="cut.jsonl.gz: a damaged or truncated gzip trace"):
+        read_episode(truncated)
+    truncated.unlink()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.jsonl.gz", "b.jsonl.gz", "plain.jsonl"]
 
 
