@@ -8,7 +8,10 @@ so the command it publishes is the one the world holds over [t_k, t_{k+1}].
 
 It also keeps the episode's figures.  The *accumulated reward* (the paper's measure, §5.1)
 is defined here, once: the time integral of the innate modal reward of the *true*
-(noise-free) percepts, Σ_k r(t_k)·Δt with r = r_obstacles + r_prey + r_predator, in reward·s.
+(noise-free) percepts, Σ_k r(t_k)·Δt with r = r_obstacles + r_prey + r_predator, in reward·s,
+with the scenario's ``[reward]``.  The same integral is also kept under every obstacle shape
+(``accumulated_reward_contact``, ``accumulated_reward_proximity``: the episode scored by each
+yardstick, behaviour unchanged), with the time the robot spent in contact with a wall.
 """
 
 from __future__ import annotations
@@ -19,25 +22,35 @@ from actors.messages import MotorCommand, RawCreatures, RawObstacles, ResetRobot
 from actors.perception import clip_to_bounds, closest_in_robot_frame, directional_minima, modality_bounds
 from actors.randomness import actor_seed_sequence
 from runtime import LATEST, Actor, Envelope, fifo
-from world import TICK_SECONDS, World, WorldParams
-from world.reward import obstacle_reward, predator_reward, prey_reward
+from world import DEFAULT_REWARD, TICK_SECONDS, ModalReward, World, WorldParams
 
 TICK_HZ = 60.0  # [Hz] perception and control rate, paper §4.2–4.3
+CONTACT_GAP = 0.02  # [m] ours: a true rim-to-wall distance below this counts as contact (wall_contact_seconds)
 
 
-def true_modal_rewards(rays, pose, prey, predators, bounds) -> tuple[float, float, float]:
-    """The innate modal rewards (obstacles, prey, predator) [reward] of the *true* percepts.
+def true_percepts(rays, pose, prey, predators, bounds) -> tuple[tuple[float, ...], ...]:
+    """The *true* (noise-free) percepts (obstacles, prey, predator), clipped to the ``bounds``.
 
     ``rays`` [m], ``pose`` (x, y, heading) and the creatures (x, y, vx, vy) as the ``raw.*``
-    topics carry them; ``bounds`` from :func:`~actors.perception.modality_bounds`.  The one
-    definition of the episode's reward per tick: the world actor sums it, the view (which
-    sees only the trace) recomputes it from the same numbers.
+    topics carry them; ``bounds`` from :func:`~actors.perception.modality_bounds`: the sensors'
+    preprocessing without their noise.
     """
     x, y, heading = pose
-    obstacles = clip_to_bounds(directional_minima(rays), bounds["obstacles"])
-    closest_prey = clip_to_bounds(closest_in_robot_frame(x, y, heading, prey), bounds["prey"])
-    closest_predator = clip_to_bounds(closest_in_robot_frame(x, y, heading, predators), bounds["predator"])
-    return obstacle_reward(*obstacles), prey_reward(*closest_prey), predator_reward(*closest_predator)
+    return (clip_to_bounds(directional_minima(rays), bounds["obstacles"]),
+            clip_to_bounds(closest_in_robot_frame(x, y, heading, prey), bounds["prey"]),
+            clip_to_bounds(closest_in_robot_frame(x, y, heading, predators), bounds["predator"]))
+
+
+def true_modal_rewards(rays, pose, prey, predators, bounds,
+                       reward: ModalReward = DEFAULT_REWARD) -> tuple[float, float, float]:
+    """The innate modal rewards (obstacles, prey, predator) [reward] of the *true* percepts.
+
+    The one definition of the episode's reward per tick (``reward`` is the scenario's
+    ``[reward]``): the world actor sums it, the view (which sees only the trace) and the
+    Gymnasium environment recompute it from the same numbers.
+    """
+    obstacles, closest_prey, closest_predator = true_percepts(rays, pose, prey, predators, bounds)
+    return reward["obstacles"](*obstacles), reward["prey"](*closest_prey), reward["predator"](*closest_predator)
 
 
 class WorldActor(Actor):
@@ -47,8 +60,12 @@ class WorldActor(Actor):
     hz = TICK_HZ
     phase = 0.0
 
-    def __init__(self, params: WorldParams) -> None:
+    def __init__(self, params: WorldParams, reward: ModalReward = DEFAULT_REWARD) -> None:
         self.params = params
+        self.reward = reward
+        self.yardsticks = reward.obstacle_yardsticks()  # obstacle shape -> its function
+        self.yardstick_reward = dict.fromkeys(self.yardsticks, 0.0)  # [reward·s] per obstacle shape
+        self.contact_ticks = 0  # ticks with the robot within CONTACT_GAP of a wall
         self.accumulated_reward = 0.0  # [reward·s]
         self.modal_reward = [0.0, 0.0, 0.0]  # [reward·s] the same integral, per modality
         self.reward_curve: list[float] = []  # accumulated reward at t = 0, 1, 2, ... s
@@ -78,14 +95,22 @@ class WorldActor(Actor):
         prey = world.prey_states()
         predators = world.predator_states()
         # The episode's reward, from what is (not from what is sensed).
+        obstacles, closest_prey, closest_predator = true_percepts(rays, pose, prey, predators, self._bounds)
         if tick % 60 == 0:
             self.reward_curve.append(self.accumulated_reward)
-        r_obstacles, r_prey, r_predator = true_modal_rewards(rays, pose, prey, predators, self._bounds)
+        reward = self.reward
+        r_obstacles = reward["obstacles"](*obstacles)
+        r_prey = reward["prey"](*closest_prey)
+        r_predator = reward["predator"](*closest_predator)
         modal = self.modal_reward
         modal[0] += TICK_SECONDS * r_obstacles
         modal[1] += TICK_SECONDS * r_prey
         modal[2] += TICK_SECONDS * r_predator
         self.accumulated_reward += TICK_SECONDS * (r_obstacles + r_prey + r_predator)
+        for shape, function in self.yardsticks.items():
+            self.yardstick_reward[shape] += TICK_SECONDS * (function(*obstacles) + r_prey + r_predator)
+        if min(obstacles) < CONTACT_GAP:
+            self.contact_ticks += 1
         publish = self.publish
         publish("raw.obstacles", RawObstacles(tick, rays))
         publish("raw.prey", RawCreatures(tick, pose, prey))
@@ -98,6 +123,8 @@ class WorldActor(Actor):
             "reward_obstacles": round(self.modal_reward[0], 6),
             "reward_prey": round(self.modal_reward[1], 6),
             "reward_predator": round(self.modal_reward[2], 6),
+            **{f"accumulated_reward_{shape}": round(value, 6) for shape, value in self.yardstick_reward.items()},
+            "wall_contact_seconds": round(self.contact_ticks * TICK_SECONDS, 4),
             "prey_eaten": world.prey_eaten,
             "predator_catches": world.predator_catches,
             "wall_contacts": world.wall_contacts,

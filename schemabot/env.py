@@ -28,8 +28,8 @@ Step
     processes do) and, if it converges sooner, the motor idles for the rest.
 Reward
     The innate reward accumulated over the step, the yardstick of ``schemabot run``: Σ Δt·r(t_k)
-    over the step's ticks, r the summed modal reward of the *true* (noise-free) percepts
-    [reward·s].  Like the world actor's integral it counts each tick's state once, at the start of
+    over the step's ticks, r the summed modal reward (the scenario's ``[reward]``) of the *true*
+    (noise-free) percepts [reward·s].  Like the world actor's integral it counts each tick's state once, at the start of
     its interval (the tick observed before the step included, the tick observed after it not), so
     the rewards of an episode sum to its accumulated reward.
 Episode
@@ -57,7 +57,7 @@ from actors.randomness import actor_generator, actor_seed_sequence
 from actors.world_actor import TICK_HZ, true_modal_rewards
 from runtime import load_scenario
 from runtime.actor import seed_key
-from world import MODALITIES, TICK_SECONDS, World, WorldParams
+from world import DEFAULT_REWARD, MODALITIES, TICK_SECONDS, ModalReward, World, WorldParams
 
 ENV_ID = "schemabot/Forage-v0"
 TRAIL_TICKS = 120  # ours: the robot's last 2 s of positions drawn behind it in a frame
@@ -75,8 +75,8 @@ def episode_ticks(duration: float, hz: float = TICK_HZ) -> int:
 class ForageEnv(gymnasium.Env):
     """The world of a scenario, driven one DMP action per step; see the module docstring.
 
-    ``scenario`` is a bundled name or a ``.toml`` path (only its ``[world]`` section and its
-    ``[scenario]`` seed and duration matter: you are the controller); ``overrides`` as in
+    ``scenario`` is a bundled name or a ``.toml`` path (only its ``[world]`` and ``[reward]``
+    sections and its ``[scenario]`` seed and duration matter: you are the controller); ``overrides`` as in
     :func:`schemabot.run`; ``duration`` [s] overrides the episode length.
     """
 
@@ -96,6 +96,8 @@ class ForageEnv(gymnasium.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: expected one of {self.metadata['render_modes']} or None")
         self.params: WorldParams = loaded.section("world")
+        # The scenario's [reward], as the robot system gives it to the world actor.
+        self.reward = ModalReward(loaded.section("reward")) if "reward" in loaded.sections else DEFAULT_REWARD
         self.scenario_seed = loaded.seed
         self.duration = loaded.duration  # [s] simulated
         self.ticks_per_step = ticks_per_step
@@ -179,7 +181,7 @@ class ForageEnv(gymnasium.Env):
         pose = world.robot_pose()
         prey = world.prey_states()
         predators = world.predator_states()
-        self._reward_now = sum(true_modal_rewards(rays, pose, prey, predators, self._bounds))
+        self._reward_now = sum(true_modal_rewards(rays, pose, prey, predators, self._bounds, self.reward))
         x, y, heading = pose
         clean = {"obstacles": directional_minima(rays),
                  "prey": closest_in_robot_frame(x, y, heading, prey),

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 
-from actors.system import ControllerSection
+from actors.system import ROBOT_SYSTEM
 from runtime.cli import main
 from world import WorldParams
 
@@ -18,13 +18,14 @@ def params_json(capsys, *args: str) -> dict:
 def test_params_lists_every_key_of_every_section_with_its_unit(capsys):
     listed = params_json(capsys, "continuous-leaky")
     sections = listed["sections"]
-    assert set(sections) == {"scenario", "supervision", "world", "controller"}
-    for name, cls in (("world", WorldParams), ("controller", ControllerSection)):
+    assert set(sections) == {"scenario", "supervision", *ROBOT_SYSTEM.sections}
+    assert {"world", "controller"} <= set(ROBOT_SYSTEM.sections)
+    for name, cls in ROBOT_SYSTEM.sections.items():
         rows = {row["key"]: row for row in sections[name]}
         assert list(rows) == [f.name for f in dataclasses.fields(cls)]
         for f in dataclasses.fields(cls):
             assert rows[f.name]["unit"] == f.metadata.get("unit", "")
-            assert rows[f.name]["doc"] == f.metadata["doc"]
+            assert rows[f.name]["doc"] == f.metadata.get("doc", "")
     world = {row["key"]: row for row in sections["world"]}
     assert world["robot_mass"] | {"doc": ""} == {
         "key": "robot_mass", "value": 1.0, "default": 1.0, "unit": "kg", "bounds": "> 0", "doc": "",
@@ -51,7 +52,7 @@ def test_the_params_table_has_a_line_per_key(capsys):
     assert mass.split()[:5] == ["robot_mass", "1.0", "1.0", "kg", ">"]
     kind = next(line for line in lines if line.strip().startswith("kind "))
     assert kind.split()[:3] == ["kind", '"random"', "*"]
-    keys = len(dataclasses.fields(WorldParams)) + len(dataclasses.fields(ControllerSection)) + 4 + 2
+    keys = sum(len(dataclasses.fields(cls)) for cls in ROBOT_SYSTEM.sections.values()) + 4 + 2
     assert sum(1 for line in lines if line.startswith("  ")) == keys
 
 

@@ -27,24 +27,25 @@ def test_the_environment_passes_gymnasiums_checker(kwargs):
     check_env(env.unwrapped, skip_render_check=False)
 
 
-def recorded_run(tmp_path, seed: int, duration: float):
+def recorded_run(tmp_path, seed: int, duration: float, overrides: dict):
     """A recorded `schemabot run random`, its events and the world actor's exact reward."""
     path = tmp_path / "run.jsonl.gz"
-    scenario = load_scenario("random", {"scenario.seed": seed, "scenario.duration": duration})
+    scenario = load_scenario("random", {"scenario.seed": seed, "scenario.duration": duration, **overrides})
     systems = []
     run_scenario(scenario, RunOptions(record=str(path), handle_sigint=False, on_system=systems.append))
     events = list(read_trace(path))
     return events, systems[0].actor("world").accumulated_reward
 
 
-def test_replaying_a_recorded_random_run_gives_its_accumulated_reward_and_percepts(tmp_path):
-    events, run_reward = recorded_run(tmp_path, SEED, DURATION)
+@pytest.mark.parametrize("overrides", [{}, {"reward.obstacles": "proximity", "reward.prey_weight": 2.0}])
+def test_replaying_a_recorded_random_run_gives_its_accumulated_reward_and_percepts(tmp_path, overrides):
+    events, run_reward = recorded_run(tmp_path, SEED, DURATION, overrides)
     started = [e["payload"] for e in events if e["topic"] == "motor.action" and e["payload"]["kind"] == "started"]
     percepts = {(e["payload"]["modality"], e["payload"]["tick"]): e["payload"]["values"]
                 for e in events if e["topic"].startswith("percept.")}
     assert started[0]["tick"] == 1  # the random controller answers the motor's idle event of tick 0
 
-    env = ForageEnv("random", duration=DURATION)
+    env = ForageEnv("random", duration=DURATION, overrides=overrides)
     obs, info = env.reset(seed=SEED)
     # The motor idles over its tick 0: in the environment that is the action p = (0, 0), one idle tick.
     obs, total, _, truncated, info = env.step(np.array([0.0, 0.0]))
