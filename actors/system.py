@@ -201,10 +201,26 @@ class RobotSystem:
             f"mean duration {mean_text}, {summary['decisions_per_second'] or 0:.3f} decisions/s)",
         ]
 
+    def progress(self, system: ActorSystem) -> str:
+        """The progress line's figure: the accumulated reward so far [reward·s]."""
+        return f"reward {system.actor('world').accumulated_reward:.2f}"
+
     def commands(self) -> list[Command]:
         from actors.train_command import TRAIN_COMMANDS  # only the CLI needs it
+        from actors.view.commands import VIEW_COMMANDS
 
-        return list(TRAIN_COMMANDS)
+        return list(TRAIN_COMMANDS) + list(VIEW_COMMANDS)
+
+    # ``schemabot run --view`` (actors/view; runtime/scenario.py says what these return)
+    def view_overrides(self, scenario: Scenario) -> dict[str, Any]:
+        from actors.view.commands import view_overrides
+
+        return view_overrides(scenario)
+
+    def live_view(self, scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
+        from actors.view.commands import live_view
+
+        return live_view(scenario, system, gate, port)
 
 
 ROBOT_SYSTEM = RobotSystem()

@@ -28,6 +28,31 @@ TICK_HZ = 60.0  # [Hz] perception and control rate, paper §4.2–4.3
 CONTACT_GAP = 0.02  # [m] ours: a true rim-to-wall distance below this counts as contact (wall_contact_seconds)
 
 
+def true_percepts(rays, pose, prey, predators, bounds) -> tuple[tuple[float, ...], ...]:
+    """The *true* (noise-free) percepts (obstacles, prey, predator), clipped to the ``bounds``.
+
+    ``rays`` [m], ``pose`` (x, y, heading) and the creatures (x, y, vx, vy) as the ``raw.*``
+    topics carry them; ``bounds`` from :func:`~actors.perception.modality_bounds`: the sensors'
+    preprocessing without their noise.
+    """
+    x, y, heading = pose
+    return (clip_to_bounds(directional_minima(rays), bounds["obstacles"]),
+            clip_to_bounds(closest_in_robot_frame(x, y, heading, prey), bounds["prey"]),
+            clip_to_bounds(closest_in_robot_frame(x, y, heading, predators), bounds["predator"]))
+
+
+def true_modal_rewards(rays, pose, prey, predators, bounds,
+                       reward: ModalReward = DEFAULT_REWARD) -> tuple[float, float, float]:
+    """The innate modal rewards (obstacles, prey, predator) [reward] of the *true* percepts.
+
+    The one definition of the episode's reward per tick (``reward`` is the scenario's
+    ``[reward]``): the world actor sums it, the view (which sees only the trace) and the
+    Gymnasium environment recompute it from the same numbers.
+    """
+    obstacles, closest_prey, closest_predator = true_percepts(rays, pose, prey, predators, bounds)
+    return reward["obstacles"](*obstacles), reward["prey"](*closest_prey), reward["predator"](*closest_predator)
+
+
 class WorldActor(Actor):
     """Owns the :class:`~world.World`; the only actor that sees the global state."""
 
@@ -70,11 +95,7 @@ class WorldActor(Actor):
         prey = world.prey_states()
         predators = world.predator_states()
         # The episode's reward, from what is (not from what is sensed).
-        bounds = self._bounds
-        x, y, heading = pose
-        obstacles = clip_to_bounds(directional_minima(rays), bounds["obstacles"])
-        closest_prey = clip_to_bounds(closest_in_robot_frame(x, y, heading, prey), bounds["prey"])
-        closest_predator = clip_to_bounds(closest_in_robot_frame(x, y, heading, predators), bounds["predator"])
+        obstacles, closest_prey, closest_predator = true_percepts(rays, pose, prey, predators, self._bounds)
         if tick % 60 == 0:
             self.reward_curve.append(self.accumulated_reward)
         reward = self.reward

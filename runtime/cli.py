@@ -10,7 +10,9 @@ line ``schemabot <command>: error: ...`` and exits with status 2.
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
+import re
 import signal
 import sys
 from collections.abc import Sequence
@@ -22,17 +24,89 @@ from runtime.errors import InputError
 from runtime.experiment import COMMANDS as EXPERIMENT_COMMANDS
 from runtime.live import attach, newest_endpoint
 from runtime.runner import RunOptions, format_summary, run_scenario
-from runtime.scenario import available_systems, bundled_names, get_system, load_scenario, parse_override
+from runtime.scenario import (available_systems, bundled_names, describe_scenario, get_system, load_scenario,
+                              parse_override)
 from runtime.signals import handling
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line error: ``prog: error: what (see prog --help)``."""
+    """argparse with one-line errors from the command at fault, and did-you-mean for flags.
+
+    ``prog: error: what (see prog --help)``; an unknown flag is reported by the subcommand it
+    was given to, with the closest of its flags (difflib), e.g. ``schemabot run: error:
+    unrecognized argument --sed (did you mean --seed?)``.
+    """
+
+    commands: dict[str, argparse.ArgumentParser] = {}
 
     def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        choice = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)$", message)
+        if choice is not None:  # a misspelled command or choice
+            options = re.findall(r"'([^']*)'", choice.group(2))
+            close = difflib.get_close_matches(choice.group(1), options, n=1)
+            if close:
+                message += f" (did you mean {close[0]}?)"
+        hint = "" if "did you mean" in message else f" (see {self.prog} --help)"
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}{hint}\n")
+
+    def parse_args(self, args: Sequence[str] | None = None, namespace: Any = None) -> argparse.Namespace:  # type: ignore[override]
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:
+            at_fault = self.commands.get(getattr(parsed, "command", None) or "", self)
+            at_fault.error(_unrecognized(extras, at_fault))
+        return parsed
+
+
+def _unrecognized(extras: list[str], parser: argparse.ArgumentParser) -> str:
+    """``unrecognized argument --sed (did you mean --seed?)``: flags first, with suggestions."""
+    flags = [word for word in extras if word.startswith("-")] or extras
+    # Compared without their dashes, which would make every pair of long flags look alike.
+    known = {option.lstrip("-"): option for action in parser._actions for option in action.option_strings}
+    words = []
+    for word in flags:
+        name = word.split("=", 1)[0].lstrip("-")
+        close = difflib.get_close_matches(name, list(known), n=1) if word.startswith("-") and name else []
+        words.append(f"{word} (did you mean {known[close[0]]}?)" if close else word)
+    noun = "argument" if len(flags) == 1 else "arguments"
+    return f"unrecognized {noun} {', '.join(words)}"
+
+
+DESCRIPTION = """\
+{summary}.
+
+Runs the bundled scenarios (or your own .toml files) on a virtual clock, as fast as the CPU
+allows, and prints what happened; trains models, runs experiments over many seeds, and shows
+the live message trace of a run."""
+
+EXAMPLES = """\
+everyday commands:
+  schemabot scenarios                       the bundled scenarios, one line each
+  schemabot run --duration 60               the default scenario ({default}) for 60 simulated seconds
+  schemabot run random --seed 2 --duration 60 --json    another scenario and seed; the figures as JSON
+  schemabot params {default}         every key a scenario takes, with units and bounds
+  schemabot run --set controller.tau_leak=1.0 --duration 60    change a key for one run
+  schemabot experiment --list               the bundled experiments
+  schemabot COMMAND --help                  the options of one command"""
+
+
+def _summary() -> str:
+    from importlib.metadata import PackageNotFoundError, metadata
+
+    try:
+        return metadata("schemabot")["Summary"]
+    except PackageNotFoundError:
+        return "schemabot"
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("schemabot")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
 
 
 def _port(text: str) -> int:
@@ -49,27 +123,41 @@ def default_scenario() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="schemabot", description=__doc__.split("\n")[0].strip("`: "))
+    default = default_scenario()
+    parser = _Parser(prog="schemabot", description=DESCRIPTION.format(summary=_summary()),
+                     epilog=EXAMPLES.format(default=default), formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"schemabot {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
+    parser.commands = sub.choices
+    header = load_scenario(default).header
 
     run = sub.add_parser("run", help="run a scenario and print what happened",
                          description="Run a scenario (bundled name or .toml path) on the virtual clock, "
                                      "or paced to the wall clock with --realtime/--speed.")
     run.add_argument("scenario", nargs="?", default=None,
-                     help=f"bundled name or path (default: {default_scenario()})")
-    run.add_argument("--seed", type=_non_negative_int, help="override [scenario] seed")
-    run.add_argument("--duration", type=_positive_float, metavar="SECONDS", help="simulated seconds to run")
+                     help=f"bundled name or path (default: {default})")
+    run.add_argument("--seed", type=_non_negative_int,
+                     help=f"root of every random generator (default: the scenario's seed; {header.seed} in {default})")
+    run.add_argument("--duration", type=_positive_float, metavar="SECONDS",
+                     help=f"simulated seconds to run (default: the scenario's; {header.duration:g} s in {default}, "
+                          "which takes about a minute)")
     run.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                      help="override any scenario value (TOML syntax), repeatable")
     run.add_argument("--realtime", action="store_true", help="pace the run to the wall clock")
     run.add_argument("--speed", type=_positive_float, metavar="X",
-                     help="with --realtime: X times real time (implies --realtime)")
-    run.add_argument("--record", metavar="FILE", help="write the message trace as JSON lines (atomically)")
+                     help="with --realtime: X times real time (implies --realtime; default 1)")
+    run.add_argument("--record", metavar="FILE",
+                     help="write the message trace as JSON lines, atomically; gzip-compressed if FILE ends in .gz")
     run.add_argument("--trace", action="store_true", help="open a live trace endpoint (a Unix socket, mode 0600)")
     run.add_argument("--trace-port", type=_port, metavar="N", help="live trace on 127.0.0.1:N instead (0: any free port)")
     run.add_argument("--trace-wait", action="store_true", help="wait for the first live client before starting")
+    run.add_argument("--view", action="store_true",
+                     help="watch the run in the browser: prints a 127.0.0.1 URL with a token; on the virtual "
+                          "clock the run waits for the page, which can pause, step and pace it (docs/view.md)")
+    run.add_argument("--view-port", type=_port, metavar="N", help="the view's port (default: any free port)")
     run.add_argument("--log", metavar="FILE", help="where the log goes (default: a file in the temp directory)")
-    run.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+    run.add_argument("--json", action="store_true",
+                     help="print one JSON object instead of the summary (and no progress line)")
     run.set_defaults(main=_cmd_run)
 
     trace = sub.add_parser("trace", help="attach to a running scenario and print its messages",
@@ -83,6 +171,15 @@ def build_parser() -> argparse.ArgumentParser:
     listing = sub.add_parser("scenarios", help="list the bundled scenarios",
                              description="List the bundled scenarios with their one-line description.")
     listing.set_defaults(main=_cmd_scenarios)
+
+    params = sub.add_parser("params", help="list every scenario key with its value, default, unit and bounds",
+                            description="List every key of every section of a scenario: its value there, "
+                                        "its default, unit, accepted values, meaning and source. "
+                                        "Set one with `schemabot run --set SECTION.KEY=VALUE` or in the file.")
+    params.add_argument("scenario", nargs="?", default=None,
+                        help=f"bundled name or path (default: {default})")
+    params.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    params.set_defaults(main=_cmd_params)
 
     commands = list(EXPERIMENT_COMMANDS)
     for spec in available_systems().values():
@@ -101,10 +198,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.duration is not None:
         overrides["scenario.duration"] = args.duration
     scenario = load_scenario(args.scenario or default_scenario(), overrides)
+    if args.view_port is not None and not args.view:
+        raise InputError("--view-port needs --view")
+    if args.view:
+        # What the system's view needs turned on (the robot: each region's value for the heatmap).
+        needs = getattr(get_system(scenario.system), "view_overrides", lambda s: {})(scenario)
+        if needs:  # run_scenario turns them on
+            turned_on = ", ".join(f"{key}={json.dumps(value)}" for key, value in needs.items())
+            print(f"view: turned on {turned_on} for the view (more traced messages; same results)",
+                  file=sys.stderr, flush=True)
     realtime = args.realtime or args.speed is not None
     options = RunOptions(realtime=realtime, speed=args.speed or 1.0, record=args.record,
                          trace=args.trace, trace_port=args.trace_port, trace_wait=args.trace_wait,
-                         log_path=args.log,
+                         log_path=args.log, progress=_progress_stream(args), view=args.view,
+                         view_port=args.view_port,
+                         on_view=lambda url: print(f"view: open {url}" + (" (the run waits for the page)"
+                                                   if not realtime else ""), file=sys.stderr, flush=True),
                          on_endpoint=lambda ep: print(f"live trace: schemabot trace {ep}", file=sys.stderr, flush=True))
     if args.trace_wait and not (args.trace or args.trace_port is not None):
         raise InputError("--trace-wait needs --trace or --trace-port")
@@ -121,6 +230,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"schemabot run: error: {result.failure}{where}", file=sys.stderr)
         return EXIT_FAILED
     return EXIT_INTERRUPTED if result.outcome == "interrupted" else EXIT_OK
+
+
+def _progress_stream(args: argparse.Namespace):
+    """stderr if it is a terminal and the output is for a person (not --json); else None."""
+    stream = sys.stderr
+    return stream if not args.json and stream.isatty() else None
 
 
 def _check_writable(path: str) -> None:
@@ -152,6 +267,32 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
         mark = " (default)" if name == default else ""
         print(f"{name:<{width}}  {scenario.description}{mark}")
     return EXIT_OK
+
+
+def _cmd_params(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario or default_scenario())
+    sections = describe_scenario(scenario)
+    if args.json:
+        print(json.dumps({"scenario": scenario.name, "source": scenario.source, "sections": sections},
+                         sort_keys=True))
+        return EXIT_OK
+    print(f"{scenario.source}: every key, its value (* set by the file), default, unit and accepted values")
+    for name, rows in sections.items():
+        print(f"\n[{name}]")
+        cells = [(row["key"], _cell(row["value"]) + (" *" if row["set"] else ""), _cell(row["default"]),
+                  row["unit"] or "-", row["bounds"] or "-") for row in rows]
+        widths = [max(len(c[i]) for c in cells) for i in range(5)]
+        for row, cell in zip(rows, cells):
+            text = "  ".join(c.ljust(w) for c, w in zip(cell, widths))
+            about = row["doc"] + (f" ({row['source']})" if row["source"] else "")
+            print(f"  {text}  {about}".rstrip())
+    return EXIT_OK
+
+
+def _cell(value: Any) -> str:
+    """A value as TOML would spell it, shortened for a table cell."""
+    text = json.dumps(value) if not isinstance(value, bool) else ("true" if value else "false")
+    return text if len(text) <= 24 else text[:21] + "..."
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -94,6 +94,18 @@ class SystemSpec(Protocol):
     def commands(self) -> list[Command]:
         """Extra CLI subcommands."""
 
+    # Optional: ``progress(system) -> str``, a short figure of the run so far for the progress
+    # line of ``schemabot run`` on a terminal (e.g. "reward -3.20"); read, never changes anything.
+
+    # Optional (``schemabot run --view``; a system without them has no live view):
+    #
+    # ``view_overrides(scenario) -> dict[str, Any]``: the ``section.key`` values the view
+    # needs turned on (the run applies them and says so).
+    # ``live_view(scenario, system, gate, port)``: an object with ``async start() -> url``,
+    # ``async wait_for_client(unless)``, ``figures()``, ``async close(end)`` and ``async
+    # abort()``; ``gate`` is the run's :class:`runtime.pace.PaceGate` on the virtual clock,
+    # None on the real clock.
+
 
 _REGISTERED: dict[str, SystemSpec] = {}
 
@@ -250,8 +262,25 @@ def describe_sections(spec: SystemSpec) -> dict[str, list[tuple[str, str, str, s
     return {name: field_docs(cls) for name, cls in spec.sections.items()}
 
 
+def describe_scenario(scenario: Scenario) -> dict[str, list[dict[str, Any]]]:
+    """Every key of every section of ``scenario`` (``[scenario]``, ``[supervision]`` and the
+    system's), with its value, default, unit, bounds, doc and source (``schemabot params``)."""
+    from runtime.config import describe_section
+
+    table = scenario.table
+    supervision = build_section(SupervisionSection, table.get("supervision", {}), where=scenario.source)
+    described = {
+        "scenario": describe_section(ScenarioHeader, scenario.header, table.get("scenario")),
+        "supervision": describe_section(SupervisionSection, supervision, table.get("supervision")),
+    }
+    spec = get_system(scenario.system)
+    for name, cls in spec.sections.items():
+        described[name] = describe_section(cls, scenario.section(name), table.get(name))
+    return described
+
+
 __all__ = [
-    "Command", "Scenario", "ScenarioHeader", "SystemSpec", "available_systems", "bundled_names",
+    "Command", "Scenario", "ScenarioHeader", "SystemSpec", "available_systems", "bundled_names", "describe_scenario",
     "get_system", "load_scenario", "parse_override", "register_system", "scenario_from_table",
     "unregister_system", "with_header",
 ]
