@@ -74,13 +74,28 @@ class VirtualClock:
         """Pass every later ``sleep_until`` through ``gate`` (a :class:`runtime.pace.PaceGate`):
         a live view's pause, step and pace.  Not called, the clock pays nothing for it."""
         self._gate = gate
+        self._latest = self.now()  # [s] the latest instant a sleeper woke at
         self.sleep_until = self._gated_sleep_until  # type: ignore[method-assign]
 
     async def _gated_sleep_until(self, t: float) -> None:
         gate = self._gate
         if not gate.allows(t):
             await gate.wait(t)
+            # While every sleeper waited at the gate no timer of the run was pending, so any
+            # timer of someone else's (a socket library's timeout) made looptime jump the loop's
+            # time: that time never passed for the run.  Nothing of the run happened after the
+            # latest instant a sleeper woke at, so that is the run's time now.
+            self._shift_back_to(self._latest)
         await VirtualClock.sleep_until(self, t)
+        now = self.now()
+        if now > self._latest:
+            self._latest = now
+
+    def _shift_back_to(self, t: float) -> None:
+        ahead_us = round(self.now() * _PER_SECOND) - round(t * _PER_SECOND)
+        if ahead_us > 0:
+            self._origin_us += ahead_us
+            self.now = self._shifted_now  # type: ignore[method-assign]
 
     @staticmethod
     def new_loop(end: float | None = None) -> asyncio.AbstractEventLoop:
