@@ -17,60 +17,109 @@ between the motor's half-tick and the next world tick, so a held frame is whole)
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
-from collections.abc import Callable
+import threading
 
 from runtime.clock import wall_time
-from runtime.live import wall_wait
 
 PACE_QUANTUM = 1.0 / 60.0  # [s] wall: a paced run wakes at most this often (ours: a display's frame)
 
 
 class PaceGate:
-    """Holds, paces or frees the simulated time of one run (see the module docstring)."""
+    """Holds, paces or frees the simulated time of one run (see the module docstring).
+
+    The gate allows simulated time up to ``limit`` [s].  It moves only in one place at a time
+    (a control, or the pacing timer), and every waiter is woken by the same event, in the
+    order they came: so waiters released together set their timers before the loop runs any,
+    and the run's instants keep their order whatever the wall clock did.
+    """
 
     def __init__(self, hold: float = 0.0) -> None:
-        self.speed: float | None = None  # simulated s per wall s; None: free
-        self.hold: float | None = hold  # [s] simulated; None: not held
+        self.limit = hold  # [s] simulated: nothing beyond it runs until the gate moves
+        self.speed: float | None = None  # paced: simulated s per wall s
+        self.held = True
         self._anchor = (0.0, 0.0)  # (wall time, simulated time) where pacing started
         self._changed = asyncio.Event()
-        self.on_block: Callable[[float], None] | None = None  # told the instant a sleeper waits for
+        self._timer: threading.Timer | None = None
+        self._wanted = math.inf  # [s] the earliest instant a waiter wants (pacing)
         self.waits = 0  # how many times a sleeper waited (figures)
 
     def allows(self, t: float) -> bool:
         """Whether a sleeper may go on to simulated time ``t`` now (the fast path)."""
-        if self.hold is not None:
-            return t <= self.hold
-        if self.speed is None:
-            return True
-        wall, sim = self._anchor
-        return t <= sim + (wall_time() - wall) * self.speed
+        return t <= self.limit
+
+    @property
+    def hold(self) -> float | None:
+        """The instant a paused run is held at, or None when it runs (paced or free)."""
+        return self.limit if self.held else None
 
     # -- moves (from the view) -------------------------------------------------------
 
     def hold_at(self, t: float) -> None:
         """Pause: nothing beyond simulated time ``t``; a later call with a later ``t`` steps."""
-        self.hold = t
+        self._stop_pacing()
+        self.held = True
+        self.limit = t
         self._moved()
 
     def free(self) -> None:
         """As fast as the CPU allows (also what a run falls back to when its last page leaves)."""
-        self.hold = None
-        self.speed = None
+        self._stop_pacing()
+        self.held = False
+        self.limit = math.inf
         self._moved()
 
     def pace(self, speed: float, now: float) -> None:
         """``speed`` simulated seconds per wall second from simulated time ``now`` on."""
         if not (speed > 0 and math.isfinite(speed)):
             raise ValueError(f"speed must be a positive number, got {speed!r}")
-        self.hold = None
+        self._stop_pacing()
+        self.held = False
         self.speed = speed
         self._anchor = (wall_time(), now)
+        self.limit = now
         self._moved()
 
     def _moved(self) -> None:
         changed, self._changed = self._changed, asyncio.Event()
         changed.set()
+
+    # -- pacing: one wall-clock timer moves the limit ---------------------------------------
+
+    def _stop_pacing(self) -> None:
+        self.speed = None
+        self._wanted = math.inf
+        if self._timer is not None:
+            self._timer.cancel()
+            self._timer = None
+
+    def _arm(self, t: float) -> None:
+        """Wake (in wall time) when the pace allows ``t``, at most every ``PACE_QUANTUM``."""
+        self._wanted = min(self._wanted, t)
+        if self._timer is not None or self.speed is None:
+            return
+        wall, sim = self._anchor
+        delay = max(wall + (self._wanted - sim) / self.speed - wall_time(), PACE_QUANTUM)
+        loop = asyncio.get_running_loop()
+        speed = self.speed
+
+        def fire() -> None:
+            with contextlib.suppress(RuntimeError):  # the loop closed meanwhile: nobody waits
+                loop.call_soon_threadsafe(self._advance, speed)
+
+        self._timer = threading.Timer(delay, fire)
+        self._timer.daemon = True
+        self._timer.start()
+
+    def _advance(self, speed: float) -> None:
+        self._timer = None
+        if self.speed != speed:  # paused or re-paced meanwhile
+            return
+        wall, sim = self._anchor
+        self.limit = sim + (wall_time() - wall) * speed
+        self._wanted = math.inf
+        self._moved()
 
     # -- the sleeper's side -------------------------------------------------------------
 
@@ -78,12 +127,7 @@ class PaceGate:
         """Return once the gate allows simulated time ``t``."""
         while not self.allows(t):
             self.waits += 1
-            if self.on_block is not None:
-                self.on_block(t)
             changed = self._changed
-            if self.hold is not None:
-                await changed.wait()
-            else:
-                wall, sim = self._anchor
-                delay = wall + (t - sim) / self.speed - wall_time()  # type: ignore[operator]
-                await wall_wait(changed, max(delay, PACE_QUANTUM))
+            if self.speed is not None:
+                self._arm(t)
+            await changed.wait()
