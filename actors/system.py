@@ -198,11 +198,6 @@ class RobotSystem:
         return list(TRAIN_COMMANDS) + list(VIEW_COMMANDS)
 
     # ``schemabot run --view`` (actors/view; runtime/scenario.py says what these return)
-    def view_overrides(self, scenario: Scenario) -> dict[str, Any]:
-        from actors.view.commands import view_overrides
-
-        return view_overrides(scenario)
-
     def live_view(self, scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
         from actors.view.commands import live_view
 

@@ -21,17 +21,19 @@ from world.reward import fused_implementation
 PROG = "python -m benchmarks.episode"
 
 
-def run_episode(name: str, seconds: float, seed: int, options: RunOptions | None = None) -> dict:
+def run_episode(name: str, seconds: float, seed: int, options: RunOptions | None = None,
+                overrides: dict | None = None) -> dict:
     """The summary of one episode of scenario ``name``; its ``wall_seconds`` times ``system.run`` only.
 
     Building the actors (and loading the model) is not timed.  ``options`` defaults to no sink
-    and no signal handler; a run that does not complete raises RuntimeError.
+    and no signal handler; ``overrides`` are more ``section.key`` values; a run that does not
+    complete raises RuntimeError.
     """
     if options is None:
         options = RunOptions(handle_sigint=False)
     if options.log_path is None:  # the log is written only if something is logged; keep it out of /tmp clutter
         options.log_path = os.path.join(tempfile.gettempdir(), f"schemabot-benchmark-{os.getpid()}.log")
-    scenario = load_scenario(name, {"scenario.duration": seconds, "scenario.seed": seed})
+    scenario = load_scenario(name, {"scenario.duration": seconds, "scenario.seed": seed, **(overrides or {})})
     result = run_scenario(scenario, options)
     if result.outcome != "completed":
         raise RuntimeError(f"{name} (seed {seed}) ended {result.outcome}: {result.failure}")

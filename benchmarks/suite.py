@@ -7,7 +7,7 @@
 Defaults: 3 passes; 30 s simulated per episode row; training 300 s; sweep 8 x 10 s; memory 60 min.
 
 Rows (``--only`` names): ``floor``; ``random``; the controllers ``serial``, ``continuous``,
-``continuous-leaky``, ``forward-search-1/2/3``; ``training``; ``tracing``; ``sweep``; ``memory``.
+``continuous-leaky``, ``forward-search-1/2/3``; ``training``; ``tracing``; ``view``; ``sweep``; ``memory``.
 
 How it measures, and why:
 
@@ -84,7 +84,7 @@ SEED = 1  # the bundled scenarios' seed
 FLOOR_ACTORS = 150  # as many as the schema actors
 CONTROLLERS = ("serial", "continuous", "continuous-leaky", "forward-search-1", "forward-search-2",
                "forward-search-3")
-ROWS = ("floor", "random", *CONTROLLERS, "training", "tracing", "sweep", "memory")
+ROWS = ("floor", "random", *CONTROLLERS, "training", "tracing", "view", "sweep", "memory")
 NEEDS_FLOOR = ("random", *CONTROLLERS, "training")
 TRAINING_SAMPLES = 100  # [samples per schema] issue 7
 FULL_TRAINING_SECONDS = 19369.0  # [s] simulated by a whole training at N = 100, seed 2022 (docs/learning.md)
@@ -373,6 +373,79 @@ def bench_tracing(cfg: Config, results: Results, order: int) -> None:
         variant()
 
 
+PAGE = r"""
+import json, sys
+from websockets.sync.client import connect
+frames = 0
+with connect(sys.argv[1], open_timeout=60) as ws:
+    ws.recv()
+    ws.send('{"cmd": "pace", "speed": 0}')
+    for text in ws:
+        message = json.loads(text)
+        if message["type"] == "end":
+            break
+        if message["type"] == "frame":
+            frames += 1
+            ws.send('{"cmd": "ack"}')
+print(frames)
+"""
+
+
+@contextlib.contextmanager
+def _view_page() -> Iterator[tuple[RunOptions, dict]]:
+    """Options with ``--view`` and one page (another process) that acks every frame at once: the
+    browser's protocol at the fastest a page can go, without a browser's own cost."""
+    state: dict[str, Any] = {}
+
+    def attach(url: str) -> None:
+        ws = url.replace("http://", "ws://") + "ws"
+        state["process"] = subprocess.Popen([sys.executable, "-c", PAGE, ws], stdout=subprocess.PIPE, text=True)
+
+    try:
+        yield RunOptions(handle_sigint=False, view=True, on_view=attach), state
+    finally:
+        process = state.get("process")
+        if process is not None:
+            try:
+                out, _ = process.communicate(timeout=60)
+                state["frames"] = int(out.strip() or 0)
+            except (subprocess.TimeoutExpired, ValueError):
+                process.kill()
+                process.communicate()
+
+
+def bench_view(cfg: Config, results: Results, order: int) -> None:
+    """``schemabot run --view`` on the tracing scenario: nobody watching, the region values a
+    replay needs recorded, and one page connected; judged on the CPU time of the run, as tracing is."""
+    name, seconds = cfg.tracing_scenario, cfg.seconds
+
+    def run(options: RunOptions, overrides: dict[str, Any] | None = None) -> tuple[float, dict, ProbeRecord]:
+        options, record = probed(options)
+        gc.collect()
+        summary = run_episode(name, seconds, SEED, options, overrides)
+        return summary["wall_seconds"], summary, record
+
+    def none() -> None:
+        wall, summary, probe = run(RunOptions(handle_sigint=False))
+        results.add("view.none", f"{name}, nobody watching", seconds, wall, order, cpu=probe.cpu_seconds)
+
+    def regions() -> None:
+        wall, summary, probe = run(RunOptions(handle_sigint=False), {"controller.publish_region_values": True})
+        results.add("view.regions", f"{name}, publish_region_values on (for a replay's heatmap)", seconds, wall, order,
+                    cpu=probe.cpu_seconds, messages=summary["messages"])
+
+    def page() -> None:
+        with _view_page() as (options, state):
+            wall, summary, probe = run(options)
+        pages = summary.get("view_pages") or [{"sent": 0, "dropped": 0}]
+        results.add("view.page", f"{name}, --view, 1 page acking every frame", seconds, wall, order,
+                    cpu=probe.cpu_seconds, sent=pages[0]["sent"], dropped=pages[0]["dropped"])
+
+    variants = [none, regions, page]
+    for variant in variants if order % 2 == 0 else variants[::-1]:
+        variant()
+
+
 def sweep_spec(episodes: int, seconds: float) -> Any:
     """The sweep as an experiment: one condition, ``SWEEP_SCENARIO``, seeds 1..episodes."""
     from runtime.experiment import spec_from_table
@@ -428,6 +501,7 @@ BENCHES: dict[str, Callable[[Config, Results, int], None]] = {
     **{name: bench_episode(name) for name in CONTROLLERS},
     "training": bench_training,
     "tracing": bench_tracing,
+    "view": bench_view,
     "sweep": bench_sweep,
 }
 
@@ -521,6 +595,11 @@ def verdicts(results: Results) -> list[Verdict]:
             f"at {z['t'] / 60:.3g} min ({_pct(1 + growth)})", growth <= 0.10)
     else:
         add("memory, 60 vs 10 simulated minutes", "RSS grows ≤ 10 %", None, None)
+    page, figure = tracing("view.page", "view.none", "nobody watching")
+    if page is not None:
+        regions = r.ratio("view.page", "view.regions", cpu=True)
+        figure += f"; {_pct(regions)} CPU vs the same run with its region values on and no page"
+    add("a connected view page", "≤ 10 % slower than nobody watching", figure, page and page <= 1.10)
     sweep = r.ratio("sweep.1", "sweep.2")
     add("sweep, 2 workers vs 1", "≥ 1.8×", sweep and f"{sweep:.2f}× faster{within('sweep.1', 'sweep.2')}",
         sweep and sweep >= 1.8)
@@ -548,7 +627,8 @@ def _target_of(row: Row, marks: dict[str, Verdict]) -> tuple[str, str]:
     key = {"continuous-leaky": "`continuous-leaky`", "forward-search-3": "`forward-search-3`",
            "training": f"training, {TRAINING_SAMPLES} samples/schema", "tracing.none": "tracing, nobody listening",
            "tracing.record": "tracing, recording to a file", "tracing.silent": "a client that never reads",
-           "memory": "memory, 60 vs 10 simulated minutes", "sweep.2": "sweep, 2 workers vs 1"}.get(row.key)
+           "memory": "memory, 60 vs 10 simulated minutes", "sweep.2": "sweep, 2 workers vs 1",
+           "view.page": "a connected view page"}.get(row.key)
     verdict = marks.get(key) if key else None
     if verdict is None:
         return "", ""
@@ -578,6 +658,15 @@ def _note(results: Results, row: Row) -> str:
             return f"{cpu}; {i['sent']} sent, {i['dropped']} dropped, {(i.get('bytes_read') or 0) / 1e6:.1f} MB read"
         if row.key == "tracing.silent":
             return f"{cpu}; {i['sent']} sent, {i['dropped']} dropped, buffer ≤ {i['peak_buffer'] / 1024:.0f} KiB"
+        return cpu
+    if row.key.startswith("view."):
+        cpu = f"CPU {statistics.median(row.cpus):.2f} s" + (
+            f" ({cpu_ratio:.3f}× none)" if (cpu_ratio := results.ratio(row.key, "view.none", cpu=True))
+            and row.key != "view.none" else "")
+        if row.key == "view.page":
+            return f"{cpu}; {i['sent']} frames sent, {i['dropped']} skipped"
+        if row.key == "view.regions":
+            return f"{cpu}; {i['messages']} messages"
         return cpu
     if row.key.startswith("sweep."):
         return f"load average {i['load']:.2f} after the last run"
@@ -703,6 +792,11 @@ within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times a
   for every topic and never reads (its buffer is bounded at {BUFFER_LIMIT // 1024} KiB, past
   which messages are dropped for it). A probe actor ticking once a simulated second, in all five,
   records that client's buffer. *off* and *none* alternate {TRACING_PAIRS} times per pass.
+- **view**: the same scenario as tracing, three ways, judged on the run's CPU time: *none*:
+  nobody watching; *regions*: with `[controller] publish_region_values` on (what `--view` turns
+  on for the heatmap, no page); *page*: `--view` with one page, another process speaking the
+  page's protocol (`PAGE`) and acking every frame at once, so frames are built and sent as fast
+  as a page can take them (a real browser draws slower, so it is sent fewer).
 - **sweep**: `runtime.experiment.run_experiment` of one condition, {SWEEP_EPISODES}
   `{SWEEP_SCENARIO}` episodes (seeds 1–{SWEEP_EPISODES}), `workers` 1 and 2 of the local engine
   (a "spawn" process pool); the wall time is the experiment's own `wall_seconds`: the pool's

@@ -107,13 +107,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario or default_scenario(), overrides)
     if args.view_port is not None and not args.view:
         raise InputError("--view-port needs --view")
-    if args.view:
-        # What the system's view needs turned on (the robot: each region's value for the heatmap).
-        needs = getattr(get_system(scenario.system), "view_overrides", lambda s: {})(scenario)
-        if needs:  # run_scenario turns them on
-            turned_on = ", ".join(f"{key}={json.dumps(value)}" for key, value in needs.items())
-            print(f"view: turned on {turned_on} for the view (more traced messages; same results)",
-                  file=sys.stderr, flush=True)
     realtime = args.realtime or args.speed is not None
     options = RunOptions(realtime=realtime, speed=args.speed or 1.0, record=args.record,
                          trace=args.trace, trace_port=args.trace_port, trace_wait=args.trace_wait,

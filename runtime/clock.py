@@ -75,18 +75,40 @@ class VirtualClock:
         a live view's pause, step and pace.  Not called, the clock pays nothing for it."""
         self._gate = gate
         self._latest = self.now()  # [s] the latest instant a sleeper woke at
+        self._pending: list[float] = []  # [s] the instants sleepers past the gate sleep until
         self.sleep_until = self._gated_sleep_until  # type: ignore[method-assign]
 
     async def _gated_sleep_until(self, t: float) -> None:
         gate = self._gate
-        if not gate.allows(t):
-            await gate.wait(t)
-            # While every sleeper waited at the gate no timer of the run was pending, so any
-            # timer of someone else's (a socket library's timeout) made looptime jump the loop's
-            # time: that time never passed for the run.  Nothing of the run happened after the
-            # latest instant a sleeper woke at, so that is the run's time now.
-            self._shift_back_to(self._latest)
-        await VirtualClock.sleep_until(self, t)
+        loop = self._loop
+        while True:
+            if not gate.allows(t):
+                await gate.wait(t)
+                # While every sleeper waited at the gate no timer of the run was pending, so
+                # any timer of someone else's (a socket library's timeout) made looptime jump
+                # the loop's time: that time never passed for the run.  With no sleeper past
+                # the gate, nothing of the run happened after the latest instant a sleeper
+                # woke at: that is the run's time now.  (With one past it, the loop cannot have
+                # passed its deadline.)
+                if not self._pending:
+                    self._shift_back_to(self._latest)
+            # Past the gate: sleep until t, unless the gate is lowered meanwhile (a pause after
+            # running free): then look at it again, so a long sleep (the run's end) is held too.
+            delay = (round(t * _PER_SECOND) + self._origin_us) / _PER_SECOND - loop.time()
+            if delay <= 0:
+                break
+            waiter = loop.create_future()
+            timer = loop.call_later(delay, _resolve, waiter, True)
+            self._pending.append(t)
+            gate.sleepers.add(waiter)
+            try:
+                slept = await waiter
+            finally:
+                timer.cancel()
+                gate.sleepers.discard(waiter)
+                self._pending.remove(t)
+            if slept:
+                break
         now = self.now()
         if now > self._latest:
             self._latest = now
@@ -132,6 +154,11 @@ class RealtimeClock:
     @staticmethod
     def new_loop() -> asyncio.AbstractEventLoop:
         return asyncio.new_event_loop()
+
+
+def _resolve(future: asyncio.Future, value: object) -> None:
+    if not future.done():
+        future.set_result(value)
 
 
 def wall_time() -> float:

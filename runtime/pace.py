@@ -20,6 +20,7 @@ import asyncio
 import contextlib
 import math
 import threading
+from collections.abc import Callable
 
 from runtime.clock import wall_time
 
@@ -44,6 +45,8 @@ class PaceGate:
         self._timer: threading.Timer | None = None
         self._wanted = math.inf  # [s] the earliest instant a waiter wants (pacing)
         self.waits = 0  # how many times a sleeper waited (figures)
+        self.on_wait: Callable[[], None] | None = None  # told each time a sleeper starts waiting
+        self.sleepers: set[asyncio.Future] = set()  # sleepers past the gate (the clock's), woken if it is lowered
 
     def allows(self, t: float) -> bool:
         """Whether a sleeper may go on to simulated time ``t`` now (the fast path)."""
@@ -60,8 +63,9 @@ class PaceGate:
         """Pause: nothing beyond simulated time ``t``; a later call with a later ``t`` steps."""
         self._stop_pacing()
         self.held = True
+        lowered = t < self.limit
         self.limit = t
-        self._moved()
+        self._moved(lowered)
 
     def free(self) -> None:
         """As fast as the CPU allows (also what a run falls back to when its last page leaves)."""
@@ -78,12 +82,17 @@ class PaceGate:
         self.held = False
         self.speed = speed
         self._anchor = (wall_time(), now)
+        lowered = now < self.limit
         self.limit = now
-        self._moved()
+        self._moved(lowered)
 
-    def _moved(self) -> None:
+    def _moved(self, lowered: bool = False) -> None:
         changed, self._changed = self._changed, asyncio.Event()
         changed.set()
+        if lowered:  # sleepers that passed a higher limit look again
+            for sleeper in list(self.sleepers):
+                if not sleeper.done():
+                    sleeper.set_result(False)
 
     # -- pacing: one wall-clock timer moves the limit ---------------------------------------
 
@@ -127,6 +136,8 @@ class PaceGate:
         """Return once the gate allows simulated time ``t``."""
         while not self.allows(t):
             self.waits += 1
+            if self.on_wait is not None:
+                self.on_wait()
             changed = self._changed
             if self.speed is not None:
                 self._arm(t)

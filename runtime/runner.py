@@ -17,7 +17,7 @@ from runtime.errors import InputError, RunFailed
 from runtime.live import BUFFER_LIMIT, TraceServer
 from runtime.log import default_log_path, make_logger
 from runtime.pace import PaceGate
-from runtime.scenario import Scenario, get_system, scenario_from_table
+from runtime.scenario import Scenario, get_system
 from runtime.signals import stopping_on_signals
 from runtime.system import ActorSystem
 from runtime.trace import JsonlRecorder, Tracer, run_header
@@ -70,11 +70,6 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
 async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResult:
     loop = asyncio.get_running_loop()
     spec = get_system(scenario.system)
-    if options.view:  # what the system's view needs turned on (e.g. the robot's region values)
-        needs = getattr(spec, "view_overrides", lambda s: {})(scenario)
-        if needs:
-            scenario = scenario_from_table(scenario.table, name=scenario.name, source=scenario.source,
-                                           overrides=needs)
     clock = RealtimeClock(loop, options.speed) if options.realtime else VirtualClock(loop)
     log_path = options.log_path or default_log_path(scenario.name)
     log, log_file = make_logger(log_path)

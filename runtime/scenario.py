@@ -96,8 +96,6 @@ class SystemSpec(Protocol):
 
     # Optional (``schemabot run --view``; a system without them has no live view):
     #
-    # ``view_overrides(scenario) -> dict[str, Any]``: the ``section.key`` values the view
-    # needs turned on (the run applies them and says so).
     # ``live_view(scenario, system, gate, port)``: an object with ``async start() -> url``,
     # ``async wait_for_client(unless)``, ``figures()``, ``async close(end)`` and ``async
     # abort()``; ``gate`` is the run's :class:`runtime.pace.PaceGate` on the virtual clock,

@@ -14,10 +14,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 ROWS = ("floor", "random", "serial", "continuous", "continuous-leaky", "forward-search-1", "forward-search-2",
         "forward-search-3", "training", "tracing.off", "tracing.none", "tracing.record", "tracing.live",
-        "tracing.silent", "sweep.1", "sweep.2", "memory")
+        "tracing.silent", "view.none", "view.regions", "view.page", "sweep.1", "sweep.2", "memory")
 TARGETS = ("`continuous-leaky`", "`forward-search-3`", "training, 100 samples/schema", "tracing, nobody listening",
            "tracing, recording to a file", "a client that never reads", "memory, 60 vs 10 simulated minutes",
-           "sweep, 2 workers vs 1")
+           "a connected view page", "sweep, 2 workers vs 1")
 
 
 def run_benchmarks(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:

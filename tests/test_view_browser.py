@@ -105,7 +105,10 @@ class LiveRun:
     def __init__(self, tmp_path, name: str, duration: float = DURATION) -> None:
         self.trace = tmp_path / f"{name}.jsonl"
         self.urls: queue.Queue[str] = queue.Queue()
-        scenario = load_scenario("continuous-leaky", {"scenario.duration": duration})
+        # The region values recorded too, so that the test can compare the page's heatmap
+        # (which reads the blackboard) with the trace.
+        scenario = load_scenario("continuous-leaky", {"scenario.duration": duration,
+                                                      "controller.publish_region_values": True})
         options = RunOptions(handle_sigint=False, record=str(self.trace), view=True, on_view=self.urls.put)
         self.result = None
         self.thread = threading.Thread(target=self._run, args=(scenario, options), daemon=True)
@@ -123,7 +126,7 @@ class LiveRun:
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    """The same run without a view (region values on, as --view turns them on): trace and figures."""
+    """The same run without a view (region values recorded, as in LiveRun): trace and figures."""
     path = tmp_path_factory.mktemp("reference") / "reference.jsonl"
     scenario = load_scenario("continuous-leaky", {"scenario.duration": DURATION,
                                                   "controller.publish_region_values": True})

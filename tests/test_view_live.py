@@ -45,8 +45,7 @@ def frames_until(ws, condition) -> dict:
 
 def reference(tmp_path) -> tuple[bytes, dict]:
     path = tmp_path / "reference.jsonl"
-    scenario = load_scenario("continuous-leaky", {"scenario.duration": DURATION,
-                                                  "controller.publish_region_values": True})
+    scenario = load_scenario("continuous-leaky", {"scenario.duration": DURATION})
     result = run_scenario(scenario, RunOptions(handle_sigint=False, record=str(path)))
     return path.read_bytes(), result.summary
 
@@ -59,7 +58,7 @@ def test_a_paused_stepped_and_paced_run_is_the_same_run(tmp_path):
     def page(ws, run):
         ws.send('{"cmd": "pause"}')
         held = frames_until(ws, lambda m: m["type"] == "frame" and m["tick"] == 0)
-        assert held["state"]["paused"] and len(held["regions"]) == 50
+        assert held["state"]["paused"] and len(held["regions"]) == 50 and held["selected"] == []
         for _ in range(4):
             ws.send('{"cmd": "step"}')
         frames_until(ws, lambda m: m["type"] == "frame" and m["tick"] == 4)
@@ -71,6 +70,23 @@ def test_a_paused_stepped_and_paced_run_is_the_same_run(tmp_path):
     expected_trace, expected = reference(tmp_path)
     assert trace == expected_trace
     assert results(summary) == results(expected)
+
+
+def test_a_pause_after_running_free_holds_the_run_and_changes_nothing(tmp_path):
+    def page(ws, run):
+        ws.send('{"cmd": "pace", "speed": 0}')
+        frames_until(ws, lambda m: m["type"] == "frame" and m["tick"] >= 10)
+        ws.send('{"cmd": "pause"}')
+        held = frames_until(ws, lambda m: m["type"] == "frame" and m["state"]["paused"])
+        assert not held["state"]["ended"] and held["tick"] < 60 * DURATION - 1  # held, not run to the end
+        ws.send('{"cmd": "step", "ticks": 2}')
+        frames_until(ws, lambda m: m["type"] == "frame" and m["tick"] == held["tick"] + 2)
+        ws.send('{"cmd": "pace", "speed": 0}')
+        frames_until(ws, lambda m: m["type"] == "end")
+
+    trace, summary = run_with_page(tmp_path, page)
+    expected_trace, expected = reference(tmp_path)
+    assert trace == expected_trace and results(summary) == results(expected)
 
 
 def test_a_page_that_never_acks_is_sent_one_frame_and_the_run_goes_on(tmp_path):

@@ -16,17 +16,6 @@ CLIP_SIZE = (480, 480)  # [px] ours: the default clip
 CLIP_FPS = 15.0  # [frames/s] ours: smooth enough for a robot at ~1 m/s, small files
 
 
-def view_overrides(scenario: Scenario) -> dict[str, Any]:
-    """The heatmap needs every region's value each tick: a schema controller publishes them
-    on ``blackboard.region`` only with ``[controller] publish_region_values``."""
-    from actors.system import SCHEMA_KINDS
-
-    controller = scenario.section("controller")
-    if controller.kind in SCHEMA_KINDS and not controller.publish_region_values:
-        return {"controller.publish_region_values": True}
-    return {}
-
-
 def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
     from actors.system import SCHEMA_KINDS
     from actors.view.server import LIVE_WINDOW, LiveView
@@ -36,12 +25,12 @@ def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | No
     controller = scenario.section("controller")
     info = {**scenario_info(scenario), "controller": controller.kind}
     info.pop("table")
-    expect = controller.kind in SCHEMA_KINDS and controller.publish_region_values
-    notes = ["[controller] publish_region_values is on: the heatmap shows each region's value"] if expect else []
-    if controller.kind not in SCHEMA_KINDS:
-        notes.append(f"the {controller.kind} controller has no region competition to show")
+    # The heatmap reads the blackboard itself, when a page is ready for a frame: no message is
+    # added to the run (a recording has the region values only with publish_region_values).
+    board = system.actor("motor").board if controller.kind in SCHEMA_KINDS else None
+    notes = [] if board is not None else [f"the {controller.kind} controller has no region competition to show"]
     return LiveView(Episode(scenario.section("world"), info, window=LIVE_WINDOW), system.tracer, system.clock,
-                    gate, port=port, expect_regions=expect, notes=notes)
+                    gate, port=port, board=board, notes=notes)
 
 
 # -- schemabot view -----------------------------------------------------------------------------
@@ -67,7 +56,7 @@ def view_main(args: argparse.Namespace) -> int:
 
     episode = read_trace(args.trace)
     notes = [] if episode.regions_seen else [
-        "no region values in this recording (record with --view, or --set controller.publish_region_values=true)"]
+        "no region values in this recording (record with --set controller.publish_region_values=true)"]
 
     async def serve() -> None:
         view = ReplayView(episode, args.port, notes)

@@ -43,6 +43,7 @@ from actors.messages import ActionEvent, RawCreatures, RawObstacles, RegionValue
 from actors.schema_model import N_REGIONS
 from actors.view.frame import COLOURS
 from actors.view.state import MOMENTS, TOPICS, Episode
+from runtime.clock import VIRTUAL_RESOLUTION
 from runtime.live import wall_wait
 from runtime.trace import TopicFilter, TraceEvent
 from world import TICK_SECONDS
@@ -53,6 +54,7 @@ LIVE_WINDOW = 600  # [ticks] a live episode keeps the last 10 s (the trail and t
 HOLD_PHASE = 0.75  # [ticks] a held run stops between the motor's half-tick and the next world tick
 MESSAGE_LIMIT = 64 * 1024  # [bytes] a page's control message longer than this is garbage
 END_DRAIN = 1.0  # [s] wall: how long the last frame and the end may take to reach the pages
+FRAME_RATE = 30.0  # [frames/s] wall, per page at most (ours: smooth to the eye, cheap for the run)
 
 
 def _static(name: str) -> bytes:
@@ -60,29 +62,32 @@ def _static(name: str) -> bytes:
 
 
 class _Page:
-    """One connected page: its socket, the frames offered and sent, its flow control."""
+    """One connected page: its socket, its flow control, the frames sent and skipped."""
 
     def __init__(self, connection: ServerConnection) -> None:
         self.connection = connection
         self.wake = asyncio.Event()  # a newer frame is there
-        self.ready = asyncio.Event()  # the page drew the last frame (acked)
-        self.ready.set()
-        self.offered = 0
+        self.acked = asyncio.Event()  # the page drew the last frame sent
+        self.ready = True  # acked, and the frame interval has passed: it takes the next frame
         self.sent = 0
+        self.first_tick: int | None = None  # the first and last tick sent: what it skipped between
+        self.last_tick = -1
         self.tick = 0  # replay: the page's own position
         self.playing = False
         self.speed = 1.0  # replay: simulated s per wall s (0: as fast as the page draws)
 
-    @property
-    def dropped(self) -> int:
-        return max(0, self.offered - self.sent)
+    def dropped(self, latest: int | None = None) -> int:
+        """Ticks since its first frame, up to ``latest`` (default: its last), it was not sent."""
+        if self.first_tick is None:
+            return 0
+        last = self.last_tick if latest is None else max(latest, self.last_tick)
+        return max(0, last - self.first_tick + 1 - self.sent)
 
     def offer(self) -> None:
-        self.offered += 1
         self.wake.set()
 
-    def figures(self) -> dict[str, int]:
-        return {"sent": self.sent, "dropped": self.dropped}
+    def figures(self, latest: int | None = None) -> dict[str, int]:
+        return {"sent": self.sent, "dropped": self.dropped(latest)}
 
 
 class ViewServer:
@@ -146,7 +151,7 @@ class ViewServer:
                     await connection.send(json.dumps({"type": "error", "error": "expected a JSON object"}))
                     continue
                 if message.get("cmd") == "ack":
-                    page.ready.set()
+                    page.acked.set()
                 else:
                     self.source.control(page, message)
         except ConnectionClosed:
@@ -160,17 +165,29 @@ class ViewServer:
             self.source.page_left(page)
 
     async def _send_frames(self, page: _Page) -> None:
+        """Latest-wins, one frame in flight, at most ``FRAME_RATE`` a second (wall time)."""
+        never = asyncio.Event()
         while True:
             await page.wake.wait()
-            await page.ready.wait()
             page.wake.clear()
-            page.ready.clear()
             frame = self.source.frame_for(page)
             if frame is None:
-                page.ready.set()
                 continue
-            await page.connection.send(frame)
+            text, tick = frame
+            page.ready = False
+            await page.connection.send(text)
             page.sent += 1
+            if page.first_tick is None:
+                page.first_tick = tick
+            page.last_tick = max(page.last_tick, tick)
+            await page.acked.wait()
+            page.acked.clear()
+            await wall_wait(never, 1.0 / FRAME_RATE)
+            page.ready = True
+            self.source.page_ready(page)
+
+    def anyone_ready(self) -> bool:
+        return any(page.ready for page in self.pages)
 
     def offer_all(self) -> None:
         for page in self.pages:
@@ -203,12 +220,13 @@ class ViewServer:
         with contextlib.suppress(Exception):
             await server.wait_closed()
 
-    def figures(self) -> list[dict[str, int]]:
-        return [page.figures() for page in self.everyone]
+    def figures(self, latest: int | None = None) -> list[dict[str, int]]:
+        """Per page that connected: frames sent, and ticks up to ``latest`` it was not sent."""
+        return [page.figures(latest) for page in self.everyone]
 
 
 class _LiveFeed:
-    """The live run's trace sink: feeds the episode and offers the pages a frame per tick."""
+    """The live run's trace sink: feeds the episode; a finished tick may become a frame."""
 
     def __init__(self, view: LiveView) -> None:
         self.view = view
@@ -217,21 +235,17 @@ class _LiveFeed:
     def emit(self, event: TraceEvent) -> None:
         message = event.envelope.message
         episode = self.view.episode
-        if isinstance(message, RegionValue):
-            episode.region(message.region, message.tick, message.value, message.p1, message.p2)
-            self.view.region_seen(message.tick)
-        elif isinstance(message, RawObstacles):
+        if isinstance(message, RawObstacles):
             self.view.tick_done(message.tick - 1)  # the previous tick is whole (its regions, its action)
             episode.obstacles(message.tick, message.rays)
         elif isinstance(message, RawCreatures):
             kind = "prey" if event.envelope.topic == "raw.prey" else "predator"
             episode.creatures(kind, message.tick, message.robot, message.creatures)
-            if kind == "predator" and not self.view.expect_regions:
-                self.view.tick_done(message.tick)
         elif isinstance(message, ActionEvent):
             episode.action(message.kind, message.action, message.region, message.p1, message.p2,
                            message.value, message.tick, message.duration)
-            self.view.changed()
+        elif isinstance(message, RegionValue):  # with publish_region_values; the board is read anyway
+            pass
 
     def close(self) -> None:
         pass
@@ -242,23 +256,30 @@ class LiveView:
 
     ``start()`` listens and returns the URL; ``wait_for_client()`` waits for the first page;
     ``close(end)`` sends the last frame and the end and closes; ``figures()`` per page.
+
+    A tick becomes a frame only when a page is ready for one (at most ``FRAME_RATE`` a second):
+    then, and only then, the blackboard's regions are read (values, the regions refined and
+    their candidates), at the instant the tick is whole — when the world publishes the next
+    tick's rays, or when a paused run has stopped after the motor's half-tick.
     """
 
     def __init__(self, episode: Episode, tracer: Any, clock: Any, gate: Any, *, port: int | None,
-                 expect_regions: bool, notes: list[str]) -> None:
+                 board: Any, notes: list[str]) -> None:
         self.episode = episode
         self.tracer = tracer
         self.clock = clock
         self.gate = gate  # a PaceGate on the virtual clock, None on the real clock
-        self.expect_regions = expect_regions
+        self.board = board  # the schemas' Blackboard, or None (no competition)
         self.notes = notes
         self.server = ViewServer(self, port)
         self.feed = _LiveFeed(self)
-        self.shown = -1  # the last whole tick offered to the pages
-        self._regions = (-1, 0)  # (tick, how many region values of it arrived)
+        self.shown = -1  # the last tick made a frame
         self._cache: tuple[tuple[int, int], str] | None = None
-        self.version = 0  # bumped when the shown tick's frame changes (an action event)
+        self.version = 0  # bumped when the shown frame changes (a control)
         self.ended = False
+        if gate is not None:
+            gate.on_wait = self._held
+            gate.hold_at(HOLD_PHASE * TICK_SECONDS)  # until a page says how to go: tick 0, whole
 
     # -- runtime's side ------------------------------------------------------------------
 
@@ -278,50 +299,67 @@ class LiveView:
             await asyncio.gather(*tasks, return_exceptions=True)
 
     def figures(self) -> list[dict[str, int]]:
-        return self.server.figures()
+        return self.server.figures(self.episode.ticks - 1)
 
     async def close(self, end: dict[str, Any]) -> None:
         self.tracer.remove(self.feed)
         self.ended = True
-        if self.episode.ticks:
-            self.shown = self.episode.ticks - 1
-            self.version += 1
-            frame = self._frame_text()
-            await self.server.say_to_all(json.loads(frame))
+        last = self.episode.ticks - 1
+        if last >= 0:
+            self._make_frame(last)
+            text = self._frame_text()
+            await self.server.say_to_all(json.loads(text))
         await self.server.say_to_all({"type": "end", **end})
         await self.server.close()
 
     async def abort(self) -> None:
         await self.server.close()
 
-    # -- the feed's side -------------------------------------------------------------------
-
-    def region_seen(self, tick: int) -> None:
-        seen_tick, count = self._regions
-        count = count + 1 if seen_tick == tick else 1
-        self._regions = (tick, count)
-        if count == N_REGIONS:
-            self.tick_done(tick)
+    # -- the run's side --------------------------------------------------------------------
 
     def tick_done(self, tick: int) -> None:
-        if tick > self.shown and tick < self.episode.ticks:
-            self.shown = tick
+        """``tick`` is whole: make it a frame if a page is ready for one (else it is skipped)."""
+        if tick > self.shown and tick < self.episode.ticks and self.server.anyone_ready():
+            self._make_frame(tick)
             self.server.offer_all()
 
-    def changed(self) -> None:
-        self.version += 1
-        self.server.offer_all()
+    def _held(self) -> None:
+        """A sleeper waits at the gate: once the motor's half-tick has run, the last tick is whole."""
+        last = self.episode.ticks - 1
+        if last > self.shown and self.clock.now() >= (last + 0.5) * TICK_SECONDS - VIRTUAL_RESOLUTION:
+            self._make_frame(last)
+            self.server.offer_all()
+
+    def _make_frame(self, tick: int) -> None:
+        self.shown = tick
+        board = self.board
+        if board is None:
+            return
+        selected = [r for r in range(N_REGIONS) if board.selected[r]]
+        candidates = {}
+        for r in selected:
+            drawn, points = board.candidates[r]
+            if drawn == tick:
+                candidates[r] = list(points)
+        values = [v if t == tick else math.nan for v, t in zip(board.region_value, board.value_tick)]
+        self.episode.set_regions(tick, values, list(board.action), selected, candidates)
 
     # -- the server's side -----------------------------------------------------------------
 
     def hello(self, page: _Page) -> dict[str, Any]:
         return {"type": "hello", "mode": "live", "clock": "virtual" if self.gate is not None else "realtime",
                 "info": self.episode.info, "world": self.episode.world_json(), "colours": COLOURS,
-                "tick_seconds": TICK_SECONDS, "regions": self.expect_regions, "notes": self.notes,
+                "tick_seconds": TICK_SECONDS, "regions": self.board is not None, "notes": self.notes,
                 "moment_kinds": list(MOMENTS)}
 
     def page_joined(self, page: _Page) -> None:
         if self.shown >= 0:
+            page.offer()
+
+    def page_ready(self, page: _Page) -> None:
+        if self.gate is not None and self.gate.held:
+            self._held()  # a paused run makes no new tick: show the one it stopped at
+        if self.shown > page.last_tick:
             page.offer()
 
     def page_left(self, page: _Page) -> None:
@@ -336,11 +374,11 @@ class LiveView:
             self._cache = (key, json.dumps(frame, separators=(",", ":")))
         return self._cache[1]
 
-    def frame_for(self, page: _Page) -> str | None:
+    def frame_for(self, page: _Page) -> tuple[str, int] | None:
         if self.shown < 0 or self.shown < self.episode.first:
             return None
         text = self._frame_text()
-        return text[:-1] + f',"dropped":{page.dropped}}}'
+        return text[:-1] + f',"dropped":{page.dropped(self.shown)}}}', self.shown
 
     def _state(self) -> dict[str, Any]:
         gate = self.gate
@@ -358,16 +396,19 @@ class LiveView:
         if cmd == "pause":
             gate.hold_at(hold if gate.hold is None else gate.hold)
         elif cmd == "step":
-            ticks = int(message.get("ticks", 1)) if str(message.get("ticks", 1)).isdigit() else 1
+            ticks = message.get("ticks", 1)
+            ticks = ticks if isinstance(ticks, int) and 1 <= ticks <= 600 else 1
             base = gate.hold if gate.hold is not None else hold
-            gate.hold_at(base + max(1, ticks) * TICK_SECONDS)
+            gate.hold_at(base + ticks * TICK_SECONDS)
         elif cmd in ("play", "pace"):
             speed = message.get("speed", 0)
             if isinstance(speed, (int, float)) and speed > 0 and math.isfinite(speed):
                 gate.pace(float(speed), now)
             else:
                 gate.free()
-        self.changed()
+        self.version += 1  # the controls' state is in the frame
+        for other in self.server.pages:
+            other.offer()
 
 
 class ReplayView:
@@ -406,11 +447,14 @@ class ReplayView:
         if task is not None:
             task.cancel()
 
-    def frame_for(self, page: _Page) -> str:
+    def frame_for(self, page: _Page) -> tuple[str, int]:
         frame = self.episode.frame_json(page.tick)
         frame["state"] = {"paused": not page.playing, "speed": page.speed, "ended": False}
-        frame["dropped"] = page.dropped
-        return json.dumps(frame, separators=(",", ":"))
+        frame["dropped"] = 0
+        return json.dumps(frame, separators=(",", ":")), page.tick
+
+    def page_ready(self, page: _Page) -> None:
+        pass
 
     def control(self, page: _Page, message: dict[str, Any]) -> None:
         e = self.episode

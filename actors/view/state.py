@@ -97,6 +97,7 @@ class Episode:
         self.accumulated: list[float] = []  # [reward·s] through each tick
         self.region_values: list[list[float] | None] = []
         self.region_actions: list[list[tuple[float, float]] | None] = []
+        self.region_selected: dict[int, tuple[list[int], dict[int, list]]] = {}  # tick -> (selected, candidates)
         self.moments: list[Moment] = []
         self.log: list[LogEntry] = []
         self.curve: list[tuple[float, float, float, float, float]] = []  # (t, accumulated, r_o, r_p, r_q)
@@ -134,6 +135,21 @@ class Episode:
             self.region_actions[index] = list(_CENTRES)
         values[region] = value
         self.region_actions[index][region] = (p1, p2)  # type: ignore[index]
+        self.regions_seen = True
+
+    def set_regions(self, tick: int, values: list[float], actions: list[tuple[float, float]],
+                    selected: list[int], candidates: dict[int, list[tuple[float, float]]]) -> None:
+        """The competition at ``tick`` read from the blackboard itself (a live run): each region's
+        value (NaN: not completed at that tick), action, the regions refined, their candidates."""
+        index = tick - self.first
+        if not 0 <= index < len(self.poses):
+            return
+        self.region_values[index] = values
+        self.region_actions[index] = actions
+        self.region_selected[tick] = (selected, candidates)
+        if self.window is not None and len(self.region_selected) > 64:
+            for old in sorted(self.region_selected)[:-32]:
+                del self.region_selected[old]
         self.regions_seen = True
 
     def action(self, kind: str, action: int, region: int, p1: float, p2: float, value: float,
@@ -276,7 +292,11 @@ class Episode:
         index = tick - self.first
         values = self.region_values[index]
         actions = self.region_actions[index]
-        selected = [] if actions is None else [r for r, p in enumerate(actions) if p != _CENTRES[r]]
+        if tick in self.region_selected:  # read from the blackboard: exact, with the candidates
+            selected, candidates = self.region_selected[tick]
+        else:  # from a recording: a refined region's action is off its centre
+            selected = [] if actions is None else [r for r, p in enumerate(actions) if p != _CENTRES[r]]
+            candidates = {}
         recent = self.moments_between(tick - int(EVENT_SECONDS * TICK_HZ), tick)
         x, y, heading = self.poses[index]
         return {
@@ -290,6 +310,7 @@ class Episode:
             "regions": None if values is None else [None if math.isnan(v) else round(v, 5) for v in values],
             "actions": None if actions is None else [[round(a, 4), round(b, 4)] for a, b in actions],
             "selected": selected,
+            "candidates": {str(r): [[round(a, 4), round(b, 4)] for a, b in points] for r, points in candidates.items()},
             "executing": self.executing(tick),
             "rewards": [round(r, 5) for r in self.rewards[index]],
             "accumulated": round(self.accumulated[index], 5),

@@ -37,7 +37,7 @@ function start(msg) {
   const follows = msg.mode === "live" && msg.clock !== "virtual";
   for (const id of ["play", "step", "speed"]) $(id).disabled = follows;
   if (!msg.regions) $("competition-note").textContent =
-    "no region values in this trace: record with --view or --set controller.publish_region_values=true";
+    "no region values in this trace: record with --set controller.publish_region_values=true";
   if (replay) {
     $("timeline").min = msg.first; $("timeline").max = msg.ticks - 1;
     drawMarks();
@@ -142,6 +142,10 @@ function drawHeatmap(f) {
     ctx.strokeStyle = "#ffffff"; ctx.strokeRect(col * cw + 2, row * ch + 2, cw - 4, ch - 4);
     const [p1, p2] = f.actions[r];
     ctx.fillStyle = "#000"; ctx.fillRect((p2 + 1) / 2 * canvas.width - 1.5, (1 - p1) * canvas.height - 1.5, 3, 3);
+  }
+  ctx.fillStyle = "#ffffff";  // the refined regions' local candidates (white points)
+  for (const points of Object.values(f.candidates || {})) {
+    for (const [p1, p2] of points.slice(1)) ctx.fillRect((p2 + 1) / 2 * canvas.width - 1, (1 - p1) * canvas.height - 1, 2, 2);
   }
   if (f.executing) {
     const [col, row] = cellOf(f.executing.region);
