@@ -793,10 +793,10 @@ within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times a
   which messages are dropped for it). A probe actor ticking once a simulated second, in all five,
   records that client's buffer. *off* and *none* alternate {TRACING_PAIRS} times per pass.
 - **view**: the same scenario as tracing, three ways, judged on the run's CPU time: *none*:
-  nobody watching; *regions*: with `[controller] publish_region_values` on (what `--view` turns
-  on for the heatmap, no page); *page*: `--view` with one page, another process speaking the
-  page's protocol (`PAGE`) and acking every frame at once, so frames are built and sent as fast
-  as a page can take them (a real browser draws slower, so it is sent fewer).
+  nobody watching; *regions*: with `[controller] publish_region_values` on and no page (what a
+  recording needs for a replay's heatmap; the live view reads the blackboard instead); *page*:
+  `--view` with one page, another process speaking the page's protocol (`PAGE`) and acking every
+  frame at once, so it is sent as many frames as the server gives a page (30 a second).
 - **sweep**: `runtime.experiment.run_experiment` of one condition, {SWEEP_EPISODES}
   `{SWEEP_SCENARIO}` episodes (seeds 1–{SWEEP_EPISODES}), `workers` 1 and 2 of the local engine
   (a "spawn" process pool); the wall time is the experiment's own `wall_seconds`: the pool's
