@@ -149,6 +149,7 @@ def test_the_live_page_draws_the_robot_the_best_region_and_the_last_action_of_th
     browser.get(run.url + "?pace=max")
     wait_until(browser, lambda d: status(d).get("ended") == "1", "the page shows the end of the run")
     result = run.join()
+    screenshot(browser, "view-live.png")
     tick = int(status(browser)["tick"])
     episode = read_trace(run.trace)
     assert tick == episode.ticks - 1  # the last frame of the run
@@ -208,7 +209,6 @@ def test_a_page_closed_mid_run_changes_nothing(browser, tmp_path, reference):
     for _ in range(5):
         browser.find_element("id", "step").click()
     wait_until(browser, lambda d: status(d).get("tick") == "5", "the page stepped to tick 5")
-    screenshot(browser, "view-live.png")
     browser.close()  # the run was held at tick 5; with no page left it goes on alone
     browser.switch_to.window(browser.window_handles[0])
     result = run.join()
