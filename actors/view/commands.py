@@ -29,7 +29,8 @@ def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | No
     # added to the run (a recording has the region values only with publish_region_values).
     board = system.actor("motor").board if controller.kind in SCHEMA_KINDS else None
     notes = [] if board is not None else [f"the {controller.kind} controller has no region competition to show"]
-    return LiveView(Episode(scenario.section("world"), info, window=LIVE_WINDOW), system.tracer, system.clock,
+    episode = Episode(scenario.section("world"), info, window=LIVE_WINDOW, world_actor=lambda: system.actor("world"))
+    return LiveView(episode, system.tracer, system.clock,
                     gate, port=port, board=board, notes=notes)
 
 

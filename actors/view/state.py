@@ -83,10 +83,15 @@ class Episode:
     """The view's account of one run, tick by tick (see the module docstring)."""
 
     def __init__(self, params: WorldParams, info: dict[str, Any] | None = None,
-                 window: int | None = None) -> None:
+                 window: int | None = None, world_actor: Any = None) -> None:
         self.params = params
         self.info = info or {}
         self.window = window  # [ticks] kept (live), or None: every tick (replay)
+        # Live, a function giving the world actor itself: its accumulated reward and its counters (prey eaten,
+        # catches, wall contacts) are read each tick instead of derived, which is exact and
+        # cheap; the modal rewards are then computed for the frames drawn only.
+        self.world_actor = world_actor
+        self._counts = (0, 0, 0)
         self._bounds = modality_bounds(params)
         self.first = 0  # the tick stored at index 0
         self.poses: list[tuple[float, float, float]] = []
@@ -115,15 +120,18 @@ class Episode:
         return self.first + len(self.poses)
 
     def obstacles(self, tick: int, rays) -> None:
-        self._pending = {"rays": tuple(rays)}
+        self._pending = {"rays": rays}
         self._pending_tick = tick
 
     def creatures(self, kind: str, tick: int, robot, creatures) -> None:
         if tick != self._pending_tick:
             return  # a tick whose rays were not seen (a live page joined mid-tick)
-        self._pending[kind] = (tuple(robot), tuple(tuple(c) for c in creatures))
+        self._pending[kind] = (robot, creatures)
         if "prey" in self._pending and "predator" in self._pending:
-            self._complete(tick)
+            if self.world_actor is not None:
+                self._complete_live(tick)
+            else:
+                self._complete(tick)
 
     def region(self, region: int, tick: int, value: float, p1: float, p2: float) -> None:
         index = tick - self.first
@@ -196,8 +204,8 @@ class Episode:
         if contact and not self._in_contact:
             self.moments.append(Moment(tick, "contact", pose[0], pose[1], "wall contact (a ray reads ~0)"))
         self._in_contact = contact
-        self.poses.append(pose)
-        self.rays.append(rays)
+        self.poses.append(tuple(pose))
+        self.rays.append(tuple(rays))
         self.prey.append(tuple((c[0], c[1]) for c in prey))
         self.predators.append(tuple((c[0], c[1]) for c in predators))
         self.rewards.append(rewards)
@@ -211,6 +219,58 @@ class Episode:
             for column in self._columns():
                 del column[:cut]
             self.first += cut
+
+    def _complete_live(self, tick: int) -> None:
+        pending = self._pending
+        pose, prey = pending["prey"]
+        _, predators = pending["predator"]
+        self._pending = {}
+        actor = self.world_actor()
+        if self.poses and tick != self.ticks:  # a gap: start afresh
+            self.first = tick
+            for column in self._columns():
+                column.clear()
+        world = actor.world
+        counts = (world.prey_eaten, world.predator_catches, world.wall_contacts)
+        if counts != self._counts:
+            eaten, caught, contacts = (now - before for now, before in zip(counts, self._counts))
+            x, y = pose[0], pose[1]
+            before = self.prey[-1] if self.prey else prey
+            jumped = [b for b, c in zip(before, prey) if math.hypot(c[0] - b[0], c[1] - b[1]) > JUMP_DISTANCE]
+            for b in jumped[:eaten] + [(x, y)] * max(0, eaten - len(jumped)):
+                self.moments.append(Moment(tick, "eaten", b[0], b[1], "prey eaten"))
+            self.moments.extend(Moment(tick, "catch", x, y, "caught by a predator") for _ in range(caught))
+            self.moments.extend(Moment(tick, "contact", x, y, "wall contact") for _ in range(contacts))
+            self._counts = counts
+            self._trim_lists()
+        self.total = actor.accumulated_reward
+        self.poses.append(pose)
+        rays = pending["rays"]
+        self.rays.append(rays)
+        self.prey.append(prey)
+        self.predators.append(predators)
+        self.rewards.append(None)
+        self.accumulated.append(self.total)
+        self.region_values.append(None)
+        self.region_actions.append(None)
+        if tick % CURVE_STRIDE == 0:
+            rewards = true_modal_rewards(rays, pose, prey, predators, self._bounds)
+            self.curve.append((round(tick * TICK_SECONDS, 4), round(self.total, 5), *(round(r, 5) for r in rewards)))
+        if self.window is not None and len(self.poses) > 2 * self.window:
+            cut = len(self.poses) - self.window
+            for column in self._columns():
+                del column[:cut]
+            self.first += cut
+
+    def rewards_at(self, tick: int) -> tuple[float, float, float]:
+        """The three modal rewards of the true percepts at ``tick`` [reward]."""
+        index = tick - self.first
+        rewards = self.rewards[index]
+        if rewards is None:
+            rewards = true_modal_rewards(self.rays[index], self.poses[index], self.prey[index],
+                                         self.predators[index], self._bounds)
+            self.rewards[index] = rewards
+        return rewards
 
     def _detect_moments(self, tick: int, pose, prey, predators) -> None:
         before_prey, before_predators = self.prey[-1], self.predators[-1]
@@ -283,7 +343,7 @@ class Episode:
         recent = self.moments_between(tick - int(EVENT_SECONDS * TICK_HZ), tick)
         events = tuple(FrameEvent(m.kind, m.x, m.y) for m in recent if m.kind != "action")
         text = f"reward {self.accumulated[index]:+7.3f} reward·s" if caption else ""
-        return FrameState.of(self.params, self.poses[index], self.rays[index], self.prey[index],
+        return FrameState.of(self.params, tuple(self.poses[index]), self.rays[index], self.prey[index],
                              self.predators[index], trail=tuple(self.trail(tick)), events=events,
                              t=tick * TICK_SECONDS, caption=text)
 
@@ -303,8 +363,8 @@ class Episode:
             "type": "frame", "tick": tick, "t": round(tick * TICK_SECONDS, 4),
             "robot": [round(x, 4), round(y, 4), round(heading, 4)],
             "rays": [round(r, 4) for r in self.rays[index]],
-            "prey": [[round(a, 3), round(b, 3)] for a, b in self.prey[index]],
-            "predators": [[round(a, 3), round(b, 3)] for a, b in self.predators[index]],
+            "prey": [[round(c[0], 3), round(c[1], 3)] for c in self.prey[index]],
+            "predators": [[round(c[0], 3), round(c[1], 3)] for c in self.predators[index]],
             "trail": [[round(a, 3), round(b, 3)] for a, b in self.trail(tick)],
             "events": [{"kind": m.kind, "x": round(m.x, 3), "y": round(m.y, 3), "tick": m.tick} for m in recent],
             "regions": None if values is None else [None if math.isnan(v) else round(v, 5) for v in values],
@@ -312,7 +372,7 @@ class Episode:
             "selected": selected,
             "candidates": {str(r): [[round(a, 4), round(b, 4)] for a, b in points] for r, points in candidates.items()},
             "executing": self.executing(tick),
-            "rewards": [round(r, 5) for r in self.rewards[index]],
+            "rewards": [round(r, 5) for r in self.rewards_at(tick)],
             "accumulated": round(self.accumulated[index], 5),
             "log": [e.to_json() for e in self.log_until(tick)],
         }
