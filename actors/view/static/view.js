@@ -36,8 +36,9 @@ function start(msg) {
   $("back").classList.toggle("hidden", !replay);
   const follows = msg.mode === "live" && msg.clock !== "virtual";
   for (const id of ["play", "step", "speed"]) $(id).disabled = follows;
-  if (!msg.regions) $("competition-note").textContent =
-    "no region values in this trace: record with --set controller.publish_region_values=true";
+  if (!msg.regions) $("competition-note").textContent = msg.mode === "live"
+    ? "this controller has no region competition to show"
+    : "no region values in this trace: record with --set controller.publish_region_values=true";
   if (replay) {
     $("timeline").min = msg.first; $("timeline").max = msg.ticks - 1;
     drawMarks();
