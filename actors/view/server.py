@@ -39,7 +39,7 @@ from websockets.datastructures import Headers
 from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 
-from actors.messages import ActionEvent, RawCreatures, RawObstacles, RegionValue
+from actors.messages import ActionEvent, RawCreatures, RawObstacles
 from actors.schema_model import N_REGIONS
 from actors.view.frame import COLOURS
 from actors.view.state import MOMENTS, TOPICS, Episode
@@ -47,6 +47,8 @@ from runtime.clock import VIRTUAL_RESOLUTION
 from runtime.live import wall_wait
 from runtime.trace import TopicFilter, TraceEvent
 from world import TICK_SECONDS
+
+LIVE_TOPICS = tuple(t for t in TOPICS if t != "blackboard.region")  # live, the board is read instead
 
 STATIC = {"": ("index.html", "text/html; charset=utf-8"), "index.html": ("index.html", "text/html; charset=utf-8"),
           "view.js": ("view.js", "text/javascript; charset=utf-8"), "view.css": ("view.css", "text/css; charset=utf-8")}
@@ -230,7 +232,7 @@ class _LiveFeed:
 
     def __init__(self, view: LiveView) -> None:
         self.view = view
-        self.wants = TopicFilter(TOPICS)
+        self.wants = TopicFilter(LIVE_TOPICS)  # the regions are read from the blackboard instead
 
     def emit(self, event: TraceEvent) -> None:
         message = event.envelope.message
@@ -244,8 +246,6 @@ class _LiveFeed:
         elif isinstance(message, ActionEvent):
             episode.action(message.kind, message.action, message.region, message.p1, message.p2,
                            message.value, message.tick, message.duration)
-        elif isinstance(message, RegionValue):  # with publish_region_values; the board is read anyway
-            pass
 
     def close(self) -> None:
         pass
