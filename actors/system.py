@@ -68,12 +68,14 @@ class ControllerSection:
     local_radius: float = field(default=0.5, metadata={
         "unit": "region widths", "doc": "half-width of the local search", "gt": 0.0, "le": 1.0,
         "source": "ours"})
-    replace_margin: float = field(default=0.0, metadata={
-        "unit": "reward", "doc": "how much a region must beat the executing one by to replace it", "ge": 0.0,
-        "source": "ours: 0, the paper's continuous process 'changes its mind' freely"})
+    replace_margin: float = field(default=0.25, metadata={
+        "unit": "reward", "doc": "how much a region must beat the executing action's winning value (its bid) by to replace it",
+        "ge": 0.0, "le": 100.0,
+        "source": "ours, chosen on development seeds 101-116: the smallest margin tried that keeps the continuous "
+                  "processes near the paper's ~250 actions per 10 minutes (§5.1)"})
     min_dwell: float = field(default=0.0, metadata={
         "unit": "s", "doc": "an executing action cannot be replaced before it has run this long", "ge": 0.0, "le": 10.0,
-        "source": "ours"})
+        "source": "ours: 0; a dwell of 0.5 s only capped the replacements at two a second (development seeds)"})
     search_depth: int = field(default=1, metadata={
         "doc": "forward search: actions looked ahead", "ge": 1, "le": 4, "source": "paper §5.1 (1, 2, 3)"})
     search_width: int = field(default=20, metadata={
@@ -135,6 +137,30 @@ def load_controller_models(spec: str, params: WorldParams, source: str, log: Any
 
 
 _WARNED: set[tuple[str, str]] = set()  # (model path, differences) already warned about on stderr
+REFERENCES_FILE = "references.json"  # scenarios/references.json: what an episode's reward means
+
+
+def reference_lines(summary: Mapping[str, Any]) -> list[str]:
+    """Lines putting an episode's accumulated reward beside the bundled reproduction's references.
+
+    ``scenarios/references.json`` (written by ``docs/reproduction/compose.py`` from the bundled
+    experiments) holds, per reference, the mean and 95 % CI of the accumulated reward of a
+    condition over its seeds, with the duration and the reward that scored them; a reference is
+    shown only for an episode of the same duration scored by the same reward.
+    """
+    import importlib.resources
+    import json
+
+    path = importlib.resources.files("scenarios") / REFERENCES_FILE
+    if not path.is_file():
+        return []
+    lines = []
+    for ref in json.loads(path.read_text(encoding="utf-8"))["references"]:
+        if ref["duration"] == summary.get("sim_seconds") and ref["reward"] == summary.get("reward"):
+            low, high = ref["ci95"]
+            lines.append(f"  beside {ref['label']}: {ref['mean']:.1f} reward·s, 95 % CI [{low:.1f}, {high:.1f}] "
+                         f"({ref['source']}, seeds {ref['seeds']}, {ref['duration']:g} s)")
+    return lines
 
 
 class RobotSystem:
@@ -194,6 +220,7 @@ class RobotSystem:
         mean_text = f"{mean:.2f} s" if mean is not None else "-"
         return [
             f"controller {summary['controller']}: accumulated reward {summary['accumulated_reward']:.3f} reward·s",
+            *reference_lines(summary),
             f"reward: {summary['reward']}",
             f"prey eaten {summary['prey_eaten']}, predator catches {summary['predator_catches']}, "
             f"wall contacts {summary['wall_contacts']}, distance travelled {summary['distance_travelled']:.1f} m",
