@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import math
 
 import numpy as np
 import pytest
@@ -306,3 +307,45 @@ async def test_a_leaky_region_requests_the_motor_at_the_exact_tick_its_value_cro
     assert first.value == pytest.approx(gain * (1.0 - decay ** (expected + 1)), rel=1e-9)
     # nobody marks the motor busy here, so the region keeps asking each tick once above the bar
     assert [r.tick for r in requests.requests[:3]] == [expected, expected + 1, expected + 2]
+
+
+@pytest.mark.parametrize("bid, margin, gain, replaces", [
+    (0.5, 0.25, 0.80, True),    # beats the bid by more than the margin
+    (0.5, 0.25, 0.70, False),   # better than the bid, not by the margin
+    (0.5, 0.00, 0.55, True),    # no margin: any outbidding replaces
+    (1.0, 0.25, 0.90, False),   # below the bid: never, however the executing region re-evaluates now
+])
+async def test_a_challenger_replaces_the_executing_action_only_by_outbidding_its_winning_value(
+        bid, margin, gain, replaces):
+    """Continuous processes: the executing action keeps the value it won with as its bar (§4.6)."""
+    from actors.blackboard import Blackboard
+    from actors.schema import SchemaActor, SchemaSettings
+    from actors.schema_model import LinearSchemaModel
+    from world import DEFAULT_REWARD, MODALITIES
+
+    executing, challenger = 7, 23
+    # Constant predictions: only the prey schema's predicts a gain, of exactly `gain`.
+    far = (15.0, 15.0, 0.0, 0.0)
+    percepts = {"obstacles": (2.0, 2.0, 2.0, 2.0), "prey": far, "predator": far}
+    prey_now = DEFAULT_REWARD["prey"](*far)
+    distance = -2.0 * math.log(gain + prey_now)  # prey_proximity(d) = exp(-d / 2 m) = gain + now
+    predicted = {**percepts, "prey": (distance, 0.0, 0.0, 0.0)}
+    settings = SchemaSettings(leaky=False, tau_leak=0.5, continuous=True, trigger_threshold=0.0,
+                              urgency_rate=0.0, selection_margin=0.0, refined_regions=1, local_candidates=0,
+                              local_radius=0.5, replace_margin=margin, min_dwell=0.0, publish_region_values=False)
+    board = Blackboard()
+    board.action_started(executing, bid, 0)
+    board.region_value[executing] = -5.0  # re-evaluated from now, the executing action looks poor
+    system = ActorSystem(VirtualClock(asyncio.get_running_loop()))
+    for modality in MODALITIES:
+        w = np.zeros((4, 7))
+        w[:, 6] = predicted[modality]
+        system.spawn(SchemaActor, f"schema.{modality}.{challenger}", modality, challenger, LinearSchemaModel(w),
+                     board, settings)
+    system.spawn(PerceptSource, "sensors", percepts)
+    requests = system.spawn(Requests, "requests")
+    await system.run(0.5)
+    assert bool(requests.requests) == replaces
+    if replaces:
+        assert requests.requests[0].region == challenger
+        assert requests.requests[0].value == pytest.approx(gain, rel=1e-9)

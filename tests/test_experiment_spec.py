@@ -14,7 +14,7 @@ from runtime.cli import main
 from runtime.experiment import (ExperimentOptions, bundled_experiment_names, load_experiment, plan_episodes,
                                 run_experiment)
 
-BUNDLED = ["figure5-left", "figure5-right", "leak-tau", "no-walls", "training-size"]
+BUNDLED = ["figure5-left", "figure5-right", "leak-tau", "no-walls", "training-size", "wall-reward"]
 
 MINIMAL = """
 [experiment]
@@ -37,7 +37,8 @@ def test_the_bundled_experiments_load_with_the_paper_protocol():
     assert bundled_experiment_names() == BUNDLED
     for name in BUNDLED:
         spec = load_experiment(name)
-        assert (spec.seeds, spec.duration, spec.header.metric) == (20, 600.0, "accumulated_reward")
+        metric = "accumulated_reward_contact" if name == "wall-reward" else "accumulated_reward"
+        assert (spec.seeds, spec.duration, spec.header.metric) == (20, 600.0, metric)
         assert spec.claims and spec.figures
 
 

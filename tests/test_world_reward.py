@@ -311,3 +311,32 @@ def test_the_implementation_is_compiled_when_built_and_python_when_asked_or_not_
     assert reward_module.fused_implementation() == "python"
     with pytest.raises(RuntimeError, match="not built"):
         reward_module.affine_reward("prey", [[0.0] * 4] * 4, [0.0] * 4, compiled=True)
+
+
+@pytest.mark.parametrize("setting, expected", [
+    ('reward.obstacles="walls"', "[reward] obstacles = string 'walls': expected one of 'contact', 'proximity'"),
+    ("reward.contact_reach=-0.1", "[reward] contact_reach = -0.1: expected > 0 and <= 2 [m]"),
+    ("reward.prey_lenght=1.0", "[reward]: unknown key 'prey_lenght' (did you mean 'prey_length'?)"),
+])
+def test_a_bad_reward_section_is_one_line_and_exit_status_2(capsys, setting, expected):
+    from runtime.cli import main
+
+    assert main(["run", "random", "--duration", "1", "--set", setting]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and expected in err, err
+
+
+def test_the_run_says_which_reward_scored_it_and_scores_it_by_every_yardstick():
+    from runtime import load_scenario, run_scenario
+    from runtime.runner import RunOptions
+
+    summaries = {}
+    for shape in OBSTACLE_SHAPES:
+        scenario = load_scenario("random", {"scenario.duration": 20.0, "reward.obstacles": shape})
+        summaries[shape] = run_scenario(scenario, RunOptions(handle_sigint=False)).summary
+    for shape, summary in summaries.items():
+        assert summary["reward"] == ModalReward(RewardParams(obstacles=shape)).describe()
+        assert summary["accumulated_reward"] == summary[f"accumulated_reward_{shape}"]
+    # random actions value nothing: the same episode, scored by the two yardsticks either way
+    assert summaries["contact"]["accumulated_reward_proximity"] == summaries["proximity"]["accumulated_reward"]
+    assert summaries["contact"]["wall_contact_seconds"] == summaries["proximity"]["wall_contact_seconds"]

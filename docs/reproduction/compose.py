@@ -19,7 +19,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 DOC = HERE.parent / "reproduction.md"
-EXPERIMENTS = ("figure5-left", "figure5-right", "leak-tau", "training-size", "no-walls")
+EXPERIMENTS = ("figure5-left", "training-size", "figure5-right", "wall-reward", "leak-tau", "no-walls")
+DEVELOPMENT = HERE / "development" / "episodes.jsonl"
 
 
 def _lines(path: Path) -> list[dict]:
@@ -54,6 +55,39 @@ def section(name: str, results: Path) -> str:
             + demote((source / "claims.md").read_text(encoding="utf-8")))
 
 
+def development_section() -> str:
+    """The development grid (seeds 101-108, 180 s), one row per configuration, paired with random."""
+    import statistics
+
+    rows = [json.loads(line) for line in DEVELOPMENT.read_text(encoding="utf-8").splitlines()]
+    keys = ("process", "valuation", "contact_reach", "obstacle_weight", "replace_rule", "replace_margin", "min_dwell")
+    groups: dict[tuple, dict[int, dict]] = {}
+    for row in rows:
+        groups.setdefault(tuple(row[k] for k in keys), {})[row["seed"]] = row
+    random = {k[2]: v for k, v in groups.items() if k[0] == "random"}
+    lines = ["| process | valuation | reach [m] | wall weight | replacement | margin | dwell [s] | n | "
+             "− random (contact yardstick, paired; ± se) | wall contact [s] | actions per 600 s |",
+             "|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|"]
+    for key, episodes in sorted(groups.items(), key=lambda kv: (kv[0][0] != "random", kv[0])):
+        process, valuation, reach, weight, rule, margin, dwell = key
+        if (weight != 1.0 and process != "random") or (process == "random" and reach != 0.2):
+            continue  # scored under another weight, or random under another yardstick: not shown
+        floor = random.get(reach, {})
+        seeds = sorted(s for s in episodes if s in floor and 101 <= s <= 108)
+        if process == "random" or len(seeds) < 2:
+            diff_text = "—"
+        else:
+            diffs = [episodes[s]["accumulated_reward_contact"] - floor[s]["accumulated_reward_contact"] for s in seeds]
+            diff_text = f"{statistics.mean(diffs):+.1f} ± {statistics.stdev(diffs) / len(diffs) ** 0.5:.1f}"
+        chosen = [episodes[s] for s in sorted(episodes) if 101 <= s <= 108]
+        contact = statistics.mean(e["wall_contact_seconds"] for e in chosen)
+        actions = statistics.mean(e["actions"] for e in chosen) * 600.0 / 180.0
+        moving = process in ("continuous", "continuous-leaky")
+        lines.append(f"| {process} | {valuation} | {reach:g} | {weight:g} | {rule if moving else '—'} | "
+                     f"{margin:g} | {dwell:g} | {len(chosen)} | {diff_text} | {contact:.1f} | {actions:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
 def wall_minutes(name: str, results: Path) -> float:
     """Wall time of every session that ran episodes of RESULTS/<name> [min]."""
     path = results / name / "episodes.jsonl"
@@ -70,6 +104,7 @@ def main(argv: list[str]) -> int:
              + f"- **Wall time:** {int(total // 60)} h {total % 60:.0f} min in all on the 2 cores ("
              + ", ".join(f"{name} {m:.1f} min" for name, m in minutes.items() if m)
              + "; episodes copied with `--reuse` cost nothing).\n"]
+    parts[0] = parts[0].replace("<!-- development table -->", development_section())
     parts += [section(name, results) for name in EXPERIMENTS]
     parts.append((HERE / "discussion.md").read_text(encoding="utf-8"))
     temporary = DOC.with_suffix(".md.tmp")
