@@ -1,4 +1,4 @@
-"""The benchmark suite of issue 7: one command, one table, the targets met or not.
+"""The benchmark suite: one command, one table, the targets met or not.
 
     python -m benchmarks [--quick] [--only ROW ...] [--repeats N] [--seconds S] [--out PATH]
                          [--training-seconds S] [--sweep-seconds S] [--memory-minutes M]
@@ -86,7 +86,7 @@ CONTROLLERS = ("serial", "continuous", "continuous-leaky", "forward-search-1", "
                "forward-search-3")
 ROWS = ("floor", "random", *CONTROLLERS, "training", "tracing", "view", "sweep", "memory")
 NEEDS_FLOOR = ("random", *CONTROLLERS, "training")
-TRAINING_SAMPLES = 100  # [samples per schema] issue 7
+TRAINING_SAMPLES = 100  # [samples per schema] the training target's protocol
 FULL_TRAINING_SECONDS = 19369.0  # [s] simulated by a whole training at N = 100, seed 2022 (docs/learning.md)
 SWEEP_SCENARIO = "continuous-leaky"
 SWEEP_EPISODES = 8
@@ -103,7 +103,7 @@ class Config:
     repeats: int = 3
     training_seconds: float = 300.0  # [s] simulated prefix of training
     sweep_seconds: float = 60.0  # [s] simulated per sweep episode: long enough that the pool start (~2.6 s) does not dominate
-    memory_seconds: float = 3600.0  # [s] simulated: the 60-minute episode of issue 7
+    memory_seconds: float = 3600.0  # [s] simulated: the 60-minute episode of the memory target
     memory_early: float = 600.0  # [s] simulated: the first sample, at 10 minutes
     tracing_scenario: str = "continuous-leaky"  # the default scenario: the run users trace
     quick: bool = False
@@ -538,7 +538,7 @@ def _pct(ratio: float) -> str:
 
 
 def verdicts(results: Results) -> list[Verdict]:
-    """The targets of issue 7, each with its figure from this run."""
+    """The targets, each with its figure from this run."""
     out: list[Verdict] = []
     r = results
 
@@ -765,7 +765,7 @@ edit by hand, rerun it.
 slower than the floor) or over that of the same run with tracing compiled out (`× off`), taken
 within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times are the medians.
 {memory_series}{notes}
-## Targets (issue 7)
+## Targets
 
 {markdown_table(["what", "target", "measured", "met"], verdict_rows)}
 
