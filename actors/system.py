@@ -140,7 +140,7 @@ _WARNED: set[tuple[str, str]] = set()  # (model path, differences) already warne
 REFERENCES_FILE = "references.json"  # scenarios/references.json: what an episode's reward means
 
 
-def reference_lines(summary: Mapping[str, Any]) -> list[str]:
+def reference_lines(summary: Mapping[str, Any], references: list[dict[str, Any]] | None = None) -> list[str]:
     """Lines putting an episode's accumulated reward beside the bundled reproduction's references.
 
     ``scenarios/references.json`` (written by ``docs/reproduction/compose.py`` from the bundled
@@ -148,14 +148,14 @@ def reference_lines(summary: Mapping[str, Any]) -> list[str]:
     condition over its seeds, with the duration and the reward that scored them; a reference is
     shown only for an episode of the same duration scored by the same reward.
     """
-    import importlib.resources
-    import json
+    if references is None:
+        import importlib.resources
+        import json
 
-    path = importlib.resources.files("scenarios") / REFERENCES_FILE
-    if not path.is_file():
-        return []
+        path = importlib.resources.files("scenarios") / REFERENCES_FILE
+        references = json.loads(path.read_text(encoding="utf-8"))["references"] if path.is_file() else []
     lines = []
-    for ref in json.loads(path.read_text(encoding="utf-8"))["references"]:
+    for ref in references:
         if ref["duration"] == summary.get("sim_seconds") and ref["reward"] == summary.get("reward"):
             low, high = ref["ci95"]
             lines.append(f"  beside {ref['label']}: {ref['mean']:.1f} reward·s, 95 % CI [{low:.1f}, {high:.1f}] "

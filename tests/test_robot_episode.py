@@ -63,3 +63,16 @@ def test_bad_world_or_controller_parameters_give_the_one_line_error(capsys, over
     err = capsys.readouterr().err
     assert err.startswith(f"schemabot run: error: scenarios/random.toml: {expected}")
     assert err.count("\n") == 1
+
+
+def test_the_summary_puts_the_reward_beside_the_reference_of_the_same_duration_and_reward():
+    from actors.system import reference_lines
+
+    reference = {"label": "random actions", "source": "figure5-left", "seeds": "1-20", "duration": 600.0,
+                 "reward": "walls contact (reach 0.2 m) ×1, prey ×1 e^(-d/2 m), predator ×1 e^(-d/2 m)",
+                 "mean": -60.25, "ci95": [-70.5, -50.0]}
+    summary = {"sim_seconds": 600.0, "reward": reference["reward"]}
+    assert reference_lines(summary, [reference]) == [
+        "  beside random actions: -60.2 reward·s, 95 % CI [-70.5, -50.0] (figure5-left, seeds 1-20, 600 s)"]
+    assert reference_lines({**summary, "sim_seconds": 60.0}, [reference]) == []  # another duration
+    assert reference_lines({**summary, "reward": "walls proximity ..."}, [reference]) == []  # another reward

@@ -96,6 +96,39 @@ def wall_minutes(name: str, results: Path) -> float:
     return sum(line["wall_seconds"] for line in _lines(path) if line["type"] == "session") / 60.0
 
 
+REFERENCES = HERE.parent.parent / "scenarios" / "references.json"
+
+
+def write_references(results: Path) -> None:
+    """scenarios/references.json: random actions' accumulated reward in figure5-left (mean, 95 % CI).
+
+    ``schemabot run`` prints it beside an episode of the same duration scored by the same reward
+    (``actors.system.reference_lines``), so a reader knows what a number means.
+    """
+    from scipy import stats
+
+    path = results / "figure5-left" / "episodes.jsonl"
+    if not path.exists():
+        return
+    lines = _lines(path)
+    duration = next(line for line in lines if line["type"] == "header")["fingerprint"]["duration"]
+    figures = [line["figures"] for line in lines if line["type"] == "episode" and line["condition"] == "random"]
+    values = [f["accumulated_reward"] for f in figures]
+    rewards = {f["reward"] for f in figures}
+    if len(values) < 2 or len(rewards) != 1:
+        return
+    mean = sum(values) / len(values)
+    sem = stats.sem(values)
+    half = stats.t.ppf(0.975, len(values) - 1) * sem
+    reference = {"label": "random actions", "source": "docs/reproduction.md, figure5-left",
+                 "seeds": f"1-{len(values)}", "duration": duration, "reward": rewards.pop(),
+                 "mean": round(mean, 3), "ci95": [round(mean - half, 3), round(mean + half, 3)]}
+    temporary = REFERENCES.with_suffix(".json.tmp")
+    temporary.write_text(json.dumps({"references": [reference]}, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    os.replace(temporary, REFERENCES)
+    print(f"wrote {REFERENCES}")
+
+
 def main(argv: list[str]) -> int:
     results = Path(argv[0] if argv else "results")
     minutes = {name: wall_minutes(name, results) for name in EXPERIMENTS}
@@ -111,6 +144,7 @@ def main(argv: list[str]) -> int:
     temporary.write_text("\n\n".join(part.strip() + "\n" for part in parts), encoding="utf-8")
     os.replace(temporary, DOC)
     print(f"wrote {DOC}")
+    write_references(results)
     return 0
 
 
