@@ -142,7 +142,7 @@ def test_an_unknown_experiment_lists_the_bundled_ones(capsys):
     assert main(["experiment", "figure6"]) == 2
     err = capsys.readouterr().err
     assert err == ("schemabot experiment: error: no bundled experiment named 'figure6' (bundled: figure5-left, "
-                   "figure5-right, leak-tau, no-walls, training-size; or give a path to a .toml file)\n")
+                   "figure5-right, leak-tau, no-walls, training-size, wall-reward; or give a path to a .toml file)\n")
 
 
 @pytest.mark.parametrize("argv, expected", [
