@@ -34,7 +34,7 @@ How it measures, and why:
   the tracing targets are judged: the costs they test are smaller than the wall-time noise
   other jobs add here.  Compiled out and nobody listening alternate ``TRACING_PAIRS`` times
   per pass.
-* ``sweep`` runs an experiment (``runtime.experiment.run_experiment``) of 8 short
+* ``sweep`` runs an experiment (``lab.experiment.run_experiment``) of 8 short
   ``continuous-leaky`` episodes (seeds 1-8) on 1 and on 2 workers of its local engine.
 * ``memory`` runs ``benchmarks.memory`` once, in a fresh process: a 60-minute simulated
   ``continuous-leaky`` episode with its peak RSS sampled at 10 and 60 simulated minutes.
@@ -375,7 +375,7 @@ def bench_tracing(cfg: Config, results: Results, order: int) -> None:
 
 def sweep_spec(episodes: int, seconds: float) -> Any:
     """The sweep as an experiment: one condition, ``SWEEP_SCENARIO``, seeds 1..episodes."""
-    from runtime.experiment import spec_from_table
+    from lab.spec import spec_from_table
 
     table = {"experiment": {"description": "benchmark sweep", "seeds": episodes, "duration": seconds},
              "condition": [{"name": "leaky", "scenario": SWEEP_SCENARIO}]}
@@ -383,13 +383,13 @@ def sweep_spec(episodes: int, seconds: float) -> Any:
 
 
 def time_sweep(workers: int, episodes: int, seconds: float) -> tuple[float, float]:
-    """(simulated, wall) seconds of ``episodes`` episodes run by ``runtime.experiment`` on ``workers``.
+    """(simulated, wall) seconds of ``episodes`` episodes run by ``lab.experiment`` on ``workers``.
 
     The wall time is the experiment's own (``ExperimentResult.wall_seconds``): its local
     engine's "spawn" process pool from start-up to the last episode, workers importing the
     project included; the preflight and the report are not timed (no report is written).
     """
-    from runtime.experiment import ExperimentOptions, run_experiment
+    from lab.experiment import ExperimentOptions, run_experiment
 
     gc.collect()
     with tempfile.TemporaryDirectory() as tmp:
@@ -703,7 +703,7 @@ within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times a
   for every topic and never reads (its buffer is bounded at {BUFFER_LIMIT // 1024} KiB, past
   which messages are dropped for it). A probe actor ticking once a simulated second, in all five,
   records that client's buffer. *off* and *none* alternate {TRACING_PAIRS} times per pass.
-- **sweep**: `runtime.experiment.run_experiment` of one condition, {SWEEP_EPISODES}
+- **sweep**: `lab.experiment.run_experiment` of one condition, {SWEEP_EPISODES}
   `{SWEEP_SCENARIO}` episodes (seeds 1–{SWEEP_EPISODES}), `workers` 1 and 2 of the local engine
   (a "spawn" process pool); the wall time is the experiment's own `wall_seconds`: the pool's
   start-up, each worker importing the project, and the episodes (not the preflight). Any other

@@ -1,8 +1,10 @@
 """``schemabot``: the command line, and the one place where the layers are wired together.
 
-The runtime's own commands are ``run``, ``trace``, ``scenarios``, ``experiment`` and
-``report`` (:mod:`runtime.experiment`); a system (found by entry point, see
-:mod:`runtime.scenario`) adds its own (the robot system adds ``train`` and ``models``).
+The runtime's own commands are ``run``, ``trace``, ``scenarios`` and ``params``.  Others come
+from outside the kernel, which never imports them: the ``schemabot.commands`` entry points
+(pyproject.toml; the laboratory's ``experiment`` and ``report``, :mod:`lab.cli`), and each
+system's ``commands()`` (found by entry point, see :mod:`runtime.scenario`; the robot system
+adds ``train`` and ``models``).
 Bad input of any kind — a flag, a scenario, a model file, an experiment spec — prints one
 line ``schemabot <command>: error: ...`` and exits with status 2.
 """
@@ -11,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import difflib
+import importlib.metadata
 import json
 import re
 import signal
@@ -21,14 +24,14 @@ from typing import Any, NoReturn
 from runtime.arguments import non_negative_int as _non_negative_int
 from runtime.arguments import positive_float as _positive_float
 from runtime.errors import InputError
-from runtime.experiment import COMMANDS as EXPERIMENT_COMMANDS
 from runtime.live import attach, newest_endpoint
 from runtime.runner import RunOptions, format_summary, run_scenario
-from runtime.scenario import (available_systems, bundled_names, describe_scenario, get_system, load_scenario,
+from runtime.scenario import (Command, available_systems, bundled_names, describe_scenario, get_system, load_scenario,
                               parse_override)
 from runtime.signals import handling
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+COMMANDS_GROUP = "schemabot.commands"  # entry points naming a runtime.scenario.Command each
 
 
 class _Parser(argparse.ArgumentParser):
@@ -181,7 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
     params.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     params.set_defaults(main=_cmd_params)
 
-    commands = list(EXPERIMENT_COMMANDS)
+    commands = installed_commands()
     for spec in available_systems().values():
         commands += spec.commands()
     for command in commands:
@@ -189,6 +192,12 @@ def build_parser() -> argparse.ArgumentParser:
         command.add_arguments(p)
         p.set_defaults(main=command.main)
     return parser
+
+
+def installed_commands() -> list[Command]:
+    """The commands of the ``schemabot.commands`` entry points, in the order of their names."""
+    points = sorted(importlib.metadata.entry_points(group=COMMANDS_GROUP), key=lambda point: point.name)
+    return [point.load() for point in points]
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

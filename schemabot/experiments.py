@@ -7,7 +7,7 @@ import os
 import sys
 from typing import TextIO
 
-from runtime import ExperimentOptions, ExperimentResult, load_experiment, run_experiment
+from lab import ExperimentOptions, ExperimentResult, load_experiment, run_experiment
 from schemabot.episode import in_running_loop
 
 

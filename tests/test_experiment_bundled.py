@@ -13,7 +13,9 @@ import os
 import matplotlib.image
 import pytest
 
-from runtime.experiment import EPISODES_FILE, ExperimentOptions, load_experiment, read_episodes, run_experiment
+from lab.episodes import EPISODES_FILE, read_episodes
+from lab.experiment import ExperimentOptions, run_experiment
+from lab.spec import load_experiment
 
 MODELS = os.path.join(os.path.dirname(__file__), os.pardir, "scenarios", "models")
 TRAINED = all(os.path.isfile(os.path.join(MODELS, f"{name}.json")) for name in ("n25", "n50", "n200"))

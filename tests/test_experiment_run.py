@@ -21,10 +21,12 @@ from pathlib import Path
 
 import pytest
 
-from runtime import InputError, experiment
+from lab import cli, experiment
+from runtime import InputError
 from runtime.cli import main
-from runtime.experiment import (EPISODES_FILE, ExperimentOptions, ExperimentProgress, is_wall_time_figure,
-                                load_experiment, read_episodes, run_episode, run_experiment)
+from lab.episodes import EPISODES_FILE, read_episodes
+from lab.experiment import ExperimentOptions, ExperimentProgress, is_wall_time_figure, run_episode, run_experiment
+from lab.spec import load_experiment
 
 TINY = """
 [experiment]
@@ -388,5 +390,5 @@ def test_the_command_counts_reused_episodes_apart_from_those_it_ran(one_worker, 
 
 
 def test_counts_are_spelled_with_their_plural():
-    assert [experiment._count(n, "finished episode") for n in (0, 1, 2)] == [
+    assert [cli._count(n, "finished episode") for n in (0, 1, 2)] == [
         "0 finished episodes", "1 finished episode", "2 finished episodes"]

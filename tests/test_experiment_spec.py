@@ -11,8 +11,8 @@ import pytest
 
 from runtime import InputError
 from runtime.cli import main
-from runtime.experiment import (ExperimentOptions, bundled_experiment_names, load_experiment, plan_episodes,
-                                run_experiment)
+from lab.experiment import ExperimentOptions, plan_episodes, run_experiment
+from lab.spec import bundled_experiment_names, load_experiment
 
 BUNDLED = ["figure5-left", "figure5-right", "leak-tau", "no-walls", "training-size"]
 

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from runtime.cli import main
-from runtime.report import build_report, load_data, render_claims, render_summary
-from runtime.stats import compare, compare_spread, describe, describe_curves, holm, smallest_p
+from lab.report import build_report, load_data, render_claims, render_summary
+from lab.stats import compare, compare_spread, describe, describe_curves, holm, smallest_p
 
 
 def write_episodes(directory: Path, spec: dict, values: dict[str, list[float]],

@@ -1,49 +1,30 @@
 """Experiments: many seeded episodes of several conditions, on a process pool or a Dask cluster.
 
-An experiment spec (TOML; bundled ones live in ``scenarios/experiments/``) lists conditions —
-a scenario plus overrides — how many seeds and how long each episode lasts, and declares in
-data what its report shows (figures, claims); see ``docs/experiments.md`` for the format::
+The spec (what to run, what the report shows) is :mod:`lab.spec`; the episodes file, this
+module's only state, is :mod:`lab.episodes`; the report is :mod:`lab.report`.
 
-    [experiment]
-    description = "continuous vs serial"
-    seeds = 20                      # episodes per condition, seeds 1..20 (the same in every condition)
-    duration = 600.0                # [s] simulated, per episode
-    metric = "accumulated_reward"   # the episode figure the conditions are compared on
+The laboratory stays domain-free: it knows condition names, figure names and numbers, never
+what they mean.  Episodes are independent and deterministic (a pure function of scenario,
+overrides, seed and duration), so the engine and the number of workers change only wall-time
+figures.
 
-    [[condition]]
-    name = "serial"
-    scenario = "serial"             # a bundled scenario name, or a path relative to this file
-    set = { controller.tau_leak = 0.5 }   # overrides, as `schemabot run --set`
-
-The runtime stays domain-free: it knows condition names, figure names and numbers, never what
-they mean.  Episodes are independent and deterministic (a pure function of scenario, overrides,
-seed and duration), so the engine and the number of workers change only wall-time figures.
-
-The episodes file ``DIR/episodes.jsonl`` is the experiment's only state: a header line (the
-spec and a fingerprint of what defines the episodes), then one fsync'd line per finished
-episode, then one line per session (engine, workers, wall time).  A crash can leave at most a
-partial last line, which is detected and dropped; ``--resume`` skips the finished episodes and
-refuses a spec whose episodes differ.  ``schemabot report DIR`` rebuilds the report from it.
+Each finished episode is one fsync'd line of ``DIR/episodes.jsonl``; ``--resume`` skips the
+finished episodes and refuses a spec whose episodes differ.  ``schemabot report DIR`` rebuilds
+the report from that file.
 """
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import copy
-import dataclasses
 import datetime
 import hashlib
-import importlib.resources
 import math
 import multiprocessing
 import os
-import re
 import shutil
 import signal
 import sys
-import tempfile
-import tomllib
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -51,30 +32,24 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from runtime.clock import wall_time
-from runtime.config import build_section, section_to_dict
-from runtime.errors import InputError, ScenarioError
-from runtime.runner import RunOptions, run_scenario
-from runtime.scenario import BUNDLED_PACKAGE, Command, Scenario, load_scenario, scenario_from_table
-from runtime.signals import handling
+from lab.episodes import EPISODES_FILE, FORMAT, EpisodeAppender, EpisodesFile, read_episodes
+from lab.spec import ExperimentSpec
 from runtime.arguments import format_duration
-from runtime.arguments import positive_float as _positive_float
-from runtime.arguments import positive_int as _positive_int
+from runtime.clock import wall_time
+from runtime.config import section_to_dict
+from runtime.errors import InputError, ScenarioError
+from runtime.files import atomic_write
+from runtime.runner import RunOptions, run_scenario
+from runtime.scenario import Scenario, load_scenario, scenario_from_table
+from runtime.signals import handling
 from runtime.trace import canonical_json
 
-EXPERIMENTS_FOLDER = "experiments"  # inside the bundled scenarios package
-EPISODES_FILE = "episodes.jsonl"
-FORMAT = 1  # version of the episodes file
 DEFAULT_OUT_ROOT = "results"  # ours: `--out` defaults to results/<experiment name> in the working directory
 PREFLIGHT_DURATION = 1.0 / 30.0  # [s] simulated: two ticks, enough to build and run every actor once
 PROGRESS_INTERVAL = 0.25  # [s] wall: at most 4 in-place redraws per second on a terminal
 PROGRESS_STEP = 0.1  # [1] without a terminal: one line per 10% of the episodes
 CONNECT_TIMEOUT = "10s"  # Dask: how long to try reaching --scheduler before saying so
 ENGINES = ("local", "dask")
-TESTS = ("mann-whitney", "welch")  # runtime.stats.TESTS, repeated so that the CLI need not import scipy
-FIGURE_KINDS = ("curve", "bars", "sweep")
-CLAIM_KINDS = ("greater", "less", "not_greater", "similar", "less_spread", "ratio")
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 
 
 def is_wall_time_figure(name: str) -> bool:
@@ -89,306 +64,6 @@ def is_wall_time_figure(name: str) -> bool:
 
 class ExperimentFailed(Exception):
     """An episode failed (an actor past its restart intensity, a worker died); exit status 1."""
-
-
-# --- the spec ------------------------------------------------------------------------------
-
-def _name_check(value: str) -> str | None:
-    return None if _NAME.match(value) else "a name of letters, digits and . _ + - (not starting with a sign)"
-
-
-def _png_check(value: str) -> str | None:
-    ok = value.endswith(".png") and "/" not in value and os.sep not in value and not value.startswith(".")
-    return None if ok else "a file name ending in .png, without a folder"
-
-
-@dataclass(frozen=True, slots=True)
-class ExperimentSection:
-    """The ``[experiment]`` table."""
-
-    description: str = field(default="", metadata={"doc": "one line for `schemabot experiment --list`"})
-    seeds: int = field(default=20, metadata={
-        "doc": "episodes per condition: seeds 1..seeds, the same in every condition", "ge": 1, "le": 100000,
-        "source": "the issue: 20 seeds by default"})
-    duration: float = field(default=600.0, metadata={
-        "unit": "s", "doc": "simulated time of each episode", "gt": 0.0, "le": 1e7,
-        "source": "paper §5.1: 10 minutes"})
-    metric: str = field(default="accumulated_reward", metadata={
-        "doc": "the episode figure the conditions are compared on (summary.md)"})
-    columns: tuple[str, ...] = field(default=(), metadata={
-        "doc": "other episode figures shown per condition (mean per episode) in summary.md"})
-    test: str = field(default="mann-whitney", metadata={
-        "doc": "two-sided test of the pairwise comparisons", "choices": TESTS,
-        "source": "ours: Mann–Whitney U, no normality assumed"})
-    alpha: float = field(default=0.05, metadata={
-        "doc": "family-wise error rate of the Holm-corrected tests", "gt": 0.0, "lt": 1.0})
-    small_effect: float = field(default=0.33, metadata={
-        "doc": "|Cliff's delta| below this is a small effect (for 'similar' and 'no better')",
-        "gt": 0.0, "le": 1.0, "source": "Romano et al. 2006: |δ| < 0.33 is negligible or small"})
-
-
-@dataclass(frozen=True, slots=True)
-class ConditionSection:
-    """One ``[[condition]]`` table (its ``set`` table is read separately)."""
-
-    name: str = field(default="", metadata={"doc": "the condition's name in files and reports", "check": _name_check})
-    scenario: str = field(default="", metadata={"doc": "a bundled scenario name, or a path relative to the spec"})
-    description: str = field(default="", metadata={"doc": "what the condition is, for the report"})
-
-
-@dataclass(frozen=True, slots=True)
-class MetricSection:
-    """One ``[[metric]]`` table: a figure derived from two episode figures, numerator / denominator."""
-
-    name: str = field(default="", metadata={"doc": "name of the derived figure", "check": _name_check})
-    numerator: str = field(default="", metadata={"doc": "episode figure divided"})
-    denominator: str = field(default="", metadata={"doc": "episode figure it is divided by (0 gives no value)"})
-    doc: str = field(default="", metadata={"doc": "what it means, for the report"})
-
-
-@dataclass(frozen=True, slots=True)
-class FigureSection:
-    """One ``[[figure]]`` table: a PNG of the report."""
-
-    kind: str = field(default="", metadata={
-        "doc": "curve (a per-second series), bars or sweep", "choices": FIGURE_KINDS})
-    file: str = field(default="", metadata={"doc": "PNG file name in the output folder", "check": _png_check})
-    metric: str = field(default="", metadata={"doc": "episode figure drawn (curve: a list sampled every second)"})
-    title: str = field(default="", metadata={"doc": "figure title"})
-    conditions: tuple[str, ...] = field(default=(), metadata={"doc": "conditions drawn, in order (default: all)"})
-    x: tuple[float, ...] = field(default=(), metadata={"doc": "sweep: the x value of each condition"})
-    xlabel: str = field(default="", metadata={"doc": "x axis label"})
-    ylabel: str = field(default="", metadata={"doc": "y axis label (default: the metric)"})
-    xscale: str = field(default="linear", metadata={"doc": "sweep: x axis scale", "choices": ("linear", "log")})
-    reference: tuple[str, ...] = field(default=(), metadata={
-        "doc": "sweep: conditions drawn as horizontal bands (e.g. the random floor)"})
-    secondary: str = field(default="", metadata={"doc": "bars: a second figure on a log-scaled right axis"})
-    secondary_label: str = field(default="", metadata={"doc": "bars: label of the right axis"})
-    end_metric: str = field(default="", metadata={
-        "doc": "curve: the scalar figure whose value closes each curve at t = duration"})
-
-
-@dataclass(frozen=True, slots=True)
-class ClaimSection:
-    """One ``[[claim]]`` table: a claim of the paper and the rule that decides it (docs/experiments.md)."""
-
-    text: str = field(default="", metadata={"doc": "the claim, as the paper makes it"})
-    source: str = field(default="", metadata={"doc": "where the paper makes it, e.g. §6"})
-    kind: str = field(default="", metadata={"doc": "the decision rule", "choices": CLAIM_KINDS})
-    metric: str = field(default="", metadata={"doc": "default: [experiment] metric"})
-    a: str = field(default="", metadata={"doc": "the condition the claim is about"})
-    b: str = field(default="", metadata={"doc": "the condition it is compared with"})
-    conditions: tuple[str, ...] = field(default=(), metadata={"doc": "similar: the conditions claimed alike"})
-    expected: float = field(default=0.0, metadata={"doc": "ratio: the claimed mean(a)/mean(b)", "ge": 0.0})
-    tolerance: float = field(default=1.5, metadata={
-        "doc": "ratio: accepted factor around `expected` (ours: 1.5, 'about 20x' = 13.3x to 30x)", "ge": 1.0})
-
-
-@dataclass(frozen=True)
-class Condition:
-    name: str
-    scenario: str  # bundled name or a path (resolved against the spec's folder)
-    description: str
-    overrides: dict[str, Any]  # "section.key" -> value
-
-
-@dataclass(frozen=True)
-class ExperimentSpec:
-    """A validated experiment spec (see the module docstring and docs/experiments.md)."""
-
-    name: str
-    source: str  # as shown in messages
-    header: ExperimentSection
-    conditions: tuple[Condition, ...]
-    metrics: tuple[MetricSection, ...]
-    figures: tuple[FigureSection, ...]
-    claims: tuple[ClaimSection, ...]
-    table: dict[str, Any]  # the TOML after --seeds/--duration: what the episodes file stores
-
-    @property
-    def seeds(self) -> int:
-        return self.header.seeds
-
-    @property
-    def duration(self) -> float:
-        return self.header.duration
-
-    @property
-    def condition_names(self) -> list[str]:
-        return [c.name for c in self.conditions]
-
-    def condition(self, name: str) -> Condition:
-        return next(c for c in self.conditions if c.name == name)
-
-    def derived(self, name: str) -> MetricSection | None:
-        return next((m for m in self.metrics if m.name == name), None)
-
-
-def bundled_experiment_names() -> list[str]:
-    """Names of the bundled experiment specs (``scenarios/experiments/*.toml``), sorted."""
-    root = importlib.resources.files(BUNDLED_PACKAGE) / EXPERIMENTS_FOLDER
-    if not root.is_dir():
-        return []
-    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
-
-
-def _read_spec(spec: str) -> tuple[str, str, str, Path | None]:
-    """(name, source shown in messages, text, folder relative scenario paths start from)."""
-    if not (spec.endswith(".toml") or "/" in spec or os.sep in spec):
-        resource = importlib.resources.files(BUNDLED_PACKAGE) / EXPERIMENTS_FOLDER / f"{spec}.toml"
-        if not resource.is_file():
-            known = ", ".join(bundled_experiment_names()) or "none"
-            raise InputError(f"no bundled experiment named {spec!r} (bundled: {known}; or give a path to a .toml file)")
-        return spec, f"scenarios/experiments/{spec}.toml", resource.read_text(encoding="utf-8"), None
-    path = Path(spec)
-    if not path.is_file():
-        raise InputError(f"{spec}: no such experiment file")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{spec}: cannot read experiment file ({exc.__class__.__name__})") from None
-    return path.stem, spec, text, path.resolve().parent
-
-
-def load_experiment(spec: str, *, seeds: int | None = None, duration: float | None = None) -> ExperimentSpec:
-    """Load and validate a bundled experiment (by name) or an experiment file (by path).
-
-    ``seeds`` and ``duration`` override ``[experiment]`` (the CLI's ``--seeds``/``--duration``).
-    Every problem raises :class:`InputError` with one line naming the file, the table and key.
-    Scenarios are not loaded here: :func:`plan_episodes` does that.
-    """
-    name, source, text, folder = _read_spec(spec)
-    try:
-        table = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source}: not valid TOML ({exc})") from None
-    head = table.setdefault("experiment", {})
-    if not isinstance(head, dict):
-        raise ScenarioError(f"{source}: [experiment] must be a table")
-    if seeds is not None:
-        head["seeds"] = seeds
-    if duration is not None:
-        head["duration"] = duration
-    if folder is not None:  # relative scenario paths are relative to the spec: make them absolute
-        for item in table.get("condition", []) if isinstance(table.get("condition"), list) else []:
-            scenario = item.get("scenario") if isinstance(item, dict) else None
-            if isinstance(scenario, str) and (scenario.endswith(".toml") or "/" in scenario) \
-                    and not os.path.isabs(scenario):
-                item["scenario"] = str(folder / scenario)
-    return spec_from_table(table, name=name, source=source)
-
-
-def _array_of_tables(table: Mapping[str, Any], key: str, source: str) -> list[dict[str, Any]]:
-    items = table.get(key, [])
-    if not isinstance(items, list) or not all(isinstance(i, dict) for i in items):
-        raise ScenarioError(f"{source}: {key} must be written as [[{key}]] tables (an array of tables)")
-    return items
-
-
-def _flatten_overrides(value: Any, where: str, prefix: str = "") -> dict[str, Any]:
-    """``{controller = {tau_leak = 0.1}}`` or ``{"controller.tau_leak" = 0.1}`` -> ``{"controller.tau_leak": 0.1}``."""
-    if not isinstance(value, dict):
-        raise ScenarioError(f"{where} set: expected a table of section.key = value, got {type(value).__name__}")
-    flat: dict[str, Any] = {}
-    for key, item in value.items():
-        dotted = f"{prefix}.{key}" if prefix else key
-        if isinstance(item, dict):
-            flat.update(_flatten_overrides(item, where, dotted))
-            continue
-        if dotted.count(".") != 1:
-            raise ScenarioError(f"{where} set: key {dotted!r}: expected section.key")
-        if dotted in ("scenario.seed", "scenario.duration"):
-            raise ScenarioError(f"{where} set: {dotted} is set by the experiment ([experiment] seeds, duration)")
-        flat[dotted] = item
-    return flat
-
-
-def spec_from_table(table: Mapping[str, Any], *, name: str, source: str) -> ExperimentSpec:
-    """Validate an already-parsed experiment table (see :func:`load_experiment`)."""
-    table = copy.deepcopy(dict(table))
-    allowed = ("experiment", "condition", "metric", "figure", "claim")
-    for key in table:
-        if key not in allowed:
-            raise ScenarioError(f"{source}: unknown table {key!r} (expected: [experiment], [[condition]], "
-                                f"[[metric]], [[figure]], [[claim]])")
-    header = build_section(ExperimentSection, table.get("experiment", {}), where=f"{source}: [experiment]")
-
-    conditions: list[Condition] = []
-    raw_conditions = _array_of_tables(table, "condition", source)
-    if not raw_conditions:
-        raise ScenarioError(f"{source}: no [[condition]] (expected at least one: name, scenario, optional set)")
-    for i, raw in enumerate(raw_conditions, 1):
-        where = f"{source}: [[condition]] {i}"
-        body = {k: v for k, v in raw.items() if k != "set"}
-        section = build_section(ConditionSection, body, where=where)
-        _require(section, ("name", "scenario"), where)
-        where = f"{source}: condition {section.name!r}"
-        if section.name in (c.name for c in conditions):
-            raise ScenarioError(f"{where}: the name is used twice (condition names must be unique)")
-        overrides = _flatten_overrides(raw.get("set", {}), where)
-        conditions.append(Condition(section.name, section.scenario, section.description, overrides))
-    names = [c.name for c in conditions]
-
-    metrics: list[MetricSection] = []
-    for i, raw in enumerate(_array_of_tables(table, "metric", source), 1):
-        where = f"{source}: [[metric]] {i}"
-        metric = build_section(MetricSection, raw, where=where)
-        _require(metric, ("name", "numerator", "denominator"), where)
-        if metric.name in (m.name for m in metrics):
-            raise ScenarioError(f"{where}: metric {metric.name!r} is defined twice")
-        metrics.append(metric)
-
-    figures: list[FigureSection] = []
-    for i, raw in enumerate(_array_of_tables(table, "figure", source), 1):
-        where = f"{source}: [[figure]] {i}"
-        figure = build_section(FigureSection, raw, where=where)
-        _require(figure, ("kind", "file", "metric"), where)
-        _known_conditions(figure.conditions + figure.reference, names, where)
-        if figure.file in (f.file for f in figures):
-            raise ScenarioError(f"{where} file = {figure.file!r}: used by another figure")
-        if figure.kind == "sweep":
-            if not figure.conditions:
-                raise ScenarioError(f"{where}: a sweep needs conditions = [...] and x = [...]")
-            if len(figure.x) != len(figure.conditions):
-                raise ScenarioError(f"{where} x: expected one value per condition ({len(figure.conditions)}), "
-                                    f"got {len(figure.x)}")
-            if figure.xscale == "log" and any(v <= 0 for v in figure.x):
-                raise ScenarioError(f"{where} x: a log scale needs values > 0")
-        figures.append(figure)
-
-    claims: list[ClaimSection] = []
-    for i, raw in enumerate(_array_of_tables(table, "claim", source), 1):
-        where = f"{source}: [[claim]] {i}"
-        claim = build_section(ClaimSection, raw, where=where)
-        _require(claim, ("text", "kind"), where)
-        if claim.kind == "similar":
-            if len(claim.conditions) < 2:
-                raise ScenarioError(f"{where}: kind 'similar' needs conditions = [...] naming at least two")
-            _known_conditions(claim.conditions, names, where)
-        else:
-            _require(claim, ("a", "b"), where)
-            _known_conditions((claim.a, claim.b), names, where)
-            if claim.a == claim.b:
-                raise ScenarioError(f"{where}: a and b are the same condition {claim.a!r}")
-        if claim.kind == "ratio" and not claim.expected > 0:
-            raise ScenarioError(f"{where}: kind 'ratio' needs expected > 0 (the claimed mean(a)/mean(b))")
-        claims.append(claim)
-
-    return ExperimentSpec(name=name, source=source, header=header, conditions=tuple(conditions),
-                          metrics=tuple(metrics), figures=tuple(figures), claims=tuple(claims), table=table)
-
-
-def _require(section: Any, keys: Sequence[str], where: str) -> None:
-    for key in keys:
-        if getattr(section, key) in ("", ()):
-            doc = next(f.metadata.get("doc", "") for f in dataclasses.fields(section) if f.name == key)
-            raise ScenarioError(f"{where}: missing key {key!r} ({doc})")
-
-
-def _known_conditions(used: Iterable[str], names: Sequence[str], where: str) -> None:
-    for name in used:
-        if name not in names:
-            raise ScenarioError(f"{where}: unknown condition {name!r} (conditions: {', '.join(names)})")
 
 
 # --- the episodes --------------------------------------------------------------------------
@@ -517,124 +192,6 @@ def _check_metrics(spec: ExperimentSpec, figures: Mapping[str, Mapping[str, Any]
     for i, claim in enumerate(spec.claims, 1):
         used = claim.conditions if claim.kind == "similar" else (claim.a, claim.b)
         check(claim.metric or spec.header.metric, used, f"[[claim]] {i}")
-
-
-# --- the episodes file ---------------------------------------------------------------------
-
-@dataclass
-class EpisodesFile:
-    """What ``episodes.jsonl`` holds: its header, finished episodes (first of any duplicate) and sessions."""
-
-    path: Path
-    header: dict[str, Any]
-    episodes: list[dict[str, Any]]
-    sessions: list[dict[str, Any]]
-    dropped_partial: bool = False  # a partial last line (a crash while writing) was found
-    duplicates: int = 0
-
-    def done(self) -> set[tuple[str, int]]:
-        return {(e["condition"], e["seed"]) for e in self.episodes}
-
-
-def read_episodes(path: str | os.PathLike[str]) -> EpisodesFile:
-    """Read an episodes file; a partial last line is dropped (``dropped_partial``), any other
-    damage raises :class:`InputError` naming the line."""
-    import json
-
-    path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file (an experiment's output folder holds {EPISODES_FILE})") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.__class__.__name__})") from None
-    lines = data.split(b"\n")
-    partial = lines.pop() != b""  # the text after the last newline: empty unless a write was cut
-    records = []
-    for number, line in enumerate(lines, 1):
-        try:
-            record = json.loads(line)
-        except (ValueError, UnicodeDecodeError):
-            raise InputError(f"{path} line {number}: not a JSON object (the file is damaged)") from None
-        if not isinstance(record, dict) or record.get("type") not in ("header", "episode", "session"):
-            raise InputError(f"{path} line {number}: expected a header, episode or session record")
-        records.append((number, record))
-    if not records or records[0][1]["type"] != "header":
-        raise InputError(f"{path}: line 1 is not the header of a schemabot experiment")
-    header = records[0][1]
-    if header.get("format") != FORMAT:
-        raise InputError(f"{path}: episodes file format {header.get('format')!r}, this schemabot reads {FORMAT}")
-    episodes, sessions, seen, duplicates = [], [], set(), 0
-    for number, record in records[1:]:
-        if record["type"] == "header":
-            raise InputError(f"{path} line {number}: a second header (two experiments in one file?)")
-        if record["type"] == "session":
-            sessions.append(record)
-            continue
-        if not isinstance(record.get("condition"), str) or not isinstance(record.get("seed"), int) \
-                or not isinstance(record.get("figures"), dict):
-            raise InputError(f"{path} line {number}: an episode record needs condition, seed and figures")
-        key = (record["condition"], record["seed"])
-        if key in seen:
-            duplicates += 1
-            continue
-        seen.add(key)
-        episodes.append(record)
-    return EpisodesFile(path, header, episodes, sessions, partial, duplicates)
-
-
-def _fsync_directory(directory: Path) -> None:
-    with contextlib.suppress(OSError):
-        descriptor = os.open(directory, os.O_RDONLY)
-        try:
-            os.fsync(descriptor)
-        finally:
-            os.close(descriptor)
-
-
-def write_atomically(path: str | os.PathLike[str], data: bytes | str) -> None:
-    """Write ``data`` to a temporary file beside ``path``, fsync it and rename it over ``path``."""
-    path = Path(path)
-    payload = data.encode("utf-8") if isinstance(data, str) else data
-    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(descriptor, "wb") as stream:
-            stream.write(payload)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.chmod(temporary, 0o644)
-        os.replace(temporary, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(temporary)
-        raise
-    _fsync_directory(path.parent)
-
-
-class EpisodeAppender:
-    """Appends records to an episodes file, one fsync'd ``write`` per line.
-
-    A line is written by a single ``os.write`` of the whole line and its newline on an
-    ``O_APPEND`` descriptor, then fsynced: after a crash the file ends either with a whole
-    line or with part of the last one, which :func:`read_episodes` drops.
-    """
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self._fd = os.open(path, os.O_WRONLY | os.O_APPEND)
-
-    def append(self, record: Mapping[str, Any]) -> None:
-        line = (canonical_json(record) + "\n").encode("utf-8")
-        view = memoryview(line)
-        while view:
-            written = os.write(self._fd, view)
-            view = view[written:]
-        os.fsync(self._fd)
-
-    def close(self) -> None:
-        if self._fd >= 0:
-            os.close(self._fd)
-            self._fd = -1
 
 
 @contextlib.contextmanager
@@ -1035,7 +592,7 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
             done = existing.done()
             todo = [t for t in plan.tasks if (t.condition, t.seed) not in done]
         header_text = "".join(canonical_json(r) + "\n" for r in [_header(spec, plan), *kept])
-        write_atomically(path, header_text)  # new file, or resume: new header, partial tail dropped
+        atomic_write(path, header_text)  # new file, or resume: new header, partial tail dropped
         in_spec = [e for e in (existing.episodes if existing else [])
                    if e["condition"] in spec.condition_names and e["seed"] <= spec.seeds]
         progress = ExperimentProgress(options.progress, spec.name, len(plan.tasks), spec.header.metric,
@@ -1093,101 +650,14 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
             appender.close()
     result = ExperimentResult(directory, outcome, len(plan.tasks), len(in_spec) + ran, ran, wall, reused)
     if options.report:
-        from runtime.report import write_report
+        from lab.report import write_report  # numpy, scipy, matplotlib: only now
 
         result.report_files = write_report(directory)
     return result
 
 
-# --- the commands --------------------------------------------------------------------------
-
-def _experiment_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("spec", nargs="?", metavar="SPEC", help="bundled experiment name or path to a .toml file")
-    parser.add_argument("--list", action="store_true", help="list the bundled experiments and exit")
-    parser.add_argument("--seeds", type=_positive_int, metavar="N", help="episodes per condition (seeds 1..N)")
-    parser.add_argument("--duration", type=_positive_float, metavar="SECONDS", help="simulated seconds per episode")
-    parser.add_argument("--workers", type=_positive_int, metavar="N",
-                        help="parallel episodes (default: the number of cores)")
-    parser.add_argument("--engine", choices=ENGINES, default=None,
-                        help="local process pool (default) or a dask.distributed cluster")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="Dask scheduler, e.g. tcp://host:8786 (implies --engine dask; "
-                             "without it, --engine dask starts a LocalCluster)")
-    parser.add_argument("--out", metavar="DIR", help=f"output folder (default: {DEFAULT_OUT_ROOT}/<experiment name>)")
-    parser.add_argument("--resume", action="store_true",
-                        help="continue DIR/episodes.jsonl: skip finished episodes (refused if the spec changed)")
-    parser.add_argument("--reuse", action="append", default=[], metavar="DIR",
-                        help="copy episodes equal to this experiment's (same resolved scenario, duration and "
-                             "seed) from another experiment's folder instead of running them; repeatable")
-
-
-def _cmd_experiment(args: argparse.Namespace) -> int:
-    if args.list:
-        names = bundled_experiment_names()
-        width = max((len(n) for n in names), default=0)
-        for name in names:
-            spec = load_experiment(name)
-            print(f"{name:<{width}}  {spec.header.description} ({len(spec.conditions)} conditions, "
-                  f"{spec.seeds} seeds x {spec.duration:g} s)")
-        return 0
-    if args.spec is None:
-        raise InputError("SPEC is missing: a bundled experiment name (see --list) or a .toml file")
-    engine = args.engine or ("dask" if args.scheduler else "local")
-    spec = load_experiment(args.spec, seeds=args.seeds, duration=args.duration)
-    options = ExperimentOptions(out=args.out, resume=args.resume, engine=engine, workers=args.workers,
-                                scheduler=args.scheduler, reuse=tuple(args.reuse))
-    out = Path(args.out) if args.out else default_out(spec)
-    resume_hint = f"schemabot experiment {args.spec} --out {out} --resume"
-    try:
-        result = run_experiment(spec, options)
-    except KeyboardInterrupt:
-        kept = len(read_episodes(out / EPISODES_FILE).episodes) if (out / EPISODES_FILE).exists() else 0
-        print(f"schemabot experiment: interrupted; {_count(kept, 'finished episode')} kept in {out / EPISODES_FILE}; "
-              f"continue with: {resume_hint}", file=sys.stderr)
-        return 130
-    except ExperimentFailed as exc:
-        print(f"schemabot experiment: error: {exc}; finished episodes are kept in {out / EPISODES_FILE}",
-              file=sys.stderr)
-        return 1
-    reused = f", {result.reused} reused" if result.reused else ""
-    print(f"{spec.name}: {result.done}/{result.total} episodes in {out / EPISODES_FILE} "
-          f"({result.ran - result.reused} run now{reused}, in {format_duration(result.wall_seconds)})")
-    for path in result.report_files:
-        print(f"  wrote {path}")
-    return 0
-
-
-def _count(n: int, noun: str) -> str:
-    """``1 finished episode``, ``2 finished episodes``."""
-    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
-
-
-def _report_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("directory", metavar="DIR", help=f"an experiment's output folder (holding {EPISODES_FILE})")
-
-
-def _cmd_report(args: argparse.Namespace) -> int:
-    from runtime.report import write_report
-
-    directory = Path(args.directory)
-    if not (directory / EPISODES_FILE).is_file():
-        raise InputError(f"{directory}: no {EPISODES_FILE} here (the folder `schemabot experiment --out` wrote)")
-    for path in write_report(directory):
-        print(f"wrote {path}")
-    return 0
-
-
-COMMANDS = [
-    Command("experiment", "run an experiment: conditions x seeds, with statistics, figures and claims",
-            _experiment_arguments, _cmd_experiment),
-    Command("report", "rebuild an experiment's report (summary.md, claims.md, figures) from DIR/episodes.jsonl",
-            _report_arguments, _cmd_report),
-]
-
 __all__ = [
-    "COMMANDS", "DaskEngine", "EpisodeAppender", "EpisodePlan", "EpisodeTask", "EpisodesFile",
-    "ExperimentFailed", "ExperimentOptions", "ExperimentProgress", "ExperimentResult", "ExperimentSpec",
-    "LocalEngine", "bundled_experiment_names", "is_wall_time_figure", "load_experiment", "make_engine",
-    "plan_episodes", "preflight", "read_episodes", "run_episode", "run_experiment", "spec_from_table",
-    "write_atomically",
+    "DaskEngine", "EpisodePlan", "EpisodeTask", "ExperimentFailed", "ExperimentOptions", "ExperimentProgress",
+    "ExperimentResult", "LocalEngine", "is_wall_time_figure", "make_engine", "plan_episodes", "preflight",
+    "reusable_episodes", "run_episode", "run_experiment",
 ]

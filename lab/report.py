@@ -36,11 +36,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from runtime.experiment import (EPISODES_FILE, ClaimSection, EpisodesFile, ExperimentSpec, FigureSection,
-                                format_duration, read_episodes, spec_from_table, write_atomically)
+from lab.episodes import EPISODES_FILE, EpisodesFile, read_episodes
+from lab.spec import ClaimSection, ExperimentSpec, FigureSection, spec_from_table
+from lab.stats import (MIN_SPREAD_SAMPLE, TEST_NAMES, Comparison, Description, compare, compare_spread, describe,
+                       describe_curves, holm)
+from runtime.arguments import format_duration
 from runtime.errors import InputError
-from runtime.stats import (MIN_SPREAD_SAMPLE, TEST_NAMES, Comparison, Description, compare, compare_spread,
-                           describe, describe_curves, holm)
+from runtime.files import atomic_write
 
 SUMMARY_FILE = "summary.md"
 CLAIMS_FILE = "claims.md"
@@ -471,7 +473,7 @@ def _new_figure() -> tuple[Any, Any]:
 def _save(figure: Any, path: Path) -> None:
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=DPI)
-    write_atomically(path, buffer.getvalue())
+    atomic_write(path, buffer.getvalue())
 
 
 def _draw_curve(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
@@ -566,7 +568,7 @@ def write_report(directory: str | Path) -> list[Path]:
     report = build_report(load_data(directory))
     written = []
     for name, text in ((SUMMARY_FILE, render_summary(report)), (CLAIMS_FILE, render_claims(report))):
-        write_atomically(directory / name, text)
+        atomic_write(directory / name, text)
         written.append(directory / name)
     for figure in report.data.spec.figures:
         written.append(draw_figure(report.data, figure, directory / figure.file))

@@ -18,8 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.stats
 
+from lab.spec import TESTS
+
 CONFIDENCE = 0.95  # [1] of every interval shown; the issue asks for 95% CIs
-TESTS = ("mann-whitney", "welch")
 TEST_NAMES = {"mann-whitney": "Mann–Whitney U", "welch": "Welch's t"}
 
 
