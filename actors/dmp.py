@@ -44,11 +44,13 @@ import math
 import numpy as np
 import scipy.linalg
 
+from world.params import TICK_SECONDS
+
 TAU = 2.0  # [s] DMP time constant, paper §4.3
 ALPHA = 8.0  # [1] DMP gain, paper §4.3
 BETA = 2.0  # [1] DMP gain, paper §4.3 (beta = alpha / 4: critical damping)
 GOAL = 0.0  # [1] DMP goal g, paper §4.3 (the command returns to zero)
-DT = 1.0 / 60.0  # [s] control period, paper §4.3 (60 Hz)
+DT = TICK_SECONDS  # [s] control period, paper §4.3 (60 Hz)
 DMP_TOLERANCE = 0.01  # [1] an action has converged once max(|y1|, |y2|) < this (ours, see above)
 
 

@@ -35,9 +35,9 @@ whose shapes are not 3 modalities x 50 regions x 4 x 7, that holds a non-finite 
 hash does not match.  ``load_models`` does, raising ``ModelFileError`` (an ``InputError``: one
 line, naming the file and what was expected; the CLI exits with status 2).
 
-Writing is atomic: the text goes to a temporary file in the destination directory, which is
-flushed and fsynced, then renamed over the destination with ``os.replace``; a failure leaves
-the previous file (or none) and no temporary file behind.
+Writing is atomic (:func:`runtime.files.atomic_write`): the text goes to a temporary file in
+the destination directory, which is flushed and fsynced, then renamed over the destination; a
+failure leaves the previous file (or none) and no temporary file behind.
 """
 
 from __future__ import annotations
@@ -45,8 +45,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import NoReturn
@@ -63,11 +61,11 @@ from actors.schema_model import (
     SchemaModels,
 )
 from runtime.errors import InputError
+from runtime.files import atomic_write
 
 FORMAT_NAME = "schemabot-schema-models"
 FORMAT_VERSION = 1  # the version this code writes
 SUPPORTED_VERSIONS = (1,)  # the versions this code reads
-FILE_MODE = 0o644  # ours: a model file is a shareable artefact, like any file a user writes
 
 
 class ModelFileError(InputError):
@@ -152,39 +150,9 @@ def save_models(path, models: SchemaModels) -> str:
     the same directory, flushed, fsynced and renamed over ``path``.  On any failure the
     temporary file is removed and ``path`` is left as it was.
     """
-    path = Path(path)
     document = models_document(models)
-    text = _render(document, 0) + "\n"
-    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(descriptor, "w", encoding="utf-8") as stream:
-            stream.write(text)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.chmod(temporary, FILE_MODE)
-        os.replace(temporary, path)
-    except BaseException:
-        try:
-            os.unlink(temporary)
-        except FileNotFoundError:
-            pass
-        raise
-    _fsync_directory(path.parent)
+    atomic_write(path, _render(document, 0) + "\n")  # mode 0644: a shareable artefact
     return document["sha256"]
-
-
-def _fsync_directory(directory: Path) -> None:
-    """Make the rename durable; some platforms and file systems cannot fsync a directory."""
-    try:
-        descriptor = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(descriptor)
-    except OSError:
-        pass
-    finally:
-        os.close(descriptor)
 
 
 # --- loading ------------------------------------------------------------------------------

@@ -24,8 +24,8 @@ from actors.affordance import resolve_requests
 from actors.dmp import DmpTrajectory
 from actors.messages import ActionEvent, ActionRequest, MotorCommand
 from runtime import Actor, Envelope, fifo
+from world import TICK_HZ
 
-MOTOR_HZ = 60.0  # [Hz] paper §4.3
 MOTOR_PHASE = 0.5  # ours: half a tick after the world, so a tick's requests are all in
 REQUEST_INBOX = 256  # ours: room for every region's request of several ticks
 
@@ -34,7 +34,7 @@ class MotorActor(Actor):
     """``motor``: resolves action requests and drives the robot through a DMP."""
 
     kind = "motor"
-    hz = MOTOR_HZ
+    hz = TICK_HZ
     phase = MOTOR_PHASE
 
     def __init__(self, max_force: float, max_torque: float, accept_while_busy: bool,
@@ -60,7 +60,7 @@ class MotorActor(Actor):
     def on_start(self) -> None:
         self.subscribe("motor.request", fifo(REQUEST_INBOX))
         if self.board is not None:  # a restarted motor executes nothing: say so
-            self.board.action_ended(max(0, round(self.clock.now() * MOTOR_HZ)))
+            self.board.action_ended(max(0, round(self.clock.now() * TICK_HZ)))
 
     def on_message(self, envelope: Envelope) -> None:
         self.pending.append(envelope.message)
@@ -117,14 +117,14 @@ class MotorActor(Actor):
         self._event(kind, request, tick)
 
     def _close(self, tick: int) -> None:
-        self.total_duration += (tick - self.start_tick) / MOTOR_HZ
+        self.total_duration += (tick - self.start_tick) / TICK_HZ
         self.finished += 1
 
     def _event(self, kind: str, request: ActionRequest | None, tick: int) -> None:
         if request is None:
             self.publish("motor.action", ActionEvent(kind, self.action_id, -1, 0.0, 0.0, 0.0, tick, 0.0))
             return
-        duration = (tick - self.start_tick) / MOTOR_HZ
+        duration = (tick - self.start_tick) / TICK_HZ
         self.publish("motor.action", ActionEvent(kind, self.action_id, request.region, request.p1,
                                                  request.p2, request.value, tick, duration))
 

@@ -16,7 +16,7 @@ from statistics import NormalDist
 
 import numpy as np
 
-from world import MODALITIES, World, WorldParams
+from world import WorldParams
 
 Percept = tuple[float, float, float, float]
 NOISE_BLOCK = 64  # percepts' worth of noise drawn per numpy call (ours: speed only, same stream)
@@ -191,16 +191,14 @@ class SensorNoise:
         return clip_to_bounds((v0, v1, v2, v3), self._bounds[modality])
 
 
-def true_percepts(world: World) -> dict[str, Percept]:
-    """Return the noise-free preprocessed percept of every modality, clipped to the bounds.
+def true_percepts(rays, pose, prey, predators, bounds) -> tuple[tuple[float, ...], ...]:
+    """The *true* (noise-free) percepts (obstacles, prey, predator), clipped to the ``bounds``.
 
-    Used to define an episode's accumulated reward (the reward of what is, not of what is sensed).
+    ``rays`` [m], ``pose`` (x, y, heading) and the creatures (x, y, vx, vy) as the ``raw.*``
+    topics carry them; ``bounds`` from :func:`modality_bounds`: the sensors'
+    preprocessing without their noise.
     """
-    bounds = modality_bounds(world.params)
-    robot_x, robot_y, heading = world.robot_pose()
-    raw = {
-        "obstacles": directional_minima(world.ray_distances()),
-        "prey": closest_in_robot_frame(robot_x, robot_y, heading, world.prey_states()),
-        "predator": closest_in_robot_frame(robot_x, robot_y, heading, world.predator_states()),
-    }
-    return {modality: clip_to_bounds(raw[modality], bounds[modality]) for modality in MODALITIES}
+    x, y, heading = pose
+    return (clip_to_bounds(directional_minima(rays), bounds["obstacles"]),
+            clip_to_bounds(closest_in_robot_frame(x, y, heading, prey), bounds["prey"]),
+            clip_to_bounds(closest_in_robot_frame(x, y, heading, predators), bounds["predator"]))

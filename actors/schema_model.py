@@ -34,7 +34,8 @@ import numpy as np
 import scipy
 import scipy.linalg
 
-MODALITIES: tuple[str, ...] = ("obstacles", "prey", "predator")  # paper §4.2, in this order
+from world import MODALITIES  # paper §4.2, in this order
+
 P1_RANGE = (0.0, 1.0)  # [1] domain of p1 (how far the robot moves), paper §4.5
 P2_RANGE = (-1.0, 1.0)  # [1] domain of p2 (how much and which way it turns), paper §4.5
 REGION_WIDTH = 0.2  # [1] side of a region along p1 and p2, paper §4.5

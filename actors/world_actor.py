@@ -19,26 +19,12 @@ from __future__ import annotations
 from typing import Any
 
 from actors.messages import MotorCommand, RawCreatures, RawObstacles, ResetRobot
-from actors.perception import clip_to_bounds, closest_in_robot_frame, directional_minima, modality_bounds
+from actors.perception import modality_bounds, true_percepts
 from actors.randomness import actor_seed_sequence
 from runtime import LATEST, Actor, Envelope, fifo
-from world import DEFAULT_REWARD, TICK_SECONDS, ModalReward, World, WorldParams
+from world import DEFAULT_REWARD, TICK_HZ, TICK_SECONDS, ModalReward, World, WorldParams
 
-TICK_HZ = 60.0  # [Hz] perception and control rate, paper §4.2–4.3
 CONTACT_GAP = 0.02  # [m] ours: a true rim-to-wall distance below this counts as contact (wall_contact_seconds)
-
-
-def true_percepts(rays, pose, prey, predators, bounds) -> tuple[tuple[float, ...], ...]:
-    """The *true* (noise-free) percepts (obstacles, prey, predator), clipped to the ``bounds``.
-
-    ``rays`` [m], ``pose`` (x, y, heading) and the creatures (x, y, vx, vy) as the ``raw.*``
-    topics carry them; ``bounds`` from :func:`~actors.perception.modality_bounds`: the sensors'
-    preprocessing without their noise.
-    """
-    x, y, heading = pose
-    return (clip_to_bounds(directional_minima(rays), bounds["obstacles"]),
-            clip_to_bounds(closest_in_robot_frame(x, y, heading, prey), bounds["prey"]),
-            clip_to_bounds(closest_in_robot_frame(x, y, heading, predators), bounds["predator"]))
 
 
 def true_modal_rewards(rays, pose, prey, predators, bounds,
@@ -96,7 +82,7 @@ class WorldActor(Actor):
         predators = world.predator_states()
         # The episode's reward, from what is (not from what is sensed).
         obstacles, closest_prey, closest_predator = true_percepts(rays, pose, prey, predators, self._bounds)
-        if tick % 60 == 0:
+        if tick % int(TICK_HZ) == 0:  # once a simulated second
             self.reward_curve.append(self.accumulated_reward)
         reward = self.reward
         r_obstacles = reward["obstacles"](*obstacles)

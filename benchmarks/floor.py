@@ -21,8 +21,9 @@ from benchmarks import require_at_least, require_seconds
 from runtime import LATEST, Actor, ActorSystem, VirtualClock, message
 from runtime.clock import wall_time
 from runtime.trace import JsonlRecorder, Tracer
+from world import TICK_HZ
 
-HZ = 60.0  # [Hz] the perception rate of the paper (§4.2)
+HZ = TICK_HZ  # [Hz] the perception rate of the paper (§4.2)
 PROG = "python -m benchmarks.floor"
 
 

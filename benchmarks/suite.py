@@ -71,6 +71,7 @@ from unittest import mock
 import runtime.system
 from runtime import RunOptions
 from runtime.clock import wall_time
+from runtime.files import atomic_write
 from runtime.live import BUFFER_LIMIT
 
 from benchmarks.episode import run_episode
@@ -715,22 +716,6 @@ within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times a
 """
 
 
-def write_atomically(path: str, text: str) -> None:
-    """Replace ``path`` with ``text`` in one rename: a reader never sees half a file."""
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".benchmarks-", suffix=".partial", dir=directory)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as out:
-            out.write(text)
-            out.flush()
-            os.fsync(out.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-
-
 def _positive(text: str) -> float:
     value = float(text)
     if not value > 0:
@@ -795,7 +780,7 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print(plain_table(["target", "", "measured", "met"],
                       [[v.what, v.target, v.figure, _met(v.met)] for v in verdicts(results)]))
-    write_atomically(args.out, report(results, cfg, command, started_at, took, (load_start, os.getloadavg()), measured))
+    atomic_write(args.out, report(results, cfg, command, started_at, took, (load_start, os.getloadavg()), measured))
     for note in results.notes:
         print(f"note: {note}")
     print(f"\n{took / 60:.1f} min; wrote {args.out}")

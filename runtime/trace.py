@@ -23,12 +23,12 @@ import gzip
 import io
 import json
 import os
-import tempfile
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, Protocol, TextIO
 
 import structlog
 
+from runtime.files import PartialFile
 from runtime.messages import Envelope, json_default, payload_of
 
 Processor = Callable[[Any, str, dict], Any]
@@ -151,6 +151,7 @@ class ProcessorSink:
 
 GZIP_LEVEL = 6  # ours: zlib's default; 9 compresses a trace ~5 % more for about twice the time
 GZIP_MAGIC = b"\x1f\x8b"
+RECORDING_MODE = 0o600  # a recording is as private as the live endpoint (the run's whole message trace)
 
 
 class JsonlRecorder:
@@ -166,9 +167,8 @@ class JsonlRecorder:
     def __init__(self, path: str | os.PathLike[str], topics: Iterable[str] = (),
                  header: dict[str, Any] | None = None) -> None:
         self.path = os.fspath(path)
-        directory = os.path.dirname(os.path.abspath(self.path))
-        fd, self._tmp = tempfile.mkstemp(prefix=".trace-", suffix=".partial", dir=directory)
-        self._raw = os.fdopen(fd, "wb", buffering=1 << 20)
+        self._partial = PartialFile(self.path, mode=RECORDING_MODE, buffering=1 << 20)
+        self._raw = self._partial.stream
         self._gzip: gzip.GzipFile | None = None
         binary: Any = self._raw
         if self.path.endswith(".gz"):
@@ -192,16 +192,10 @@ class JsonlRecorder:
         self._file.flush()
         if self._gzip is not None:
             self._gzip.close()  # writes the gzip trailer; leaves the file open
-        self._raw.flush()
-        os.fsync(self._raw.fileno())
-        self._raw.close()
-        os.replace(self._tmp, self.path)
+        self._partial.commit()
 
     def discard(self) -> None:
-        if not self._raw.closed:
-            self._raw.close()
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(self._tmp)
+        self._partial.discard()
 
 
 def open_trace(path: str | os.PathLike[str]) -> TextIO:

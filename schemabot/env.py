@@ -54,10 +54,10 @@ from gymnasium import spaces
 from actors.dmp import DmpTrajectory
 from actors.perception import SensorNoise, closest_in_robot_frame, directional_minima, modality_bounds
 from actors.randomness import actor_generator, actor_seed_sequence
-from actors.world_actor import TICK_HZ, true_modal_rewards
+from actors.world_actor import true_modal_rewards
 from runtime import load_scenario
 from runtime.actor import seed_key
-from world import DEFAULT_REWARD, MODALITIES, TICK_SECONDS, ModalReward, World, WorldParams
+from world import DEFAULT_REWARD, MODALITIES, TICK_HZ, TICK_SECONDS, ModalReward, World, WorldParams
 
 ENV_ID = "schemabot/Forage-v0"
 TRAIL_TICKS = 120  # ours: the robot's last 2 s of positions drawn behind it in a frame

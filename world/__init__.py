@@ -3,7 +3,7 @@
 Public surface: :class:`WorldParams`, :class:`World`, the tick period and the innate modal reward.
 """
 
-from world.params import DEFAULT_WALLS, TICK_SECONDS, WorldParams, field_error
+from world.params import DEFAULT_WALLS, TICK_HZ, TICK_SECONDS, WorldParams, field_error
 from world.reward import DEFAULT_REWARD, MODALITIES, OBSTACLE_SHAPES, ModalReward, RewardParams
 from world.world import World
 
@@ -14,6 +14,7 @@ __all__ = [
     "OBSTACLE_SHAPES",
     "ModalReward",
     "RewardParams",
+    "TICK_HZ",
     "TICK_SECONDS",
     "World",
     "WorldParams",

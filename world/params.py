@@ -15,7 +15,8 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-TICK_SECONDS = 1.0 / 60.0  # [s] one sensing/motor tick, paper §4.2–4.3 (60 Hz)
+TICK_HZ = 60.0  # [Hz] the sensing and motor rate, paper §4.2–4.3: one tick is 1/60 s
+TICK_SECONDS = 1.0 / TICK_HZ  # [s] one sensing/motor tick
 
 WallSegment = tuple[float, float, float, float]  # (x1, y1, x2, y2) [m]
 

@@ -3,11 +3,9 @@ an MP4 (ffmpeg, when it is installed), atomically."""
 
 from __future__ import annotations
 
-import contextlib
 import os
 import shutil
 import subprocess
-import tempfile
 from collections.abc import Iterator
 
 import numpy as np
@@ -15,6 +13,7 @@ import numpy as np
 from actors.view.frame import COLOURS, hex_rgb, render_frame
 from actors.view.state import Episode
 from runtime import InputError
+from runtime.files import replacing
 from world import TICK_SECONDS
 
 FORMATS = (".gif", ".mp4")
@@ -76,20 +75,12 @@ def frames(episode: Episode, ticks: list[int], size: tuple[int, int]) -> Iterato
 def write_clip(episode: Episode, path: str, ticks: list[int], fps: float, size: tuple[int, int]) -> None:
     """Draw ``ticks`` and write them to ``path`` (.gif or .mp4), replacing it only when complete."""
     extension = check_out(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, partial = tempfile.mkstemp(prefix=".clip-", suffix=extension, dir=directory)
-    os.close(fd)
-    try:
+    with replacing(path, suffix=".partial" + extension) as partial:  # the encoders go by the extension
+        partial.stream.close()  # they open the file by its name
         if extension == ".gif":
-            _write_gif(episode, partial, ticks, fps, size)
+            _write_gif(episode, partial.temporary, ticks, fps, size)
         else:
-            _write_mp4(episode, partial, ticks, fps, size)
-        os.chmod(partial, 0o644)
-        os.replace(partial, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(partial)
-        raise
+            _write_mp4(episode, partial.temporary, ticks, fps, size)
 
 
 def _write_gif(episode: Episode, path: str, ticks: list[int], fps: float, size: tuple[int, int]) -> None:

@@ -34,10 +34,10 @@ from actors.dmp import DmpTrajectory
 from actors.perception import modality_bounds
 from actors.schema_model import N_REGIONS, region_centre
 from actors.view.frame import FrameEvent, FrameState
-from actors.world_actor import TICK_HZ, true_modal_rewards
+from actors.world_actor import true_modal_rewards
 from runtime import InputError
 from runtime.trace import open_trace
-from world import TICK_SECONDS, WorldParams
+from world import TICK_HZ, TICK_SECONDS, WorldParams
 
 TOPICS = ("raw.obstacles", "raw.prey", "raw.predator", "blackboard.region", "motor.action")
 TRAIL_SECONDS = 4.0  # [s] ours: the robot's trail shows its last few seconds

@@ -11,11 +11,12 @@ themselves are what ``schemabot experiment`` wrote, unedited.
 from __future__ import annotations
 
 import json
-import os
 import re
 import shutil
 import sys
 from pathlib import Path
+
+from runtime.files import atomic_write
 
 HERE = Path(__file__).resolve().parent
 DOC = HERE.parent / "reproduction.md"
@@ -72,9 +73,7 @@ def main(argv: list[str]) -> int:
              + "; episodes copied with `--reuse` cost nothing).\n"]
     parts += [section(name, results) for name in EXPERIMENTS]
     parts.append((HERE / "discussion.md").read_text(encoding="utf-8"))
-    temporary = DOC.with_suffix(".md.tmp")
-    temporary.write_text("\n\n".join(part.strip() + "\n" for part in parts), encoding="utf-8")
-    os.replace(temporary, DOC)
+    atomic_write(DOC, "\n\n".join(part.strip() + "\n" for part in parts))
     print(f"wrote {DOC}")
     return 0
 
