@@ -26,8 +26,8 @@ from runtime.arguments import positive_float as _positive_float
 from runtime.errors import InputError
 from runtime.live import attach, newest_endpoint
 from runtime.runner import RunOptions, format_summary, run_scenario
-from runtime.scenario import (Command, available_systems, bundled_names, describe_scenario, get_system, load_scenario,
-                              parse_override)
+from runtime.scenario import (Command, available_systems, bundled_names, default_scenario, describe_scenario,
+                              get_system, load_scenario, parse_override)
 from runtime.signals import handling
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -117,12 +117,6 @@ def _port(text: str) -> int:
     if value > 65535:
         raise argparse.ArgumentTypeError(f"expected a port in 0..65535, got {text!r}")
     return value
-
-
-def default_scenario() -> str:
-    import scenarios
-
-    return scenarios.DEFAULT
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -24,6 +24,7 @@ registered in-process with :func:`register_system` (tests do this).
 from __future__ import annotations
 
 import copy
+import importlib
 import importlib.metadata
 import importlib.resources
 import os
@@ -168,6 +169,14 @@ class Scenario:
 
     def section(self, name: str) -> Any:
         return self.sections[name]
+
+
+def default_scenario() -> str:
+    """What ``schemabot run`` runs without a name: the bundled package's ``DEFAULT``.
+
+    The package is data (scenario files), named by :data:`BUNDLED_PACKAGE`, not a layer of code.
+    """
+    return importlib.import_module(BUNDLED_PACKAGE).DEFAULT
 
 
 def bundled_names() -> list[str]:

@@ -1,0 +1,172 @@
+"""DESIGN.md's layers, read from the source: who may import whom, no import cycle, a light kernel.
+
+The import rules are checked on the text of every module (``ast``: every ``import`` statement,
+at module level or inside a function), so an import that only runs on some path counts too.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib.metadata
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("runtime", "lab", "actors", "world", "schemabot")  # the layers of code (scenarios/ is data)
+HEAVY = ("numpy", "scipy", "matplotlib", "dask", "distributed", "pymunk")
+# DESIGN.md's table: what each layer may import besides the standard library and itself.
+MAY_IMPORT = {
+    "runtime": {"structlog", "looptime"},
+    "world": {"numpy", "pymunk"},
+    "lab": {"runtime", "numpy", "scipy", "matplotlib", "dask", "distributed"},
+}
+
+
+def modules(package: str) -> list[Path]:
+    return sorted((ROOT / package).rglob("*.py"))
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def is_module(dotted: str) -> bool:
+    """A module of the project (Python source, or a compiled extension built from C source)."""
+    where = ROOT / Path(*dotted.split("."))
+    return (where / "__init__.py").exists() or any(where.with_suffix(s).exists() for s in (".py", ".c"))
+
+
+def imported(path: Path, *, deferred: bool = True) -> set[str]:
+    """Dotted names of the modules ``path`` imports (``from a import b`` gives ``a.b`` if that is a module).
+
+    Imports under ``if TYPE_CHECKING:`` never run and are left out; ``deferred=False`` also
+    leaves out those inside functions (they run later, not when the module is imported).
+    """
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    names: set[str] = set()
+    package = module_name(path) if path.name == "__init__.py" else module_name(path).rpartition(".")[0]
+
+    def visit(node: ast.AST) -> None:
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            for child in node.orelse:
+                visit(child)
+            return
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and not deferred:
+            return
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:  # relative
+                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join(anchor + ([base] if base else []))
+            for alias in node.names:
+                names.add(f"{base}.{alias.name}" if is_module(f"{base}.{alias.name}") else base)
+        for child in ast.iter_child_nodes(node):
+            visit(child)
+
+    visit(tree)
+    return names
+
+
+def top_levels(path: Path) -> set[str]:
+    return {name.split(".")[0] for name in imported(path)}
+
+
+@pytest.mark.parametrize("package", sorted(MAY_IMPORT))
+def test_each_layer_imports_only_what_the_design_allows(package):
+    allowed = MAY_IMPORT[package] | {package} | set(sys.stdlib_module_names) | {"__future__"}
+    found = {f"{path.relative_to(ROOT)}: {name}" for path in modules(package)
+             for name in sorted(top_levels(path) - allowed)}
+    assert not found, f"{package}/ may import only {sorted(MAY_IMPORT[package])} and the standard library"
+
+
+def test_the_kernel_is_found_to_import_nothing_else():
+    """The rule above must be able to fail: the kernel's own modules are all read."""
+    read = {path.name for path in modules("runtime")}
+    assert {"__init__.py", "actor.py", "cli.py", "files.py", "scenario.py", "trace.py"} <= read
+    assert {"experiment.py", "report.py", "stats.py"}.isdisjoint(read)  # the laboratory is in lab/
+
+
+def test_nothing_inside_the_project_imports_the_public_api_package():
+    found = [f"{path.relative_to(ROOT)}" for package in ("runtime", "lab", "actors", "world")
+             for path in modules(package) if "schemabot" in top_levels(path)]
+    assert not found
+
+
+def cycles(packages, *, deferred: bool) -> list[str]:
+    graph: dict[str, set[str]] = {}
+    for package in packages:
+        for path in modules(package):
+            graph[module_name(path)] = {name for name in imported(path, deferred=deferred)
+                                        if name.split(".")[0] in packages}
+    found = []
+    state: dict[str, int] = {}  # 1: on the path being explored, 2: done
+
+    def visit(node: str, path: list[str]) -> None:
+        state[node] = 1
+        for target in sorted(graph.get(node, ())):
+            if state.get(target) == 1:
+                found.append(" -> ".join(path[path.index(target):] + [target]))
+            elif target not in state:
+                visit(target, path + [target])
+        state[node] = 2
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [node])
+    return found
+
+
+def test_no_module_imports_itself_through_others_when_imported():
+    assert "actors.schema" in imported(ROOT / "actors" / "system.py", deferred=False)  # the graph is read
+    assert not cycles(PACKAGES, deferred=False)
+
+
+def test_the_kernel_the_laboratory_the_world_and_the_api_have_no_cycle_even_through_deferred_imports():
+    assert not cycles(("runtime", "lab", "world", "schemabot"), deferred=True)
+
+
+def test_the_cycle_finder_finds_a_cycle(tmp_path, monkeypatch):
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "pkg" / "__init__.py").write_text("")
+    for name, other in (("a", "b"), ("b", "c"), ("c", "a")):
+        (tmp_path / "pkg" / f"{name}.py").write_text(f"def late():\n    from pkg import {other}\n")
+    for name in "defghijklm":
+        (tmp_path / "pkg" / f"{name}.py").write_text("import os\n")
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    assert cycles(("pkg",), deferred=True) == ["pkg.a -> pkg.b -> pkg.c -> pkg.a"]
+    assert not cycles(("pkg",), deferred=False)
+
+
+def loaded_after(statement: str) -> set[str]:
+    """The top-level packages in ``sys.modules`` after ``statement`` in a fresh interpreter."""
+    code = f"import json, sys\n{statement}\nprint(json.dumps(sorted({{m.split('.')[0] for m in sys.modules}})))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT).stdout
+    return set(json.loads(out))
+
+
+def test_import_runtime_loads_no_domain_and_no_numerics():
+    loaded = loaded_after("import runtime")
+    assert "runtime" in loaded and "structlog" in loaded
+    assert loaded.isdisjoint({"actors", "world", "lab", "schemabot", *HEAVY})
+
+
+def test_import_lab_and_its_commands_load_no_numerics_until_a_report_is_written():
+    assert loaded_after("import lab, lab.cli").isdisjoint({"actors", "world", *HEAVY})
+    assert {"numpy", "scipy"} <= loaded_after("import lab.report")  # the check can fail
+
+
+def test_the_laboratorys_commands_reach_the_command_line_by_entry_point():
+    from lab.cli import EXPERIMENT, REPORT
+    from runtime.cli import COMMANDS_GROUP, build_parser, installed_commands
+
+    points = {point.name: point.value for point in importlib.metadata.entry_points(group=COMMANDS_GROUP)}
+    assert points == {"experiment": "lab.cli:EXPERIMENT", "report": "lab.cli:REPORT"}
+    assert installed_commands() == [EXPERIMENT, REPORT]
+    assert {"experiment", "report"} <= set(build_parser().commands)
