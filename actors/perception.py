@@ -158,7 +158,7 @@ class SensorNoise:
             self._threshold = NormalDist().inv_cdf(fraction)
         self._bounds = modality_bounds(params)
         self._sigmas = {
-            modality: tuple(params.noise_magnitude * max(abs(lo), abs(hi)) for lo, hi in zip(*bounds))
+            modality: tuple(params.noise_magnitude * max(abs(lo), abs(hi)) for lo, hi in zip(*bounds, strict=True))
             for modality, bounds in self._bounds.items()
         }
         self._draws: list[float] = []

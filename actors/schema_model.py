@@ -152,7 +152,7 @@ class LinearSchemaModel:
     def affine_at(self, p1: float, p2: float) -> tuple[tuple[tuple[float, ...], ...], tuple[float, ...]]:
         """(L, o) with m_hat = L·m + o for the fixed action p: L = A, o = b + C p (4 rows)."""
         linear, offset, action = self.affine_parts()
-        return linear, tuple(b + c1 * p1 + c2 * p2 for b, (c1, c2) in zip(offset, action))
+        return linear, tuple(b + c1 * p1 + c2 * p2 for b, (c1, c2) in zip(offset, action, strict=True))
 
     def affine_parts(self) -> tuple[tuple[tuple[float, ...], ...], tuple[float, ...], tuple[tuple[float, float], ...]]:
         """(A, b, C) with m_hat = A·m + b + C·p: A 4 rows of 4, b 4 floats, C 4 rows of 2."""

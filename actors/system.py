@@ -21,9 +21,9 @@ from actors.blackboard import Blackboard
 from actors.model_file import load_models, world_param_differences
 from actors.motor import MotorActor
 from actors.planner import ForwardSearchPlanner
+from actors.random_controller import RandomController
 from actors.schema import SchemaActor, SchemaSettings
 from actors.schema_model import N_REGIONS, SchemaModels
-from actors.random_controller import RandomController
 from actors.sensor import SensorActor
 from actors.world_actor import WorldActor
 from runtime import ActorSystem, Command, InputError, Scenario

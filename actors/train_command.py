@@ -219,7 +219,6 @@ def add_models_arguments(parser: argparse.ArgumentParser) -> None:
 def models_main(args: argparse.Namespace) -> int:
     from actors.model_file import load_models, world_param_differences
     from actors.schema_model import format_quality_report
-
     from actors.system import bundled_model_names, bundled_model_path
 
     path = args.file

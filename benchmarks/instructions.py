@@ -22,8 +22,9 @@ twice), and still deterministic.
 An instruction ratio is a lower bound on the time ratio rather than an estimate of it:
 instructions are not equally expensive, which the wall-time ratio of ``python -m benchmarks``
 includes.  (Why they cost more in the controllers is open; it is not the L2 cache, though
-``continuous-leaky``'s working set does overflow it: see docs/speed.md.)  Needs ``valgrind`` on the PATH and a CPython whose symbols
-name ``_operator_call`` (the usual builds do); a run takes about a minute per simulated second.
+``continuous-leaky``'s working set does overflow it: see docs/speed.md.)  Needs ``valgrind`` on
+the PATH and a CPython whose symbols name ``_operator_call`` (the usual builds do); a run takes
+about a minute per simulated second.
 """
 
 from __future__ import annotations
@@ -115,7 +116,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=2.0, help="simulated seconds measured (default 2)")
     parser.add_argument("--jobs", type=int, default=2, help="runs under callgrind at once (default 2)")
     parser.add_argument("--l2", type=int, metavar="BYTES",
-                        help="also simulate an L2 cache of BYTES (a power of two ≥ 64 KiB, e.g. 1048576) and report its misses")
+                        help="also simulate an L2 cache of BYTES (a power of two ≥ 64 KiB, e.g. 1048576) "
+                             "and report its misses")
     parser.add_argument("--child", nargs=2, metavar=("WHAT", "SECONDS"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:

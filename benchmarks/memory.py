@@ -20,10 +20,9 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-from runtime import Actor, RunOptions
-
 from benchmarks import refuse, require_seconds
 from benchmarks.episode import run_episode
+from runtime import Actor, RunOptions
 
 PROBE_HZ = 1.0  # [Hz] ours: one sample per simulated second costs ~20 µs, nothing next to 60 Hz actors
 
@@ -147,7 +146,8 @@ def main() -> None:
         print()
         return
     e, z = result["early"], result["end"]
-    print(f"{args.scenario} (seed {args.seed}), {result['sim_seconds']:g} s simulated in {result['wall_seconds']:.1f} s wall")
+    print(f"{args.scenario} (seed {args.seed}), {result['sim_seconds']:g} s simulated "
+          f"in {result['wall_seconds']:.1f} s wall")
     print(f"{'at [s]':>8}{'RSS [MiB]':>11}{'peak [MiB]':>12}")
     for s in (e, z):
         print(f"{s['t']:8.0f}{s['rss_kib'] / 1024:11.1f}{s['peak_kib'] / 1024:12.1f}")

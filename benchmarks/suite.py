@@ -25,8 +25,9 @@ How it measures, and why:
   per schema (``benchmarks.train_speed.time_training_prefix``): a whole training run simulates
   about 19 400 s and takes minutes; its speed is steady, so a prefix measures it.
 * ``tracing`` runs the default scenario, ``continuous-leaky`` (``--tracing-scenario random``
-  gives the cheapest run, where the relative cost of tracing is largest) five ways: tracing compiled out (``Bus.publish`` rebuilt from
-  its own source without its ``if self.tracer.active`` test, see :func:`publish_without_tracing`),
+  gives the cheapest run, where the relative cost of tracing is largest) five ways: tracing
+  compiled out (``Bus.publish`` rebuilt from its own source without its ``if self.tracer.active``
+  test, see :func:`publish_without_tracing`),
   nobody listening, ``--record FILE``, one live client with no filter reading everything (a
   separate process that reads and discards), and one client that connects and never reads.  A
   probe actor ticking once a simulated second (:class:`benchmarks.memory.MemoryProbe`) records
@@ -44,8 +45,8 @@ working; its figures mean nothing.
 """
 
 from __future__ import annotations
-
 import __future__
+
 import argparse
 import ast
 import contextlib
@@ -69,15 +70,14 @@ from typing import Any
 from unittest import mock
 
 import runtime.system
-from runtime import RunOptions
-from runtime.clock import wall_time
-from runtime.files import atomic_write
-from runtime.live import BUFFER_LIMIT
-
 from benchmarks.episode import run_episode
 from benchmarks.floor import HZ, run_floor
 from benchmarks.memory import ProbeRecord, probed
 from benchmarks.train_speed import time_training_prefix
+from runtime import RunOptions
+from runtime.clock import wall_time
+from runtime.files import atomic_write
+from runtime.live import BUFFER_LIMIT
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DEFAULT_OUT = os.path.join(REPO, "docs", "benchmarks.md")
@@ -103,7 +103,8 @@ class Config:
     seconds: float = 30.0  # [s] simulated per episode row, the floor and the tracing rows
     repeats: int = 3
     training_seconds: float = 300.0  # [s] simulated prefix of training
-    sweep_seconds: float = 60.0  # [s] simulated per sweep episode: long enough that the pool start (~2.6 s) does not dominate
+    # [s] simulated per sweep episode: long enough that the pool start (~2.6 s) does not dominate
+    sweep_seconds: float = 60.0
     memory_seconds: float = 3600.0  # [s] simulated: the 60-minute episode of issue 7
     memory_early: float = 600.0  # [s] simulated: the first sample, at 10 minutes
     tracing_scenario: str = "continuous-leaky"  # the default scenario: the run users trace
@@ -139,7 +140,7 @@ class Row:
     def by_pass(self, cpu: bool = False) -> dict[int, list[float]]:
         """Wall (or CPU) seconds per simulated second of each run, grouped by pass."""
         grouped: dict[int, list[float]] = {}
-        for order, seconds in zip(self.passes, self.cpus if cpu else self.walls):
+        for order, seconds in zip(self.passes, self.cpus if cpu else self.walls, strict=True):
             grouped.setdefault(order, []).append(seconds / self.sim)
         return grouped
 
@@ -182,7 +183,7 @@ class Results:
         for order in sorted(pa.keys() & pb.keys()):
             wa, wb = pa[order], pb[order]
             if len(wa) == len(wb):
-                out += [x / y for x, y in zip(wa, wb)]
+                out += [x / y for x, y in zip(wa, wb, strict=True)]
             else:
                 out.append(statistics.median(wa) / statistics.median(wb))
         return out
@@ -355,7 +356,8 @@ def bench_tracing(cfg: Config, results: Results, order: int) -> None:
             wall, summary, probe = run(options)
         clients = summary.get("trace_clients") or [{"sent": 0, "dropped": 0}]
         results.add("tracing.live", f"{name}, 1 live client, no filter, reads all", seconds, wall, order,
-                    cpu=probe.cpu_seconds, sent=clients[0]["sent"], dropped=clients[0]["dropped"], bytes_read=state.get("bytes_read"))
+                    cpu=probe.cpu_seconds, sent=clients[0]["sent"], dropped=clients[0]["dropped"],
+                    bytes_read=state.get("bytes_read"))
 
     def silent() -> None:
         with _silent_client() as (options, state):
@@ -603,8 +605,8 @@ HEADER = ["row", "what", "simulated [s]", "wall [s]", "× real time", "ratio", "
 
 
 def plain_table(header: list[str], rows: list[list[str]]) -> str:
-    widths = [max(len(str(c)) for c in column) for column in zip(header, *rows)]
-    lines = ["  ".join(str(c).ljust(w) for c, w in zip(line, widths)).rstrip() for line in [header, *rows]]
+    widths = [max(len(str(c)) for c in column) for column in zip(header, *rows, strict=True)]
+    lines = ["  ".join(str(c).ljust(w) for c, w in zip(line, widths, strict=True)).rstrip() for line in [header, *rows]]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)
 
@@ -742,7 +744,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--sweep-seconds", type=_positive, help="simulated seconds per sweep episode (default 60)")
     parser.add_argument("--memory-minutes", type=_positive, help="simulated minutes of the memory episode "
                         "(default 60; sampled at 1/6 of it)")
-    parser.add_argument("--tracing-scenario", metavar="NAME", help="scenario of the tracing rows (default continuous-leaky)")
+    parser.add_argument("--tracing-scenario", metavar="NAME",
+                        help="scenario of the tracing rows (default continuous-leaky)")
     parser.add_argument("--out", default=DEFAULT_OUT, help="the report to rewrite (default docs/benchmarks.md)")
     return parser
 

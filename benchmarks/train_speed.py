@@ -30,8 +30,7 @@ import asyncio
 from actors.explorer import ExplorerActor
 from actors.motor import MotorActor
 from actors.sensor import SensorActor
-from actors.training import (DEFAULT_SEED, SAMPLES_PER_SCHEMA, TrainingMonitor, spawn_training_actors,
-                             train_models)
+from actors.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA, TrainingMonitor, spawn_training_actors, train_models
 from actors.world_actor import WorldActor
 from benchmarks import require_at_least, require_seconds
 from runtime import ActorSystem, VirtualClock

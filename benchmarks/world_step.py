@@ -54,7 +54,7 @@ def one_run() -> dict[str, float]:
             closest_in_robot_frame(x, y, heading, prey),
             closest_in_robot_frame(x, y, heading, predators),
         )
-        for modality, percept in zip(MODALITIES, percepts):
+        for modality, percept in zip(MODALITIES, percepts, strict=True):
             noise.apply(modality, percept)
         preprocessed = clock()
         step_total += stepped - started

@@ -11,8 +11,7 @@ import sys
 from pathlib import Path
 
 from lab.episodes import EPISODES_FILE, read_episodes
-from lab.experiment import (DEFAULT_OUT_ROOT, ENGINES, ExperimentFailed, ExperimentOptions, default_out,
-                            run_experiment)
+from lab.experiment import DEFAULT_OUT_ROOT, ENGINES, ExperimentFailed, ExperimentOptions, default_out, run_experiment
 from lab.spec import bundled_experiment_names, load_experiment
 from runtime.arguments import format_duration
 from runtime.arguments import positive_float as _positive_float

@@ -600,7 +600,7 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
         appender = EpisodeAppender(path)
         ran = reused = 0
         outcome = "failed"
-        started_at = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+        started_at = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
         started = wall_time()
 
         def store(record: dict[str, Any]) -> None:

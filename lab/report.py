@@ -38,8 +38,17 @@ from typing import Any
 
 from lab.episodes import EPISODES_FILE, EpisodesFile, read_episodes
 from lab.spec import ClaimSection, ExperimentSpec, FigureSection, spec_from_table
-from lab.stats import (MIN_SPREAD_SAMPLE, TEST_NAMES, Comparison, Description, compare, compare_spread, describe,
-                       describe_curves, holm)
+from lab.stats import (
+    MIN_SPREAD_SAMPLE,
+    TEST_NAMES,
+    Comparison,
+    Description,
+    compare,
+    compare_spread,
+    describe,
+    describe_curves,
+    holm,
+)
 from runtime.arguments import format_duration
 from runtime.errors import InputError
 from runtime.files import atomic_write
@@ -155,7 +164,7 @@ def build_report(data: ExperimentData) -> Report:
     pairs = [(a, b, compare(data.values(a, head.metric), data.values(b, head.metric), head.test))
              for a, b in itertools.combinations(spec.condition_names, 2)]
     adjusted = holm([c.p for _, _, c in pairs])
-    pair_rows = [PairRow(a, b, c, p) for (a, b, c), p in zip(pairs, adjusted)]
+    pair_rows = [PairRow(a, b, c, p) for (a, b, c), p in zip(pairs, adjusted, strict=True)]
     claims, family = _evaluate_claims(data)
     notes = []
     if data.file.dropped_partial:
@@ -489,7 +498,7 @@ def _draw_curve(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
         t = [float(i) for i in range(length)]
         ends = [_number(r["figures"].get(spec.end_metric)) for r in records] if spec.end_metric else []
         if ends and all(e is not None for e in ends) and duration > length - 1:
-            curves = [c + [e] for c, e in zip(curves, ends)]
+            curves = [c + [e] for c, e in zip(curves, ends, strict=True)]
             t.append(duration)
         mean, low, high = describe_curves(curves)
         line, = ax.plot(t, mean, label=f"{name} (n = {len(curves)})")
@@ -509,7 +518,7 @@ def _draw_bars(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
         offsets = [(k - (len(values) - 1) / 2) * 0.5 / max(len(values), 1) for k in range(len(values))]
         ax.plot([i + o for o in offsets], values, ".", color="black", markersize=3)
     counts = [len(data.values(name, spec.metric)) for name in names]
-    ax.set_xticks(range(len(names)), [f"{name}\n(n = {n})" for name, n in zip(names, counts)])
+    ax.set_xticks(range(len(names)), [f"{name}\n(n = {n})" for name, n in zip(names, counts, strict=True)])
     ax.axhline(0.0, color="grey", linewidth=0.5)
     if spec.secondary:
         twin = ax.twinx()
@@ -523,7 +532,7 @@ def _draw_bars(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
 
 def _draw_sweep(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
     xs, means, lows, highs = [], [], [], []
-    for name, x in zip(spec.conditions, spec.x):
+    for name, x in zip(spec.conditions, spec.x, strict=True):
         d = describe(data.values(name, spec.metric))
         if d.mean is None:
             continue

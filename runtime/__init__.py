@@ -13,8 +13,15 @@ from runtime.errors import InputError, RunFailed, ScenarioError
 from runtime.mailbox import LATEST, MailboxFull, Policy, fifo
 from runtime.messages import Envelope, message, payload_of
 from runtime.runner import RunOptions, RunResult, run_scenario
-from runtime.scenario import (Command, Scenario, SystemSpec, load_scenario, register_system,
-                              scenario_from_table, unregister_system)
+from runtime.scenario import (
+                              Command,
+                              Scenario,
+                              SystemSpec,
+                              load_scenario,
+                              register_system,
+                              scenario_from_table,
+                              unregister_system,
+)
 from runtime.system import ActorRestarted, ActorSystem, RestartIntensity
 from runtime.trace import capture_trace
 

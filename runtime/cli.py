@@ -26,8 +26,16 @@ from runtime.arguments import positive_float as _positive_float
 from runtime.errors import InputError
 from runtime.live import attach, newest_endpoint
 from runtime.runner import RunOptions, format_summary, run_scenario
-from runtime.scenario import (Command, available_systems, bundled_names, default_scenario, describe_scenario,
-                              get_system, load_scenario, parse_override)
+from runtime.scenario import (
+    Command,
+    available_systems,
+    bundled_names,
+    default_scenario,
+    describe_scenario,
+    get_system,
+    load_scenario,
+    parse_override,
+)
 from runtime.signals import handling
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -146,7 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--record", metavar="FILE",
                      help="write the message trace as JSON lines, atomically; gzip-compressed if FILE ends in .gz")
     run.add_argument("--trace", action="store_true", help="open a live trace endpoint (a Unix socket, mode 0600)")
-    run.add_argument("--trace-port", type=_port, metavar="N", help="live trace on 127.0.0.1:N instead (0: any free port)")
+    run.add_argument("--trace-port", type=_port, metavar="N",
+                     help="live trace on 127.0.0.1:N instead (0: any free port)")
     run.add_argument("--trace-wait", action="store_true", help="wait for the first live client before starting")
     run.add_argument("--view", action="store_true",
                      help="watch the run in the browser: prints a 127.0.0.1 URL with a token; on the virtual "
@@ -285,8 +294,8 @@ def _cmd_params(args: argparse.Namespace) -> int:
         cells = [(row["key"], _cell(row["value"]) + (" *" if row["set"] else ""), _cell(row["default"]),
                   row["unit"] or "-", row["bounds"] or "-") for row in rows]
         widths = [max(len(c[i]) for c in cells) for i in range(5)]
-        for row, cell in zip(rows, cells):
-            text = "  ".join(c.ljust(w) for c, w in zip(cell, widths))
+        for row, cell in zip(rows, cells, strict=True):
+            text = "  ".join(c.ljust(w) for c, w in zip(cell, widths, strict=True))
             about = row["doc"] + (f" ({row['source']})" if row["source"] else "")
             print(f"  {text}  {about}".rstrip())
     return EXIT_OK

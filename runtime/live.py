@@ -26,9 +26,9 @@ import math
 import os
 import socket
 import stat
-import threading
 import sys
 import tempfile
+import threading
 from typing import Any, TextIO
 
 from runtime.errors import InputError

@@ -16,8 +16,8 @@ from runtime.clock import RealtimeClock, VirtualClock, cpu_time, wall_time
 from runtime.errors import InputError, RunFailed
 from runtime.live import BUFFER_LIMIT, TraceServer
 from runtime.log import default_log_path, make_logger
-from runtime.progress import RunProgress
 from runtime.pace import PaceGate
+from runtime.progress import RunProgress
 from runtime.scenario import Scenario, get_system, scenario_from_table
 from runtime.signals import stopping_on_signals
 from runtime.system import ActorSystem

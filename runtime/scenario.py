@@ -192,7 +192,8 @@ def _read(spec: str) -> tuple[str, str, str]:
         resource = importlib.resources.files(BUNDLED_PACKAGE) / f"{spec}.toml"
         if not resource.is_file():
             known = ", ".join(bundled_names())
-            raise ScenarioError(f"no bundled scenario named {spec!r} (bundled: {known}; or give a path to a .toml file)")
+            raise ScenarioError(f"no bundled scenario named {spec!r} "
+                                f"(bundled: {known}; or give a path to a .toml file)")
         return spec, f"scenarios/{spec}.toml", resource.read_text(encoding="utf-8")
     path = Path(spec)
     if not path.is_file():

@@ -63,7 +63,8 @@ def test_the_instruction_benchmark_reads_callgrinds_total(monkeypatch):
     monkeypatch.syspath_prepend(str(REPO))  # benchmarks/ is run from the checkout, not installed
     from benchmarks.instructions import parse_refs
 
-    stderr = "==2369== Events    : Ir\n==2369== Collected : 1397043831\n==2369== \n==2369== I   refs:      1,397,043,831\n"
+    stderr = ("==2369== Events    : Ir\n==2369== Collected : 1397043831\n==2369== \n"
+              "==2369== I   refs:      1,397,043,831\n")
     assert parse_refs(stderr) == 1_397_043_831
     with pytest.raises(ValueError):
         parse_refs("==1== valgrind: command not found\n")
@@ -87,8 +88,8 @@ def test_the_instruction_benchmark_refuses_an_l2_that_is_not_a_power_of_two():
     done = subprocess.run([sys.executable, "-m", "benchmarks.instructions", "--l2", "1000000"],
                           cwd=REPO, capture_output=True, text=True, check=False)
     assert done.returncode == 2
-    assert done.stderr.strip() == ("python -m benchmarks.instructions: error: --l2 must be a power of two of at least 65536 bytes, "
-                                   "got 1000000")
+    assert done.stderr.strip() == ("python -m benchmarks.instructions: error: --l2 must be a power of two "
+                                   "of at least 65536 bytes, got 1000000")
 
 
 def test_the_paired_benchmark_summarises_the_median_of_its_ratios_with_an_interval(monkeypatch):
@@ -143,20 +144,22 @@ def test_the_schema_percept_replay_refuses_a_scenario_without_schemas_in_one_lin
 
     assert done.returncode == 2
     assert done.stderr == ("python -m benchmarks.schema_percept: error: scenario 'random' has controller kind "
-                           "'random', which runs no schema actors; expected one of serial, continuous, continuous-leaky\n")
+                           "'random', which runs no schema actors; "
+                           "expected one of serial, continuous, continuous-leaky\n")
     assert done.stdout == ""
 
 
 def test_every_benchmark_script_refuses_a_bad_duration_or_count_in_one_line():
     # --seconds inf used to be accepted (and run forever); a zero count crashed with a traceback.
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
-    cases = [("benchmarks.schema_percept", ["--seconds", "inf"], "--seconds must be a finite number of seconds > 0, got inf"),
-             ("benchmarks.instructions", ["--seconds", "inf"], "--seconds must be a finite number of seconds > 0, got inf"),
+    finite = "must be a finite number of seconds > 0, got"
+    cases = [("benchmarks.schema_percept", ["--seconds", "inf"], f"--seconds {finite} inf"),
+             ("benchmarks.instructions", ["--seconds", "inf"], f"--seconds {finite} inf"),
              ("benchmarks.paired", ["--seconds", "nan"], "--seconds must be a finite number of seconds > 0, got nan"),
              ("benchmarks.episode", ["--seconds", "-1"], "--seconds must be a finite number of seconds > 0, got -1"),
              ("benchmarks.floor", ["--repeats", "0"], "--repeats must be at least 1, got 0"),
              ("benchmarks.memory", ["--early", "7200"], "--early must be at most --seconds, got 7200 and 3600"),
-             ("benchmarks.train_speed", ["--prefix", "inf"], "--prefix must be a finite number of seconds > 0, got inf")]
+             ("benchmarks.train_speed", ["--prefix", "inf"], f"--prefix {finite} inf")]
     for module, args, problem in cases:
         done = subprocess.run([sys.executable, "-m", module, *args], cwd=REPO, env=env,
                               capture_output=True, text=True, timeout=60, check=False)

@@ -293,7 +293,8 @@ async def test_a_leaky_region_requests_the_motor_at_the_exact_tick_its_value_cro
     for modality in MODALITIES:
         w = np.zeros((4, 7))
         w[:, 6] = predicted[modality]  # a constant prediction: the bias only
-        system.spawn(SchemaActor, f"schema.{modality}.{region}", modality, region, LinearSchemaModel(w), board, settings)
+        system.spawn(SchemaActor, f"schema.{modality}.{region}", modality, region, LinearSchemaModel(w), board,
+                     settings)
     system.spawn(PerceptSource, "sensors", percepts)
     requests = system.spawn(Requests, "requests")
     await system.run(3.0)

@@ -22,11 +22,11 @@ from pathlib import Path
 import pytest
 
 from lab import cli, experiment
-from runtime import InputError
-from runtime.cli import main
 from lab.episodes import EPISODES_FILE, read_episodes
 from lab.experiment import ExperimentOptions, ExperimentProgress, is_wall_time_figure, run_episode, run_experiment
 from lab.spec import load_experiment
+from runtime import InputError
+from runtime.cli import main
 
 TINY = """
 [experiment]

@@ -9,10 +9,10 @@ import textwrap
 
 import pytest
 
-from runtime import InputError
-from runtime.cli import main
 from lab.experiment import ExperimentOptions, plan_episodes, run_experiment
 from lab.spec import bundled_experiment_names, load_experiment
+from runtime import InputError
+from runtime.cli import main
 
 BUNDLED = ["figure5-left", "figure5-right", "leak-tau", "no-walls", "training-size"]
 

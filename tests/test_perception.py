@@ -124,7 +124,7 @@ def test_noise_output_is_always_within_bounds():
     low, high = noise.bounds["obstacles"]
     for _ in range(500):
         out = noise.apply("obstacles", (0.0, 10.0, 12.0, -1.0))
-        assert all(lo <= v <= hi for v, lo, hi in zip(out, low, high))
+        assert all(lo <= v <= hi for v, lo, hi in zip(out, low, high, strict=True))
 
 
 # ------------------------------------------------------------------ noise statistics
@@ -149,7 +149,7 @@ def test_noise_magnitude_is_the_declared_fraction_of_each_components_range():
             if value != 0.0:
                 deltas[i].append(value)
     sigmas = [params.noise_magnitude * params.position_range] * 2 + [params.noise_magnitude * params.velocity_range] * 2
-    for sample, sigma in zip(deltas, sigmas):
+    for sample, sigma in zip(deltas, sigmas, strict=True):
         assert len(sample) > 1500
         assert np.std(sample) == pytest.approx(sigma, rel=0.06)
         assert abs(np.mean(sample)) < 4 * sigma / math.sqrt(len(sample))
@@ -193,7 +193,7 @@ def test_true_percepts_match_the_world_and_are_clipped():
     world.reset(9)
     world.place_robot(50.0, 0.0, math.pi)  # far outside: creatures beyond position_range on x
     percepts = dict(zip(MODALITIES, true_percepts(world.ray_distances(), world.robot_pose(), world.prey_states(),
-                                                  world.predator_states(), modality_bounds(world.params))))
+                                                  world.predator_states(), modality_bounds(world.params)), strict=True))
     assert percepts["obstacles"] == (world.params.ray_range,) * 4
     for modality in ("prey", "predator"):
         x, y, vx, vy = percepts[modality]

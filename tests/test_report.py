@@ -15,9 +15,9 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from runtime.cli import main
 from lab.report import build_report, load_data, render_claims, render_summary
 from lab.stats import compare, compare_spread, describe, describe_curves, holm, smallest_p
+from runtime.cli import main
 
 
 def write_episodes(directory: Path, spec: dict, values: dict[str, list[float]],

@@ -27,7 +27,8 @@ def write(tmp_path, body: str, name: str = "bad.toml") -> str:
 
 @pytest.mark.parametrize("body, expected", [
     ("[toy]\nmas = 2.0\n", "[toy]: unknown key 'mas' (did you mean 'mass'?)"),
-    ("[toy]\nzzz = 2.0\n", "[toy]: unknown key 'zzz' (expected one of: rates, sinks, crash_at_tick, crash_always, mass)"),
+    ("[toy]\nzzz = 2.0\n",
+     "[toy]: unknown key 'zzz' (expected one of: rates, sinks, crash_at_tick, crash_always, mass)"),
     ('[toy]\nmass = "heavy"\n', "[toy] mass: expected a number [kg], got string 'heavy'"),
     ("[toy]\nmass = -1\n", "[toy] mass = -1: expected > 0 [kg]"),
     ("[toy]\nsinks = 2.5\n", "[toy] sinks: expected an integer, got 2.5"),
@@ -68,7 +69,8 @@ def test_an_unknown_system_is_named(tmp_path):
     (["run", "--duration", "-5"], "schemabot run: error: argument --duration: expected a number > 0, got '-5'"),
     (["run", "--speed", "0"], "schemabot run: error: argument --speed: expected a number > 0, got '0'"),
     (["run", "--seed", "x"], "schemabot run: error: argument --seed: expected an integer, got 'x'"),
-    (["run", "--trace-port", "70000"], "schemabot run: error: argument --trace-port: expected a port in 0..65535, got '70000'"),
+    (["run", "--trace-port", "70000"],
+     "schemabot run: error: argument --trace-port: expected a port in 0..65535, got '70000'"),
     (["run", "--bogus"], "schemabot run: error: unrecognized argument --bogus (see schemabot run --help)"),
     (["fly"], "schemabot: error: argument COMMAND: invalid choice: 'fly'"),
 ])

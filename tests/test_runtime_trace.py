@@ -28,7 +28,7 @@ def toy_scenario(seed: int = 1, duration: float = 2.0, **toy):
 
 def test_two_recordings_of_the_same_run_are_byte_identical_and_another_seed_differs(tmp_path):
     paths = [tmp_path / "a.jsonl", tmp_path / "b.jsonl", tmp_path / "c.jsonl"]
-    for path, seed in zip(paths, (7, 7, 8)):
+    for path, seed in zip(paths, (7, 7, 8), strict=True):
         result = run_scenario(toy_scenario(seed), RunOptions(record=str(path)))
         assert result.outcome == "completed"
     a, b, c = (p.read_bytes() for p in paths)

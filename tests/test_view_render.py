@@ -49,7 +49,8 @@ def test_the_episode_of_a_recording_has_every_tick_and_the_runs_accumulated_rewa
     assert episode.regions_seen and all(v is not None for v in episode.region_values)
 
 
-def test_a_gif_has_one_frame_per_step_of_its_size_and_shows_the_robot_where_the_trace_has_it(recording, tmp_path, capsys):
+def test_a_gif_has_one_frame_per_step_of_its_size_and_shows_the_robot_where_the_trace_has_it(recording, tmp_path,
+                                                                                             capsys):
     path, _ = recording
     out = tmp_path / "clip.gif"
     assert main(["render", str(path), "--out", str(out), "--from", "1", "--to", "3", "--fps", "10",
@@ -127,6 +128,7 @@ def test_view_refuses_a_trace_of_another_system_in_one_line(tmp_path, capsys):
 
     sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
     from toy_system import TOY
+
     from runtime import register_system, scenario_from_table, unregister_system
 
     register_system(TOY)

@@ -107,7 +107,7 @@ def test_creatures_are_stopped_by_walls():
         sides = [math.copysign(1.0, x - 2.0) for x, _, _, _ in world.prey_states()]
         for _ in range(round(SECONDS / TICK_SECONDS)):
             world.step(TICK_SECONDS)
-            for side, (x, _, _, _) in zip(sides, world.prey_states()):
+            for side, (x, _, _, _) in zip(sides, world.prey_states(), strict=True):
                 gap = side * (x - 2.0)
                 assert gap > contact_gap - 0.03, "a prey went into or through the wall"
                 closest_gap = min(closest_gap, gap)

@@ -21,7 +21,7 @@ def test_eating_a_prey_counts_it_and_respawns_it_away_from_the_robot():
     half = world.params.region_half_size
     assert abs(new_x) <= half and abs(new_y) <= half
     # the other prey only moved by their own speed
-    for before, after in zip(prey_before[1:], world.prey_states()[1:]):
+    for before, after in zip(prey_before[1:], world.prey_states()[1:], strict=True):
         assert math.dist(before[:2], after[:2]) <= world.params.prey_speed * TICK_SECONDS + 1e-9
 
 

@@ -66,7 +66,7 @@ def test_fast_ray_casts_agree_with_the_public_segment_query():
         x, y, heading = world.robot_pose()
         ends = [(x + 12.0 * math.cos(heading + a), y + 12.0 * math.sin(heading + a)) for a in (0.0, 1.0, 2.5, 4.0)]
         fractions = caster.first_hit_fractions((x, y), ends)
-        for end, fraction in zip(ends, fractions):
+        for end, fraction in zip(ends, fractions, strict=True):
             hit = space.segment_query_first((x, y), end, 0.0, world._ray_filter)
             assert (hit is None and fraction is None) or hit.alpha == fraction
 

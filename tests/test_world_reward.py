@@ -1,5 +1,6 @@
 """The innate modal reward (paper §4.4): signs, shapes, the [reward] section, and the fused forms."""
 
+import itertools
 import math
 import os
 
@@ -94,7 +95,7 @@ def test_obstacle_reward_is_negative_and_grows_steeper_towards_contact():
     rewards = [obstacle_reward(d, 10.0, 10.0, 10.0) for d in distances]
     assert all(r < 0.0 for r in rewards)
     assert rewards == sorted(rewards)  # closer is worse
-    steps = [b - a for a, b in zip(rewards, rewards[1:])]
+    steps = [b - a for a, b in itertools.pairwise(rewards)]
     assert steps[0] > steps[-1] > 0.0  # the penalty rises faster near contact
 
 
@@ -144,7 +145,8 @@ def test_the_sections_constants_reach_the_functions_by_name():
     assert reward["predator"](0.0, 1.7, 0.0, 0.0) == pytest.approx(-0.3 / math.e)
     assert reward["obstacles"](0.0, 5.0, 5.0, 5.0) == pytest.approx(-0.7)
     assert prey_proximity(1.0, 0.0, 0.0, 0.0, prey_weight=1.0, prey_length=1.0) == pytest.approx(1 / math.e)
-    assert predator_proximity(1.0, 0.0, 0.0, 0.0, predator_weight=2.0, predator_length=1.0) == pytest.approx(-2 / math.e)
+    assert predator_proximity(1.0, 0.0, 0.0, 0.0, predator_weight=2.0,
+                              predator_length=1.0) == pytest.approx(-2 / math.e)
 
 
 def test_total_reward_is_the_sum_of_the_three():
@@ -182,7 +184,7 @@ def test_the_fused_affine_reward_is_bitwise_the_reward_of_the_affine_prediction(
         m = tuple(rng.uniform(0.0, 2.0, 4).tolist())  # near walls and clear of them
         linear, offset = model.affine_at(0.3, -0.4)
         prediction = [row[0] * m[0] + row[1] * m[1] + row[2] * m[2] + row[3] * m[3] + o
-                      for row, o in zip(linear, offset)]
+                      for row, o in zip(linear, offset, strict=True)]
         fused = affine_reward(modality, linear, offset, reward=reward, compiled=compiled)
         assert fused(m) == reward[modality](*prediction)
 

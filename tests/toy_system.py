@@ -55,7 +55,8 @@ class Sink(Actor):
 
     def on_message(self, envelope: Any) -> None:
         tick = envelope.message.tick
-        if self.crash_at_tick >= 0 and (tick == self.crash_at_tick or (self.crash_always and tick >= self.crash_at_tick)):
+        crashing = tick == self.crash_at_tick or (self.crash_always and tick >= self.crash_at_tick)
+        if self.crash_at_tick >= 0 and crashing:
             raise ZeroDivisionError("toy failure")
         self.received.append(tick)
 

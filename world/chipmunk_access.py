@@ -38,7 +38,7 @@ def body_states(handles) -> tuple[tuple[float, float, float, float], ...]:
 
 def set_body_velocities(handles, velocities) -> None:
     """Set the velocity (vx, vy) [m/s] of each body handle, pairwise."""
-    for handle, velocity in zip(handles, velocities):
+    for handle, velocity in zip(handles, velocities, strict=True):
         _set_velocity(handle, velocity)
 
 

@@ -120,7 +120,8 @@ class WorldParams:
     # --- robot (paper §4.1, §4.3) ---
     robot_radius: float = field(
         default=_ROBOT_RADIUS,
-        metadata={"unit": "m", "doc": "radius of the robot's disc body", "source": "ours: smaller than the maze's gaps", "gt": 0.0},
+        metadata={"unit": "m", "doc": "radius of the robot's disc body", "source": "ours: smaller than the maze's gaps",
+                  "gt": 0.0},
     )
     robot_mass: float = field(
         default=_ROBOT_MASS,
@@ -183,11 +184,13 @@ class WorldParams:
     # --- predators (paper §4.1) ---
     predator_count: int = field(
         default=3,
-        metadata={"unit": "1", "doc": "number of predators", "source": "ours: a few, so the robot is always chased", "ge": 1},
+        metadata={"unit": "1", "doc": "number of predators", "source": "ours: a few, so the robot is always chased",
+                  "ge": 1},
     )
     predator_radius: float = field(
         default=0.4,
-        metadata={"unit": "m", "doc": "radius of a predator's disc", "source": "ours: a bit larger than the robot", "gt": 0.0},
+        metadata={"unit": "m", "doc": "radius of a predator's disc", "source": "ours: a bit larger than the robot",
+                  "gt": 0.0},
     )
     predator_speed: float = field(
         default=1.5,
@@ -219,21 +222,25 @@ class WorldParams:
     # --- prey (paper §4.1) ---
     prey_count: int = field(
         default=6,
-        metadata={"unit": "1", "doc": "number of prey", "source": "ours: enough that one is usually within reach", "ge": 1},
+        metadata={"unit": "1", "doc": "number of prey", "source": "ours: enough that one is usually within reach",
+                  "ge": 1},
     )
     prey_radius: float = field(
         default=0.25,
-        metadata={"unit": "m", "doc": "radius of a prey's disc", "source": "ours: a bit smaller than the robot", "gt": 0.0},
+        metadata={"unit": "m", "doc": "radius of a prey's disc", "source": "ours: a bit smaller than the robot",
+                  "gt": 0.0},
     )
     prey_speed: float = field(
         default=0.8,
-        metadata={"unit": "m/s", "doc": "speed of a prey in either mode", "source": "ours: slow enough to be caught", "ge": 0.0},
+        metadata={"unit": "m/s", "doc": "speed of a prey in either mode", "source": "ours: slow enough to be caught",
+                  "ge": 0.0},
     )
     prey_homing_probability: float = field(
         default=0.5,
         metadata={
             "unit": "1",
-            "doc": "probability that a new mode is 'toward a random point of the central region' rather than 'random direction'",
+            "doc": "probability that a new mode is 'toward a random point of the central region' "
+                   "rather than 'random direction'",
             "source": "paper §4.1 (random alternation); value ours",
             "check": _probability_error,
         },

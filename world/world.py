@@ -131,7 +131,8 @@ class World:
         self._placement_rng = np.random.default_rng(placement_seq)
         self._respawn_rng = np.random.default_rng(respawn_seq)
         self._robot_rng = np.random.default_rng(robot_seq)
-        creature_rngs = [np.random.default_rng(s) for s in creature_seq.spawn(params.predator_count + params.prey_count)]
+        creature_seeds = creature_seq.spawn(params.predator_count + params.prey_count)
+        creature_rngs = [np.random.default_rng(s) for s in creature_seeds]
 
         self._time = 0.0  # [s]
         self._prey_eaten = 0
@@ -158,7 +159,8 @@ class World:
             for i in range(params.predator_count)
         ]
         self._prey_bodies = [
-            self._build_creature(space, params.prey_radius, PREY_CATEGORY, PREY_TYPE, i) for i in range(params.prey_count)
+            self._build_creature(space, params.prey_radius, PREY_CATEGORY, PREY_TYPE, i)
+            for i in range(params.prey_count)
         ]
         self._creature_bodies = self._predator_bodies + self._prey_bodies
         self._creature_velocities = [(0.0, 0.0)] * len(self._creature_bodies)
@@ -214,7 +216,8 @@ class World:
         moment = pymunk.moment_for_circle(params.robot_mass, 0.0, params.robot_radius)
         body = pymunk.Body(params.robot_mass, moment)
         shape = pymunk.Circle(body, params.robot_radius)
-        shape.filter = pymunk.ShapeFilter(categories=ROBOT_CATEGORY, mask=WALL_CATEGORY | PREDATOR_CATEGORY | PREY_CATEGORY)
+        shape.filter = pymunk.ShapeFilter(categories=ROBOT_CATEGORY,
+                                          mask=WALL_CATEGORY | PREDATOR_CATEGORY | PREY_CATEGORY)
         shape.collision_type = ROBOT_TYPE
         shape.friction = params.robot_friction
         shape.elasticity = 0.0
@@ -225,7 +228,8 @@ class World:
         self._decay_dt = math.nan  # the substep the decay factors below were computed for
         body.velocity_func = self._robot_velocity_func
 
-    def _build_creature(self, space: pymunk.Space, radius: float, category: int, collision_type: int, index: int) -> pymunk.Body:
+    def _build_creature(self, space: pymunk.Space, radius: float, category: int, collision_type: int,
+                        index: int) -> pymunk.Body:
         body = pymunk.Body(CREATURE_MASS, math.inf)  # infinite moment: creatures never spin
         shape = pymunk.Circle(body, radius)
         shape.filter = pymunk.ShapeFilter(categories=category, mask=WALL_CATEGORY | ROBOT_CATEGORY)
@@ -256,7 +260,8 @@ class World:
         raise RuntimeError("no free point for a prey: the walls cover the central region")
 
     def _border_point(self, rng: np.random.Generator) -> tuple[float, float]:
-        """A uniform point of the region's border, clear of walls, at least predator_respawn_min_distance from the robot."""
+        """A uniform point of the region's border, clear of walls, at least predator_respawn_min_distance
+        from the robot."""
         params = self.params
         half = params.region_half_size
         robot_x, robot_y = self._robot_body.position
@@ -482,7 +487,8 @@ class World:
             self._rays_version = self._version
             return self._rays
         ends = [
-            (x + reach * (cos_h * dx - sin_h * dy), y + reach * (sin_h * dx + cos_h * dy)) for dx, dy in self._ray_directions
+            (x + reach * (cos_h * dx - sin_h * dy), y + reach * (sin_h * dx + cos_h * dy))
+            for dx, dy in self._ray_directions
         ]
         radius = self.params.robot_radius
         ray_range = self.params.ray_range

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -160,11 +160,11 @@ def render_frame(state: FrameState, size: tuple[int, int] = (480, 480)) -> np.nd
     rim = [(x + state.robot_radius * math.cos(heading + 2.0 * math.pi * i / len(hits)),
             y + state.robot_radius * math.sin(heading + 2.0 * math.pi * i / len(hits))) for i in range(len(hits))]
     if hits:
-        axes.add_collection(LineCollection([(start, (hx_, hy_)) for start, (hx_, hy_, _) in zip(rim, hits)],
-                                           colors=COLOURS["ray"], linewidths=0.8, zorder=4))
+        segments = [(start, (hx_, hy_)) for start, (hx_, hy_, _) in zip(rim, hits, strict=True)]
+        axes.add_collection(LineCollection(segments, colors=COLOURS["ray"], linewidths=0.8, zorder=4))
         met = [(hx_, hy_) for hx_, hy_, hit in hits if hit]
         if met:
-            axes.scatter(*zip(*met), s=max(5.0, 0.2 * points_per_m) ** 2, color=COLOURS["hit"],
+            axes.scatter(*zip(*met, strict=True), s=max(5.0, 0.2 * points_per_m) ** 2, color=COLOURS["hit"],
                          zorder=5, linewidths=0)
     for px, py in state.prey:
         axes.add_patch(Circle((px, py), state.prey_radius, color=COLOURS["prey"], zorder=6))

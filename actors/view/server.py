@@ -390,7 +390,8 @@ class ReplayView:
 
     def hello(self, page: _Page) -> dict[str, Any]:
         e = self.episode
-        return {"type": "hello", "mode": "replay", "clock": "replay", "info": {k: v for k, v in e.info.items() if k != "table"},
+        return {"type": "hello", "mode": "replay", "clock": "replay",
+                "info": {k: v for k, v in e.info.items() if k != "table"},
                 "world": e.world_json(), "colours": COLOURS, "tick_seconds": TICK_SECONDS,
                 "regions": e.regions_seen, "notes": self.notes, "first": e.first, "ticks": e.ticks,
                 "moments": [[m.tick, m.kind, m.detail] for m in e.moments], "curve": e.curve,

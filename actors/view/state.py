@@ -198,11 +198,11 @@ class Episode:
             self.first += cut
 
     def _detect_moments(self, tick: int, pose, prey, predators) -> None:
-        before_prey, before_predators = self.prey[-1], self.predators[-1]
-        for (x0, y0), now in zip(before_prey, prey):
+        before_prey, before_predators = self.prey[-1], self.predators[-1]  # strict=False: never fail a view
+        for (x0, y0), now in zip(before_prey, prey, strict=False):
             if math.hypot(now[0] - x0, now[1] - y0) > JUMP_DISTANCE:
                 self.moments.append(Moment(tick, "eaten", x0, y0, "prey eaten"))
-        for (x0, y0), now in zip(before_predators, predators):
+        for (x0, y0), now in zip(before_predators, predators, strict=False):
             if math.hypot(now[0] - x0, now[1] - y0) > JUMP_DISTANCE:
                 self.moments.append(Moment(tick, "catch", pose[0], pose[1], "caught by a predator"))
         self._trim_lists()
@@ -372,7 +372,8 @@ def _parse(path: str, number: int, line: str) -> dict[str, Any]:
     try:
         value = json.loads(line)
     except ValueError:
-        raise InputError(f"{path}: line {number}: not JSON, expected a JSON-lines trace (schemabot run --record)") from None
+        raise InputError(f"{path}: line {number}: not JSON, expected a JSON-lines trace "
+                         "(schemabot run --record)") from None
     if not isinstance(value, dict):
         raise InputError(f"{path}: line {number}: not a trace event (a JSON object)")
     return value

@@ -49,7 +49,7 @@ def main() -> None:
     duration = parser.parse_args().duration
 
     for scenario, rewards in compare(duration).items():
-        text = ", ".join(f"seed {s}: {r:8.3f}" for s, r in zip(SEEDS, rewards))
+        text = ", ".join(f"seed {s}: {r:8.3f}" for s, r in zip(SEEDS, rewards, strict=True))
         print(f"{scenario:<17} accumulated reward [reward·s]  {text}")
     actions = actions_of(duration)
     print(f"continuous-leaky (tau_leak 1 s, seed {SEEDS[0]}): {len(actions)} actions started or replacing; "
