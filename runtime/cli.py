@@ -18,7 +18,7 @@ import json
 import re
 import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, NoReturn
 
 from runtime.arguments import non_negative_int as _non_negative_int
@@ -50,7 +50,7 @@ class _Parser(argparse.ArgumentParser):
     unrecognized argument --sed (did you mean --seed?)``.
     """
 
-    commands: dict[str, argparse.ArgumentParser] = {}
+    commands: Mapping[str, argparse.ArgumentParser] = {}
 
     def error(self, message: str) -> NoReturn:
         choice = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)$", message)
@@ -214,7 +214,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise InputError("--view-port needs --view")
     if args.view:
         # What the system's view needs turned on (the robot: each region's value for the heatmap).
-        needs = getattr(get_system(scenario.system), "view_overrides", lambda s: {})(scenario)
+        needs: dict[str, Any] = getattr(get_system(scenario.system), "view_overrides", lambda s: {})(scenario)
         if needs:  # run_scenario turns them on
             turned_on = ", ".join(f"{key}={json.dumps(value)}" for key, value in needs.items())
             print(f"view: turned on {turned_on} for the view (more traced messages; same results)",

@@ -57,7 +57,7 @@ class VirtualClock:
     def start(self) -> None:
         self._origin_us = round(self._loop.time() * _PER_SECOND)
         if self._origin_us:  # time passed before the run (e.g. waiting for a trace client)
-            self.now = self._shifted_now  # type: ignore[method-assign]
+            self.now = self._shifted_now
 
     def _shifted_now(self) -> float:
         return (round(self._loop.time() * _PER_SECOND) - self._origin_us) / _PER_SECOND

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import MutableMapping
 from typing import Any
 
 import structlog
@@ -37,7 +38,7 @@ class LazyFileLogger:
             self._file = None
 
 
-def _render(_: Any, __: str, event_dict: dict[str, Any]) -> str:
+def _render(_: Any, __: str, event_dict: MutableMapping[str, Any]) -> str:
     """``event key=value ...`` then the traceback, if any, on its own lines."""
     tb = event_dict.pop("traceback", None)
     event = event_dict.pop("event", "")

@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, TypeVar, dataclass_transform
 
 T = TypeVar("T")
 
 
+@dataclass_transform(frozen_default=True)
 def message(cls: type[T]) -> type[T]:
     """Class decorator: make ``cls`` a frozen, slotted dataclass usable as a bus message."""
     return dataclass(frozen=True, slots=True)(cls)

@@ -73,7 +73,7 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
     loop = asyncio.get_running_loop()
     spec = get_system(scenario.system)
     if options.view:  # what the system's view needs turned on (e.g. the robot's region values)
-        needs = getattr(spec, "view_overrides", lambda s: {})(scenario)
+        needs: dict[str, Any] = getattr(spec, "view_overrides", lambda s: {})(scenario)
         if needs:
             scenario = scenario_from_table(scenario.table, name=scenario.name, source=scenario.source,
                                            overrides=needs)
@@ -119,9 +119,10 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
                 # A live view sees the run through the tracer; on the virtual clock its page
                 # paces the run through a gate on the clock (runtime/pace.py), which decides
                 # only when each simulated instant runs, never what happens in it.
-                gate = PaceGate() if clock.virtual else None
-                if gate is not None:
-                    clock.hold_with(gate)  # type: ignore[attr-defined]
+                gate = None
+                if isinstance(clock, VirtualClock):
+                    gate = PaceGate()
+                    clock.hold_with(gate)
                 view = open_view(scenario, system, gate, options.view_port)
                 url = await view.start()
                 if options.on_view is not None:

@@ -234,29 +234,29 @@ def load_scenario(spec: str, overrides: Mapping[str, Any] | None = None) -> Scen
 def scenario_from_table(table: Mapping[str, Any], *, name: str, source: str,
                         overrides: Mapping[str, Any] | None = None) -> Scenario:
     """Validate an already-parsed scenario table (see :func:`load_scenario`)."""
-    table = copy.deepcopy(dict(table))
+    data: dict[str, Any] = copy.deepcopy(dict(table))
     for dotted, value in (overrides or {}).items():
         section, _, key = dotted.partition(".")
         if not key:
             raise ScenarioError(f"override {dotted!r}: expected section.key")
-        target = table.setdefault(section, {})
+        target = data.setdefault(section, {})
         if not isinstance(target, dict):
             raise ScenarioError(f"{source}: [{section}] is not a table")
         target[key] = value
-    header = build_section(ScenarioHeader, table.get("scenario", {}), where=f"{source}: [scenario]")
-    sup = build_section(SupervisionSection, table.get("supervision", {}), where=f"{source}: [supervision]")
+    header = build_section(ScenarioHeader, data.get("scenario", {}), where=f"{source}: [scenario]")
+    sup = build_section(SupervisionSection, data.get("supervision", {}), where=f"{source}: [supervision]")
     spec = get_system(header.system, where=f"{source}: [scenario] system: ")
     sections: dict[str, Any] = {}
     allowed = {"scenario", "supervision", *spec.sections}
-    for key in table:
+    for key in data:
         if key not in allowed:
             raise ScenarioError(f"{source}: unknown section [{key}] (expected: {', '.join(sorted(allowed))})")
     for section_name, cls in spec.sections.items():
-        sections[section_name] = build_section(cls, table.get(section_name, {}),
+        sections[section_name] = build_section(cls, data.get(section_name, {}),
                                                where=f"{source}: [{section_name}]")
     return Scenario(name=name, source=source, header=header,
                     supervision=RestartIntensity(sup.max_restarts, sup.within),
-                    sections=sections, table=table)
+                    sections=sections, table=data)
 
 
 def with_header(scenario: Scenario, **changes: Any) -> Scenario:

@@ -103,7 +103,9 @@ class TopicFilter:
 
 
 class Sink(Protocol):
-    wants: Callable[[str], bool]
+    @property
+    def wants(self) -> Callable[[str], bool]:
+        """Whether the sink takes events of a topic (a :class:`TopicFilter`, usually)."""
 
     def emit(self, event: TraceEvent) -> None: ...
 
@@ -226,7 +228,7 @@ def run_header(info: dict[str, Any]) -> dict[str, Any]:
     return {"t": 0.0, "seq": 0, "topic": RUN_TOPIC, "sender": "runtime", "type": "RunInfo", "payload": info}
 
 
-_CAPTURES: list[ListSink] = []
+_CAPTURES: list[Sink] = []
 
 
 class Tracer:
