@@ -25,8 +25,9 @@ How it measures, and why:
   per schema (``benchmarks.train_speed.time_training_prefix``): a whole training run simulates
   about 19 400 s and takes minutes; its speed is steady, so a prefix measures it.
 * ``tracing`` runs the default scenario, ``continuous-leaky`` (``--tracing-scenario random``
-  gives the cheapest run, where the relative cost of tracing is largest) five ways: tracing compiled out (``Bus.publish`` rebuilt from
-  its own source without its ``if self.tracer.active`` test, see :func:`publish_without_tracing`),
+  gives the cheapest run, where the relative cost of tracing is largest) five ways: tracing
+  compiled out (``Bus.publish`` rebuilt from its own source without its ``if self.tracer.active``
+  test, see :func:`publish_without_tracing`),
   nobody listening, ``--record FILE``, one live client with no filter reading everything (a
   separate process that reads and discards), and one client that connects and never reads.  A
   probe actor ticking once a simulated second (:class:`benchmarks.memory.MemoryProbe`) records
@@ -34,7 +35,7 @@ How it measures, and why:
   the tracing targets are judged: the costs they test are smaller than the wall-time noise
   other jobs add here.  Compiled out and nobody listening alternate ``TRACING_PAIRS`` times
   per pass.
-* ``sweep`` runs an experiment (``runtime.experiment.run_experiment``) of 8 short
+* ``sweep`` runs an experiment (``lab.experiment.run_experiment``) of 8 short
   ``continuous-leaky`` episodes (seeds 1-8) on 1 and on 2 workers of its local engine.
 * ``memory`` runs ``benchmarks.memory`` once, in a fresh process: a 60-minute simulated
   ``continuous-leaky`` episode with its peak RSS sampled at 10 and 60 simulated minutes.
@@ -44,8 +45,8 @@ working; its figures mean nothing.
 """
 
 from __future__ import annotations
-
 import __future__
+
 import argparse
 import ast
 import contextlib
@@ -69,14 +70,14 @@ from typing import Any
 from unittest import mock
 
 import runtime.system
-from runtime import RunOptions
-from runtime.clock import wall_time
-from runtime.live import BUFFER_LIMIT
-
 from benchmarks.episode import run_episode
 from benchmarks.floor import HZ, run_floor
 from benchmarks.memory import ProbeRecord, probed
 from benchmarks.train_speed import time_training_prefix
+from runtime import RunOptions
+from runtime.clock import wall_time
+from runtime.files import atomic_write
+from runtime.live import BUFFER_LIMIT
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DEFAULT_OUT = os.path.join(REPO, "docs", "benchmarks.md")
@@ -102,7 +103,8 @@ class Config:
     seconds: float = 30.0  # [s] simulated per episode row, the floor and the tracing rows
     repeats: int = 3
     training_seconds: float = 300.0  # [s] simulated prefix of training
-    sweep_seconds: float = 60.0  # [s] simulated per sweep episode: long enough that the pool start (~2.6 s) does not dominate
+    # [s] simulated per sweep episode: long enough that the pool start (~2.6 s) does not dominate
+    sweep_seconds: float = 60.0
     memory_seconds: float = 3600.0  # [s] simulated: the 60-minute episode of the memory target
     memory_early: float = 600.0  # [s] simulated: the first sample, at 10 minutes
     tracing_scenario: str = "continuous-leaky"  # the default scenario: the run users trace
@@ -138,7 +140,7 @@ class Row:
     def by_pass(self, cpu: bool = False) -> dict[int, list[float]]:
         """Wall (or CPU) seconds per simulated second of each run, grouped by pass."""
         grouped: dict[int, list[float]] = {}
-        for order, seconds in zip(self.passes, self.cpus if cpu else self.walls):
+        for order, seconds in zip(self.passes, self.cpus if cpu else self.walls, strict=True):
             grouped.setdefault(order, []).append(seconds / self.sim)
         return grouped
 
@@ -181,7 +183,7 @@ class Results:
         for order in sorted(pa.keys() & pb.keys()):
             wa, wb = pa[order], pb[order]
             if len(wa) == len(wb):
-                out += [x / y for x, y in zip(wa, wb)]
+                out += [x / y for x, y in zip(wa, wb, strict=True)]
             else:
                 out.append(statistics.median(wa) / statistics.median(wb))
         return out
@@ -354,7 +356,8 @@ def bench_tracing(cfg: Config, results: Results, order: int) -> None:
             wall, summary, probe = run(options)
         clients = summary.get("trace_clients") or [{"sent": 0, "dropped": 0}]
         results.add("tracing.live", f"{name}, 1 live client, no filter, reads all", seconds, wall, order,
-                    cpu=probe.cpu_seconds, sent=clients[0]["sent"], dropped=clients[0]["dropped"], bytes_read=state.get("bytes_read"))
+                    cpu=probe.cpu_seconds, sent=clients[0]["sent"], dropped=clients[0]["dropped"],
+                    bytes_read=state.get("bytes_read"))
 
     def silent() -> None:
         with _silent_client() as (options, state):
@@ -448,7 +451,7 @@ def bench_view(cfg: Config, results: Results, order: int) -> None:
 
 def sweep_spec(episodes: int, seconds: float) -> Any:
     """The sweep as an experiment: one condition, ``SWEEP_SCENARIO``, seeds 1..episodes."""
-    from runtime.experiment import spec_from_table
+    from lab.spec import spec_from_table
 
     table = {"experiment": {"description": "benchmark sweep", "seeds": episodes, "duration": seconds},
              "condition": [{"name": "leaky", "scenario": SWEEP_SCENARIO}]}
@@ -456,13 +459,13 @@ def sweep_spec(episodes: int, seconds: float) -> Any:
 
 
 def time_sweep(workers: int, episodes: int, seconds: float) -> tuple[float, float]:
-    """(simulated, wall) seconds of ``episodes`` episodes run by ``runtime.experiment`` on ``workers``.
+    """(simulated, wall) seconds of ``episodes`` episodes run by ``lab.experiment`` on ``workers``.
 
     The wall time is the experiment's own (``ExperimentResult.wall_seconds``): its local
     engine's "spawn" process pool from start-up to the last episode, workers importing the
     project included; the preflight and the report are not timed (no report is written).
     """
-    from runtime.experiment import ExperimentOptions, run_experiment
+    from lab.experiment import ExperimentOptions, run_experiment
 
     gc.collect()
     with tempfile.TemporaryDirectory() as tmp:
@@ -691,8 +694,8 @@ HEADER = ["row", "what", "simulated [s]", "wall [s]", "× real time", "ratio", "
 
 
 def plain_table(header: list[str], rows: list[list[str]]) -> str:
-    widths = [max(len(str(c)) for c in column) for column in zip(header, *rows)]
-    lines = ["  ".join(str(c).ljust(w) for c, w in zip(line, widths)).rstrip() for line in [header, *rows]]
+    widths = [max(len(str(c)) for c in column) for column in zip(header, *rows, strict=True)]
+    lines = ["  ".join(str(c).ljust(w) for c, w in zip(line, widths, strict=True)).rstrip() for line in [header, *rows]]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)
 
@@ -797,7 +800,7 @@ within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times a
   recording needs for a replay's heatmap; the live view reads the blackboard instead); *page*:
   `--view` with one page, another process speaking the page's protocol (`PAGE`) and acking every
   frame at once, so it is sent as many frames as the server gives a page (30 a second).
-- **sweep**: `runtime.experiment.run_experiment` of one condition, {SWEEP_EPISODES}
+- **sweep**: `lab.experiment.run_experiment` of one condition, {SWEEP_EPISODES}
   `{SWEEP_SCENARIO}` episodes (seeds 1–{SWEEP_EPISODES}), `workers` 1 and 2 of the local engine
   (a "spawn" process pool); the wall time is the experiment's own `wall_seconds`: the pool's
   start-up, each worker importing the project, and the episodes (not the preflight). Any other
@@ -807,22 +810,6 @@ within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times a
   target compares the peak (`VmHWM`) at {cfg.memory_early / 60:g} and at {cfg.memory_seconds / 60:g}
   simulated minutes.
 """
-
-
-def write_atomically(path: str, text: str) -> None:
-    """Replace ``path`` with ``text`` in one rename: a reader never sees half a file."""
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".benchmarks-", suffix=".partial", dir=directory)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as out:
-            out.write(text)
-            out.flush()
-            os.fsync(out.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
 
 
 def _positive(text: str) -> float:
@@ -851,7 +838,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--sweep-seconds", type=_positive, help="simulated seconds per sweep episode (default 60)")
     parser.add_argument("--memory-minutes", type=_positive, help="simulated minutes of the memory episode "
                         "(default 60; sampled at 1/6 of it)")
-    parser.add_argument("--tracing-scenario", metavar="NAME", help="scenario of the tracing rows (default continuous-leaky)")
+    parser.add_argument("--tracing-scenario", metavar="NAME",
+                        help="scenario of the tracing rows (default continuous-leaky)")
     parser.add_argument("--out", default=DEFAULT_OUT, help="the report to rewrite (default docs/benchmarks.md)")
     return parser
 
@@ -889,7 +877,7 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print(plain_table(["target", "", "measured", "met"],
                       [[v.what, v.target, v.figure, _met(v.met)] for v in verdicts(results)]))
-    write_atomically(args.out, report(results, cfg, command, started_at, took, (load_start, os.getloadavg()), measured))
+    atomic_write(args.out, report(results, cfg, command, started_at, took, (load_start, os.getloadavg()), measured))
     for note in results.notes:
         print(f"note: {note}")
     print(f"\n{took / 60:.1f} min; wrote {args.out}")

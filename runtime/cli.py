@@ -1,8 +1,10 @@
 """``schemabot``: the command line, and the one place where the layers are wired together.
 
-The runtime's own commands are ``run``, ``trace``, ``scenarios``, ``experiment`` and
-``report`` (:mod:`runtime.experiment`); a system (found by entry point, see
-:mod:`runtime.scenario`) adds its own (the robot system adds ``train`` and ``models``).
+The runtime's own commands are ``run``, ``trace``, ``scenarios`` and ``params``.  Others come
+from outside the kernel, which never imports them: the ``schemabot.commands`` entry points
+(pyproject.toml; the laboratory's ``experiment`` and ``report``, :mod:`lab.cli`), and each
+system's ``commands()`` (found by entry point, see :mod:`runtime.scenario`; the robot system
+adds ``train`` and ``models``).
 Bad input of any kind — a flag, a scenario, a model file, an experiment spec — prints one
 line ``schemabot <command>: error: ...`` and exits with status 2.
 """
@@ -11,24 +13,33 @@ from __future__ import annotations
 
 import argparse
 import difflib
+import importlib.metadata
 import json
 import re
 import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, NoReturn
 
 from runtime.arguments import non_negative_int as _non_negative_int
 from runtime.arguments import positive_float as _positive_float
 from runtime.errors import InputError
-from runtime.experiment import COMMANDS as EXPERIMENT_COMMANDS
 from runtime.live import attach, newest_endpoint
 from runtime.runner import RunOptions, format_summary, run_scenario
-from runtime.scenario import (available_systems, bundled_names, describe_scenario, get_system, load_scenario,
-                              parse_override)
+from runtime.scenario import (
+    Command,
+    available_systems,
+    bundled_names,
+    default_scenario,
+    describe_scenario,
+    get_system,
+    load_scenario,
+    parse_override,
+)
 from runtime.signals import handling
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+COMMANDS_GROUP = "schemabot.commands"  # entry points naming a runtime.scenario.Command each
 
 
 class _Parser(argparse.ArgumentParser):
@@ -39,7 +50,7 @@ class _Parser(argparse.ArgumentParser):
     unrecognized argument --sed (did you mean --seed?)``.
     """
 
-    commands: dict[str, argparse.ArgumentParser] = {}
+    commands: Mapping[str, argparse.ArgumentParser] = {}
 
     def error(self, message: str) -> NoReturn:
         choice = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)$", message)
@@ -116,12 +127,6 @@ def _port(text: str) -> int:
     return value
 
 
-def default_scenario() -> str:
-    import scenarios
-
-    return scenarios.DEFAULT
-
-
 def build_parser() -> argparse.ArgumentParser:
     default = default_scenario()
     parser = _Parser(prog="schemabot", description=DESCRIPTION.format(summary=_summary()),
@@ -149,7 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--record", metavar="FILE",
                      help="write the message trace as JSON lines, atomically; gzip-compressed if FILE ends in .gz")
     run.add_argument("--trace", action="store_true", help="open a live trace endpoint (a Unix socket, mode 0600)")
-    run.add_argument("--trace-port", type=_port, metavar="N", help="live trace on 127.0.0.1:N instead (0: any free port)")
+    run.add_argument("--trace-port", type=_port, metavar="N",
+                     help="live trace on 127.0.0.1:N instead (0: any free port)")
     run.add_argument("--trace-wait", action="store_true", help="wait for the first live client before starting")
     run.add_argument("--view", action="store_true",
                      help="watch the run in the browser: prints a 127.0.0.1 URL with a token; on the virtual "
@@ -181,7 +187,7 @@ def build_parser() -> argparse.ArgumentParser:
     params.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     params.set_defaults(main=_cmd_params)
 
-    commands = list(EXPERIMENT_COMMANDS)
+    commands = installed_commands()
     for spec in available_systems().values():
         commands += spec.commands()
     for command in commands:
@@ -189,6 +195,12 @@ def build_parser() -> argparse.ArgumentParser:
         command.add_arguments(p)
         p.set_defaults(main=command.main)
     return parser
+
+
+def installed_commands() -> list[Command]:
+    """The commands of the ``schemabot.commands`` entry points, in the order of their names."""
+    points = sorted(importlib.metadata.entry_points(group=COMMANDS_GROUP), key=lambda point: point.name)
+    return [point.load() for point in points]
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -275,8 +287,8 @@ def _cmd_params(args: argparse.Namespace) -> int:
         cells = [(row["key"], _cell(row["value"]) + (" *" if row["set"] else ""), _cell(row["default"]),
                   row["unit"] or "-", row["bounds"] or "-") for row in rows]
         widths = [max(len(c[i]) for c in cells) for i in range(5)]
-        for row, cell in zip(rows, cells):
-            text = "  ".join(c.ljust(w) for c, w in zip(cell, widths))
+        for row, cell in zip(rows, cells, strict=True):
+            text = "  ".join(c.ljust(w) for c, w in zip(cell, widths, strict=True))
             about = row["doc"] + (f" ({row['source']})" if row["source"] else "")
             print(f"  {text}  {about}".rstrip())
     return EXIT_OK

@@ -16,7 +16,6 @@ from runtime.clock import RealtimeClock, VirtualClock, cpu_time, wall_time
 from runtime.errors import InputError, RunFailed
 from runtime.live import BUFFER_LIMIT, TraceServer
 from runtime.log import default_log_path, make_logger
-from runtime.progress import RunProgress
 from runtime.pace import PaceGate
 from runtime.scenario import Scenario, get_system
 from runtime.signals import stopping_on_signals
@@ -114,9 +113,10 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
                 # A live view sees the run through the tracer; on the virtual clock its page
                 # paces the run through a gate on the clock (runtime/pace.py), which decides
                 # only when each simulated instant runs, never what happens in it.
-                gate = PaceGate() if clock.virtual else None
-                if gate is not None:
-                    clock.hold_with(gate)  # type: ignore[attr-defined]
+                gate = None
+                if isinstance(clock, VirtualClock):
+                    gate = PaceGate()
+                    clock.hold_with(gate)
                 view = open_view(scenario, system, gate, options.view_port)
                 url = await view.start()
                 if options.on_view is not None:
