@@ -368,8 +368,10 @@ def _scored_by(data: ExperimentData) -> list[str]:
     if not by_reward:
         return []
     if len(by_reward) == 1:
-        return [f"The reward ([reward]: it valued the predictions and defines accumulated_reward): {next(iter(by_reward))}.", ""]
-    return ["The rewards ([reward]: each valued its predictions and defines its accumulated_reward):"] + [f"- {text}: {', '.join(names)}" for text, names in by_reward.items()] + [""]
+        return [f"The reward ([reward]: it valued the predictions and defines accumulated_reward): "
+                f"{next(iter(by_reward))}.", ""]
+    return (["The rewards ([reward]: each valued its predictions and defines its accumulated_reward):"]
+            + [f"- {text}: {', '.join(names)}" for text, names in by_reward.items()] + [""])
 
 
 def render_summary(report: Report) -> str:

@@ -117,7 +117,7 @@ class VirtualClock:
         ahead_us = round(self.now() * _PER_SECOND) - round(t * _PER_SECOND)
         if ahead_us > 0:
             self._origin_us += ahead_us
-            self.now = self._shifted_now  # type: ignore[method-assign]
+            self.now = self._shifted_now
 
     @staticmethod
     def new_loop(end: float | None = None) -> asyncio.AbstractEventLoop:

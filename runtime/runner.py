@@ -17,6 +17,7 @@ from runtime.errors import InputError, RunFailed
 from runtime.live import BUFFER_LIMIT, TraceServer
 from runtime.log import default_log_path, make_logger
 from runtime.pace import PaceGate
+from runtime.progress import RunProgress
 from runtime.scenario import Scenario, get_system
 from runtime.signals import stopping_on_signals
 from runtime.system import ActorSystem

@@ -85,7 +85,7 @@ def test_wall_reward_in_miniature(tmp_path):
     spec = load_experiment("wall-reward", seeds=2, duration=20.0)
     check_miniature(spec, tmp_path, run_experiment(spec, ExperimentOptions(out=tmp_path, workers=2, progress=None)))
     figures = {(e["condition"], e["seed"]): e["figures"] for e in read_episodes(tmp_path / EPISODES_FILE).episodes}
-    for (condition, seed), f in figures.items():
+    for (condition, _seed), f in figures.items():
         # each episode carries both yardsticks; the one of its own valuation is its accumulated reward
         own = "proximity" if condition.endswith(".proximity") else "contact"
         assert f[f"accumulated_reward_{own}"] == f["accumulated_reward"]

@@ -160,7 +160,8 @@ def test_the_live_page_draws_the_robot_the_best_region_and_the_last_action_of_th
     values = episode.region_values[tick - episode.first]
     best = max(range(N_REGIONS), key=lambda r: values[r])
     column, row = best % 10, 4 - best // 10  # p2 across, p1 up
-    cell = [pixel(browser, "heatmap", (column + fx) * 40, (row + fy) * 40) for fx, fy in ((0.2, 0.5), (0.5, 0.8), (0.8, 0.3))]
+    cell = [pixel(browser, "heatmap", (column + fx) * 40, (row + fy) * 40)
+            for fx, fy in ((0.2, 0.5), (0.5, 0.8), (0.8, 0.3))]
     assert cell.count(HOTTEST) >= 2, cell
     # the action log: its latest entry is the trace's last action event
     latest = browser.find_element("css selector", "#log tbody tr.latest")

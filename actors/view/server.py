@@ -341,7 +341,7 @@ class LiveView:
             drawn, points = board.candidates[r]
             if drawn == tick:
                 candidates[r] = list(points)
-        values = [v if t == tick else math.nan for v, t in zip(board.region_value, board.value_tick)]
+        values = [v if t == tick else math.nan for v, t in zip(board.region_value, board.value_tick, strict=True)]
         self.episode.set_regions(tick, values, list(board.action), selected, candidates)
 
     # -- the server's side -----------------------------------------------------------------

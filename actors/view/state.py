@@ -234,10 +234,11 @@ class Episode:
         world = actor.world
         counts = (world.prey_eaten, world.predator_catches, world.wall_contacts)
         if counts != self._counts:
-            eaten, caught, contacts = (now - before for now, before in zip(counts, self._counts))
+            eaten, caught, contacts = (now - before for now, before in zip(counts, self._counts, strict=True))
             x, y = pose[0], pose[1]
             before = self.prey[-1] if self.prey else prey
-            jumped = [b for b, c in zip(before, prey) if math.hypot(c[0] - b[0], c[1] - b[1]) > JUMP_DISTANCE]
+            jumped = [b for b, c in zip(before, prey, strict=False)
+                      if math.hypot(c[0] - b[0], c[1] - b[1]) > JUMP_DISTANCE]
             for b in jumped[:eaten] + [(x, y)] * max(0, eaten - len(jumped)):
                 self.moments.append(Moment(tick, "eaten", b[0], b[1], "prey eaten"))
             self.moments.extend(Moment(tick, "catch", x, y, "caught by a predator") for _ in range(caught))

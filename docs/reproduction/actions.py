@@ -64,7 +64,8 @@ def main(path: str) -> int:
     for (where, push), rows in sorted(classes.items(), key=lambda kv: -sum(c for c, _ in kv[1])):
         contact = sum(c for c, _ in rows)
         share = contact / total if total else 0.0
-        print(f"| {where} | {push} | {len(rows)} | {contact:.1f} | {share:.0%} | {sum(v for _, v in rows) / len(rows):.2f} |")
+        value = sum(v for _, v in rows) / len(rows)
+        print(f"| {where} | {push} | {len(rows)} | {contact:.1f} | {share:.0%} | {value:.2f} |")
     return 0
 
 

@@ -124,9 +124,7 @@ def write_references(results: Path) -> None:
     reference = {"label": "random actions", "source": "docs/reproduction.md, figure5-left",
                  "seeds": f"1-{len(values)}", "duration": duration, "reward": rewards.pop(),
                  "mean": round(mean, 3), "ci95": [round(mean - half, 3), round(mean + half, 3)]}
-    temporary = REFERENCES.with_suffix(".json.tmp")
-    temporary.write_text(json.dumps({"references": [reference]}, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
-    os.replace(temporary, REFERENCES)
+    atomic_write(REFERENCES, json.dumps({"references": [reference]}, indent=2, ensure_ascii=False) + "\n")
     print(f"wrote {REFERENCES}")
 
 
