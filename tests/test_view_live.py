@@ -7,6 +7,7 @@ import json
 import queue
 import threading
 
+from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
 from runtime import RunOptions, load_scenario, run_scenario
@@ -38,7 +39,10 @@ def frames_until(ws, condition) -> dict:
     while True:
         message = json.loads(ws.recv(timeout=WAIT))
         if message["type"] == "frame":
-            ws.send('{"cmd": "ack"}')
+            try:
+                ws.send('{"cmd": "ack"}')
+            except ConnectionClosed:  # the run ended meanwhile: what it sent before closing is still to read
+                pass
         if condition(message):
             return message
 
