@@ -63,10 +63,12 @@ from actors.schema_model import (
     SchemaModels,
 )
 from runtime.errors import InputError
+from runtime.files import MODEL_LIMIT, read_input
 
 FORMAT_NAME = "schemabot-schema-models"
 FORMAT_VERSION = 1  # the version this code writes
 SUPPORTED_VERSIONS = (1,)  # the versions this code reads
+WEIGHT_LIMIT = 1e12  # ours: trained weights are of order 10; far larger ones overflow the fused rewards to inf
 FILE_MODE = 0o644  # ours: a model file is a shareable artefact, like any file a user writes
 
 
@@ -253,8 +255,12 @@ class _Validator:
             for j, value in enumerate(row):
                 if not _is_number(value):
                     self.fail(f"{where}[{i}][{j}] is {_type_name(value)}, expected a finite number")
-                if not math.isfinite(value):
+                if isinstance(value, float) and not math.isfinite(value):
                     self.fail(f"{where}[{i}][{j}] is {value!r}, expected a finite number")
+                if not -WEIGHT_LIMIT <= value <= WEIGHT_LIMIT:  # exact for ints of any size
+                    shown = repr(value) if len(repr(value)) <= 24 else repr(value)[:21] + "..."
+                    self.fail(f"{where}[{i}][{j}] is {shown}, expected a finite number within "
+                              f"±{WEIGHT_LIMIT:g} (trained weights are of order 10)")
         return matrix
 
     def rank(self, modality: str, region: int, rank) -> int:
@@ -272,14 +278,7 @@ def load_models(path) -> SchemaModels:
     """
     path = Path(path)
     check = _Validator(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise ModelFileError(f"model file {check.name} does not exist") from None
-    except IsADirectoryError:
-        raise ModelFileError(f"model file {check.name} is a directory, expected a JSON file") from None
-    except OSError as error:
-        raise ModelFileError(f"model file {check.name} cannot be read: {error.strerror}") from None
+    raw = read_input(path, "model file", MODEL_LIMIT, ModelFileError)  # a FIFO, /dev/zero: refused
     try:
         document = json.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:
@@ -291,6 +290,8 @@ def load_models(path) -> SchemaModels:
         ) from None
     except RecursionError:
         raise ModelFileError(f"model file {check.name} is truncated or not JSON (nested too deeply)") from None
+    except ValueError:  # an integer over 4 300 digits: Python's integer-string conversion limit
+        raise ModelFileError(f"model file {check.name} is not a model file (a number too long)") from None
 
     if not isinstance(document, dict) or document.get("format") != FORMAT_NAME:
         raise ModelFileError(f'{check.name} is not a schemabot model file (expected "format": "{FORMAT_NAME}")')

@@ -146,6 +146,9 @@ class RobotSystem:
     def build(self, scenario: Scenario, system: ActorSystem) -> None:
         params: WorldParams = scenario.section("world")
         controller: ControllerSection = scenario.section("controller")
+        if "kind" not in scenario.table.get("controller", {}):  # an empty or truncated file never runs silently
+            raise InputError(f"{scenario.source}: [controller] kind is not set (expected one of "
+                             f"{', '.join(CONTROLLER_KINDS)}; write kind = \"random\" for the random baseline)")
         reward = ModalReward(scenario.section("reward"))
         system.spawn(WorldActor, "world", params, reward)
         for modality in MODALITIES:

@@ -234,10 +234,15 @@ def models_main(args: argparse.Namespace) -> int:
             raise InputError(f"{path}: no such model file, nor a bundled model of that name "
                              f"({hint}bundled: {', '.join(names)})")
         path = bundled_model_path(path)
+    from runtime.errors import escape_controls
+
     models = load_models(path)  # validates everything, one line on failure
     with open(path, encoding="utf-8") as stream:
         document = json.load(stream)
     scenario = _world_of(args.scenario or _default_scenario())
+    # A model file is shared: what it says is printed with control characters escaped, so it
+    # cannot send escape sequences to the reader's terminal.
+    print = _escaped_print(escape_controls)  # noqa: A001 — every line below is the file's
     print(f"model file {path}" + (f" (bundled model {args.file})" if path != args.file else ""))
     print(f"  format {document['format']} version {document['version']}, sha256 {document['sha256']}")
     print(f"  created by: {models.created_by or '-'}")
@@ -257,9 +262,22 @@ def models_main(args: argparse.Namespace) -> int:
     print()
     if models.quality is None:
         print("no quality report stored")
-    else:
-        print(format_quality_report(models.quality))
+        return 0
+    try:  # the hash proves the file is as written, not that its report is well formed
+        report = format_quality_report(models.quality)
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError):
+        raise InputError(f"model file {path}: \"quality\" is not a quality report "
+                         "(expected what `schemabot train` writes, or null)") from None
+    print(report)
     return 0
+
+
+def _escaped_print(escape):
+    import builtins
+
+    def printed(text: str = "") -> None:
+        builtins.print("\n".join(escape(line) for line in str(text).split("\n")))
+    return printed
 
 
 TRAIN_COMMANDS: list[Command] = [

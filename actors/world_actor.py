@@ -21,8 +21,8 @@ from typing import Any
 from actors.messages import MotorCommand, RawCreatures, RawObstacles, ResetRobot
 from actors.perception import clip_to_bounds, closest_in_robot_frame, directional_minima, modality_bounds
 from actors.randomness import actor_seed_sequence
-from runtime import LATEST, Actor, Envelope, fifo
-from world import DEFAULT_REWARD, TICK_SECONDS, ModalReward, World, WorldParams
+from runtime import LATEST, Actor, Envelope, InputError, fifo
+from world import DEFAULT_REWARD, TICK_SECONDS, ModalReward, World, WorldCannotRun, WorldParams
 
 TICK_HZ = 60.0  # [Hz] perception and control rate, paper §4.2–4.3
 CONTACT_GAP = 0.02  # [m] ours: a true rim-to-wall distance below this counts as contact (wall_contact_seconds)
@@ -73,7 +73,10 @@ class WorldActor(Actor):
 
     def on_start(self) -> None:
         self.world = World(self.params)
-        self.world.reset(actor_seed_sequence(self.seed, self.seed_key))
+        try:
+            self.world.reset(actor_seed_sequence(self.seed, self.seed_key))
+        except WorldCannotRun as exc:  # bad input: the runtime stops the run with one line, exit 2
+            raise InputError(f"[world]: the world cannot be laid out with these parameters: {exc}") from None
         self._bounds = modality_bounds(self.params)
         self.subscribe("motor.command", LATEST)
         self.subscribe("world.reset_robot", fifo(8))

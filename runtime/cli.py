@@ -21,6 +21,7 @@ from typing import Any, NoReturn
 from runtime.arguments import non_negative_int as _non_negative_int
 from runtime.arguments import positive_float as _positive_float
 from runtime.errors import InputError
+from runtime.files import check_destination
 from runtime.experiment import COMMANDS as EXPERIMENT_COMMANDS
 from runtime.live import attach, newest_endpoint
 from runtime.runner import RunOptions, format_summary, run_scenario
@@ -218,13 +219,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.trace_wait and not (args.trace or args.trace_port is not None):
         raise InputError("--trace-wait needs --trace or --trace-port")
     if args.record:
-        _check_writable(args.record)
+        check_destination("--record", args.record)
+    if args.log:
+        check_destination("--log", args.log)
     result = run_scenario(scenario, options)
     spec = get_system(scenario.system)
     if args.json:
         print(json.dumps(result.summary, sort_keys=True))
     else:
-        print(format_summary(result.summary, spec.format_summary(result.summary)))
+        figures = None if "figures" in result.summary else spec.format_summary(result.summary)
+        print(format_summary(result.summary, figures))
     if result.failure is not None:
         where = f" (traceback in {result.log_path})" if result.log_path else ""
         print(f"schemabot run: error: {result.failure}{where}", file=sys.stderr)
@@ -236,16 +240,6 @@ def _progress_stream(args: argparse.Namespace):
     """stderr if it is a terminal and the output is for a person (not --json); else None."""
     stream = sys.stderr
     return stream if not args.json and stream.isatty() else None
-
-
-def _check_writable(path: str) -> None:
-    import os
-
-    directory = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(directory):
-        raise InputError(f"--record {path}: directory {directory} does not exist")
-    if os.path.isdir(path):
-        raise InputError(f"--record {path}: is a directory, expected a file path")
 
 
 def _cmd_trace(args: argparse.Namespace) -> int:

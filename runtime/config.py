@@ -7,7 +7,7 @@ A section is described by a dataclass whose fields carry their type annotation a
         "unit": "kg", "doc": "mass of the robot", "source": "ours: ...", "gt": 0.0})
 
 Recognised metadata: ``unit``, ``doc``, ``source`` (for people), bounds ``ge``, ``gt``,
-``le``, ``lt``, ``choices`` (a tuple of allowed values) and ``check`` (a callable
+``le``, ``lt`` and ``bound`` (why the bounds are there, shown when one is broken), ``choices`` (a tuple of allowed values) and ``check`` (a callable
 returning ``None`` or the text of what was expected).  Types: ``bool``, ``int`` (a bool is
 not an int here), ``float`` (an int is accepted and converted), ``str``, ``tuple[X, ...]``
 and fixed ``tuple[X, Y]`` (TOML arrays), nested.
@@ -29,6 +29,8 @@ from typing import Any, TypeVar
 from runtime.errors import ScenarioError
 
 T = TypeVar("T")
+
+INT_LIMIT = 2**63 - 1  # the largest integer any field takes (a 64-bit signed integer), bounds aside
 
 
 def _type_name(tp: Any) -> str:
@@ -54,16 +56,15 @@ def _plural(tp: Any) -> str:
 
 
 def _show(value: Any) -> str:
-    if isinstance(value, str):
-        return f"string {value!r}"
+    """A value as an error line shows it: short (a megabyte-long string is cut)."""
     if isinstance(value, bool):
         return "true" if value else "false"
-    if isinstance(value, (list, tuple)):
-        text = repr(list(value))
-        return text if len(text) <= 40 else text[:37] + "..."
     if isinstance(value, dict):
         return "a table"
-    return repr(value)
+    text = repr(list(value)) if isinstance(value, (list, tuple)) else repr(value)
+    if len(text) > 60:
+        text = text[:57] + "..."
+    return f"string {text}" if isinstance(value, str) else text
 
 
 class _Invalid(Exception):
@@ -80,11 +81,16 @@ def _coerce(value: Any, tp: Any) -> Any:
         raise _Invalid(_type_name(tp))
     if tp is int:
         if isinstance(value, int) and not isinstance(value, bool):
+            if not -INT_LIMIT <= value <= INT_LIMIT:  # before any bound: a 400-digit int is no count
+                raise _Invalid(f"an integer between {-INT_LIMIT} and {INT_LIMIT}")
             return value
         raise _Invalid(_type_name(tp))
     if tp is float:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
-            result = float(value)
+            try:
+                result = float(value)
+            except OverflowError:  # an integer of 309 digits or more
+                raise _Invalid("a finite number") from None
             if not math.isfinite(result):
                 raise _Invalid("a finite number")
             return result
@@ -127,7 +133,10 @@ def _bounds_text(meta: Mapping[str, Any]) -> str:
 
 
 def _check_value(value: Any, meta: Mapping[str, Any]) -> str | None:
-    """Return the text of what was expected if ``value`` breaks a bound, else None."""
+    """Return the text of what was expected if ``value`` breaks a bound, else None.
+
+    A field's ``bound`` metadata (why its bounds are where they are) follows the bounds.
+    """
     scalars = value if isinstance(value, tuple) else (value,)
     flat: list[Any] = []
     for v in scalars:
@@ -136,7 +145,8 @@ def _check_value(value: Any, meta: Mapping[str, Any]) -> str | None:
     for v in numbers:
         if ("gt" in meta and not v > meta["gt"]) or ("ge" in meta and not v >= meta["ge"]) \
                 or ("lt" in meta and not v < meta["lt"]) or ("le" in meta and not v <= meta["le"]):
-            return _bounds_text(meta)
+            why = meta.get("bound")
+            return _bounds_text(meta) + (f" ({why})" if why else "")
     if "choices" in meta and value not in meta["choices"]:
         return "one of " + ", ".join(repr(c) for c in meta["choices"])
     check = meta.get("check")

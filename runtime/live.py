@@ -37,6 +37,31 @@ from runtime.trace import TopicFilter, TraceEvent, Tracer
 BUFFER_LIMIT = 1 << 20  # [bytes] per client, ours: ~5 000 messages of a typical size
 HANDSHAKE_LIMIT = 64 * 1024  # [bytes] a longer first line is garbage
 SOCKET_PREFIX = "schemabot-trace-"
+SOCKET_NAME = "trace.sock"
+# A Unix socket's path holds at most 107 bytes (sun_path is 108 with its NUL, on Linux).  A
+# long TMPDIR (a CI's work folder) would not fit: the socket's private folder then goes in
+# SHORT_SOCKET_ROOT instead, where ``schemabot trace`` looks too.
+SOCKET_PATH_LIMIT = 100  # [bytes] ours: below Linux's 107, and macOS's 103
+SHORT_SOCKET_ROOT = "/tmp"
+
+
+def _socket_roots() -> list[str]:
+    """Where the runs' socket folders are: the temp directory, and the short root."""
+    roots = [tempfile.gettempdir()]
+    if SHORT_SOCKET_ROOT not in roots and os.path.isdir(SHORT_SOCKET_ROOT):
+        roots.append(SHORT_SOCKET_ROOT)
+    return roots
+
+
+def _private_socket_dir() -> str:
+    """A new 0700 folder for the run's socket whose socket path fits in ``sun_path``."""
+    for root in _socket_roots():
+        # mkdtemp's folder name: the prefix and 8 random characters
+        if len(os.fsencode(os.path.join(root, SOCKET_PREFIX + "x" * 8, SOCKET_NAME))) <= SOCKET_PATH_LIMIT:
+            return tempfile.mkdtemp(prefix=SOCKET_PREFIX, dir=root)
+    raise InputError(f"--trace: no temporary directory short enough for a Unix socket (TMPDIR "
+                     f"{tempfile.gettempdir()!r} is too long and {SHORT_SOCKET_ROOT} is missing); "
+                     "use --trace-port N instead")
 
 
 class _Client(asyncio.Protocol):
@@ -151,13 +176,17 @@ class TraceServer:
         """Listen; return the endpoint as a client would name it (a path, or ``127.0.0.1:PORT``)."""
         loop = asyncio.get_running_loop()
         if self.port is not None:
-            self._server = await loop.create_server(lambda: _Client(self), host="127.0.0.1", port=self.port)
+            try:
+                self._server = await loop.create_server(lambda: _Client(self), host="127.0.0.1", port=self.port)
+            except OSError as exc:  # in use, or a privileged port
+                raise InputError(f"--trace-port {self.port}: cannot listen on 127.0.0.1:{self.port} "
+                                 f"({exc.strerror or exc}; choose another port, or 0 for any free one)") from None
             port = self._server.sockets[0].getsockname()[1]
             self.endpoint = f"127.0.0.1:{port}"
         else:
             if self.path is None:
-                self._dir = tempfile.mkdtemp(prefix=SOCKET_PREFIX)  # mode 0700
-                self.path = os.path.join(self._dir, "trace.sock")
+                self._dir = _private_socket_dir()  # mode 0700
+                self.path = os.path.join(self._dir, SOCKET_NAME)
             self._server = await loop.create_unix_server(lambda: _Client(self), path=self.path)
             os.chmod(self.path, 0o600)
             self.endpoint = self.path
@@ -255,8 +284,9 @@ def newest_endpoint() -> str | None:
         except FileNotFoundError:  # the run ended meanwhile
             return -math.inf
 
-    pattern = os.path.join(tempfile.gettempdir(), SOCKET_PREFIX + "*", "trace.sock")
-    for path in sorted(glob.glob(pattern), key=started, reverse=True):
+    found = [path for root in _socket_roots()
+             for path in glob.glob(os.path.join(glob.escape(root), SOCKET_PREFIX + "*", SOCKET_NAME))]
+    for path in sorted(found, key=started, reverse=True):
         try:
             if not stat.S_ISSOCK(os.stat(path).st_mode):
                 continue

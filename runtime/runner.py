@@ -141,6 +141,8 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
             else:
                 outcome = await system.run(scenario.duration)
             wall = wall_time() - started
+            if system.input_error is not None:  # an actor found the input unrunnable (one line, exit 2)
+                raise system.input_error
             summary = _summary(scenario, spec, system, outcome, wall)
             summary["cpu_seconds"] = round(cpu_time() - started_cpu, 3)
             if server is not None:
@@ -185,11 +187,16 @@ def _summary(scenario: Scenario, spec: Any, system: ActorSystem, outcome: str, w
         "speed": round(sim / wall, 2) if wall > 0 else None,
         **system.stats(),
     }
-    summary.update(spec.summary(scenario, system))
+    try:
+        summary.update(spec.summary(scenario, system))
+    except Exception:  # noqa: BLE001 — a failed run's actors may not have figures; a completed one must
+        if outcome != "failed":
+            raise
+        summary["figures"] = "unavailable: the run failed before its actors had figures"
     return summary
 
 
-def format_summary(summary: dict[str, Any], extra: list[str]) -> str:
+def format_summary(summary: dict[str, Any], extra: list[str] | None) -> str:
     """A short human summary of a run."""
     lines = [
         f"{summary['scenario']} (seed {summary['seed']}): {summary['outcome']} after "
@@ -198,7 +205,7 @@ def format_summary(summary: dict[str, Any], extra: list[str]) -> str:
         f"  messages {summary['messages']}, deliveries {summary['deliveries']}, "
         f"skipped (latest-wins) {summary['skipped']}, restarts {summary['restarts']}",
     ]
-    lines += [f"  {line}" for line in extra]
+    lines += [f"  {line}" for line in extra or ()]
     return "\n".join(lines)
 
 

@@ -34,7 +34,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 from runtime.config import build_section
-from runtime.errors import ScenarioError
+from runtime.errors import ScenarioError, one_line
+from runtime.files import SCENARIO_LIMIT, read_input, shown
 from runtime.system import RestartIntensity
 
 if TYPE_CHECKING:
@@ -186,13 +187,28 @@ def _read(spec: str) -> tuple[str, str, str]:
             raise ScenarioError(f"no bundled scenario named {spec!r} (bundled: {known}; or give a path to a .toml file)")
         return spec, f"scenarios/{spec}.toml", resource.read_text(encoding="utf-8")
     path = Path(spec)
-    if not path.is_file():
-        raise ScenarioError(f"{spec}: no such scenario file")
+    if not path.exists():
+        raise ScenarioError(f"{shown(spec)}: no such scenario file")
+    data = read_input(path, "scenario file", SCENARIO_LIMIT, ScenarioError)
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{spec}: cannot read scenario file ({exc.__class__.__name__})") from None
-    return path.stem, spec, text
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{shown(spec)}: cannot read scenario file (not UTF-8 text)") from None
+    return path.stem, shown(spec), text
+
+
+def parse_toml(text: str, where: str) -> dict[str, Any]:
+    """``tomllib.loads`` with every way it can fail as one :class:`ScenarioError` line: bad
+    syntax, an integer too long for Python to convert (over 4 300 digits: ``ValueError``),
+    nesting too deep for the parser (``RecursionError``)."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{where}: not valid TOML ({exc})") from None
+    except ValueError as exc:  # int('9' * 5000): Python's integer-string conversion limit
+        raise ScenarioError(f"{where}: not valid TOML (a number too long: {one_line(str(exc), 80)})") from None
+    except RecursionError:
+        raise ScenarioError(f"{where}: not valid TOML (arrays or tables nested too deeply)") from None
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -204,6 +220,9 @@ def parse_override(text: str) -> tuple[str, Any]:
         parsed = tomllib.loads(f"v = {value}")["v"]
     except tomllib.TOMLDecodeError:
         parsed = value  # a bare word is taken as a string
+    except (ValueError, RecursionError):  # a number over 4 300 digits, nesting too deep
+        raise ScenarioError(f"override {text!r}: the value is not a TOML value this can read "
+                            "(a number too long or arrays nested too deeply)") from None
     return key.strip(), parsed
 
 
@@ -214,16 +233,19 @@ def load_scenario(spec: str, overrides: Mapping[str, Any] | None = None) -> Scen
     experiment conditions).  Raises :class:`ScenarioError` with one line on any problem.
     """
     name, source, text = _read(spec)
-    try:
-        table = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source}: not valid TOML ({exc})") from None
+    table = parse_toml(text, source)
     return scenario_from_table(table, name=name, source=source, overrides=overrides)
 
 
 def scenario_from_table(table: Mapping[str, Any], *, name: str, source: str,
                         overrides: Mapping[str, Any] | None = None) -> Scenario:
-    """Validate an already-parsed scenario table (see :func:`load_scenario`)."""
+    """Validate an already-parsed scenario table (see :func:`load_scenario`).
+
+    The table is validated as it is *before* the overrides too: an override (``--duration``,
+    ``--set``) never hides an invalid value of the file — a file must be valid by itself.
+    """
+    if overrides:
+        scenario_from_table(table, name=name, source=source)
     table = copy.deepcopy(dict(table))
     for dotted, value in (overrides or {}).items():
         section, _, key = dotted.partition(".")

@@ -27,7 +27,7 @@ import structlog
 
 from runtime.actor import Actor, HandlerFailed
 from runtime.clock import Clock
-from runtime.errors import RunFailed
+from runtime.errors import InputError, RunFailed
 from runtime.mailbox import Inbox, Mailbox, MailboxFull, Policy
 from runtime.messages import Envelope, message
 from runtime.trace import Tracer
@@ -138,6 +138,7 @@ class ActorSystem:
         self.end = float("inf")
         self.outcome: str | None = None
         self.failure: RunFailed | None = None
+        self.input_error: InputError | None = None  # an actor found the input unrunnable: the run stops
         self._done: asyncio.Future[str] | None = None
         self._running = False
         self._all_started: asyncio.Event | None = None
@@ -224,7 +225,15 @@ class ActorSystem:
                 return  # a periodic actor reached the end of the run
             except asyncio.CancelledError:
                 raise
+            except InputError as error:  # restarting cannot mend bad input: stop, say it in one line
+                self.input_error = self.input_error or error
+                self._finish("failed")
+                return
             except HandlerFailed as wrapped:
+                if isinstance(wrapped.__cause__, InputError):
+                    self.input_error = self.input_error or wrapped.__cause__
+                    self._finish("failed")
+                    return
                 envelope = wrapped.envelope
                 exc: BaseException = wrapped.__cause__ or wrapped
             except Exception as error:

@@ -28,7 +28,7 @@ def test_params_lists_every_key_of_every_section_with_its_unit(capsys):
             assert rows[f.name]["doc"] == f.metadata.get("doc", "")
     world = {row["key"]: row for row in sections["world"]}
     assert world["robot_mass"] | {"doc": ""} == {
-        "key": "robot_mass", "value": 1.0, "default": 1.0, "unit": "kg", "bounds": "> 0", "doc": "",
+        "key": "robot_mass", "value": 1.0, "default": 1.0, "unit": "kg", "bounds": "> 0 and <= 1000", "doc": "",
         "source": WorldParams.__dataclass_fields__["robot_mass"].metadata["source"], "set": False}
     assert world["ray_count"]["bounds"].startswith(">= 4")  # bounds and the check's own words
     assert "a multiple of 4 with an odd quotient" in world["ray_count"]["bounds"]

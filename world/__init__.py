@@ -5,7 +5,7 @@ Public surface: :class:`WorldParams`, :class:`World`, the tick period and the in
 
 from world.params import DEFAULT_WALLS, TICK_SECONDS, WorldParams, field_error
 from world.reward import DEFAULT_REWARD, MODALITIES, OBSTACLE_SHAPES, ModalReward, RewardParams
-from world.world import World
+from world.world import World, WorldCannotRun
 
 __all__ = [
     "DEFAULT_REWARD",
@@ -15,7 +15,7 @@ __all__ = [
     "ModalReward",
     "RewardParams",
     "TICK_SECONDS",
-    "World",
+    "World", "WorldCannotRun",
     "WorldParams",
     "field_error",
 ]

@@ -95,7 +95,7 @@ class WorldParams:
             "unit": "m",
             "doc": "half the side of the square central region [-s, s]² where walls, prey and predators live",
             "source": "ours: 20 m across is ~3 maximal actions, room for a maze and a chase",
-            "gt": 0.0,
+            "gt": 0.0, "le": 1000.0, "bound": "ours: rays, respawns and float precision are sized for metres to a few hundred"
         },
     )
     walls: tuple[tuple[float, float, float, float], ...] = field(
@@ -113,17 +113,17 @@ class WorldParams:
             "unit": "m",
             "doc": "half the thickness of every wall segment",
             "source": "ours: thick enough that nothing tunnels through at 1/60 s steps",
-            "gt": 0.0,
+            "gt": 0.0, "le": 1.0, "bound": "ours: thicker walls close the maze's 1.3 m gaps and cover the robot's start disc"
         },
     )
     # --- robot (paper §4.1, §4.3) ---
     robot_radius: float = field(
         default=_ROBOT_RADIUS,
-        metadata={"unit": "m", "doc": "radius of the robot's disc body", "source": "ours: smaller than the maze's gaps", "gt": 0.0},
+        metadata={"unit": "m", "doc": "radius of the robot's disc body", "source": "ours: smaller than the maze's gaps", "gt": 0.0, "le": 2.0, "bound": "ours: a bigger robot does not fit between the walls or in its start disc"},
     )
     robot_mass: float = field(
         default=_ROBOT_MASS,
-        metadata={"unit": "kg", "doc": "mass of the robot (a uniform disc)", "source": "ours: unit mass", "gt": 0.0},
+        metadata={"unit": "kg", "doc": "mass of the robot (a uniform disc)", "source": "ours: unit mass", "gt": 0.0, "le": 1000.0, "bound": "ours: with the force bounds, the robot still moves"},
     )
     robot_linear_damping: float = field(
         default=_ROBOT_LINEAR_DAMPING,
@@ -131,7 +131,7 @@ class WorldParams:
             "unit": "1/s",
             "doc": "linear viscous drag rate c: dv/dt = F/m - c v",
             "source": "paper §4.1 (viscous medium); value ours: stops within ~2 s",
-            "gt": 0.0,
+            "gt": 0.0, "le": 100.0, "bound": "ours: beyond it an action moves the robot a few centimetres"
         },
     )
     robot_angular_damping: float = field(
@@ -140,7 +140,7 @@ class WorldParams:
             "unit": "1/s",
             "doc": "angular viscous drag rate k: dω/dt = τ/I - k ω",
             "source": "paper §4.1 (viscous medium); value ours: stops turning within ~1.5 s",
-            "gt": 0.0,
+            "gt": 0.0, "le": 100.0, "bound": "ours: beyond it an action turns the robot a few degrees"
         },
     )
     robot_max_force: float = field(
@@ -149,7 +149,7 @@ class WorldParams:
             "unit": "N",
             "doc": "force along the heading for a motor command y1 = 1 (clip of set_motor)",
             "source": "paper §6 (~6 m per action): F_max = 6 m · m · c / 1 s",
-            "gt": 0.0,
+            "gt": 0.0, "le": 1000.0, "bound": "ours: with a light robot, more makes it cross a wall within one physics step"
         },
     )
     robot_max_torque: float = field(
@@ -158,7 +158,7 @@ class WorldParams:
             "unit": "N·m",
             "doc": "torque for a motor command y2 = 1 (clip of set_motor)",
             "source": "ours: |p2| = 1 turns ~π rad per action: τ_max = π · I · k / 1 s",
-            "gt": 0.0,
+            "gt": 0.0, "le": 1000.0, "bound": "ours: the same, for turning"
         },
     )
     robot_friction: float = field(
@@ -167,7 +167,7 @@ class WorldParams:
             "unit": "1",
             "doc": "Coulomb friction coefficient of robot–wall contacts",
             "source": "ours: frictionless, so the robot slides along walls instead of being spun by them",
-            "ge": 0.0,
+            "ge": 0.0, "le": 10.0, "bound": "ours: no real contact is this sticky"
         },
     )
     robot_start_radius: float = field(
@@ -176,17 +176,17 @@ class WorldParams:
             "unit": "m",
             "doc": "reset puts the robot at a uniform random point within this distance of the centre",
             "source": "ours: starts inside the maze, never inside a wall",
-            "ge": 0.0,
+            "ge": 0.0, "le": 1000.0, "bound": "ours: inside the region (checked against region_half_size too)"
         },
     )
     # --- predators (paper §4.1) ---
     predator_count: int = field(
         default=3,
-        metadata={"unit": "1", "doc": "number of predators", "source": "ours: a few, so the robot is always chased", "ge": 1},
+        metadata={"unit": "1", "doc": "number of predators", "source": "ours: a few, so the robot is always chased", "ge": 1, "le": 100, "bound": "ours: every creature is stepped and sensed each tick; 100 keeps a run of minutes"},
     )
     predator_radius: float = field(
         default=0.4,
-        metadata={"unit": "m", "doc": "radius of a predator's disc", "source": "ours: a bit larger than the robot", "gt": 0.0},
+        metadata={"unit": "m", "doc": "radius of a predator's disc", "source": "ours: a bit larger than the robot", "gt": 0.0, "le": 5.0, "bound": "ours: bigger creatures cannot move between the walls"},
     )
     predator_speed: float = field(
         default=1.5,
@@ -194,7 +194,7 @@ class WorldParams:
             "unit": "m/s",
             "doc": "speed of a predator in either mode",
             "source": "ours: below the robot's top speed (6 m/s) so the robot can outrun predators",
-            "ge": 0.0,
+            "ge": 0.0, "le": 100.0, "bound": "ours: faster, a predator crosses the region between two ticks"
         },
     )
     predator_chase_probability: float = field(
@@ -212,21 +212,21 @@ class WorldParams:
             "unit": "m",
             "doc": "a predator that caught the robot reappears on the region's border at least this far from it",
             "source": "ours: so one predator cannot count a catch every tick",
-            "ge": 0.0,
+            "ge": 0.0, "le": 2000.0, "bound": "ours: checked against the region's half-diagonal too"
         },
     )
     # --- prey (paper §4.1) ---
     prey_count: int = field(
         default=6,
-        metadata={"unit": "1", "doc": "number of prey", "source": "ours: enough that one is usually within reach", "ge": 1},
+        metadata={"unit": "1", "doc": "number of prey", "source": "ours: enough that one is usually within reach", "ge": 1, "le": 100, "bound": "ours: every creature is stepped and sensed each tick; 100 keeps a run of minutes"},
     )
     prey_radius: float = field(
         default=0.25,
-        metadata={"unit": "m", "doc": "radius of a prey's disc", "source": "ours: a bit smaller than the robot", "gt": 0.0},
+        metadata={"unit": "m", "doc": "radius of a prey's disc", "source": "ours: a bit smaller than the robot", "gt": 0.0, "le": 5.0, "bound": "ours: bigger creatures cannot move between the walls"},
     )
     prey_speed: float = field(
         default=0.8,
-        metadata={"unit": "m/s", "doc": "speed of a prey in either mode", "source": "ours: slow enough to be caught", "ge": 0.0},
+        metadata={"unit": "m/s", "doc": "speed of a prey in either mode", "source": "ours: slow enough to be caught", "ge": 0.0, "le": 100.0, "bound": "ours: faster, a prey crosses the region between two ticks"},
     )
     prey_homing_probability: float = field(
         default=0.5,
@@ -243,7 +243,7 @@ class WorldParams:
             "unit": "m",
             "doc": "an eaten prey reappears at a random free point of the region at least this far from the robot",
             "source": "ours: the next prey is not a free meal",
-            "ge": 0.0,
+            "ge": 0.0, "le": 2000.0, "bound": "ours: checked against the region's half-diagonal too"
         },
     )
     # --- creature controllers (paper §4.1) ---
@@ -253,7 +253,7 @@ class WorldParams:
             "unit": "s",
             "doc": "shortest duration of a creature's motion mode (uniform in [min, max])",
             "source": "ours: a few steps of straight motion",
-            "gt": 0.0,
+            "gt": 0.0, "le": 3600.0, "bound": "ours: an hour of one mode is no alternation"
         },
     )
     creature_mode_max_duration: float = field(
@@ -262,7 +262,7 @@ class WorldParams:
             "unit": "s",
             "doc": "longest duration of a creature's motion mode (uniform in [min, max])",
             "source": "ours: about one action of the robot (paper §6: 0.5–4 s)",
-            "gt": 0.0,
+            "gt": 0.0, "le": 3600.0, "bound": "ours: an hour of one mode is no alternation"
         },
     )
     # --- sensing (paper §4.2) ---
@@ -273,7 +273,7 @@ class WorldParams:
             "doc": "number of distance rays, evenly spaced, ray 0 straight ahead",
             "source": "paper §4.2 (one ray every 30°)",
             "ge": 4,
-            "check": _ray_count_error,
+            "check": _ray_count_error, "le": 356, "bound": "ours: one ray per degree is far past the paper's 12, and each costs a ray cast per tick"
         },
     )
     ray_range: float = field(
@@ -283,7 +283,7 @@ class WorldParams:
             "doc": "longest distance a ray reports, from the robot's rim; also the obstacle modality's max",
             "source": "ours: twice the wall penalty's reach (1 m); a linear model of distances that "
                       "saturate far beyond it ranks actions near walls poorly (docs/learning.md)",
-            "gt": 0.0,
+            "gt": 0.0, "le": 1000.0, "bound": "ours: the region's size"
         },
     )
     position_range: float = field(
@@ -292,7 +292,7 @@ class WorldParams:
             "unit": "m",
             "doc": "declared range of the prey/predator position components (clip to ±, noise scale)",
             "source": "ours: the region's width; farther creatures read as 20 m away",
-            "gt": 0.0,
+            "gt": 0.0, "le": 10000.0, "bound": "ours: far beyond the region"
         },
     )
     velocity_range: float = field(
@@ -301,7 +301,7 @@ class WorldParams:
             "unit": "m/s",
             "doc": "declared range of the prey/predator velocity components (clip to ±, noise scale)",
             "source": "ours: twice the predator speed",
-            "gt": 0.0,
+            "gt": 0.0, "le": 1000.0, "bound": "ours: far beyond any creature's speed"
         },
     )
     noise_fraction: float = field(
@@ -319,7 +319,7 @@ class WorldParams:
             "unit": "1",
             "doc": "noise standard deviation as a fraction of the component's maximal |value|",
             "source": "paper §4.2 (magnitude 10% of the maximal sensory value)",
-            "ge": 0.0,
+            "ge": 0.0, "le": 10.0, "bound": "ours: noise ten times the signal is no percept"
         },
     )
     # --- physics stepping ---
@@ -329,7 +329,7 @@ class WorldParams:
             "unit": "1",
             "doc": "pymunk steps per World.step call",
             "source": "ours: 1/120 s steps keep robot–wall contacts stiff at the top speed of 6 m/s",
-            "ge": 1,
+            "ge": 1, "le": 100, "bound": "ours: each substep is a pymunk step per tick; 100 makes a run crawl"
         },
     )
     physics_iterations: int = field(
@@ -338,7 +338,7 @@ class WorldParams:
             "unit": "1",
             "doc": "contact solver iterations per pymunk step",
             "source": "ours: pymunk's default, enough for a few convex contacts",
-            "ge": 1,
+            "ge": 1, "le": 1000, "bound": "ours: solver iterations per step; 1000 is 100x pymunk's default"
         },
     )
     collision_correction: float = field(
@@ -357,7 +357,7 @@ class WorldParams:
             "unit": "m",
             "doc": "allowed overlap of touching shapes before the solver pushes them apart",
             "source": "ours: pymunk's default 0.1 is sized for pixels, far too loose in metres",
-            "ge": 0.0,
+            "ge": 0.0, "le": 1.0, "bound": "ours: an overlap of a metre is no contact"
         },
     )
 
@@ -431,7 +431,8 @@ def field_error(name: str, value: Any) -> str | None:
     if "gt" in meta and not value > meta["gt"]:
         return f"greater than {meta['gt']}{unit_text} (got {value})"
     if "le" in meta and not value <= meta["le"]:
-        return f"at most {meta['le']}{unit_text} (got {value})"
+        why = f"; {meta['bound']}" if "bound" in meta else ""
+        return f"at most {meta['le']}{unit_text} (got {value}{why})"
     if "lt" in meta and not value < meta["lt"]:
         return f"less than {meta['lt']}{unit_text} (got {value})"
     check = meta.get("check")
@@ -452,4 +453,21 @@ def _cross_field_errors(params: WorldParams) -> list[str]:
         errors.append("prey_respawn_min_distance must be less than the region's half-diagonal")
     if params.robot_start_radius >= params.region_half_size:
         errors.append("robot_start_radius must be less than region_half_size")
+    # Terminal speeds under full command: v = F_max / (m c), ω = τ_max / (I k).  Faster, the robot
+    # crosses a wall (2 × wall_radius) within one physics step and the simulation is meaningless.
+    moment = 0.5 * params.robot_mass * params.robot_radius**2  # [kg·m²] uniform disc
+    top_speed = params.robot_max_force / (params.robot_mass * params.robot_linear_damping)  # [m/s]
+    top_turn = params.robot_max_torque / (moment * params.robot_angular_damping)  # [rad/s]
+    if not top_speed <= MAX_TOP_SPEED:
+        errors.append(f"robot_max_force / (robot_mass · robot_linear_damping) is the robot's top speed, "
+                      f"{top_speed:.3g} m/s; expected at most {MAX_TOP_SPEED:g} m/s (ours: faster, it "
+                      "crosses walls between physics steps)")
+    if not top_turn <= MAX_TOP_TURN_RATE:
+        errors.append(f"robot_max_torque / (moment · robot_angular_damping) is the robot's top turn rate, "
+                      f"{top_turn:.3g} rad/s; expected at most {MAX_TOP_TURN_RATE:g} rad/s (ours: several "
+                      "turns per tick are no motion)")
     return errors
+
+
+MAX_TOP_SPEED = 100.0  # [m/s] ours: 16x the default 6 m/s; 1.7 m per 1/60 s tick
+MAX_TOP_TURN_RATE = 100.0  # [rad/s] ours: 32x the default π rad/s

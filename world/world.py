@@ -54,6 +54,11 @@ def _seed_sequence(seed: int | np.random.SeedSequence) -> np.random.SeedSequence
     return np.random.SeedSequence(int(seed))
 
 
+class WorldCannotRun(RuntimeError):
+    """The parameters are valid one by one but the world cannot be laid out with them (the walls
+    cover the robot's start disc, no free point for a creature): bad input, not a fault."""
+
+
 class World:
     """A Gymnasium-like simulation of the robot's world (paper §4.1); synchronous, no asyncio.
 
@@ -192,7 +197,7 @@ class World:
             if self._clearance(x, y) >= params.robot_radius + SPAWN_MARGIN:
                 break
         else:
-            raise RuntimeError("no free start point within robot_start_radius: the walls cover the centre")
+            raise WorldCannotRun("no free start point within robot_start_radius: the walls cover the centre")
         self.place_robot(x, y, 2.0 * math.pi * rng.random() - math.pi)
         for body in self._prey_bodies:
             body.position = self._free_prey_point(rng)
@@ -253,7 +258,7 @@ class World:
                 and self._clearance(x, y) >= params.prey_radius + SPAWN_MARGIN
             ):
                 return x, y
-        raise RuntimeError("no free point for a prey: the walls cover the central region")
+        raise WorldCannotRun("no free point for a prey: the walls cover the central region")
 
     def _border_point(self, rng: np.random.Generator) -> tuple[float, float]:
         """A uniform point of the region's border, clear of walls, at least predator_respawn_min_distance from the robot."""
@@ -270,7 +275,7 @@ class World:
                 and self._clearance(x, y) >= params.predator_radius + SPAWN_MARGIN
             ):
                 return x, y
-        raise RuntimeError("no free border point for a predator: walls cover the border")
+        raise WorldCannotRun("no free border point for a predator: walls cover the border")
 
     def place_robot(self, x: float, y: float, heading: float) -> None:
         """Put the robot at (x, y) [m] facing ``heading`` [rad], at rest.
@@ -309,7 +314,7 @@ class World:
                 continue
             self.place_robot(x, y, 2.0 * math.pi * w - math.pi)
             return
-        raise RuntimeError("no free point for the robot in the central region")
+        raise WorldCannotRun("no free point for the robot in the central region")
 
     # ------------------------------------------------------------------ commands and stepping
     def set_motor(self, force: float, torque: float) -> None:
