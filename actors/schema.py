@@ -70,6 +70,7 @@ class SchemaActor(Actor):
     """``schema.<modality>.<region>``: one schema, parameterised by (modality, region)."""
 
     kind = "schema"
+    exhaustion = "drop"  # one schema of 150 failing for good leaves its region silent, not the run dead
     # Slots: an attribute load on the hot path is then a fixed offset.  (With a dict, CPython
     # 3.11 shares one key table per class only up to 30 keys; a schema has more, counting the
     # runtime's, and every load would fall back to a hashed lookup.)

@@ -21,6 +21,9 @@ Subclass :class:`Actor` and override the hooks you need (Pykka's lifecycle):
     Runs once at the end of the run on the live instance (also after a failure of
     another actor).  Exceptions are logged.
 
+Past its supervisor's restart intensity, an actor's ``exhaustion`` policy applies:
+``"stop-run"`` (the default) or ``"drop"`` (see :mod:`runtime.system`).
+
 ``str(actor)`` is its name (e.g. ``schema.prey.12``), so a trace and a log read well.
 """
 
@@ -65,6 +68,10 @@ class Actor:
     hz: ClassVar[float | None] = None
     #: Periodic actors tick at (tick + phase) / hz; a phase in [0, 1) orders actors within a period.
     phase: ClassVar[float] = 0.0
+    #: What the supervisor does past the restart intensity (runtime.system): ``"stop-run"``
+    #: stops the run (OTP: a permanent child whose supervisor gives up), ``"drop"`` removes
+    #: this actor and the run goes on degraded (OTP: a temporary child).
+    exhaustion: ClassVar[str] = "stop-run"
 
     # Bound by the system before on_start; instances are built from plain configuration.
     name: str

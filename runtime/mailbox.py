@@ -81,6 +81,9 @@ class LatestInbox:
         self.slot = None
         return envelope  # type: ignore[return-value]
 
+    def clear(self) -> None:
+        self.slot = None
+
     def __len__(self) -> int:
         return 0 if self.slot is None else 1
 
@@ -111,6 +114,9 @@ class FifoInbox:
 
     def take(self) -> Envelope:
         return self.queue.popleft()
+
+    def clear(self) -> None:
+        self.queue.clear()
 
     def __len__(self) -> int:
         return len(self.queue)

@@ -206,7 +206,33 @@ def format_summary(summary: dict[str, Any], extra: list[str] | None) -> str:
         f"skipped (latest-wins) {summary['skipped']}, restarts {summary['restarts']}",
     ]
     lines += [f"  {line}" for line in extra or ()]
+    lines += [f"  {line}" for line in supervision_lines(summary)]
     return "\n".join(lines)
+
+
+def supervision_lines(summary: dict[str, Any]) -> list[str]:
+    """What supervision did, for a person: restarts per actor, the span an actor's figures
+    cover after its restart (its state was lost), drops, and whether the run is degraded."""
+    lines = []
+    restarts = summary.get("restarts_by_actor") or {}
+    if restarts:
+        shown = sorted(restarts.items(), key=lambda item: (-item[1], item[0]))
+        text = ", ".join(f"{name} {count}" for name, count in shown[:8])
+        more = f" and {len(shown) - 8} more actors" if len(shown) > 8 else ""
+        lines.append(f"restarts by actor: {text}{more}")
+    fresh = [(name, t) for name, t in sorted((summary.get("restarted_at") or {}).items())
+             if name not in (summary.get("dropped") or {})]
+    for name, t in fresh[:5]:
+        lines.append(f"note: {name} restarted at t={t:g} s with a fresh state: what it counts covers "
+                     f"{t:g}-{summary['sim_seconds']:g} s only")
+    if len(fresh) > 5:
+        lines.append(f"note: {len(fresh) - 5} more actors restarted with a fresh state (restarted_at in --json)")
+    dropped = summary.get("dropped") or {}
+    if dropped:
+        names = sorted(dropped)
+        lines.append(f"degraded: {len(names)} actors dropped ({', '.join(names[:8])}"
+                     f"{', ...' if len(names) > 8 else ''}); the run went on without them")
+    return lines
 
 
 def print_error(prefix: str, message: str) -> None:

@@ -62,8 +62,21 @@ class ScenarioHeader:
 class SupervisionSection:
     """The ``[supervision]`` section: the restart intensity."""
 
-    max_restarts: int = field(default=3, metadata={"doc": "restarts of one actor tolerated within `within`", "ge": 0})
-    within: float = field(default=10.0, metadata={"unit": "s", "doc": "window of the restart intensity", "gt": 0.0})
+    max_restarts: int = field(default=3, metadata={
+        "doc": "restarts of one actor tolerated within `within` (OTP: MaxR)", "ge": 0, "le": 1_000_000,
+        "bound": "ours: more is no intensity; the backoff bounds the rate anyway"})
+    within: float = field(default=10.0, metadata={
+        "unit": "s", "doc": "window of the restart intensity (OTP: MaxT)", "gt": 0.0, "le": 1e7})
+    backoff_initial: float = field(default=0.01, metadata={
+        "unit": "s", "doc": "wait before the 2nd restart in the window; doubles for each later one", "ge": 0.0,
+        "le": 10.0, "source": "ours: under a tick"})
+    backoff_max: float = field(default=0.25, metadata={
+        "unit": "s", "doc": "longest wait before a restart", "ge": 0.0, "le": 60.0,
+        "source": "ours: a FIFO inbox of 256 requests does not fill meanwhile"})
+    drop: tuple[str, ...] = field(default=(), metadata={
+        "doc": "actor-name globs dropped past the intensity (the run goes on degraded), whatever their kind says"})
+    stop_run: tuple[str, ...] = field(default=(), metadata={
+        "doc": "actor-name globs that stop the run past the intensity, whatever their kind says"})
 
 
 @dataclass(frozen=True, slots=True)
@@ -267,7 +280,8 @@ def scenario_from_table(table: Mapping[str, Any], *, name: str, source: str,
         sections[section_name] = build_section(cls, table.get(section_name, {}),
                                                where=f"{source}: [{section_name}]")
     return Scenario(name=name, source=source, header=header,
-                    supervision=RestartIntensity(sup.max_restarts, sup.within),
+                    supervision=RestartIntensity(sup.max_restarts, sup.within, sup.backoff_initial, sup.backoff_max,
+                                                 sup.drop, sup.stop_run),
                     sections=sections, table=table)
 
 

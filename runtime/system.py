@@ -5,18 +5,28 @@ in subscription order (so the order in which subscribers wake is reproducible), 
 each subscription's policy.  The :class:`ActorSystem` owns the bus, the clock, the tracer
 and one supervisor task per actor.
 
-Supervision is one-for-one: when an actor's hook raises, its ``on_failure`` runs, a fresh
-instance is built from the same class and arguments, keeps the same mailbox (so no
-subscription is lost) and starts.  Each restart is published on ``runtime.supervisor`` (so
-it is in the trace) and logged.  Past the restart intensity — more than ``max_restarts``
-restarts of one actor within ``within`` simulated seconds — the whole run stops with
+Supervision is one-for-one, as in Erlang/OTP: when an actor's hook raises, its
+``on_failure`` runs, a fresh instance is built from the same class and arguments, keeps the
+same mailbox (so no subscription is lost) and starts — after a backoff in simulated time
+that doubles with each restart in the window (the first restart is immediate), and that
+always yields to the event loop, so Ctrl-C and SIGTERM are handled even when ``on_start``
+fails forever.  Each restart is published on ``runtime.supervisor`` (so it is in the trace)
+and logged, the first few with their full traceback, then one line each, then only counted.
+
+Past the restart intensity — more than ``max_restarts`` restarts of one actor within
+``within`` simulated seconds — the actor's kind's exhaustion policy applies
+(:attr:`Actor.exhaustion`): ``"stop-run"`` stops the whole run with
 :class:`~runtime.errors.RunFailed`, whose message names the actor, the message it was
-handling and the exception; the full traceback is in the log.
+handling and the exception (the full traceback is in the log); ``"drop"`` removes the actor
+for good (its subscriptions are cancelled: it receives and publishes nothing more), says so
+on ``runtime.supervisor``, and the run goes on degraded.  An :class:`~runtime.errors.InputError`
+raised by an actor is bad input, not a fault: the run stops at once (the CLI exits 2).
 """
 
 from __future__ import annotations
 
 import asyncio
+import fnmatch
 import traceback
 from collections import deque
 from collections.abc import Callable
@@ -45,12 +55,51 @@ class ActorRestarted:
     handling: str  # a short description of the envelope being handled, or "-"
 
 
+@message
+class ActorDropped:
+    """Published on ``runtime.supervisor`` when an actor is removed for good: its restart
+    intensity was exhausted under the ``drop`` policy (``reason`` says so), or it was lesioned
+    on purpose (``[faults]``)."""
+
+    actor: str
+    restarts: int
+    reason: str
+
+
 @dataclass(frozen=True, slots=True)
 class RestartIntensity:
-    """At most ``max_restarts`` restarts of one actor within ``within`` simulated seconds."""
+    """At most ``max_restarts`` restarts of one actor within ``within`` simulated seconds.
+
+    The k-th restart within the window waits ``min(backoff_max, backoff_initial · 2^(k-2))``
+    simulated seconds before the fresh instance starts (the first is immediate).
+    """
 
     max_restarts: int = 3
     within: float = 10.0  # [s] simulated
+    backoff_initial: float = 0.01  # [s] simulated, ours: under a tick, so one crash costs nothing visible
+    backoff_max: float = 0.25  # [s] simulated, ours: a motor's request inbox (256) does not fill meanwhile
+    drop: tuple[str, ...] = ()  # actor-name globs whose policy is "drop", whatever their kind's
+    stop_run: tuple[str, ...] = ()  # actor-name globs whose policy is "stop-run", whatever their kind's
+
+    def policy(self, actor: Any) -> str:
+        """The exhaustion policy of ``actor``: the globs first (``stop_run`` wins), then its kind's."""
+        name = str(actor)
+        if any(fnmatch.fnmatchcase(name, g) for g in self.stop_run):
+            return "stop-run"
+        if any(fnmatch.fnmatchcase(name, g) for g in self.drop):
+            return "drop"
+        return getattr(actor, "exhaustion", "stop-run")
+
+    def backoff(self, restarts_in_window: int) -> float:
+        """The wait [s] before the restart that brings the window's count to ``restarts_in_window``."""
+        if restarts_in_window <= 1:
+            return 0.0
+        return min(self.backoff_max, self.backoff_initial * 2.0 ** min(restarts_in_window - 2, 60))
+
+
+TRACEBACKS_IN_FULL = 3  # per actor: later restarts are logged in one line (the traceback counted)
+RESTARTS_LOGGED = 100  # per actor: later restarts are only counted (stats and the trace say how many)
+EXHAUSTION_POLICIES = ("stop-run", "drop")
 
 
 class Bus:
@@ -70,6 +119,14 @@ class Bus:
         inbox = mailbox.add_inbox(topic, policy)
         self._subscribers.setdefault(topic, []).append(inbox)
         return inbox
+
+    def unsubscribe(self, mailbox: Mailbox) -> None:
+        """Cancel every subscription of ``mailbox`` (a dropped actor); its unread messages go."""
+        for inbox in mailbox.inboxes:
+            subscribers = self._subscribers.get(inbox.topic, [])
+            if inbox in subscribers:
+                subscribers.remove(inbox)
+            inbox.clear()
 
     def subscribers(self, topic: str) -> list[Inbox]:
         return list(self._subscribers.get(topic, ()))
@@ -106,7 +163,8 @@ def describe(envelope: Envelope | None) -> str:
 
 
 class _Child:
-    __slots__ = ("name", "factory", "actor", "mailbox", "restarts", "restart_times", "task")
+    __slots__ = ("name", "factory", "actor", "mailbox", "restarts", "restart_times", "task", "dropped",
+                 "last_restart", "drop_reason")
 
     def __init__(self, name: str, factory: Callable[[], Actor], mailbox: Mailbox) -> None:
         self.name = name
@@ -116,6 +174,9 @@ class _Child:
         self.restarts = 0
         self.restart_times: deque[float] = deque()
         self.task: asyncio.Task[None] | None = None
+        self.dropped = False
+        self.drop_reason = ""
+        self.last_restart: float | None = None  # [s] simulated: the state it holds is from then on
 
 
 class ActorSystem:
@@ -226,22 +287,33 @@ class ActorSystem:
             except asyncio.CancelledError:
                 raise
             except InputError as error:  # restarting cannot mend bad input: stop, say it in one line
-                self.input_error = self.input_error or error
-                self._finish("failed")
+                self._input_error(error)
                 return
             except HandlerFailed as wrapped:
-                if isinstance(wrapped.__cause__, InputError):
-                    self.input_error = self.input_error or wrapped.__cause__
-                    self._finish("failed")
-                    return
                 envelope = wrapped.envelope
                 exc: BaseException = wrapped.__cause__ or wrapped
+                if isinstance(exc, InputError):
+                    self._input_error(exc)
+                    return
             except Exception as error:
                 exc = error
-            if not self._restart(child, actor, exc, envelope):
+            delay = self._restart(child, actor, exc, envelope)
+            if delay is None:
                 return
+            # Yield to the loop whatever the delay (signals, other actors), then back off.
+            await asyncio.sleep(0)
+            if delay > 0:
+                await self.clock.sleep_until(self.clock.now() + delay)
+            if child.dropped or self._done is None or self._done.done():
+                return
+            child.actor = self._instantiate(child)
 
-    def _restart(self, child: _Child, actor: Actor, exc: BaseException, envelope: Envelope | None) -> bool:
+    def _input_error(self, error: InputError) -> None:
+        self.input_error = self.input_error or error
+        self._finish("failed")
+
+    def _restart(self, child: _Child, actor: Actor, exc: BaseException, envelope: Envelope | None) -> float | None:
+        """Decide what follows a failure: the backoff [s] before the restart, or None (no restart)."""
         now = self.clock.now()
         error = f"{type(exc).__name__}: {exc}"
         tb = "".join(traceback.format_exception(exc))
@@ -254,22 +326,51 @@ class ActorSystem:
         while times and times[0] < now - self.intensity.within:
             times.popleft()
         if len(times) > self.intensity.max_restarts:
+            policy = self.intensity.policy(actor)
+            exhausted = (f"actor {child.name} failed {len(times)} times within {self.intensity.within:g} s "
+                         f"(restart intensity {self.intensity.max_restarts}); last while handling "
+                         f"{describe(envelope)}: {error}")
+            if policy == "drop":
+                self.log.error("actor_dropped", actor=child.name, t=now, handling=describe(envelope),
+                               error=error, traceback=tb)
+                self.drop(child.name, f"restart intensity exhausted: {error}")
+                return None
             self.log.error("actor_failed", actor=child.name, t=now, handling=describe(envelope),
                            error=error, traceback=tb)
-            self.failure = RunFailed(
-                f"actor {child.name} failed {len(times)} times within {self.intensity.within:g} s "
-                f"(restart intensity {self.intensity.max_restarts}); last while handling "
-                f"{describe(envelope)}: {error}")
+            self.failure = RunFailed(exhausted)
             self._finish("failed")
-            return False
+            return None
         child.restarts += 1
-        self.log.warning("actor_restarted", actor=child.name, t=now, restarts=child.restarts,
-                         handling=describe(envelope), error=error, traceback=tb)
+        child.last_restart = now
+        if child.restarts <= RESTARTS_LOGGED:
+            self.log.warning("actor_restarted", actor=child.name, t=now, restarts=child.restarts,
+                             handling=describe(envelope), error=error,
+                             traceback=tb if child.restarts <= TRACEBACKS_IN_FULL else None)
+        elif child.restarts == RESTARTS_LOGGED + 1:
+            self.log.warning("actor_restarts_not_logged", actor=child.name, t=now,
+                             note=f"more than {RESTARTS_LOGGED} restarts: later ones are only counted")
         self.bus.publish(SUPERVISOR_TOPIC,
                          ActorRestarted(child.name, child.restarts, error, describe(envelope)),
                          "runtime.supervisor")
-        child.actor = self._instantiate(child)
-        return True
+        return self.intensity.backoff(len(times))
+
+    def drop(self, name: str, reason: str) -> None:
+        """Remove actor ``name`` for good: it receives and publishes nothing more, the run goes on.
+
+        Its subscriptions are cancelled (nothing is queued for it), its task ends, and an
+        :class:`ActorDropped` is published on ``runtime.supervisor``; its last instance stays
+        readable (``actor(name)``) for the figures, and gets no ``on_stop``.
+        """
+        child = self.children[name]
+        if child.dropped:
+            return
+        child.dropped = True
+        child.drop_reason = reason
+        self.bus.unsubscribe(child.mailbox)
+        task = child.task
+        if task is not None and task is not asyncio.current_task() and not task.done():
+            task.cancel()
+        self.bus.publish(SUPERVISOR_TOPIC, ActorDropped(name, child.restarts, reason), "runtime.supervisor")
 
     async def _shutdown(self) -> None:
         self._running = False
@@ -279,7 +380,7 @@ class ActorSystem:
         if tasks:
             await asyncio.gather(*tasks, return_exceptions=True)
         for child in self.children.values():
-            if child.actor is None:
+            if child.actor is None or child.dropped:
                 continue
             try:
                 child.actor.on_stop()
@@ -289,16 +390,31 @@ class ActorSystem:
 
     # -- figures --------------------------------------------------------------------
 
-    def stats(self) -> dict[str, int]:
-        """Messages published, delivered and skipped (latest-wins overwrites), restarts."""
+    def stats(self) -> dict[str, Any]:
+        """Messages published, delivered and skipped (latest-wins overwrites), restarts.
+
+        With any restart or drop, also ``restarts_by_actor`` (name -> restarts),
+        ``restarted_at`` (name -> the simulated instant of its last restart: the state that
+        actor holds, and so its figures, cover only the span from then on) and ``dropped``
+        (name -> why), and ``degraded`` is true.
+        """
         delivered = skipped = 0
         for child in self.children.values():
             for inbox in child.mailbox.inboxes:
                 delivered += inbox.delivered
                 skipped += inbox.skipped
-        return {
+        figures: dict[str, Any] = {
             "messages": self.bus.seq,
             "deliveries": delivered,
             "skipped": skipped,
             "restarts": sum(c.restarts for c in self.children.values()),
         }
+        restarted = {c.name: c.restarts for c in self.children.values() if c.restarts}
+        dropped = {c.name: c.drop_reason for c in self.children.values() if c.dropped}
+        if restarted or dropped:
+            figures["restarts_by_actor"] = restarted
+            figures["restarted_at"] = {c.name: round(c.last_restart, 6) for c in self.children.values()
+                                       if c.last_restart is not None}
+            figures["dropped"] = dropped
+            figures["degraded"] = bool(dropped)
+        return figures

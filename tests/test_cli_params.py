@@ -52,7 +52,7 @@ def test_the_params_table_has_a_line_per_key(capsys):
     assert mass.split()[:5] == ["robot_mass", "1.0", "1.0", "kg", ">"]
     kind = next(line for line in lines if line.strip().startswith("kind "))
     assert kind.split()[:3] == ["kind", '"random"', "*"]
-    keys = sum(len(dataclasses.fields(cls)) for cls in ROBOT_SYSTEM.sections.values()) + 4 + 2
+    keys = sum(len(dataclasses.fields(cls)) for cls in ROBOT_SYSTEM.sections.values()) + 4 + 6
     assert sum(1 for line in lines if line.startswith("  ")) == keys
 
 
