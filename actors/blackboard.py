@@ -30,6 +30,8 @@ import math
 
 from actors.schema_model import N_REGIONS, region_centre
 
+SILENT = -2  # the stamp of a cell whose schema is gone (never a tick)
+
 
 class Blackboard:
     """Cells of the 150 schemas, per-region results, and the motor's state."""
@@ -66,6 +68,14 @@ class Blackboard:
         self.started_tick = -1  # the tick the executing action started at
         self.executing_value = -math.inf  # the value the executing action won with (its bid)
         self.idle_since_tick = 0
+
+    def silence(self, cell: int, candidates: int) -> None:
+        """Cell ``cell``'s schema is gone for good (dropped or lesioned): the cell counts as
+        written every tick with a value of 0 (and a reward of 0 for each of the ``candidates``
+        local candidates), so its region still completes with its other schemas."""
+        self.stamp[cell] = SILENT
+        self.value[cell] = 0.0
+        self.rewards[cell] = [0.0] * candidates
 
     def open_tick(self, tick: int, refined_regions: int) -> None:
         """The first region to complete at ``tick``: the running bars become the previous tick's."""

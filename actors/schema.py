@@ -33,7 +33,7 @@ from __future__ import annotations
 from heapq import heapreplace
 
 from actors.affordance import argmax, local_candidates, trigger_threshold
-from actors.blackboard import Blackboard
+from actors.blackboard import SILENT, Blackboard
 from actors.leaky import leak_factor
 from actors.messages import ActionRequest, RegionValue
 from actors.schema_model import LinearSchemaModel, region_centre
@@ -123,6 +123,12 @@ class SchemaActor(Actor):
         b_done = stamp[self.sibling_b] == tick
         if not (a_done or b_done):
             self._decide_refinement(tick)
+            # A sibling gone for good (SILENT) counts as done for the completion only.
+            a_done = stamp[self.sibling_a] == SILENT
+            b_done = stamp[self.sibling_b] == SILENT
+        elif not (a_done and b_done):
+            a_done = a_done or stamp[self.sibling_a] == SILENT
+            b_done = b_done or stamp[self.sibling_b] == SILENT
         if self._selected[self.region]:
             candidates = self._region_candidates(tick)
             local_gains = self.local_gains
@@ -138,11 +144,17 @@ class SchemaActor(Actor):
             self.integral = value = self.decay * self.integral + self.feed * gain
         else:
             value = gain
+        if value - value != 0.0:  # NaN or inf: this schema's failure, before a sibling reads it
+            raise ValueError(f"{self.name}: non-finite value {value!r} for its region's action")
         cell = self.cell
         self._value[cell] = value
         stamp[cell] = tick
         if a_done and b_done:
             self._complete_region(tick, candidates)
+
+    def on_drop(self) -> None:
+        """Gone for good: the cell goes silent, so the region's other schemas still complete it."""
+        self.board.silence(self.cell, self.settings.local_candidates + 1)
 
     def _region_candidates(self, tick: int) -> list[tuple[float, float]]:
         """The local pass: the region's action and its random neighbours (same for all three).

@@ -19,7 +19,11 @@ Subclass :class:`Actor` and override the hooks you need (Pykka's lifecycle):
     an exception here is logged and otherwise ignored.
 ``on_stop()``
     Runs once at the end of the run on the live instance (also after a failure of
-    another actor).  Exceptions are logged.
+    another actor).  Exceptions are logged.  A dropped actor gets no ``on_stop``.
+``on_drop()``
+    Runs once when the supervisor removes the actor for good (``drop`` past its restart
+    intensity, or a lesion before the run), on its last instance: tell whoever shares state
+    with it that it is gone.  Exceptions are logged.
 
 Past its supervisor's restart intensity, an actor's ``exhaustion`` policy applies:
 ``"stop-run"`` (the default) or ``"drop"`` (see :mod:`runtime.system`).
@@ -121,6 +125,9 @@ class Actor:
         pass
 
     def on_stop(self) -> None:
+        pass
+
+    def on_drop(self) -> None:
         pass
 
     def __str__(self) -> str:

@@ -21,6 +21,7 @@ from typing import Any, NoReturn
 from runtime.arguments import non_negative_int as _non_negative_int
 from runtime.arguments import positive_float as _positive_float
 from runtime.errors import InputError
+from runtime.faults import fault_overrides
 from runtime.files import check_destination
 from runtime.experiment import COMMANDS as EXPERIMENT_COMMANDS
 from runtime.live import attach, newest_endpoint
@@ -144,6 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
                           "which takes about a minute)")
     run.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                      help="override any scenario value (TOML syntax), repeatable")
+    run.add_argument("--fault", action="append", default=[], metavar="KIND:SPEC",
+                     help="inject a fault, repeatable: crash:GLOB@T, crash:GLOB~RATE, nan:GLOB@T, nan:GLOB~RATE, "
+                          "lesion:GLOB, lesion:GLOB%%FRACTION over actor names (docs/robustness.md)")
     run.add_argument("--realtime", action="store_true", help="pace the run to the wall clock")
     run.add_argument("--speed", type=_positive_float, metavar="X",
                      help="with --realtime: X times real time (implies --realtime; default 1)")
@@ -198,6 +202,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         overrides["scenario.seed"] = args.seed
     if args.duration is not None:
         overrides["scenario.duration"] = args.duration
+    if args.fault:
+        overrides.update(fault_overrides(args.scenario or default_scenario(), args.fault))
     scenario = load_scenario(args.scenario or default_scenario(), overrides)
     if args.view_port is not None and not args.view:
         raise InputError("--view-port needs --view")

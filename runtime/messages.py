@@ -90,3 +90,53 @@ def _jsonable(value: Any) -> Any:
     if tolist is not None:
         return _jsonable(tolist())
     return repr(value)
+
+
+class NonFiniteMessage(ValueError):
+    """A message about to be published holds a NaN or an infinity: the sender's failure.
+
+    Raised by the bus to the publisher before anything is delivered or traced, so the run's
+    outcome is the same whether or not anyone records it.
+    """
+
+
+def non_finite_field(msg: Any) -> str | None:
+    """The name of the first field of ``msg`` holding a NaN or an infinity (in a float, or
+    anywhere in a tuple or list of numbers, nested), or None if every number is finite.
+
+    Cheap enough for every publication: a float costs one subtraction, a flat tuple of numbers
+    one C ``sum``.  (A sum that overflows — numbers near 1e308 — counts as non-finite too:
+    such numbers are no sane payload.)
+    """
+    cls = type(msg)
+    names = _FIELDS.get(cls)
+    if names is None:
+        names = tuple(f.name for f in dataclasses.fields(cls)) if dataclasses.is_dataclass(cls) else ()
+        _FIELDS[cls] = names
+    for name in names:
+        value = getattr(msg, name)
+        kind = type(value)
+        if kind is float:
+            if value - value != 0.0:  # nan - nan and inf - inf are nan
+                return name
+        elif (kind is tuple or kind is list) and not _finite_items(value):
+            return name
+    return None
+
+
+def _finite_items(items: Any) -> bool:
+    try:
+        total = sum(items, 0.0)
+    except TypeError:  # not all numbers: nested tuples, strings, messages
+        for item in items:
+            kind = type(item)
+            if kind is float:
+                if item - item != 0.0:
+                    return False
+            elif kind is tuple or kind is list:
+                if not _finite_items(item):
+                    return False
+            elif dataclasses.is_dataclass(item) and non_finite_field(item) is not None:
+                return False
+        return True
+    return total - total == 0.0

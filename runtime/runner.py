@@ -14,6 +14,7 @@ from typing import Any, TextIO
 
 from runtime.clock import RealtimeClock, VirtualClock, cpu_time, wall_time
 from runtime.errors import InputError, RunFailed
+from runtime.faults import FaultPlan
 from runtime.live import BUFFER_LIMIT, TraceServer
 from runtime.log import default_log_path, make_logger
 from runtime.progress import RunProgress
@@ -81,7 +82,9 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
     log_path = options.log_path or default_log_path(scenario.name)
     log, log_file = make_logger(log_path)
     tracer = Tracer()
-    system = ActorSystem(clock, seed=scenario.seed, intensity=scenario.supervision, tracer=tracer, log=log)
+    faults = FaultPlan(scenario.faults, scenario.seed) if scenario.faults.any else None
+    system = ActorSystem(clock, seed=scenario.seed, intensity=scenario.supervision, policy=scenario.policy,
+                         faults=faults, tracer=tracer, log=log)
     spec.build(scenario, system)  # InputError propagates: nothing opened yet
     if options.on_system is not None:
         options.on_system(system)
@@ -187,10 +190,13 @@ def _summary(scenario: Scenario, spec: Any, system: ActorSystem, outcome: str, w
         "speed": round(sim / wall, 2) if wall > 0 else None,
         **system.stats(),
     }
+    if system.faults is not None:
+        summary["faults_injected"] = dict(system.faults.injected)
+        summary["lesioned"] = sorted(n for n, c in system.children.items() if c.drop_reason == "lesioned")
     try:
         summary.update(spec.summary(scenario, system))
-    except Exception:  # noqa: BLE001 — a failed run's actors may not have figures; a completed one must
-        if outcome != "failed":
+    except Exception:  # noqa: BLE001 — a failed or degraded run's actors may lack figures; a whole one must not
+        if outcome != "failed" and not summary.get("degraded"):
             raise
         summary["figures"] = "unavailable: the run failed before its actors had figures"
     return summary

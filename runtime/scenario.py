@@ -8,9 +8,12 @@ A scenario is a TOML file, bundled (``schemabot run random``) or given by path::
     seed = 1
     duration = 600.0        # [s] simulated
 
-    [supervision]           # optional
+    [supervision]           # optional (docs/robustness.md)
     max_restarts = 3
     within = 10.0           # [s] simulated
+
+    [faults]                # optional: faults and lesions on purpose (runtime/faults.py)
+    crash = ["schema.prey.*~0.1"]
 
     [world]                 # sections declared by the system, each a dataclass
     ...
@@ -36,7 +39,8 @@ from typing import TYPE_CHECKING, Any, Protocol
 from runtime.config import build_section
 from runtime.errors import ScenarioError, one_line
 from runtime.files import SCENARIO_LIMIT, read_input, shown
-from runtime.system import RestartIntensity
+from runtime.faults import FaultsSection
+from runtime.system import RestartIntensity, SupervisionPolicy
 
 if TYPE_CHECKING:
     import argparse
@@ -161,8 +165,10 @@ class Scenario:
     source: str  # the file it came from, as shown in messages
     header: ScenarioHeader
     supervision: RestartIntensity
-    sections: dict[str, Any]
+    sections: dict[str, Any]  # the system's sections, and ``faults`` when the table has it
     table: dict[str, Any]  # the TOML after overrides (what an experiment records)
+    policy: SupervisionPolicy = SupervisionPolicy()  # backoff and exhaustion globs of [supervision]
+    faults: FaultsSection = FaultsSection()  # [faults]: none by default
 
     @property
     def seed(self) -> int:
@@ -272,7 +278,10 @@ def scenario_from_table(table: Mapping[str, Any], *, name: str, source: str,
     sup = build_section(SupervisionSection, table.get("supervision", {}), where=f"{source}: [supervision]")
     spec = get_system(header.system, where=f"{source}: [scenario] system: ")
     sections: dict[str, Any] = {}
-    allowed = {"scenario", "supervision", *spec.sections}
+    faults = build_section(FaultsSection, table.get("faults", {}), where=f"{source}: [faults]")
+    if "faults" in table:  # a section of the scenario's content (an experiment's fingerprint) only when set
+        sections["faults"] = faults
+    allowed = {"scenario", "supervision", "faults", *spec.sections}
     for key in table:
         if key not in allowed:
             raise ScenarioError(f"{source}: unknown section [{key}] (expected: {', '.join(sorted(allowed))})")
@@ -280,8 +289,9 @@ def scenario_from_table(table: Mapping[str, Any], *, name: str, source: str,
         sections[section_name] = build_section(cls, table.get(section_name, {}),
                                                where=f"{source}: [{section_name}]")
     return Scenario(name=name, source=source, header=header,
-                    supervision=RestartIntensity(sup.max_restarts, sup.within, sup.backoff_initial, sup.backoff_max,
-                                                 sup.drop, sup.stop_run),
+                    supervision=RestartIntensity(sup.max_restarts, sup.within),
+                    policy=SupervisionPolicy(sup.backoff_initial, sup.backoff_max, sup.drop, sup.stop_run),
+                    faults=faults,
                     sections=sections, table=table)
 
 
@@ -308,6 +318,7 @@ def describe_scenario(scenario: Scenario) -> dict[str, list[dict[str, Any]]]:
     described = {
         "scenario": describe_section(ScenarioHeader, scenario.header, table.get("scenario")),
         "supervision": describe_section(SupervisionSection, supervision, table.get("supervision")),
+        "faults": describe_section(FaultsSection, scenario.faults, table.get("faults")),
     }
     spec = get_system(scenario.system)
     for name, cls in spec.sections.items():

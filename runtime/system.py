@@ -39,7 +39,7 @@ from runtime.actor import Actor, HandlerFailed
 from runtime.clock import Clock
 from runtime.errors import InputError, RunFailed
 from runtime.mailbox import Inbox, Mailbox, MailboxFull, Policy
-from runtime.messages import Envelope, message
+from runtime.messages import Envelope, NonFiniteMessage, message, non_finite_field
 from runtime.trace import Tracer
 
 SUPERVISOR_TOPIC = "runtime.supervisor"
@@ -68,20 +68,37 @@ class ActorDropped:
 
 @dataclass(frozen=True, slots=True)
 class RestartIntensity:
-    """At most ``max_restarts`` restarts of one actor within ``within`` simulated seconds.
-
-    The k-th restart within the window waits ``min(backoff_max, backoff_initial · 2^(k-2))``
-    simulated seconds before the fresh instance starts (the first is immediate).
-    """
+    """At most ``max_restarts`` restarts of one actor within ``within`` simulated seconds
+    (OTP's MaxR and MaxT).  How restarts back off and what exhaustion does:
+    :class:`SupervisionPolicy`."""
 
     max_restarts: int = 3
     within: float = 10.0  # [s] simulated
+
+
+@dataclass(frozen=True, slots=True)
+class SupervisionPolicy:
+    """The backoff of restarts and the exhaustion policy of each actor.
+
+    The k-th restart within the intensity's window waits ``min(backoff_max,
+    backoff_initial · 2^(k-2))`` simulated seconds before the fresh instance starts (the
+    first is immediate).  Past the intensity, an actor whose name matches a ``stop_run``
+    glob stops the run, one matching a ``drop`` glob is dropped, and any other follows its
+    kind's :attr:`~runtime.actor.Actor.exhaustion`.
+    """
+
     backoff_initial: float = 0.01  # [s] simulated, ours: under a tick, so one crash costs nothing visible
     backoff_max: float = 0.25  # [s] simulated, ours: a motor's request inbox (256) does not fill meanwhile
     drop: tuple[str, ...] = ()  # actor-name globs whose policy is "drop", whatever their kind's
     stop_run: tuple[str, ...] = ()  # actor-name globs whose policy is "stop-run", whatever their kind's
 
-    def policy(self, actor: Any) -> str:
+    def backoff(self, restarts_in_window: int) -> float:
+        """The wait [s] before the restart that brings the window's count to ``restarts_in_window``."""
+        if restarts_in_window <= 1:
+            return 0.0
+        return min(self.backoff_max, self.backoff_initial * 2.0 ** min(restarts_in_window - 2, 60))
+
+    def exhaustion(self, actor: Any) -> str:
         """The exhaustion policy of ``actor``: the globs first (``stop_run`` wins), then its kind's."""
         name = str(actor)
         if any(fnmatch.fnmatchcase(name, g) for g in self.stop_run):
@@ -89,12 +106,6 @@ class RestartIntensity:
         if any(fnmatch.fnmatchcase(name, g) for g in self.drop):
             return "drop"
         return getattr(actor, "exhaustion", "stop-run")
-
-    def backoff(self, restarts_in_window: int) -> float:
-        """The wait [s] before the restart that brings the window's count to ``restarts_in_window``."""
-        if restarts_in_window <= 1:
-            return 0.0
-        return min(self.backoff_max, self.backoff_initial * 2.0 ** min(restarts_in_window - 2, 60))
 
 
 TRACEBACKS_IN_FULL = 3  # per actor: later restarts are logged in one line (the traceback counted)
@@ -134,9 +145,16 @@ class Bus:
     def publish(self, topic: str, msg: Any, sender: str) -> None:
         """Deliver ``msg`` to every subscriber of ``topic``.
 
+        A message holding a NaN or an infinity raises :class:`NonFiniteMessage` to the sender
+        before anything is delivered or traced (and takes no sequence number).
+
         Every subscriber that can take it gets it; if a FIFO inbox was full, the first
         :class:`MailboxFull` is raised afterwards, to the sender.
         """
+        bad = non_finite_field(msg)
+        if bad is not None:  # the sender's failure, whether or not anything is traced
+            raise NonFiniteMessage(f"{sender} published a {type(msg).__name__} on {topic!r} whose {bad} "
+                                   f"is not finite: {repr(getattr(msg, bad))[:120]}")
         self.seq += 1
         now = self._clock.now  # an attribute of the clock instance (see VirtualClock): load, then call
         envelope = Envelope(topic, sender, now(), self.seq, msg)
@@ -188,10 +206,13 @@ class ActorSystem:
     """
 
     def __init__(self, clock: Clock, *, seed: int = 0, intensity: RestartIntensity | None = None,
-                 tracer: Tracer | None = None, log: Any = None) -> None:
+                 tracer: Tracer | None = None, log: Any = None, policy: SupervisionPolicy | None = None,
+                 faults: Any = None) -> None:
         self.clock = clock
         self.seed = seed
         self.intensity = intensity or RestartIntensity()
+        self.policy = policy or SupervisionPolicy()
+        self.faults = faults  # a runtime.faults.FaultPlan, or None: nothing is wrapped
         self.tracer = tracer if tracer is not None else Tracer()
         self.bus = Bus(clock, self.tracer)
         self.log = log if log is not None else structlog.get_logger("schemabot")
@@ -228,6 +249,8 @@ class ActorSystem:
     def _instantiate(self, child: _Child) -> Actor:
         actor = child.factory()
         actor._bind(self, child.name, child.mailbox, child.restarts)
+        if self.faults is not None:
+            self.faults.arm(actor)
         return actor
 
     # -- running --------------------------------------------------------------------
@@ -240,8 +263,12 @@ class ActorSystem:
         self._done = loop.create_future()
         self._running = True
         self._all_started = asyncio.Event()
+        if self.faults is not None:  # lesions: removed before anything starts
+            for name in self.faults.lesions(list(self.children)):
+                self.drop(name, "lesioned")
         for child in list(self.children.values()):
-            self._start_child(child)
+            if not child.dropped:
+                self._start_child(child)
         # Every task runs its on_start (in spawn order) and parks; only then does anyone
         # serve, so no actor publishes before all have subscribed.
         await asyncio.sleep(0)
@@ -326,7 +353,7 @@ class ActorSystem:
         while times and times[0] < now - self.intensity.within:
             times.popleft()
         if len(times) > self.intensity.max_restarts:
-            policy = self.intensity.policy(actor)
+            policy = self.policy.exhaustion(actor)
             exhausted = (f"actor {child.name} failed {len(times)} times within {self.intensity.within:g} s "
                          f"(restart intensity {self.intensity.max_restarts}); last while handling "
                          f"{describe(envelope)}: {error}")
@@ -352,7 +379,7 @@ class ActorSystem:
         self.bus.publish(SUPERVISOR_TOPIC,
                          ActorRestarted(child.name, child.restarts, error, describe(envelope)),
                          "runtime.supervisor")
-        return self.intensity.backoff(len(times))
+        return self.policy.backoff(len(times))
 
     def drop(self, name: str, reason: str) -> None:
         """Remove actor ``name`` for good: it receives and publishes nothing more, the run goes on.
@@ -367,6 +394,12 @@ class ActorSystem:
         child.dropped = True
         child.drop_reason = reason
         self.bus.unsubscribe(child.mailbox)
+        if child.actor is not None:
+            try:
+                child.actor.on_drop()
+            except Exception as exc:  # noqa: BLE001 — the drop stands; the log says what went wrong
+                self.log.error("on_drop_raised", actor=name, error=repr(exc),
+                               traceback="".join(traceback.format_exception(exc)))
         task = child.task
         if task is not None and task is not asyncio.current_task() and not task.done():
             task.cancel()

@@ -18,7 +18,7 @@ def params_json(capsys, *args: str) -> dict:
 def test_params_lists_every_key_of_every_section_with_its_unit(capsys):
     listed = params_json(capsys, "continuous-leaky")
     sections = listed["sections"]
-    assert set(sections) == {"scenario", "supervision", *ROBOT_SYSTEM.sections}
+    assert set(sections) == {"scenario", "supervision", "faults", *ROBOT_SYSTEM.sections}
     assert {"world", "controller"} <= set(ROBOT_SYSTEM.sections)
     for name, cls in ROBOT_SYSTEM.sections.items():
         rows = {row["key"]: row for row in sections[name]}
@@ -52,7 +52,7 @@ def test_the_params_table_has_a_line_per_key(capsys):
     assert mass.split()[:5] == ["robot_mass", "1.0", "1.0", "kg", ">"]
     kind = next(line for line in lines if line.strip().startswith("kind "))
     assert kind.split()[:3] == ["kind", '"random"', "*"]
-    keys = sum(len(dataclasses.fields(cls)) for cls in ROBOT_SYSTEM.sections.values()) + 4 + 6
+    keys = sum(len(dataclasses.fields(cls)) for cls in ROBOT_SYSTEM.sections.values()) + 4 + 6 + 4
     assert sum(1 for line in lines if line.startswith("  ")) == keys
 
 

@@ -14,7 +14,7 @@ from runtime.cli import main
 from runtime.experiment import (ExperimentOptions, bundled_experiment_names, load_experiment, plan_episodes,
                                 run_experiment)
 
-BUNDLED = ["figure5-left", "figure5-right", "leak-tau", "no-walls", "training-size"]
+BUNDLED = ["figure5-left", "figure5-right", "leak-tau", "lesions", "no-walls", "training-size"]
 
 MINIMAL = """
 [experiment]
@@ -141,7 +141,7 @@ def test_an_unknown_experiment_lists_the_bundled_ones(capsys):
     assert main(["experiment", "figure6"]) == 2
     err = capsys.readouterr().err
     assert err == ("schemabot experiment: error: no bundled experiment named 'figure6' (bundled: figure5-left, "
-                   "figure5-right, leak-tau, no-walls, training-size; or give a path to a .toml file)\n")
+                   "figure5-right, leak-tau, lesions, no-walls, training-size; or give a path to a .toml file)\n")
 
 
 @pytest.mark.parametrize("argv, expected", [

@@ -53,7 +53,7 @@ def test_recorded_traces_of_a_random_episode_match_across_processes(tmp_path):
 
 
 @pytest.mark.parametrize("override, expected", [
-    ("world.robot_mass=-1", "[world] robot_mass = -1: expected > 0 [kg]"),
+    ("world.robot_mass=-1", "[world] robot_mass = -1: expected > 0 and <= 1000 (ours: with the force bounds, the robot still moves) [kg]"),
     ("world.ray_count=0", "[world] ray_count = 0: expected "),
     ("world.robot_mas=2", "[world]: unknown key 'robot_mas' (did you mean 'robot_mass'?)"),
     ("controller.kind=\"clever\"", "[controller] kind = string 'clever': expected one of 'random', 'serial'"),

@@ -58,7 +58,7 @@ import os  # noqa: E402
 import signal  # noqa: E402
 
 from runtime import Actor  # noqa: E402
-from runtime.system import RESTARTS_LOGGED, TRACEBACKS_IN_FULL, ActorDropped  # noqa: E402
+from runtime.system import RESTARTS_LOGGED, TRACEBACKS_IN_FULL, ActorDropped, SupervisionPolicy  # noqa: E402
 
 
 class FailsToStart(Actor):
@@ -85,8 +85,8 @@ async def test_an_actor_whose_on_start_fails_forever_yields_so_an_interrupt_is_h
 
 
 async def test_restarts_back_off_in_simulated_time_bounding_their_rate():
-    system = ActorSystem(VirtualClock(asyncio.get_running_loop()),
-                         intensity=RestartIntensity(1_000_000, 10.0, backoff_initial=0.01, backoff_max=0.25))
+    system = ActorSystem(VirtualClock(asyncio.get_running_loop()), intensity=RestartIntensity(1_000_000, 10.0),
+                         policy=SupervisionPolicy(backoff_initial=0.01, backoff_max=0.25))
     system.spawn(FailsToStart, "broken")
     assert await system.run(10.0) == "completed"
     # 0, 0.01, 0.02, 0.04, 0.08, 0.16, then 0.25 s each: about 45 restarts in 10 s, not millions.
@@ -145,24 +145,24 @@ async def test_a_drop_actor_past_its_intensity_is_removed_and_the_run_completes_
 
 
 async def test_the_supervision_section_globs_override_the_kinds_policy():
-    intensity = RestartIntensity(0, 10.0, drop=("si*",))
-    system = ActorSystem(VirtualClock(asyncio.get_running_loop()), intensity=intensity)
+    system = ActorSystem(VirtualClock(asyncio.get_running_loop()), intensity=RestartIntensity(0, 10.0),
+                         policy=SupervisionPolicy(drop=("si*",)))
     system.spawn(Source, "src", 0, 10.0)
     system.spawn(Sink, "sink", 3, True)  # a stop-run kind, dropped by the glob
     assert await system.run(1.0) == "completed"
     assert "sink" in system.stats()["dropped"]
-    assert RestartIntensity(0, 1.0, drop=("*",), stop_run=("sink",)).policy(Droppable()) == "drop"
+    assert SupervisionPolicy(drop=("*",), stop_run=("sink",)).exhaustion(Droppable()) == "drop"
     named = Droppable()
     named.name = "sink"
-    assert RestartIntensity(0, 1.0, drop=("*",), stop_run=("sink",)).policy(named) == "stop-run"
+    assert SupervisionPolicy(drop=("*",), stop_run=("sink",)).exhaustion(named) == "stop-run"
 
 
 async def test_tracebacks_are_logged_in_full_for_the_first_few_restarts_then_counted():
     from structlog.testing import capture_logs
 
     with capture_logs() as logs:
-        system = ActorSystem(VirtualClock(asyncio.get_running_loop()),
-                             intensity=RestartIntensity(1_000_000, 1000.0, backoff_initial=0.0, backoff_max=0.0))
+        system = ActorSystem(VirtualClock(asyncio.get_running_loop()), intensity=RestartIntensity(1_000_000, 1000.0),
+                             policy=SupervisionPolicy(backoff_initial=0.0, backoff_max=0.0))
         system.spawn(Source, "src", 0, 100.0)
         system.spawn(Sink, "sink", 0, True)
         await system.run(3.0)

@@ -1,0 +1,267 @@
+"""Fault injection and lesions: crash actors, make them publish NaN, or remove them for good.
+
+Domain-free: faults name actors by glob over their names (``schema.prey.*``,
+``schema.*.1[0-9]``, ``motor``); the system the scenario builds provides nothing special.  A
+scenario's ``[faults]`` section (and ``schemabot run --fault KIND:SPEC``) lists them::
+
+    [faults]
+    crash = ["schema.prey.*@10", "motor~0.05"]   # GLOB@T: once at t = T s; GLOB~R: R times per s
+    nan = ["schema.obstacles.*~0.01"]            # the same, but the actor publishes a NaN instead
+    lesion = ["schema.predator.*", "schema.*%0.25"]  # GLOB: every match; GLOB%F: a fraction F of them
+    seed = 7                                     # root of the draws (rates, fractions); default: the scenario's
+
+* **crash**: the actor raises :class:`InjectedFault` while handling its first message (or
+  tick) at or after each fault instant; its supervisor restarts it as for any failure.
+* **nan**: at each fault instant, the actor's next publication has its first number replaced
+  by NaN; the bus refuses it (:class:`~runtime.messages.NonFiniteMessage`), a failure of the
+  actor, as a real NaN would be.
+* **lesion**: the actors are removed before the run starts (``ActorSystem.drop``, reason
+  ``lesioned``): they never start, receive or publish anything.
+
+Rates are Poisson processes per actor; instants and fractions are drawn from SHA-256 of
+(seed, actor name, counter), so a run with faults is as reproducible as one without, and a
+fault on one actor never changes another's draws.  With no faults nothing is wrapped: a run
+is byte-identical to one on a build without this module.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import fnmatch
+import hashlib
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from runtime.errors import ScenarioError
+
+if TYPE_CHECKING:
+    from runtime.actor import Actor
+
+FAULT_KINDS = ("crash", "nan", "lesion")
+MAX_RATE = 100.0  # [1/s] ours: more than one fault per couple of ticks is no longer a fault but a stop
+
+
+class InjectedFault(RuntimeError):
+    """The failure a ``crash`` fault makes an actor raise."""
+
+
+def _check_timed(value: tuple[str, ...]) -> str | None:
+    for spec in value:
+        try:
+            parse_timed(spec)
+        except ValueError as exc:
+            return str(exc)
+    return None
+
+
+def _check_lesions(value: tuple[str, ...]) -> str | None:
+    for spec in value:
+        try:
+            parse_lesion(spec)
+        except ValueError as exc:
+            return str(exc)
+    return None
+
+
+@dataclass(frozen=True, slots=True)
+class FaultsSection:
+    """The ``[faults]`` section: faults and lesions injected on purpose (docs/robustness.md)."""
+
+    crash: tuple[str, ...] = field(default=(), metadata={
+        "doc": "actors that crash: GLOB@T (once at T s) or GLOB~R (R times per simulated s)",
+        "check": _check_timed})
+    nan: tuple[str, ...] = field(default=(), metadata={
+        "doc": "actors that publish a NaN: GLOB@T or GLOB~R", "check": _check_timed})
+    lesion: tuple[str, ...] = field(default=(), metadata={
+        "doc": "actors removed for good before the run: GLOB, or GLOB%F (a seeded fraction F of the matches)",
+        "check": _check_lesions})
+    seed: int | None = field(default=None, metadata={
+        "doc": "root of the fault draws (rates, fractions); unset: the scenario's seed", "ge": 0})
+
+    @property
+    def any(self) -> bool:
+        return bool(self.crash or self.nan or self.lesion)
+
+
+@dataclass(frozen=True, slots=True)
+class Timed:
+    glob: str
+    at: float | None  # [s] simulated, once
+    rate: float | None  # [1/s] simulated, Poisson
+
+
+def parse_timed(spec: str) -> Timed:
+    """``GLOB@T`` or ``GLOB~R``; raises ValueError saying what was expected."""
+    expected = f"GLOB@T (T seconds) or GLOB~R (R per second, at most {MAX_RATE:g}), got {spec!r}"
+    for mark in ("@", "~"):
+        glob, sep, number = spec.rpartition(mark)
+        if sep:
+            try:
+                value = float(number)
+            except ValueError:
+                raise ValueError(f"expected {expected}") from None
+            if not glob or not math.isfinite(value) or value < 0 or (mark == "~" and not 0 < value <= MAX_RATE):
+                raise ValueError(f"expected {expected}")
+            return Timed(glob, value, None) if mark == "@" else Timed(glob, None, value)
+    raise ValueError(f"expected {expected}")
+
+
+def parse_lesion(spec: str) -> tuple[str, float]:
+    """``GLOB`` (fraction 1) or ``GLOB%F`` with F in (0, 1]; raises ValueError."""
+    glob, sep, number = spec.rpartition("%")
+    if not sep:
+        if not spec:
+            raise ValueError("expected GLOB or GLOB%F, got an empty string")
+        return spec, 1.0
+    try:
+        fraction = float(number)
+    except ValueError:
+        fraction = math.nan
+    if not glob or not 0.0 < fraction <= 1.0:
+        raise ValueError(f"expected GLOB%F with F in (0, 1], got {spec!r}")
+    return glob, fraction
+
+
+def fault_overrides(scenario: str, specs: Iterable[str]) -> dict[str, list[str]]:
+    """``--fault KIND:SPEC`` flags as overrides ``faults.KIND = [...]``: the file's own faults
+    of that kind (read from ``scenario``, a bundled name or path), then the flags'."""
+    from runtime.scenario import load_scenario
+
+    added: dict[str, list[str]] = {}
+    for text in specs:
+        kind, sep, spec = text.partition(":")
+        if not sep or kind not in FAULT_KINDS:
+            raise ScenarioError(f"--fault {text!r}: expected KIND:SPEC with KIND one of {', '.join(FAULT_KINDS)} "
+                                "(e.g. crash:schema.prey.*~0.1, nan:motor@5, lesion:schema.*%0.25)")
+        added.setdefault(kind, []).append(spec)
+    own = load_scenario(scenario).faults
+    return {f"faults.{kind}": [*getattr(own, kind), *specs_of_kind] for kind, specs_of_kind in added.items()}
+
+
+def uniform(seed: int, name: str, counter: int) -> float:
+    """A number in [0, 1) that depends only on (seed, name, counter)."""
+    digest = hashlib.sha256(f"{seed}\x00{name}\x00{counter}".encode()).digest()
+    return int.from_bytes(digest[:7], "big") / float(1 << 56)
+
+
+def lesioned(names: list[str], specs: tuple[str, ...], seed: int) -> list[str]:
+    """The actor names the lesions remove, in the order given (spawn order)."""
+    chosen: set[str] = set()
+    for index, spec in enumerate(specs):
+        glob, fraction = parse_lesion(spec)
+        matches = [n for n in names if fnmatch.fnmatchcase(n, glob)]
+        count = round(fraction * len(matches))
+        ranked = sorted(matches, key=lambda n: (uniform(seed, f"lesion{index}:{n}", 0), n))
+        chosen.update(ranked[:count])
+    return [n for n in names if n in chosen]
+
+
+class _Schedule:
+    """The fault instants of one (fault, actor): once at T, or a Poisson process of rate R."""
+
+    __slots__ = ("timed", "seed", "name", "next", "count")
+
+    def __init__(self, timed: Timed, seed: int, name: str) -> None:
+        self.timed = timed
+        self.seed = seed
+        self.name = name
+        self.count = 0
+        self.next = timed.at if timed.at is not None else self._gap(0.0)
+
+    def _gap(self, after: float) -> float:
+        u = uniform(self.seed, self.name, self.count)
+        return after - math.log(1.0 - u) / self.timed.rate  # type: ignore[operator]
+
+    def due(self, now: float) -> bool:
+        """True (once per instant passed) if a fault instant has come by ``now``."""
+        if self.next is None or now < self.next:
+            return False
+        self.count += 1
+        self.next = None if self.timed.at is not None else self._gap(self.next)
+        return True
+
+
+class FaultPlan:
+    """The faults of one run, bound to actors by name; the system applies them."""
+
+    def __init__(self, section: FaultsSection, seed: int) -> None:
+        self.section = section
+        self.seed = section.seed if section.seed is not None else seed
+        self.crash = [parse_timed(s) for s in section.crash]
+        self.nan = [parse_timed(s) for s in section.nan]
+        self._schedules: dict[str, tuple[list[_Schedule], list[_Schedule]]] = {}
+        self.injected = {"crash": 0, "nan": 0}
+
+    def lesions(self, names: list[str]) -> list[str]:
+        return lesioned(names, self.section.lesion, self.seed)
+
+    def _for(self, name: str) -> tuple[list[_Schedule], list[_Schedule]]:
+        """The schedules of actor ``name`` (kept across its restarts: a fault instant fires once)."""
+        if name not in self._schedules:
+            crash = [_Schedule(t, self.seed, f"crash{i}:{name}") for i, t in enumerate(self.crash)
+                     if fnmatch.fnmatchcase(name, t.glob)]
+            nan = [_Schedule(t, self.seed, f"nan{i}:{name}") for i, t in enumerate(self.nan)
+                   if fnmatch.fnmatchcase(name, t.glob)]
+            self._schedules[name] = (crash, nan)
+        return self._schedules[name]
+
+    def arm(self, actor: Actor) -> None:
+        """Wrap ``actor``'s handlers (crash) and ``publish`` (nan) if a fault targets it."""
+        crash, nan = self._for(actor.name)
+        clock = actor.clock
+        plan = self
+        if crash:
+            def check() -> None:
+                now = clock.now()
+                for schedule in crash:
+                    if schedule.due(now):
+                        plan.injected["crash"] += 1
+                        raise InjectedFault(f"fault injected: crash of {actor.name} at t={now:.6f} s")
+
+            on_message, on_tick = actor.on_message, actor.on_tick
+
+            def crashing_message(envelope: Any) -> None:
+                check()
+                on_message(envelope)
+
+            def crashing_tick(tick: int) -> None:
+                check()
+                on_tick(tick)
+
+            actor.on_message = crashing_message  # type: ignore[method-assign]
+            actor.on_tick = crashing_tick  # type: ignore[method-assign]
+        if nan:
+            publish = actor.publish
+            armed = [False]
+
+            def poisoned_publish(topic: str, message: Any) -> None:
+                now = clock.now()
+                for schedule in nan:
+                    if schedule.due(now):
+                        armed[0] = True
+                if armed[0]:
+                    poisoned = with_nan(message)
+                    if poisoned is not message:
+                        armed[0] = False
+                        plan.injected["nan"] += 1
+                        message = poisoned
+                publish(topic, message)
+
+            actor.publish = poisoned_publish  # type: ignore[method-assign]
+
+
+def with_nan(message: Any) -> Any:
+    """``message`` with its first float (or first float in a tuple field) replaced by NaN;
+    ``message`` itself if it holds no float."""
+    if not dataclasses.is_dataclass(message):
+        return message
+    for f in dataclasses.fields(message):
+        value = getattr(message, f.name)
+        if isinstance(value, float):
+            return dataclasses.replace(message, **{f.name: math.nan})
+        if isinstance(value, tuple) and value and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                                       for v in value):
+            return dataclasses.replace(message, **{f.name: (math.nan, *value[1:])})
+    return message

@@ -1,0 +1,211 @@
+"""Faults and lesions on purpose ([faults], --fault), non-finite values caught where produced,
+and tracing that never changes a run's outcome."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+from toy_system import TOY
+
+from runtime import RunOptions, capture_trace, register_system, run_scenario, scenario_from_table, unregister_system
+from runtime.cli import main
+from runtime.faults import lesioned, parse_lesion, parse_timed, with_nan
+from runtime.messages import non_finite_field
+from toy_system import Sample
+
+VOLATILE = ("wall_seconds", "cpu_seconds", "speed")  # wall-clock figures: never equal twice
+
+
+@pytest.fixture(autouse=True)
+def toy_registered():
+    register_system(TOY)
+    yield
+    unregister_system("toy")
+
+
+def toy(faults: dict, duration: float = 2.0, **toy_section) -> dict:
+    table = {"scenario": {"system": "toy", "seed": 3, "duration": duration}, "toy": toy_section, "faults": faults,
+             "supervision": {"max_restarts": 1000}}
+    scenario = scenario_from_table(table, name="toy", source="toy.toml")
+    return run_scenario(scenario, RunOptions(handle_sigint=False)).summary
+
+
+def robot_json(capsys, *args: str) -> dict:
+    code = main(["run", "continuous-leaky", "--json", *args])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    summary = json.loads(out)
+    for key in VOLATILE:
+        summary.pop(key)
+    return summary
+
+
+# -- the grammar -----------------------------------------------------------------------------
+
+
+def test_fault_specs_parse_and_bad_ones_say_what_was_expected():
+    assert parse_timed("schema.*@10").at == 10.0
+    assert parse_timed("motor~0.5").rate == 0.5
+    assert parse_lesion("schema.prey.*") == ("schema.prey.*", 1.0)
+    assert parse_lesion("schema.*%0.25") == ("schema.*", 0.25)
+    for bad in ("schema.*", "@3", "x~0", "x~1e9", "x@nan", "x@-1"):
+        with pytest.raises(ValueError, match="expected GLOB@T"):
+            parse_timed(bad)
+    for bad in ("x%0", "x%1.5", "%0.5", ""):
+        with pytest.raises(ValueError):
+            parse_lesion(bad)
+
+
+def test_a_bad_fault_is_one_line_and_exit_2(capsys):
+    for flag in ("boom:x", "crash:schema.*", "lesion:x%2"):
+        assert main(["run", "random", "--duration", "0.1", "--fault", flag]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("schemabot run: error: ")
+
+
+def test_a_seeded_fraction_lesions_the_same_actors_every_time_and_others_for_another_seed():
+    names = [f"schema.{m}.{r}" for m in ("obstacles", "prey", "predator") for r in range(50)]
+    chosen = lesioned(names, ("schema.*%0.1",), seed=1)
+    assert len(chosen) == 15
+    assert chosen == lesioned(names, ("schema.*%0.1",), seed=1)
+    assert chosen != lesioned(names, ("schema.*%0.1",), seed=2)
+    assert lesioned(names, ("schema.prey.*",), seed=1) == [f"schema.prey.{r}" for r in range(50)]
+
+
+# -- crash, nan and lesion on a toy system -----------------------------------------------------
+
+
+def test_a_crash_at_a_time_restarts_the_actor_once_then_and_says_so():
+    summary = toy({"crash": ["toy.sink0@0.5"]})
+    assert summary["outcome"] == "completed"
+    assert summary["restarts_by_actor"] == {"toy.sink0": 1}
+    assert summary["restarted_at"] == {"toy.sink0": 0.5}
+    assert summary["faults_injected"] == {"crash": 1, "nan": 0}
+
+
+def test_crashes_at_a_rate_are_reproducible_and_follow_the_fault_seed():
+    first = toy({"crash": ["toy.sink*~2"]}, duration=5.0)
+    again = toy({"crash": ["toy.sink*~2"]}, duration=5.0)
+    other = toy({"crash": ["toy.sink*~2"], "seed": 99}, duration=5.0)
+    for summary in (first, again, other):
+        for key in VOLATILE:
+            summary.pop(key)
+    assert first == again
+    assert first["outcome"] == "completed"
+    assert first["restarts_by_actor"] != other["restarts_by_actor"]
+    assert 15 <= first["faults_injected"]["crash"] <= 45  # 3 sinks x 2/s x 5 s = 30 expected
+
+
+def test_a_nan_fault_makes_the_sender_fail_whether_or_not_anything_is_traced():
+    untraced = toy({"nan": ["toy.source0@1"]})
+    with capture_trace(["runtime.*"]) as events:
+        traced = toy({"nan": ["toy.source0@1"]})
+    assert untraced["restarts_by_actor"] == traced["restarts_by_actor"] == {"toy.source0": 1}
+    restart = next(e for e in events if e["type"] == "ActorRestarted")
+    assert "NonFiniteMessage" in restart["payload"]["error"] and "not finite" in restart["payload"]["error"]
+
+
+def test_a_lesion_removes_the_actors_before_they_start_and_the_run_says_so():
+    with capture_trace(["runtime.*"]) as events:
+        summary = toy({"lesion": ["toy.sink0"]})
+    assert summary["lesioned"] == ["toy.sink0"]
+    assert summary["dropped"] == {"toy.sink0": "lesioned"}
+    assert summary["degraded"] is True
+    assert summary["sink0_received"] == 0
+    assert [e["type"] for e in events] == ["ActorDropped"]
+    assert events[0]["t"] == 0.0
+
+
+def test_without_faults_no_actor_is_wrapped():
+    summary = toy({})
+    assert "faults_injected" not in summary and "restarts_by_actor" not in summary
+
+
+# -- non-finite values -------------------------------------------------------------------------
+
+
+def test_non_finite_numbers_are_found_in_floats_tuples_and_nested_tuples():
+    assert non_finite_field(Sample("s", 1, 0.5)) is None
+    assert non_finite_field(Sample("s", 1, math.nan)) == "value"
+    assert non_finite_field(Sample("s", 1, math.inf)) == "value"
+    assert non_finite_field(with_nan(Sample("s", 1, 0.5))) == "value"
+
+    from actors.messages import RawCreatures
+
+    good = RawCreatures(3, (0.0, 1.0, 2.0), ((1.0, 2.0, 0.0, 0.0), (3.0, 4.0, 0.5, 0.5)))
+    assert non_finite_field(good) is None
+    bad = RawCreatures(3, (0.0, 1.0, 2.0), ((1.0, 2.0, 0.0, 0.0), (3.0, math.nan, 0.5, 0.5)))
+    assert non_finite_field(bad) == "creatures"
+
+
+def test_tracing_never_changes_the_outcome_of_a_faulty_run(capsys, tmp_path):
+    # Before: a NaN went undetected without a sink and was fatal when the recorder serialised it.
+    faults = ["--fault", "nan:schema.*~5", "--fault", "nan:sensor.prey@1", "--duration", "3",
+              "--set", "supervision.max_restarts=100"]
+    plain = robot_json(capsys, *faults)
+    recorded = robot_json(capsys, *faults, "--record", str(tmp_path / "t.jsonl"))
+    assert plain == recorded
+    assert plain["restarts_by_actor"]["sensor.prey"] == 1
+    assert plain["faults_injected"]["nan"] >= 2
+
+
+def test_a_schema_model_that_yields_nan_fails_its_schemas_the_same_with_and_without_a_recording(
+        capsys, tmp_path, monkeypatch):
+    import actors.schema
+
+    real = actors.schema.affine_reward
+
+    def faulty(modality, *parts, **kwargs):  # the prey schemas' model predicts NaN
+        function = real(modality, *parts, **kwargs)
+        return (lambda values: math.nan) if modality == "prey" else function
+
+    monkeypatch.setattr(actors.schema, "affine_reward", faulty)
+    plain = robot_json(capsys, "--duration", "2")
+    recorded = robot_json(capsys, "--duration", "2", "--record", str(tmp_path / "t.jsonl"))
+    assert plain == recorded
+    assert plain["outcome"] == "completed" and plain["degraded"] is True
+    assert sorted(plain["dropped"]) == sorted(f"schema.prey.{r}" for r in range(50))
+    assert "non-finite value nan" in plain["dropped"]["schema.prey.0"]
+
+
+# -- lesions and chaos on the robot -------------------------------------------------------------
+
+
+def test_a_lesioned_modality_leaves_the_regions_competing_with_the_other_two(capsys):
+    summary = robot_json(capsys, "--fault", "lesion:schema.prey.*", "--duration", "5")
+    assert len(summary["lesioned"]) == 50
+    assert summary["degraded"] is True
+    assert summary["actions"] > 0  # the silent cells do not stop the regions from completing
+
+
+def test_chaos_crashes_nan_emitters_and_a_lesioned_modality_complete_with_everything_reported(capsys, tmp_path):
+    record = tmp_path / "chaos.jsonl"
+    summary = robot_json(capsys, "--duration", "10", "--record", str(record),
+                         "--fault", "crash:schema.*~0.05", "--fault", "nan:schema.obstacles.*~0.1",
+                         "--fault", "crash:sensor.*~0.1", "--fault", "lesion:schema.predator.*")
+    assert summary["outcome"] == "completed"
+    events = [json.loads(line) for line in open(record)]
+    restarts = [e for e in events if e["type"] == "ActorRestarted"]
+    drops = [e for e in events if e["type"] == "ActorDropped"]
+    assert len(restarts) == summary["restarts"] == sum(summary["restarts_by_actor"].values()) > 0
+    assert {e["payload"]["actor"] for e in drops} == set(summary["dropped"])
+    assert set(summary["lesioned"]) == {f"schema.predator.{r}" for r in range(50)}
+    assert all(summary["dropped"][name] == "lesioned" for name in summary["lesioned"])
+    assert summary["faults_injected"]["crash"] > 0
+    text_code = main(["run", "continuous-leaky", "--duration", "2", "--fault", "lesion:schema.predator.*"])
+    out = capsys.readouterr().out
+    assert text_code == 0 and "degraded: 50 actors dropped" in out
+
+
+def test_the_lesions_experiment_plans_its_conditions_with_their_lesions():
+    from runtime.experiment import load_experiment, plan_episodes
+
+    plan = plan_episodes(load_experiment("lesions", seeds=2, duration=1.0))
+    assert len(plan.tasks) == 16
+    assert plan.scenarios["lesion-25"].faults.lesion == ("schema.*%0.25",)
+    assert plan.scenarios["no-prey"].faults.lesion == ("schema.prey.*",)
+    assert not plan.scenarios["intact"].faults.any
+    assert plan.fingerprint["conditions"]["lesion-10"]["faults"]["lesion"] == ["schema.*%0.1"]
+    assert "faults" not in plan.fingerprint["conditions"]["intact"]  # other experiments' fingerprints unchanged
