@@ -167,7 +167,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     trace = sub.add_parser("trace", help="attach to a running scenario and print its messages",
                            description="Attach to the live trace of a run started with --trace or --trace-port.")
-    trace.add_argument("endpoint", nargs="?", help="socket path or [127.0.0.1:]PORT (default: the newest local run)")
+    trace.add_argument("endpoint", nargs="?",
+                       help="socket path, or TOKEN@127.0.0.1:PORT as the run printed it (default: the newest local run)")
+    trace.add_argument("--token", help="the TCP endpoint's token, if not in the endpoint")
     trace.add_argument("--topic", action="append", default=[], metavar="GLOB",
                        help="only topics matching GLOB (repeatable; filtered by the run)")
     trace.add_argument("--json", action="store_true", help="print JSON lines instead of readable lines")
@@ -253,7 +255,7 @@ def _cmd_trace(args: argparse.Namespace) -> int:
     if endpoint is None:
         raise InputError("no running scenario with a live trace found; start one with `schemabot run --trace`")
     try:
-        return attach(endpoint, args.topic, as_json=args.json)
+        return attach(endpoint, args.topic, as_json=args.json, token=args.token)
     except KeyboardInterrupt:
         return EXIT_OK
 

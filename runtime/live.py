@@ -14,6 +14,19 @@ buffer them), each client's buffer is bounded (``buffer_limit`` bytes), and past
 messages for that client are dropped and counted, and the count is told to that client as
 soon as its buffer has room again.  A client that sends garbage gets ``{"error": ...}`` and
 is disconnected; one that disconnects mid-stream is simply forgotten.
+
+Limits, each told to the client as ``{"error": ...}`` before it is disconnected:
+
+* the handshake must arrive within ``HANDSHAKE_SECONDS`` of wall time, and be at most
+  ``HANDSHAKE_LIMIT`` bytes (counted on the bytes read, newline or not);
+* at most ``MAX_CLIENTS`` connections at once (attached or still shaking hands);
+* on TCP, the handshake must carry the run's ``token`` (``{"topics": [...], "token": "..."}``):
+  any local user can reach 127.0.0.1, only the run's user reads its token (the run prints
+  it; ``schemabot trace TOKEN@127.0.0.1:PORT`` or ``--token``).  A Unix socket needs no
+  token: it is mode 0600 in a 0700 folder.
+
+Nothing a client sends reaches the run's stderr: every failure to read a handshake is a
+rejection of that client.
 """
 
 from __future__ import annotations
@@ -24,18 +37,23 @@ import glob
 import json
 import math
 import os
+import hmac
+import secrets
 import socket
 import stat
 import threading
 import sys
 import tempfile
+import time
 from typing import Any, TextIO
 
-from runtime.errors import InputError
+from runtime.errors import InputError, escape_controls
 from runtime.trace import TopicFilter, TraceEvent, Tracer
 
 BUFFER_LIMIT = 1 << 20  # [bytes] per client, ours: ~5 000 messages of a typical size
 HANDSHAKE_LIMIT = 64 * 1024  # [bytes] a longer first line is garbage
+HANDSHAKE_SECONDS = 5.0  # [s] wall, ours: a person's `schemabot trace` answers in milliseconds
+MAX_CLIENTS = 32  # ours: far more than anyone watches; well under a default fd limit of 1024
 SOCKET_PREFIX = "schemabot-trace-"
 SOCKET_NAME = "trace.sock"
 # A Unix socket's path holds at most 107 bytes (sun_path is 108 with its NUL, on Linux).  A
@@ -83,26 +101,39 @@ class _Client(asyncio.Protocol):
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
         self.transport = transport  # type: ignore[assignment]
+        self.connected_at = time.monotonic()  # [s] wall: the handshake's deadline counts from here
+        if len(self.server.connected) >= MAX_CLIENTS:
+            self._reject(f"too many clients: this run serves at most {MAX_CLIENTS} at once")
+            return
         self.server.connected.append(self)
         self.server.all_gone.clear()  # a client that came and went earlier (a probe) is not this one
+        self.server.watch_handshakes()
 
     def data_received(self, data: bytes) -> None:
         if self.accepted or self.closed:
             return  # anything after the handshake is ignored
         self.buffer += data
-        if b"\n" not in self.buffer:
-            if len(self.buffer) > HANDSHAKE_LIMIT:
-                self._reject("handshake line too long")
+        line, newline, _ = self.buffer.partition(b"\n")
+        if len(line) > HANDSHAKE_LIMIT:  # on the bytes read, whether the newline came or not
+            self._reject(f"handshake line too long (at most {HANDSHAKE_LIMIT} bytes)")
             return
-        line = self.buffer.split(b"\n", 1)[0]
+        if not newline:
+            return
         try:
             request = json.loads(line.decode("utf-8"))
             topics = request.get("topics", []) if isinstance(request, dict) else None
             if not isinstance(topics, list) or not all(isinstance(t, str) for t in topics):
                 raise ValueError
-        except (ValueError, UnicodeDecodeError, AttributeError):
+        except (ValueError, UnicodeDecodeError, AttributeError, RecursionError):
             self._reject('expected a first line like {"topics": ["percept.*"]}')
             return
+        token = self.server.token
+        if token is not None:
+            given = request.get("token")
+            if not isinstance(given, str) or not hmac.compare_digest(given.encode(), token.encode()):
+                self._reject("this endpoint needs the run's token: schemabot trace TOKEN@HOST:PORT "
+                             "(the run printed it)")
+                return
         self.wants = TopicFilter(topics)
         self.accepted = True
         self._write_line(json.dumps({"hello": {**self.server.info, "topics": topics}}))
@@ -111,6 +142,10 @@ class _Client(asyncio.Protocol):
 
     def connection_lost(self, exc: Exception | None) -> None:
         self.closed = True
+        with contextlib.suppress(ValueError):
+            self.server.lingering.remove(self)
+        if self not in self.server.connected:
+            return  # rejected: forgotten already
         self.server.tracer.remove(self)
         with contextlib.suppress(ValueError):
             self.server.connected.remove(self)
@@ -147,23 +182,46 @@ class _Client(asyncio.Protocol):
             self.transport.write(text.encode("utf-8") + b"\n")
 
     def _reject(self, why: str) -> None:
+        """Tell the client why, then half-close: the error is sent before the FIN, and what the
+        client still sends is read and ignored (closing with unread data would reset the
+        connection and lose the error).  The client closes, or is aborted soon after."""
         self._write_line(json.dumps({"error": why}))
         self.closed = True
-        if self.transport is not None:
-            self.transport.close()
+        self.accepted = False
+        transport = self.transport
+        if transport is None:
+            return
+        self.server.tracer.remove(self)
+        with contextlib.suppress(ValueError):
+            self.server.connected.remove(self)
+        if not self.server.connected:
+            self.server.all_gone.set()
+        if transport.can_write_eof():
+            transport.write_eof()
+            self.rejected_at = time.monotonic()
+            self.server.lingering.append(self)
+            self.server.watch_handshakes()
+        else:
+            transport.close()
 
 
 class TraceServer:
     """The live endpoint of one run (``--trace`` / ``--trace-port``)."""
 
     def __init__(self, tracer: Tracer, *, port: int | None = None, path: str | None = None,
-                 buffer_limit: int = BUFFER_LIMIT, info: dict[str, Any] | None = None) -> None:
+                 buffer_limit: int = BUFFER_LIMIT, info: dict[str, Any] | None = None,
+                 token: str | None = None) -> None:
         self.tracer = tracer
         self.port = port
+        # TCP needs a token (any local user reaches 127.0.0.1); a Unix socket is the user's own.
+        self.token = token if token is not None else (secrets.token_urlsafe(16) if port is not None else None)
+        self._watcher: threading.Thread | None = None
+        self._watching = threading.Event()
         self.path = path
         self.buffer_limit = buffer_limit
         self.info = info or {}
         self.connected: list[_Client] = []
+        self.lingering: list[_Client] = []  # rejected, told why, waiting for the client to close
         self.endpoint = ""
         self._server: asyncio.AbstractServer | None = None
         self._dir: str | None = None
@@ -182,7 +240,7 @@ class TraceServer:
                 raise InputError(f"--trace-port {self.port}: cannot listen on 127.0.0.1:{self.port} "
                                  f"({exc.strerror or exc}; choose another port, or 0 for any free one)") from None
             port = self._server.sockets[0].getsockname()[1]
-            self.endpoint = f"127.0.0.1:{port}"
+            self.endpoint = f"{self.token}@127.0.0.1:{port}" if self.token else f"127.0.0.1:{port}"
         else:
             if self.path is None:
                 self._dir = _private_socket_dir()  # mode 0700
@@ -195,6 +253,33 @@ class TraceServer:
     @property
     def clients(self) -> list[_Client]:
         return [c for c in self.connected if c.accepted]
+
+    def watch_handshakes(self) -> None:
+        """Start (once) a thread that drops clients whose handshake is late, in wall time.
+
+        A thread, not a loop timer: on the virtual clock a loop timer fires at once.  It only
+        asks the loop, every half second while clients are shaking hands, to check them.
+        """
+        if self._watcher is not None:
+            return
+        loop = asyncio.get_running_loop()
+
+        def watch() -> None:
+            while not self._watching.wait(0.5):
+                with contextlib.suppress(RuntimeError):  # the loop closed meanwhile
+                    loop.call_soon_threadsafe(self._drop_late)
+
+        self._watcher = threading.Thread(target=watch, name="trace-handshakes", daemon=True)
+        self._watcher.start()
+
+    def _drop_late(self) -> None:
+        now = time.monotonic()
+        for client in list(self.connected):
+            if not client.accepted and not client.closed and now - client.connected_at > HANDSHAKE_SECONDS:
+                client._reject(f"no handshake within {HANDSHAKE_SECONDS:g} s")
+        for client in list(self.lingering):  # rejected and still open: gone for good
+            if now - client.rejected_at > 1.0 and client.transport is not None:
+                client.transport.abort()
 
     async def wait_for_client(self, unless: asyncio.Event | None = None) -> None:
         """Wait (in wall time, without spinning) until one client has completed its handshake,
@@ -218,7 +303,7 @@ class TraceServer:
             self._server.close()
         if self.connected:
             await wall_wait(self.all_gone, drain_seconds)
-        for client in list(self.connected):  # a client that never reads
+        for client in list(self.connected) + list(self.lingering):  # a client that never reads
             if client.transport is not None:
                 client.transport.abort()
         await asyncio.sleep(0)
@@ -226,6 +311,7 @@ class TraceServer:
 
     def remove_endpoint(self) -> None:
         """Stop listening and remove the Unix socket and its directory (idempotent)."""
+        self._watching.set()
         if self._server is not None:
             self._server.close()
         if self.port is None and self.path is not None:
@@ -288,7 +374,10 @@ def newest_endpoint() -> str | None:
              for path in glob.glob(os.path.join(glob.escape(root), SOCKET_PREFIX + "*", SOCKET_NAME))]
     for path in sorted(found, key=started, reverse=True):
         try:
-            if not stat.S_ISSOCK(os.stat(path).st_mode):
+            info = os.lstat(path)
+            if not stat.S_ISSOCK(info.st_mode) or info.st_uid != os.getuid():
+                continue  # only this user's runs
+            if os.lstat(os.path.dirname(path)).st_uid != os.getuid():
                 continue
         except FileNotFoundError:
             continue
@@ -301,8 +390,33 @@ def newest_endpoint() -> str | None:
     return None
 
 
+def split_token(endpoint: str) -> tuple[str | None, str]:
+    """``TOKEN@HOST:PORT`` -> (TOKEN, HOST:PORT); anything else -> (None, endpoint)."""
+    token, at, rest = endpoint.partition("@")
+    if at and not os.path.exists(endpoint) and (":" in rest or rest.isdigit()):
+        return token, rest
+    return None, endpoint
+
+
+def check_owner(path: str) -> None:
+    """Refuse a socket (or its folder) that is not the current user's: another user could have
+    put it where ours would be, to read what we send or feed us what it likes."""
+    uid = os.getuid()
+    for item in (path, os.path.dirname(path) or "."):
+        try:
+            info = os.lstat(item)
+        except OSError as exc:
+            raise InputError(f"cannot attach to trace endpoint {path!r}: {exc.strerror or exc}") from None
+        if info.st_uid != uid:
+            raise InputError(f"trace endpoint {escape_controls(path)}: {escape_controls(item)} belongs to another "
+                             f"user (uid {info.st_uid}); attaching only to this user's runs")
+
+
 def connect(endpoint: str, timeout: float = 5.0) -> socket.socket:
-    """Connect to ``endpoint``: a socket path, ``HOST:PORT`` on loopback, or a port number."""
+    """Connect to ``endpoint``: a socket path, ``HOST:PORT`` on loopback, or a port number.
+
+    A socket path must belong to the current user (:func:`check_owner`).
+    """
     host_port = endpoint.rsplit(":", 1) if ":" in endpoint else None
     try:
         if endpoint.isdigit() or (host_port and host_port[1].isdigit() and not os.path.exists(endpoint)):
@@ -310,6 +424,7 @@ def connect(endpoint: str, timeout: float = 5.0) -> socket.socket:
             host = "127.0.0.1" if endpoint.isdigit() else host_port[0]  # type: ignore[index]
             sock = socket.create_connection((host, port), timeout=timeout)
         else:
+            check_owner(endpoint)
             sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
             sock.settimeout(timeout)
             sock.connect(endpoint)
@@ -338,11 +453,21 @@ def format_event(event: dict[str, Any]) -> str:
 
 
 def attach(endpoint: str, topics: list[str], *, as_json: bool, out: TextIO = sys.stdout,
-           err: TextIO = sys.stderr) -> int:
-    """Attach to a running scenario and print its messages until the run ends."""
+           err: TextIO = sys.stderr, token: str | None = None) -> int:
+    """Attach to a running scenario and print its messages until the run ends.
+
+    ``endpoint`` may carry the TCP token (``TOKEN@127.0.0.1:PORT``), or ``token`` gives it.
+    What the run sends is printed with control characters escaped.
+    """
+    in_endpoint, endpoint = split_token(endpoint)
+    token = token or in_endpoint
     sock = connect(endpoint)
+    request: dict[str, Any] = {"topics": topics}
+    if token:
+        request["token"] = token
+    print = _escaping_print  # noqa: A001 — every line below shows what the run sent
     with sock:
-        sock.sendall((json.dumps({"topics": topics}) + "\n").encode("utf-8"))
+        sock.sendall((json.dumps(request) + "\n").encode("utf-8"))
         reader = sock.makefile("r", encoding="utf-8", newline="\n")
         for line in reader:
             try:
@@ -362,9 +487,16 @@ def attach(endpoint: str, topics: list[str], *, as_json: bool, out: TextIO = sys
                 print(f"[run ended: {json.dumps(item['end'], sort_keys=True)}]", file=err)
                 return 0
             elif as_json:
-                out.write(line if line.endswith("\n") else line + "\n")
+                text = escape_controls(line.rstrip("\n"))  # JSON escapes them already; a hostile peer might not
+                out.write(text + "\n")
             else:
                 print(format_event(item), file=out)
             out.flush()
     print("[connection closed by the run]", file=err)
     return 0
+
+
+def _escaping_print(text: str, file: TextIO) -> None:
+    import builtins
+
+    builtins.print(escape_controls(str(text)), file=file)
