@@ -25,7 +25,7 @@ from runtime.faults import fault_overrides
 from runtime.files import check_destination
 from runtime.experiment import COMMANDS as EXPERIMENT_COMMANDS
 from runtime.live import attach, newest_endpoint
-from runtime.runner import RunOptions, format_summary, run_scenario
+from runtime.runner import RunOptions, format_summary, pace_warning, run_scenario
 from runtime.scenario import (available_systems, bundled_names, describe_scenario, get_system, load_scenario,
                               parse_override)
 from runtime.signals import handling
@@ -237,6 +237,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     else:
         figures = None if "figures" in result.summary else spec.format_summary(result.summary)
         print(format_summary(result.summary, figures))
+    warning = pace_warning(result.summary)
+    if warning is not None:
+        print(f"schemabot run: warning: {warning}", file=sys.stderr)
     if result.failure is not None:
         where = f" (traceback in {result.log_path})" if result.log_path else ""
         print(f"schemabot run: error: {result.failure}{where}", file=sys.stderr)

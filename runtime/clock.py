@@ -26,6 +26,8 @@ from typing import Any, Protocol
 import looptime
 
 VIRTUAL_RESOLUTION = 1e-6  # [s] looptime's integer time step (its default)
+LATE_TOLERANCE = 1e-3  # [s] simulated, ours: a deadline met a millisecond late is on time (scheduler jitter)
+PACE_TOLERANCE = 0.05  # [s] simulated, ours: 3 ticks of 1/60 s; more, and what a viewer sees is not live
 _PER_SECOND = round(1 / VIRTUAL_RESOLUTION)
 
 
@@ -100,6 +102,8 @@ class RealtimeClock:
         self.speed = speed
         self._origin = loop.time()
         self.lag = 0.0  # [s] simulated: the worst lateness seen by sleep_until
+        self.deadlines = 0  # sleep_until calls
+        self.late = 0  # ... that found their instant already past by more than LATE_TOLERANCE
 
     def start(self) -> None:
         self._origin = self._loop.time()
@@ -109,10 +113,21 @@ class RealtimeClock:
 
     async def sleep_until(self, t: float) -> None:
         delay = self._origin + t / self.speed - self._loop.time()
+        self.deadlines += 1
         if delay > 0:
             await asyncio.sleep(delay)
-        elif -delay * self.speed > self.lag:
-            self.lag = -delay * self.speed
+            return
+        behind = -delay * self.speed  # [s] simulated
+        if behind > self.lag:
+            self.lag = behind
+        if behind > LATE_TOLERANCE:
+            self.late += 1
+
+    def pace(self) -> dict[str, Any]:
+        """How well the wall clock was followed: worst lag [s simulated], deadlines met late,
+        and whether the pace held (worst lag within ``PACE_TOLERANCE``)."""
+        return {"speed": self.speed, "worst_lag": round(self.lag, 6), "deadlines": self.deadlines,
+                "deadlines_late": self.late, "pace_held": self.lag <= PACE_TOLERANCE}
 
     @staticmethod
     def new_loop() -> asyncio.AbstractEventLoop:

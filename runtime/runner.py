@@ -15,6 +15,7 @@ from typing import Any, TextIO
 from runtime.clock import RealtimeClock, VirtualClock, cpu_time, wall_time
 from runtime.errors import InputError, RunFailed
 from runtime.faults import FaultPlan
+from runtime.files import check_destination
 from runtime.live import BUFFER_LIMIT, TraceServer
 from runtime.log import default_log_path, make_logger
 from runtime.progress import RunProgress
@@ -22,7 +23,7 @@ from runtime.pace import PaceGate
 from runtime.scenario import Scenario, get_system, scenario_from_table
 from runtime.signals import stopping_on_signals
 from runtime.system import ActorSystem
-from runtime.trace import JsonlRecorder, Tracer, run_header
+from runtime.trace import JsonlRecorder, Tracer, run_end, run_header
 
 
 @dataclass
@@ -62,6 +63,9 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
     past the restart intensity returns ``outcome == "failed"`` with ``failure`` set.
     """
     options = options or RunOptions()
+    for flag, path in (("--record", options.record), ("--log", options.log_path)):
+        if path:
+            check_destination(flag, path)  # before anything runs: no minutes lost to a missing folder
     loop = RealtimeClock.new_loop() if options.realtime else VirtualClock.new_loop()
     try:
         return loop.run_until_complete(run_scenario_async(scenario, options))
@@ -148,6 +152,8 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
                 raise system.input_error
             summary = _summary(scenario, spec, system, outcome, wall)
             summary["cpu_seconds"] = round(cpu_time() - started_cpu, 3)
+            if not clock.virtual:  # real time: say how well the pace held (the virtual clock always does)
+                summary["realtime"] = {**clock.pace(), "messages_skipped": summary["skipped"]}  # type: ignore[attr-defined]
             if server is not None:
                 summary["trace_clients"] = [
                     {"sent": c.sent, "dropped": c.dropped_total, "peak_buffered": c.peak_buffered}
@@ -157,6 +163,8 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
                 summary["view_pages"] = view.figures()
                 await view.close({"outcome": outcome, "sim_seconds": summary["sim_seconds"]})
             if recorder is not None:
+                if outcome != "completed":  # a cut recording says so in its last line
+                    recorder.end(run_end(system.clock.now(), system.bus.seq + 1, outcome, summary["sim_seconds"]))
                 recorder.close()
             if system.failure is not None:
                 log.error("run_failed", reason=str(system.failure))
@@ -214,6 +222,16 @@ def format_summary(summary: dict[str, Any], extra: list[str] | None) -> str:
     lines += [f"  {line}" for line in extra or ()]
     lines += [f"  {line}" for line in supervision_lines(summary)]
     return "\n".join(lines)
+
+
+def pace_warning(summary: dict[str, Any]) -> str | None:
+    """A warning line if a real-time run fell behind the wall clock, else None."""
+    pace = summary.get("realtime")
+    if not pace or pace["pace_held"]:
+        return None
+    return (f"the run fell behind real time x{pace['speed']:g} (worst lag {pace['worst_lag']:.3g} s simulated, "
+            f"{pace['deadlines_late']} of {pace['deadlines']} deadlines late, {pace['messages_skipped']} messages "
+            "skipped): its results may differ from the virtual clock's; try a lower --speed")
 
 
 def supervision_lines(summary: dict[str, Any]) -> list[str]:

@@ -23,12 +23,12 @@ import gzip
 import io
 import json
 import os
-import tempfile
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, Protocol, TextIO
 
 import structlog
 
+from runtime.files import partial_file
 from runtime.messages import Envelope, json_default, payload_of
 
 Processor = Callable[[Any, str, dict], Any]
@@ -161,13 +161,16 @@ class JsonlRecorder:
     ending in ``.gz`` is gzip-compressed, reproducibly: no time stamp and no file name in
     the gzip header, so equal traces are equal bytes (:func:`read_trace` reads both forms).
     ``header``, if given, is written first as one line (``schemabot run`` writes :func:`run_header`).
+    A run that did not complete ends its recording with :meth:`end` (:func:`run_end`), so a
+    recording cut by Ctrl-C says so in its last line.  The temporary file is named
+    ``.trace-PID-XXXX.partial``: one left by a killed process is removed by the next
+    recorder in that folder (:func:`runtime.files.partial_file`).
     """
 
     def __init__(self, path: str | os.PathLike[str], topics: Iterable[str] = (),
                  header: dict[str, Any] | None = None) -> None:
         self.path = os.fspath(path)
-        directory = os.path.dirname(os.path.abspath(self.path))
-        fd, self._tmp = tempfile.mkstemp(prefix=".trace-", suffix=".partial", dir=directory)
+        fd, self._tmp = partial_file(self.path, "trace")
         self._raw = os.fdopen(fd, "wb", buffering=1 << 20)
         self._gzip: gzip.GzipFile | None = None
         binary: Any = self._raw
@@ -185,6 +188,11 @@ class JsonlRecorder:
         self._file.write(event.json)
         self._file.write("\n")
         self.lines += 1
+
+    def end(self, line: dict[str, Any]) -> None:
+        """Write ``line`` (a :func:`run_end`) last, before :meth:`close`."""
+        self._file.write(canonical_json(line))
+        self._file.write("\n")
 
     def close(self) -> None:
         if self._raw.closed:
@@ -230,6 +238,13 @@ def run_header(info: dict[str, Any]) -> dict[str, Any]:
     (``schemabot view``, ``schemabot render``) can rebuild what it needs.
     """
     return {"t": 0.0, "seq": 0, "topic": RUN_TOPIC, "sender": "runtime", "type": "RunInfo", "payload": info}
+
+
+def run_end(t: float, seq: int, outcome: str, sim_seconds: float) -> dict[str, Any]:
+    """The last line of a recording whose run did not complete (``outcome`` "interrupted" or
+    "failed"): shaped like a traced message on ``runtime.run``, after every message of the run."""
+    return {"t": t, "seq": seq, "topic": RUN_TOPIC, "sender": "runtime", "type": "RunEnded",
+            "payload": {"outcome": outcome, "complete": False, "sim_seconds": sim_seconds}}
 
 
 _CAPTURES: list[ListSink] = []
