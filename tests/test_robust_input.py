@@ -388,3 +388,22 @@ def test_property_a_mutated_model_file_is_one_line_and_exit_2_or_valid(capsys, t
         sys.set_int_max_str_digits(4300)
     code, _, err = run_cli(capsys, "models", str(path))
     assert_one_line_or_valid(code, err, "models")
+
+
+_SPEC_TEXT = open(os.path.join(SCENARIOS, "experiments", "leak-tau.toml"), encoding="utf-8").read()
+
+
+@given(text=st.builds(lambda cut, insert, at: (_SPEC_TEXT[:cut] + insert + _SPEC_TEXT[cut:])[: max(at, cut)],
+                      st.integers(0, len(_SPEC_TEXT)),
+                      st.sampled_from(["", "[", "]]", "=", "\n", '"', "9" * 400, "9" * 5000, "-1", "1e308", "nan",
+                                       "[[condition]]\n", "[" * 3000, 'x = 1\n', "seeds = 0\n", "\x1b[2J"]),
+                      st.integers(0, len(_SPEC_TEXT) + 50)))
+def test_property_a_mutated_experiment_spec_is_an_input_error_or_plans(tmp_path, text):
+    from runtime.experiment import load_experiment, plan_episodes
+
+    path = tmp_path / "spec.toml"
+    path.write_text(text, encoding="utf-8")
+    try:
+        plan_episodes(load_experiment(str(path)))
+    except InputError as exc:
+        assert "\n" not in str(exc) and len(str(exc)) <= 400
