@@ -54,6 +54,21 @@ BUFFER_LIMIT = 1 << 20  # [bytes] per client, ours: ~5 000 messages of a typical
 HANDSHAKE_LIMIT = 64 * 1024  # [bytes] a longer first line is garbage
 HANDSHAKE_SECONDS = 5.0  # [s] wall, ours: a person's `schemabot trace` answers in milliseconds
 MAX_CLIENTS = 32  # ours: far more than anyone watches; well under a default fd limit of 1024
+
+
+def client_cap() -> int:
+    """:data:`MAX_CLIENTS`, or fewer under a low file-descriptor limit: at most an eighth of
+    it, so clients can never exhaust the run's descriptors (when accept() fails for lack of
+    them, asyncio retries on a loop timer, which on the virtual clock fires at once: a spin)."""
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_NOFILE)
+    except (ImportError, OSError, ValueError):
+        return MAX_CLIENTS
+    if soft == resource.RLIM_INFINITY:
+        return MAX_CLIENTS
+    return max(1, min(MAX_CLIENTS, soft // 8))
 SOCKET_PREFIX = "schemabot-trace-"
 SOCKET_NAME = "trace.sock"
 # A Unix socket's path holds at most 107 bytes (sun_path is 108 with its NUL, on Linux).  A
@@ -102,8 +117,8 @@ class _Client(asyncio.Protocol):
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
         self.transport = transport  # type: ignore[assignment]
         self.connected_at = time.monotonic()  # [s] wall: the handshake's deadline counts from here
-        if len(self.server.connected) >= MAX_CLIENTS:
-            self._reject(f"too many clients: this run serves at most {MAX_CLIENTS} at once")
+        if len(self.server.connected) >= self.server.max_clients:
+            self._reject(f"too many clients: this run serves at most {self.server.max_clients} at once")
             return
         self.server.connected.append(self)
         self.server.all_gone.clear()  # a client that came and went earlier (a probe) is not this one
@@ -222,6 +237,7 @@ class TraceServer:
         self.info = info or {}
         self.connected: list[_Client] = []
         self.lingering: list[_Client] = []  # rejected, told why, waiting for the client to close
+        self.max_clients = client_cap()
         self.endpoint = ""
         self._server: asyncio.AbstractServer | None = None
         self._dir: str | None = None

@@ -14,7 +14,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from runtime.errors import InputError
-from runtime.live import HANDSHAKE_LIMIT, MAX_CLIENTS, TraceServer, attach, check_owner, split_token
+from runtime.live import HANDSHAKE_LIMIT, MAX_CLIENTS, TraceServer, attach, check_owner, client_cap, split_token
 from runtime.trace import Tracer
 
 
@@ -83,14 +83,26 @@ def test_a_client_that_never_says_hello_is_dropped_after_the_handshake_time():
 
 def test_connections_past_the_cap_are_told_so_and_closed():
     async def go(server, endpoint):
-        held = [await asyncio.open_unix_connection(endpoint) for _ in range(MAX_CLIENTS)]
-        while len(server.connected) < MAX_CLIENTS:
+        assert server.max_clients == client_cap() <= MAX_CLIENTS
+        held = [await asyncio.open_unix_connection(endpoint) for _ in range(server.max_clients)]
+        while len(server.connected) < server.max_clients:
             await asyncio.sleep(0)
         reply = await exchange(endpoint, b'{"topics": []}\n')
         for _, writer in held:
             writer.close()
         return reply
-    assert serve(go) == [{"error": f"too many clients: this run serves at most {MAX_CLIENTS} at once"}]
+    assert serve(go) == [{"error": f"too many clients: this run serves at most {client_cap()} at once"}]
+
+
+def test_a_low_file_descriptor_limit_lowers_the_client_cap():
+    import resource
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    resource.setrlimit(resource.RLIMIT_NOFILE, (64, hard))
+    try:
+        assert client_cap() == 8
+    finally:
+        resource.setrlimit(resource.RLIMIT_NOFILE, (soft, hard))
 
 
 def test_the_tcp_endpoint_needs_the_runs_token():
