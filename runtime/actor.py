@@ -19,7 +19,14 @@ Subclass :class:`Actor` and override the hooks you need (Pykka's lifecycle):
     an exception here is logged and otherwise ignored.
 ``on_stop()``
     Runs once at the end of the run on the live instance (also after a failure of
-    another actor).  Exceptions are logged.
+    another actor).  Exceptions are logged.  A dropped actor gets no ``on_stop``.
+``on_drop()``
+    Runs once when the supervisor removes the actor for good (``drop`` past its restart
+    intensity, or a lesion before the run), on its last instance: tell whoever shares state
+    with it that it is gone.  Exceptions are logged.
+
+Past its supervisor's restart intensity, an actor's ``exhaustion`` policy applies:
+``"stop-run"`` (the default) or ``"drop"`` (see :mod:`runtime.system`).
 
 ``str(actor)`` is its name (e.g. ``schema.prey.12``), so a trace and a log read well.
 """
@@ -65,6 +72,10 @@ class Actor:
     hz: ClassVar[float | None] = None
     #: Periodic actors tick at (tick + phase) / hz; a phase in [0, 1) orders actors within a period.
     phase: ClassVar[float] = 0.0
+    #: What the supervisor does past the restart intensity (runtime.system): ``"stop-run"``
+    #: stops the run (OTP: a permanent child whose supervisor gives up), ``"drop"`` removes
+    #: this actor and the run goes on degraded (OTP: a temporary child).
+    exhaustion: ClassVar[str] = "stop-run"
 
     # Bound by the system before on_start; instances are built from plain configuration.
     name: str
@@ -114,6 +125,9 @@ class Actor:
         pass
 
     def on_stop(self) -> None:
+        pass
+
+    def on_drop(self) -> None:
         pass
 
     def __str__(self) -> str:

@@ -8,9 +8,12 @@ A scenario is a TOML file, bundled (``schemabot run random``) or given by path::
     seed = 1
     duration = 600.0        # [s] simulated
 
-    [supervision]           # optional
+    [supervision]           # optional (docs/robustness.md)
     max_restarts = 3
     within = 10.0           # [s] simulated
+
+    [faults]                # optional: faults and lesions on purpose (runtime/faults.py)
+    crash = ["schema.prey.*~0.1"]
 
     [world]                 # sections declared by the system, each a dataclass
     ...
@@ -35,8 +38,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 from runtime.config import build_section
-from runtime.errors import ScenarioError
-from runtime.system import RestartIntensity
+from runtime.errors import ScenarioError, one_line
+from runtime.faults import FaultsSection
+from runtime.files import SCENARIO_LIMIT, read_input, shown
+from runtime.system import RestartIntensity, SupervisionPolicy
 
 if TYPE_CHECKING:
     import argparse
@@ -62,8 +67,21 @@ class ScenarioHeader:
 class SupervisionSection:
     """The ``[supervision]`` section: the restart intensity."""
 
-    max_restarts: int = field(default=3, metadata={"doc": "restarts of one actor tolerated within `within`", "ge": 0})
-    within: float = field(default=10.0, metadata={"unit": "s", "doc": "window of the restart intensity", "gt": 0.0})
+    max_restarts: int = field(default=3, metadata={
+        "doc": "restarts of one actor tolerated within `within` (OTP: MaxR)", "ge": 0, "le": 1_000_000,
+        "bound": "ours: more is no intensity; the backoff bounds the rate anyway"})
+    within: float = field(default=10.0, metadata={
+        "unit": "s", "doc": "window of the restart intensity (OTP: MaxT)", "gt": 0.0, "le": 1e7})
+    backoff_initial: float = field(default=0.01, metadata={
+        "unit": "s", "doc": "wait before the 2nd restart in the window; doubles for each later one", "ge": 0.0,
+        "le": 10.0, "source": "ours: under a tick"})
+    backoff_max: float = field(default=0.25, metadata={
+        "unit": "s", "doc": "longest wait before a restart", "ge": 0.0, "le": 60.0,
+        "source": "ours: a FIFO inbox of 256 requests does not fill meanwhile"})
+    drop: tuple[str, ...] = field(default=(), metadata={
+        "doc": "actor-name globs dropped past the intensity (the run goes on degraded), whatever their kind says"})
+    stop_run: tuple[str, ...] = field(default=(), metadata={
+        "doc": "actor-name globs that stop the run past the intensity, whatever their kind says"})
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,8 +164,10 @@ class Scenario:
     source: str  # the file it came from, as shown in messages
     header: ScenarioHeader
     supervision: RestartIntensity
-    sections: dict[str, Any]
+    sections: dict[str, Any]  # the system's sections, and ``faults`` when the table has it
     table: dict[str, Any]  # the TOML after overrides (what an experiment records)
+    policy: SupervisionPolicy = SupervisionPolicy()  # backoff and exhaustion globs of [supervision]
+    faults: FaultsSection = FaultsSection()  # [faults]: none by default
 
     @property
     def seed(self) -> int:
@@ -194,13 +214,28 @@ def _read(spec: str) -> tuple[str, str, str]:
                                 f"(bundled: {known}; or give a path to a .toml file)")
         return spec, f"scenarios/{spec}.toml", resource.read_text(encoding="utf-8")
     path = Path(spec)
-    if not path.is_file():
-        raise ScenarioError(f"{spec}: no such scenario file")
+    if not path.exists():
+        raise ScenarioError(f"{shown(spec)}: no such scenario file")
+    data = read_input(path, "scenario file", SCENARIO_LIMIT, ScenarioError)
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{spec}: cannot read scenario file ({exc.__class__.__name__})") from None
-    return path.stem, spec, text
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{shown(spec)}: cannot read scenario file (not UTF-8 text)") from None
+    return path.stem, shown(spec), text
+
+
+def parse_toml(text: str, where: str) -> dict[str, Any]:
+    """``tomllib.loads`` with every way it can fail as one :class:`ScenarioError` line: bad
+    syntax, an integer too long for Python to convert (over 4 300 digits: ``ValueError``),
+    nesting too deep for the parser (``RecursionError``)."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{where}: not valid TOML ({exc})") from None
+    except ValueError as exc:  # int('9' * 5000): Python's integer-string conversion limit
+        raise ScenarioError(f"{where}: not valid TOML (a number too long: {one_line(str(exc), 80)})") from None
+    except RecursionError:
+        raise ScenarioError(f"{where}: not valid TOML (arrays or tables nested too deeply)") from None
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -212,6 +247,9 @@ def parse_override(text: str) -> tuple[str, Any]:
         parsed = tomllib.loads(f"v = {value}")["v"]
     except tomllib.TOMLDecodeError:
         parsed = value  # a bare word is taken as a string
+    except (ValueError, RecursionError):  # a number over 4 300 digits, nesting too deep
+        raise ScenarioError(f"override {text!r}: the value is not a TOML value this can read "
+                            "(a number too long or arrays nested too deeply)") from None
     return key.strip(), parsed
 
 
@@ -222,16 +260,19 @@ def load_scenario(spec: str, overrides: Mapping[str, Any] | None = None) -> Scen
     experiment conditions).  Raises :class:`ScenarioError` with one line on any problem.
     """
     name, source, text = _read(spec)
-    try:
-        table = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source}: not valid TOML ({exc})") from None
+    table = parse_toml(text, source)
     return scenario_from_table(table, name=name, source=source, overrides=overrides)
 
 
 def scenario_from_table(table: Mapping[str, Any], *, name: str, source: str,
                         overrides: Mapping[str, Any] | None = None) -> Scenario:
-    """Validate an already-parsed scenario table (see :func:`load_scenario`)."""
+    """Validate an already-parsed scenario table (see :func:`load_scenario`).
+
+    The table is validated as it is *before* the overrides too: an override (``--duration``,
+    ``--set``) never hides an invalid value of the file — a file must be valid by itself.
+    """
+    if overrides:
+        scenario_from_table(table, name=name, source=source)
     data: dict[str, Any] = copy.deepcopy(dict(table))
     for dotted, value in (overrides or {}).items():
         section, _, key = dotted.partition(".")
@@ -245,7 +286,10 @@ def scenario_from_table(table: Mapping[str, Any], *, name: str, source: str,
     sup = build_section(SupervisionSection, data.get("supervision", {}), where=f"{source}: [supervision]")
     spec = get_system(header.system, where=f"{source}: [scenario] system: ")
     sections: dict[str, Any] = {}
-    allowed = {"scenario", "supervision", *spec.sections}
+    faults = build_section(FaultsSection, data.get("faults", {}), where=f"{source}: [faults]")
+    if "faults" in data:  # a section of the scenario's content (an experiment's fingerprint) only when set
+        sections["faults"] = faults
+    allowed = {"scenario", "supervision", "faults", *spec.sections}
     for key in data:
         if key not in allowed:
             raise ScenarioError(f"{source}: unknown section [{key}] (expected: {', '.join(sorted(allowed))})")
@@ -254,6 +298,8 @@ def scenario_from_table(table: Mapping[str, Any], *, name: str, source: str,
                                                where=f"{source}: [{section_name}]")
     return Scenario(name=name, source=source, header=header,
                     supervision=RestartIntensity(sup.max_restarts, sup.within),
+                    policy=SupervisionPolicy(sup.backoff_initial, sup.backoff_max, sup.drop, sup.stop_run),
+                    faults=faults,
                     sections=sections, table=data)
 
 
@@ -280,6 +326,7 @@ def describe_scenario(scenario: Scenario) -> dict[str, list[dict[str, Any]]]:
     described = {
         "scenario": describe_section(ScenarioHeader, scenario.header, table.get("scenario")),
         "supervision": describe_section(SupervisionSection, supervision, table.get("supervision")),
+        "faults": describe_section(FaultsSection, scenario.faults, table.get("faults")),
     }
     spec = get_system(scenario.system)
     for name, cls in spec.sections.items():

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 
 from world.params import DEFAULT_WALLS, TICK_HZ, TICK_SECONDS, WorldParams, field_error
 from world.reward import DEFAULT_REWARD, MODALITIES, OBSTACLE_SHAPES, ModalReward, RewardParams
-from world.world import World
+from world.world import World, WorldCannotRun
 
 if TYPE_CHECKING:  # world.reward's optional compiled kernels (world/_fused.pyi), seen by mypy through the cycle
     from world import _fused  # noqa: F401
@@ -21,7 +21,7 @@ __all__ = [
     "RewardParams",
     "TICK_HZ",
     "TICK_SECONDS",
-    "World",
+    "World", "WorldCannotRun",
     "WorldParams",
     "field_error",
 ]
