@@ -18,13 +18,13 @@ import json
 import re
 import signal
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, NoReturn
 
 from runtime.arguments import non_negative_int as _non_negative_int
 from runtime.arguments import positive_float as _positive_float
-from runtime.errors import InputError
-from runtime.faults import fault_overrides
+from runtime.errors import InputError, ScenarioError
+from runtime.faults import FAULT_KINDS
 from runtime.files import check_destination
 from runtime.live import attach, newest_endpoint
 from runtime.runner import RunOptions, format_summary, pace_warning, run_scenario
@@ -41,6 +41,20 @@ from runtime.scenario import (
 from runtime.signals import handling
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+def fault_overrides(scenario: str, specs: Iterable[str]) -> dict[str, list[str]]:
+    """``--fault KIND:SPEC`` flags as overrides ``faults.KIND = [...]``: the file's own faults
+    of that kind (read from ``scenario``, a bundled name or path), then the flags'."""
+    added: dict[str, list[str]] = {}
+    for text in specs:
+        kind, sep, spec = text.partition(":")
+        if not sep or kind not in FAULT_KINDS:
+            raise ScenarioError(f"--fault {text!r}: expected KIND:SPEC with KIND one of {', '.join(FAULT_KINDS)} "
+                                "(e.g. crash:schema.prey.*~0.1, nan:motor@5, lesion:schema.*%0.25)")
+        added.setdefault(kind, []).append(spec)
+    own = load_scenario(scenario).faults
+    return {f"faults.{kind}": [*getattr(own, kind), *specs_of_kind] for kind, specs_of_kind in added.items()}
 COMMANDS_GROUP = "schemabot.commands"  # entry points naming a runtime.scenario.Command each
 
 

@@ -30,11 +30,8 @@ import dataclasses
 import fnmatch
 import hashlib
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
-
-from runtime.errors import ScenarioError
 
 if TYPE_CHECKING:
     from runtime.actor import Actor
@@ -122,22 +119,6 @@ def parse_lesion(spec: str) -> tuple[str, float]:
     if not glob or not 0.0 < fraction <= 1.0:
         raise ValueError(f"expected GLOB%F with F in (0, 1], got {spec!r}")
     return glob, fraction
-
-
-def fault_overrides(scenario: str, specs: Iterable[str]) -> dict[str, list[str]]:
-    """``--fault KIND:SPEC`` flags as overrides ``faults.KIND = [...]``: the file's own faults
-    of that kind (read from ``scenario``, a bundled name or path), then the flags'."""
-    from runtime.scenario import load_scenario
-
-    added: dict[str, list[str]] = {}
-    for text in specs:
-        kind, sep, spec = text.partition(":")
-        if not sep or kind not in FAULT_KINDS:
-            raise ScenarioError(f"--fault {text!r}: expected KIND:SPEC with KIND one of {', '.join(FAULT_KINDS)} "
-                                "(e.g. crash:schema.prey.*~0.1, nan:motor@5, lesion:schema.*%0.25)")
-        added.setdefault(kind, []).append(spec)
-    own = load_scenario(scenario).faults
-    return {f"faults.{kind}": [*getattr(own, kind), *specs_of_kind] for kind, specs_of_kind in added.items()}
 
 
 def uniform(seed: int, name: str, counter: int) -> float:

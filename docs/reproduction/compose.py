@@ -56,6 +56,21 @@ def section(name: str, results: Path) -> str:
             + demote((source / "claims.md").read_text(encoding="utf-8")))
 
 
+def claims_table(results: Path) -> str:
+    """Every claim of every experiment that ran, with its verdict (from each claims.md)."""
+    lines = ["| claim | source | experiment | verdict |", "|---|---|---|---|"]
+    for name in EXPERIMENTS:
+        path = results / name / "claims.md"
+        if not path.exists():
+            lines.append(f"| *(not rerun yet)* | | {name} | |")
+            continue
+        for row in path.read_text(encoding="utf-8").splitlines():
+            cells = [c.strip() for c in row.strip().strip("|").split("|")]
+            if len(cells) >= 6 and cells[0].isdigit():
+                lines.append(f"| {cells[1]} | {cells[2]} | [{name}](#{name}) | {cells[4]} |")
+    return "\n".join(lines) + "\n"
+
+
 def development_section() -> str:
     """The development grid (seeds 101-108, 180 s), one row per configuration, paired with random."""
     import statistics
@@ -137,6 +152,7 @@ def main(argv: list[str]) -> int:
              + ", ".join(f"{name} {m:.1f} min" for name, m in minutes.items() if m)
              + "; episodes copied with `--reuse` cost nothing).\n"]
     parts[0] = parts[0].replace("<!-- development table -->", development_section())
+    parts[0] = parts[0].replace("<!-- claims table -->", claims_table(results))
     parts += [section(name, results) for name in EXPERIMENTS]
     parts.append((HERE / "discussion.md").read_text(encoding="utf-8"))
     atomic_write(DOC, "\n\n".join(part.strip() + "\n" for part in parts))
