@@ -55,7 +55,7 @@ def test_a_partial_file_is_invisible_until_committed_and_gone_when_discarded(tmp
     path = tmp_path / "trace.jsonl"
     partial = PartialFile(path)
     partial.stream.write(b"{}\n")
-    assert not path.exists() and os.path.basename(partial.temporary).startswith(".trace.jsonl.")
+    assert not path.exists() and os.path.basename(partial.temporary).startswith(f".trace.jsonl-{os.getpid()}-")
     partial.discard()
     assert os.listdir(tmp_path) == []
     partial = PartialFile(path)
