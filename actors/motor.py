@@ -13,7 +13,8 @@ k) the motor:
    and y₂·T_max (§4.3); when the DMP has converged the action ends and the command is zero.
 
 It publishes ``motor.action`` events (started / replaced / ended, and idle once at the start)
-and tells the blackboard, if there is one, which region is executing.
+and tells its listeners (the region competition of a schema-based process), if any, which
+action is executing: each has ``action_started(region, value, tick)`` and ``action_ended(tick)``.
 """
 
 from __future__ import annotations
@@ -38,11 +39,12 @@ class MotorActor(Actor):
     phase = MOTOR_PHASE
 
     def __init__(self, max_force: float, max_torque: float, accept_while_busy: bool,
-                 board: Any = None) -> None:
+                 listeners: list[Any] | None = None) -> None:
         self.max_force = max_force  # [N]
         self.max_torque = max_torque  # [N·m]
         self.accept_while_busy = accept_while_busy
-        self.board = board
+        # A list the control process fills while the system is built, kept across restarts.
+        self.listeners = listeners if listeners is not None else []
         self.pending: list[ActionRequest] = []
         self.trajectory: DmpTrajectory | None = None
         self.current: ActionRequest | None = None
@@ -59,8 +61,8 @@ class MotorActor(Actor):
 
     def on_start(self) -> None:
         self.subscribe("motor.request", fifo(REQUEST_INBOX))
-        if self.board is not None:  # a restarted motor executes nothing: say so
-            self.board.action_ended(max(0, round(self.clock.now() * MOTOR_HZ)))
+        for listener in self.listeners:  # a restarted motor executes nothing: say so
+            listener.action_ended(max(0, round(self.clock.now() * MOTOR_HZ)))
 
     def on_message(self, envelope: Envelope) -> None:
         self.pending.append(envelope.message)
@@ -96,8 +98,8 @@ class MotorActor(Actor):
             self.ended += 1
             self.trajectory = None
             self.current = None
-            if self.board is not None:
-                self.board.action_ended(tick)
+            for listener in self.listeners:
+                listener.action_ended(tick)
             self.publish("motor.command", MotorCommand(tick, 0.0, 0.0))
             self._event("ended", current, tick)
             return
@@ -112,8 +114,8 @@ class MotorActor(Actor):
         self.action_id += 1
         self.started += 1
         self.start_tick = tick
-        if self.board is not None:
-            self.board.action_started(request.region, request.value, tick)
+        for listener in self.listeners:
+            listener.action_started(request.region, request.value, tick)
         self._event(kind, request, tick)
 
     def _close(self, tick: int) -> None:

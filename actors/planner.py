@@ -12,10 +12,13 @@ modality processed separately), as the paper's baseline does — it exists to be
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from actors.control import ControlContext, ControlProcess, ModelSettings
 from actors.messages import ActionRequest, Percept
 from actors.perception import modality_bounds
 from actors.randomness import actor_generator
@@ -32,24 +35,35 @@ def region_indices(P: np.ndarray) -> np.ndarray:
     return i1 * 10 + i2
 
 
+@dataclass(frozen=True, slots=True)
+class ForwardSearchSettings(ModelSettings):
+    """The ``[controller]`` keys of the forward-search baseline."""
+
+    search_depth: int = field(default=1, metadata={
+        "doc": "forward search: actions looked ahead", "ge": 1, "le": 4, "source": "paper §5.1 (1, 2, 3)"})
+    search_width: int = field(default=20, metadata={
+        "doc": "forward search: random actions per expanded state", "ge": 1, "le": 100, "source": "paper §5.1"})
+
+
 class ForwardSearch:
     """The pure planner: ``decide(percepts, rng) -> ((p1, p2), predictions)``."""
 
     def __init__(self, models: SchemaModels, params: WorldParams, depth: int, width: int,
-                 reward: ModalReward = DEFAULT_REWARD) -> None:
+                 reward: ModalReward = DEFAULT_REWARD, modalities: Sequence[str] = MODALITIES) -> None:
         self.reward = reward
         self.depth = depth
         self.width = width
-        # (3, 50, 4, 7): every schema's weights, gathered per leaf at prediction time
+        self.modalities = tuple(modalities)
+        # (modalities, 50, 4, 7): every schema's weights, gathered per leaf at prediction time
         self.weights = np.stack([np.stack([models.model(mod, r).weights for r in range(N_REGIONS)])
-                                 for mod in MODALITIES])
+                                 for mod in self.modalities])
         bounds = modality_bounds(params)
-        self.low = np.array([bounds[mod][0] for mod in MODALITIES])  # (3, 4)
-        self.high = np.array([bounds[mod][1] for mod in MODALITIES])
+        self.low = np.array([bounds[mod][0] for mod in self.modalities])  # (modalities, 4)
+        self.high = np.array([bounds[mod][1] for mod in self.modalities])
 
     def decide(self, percepts: np.ndarray, rng: np.random.Generator) -> tuple[tuple[float, float], int]:
-        """Best first action from ``percepts`` (3, 4); also returns how many predictions were made."""
-        states = percepts[np.newaxis]  # (n, 3, 4)
+        """Best first action from ``percepts`` (modalities, 4); also returns how many predictions were made."""
+        states = percepts[np.newaxis]  # (n, modalities, 4)
         first = np.zeros(1, dtype=np.int64)
         first_actions = None
         predictions = 0
@@ -62,20 +76,28 @@ class ForwardSearch:
             else:
                 first = np.repeat(first, self.width)
             regions = region_indices(P)
-            parents = np.repeat(states, self.width, axis=0)  # (n·w, 3, 4)
+            parents = np.repeat(states, self.width, axis=0)  # (n·w, modalities, 4)
             ones = np.ones((len(P), 1))
             nxt = np.empty_like(parents)
-            for mi in range(3):
+            for mi in range(len(self.modalities)):
                 X = np.concatenate([parents[:, mi, :], P, ones], axis=1)  # (n·w, 7)
                 nxt[:, mi, :] = np.einsum("nij,nj->ni", self.weights[mi][regions], X)
             states = np.clip(nxt, self.low, self.high)
-            predictions += 3 * len(P)
-        rewards = [self.reward[mod] for mod in MODALITIES]
+            predictions += len(self.modalities) * len(P)
+        rewards = [self.reward[mod] for mod in self.modalities]
         leaves = states.tolist()
-        values = [rewards[0](*s[0]) + rewards[1](*s[1]) + rewards[2](*s[2]) for s in leaves]
+        values = [_summed(rewards, leaf) for leaf in leaves]
         best = int(np.argmax(values))
         p1, p2 = first_actions[first[best]]  # type: ignore[index]
         return (float(p1), float(p2)), predictions
+
+
+def _summed(rewards: list[Any], leaf: list[list[float]]) -> float:
+    """Σ over the modalities of each one's reward of its predicted percept, in modality order."""
+    value = rewards[0](*leaf[0])
+    for reward, percept in zip(rewards[1:], leaf[1:]):
+        value += reward(*percept)
+    return value
 
 
 class ForwardSearchPlanner(Actor):
@@ -84,8 +106,8 @@ class ForwardSearchPlanner(Actor):
     kind = "controller.forward-search"
 
     def __init__(self, models: SchemaModels, params: WorldParams, depth: int, width: int,
-                 reward: ModalReward = DEFAULT_REWARD) -> None:
-        self.search = ForwardSearch(models, params, depth, width, reward)
+                 reward: ModalReward = DEFAULT_REWARD, modalities: Sequence[str] = MODALITIES) -> None:
+        self.search = ForwardSearch(models, params, depth, width, reward, modalities)
         self.latest: dict[str, tuple[float, ...]] = {}
         self.decisions = 0
         self.predictions = 0
@@ -93,7 +115,7 @@ class ForwardSearchPlanner(Actor):
 
     def on_start(self) -> None:
         self.rng = actor_generator(self.seed, self.seed_key)
-        for modality in MODALITIES:
+        for modality in self.search.modalities:
             self.subscribe(f"percept.{modality}", LATEST)
         self.subscribe("motor.action", fifo(16))
 
@@ -102,10 +124,10 @@ class ForwardSearchPlanner(Actor):
         if isinstance(msg, Percept):
             self.latest[msg.modality] = msg.values
             return
-        if msg.kind not in ("idle", "ended") or len(self.latest) < 3:
+        if msg.kind not in ("idle", "ended") or len(self.latest) < len(self.search.modalities):
             return
         started = wall_time()
-        percepts = np.array([self.latest[mod] for mod in MODALITIES], dtype=float)
+        percepts = np.array([self.latest[mod] for mod in self.search.modalities], dtype=float)
         (p1, p2), predictions = self.search.decide(percepts, self.rng)
         self.decision_wall += wall_time() - started
         self.decisions += 1
@@ -121,3 +143,15 @@ class ForwardSearchPlanner(Actor):
             "predictions_per_decision": self.predictions / n if n else None,
             "decision_wall_ms": round(1000.0 * self.decision_wall / n, 3) if n else None,
         }
+
+
+def _spawn_planner(context: ControlContext) -> None:
+    settings: ForwardSearchSettings = context.settings
+    context.system.spawn(ForwardSearchPlanner, "controller.forward-search", context.models(), context.params,
+                         settings.search_depth, settings.search_width, context.reward, context.modalities)
+
+
+FORWARD_SEARCH = ControlProcess(
+    name="forward-search", settings=ForwardSearchSettings, accept_while_busy=False, build=_spawn_planner,
+    figures=lambda system: system.actor("controller.forward-search").figures(),
+    doc="serial, with random forward search in state space over all modalities at once (§5.1)")

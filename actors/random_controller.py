@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from actors.control import ControlProcess
 from actors.messages import ActionRequest
 from actors.randomness import actor_generator
 from actors.schema_model import region_index
@@ -23,3 +24,8 @@ class RandomController(Actor):
             p1 = float(self.rng.uniform(0.0, 1.0))
             p2 = float(self.rng.uniform(-1.0, 1.0))
             self.publish("motor.request", ActionRequest(region_index(p1, p2), p1, p2, 0.0, event.tick))
+
+
+RANDOM = ControlProcess(
+    name="random", accept_while_busy=False, doc="a uniformly random action whenever the motor is idle (§6's floor)",
+    build=lambda context: context.system.spawn(RandomController, "controller.random"))

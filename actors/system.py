@@ -8,78 +8,29 @@ Actors built for every scenario::
     sensor.prey
     sensor.predator
     motor            MotorActor       DMP, 60 Hz, half a tick later        (motor.py)
-    controller.*     the control process named by [controller] kind
+    controller.*     the control process named by [controller] kind (actors/control.py)
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from typing import Any
 
-from actors.blackboard import Blackboard
+from actors.control import ControlContext, control_process, controller_section
 from actors.model_file import load_models, world_param_differences
 from actors.motor import MotorActor
-from actors.planner import ForwardSearchPlanner
-from actors.schema import SchemaActor, SchemaSettings
-from actors.schema_model import N_REGIONS, SchemaModels
-from actors.random_controller import RandomController
+from actors.schema import SchemaActor
+from actors.schema_model import SchemaModels
 from actors.sensor import SensorActor
 from actors.world_actor import WorldActor
 from runtime import ActorSystem, Command, InputError, Scenario
 from world import MODALITIES, ModalReward, RewardParams, WorldParams
 from world.reward import fused_implementation
 
-CONTROLLER_KINDS = ("random", "serial", "continuous", "continuous-leaky", "forward-search")
-SCHEMA_KINDS = ("serial", "continuous", "continuous-leaky")
 # World parameters that change what a percept *means*: a model trained under other values
 # cannot be used (error).  Other differences (creatures, walls, dynamics) only warn: running
 # a model in a world it was not trained in is a legitimate experiment.
 SENSING_FIELDS = ("ray_count", "ray_range", "position_range", "velocity_range")
-
-
-@dataclass(frozen=True, slots=True)
-class ControllerSection:
-    """The ``[controller]`` section: which control process drives the motor, and its settings."""
-
-    kind: str = field(default="random", metadata={
-        "doc": "the control process", "choices": CONTROLLER_KINDS, "source": "paper §5.1"})
-    model: str = field(default="default", metadata={
-        "doc": "schema model: a bundled name (scenarios/models/NAME.json, e.g. 'default') or a path",
-        "source": "ours"})
-    tau_leak: float = field(default=0.5, metadata={
-        "unit": "s", "doc": "time constant of the schemas' leaky integrators", "gt": 0.0,
-        "source": "paper §6: any value in 0.25-1 s gave similar results; 0.5 s is ours"})
-    trigger_threshold: float = field(default=0.0, metadata={
-        "unit": "reward", "doc": "summed predicted reward gain a region needs to request the motor",
-        "source": "ours: 0 = better than the current percept's reward"})
-    urgency_rate: float = field(default=0.2, metadata={
-        "unit": "reward/s", "doc": "how fast the trigger bar falls while the motor is idle", "ge": 0.0,
-        "source": "ours: urgency gating (Cisek 2007); within ~1 s of idling any plausible action triggers"})
-    selection_margin: float = field(default=0.02, metadata={
-        "unit": "reward", "doc": "regions within this of the previous tick's best are refined", "ge": 0.0,
-        "source": "ours: a handful of regions are refined per tick (Fig. 4)"})
-    refined_regions: int = field(default=4, metadata={
-        "doc": "at most this many regions (the previous tick's best) are refined per tick", "ge": 1, "le": 50,
-        "source": "ours: bounds the second pass when many regions are within selection_margin of the best"})
-    local_candidates: int = field(default=6, metadata={
-        "doc": "random actions around a selected region's action per tick (second pass)", "ge": 0, "le": 64,
-        "source": "ours"})
-    local_radius: float = field(default=0.5, metadata={
-        "unit": "region widths", "doc": "half-width of the local search", "gt": 0.0, "le": 1.0,
-        "source": "ours"})
-    replace_margin: float = field(default=0.0, metadata={
-        "unit": "reward", "doc": "how much a region must beat the executing one by to replace it", "ge": 0.0,
-        "source": "ours: 0, the paper's continuous process 'changes its mind' freely"})
-    min_dwell: float = field(default=0.0, metadata={
-        "unit": "s", "doc": "an executing action cannot be replaced before it has run this long", "ge": 0.0, "le": 10.0,
-        "source": "ours"})
-    search_depth: int = field(default=1, metadata={
-        "doc": "forward search: actions looked ahead", "ge": 1, "le": 4, "source": "paper §5.1 (1, 2, 3)"})
-    search_width: int = field(default=20, metadata={
-        "doc": "forward search: random actions per expanded state", "ge": 1, "le": 100, "source": "paper §5.1"})
-    publish_region_values: bool = field(default=False, metadata={
-        "doc": "publish every region's value each tick on blackboard.region (verbose)", "source": "ours"})
 
 
 def bundled_model_path(name: str = "default") -> str:
@@ -138,40 +89,47 @@ _WARNED: set[tuple[str, str]] = set()  # (model path, differences) already warne
 
 
 class RobotSystem:
-    """The :class:`runtime.SystemSpec` of schemabot's robot."""
+    """The :class:`runtime.SystemSpec` of schemabot's robot.
+
+    A system with other modalities subclasses it: ``modalities``, :meth:`spawn_sensors`,
+    :meth:`load_models` and :meth:`schema_class` are where they differ (``docs/extending.md``).
+    """
 
     name = "robot"
-    sections: Mapping[str, type] = {"world": WorldParams, "reward": RewardParams, "controller": ControllerSection}
+    modalities: tuple[str, ...] = MODALITIES
+
+    @property
+    def sections(self) -> Mapping[str, type]:
+        """``[world]``, ``[reward]`` and ``[controller]`` (derived from the control processes)."""
+        return {"world": WorldParams, "reward": RewardParams, "controller": controller_section()}
 
     def build(self, scenario: Scenario, system: ActorSystem) -> None:
         params: WorldParams = scenario.section("world")
-        controller: ControllerSection = scenario.section("controller")
+        section = scenario.section("controller")
         reward = ModalReward(scenario.section("reward"))
         system.spawn(WorldActor, "world", params, reward)
-        for modality in MODALITIES:
+        self.spawn_sensors(system, params, reward)
+        process = control_process(section.kind)
+        listeners: list[Any] = []
+        system.spawn(MotorActor, "motor", params.robot_max_force, params.robot_max_torque,
+                     process.accept_while_busy, listeners)
+        process.build(ControlContext(
+            scenario=scenario, system=system, settings=process.settings_from(section), params=params,
+            reward=reward, modalities=self.modalities, motor_listeners=listeners, schema_class=self.schema_class,
+            load_models=lambda spec: self.load_models(spec, params, scenario.source, system.log)))
+
+    def spawn_sensors(self, system: ActorSystem, params: WorldParams, reward: ModalReward) -> None:
+        """One sensor actor per modality."""
+        for modality in self.modalities:
             system.spawn(SensorActor, f"sensor.{modality}", modality, params, reward)
-        continuous = controller.kind in ("continuous", "continuous-leaky")
-        board = Blackboard() if controller.kind in SCHEMA_KINDS else None
-        system.spawn(MotorActor, "motor", params.robot_max_force, params.robot_max_torque, continuous, board)
-        if controller.kind == "random":
-            system.spawn(RandomController, "controller.random")
-            return
-        models = load_controller_models(controller.model, params, scenario.source, system.log)
-        if controller.kind == "forward-search":
-            system.spawn(ForwardSearchPlanner, "controller.forward-search", models, params,
-                         controller.search_depth, controller.search_width, reward)
-            return
-        settings = SchemaSettings(
-            leaky=controller.kind == "continuous-leaky", tau_leak=controller.tau_leak, continuous=continuous,
-            trigger_threshold=controller.trigger_threshold, urgency_rate=controller.urgency_rate,
-            selection_margin=controller.selection_margin, refined_regions=controller.refined_regions,
-            local_candidates=controller.local_candidates,
-            local_radius=controller.local_radius, replace_margin=controller.replace_margin, min_dwell=controller.min_dwell,
-            publish_region_values=controller.publish_region_values)
-        for modality in MODALITIES:
-            for region in range(N_REGIONS):
-                system.spawn(SchemaActor, f"schema.{modality}.{region}", modality, region,
-                             models.model(modality, region), board, settings, reward)
+
+    def load_models(self, spec: str, params: WorldParams, source: str, log: Any) -> SchemaModels:
+        """The schema models of ``[controller] model`` (see :func:`load_controller_models`)."""
+        return load_controller_models(spec, params, source, log)
+
+    def schema_class(self, modality: str) -> type:
+        """The schema actor class of ``modality``'s schemas."""
+        return SchemaActor
 
     def summary(self, scenario: Scenario, system: ActorSystem) -> dict[str, Any]:
         world = system.actor("world")
@@ -181,11 +139,12 @@ class RobotSystem:
         figures: dict[str, Any] = {"controller": kind}
         # Which reward scored the episode (and valued the predictions), and what computed it.
         figures["reward"] = world.reward.describe()
-        figures["reward_valuation"] = fused_implementation(world.reward) if kind in SCHEMA_KINDS else "python"
+        process = control_process(kind)
+        figures["reward_valuation"] = fused_implementation(world.reward) if process.fused_valuation else "python"
         figures.update(world.figures())
         figures.update(motor.figures(sim))
-        if "controller.forward-search" in system.children:
-            figures.update(system.actor("controller.forward-search").figures())
+        if process.figures is not None:
+            figures.update(process.figures(system))
         figures["reward_curve"] = [round(v, 6) for v in world.reward_curve]
         return figures
 

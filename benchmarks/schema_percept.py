@@ -35,7 +35,6 @@ from benchmarks import refuse, require_at_least, require_seconds
 from benchmarks.instructions import callgrind
 
 PROG = "python -m benchmarks.schema_percept"
-SCHEMA_KINDS = ("serial", "continuous", "continuous-leaky")
 
 
 class _MutedBus:
@@ -109,7 +108,8 @@ def _child(scenario: str, seconds: float) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0])
     parser.add_argument("scenario", nargs="?", default="continuous-leaky",
-                        help=f"a schema-based scenario ({', '.join(SCHEMA_KINDS)}; default continuous-leaky)")
+                        help="a schema-based scenario (serial, continuous, continuous-leaky, ...; "
+                             "default continuous-leaky)")
     parser.add_argument("--seconds", type=float, default=1.0, help="simulated seconds recorded (default 1)")
     parser.add_argument("--rounds", type=int, default=15, help="timed replays (default 15)")
     parser.add_argument("--instructions", action="store_true", help="also count instructions with callgrind")
@@ -126,9 +126,13 @@ def main(argv: list[str] | None = None) -> int:
         kind = load_scenario(args.scenario).section("controller").kind
     except InputError as exc:
         refuse(PROG, str(exc))
-    if kind not in SCHEMA_KINDS:
+    from actors.competition import SchemaSettings
+    from actors.control import control_processes
+
+    schema_kinds = [name for name, p in control_processes().items() if issubclass(p.settings, SchemaSettings)]
+    if kind not in schema_kinds:
         refuse(PROG, f"scenario {args.scenario!r} has controller kind {kind!r}, which runs no schema actors; "
-                     f"expected one of {', '.join(SCHEMA_KINDS)}")
+                     f"expected one of {', '.join(schema_kinds)}")
     if args.instructions and shutil.which("valgrind") is None:
         refuse(PROG, "valgrind is not on the PATH (apt install valgrind)")
     deliveries = record(args.scenario, args.seconds)

@@ -79,7 +79,8 @@ class SystemSpec(Protocol):
     """What a system provides to the runtime."""
 
     name: str
-    #: Section name -> dataclass; a missing section takes the dataclass's defaults.
+    #: Section name -> dataclass; a missing section takes the dataclass's defaults.  A dataclass
+    #: with a ``check_table(table, where)`` classmethod has it called first (raise ScenarioError).
     sections: Mapping[str, type]
 
     def build(self, scenario: Scenario, system: ActorSystem) -> None:
@@ -242,6 +243,9 @@ def scenario_from_table(table: Mapping[str, Any], *, name: str, source: str,
         if key not in allowed:
             raise ScenarioError(f"{source}: unknown section [{key}] (expected: {', '.join(sorted(allowed))})")
     for section_name, cls in spec.sections.items():
+        check = getattr(cls, "check_table", None)  # a section whose valid keys depend on one of its values
+        if check is not None:
+            check(table.get(section_name, {}), f"{source}: [{section_name}]")
         sections[section_name] = build_section(cls, table.get(section_name, {}),
                                                where=f"{source}: [{section_name}]")
     return Scenario(name=name, source=source, header=header,

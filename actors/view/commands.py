@@ -19,16 +19,13 @@ CLIP_FPS = 15.0  # [frames/s] ours: smooth enough for a robot at ~1 m/s, small f
 def view_overrides(scenario: Scenario) -> dict[str, Any]:
     """The heatmap needs every region's value each tick: a schema controller publishes them
     on ``blackboard.region`` only with ``[controller] publish_region_values``."""
-    from actors.system import SCHEMA_KINDS
-
     controller = scenario.section("controller")
-    if controller.kind in SCHEMA_KINDS and not controller.publish_region_values:
+    if _publishes_region_values(controller.kind) and not controller.publish_region_values:
         return {"controller.publish_region_values": True}
     return {}
 
 
 def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
-    from actors.system import SCHEMA_KINDS
     from actors.view.server import LIVE_WINDOW, LiveView
     from actors.view.state import Episode
     from runtime.runner import scenario_info
@@ -36,12 +33,20 @@ def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | No
     controller = scenario.section("controller")
     info = {**scenario_info(scenario), "controller": controller.kind}
     info.pop("table")
-    expect = controller.kind in SCHEMA_KINDS and controller.publish_region_values
+    competes = _publishes_region_values(controller.kind)
+    expect = competes and controller.publish_region_values
     notes = ["[controller] publish_region_values is on: the heatmap shows each region's value"] if expect else []
-    if controller.kind not in SCHEMA_KINDS:
+    if not competes:
         notes.append(f"the {controller.kind} controller has no region competition to show")
     return LiveView(Episode(scenario.section("world"), info, window=LIVE_WINDOW), system.tracer, system.clock,
                     gate, port=port, expect_regions=expect, notes=notes)
+
+
+def _publishes_region_values(kind: str) -> bool:
+    """Whether the control process ``kind`` has a region competition to show (its settings say)."""
+    from actors.control import control_process
+
+    return "publish_region_values" in control_process(kind).keys
 
 
 # -- schemabot view -----------------------------------------------------------------------------

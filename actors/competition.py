@@ -1,0 +1,299 @@
+"""The region competition (§4.6, Fig. 4) as a pure core: what the schema actors share.
+
+No asyncio and no actor here: the schema actors (``actors/schema.py``) call it, the motor
+tells it what executes, and the tests drive it directly.  It knows how many modalities and
+regions compete from its constructor; nothing in it is specific to the robot's three.
+
+The cells are region-major: region r owns cells n·r … n·r + n − 1, one per modality (in the
+order of ``modalities``); each schema writes only its own cell.  Per percept a schema calls
+
+1. :meth:`RegionCompetition.candidates` — the first of its region's schemas this tick decides
+   whether the region is *refined* (the global pass: its value at the previous tick came within
+   ``selection_margin`` of that tick's best and among its best ``refined_regions``); a refined
+   region returns its current action and ``local_candidates`` random neighbours (the local
+   pass), drawn once per tick from a counter-based generator keyed by (seed, region, tick), so
+   every schema of the region values the same actions; otherwise None (value the centre);
+2. :meth:`RegionCompetition.write` — its value for the region's action (and, refined, its
+   rewards of every candidate).  The *last* of the region's schemas this tick completes the
+   region: it sums the cells in modality order, keeps the best candidate as the region's action,
+   updates the bars of the running tick, and returns an :class:`~actors.messages.ActionRequest`
+   if the value reaches the trigger bar and may take the motor (else None).
+
+No code loops over the regions: regions see each other only through a few numbers — the best
+region value of the previous tick and its k-th best (a min-heap holds the running tick's best
+k), the best value requested this tick (weaker regions do not flood the motor), and what the
+motor executes (:meth:`action_started`, :meth:`action_ended`, called by the motor).
+
+The trigger: while the motor is idle a region asks once its value reaches the bar
+``trigger_threshold − urgency_rate · idle time`` (urgency gating).  While an action runs, a
+*continuous* process lets another region replace it when its value reaches
+``trigger_threshold``, outbids the value the executing action won with by more than
+``replace_margin``, and the action has run ``min_dwell``; a serial process never asks.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import reduce
+from heapq import heapreplace
+from operator import add
+
+from actors.affordance import argmax, local_candidates, trigger_threshold
+from actors.control import ModelSettings
+from actors.messages import ActionRequest
+from actors.schema_model import N_REGIONS, region_centre
+from world import TICK_SECONDS
+
+Action = tuple[float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class SchemaSettings(ModelSettings):
+    """The ``[controller]`` keys of the schema-based control processes (serial, continuous, leaky)."""
+
+    tau_leak: float = field(default=0.5, metadata={
+        "unit": "s", "doc": "time constant of the schemas' leaky integrators", "gt": 0.0,
+        "source": "paper §6: any value in 0.25-1 s gave similar results; 0.5 s is ours"})
+    trigger_threshold: float = field(default=0.0, metadata={
+        "unit": "reward", "doc": "summed predicted reward gain a region needs to request the motor",
+        "source": "ours: 0 = better than the current percept's reward"})
+    urgency_rate: float = field(default=0.2, metadata={
+        "unit": "reward/s", "doc": "how fast the trigger bar falls while the motor is idle", "ge": 0.0,
+        "source": "ours: urgency gating (Cisek 2007); within ~1 s of idling any plausible action triggers"})
+    selection_margin: float = field(default=0.02, metadata={
+        "unit": "reward", "doc": "regions within this of the previous tick's best are refined", "ge": 0.0,
+        "source": "ours: a handful of regions are refined per tick (Fig. 4)"})
+    refined_regions: int = field(default=4, metadata={
+        "doc": "at most this many regions (the previous tick's best) are refined per tick", "ge": 1, "le": 50,
+        "source": "ours: bounds the second pass when many regions are within selection_margin of the best"})
+    local_candidates: int = field(default=6, metadata={
+        "doc": "random actions around a selected region's action per tick (second pass)", "ge": 0, "le": 64,
+        "source": "ours"})
+    local_radius: float = field(default=0.5, metadata={
+        "unit": "region widths", "doc": "half-width of the local search", "gt": 0.0, "le": 1.0,
+        "source": "ours"})
+    replace_margin: float = field(default=0.0, metadata={
+        "unit": "reward", "doc": "how much a region must beat the executing one by to replace it", "ge": 0.0,
+        "source": "ours: 0, the paper's continuous process 'changes its mind' freely"})
+    min_dwell: float = field(default=0.0, metadata={
+        "unit": "s", "doc": "an executing action cannot be replaced before it has run this long", "ge": 0.0, "le": 10.0,
+        "source": "ours"})
+    publish_region_values: bool = field(default=False, metadata={
+        "doc": "publish every region's value each tick on blackboard.region (verbose)", "source": "ours"})
+
+
+class RegionCompetition:
+    """The cells of every schema, each region's results, the selection bars and the motor's state."""
+
+    __slots__ = (
+        "modalities", "n_modalities", "n_regions", "seed", "leaky", "continuous", "threshold", "urgency_rate",
+        "selection_margin", "refined_regions", "local_count", "local_radius", "replace_margin", "dwell_ticks",
+        "_stamp", "_value", "_rewards", "_latest", "_count", "_cells", "_centre", "_action", "_drawn", "_selected",
+        "_region_value", "_value_tick", "_top_tick", "_best_value", "_top", "_previous_tick", "_previous_best",
+        "_previous_kth", "_request_tick", "_request_value", "_busy", "_executing_region", "_started_tick",
+        "_executing_value", "_idle_since_tick", "_refined_tick", "_refined_now", "refinements", "most_refined")
+
+    def __init__(self, settings: SchemaSettings, modalities: Sequence[str], *, seed: int, continuous: bool,
+                 leaky: bool, n_regions: int = N_REGIONS) -> None:
+        if not modalities or len(set(modalities)) != len(modalities):
+            raise ValueError(f"expected distinct modality names, got {tuple(modalities)!r}")
+        n = len(modalities)
+        self.modalities = tuple(modalities)
+        self.n_modalities = n
+        self.n_regions = n_regions
+        self.seed = seed
+        self.leaky = leaky  # the region's value is the sum of its schemas' leaky integrals
+        self.continuous = continuous  # a better region may replace the executing action
+        self.threshold = settings.trigger_threshold  # [reward]
+        self.urgency_rate = settings.urgency_rate  # [reward/s]
+        self.selection_margin = settings.selection_margin  # [reward]
+        self.refined_regions = settings.refined_regions
+        self.local_count = settings.local_candidates
+        self.local_radius = settings.local_radius  # fraction of the region's width
+        self.replace_margin = settings.replace_margin  # [reward]
+        self.dwell_ticks = round(settings.min_dwell / TICK_SECONDS)  # ticks an action runs before it can be replaced
+        cells = n * n_regions
+        self._stamp = [-1] * cells  # tick of each cell's last write
+        self._value = [0.0] * cells  # each schema's value for its region's current action [reward]
+        self._rewards: list[list[float] | None] = [None] * cells  # per-candidate rewards (refined regions)
+        self._latest = [-1] * n_regions  # the latest tick any cell of the region was written at
+        self._count = [0] * n_regions  # ... and how many of its cells were written at that tick
+        self._cells = [slice(n * r, n * r + n) for r in range(n_regions)]
+        self._centre = [region_centre(r) for r in range(n_regions)]
+        self._action = list(self._centre)  # each region's current action p* = (p1, p2)
+        self._drawn: list[tuple[int, list[Action]]] = [(-1, [])] * n_regions  # local candidates, with their tick
+        self._selected = [False] * n_regions  # the region is refined this tick (the local pass)
+        self._region_value = [-math.inf] * n_regions  # the summed value at the region's last completed tick
+        self._value_tick = [-1] * n_regions  # ... and that tick
+        # The global pass's bars: the best region value and the best ``refined_regions`` values
+        # (a min-heap of k values, filled with −inf: its top is the k-th best, −inf while fewer
+        # regions have completed) of the running tick, and the best and k-th best of the tick
+        # before it.  A region is refined at tick t if its value at t-1 reached both bars of t-1.
+        self._top_tick = -1
+        self._best_value = -math.inf
+        self._top: list[float] = []
+        self._previous_tick = -1
+        self._previous_best = -math.inf
+        self._previous_kth = -math.inf
+        self._request_tick = -1  # the best value requested this tick
+        self._request_value = -math.inf
+        self._busy = False  # the motor's state (action_started / action_ended)
+        self._executing_region = -1
+        self._started_tick = -1  # the tick the executing action started at
+        self._executing_value = -math.inf  # the value the executing action won with (its bid)
+        self._idle_since_tick = 0
+        self._refined_tick = -1  # figures: refinements counted per tick
+        self._refined_now = 0
+        self.refinements = 0  # (region, tick) pairs refined so far
+        self.most_refined = 0  # the most regions refined in one tick
+
+    def cell(self, modality: str, region: int) -> int:
+        """The cell the schema (``modality``, ``region``) writes."""
+        return self.n_modalities * region + self.modalities.index(modality)
+
+    # -- per percept ---------------------------------------------------------------------------
+
+    def candidates(self, region: int, tick: int) -> list[Action] | None:
+        """The actions a schema of ``region`` values at ``tick``: None for the region's centre.
+
+        The first of the region's schemas this tick (no cell of it written at ``tick``)
+        decides whether the region is refined; a refined region's candidates are its current
+        action and its local neighbours, the same list for every schema of the region.
+        """
+        latest = self._latest[region]
+        if latest < tick or (latest > tick and tick not in self._stamp[self._cells[region]]):
+            self._decide_refinement(region, tick)
+        if not self._selected[region]:
+            return None
+        tick_drawn, candidates = self._drawn[region]
+        if tick_drawn != tick:
+            action = self._action[region]
+            candidates = [action, *local_candidates(self.seed, region, tick, action,
+                                                    self.local_count, self.local_radius)]
+            self._drawn[region] = (tick, candidates)
+        return candidates
+
+    def write(self, region: int, cell: int, tick: int, value: float,
+              rewards: list[float] | None = None) -> ActionRequest | None:
+        """A schema's value [reward] for its region's action at ``tick`` (and its candidates' rewards).
+
+        Returns the region's request for the motor when this write completes the region and
+        the region triggers; None otherwise.
+        """
+        self._value[cell] = value
+        if rewards is not None:
+            self._rewards[cell] = rewards
+        self._stamp[cell] = tick
+        latest = self._latest[region]
+        if tick == latest:
+            count = self._count[region] + 1
+        elif tick > latest:
+            self._latest[region] = tick
+            count = 1
+        else:  # a write older than a sibling's: the region cannot complete at this tick
+            return None
+        self._count[region] = count
+        if count == self.n_modalities:
+            return self._complete(region, tick)
+        return None
+
+    # -- the motor ----------------------------------------------------------------------------
+
+    def action_started(self, region: int, value: float, tick: int) -> None:
+        """The motor started (or switched to) ``region``'s action, which won with ``value``."""
+        self._busy = True
+        self._executing_region = region
+        self._started_tick = tick
+        self._executing_value = value
+
+    def action_ended(self, tick: int) -> None:
+        """The motor executes nothing from ``tick`` on (the urgency bar starts falling)."""
+        self._busy = False
+        self._executing_region = -1
+        self._idle_since_tick = tick
+
+    # -- what a reader (a view, a test) may ask --------------------------------------------------
+
+    def refined(self, region: int) -> bool:
+        """Whether ``region`` is refined at the tick it was last decided for."""
+        return self._selected[region]
+
+    def action(self, region: int) -> Action:
+        """The region's current action p* = (p1, p2)."""
+        return self._action[region]
+
+    def region_result(self, region: int) -> tuple[int, float]:
+        """(tick, summed value [reward]) of the region's last completed tick ((-1, -inf) before any)."""
+        return self._value_tick[region], self._region_value[region]
+
+    # -- the region's schemas in turn ------------------------------------------------------------
+
+    def _decide_refinement(self, region: int, tick: int) -> None:
+        last = tick - 1
+        selected = False
+        if last >= 0 and self._value_tick[region] == last:  # the region completed last tick
+            value = self._region_value[region]
+            if self._top_tick == last:  # no region has completed this tick yet: last tick's bars are whole
+                selected = value >= self._best_value - self.selection_margin and value >= self._top[0]
+            elif self._previous_tick == last:
+                selected = value >= self._previous_best - self.selection_margin and value >= self._previous_kth
+        if selected:
+            if self._refined_tick != tick:
+                self._refined_tick = tick
+                self._refined_now = 0
+            self._refined_now += 1
+            self.refinements += 1
+            if self._refined_now > self.most_refined:
+                self.most_refined = self._refined_now
+        elif self._selected[region]:  # leaving the local pass: back to the centre
+            self._action[region] = self._centre[region]
+        self._selected[region] = selected
+
+    def _complete(self, region: int, tick: int) -> ActionRequest | None:
+        cells = self._cells[region]
+        if self._selected[region]:
+            candidates = self._drawn[region][1]
+            sums = reduce(_add_lists, self._rewards[cells])  # Σ over modalities, in modality order
+            best = argmax(sums)
+            self._action[region] = candidates[best]
+            value = reduce(add, self._value[cells]) if self.leaky else sums[best]
+        else:
+            value = reduce(add, self._value[cells])
+        self._region_value[region] = value
+        self._value_tick[region] = tick
+        if self._top_tick != tick:  # the first region to complete at this tick: the bars move on
+            self._previous_tick = self._top_tick
+            self._previous_best = self._best_value
+            self._previous_kth = self._top[0] if self._top else -math.inf
+            self._top_tick = tick
+            self._best_value = -math.inf
+            self._top = [-math.inf] * self.refined_regions
+        if value > self._best_value:
+            self._best_value = value
+        top = self._top
+        if value > top[0]:
+            heapreplace(top, value)
+        # Trigger: reach the bar, and be free to run or beat what runs.
+        if self._busy:
+            if value < self.threshold or not self.continuous or self._executing_region == region:
+                return None
+            if value <= self._executing_value + self.replace_margin:
+                return None  # a challenger must outbid the value the executing action won with
+            if tick - self._started_tick < self.dwell_ticks:
+                return None
+        elif value < trigger_threshold(self.threshold, self.urgency_rate,
+                                       (tick - self._idle_since_tick) * TICK_SECONDS):
+            return None
+        if self._request_tick == tick and value <= self._request_value:
+            return None  # a better region already asked this tick
+        self._request_tick = tick
+        self._request_value = value
+        q1, q2 = self._action[region]
+        return ActionRequest(region, q1, q2, value, tick)
+
+
+def _add_lists(a: list[float], b: list[float]) -> list[float]:
+    """Element-wise a + b (one more modality's candidate rewards added, left to right)."""
+    return list(map(add, a, b))
