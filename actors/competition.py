@@ -5,19 +5,23 @@ tells it what executes, and the tests drive it directly.  It knows how many moda
 regions compete from its constructor; nothing in it is specific to the robot's three.
 
 The cells are region-major: region r owns cells n·r … n·r + n − 1, one per modality (in the
-order of ``modalities``); each schema writes only its own cell.  Per percept a schema calls
+order of ``modalities``).  Each schema joins once (:meth:`RegionCompetition.join`) with its two
+*valuations* — functions of its percept m that its actor builds from its model and the reward:
+``centre(m)``, the reward of the prediction at the region's centre, and
+``gains(m, candidates, now)``, the gains r(m̂) − now of several actions — and then hands each
+percept to :meth:`RegionCompetition.percept`, which, for that cell:
 
-1. :meth:`RegionCompetition.candidates` — the first of its region's schemas this tick decides
-   whether the region is *refined* (the global pass: its value at the previous tick came within
-   ``selection_margin`` of that tick's best and among its best ``refined_regions``); a refined
-   region returns its current action and ``local_candidates`` random neighbours (the local
-   pass), drawn once per tick from a counter-based generator keyed by (seed, region, tick), so
-   every schema of the region values the same actions; otherwise None (value the centre);
-2. :meth:`RegionCompetition.write` — its value for the region's action (and, refined, its
-   rewards of every candidate).  The *last* of the region's schemas this tick completes the
-   region: it sums the cells in modality order, keeps the best candidate as the region's action,
-   updates the bars of the running tick, and returns an :class:`~actors.messages.ActionRequest`
-   if the value reaches the trigger bar and may take the motor (else None).
+1. if it is the first of its region's cells this tick, decides whether the region is *refined*
+   (the global pass: its value at the previous tick came within ``selection_margin`` of that
+   tick's best and among its best ``refined_regions``);
+2. values the region's centre (not refined) or, refined, the region's action and
+   ``local_candidates`` random neighbours (the local pass), drawn once per tick from a
+   counter-based generator keyed by (seed, region, tick), so every schema of the region values
+   the same actions; with ``leaky``, integrates the gain with time constant ``tau_leak``;
+3. if it is the last of its region's cells this tick, completes the region: sums the cells in
+   modality order, keeps the best candidate as the region's action, updates the bars of the
+   running tick, and returns an :class:`~actors.messages.ActionRequest` if the value reaches
+   the trigger bar and may take the motor (else None).
 
 No code loops over the regions: regions see each other only through a few numbers — the best
 region value of the previous tick and its k-th best (a min-heap holds the running tick's best
@@ -34,7 +38,7 @@ The trigger: while the motor is idle a region asks once its value reaches the ba
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import reduce
 from heapq import heapreplace
@@ -42,11 +46,15 @@ from operator import add
 
 from actors.affordance import argmax, local_candidates, trigger_threshold
 from actors.control import ModelSettings
+from actors.leaky import leak_factor
 from actors.messages import ActionRequest
 from actors.schema_model import N_REGIONS, region_centre
 from world import TICK_SECONDS
 
 Action = tuple[float, float]
+Percept = tuple[float, ...]
+Centre = Callable[[Percept], float]  # m -> r(m̂) at the region's centre [reward]
+Gains = Callable[[Percept, list[Action], float], list[float]]  # (m, candidates, now) -> r(m̂) − now
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,7 +96,8 @@ class RegionCompetition:
     """The cells of every schema, each region's results, the selection bars and the motor's state."""
 
     __slots__ = (
-        "modalities", "n_modalities", "n_regions", "seed", "leaky", "continuous", "threshold", "urgency_rate",
+        "modalities", "n_modalities", "n_regions", "seed", "leaky", "decay", "feed", "continuous", "threshold",
+        "urgency_rate", "_centres", "_gains", "_integral", "_region_of",
         "selection_margin", "refined_regions", "local_count", "local_radius", "replace_margin", "dwell_ticks",
         "_stamp", "_value", "_rewards", "_latest", "_count", "_cells", "_centre", "_action", "_drawn", "_selected",
         "_region_value", "_value_tick", "_top_tick", "_best_value", "_top", "_previous_tick", "_previous_best",
@@ -105,6 +114,8 @@ class RegionCompetition:
         self.n_regions = n_regions
         self.seed = seed
         self.leaky = leaky  # the region's value is the sum of its schemas' leaky integrals
+        self.decay = leak_factor(TICK_SECONDS, settings.tau_leak)  # of the leaky integrators, per tick
+        self.feed = 1.0 - self.decay
         self.continuous = continuous  # a better region may replace the executing action
         self.threshold = settings.trigger_threshold  # [reward]
         self.urgency_rate = settings.urgency_rate  # [reward/s]
@@ -115,6 +126,10 @@ class RegionCompetition:
         self.replace_margin = settings.replace_margin  # [reward]
         self.dwell_ticks = round(settings.min_dwell / TICK_SECONDS)  # ticks an action runs before it can be replaced
         cells = n * n_regions
+        self._centres: list[Centre | None] = [None] * cells  # each schema's valuations (join)
+        self._gains: list[Gains | None] = [None] * cells
+        self._integral = [0.0] * cells  # each schema's leaky integrator [reward]
+        self._region_of = [c // n for c in range(cells)]
         self._stamp = [-1] * cells  # tick of each cell's last write
         self._value = [0.0] * cells  # each schema's value for its region's current action [reward]
         self._rewards: list[list[float] | None] = [None] * cells  # per-candidate rewards (refined regions)
@@ -149,53 +164,50 @@ class RegionCompetition:
         self.refinements = 0  # (region, tick) pairs refined so far
         self.most_refined = 0  # the most regions refined in one tick
 
-    def cell(self, modality: str, region: int) -> int:
-        """The cell the schema (``modality``, ``region``) writes."""
-        return self.n_modalities * region + self.modalities.index(modality)
+    def join(self, modality: str, region: int, centre: Centre, gains: Gains) -> int:
+        """The schema (``modality``, ``region``) takes part, valuing with ``centre`` and ``gains``.
 
-    # -- per percept ---------------------------------------------------------------------------
-
-    def candidates(self, region: int, tick: int) -> list[Action] | None:
-        """The actions a schema of ``region`` values at ``tick``: None for the region's centre.
-
-        The first of the region's schemas this tick (no cell of it written at ``tick``)
-        decides whether the region is refined; a refined region's candidates are its current
-        action and its local neighbours, the same list for every schema of the region.
+        Returns its cell.  Joining again (a restarted schema) starts its integrator at 0.
         """
+        cell = self.n_modalities * region + self.modalities.index(modality)
+        self._centres[cell] = centre
+        self._gains[cell] = gains
+        self._integral[cell] = 0.0
+        return cell
+
+    def percept(self, cell: int, tick: int, values: Percept, now: float) -> ActionRequest | None:
+        """The schema of ``cell`` perceived ``values`` at ``tick``, whose reward is ``now``.
+
+        Returns the region's request for the motor when this percept completes the region
+        and the region triggers; None otherwise.
+        """
+        region = self._region_of[cell]
         latest = self._latest[region]
+        # The first of the region's cells this tick (none written at ``tick``) decides.
         if latest < tick or (latest > tick and tick not in self._stamp[self._cells[region]]):
             self._decide_refinement(region, tick)
-        if not self._selected[region]:
-            return None
-        tick_drawn, candidates = self._drawn[region]
-        if tick_drawn != tick:
-            action = self._action[region]
-            candidates = [action, *local_candidates(self.seed, region, tick, action,
-                                                    self.local_count, self.local_radius)]
-            self._drawn[region] = (tick, candidates)
-        return candidates
-
-    def write(self, region: int, cell: int, tick: int, value: float,
-              rewards: list[float] | None = None) -> ActionRequest | None:
-        """A schema's value [reward] for its region's action at ``tick`` (and its candidates' rewards).
-
-        Returns the region's request for the motor when this write completes the region and
-        the region triggers; None otherwise.
-        """
-        self._value[cell] = value
-        if rewards is not None:
+        if self._selected[region]:
+            rewards = self._gains[cell](values, self._region_candidates(region, tick), now)
             self._rewards[cell] = rewards
+            gain = rewards[0]
+        else:  # the global pass: the region's centre
+            gain = self._centres[cell](values) - now
+        if self.leaky:
+            integral = self._integral
+            integral[cell] = value = self.decay * integral[cell] + self.feed * gain
+        else:
+            value = gain
+        self._value[cell] = value
         self._stamp[cell] = tick
-        latest = self._latest[region]
         if tick == latest:
             count = self._count[region] + 1
         elif tick > latest:
             self._latest[region] = tick
             count = 1
-        else:  # a write older than a sibling's: the region cannot complete at this tick
+        else:  # older than a sibling's write: the region cannot complete at this tick
             return None
         self._count[region] = count
-        if count == self.n_modalities:
+        if count == self.n_modalities:  # the last of the region's cells: complete it
             return self._complete(region, tick)
         return None
 
@@ -229,6 +241,16 @@ class RegionCompetition:
         return self._value_tick[region], self._region_value[region]
 
     # -- the region's schemas in turn ------------------------------------------------------------
+
+    def _region_candidates(self, region: int, tick: int) -> list[Action]:
+        """A refined region's action and its local neighbours at ``tick`` (drawn once per tick)."""
+        tick_drawn, candidates = self._drawn[region]
+        if tick_drawn != tick:
+            action = self._action[region]
+            candidates = [action, *local_candidates(self.seed, region, tick, action,
+                                                    self.local_count, self.local_radius)]
+            self._drawn[region] = (tick, candidates)
+        return candidates
 
     def _decide_refinement(self, region: int, tick: int) -> None:
         last = tick - 1

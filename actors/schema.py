@@ -13,23 +13,21 @@ What is precomputed per schema: the prediction at the region's centre is affine 
 percept (``world.reward.affine_reward``); a region that is not being refined evaluates only
 that (the global pass).  A refined region's schemas value its local candidates (the local
 pass), with A m + b computed once and C q added per candidate (``affine_action_gains``).
-
-Leaky integrators (§4.6): with ``leaky``, each schema integrates its gain for the region's
-current action with time constant ``tau_leak``; the region's value is the sum of its
-schemas' integrators.  Without, the region's value is the instantaneous sum.
+The schema builds these two valuations once and joins the competition with them; per percept
+the competition runs the one it needs (and, with ``leaky``, each schema's integrator, §4.6),
+so a percept costs a single call into the core.
 
 The three schema-based control processes (§5.1) are declared at the end of this module.
 """
 
 from __future__ import annotations
 
-from actors.competition import RegionCompetition, SchemaSettings
+from actors.competition import Centre, Gains, RegionCompetition, SchemaSettings
 from actors.control import ControlContext, ControlProcess
-from actors.leaky import leak_factor
 from actors.messages import RegionValue
 from actors.schema_model import N_REGIONS, LinearSchemaModel, region_centre
 from runtime import LATEST, Actor, Envelope
-from world import DEFAULT_REWARD, TICK_SECONDS, ModalReward
+from world import DEFAULT_REWARD, ModalReward
 from world.reward import affine_action_gains, affine_reward
 
 
@@ -37,11 +35,7 @@ class SchemaActor(Actor):
     """``schema.<modality>.<region>``: one schema, parameterised by (modality, region)."""
 
     kind = "schema"
-    # Slots: an attribute load on the hot path is then a fixed offset.  (With a dict, CPython
-    # 3.11 shares one key table per class only up to 30 keys; a schema has more, counting the
-    # runtime's, and every load would fall back to a hashed lookup.)
-    __slots__ = ("modality", "region", "model", "competition", "settings", "cell", "leaky", "decay", "feed",
-                 "integral", "centre_reward", "local_gains", "publish_region_values", "_candidates", "_write")
+    __slots__ = ("modality", "region", "model", "competition", "cell", "publish_region_values", "_percept")
 
     def __init__(self, modality: str, region: int, model: LinearSchemaModel, competition: RegionCompetition,
                  settings: SchemaSettings, reward: ModalReward = DEFAULT_REWARD) -> None:
@@ -49,21 +43,14 @@ class SchemaActor(Actor):
         self.region = region
         self.model = model
         self.competition = competition
-        self.settings = settings
-        self.cell = competition.cell(modality, region)
-        self.leaky = competition.leaky
-        self.decay = leak_factor(TICK_SECONDS, settings.tau_leak)
-        self.feed = 1.0 - self.decay
-        self.integral = 0.0  # the leaky integrator [reward]
-        self.centre_reward, self.local_gains = self.valuation(reward)
+        self.cell = competition.join(modality, region, *self.valuation(reward))
         self.publish_region_values = settings.publish_region_values
-        # The competition's methods, bound once: the hot path calls them on every percept.
-        self._candidates = competition.candidates
-        self._write = competition.write
+        self._percept = competition.percept  # bound once: the hot path calls it on every percept
 
-    def valuation(self, reward: ModalReward):  # type: ignore[no-untyped-def]
-        """(centre, gains): r(m̂) at the region's centre as a function of m, and the gains
-        r(m̂) − r(m) of several candidates — the model's prediction fused with the reward."""
+    def valuation(self, reward: ModalReward) -> tuple[Centre, Gains]:
+        """(centre, gains): r(m̂) at the region's centre as a function of the percept m, and the
+        gains r(m̂) − r(m) of several candidate actions — the model's prediction fused with the
+        modal reward.  A schema of a modality ``world.reward`` does not know overrides this."""
         model = self.model
         return (affine_reward(self.modality, *model.affine_at(*region_centre(self.region)), reward=reward),
                 affine_action_gains(self.modality, *model.affine_parts(), reward=reward))
@@ -74,26 +61,12 @@ class SchemaActor(Actor):
     def on_message(self, envelope: Envelope) -> None:
         percept = envelope.message
         tick = percept.tick
-        region = self.region
-        candidates = self._candidates(region, tick)
-        if candidates is None:  # the global pass: the region's centre
-            rewards = None
-            centre_reward = self.centre_reward  # a function held by the instance: load, then call
-            gain = centre_reward(percept.values) - percept.reward
-        else:  # the local pass: the region's action and its neighbours
-            local_gains = self.local_gains
-            rewards = local_gains(percept.values, candidates, percept.reward)
-            gain = rewards[0]
-        if self.leaky:
-            self.integral = value = self.decay * self.integral + self.feed * gain
-        else:
-            value = gain
-        request = self._write(region, self.cell, tick, value, rewards)
+        request = self._percept(self.cell, tick, percept.values, percept.reward)
         if self.publish_region_values:
-            completed, region_value = self.competition.region_result(region)
-            if completed == tick:  # this write completed the region
-                q1, q2 = self.competition.action(region)
-                self.publish("blackboard.region", RegionValue(region, tick, region_value, q1, q2))
+            completed, region_value = self.competition.region_result(self.region)
+            if completed == tick:  # this percept completed the region
+                q1, q2 = self.competition.action(self.region)
+                self.publish("blackboard.region", RegionValue(self.region, tick, region_value, q1, q2))
         if request is not None:
             self.publish("motor.request", request)
 
