@@ -35,7 +35,8 @@ class SchemaActor(Actor):
     """``schema.<modality>.<region>``: one schema, parameterised by (modality, region)."""
 
     kind = "schema"
-    __slots__ = ("modality", "region", "model", "competition", "cell", "publish_region_values", "_percept")
+    __slots__ = ("modality", "region", "model", "competition", "centre_reward", "local_gains", "cell",
+                 "publish_region_values", "_percept")
 
     def __init__(self, modality: str, region: int, model: LinearSchemaModel, competition: RegionCompetition,
                  settings: SchemaSettings, reward: ModalReward = DEFAULT_REWARD) -> None:
@@ -43,7 +44,8 @@ class SchemaActor(Actor):
         self.region = region
         self.model = model
         self.competition = competition
-        self.cell = competition.join(modality, region, *self.valuation(reward))
+        self.centre_reward, self.local_gains = self.valuation(reward)
+        self.cell = competition.join(modality, region, self.centre_reward, self.local_gains)
         self.publish_region_values = settings.publish_region_values
         self._percept = competition.percept  # bound once: the hot path calls it on every percept
 

@@ -213,31 +213,14 @@ def test_the_schemas_centre_value_is_the_models_prediction_valued_by_the_innate_
 def test_no_more_than_refined_regions_are_refined_per_tick(model_path):
     """Even when every region is within selection_margin of the best (a flat landscape)."""
     systems = []
-    counts = []
-
-    def watch(system):
-        systems.append(system)
-
     scenario = load_scenario("continuous-leaky", {
         "scenario.duration": 3.0, "controller.model": model_path,
         "controller.selection_margin": 1000.0, "controller.refined_regions": 3})
-    import actors.schema as schema_module
-
-    original = schema_module.SchemaActor._complete_region
-
-    def complete(self, tick, candidates):
-        original(self, tick, candidates)
-        if self.region == N_REGIONS - 1:  # every region has decided this tick
-            counts.append(sum(self.board.selected))
-
-    schema_module.SchemaActor._complete_region = complete
-    try:
-        run_scenario(scenario, RunOptions(handle_sigint=False, on_system=watch))
-    finally:
-        schema_module.SchemaActor._complete_region = original
-    assert len(counts) == 180
-    assert counts[0] == 0  # nothing is known before the first tick
-    assert all(n == 3 for n in counts[1:])  # the previous tick's best 3 (no exact ties here)
+    run_scenario(scenario, RunOptions(handle_sigint=False, on_system=systems.append))
+    competition = systems[0].actor("schema.prey.0").competition
+    # 180 ticks: nothing is known before the first, then the previous tick's best 3 (no exact ties here)
+    assert competition.most_refined == 3
+    assert competition.refinements == 3 * 179
 
 
 class PerceptSource(Actor):
@@ -277,18 +260,17 @@ async def test_a_leaky_region_requests_the_motor_at_the_exact_tick_its_value_cro
     """
     import math
 
-    from actors.blackboard import Blackboard
-    from actors.schema import SchemaActor, SchemaSettings
+    from actors.competition import RegionCompetition, SchemaSettings
+    from actors.schema import SchemaActor
     from actors.schema_model import LinearSchemaModel
     from world import DEFAULT_REWARD, MODALITIES, TICK_SECONDS
 
     region, threshold = 23, 0.5
     percepts = {"obstacles": (2.0, 2.0, 2.0, 2.0), "prey": (15.0, 0.0, 0.0, 0.0), "predator": (15.0, 15.0, 0.0, 0.0)}
     predicted = {"obstacles": (2.0, 2.0, 2.0, 2.0), "prey": (0.0, 0.0, 0.0, 0.0), "predator": (15.0, 15.0, 0.0, 0.0)}
-    settings = SchemaSettings(leaky=True, tau_leak=tau, continuous=True, trigger_threshold=threshold,
-                              urgency_rate=0.0, selection_margin=0.0, refined_regions=1, local_candidates=0,
-                              local_radius=0.5, replace_margin=0.0, min_dwell=0.0, publish_region_values=False)
-    board = Blackboard()
+    settings = SchemaSettings(tau_leak=tau, trigger_threshold=threshold, urgency_rate=0.0, selection_margin=0.0,
+                              refined_regions=1, local_candidates=0)
+    board = RegionCompetition(settings, MODALITIES, seed=0, continuous=True, leaky=True)
     system = ActorSystem(VirtualClock(asyncio.get_running_loop()))
     for modality in MODALITIES:
         w = np.zeros((4, 7))

@@ -1,0 +1,183 @@
+"""The region competition's pure core (actors/competition.py), driven directly: no event loop.
+
+Each test joins one schema per (modality, region) with valuations it controls — the first
+modality's schema values its region at the landscape's number, the others at 0 (so a region's
+summed value is exactly that number) — and hands percepts to the core in region order, as the
+schema actors would at one tick.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from actors.affordance import trigger_threshold
+from actors.competition import RegionCompetition, SchemaSettings
+from world import TICK_SECONDS
+
+PERCEPT = (0.0, 0.0, 0.0, 0.0)
+
+
+class Landscape:
+    """A competition whose region values the test sets: ``values[region]`` [reward]."""
+
+    def __init__(self, values, *, n_modalities=3, continuous=True, leaky=False, **settings):
+        self.values = list(values)
+        self.bonus: dict[int, list[float]] = {}  # region -> per-candidate bonus (refined regions)
+        self.modalities = tuple(f"m{i}" for i in range(n_modalities))
+        self.competition = RegionCompetition(SchemaSettings(**settings), self.modalities, seed=1,
+                                             continuous=continuous, leaky=leaky, n_regions=len(self.values))
+        self.cells = {}
+        for region in range(len(self.values)):
+            for index, modality in enumerate(self.modalities):
+                centre, gains = self._valuations(region, index == 0)
+                self.cells[modality, region] = self.competition.join(modality, region, centre, gains)
+        self.candidates_seen: dict[int, list] = {}
+
+    def _valuations(self, region, leading):
+        def centre(m):
+            return self.values[region] if leading else 0.0
+
+        def gains(m, candidates, now):
+            self.candidates_seen.setdefault(region, []).append(candidates)
+            bonus = self.bonus.get(region, [0.0] * len(candidates))
+            return [(self.values[region] + b if leading else 0.0) - now for b in bonus[:len(candidates)]]
+
+        return centre, gains
+
+    def tick(self, tick, regions=None):
+        """Every schema of ``regions`` (all) perceives at ``tick``; the requests returned, in order."""
+        requests = []
+        for region in (range(len(self.values)) if regions is None else regions):
+            for modality in self.modalities:
+                request = self.competition.percept(self.cells[modality, region], tick, PERCEPT, 0.0)
+                if request is not None:
+                    requests.append(request)
+        return requests
+
+    def refined(self):
+        return [r for r in range(len(self.values)) if self.competition.refined(r)]
+
+
+def test_a_region_is_refined_when_its_last_value_reached_both_bars_of_the_previous_tick():
+    # best 1.0, margin 0.1: the bar is 0.9; k = 2: the 2nd best is 0.95.  Region 3 (0.92) is
+    # within the margin but not among the best 2.
+    land = Landscape([1.0, 0.95, 0.5, 0.92, 0.2], selection_margin=0.1, refined_regions=2, trigger_threshold=9.0)
+    land.tick(0)
+    assert land.refined() == []  # nothing is known before the first tick
+    land.tick(1)
+    assert land.refined() == [0, 1]
+    assert land.competition.most_refined == 2 and land.competition.refinements == 2
+
+
+def test_ties_at_the_kth_best_value_are_all_refined():
+    land = Landscape([1.0, 1.0, 1.0, 1.0, 0.0], selection_margin=5.0, refined_regions=2, trigger_threshold=9.0)
+    land.tick(0)
+    land.tick(1)
+    assert land.refined() == [0, 1, 2, 3]
+
+
+def test_the_bars_of_a_tick_are_its_best_k_whatever_the_order_of_completion():
+    values = [0.1, 0.7, 0.3, 0.9, 0.5, 0.8, 0.2]
+    land = Landscape(values, selection_margin=5.0, refined_regions=3, trigger_threshold=9.0)
+    land.tick(0, regions=[6, 2, 5, 0, 3, 1, 4])
+    land.tick(1, regions=[4, 1, 3, 0, 5, 2, 6])  # later regions decide on the previous tick's bars
+    assert land.refined() == [1, 3, 5]
+
+
+def test_a_refined_region_values_the_same_candidates_in_every_schema_and_keeps_the_best():
+    land = Landscape([1.0, 0.0], selection_margin=0.0, refined_regions=1, local_candidates=4, trigger_threshold=9.0)
+    land.tick(0)
+    land.bonus[0] = [0.0, 0.1, 0.3, 0.2, 0.0]  # the third candidate is the best
+    land.tick(1)
+    seen = land.candidates_seen[0]
+    assert len(seen) == 3 and seen[0] == seen[1] == seen[2]  # one list per tick for the region's schemas
+    assert len(seen[0]) == 5 and seen[0][0] == (0.1, -0.9)  # the region's action (its centre) first
+    assert land.competition.action(0) == seen[0][2]
+    assert land.competition.region_result(0) == (1, 1.3)  # not leaky: the best candidate's sum
+    land.values[0] = -1.0  # region 0 falls below region 1: it leaves the local pass, back to its centre
+    land.tick(2)
+    land.tick(3)
+    assert land.refined() == [1] and land.competition.action(0) == (0.1, -0.9)
+
+
+def test_an_idle_motor_is_asked_once_the_value_reaches_the_falling_bar():
+    land = Landscape([0.3, -5.0], trigger_threshold=0.5, urgency_rate=0.6)
+    first = next(t for t in range(1000) if 0.3 >= trigger_threshold(0.5, 0.6, t * TICK_SECONDS))
+    asked = [t for t in range(first + 3) if land.tick(t)]
+    assert asked[0] == first and first > 0
+    request = land.tick(first + 3)[0]
+    assert (request.region, request.value, request.tick) == (0, 0.3, first + 3)
+    assert request.p1 == pytest.approx(0.1) and request.p2 == pytest.approx(-0.9)
+
+
+def test_a_challenger_must_outbid_the_executing_bid_by_the_margin_after_the_dwell():
+    land = Landscape([1.0, 0.0], trigger_threshold=0.0, replace_margin=0.2, min_dwell=0.5)
+    land.competition.action_started(0, 1.0, 10)  # region 0 runs, won with 1.0 at tick 10
+    land.values = [5.0, 1.15]
+    assert land.tick(36) == []  # the executing region never asks; 1.15 does not outbid 1.0 + 0.2
+    land.values = [5.0, 1.25]
+    assert land.tick(38) == []  # it does, but the action has run 28 ticks < 0.5 s
+    assert [r.region for r in land.tick(40)] == [1]
+
+
+def test_a_serial_process_never_asks_while_an_action_runs():
+    land = Landscape([-1.0, 9.0], continuous=False, trigger_threshold=0.0)
+    land.competition.action_started(0, 0.0, 0)
+    assert land.tick(5) == []
+    land.competition.action_ended(6)
+    assert [r.region for r in land.tick(7)] == [1]
+
+
+def test_a_region_asks_in_a_tick_only_if_it_beats_every_region_that_asked_before_it():
+    land = Landscape([1.0, 0.8, 1.2, 1.2], trigger_threshold=0.0)
+    assert [r.region for r in land.tick(0)] == [0, 2]  # 0.8 < 1.0 and 1.2 = 1.2 do not ask
+    assert [r.region for r in land.tick(1, regions=[3, 0])] == [3]  # a new tick: the first asks again
+
+
+@pytest.mark.parametrize("n_modalities", [1, 2, 4])
+def test_a_region_completes_when_all_its_modalities_have_written_and_sums_them_in_order(n_modalities):
+    land = Landscape([0.0, 0.0], n_modalities=n_modalities, trigger_threshold=0.0, urgency_rate=0.0)
+    shares = [0.1, 0.2, 0.3, 0.4][:n_modalities]
+    competition = land.competition
+    for index, modality in enumerate(land.modalities):
+        competition.join(modality, 0, lambda m, v=shares[index]: v, lambda m, c, now: [])
+    requests = []
+    for modality in reversed(land.modalities):  # whatever order the schemas write in
+        assert competition.region_result(0) == (-1, -math.inf)
+        requests.append(competition.percept(land.cells[modality, 0], 0, PERCEPT, 0.0))
+    assert requests[:-1] == [None] * (n_modalities - 1)
+    expected = shares[0]
+    for share in shares[1:]:
+        expected += share
+    assert competition.region_result(0) == (0, expected)
+    assert requests[-1].value == expected and requests[-1].region == 0
+
+
+def test_a_leaky_region_is_the_sum_of_its_schemas_integrals():
+    land = Landscape([1.0], n_modalities=2, leaky=True, tau_leak=0.5, trigger_threshold=9.0)
+    decay = math.exp(-TICK_SECONDS / 0.5)
+    for t in range(5):
+        land.tick(t)
+    assert land.competition.region_result(0)[1] == pytest.approx(1.0 - decay ** 5, rel=1e-12)
+    land.competition.join("m0", 0, lambda m: 1.0, lambda m, c, now: [1.0] * len(c))  # restarted: starts at 0
+    land.tick(5)
+    assert land.competition.region_result(0)[1] == pytest.approx(1.0 - decay, rel=1e-12)
+
+
+def test_a_write_older_than_a_siblings_does_not_complete_the_region():
+    land = Landscape([1.0], n_modalities=2, trigger_threshold=9.0)
+    competition = land.competition
+    competition.percept(land.cells["m0", 0], 4, PERCEPT, 0.0)
+    competition.percept(land.cells["m1", 0], 3, PERCEPT, 0.0)  # late: tick 3 after a sibling's tick 4
+    assert competition.region_result(0) == (-1, -math.inf)
+    competition.percept(land.cells["m1", 0], 4, PERCEPT, 0.0)
+    assert competition.region_result(0) == (4, 1.0)
+
+
+def test_the_competition_refuses_repeated_or_missing_modalities():
+    with pytest.raises(ValueError, match="distinct modality names"):
+        RegionCompetition(SchemaSettings(), ("a", "a"), seed=1, continuous=True, leaky=False)
+    with pytest.raises(ValueError, match="distinct modality names"):
+        RegionCompetition(SchemaSettings(), (), seed=1, continuous=True, leaky=False)
