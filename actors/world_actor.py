@@ -16,20 +16,23 @@ yardstick, behaviour unchanged), with the time the robot spent in contact with a
 
 from __future__ import annotations
 
+from functools import reduce
+from operator import add
 from typing import Any
 
 from actors.messages import MotorCommand, RawCreatures, RawObstacles, ResetRobot
 from actors.perception import clip_to_bounds, closest_in_robot_frame, directional_minima, modality_bounds
 from actors.randomness import actor_seed_sequence
 from runtime import LATEST, Actor, Envelope, fifo
-from world import DEFAULT_REWARD, TICK_SECONDS, ModalReward, World, WorldParams
+from world import DEFAULT_REWARD, MODALITIES, TICK_SECONDS, ModalReward, World, WorldParams
 
 TICK_HZ = 60.0  # [Hz] perception and control rate, paper §4.2–4.3
 CONTACT_GAP = 0.02  # [m] ours: a true rim-to-wall distance below this counts as contact (wall_contact_seconds)
 
 
 def true_percepts(rays, pose, prey, predators, bounds) -> tuple[tuple[float, ...], ...]:
-    """The *true* (noise-free) percepts (obstacles, prey, predator), clipped to the ``bounds``.
+    """The *true* (noise-free) percepts of the robot's modalities, in ``MODALITIES`` order
+    (obstacles, prey, predator), clipped to the ``bounds``.
 
     ``rays`` [m], ``pose`` (x, y, heading) and the creatures (x, y, vx, vy) as the ``raw.*``
     topics carry them; ``bounds`` from :func:`~actors.perception.modality_bounds`: the sensors'
@@ -42,15 +45,15 @@ def true_percepts(rays, pose, prey, predators, bounds) -> tuple[tuple[float, ...
 
 
 def true_modal_rewards(rays, pose, prey, predators, bounds,
-                       reward: ModalReward = DEFAULT_REWARD) -> tuple[float, float, float]:
-    """The innate modal rewards (obstacles, prey, predator) [reward] of the *true* percepts.
+                       reward: ModalReward = DEFAULT_REWARD) -> tuple[float, ...]:
+    """The innate modal rewards [reward] of the *true* percepts, in ``MODALITIES`` order.
 
     The one definition of the episode's reward per tick (``reward`` is the scenario's
     ``[reward]``): the world actor sums it, the view (which sees only the trace) and the
     Gymnasium environment recompute it from the same numbers.
     """
-    obstacles, closest_prey, closest_predator = true_percepts(rays, pose, prey, predators, bounds)
-    return reward["obstacles"](*obstacles), reward["prey"](*closest_prey), reward["predator"](*closest_predator)
+    percepts = true_percepts(rays, pose, prey, predators, bounds)
+    return tuple(reward[modality](*percept) for modality, percept in zip(MODALITIES, percepts))
 
 
 class WorldActor(Actor):
@@ -67,7 +70,8 @@ class WorldActor(Actor):
         self.yardstick_reward = dict.fromkeys(self.yardsticks, 0.0)  # [reward·s] per obstacle shape
         self.contact_ticks = 0  # ticks with the robot within CONTACT_GAP of a wall
         self.accumulated_reward = 0.0  # [reward·s]
-        self.modal_reward = [0.0, 0.0, 0.0]  # [reward·s] the same integral, per modality
+        self.functions = [reward[modality] for modality in MODALITIES]
+        self.modal_reward = [0.0] * len(MODALITIES)  # [reward·s] the same integral, per modality
         self.reward_curve: list[float] = []  # accumulated reward at t = 0, 1, 2, ... s
         self.resets = 0
 
@@ -95,20 +99,17 @@ class WorldActor(Actor):
         prey = world.prey_states()
         predators = world.predator_states()
         # The episode's reward, from what is (not from what is sensed).
-        obstacles, closest_prey, closest_predator = true_percepts(rays, pose, prey, predators, self._bounds)
+        percepts = true_percepts(rays, pose, prey, predators, self._bounds)
         if tick % 60 == 0:
             self.reward_curve.append(self.accumulated_reward)
-        reward = self.reward
-        r_obstacles = reward["obstacles"](*obstacles)
-        r_prey = reward["prey"](*closest_prey)
-        r_predator = reward["predator"](*closest_predator)
+        rewards = [function(*percept) for function, percept in zip(self.functions, percepts)]
         modal = self.modal_reward
-        modal[0] += TICK_SECONDS * r_obstacles
-        modal[1] += TICK_SECONDS * r_prey
-        modal[2] += TICK_SECONDS * r_predator
-        self.accumulated_reward += TICK_SECONDS * (r_obstacles + r_prey + r_predator)
-        for shape, function in self.yardsticks.items():
-            self.yardstick_reward[shape] += TICK_SECONDS * (function(*obstacles) + r_prey + r_predator)
+        for i, r in enumerate(rewards):
+            modal[i] += TICK_SECONDS * r
+        self.accumulated_reward += TICK_SECONDS * reduce(add, rewards)  # Σ in modality order
+        obstacles = percepts[0]
+        for shape, function in self.yardsticks.items():  # the obstacles' reward by each shape
+            self.yardstick_reward[shape] += TICK_SECONDS * reduce(add, rewards[1:], function(*obstacles))
         if min(obstacles) < CONTACT_GAP:
             self.contact_ticks += 1
         publish = self.publish
@@ -120,9 +121,7 @@ class WorldActor(Actor):
         world = self.world
         return {
             "accumulated_reward": round(self.accumulated_reward, 6),
-            "reward_obstacles": round(self.modal_reward[0], 6),
-            "reward_prey": round(self.modal_reward[1], 6),
-            "reward_predator": round(self.modal_reward[2], 6),
+            **{f"reward_{modality}": round(value, 6) for modality, value in zip(MODALITIES, self.modal_reward)},
             **{f"accumulated_reward_{shape}": round(value, 6) for shape, value in self.yardstick_reward.items()},
             "wall_contact_seconds": round(self.contact_ticks * TICK_SECONDS, 4),
             "prey_eaten": world.prey_eaten,
