@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 from functools import reduce
 from heapq import heapreplace
 from operator import add
+from typing import Any
 
 from actors.affordance import argmax, local_candidates, trigger_threshold
 from actors.control import ModelSettings
@@ -126,13 +127,13 @@ class RegionCompetition:
         self.replace_margin = settings.replace_margin  # [reward]
         self.dwell_ticks = round(settings.min_dwell / TICK_SECONDS)  # ticks an action runs before it can be replaced
         cells = n * n_regions
-        self._centres: list[Centre | None] = [None] * cells  # each schema's valuations (join)
-        self._gains: list[Gains | None] = [None] * cells
+        self._centres: list[Any] = [None] * cells  # each schema's valuations (join)
+        self._gains: list[Any] = [None] * cells
         self._integral = [0.0] * cells  # each schema's leaky integrator [reward]
         self._region_of = [c // n for c in range(cells)]
         self._stamp = [-1] * cells  # tick of each cell's last write
         self._value = [0.0] * cells  # each schema's value for its region's current action [reward]
-        self._rewards: list[list[float] | None] = [None] * cells  # per-candidate rewards (refined regions)
+        self._rewards: list[Any] = [None] * cells  # per-candidate rewards (refined regions)
         self._latest = [-1] * n_regions  # the latest tick any cell of the region was written at
         self._count = [0] * n_regions  # ... and how many of its cells were written at that tick
         self._cells = [slice(n * r, n * r + n) for r in range(n_regions)]
@@ -235,6 +236,10 @@ class RegionCompetition:
     def action(self, region: int) -> Action:
         """The region's current action p* = (p1, p2)."""
         return self._action[region]
+
+    def integral(self, cell: int) -> float:
+        """The leaky integrator [reward] of the schema of ``cell``."""
+        return self._integral[cell]
 
     def region_result(self, region: int) -> tuple[int, float]:
         """(tick, summed value [reward]) of the region's last completed tick ((-1, -inf) before any)."""

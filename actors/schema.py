@@ -57,6 +57,11 @@ class SchemaActor(Actor):
         return (affine_reward(self.modality, *model.affine_at(*region_centre(self.region)), reward=reward),
                 affine_action_gains(self.modality, *model.affine_parts(), reward=reward))
 
+    @property
+    def integral(self) -> float:
+        """This schema's leaky integrator [reward] (kept in the competition, by cell)."""
+        return self.competition.integral(self.cell)
+
     def on_start(self) -> None:
         self.subscribe(f"percept.{self.modality}", LATEST)
 
