@@ -165,6 +165,13 @@ def _derive_section(processes: Mapping[str, ControlProcess]) -> type:
     return cls
 
 
+def __getattr__(name: str) -> Any:
+    """``actors.control.ControllerSection``: the derived class, found by name (as pickle does)."""
+    if name == "ControllerSection":
+        return controller_section()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 def _check_table(cls: type, table: Any, where: str) -> None:
     """Refuse a key that belongs to another kind's settings than the chosen ``kind``'s."""
     if not isinstance(table, Mapping):

@@ -73,6 +73,15 @@ def test_the_cli_refuses_a_key_of_another_kind_with_exit_2(capsys):
     assert err.count("\n") == 1
 
 
+def test_a_scenario_with_the_derived_section_pickles_for_a_worker_process():
+    import pickle
+
+    scenario = load_scenario("continuous-leaky", {"controller.tau_leak": 0.25})
+    copy = pickle.loads(pickle.dumps(scenario))
+    assert copy.section("controller") == scenario.section("controller")
+    assert type(copy.section("controller")) is controller_section()
+
+
 def test_every_bundled_scenario_loads_unchanged():
     from runtime.scenario import bundled_names
 
