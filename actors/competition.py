@@ -40,7 +40,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from functools import reduce
 from heapq import heapreplace
 from operator import add
 from typing import Any
@@ -98,9 +97,9 @@ class RegionCompetition:
 
     __slots__ = (
         "modalities", "n_modalities", "n_regions", "seed", "leaky", "decay", "feed", "continuous", "threshold",
-        "urgency_rate", "_centres", "_gains", "_integral", "_region_of",
+        "urgency_rate", "_centres", "_gains", "_integral",
         "selection_margin", "refined_regions", "local_count", "local_radius", "replace_margin", "dwell_ticks",
-        "_stamp", "_value", "_rewards", "_latest", "_count", "_cells", "_centre", "_action", "_drawn", "_selected",
+        "_stamp", "_value", "_rewards", "_latest", "_count", "_cells", "_others", "_centre", "_action", "_drawn", "_selected",
         "_region_value", "_value_tick", "_top_tick", "_best_value", "_top", "_previous_tick", "_previous_best",
         "_previous_kth", "_request_tick", "_request_value", "_busy", "_executing_region", "_started_tick",
         "_executing_value", "_idle_since_tick", "_refined_tick", "_refined_now", "refinements", "most_refined")
@@ -130,13 +129,16 @@ class RegionCompetition:
         self._centres: list[Any] = [None] * cells  # each schema's valuations (join)
         self._gains: list[Any] = [None] * cells
         self._integral = [0.0] * cells  # each schema's leaky integrator [reward]
-        self._region_of = [c // n for c in range(cells)]
         self._stamp = [-1] * cells  # tick of each cell's last write
         self._value = [0.0] * cells  # each schema's value for its region's current action [reward]
         self._rewards: list[Any] = [None] * cells  # per-candidate rewards (refined regions)
-        self._latest = [-1] * n_regions  # the latest tick any cell of the region was written at
-        self._count = [0] * n_regions  # ... and how many of its cells were written at that tick
+        # The latest tick the region's cells were written at, and how many are written at it.
+        # A schema writes once per tick, so in order the count is kept by counting; a late
+        # percept (older than the latest) is decided from the stamps (``_late``).
+        self._latest = [-1] * n_regions
+        self._count = [0] * n_regions
         self._cells = [slice(n * r, n * r + n) for r in range(n_regions)]
+        self._others = [range(n * r + 1, n * r + n) for r in range(n_regions)]
         self._centre = [region_centre(r) for r in range(n_regions)]
         self._action = list(self._centre)  # each region's current action p* = (p1, p2)
         self._drawn: list[tuple[int, list[Action]]] = [(-1, [])] * n_regions  # local candidates, with their tick
@@ -176,17 +178,25 @@ class RegionCompetition:
         self._integral[cell] = 0.0
         return cell
 
-    def percept(self, cell: int, tick: int, values: Percept, now: float) -> ActionRequest | None:
-        """The schema of ``cell`` perceived ``values`` at ``tick``, whose reward is ``now``.
+    def percept(self, region: int, cell: int, tick: int, values: Percept, now: float) -> ActionRequest | None:
+        """The schema of ``cell`` (a cell of ``region``) perceived ``values`` at ``tick``; ``now`` is their reward.
+
+        A schema hands on each percept once, in the order of its ticks.
 
         Returns the region's request for the motor when this percept completes the region
         and the region triggers; None otherwise.
         """
-        region = self._region_of[cell]
         latest = self._latest[region]
-        # The first of the region's cells this tick (none written at ``tick``) decides.
-        if latest < tick or (latest > tick and tick not in self._stamp[self._cells[region]]):
+        if tick == latest:
+            done = self._count[region]  # the region's cells written at this tick (not this one)
+            if not done:
+                self._decide_refinement(region, tick)
+        elif tick > latest:  # the region's first percept at this tick
+            done = 0
+            self._latest[region] = tick
             self._decide_refinement(region, tick)
+        else:
+            return self._late(region, cell, tick, values, now)
         if self._selected[region]:
             rewards = self._gains[cell](values, self._region_candidates(region, tick), now)
             self._rewards[cell] = rewards
@@ -200,15 +210,38 @@ class RegionCompetition:
             value = gain
         self._value[cell] = value
         self._stamp[cell] = tick
-        if tick == latest:
-            count = self._count[region] + 1
-        elif tick > latest:
-            self._latest[region] = tick
-            count = 1
-        else:  # older than a sibling's write: the region cannot complete at this tick
-            return None
-        self._count[region] = count
-        if count == self.n_modalities:  # the last of the region's cells: complete it
+        done += 1
+        self._count[region] = done
+        if done == self.n_modalities:  # the last of the region's cells: complete it
+            return self._complete(region, tick)
+        return None
+
+    def _late(self, region: int, cell: int, tick: int, values: Percept, now: float) -> ActionRequest | None:
+        """A percept older than one a sibling has written (a replay, or a lagging schema).
+
+        Decided from the stamps alone, as a percept in order would be: the region's first
+        decides, the region completes if every cell is written at this tick.
+        """
+        cells = self._cells[region]
+        stamp = self._stamp
+        if tick not in stamp[cells]:
+            self._decide_refinement(region, tick)
+        if self._selected[region]:
+            rewards = self._gains[cell](values, self._region_candidates(region, tick), now)
+            self._rewards[cell] = rewards
+            gain = rewards[0]
+        else:
+            gain = self._centres[cell](values) - now
+        if self.leaky:
+            integral = self._integral
+            integral[cell] = value = self.decay * integral[cell] + self.feed * gain
+        else:
+            value = gain
+        self._value[cell] = value
+        if stamp[cell] == self._latest[region]:  # this cell leaves the latest tick
+            self._count[region] -= 1
+        stamp[cell] = tick
+        if stamp[cells].count(tick) == self.n_modalities:
             return self._complete(region, tick)
         return None
 
@@ -279,15 +312,23 @@ class RegionCompetition:
         self._selected[region] = selected
 
     def _complete(self, region: int, tick: int) -> ActionRequest | None:
-        cells = self._cells[region]
+        first = self.n_modalities * region
+        others = self._others[region]  # the region's cells after its first, in modality order
         if self._selected[region]:
             candidates = self._drawn[region][1]
-            sums = reduce(_add_lists, self._rewards[cells])  # Σ over modalities, in modality order
+            rewards = self._rewards
+            sums = rewards[first]
+            for cell in others:  # Σ over modalities of each candidate's reward, in modality order
+                sums = list(map(add, sums, rewards[cell]))
             best = argmax(sums)
             self._action[region] = candidates[best]
-            value = reduce(add, self._value[cells]) if self.leaky else sums[best]
-        else:
-            value = reduce(add, self._value[cells])
+            if not self.leaky:
+                value = sums[best]
+        if not self._selected[region] or self.leaky:
+            values = self._value
+            value = values[first]
+            for cell in others:  # Σ over modalities, in modality order
+                value += values[cell]
         self._region_value[region] = value
         self._value_tick[region] = tick
         if self._top_tick != tick:  # the first region to complete at this tick: the bars move on
@@ -319,8 +360,3 @@ class RegionCompetition:
         self._request_value = value
         q1, q2 = self._action[region]
         return ActionRequest(region, q1, q2, value, tick)
-
-
-def _add_lists(a: list[float], b: list[float]) -> list[float]:
-    """Element-wise a + b (one more modality's candidate rewards added, left to right)."""
-    return list(map(add, a, b))

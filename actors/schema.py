@@ -68,7 +68,7 @@ class SchemaActor(Actor):
     def on_message(self, envelope: Envelope) -> None:
         percept = envelope.message
         tick = percept.tick
-        request = self._percept(self.cell, tick, percept.values, percept.reward)
+        request = self._percept(self.region, self.cell, tick, percept.values, percept.reward)
         if self.publish_region_values:
             completed, region_value = self.competition.region_result(self.region)
             if completed == tick:  # this percept completed the region

@@ -16,8 +16,10 @@ with the same envelopes, nothing else running, and reports the cost per percept:
 The replay runs on the actors as they stand at the end of the recording, with publishing muted
 and the motor not running: each handler takes the same branches as in the run (the global pass,
 the local pass of refined regions, the completion of each region) in about the same mix, but
-not exactly (nothing consumes a request, so the motor stays as it was).  A first replay, not
-counted, brings every actor past the recording's last tick.
+not exactly (nothing consumes a request, so the motor stays as it was).  Each replay hands the
+recorded percepts on with their ticks moved past the previous replay's (built before the timing),
+so the schemas see ticks in order, as in a run.  A first replay, not counted, brings every actor
+past the recording's last tick.
 """
 
 from __future__ import annotations
@@ -67,6 +69,16 @@ def record(scenario: str, seconds: float, seed: int = 1) -> list[tuple[Any, Any]
     return deliveries
 
 
+def later(deliveries: list[tuple[Any, Any]], passes: int) -> list[tuple[Any, Any]]:
+    """The deliveries with every percept's tick moved ``passes`` recordings later."""
+    from dataclasses import replace
+
+    span = max(envelope.message.tick for _, envelope in deliveries) + 1
+    shift = passes * span
+    return [(actor, replace(envelope, message=replace(envelope.message, tick=envelope.message.tick + shift)))
+            for actor, envelope in deliveries]
+
+
 def replay(deliveries: list[tuple[Any, Any]]) -> None:
     """Hand every recorded envelope to its schema again, in the recorded order."""
     for actor, envelope in deliveries:
@@ -75,14 +87,15 @@ def replay(deliveries: list[tuple[Any, Any]]) -> None:
 
 def wall_per_percept(deliveries: list[tuple[Any, Any]], rounds: int) -> list[float]:
     """Seconds per percept of each of ``rounds`` replays (after one uncounted), the collector off."""
-    replay(deliveries)
+    replay(later(deliveries, 1))
+    passes = [later(deliveries, 2 + i) for i in range(rounds)]
     times = []
     enabled = gc.isenabled()
     gc.disable()
     try:
-        for _ in range(rounds):
+        for again in passes:
             started = time.perf_counter()
-            replay(deliveries)
+            replay(again)
             times.append((time.perf_counter() - started) / len(deliveries))
     finally:
         if enabled:
@@ -99,9 +112,10 @@ def instructions_per_percept(scenario: str, seconds: float) -> tuple[int, int]:
 
 def _child(scenario: str, seconds: float) -> None:
     deliveries = record(scenario, seconds)
-    replay(deliveries)  # uncounted: every actor past the recording's last tick
+    replay(later(deliveries, 1))  # uncounted: every actor past the recording's last tick
+    again = later(deliveries, 2)
     gc.disable()
-    operator.call(replay, deliveries)
+    operator.call(replay, again)
     print(len(deliveries))
 
 

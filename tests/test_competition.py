@@ -51,7 +51,7 @@ class Landscape:
         requests = []
         for region in (range(len(self.values)) if regions is None else regions):
             for modality in self.modalities:
-                request = self.competition.percept(self.cells[modality, region], tick, PERCEPT, 0.0)
+                request = self.competition.percept(region, self.cells[modality, region], tick, PERCEPT, 0.0)
                 if request is not None:
                     requests.append(request)
         return requests
@@ -146,7 +146,7 @@ def test_a_region_completes_when_all_its_modalities_have_written_and_sums_them_i
     requests = []
     for modality in reversed(land.modalities):  # whatever order the schemas write in
         assert competition.region_result(0) == (-1, -math.inf)
-        requests.append(competition.percept(land.cells[modality, 0], 0, PERCEPT, 0.0))
+        requests.append(competition.percept(0, land.cells[modality, 0], 0, PERCEPT, 0.0))
     assert requests[:-1] == [None] * (n_modalities - 1)
     expected = shares[0]
     for share in shares[1:]:
@@ -169,11 +169,25 @@ def test_a_leaky_region_is_the_sum_of_its_schemas_integrals():
 def test_a_write_older_than_a_siblings_does_not_complete_the_region():
     land = Landscape([1.0], n_modalities=2, trigger_threshold=9.0)
     competition = land.competition
-    competition.percept(land.cells["m0", 0], 4, PERCEPT, 0.0)
-    competition.percept(land.cells["m1", 0], 3, PERCEPT, 0.0)  # late: tick 3 after a sibling's tick 4
+    competition.percept(0, land.cells["m0", 0], 4, PERCEPT, 0.0)
+    competition.percept(0, land.cells["m1", 0], 3, PERCEPT, 0.0)  # late: tick 3 after a sibling's tick 4
     assert competition.region_result(0) == (-1, -math.inf)
-    competition.percept(land.cells["m1", 0], 4, PERCEPT, 0.0)
+    competition.percept(0, land.cells["m1", 0], 4, PERCEPT, 0.0)
     assert competition.region_result(0) == (4, 1.0)
+
+
+def test_older_ticks_handed_on_again_complete_the_region_at_each_as_in_order():
+    """A replay (benchmarks.schema_percept did this) is decided from the stamps, tick by tick."""
+    land = Landscape([1.0, 0.5], n_modalities=2, trigger_threshold=9.0)
+    for t in range(4):
+        land.tick(t)
+    completed = []
+    for t in range(4):  # the same ticks again, older than the latest
+        land.tick(t)
+        completed.append(land.competition.region_result(1)[0])
+    assert completed == [0, 1, 2, 3]
+    land.tick(4)
+    assert land.competition.region_result(0)[0] == 4 and land.refined() == [0]
 
 
 def test_the_competition_refuses_repeated_or_missing_modalities():
