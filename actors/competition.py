@@ -26,7 +26,9 @@ percept to :meth:`RegionCompetition.percept`, which, for that cell:
 No code loops over the regions: regions see each other only through a few numbers — the best
 region value of the previous tick and its k-th best (a min-heap holds the running tick's best
 k), the best value requested this tick (weaker regions do not flood the motor), and what the
-motor executes (:meth:`action_started`, :meth:`action_ended`, called by the motor).
+motor executes (:meth:`action_started`, :meth:`action_ended`, called by the motor).  A schema gone
+for good (dropped by its supervisor, or lesioned) is silenced (:meth:`silence`): its cell
+counts as 0 and its region completes from its other cells.
 
 The trigger: while the motor is idle a region asks once its value reaches the bar
 ``trigger_threshold − urgency_rate · idle time`` (urgency gating).  While an action runs, a
@@ -53,6 +55,7 @@ from world import TICK_SECONDS
 
 Action = tuple[float, float]
 Percept = tuple[float, ...]
+SILENT = -2  # the stamp of a cell whose schema is gone for good (never a tick)
 Centre = Callable[[Percept], float]  # m -> r(m̂) at the region's centre [reward]
 Gains = Callable[[Percept, list[Action], float], list[float]]  # (m, candidates, now) -> r(m̂) − now
 
@@ -82,12 +85,15 @@ class SchemaSettings(ModelSettings):
     local_radius: float = field(default=0.5, metadata={
         "unit": "region widths", "doc": "half-width of the local search", "gt": 0.0, "le": 1.0,
         "source": "ours"})
-    replace_margin: float = field(default=0.0, metadata={
-        "unit": "reward", "doc": "how much a region must beat the executing one by to replace it", "ge": 0.0,
-        "source": "ours: 0, the paper's continuous process 'changes its mind' freely"})
+    replace_margin: float = field(default=0.25, metadata={
+        "unit": "reward",
+        "doc": "how much a region must beat the executing action's winning value (its bid) by to replace it",
+        "ge": 0.0, "le": 100.0,
+        "source": "ours, chosen on development seeds 101-116: the smallest margin tried that keeps the continuous "
+                  "processes near the paper's ~250 actions per 10 minutes (§5.1)"})
     min_dwell: float = field(default=0.0, metadata={
         "unit": "s", "doc": "an executing action cannot be replaced before it has run this long", "ge": 0.0, "le": 10.0,
-        "source": "ours"})
+        "source": "ours: 0; a dwell of 0.5 s only capped the replacements at two a second (development seeds)"})
     publish_region_values: bool = field(default=False, metadata={
         "doc": "publish every region's value each tick on blackboard.region (verbose)", "source": "ours"})
 
@@ -99,7 +105,8 @@ class RegionCompetition:
         "modalities", "n_modalities", "n_regions", "seed", "leaky", "decay", "feed", "continuous", "threshold",
         "urgency_rate", "_centres", "_gains", "_integral",
         "selection_margin", "refined_regions", "local_count", "local_radius", "replace_margin", "dwell_ticks",
-        "_stamp", "_value", "_rewards", "_latest", "_count", "_cells", "_others", "_centre", "_action", "_drawn", "_selected",
+        "_stamp", "_value", "_rewards", "_latest", "_count", "_needed",
+        "_cells", "_others", "_centre", "_action", "_drawn", "_selected",
         "_region_value", "_value_tick", "_top_tick", "_best_value", "_top", "_previous_tick", "_previous_best",
         "_previous_kth", "_request_tick", "_request_value", "_busy", "_executing_region", "_started_tick",
         "_executing_value", "_idle_since_tick", "_refined_tick", "_refined_now", "refinements", "most_refined")
@@ -137,6 +144,7 @@ class RegionCompetition:
         # percept (older than the latest) is decided from the stamps (``_late``).
         self._latest = [-1] * n_regions
         self._count = [0] * n_regions
+        self._needed = [n] * n_regions  # the cells that complete the region (those not silent)
         self._cells = [slice(n * r, n * r + n) for r in range(n_regions)]
         self._others = [range(n * r + 1, n * r + n) for r in range(n_regions)]
         self._centre = [region_centre(r) for r in range(n_regions)]
@@ -184,7 +192,8 @@ class RegionCompetition:
         A schema hands on each percept once, in the order of its ticks.
 
         Returns the region's request for the motor when this percept completes the region
-        and the region triggers; None otherwise.
+        and the region triggers; None otherwise.  A value that is not finite (the model or the
+        reward gave NaN or inf) is the schema's failure: ValueError, before any cell is written.
         """
         latest = self._latest[region]
         if tick == latest:
@@ -194,6 +203,7 @@ class RegionCompetition:
         elif tick > latest:  # the region's first percept at this tick
             done = 0
             self._latest[region] = tick
+            self._count[region] = 0
             self._decide_refinement(region, tick)
         else:
             return self._late(region, cell, tick, values, now)
@@ -208,11 +218,13 @@ class RegionCompetition:
             integral[cell] = value = self.decay * integral[cell] + self.feed * gain
         else:
             value = gain
+        if value - value != 0.0:  # NaN or inf: the schema's failure, before a sibling reads it
+            raise ValueError(f"non-finite value {value!r} for region {region}'s action (cell {cell})")
         self._value[cell] = value
         self._stamp[cell] = tick
         done += 1
         self._count[region] = done
-        if done == self.n_modalities:  # the last of the region's cells: complete it
+        if done == self._needed[region]:  # the last of the region's cells: complete it
             return self._complete(region, tick)
         return None
 
@@ -237,13 +249,30 @@ class RegionCompetition:
             integral[cell] = value = self.decay * integral[cell] + self.feed * gain
         else:
             value = gain
+        if value - value != 0.0:  # NaN or inf: the schema's failure, before a sibling reads it
+            raise ValueError(f"non-finite value {value!r} for region {region}'s action (cell {cell})")
         self._value[cell] = value
         if stamp[cell] == self._latest[region]:  # this cell leaves the latest tick
             self._count[region] -= 1
         stamp[cell] = tick
-        if stamp[cells].count(tick) == self.n_modalities:
+        if stamp[cells].count(tick) == self._needed[region]:
             return self._complete(region, tick)
         return None
+
+    def silence(self, cell: int) -> None:
+        """The schema of ``cell`` is gone for good (dropped or lesioned): its cell counts as 0
+        (its value and each candidate's reward) and its region completes from its other cells."""
+        stamp = self._stamp
+        if stamp[cell] == SILENT:
+            return
+        region = cell // self.n_modalities
+        if stamp[cell] >= 0 and stamp[cell] == self._latest[region]:  # it no longer counts at the latest tick
+            self._count[region] -= 1
+        stamp[cell] = SILENT
+        self._value[cell] = 0.0
+        self._integral[cell] = 0.0
+        self._rewards[cell] = [0.0] * (self.local_count + 1)
+        self._needed[region] -= 1
 
     # -- the motor ----------------------------------------------------------------------------
 
@@ -277,6 +306,19 @@ class RegionCompetition:
     def region_result(self, region: int) -> tuple[int, float]:
         """(tick, summed value [reward]) of the region's last completed tick ((-1, -inf) before any)."""
         return self._value_tick[region], self._region_value[region]
+
+    def regions_at(self, tick: int) -> tuple[list[float], list[Action], list[int], dict[int, list[Action]]]:
+        """The competition as it stands, for a reader (the live view) at ``tick``: each region's
+        summed value at ``tick`` (NaN if it has not completed at ``tick``), each region's action,
+        the regions refined, and the candidates of those drawn at ``tick``."""
+        values = [v if t == tick else math.nan for v, t in zip(self._region_value, self._value_tick, strict=True)]
+        selected = [r for r in range(self.n_regions) if self._selected[r]]
+        candidates = {}
+        for r in selected:
+            drawn, points = self._drawn[r]
+            if drawn == tick:
+                candidates[r] = list(points)
+        return values, list(self._action), selected, candidates
 
     # -- the region's schemas in turn ------------------------------------------------------------
 

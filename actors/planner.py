@@ -95,7 +95,7 @@ class ForwardSearch:
 def _summed(rewards: list[Any], leaf: list[list[float]]) -> float:
     """Σ over the modalities of each one's reward of its predicted percept, in modality order."""
     value = rewards[0](*leaf[0])
-    for reward, percept in zip(rewards[1:], leaf[1:]):
+    for reward, percept in zip(rewards[1:], leaf[1:], strict=True):
         value += reward(*percept)
     return value
 

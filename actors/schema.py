@@ -35,6 +35,7 @@ class SchemaActor(Actor):
     """``schema.<modality>.<region>``: one schema, parameterised by (modality, region)."""
 
     kind = "schema"
+    exhaustion = "drop"  # one schema of 150 failing for good leaves its cell silent, not the run dead
     __slots__ = ("modality", "region", "model", "competition", "centre_reward", "local_gains", "cell",
                  "publish_region_values", "_percept")
 
@@ -61,6 +62,10 @@ class SchemaActor(Actor):
     def integral(self) -> float:
         """This schema's leaky integrator [reward] (kept in the competition, by cell)."""
         return self.competition.integral(self.cell)
+
+    def on_drop(self) -> None:
+        """Gone for good: the cell goes silent, so the region's other schemas still complete it."""
+        self.competition.silence(self.cell)
 
     def on_start(self) -> None:
         self.subscribe(f"percept.{self.modality}", LATEST)

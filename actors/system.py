@@ -16,7 +16,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from actors.control import ControlContext, control_process, controller_section
+from actors.control import ControlContext, control_process, control_processes, controller_section
 from actors.model_file import load_models, world_param_differences
 from actors.motor import MotorActor
 from actors.schema import SchemaActor
@@ -86,6 +86,30 @@ def load_controller_models(spec: str, params: WorldParams, source: str, log: Any
 
 
 _WARNED: set[tuple[str, str]] = set()  # (model path, differences) already warned about on stderr
+REFERENCES_FILE = "references.json"  # scenarios/references.json: what an episode's reward means
+
+
+def reference_lines(summary: Mapping[str, Any], references: list[dict[str, Any]] | None = None) -> list[str]:
+    """Lines putting an episode's accumulated reward beside the bundled reproduction's references.
+
+    ``scenarios/references.json`` (written by ``docs/reproduction/compose.py`` from the bundled
+    experiments) holds, per reference, the mean and 95 % CI of the accumulated reward of a
+    condition over its seeds, with the duration and the reward that scored them; a reference is
+    shown only for an episode of the same duration scored by the same reward.
+    """
+    if references is None:
+        import importlib.resources
+        import json
+
+        path = importlib.resources.files("scenarios") / REFERENCES_FILE
+        references = json.loads(path.read_text(encoding="utf-8"))["references"] if path.is_file() else []
+    lines = []
+    for ref in references:
+        if ref["duration"] == summary.get("sim_seconds") and ref["reward"] == summary.get("reward"):
+            low, high = ref["ci95"]
+            lines.append(f"  beside {ref['label']}: {ref['mean']:.1f} reward·s, 95 % CI [{low:.1f}, {high:.1f}] "
+                         f"({ref['source']}, seeds {ref['seeds']}, {ref['duration']:g} s)")
+    return lines
 
 
 class RobotSystem:
@@ -106,6 +130,9 @@ class RobotSystem:
     def build(self, scenario: Scenario, system: ActorSystem) -> None:
         params: WorldParams = scenario.section("world")
         section = scenario.section("controller")
+        if "kind" not in scenario.table.get("controller", {}):  # an empty or truncated file never runs silently
+            raise InputError(f"{scenario.source}: [controller] kind is not set (expected one of "
+                             f"{', '.join(control_processes())}; write kind = \"random\" for the random baseline)")
         reward = ModalReward(scenario.section("reward"))
         system.spawn(WorldActor, "world", params, reward)
         self.spawn_sensors(system, params, reward)
@@ -153,6 +180,7 @@ class RobotSystem:
         mean_text = f"{mean:.2f} s" if mean is not None else "-"
         return [
             f"controller {summary['controller']}: accumulated reward {summary['accumulated_reward']:.3f} reward·s",
+            *reference_lines(summary),
             f"reward: {summary['reward']}",
             f"prey eaten {summary['prey_eaten']}, predator catches {summary['predator_catches']}, "
             f"wall contacts {summary['wall_contacts']}, distance travelled {summary['distance_travelled']:.1f} m",
@@ -171,11 +199,6 @@ class RobotSystem:
         return list(TRAIN_COMMANDS) + list(VIEW_COMMANDS)
 
     # ``schemabot run --view`` (actors/view; runtime/scenario.py says what these return)
-    def view_overrides(self, scenario: Scenario) -> dict[str, Any]:
-        from actors.view.commands import view_overrides
-
-        return view_overrides(scenario)
-
     def live_view(self, scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
         from actors.view.commands import live_view
 

@@ -21,27 +21,12 @@ from operator import add
 from typing import Any
 
 from actors.messages import MotorCommand, RawCreatures, RawObstacles, ResetRobot
-from actors.perception import clip_to_bounds, closest_in_robot_frame, directional_minima, modality_bounds
+from actors.perception import modality_bounds, true_percepts
 from actors.randomness import actor_seed_sequence
-from runtime import LATEST, Actor, Envelope, fifo
-from world import DEFAULT_REWARD, MODALITIES, TICK_SECONDS, ModalReward, World, WorldParams
+from runtime import LATEST, Actor, Envelope, InputError, fifo
+from world import DEFAULT_REWARD, MODALITIES, TICK_HZ, TICK_SECONDS, ModalReward, World, WorldCannotRun, WorldParams
 
-TICK_HZ = 60.0  # [Hz] perception and control rate, paper §4.2–4.3
 CONTACT_GAP = 0.02  # [m] ours: a true rim-to-wall distance below this counts as contact (wall_contact_seconds)
-
-
-def true_percepts(rays, pose, prey, predators, bounds) -> tuple[tuple[float, ...], ...]:
-    """The *true* (noise-free) percepts of the robot's modalities, in ``MODALITIES`` order
-    (obstacles, prey, predator), clipped to the ``bounds``.
-
-    ``rays`` [m], ``pose`` (x, y, heading) and the creatures (x, y, vx, vy) as the ``raw.*``
-    topics carry them; ``bounds`` from :func:`~actors.perception.modality_bounds`: the sensors'
-    preprocessing without their noise.
-    """
-    x, y, heading = pose
-    return (clip_to_bounds(directional_minima(rays), bounds["obstacles"]),
-            clip_to_bounds(closest_in_robot_frame(x, y, heading, prey), bounds["prey"]),
-            clip_to_bounds(closest_in_robot_frame(x, y, heading, predators), bounds["predator"]))
 
 
 def true_modal_rewards(rays, pose, prey, predators, bounds,
@@ -53,7 +38,7 @@ def true_modal_rewards(rays, pose, prey, predators, bounds,
     Gymnasium environment recompute it from the same numbers.
     """
     percepts = true_percepts(rays, pose, prey, predators, bounds)
-    return tuple(reward[modality](*percept) for modality, percept in zip(MODALITIES, percepts))
+    return tuple(reward[modality](*percept) for modality, percept in zip(MODALITIES, percepts, strict=True))
 
 
 class WorldActor(Actor):
@@ -77,7 +62,10 @@ class WorldActor(Actor):
 
     def on_start(self) -> None:
         self.world = World(self.params)
-        self.world.reset(actor_seed_sequence(self.seed, self.seed_key))
+        try:
+            self.world.reset(actor_seed_sequence(self.seed, self.seed_key))
+        except WorldCannotRun as exc:  # bad input: the runtime stops the run with one line, exit 2
+            raise InputError(f"[world]: the world cannot be laid out with these parameters: {exc}") from None
         self._bounds = modality_bounds(self.params)
         self.subscribe("motor.command", LATEST)
         self.subscribe("world.reset_robot", fifo(8))
@@ -100,9 +88,9 @@ class WorldActor(Actor):
         predators = world.predator_states()
         # The episode's reward, from what is (not from what is sensed).
         percepts = true_percepts(rays, pose, prey, predators, self._bounds)
-        if tick % 60 == 0:
+        if tick % int(TICK_HZ) == 0:  # once a simulated second
             self.reward_curve.append(self.accumulated_reward)
-        rewards = [function(*percept) for function, percept in zip(self.functions, percepts)]
+        rewards = [function(*percept) for function, percept in zip(self.functions, percepts, strict=True)]
         modal = self.modal_reward
         for i, r in enumerate(rewards):
             modal[i] += TICK_SECONDS * r
@@ -121,7 +109,8 @@ class WorldActor(Actor):
         world = self.world
         return {
             "accumulated_reward": round(self.accumulated_reward, 6),
-            **{f"reward_{modality}": round(value, 6) for modality, value in zip(MODALITIES, self.modal_reward)},
+            **{f"reward_{modality}": round(value, 6)
+               for modality, value in zip(MODALITIES, self.modal_reward, strict=True)},
             **{f"accumulated_reward_{shape}": round(value, 6) for shape, value in self.yardstick_reward.items()},
             "wall_contact_seconds": round(self.contact_ticks * TICK_SECONDS, 4),
             "prey_eaten": world.prey_eaten,

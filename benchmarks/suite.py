@@ -1,4 +1,4 @@
-"""The benchmark suite of issue 7: one command, one table, the targets met or not.
+"""The benchmark suite: one command, one table, the targets met or not.
 
     python -m benchmarks [--quick] [--only ROW ...] [--repeats N] [--seconds S] [--out PATH]
                          [--training-seconds S] [--sweep-seconds S] [--memory-minutes M]
@@ -7,7 +7,7 @@
 Defaults: 3 passes; 30 s simulated per episode row; training 300 s; sweep 8 x 10 s; memory 60 min.
 
 Rows (``--only`` names): ``floor``; ``random``; the controllers ``serial``, ``continuous``,
-``continuous-leaky``, ``forward-search-1/2/3``; ``training``; ``tracing``; ``sweep``; ``memory``.
+``continuous-leaky``, ``forward-search-1/2/3``; ``training``; ``tracing``; ``view``; ``sweep``; ``memory``.
 
 How it measures, and why:
 
@@ -25,8 +25,9 @@ How it measures, and why:
   per schema (``benchmarks.train_speed.time_training_prefix``): a whole training run simulates
   about 19 400 s and takes minutes; its speed is steady, so a prefix measures it.
 * ``tracing`` runs the default scenario, ``continuous-leaky`` (``--tracing-scenario random``
-  gives the cheapest run, where the relative cost of tracing is largest) five ways: tracing compiled out (``Bus.publish`` rebuilt from
-  its own source without its ``if self.tracer.active`` test, see :func:`publish_without_tracing`),
+  gives the cheapest run, where the relative cost of tracing is largest) five ways: tracing
+  compiled out (``Bus.publish`` rebuilt from its own source without its ``if self.tracer.active``
+  test, see :func:`publish_without_tracing`),
   nobody listening, ``--record FILE``, one live client with no filter reading everything (a
   separate process that reads and discards), and one client that connects and never reads.  A
   probe actor ticking once a simulated second (:class:`benchmarks.memory.MemoryProbe`) records
@@ -34,7 +35,7 @@ How it measures, and why:
   the tracing targets are judged: the costs they test are smaller than the wall-time noise
   other jobs add here.  Compiled out and nobody listening alternate ``TRACING_PAIRS`` times
   per pass.
-* ``sweep`` runs an experiment (``runtime.experiment.run_experiment``) of 8 short
+* ``sweep`` runs an experiment (``lab.experiment.run_experiment``) of 8 short
   ``continuous-leaky`` episodes (seeds 1-8) on 1 and on 2 workers of its local engine.
 * ``memory`` runs ``benchmarks.memory`` once, in a fresh process: a 60-minute simulated
   ``continuous-leaky`` episode with its peak RSS sampled at 10 and 60 simulated minutes.
@@ -44,8 +45,8 @@ working; its figures mean nothing.
 """
 
 from __future__ import annotations
-
 import __future__
+
 import argparse
 import ast
 import contextlib
@@ -69,14 +70,14 @@ from typing import Any
 from unittest import mock
 
 import runtime.system
-from runtime import RunOptions
-from runtime.clock import wall_time
-from runtime.live import BUFFER_LIMIT
-
 from benchmarks.episode import run_episode
 from benchmarks.floor import HZ, run_floor
 from benchmarks.memory import ProbeRecord, probed
 from benchmarks.train_speed import time_training_prefix
+from runtime import RunOptions
+from runtime.clock import wall_time
+from runtime.files import atomic_write
+from runtime.live import BUFFER_LIMIT
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DEFAULT_OUT = os.path.join(REPO, "docs", "benchmarks.md")
@@ -84,9 +85,9 @@ SEED = 1  # the bundled scenarios' seed
 FLOOR_ACTORS = 150  # as many as the schema actors
 CONTROLLERS = ("serial", "continuous", "continuous-leaky", "forward-search-1", "forward-search-2",
                "forward-search-3")
-ROWS = ("floor", "random", *CONTROLLERS, "training", "tracing", "sweep", "memory")
+ROWS = ("floor", "random", *CONTROLLERS, "training", "tracing", "view", "sweep", "memory")
 NEEDS_FLOOR = ("random", *CONTROLLERS, "training")
-TRAINING_SAMPLES = 100  # [samples per schema] issue 7
+TRAINING_SAMPLES = 100  # [samples per schema] the training target's protocol
 FULL_TRAINING_SECONDS = 19369.0  # [s] simulated by a whole training at N = 100, seed 2022 (docs/learning.md)
 SWEEP_SCENARIO = "continuous-leaky"
 SWEEP_EPISODES = 8
@@ -102,8 +103,9 @@ class Config:
     seconds: float = 30.0  # [s] simulated per episode row, the floor and the tracing rows
     repeats: int = 3
     training_seconds: float = 300.0  # [s] simulated prefix of training
-    sweep_seconds: float = 60.0  # [s] simulated per sweep episode: long enough that the pool start (~2.6 s) does not dominate
-    memory_seconds: float = 3600.0  # [s] simulated: the 60-minute episode of issue 7
+    # [s] simulated per sweep episode: long enough that the pool start (~2.6 s) does not dominate
+    sweep_seconds: float = 60.0
+    memory_seconds: float = 3600.0  # [s] simulated: the 60-minute episode of the memory target
     memory_early: float = 600.0  # [s] simulated: the first sample, at 10 minutes
     tracing_scenario: str = "continuous-leaky"  # the default scenario: the run users trace
     quick: bool = False
@@ -138,7 +140,7 @@ class Row:
     def by_pass(self, cpu: bool = False) -> dict[int, list[float]]:
         """Wall (or CPU) seconds per simulated second of each run, grouped by pass."""
         grouped: dict[int, list[float]] = {}
-        for order, seconds in zip(self.passes, self.cpus if cpu else self.walls):
+        for order, seconds in zip(self.passes, self.cpus if cpu else self.walls, strict=True):
             grouped.setdefault(order, []).append(seconds / self.sim)
         return grouped
 
@@ -181,7 +183,7 @@ class Results:
         for order in sorted(pa.keys() & pb.keys()):
             wa, wb = pa[order], pb[order]
             if len(wa) == len(wb):
-                out += [x / y for x, y in zip(wa, wb)]
+                out += [x / y for x, y in zip(wa, wb, strict=True)]
             else:
                 out.append(statistics.median(wa) / statistics.median(wb))
         return out
@@ -354,7 +356,8 @@ def bench_tracing(cfg: Config, results: Results, order: int) -> None:
             wall, summary, probe = run(options)
         clients = summary.get("trace_clients") or [{"sent": 0, "dropped": 0}]
         results.add("tracing.live", f"{name}, 1 live client, no filter, reads all", seconds, wall, order,
-                    cpu=probe.cpu_seconds, sent=clients[0]["sent"], dropped=clients[0]["dropped"], bytes_read=state.get("bytes_read"))
+                    cpu=probe.cpu_seconds, sent=clients[0]["sent"], dropped=clients[0]["dropped"],
+                    bytes_read=state.get("bytes_read"))
 
     def silent() -> None:
         with _silent_client() as (options, state):
@@ -373,9 +376,82 @@ def bench_tracing(cfg: Config, results: Results, order: int) -> None:
         variant()
 
 
+PAGE = r"""
+import json, sys
+from websockets.sync.client import connect
+frames = 0
+with connect(sys.argv[1], open_timeout=60) as ws:
+    ws.recv()
+    ws.send('{"cmd": "pace", "speed": 0}')
+    for text in ws:
+        message = json.loads(text)
+        if message["type"] == "end":
+            break
+        if message["type"] == "frame":
+            frames += 1
+            ws.send('{"cmd": "ack"}')
+print(frames)
+"""
+
+
+@contextlib.contextmanager
+def _view_page() -> Iterator[tuple[RunOptions, dict]]:
+    """Options with ``--view`` and one page (another process) that acks every frame at once: the
+    browser's protocol at the fastest a page can go, without a browser's own cost."""
+    state: dict[str, Any] = {}
+
+    def attach(url: str) -> None:
+        ws = url.replace("http://", "ws://") + "ws"
+        state["process"] = subprocess.Popen([sys.executable, "-c", PAGE, ws], stdout=subprocess.PIPE, text=True)
+
+    try:
+        yield RunOptions(handle_sigint=False, view=True, on_view=attach), state
+    finally:
+        process = state.get("process")
+        if process is not None:
+            try:
+                out, _ = process.communicate(timeout=60)
+                state["frames"] = int(out.strip() or 0)
+            except (subprocess.TimeoutExpired, ValueError):
+                process.kill()
+                process.communicate()
+
+
+def bench_view(cfg: Config, results: Results, order: int) -> None:
+    """``schemabot run --view`` on the tracing scenario: nobody watching, the region values a
+    replay needs recorded, and one page connected; judged on the CPU time of the run, as tracing is."""
+    name, seconds = cfg.tracing_scenario, cfg.seconds
+
+    def run(options: RunOptions, overrides: dict[str, Any] | None = None) -> tuple[float, dict, ProbeRecord]:
+        options, record = probed(options)
+        gc.collect()
+        summary = run_episode(name, seconds, SEED, options, overrides)
+        return summary["wall_seconds"], summary, record
+
+    def none() -> None:
+        wall, summary, probe = run(RunOptions(handle_sigint=False))
+        results.add("view.none", f"{name}, nobody watching", seconds, wall, order, cpu=probe.cpu_seconds)
+
+    def regions() -> None:
+        wall, summary, probe = run(RunOptions(handle_sigint=False), {"controller.publish_region_values": True})
+        results.add("view.regions", f"{name}, publish_region_values on (for a replay's heatmap)", seconds, wall, order,
+                    cpu=probe.cpu_seconds, messages=summary["messages"])
+
+    def page() -> None:
+        with _view_page() as (options, state):
+            wall, summary, probe = run(options)
+        pages = summary.get("view_pages") or [{"sent": 0, "dropped": 0}]
+        results.add("view.page", f"{name}, --view, 1 page acking every frame", seconds, wall, order,
+                    cpu=probe.cpu_seconds, sent=pages[0]["sent"], dropped=pages[0]["dropped"])
+
+    variants = [none, regions, page]
+    for variant in variants if order % 2 == 0 else variants[::-1]:
+        variant()
+
+
 def sweep_spec(episodes: int, seconds: float) -> Any:
     """The sweep as an experiment: one condition, ``SWEEP_SCENARIO``, seeds 1..episodes."""
-    from runtime.experiment import spec_from_table
+    from lab.spec import spec_from_table
 
     table = {"experiment": {"description": "benchmark sweep", "seeds": episodes, "duration": seconds},
              "condition": [{"name": "leaky", "scenario": SWEEP_SCENARIO}]}
@@ -383,13 +459,13 @@ def sweep_spec(episodes: int, seconds: float) -> Any:
 
 
 def time_sweep(workers: int, episodes: int, seconds: float) -> tuple[float, float]:
-    """(simulated, wall) seconds of ``episodes`` episodes run by ``runtime.experiment`` on ``workers``.
+    """(simulated, wall) seconds of ``episodes`` episodes run by ``lab.experiment`` on ``workers``.
 
     The wall time is the experiment's own (``ExperimentResult.wall_seconds``): its local
     engine's "spawn" process pool from start-up to the last episode, workers importing the
     project included; the preflight and the report are not timed (no report is written).
     """
-    from runtime.experiment import ExperimentOptions, run_experiment
+    from lab.experiment import ExperimentOptions, run_experiment
 
     gc.collect()
     with tempfile.TemporaryDirectory() as tmp:
@@ -428,6 +504,7 @@ BENCHES: dict[str, Callable[[Config, Results, int], None]] = {
     **{name: bench_episode(name) for name in CONTROLLERS},
     "training": bench_training,
     "tracing": bench_tracing,
+    "view": bench_view,
     "sweep": bench_sweep,
 }
 
@@ -464,7 +541,7 @@ def _pct(ratio: float) -> str:
 
 
 def verdicts(results: Results) -> list[Verdict]:
-    """The targets of issue 7, each with its figure from this run."""
+    """The targets, each with its figure from this run."""
     out: list[Verdict] = []
     r = results
 
@@ -521,6 +598,11 @@ def verdicts(results: Results) -> list[Verdict]:
             f"at {z['t'] / 60:.3g} min ({_pct(1 + growth)})", growth <= 0.10)
     else:
         add("memory, 60 vs 10 simulated minutes", "RSS grows ≤ 10 %", None, None)
+    page, figure = tracing("view.page", "view.none", "nobody watching")
+    if page is not None:
+        regions = r.ratio("view.page", "view.regions", cpu=True)
+        figure += f"; {_pct(regions)} CPU vs the same run with its region values on and no page"
+    add("a connected view page", "≤ 10 % slower than nobody watching", figure, page and page <= 1.10)
     sweep = r.ratio("sweep.1", "sweep.2")
     add("sweep, 2 workers vs 1", "≥ 1.8×", sweep and f"{sweep:.2f}× faster{within('sweep.1', 'sweep.2')}",
         sweep and sweep >= 1.8)
@@ -548,7 +630,8 @@ def _target_of(row: Row, marks: dict[str, Verdict]) -> tuple[str, str]:
     key = {"continuous-leaky": "`continuous-leaky`", "forward-search-3": "`forward-search-3`",
            "training": f"training, {TRAINING_SAMPLES} samples/schema", "tracing.none": "tracing, nobody listening",
            "tracing.record": "tracing, recording to a file", "tracing.silent": "a client that never reads",
-           "memory": "memory, 60 vs 10 simulated minutes", "sweep.2": "sweep, 2 workers vs 1"}.get(row.key)
+           "memory": "memory, 60 vs 10 simulated minutes", "sweep.2": "sweep, 2 workers vs 1",
+           "view.page": "a connected view page"}.get(row.key)
     verdict = marks.get(key) if key else None
     if verdict is None:
         return "", ""
@@ -579,6 +662,15 @@ def _note(results: Results, row: Row) -> str:
         if row.key == "tracing.silent":
             return f"{cpu}; {i['sent']} sent, {i['dropped']} dropped, buffer ≤ {i['peak_buffer'] / 1024:.0f} KiB"
         return cpu
+    if row.key.startswith("view."):
+        cpu = f"CPU {statistics.median(row.cpus):.2f} s" + (
+            f" ({cpu_ratio:.3f}× none)" if (cpu_ratio := results.ratio(row.key, "view.none", cpu=True))
+            and row.key != "view.none" else "")
+        if row.key == "view.page":
+            return f"{cpu}; {i['sent']} frames sent, {i['dropped']} skipped"
+        if row.key == "view.regions":
+            return f"{cpu}; {i['messages']} messages"
+        return cpu
     if row.key.startswith("sweep."):
         return f"load average {i['load']:.2f} after the last run"
     if row.key == "memory":
@@ -602,8 +694,8 @@ HEADER = ["row", "what", "simulated [s]", "wall [s]", "× real time", "ratio", "
 
 
 def plain_table(header: list[str], rows: list[list[str]]) -> str:
-    widths = [max(len(str(c)) for c in column) for column in zip(header, *rows)]
-    lines = ["  ".join(str(c).ljust(w) for c, w in zip(line, widths)).rstrip() for line in [header, *rows]]
+    widths = [max(len(str(c)) for c in column) for column in zip(header, *rows, strict=True)]
+    lines = ["  ".join(str(c).ljust(w) for c, w in zip(line, widths, strict=True)).rstrip() for line in [header, *rows]]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)
 
@@ -676,7 +768,7 @@ edit by hand, rerun it.
 slower than the floor) or over that of the same run with tracing compiled out (`× off`), taken
 within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times are the medians.
 {memory_series}{notes}
-## Targets (issue 7)
+## Targets
 
 {markdown_table(["what", "target", "measured", "met"], verdict_rows)}
 
@@ -703,7 +795,12 @@ within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times a
   for every topic and never reads (its buffer is bounded at {BUFFER_LIMIT // 1024} KiB, past
   which messages are dropped for it). A probe actor ticking once a simulated second, in all five,
   records that client's buffer. *off* and *none* alternate {TRACING_PAIRS} times per pass.
-- **sweep**: `runtime.experiment.run_experiment` of one condition, {SWEEP_EPISODES}
+- **view**: the same scenario as tracing, three ways, judged on the run's CPU time: *none*:
+  nobody watching; *regions*: with `[controller] publish_region_values` on and no page (what a
+  recording needs for a replay's heatmap; the live view reads the blackboard instead); *page*:
+  `--view` with one page, another process speaking the page's protocol (`PAGE`) and acking every
+  frame at once, so it is sent as many frames as the server gives a page (30 a second).
+- **sweep**: `lab.experiment.run_experiment` of one condition, {SWEEP_EPISODES}
   `{SWEEP_SCENARIO}` episodes (seeds 1–{SWEEP_EPISODES}), `workers` 1 and 2 of the local engine
   (a "spawn" process pool); the wall time is the experiment's own `wall_seconds`: the pool's
   start-up, each worker importing the project, and the episodes (not the preflight). Any other
@@ -713,22 +810,6 @@ within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times a
   target compares the peak (`VmHWM`) at {cfg.memory_early / 60:g} and at {cfg.memory_seconds / 60:g}
   simulated minutes.
 """
-
-
-def write_atomically(path: str, text: str) -> None:
-    """Replace ``path`` with ``text`` in one rename: a reader never sees half a file."""
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".benchmarks-", suffix=".partial", dir=directory)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as out:
-            out.write(text)
-            out.flush()
-            os.fsync(out.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
 
 
 def _positive(text: str) -> float:
@@ -757,7 +838,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--sweep-seconds", type=_positive, help="simulated seconds per sweep episode (default 60)")
     parser.add_argument("--memory-minutes", type=_positive, help="simulated minutes of the memory episode "
                         "(default 60; sampled at 1/6 of it)")
-    parser.add_argument("--tracing-scenario", metavar="NAME", help="scenario of the tracing rows (default continuous-leaky)")
+    parser.add_argument("--tracing-scenario", metavar="NAME",
+                        help="scenario of the tracing rows (default continuous-leaky)")
     parser.add_argument("--out", default=DEFAULT_OUT, help="the report to rewrite (default docs/benchmarks.md)")
     return parser
 
@@ -795,7 +877,7 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print(plain_table(["target", "", "measured", "met"],
                       [[v.what, v.target, v.figure, _met(v.met)] for v in verdicts(results)]))
-    write_atomically(args.out, report(results, cfg, command, started_at, took, (load_start, os.getloadavg()), measured))
+    atomic_write(args.out, report(results, cfg, command, started_at, took, (load_start, os.getloadavg()), measured))
     for note in results.notes:
         print(f"note: {note}")
     print(f"\n{took / 60:.1f} min; wrote {args.out}")

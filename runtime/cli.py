@@ -1,8 +1,10 @@
 """``schemabot``: the command line, and the one place where the layers are wired together.
 
-The runtime's own commands are ``run``, ``trace``, ``scenarios``, ``experiment`` and
-``report`` (:mod:`runtime.experiment`); a system (found by entry point, see
-:mod:`runtime.scenario`) adds its own (the robot system adds ``train`` and ``models``).
+The runtime's own commands are ``run``, ``trace``, ``scenarios`` and ``params``.  Others come
+from outside the kernel, which never imports them: the ``schemabot.commands`` entry points
+(pyproject.toml; the laboratory's ``experiment`` and ``report``, :mod:`lab.cli`), and each
+system's ``commands()`` (found by entry point, see :mod:`runtime.scenario`; the robot system
+adds ``train`` and ``models``).
 Bad input of any kind — a flag, a scenario, a model file, an experiment spec — prints one
 line ``schemabot <command>: error: ...`` and exits with status 2.
 """
@@ -11,24 +13,49 @@ from __future__ import annotations
 
 import argparse
 import difflib
+import importlib.metadata
 import json
 import re
 import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, NoReturn
 
 from runtime.arguments import non_negative_int as _non_negative_int
 from runtime.arguments import positive_float as _positive_float
-from runtime.errors import InputError
-from runtime.experiment import COMMANDS as EXPERIMENT_COMMANDS
+from runtime.errors import InputError, ScenarioError
+from runtime.faults import FAULT_KINDS
+from runtime.files import check_destination
 from runtime.live import attach, newest_endpoint
-from runtime.runner import RunOptions, format_summary, run_scenario
-from runtime.scenario import (available_systems, bundled_names, describe_scenario, get_system, load_scenario,
-                              parse_override)
+from runtime.runner import RunOptions, format_summary, pace_warning, run_scenario
+from runtime.scenario import (
+    Command,
+    available_systems,
+    bundled_names,
+    default_scenario,
+    describe_scenario,
+    get_system,
+    load_scenario,
+    parse_override,
+)
 from runtime.signals import handling
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+def fault_overrides(scenario: str, specs: Iterable[str]) -> dict[str, list[str]]:
+    """``--fault KIND:SPEC`` flags as overrides ``faults.KIND = [...]``: the file's own faults
+    of that kind (read from ``scenario``, a bundled name or path), then the flags'."""
+    added: dict[str, list[str]] = {}
+    for text in specs:
+        kind, sep, spec = text.partition(":")
+        if not sep or kind not in FAULT_KINDS:
+            raise ScenarioError(f"--fault {text!r}: expected KIND:SPEC with KIND one of {', '.join(FAULT_KINDS)} "
+                                "(e.g. crash:schema.prey.*~0.1, nan:motor@5, lesion:schema.*%0.25)")
+        added.setdefault(kind, []).append(spec)
+    own = load_scenario(scenario).faults
+    return {f"faults.{kind}": [*getattr(own, kind), *specs_of_kind] for kind, specs_of_kind in added.items()}
+COMMANDS_GROUP = "schemabot.commands"  # entry points naming a runtime.scenario.Command each
 
 
 class _Parser(argparse.ArgumentParser):
@@ -39,7 +66,7 @@ class _Parser(argparse.ArgumentParser):
     unrecognized argument --sed (did you mean --seed?)``.
     """
 
-    commands: dict[str, argparse.ArgumentParser] = {}
+    commands: Mapping[str, argparse.ArgumentParser] = {}
 
     def error(self, message: str) -> NoReturn:
         choice = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)$", message)
@@ -116,72 +143,123 @@ def _port(text: str) -> int:
     return value
 
 
-def default_scenario() -> str:
-    import scenarios
-
-    return scenarios.DEFAULT
-
-
 def build_parser() -> argparse.ArgumentParser:
     default = default_scenario()
-    parser = _Parser(prog="schemabot", description=DESCRIPTION.format(summary=_summary()),
-                     epilog=EXAMPLES.format(default=default), formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = _Parser(
+        prog="schemabot",
+        description=DESCRIPTION.format(summary=_summary()),
+        epilog=EXAMPLES.format(default=default),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--version", action="version", version=f"schemabot {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
     parser.commands = sub.choices
     header = load_scenario(default).header
 
-    run = sub.add_parser("run", help="run a scenario and print what happened",
-                         description="Run a scenario (bundled name or .toml path) on the virtual clock, "
-                                     "or paced to the wall clock with --realtime/--speed.")
-    run.add_argument("scenario", nargs="?", default=None,
-                     help=f"bundled name or path (default: {default})")
-    run.add_argument("--seed", type=_non_negative_int,
-                     help=f"root of every random generator (default: the scenario's seed; {header.seed} in {default})")
-    run.add_argument("--duration", type=_positive_float, metavar="SECONDS",
-                     help=f"simulated seconds to run (default: the scenario's; {header.duration:g} s in {default}, "
-                          "which takes about a minute)")
-    run.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                     help="override any scenario value (TOML syntax), repeatable")
+    run = sub.add_parser(
+        "run",
+        help="run a scenario and print what happened",
+        description="Run a scenario (bundled name or .toml path) on the virtual clock, "
+        "or paced to the wall clock with --realtime/--speed.",
+    )
+    run.add_argument("scenario", nargs="?", default=None, help=f"bundled name or path (default: {default})")
+    run.add_argument(
+        "--seed",
+        type=_non_negative_int,
+        help=f"root of every random generator (default: the scenario's seed; {header.seed} in {default})",
+    )
+    run.add_argument(
+        "--duration",
+        type=_positive_float,
+        metavar="SECONDS",
+        help=f"simulated seconds to run (default: the scenario's; {header.duration:g} s in {default}, "
+        "which takes about a minute)",
+    )
+    run.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override any scenario value (TOML syntax), repeatable",
+    )
+    run.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="KIND:SPEC",
+        help="inject a fault, repeatable: crash:GLOB@T, crash:GLOB~RATE, nan:GLOB@T, nan:GLOB~RATE, "
+        "lesion:GLOB, lesion:GLOB%%FRACTION over actor names (docs/robustness.md)",
+    )
     run.add_argument("--realtime", action="store_true", help="pace the run to the wall clock")
-    run.add_argument("--speed", type=_positive_float, metavar="X",
-                     help="with --realtime: X times real time (implies --realtime; default 1)")
-    run.add_argument("--record", metavar="FILE",
-                     help="write the message trace as JSON lines, atomically; gzip-compressed if FILE ends in .gz")
+    run.add_argument(
+        "--speed",
+        type=_positive_float,
+        metavar="X",
+        help="with --realtime: X times real time (implies --realtime; default 1)",
+    )
+    run.add_argument(
+        "--record",
+        metavar="FILE",
+        help="write the message trace as JSON lines, atomically; gzip-compressed if FILE ends in .gz",
+    )
     run.add_argument("--trace", action="store_true", help="open a live trace endpoint (a Unix socket, mode 0600)")
-    run.add_argument("--trace-port", type=_port, metavar="N", help="live trace on 127.0.0.1:N instead (0: any free port)")
+    run.add_argument(
+        "--trace-port", type=_port, metavar="N", help="live trace on 127.0.0.1:N instead (0: any free port)"
+    )
     run.add_argument("--trace-wait", action="store_true", help="wait for the first live client before starting")
-    run.add_argument("--view", action="store_true",
-                     help="watch the run in the browser: prints a 127.0.0.1 URL with a token; on the virtual "
-                          "clock the run waits for the page, which can pause, step and pace it (docs/view.md)")
+    run.add_argument(
+        "--view",
+        action="store_true",
+        help="watch the run in the browser: prints a 127.0.0.1 URL with a token; on the virtual "
+        "clock the run waits for the page, which can pause, step and pace it (docs/view.md)",
+    )
     run.add_argument("--view-port", type=_port, metavar="N", help="the view's port (default: any free port)")
     run.add_argument("--log", metavar="FILE", help="where the log goes (default: a file in the temp directory)")
-    run.add_argument("--json", action="store_true",
-                     help="print one JSON object instead of the summary (and no progress line)")
+    run.add_argument(
+        "--json", action="store_true", help="print one JSON object instead of the summary (and no progress line)"
+    )
     run.set_defaults(main=_cmd_run)
 
-    trace = sub.add_parser("trace", help="attach to a running scenario and print its messages",
-                           description="Attach to the live trace of a run started with --trace or --trace-port.")
-    trace.add_argument("endpoint", nargs="?", help="socket path or [127.0.0.1:]PORT (default: the newest local run)")
-    trace.add_argument("--topic", action="append", default=[], metavar="GLOB",
-                       help="only topics matching GLOB (repeatable; filtered by the run)")
+    trace = sub.add_parser(
+        "trace",
+        help="attach to a running scenario and print its messages",
+        description="Attach to the live trace of a run started with --trace or --trace-port.",
+    )
+    trace.add_argument(
+        "endpoint",
+        nargs="?",
+        help="socket path, or TOKEN@127.0.0.1:PORT as the run printed it (default: the newest local run)",
+    )
+    trace.add_argument("--token", help="the TCP endpoint's token, if not in the endpoint")
+    trace.add_argument(
+        "--topic",
+        action="append",
+        default=[],
+        metavar="GLOB",
+        help="only topics matching GLOB (repeatable; filtered by the run)",
+    )
     trace.add_argument("--json", action="store_true", help="print JSON lines instead of readable lines")
     trace.set_defaults(main=_cmd_trace)
 
-    listing = sub.add_parser("scenarios", help="list the bundled scenarios",
-                             description="List the bundled scenarios with their one-line description.")
+    listing = sub.add_parser(
+        "scenarios",
+        help="list the bundled scenarios",
+        description="List the bundled scenarios with their one-line description.",
+    )
     listing.set_defaults(main=_cmd_scenarios)
 
-    params = sub.add_parser("params", help="list every scenario key with its value, default, unit and bounds",
-                            description="List every key of every section of a scenario: its value there, "
-                                        "its default, unit, accepted values, meaning and source. "
-                                        "Set one with `schemabot run --set SECTION.KEY=VALUE` or in the file.")
-    params.add_argument("scenario", nargs="?", default=None,
-                        help=f"bundled name or path (default: {default})")
+    params = sub.add_parser(
+        "params",
+        help="list every scenario key with its value, default, unit and bounds",
+        description="List every key of every section of a scenario: its value there, "
+        "its default, unit, accepted values, meaning and source. "
+        "Set one with `schemabot run --set SECTION.KEY=VALUE` or in the file.",
+    )
+    params.add_argument("scenario", nargs="?", default=None, help=f"bundled name or path (default: {default})")
     params.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     params.set_defaults(main=_cmd_params)
 
-    commands = list(EXPERIMENT_COMMANDS)
+    commands = installed_commands()
     for spec in available_systems().values():
         commands += spec.commands()
     for command in commands:
@@ -191,40 +269,56 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def installed_commands() -> list[Command]:
+    """The commands of the ``schemabot.commands`` entry points, in the order of their names."""
+    points = sorted(importlib.metadata.entry_points(group=COMMANDS_GROUP), key=lambda point: point.name)
+    return [point.load() for point in points]
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     overrides: dict[str, Any] = dict(parse_override(text) for text in args.set)
     if args.seed is not None:
         overrides["scenario.seed"] = args.seed
     if args.duration is not None:
         overrides["scenario.duration"] = args.duration
+    if args.fault:
+        overrides.update(fault_overrides(args.scenario or default_scenario(), args.fault))
     scenario = load_scenario(args.scenario or default_scenario(), overrides)
     if args.view_port is not None and not args.view:
         raise InputError("--view-port needs --view")
-    if args.view:
-        # What the system's view needs turned on (the robot: each region's value for the heatmap).
-        needs = getattr(get_system(scenario.system), "view_overrides", lambda s: {})(scenario)
-        if needs:  # run_scenario turns them on
-            turned_on = ", ".join(f"{key}={json.dumps(value)}" for key, value in needs.items())
-            print(f"view: turned on {turned_on} for the view (more traced messages; same results)",
-                  file=sys.stderr, flush=True)
     realtime = args.realtime or args.speed is not None
-    options = RunOptions(realtime=realtime, speed=args.speed or 1.0, record=args.record,
-                         trace=args.trace, trace_port=args.trace_port, trace_wait=args.trace_wait,
-                         log_path=args.log, progress=_progress_stream(args), view=args.view,
-                         view_port=args.view_port,
-                         on_view=lambda url: print(f"view: open {url}" + (" (the run waits for the page)"
-                                                   if not realtime else ""), file=sys.stderr, flush=True),
-                         on_endpoint=lambda ep: print(f"live trace: schemabot trace {ep}", file=sys.stderr, flush=True))
+    options = RunOptions(
+        realtime=realtime,
+        speed=args.speed or 1.0,
+        record=args.record,
+        trace=args.trace,
+        trace_port=args.trace_port,
+        trace_wait=args.trace_wait,
+        log_path=args.log,
+        progress=_progress_stream(args),
+        view=args.view,
+        view_port=args.view_port,
+        on_view=lambda url: print(
+            f"view: open {url}" + (" (the run waits for the page)" if not realtime else ""), file=sys.stderr, flush=True
+        ),
+        on_endpoint=lambda ep: print(f"live trace: schemabot trace {ep}", file=sys.stderr, flush=True),
+    )
     if args.trace_wait and not (args.trace or args.trace_port is not None):
         raise InputError("--trace-wait needs --trace or --trace-port")
     if args.record:
-        _check_writable(args.record)
+        check_destination("--record", args.record)
+    if args.log:
+        check_destination("--log", args.log)
     result = run_scenario(scenario, options)
     spec = get_system(scenario.system)
     if args.json:
         print(json.dumps(result.summary, sort_keys=True))
     else:
-        print(format_summary(result.summary, spec.format_summary(result.summary)))
+        figures = None if "figures" in result.summary else spec.format_summary(result.summary)
+        print(format_summary(result.summary, figures))
+    warning = pace_warning(result.summary)
+    if warning is not None:
+        print(f"schemabot run: warning: {warning}", file=sys.stderr)
     if result.failure is not None:
         where = f" (traceback in {result.log_path})" if result.log_path else ""
         print(f"schemabot run: error: {result.failure}{where}", file=sys.stderr)
@@ -238,22 +332,12 @@ def _progress_stream(args: argparse.Namespace):
     return stream if not args.json and stream.isatty() else None
 
 
-def _check_writable(path: str) -> None:
-    import os
-
-    directory = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(directory):
-        raise InputError(f"--record {path}: directory {directory} does not exist")
-    if os.path.isdir(path):
-        raise InputError(f"--record {path}: is a directory, expected a file path")
-
-
 def _cmd_trace(args: argparse.Namespace) -> int:
     endpoint = args.endpoint or newest_endpoint()
     if endpoint is None:
         raise InputError("no running scenario with a live trace found; start one with `schemabot run --trace`")
     try:
-        return attach(endpoint, args.topic, as_json=args.json)
+        return attach(endpoint, args.topic, as_json=args.json, token=args.token)
     except KeyboardInterrupt:
         return EXIT_OK
 
@@ -273,17 +357,24 @@ def _cmd_params(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario or default_scenario())
     sections = describe_scenario(scenario)
     if args.json:
-        print(json.dumps({"scenario": scenario.name, "source": scenario.source, "sections": sections},
-                         sort_keys=True))
+        print(json.dumps({"scenario": scenario.name, "source": scenario.source, "sections": sections}, sort_keys=True))
         return EXIT_OK
     print(f"{scenario.source}: every key, its value (* set by the file), default, unit and accepted values")
     for name, rows in sections.items():
         print(f"\n[{name}]")
-        cells = [(row["key"], _cell(row["value"]) + (" *" if row["set"] else ""), _cell(row["default"]),
-                  row["unit"] or "-", row["bounds"] or "-") for row in rows]
+        cells = [
+            (
+                row["key"],
+                _cell(row["value"]) + (" *" if row["set"] else ""),
+                _cell(row["default"]),
+                row["unit"] or "-",
+                row["bounds"] or "-",
+            )
+            for row in rows
+        ]
         widths = [max(len(c[i]) for c in cells) for i in range(5)]
-        for row, cell in zip(rows, cells):
-            text = "  ".join(c.ljust(w) for c, w in zip(cell, widths))
+        for row, cell in zip(rows, cells, strict=True):
+            text = "  ".join(c.ljust(w) for c, w in zip(cell, widths, strict=True))
             about = row["doc"] + (f" ({row['source']})" if row["source"] else "")
             print(f"  {text}  {about}".rstrip())
     return EXIT_OK

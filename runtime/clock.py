@@ -26,6 +26,8 @@ from typing import Any, Protocol
 import looptime
 
 VIRTUAL_RESOLUTION = 1e-6  # [s] looptime's integer time step (its default)
+LATE_TOLERANCE = 1e-3  # [s] simulated, ours: a deadline met a millisecond late is on time (scheduler jitter)
+PACE_TOLERANCE = 0.05  # [s] simulated, ours: 3 ticks of 1/60 s; more, and what a viewer sees is not live
 _PER_SECOND = round(1 / VIRTUAL_RESOLUTION)
 
 
@@ -57,7 +59,7 @@ class VirtualClock:
     def start(self) -> None:
         self._origin_us = round(self._loop.time() * _PER_SECOND)
         if self._origin_us:  # time passed before the run (e.g. waiting for a trace client)
-            self.now = self._shifted_now  # type: ignore[method-assign]
+            self.now = self._shifted_now
 
     def _shifted_now(self) -> float:
         return (round(self._loop.time() * _PER_SECOND) - self._origin_us) / _PER_SECOND
@@ -74,13 +76,50 @@ class VirtualClock:
         """Pass every later ``sleep_until`` through ``gate`` (a :class:`runtime.pace.PaceGate`):
         a live view's pause, step and pace.  Not called, the clock pays nothing for it."""
         self._gate = gate
+        self._latest = self.now()  # [s] the latest instant a sleeper woke at
+        self._pending: list[float] = []  # [s] the instants sleepers past the gate sleep until
         self.sleep_until = self._gated_sleep_until  # type: ignore[method-assign]
 
     async def _gated_sleep_until(self, t: float) -> None:
         gate = self._gate
-        if not gate.allows(t):
-            await gate.wait(t)
-        await VirtualClock.sleep_until(self, t)
+        loop = self._loop
+        while True:
+            if not gate.allows(t):
+                await gate.wait(t)
+                # While every sleeper waited at the gate no timer of the run was pending, so
+                # any timer of someone else's (a socket library's timeout) made looptime jump
+                # the loop's time: that time never passed for the run.  With no sleeper past
+                # the gate, nothing of the run happened after the latest instant a sleeper
+                # woke at: that is the run's time now.  (With one past it, the loop cannot have
+                # passed its deadline.)
+                if not self._pending:
+                    self._shift_back_to(self._latest)
+            # Past the gate: sleep until t, unless the gate is lowered meanwhile (a pause after
+            # running free): then look at it again, so a long sleep (the run's end) is held too.
+            delay = (round(t * _PER_SECOND) + self._origin_us) / _PER_SECOND - loop.time()
+            if delay <= 0:
+                break
+            waiter = loop.create_future()
+            timer = loop.call_later(delay, _resolve, waiter, True)
+            self._pending.append(t)
+            gate.sleepers.add(waiter)
+            try:
+                slept = await waiter
+            finally:
+                timer.cancel()
+                gate.sleepers.discard(waiter)
+                self._pending.remove(t)
+            if slept:
+                break
+        now = self.now()
+        if now > self._latest:
+            self._latest = now
+
+    def _shift_back_to(self, t: float) -> None:
+        ahead_us = round(self.now() * _PER_SECOND) - round(t * _PER_SECOND)
+        if ahead_us > 0:
+            self._origin_us += ahead_us
+            self.now = self._shifted_now
 
     @staticmethod
     def new_loop(end: float | None = None) -> asyncio.AbstractEventLoop:
@@ -100,6 +139,8 @@ class RealtimeClock:
         self.speed = speed
         self._origin = loop.time()
         self.lag = 0.0  # [s] simulated: the worst lateness seen by sleep_until
+        self.deadlines = 0  # sleep_until calls
+        self.late = 0  # ... that found their instant already past by more than LATE_TOLERANCE
 
     def start(self) -> None:
         self._origin = self._loop.time()
@@ -109,14 +150,30 @@ class RealtimeClock:
 
     async def sleep_until(self, t: float) -> None:
         delay = self._origin + t / self.speed - self._loop.time()
+        self.deadlines += 1
         if delay > 0:
             await asyncio.sleep(delay)
-        elif -delay * self.speed > self.lag:
-            self.lag = -delay * self.speed
+            return
+        behind = -delay * self.speed  # [s] simulated
+        if behind > self.lag:
+            self.lag = behind
+        if behind > LATE_TOLERANCE:
+            self.late += 1
+
+    def pace(self) -> dict[str, Any]:
+        """How well the wall clock was followed: worst lag [s simulated], deadlines met late,
+        and whether the pace held (worst lag within ``PACE_TOLERANCE``)."""
+        return {"speed": self.speed, "worst_lag": round(self.lag, 6), "deadlines": self.deadlines,
+                "deadlines_late": self.late, "pace_held": self.lag <= PACE_TOLERANCE}
 
     @staticmethod
     def new_loop() -> asyncio.AbstractEventLoop:
         return asyncio.new_event_loop()
+
+
+def _resolve(future: asyncio.Future, value: object) -> None:
+    if not future.done():
+        future.set_result(value)
 
 
 def wall_time() -> float:

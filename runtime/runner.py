@@ -14,14 +14,16 @@ from typing import Any, TextIO
 
 from runtime.clock import RealtimeClock, VirtualClock, cpu_time, wall_time
 from runtime.errors import InputError, RunFailed
+from runtime.faults import FaultPlan
+from runtime.files import check_destination
 from runtime.live import BUFFER_LIMIT, TraceServer
 from runtime.log import default_log_path, make_logger
-from runtime.progress import RunProgress
 from runtime.pace import PaceGate
-from runtime.scenario import Scenario, get_system, scenario_from_table
+from runtime.progress import RunProgress
+from runtime.scenario import Scenario, get_system
 from runtime.signals import stopping_on_signals
 from runtime.system import ActorSystem
-from runtime.trace import JsonlRecorder, Tracer, run_header
+from runtime.trace import JsonlRecorder, Tracer, run_end, run_header
 
 
 @dataclass
@@ -61,6 +63,9 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
     past the restart intensity returns ``outcome == "failed"`` with ``failure`` set.
     """
     options = options or RunOptions()
+    for flag, path in (("--record", options.record), ("--log", options.log_path)):
+        if path:
+            check_destination(flag, path)  # before anything runs: no minutes lost to a missing folder
     loop = RealtimeClock.new_loop() if options.realtime else VirtualClock.new_loop()
     try:
         return loop.run_until_complete(run_scenario_async(scenario, options))
@@ -72,16 +77,13 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
 async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResult:
     loop = asyncio.get_running_loop()
     spec = get_system(scenario.system)
-    if options.view:  # what the system's view needs turned on (e.g. the robot's region values)
-        needs = getattr(spec, "view_overrides", lambda s: {})(scenario)
-        if needs:
-            scenario = scenario_from_table(scenario.table, name=scenario.name, source=scenario.source,
-                                           overrides=needs)
     clock = RealtimeClock(loop, options.speed) if options.realtime else VirtualClock(loop)
     log_path = options.log_path or default_log_path(scenario.name)
     log, log_file = make_logger(log_path)
     tracer = Tracer()
-    system = ActorSystem(clock, seed=scenario.seed, intensity=scenario.supervision, tracer=tracer, log=log)
+    faults = FaultPlan(scenario.faults, scenario.seed) if scenario.faults.any else None
+    system = ActorSystem(clock, seed=scenario.seed, intensity=scenario.supervision, policy=scenario.policy,
+                         faults=faults, tracer=tracer, log=log)
     spec.build(scenario, system)  # InputError propagates: nothing opened yet
     if options.on_system is not None:
         options.on_system(system)
@@ -119,9 +121,10 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
                 # A live view sees the run through the tracer; on the virtual clock its page
                 # paces the run through a gate on the clock (runtime/pace.py), which decides
                 # only when each simulated instant runs, never what happens in it.
-                gate = PaceGate() if clock.virtual else None
-                if gate is not None:
-                    clock.hold_with(gate)  # type: ignore[attr-defined]
+                gate = None
+                if isinstance(clock, VirtualClock):
+                    gate = PaceGate()
+                    clock.hold_with(gate)
                 view = open_view(scenario, system, gate, options.view_port)
                 url = await view.start()
                 if options.on_view is not None:
@@ -141,8 +144,12 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
             else:
                 outcome = await system.run(scenario.duration)
             wall = wall_time() - started
+            if system.input_error is not None:  # an actor found the input unrunnable (one line, exit 2)
+                raise system.input_error
             summary = _summary(scenario, spec, system, outcome, wall)
             summary["cpu_seconds"] = round(cpu_time() - started_cpu, 3)
+            if not clock.virtual:  # real time: say how well the pace held (the virtual clock always does)
+                summary["realtime"] = {**clock.pace(), "messages_skipped": summary["skipped"]}  # type: ignore[union-attr]
             if server is not None:
                 summary["trace_clients"] = [
                     {"sent": c.sent, "dropped": c.dropped_total, "peak_buffered": c.peak_buffered}
@@ -152,6 +159,8 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
                 summary["view_pages"] = view.figures()
                 await view.close({"outcome": outcome, "sim_seconds": summary["sim_seconds"]})
             if recorder is not None:
+                if outcome != "completed":  # a cut recording says so in its last line
+                    recorder.end(run_end(system.clock.now(), system.bus.seq + 1, outcome, summary["sim_seconds"]))
                 recorder.close()
             if system.failure is not None:
                 log.error("run_failed", reason=str(system.failure))
@@ -185,11 +194,19 @@ def _summary(scenario: Scenario, spec: Any, system: ActorSystem, outcome: str, w
         "speed": round(sim / wall, 2) if wall > 0 else None,
         **system.stats(),
     }
-    summary.update(spec.summary(scenario, system))
+    if system.faults is not None:
+        summary["faults_injected"] = dict(system.faults.injected)
+        summary["lesioned"] = sorted(n for n, c in system.children.items() if c.drop_reason == "lesioned")
+    try:
+        summary.update(spec.summary(scenario, system))
+    except Exception:  # noqa: BLE001 — a failed or degraded run's actors may lack figures; a whole one must not
+        if outcome != "failed" and not summary.get("degraded"):
+            raise
+        summary["figures"] = "unavailable: the run failed before its actors had figures"
     return summary
 
 
-def format_summary(summary: dict[str, Any], extra: list[str]) -> str:
+def format_summary(summary: dict[str, Any], extra: list[str] | None) -> str:
     """A short human summary of a run."""
     lines = [
         f"{summary['scenario']} (seed {summary['seed']}): {summary['outcome']} after "
@@ -198,8 +215,44 @@ def format_summary(summary: dict[str, Any], extra: list[str]) -> str:
         f"  messages {summary['messages']}, deliveries {summary['deliveries']}, "
         f"skipped (latest-wins) {summary['skipped']}, restarts {summary['restarts']}",
     ]
-    lines += [f"  {line}" for line in extra]
+    lines += [f"  {line}" for line in extra or ()]
+    lines += [f"  {line}" for line in supervision_lines(summary)]
     return "\n".join(lines)
+
+
+def pace_warning(summary: dict[str, Any]) -> str | None:
+    """A warning line if a real-time run fell behind the wall clock, else None."""
+    pace = summary.get("realtime")
+    if not pace or pace["pace_held"]:
+        return None
+    return (f"the run fell behind real time x{pace['speed']:g} (worst lag {pace['worst_lag']:.3g} s simulated, "
+            f"{pace['deadlines_late']} of {pace['deadlines']} deadlines late, {pace['messages_skipped']} messages "
+            "skipped): its results may differ from the virtual clock's; try a lower --speed")
+
+
+def supervision_lines(summary: dict[str, Any]) -> list[str]:
+    """What supervision did, for a person: restarts per actor, the span an actor's figures
+    cover after its restart (its state was lost), drops, and whether the run is degraded."""
+    lines = []
+    restarts = summary.get("restarts_by_actor") or {}
+    if restarts:
+        shown = sorted(restarts.items(), key=lambda item: (-item[1], item[0]))
+        text = ", ".join(f"{name} {count}" for name, count in shown[:8])
+        more = f" and {len(shown) - 8} more actors" if len(shown) > 8 else ""
+        lines.append(f"restarts by actor: {text}{more}")
+    fresh = [(name, t) for name, t in sorted((summary.get("restarted_at") or {}).items())
+             if name not in (summary.get("dropped") or {})]
+    for name, t in fresh[:5]:
+        lines.append(f"note: {name} restarted at t={t:g} s with a fresh state: what it counts covers "
+                     f"{t:g}-{summary['sim_seconds']:g} s only")
+    if len(fresh) > 5:
+        lines.append(f"note: {len(fresh) - 5} more actors restarted with a fresh state (restarted_at in --json)")
+    dropped = summary.get("dropped") or {}
+    if dropped:
+        names = sorted(dropped)
+        lines.append(f"degraded: {len(names)} actors dropped ({', '.join(names[:8])}"
+                     f"{', ...' if len(names) > 8 else ''}); the run went on without them")
+    return lines
 
 
 def print_error(prefix: str, message: str) -> None:

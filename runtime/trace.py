@@ -23,12 +23,12 @@ import gzip
 import io
 import json
 import os
-import tempfile
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, Protocol, TextIO
 
 import structlog
 
+from runtime.files import PartialFile
 from runtime.messages import Envelope, json_default, payload_of
 
 Processor = Callable[[Any, str, dict], Any]
@@ -103,7 +103,9 @@ class TopicFilter:
 
 
 class Sink(Protocol):
-    wants: Callable[[str], bool]
+    @property
+    def wants(self) -> Callable[[str], bool]:
+        """Whether the sink takes events of a topic (a :class:`TopicFilter`, usually)."""
 
     def emit(self, event: TraceEvent) -> None: ...
 
@@ -151,6 +153,7 @@ class ProcessorSink:
 
 GZIP_LEVEL = 6  # ours: zlib's default; 9 compresses a trace ~5 % more for about twice the time
 GZIP_MAGIC = b"\x1f\x8b"
+RECORDING_MODE = 0o600  # a recording is as private as the live endpoint (the run's whole message trace)
 
 
 class JsonlRecorder:
@@ -161,14 +164,17 @@ class JsonlRecorder:
     ending in ``.gz`` is gzip-compressed, reproducibly: no time stamp and no file name in
     the gzip header, so equal traces are equal bytes (:func:`read_trace` reads both forms).
     ``header``, if given, is written first as one line (``schemabot run`` writes :func:`run_header`).
+    A run that did not complete ends its recording with :meth:`end` (:func:`run_end`), so a
+    recording cut by Ctrl-C says so in its last line.  The temporary file is named
+    ``.trace-PID-XXXX.partial``: one left by a killed process is removed by the next
+    recorder in that folder (:class:`runtime.files.PartialFile`).
     """
 
     def __init__(self, path: str | os.PathLike[str], topics: Iterable[str] = (),
                  header: dict[str, Any] | None = None) -> None:
         self.path = os.fspath(path)
-        directory = os.path.dirname(os.path.abspath(self.path))
-        fd, self._tmp = tempfile.mkstemp(prefix=".trace-", suffix=".partial", dir=directory)
-        self._raw = os.fdopen(fd, "wb", buffering=1 << 20)
+        self._partial = PartialFile(self.path, mode=RECORDING_MODE, buffering=1 << 20, kind="trace")
+        self._raw = self._partial.stream
         self._gzip: gzip.GzipFile | None = None
         binary: Any = self._raw
         if self.path.endswith(".gz"):
@@ -186,22 +192,21 @@ class JsonlRecorder:
         self._file.write("\n")
         self.lines += 1
 
+    def end(self, line: dict[str, Any]) -> None:
+        """Write ``line`` (a :func:`run_end`) last, before :meth:`close`."""
+        self._file.write(canonical_json(line))
+        self._file.write("\n")
+
     def close(self) -> None:
         if self._raw.closed:
             return
         self._file.flush()
         if self._gzip is not None:
             self._gzip.close()  # writes the gzip trailer; leaves the file open
-        self._raw.flush()
-        os.fsync(self._raw.fileno())
-        self._raw.close()
-        os.replace(self._tmp, self.path)
+        self._partial.commit()
 
     def discard(self) -> None:
-        if not self._raw.closed:
-            self._raw.close()
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(self._tmp)
+        self._partial.discard()
 
 
 def open_trace(path: str | os.PathLike[str]) -> TextIO:
@@ -232,7 +237,14 @@ def run_header(info: dict[str, Any]) -> dict[str, Any]:
     return {"t": 0.0, "seq": 0, "topic": RUN_TOPIC, "sender": "runtime", "type": "RunInfo", "payload": info}
 
 
-_CAPTURES: list[ListSink] = []
+def run_end(t: float, seq: int, outcome: str, sim_seconds: float) -> dict[str, Any]:
+    """The last line of a recording whose run did not complete (``outcome`` "interrupted" or
+    "failed"): shaped like a traced message on ``runtime.run``, after every message of the run."""
+    return {"t": t, "seq": seq, "topic": RUN_TOPIC, "sender": "runtime", "type": "RunEnded",
+            "payload": {"outcome": outcome, "complete": False, "sim_seconds": sim_seconds}}
+
+
+_CAPTURES: list[Sink] = []
 
 
 class Tracer:

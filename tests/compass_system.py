@@ -68,13 +68,14 @@ class CompassSchema(SchemaActor):
         centre_linear, centre_offset = self.model.affine_at(*region_centre(self.region))
 
         def predict(m, o):
-            return [sum(a * x for a, x in zip(row, m)) + b for row, b in zip(linear, o)]
+            return [sum(a * x for a, x in zip(row, m, strict=True)) + b for row, b in zip(linear, o, strict=True)]
 
         def centre(m):
             return compass_reward(*predict(m, centre_offset))
 
         def gains(m, candidates, now):
-            return [compass_reward(*predict(m, [b + c1 * q1 + c2 * q2 for b, (c1, c2) in zip(offset, action)])) - now
+            return [compass_reward(*predict(m, [b + c1 * q1 + c2 * q2
+                                                for b, (c1, c2) in zip(offset, action, strict=True)])) - now
                     for q1, q2 in candidates]
 
         assert centre_linear == linear

@@ -195,3 +195,47 @@ def test_the_competition_refuses_repeated_or_missing_modalities():
         RegionCompetition(SchemaSettings(), ("a", "a"), seed=1, continuous=True, leaky=False)
     with pytest.raises(ValueError, match="distinct modality names"):
         RegionCompetition(SchemaSettings(), (), seed=1, continuous=True, leaky=False)
+
+
+# -- schemas gone for good, non-finite values ----------------------------------------------------
+
+
+def _silent_landscape():
+    land = Landscape([0.5, 0.3], trigger_threshold=9.0, local_candidates=2)
+    return land, land.competition
+
+
+def test_a_silenced_cell_counts_as_zero_and_its_region_completes_from_its_other_schemas():
+    land, competition = _silent_landscape()
+    competition.silence(land.cells["m0", 0])  # the leading schema of region 0: its value was 0.5
+    competition.silence(land.cells["m2", 1])  # a schema valuing 0: region 1 keeps its 0.3
+    for modality in ("m1", "m2"):
+        competition.percept(0, land.cells[modality, 0], 0, PERCEPT, 0.0)
+    assert competition.region_result(0) == (0, 0.0)  # completed by its two remaining schemas, at 0
+    competition.percept(1, land.cells["m0", 1], 0, PERCEPT, 0.0)
+    assert competition.region_result(1) == (-1, -math.inf)  # m1 has not perceived yet
+    competition.percept(1, land.cells["m1", 1], 0, PERCEPT, 0.0)
+    assert competition.region_result(1) == (0, 0.3)
+
+
+def test_a_cell_silenced_after_writing_at_the_latest_tick_no_longer_counts_for_it():
+    land, competition = _silent_landscape()
+    competition.percept(1, land.cells["m0", 1], 0, PERCEPT, 0.0)
+    competition.silence(land.cells["m0", 1])
+    competition.percept(1, land.cells["m1", 1], 0, PERCEPT, 0.0)
+    assert competition.region_result(1) == (-1, -math.inf)  # one of the two remaining has written
+    competition.percept(1, land.cells["m2", 1], 0, PERCEPT, 0.0)
+    assert competition.region_result(1) == (0, 0.0)  # the silent cell counts as 0, not its 0.3
+    for modality in ("m1", "m2"):  # refined at tick 1: the silent cell's candidates count as 0 too
+        competition.percept(1, land.cells[modality, 1], 1, PERCEPT, 0.0)
+    assert competition.refined(1) and competition.region_result(1) == (1, 0.0)
+
+
+def test_a_non_finite_value_is_the_schemas_failure_and_nothing_is_written():
+    land, competition = _silent_landscape()
+    land.values[0] = math.nan
+    with pytest.raises(ValueError, match="non-finite value nan"):
+        competition.percept(0, land.cells["m0", 0], 0, PERCEPT, 0.0)
+    land.values[0] = 0.5  # a restarted schema values again: the region completes as if nothing happened
+    land.tick(0, regions=[0])
+    assert competition.region_result(0) == (0, 0.5)

@@ -9,8 +9,14 @@ from pathlib import Path
 import pytest
 
 from actors.competition import SchemaSettings
-from actors.control import (ControlProcess, control_process, control_processes, controller_section,
-                            register_control_process, unregister_control_process)
+from actors.control import (
+    ControlProcess,
+    control_process,
+    control_processes,
+    controller_section,
+    register_control_process,
+    unregister_control_process,
+)
 from actors.planner import ForwardSearchSettings
 from actors.system import ROBOT_SYSTEM
 from runtime import RunOptions, ScenarioError, capture_trace, load_scenario, run_scenario

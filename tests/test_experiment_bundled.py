@@ -13,7 +13,9 @@ import os
 import matplotlib.image
 import pytest
 
-from runtime.experiment import EPISODES_FILE, ExperimentOptions, load_experiment, read_episodes, run_experiment
+from lab.episodes import EPISODES_FILE, read_episodes
+from lab.experiment import ExperimentOptions, run_experiment
+from lab.spec import load_experiment
 
 MODELS = os.path.join(os.path.dirname(__file__), os.pardir, "scenarios", "models")
 TRAINED = all(os.path.isfile(os.path.join(MODELS, f"{name}.json")) for name in ("n25", "n50", "n200"))
@@ -76,3 +78,15 @@ def test_no_walls_in_miniature(tmp_path):
     check_miniature(spec, tmp_path, run_experiment(spec, ExperimentOptions(out=tmp_path, workers=2, progress=None)))
     figures = [e["figures"] for e in read_episodes(tmp_path / EPISODES_FILE).episodes]
     assert {f["wall_contacts"] for f in figures} == {0} and {f["reward_obstacles"] for f in figures} == {0.0}
+
+
+@pytest.mark.slow
+def test_wall_reward_in_miniature(tmp_path):
+    spec = load_experiment("wall-reward", seeds=2, duration=20.0)
+    check_miniature(spec, tmp_path, run_experiment(spec, ExperimentOptions(out=tmp_path, workers=2, progress=None)))
+    figures = {(e["condition"], e["seed"]): e["figures"] for e in read_episodes(tmp_path / EPISODES_FILE).episodes}
+    for (condition, _seed), f in figures.items():
+        # each episode carries both yardsticks; the one of its own valuation is its accumulated reward
+        own = "proximity" if condition.endswith(".proximity") else "contact"
+        assert f[f"accumulated_reward_{own}"] == f["accumulated_reward"]
+        assert ("proximity (band 1 m)" in f["reward"]) == (own == "proximity")

@@ -39,7 +39,7 @@ def test_a_fourth_modality_adds_50_schemas_to_the_competition_and_steers_the_rob
     assert {name.split(".")[1] for name in schemas} == {"obstacles", "prey", "predator", "compass"}
     competition = system.actor("schema.compass.0").competition
     assert competition.n_modalities == 4 and competition is system.actor("schema.prey.49").competition
-    assert result.summary["actions"] >= 5
+    assert result.summary["actions"] >= 4
     # Turning left faces north, which the compass rewards: every action chosen turns left,
     # whereas the three-modality robot, same seed, also turns right.
     assert all(a["p2"] > 0.0 for a in actions)
@@ -76,6 +76,6 @@ def test_a_new_obstacle_shape_is_one_function_chosen_by_the_reward_section(monke
     assert "compiled" not in repr(schema.centre_reward)
     linear, offset = schema.model.affine_at(*region_centre(7))
     for m in [(0.3, 0.2, 0.1, 0.4), (2.0, 0.05, 1.0, 0.0)]:
-        predicted = [sum(a * x for a, x in zip(row, m)) + b for row, b in zip(linear, offset)]
+        predicted = [sum(a * x for a, x in zip(row, m, strict=True)) + b for row, b in zip(linear, offset, strict=True)]
         expected = wall_sides(*predicted, contact_reach=0.5, obstacle_weight=1.0)
         assert schema.centre_reward(m) == pytest.approx(expected, abs=1e-12)

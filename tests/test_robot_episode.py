@@ -12,9 +12,20 @@ import pytest
 from runtime import RunOptions, load_scenario, run_scenario
 from runtime.cli import main
 
-EPISODE_KEYS = {"accumulated_reward", "prey_eaten", "predator_catches", "wall_contacts", "actions",
-                "sim_seconds", "wall_seconds", "messages", "distance_travelled", "actions_replaced",
-                "mean_action_duration", "decisions_per_second"}
+EPISODE_KEYS = {
+    "accumulated_reward",
+    "prey_eaten",
+    "predator_catches",
+    "wall_contacts",
+    "actions",
+    "sim_seconds",
+    "wall_seconds",
+    "messages",
+    "distance_travelled",
+    "actions_replaced",
+    "mean_action_duration",
+    "decisions_per_second",
+}
 
 
 def figures(summary: dict) -> dict:
@@ -32,8 +43,12 @@ def test_a_random_episode_from_the_cli_prints_its_figures_as_json(capsys):
 
 
 def test_the_same_seed_gives_the_same_episode_and_another_seed_does_not():
-    runs = [run_scenario(load_scenario("random", {"scenario.duration": 20.0, "scenario.seed": s}),
-                         RunOptions(handle_sigint=False)).summary for s in (4, 4, 5)]
+    runs = [
+        run_scenario(
+            load_scenario("random", {"scenario.duration": 20.0, "scenario.seed": s}), RunOptions(handle_sigint=False)
+        ).summary
+        for s in (4, 4, 5)
+    ]
     assert figures(runs[0]) == figures(runs[1])
     assert figures(runs[0]) != figures(runs[2])
 
@@ -43,23 +58,63 @@ def test_recorded_traces_of_a_random_episode_match_across_processes(tmp_path):
     for hash_seed in ("1", "999"):
         path = tmp_path / f"t{hash_seed}.jsonl"
         env = {**os.environ, "PYTHONHASHSEED": hash_seed}
-        subprocess.run([sys.executable, "-m", "runtime.cli", "run", "random", "--duration", "5",
-                        "--record", str(path)], check=True, env=env, capture_output=True)
+        subprocess.run(
+            [sys.executable, "-m", "runtime.cli", "run", "random", "--duration", "5", "--record", str(path)],
+            check=True,
+            env=env,
+            capture_output=True,
+        )
         outputs.append(path.read_bytes())
     assert outputs[0] == outputs[1]
     topics = {json.loads(line)["topic"] for line in outputs[0].splitlines()}
-    assert {"raw.obstacles", "raw.prey", "raw.predator", "percept.obstacles", "percept.prey",
-            "percept.predator", "motor.request", "motor.command", "motor.action"} <= topics
+    assert {
+        "raw.obstacles",
+        "raw.prey",
+        "raw.predator",
+        "percept.obstacles",
+        "percept.prey",
+        "percept.predator",
+        "motor.request",
+        "motor.command",
+        "motor.action",
+    } <= topics
 
 
-@pytest.mark.parametrize("override, expected", [
-    ("world.robot_mass=-1", "[world] robot_mass = -1: expected > 0 [kg]"),
-    ("world.ray_count=0", "[world] ray_count = 0: expected "),
-    ("world.robot_mas=2", "[world]: unknown key 'robot_mas' (did you mean 'robot_mass'?)"),
-    ("controller.kind=\"clever\"", "[controller] kind = string 'clever': expected one of 'random', 'serial'"),
-])
+@pytest.mark.parametrize(
+    "override, expected",
+    [
+        (
+            "world.robot_mass=-1",
+            "[world] robot_mass = -1: expected > 0 and <= 1000 "
+            "(ours: with the force bounds, the robot still moves) [kg]",
+        ),
+        ("world.ray_count=0", "[world] ray_count = 0: expected "),
+        ("world.robot_mas=2", "[world]: unknown key 'robot_mas' (did you mean 'robot_mass'?)"),
+        ('controller.kind="clever"', "[controller] kind = string 'clever': expected one of 'random', 'serial'"),
+    ],
+)
 def test_bad_world_or_controller_parameters_give_the_one_line_error(capsys, override, expected):
     assert main(["run", "random", "--set", override]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"schemabot run: error: scenarios/random.toml: {expected}")
     assert err.count("\n") == 1
+
+
+def test_the_summary_puts_the_reward_beside_the_reference_of_the_same_duration_and_reward():
+    from actors.system import reference_lines
+
+    reference = {
+        "label": "random actions",
+        "source": "figure5-left",
+        "seeds": "1-20",
+        "duration": 600.0,
+        "reward": "walls contact (reach 0.2 m) ×1, prey ×1 e^(-d/2 m), predator ×1 e^(-d/2 m)",
+        "mean": -60.25,
+        "ci95": [-70.5, -50.0],
+    }
+    summary = {"sim_seconds": 600.0, "reward": reference["reward"]}
+    assert reference_lines(summary, [reference]) == [
+        "  beside random actions: -60.2 reward·s, 95 % CI [-70.5, -50.0] (figure5-left, seeds 1-20, 600 s)"
+    ]
+    assert reference_lines({**summary, "sim_seconds": 60.0}, [reference]) == []  # another duration
+    assert reference_lines({**summary, "reward": "walls proximity ..."}, [reference]) == []  # another reward

@@ -54,6 +54,11 @@ def _seed_sequence(seed: int | np.random.SeedSequence) -> np.random.SeedSequence
     return np.random.SeedSequence(int(seed))
 
 
+class WorldCannotRun(RuntimeError):
+    """The parameters are valid one by one but the world cannot be laid out with them (the walls
+    cover the robot's start disc, no free point for a creature): bad input, not a fault."""
+
+
 class World:
     """A Gymnasium-like simulation of the robot's world (paper §4.1); synchronous, no asyncio.
 
@@ -131,7 +136,8 @@ class World:
         self._placement_rng = np.random.default_rng(placement_seq)
         self._respawn_rng = np.random.default_rng(respawn_seq)
         self._robot_rng = np.random.default_rng(robot_seq)
-        creature_rngs = [np.random.default_rng(s) for s in creature_seq.spawn(params.predator_count + params.prey_count)]
+        creature_seeds = creature_seq.spawn(params.predator_count + params.prey_count)
+        creature_rngs = [np.random.default_rng(s) for s in creature_seeds]
 
         self._time = 0.0  # [s]
         self._prey_eaten = 0
@@ -158,7 +164,8 @@ class World:
             for i in range(params.predator_count)
         ]
         self._prey_bodies = [
-            self._build_creature(space, params.prey_radius, PREY_CATEGORY, PREY_TYPE, i) for i in range(params.prey_count)
+            self._build_creature(space, params.prey_radius, PREY_CATEGORY, PREY_TYPE, i)
+            for i in range(params.prey_count)
         ]
         self._creature_bodies = self._predator_bodies + self._prey_bodies
         self._creature_velocities = [(0.0, 0.0)] * len(self._creature_bodies)
@@ -192,7 +199,7 @@ class World:
             if self._clearance(x, y) >= params.robot_radius + SPAWN_MARGIN:
                 break
         else:
-            raise RuntimeError("no free start point within robot_start_radius: the walls cover the centre")
+            raise WorldCannotRun("no free start point within robot_start_radius: the walls cover the centre")
         self.place_robot(x, y, 2.0 * math.pi * rng.random() - math.pi)
         for body in self._prey_bodies:
             body.position = self._free_prey_point(rng)
@@ -214,7 +221,8 @@ class World:
         moment = pymunk.moment_for_circle(params.robot_mass, 0.0, params.robot_radius)
         body = pymunk.Body(params.robot_mass, moment)
         shape = pymunk.Circle(body, params.robot_radius)
-        shape.filter = pymunk.ShapeFilter(categories=ROBOT_CATEGORY, mask=WALL_CATEGORY | PREDATOR_CATEGORY | PREY_CATEGORY)
+        shape.filter = pymunk.ShapeFilter(categories=ROBOT_CATEGORY,
+                                          mask=WALL_CATEGORY | PREDATOR_CATEGORY | PREY_CATEGORY)
         shape.collision_type = ROBOT_TYPE
         shape.friction = params.robot_friction
         shape.elasticity = 0.0
@@ -225,7 +233,8 @@ class World:
         self._decay_dt = math.nan  # the substep the decay factors below were computed for
         body.velocity_func = self._robot_velocity_func
 
-    def _build_creature(self, space: pymunk.Space, radius: float, category: int, collision_type: int, index: int) -> pymunk.Body:
+    def _build_creature(self, space: pymunk.Space, radius: float, category: int, collision_type: int,
+                        index: int) -> pymunk.Body:
         body = pymunk.Body(CREATURE_MASS, math.inf)  # infinite moment: creatures never spin
         shape = pymunk.Circle(body, radius)
         shape.filter = pymunk.ShapeFilter(categories=category, mask=WALL_CATEGORY | ROBOT_CATEGORY)
@@ -253,10 +262,11 @@ class World:
                 and self._clearance(x, y) >= params.prey_radius + SPAWN_MARGIN
             ):
                 return x, y
-        raise RuntimeError("no free point for a prey: the walls cover the central region")
+        raise WorldCannotRun("no free point for a prey: the walls cover the central region")
 
     def _border_point(self, rng: np.random.Generator) -> tuple[float, float]:
-        """A uniform point of the region's border, clear of walls, at least predator_respawn_min_distance from the robot."""
+        """A uniform point of the region's border, clear of walls, at least predator_respawn_min_distance
+        from the robot."""
         params = self.params
         half = params.region_half_size
         robot_x, robot_y = self._robot_body.position
@@ -270,7 +280,7 @@ class World:
                 and self._clearance(x, y) >= params.predator_radius + SPAWN_MARGIN
             ):
                 return x, y
-        raise RuntimeError("no free border point for a predator: walls cover the border")
+        raise WorldCannotRun("no free border point for a predator: walls cover the border")
 
     def place_robot(self, x: float, y: float, heading: float) -> None:
         """Put the robot at (x, y) [m] facing ``heading`` [rad], at rest.
@@ -309,7 +319,7 @@ class World:
                 continue
             self.place_robot(x, y, 2.0 * math.pi * w - math.pi)
             return
-        raise RuntimeError("no free point for the robot in the central region")
+        raise WorldCannotRun("no free point for the robot in the central region")
 
     # ------------------------------------------------------------------ commands and stepping
     def set_motor(self, force: float, torque: float) -> None:
@@ -482,7 +492,8 @@ class World:
             self._rays_version = self._version
             return self._rays
         ends = [
-            (x + reach * (cos_h * dx - sin_h * dy), y + reach * (sin_h * dx + cos_h * dy)) for dx, dy in self._ray_directions
+            (x + reach * (cos_h * dx - sin_h * dy), y + reach * (sin_h * dx + cos_h * dy))
+            for dx, dy in self._ray_directions
         ]
         radius = self.params.robot_radius
         ray_range = self.params.ray_range

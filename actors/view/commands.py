@@ -16,16 +16,8 @@ CLIP_SIZE = (480, 480)  # [px] ours: the default clip
 CLIP_FPS = 15.0  # [frames/s] ours: smooth enough for a robot at ~1 m/s, small files
 
 
-def view_overrides(scenario: Scenario) -> dict[str, Any]:
-    """The heatmap needs every region's value each tick: a schema controller publishes them
-    on ``blackboard.region`` only with ``[controller] publish_region_values``."""
-    controller = scenario.section("controller")
-    if _publishes_region_values(controller.kind) and not controller.publish_region_values:
-        return {"controller.publish_region_values": True}
-    return {}
-
-
 def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
+    from actors.competition import RegionCompetition
     from actors.view.server import LIVE_WINDOW, LiveView
     from actors.view.state import Episode
     from runtime.runner import scenario_info
@@ -33,20 +25,14 @@ def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | No
     controller = scenario.section("controller")
     info = {**scenario_info(scenario), "controller": controller.kind}
     info.pop("table")
-    competes = _publishes_region_values(controller.kind)
-    expect = competes and controller.publish_region_values
-    notes = ["[controller] publish_region_values is on: the heatmap shows each region's value"] if expect else []
-    if not competes:
-        notes.append(f"the {controller.kind} controller has no region competition to show")
-    return LiveView(Episode(scenario.section("world"), info, window=LIVE_WINDOW), system.tracer, system.clock,
-                    gate, port=port, expect_regions=expect, notes=notes)
-
-
-def _publishes_region_values(kind: str) -> bool:
-    """Whether the control process ``kind`` has a region competition to show (its settings say)."""
-    from actors.control import control_process
-
-    return "publish_region_values" in control_process(kind).keys
+    # The heatmap reads the region competition itself, when a page is ready for a frame: no
+    # message is added to the run (a recording has the region values only with publish_region_values).
+    competition = next((listener for listener in system.actor("motor").listeners
+                        if isinstance(listener, RegionCompetition)), None)
+    notes = [] if competition is not None else [f"the {controller.kind} controller has no region competition to show"]
+    episode = Episode(scenario.section("world"), info, window=LIVE_WINDOW, world_actor=lambda: system.actor("world"))
+    return LiveView(episode, system.tracer, system.clock,
+                    gate, port=port, competition=competition, notes=notes)
 
 
 # -- schemabot view -----------------------------------------------------------------------------
@@ -72,7 +58,7 @@ def view_main(args: argparse.Namespace) -> int:
 
     episode = read_trace(args.trace)
     notes = [] if episode.regions_seen else [
-        "no region values in this recording (record with --view, or --set controller.publish_region_values=true)"]
+        "no region values in this recording (record with --set controller.publish_region_values=true)"]
 
     async def serve() -> None:
         view = ReplayView(episode, args.port, notes)

@@ -1,0 +1,663 @@
+"""Experiments: many seeded episodes of several conditions, on a process pool or a Dask cluster.
+
+The spec (what to run, what the report shows) is :mod:`lab.spec`; the episodes file, this
+module's only state, is :mod:`lab.episodes`; the report is :mod:`lab.report`.
+
+The laboratory stays domain-free: it knows condition names, figure names and numbers, never
+what they mean.  Episodes are independent and deterministic (a pure function of scenario,
+overrides, seed and duration), so the engine and the number of workers change only wall-time
+figures.
+
+Each finished episode is one fsync'd line of ``DIR/episodes.jsonl``; ``--resume`` skips the
+finished episodes and refuses a spec whose episodes differ.  ``schemabot report DIR`` rebuilds
+the report from that file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import datetime
+import hashlib
+import math
+import multiprocessing
+import os
+import shutil
+import signal
+import sys
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+from lab.episodes import EPISODES_FILE, FORMAT, EpisodeAppender, EpisodesFile, read_episodes
+from lab.spec import ExperimentSpec
+from runtime.arguments import format_duration
+from runtime.clock import wall_time
+from runtime.config import section_to_dict
+from runtime.errors import InputError, ScenarioError
+from runtime.files import atomic_write
+from runtime.runner import RunOptions, run_scenario
+from runtime.scenario import Scenario, load_scenario, scenario_from_table
+from runtime.signals import handling
+from runtime.trace import canonical_json
+
+DEFAULT_OUT_ROOT = "results"  # ours: `--out` defaults to results/<experiment name> in the working directory
+PREFLIGHT_DURATION = 1.0 / 30.0  # [s] simulated: two ticks, enough to build and run every actor once
+PROGRESS_INTERVAL = 0.25  # [s] wall: at most 4 in-place redraws per second on a terminal
+PROGRESS_STEP = 0.1  # [1] without a terminal: one line per 10% of the episodes
+CONNECT_TIMEOUT = "10s"  # Dask: how long to try reaching --scheduler before saying so
+ENGINES = ("local", "dask")
+
+
+def is_wall_time_figure(name: str) -> bool:
+    """Whether an episode figure depends on the machine's clocks (and so differs between runs).
+
+    By convention: ``wall_seconds``, ``cpu_seconds``, ``speed``, and any name containing
+    ``_wall_`` or ``_cpu_`` (e.g. the planner's ``decision_wall_ms``).  Everything else is a
+    pure function of the episode.
+    """
+    return name in ("wall_seconds", "cpu_seconds", "speed") or "_wall_" in name or "_cpu_" in name
+
+
+class ExperimentFailed(Exception):
+    """An episode failed (an actor past its restart intensity, a worker died); exit status 1."""
+
+
+# --- the episodes --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class EpisodeTask:
+    """One episode to run: picklable, and independent of the submitting machine's files
+    (the scenario travels as its table; only model files named in it are read by the worker)."""
+
+    condition: str
+    seed: int
+    name: str  # scenario name
+    source: str  # scenario source, for messages
+    table: dict[str, Any]  # the scenario's TOML with overrides, seed and duration applied
+
+
+@dataclass(frozen=True)
+class EpisodePlan:
+    """Every episode of a spec, in submission order (seed-major, so a partial run is balanced)."""
+
+    spec: ExperimentSpec
+    tasks: tuple[EpisodeTask, ...]
+    fingerprint: dict[str, Any]  # what defines the episodes (hashed; resume compares it)
+    scenarios: dict[str, Scenario]  # condition -> scenario at seed 1
+
+    @property
+    def sha256(self) -> str:
+        return hashlib.sha256(canonical_json(self.fingerprint).encode()).hexdigest()
+
+
+def _resolved(scenario: Scenario) -> dict[str, Any]:
+    """The validated content of a scenario, defaults included, without its seed."""
+    head = section_to_dict(scenario.header)
+    head.pop("seed")
+    head.pop("description")
+    return {"scenario": head, "supervision": section_to_dict(scenario.supervision),
+            **{name: section_to_dict(value) for name, value in scenario.sections.items()}}
+
+
+def plan_episodes(spec: ExperimentSpec) -> EpisodePlan:
+    """Load every condition's scenario with its overrides (validating them) and list the episodes.
+
+    Condition c, seed s runs c's scenario with ``scenario.seed = s`` and the experiment's
+    duration.  The fingerprint holds each condition's fully resolved scenario (defaults
+    included) and the duration; the seed count and the report tables are not part of it.
+    """
+    scenarios: dict[str, Scenario] = {}
+    fingerprint: dict[str, Any] = {"format": FORMAT, "duration": spec.duration, "conditions": {}}
+    for condition in spec.conditions:
+        overrides = {**condition.overrides, "scenario.seed": 1, "scenario.duration": spec.duration}
+        try:
+            scenario = load_scenario(condition.scenario, overrides)
+        except InputError as exc:
+            raise ScenarioError(f"{spec.source}: condition {condition.name!r}: {exc}") from None
+        scenarios[condition.name] = scenario
+        fingerprint["conditions"][condition.name] = _resolved(scenario)
+    tasks = []
+    for seed in range(1, spec.seeds + 1):
+        for condition in spec.conditions:
+            scenario = scenarios[condition.name]
+            table = copy.deepcopy(scenario.table)
+            table["scenario"]["seed"] = seed
+            tasks.append(EpisodeTask(condition.name, seed, scenario.name, scenario.source, table))
+    return EpisodePlan(spec, tuple(tasks), fingerprint, scenarios)
+
+
+def run_episode(task: EpisodeTask) -> dict[str, Any]:
+    """Run one episode (in a worker process) and return its record.
+
+    ``{"condition", "seed", "figures"}``, or ``{"condition", "seed", "failure", "log"}`` when
+    an actor failed past its restart intensity.  The log goes to the worker's temp folder.
+    """
+    scenario = scenario_from_table(task.table, name=task.name, source=task.source)
+    result = run_scenario(scenario, RunOptions(handle_sigint=False))
+    if result.outcome != "completed":
+        return {"condition": task.condition, "seed": task.seed,
+                "failure": str(result.failure or result.outcome), "log": result.log_path}
+    return {"condition": task.condition, "seed": task.seed, "figures": result.summary}
+
+
+def preflight(plan: EpisodePlan) -> dict[str, dict[str, Any]]:
+    """Build and run each condition for two ticks here, before anything is written.
+
+    Bad input that only building finds (a missing model file, a model that does not fit the
+    world) stops the experiment with one line; the figures' names are checked against what
+    the episodes will report.  Returns condition -> figures of its short run.
+    """
+    figures: dict[str, dict[str, Any]] = {}
+    for name, scenario in plan.scenarios.items():
+        table = copy.deepcopy(scenario.table)
+        table["scenario"]["duration"] = PREFLIGHT_DURATION
+        short = scenario_from_table(table, name=scenario.name, source=scenario.source)
+        try:
+            result = run_scenario(short, RunOptions(handle_sigint=False))
+        except InputError as exc:
+            raise InputError(f"{plan.spec.source}: condition {name!r}: {exc}") from None
+        if result.outcome != "completed":
+            raise ExperimentFailed(f"condition {name!r} fails at once: {result.failure} (log: {result.log_path})")
+        figures[name] = result.summary
+    _check_metrics(plan.spec, figures)
+    return figures
+
+
+def _check_metrics(spec: ExperimentSpec, figures: Mapping[str, Mapping[str, Any]]) -> None:
+    """Every figure a spec names exists in the episodes of the conditions it is used for."""
+    def check(metric: str, conditions: Iterable[str], where: str) -> None:
+        derived = spec.derived(metric)
+        parts = (derived.numerator, derived.denominator) if derived else (metric,)
+        for condition in conditions:
+            for part in parts:
+                if part not in figures[condition]:
+                    known = ", ".join(sorted(k for k in figures[condition] if k not in ("scenario", "outcome")))
+                    raise InputError(f"{spec.source}: {where}: {part!r} is not a figure of condition "
+                                     f"{condition!r} (its figures: {known})")
+
+    everything = spec.condition_names
+    check(spec.header.metric, everything, "[experiment] metric")
+    for column in spec.header.columns:
+        if not any(column in figures[c] or spec.derived(column) for c in everything):
+            check(column, everything[:1], "[experiment] columns")
+    for i, figure in enumerate(spec.figures, 1):
+        used = list(figure.conditions or everything) + list(figure.reference)
+        for metric in (figure.metric, figure.secondary, figure.end_metric):
+            if metric:
+                check(metric, used, f"[[figure]] {i}")
+    for i, claim in enumerate(spec.claims, 1):
+        used = claim.conditions if claim.kind == "similar" else (claim.a, claim.b)
+        check(claim.metric or spec.header.metric, used, f"[[claim]] {i}")
+
+
+@contextlib.contextmanager
+def _exclusive(directory: Path) -> Iterator[None]:
+    """Hold an advisory lock on the output folder: two experiments must not append to one file."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        yield
+        return
+    descriptor = os.open(directory, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise InputError(f"{directory}: another schemabot experiment is writing to this folder") from None
+        yield
+    finally:
+        os.close(descriptor)
+
+
+def _first_difference(old: Any, new: Any, path: str = "") -> str:
+    """A short description of where two fingerprints differ."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        for key in list(old) + [k for k in new if k not in old]:
+            here = f"{path}.{key}" if path else str(key)
+            if key not in old:
+                return f"{here} was added"
+            if key not in new:
+                return f"{here} was removed"
+            if old[key] != new[key]:
+                return _first_difference(old[key], new[key], here)
+        return path or "nothing"
+    return f"{path} was {old!r}, now {new!r}"
+
+
+def _describe_change(old: Mapping[str, Any], new: Mapping[str, Any]) -> str:
+    if old.get("duration") != new.get("duration"):
+        return f"the duration was {old.get('duration')} s, now {new.get('duration')} s"
+    before, after = sorted(old.get("conditions", {})), sorted(new.get("conditions", {}))
+    if before != after:
+        return f"the conditions were {', '.join(before)}; now {', '.join(after)}"
+    return "condition " + _first_difference(old.get("conditions"), new.get("conditions"))
+
+
+# --- engines -------------------------------------------------------------------------------
+
+OnRecord = Callable[[dict[str, Any]], None]
+
+
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C is the main process's to handle (it keeps every finished
+    episode and then stops the workers); a worker interrupted on its own would only lose one."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@contextlib.contextmanager
+def _children_ignore_sigint() -> Iterator[None]:
+    """Processes started inside inherit SIGINT ignored (it survives exec, and Python then
+    installs no KeyboardInterrupt handler): a terminal's Ctrl-C reaches the whole process
+    group, and only the main process should act on it.  Used while a LocalCluster starts."""
+    with handling(signal.SIGINT, signal.SIG_IGN):
+        yield
+
+
+class LocalEngine:
+    """A ``concurrent.futures.ProcessPoolExecutor`` on this machine ("spawn" start method:
+    workers never inherit the parent's threads or event loops).
+
+    Use: ``with engine.started(n): engine.run(tasks, on_record)`` — ``started`` acquires what
+    the engine needs (a pool, a cluster connection) before anything is written.
+    """
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = workers or os.cpu_count() or 1
+        self._executor: ProcessPoolExecutor | None = None
+
+    def describe(self) -> str:
+        return f"local process pool, {self.workers} worker{'s' if self.workers != 1 else ''}"
+
+    @contextlib.contextmanager
+    def started(self, episodes: int) -> Iterator[None]:
+        if episodes == 0:
+            yield
+            return
+        self._executor = ProcessPoolExecutor(max_workers=min(self.workers, episodes),
+                                             mp_context=multiprocessing.get_context("spawn"),
+                                             initializer=_ignore_sigint)
+        try:
+            yield
+        finally:
+            self._executor.shutdown(wait=True)
+            self._executor = None
+
+    def run(self, tasks: Sequence[EpisodeTask], on_record: OnRecord) -> None:
+        if not tasks:
+            return
+        executor = self._executor
+        assert executor is not None, "run() inside started()"
+        futures = [executor.submit(run_episode, task) for task in tasks]
+        try:
+            for future in as_completed(futures):
+                try:
+                    record = future.result()
+                except BrokenProcessPool as exc:
+                    raise ExperimentFailed(f"a worker process died ({exc})") from None
+                on_record(record)
+        except BaseException:
+            # Not future.cancel(): the pool's manager thread then fails the pending futures
+            # itself (BrokenProcessPool), and Python 3.11 raises InvalidStateError in that
+            # thread for any future already cancelled.
+            _terminate_workers(executor)
+            raise
+
+
+def _terminate_workers(executor: ProcessPoolExecutor) -> None:
+    """Stop running episodes now (Ctrl-C, a failure) rather than wait for them to finish."""
+    terminate = getattr(executor, "terminate_workers", None)  # Python >= 3.14
+    if terminate is not None:
+        terminate()
+        return
+    for process in list(getattr(executor, "_processes", {}).values()):  # Python 3.11-3.13
+        with contextlib.suppress(Exception):
+            process.terminate()
+
+
+class DaskEngine:
+    """The same episodes on a ``dask.distributed`` cluster: ``--scheduler ADDRESS``, or a
+    ``LocalCluster`` of ``workers`` single-threaded worker processes when no address is given
+    (episodes are CPU-bound Python: one thread per process)."""
+
+    name = "dask"
+
+    def __init__(self, address: str | None = None, workers: int | None = None) -> None:
+        self.address = address
+        self.workers = workers or os.cpu_count() or 1
+        self._client: Any = None
+
+    def describe(self) -> str:
+        if self.address:
+            return f"dask cluster at {self.address}"
+        return f"dask LocalCluster, {self.workers} worker process{'es' if self.workers != 1 else ''}"
+
+    @contextlib.contextmanager
+    def started(self, episodes: int) -> Iterator[None]:
+        if episodes == 0:
+            yield
+            return
+        distributed = _import_distributed()
+        import logging
+
+        with contextlib.ExitStack() as stack:
+            if self.address:
+                try:
+                    self._client = stack.enter_context(distributed.Client(self.address, timeout=CONNECT_TIMEOUT))
+                except (OSError, TimeoutError) as exc:
+                    reason = str(exc).splitlines()[0][:160] if str(exc) else exc.__class__.__name__
+                    raise InputError(f"--scheduler {self.address}: cannot reach the Dask scheduler "
+                                     f"({reason})") from None
+            else:
+                self.workers = min(self.workers, episodes)
+                with _children_ignore_sigint():
+                    cluster = stack.enter_context(distributed.LocalCluster(
+                        n_workers=self.workers, threads_per_worker=1, processes=True,
+                        dashboard_address=None, silence_logs=logging.ERROR))
+                self._client = stack.enter_context(distributed.Client(cluster))
+            try:
+                yield
+            finally:
+                self._client = None
+
+    def run(self, tasks: Sequence[EpisodeTask], on_record: OnRecord) -> None:
+        if not tasks:
+            return
+        client = self._client
+        assert client is not None, "run() inside started()"
+        distributed = _import_distributed()
+        futures = [client.submit(run_episode, task, pure=False) for task in tasks]
+        try:
+            for future in distributed.as_completed(futures):
+                try:
+                    record = future.result()
+                except Exception as exc:  # the episode raised on a worker
+                    raise ExperimentFailed(f"an episode raised on a Dask worker: "
+                                           f"{exc.__class__.__name__}: {exc}") from exc
+                on_record(record)
+        except BaseException:
+            client.cancel(futures)
+            raise
+
+
+def _import_distributed() -> Any:
+    try:
+        import dask.distributed
+    except ImportError:
+        raise InputError("--engine dask needs dask.distributed: pip install 'schemabot[cluster]'") from None
+    return dask.distributed
+
+
+def make_engine(engine: str, workers: int | None, scheduler: str | None) -> LocalEngine | DaskEngine:
+    if engine not in ENGINES:
+        raise InputError(f"--engine {engine}: expected one of {', '.join(ENGINES)}")
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers {workers}: expected an integer >= 1")
+    if engine == "local":
+        if scheduler:
+            raise InputError("--scheduler needs --engine dask")
+        return LocalEngine(workers)
+    _import_distributed()
+    return DaskEngine(scheduler, workers)
+
+
+# --- progress ------------------------------------------------------------------------------
+
+class ExperimentProgress:
+    """Episodes done/total, elapsed, ETA and the running mean of the metric per condition.
+
+    Redrawn in place on a terminal (at most 4 times a second), one line per 10% of the
+    episodes otherwise.  The ETA extrapolates this session's rate (resumed episodes excluded).
+    ``now`` is injectable for tests.
+    """
+
+    def __init__(self, stream: TextIO | None, name: str, total: int, metric: str,
+                 conditions: Sequence[str], done: Iterable[dict[str, Any]] = (),
+                 now: Callable[[], float] = wall_time) -> None:
+        self.stream = stream
+        self.name = name
+        self.total = total
+        self.metric = metric
+        self.now = now
+        self.started = now()
+        self.sums = {c: [0.0, 0] for c in conditions}
+        self.done = 0
+        for record in done:
+            self._count(record)
+        self.resumed = self.done
+        self.tty = bool(stream is not None and getattr(stream, "isatty", lambda: False)())
+        self.drawn_at = -math.inf
+        self.next_step = self.done / total + PROGRESS_STEP if total else 1.0
+
+    def _count(self, record: Mapping[str, Any]) -> None:
+        self.done += 1
+        value = record["figures"].get(self.metric)
+        entry = self.sums.get(record["condition"])
+        if entry is not None and isinstance(value, (int, float)) and not isinstance(value, bool):
+            entry[0] += value
+            entry[1] += 1
+
+    def line(self) -> str:
+        elapsed = self.now() - self.started
+        ran = self.done - self.resumed
+        remaining = self.total - self.done
+        eta = elapsed / ran * remaining if ran else math.inf
+        means = " · ".join(f"{c} {s / n:.3g} ({n})" if n else f"{c} - (0)" for c, (s, n) in self.sums.items())
+        resumed = f", {self.resumed} resumed" if self.resumed else ""
+        return (f"{self.name}: {self.done}/{self.total} episodes{resumed} · {format_duration(elapsed)} · "
+                f"ETA {format_duration(eta) if remaining else '0s'} · mean {self.metric}: {means}")
+
+    def start(self) -> None:
+        self._draw(force=True)
+
+    def episode(self, record: Mapping[str, Any]) -> None:
+        self._count(record)
+        self._draw(force=self.done == self.total)
+
+    def _draw(self, force: bool = False) -> None:
+        if self.stream is None:
+            return
+        if self.tty:
+            now = self.now()
+            if force or now - self.drawn_at >= PROGRESS_INTERVAL:
+                width = shutil.get_terminal_size((120, 20)).columns
+                self.stream.write("\r" + self.line()[: width - 1] + "\x1b[K")
+                self.stream.flush()
+                self.drawn_at = now
+            return
+        fraction = self.done / self.total if self.total else 1.0
+        if force or fraction + 1e-12 >= self.next_step:
+            self.stream.write(self.line() + "\n")
+            self.stream.flush()
+            while self.next_step <= fraction + 1e-12:
+                self.next_step += PROGRESS_STEP
+
+    def close(self) -> None:
+        if self.stream is not None and self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+# --- running an experiment -----------------------------------------------------------------
+
+def _episode_key(resolved: Mapping[str, Any], duration: float, seed: int) -> str:
+    return canonical_json({"scenario": resolved, "duration": duration, "seed": seed})
+
+
+def reusable_episodes(folders: Iterable[str | os.PathLike[str]]) -> dict[str, tuple[dict[str, Any], str]]:
+    """Episodes of other experiments' folders, by what defines them: the condition's fully
+    resolved scenario (defaults included), the duration and the seed.
+
+    Episodes are deterministic, so an equal episode of another experiment *is* this one's —
+    if both ran the same code and the same model files, which the fingerprint does not cover
+    (the models are named, not hashed): reuse folders made by this schemabot, with these models.
+    """
+    found: dict[str, tuple[dict[str, Any], str]] = {}
+    for folder in folders:
+        path = Path(folder) / EPISODES_FILE
+        if not path.exists():
+            raise InputError(f"--reuse {folder}: no {EPISODES_FILE} there (expected an experiment's output folder)")
+        episodes = read_episodes(path)
+        fingerprint = episodes.header.get("fingerprint", {})
+        conditions = fingerprint.get("conditions", {})
+        duration = fingerprint.get("duration")
+        for record in episodes.episodes:
+            resolved = conditions.get(record["condition"])
+            if resolved is None or duration is None:
+                continue
+            found.setdefault(_episode_key(resolved, duration, record["seed"]), (record["figures"], str(folder)))
+    return found
+
+
+@dataclass
+class ExperimentOptions:
+    """How to run an experiment (everything but the spec)."""
+
+    out: str | os.PathLike[str] | None = None  # default: results/<spec name>
+    resume: bool = False
+    engine: str = "local"
+    workers: int | None = None  # default: os.cpu_count()
+    scheduler: str | None = None  # Dask scheduler address; None: a LocalCluster
+    progress: TextIO | None = field(default_factory=lambda: sys.stderr)
+    report: bool = True  # write the report into the folder when every episode is done
+    on_record: Callable[[dict[str, Any]], None] | None = None  # tests: after each episode is stored
+    reuse: tuple[str | os.PathLike[str], ...] = ()  # other experiments' folders to copy equal episodes from
+
+
+@dataclass
+class ExperimentResult:
+    directory: Path
+    outcome: str  # "completed", "interrupted" or "failed"
+    total: int
+    done: int  # episodes in the file (all sessions)
+    ran: int  # episodes stored by this session: run, or reused (copied from another experiment)
+    wall_seconds: float
+    reused: int = 0  # of ``ran``, copied from another experiment's folder (--reuse) rather than run
+    report_files: list[Path] = field(default_factory=list)
+
+
+def default_out(spec: ExperimentSpec) -> Path:
+    return Path(DEFAULT_OUT_ROOT) / spec.name
+
+
+def _header(spec: ExperimentSpec, plan: EpisodePlan) -> dict[str, Any]:
+    return {"type": "header", "format": FORMAT, "experiment": spec.name, "source": spec.source,
+            "episodes_sha256": plan.sha256, "fingerprint": plan.fingerprint, "spec": spec.table}
+
+
+def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = None) -> ExperimentResult:
+    """Run every episode of ``spec`` not yet in ``options.out``/episodes.jsonl, then the report.
+
+    Bad input (the spec, a scenario, an override, a model, a flag, a changed spec on resume)
+    raises :class:`InputError` before anything is written.  ``KeyboardInterrupt`` and
+    :class:`ExperimentFailed` propagate after the finished episodes are safe in the file and
+    a session record says how it ended.
+    """
+    options = options or ExperimentOptions()
+    engine = make_engine(options.engine, options.workers, options.scheduler)
+    plan = plan_episodes(spec)
+    directory = Path(options.out) if options.out is not None else default_out(spec)
+    path = directory / EPISODES_FILE
+    if directory.exists() and not directory.is_dir():
+        raise InputError(f"--out {directory}: exists and is not a folder")
+    existing: EpisodesFile | None = None
+    if options.resume and not path.exists() and options.progress is not None:
+        print(f"{spec.name}: nothing to resume in {directory}; starting", file=options.progress)
+    if path.exists():
+        if not options.resume:
+            raise InputError(f"{path} exists: add --resume to continue that experiment, or choose another --out")
+        existing = read_episodes(path)
+        old = existing.header.get("fingerprint", {})
+        if existing.header.get("episodes_sha256") != plan.sha256:
+            raise InputError(f"--resume {directory}: the experiment changed since its episodes were run "
+                             f"({_describe_change(old, plan.fingerprint)}); use another --out")
+    pool = reusable_episodes(options.reuse) if options.reuse else {}
+    preflight(plan)
+    done = existing.done() if existing else set()
+    todo = [t for t in plan.tasks if (t.condition, t.seed) not in done]
+
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(engine.started(len(todo)))  # an unreachable cluster stops here: nothing written
+        directory.mkdir(parents=True, exist_ok=True)
+        stack.enter_context(_exclusive(directory))
+        kept = []
+        if existing is not None:
+            existing = read_episodes(path)  # again, under the lock
+            kept = existing.episodes + existing.sessions
+            done = existing.done()
+            todo = [t for t in plan.tasks if (t.condition, t.seed) not in done]
+        header_text = "".join(canonical_json(r) + "\n" for r in [_header(spec, plan), *kept])
+        atomic_write(path, header_text)  # new file, or resume: new header, partial tail dropped
+        in_spec = [e for e in (existing.episodes if existing else [])
+                   if e["condition"] in spec.condition_names and e["seed"] <= spec.seeds]
+        progress = ExperimentProgress(options.progress, spec.name, len(plan.tasks), spec.header.metric,
+                                      spec.condition_names, in_spec)
+        appender = EpisodeAppender(path)
+        ran = reused = 0
+        outcome = "failed"
+        started_at = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+        started = wall_time()
+
+        def store(record: dict[str, Any]) -> None:
+            nonlocal ran, reused
+            if "failure" in record:
+                where = f" (log: {record['log']})" if record.get("log") else ""
+                raise ExperimentFailed(f"condition {record['condition']!r} seed {record['seed']} failed: "
+                                       f"{record['failure']}{where}")
+            entry = {"type": "episode", "condition": record["condition"], "seed": record["seed"],
+                     "figures": record["figures"]}
+            if "reused_from" in record:
+                entry["reused_from"] = record["reused_from"]
+                reused += 1
+            appender.append(entry)
+            ran += 1
+            progress.episode(entry)
+            if options.on_record is not None:
+                options.on_record(entry)
+
+        try:
+            progress.start()
+            if pool:
+                conditions = plan.fingerprint["conditions"]
+                to_run = []
+                for task in todo:
+                    hit = pool.get(_episode_key(conditions[task.condition], spec.duration, task.seed))
+                    if hit is None:
+                        to_run.append(task)
+                    else:
+                        store({"condition": task.condition, "seed": task.seed, "figures": hit[0],
+                               "reused_from": hit[1]})
+                todo = to_run
+                if options.progress is not None:
+                    print(f"{spec.name}: {len(to_run)} to run, {reused} reused", file=options.progress)
+            engine.run(todo, store)
+            outcome = "completed"
+        except KeyboardInterrupt:
+            outcome = "interrupted"
+            raise
+        finally:
+            progress.close()
+            wall = wall_time() - started
+            if todo:
+                appender.append({"type": "session", "engine": engine.name, "engine_description": engine.describe(),
+                                 "started": started_at, "wall_seconds": round(wall, 3), "episodes": ran,
+                                 "outcome": outcome})
+            appender.close()
+    result = ExperimentResult(directory, outcome, len(plan.tasks), len(in_spec) + ran, ran, wall, reused)
+    if options.report:
+        from lab.report import write_report  # numpy, scipy, matplotlib: only now
+
+        result.report_files = write_report(directory)
+    return result
+
+
+__all__ = [
+    "DaskEngine", "EpisodePlan", "EpisodeTask", "ExperimentFailed", "ExperimentOptions", "ExperimentProgress",
+    "ExperimentResult", "LocalEngine", "is_wall_time_figure", "make_engine", "plan_episodes", "preflight",
+    "reusable_episodes", "run_episode", "run_experiment",
+]
