@@ -16,27 +16,29 @@ yardstick, behaviour unchanged), with the time the robot spent in contact with a
 
 from __future__ import annotations
 
+from functools import reduce
+from operator import add
 from typing import Any
 
 from actors.messages import MotorCommand, RawCreatures, RawObstacles, ResetRobot
 from actors.perception import modality_bounds, true_percepts
 from actors.randomness import actor_seed_sequence
 from runtime import LATEST, Actor, Envelope, InputError, fifo
-from world import DEFAULT_REWARD, TICK_HZ, TICK_SECONDS, ModalReward, World, WorldCannotRun, WorldParams
+from world import DEFAULT_REWARD, MODALITIES, TICK_HZ, TICK_SECONDS, ModalReward, World, WorldCannotRun, WorldParams
 
 CONTACT_GAP = 0.02  # [m] ours: a true rim-to-wall distance below this counts as contact (wall_contact_seconds)
 
 
 def true_modal_rewards(rays, pose, prey, predators, bounds,
-                       reward: ModalReward = DEFAULT_REWARD) -> tuple[float, float, float]:
-    """The innate modal rewards (obstacles, prey, predator) [reward] of the *true* percepts.
+                       reward: ModalReward = DEFAULT_REWARD) -> tuple[float, ...]:
+    """The innate modal rewards [reward] of the *true* percepts, in ``MODALITIES`` order.
 
     The one definition of the episode's reward per tick (``reward`` is the scenario's
     ``[reward]``): the world actor sums it, the view (which sees only the trace) and the
     Gymnasium environment recompute it from the same numbers.
     """
-    obstacles, closest_prey, closest_predator = true_percepts(rays, pose, prey, predators, bounds)
-    return reward["obstacles"](*obstacles), reward["prey"](*closest_prey), reward["predator"](*closest_predator)
+    percepts = true_percepts(rays, pose, prey, predators, bounds)
+    return tuple(reward[modality](*percept) for modality, percept in zip(MODALITIES, percepts, strict=True))
 
 
 class WorldActor(Actor):
@@ -53,7 +55,8 @@ class WorldActor(Actor):
         self.yardstick_reward = dict.fromkeys(self.yardsticks, 0.0)  # [reward·s] per obstacle shape
         self.contact_ticks = 0  # ticks with the robot within CONTACT_GAP of a wall
         self.accumulated_reward = 0.0  # [reward·s]
-        self.modal_reward = [0.0, 0.0, 0.0]  # [reward·s] the same integral, per modality
+        self.functions = [reward[modality] for modality in MODALITIES]
+        self.modal_reward = [0.0] * len(MODALITIES)  # [reward·s] the same integral, per modality
         self.reward_curve: list[float] = []  # accumulated reward at t = 0, 1, 2, ... s
         self.resets = 0
 
@@ -84,20 +87,17 @@ class WorldActor(Actor):
         prey = world.prey_states()
         predators = world.predator_states()
         # The episode's reward, from what is (not from what is sensed).
-        obstacles, closest_prey, closest_predator = true_percepts(rays, pose, prey, predators, self._bounds)
+        percepts = true_percepts(rays, pose, prey, predators, self._bounds)
         if tick % int(TICK_HZ) == 0:  # once a simulated second
             self.reward_curve.append(self.accumulated_reward)
-        reward = self.reward
-        r_obstacles = reward["obstacles"](*obstacles)
-        r_prey = reward["prey"](*closest_prey)
-        r_predator = reward["predator"](*closest_predator)
+        rewards = [function(*percept) for function, percept in zip(self.functions, percepts, strict=True)]
         modal = self.modal_reward
-        modal[0] += TICK_SECONDS * r_obstacles
-        modal[1] += TICK_SECONDS * r_prey
-        modal[2] += TICK_SECONDS * r_predator
-        self.accumulated_reward += TICK_SECONDS * (r_obstacles + r_prey + r_predator)
-        for shape, function in self.yardsticks.items():
-            self.yardstick_reward[shape] += TICK_SECONDS * (function(*obstacles) + r_prey + r_predator)
+        for i, r in enumerate(rewards):
+            modal[i] += TICK_SECONDS * r
+        self.accumulated_reward += TICK_SECONDS * reduce(add, rewards)  # Σ in modality order
+        obstacles = percepts[0]
+        for shape, function in self.yardsticks.items():  # the obstacles' reward by each shape
+            self.yardstick_reward[shape] += TICK_SECONDS * reduce(add, rewards[1:], function(*obstacles))
         if min(obstacles) < CONTACT_GAP:
             self.contact_ticks += 1
         publish = self.publish
@@ -109,9 +109,8 @@ class WorldActor(Actor):
         world = self.world
         return {
             "accumulated_reward": round(self.accumulated_reward, 6),
-            "reward_obstacles": round(self.modal_reward[0], 6),
-            "reward_prey": round(self.modal_reward[1], 6),
-            "reward_predator": round(self.modal_reward[2], 6),
+            **{f"reward_{modality}": round(value, 6)
+               for modality, value in zip(MODALITIES, self.modal_reward, strict=True)},
             **{f"accumulated_reward_{shape}": round(value, 6) for shape, value in self.yardstick_reward.items()},
             "wall_contact_seconds": round(self.contact_ticks * TICK_SECONDS, 4),
             "prey_eaten": world.prey_eaten,

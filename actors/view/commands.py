@@ -17,7 +17,7 @@ CLIP_FPS = 15.0  # [frames/s] ours: smooth enough for a robot at ~1 m/s, small f
 
 
 def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
-    from actors.system import SCHEMA_KINDS
+    from actors.competition import RegionCompetition
     from actors.view.server import LIVE_WINDOW, LiveView
     from actors.view.state import Episode
     from runtime.runner import scenario_info
@@ -25,13 +25,14 @@ def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | No
     controller = scenario.section("controller")
     info = {**scenario_info(scenario), "controller": controller.kind}
     info.pop("table")
-    # The heatmap reads the blackboard itself, when a page is ready for a frame: no message is
-    # added to the run (a recording has the region values only with publish_region_values).
-    board = system.actor("motor").board if controller.kind in SCHEMA_KINDS else None
-    notes = [] if board is not None else [f"the {controller.kind} controller has no region competition to show"]
+    # The heatmap reads the region competition itself, when a page is ready for a frame: no
+    # message is added to the run (a recording has the region values only with publish_region_values).
+    competition = next((listener for listener in system.actor("motor").listeners
+                        if isinstance(listener, RegionCompetition)), None)
+    notes = [] if competition is not None else [f"the {controller.kind} controller has no region competition to show"]
     episode = Episode(scenario.section("world"), info, window=LIVE_WINDOW, world_actor=lambda: system.actor("world"))
     return LiveView(episode, system.tracer, system.clock,
-                    gate, port=port, board=board, notes=notes)
+                    gate, port=port, competition=competition, notes=notes)
 
 
 # -- schemabot view -----------------------------------------------------------------------------

@@ -40,7 +40,6 @@ from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 
 from actors.messages import ActionEvent, RawCreatures, RawObstacles
-from actors.schema_model import N_REGIONS
 from actors.view.frame import COLOURS
 from actors.view.state import MOMENTS, TOPICS, Episode
 from runtime.clock import VIRTUAL_RESOLUTION
@@ -48,7 +47,7 @@ from runtime.live import wall_wait
 from runtime.trace import TopicFilter, TraceEvent
 from world import TICK_SECONDS
 
-LIVE_TOPICS = tuple(t for t in TOPICS if t != "blackboard.region")  # live, the board is read instead
+LIVE_TOPICS = tuple(t for t in TOPICS if t != "blackboard.region")  # live, the competition is read instead
 
 STATIC = {"": ("index.html", "text/html; charset=utf-8"), "index.html": ("index.html", "text/html; charset=utf-8"),
           "view.js": ("view.js", "text/javascript; charset=utf-8"), "view.css": ("view.css", "text/css; charset=utf-8")}
@@ -232,7 +231,7 @@ class _LiveFeed:
 
     def __init__(self, view: LiveView) -> None:
         self.view = view
-        self.wants = TopicFilter(LIVE_TOPICS)  # the regions are read from the blackboard instead
+        self.wants = TopicFilter(LIVE_TOPICS)  # the regions are read from the competition instead
 
     def emit(self, event: TraceEvent) -> None:
         message = event.envelope.message
@@ -258,18 +257,18 @@ class LiveView:
     ``close(end)`` sends the last frame and the end and closes; ``figures()`` per page.
 
     A tick becomes a frame only when a page is ready for one (at most ``FRAME_RATE`` a second):
-    then, and only then, the blackboard's regions are read (values, the regions refined and
+    then, and only then, the region competition is read (values, the regions refined and
     their candidates), at the instant the tick is whole — when the world publishes the next
     tick's rays, or when a paused run has stopped after the motor's half-tick.
     """
 
     def __init__(self, episode: Episode, tracer: Any, clock: Any, gate: Any, *, port: int | None,
-                 board: Any, notes: list[str]) -> None:
+                 competition: Any, notes: list[str]) -> None:
         self.episode = episode
         self.tracer = tracer
         self.clock = clock
         self.gate = gate  # a PaceGate on the virtual clock, None on the real clock
-        self.board = board  # the schemas' Blackboard, or None (no competition)
+        self.competition = competition  # the schemas' RegionCompetition, or None (no competition)
         self.notes = notes
         self.server = ViewServer(self, port)
         self.feed = _LiveFeed(self)
@@ -332,24 +331,18 @@ class LiveView:
 
     def _make_frame(self, tick: int) -> None:
         self.shown = tick
-        board = self.board
-        if board is None:
+        competition = self.competition
+        if competition is None:
             return
-        selected = [r for r in range(N_REGIONS) if board.selected[r]]
-        candidates = {}
-        for r in selected:
-            drawn, points = board.candidates[r]
-            if drawn == tick:
-                candidates[r] = list(points)
-        values = [v if t == tick else math.nan for v, t in zip(board.region_value, board.value_tick, strict=True)]
-        self.episode.set_regions(tick, values, list(board.action), selected, candidates)
+        values, actions, selected, candidates = competition.regions_at(tick)
+        self.episode.set_regions(tick, values, actions, selected, candidates)
 
     # -- the server's side -----------------------------------------------------------------
 
     def hello(self, page: _Page) -> dict[str, Any]:
         return {"type": "hello", "mode": "live", "clock": "virtual" if self.gate is not None else "realtime",
                 "info": self.episode.info, "world": self.episode.world_json(), "colours": COLOURS,
-                "tick_seconds": TICK_SECONDS, "regions": self.board is not None, "notes": self.notes,
+                "tick_seconds": TICK_SECONDS, "regions": self.competition is not None, "notes": self.notes,
                 "moment_kinds": list(MOMENTS)}
 
     def page_joined(self, page: _Page) -> None:

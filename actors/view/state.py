@@ -148,7 +148,7 @@ class Episode:
 
     def set_regions(self, tick: int, values: list[float], actions: list[tuple[float, float]],
                     selected: list[int], candidates: dict[int, list[tuple[float, float]]]) -> None:
-        """The competition at ``tick`` read from the blackboard itself (a live run): each region's
+        """The competition at ``tick`` read from the region competition itself (a live run): each region's
         value (NaN: not completed at that tick), action, the regions refined, their candidates."""
         index = tick - self.first
         if not 0 <= index < len(self.poses):
@@ -354,7 +354,7 @@ class Episode:
         index = tick - self.first
         values = self.region_values[index]
         actions = self.region_actions[index]
-        if tick in self.region_selected:  # read from the blackboard: exact, with the candidates
+        if tick in self.region_selected:  # read from the competition: exact, with the candidates
             selected, candidates = self.region_selected[tick]
         else:  # from a recording: a refined region's action is off its centre
             selected = [] if actions is None else [r for r, p in enumerate(actions) if p != _CENTRES[r]]
