@@ -55,8 +55,9 @@ def counter_uniforms(seed: int, region: int, tick: int, count: int) -> list[floa
     return out
 
 
-def local_candidates(seed: int, region: int, tick: int, around: tuple[float, float],
-                     count: int, radius: float) -> list[tuple[float, float]]:
+def local_candidates(
+    seed: int, region: int, tick: int, around: tuple[float, float], count: int, radius: float
+) -> list[tuple[float, float]]:
     """``count`` actions uniformly within ±``radius``·(region width) of ``around``, in the region.
 
     ``radius`` is a fraction of the region's width (0.2 in both p₁ and p₂, §4.5).
@@ -70,8 +71,9 @@ def local_candidates(seed: int, region: int, tick: int, around: tuple[float, flo
     for i in range(0, 2 * count, 2):
         q1 = c1 + (2.0 * u[i] - 1.0) * half1
         q2 = c2 + (2.0 * u[i + 1] - 1.0) * half2
-        out.append((p1_lo if q1 < p1_lo else p1_hi if q1 > p1_hi else q1,
-                    p2_lo if q2 < p2_lo else p2_hi if q2 > p2_hi else q2))
+        out.append(
+            (p1_lo if q1 < p1_lo else p1_hi if q1 > p1_hi else q1, p2_lo if q2 < p2_lo else p2_hi if q2 > p2_hi else q2)
+        )
     return out
 
 

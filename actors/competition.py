@@ -64,55 +64,162 @@ Gains = Callable[[Percept, list[Action], float], list[float]]  # (m, candidates,
 class SchemaSettings(ModelSettings):
     """The ``[controller]`` keys of the schema-based control processes (serial, continuous, leaky)."""
 
-    tau_leak: float = field(default=0.5, metadata={
-        "unit": "s", "doc": "time constant of the schemas' leaky integrators", "gt": 0.0,
-        "source": "paper §6: any value in 0.25-1 s gave similar results; 0.5 s is ours"})
-    trigger_threshold: float = field(default=0.0, metadata={
-        "unit": "reward", "doc": "summed predicted reward gain a region needs to request the motor",
-        "source": "ours: 0 = better than the current percept's reward"})
-    urgency_rate: float = field(default=0.2, metadata={
-        "unit": "reward/s", "doc": "how fast the trigger bar falls while the motor is idle", "ge": 0.0,
-        "source": "ours: urgency gating (Cisek 2007); within ~1 s of idling any plausible action triggers"})
-    selection_margin: float = field(default=0.02, metadata={
-        "unit": "reward", "doc": "regions within this of the previous tick's best are refined", "ge": 0.0,
-        "source": "ours: a handful of regions are refined per tick (Fig. 4)"})
-    refined_regions: int = field(default=4, metadata={
-        "doc": "at most this many regions (the previous tick's best) are refined per tick", "ge": 1, "le": 50,
-        "source": "ours: bounds the second pass when many regions are within selection_margin of the best"})
-    local_candidates: int = field(default=6, metadata={
-        "doc": "random actions around a selected region's action per tick (second pass)", "ge": 0, "le": 64,
-        "source": "ours"})
-    local_radius: float = field(default=0.5, metadata={
-        "unit": "region widths", "doc": "half-width of the local search", "gt": 0.0, "le": 1.0,
-        "source": "ours"})
-    replace_margin: float = field(default=0.25, metadata={
-        "unit": "reward",
-        "doc": "how much a region must beat the executing action's winning value (its bid) by to replace it",
-        "ge": 0.0, "le": 100.0,
-        "source": "ours, chosen on development seeds 101-116: the smallest margin tried that keeps the continuous "
-                  "processes near the paper's ~250 actions per 10 minutes (§5.1)"})
-    min_dwell: float = field(default=0.0, metadata={
-        "unit": "s", "doc": "an executing action cannot be replaced before it has run this long", "ge": 0.0, "le": 10.0,
-        "source": "ours: 0; a dwell of 0.5 s only capped the replacements at two a second (development seeds)"})
-    publish_region_values: bool = field(default=False, metadata={
-        "doc": "publish every region's value each tick on blackboard.region (verbose)", "source": "ours"})
+    tau_leak: float = field(
+        default=0.5,
+        metadata={
+            "unit": "s",
+            "doc": "time constant of the schemas' leaky integrators",
+            "gt": 0.0,
+            "source": "paper §6: any value in 0.25-1 s gave similar results; 0.5 s is ours",
+        },
+    )
+    trigger_threshold: float = field(
+        default=0.0,
+        metadata={
+            "unit": "reward",
+            "doc": "summed predicted reward gain a region needs to request the motor",
+            "source": "ours: 0 = better than the current percept's reward",
+        },
+    )
+    urgency_rate: float = field(
+        default=0.2,
+        metadata={
+            "unit": "reward/s",
+            "doc": "how fast the trigger bar falls while the motor is idle",
+            "ge": 0.0,
+            "source": "ours: urgency gating (Cisek 2007); within ~1 s of idling any plausible action triggers",
+        },
+    )
+    selection_margin: float = field(
+        default=0.02,
+        metadata={
+            "unit": "reward",
+            "doc": "regions within this of the previous tick's best are refined",
+            "ge": 0.0,
+            "source": "ours: a handful of regions are refined per tick (Fig. 4)",
+        },
+    )
+    refined_regions: int = field(
+        default=4,
+        metadata={
+            "doc": "at most this many regions (the previous tick's best) are refined per tick",
+            "ge": 1,
+            "le": 50,
+            "source": "ours: bounds the second pass when many regions are within selection_margin of the best",
+        },
+    )
+    local_candidates: int = field(
+        default=6,
+        metadata={
+            "doc": "random actions around a selected region's action per tick (second pass)",
+            "ge": 0,
+            "le": 64,
+            "source": "ours",
+        },
+    )
+    local_radius: float = field(
+        default=0.5,
+        metadata={
+            "unit": "region widths",
+            "doc": "half-width of the local search",
+            "gt": 0.0,
+            "le": 1.0,
+            "source": "ours",
+        },
+    )
+    replace_margin: float = field(
+        default=0.25,
+        metadata={
+            "unit": "reward",
+            "doc": "how much a region must beat the executing action's winning value (its bid) by to replace it",
+            "ge": 0.0,
+            "le": 100.0,
+            "source": "ours, chosen on development seeds 101-116: the smallest margin tried that keeps the continuous "
+            "processes near the paper's ~250 actions per 10 minutes (§5.1)",
+        },
+    )
+    min_dwell: float = field(
+        default=0.0,
+        metadata={
+            "unit": "s",
+            "doc": "an executing action cannot be replaced before it has run this long",
+            "ge": 0.0,
+            "le": 10.0,
+            "source": "ours: 0; a dwell of 0.5 s only capped the replacements at two a second (development seeds)",
+        },
+    )
+    publish_region_values: bool = field(
+        default=False,
+        metadata={"doc": "publish every region's value each tick on blackboard.region (verbose)", "source": "ours"},
+    )
 
 
 class RegionCompetition:
     """The cells of every schema, each region's results, the selection bars and the motor's state."""
 
     __slots__ = (
-        "modalities", "n_modalities", "n_regions", "seed", "leaky", "decay", "feed", "continuous", "threshold",
-        "urgency_rate", "_centres", "_gains", "_integral",
-        "selection_margin", "refined_regions", "local_count", "local_radius", "replace_margin", "dwell_ticks",
-        "_stamp", "_value", "_rewards", "_latest", "_count", "_needed",
-        "_cells", "_others", "_centre", "_action", "_drawn", "_selected",
-        "_region_value", "_value_tick", "_top_tick", "_best_value", "_top", "_previous_tick", "_previous_best",
-        "_previous_kth", "_request_tick", "_request_value", "_busy", "_executing_region", "_started_tick",
-        "_executing_value", "_idle_since_tick", "_refined_tick", "_refined_now", "refinements", "most_refined")
+        "modalities",
+        "n_modalities",
+        "n_regions",
+        "seed",
+        "leaky",
+        "decay",
+        "feed",
+        "continuous",
+        "threshold",
+        "urgency_rate",
+        "_centres",
+        "_gains",
+        "_integral",
+        "selection_margin",
+        "refined_regions",
+        "local_count",
+        "local_radius",
+        "replace_margin",
+        "dwell_ticks",
+        "_stamp",
+        "_value",
+        "_rewards",
+        "_latest",
+        "_count",
+        "_needed",
+        "_cells",
+        "_others",
+        "_centre",
+        "_action",
+        "_drawn",
+        "_selected",
+        "_region_value",
+        "_value_tick",
+        "_top_tick",
+        "_best_value",
+        "_top",
+        "_previous_tick",
+        "_previous_best",
+        "_previous_kth",
+        "_request_tick",
+        "_request_value",
+        "_busy",
+        "_executing_region",
+        "_started_tick",
+        "_executing_value",
+        "_idle_since_tick",
+        "_refined_tick",
+        "_refined_now",
+        "refinements",
+        "most_refined",
+    )
 
-    def __init__(self, settings: SchemaSettings, modalities: Sequence[str], *, seed: int, continuous: bool,
-                 leaky: bool, n_regions: int = N_REGIONS) -> None:
+    def __init__(
+        self,
+        settings: SchemaSettings,
+        modalities: Sequence[str],
+        *,
+        seed: int,
+        continuous: bool,
+        leaky: bool,
+        n_regions: int = N_REGIONS,
+    ) -> None:
         if not modalities or len(set(modalities)) != len(modalities):
             raise ValueError(f"expected distinct modality names, got {tuple(modalities)!r}")
         n = len(modalities)
@@ -327,8 +434,10 @@ class RegionCompetition:
         tick_drawn, candidates = self._drawn[region]
         if tick_drawn != tick:
             action = self._action[region]
-            candidates = [action, *local_candidates(self.seed, region, tick, action,
-                                                    self.local_count, self.local_radius)]
+            candidates = [
+                action,
+                *local_candidates(self.seed, region, tick, action, self.local_count, self.local_radius),
+            ]
             self._drawn[region] = (tick, candidates)
         return candidates
 
@@ -393,8 +502,9 @@ class RegionCompetition:
                 return None  # a challenger must outbid the value the executing action won with
             if tick - self._started_tick < self.dwell_ticks:
                 return None
-        elif value < trigger_threshold(self.threshold, self.urgency_rate,
-                                       (tick - self._idle_since_tick) * TICK_SECONDS):
+        elif value < trigger_threshold(
+            self.threshold, self.urgency_rate, (tick - self._idle_since_tick) * TICK_SECONDS
+        ):
             return None
         if self._request_tick == tick and value <= self._request_value:
             return None  # a better region already asked this tick

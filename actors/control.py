@@ -35,8 +35,13 @@ from runtime import ScenarioError
 ENTRY_POINT_GROUP = "schemabot.controllers"
 DEFAULT_KIND = "random"
 # The bundled processes, in the order the [controller] section lists their keys.
-BUNDLED = ("actors.random_controller:RANDOM", "actors.schema:SERIAL", "actors.schema:CONTINUOUS",
-           "actors.schema:CONTINUOUS_LEAKY", "actors.planner:FORWARD_SEARCH")
+BUNDLED = (
+    "actors.random_controller:RANDOM",
+    "actors.schema:SERIAL",
+    "actors.schema:CONTINUOUS",
+    "actors.schema:CONTINUOUS_LEAKY",
+    "actors.planner:FORWARD_SEARCH",
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,9 +53,13 @@ class NoSettings:
 class ModelSettings:
     """The key of every process that predicts with the schema models."""
 
-    model: str = field(default="default", metadata={
-        "doc": "schema model: a bundled name (scenarios/models/NAME.json, e.g. 'default') or a path",
-        "source": "ours"})
+    model: str = field(
+        default="default",
+        metadata={
+            "doc": "schema model: a bundled name (scenarios/models/NAME.json, e.g. 'default') or a path",
+            "source": "ours",
+        },
+    )
 
 
 @dataclass(frozen=True)
@@ -152,15 +161,23 @@ def _derive_section(processes: Mapping[str, ControlProcess]) -> type:
         hints = typing.get_type_hints(process.settings)
         for f in dataclasses.fields(process.settings):
             fields.setdefault(f.name, (hints[f.name], f))
-    kind = field(default=DEFAULT_KIND, metadata={
-        "doc": "the control process", "choices": tuple(processes), "source": "paper §5.1"})
+    kind = field(
+        default=DEFAULT_KIND,
+        metadata={"doc": "the control process", "choices": tuple(processes), "source": "paper §5.1"},
+    )
     spec: list[tuple[str, Any, Any]] = [("kind", str, kind)]
     for name, (tp, f) in fields.items():
         spec.append((name, tp, field(default=f.default, metadata=f.metadata)))
-    cls = dataclasses.make_dataclass("ControllerSection", spec, frozen=True, slots=True,
-                                     namespace={"check_table": classmethod(_check_table),
-                                                "__doc__": "The ``[controller]`` section: which control "
-                                                           "process drives the motor, and its settings."})
+    cls = dataclasses.make_dataclass(
+        "ControllerSection",
+        spec,
+        frozen=True,
+        slots=True,
+        namespace={
+            "check_table": classmethod(_check_table),
+            "__doc__": "The ``[controller]`` section: which control process drives the motor, and its settings.",
+        },
+    )
     cls.__module__ = __name__
     return cls
 
@@ -186,9 +203,11 @@ def _check_table(cls: type, table: Any, where: str) -> None:
             continue
         owners = [name for name, p in processes.items() if key in p.keys]
         if owners:
-            raise ScenarioError(f"{where} {key}: not a setting of kind {kind!r} (a setting of "
-                                f"{', '.join(repr(o) for o in owners)}; {kind!r} takes: "
-                                f"{', '.join(('kind', *processes[kind].keys))})")
+            raise ScenarioError(
+                f"{where} {key}: not a setting of kind {kind!r} (a setting of "
+                f"{', '.join(repr(o) for o in owners)}; {kind!r} takes: "
+                f"{', '.join(('kind', *processes[kind].keys))})"
+            )
 
 
 def _check_fields(process: ControlProcess, others: Sequence[ControlProcess] | Any) -> None:
@@ -198,10 +217,13 @@ def _check_fields(process: ControlProcess, others: Sequence[ControlProcess] | An
         other_hints = typing.get_type_hints(other.settings)
         for f in dataclasses.fields(other.settings):
             g = mine.get(f.name)
-            if g is not None and ((hints[g.name], g.default, dict(g.metadata))
-                                  != (other_hints[f.name], f.default, dict(f.metadata))):
-                raise ValueError(f"control process {process.name!r}: setting {f.name!r} differs from "
-                                 f"process {other.name!r}'s setting of that name")
+            if g is not None and (
+                (hints[g.name], g.default, dict(g.metadata)) != (other_hints[f.name], f.default, dict(f.metadata))
+            ):
+                raise ValueError(
+                    f"control process {process.name!r}: setting {f.name!r} differs from "
+                    f"process {other.name!r}'s setting of that name"
+                )
 
 
 def _load(spec: str) -> ControlProcess:
@@ -209,5 +231,14 @@ def _load(spec: str) -> ControlProcess:
     return getattr(importlib.import_module(module), name)
 
 
-__all__ = ["ControlContext", "ControlProcess", "ModelSettings", "NoSettings", "control_process",
-           "control_processes", "controller_section", "register_control_process", "unregister_control_process"]
+__all__ = [
+    "ControlContext",
+    "ControlProcess",
+    "ModelSettings",
+    "NoSettings",
+    "control_process",
+    "control_processes",
+    "controller_section",
+    "register_control_process",
+    "unregister_control_process",
+]

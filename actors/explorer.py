@@ -146,8 +146,9 @@ class RecorderActor(Actor):
             if self.filled == N_REGIONS:
                 self.full_at = self.clock.now()
                 self.publish(MODALITY_FULL_TOPIC, ModalityFull(self.modality, tick))
-        self.publish(PROGRESS_TOPIC, RecorderProgress(
-            self.modality, tick, self.filled, self.kept, self.rejected, self.surplus))
+        self.publish(
+            PROGRESS_TOPIC, RecorderProgress(self.modality, tick, self.filled, self.kept, self.rejected, self.surplus)
+        )
 
     @property
     def kept(self) -> int:

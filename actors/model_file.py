@@ -226,8 +226,10 @@ class _Validator:
                     self.fail(f"{where}[{i}][{j}] is {value!r}, expected a finite number")
                 if not -WEIGHT_LIMIT <= value <= WEIGHT_LIMIT:  # exact for ints of any size
                     shown = repr(value) if len(repr(value)) <= 24 else repr(value)[:21] + "..."
-                    self.fail(f"{where}[{i}][{j}] is {shown}, expected a finite number within "
-                              f"±{WEIGHT_LIMIT:g} (trained weights are of order 10)")
+                    self.fail(
+                        f"{where}[{i}][{j}] is {shown}, expected a finite number within "
+                        f"±{WEIGHT_LIMIT:g} (trained weights are of order 10)"
+                    )
         return matrix
 
     def rank(self, modality: str, region: int, rank) -> int:

@@ -38,8 +38,9 @@ class MotorActor(Actor):
     hz = TICK_HZ
     phase = MOTOR_PHASE
 
-    def __init__(self, max_force: float, max_torque: float, accept_while_busy: bool,
-                 listeners: list[Any] | None = None) -> None:
+    def __init__(
+        self, max_force: float, max_torque: float, accept_while_busy: bool, listeners: list[Any] | None = None
+    ) -> None:
         self.max_force = max_force  # [N]
         self.max_torque = max_torque  # [N·m]
         self.accept_while_busy = accept_while_busy
@@ -127,8 +128,10 @@ class MotorActor(Actor):
             self.publish("motor.action", ActionEvent(kind, self.action_id, -1, 0.0, 0.0, 0.0, tick, 0.0))
             return
         duration = (tick - self.start_tick) / TICK_HZ
-        self.publish("motor.action", ActionEvent(kind, self.action_id, request.region, request.p1,
-                                                 request.p2, request.value, tick, duration))
+        self.publish(
+            "motor.action",
+            ActionEvent(kind, self.action_id, request.region, request.p1, request.p2, request.value, tick, duration),
+        )
 
     def figures(self, sim_seconds: float) -> dict[str, Any]:
         return {

@@ -199,6 +199,8 @@ def true_percepts(rays, pose, prey, predators, bounds) -> tuple[tuple[float, ...
     preprocessing without their noise.
     """
     x, y, heading = pose
-    return (clip_to_bounds(directional_minima(rays), bounds["obstacles"]),
-            clip_to_bounds(closest_in_robot_frame(x, y, heading, prey), bounds["prey"]),
-            clip_to_bounds(closest_in_robot_frame(x, y, heading, predators), bounds["predator"]))
+    return (
+        clip_to_bounds(directional_minima(rays), bounds["obstacles"]),
+        clip_to_bounds(closest_in_robot_frame(x, y, heading, prey), bounds["prey"]),
+        clip_to_bounds(closest_in_robot_frame(x, y, heading, predators), bounds["predator"]),
+    )

@@ -39,24 +39,41 @@ def region_indices(P: np.ndarray) -> np.ndarray:
 class ForwardSearchSettings(ModelSettings):
     """The ``[controller]`` keys of the forward-search baseline."""
 
-    search_depth: int = field(default=1, metadata={
-        "doc": "forward search: actions looked ahead", "ge": 1, "le": 4, "source": "paper §5.1 (1, 2, 3)"})
-    search_width: int = field(default=20, metadata={
-        "doc": "forward search: random actions per expanded state", "ge": 1, "le": 100, "source": "paper §5.1"})
+    search_depth: int = field(
+        default=1,
+        metadata={"doc": "forward search: actions looked ahead", "ge": 1, "le": 4, "source": "paper §5.1 (1, 2, 3)"},
+    )
+    search_width: int = field(
+        default=20,
+        metadata={
+            "doc": "forward search: random actions per expanded state",
+            "ge": 1,
+            "le": 100,
+            "source": "paper §5.1",
+        },
+    )
 
 
 class ForwardSearch:
     """The pure planner: ``decide(percepts, rng) -> ((p1, p2), predictions)``."""
 
-    def __init__(self, models: SchemaModels, params: WorldParams, depth: int, width: int,
-                 reward: ModalReward = DEFAULT_REWARD, modalities: Sequence[str] = MODALITIES) -> None:
+    def __init__(
+        self,
+        models: SchemaModels,
+        params: WorldParams,
+        depth: int,
+        width: int,
+        reward: ModalReward = DEFAULT_REWARD,
+        modalities: Sequence[str] = MODALITIES,
+    ) -> None:
         self.reward = reward
         self.depth = depth
         self.width = width
         self.modalities = tuple(modalities)
         # (modalities, 50, 4, 7): every schema's weights, gathered per leaf at prediction time
-        self.weights = np.stack([np.stack([models.model(mod, r).weights for r in range(N_REGIONS)])
-                                 for mod in self.modalities])
+        self.weights = np.stack(
+            [np.stack([models.model(mod, r).weights for r in range(N_REGIONS)]) for mod in self.modalities]
+        )
         bounds = modality_bounds(params)
         self.low = np.array([bounds[mod][0] for mod in self.modalities])  # (modalities, 4)
         self.high = np.array([bounds[mod][1] for mod in self.modalities])
@@ -105,8 +122,15 @@ class ForwardSearchPlanner(Actor):
 
     kind = "controller.forward-search"
 
-    def __init__(self, models: SchemaModels, params: WorldParams, depth: int, width: int,
-                 reward: ModalReward = DEFAULT_REWARD, modalities: Sequence[str] = MODALITIES) -> None:
+    def __init__(
+        self,
+        models: SchemaModels,
+        params: WorldParams,
+        depth: int,
+        width: int,
+        reward: ModalReward = DEFAULT_REWARD,
+        modalities: Sequence[str] = MODALITIES,
+    ) -> None:
         self.search = ForwardSearch(models, params, depth, width, reward, modalities)
         self.latest: dict[str, tuple[float, ...]] = {}
         self.decisions = 0
@@ -132,8 +156,9 @@ class ForwardSearchPlanner(Actor):
         self.decision_wall += wall_time() - started
         self.decisions += 1
         self.predictions += predictions
-        self.publish("motor.request", ActionRequest(int(region_indices(np.array([[p1, p2]]))[0]),
-                                                    p1, p2, 0.0, msg.tick))
+        self.publish(
+            "motor.request", ActionRequest(int(region_indices(np.array([[p1, p2]]))[0]), p1, p2, 0.0, msg.tick)
+        )
 
     def figures(self) -> dict[str, Any]:
         n = self.decisions
@@ -147,11 +172,23 @@ class ForwardSearchPlanner(Actor):
 
 def _spawn_planner(context: ControlContext) -> None:
     settings: ForwardSearchSettings = context.settings
-    context.system.spawn(ForwardSearchPlanner, "controller.forward-search", context.models(), context.params,
-                         settings.search_depth, settings.search_width, context.reward, context.modalities)
+    context.system.spawn(
+        ForwardSearchPlanner,
+        "controller.forward-search",
+        context.models(),
+        context.params,
+        settings.search_depth,
+        settings.search_width,
+        context.reward,
+        context.modalities,
+    )
 
 
 FORWARD_SEARCH = ControlProcess(
-    name="forward-search", settings=ForwardSearchSettings, accept_while_busy=False, build=_spawn_planner,
+    name="forward-search",
+    settings=ForwardSearchSettings,
+    accept_while_busy=False,
+    build=_spawn_planner,
     figures=lambda system: system.actor("controller.forward-search").figures(),
-    doc="serial, with random forward search in state space over all modalities at once (§5.1)")
+    doc="serial, with random forward search in state space over all modalities at once (§5.1)",
+)

@@ -27,5 +27,8 @@ class RandomController(Actor):
 
 
 RANDOM = ControlProcess(
-    name="random", accept_while_busy=False, doc="a uniformly random action whenever the motor is idle (§6's floor)",
-    build=lambda context: context.system.spawn(RandomController, "controller.random"))
+    name="random",
+    accept_while_busy=False,
+    doc="a uniformly random action whenever the motor is idle (§6's floor)",
+    build=lambda context: context.system.spawn(RandomController, "controller.random"),
+)

@@ -36,11 +36,27 @@ class SchemaActor(Actor):
 
     kind = "schema"
     exhaustion = "drop"  # one schema of 150 failing for good leaves its cell silent, not the run dead
-    __slots__ = ("modality", "region", "model", "competition", "centre_reward", "local_gains", "cell",
-                 "publish_region_values", "_percept")
+    __slots__ = (
+        "modality",
+        "region",
+        "model",
+        "competition",
+        "centre_reward",
+        "local_gains",
+        "cell",
+        "publish_region_values",
+        "_percept",
+    )
 
-    def __init__(self, modality: str, region: int, model: LinearSchemaModel, competition: RegionCompetition,
-                 settings: SchemaSettings, reward: ModalReward = DEFAULT_REWARD) -> None:
+    def __init__(
+        self,
+        modality: str,
+        region: int,
+        model: LinearSchemaModel,
+        competition: RegionCompetition,
+        settings: SchemaSettings,
+        reward: ModalReward = DEFAULT_REWARD,
+    ) -> None:
         self.modality = modality
         self.region = region
         self.model = model
@@ -55,8 +71,10 @@ class SchemaActor(Actor):
         gains r(m̂) − r(m) of several candidate actions — the model's prediction fused with the
         modal reward.  A schema of a modality ``world.reward`` does not know overrides this."""
         model = self.model
-        return (affine_reward(self.modality, *model.affine_at(*region_centre(self.region)), reward=reward),
-                affine_action_gains(self.modality, *model.affine_parts(), reward=reward))
+        return (
+            affine_reward(self.modality, *model.affine_at(*region_centre(self.region)), reward=reward),
+            affine_action_gains(self.modality, *model.affine_parts(), reward=reward),
+        )
 
     @property
     def integral(self) -> float:
@@ -87,24 +105,45 @@ def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> 
     """One schema per (modality, region), sharing one region competition the motor reports to."""
     settings: SchemaSettings = context.settings
     models = context.models()
-    competition = RegionCompetition(settings, context.modalities, seed=context.system.seed,
-                                    continuous=continuous, leaky=leaky)
+    competition = RegionCompetition(
+        settings, context.modalities, seed=context.system.seed, continuous=continuous, leaky=leaky
+    )
     context.motor_listeners.append(competition)
     for modality in context.modalities:
         for region in range(N_REGIONS):
-            context.system.spawn(context.schema_class(modality), f"schema.{modality}.{region}", modality, region,
-                                 models.model(modality, region), competition, settings, context.reward)
+            context.system.spawn(
+                context.schema_class(modality),
+                f"schema.{modality}.{region}",
+                modality,
+                region,
+                models.model(modality, region),
+                competition,
+                settings,
+                context.reward,
+            )
 
 
 SERIAL = ControlProcess(
-    name="serial", settings=SchemaSettings, accept_while_busy=False, fused_valuation=True,
+    name="serial",
+    settings=SchemaSettings,
+    accept_while_busy=False,
+    fused_valuation=True,
     doc="schemas compete; a new action starts only once the current one has converged (§5.1)",
-    build=lambda context: spawn_schemas(context, continuous=False, leaky=False))
+    build=lambda context: spawn_schemas(context, continuous=False, leaky=False),
+)
 CONTINUOUS = ControlProcess(
-    name="continuous", settings=SchemaSettings, accept_while_busy=True, fused_valuation=True,
+    name="continuous",
+    settings=SchemaSettings,
+    accept_while_busy=True,
+    fused_valuation=True,
     doc="schemas compete; a better region may replace the executing action (§5.1)",
-    build=lambda context: spawn_schemas(context, continuous=True, leaky=False))
+    build=lambda context: spawn_schemas(context, continuous=True, leaky=False),
+)
 CONTINUOUS_LEAKY = ControlProcess(
-    name="continuous-leaky", settings=SchemaSettings, accept_while_busy=True, fused_valuation=True,
+    name="continuous-leaky",
+    settings=SchemaSettings,
+    accept_while_busy=True,
+    fused_valuation=True,
     doc="continuous, each schema's value a leaky integral of its predicted gain (§5.1, §4.6)",
-    build=lambda context: spawn_schemas(context, continuous=True, leaky=True))
+    build=lambda context: spawn_schemas(context, continuous=True, leaky=True),
+)

@@ -158,7 +158,7 @@ class LinearSchemaModel:
         """(A, b, C) with m_hat = A·m + b + C·p: A 4 rows of 4, b 4 floats, C 4 rows of 2."""
         a = self._affine
         c = self._action
-        linear = tuple(a[5 * i:5 * i + 4] for i in range(PERCEPT_SIZE))
+        linear = tuple(a[5 * i : 5 * i + 4] for i in range(PERCEPT_SIZE))
         offset = tuple(a[5 * i + 4] for i in range(PERCEPT_SIZE))
         action = tuple((c[2 * i], c[2 * i + 1]) for i in range(PERCEPT_SIZE))
         return linear, offset, action
@@ -214,9 +214,7 @@ def _as_samples(M, P, M_next) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     M_next = np.asarray(M_next, dtype=float)
     n = len(M)
     if M.shape != (n, PERCEPT_SIZE) or P.shape != (n, ACTION_SIZE) or M_next.shape != (n, PERCEPT_SIZE):
-        raise ValueError(
-            f"samples need M (n, 4), P (n, 2), M_next (n, 4), got {M.shape}, {P.shape}, {M_next.shape}"
-        )
+        raise ValueError(f"samples need M (n, 4), P (n, 2), M_next (n, 4), got {M.shape}, {P.shape}, {M_next.shape}")
     if not (np.all(np.isfinite(M)) and np.all(np.isfinite(P)) and np.all(np.isfinite(M_next))):
         raise ValueError("samples must all be finite")
     return M, P, M_next

@@ -56,8 +56,10 @@ def _model_path(spec: str, source: str) -> str:
         return spec
     path = bundled_model_path(spec)
     if not os.path.isfile(path):
-        raise InputError(f"{source}: [controller] model {spec!r}: no bundled model of that name "
-                         f"(bundled: {', '.join(bundled_model_names())}; or give a path to a model file)")
+        raise InputError(
+            f"{source}: [controller] model {spec!r}: no bundled model of that name "
+            f"(bundled: {', '.join(bundled_model_names())}; or give a path to a model file)"
+        )
     return path
 
 
@@ -72,8 +74,9 @@ def load_controller_models(spec: str, params: WorldParams, source: str, log: Any
     differences = world_param_differences(models.world, params.to_dict())
     fatal = [d for d in differences if d.split(":")[0].strip() in SENSING_FIELDS]
     if fatal:
-        raise InputError(f"{source}: [controller] model {spec}: the model does not match the world's "
-                         f"sensing ({'; '.join(fatal)})")
+        raise InputError(
+            f"{source}: [controller] model {spec}: the model does not match the world's sensing ({'; '.join(fatal)})"
+        )
     if differences:
         import sys
 
@@ -107,8 +110,10 @@ def reference_lines(summary: Mapping[str, Any], references: list[dict[str, Any]]
     for ref in references:
         if ref["duration"] == summary.get("sim_seconds") and ref["reward"] == summary.get("reward"):
             low, high = ref["ci95"]
-            lines.append(f"  beside {ref['label']}: {ref['mean']:.1f} reward·s, 95 % CI [{low:.1f}, {high:.1f}] "
-                         f"({ref['source']}, seeds {ref['seeds']}, {ref['duration']:g} s)")
+            lines.append(
+                f"  beside {ref['label']}: {ref['mean']:.1f} reward·s, 95 % CI [{low:.1f}, {high:.1f}] "
+                f"({ref['source']}, seeds {ref['seeds']}, {ref['duration']:g} s)"
+            )
     return lines
 
 
@@ -131,19 +136,31 @@ class RobotSystem:
         params: WorldParams = scenario.section("world")
         section = scenario.section("controller")
         if "kind" not in scenario.table.get("controller", {}):  # an empty or truncated file never runs silently
-            raise InputError(f"{scenario.source}: [controller] kind is not set (expected one of "
-                             f"{', '.join(control_processes())}; write kind = \"random\" for the random baseline)")
+            raise InputError(
+                f"{scenario.source}: [controller] kind is not set (expected one of "
+                f'{", ".join(control_processes())}; write kind = "random" for the random baseline)'
+            )
         reward = ModalReward(scenario.section("reward"))
         system.spawn(WorldActor, "world", params, reward)
         self.spawn_sensors(system, params, reward)
         process = control_process(section.kind)
         listeners: list[Any] = []
-        system.spawn(MotorActor, "motor", params.robot_max_force, params.robot_max_torque,
-                     process.accept_while_busy, listeners)
-        process.build(ControlContext(
-            scenario=scenario, system=system, settings=process.settings_from(section), params=params,
-            reward=reward, modalities=self.modalities, motor_listeners=listeners, schema_class=self.schema_class,
-            load_models=lambda spec: self.load_models(spec, params, scenario.source, system.log)))
+        system.spawn(
+            MotorActor, "motor", params.robot_max_force, params.robot_max_torque, process.accept_while_busy, listeners
+        )
+        process.build(
+            ControlContext(
+                scenario=scenario,
+                system=system,
+                settings=process.settings_from(section),
+                params=params,
+                reward=reward,
+                modalities=self.modalities,
+                motor_listeners=listeners,
+                schema_class=self.schema_class,
+                load_models=lambda spec: self.load_models(spec, params, scenario.source, system.log),
+            )
+        )
 
     def spawn_sensors(self, system: ActorSystem, params: WorldParams, reward: ModalReward) -> None:
         """One sensor actor per modality."""

@@ -60,8 +60,7 @@ class ProgressDisplay:
     wall time spent so far by the fraction of samples kept.
     """
 
-    def __init__(self, stream: TextIO, *, tty: bool | None = None,
-                 now: Callable[[], float] = wall_time) -> None:
+    def __init__(self, stream: TextIO, *, tty: bool | None = None, now: Callable[[], float] = wall_time) -> None:
         self.stream = stream
         self.tty = stream.isatty() if tty is None else tty
         self.now = now
@@ -76,9 +75,11 @@ class ProgressDisplay:
         fraction = snapshot.fraction
         eta = elapsed * (1.0 - fraction) / fraction if fraction > 0 else math.inf
         speed = snapshot.sim_seconds / elapsed if elapsed > 0 else math.inf
-        return (f"schemas full {snapshot.filled}/150, samples kept {snapshot.kept}/{snapshot.target} "
-                f"({100 * fraction:.0f}%), rejected {snapshot.rejected}, "
-                f"{snapshot.sim_seconds:.0f} s simulated ({speed:.0f}x real time), ETA {format_duration(eta)}")
+        return (
+            f"schemas full {snapshot.filled}/150, samples kept {snapshot.kept}/{snapshot.target} "
+            f"({100 * fraction:.0f}%), rejected {snapshot.rejected}, "
+            f"{snapshot.sim_seconds:.0f} s simulated ({speed:.0f}x real time), ETA {format_duration(eta)}"
+        )
 
     def __call__(self, snapshot) -> None:
         if self.tty:
@@ -113,8 +114,18 @@ class ProgressDisplay:
 
 def command_line(args: argparse.Namespace) -> str:
     """The canonical command line of a ``train`` run: every option, defaults included."""
-    words = ["schemabot", "train", "--samples-per-schema", str(args.samples_per_schema),
-             "--seed", str(args.seed), "--scenario", args.scenario or _default_scenario(), "--out", args.out]
+    words = [
+        "schemabot",
+        "train",
+        "--samples-per-schema",
+        str(args.samples_per_schema),
+        "--seed",
+        str(args.seed),
+        "--scenario",
+        args.scenario or _default_scenario(),
+        "--out",
+        args.out,
+    ]
     return shlex.join(words)
 
 
@@ -142,16 +153,34 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     from actors.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA
 
     low, high = SAMPLES_RANGE
-    parser.add_argument("--samples-per-schema", type=_samples_per_schema, default=SAMPLES_PER_SCHEMA, metavar="N",
-                        help=f"training samples per schema, {low} to {high} (default {SAMPLES_PER_SCHEMA}); "
-                             "N // 4 more per schema are held out for the quality report; below ~25 the "
-                             "fits overfit (docs/learning.md)")
-    parser.add_argument("--seed", type=non_negative_int, default=DEFAULT_SEED, metavar="S",
-                        help=f"root of every random generator of the run (default {DEFAULT_SEED})")
-    parser.add_argument("--out", default=DEFAULT_OUT, metavar="FILE",
-                        help=f"model file to write, atomically (default {DEFAULT_OUT} in the current directory)")
-    parser.add_argument("--scenario", default=None, metavar="NAME_OR_PATH",
-                        help=f"train in this scenario's world (default: {_default_scenario()})")
+    parser.add_argument(
+        "--samples-per-schema",
+        type=_samples_per_schema,
+        default=SAMPLES_PER_SCHEMA,
+        metavar="N",
+        help=f"training samples per schema, {low} to {high} (default {SAMPLES_PER_SCHEMA}); "
+        "N // 4 more per schema are held out for the quality report; below ~25 the "
+        "fits overfit (docs/learning.md)",
+    )
+    parser.add_argument(
+        "--seed",
+        type=non_negative_int,
+        default=DEFAULT_SEED,
+        metavar="S",
+        help=f"root of every random generator of the run (default {DEFAULT_SEED})",
+    )
+    parser.add_argument(
+        "--out",
+        default=DEFAULT_OUT,
+        metavar="FILE",
+        help=f"model file to write, atomically (default {DEFAULT_OUT} in the current directory)",
+    )
+    parser.add_argument(
+        "--scenario",
+        default=None,
+        metavar="NAME_OR_PATH",
+        help=f"train in this scenario's world (default: {_default_scenario()})",
+    )
 
 
 def train_main(args: argparse.Namespace) -> int:
@@ -163,8 +192,12 @@ def train_main(args: argparse.Namespace) -> int:
     scenario = _world_of(args.scenario or _default_scenario())
     _check_out(args.out)
     created_by = command_line(args)
-    print(f"training 150 schemas, {args.samples_per_schema} samples each (+{args.samples_per_schema // 4} held out), "
-          f"seed {args.seed}, world of {scenario.source}", file=sys.stderr, flush=True)
+    print(
+        f"training 150 schemas, {args.samples_per_schema} samples each (+{args.samples_per_schema // 4} held out), "
+        f"seed {args.seed}, world of {scenario.source}",
+        file=sys.stderr,
+        flush=True,
+    )
     display = ProgressDisplay(sys.stderr)
     last = []
 
@@ -174,17 +207,26 @@ def train_main(args: argparse.Namespace) -> int:
 
     log, log_file = make_logger(default_log_path("train"))
     try:
-        result = train_models(scenario.section("world"), args.samples_per_schema, args.seed,
-                              created_by=created_by, on_progress=on_progress, handle_sigint=True, log=log)
+        result = train_models(
+            scenario.section("world"),
+            args.samples_per_schema,
+            args.seed,
+            created_by=created_by,
+            on_progress=on_progress,
+            handle_sigint=True,
+            log=log,
+        )
     finally:
         if last:
             display.finish(last[0])
         log_file.close()
     digest = save_models(args.out, result.models)
-    print(f"trained 150 schemas in {result.sim_seconds:.0f} s simulated, {result.wall_seconds:.1f} s wall "
-          f"({result.speed:.0f}x real time): {result.actions} actions, {result.resets} robot resets, "
-          f"{result.kept} samples kept, {result.rejected} rejected as too similar, "
-          f"{result.surplus} for schemas already full")
+    print(
+        f"trained 150 schemas in {result.sim_seconds:.0f} s simulated, {result.wall_seconds:.1f} s wall "
+        f"({result.speed:.0f}x real time): {result.actions} actions, {result.resets} robot resets, "
+        f"{result.kept} samples kept, {result.rejected} rejected as too similar, "
+        f"{result.surplus} for schemas already full"
+    )
     deficient = result.models.rank_deficient()
     if deficient:
         print(f"rank-deficient fits: {len(deficient)} ({', '.join(f'{m}.{r}' for m, r in deficient[:5])}...)")
@@ -202,18 +244,29 @@ def quality_warnings(report, samples_per_schema: int) -> list[str]:
     lines = []
     for quality in report.modalities:
         if quality.r2_model < 0:  # nan (no held-out data) compares false: nothing to warn about
-            lines.append(f"the {quality.modality} models predict held-out percepts worse than their mean "
-                         f"(R2 {quality.r2_model:.3g} < 0) with {samples_per_schema} samples per schema; "
-                         "more samples fit better (docs/learning.md)")
+            lines.append(
+                f"the {quality.modality} models predict held-out percepts worse than their mean "
+                f"(R2 {quality.r2_model:.3g} < 0) with {samples_per_schema} samples per schema; "
+                "more samples fit better (docs/learning.md)"
+            )
     return lines
 
 
 def add_models_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("file", metavar="MODEL", nargs="?", default="default",
-                        help="a model file written by `schemabot train`, or a bundled model's name "
-                             "(as [controller] model takes it; default: default)")
-    parser.add_argument("--scenario", default=None, metavar="NAME_OR_PATH",
-                        help=f"compare the training world with this scenario's (default: {_default_scenario()})")
+    parser.add_argument(
+        "file",
+        metavar="MODEL",
+        nargs="?",
+        default="default",
+        help="a model file written by `schemabot train`, or a bundled model's name "
+        "(as [controller] model takes it; default: default)",
+    )
+    parser.add_argument(
+        "--scenario",
+        default=None,
+        metavar="NAME_OR_PATH",
+        help=f"compare the training world with this scenario's (default: {_default_scenario()})",
+    )
 
 
 def models_main(args: argparse.Namespace) -> int:
@@ -230,8 +283,9 @@ def models_main(args: argparse.Namespace) -> int:
 
             close = difflib.get_close_matches(path, names, n=1)
             hint = f"did you mean {close[0]}? " if close else ""
-            raise InputError(f"{path}: no such model file, nor a bundled model of that name "
-                             f"({hint}bundled: {', '.join(names)})")
+            raise InputError(
+                f"{path}: no such model file, nor a bundled model of that name ({hint}bundled: {', '.join(names)})"
+            )
         path = bundled_model_path(path)
     from runtime.errors import escape_controls
 
@@ -248,9 +302,14 @@ def models_main(args: argparse.Namespace) -> int:
     print(f"  created with: {', '.join(f'{k} {v}' for k, v in sorted(models.created_with.items())) or '-'}")
     print(f"  seed {models.seed}, {models.samples_per_schema} samples per schema")
     deficient = models.rank_deficient()
-    print(f"  rank-deficient fits: {len(deficient)}" + (
-        f" ({', '.join(f'{m}.{r}' for m, r in deficient[:5])}{'...' if len(deficient) > 5 else ''})"
-        if deficient else ""))
+    print(
+        f"  rank-deficient fits: {len(deficient)}"
+        + (
+            f" ({', '.join(f'{m}.{r}' for m, r in deficient[:5])}{'...' if len(deficient) > 5 else ''})"
+            if deficient
+            else ""
+        )
+    )
     differences = world_param_differences(models.world, scenario.section("world").to_dict())
     if differences:
         print(f"  world: {len(differences)} parameters differ from {scenario.source}:")
@@ -265,8 +324,9 @@ def models_main(args: argparse.Namespace) -> int:
     try:  # the hash proves the file is as written, not that its report is well formed
         report = format_quality_report(models.quality)
     except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError):
-        raise InputError(f"model file {path}: \"quality\" is not a quality report "
-                         "(expected what `schemabot train` writes, or null)") from None
+        raise InputError(
+            f'model file {path}: "quality" is not a quality report (expected what `schemabot train` writes, or null)'
+        ) from None
     print(report)
     return 0
 
@@ -276,12 +336,13 @@ def _escaped_print(escape):
 
     def printed(text: str = "") -> None:
         builtins.print("\n".join(escape(line) for line in str(text).split("\n")))
+
     return printed
 
 
 TRAIN_COMMANDS: list[Command] = [
-    Command("train", "train the 150 schema models (paper §4.5) and write a model file",
-            add_train_arguments, train_main),
-    Command("models", "print a model file's metadata and held-out quality report",
-            add_models_arguments, models_main),
+    Command(
+        "train", "train the 150 schema models (paper §4.5) and write a model file", add_train_arguments, train_main
+    ),
+    Command("models", "print a model file's metadata and held-out quality report", add_models_arguments, models_main),
 ]

@@ -126,8 +126,9 @@ class TrainingResult:
         return self.sim_seconds / self.wall_seconds if self.wall_seconds > 0 else float("inf")
 
 
-def spawn_training_actors(system: ActorSystem, params: WorldParams, samples_per_schema: int,
-                          reset_every: int = RESET_EVERY) -> dict[str, RecorderActor]:
+def spawn_training_actors(
+    system: ActorSystem, params: WorldParams, samples_per_schema: int, reset_every: int = RESET_EVERY
+) -> dict[str, RecorderActor]:
     """Spawn the world, sensors, serial motor, explorer and recorders; return the recorders."""
     system.spawn(WorldActor, "world", params)
     for modality in MODALITIES:
@@ -146,11 +147,18 @@ def time_budget(samples_per_schema: int) -> float:
     return MAX_SECONDS_PER_SLOT * N_REGIONS * (samples_per_schema + held_out_size(samples_per_schema))
 
 
-async def run_training(params: WorldParams, samples_per_schema: int, seed: int, *,
-                       reset_every: int = RESET_EVERY, created_by: str = "",
-                       on_progress: Callable[[TrainingSnapshot], None] | None = None,
-                       handle_sigint: bool = False, log=None,
-                       on_system: Callable[[ActorSystem], None] | None = None) -> TrainingResult:
+async def run_training(
+    params: WorldParams,
+    samples_per_schema: int,
+    seed: int,
+    *,
+    reset_every: int = RESET_EVERY,
+    created_by: str = "",
+    on_progress: Callable[[TrainingSnapshot], None] | None = None,
+    handle_sigint: bool = False,
+    log=None,
+    on_system: Callable[[ActorSystem], None] | None = None,
+) -> TrainingResult:
     """Train on the running (looptime) event loop; see the module docstring.
 
     ``on_system`` is handed the built system before it runs (tests inspect the actors).
@@ -181,7 +189,8 @@ async def run_training(params: WorldParams, samples_per_schema: int, seed: int, 
         raise TrainingIncomplete(
             f"training gave up after {budget:.0f} s simulated with {filled}/{len(MODALITIES) * N_REGIONS} "
             f"schemas full (rejected {sum(r.rejected for r in recorders.values())} samples as too similar): "
-            "this world does not give every region enough distinct samples")
+            "this world does not give every region enough distinct samples"
+        )
     motor: MotorActor = system.actor("motor")  # type: ignore[assignment]
     fits, held_out = {}, {}
     for modality, recorder in recorders.items():
@@ -190,8 +199,9 @@ async def run_training(params: WorldParams, samples_per_schema: int, seed: int, 
             fits[(modality, region)] = fit_linear_schema(*training)
             if len(held[0]):
                 held_out[(modality, region)] = held
-    models = SchemaModels.from_fits(fits, seed=seed, samples_per_schema=samples_per_schema,
-                                    world=params.to_dict(), created_by=created_by)
+    models = SchemaModels.from_fits(
+        fits, seed=seed, samples_per_schema=samples_per_schema, world=params.to_dict(), created_by=created_by
+    )
     report = quality_report(models, held_out)
     models = dataclasses.replace(models, quality=report.as_dict())
     return TrainingResult(
@@ -208,17 +218,34 @@ async def run_training(params: WorldParams, samples_per_schema: int, seed: int, 
     )
 
 
-def train_models(params: WorldParams, samples_per_schema: int = SAMPLES_PER_SCHEMA, seed: int = DEFAULT_SEED, *,
-                 reset_every: int = RESET_EVERY, created_by: str = "",
-                 on_progress: Callable[[TrainingSnapshot], None] | None = None,
-                 handle_sigint: bool = False, log=None,
-                 on_system: Callable[[ActorSystem], None] | None = None) -> TrainingResult:
+def train_models(
+    params: WorldParams,
+    samples_per_schema: int = SAMPLES_PER_SCHEMA,
+    seed: int = DEFAULT_SEED,
+    *,
+    reset_every: int = RESET_EVERY,
+    created_by: str = "",
+    on_progress: Callable[[TrainingSnapshot], None] | None = None,
+    handle_sigint: bool = False,
+    log=None,
+    on_system: Callable[[ActorSystem], None] | None = None,
+) -> TrainingResult:
     """Train the 150 schema models on a fresh virtual-clock loop (see ``run_training``)."""
     loop = VirtualClock.new_loop()
     try:
-        return loop.run_until_complete(run_training(
-            params, samples_per_schema, seed, reset_every=reset_every, created_by=created_by,
-            on_progress=on_progress, handle_sigint=handle_sigint, log=log, on_system=on_system))
+        return loop.run_until_complete(
+            run_training(
+                params,
+                samples_per_schema,
+                seed,
+                reset_every=reset_every,
+                created_by=created_by,
+                on_progress=on_progress,
+                handle_sigint=handle_sigint,
+                log=log,
+                on_system=on_system,
+            )
+        )
     finally:
         loop.run_until_complete(loop.shutdown_asyncgens())
         loop.close()

@@ -29,8 +29,7 @@ from world import DEFAULT_REWARD, MODALITIES, TICK_HZ, TICK_SECONDS, ModalReward
 CONTACT_GAP = 0.02  # [m] ours: a true rim-to-wall distance below this counts as contact (wall_contact_seconds)
 
 
-def true_modal_rewards(rays, pose, prey, predators, bounds,
-                       reward: ModalReward = DEFAULT_REWARD) -> tuple[float, ...]:
+def true_modal_rewards(rays, pose, prey, predators, bounds, reward: ModalReward = DEFAULT_REWARD) -> tuple[float, ...]:
     """The innate modal rewards [reward] of the *true* percepts, in ``MODALITIES`` order.
 
     The one definition of the episode's reward per tick (``reward`` is the scenario's
@@ -109,8 +108,10 @@ class WorldActor(Actor):
         world = self.world
         return {
             "accumulated_reward": round(self.accumulated_reward, 6),
-            **{f"reward_{modality}": round(value, 6)
-               for modality, value in zip(MODALITIES, self.modal_reward, strict=True)},
+            **{
+                f"reward_{modality}": round(value, 6)
+                for modality, value in zip(MODALITIES, self.modal_reward, strict=True)
+            },
             **{f"accumulated_reward_{shape}": round(value, 6) for shape, value in self.yardstick_reward.items()},
             "wall_contact_seconds": round(self.contact_ticks * TICK_SECONDS, 4),
             "prey_eaten": world.prey_eaten,

@@ -21,8 +21,9 @@ from world.reward import fused_implementation
 PROG = "python -m benchmarks.episode"
 
 
-def run_episode(name: str, seconds: float, seed: int, options: RunOptions | None = None,
-                overrides: dict | None = None) -> dict:
+def run_episode(
+    name: str, seconds: float, seed: int, options: RunOptions | None = None, overrides: dict | None = None
+) -> dict:
     """The summary of one episode of scenario ``name``; its ``wall_seconds`` times ``system.run`` only.
 
     Building the actors (and loading the model) is not timed.  ``options`` defaults to no sink
@@ -62,8 +63,10 @@ def main() -> None:
     print(f"{'scenario':20}{'sim [s]':>9}{'wall [s]':>10}{'x real':>8}{'reward':>10}{'actions':>9}{'messages':>10}")
     for name in args.scenarios:
         wall, s = time_episode(name, args.seconds, args.seed, args.repeats)
-        print(f"{name:20}{args.seconds:9.0f}{wall:10.2f}{args.seconds / wall:8.1f}"
-              f"{s['accumulated_reward']:10.2f}{s['actions']:9d}{s['messages']:10d}")
+        print(
+            f"{name:20}{args.seconds:9.0f}{wall:10.2f}{args.seconds / wall:8.1f}"
+            f"{s['accumulated_reward']:10.2f}{s['actions']:9d}{s['messages']:10d}"
+        )
     print(f"(the schemas' fused rewards: {fused_implementation()}; SCHEMABOT_PURE_PYTHON=1 for the Python ones)")
 
 

@@ -51,6 +51,7 @@ def run_floor(actors: int, seconds: float, record: str | None = None) -> tuple[f
     """Wall seconds and deliveries of one floor run."""
     loop = VirtualClock.new_loop()
     try:
+
         async def main() -> tuple[float, int]:
             tracer = Tracer()
             recorder = JsonlRecorder(record) if record else None
@@ -66,6 +67,7 @@ def run_floor(actors: int, seconds: float, record: str | None = None) -> tuple[f
             if recorder:
                 recorder.close()
             return wall, system.stats()["deliveries"]
+
         return loop.run_until_complete(main())
     finally:
         loop.close()

@@ -63,21 +63,39 @@ def parse_ll_misses(valgrind_stderr: str) -> int:
     return int(match.group(1).replace(",", ""))
 
 
-def callgrind(module: str, what: str, seconds: float,
-              options: tuple[str, ...] = ()) -> tuple[int, subprocess.CompletedProcess]:
+def callgrind(
+    module: str, what: str, seconds: float, options: tuple[str, ...] = ()
+) -> tuple[int, subprocess.CompletedProcess]:
     """Instructions counted inside ``operator.call`` in ``python -m module --child what seconds``
     under callgrind (with extra valgrind ``options``), and the finished child process.
 
     Raises RuntimeError if the child fails or callgrind counted nothing.
     """
-    env = dict(os.environ, PYTHONHASHSEED="0",
-               PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
-    command = ["valgrind", "--tool=callgrind", *options, "--collect-atstart=no", "--toggle-collect=_operator_call",
-               "--callgrind-out-file=/dev/null", sys.executable, "-m", module, "--child", what, str(seconds)]
+    env = dict(
+        os.environ,
+        PYTHONHASHSEED="0",
+        PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])),
+    )
+    command = [
+        "valgrind",
+        "--tool=callgrind",
+        *options,
+        "--collect-atstart=no",
+        "--toggle-collect=_operator_call",
+        "--callgrind-out-file=/dev/null",
+        sys.executable,
+        "-m",
+        module,
+        "--child",
+        what,
+        str(seconds),
+    ]
     done = subprocess.run(command, cwd=REPO, env=env, capture_output=True, text=True, check=False)
     if done.returncode != 0:
-        raise RuntimeError(f"{what} ({seconds:g} s) under callgrind exited {done.returncode}: "
-                           f"{done.stderr.strip().splitlines()[-1] if done.stderr.strip() else ''}")
+        raise RuntimeError(
+            f"{what} ({seconds:g} s) under callgrind exited {done.returncode}: "
+            f"{done.stderr.strip().splitlines()[-1] if done.stderr.strip() else ''}"
+        )
     refs = parse_refs(done.stderr)
     if refs == 0:
         raise RuntimeError("callgrind counted nothing: this interpreter's symbols do not name _operator_call")
@@ -115,9 +133,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("scenarios", nargs="*", default=["continuous-leaky"])
     parser.add_argument("--seconds", type=float, default=2.0, help="simulated seconds measured (default 2)")
     parser.add_argument("--jobs", type=int, default=2, help="runs under callgrind at once (default 2)")
-    parser.add_argument("--l2", type=int, metavar="BYTES",
-                        help="also simulate an L2 cache of BYTES (a power of two ≥ 64 KiB, e.g. 1048576) "
-                             "and report its misses")
+    parser.add_argument(
+        "--l2",
+        type=int,
+        metavar="BYTES",
+        help="also simulate an L2 cache of BYTES (a power of two ≥ 64 KiB, e.g. 1048576) and report its misses",
+    )
     parser.add_argument("--child", nargs=2, metavar=("WHAT", "SECONDS"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:

@@ -120,12 +120,16 @@ def measure(scenario: str, seconds: float, early: float, seed: int = 1) -> dict:
     t0, rss0, peak0, _ = record.at(early)
     t1, rss1, peak1, _ = samples[-1]
     return {
-        "scenario": scenario, "seed": seed, "sim_seconds": summary["sim_seconds"],
-        "wall_seconds": summary["wall_seconds"], "rss_before_kib": before,
+        "scenario": scenario,
+        "seed": seed,
+        "sim_seconds": summary["sim_seconds"],
+        "wall_seconds": summary["wall_seconds"],
+        "rss_before_kib": before,
         "early": {"t": t0, "rss_kib": rss0, "peak_kib": peak0},
         "end": {"t": t1, "rss_kib": rss1, "peak_kib": peak1},
-        "peak_growth": peak1 / peak0 - 1.0, "rss_growth": rss1 / rss0 - 1.0,
-        "series": [(t, rss) for t, rss, _, _ in samples[::max(1, len(samples) // 12)]],
+        "peak_growth": peak1 / peak0 - 1.0,
+        "rss_growth": rss1 / rss0 - 1.0,
+        "series": [(t, rss) for t, rss, _, _ in samples[:: max(1, len(samples) // 12)]],
     }
 
 
@@ -146,8 +150,10 @@ def main() -> None:
         print()
         return
     e, z = result["early"], result["end"]
-    print(f"{args.scenario} (seed {args.seed}), {result['sim_seconds']:g} s simulated "
-          f"in {result['wall_seconds']:.1f} s wall")
+    print(
+        f"{args.scenario} (seed {args.seed}), {result['sim_seconds']:g} s simulated "
+        f"in {result['wall_seconds']:.1f} s wall"
+    )
     print(f"{'at [s]':>8}{'RSS [MiB]':>11}{'peak [MiB]':>12}")
     for s in (e, z):
         print(f"{s['t']:8.0f}{s['rss_kib'] / 1024:11.1f}{s['peak_kib'] / 1024:12.1f}")

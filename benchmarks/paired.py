@@ -57,8 +57,7 @@ def summarise(ratios: list[float]) -> PairedRatio:
     if len(ratios) < 2:
         raise ValueError(f"a confidence interval needs at least 2 pairs, got {len(ratios)}")
     data = np.asarray(ratios, dtype=float)
-    result = stats.bootstrap((data,), np.median, confidence_level=CONFIDENCE, method="percentile",
-                             random_state=0)
+    result = stats.bootstrap((data,), np.median, confidence_level=CONFIDENCE, method="percentile", random_state=0)
     interval = result.confidence_interval
     return PairedRatio(float(np.median(data)), float(interval.low), float(interval.high), len(ratios))
 
@@ -75,8 +74,10 @@ def run_pairs(scenario: str, pairs: int, seconds: float, seed: int, report=print
             floor_wall, deliveries = run_floor(ACTORS, seconds)
         ratios.append(wall / floor_wall)
         per_delivery.append(floor_wall / deliveries * 1e6)
-        report(f"pair {i + 1:3d}/{pairs}: floor {floor_wall:6.2f} s ({per_delivery[-1]:5.2f} µs/delivery), "
-               f"{scenario} {wall:6.2f} s, ratio {ratios[-1]:.3f}")
+        report(
+            f"pair {i + 1:3d}/{pairs}: floor {floor_wall:6.2f} s ({per_delivery[-1]:5.2f} µs/delivery), "
+            f"{scenario} {wall:6.2f} s, ratio {ratios[-1]:.3f}"
+        )
     return ratios, per_delivery
 
 
@@ -94,13 +95,16 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
-    ratios, per_delivery = run_pairs(args.scenario, args.pairs, args.seconds, args.seed,
-                                     report=lambda line: print(line, file=sys.stderr, flush=True))
+    ratios, per_delivery = run_pairs(
+        args.scenario, args.pairs, args.seconds, args.seed, report=lambda line: print(line, file=sys.stderr, flush=True)
+    )
     summary = summarise(ratios)
-    print(f"{args.scenario} / floor, {summary.pairs} pairs of {args.seconds:g} s: median {summary.median:.3f}× "
-          f"(95 % CI {summary.low:.3f}–{summary.high:.3f}; pairs {min(ratios):.2f}–{max(ratios):.2f}); "
-          f"floor {statistics.median(per_delivery):.2f} µs/delivery "
-          f"({min(per_delivery):.2f}–{max(per_delivery):.2f}); fused rewards {fused_implementation()}")
+    print(
+        f"{args.scenario} / floor, {summary.pairs} pairs of {args.seconds:g} s: median {summary.median:.3f}× "
+        f"(95 % CI {summary.low:.3f}–{summary.high:.3f}; pairs {min(ratios):.2f}–{max(ratios):.2f}); "
+        f"floor {statistics.median(per_delivery):.2f} µs/delivery "
+        f"({min(per_delivery):.2f}–{max(per_delivery):.2f}); fused rewards {fused_implementation()}"
+    )
     return 0
 
 

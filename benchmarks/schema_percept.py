@@ -75,8 +75,10 @@ def later(deliveries: list[tuple[Any, Any]], passes: int) -> list[tuple[Any, Any
 
     span = max(envelope.message.tick for _, envelope in deliveries) + 1
     shift = passes * span
-    return [(actor, replace(envelope, message=replace(envelope.message, tick=envelope.message.tick + shift)))
-            for actor, envelope in deliveries]
+    return [
+        (actor, replace(envelope, message=replace(envelope.message, tick=envelope.message.tick + shift)))
+        for actor, envelope in deliveries
+    ]
 
 
 def replay(deliveries: list[tuple[Any, Any]]) -> None:
@@ -121,9 +123,12 @@ def _child(scenario: str, seconds: float) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0])
-    parser.add_argument("scenario", nargs="?", default="continuous-leaky",
-                        help="a schema-based scenario (serial, continuous, continuous-leaky, ...; "
-                             "default continuous-leaky)")
+    parser.add_argument(
+        "scenario",
+        nargs="?",
+        default="continuous-leaky",
+        help="a schema-based scenario (serial, continuous, continuous-leaky, ...; default continuous-leaky)",
+    )
     parser.add_argument("--seconds", type=float, default=1.0, help="simulated seconds recorded (default 1)")
     parser.add_argument("--rounds", type=int, default=15, help="timed replays (default 15)")
     parser.add_argument("--instructions", action="store_true", help="also count instructions with callgrind")
@@ -145,15 +150,20 @@ def main(argv: list[str] | None = None) -> int:
 
     schema_kinds = [name for name, p in control_processes().items() if issubclass(p.settings, SchemaSettings)]
     if kind not in schema_kinds:
-        refuse(PROG, f"scenario {args.scenario!r} has controller kind {kind!r}, which runs no schema actors; "
-                     f"expected one of {', '.join(schema_kinds)}")
+        refuse(
+            PROG,
+            f"scenario {args.scenario!r} has controller kind {kind!r}, which runs no schema actors; "
+            f"expected one of {', '.join(schema_kinds)}",
+        )
     if args.instructions and shutil.which("valgrind") is None:
         refuse(PROG, "valgrind is not on the PATH (apt install valgrind)")
     deliveries = record(args.scenario, args.seconds)
     times = wall_per_percept(deliveries, args.rounds)
     print(f"{args.scenario}, {args.seconds:g} s recorded: {len(deliveries)} schema percepts replayed")
-    print(f"wall time per percept: median {statistics.median(times) * 1e6:.2f} µs, "
-          f"min {min(times) * 1e6:.2f} µs ({args.rounds} replays)")
+    print(
+        f"wall time per percept: median {statistics.median(times) * 1e6:.2f} µs, "
+        f"min {min(times) * 1e6:.2f} µs ({args.rounds} replays)"
+    )
     if args.instructions:
         try:
             per_percept, _ = instructions_per_percept(args.scenario, args.seconds)

@@ -83,8 +83,7 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DEFAULT_OUT = os.path.join(REPO, "docs", "benchmarks.md")
 SEED = 1  # the bundled scenarios' seed
 FLOOR_ACTORS = 150  # as many as the schema actors
-CONTROLLERS = ("serial", "continuous", "continuous-leaky", "forward-search-1", "forward-search-2",
-               "forward-search-3")
+CONTROLLERS = ("serial", "continuous", "continuous-leaky", "forward-search-1", "forward-search-2", "forward-search-3")
 ROWS = ("floor", "random", *CONTROLLERS, "training", "tracing", "view", "sweep", "memory")
 NEEDS_FLOOR = ("random", *CONTROLLERS, "training")
 TRAINING_SAMPLES = 100  # [samples per schema] the training target's protocol
@@ -112,8 +111,15 @@ class Config:
 
     @classmethod
     def quick_config(cls) -> Config:
-        return cls(seconds=2.0, repeats=1, training_seconds=4.0, sweep_seconds=1.0,
-                   memory_seconds=12.0, memory_early=2.0, quick=True)
+        return cls(
+            seconds=2.0,
+            repeats=1,
+            training_seconds=4.0,
+            sweep_seconds=1.0,
+            memory_seconds=12.0,
+            memory_early=2.0,
+            quick=True,
+        )
 
 
 @dataclass
@@ -156,8 +162,9 @@ class Results:
         if text not in self.notes:
             self.notes.append(text)
 
-    def add(self, key: str, what: str, sim: float, wall: float, order: int, cpu: float | None = None,
-            **info: Any) -> None:
+    def add(
+        self, key: str, what: str, sim: float, wall: float, order: int, cpu: float | None = None, **info: Any
+    ) -> None:
         row = self.rows.setdefault(key, Row(key, what, sim))
         row.walls.append(wall)
         row.passes.append(order)
@@ -213,8 +220,14 @@ def _episode_wall(name: str, seconds: float, options: RunOptions | None = None) 
 def bench_floor(cfg: Config, results: Results, order: int) -> None:
     gc.collect()
     wall, deliveries = run_floor(FLOOR_ACTORS, cfg.seconds)
-    results.add("floor", f"{FLOOR_ACTORS} bare actors, one {HZ:g} Hz source, latest-wins", cfg.seconds, wall,
-                order, deliveries=deliveries)
+    results.add(
+        "floor",
+        f"{FLOOR_ACTORS} bare actors, one {HZ:g} Hz source, latest-wins",
+        cfg.seconds,
+        wall,
+        order,
+        deliveries=deliveries,
+    )
 
 
 def bench_episode(name: str) -> Callable[[Config, Results, int], None]:
@@ -235,8 +248,7 @@ def bench_episode(name: str) -> Callable[[Config, Results, int], None]:
 def bench_training(cfg: Config, results: Results, order: int) -> None:
     gc.collect()
     sim, wall = time_training_prefix(cfg.training_seconds, TRAINING_SAMPLES)
-    results.add("training", f"training system, N = {TRAINING_SAMPLES}, first {sim:g} s simulated", sim, wall,
-                order)
+    results.add("training", f"training system, N = {TRAINING_SAMPLES}, first {sim:g} s simulated", sim, wall, order)
 
 
 def publish_without_tracing() -> Callable[..., None] | None:
@@ -262,8 +274,13 @@ def publish_without_tracing() -> Callable[..., None] | None:
     if removed != 1:
         return None
     namespace = dict(vars(runtime.system))
-    code = compile(tree, inspect.getsourcefile(runtime.system.Bus) or "<Bus.publish>", "exec",
-                   flags=__future__.annotations.compiler_flag, dont_inherit=True)
+    code = compile(
+        tree,
+        inspect.getsourcefile(runtime.system.Bus) or "<Bus.publish>",
+        "exec",
+        flags=__future__.annotations.compiler_flag,
+        dont_inherit=True,
+    )
     exec(code, namespace)  # noqa: S102 — our own source, minus two lines
     return namespace["publish"]
 
@@ -323,9 +340,11 @@ def bench_tracing(cfg: Config, results: Results, order: int) -> None:
     name, seconds = cfg.tracing_scenario, cfg.seconds
     compiled_out = publish_without_tracing()
     if compiled_out is None:
-        results.note("tracing compiled out was not measured: `Bus.publish` no longer has exactly one "
-                     "`if self.tracer.active:` test for `benchmarks.suite.publish_without_tracing` to "
-                     "remove; the tracing targets are then taken against nobody listening")
+        results.note(
+            "tracing compiled out was not measured: `Bus.publish` no longer has exactly one "
+            "`if self.tracer.active:` test for `benchmarks.suite.publish_without_tracing` to "
+            "remove; the tracing targets are then taken against nobody listening"
+        )
 
     def run(options: RunOptions) -> tuple[float, dict, ProbeRecord]:
         options, record = probed(options)
@@ -348,24 +367,48 @@ def bench_tracing(cfg: Config, results: Results, order: int) -> None:
             path = os.path.join(tmp, "trace.jsonl")
             wall, summary, probe = run(RunOptions(handle_sigint=False, record=path))
             size = os.path.getsize(path)
-        results.add("tracing.record", f"{name}, --record FILE", seconds, wall, order, cpu=probe.cpu_seconds,
-                    bytes=size, lines=summary["messages"])
+        results.add(
+            "tracing.record",
+            f"{name}, --record FILE",
+            seconds,
+            wall,
+            order,
+            cpu=probe.cpu_seconds,
+            bytes=size,
+            lines=summary["messages"],
+        )
 
     def reader() -> None:
         with _reading_client() as (options, state):
             wall, summary, probe = run(options)
         clients = summary.get("trace_clients") or [{"sent": 0, "dropped": 0}]
-        results.add("tracing.live", f"{name}, 1 live client, no filter, reads all", seconds, wall, order,
-                    cpu=probe.cpu_seconds, sent=clients[0]["sent"], dropped=clients[0]["dropped"],
-                    bytes_read=state.get("bytes_read"))
+        results.add(
+            "tracing.live",
+            f"{name}, 1 live client, no filter, reads all",
+            seconds,
+            wall,
+            order,
+            cpu=probe.cpu_seconds,
+            sent=clients[0]["sent"],
+            dropped=clients[0]["dropped"],
+            bytes_read=state.get("bytes_read"),
+        )
 
     def silent() -> None:
         with _silent_client() as (options, state):
             wall, summary, probe = run(options)
         clients = summary.get("trace_clients") or [{"sent": 0, "dropped": 0}]
-        results.add("tracing.silent", f"{name}, 1 client that never reads", seconds, wall, order,
-                    cpu=probe.cpu_seconds, sent=clients[0]["sent"], dropped=clients[0]["dropped"],
-                    peak_buffer=max(s[3] for s in probe.samples))
+        results.add(
+            "tracing.silent",
+            f"{name}, 1 client that never reads",
+            seconds,
+            wall,
+            order,
+            cpu=probe.cpu_seconds,
+            sent=clients[0]["sent"],
+            dropped=clients[0]["dropped"],
+            peak_buffer=max(s[3] for s in probe.samples),
+        )
 
     # The cost of one attribute test per message is far below this machine's noise from one run
     # to the next: off and none alternate TRACING_PAIRS times, each pair run back to back.
@@ -434,15 +477,30 @@ def bench_view(cfg: Config, results: Results, order: int) -> None:
 
     def regions() -> None:
         wall, summary, probe = run(RunOptions(handle_sigint=False), {"controller.publish_region_values": True})
-        results.add("view.regions", f"{name}, publish_region_values on (for a replay's heatmap)", seconds, wall, order,
-                    cpu=probe.cpu_seconds, messages=summary["messages"])
+        results.add(
+            "view.regions",
+            f"{name}, publish_region_values on (for a replay's heatmap)",
+            seconds,
+            wall,
+            order,
+            cpu=probe.cpu_seconds,
+            messages=summary["messages"],
+        )
 
     def page() -> None:
         with _view_page() as (options, state):
             wall, summary, probe = run(options)
         pages = summary.get("view_pages") or [{"sent": 0, "dropped": 0}]
-        results.add("view.page", f"{name}, --view, 1 page acking every frame", seconds, wall, order,
-                    cpu=probe.cpu_seconds, sent=pages[0]["sent"], dropped=pages[0]["dropped"])
+        results.add(
+            "view.page",
+            f"{name}, --view, 1 page acking every frame",
+            seconds,
+            wall,
+            order,
+            cpu=probe.cpu_seconds,
+            sent=pages[0]["sent"],
+            dropped=pages[0]["dropped"],
+        )
 
     variants = [none, regions, page]
     for variant in variants if order % 2 == 0 else variants[::-1]:
@@ -453,8 +511,10 @@ def sweep_spec(episodes: int, seconds: float) -> Any:
     """The sweep as an experiment: one condition, ``SWEEP_SCENARIO``, seeds 1..episodes."""
     from lab.spec import spec_from_table
 
-    table = {"experiment": {"description": "benchmark sweep", "seeds": episodes, "duration": seconds},
-             "condition": [{"name": "leaky", "scenario": SWEEP_SCENARIO}]}
+    table = {
+        "experiment": {"description": "benchmark sweep", "seeds": episodes, "duration": seconds},
+        "condition": [{"name": "leaky", "scenario": SWEEP_SCENARIO}],
+    }
     return spec_from_table(table, name="benchmark-sweep", source="benchmarks/suite.py")
 
 
@@ -469,9 +529,10 @@ def time_sweep(workers: int, episodes: int, seconds: float) -> tuple[float, floa
 
     gc.collect()
     with tempfile.TemporaryDirectory() as tmp:
-        result = run_experiment(sweep_spec(episodes, seconds),
-                                ExperimentOptions(out=os.path.join(tmp, "sweep"), workers=workers,
-                                                  progress=None, report=False))
+        result = run_experiment(
+            sweep_spec(episodes, seconds),
+            ExperimentOptions(out=os.path.join(tmp, "sweep"), workers=workers, progress=None, report=False),
+        )
     if result.outcome != "completed" or result.ran != episodes:
         raise RuntimeError(f"the sweep on {workers} workers ended {result.outcome} after {result.ran} episodes")
     return episodes * seconds, result.wall_seconds
@@ -481,21 +542,43 @@ def bench_sweep(cfg: Config, results: Results, order: int) -> None:
     for workers in (1, 2) if order % 2 == 0 else (2, 1):
         sim, wall = time_sweep(workers, SWEEP_EPISODES, cfg.sweep_seconds)
         plural = "s" if workers > 1 else ""
-        results.add(f"sweep.{workers}", f"{SWEEP_EPISODES} × {cfg.sweep_seconds:g} s {SWEEP_SCENARIO}, "
-                    f"{workers} worker{plural}", sim, wall, order, load=os.getloadavg()[0])
+        results.add(
+            f"sweep.{workers}",
+            f"{SWEEP_EPISODES} × {cfg.sweep_seconds:g} s {SWEEP_SCENARIO}, {workers} worker{plural}",
+            sim,
+            wall,
+            order,
+            load=os.getloadavg()[0],
+        )
 
 
 def bench_memory(cfg: Config, results: Results) -> None:
     """The long episode, once, in a fresh process (its peak RSS is its own)."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [REPO, os.environ.get("PYTHONPATH")])))
-    command = [sys.executable, "-m", "benchmarks.memory", "--json", "--scenario", MEMORY_SCENARIO,
-               "--seconds", f"{cfg.memory_seconds:g}", "--early", f"{cfg.memory_early:g}"]
+    command = [
+        sys.executable,
+        "-m",
+        "benchmarks.memory",
+        "--json",
+        "--scenario",
+        MEMORY_SCENARIO,
+        "--seconds",
+        f"{cfg.memory_seconds:g}",
+        "--early",
+        f"{cfg.memory_early:g}",
+    ]
     done = subprocess.run(command, capture_output=True, text=True, env=env, cwd=REPO, check=False)
     if done.returncode != 0:
         raise RuntimeError(f"{shlex.join(command)} failed:\n{done.stderr}")
     report = json.loads(done.stdout.strip().splitlines()[-1])
-    results.add("memory", f"{MEMORY_SCENARIO}, {cfg.memory_seconds / 60:g} simulated minutes, fresh process",
-                report["sim_seconds"], report["wall_seconds"], 0, **report)
+    results.add(
+        "memory",
+        f"{MEMORY_SCENARIO}, {cfg.memory_seconds / 60:g} simulated minutes, fresh process",
+        report["sim_seconds"],
+        report["wall_seconds"],
+        0,
+        **report,
+    )
 
 
 BENCHES: dict[str, Callable[[Config, Results, int], None]] = {
@@ -553,13 +636,21 @@ def verdicts(results: Results) -> list[Verdict]:
         return f" (passes: {spread})" if spread else ""
 
     leaky = r.ratio("continuous-leaky", "floor")
-    add("`continuous-leaky`", "≤ 2.0× the floor",
-        leaky and f"{leaky:.2f}× the floor{within('continuous-leaky', 'floor')}", leaky and leaky <= 2.0)
+    add(
+        "`continuous-leaky`",
+        "≤ 2.0× the floor",
+        leaky and f"{leaky:.2f}× the floor{within('continuous-leaky', 'floor')}",
+        leaky and leaky <= 2.0,
+    )
     fs3 = r.get("forward-search-3")
     add("`forward-search-3`", "≥ 20× real time", fs3 and f"{fs3.speed:.1f}× real time", fs3 and fs3.speed >= 20.0)
     training = r.get("training")
-    add(f"training, {TRAINING_SAMPLES} samples/schema", "≥ 200× real time",
-        training and f"{training.speed:.1f}× real time", training and training.speed >= 200.0)
+    add(
+        f"training, {TRAINING_SAMPLES} samples/schema",
+        "≥ 200× real time",
+        training and f"{training.speed:.1f}× real time",
+        training and training.speed >= 200.0,
+    )
     # Tracing is judged on the CPU time of the run (its own work), with the wall-time figure
     # beside it: the costs tested (down to one attribute test per message) are smaller than the
     # wall-time noise that other jobs on this 2-core machine add from one run to the next.
@@ -571,8 +662,7 @@ def verdicts(results: Results) -> list[Verdict]:
         if cpu is None or wall is None:
             return None, None
         spread = r.spread(key, against, cpu=True)
-        return cpu, (f"{_pct(cpu)} CPU vs {name}" + (f" (runs: {spread})" if spread else "")
-                     + f"; wall {_pct(wall)}")
+        return cpu, (f"{_pct(cpu)} CPU vs {name}" + (f" (runs: {spread})" if spread else "") + f"; wall {_pct(wall)}")
 
     quiet, figure = tracing("tracing.none", "tracing.off", "compiled out")
     add("tracing, nobody listening", "≤ 3 % slower than compiled out", figure, quiet and quiet <= 1.03)
@@ -583,19 +673,26 @@ def verdicts(results: Results) -> list[Verdict]:
     if silent is not None and row is not None:
         peak = row.info["peak_buffer"]
         bounded = peak <= BUFFER_LIMIT + BUFFER_SLACK
-        add("a client that never reads", "speed within 5 % of no client, memory bounded",
+        add(
+            "a client that never reads",
+            "speed within 5 % of no client, memory bounded",
             f"{figure}; its buffer peaked at {peak / 1024:.0f} KiB (limit {BUFFER_LIMIT // 1024} KiB), "
             f"{row.info['dropped']} of {row.info['dropped'] + row.info['sent']} messages dropped",
-            silent <= 1.05 and bounded)
+            silent <= 1.05 and bounded,
+        )
     else:
         add("a client that never reads", "speed within 5 % of no client, memory bounded", None, None)
     memory = r.get("memory")
     if memory is not None:
         e, z = memory.info["early"], memory.info["end"]
         growth = memory.info["peak_growth"]
-        add("memory, 60 vs 10 simulated minutes", "RSS grows ≤ 10 %",
+        add(
+            "memory, 60 vs 10 simulated minutes",
+            "RSS grows ≤ 10 %",
             f"peak RSS {e['peak_kib'] / 1024:.1f} MiB at {e['t'] / 60:.3g} min → {z['peak_kib'] / 1024:.1f} MiB "
-            f"at {z['t'] / 60:.3g} min ({_pct(1 + growth)})", growth <= 0.10)
+            f"at {z['t'] / 60:.3g} min ({_pct(1 + growth)})",
+            growth <= 0.10,
+        )
     else:
         add("memory, 60 vs 10 simulated minutes", "RSS grows ≤ 10 %", None, None)
     page, figure = tracing("view.page", "view.none", "nobody watching")
@@ -604,8 +701,12 @@ def verdicts(results: Results) -> list[Verdict]:
         figure += f"; {_pct(regions)} CPU vs the same run with its region values on and no page"
     add("a connected view page", "≤ 10 % slower than nobody watching", figure, page and page <= 1.10)
     sweep = r.ratio("sweep.1", "sweep.2")
-    add("sweep, 2 workers vs 1", "≥ 1.8×", sweep and f"{sweep:.2f}× faster{within('sweep.1', 'sweep.2')}",
-        sweep and sweep >= 1.8)
+    add(
+        "sweep, 2 workers vs 1",
+        "≥ 1.8×",
+        sweep and f"{sweep:.2f}× faster{within('sweep.1', 'sweep.2')}",
+        sweep and sweep >= 1.8,
+    )
     for v in out:
         if v.met is not None:
             v.met = bool(v.met)
@@ -627,11 +728,17 @@ def _ratio_text(results: Results, row: Row) -> str:
 
 
 def _target_of(row: Row, marks: dict[str, Verdict]) -> tuple[str, str]:
-    key = {"continuous-leaky": "`continuous-leaky`", "forward-search-3": "`forward-search-3`",
-           "training": f"training, {TRAINING_SAMPLES} samples/schema", "tracing.none": "tracing, nobody listening",
-           "tracing.record": "tracing, recording to a file", "tracing.silent": "a client that never reads",
-           "memory": "memory, 60 vs 10 simulated minutes", "sweep.2": "sweep, 2 workers vs 1",
-           "view.page": "a connected view page"}.get(row.key)
+    key = {
+        "continuous-leaky": "`continuous-leaky`",
+        "forward-search-3": "`forward-search-3`",
+        "training": f"training, {TRAINING_SAMPLES} samples/schema",
+        "tracing.none": "tracing, nobody listening",
+        "tracing.record": "tracing, recording to a file",
+        "tracing.silent": "a client that never reads",
+        "memory": "memory, 60 vs 10 simulated minutes",
+        "sweep.2": "sweep, 2 workers vs 1",
+        "view.page": "a connected view page",
+    }.get(row.key)
     verdict = marks.get(key) if key else None
     if verdict is None:
         return "", ""
@@ -649,12 +756,16 @@ def _note(results: Results, row: Row) -> str:
     if "messages" in i and "actions" in i:
         return f"{i['messages']} messages, {i['actions']} actions"
     if row.key == "training":
-        return (f"a whole training (~{FULL_TRAINING_SECONDS:.0f} s simulated) ≈ "
-                f"{FULL_TRAINING_SECONDS / row.speed / 60:.1f} min at this speed")
+        return (
+            f"a whole training (~{FULL_TRAINING_SECONDS:.0f} s simulated) ≈ "
+            f"{FULL_TRAINING_SECONDS / row.speed / 60:.1f} min at this speed"
+        )
     if row.key.startswith("tracing."):
         cpu = f"CPU {statistics.median(row.cpus):.2f} s" + (
-            f" ({cpu_ratio:.3f}× off)" if (cpu_ratio := results.ratio(row.key, "tracing.off", cpu=True))
-            and row.key != "tracing.off" else "")
+            f" ({cpu_ratio:.3f}× off)"
+            if (cpu_ratio := results.ratio(row.key, "tracing.off", cpu=True)) and row.key != "tracing.off"
+            else ""
+        )
         if row.key == "tracing.record":
             return f"{cpu}; {i['lines']} lines, {i['bytes'] / 1e6:.1f} MB"
         if row.key == "tracing.live":
@@ -664,8 +775,10 @@ def _note(results: Results, row: Row) -> str:
         return cpu
     if row.key.startswith("view."):
         cpu = f"CPU {statistics.median(row.cpus):.2f} s" + (
-            f" ({cpu_ratio:.3f}× none)" if (cpu_ratio := results.ratio(row.key, "view.none", cpu=True))
-            and row.key != "view.none" else "")
+            f" ({cpu_ratio:.3f}× none)"
+            if (cpu_ratio := results.ratio(row.key, "view.none", cpu=True)) and row.key != "view.none"
+            else ""
+        )
         if row.key == "view.page":
             return f"{cpu}; {i['sent']} frames sent, {i['dropped']} skipped"
         if row.key == "view.regions":
@@ -675,8 +788,9 @@ def _note(results: Results, row: Row) -> str:
         return f"load average {i['load']:.2f} after the last run"
     if row.key == "memory":
         e, z = i["early"], i["end"]
-        return (f"peak RSS {e['peak_kib'] / 1024:.1f} MiB at {e['t']:g} s, "
-                f"{z['peak_kib'] / 1024:.1f} MiB at {z['t']:g} s")
+        return (
+            f"peak RSS {e['peak_kib'] / 1024:.1f} MiB at {e['t']:g} s, {z['peak_kib'] / 1024:.1f} MiB at {z['t']:g} s"
+        )
     return ""
 
 
@@ -685,8 +799,19 @@ def table_rows(results: Results) -> list[list[str]]:
     rows = []
     for row in results.rows.values():
         target, met = _target_of(row, marks)
-        rows.append([row.key, row.what, f"{row.sim:g}", f"{row.wall:.2f}", f"{row.speed:.1f}",
-                     _ratio_text(results, row), target, met, _note(results, row)])
+        rows.append(
+            [
+                row.key,
+                row.what,
+                f"{row.sim:g}",
+                f"{row.wall:.2f}",
+                f"{row.speed:.1f}",
+                _ratio_text(results, row),
+                target,
+                met,
+                _note(results, row),
+            ]
+        )
     return rows
 
 
@@ -701,8 +826,10 @@ def plain_table(header: list[str], rows: list[list[str]]) -> str:
 
 
 def markdown_table(header: list[str], rows: list[list[str]], right: set[int] = frozenset()) -> str:
-    lines = ["| " + " | ".join(header) + " |",
-             "|" + "|".join("---:" if i in right else "---" for i in range(len(header))) + "|"]
+    lines = [
+        "| " + " | ".join(header) + " |",
+        "|" + "|".join("---:" if i in right else "---" for i in range(len(header))) + "|",
+    ]
     lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in rows]
     return "\n".join(lines)
 
@@ -724,22 +851,42 @@ def machine() -> dict[str, str]:
             versions[package] = importlib.metadata.version(package)
         except importlib.metadata.PackageNotFoundError:
             versions[package] = "not installed"
-    commit = subprocess.run(["git", "-C", REPO, "describe", "--always", "--dirty"], capture_output=True,
-                            text=True, check=False).stdout.strip() or "unknown"
+    commit = (
+        subprocess.run(
+            ["git", "-C", REPO, "describe", "--always", "--dirty"], capture_output=True, text=True, check=False
+        ).stdout.strip()
+        or "unknown"
+    )
     from world.reward import fused_implementation
 
     return {
-        "cpu": cpu, "cores": str(os.cpu_count()), "python": platform.python_version(),
+        "cpu": cpu,
+        "cores": str(os.cpu_count()),
+        "python": platform.python_version(),
         "versions": ", ".join(f"{k} {v}" for k, v in versions.items()) + f"; fused rewards {fused_implementation()}",
-        "platform": platform.platform(), "commit": commit,
+        "platform": platform.platform(),
+        "commit": commit,
     }
 
 
-def report(results: Results, cfg: Config, command: str, started_at: datetime.datetime, took: float,
-           loads: tuple[tuple[float, ...], tuple[float, ...]], m: dict[str, str]) -> str:
+def report(
+    results: Results,
+    cfg: Config,
+    command: str,
+    started_at: datetime.datetime,
+    took: float,
+    loads: tuple[tuple[float, ...], tuple[float, ...]],
+    m: dict[str, str],
+) -> str:
     verdict_rows = [[v.what, v.target, v.figure, _met(v.met)] for v in verdicts(results)]
-    quick = ("\n> **`--quick` run: tiny durations and one pass. These figures mean nothing; "
-             "they only show that the suite works.**\n") if cfg.quick else ""
+    quick = (
+        (
+            "\n> **`--quick` run: tiny durations and one pass. These figures mean nothing; "
+            "they only show that the suite works.**\n"
+        )
+        if cfg.quick
+        else ""
+    )
     notes = "".join(f"\n**Note:** {note}.\n" for note in results.notes)
     memory_series = ""
     if (row := results.get("memory")) is not None:
@@ -751,10 +898,10 @@ Written by `python -m benchmarks` (see `benchmarks/suite.py` for how each row is
 edit by hand, rerun it.
 {quick}
 - **Command:** `{command}`
-- **Date:** {started_at.strftime('%Y-%m-%d %H:%M %Z')}; the run took {took / 60:.1f} min of wall time
-- **Machine:** {m['cpu']}, {m['cores']} cores, {m['platform']}; load average {loads[0][0]:.2f} at the start,
+- **Date:** {started_at.strftime("%Y-%m-%d %H:%M %Z")}; the run took {took / 60:.1f} min of wall time
+- **Machine:** {m["cpu"]}, {m["cores"]} cores, {m["platform"]}; load average {loads[0][0]:.2f} at the start,
   {loads[1][0]:.2f} at the end (the machine is shared: other jobs ran meanwhile)
-- **Software:** Python {m['python']}; {m['versions']}; schemabot at `{m['commit']}`
+- **Software:** Python {m["python"]}; {m["versions"]}; schemabot at `{m["commit"]}`
 - **Durations:** {cfg.seconds:g} s simulated per episode row, the floor and the tracing rows;
   training: the first {cfg.training_seconds:g} s; sweep: {SWEEP_EPISODES} × {cfg.sweep_seconds:g} s;
   memory: {cfg.memory_seconds:g} s sampled at {cfg.memory_early:g} s. Wall time is the median of
@@ -828,18 +975,24 @@ def _positive_int(text: str) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="python -m benchmarks", description=__doc__.split("\n")[0],
-        epilog="Rows: " + ", ".join(ROWS) + ". The floor is added to any selection that is compared to it.")
+        prog="python -m benchmarks",
+        description=__doc__.split("\n")[0],
+        epilog="Rows: " + ", ".join(ROWS) + ". The floor is added to any selection that is compared to it.",
+    )
     parser.add_argument("--quick", action="store_true", help="tiny durations, one pass (the smoke test)")
     parser.add_argument("--only", nargs="+", choices=ROWS, metavar="ROW", help="run only these rows")
     parser.add_argument("--repeats", type=_positive_int, help="interleaved passes (default 3; --quick: 1)")
     parser.add_argument("--seconds", type=_positive, help="simulated seconds per episode row (default 30)")
     parser.add_argument("--training-seconds", type=_positive, help="simulated prefix of training (default 300)")
     parser.add_argument("--sweep-seconds", type=_positive, help="simulated seconds per sweep episode (default 60)")
-    parser.add_argument("--memory-minutes", type=_positive, help="simulated minutes of the memory episode "
-                        "(default 60; sampled at 1/6 of it)")
-    parser.add_argument("--tracing-scenario", metavar="NAME",
-                        help="scenario of the tracing rows (default continuous-leaky)")
+    parser.add_argument(
+        "--memory-minutes",
+        type=_positive,
+        help="simulated minutes of the memory episode (default 60; sampled at 1/6 of it)",
+    )
+    parser.add_argument(
+        "--tracing-scenario", metavar="NAME", help="scenario of the tracing rows (default continuous-leaky)"
+    )
     parser.add_argument("--out", default=DEFAULT_OUT, help="the report to rewrite (default docs/benchmarks.md)")
     return parser
 
@@ -875,8 +1028,11 @@ def main(argv: list[str] | None = None) -> int:
     took = wall_time() - started
     print(plain_table(HEADER, table_rows(results)))
     print()
-    print(plain_table(["target", "", "measured", "met"],
-                      [[v.what, v.target, v.figure, _met(v.met)] for v in verdicts(results)]))
+    print(
+        plain_table(
+            ["target", "", "measured", "met"], [[v.what, v.target, v.figure, _met(v.met)] for v in verdicts(results)]
+        )
+    )
     atomic_write(args.out, report(results, cfg, command, started_at, took, (load_start, os.getloadavg()), measured))
     for note in results.notes:
         print(f"note: {note}")

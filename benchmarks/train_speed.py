@@ -63,8 +63,7 @@ def _recorders(system: ActorSystem, params: WorldParams) -> None:
     spawn_training_actors(system, params, samples_per_schema=1000)  # never full: runs to the end
 
 
-LAYERS = (("world", _world), ("+ 3 sensors", _sensors), ("+ motor, explorer", _motor),
-          ("+ 3 recorders", _recorders))
+LAYERS = (("world", _world), ("+ 3 sensors", _sensors), ("+ motor, explorer", _motor), ("+ 3 recorders", _recorders))
 
 
 def time_layer(build, seconds: float, seed: int) -> float:
@@ -84,8 +83,9 @@ def time_layer(build, seconds: float, seed: int) -> float:
         loop.close()
 
 
-def time_training_prefix(seconds: float, samples_per_schema: int = SAMPLES_PER_SCHEMA,
-                         seed: int = DEFAULT_SEED) -> tuple[float, float]:
+def time_training_prefix(
+    seconds: float, samples_per_schema: int = SAMPLES_PER_SCHEMA, seed: int = DEFAULT_SEED
+) -> tuple[float, float]:
     """(simulated, wall) seconds of the first ``seconds`` of training, without the fit.
 
     The actors are those of ``train_models`` (world, sensors, serial motor, explorer, the three
@@ -133,9 +133,11 @@ def quality_table(sizes: list[int], seed: int) -> None:
     from actors.schema_model import quality_report
 
     test = common_test_set()
-    print(f"{'N':>5}{'modality':>11}{'held-out R2':>13}{'naive':>8}{'RMSE':>8}{'naive':>8}"
-          f"{'test R2':>10}{'naive':>8}{'RMSE':>8}{'naive':>8}{'regions worse than naive':>26}"
-          f"{'sim [s]':>9}{'wall [s]':>10}")
+    print(
+        f"{'N':>5}{'modality':>11}{'held-out R2':>13}{'naive':>8}{'RMSE':>8}{'naive':>8}"
+        f"{'test R2':>10}{'naive':>8}{'RMSE':>8}{'naive':>8}{'regions worse than naive':>26}"
+        f"{'sim [s]':>9}{'wall [s]':>10}"
+    )
     for n in sizes:
         result = train_models(WorldParams(), n, seed)
         own = {q.modality: q for q in result.report.modalities}
@@ -143,9 +145,12 @@ def quality_table(sizes: list[int], seed: int) -> None:
         for modality in MODALITIES:
             h, c = own[modality], common[modality]
             worse = sum(1 for region in range(50) if _region_ratio(result.models, test, modality, region) > 1.0)
-            print(f"{n:5d}{modality:>11}{h.r2_model:13.3f}{h.r2_naive:8.3f}{h.rmse_model:8.3f}{h.rmse_naive:8.3f}"
-                  f"{c.r2_model:10.3f}{c.r2_naive:8.3f}{c.rmse_model:8.3f}{c.rmse_naive:8.3f}{worse:>23d}/50"
-                  f"{result.sim_seconds:9.0f}{result.wall_seconds:10.1f}", flush=True)
+            print(
+                f"{n:5d}{modality:>11}{h.r2_model:13.3f}{h.r2_naive:8.3f}{h.rmse_model:8.3f}{h.rmse_naive:8.3f}"
+                f"{c.r2_model:10.3f}{c.r2_naive:8.3f}{c.rmse_model:8.3f}{c.rmse_naive:8.3f}{worse:>23d}/50"
+                f"{result.sim_seconds:9.0f}{result.wall_seconds:10.1f}",
+                flush=True,
+            )
 
 
 def _region_ratio(models, test, modality: str, region: int) -> float:
@@ -169,8 +174,10 @@ def main() -> None:
     require_at_least(parser.prog, 1, samples_per_schema=args.samples_per_schema)
     if args.prefix:
         sim, wall = time_training_prefix(args.prefix, args.samples_per_schema, args.seed)
-        print(f"first {sim:g} s simulated of training at N = {args.samples_per_schema}: {wall:.2f} s wall, "
-              f"{sim / wall:.1f}x real time")
+        print(
+            f"first {sim:g} s simulated of training at N = {args.samples_per_schema}: {wall:.2f} s wall, "
+            f"{sim / wall:.1f}x real time"
+        )
         return
     if args.quality:
         quality_table(args.quality, args.seed)
@@ -182,8 +189,10 @@ def main() -> None:
     result = train_models(WorldParams(), args.samples_per_schema, args.seed)
     total = wall_time() - started
     print(f"{'N':>5}{'sim [s]':>10}{'actions':>9}{'run wall [s]':>14}{'fit+report [s]':>16}{'sim s / wall s':>16}")
-    print(f"{args.samples_per_schema:5d}{result.sim_seconds:10.0f}{result.actions:9d}{result.wall_seconds:14.1f}"
-          f"{total - result.wall_seconds:16.2f}{result.sim_seconds / total:16.1f}")
+    print(
+        f"{args.samples_per_schema:5d}{result.sim_seconds:10.0f}{result.actions:9d}{result.wall_seconds:14.1f}"
+        f"{total - result.wall_seconds:16.2f}{result.sim_seconds / total:16.1f}"
+    )
 
 
 if __name__ == "__main__":

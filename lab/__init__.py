@@ -10,5 +10,11 @@ It imports :mod:`runtime` and is never imported by it; ``schemabot experiment`` 
 from lab.experiment import ExperimentFailed, ExperimentOptions, ExperimentResult, run_experiment
 from lab.spec import ExperimentSpec, load_experiment
 
-__all__ = ["ExperimentFailed", "ExperimentOptions", "ExperimentResult", "ExperimentSpec", "load_experiment",
-           "run_experiment"]
+__all__ = [
+    "ExperimentFailed",
+    "ExperimentOptions",
+    "ExperimentResult",
+    "ExperimentSpec",
+    "load_experiment",
+    "run_experiment",
+]

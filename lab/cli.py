@@ -25,19 +25,32 @@ def _experiment_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--list", action="store_true", help="list the bundled experiments and exit")
     parser.add_argument("--seeds", type=_positive_int, metavar="N", help="episodes per condition (seeds 1..N)")
     parser.add_argument("--duration", type=_positive_float, metavar="SECONDS", help="simulated seconds per episode")
-    parser.add_argument("--workers", type=_positive_int, metavar="N",
-                        help="parallel episodes (default: the number of cores)")
-    parser.add_argument("--engine", choices=ENGINES, default=None,
-                        help="local process pool (default) or a dask.distributed cluster")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="Dask scheduler, e.g. tcp://host:8786 (implies --engine dask; "
-                             "without it, --engine dask starts a LocalCluster)")
+    parser.add_argument(
+        "--workers", type=_positive_int, metavar="N", help="parallel episodes (default: the number of cores)"
+    )
+    parser.add_argument(
+        "--engine", choices=ENGINES, default=None, help="local process pool (default) or a dask.distributed cluster"
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="Dask scheduler, e.g. tcp://host:8786 (implies --engine dask; "
+        "without it, --engine dask starts a LocalCluster)",
+    )
     parser.add_argument("--out", metavar="DIR", help=f"output folder (default: {DEFAULT_OUT_ROOT}/<experiment name>)")
-    parser.add_argument("--resume", action="store_true",
-                        help="continue DIR/episodes.jsonl: skip finished episodes (refused if the spec changed)")
-    parser.add_argument("--reuse", action="append", default=[], metavar="DIR",
-                        help="copy episodes equal to this experiment's (same resolved scenario, duration and "
-                             "seed) from another experiment's folder instead of running them; repeatable")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue DIR/episodes.jsonl: skip finished episodes (refused if the spec changed)",
+    )
+    parser.add_argument(
+        "--reuse",
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="copy episodes equal to this experiment's (same resolved scenario, duration and "
+        "seed) from another experiment's folder instead of running them; repeatable",
+    )
 
 
 def _cmd_experiment(args: argparse.Namespace) -> int:
@@ -46,31 +59,45 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         width = max((len(n) for n in names), default=0)
         for name in names:
             spec = load_experiment(name)
-            print(f"{name:<{width}}  {spec.header.description} ({len(spec.conditions)} conditions, "
-                  f"{spec.seeds} seeds x {spec.duration:g} s)")
+            print(
+                f"{name:<{width}}  {spec.header.description} ({len(spec.conditions)} conditions, "
+                f"{spec.seeds} seeds x {spec.duration:g} s)"
+            )
         return 0
     if args.spec is None:
         raise InputError("SPEC is missing: a bundled experiment name (see --list) or a .toml file")
     engine = args.engine or ("dask" if args.scheduler else "local")
     spec = load_experiment(args.spec, seeds=args.seeds, duration=args.duration)
-    options = ExperimentOptions(out=args.out, resume=args.resume, engine=engine, workers=args.workers,
-                                scheduler=args.scheduler, reuse=tuple(args.reuse))
+    options = ExperimentOptions(
+        out=args.out,
+        resume=args.resume,
+        engine=engine,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        reuse=tuple(args.reuse),
+    )
     out = Path(args.out) if args.out else default_out(spec)
     resume_hint = f"schemabot experiment {args.spec} --out {out} --resume"
     try:
         result = run_experiment(spec, options)
     except KeyboardInterrupt:
         kept = len(read_episodes(out / EPISODES_FILE).episodes) if (out / EPISODES_FILE).exists() else 0
-        print(f"schemabot experiment: interrupted; {_count(kept, 'finished episode')} kept in {out / EPISODES_FILE}; "
-              f"continue with: {resume_hint}", file=sys.stderr)
+        print(
+            f"schemabot experiment: interrupted; {_count(kept, 'finished episode')} kept in {out / EPISODES_FILE}; "
+            f"continue with: {resume_hint}",
+            file=sys.stderr,
+        )
         return 130
     except ExperimentFailed as exc:
-        print(f"schemabot experiment: error: {exc}; finished episodes are kept in {out / EPISODES_FILE}",
-              file=sys.stderr)
+        print(
+            f"schemabot experiment: error: {exc}; finished episodes are kept in {out / EPISODES_FILE}", file=sys.stderr
+        )
         return 1
     reused = f", {result.reused} reused" if result.reused else ""
-    print(f"{spec.name}: {result.done}/{result.total} episodes in {out / EPISODES_FILE} "
-          f"({result.ran - result.reused} run now{reused}, in {format_duration(result.wall_seconds)})")
+    print(
+        f"{spec.name}: {result.done}/{result.total} episodes in {out / EPISODES_FILE} "
+        f"({result.ran - result.reused} run now{reused}, in {format_duration(result.wall_seconds)})"
+    )
     for path in result.report_files:
         print(f"  wrote {path}")
     return 0
@@ -96,10 +123,18 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-EXPERIMENT = Command("experiment", "run an experiment: conditions x seeds, with statistics, figures and claims",
-                     _experiment_arguments, _cmd_experiment)
-REPORT = Command("report", "rebuild an experiment's report (summary.md, claims.md, figures) from DIR/episodes.jsonl",
-                 _report_arguments, _cmd_report)
+EXPERIMENT = Command(
+    "experiment",
+    "run an experiment: conditions x seeds, with statistics, figures and claims",
+    _experiment_arguments,
+    _cmd_experiment,
+)
+REPORT = Command(
+    "report",
+    "rebuild an experiment's report (summary.md, claims.md, figures) from DIR/episodes.jsonl",
+    _report_arguments,
+    _cmd_report,
+)
 COMMANDS = [EXPERIMENT, REPORT]
 
 __all__ = ["COMMANDS", "EXPERIMENT", "REPORT"]

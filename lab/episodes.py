@@ -70,8 +70,11 @@ def read_episodes(path: str | os.PathLike[str]) -> EpisodesFile:
         if record["type"] == "session":
             sessions.append(record)
             continue
-        if not isinstance(record.get("condition"), str) or not isinstance(record.get("seed"), int) \
-                or not isinstance(record.get("figures"), dict):
+        if (
+            not isinstance(record.get("condition"), str)
+            or not isinstance(record.get("seed"), int)
+            or not isinstance(record.get("figures"), dict)
+        ):
             raise InputError(f"{path} line {number}: an episode record needs condition, seed and figures")
         key = (record["condition"], record["seed"])
         if key in seen:

@@ -68,6 +68,7 @@ class ExperimentFailed(Exception):
 
 # --- the episodes --------------------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class EpisodeTask:
     """One episode to run: picklable, and independent of the submitting machine's files
@@ -99,8 +100,11 @@ def _resolved(scenario: Scenario) -> dict[str, Any]:
     head = section_to_dict(scenario.header)
     head.pop("seed")
     head.pop("description")
-    return {"scenario": head, "supervision": section_to_dict(scenario.supervision),
-            **{name: section_to_dict(value) for name, value in scenario.sections.items()}}
+    return {
+        "scenario": head,
+        "supervision": section_to_dict(scenario.supervision),
+        **{name: section_to_dict(value) for name, value in scenario.sections.items()},
+    }
 
 
 def plan_episodes(spec: ExperimentSpec) -> EpisodePlan:
@@ -139,8 +143,12 @@ def run_episode(task: EpisodeTask) -> dict[str, Any]:
     scenario = scenario_from_table(task.table, name=task.name, source=task.source)
     result = run_scenario(scenario, RunOptions(handle_sigint=False))
     if result.outcome != "completed":
-        return {"condition": task.condition, "seed": task.seed,
-                "failure": str(result.failure or result.outcome), "log": result.log_path}
+        return {
+            "condition": task.condition,
+            "seed": task.seed,
+            "failure": str(result.failure or result.outcome),
+            "log": result.log_path,
+        }
     return {"condition": task.condition, "seed": task.seed, "figures": result.summary}
 
 
@@ -169,6 +177,7 @@ def preflight(plan: EpisodePlan) -> dict[str, dict[str, Any]]:
 
 def _check_metrics(spec: ExperimentSpec, figures: Mapping[str, Mapping[str, Any]]) -> None:
     """Every figure a spec names exists in the episodes of the conditions it is used for."""
+
     def check(metric: str, conditions: Iterable[str], where: str) -> None:
         derived = spec.derived(metric)
         parts = (derived.numerator, derived.denominator) if derived else (metric,)
@@ -176,8 +185,10 @@ def _check_metrics(spec: ExperimentSpec, figures: Mapping[str, Mapping[str, Any]
             for part in parts:
                 if part not in figures[condition]:
                     known = ", ".join(sorted(k for k in figures[condition] if k not in ("scenario", "outcome")))
-                    raise InputError(f"{spec.source}: {where}: {part!r} is not a figure of condition "
-                                     f"{condition!r} (its figures: {known})")
+                    raise InputError(
+                        f"{spec.source}: {where}: {part!r} is not a figure of condition "
+                        f"{condition!r} (its figures: {known})"
+                    )
 
     everything = spec.condition_names
     check(spec.header.metric, everything, "[experiment] metric")
@@ -279,9 +290,11 @@ class LocalEngine:
         if episodes == 0:
             yield
             return
-        self._executor = ProcessPoolExecutor(max_workers=min(self.workers, episodes),
-                                             mp_context=multiprocessing.get_context("spawn"),
-                                             initializer=_ignore_sigint)
+        self._executor = ProcessPoolExecutor(
+            max_workers=min(self.workers, episodes),
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_ignore_sigint,
+        )
         try:
             yield
         finally:
@@ -351,14 +364,21 @@ class DaskEngine:
                     self._client = stack.enter_context(distributed.Client(self.address, timeout=CONNECT_TIMEOUT))
                 except (OSError, TimeoutError) as exc:
                     reason = str(exc).splitlines()[0][:160] if str(exc) else exc.__class__.__name__
-                    raise InputError(f"--scheduler {self.address}: cannot reach the Dask scheduler "
-                                     f"({reason})") from None
+                    raise InputError(
+                        f"--scheduler {self.address}: cannot reach the Dask scheduler ({reason})"
+                    ) from None
             else:
                 self.workers = min(self.workers, episodes)
                 with _children_ignore_sigint():
-                    cluster = stack.enter_context(distributed.LocalCluster(
-                        n_workers=self.workers, threads_per_worker=1, processes=True,
-                        dashboard_address=None, silence_logs=logging.ERROR))
+                    cluster = stack.enter_context(
+                        distributed.LocalCluster(
+                            n_workers=self.workers,
+                            threads_per_worker=1,
+                            processes=True,
+                            dashboard_address=None,
+                            silence_logs=logging.ERROR,
+                        )
+                    )
                 self._client = stack.enter_context(distributed.Client(cluster))
             try:
                 yield
@@ -377,8 +397,9 @@ class DaskEngine:
                 try:
                     record = future.result()
                 except Exception as exc:  # the episode raised on a worker
-                    raise ExperimentFailed(f"an episode raised on a Dask worker: "
-                                           f"{exc.__class__.__name__}: {exc}") from exc
+                    raise ExperimentFailed(
+                        f"an episode raised on a Dask worker: {exc.__class__.__name__}: {exc}"
+                    ) from exc
                 on_record(record)
         except BaseException:
             client.cancel(futures)
@@ -408,6 +429,7 @@ def make_engine(engine: str, workers: int | None, scheduler: str | None) -> Loca
 
 # --- progress ------------------------------------------------------------------------------
 
+
 class ExperimentProgress:
     """Episodes done/total, elapsed, ETA and the running mean of the metric per condition.
 
@@ -416,9 +438,16 @@ class ExperimentProgress:
     ``now`` is injectable for tests.
     """
 
-    def __init__(self, stream: TextIO | None, name: str, total: int, metric: str,
-                 conditions: Sequence[str], done: Iterable[dict[str, Any]] = (),
-                 now: Callable[[], float] = wall_time) -> None:
+    def __init__(
+        self,
+        stream: TextIO | None,
+        name: str,
+        total: int,
+        metric: str,
+        conditions: Sequence[str],
+        done: Iterable[dict[str, Any]] = (),
+        now: Callable[[], float] = wall_time,
+    ) -> None:
         self.stream = stream
         self.name = name
         self.total = total
@@ -449,8 +478,10 @@ class ExperimentProgress:
         eta = elapsed / ran * remaining if ran else math.inf
         means = " · ".join(f"{c} {s / n:.3g} ({n})" if n else f"{c} - (0)" for c, (s, n) in self.sums.items())
         resumed = f", {self.resumed} resumed" if self.resumed else ""
-        return (f"{self.name}: {self.done}/{self.total} episodes{resumed} · {format_duration(elapsed)} · "
-                f"ETA {format_duration(eta) if remaining else '0s'} · mean {self.metric}: {means}")
+        return (
+            f"{self.name}: {self.done}/{self.total} episodes{resumed} · {format_duration(elapsed)} · "
+            f"ETA {format_duration(eta) if remaining else '0s'} · mean {self.metric}: {means}"
+        )
 
     def start(self) -> None:
         self._draw(force=True)
@@ -484,6 +515,7 @@ class ExperimentProgress:
 
 
 # --- running an experiment -----------------------------------------------------------------
+
 
 def _episode_key(resolved: Mapping[str, Any], duration: float, seed: int) -> str:
     return canonical_json({"scenario": resolved, "duration": duration, "seed": seed})
@@ -546,8 +578,15 @@ def default_out(spec: ExperimentSpec) -> Path:
 
 
 def _header(spec: ExperimentSpec, plan: EpisodePlan) -> dict[str, Any]:
-    return {"type": "header", "format": FORMAT, "experiment": spec.name, "source": spec.source,
-            "episodes_sha256": plan.sha256, "fingerprint": plan.fingerprint, "spec": spec.table}
+    return {
+        "type": "header",
+        "format": FORMAT,
+        "experiment": spec.name,
+        "source": spec.source,
+        "episodes_sha256": plan.sha256,
+        "fingerprint": plan.fingerprint,
+        "spec": spec.table,
+    }
 
 
 def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = None) -> ExperimentResult:
@@ -574,8 +613,10 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
         existing = read_episodes(path)
         old = existing.header.get("fingerprint", {})
         if existing.header.get("episodes_sha256") != plan.sha256:
-            raise InputError(f"--resume {directory}: the experiment changed since its episodes were run "
-                             f"({_describe_change(old, plan.fingerprint)}); use another --out")
+            raise InputError(
+                f"--resume {directory}: the experiment changed since its episodes were run "
+                f"({_describe_change(old, plan.fingerprint)}); use another --out"
+            )
     pool = reusable_episodes(options.reuse) if options.reuse else {}
     preflight(plan)
     done = existing.done() if existing else set()
@@ -593,10 +634,14 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
             todo = [t for t in plan.tasks if (t.condition, t.seed) not in done]
         header_text = "".join(canonical_json(r) + "\n" for r in [_header(spec, plan), *kept])
         atomic_write(path, header_text)  # new file, or resume: new header, partial tail dropped
-        in_spec = [e for e in (existing.episodes if existing else [])
-                   if e["condition"] in spec.condition_names and e["seed"] <= spec.seeds]
-        progress = ExperimentProgress(options.progress, spec.name, len(plan.tasks), spec.header.metric,
-                                      spec.condition_names, in_spec)
+        in_spec = [
+            e
+            for e in (existing.episodes if existing else [])
+            if e["condition"] in spec.condition_names and e["seed"] <= spec.seeds
+        ]
+        progress = ExperimentProgress(
+            options.progress, spec.name, len(plan.tasks), spec.header.metric, spec.condition_names, in_spec
+        )
         appender = EpisodeAppender(path)
         ran = reused = 0
         outcome = "failed"
@@ -607,10 +652,15 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
             nonlocal ran, reused
             if "failure" in record:
                 where = f" (log: {record['log']})" if record.get("log") else ""
-                raise ExperimentFailed(f"condition {record['condition']!r} seed {record['seed']} failed: "
-                                       f"{record['failure']}{where}")
-            entry = {"type": "episode", "condition": record["condition"], "seed": record["seed"],
-                     "figures": record["figures"]}
+                raise ExperimentFailed(
+                    f"condition {record['condition']!r} seed {record['seed']} failed: {record['failure']}{where}"
+                )
+            entry = {
+                "type": "episode",
+                "condition": record["condition"],
+                "seed": record["seed"],
+                "figures": record["figures"],
+            }
             if "reused_from" in record:
                 entry["reused_from"] = record["reused_from"]
                 reused += 1
@@ -630,8 +680,9 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
                     if hit is None:
                         to_run.append(task)
                     else:
-                        store({"condition": task.condition, "seed": task.seed, "figures": hit[0],
-                               "reused_from": hit[1]})
+                        store(
+                            {"condition": task.condition, "seed": task.seed, "figures": hit[0], "reused_from": hit[1]}
+                        )
                 todo = to_run
                 if options.progress is not None:
                     print(f"{spec.name}: {len(to_run)} to run, {reused} reused", file=options.progress)
@@ -644,9 +695,17 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
             progress.close()
             wall = wall_time() - started
             if todo:
-                appender.append({"type": "session", "engine": engine.name, "engine_description": engine.describe(),
-                                 "started": started_at, "wall_seconds": round(wall, 3), "episodes": ran,
-                                 "outcome": outcome})
+                appender.append(
+                    {
+                        "type": "session",
+                        "engine": engine.name,
+                        "engine_description": engine.describe(),
+                        "started": started_at,
+                        "wall_seconds": round(wall, 3),
+                        "episodes": ran,
+                        "outcome": outcome,
+                    }
+                )
             appender.close()
     result = ExperimentResult(directory, outcome, len(plan.tasks), len(in_spec) + ran, ran, wall, reused)
     if options.report:
@@ -657,7 +716,19 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
 
 
 __all__ = [
-    "DaskEngine", "EpisodePlan", "EpisodeTask", "ExperimentFailed", "ExperimentOptions", "ExperimentProgress",
-    "ExperimentResult", "LocalEngine", "is_wall_time_figure", "make_engine", "plan_episodes", "preflight",
-    "reusable_episodes", "run_episode", "run_experiment",
+    "DaskEngine",
+    "EpisodePlan",
+    "EpisodeTask",
+    "ExperimentFailed",
+    "ExperimentOptions",
+    "ExperimentProgress",
+    "ExperimentResult",
+    "LocalEngine",
+    "is_wall_time_figure",
+    "make_engine",
+    "plan_episodes",
+    "preflight",
+    "reusable_episodes",
+    "run_episode",
+    "run_experiment",
 ]

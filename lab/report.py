@@ -89,8 +89,11 @@ class ExperimentData:
         return [v for v in found if v is not None]
 
     def series(self, condition: str, metric: str) -> list[list[float]]:
-        return [list(e["figures"][metric]) for e in self.episodes.get(condition, [])
-                if isinstance(e["figures"].get(metric), list)]
+        return [
+            list(e["figures"][metric])
+            for e in self.episodes.get(condition, [])
+            if isinstance(e["figures"].get(metric), list)
+        ]
 
     @property
     def count(self) -> int:
@@ -116,6 +119,7 @@ def load_data(directory: str | Path) -> ExperimentData:
 
 
 # --- the numbers ---------------------------------------------------------------------------
+
 
 @dataclass
 class ConditionRow:
@@ -157,12 +161,21 @@ class Report:
 def build_report(data: ExperimentData) -> Report:
     spec = data.spec
     head = spec.header
-    rows = [ConditionRow(c.name, c.description, describe(data.values(c.name, head.metric)),
-                         {col: describe(data.values(c.name, col)) for col in head.columns},
-                         describe(data.values(c.name, "wall_seconds")), describe(data.values(c.name, "cpu_seconds")))
-            for c in spec.conditions]
-    pairs = [(a, b, compare(data.values(a, head.metric), data.values(b, head.metric), head.test))
-             for a, b in itertools.combinations(spec.condition_names, 2)]
+    rows = [
+        ConditionRow(
+            c.name,
+            c.description,
+            describe(data.values(c.name, head.metric)),
+            {col: describe(data.values(c.name, col)) for col in head.columns},
+            describe(data.values(c.name, "wall_seconds")),
+            describe(data.values(c.name, "cpu_seconds")),
+        )
+        for c in spec.conditions
+    ]
+    pairs = [
+        (a, b, compare(data.values(a, head.metric), data.values(b, head.metric), head.test))
+        for a, b in itertools.combinations(spec.condition_names, 2)
+    ]
     adjusted = holm([c.p for _, _, c in pairs])
     pair_rows = [PairRow(a, b, c, p) for (a, b, c), p in zip(pairs, adjusted, strict=True)]
     claims, family = _evaluate_claims(data)
@@ -201,8 +214,10 @@ def _evaluate_claims(data: ExperimentData) -> tuple[list[ClaimResult], int]:
             c = compare(data.values(a, metric), data.values(b, metric), head.test)
             prepared.append((claim, metric, ("pair", a, b, c, tests.add(c.p))))
         elif claim.kind == "similar":
-            members = [(a, b, compare(data.values(a, metric), data.values(b, metric), head.test))
-                       for a, b in itertools.combinations(claim.conditions, 2)]
+            members = [
+                (a, b, compare(data.values(a, metric), data.values(b, metric), head.test))
+                for a, b in itertools.combinations(claim.conditions, 2)
+            ]
             prepared.append((claim, metric, ("similar", [(a, b, c, tests.add(c.p)) for a, b, c in members])))
         elif claim.kind == "less_spread":
             s = compare_spread(data.values(claim.a, metric), data.values(claim.b, metric))
@@ -222,16 +237,19 @@ def _summary_text(data: ExperimentData, condition: str, metric: str) -> str:
     return f"{condition} {_num(d.mean)} {_ci(d)}"
 
 
-def _decide(data: ExperimentData, claim: ClaimSection, metric: str, item: tuple,
-            adjusted: list[float | None]) -> tuple[str, str, str]:
+def _decide(
+    data: ExperimentData, claim: ClaimSection, metric: str, item: tuple, adjusted: list[float | None]
+) -> tuple[str, str, str]:
     head = data.spec.header
     alpha, small = head.alpha, head.small_effect
     test = TEST_NAMES[head.test]
     if item[0] == "pair":
         _, a, b, c, index = item
         p = adjusted[index]
-        measured = (f"{metric}: {_summary_text(data, claim.a, metric)} vs {_summary_text(data, claim.b, metric)}; "
-                    f"{test} p {_p_is(c.p)}, Holm p {_p_is(p)}, Cliff's δ({a} vs {b}) = {_signed(c.cliffs_delta)}")
+        measured = (
+            f"{metric}: {_summary_text(data, claim.a, metric)} vs {_summary_text(data, claim.b, metric)}; "
+            f"{test} p {_p_is(c.p)}, Holm p {_p_is(p)}, Cliff's δ({a} vs {b}) = {_signed(c.cliffs_delta)}"
+        )
         verdict, why = _decide_greater(c, p, alpha, small, head.test, a, b)
         if claim.kind == "not_greater":
             verdict = {HOLDS: DOES_NOT_HOLD, DOES_NOT_HOLD: HOLDS}.get(verdict, verdict)
@@ -243,14 +261,19 @@ def _decide(data: ExperimentData, claim: ClaimSection, metric: str, item: tuple,
         largest = abs(worst[2].cliffs_delta) if worst[2].cliffs_delta is not None else None
         ps = [adjusted[i] for *_, i in members]
         known = [p for p in ps if p is not None]
-        measured = (f"{metric}: {means}; largest |δ| = {_num2(largest)} ({worst[0]} vs {worst[1]}); "
-                    f"smallest Holm p {_p_is(min(known) if known else None)}")
+        measured = (
+            f"{metric}: {means}; largest |δ| = {_num2(largest)} ({worst[0]} vs {worst[1]}); "
+            f"smallest Holm p {_p_is(min(known) if known else None)}"
+        )
         if len(known) < len(ps):
             return INCONCLUSIVE, measured, "too few episodes for a test"
         floor = max(c.smallest_p or 0.0 for _a, _b, c, _i in members)
         if floor >= alpha:
-            return INCONCLUSIVE, measured, (f"too few episodes: the test cannot reach p < {alpha:g} "
-                                            f"(smallest p {_p_is(floor)})")
+            return (
+                INCONCLUSIVE,
+                measured,
+                (f"too few episodes: the test cannot reach p < {alpha:g} (smallest p {_p_is(floor)})"),
+            )
         significant = [(a, b) for (a, b, _c, i) in members if adjusted[i] < alpha]
         if significant:
             a, b = significant[0]
@@ -262,11 +285,16 @@ def _decide(data: ExperimentData, claim: ClaimSection, metric: str, item: tuple,
         _, s, index = item
         p = adjusted[index]
         da, db = describe(data.values(claim.a, metric)), describe(data.values(claim.b, metric))
-        measured = (f"sd of {metric}: {claim.a} {_num(da.sd)} vs {claim.b} {_num(db.sd)} "
-                    f"(ratio {_num2(s.sd_ratio)}); Brown–Forsythe p {_p_is(s.p)}, Holm p {_p_is(p)}")
+        measured = (
+            f"sd of {metric}: {claim.a} {_num(da.sd)} vs {claim.b} {_num(db.sd)} "
+            f"(ratio {_num2(s.sd_ratio)}); Brown–Forsythe p {_p_is(s.p)}, Holm p {_p_is(p)}"
+        )
         if p is None or s.sd_ratio is None:
-            return INCONCLUSIVE, measured, (f"too few episodes (fewer than {MIN_SPREAD_SAMPLE} per condition) "
-                                            "or zero spread for a test")
+            return (
+                INCONCLUSIVE,
+                measured,
+                (f"too few episodes (fewer than {MIN_SPREAD_SAMPLE} per condition) or zero spread for a test"),
+            )
         if p < alpha:
             if s.sd_ratio < 1:
                 return HOLDS, measured, f"significantly smaller spread (Holm p < {alpha:g})"
@@ -278,8 +306,10 @@ def _decide(data: ExperimentData, claim: ClaimSection, metric: str, item: tuple,
     mb = describe(data.values(claim.b, metric)).mean
     low, high = claim.expected / claim.tolerance, claim.expected * claim.tolerance
     ratio = ma / mb if ma is not None and mb else None
-    measured = (f"mean {metric}: {claim.a} {_num(ma)} / {claim.b} {_num(mb)} = {_num2(ratio)}x "
-                f"(claimed about {claim.expected:g}x; accepted {low:.3g}x to {high:.3g}x)")
+    measured = (
+        f"mean {metric}: {claim.a} {_num(ma)} / {claim.b} {_num(mb)} = {_num2(ratio)}x "
+        f"(claimed about {claim.expected:g}x; accepted {low:.3g}x to {high:.3g}x)"
+    )
     if ratio is None:
         return INCONCLUSIVE, measured, "no value (no episodes, or a zero denominator)"
     if low <= ratio <= high:
@@ -287,8 +317,9 @@ def _decide(data: ExperimentData, claim: ClaimSection, metric: str, item: tuple,
     return DOES_NOT_HOLD, measured, "outside the accepted range"
 
 
-def _decide_greater(c: Comparison, p: float | None, alpha: float, small: float, test: str,
-                    a: str, b: str) -> tuple[str, str]:
+def _decide_greater(
+    c: Comparison, p: float | None, alpha: float, small: float, test: str, a: str, b: str
+) -> tuple[str, str]:
     if p is None or c.cliffs_delta is None:
         return INCONCLUSIVE, "too few episodes for a test"
     if c.smallest_p is not None and c.smallest_p >= alpha:
@@ -304,6 +335,7 @@ def _decide_greater(c: Comparison, p: float | None, alpha: float, small: float, 
 
 
 # --- formatting ----------------------------------------------------------------------------
+
 
 def _num(value: float | None) -> str:
     if value is None:
@@ -348,8 +380,7 @@ def _ci(d: Description) -> str:
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[str]], right: Sequence[bool]) -> list[str]:
-    lines = ["| " + " | ".join(header) + " |",
-             "|" + "|".join("---:" if r else "---" for r in right) + "|"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---:" if r else "---" for r in right) + "|"]
     lines += ["| " + " | ".join(str(cell).replace("|", "\\|") for cell in row) + " |" for row in rows]
     return lines
 
@@ -368,10 +399,16 @@ def _scored_by(data: ExperimentData) -> list[str]:
     if not by_reward:
         return []
     if len(by_reward) == 1:
-        return [f"The reward ([reward]: it valued the predictions and defines accumulated_reward): "
-                f"{next(iter(by_reward))}.", ""]
-    return (["The rewards ([reward]: each valued its predictions and defines its accumulated_reward):"]
-            + [f"- {text}: {', '.join(names)}" for text, names in by_reward.items()] + [""])
+        return [
+            f"The reward ([reward]: it valued the predictions and defines accumulated_reward): "
+            f"{next(iter(by_reward))}.",
+            "",
+        ]
+    return (
+        ["The rewards ([reward]: each valued its predictions and defines its accumulated_reward):"]
+        + [f"- {text}: {', '.join(names)}" for text, names in by_reward.items()]
+        + [""]
+    )
 
 
 def render_summary(report: Report) -> str:
@@ -381,11 +418,14 @@ def render_summary(report: Report) -> str:
     lines = [f"# {spec.name}: summary", ""]
     if head.description:
         lines += [head.description, ""]
-    lines += [f"{data.count} of {total} episodes ({len(spec.conditions)} conditions × {spec.seeds} seeds × "
-              f"{spec.duration:g} s simulated), from `{EPISODES_FILE}` (episodes sha256 "
-              f"`{data.file.header.get('episodes_sha256', '?')[:16]}`). Seeds 1 to {spec.seeds} in every "
-              f"condition: the same worlds start every condition (a paired design is possible; the tests "
-              f"below are unpaired). Rebuild with `schemabot report DIR`.", ""]
+    lines += [
+        f"{data.count} of {total} episodes ({len(spec.conditions)} conditions × {spec.seeds} seeds × "
+        f"{spec.duration:g} s simulated), from `{EPISODES_FILE}` (episodes sha256 "
+        f"`{data.file.header.get('episodes_sha256', '?')[:16]}`). Seeds 1 to {spec.seeds} in every "
+        f"condition: the same worlds start every condition (a paired design is possible; the tests "
+        f"below are unpaired). Rebuild with `schemabot report DIR`.",
+        "",
+    ]
     lines += [f"*{note}*" for note in report.notes] + ([""] if report.notes else [])
     lines += _scored_by(data)
 
@@ -393,39 +433,73 @@ def render_summary(report: Report) -> str:
     header = ["condition", "n", "mean", "sd", "95% CI"] + [_label(spec, c) for c in head.columns]
     means, sds = _column([r.metric.mean for r in report.conditions]), _column([r.metric.sd for r in report.conditions])
     extra = {c: _column([r.columns[c].mean for r in report.conditions]) for c in head.columns}
-    rows = [[r.name, str(r.metric.n), means[i], sds[i], _ci(r.metric)] + [extra[c][i] for c in head.columns]
-            for i, r in enumerate(report.conditions)]
+    rows = [
+        [r.name, str(r.metric.n), means[i], sds[i], _ci(r.metric)] + [extra[c][i] for c in head.columns]
+        for i, r in enumerate(report.conditions)
+    ]
     lines += _table(header, rows, [False] + [True] * (len(header) - 1)) + [""]
     if head.columns:
-        lines += [f"Mean, sd and the 95% CI (Student's t) are of {head.metric} per episode; the columns after "
-                  "the CI are means per episode.", ""]
+        lines += [
+            f"Mean, sd and the 95% CI (Student's t) are of {head.metric} per episode; the columns after "
+            "the CI are means per episode.",
+            "",
+        ]
     described = [(c.name, c.description) for c in spec.conditions if c.description]
     if described:
         lines += [f"- **{name}**: {text}" for name, text in described] + [""]
 
-    lines += [f"## Pairwise comparisons of {head.metric}", "",
-              f"{TEST_NAMES[head.test]} test, two-sided; p Holm-corrected over the {len(report.pairs)} pairs "
-              "(α = " f"{head.alpha:g}); Cliff's δ = P(a > b) − P(a < b); Cohen's d with the pooled sd.", ""]
+    lines += [
+        f"## Pairwise comparisons of {head.metric}",
+        "",
+        f"{TEST_NAMES[head.test]} test, two-sided; p Holm-corrected over the {len(report.pairs)} pairs "
+        "(α = "
+        f"{head.alpha:g}); Cliff's δ = P(a > b) − P(a < b); Cohen's d with the pooled sd.",
+        "",
+    ]
     statistic = "U" if head.test == "mann-whitney" else "t"
-    rows = [[p.a, p.b, _num(p.comparison.mean_difference), _num(p.comparison.statistic), _p(p.comparison.p),
-             _p(p.p_holm) + (" *" if p.p_holm is not None and p.p_holm < head.alpha else ""),
-             _signed(p.comparison.cliffs_delta), _signed(p.comparison.cohens_d)] for p in report.pairs]
-    lines += _table(["a", "b", "mean a − b", statistic, "p", "p (Holm)", "Cliff's δ", "Cohen's d"], rows,
-                    [False, False, True, True, True, True, True, True])
+    rows = [
+        [
+            p.a,
+            p.b,
+            _num(p.comparison.mean_difference),
+            _num(p.comparison.statistic),
+            _p(p.comparison.p),
+            _p(p.p_holm) + (" *" if p.p_holm is not None and p.p_holm < head.alpha else ""),
+            _signed(p.comparison.cliffs_delta),
+            _signed(p.comparison.cohens_d),
+        ]
+        for p in report.pairs
+    ]
+    lines += _table(
+        ["a", "b", "mean a − b", statistic, "p", "p (Holm)", "Cliff's δ", "Cohen's d"],
+        rows,
+        [False, False, True, True, True, True, True, True],
+    )
     lines += ["", "\\* significant at α after Holm's correction.", ""]
 
     lines += ["## Compute", ""]
-    rows = [[r.name, _num(r.wall_seconds.mean), _num(r.cpu_seconds.mean),
-             _num(spec.duration / r.wall_seconds.mean) if r.wall_seconds.mean else "—"] for r in report.conditions]
-    lines += _table(["condition", "wall s per episode", "CPU s per episode", "× real time"], rows,
-                    [False, True, True, True]) + [""]
+    rows = [
+        [
+            r.name,
+            _num(r.wall_seconds.mean),
+            _num(r.cpu_seconds.mean),
+            _num(spec.duration / r.wall_seconds.mean) if r.wall_seconds.mean else "—",
+        ]
+        for r in report.conditions
+    ]
+    lines += _table(
+        ["condition", "wall s per episode", "CPU s per episode", "× real time"], rows, [False, True, True, True]
+    ) + [""]
     sessions = data.file.sessions
     if sessions:
         wall = sum(s.get("wall_seconds", 0.0) for s in sessions)
         engines = "; ".join(sorted({s.get("engine_description", s.get("engine", "?")) for s in sessions}))
-        lines += [f"{len(sessions)} session(s), {format_duration(wall)} wall in total ({engines}). "
-                  "Wall times depend on the machine and its load; every other figure is a pure function of "
-                  "the episode.", ""]
+        lines += [
+            f"{len(sessions)} session(s), {format_duration(wall)} wall in total ({engines}). "
+            "Wall times depend on the machine and its load; every other figure is a pure function of "
+            "the episode.",
+            "",
+        ]
     if spec.figures:
         lines += ["## Figures", ""] + [f"- [{f.file}]({f.file}): {f.title or f.metric}" for f in spec.figures] + [""]
     if spec.claims:
@@ -435,18 +509,18 @@ def render_summary(report: Report) -> str:
 
 _RULES = {
     "greater": "**a beats b** (`greater`): holds if the test is significant with a larger; does not hold if it "
-               "is significant with b larger, or not significant with δ(a vs b) < {small}; otherwise "
-               "inconclusive (a looks better, not significantly: more seeds could decide).",
+    "is significant with b larger, or not significant with δ(a vs b) < {small}; otherwise "
+    "inconclusive (a looks better, not significantly: more seeds could decide).",
     "less": "**a below b** (`less`): `greater` with a and b swapped.",
     "not_greater": "**a is no better than b** (`not_greater`): the negation of `greater` — holds where a-beats-b "
-                   "does not hold, does not hold where it holds, inconclusive otherwise.",
+    "does not hold, does not hold where it holds, inconclusive otherwise.",
     "similar": "**similar** (`similar`): does not hold if any pair differs significantly; holds if none does "
-               "and every |δ| < {small}; otherwise inconclusive.",
+    "and every |δ| < {small}; otherwise inconclusive.",
     "less_spread": "**a more consistent than b** (`less_spread`): Brown–Forsythe test of equal spread; holds if "
-                   "significant with sd(a) < sd(b); does not hold if significant the other way or if "
-                   "sd(a) ≥ sd(b); otherwise inconclusive.",
+    "significant with sd(a) < sd(b); does not hold if significant the other way or if "
+    "sd(a) ≥ sd(b); otherwise inconclusive.",
     "ratio": "**ratio** (`ratio`): holds if mean(a)/mean(b) lies within [expected/tolerance, "
-             "expected × tolerance]; no test.",
+    "expected × tolerance]; no test.",
 }
 
 
@@ -457,22 +531,32 @@ def render_claims(report: Report) -> str:
     if not report.claims:
         return "\n".join(lines + ["This experiment declares no claims.", ""])
     kinds = list(dict.fromkeys(c.claim.kind for c in report.claims))
-    lines += [f"How a claim is decided: α = {head.alpha:g}; the p-values of the {report.claim_tests} tests the "
-              f"claims below need are Holm-corrected together; {TEST_NAMES[head.test]} test, two-sided; "
-              f"a small effect is |Cliff's δ| < {head.small_effect:g}. A claim whose test cannot reach "
-              f"p < α with the episodes available (a rank test's floor) is inconclusive.", ""]
+    lines += [
+        f"How a claim is decided: α = {head.alpha:g}; the p-values of the {report.claim_tests} tests the "
+        f"claims below need are Holm-corrected together; {TEST_NAMES[head.test]} test, two-sided; "
+        f"a small effect is |Cliff's δ| < {head.small_effect:g}. A claim whose test cannot reach "
+        f"p < α with the episodes available (a rank test's floor) is inconclusive.",
+        "",
+    ]
     lines += [f"- {_RULES[k].format(small=f'{head.small_effect:g}')}" for k in kinds] + [""]
-    rows = [[str(c.number), c.claim.text, c.claim.source or "—", c.measured, f"**{c.verdict}**", c.why]
-            for c in report.claims]
-    lines += _table(["#", "claim", "paper", "measured", "verdict", "why"], rows,
-                    [True, False, False, False, False, False]) + [""]
+    rows = [
+        [str(c.number), c.claim.text, c.claim.source or "—", c.measured, f"**{c.verdict}**", c.why]
+        for c in report.claims
+    ]
+    lines += _table(
+        ["#", "claim", "paper", "measured", "verdict", "why"], rows, [True, False, False, False, False, False]
+    ) + [""]
     counts = {v: sum(c.verdict == v for c in report.claims) for v in (HOLDS, DOES_NOT_HOLD, INCONCLUSIVE)}
-    lines += [f"{counts[HOLDS]} hold, {counts[DOES_NOT_HOLD]} do not hold, {counts[INCONCLUSIVE]} inconclusive "
-              f"({report.data.count} episodes).", ""]
+    lines += [
+        f"{counts[HOLDS]} hold, {counts[DOES_NOT_HOLD]} do not hold, {counts[INCONCLUSIVE]} inconclusive "
+        f"({report.data.count} episodes).",
+        "",
+    ]
     return "\n".join(lines)
 
 
 # --- figures -------------------------------------------------------------------------------
+
 
 def _new_figure() -> tuple[Any, Any]:
     from matplotlib.figure import Figure  # no pyplot: no global state, no display needed
@@ -503,7 +587,7 @@ def _draw_curve(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
             curves = [c + [e] for c, e in zip(curves, ends, strict=True)]
             t.append(duration)
         mean, low, high = describe_curves(curves)
-        line, = ax.plot(t, mean, label=f"{name} (n = {len(curves)})")
+        (line,) = ax.plot(t, mean, label=f"{name} (n = {len(curves)})")
         ax.fill_between(t, low, high, color=line.get_color(), alpha=0.2, linewidth=0)
     ax.set_xlabel(spec.xlabel or "simulated time [s]")
 
@@ -586,5 +670,16 @@ def write_report(directory: str | Path) -> list[Path]:
     return written
 
 
-__all__ = ["ClaimResult", "ConditionRow", "ExperimentData", "PairRow", "Report", "build_report", "draw_figure",
-           "load_data", "render_claims", "render_summary", "write_report"]
+__all__ = [
+    "ClaimResult",
+    "ConditionRow",
+    "ExperimentData",
+    "PairRow",
+    "Report",
+    "build_report",
+    "draw_figure",
+    "load_data",
+    "render_claims",
+    "render_summary",
+    "write_report",
+]

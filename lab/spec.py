@@ -57,24 +57,51 @@ class ExperimentSection:
     """The ``[experiment]`` table."""
 
     description: str = field(default="", metadata={"doc": "one line for `schemabot experiment --list`"})
-    seeds: int = field(default=20, metadata={
-        "doc": "episodes per condition: seeds 1..seeds, the same in every condition", "ge": 1, "le": 100000,
-        "source": "the issue: 20 seeds by default"})
-    duration: float = field(default=600.0, metadata={
-        "unit": "s", "doc": "simulated time of each episode", "gt": 0.0, "le": 1e7,
-        "source": "paper §5.1: 10 minutes"})
-    metric: str = field(default="accumulated_reward", metadata={
-        "doc": "the episode figure the conditions are compared on (summary.md)"})
-    columns: tuple[str, ...] = field(default=(), metadata={
-        "doc": "other episode figures shown per condition (mean per episode) in summary.md"})
-    test: str = field(default="mann-whitney", metadata={
-        "doc": "two-sided test of the pairwise comparisons", "choices": TESTS,
-        "source": "ours: Mann–Whitney U, no normality assumed"})
-    alpha: float = field(default=0.05, metadata={
-        "doc": "family-wise error rate of the Holm-corrected tests", "gt": 0.0, "lt": 1.0})
-    small_effect: float = field(default=0.33, metadata={
-        "doc": "|Cliff's delta| below this is a small effect (for 'similar' and 'no better')",
-        "gt": 0.0, "le": 1.0, "source": "Romano et al. 2006: |δ| < 0.33 is negligible or small"})
+    seeds: int = field(
+        default=20,
+        metadata={
+            "doc": "episodes per condition: seeds 1..seeds, the same in every condition",
+            "ge": 1,
+            "le": 100000,
+            "source": "the issue: 20 seeds by default",
+        },
+    )
+    duration: float = field(
+        default=600.0,
+        metadata={
+            "unit": "s",
+            "doc": "simulated time of each episode",
+            "gt": 0.0,
+            "le": 1e7,
+            "source": "paper §5.1: 10 minutes",
+        },
+    )
+    metric: str = field(
+        default="accumulated_reward", metadata={"doc": "the episode figure the conditions are compared on (summary.md)"}
+    )
+    columns: tuple[str, ...] = field(
+        default=(), metadata={"doc": "other episode figures shown per condition (mean per episode) in summary.md"}
+    )
+    test: str = field(
+        default="mann-whitney",
+        metadata={
+            "doc": "two-sided test of the pairwise comparisons",
+            "choices": TESTS,
+            "source": "ours: Mann–Whitney U, no normality assumed",
+        },
+    )
+    alpha: float = field(
+        default=0.05, metadata={"doc": "family-wise error rate of the Holm-corrected tests", "gt": 0.0, "lt": 1.0}
+    )
+    small_effect: float = field(
+        default=0.33,
+        metadata={
+            "doc": "|Cliff's delta| below this is a small effect (for 'similar' and 'no better')",
+            "gt": 0.0,
+            "le": 1.0,
+            "source": "Romano et al. 2006: |δ| < 0.33 is negligible or small",
+        },
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,8 +127,9 @@ class MetricSection:
 class FigureSection:
     """One ``[[figure]]`` table: a PNG of the report."""
 
-    kind: str = field(default="", metadata={
-        "doc": "curve (a per-second series), bars or sweep", "choices": FIGURE_KINDS})
+    kind: str = field(
+        default="", metadata={"doc": "curve (a per-second series), bars or sweep", "choices": FIGURE_KINDS}
+    )
     file: str = field(default="", metadata={"doc": "PNG file name in the output folder", "check": _png_check})
     metric: str = field(default="", metadata={"doc": "episode figure drawn (curve: a list sampled every second)"})
     title: str = field(default="", metadata={"doc": "figure title"})
@@ -110,12 +138,14 @@ class FigureSection:
     xlabel: str = field(default="", metadata={"doc": "x axis label"})
     ylabel: str = field(default="", metadata={"doc": "y axis label (default: the metric)"})
     xscale: str = field(default="linear", metadata={"doc": "sweep: x axis scale", "choices": ("linear", "log")})
-    reference: tuple[str, ...] = field(default=(), metadata={
-        "doc": "sweep: conditions drawn as horizontal bands (e.g. the random floor)"})
+    reference: tuple[str, ...] = field(
+        default=(), metadata={"doc": "sweep: conditions drawn as horizontal bands (e.g. the random floor)"}
+    )
     secondary: str = field(default="", metadata={"doc": "bars: a second figure on a log-scaled right axis"})
     secondary_label: str = field(default="", metadata={"doc": "bars: label of the right axis"})
-    end_metric: str = field(default="", metadata={
-        "doc": "curve: the scalar figure whose value closes each curve at t = duration"})
+    end_metric: str = field(
+        default="", metadata={"doc": "curve: the scalar figure whose value closes each curve at t = duration"}
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,8 +160,10 @@ class ClaimSection:
     b: str = field(default="", metadata={"doc": "the condition it is compared with"})
     conditions: tuple[str, ...] = field(default=(), metadata={"doc": "similar: the conditions claimed alike"})
     expected: float = field(default=0.0, metadata={"doc": "ratio: the claimed mean(a)/mean(b)", "ge": 0.0})
-    tolerance: float = field(default=1.5, metadata={
-        "doc": "ratio: accepted factor around `expected` (ours: 1.5, 'about 20x' = 13.3x to 30x)", "ge": 1.0})
+    tolerance: float = field(
+        default=1.5,
+        metadata={"doc": "ratio: accepted factor around `expected` (ours: 1.5, 'about 20x' = 13.3x to 30x)", "ge": 1.0},
+    )
 
 
 @dataclass(frozen=True)
@@ -222,8 +254,11 @@ def load_experiment(spec: str, *, seeds: int | None = None, duration: float | No
     if folder is not None:  # relative scenario paths are relative to the spec: make them absolute
         for item in table.get("condition", []) if isinstance(table.get("condition"), list) else []:
             scenario = item.get("scenario") if isinstance(item, dict) else None
-            if isinstance(scenario, str) and (scenario.endswith(".toml") or "/" in scenario) \
-                    and not os.path.isabs(scenario):
+            if (
+                isinstance(scenario, str)
+                and (scenario.endswith(".toml") or "/" in scenario)
+                and not os.path.isabs(scenario)
+            ):
                 item["scenario"] = str(folder / scenario)
     return spec_from_table(table, name=name, source=source)
 
@@ -259,8 +294,10 @@ def spec_from_table(table: Mapping[str, Any], *, name: str, source: str) -> Expe
     allowed = ("experiment", "condition", "metric", "figure", "claim")
     for key in table:
         if key not in allowed:
-            raise ScenarioError(f"{source}: unknown table {key!r} (expected: [experiment], [[condition]], "
-                                f"[[metric]], [[figure]], [[claim]])")
+            raise ScenarioError(
+                f"{source}: unknown table {key!r} (expected: [experiment], [[condition]], "
+                f"[[metric]], [[figure]], [[claim]])"
+            )
     header = build_section(ExperimentSection, table.get("experiment", {}), where=f"{source}: [experiment]")
 
     conditions: list[Condition] = []
@@ -300,8 +337,9 @@ def spec_from_table(table: Mapping[str, Any], *, name: str, source: str) -> Expe
             if not figure.conditions:
                 raise ScenarioError(f"{where}: a sweep needs conditions = [...] and x = [...]")
             if len(figure.x) != len(figure.conditions):
-                raise ScenarioError(f"{where} x: expected one value per condition ({len(figure.conditions)}), "
-                                    f"got {len(figure.x)}")
+                raise ScenarioError(
+                    f"{where} x: expected one value per condition ({len(figure.conditions)}), got {len(figure.x)}"
+                )
             if figure.xscale == "log" and any(v <= 0 for v in figure.x):
                 raise ScenarioError(f"{where} x: a log scale needs values > 0")
         figures.append(figure)
@@ -324,8 +362,16 @@ def spec_from_table(table: Mapping[str, Any], *, name: str, source: str) -> Expe
             raise ScenarioError(f"{where}: kind 'ratio' needs expected > 0 (the claimed mean(a)/mean(b))")
         claims.append(claim)
 
-    return ExperimentSpec(name=name, source=source, header=header, conditions=tuple(conditions),
-                          metrics=tuple(metrics), figures=tuple(figures), claims=tuple(claims), table=table)
+    return ExperimentSpec(
+        name=name,
+        source=source,
+        header=header,
+        conditions=tuple(conditions),
+        metrics=tuple(metrics),
+        figures=tuple(figures),
+        claims=tuple(claims),
+        table=table,
+    )
 
 
 def _require(section: Any, keys: Sequence[str], where: str) -> None:

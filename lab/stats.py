@@ -108,8 +108,7 @@ def compare(a: Sequence[float], b: Sequence[float], test: str = "mann-whitney") 
             if p is None and np.std(x) == 0.0 and np.std(y) == 0.0:
                 p = 1.0 if np.mean(x) == np.mean(y) else 0.0  # two constants: no uncertainty
     delta = 2.0 * float(u.statistic) / (len(x) * len(y)) - 1.0
-    pooled = math.sqrt(((len(x) - 1) * np.var(x, ddof=1) + (len(y) - 1) * np.var(y, ddof=1))
-                       / (len(x) + len(y) - 2))
+    pooled = math.sqrt(((len(x) - 1) * np.var(x, ddof=1) + (len(y) - 1) * np.var(y, ddof=1)) / (len(x) + len(y) - 2))
     difference = float(np.mean(x) - np.mean(y))
     d = difference / pooled if pooled > 0 else None
     return Comparison(test, statistic, p, difference, delta, d, smallest_p(len(x), len(y), test))
@@ -124,8 +123,7 @@ def smallest_p(n_a: int, n_b: int, test: str = "mann-whitney") -> float:
     """
     if test != "mann-whitney":
         return 0.0
-    return float(scipy.stats.mannwhitneyu(np.arange(n_a), np.arange(n_a, n_a + n_b),
-                                          alternative="two-sided").pvalue)
+    return float(scipy.stats.mannwhitneyu(np.arange(n_a), np.arange(n_a, n_a + n_b), alternative="two-sided").pvalue)
 
 
 MIN_SPREAD_SAMPLE = 3  # ours: with 2 values both deviations from the median are equal: no test
@@ -183,5 +181,18 @@ def describe_curves(curves: Sequence[Sequence[float]]) -> tuple[np.ndarray, np.n
     return mean, mean - half, mean + half
 
 
-__all__ = ["CONFIDENCE", "MIN_SPREAD_SAMPLE", "TESTS", "TEST_NAMES", "Comparison", "Description", "SpreadComparison",
-           "compare", "compare_spread", "describe", "describe_curves", "holm", "smallest_p"]
+__all__ = [
+    "CONFIDENCE",
+    "MIN_SPREAD_SAMPLE",
+    "TESTS",
+    "TEST_NAMES",
+    "Comparison",
+    "Description",
+    "SpreadComparison",
+    "compare",
+    "compare_spread",
+    "describe",
+    "describe_curves",
+    "holm",
+    "smallest_p",
+]

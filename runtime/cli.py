@@ -50,11 +50,15 @@ def fault_overrides(scenario: str, specs: Iterable[str]) -> dict[str, list[str]]
     for text in specs:
         kind, sep, spec = text.partition(":")
         if not sep or kind not in FAULT_KINDS:
-            raise ScenarioError(f"--fault {text!r}: expected KIND:SPEC with KIND one of {', '.join(FAULT_KINDS)} "
-                                "(e.g. crash:schema.prey.*~0.1, nan:motor@5, lesion:schema.*%0.25)")
+            raise ScenarioError(
+                f"--fault {text!r}: expected KIND:SPEC with KIND one of {', '.join(FAULT_KINDS)} "
+                "(e.g. crash:schema.prey.*~0.1, nan:motor@5, lesion:schema.*%0.25)"
+            )
         added.setdefault(kind, []).append(spec)
     own = load_scenario(scenario).faults
     return {f"faults.{kind}": [*getattr(own, kind), *specs_of_kind] for kind, specs_of_kind in added.items()}
+
+
 COMMANDS_GROUP = "schemabot.commands"  # entry points naming a runtime.scenario.Command each
 
 

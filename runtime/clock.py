@@ -163,8 +163,13 @@ class RealtimeClock:
     def pace(self) -> dict[str, Any]:
         """How well the wall clock was followed: worst lag [s simulated], deadlines met late,
         and whether the pace held (worst lag within ``PACE_TOLERANCE``)."""
-        return {"speed": self.speed, "worst_lag": round(self.lag, 6), "deadlines": self.deadlines,
-                "deadlines_late": self.late, "pace_held": self.lag <= PACE_TOLERANCE}
+        return {
+            "speed": self.speed,
+            "worst_lag": round(self.lag, 6),
+            "deadlines": self.deadlines,
+            "deadlines_late": self.late,
+            "pace_held": self.lag <= PACE_TOLERANCE,
+        }
 
     @staticmethod
     def new_loop() -> asyncio.AbstractEventLoop:

@@ -7,10 +7,11 @@ A section is described by a dataclass whose fields carry their type annotation a
         "unit": "kg", "doc": "mass of the robot", "source": "ours: ...", "gt": 0.0})
 
 Recognised metadata: ``unit``, ``doc``, ``source`` (for people), bounds ``ge``, ``gt``,
-``le``, ``lt`` and ``bound`` (why the bounds are there, shown when one is broken), ``choices`` (a tuple of allowed values) and ``check`` (a callable
-returning ``None`` or the text of what was expected).  Types: ``bool``, ``int`` (a bool is
-not an int here), ``float`` (an int is accepted and converted), ``str``, ``tuple[X, ...]``
-and fixed ``tuple[X, Y]`` (TOML arrays), nested.
+``le``, ``lt`` and ``bound`` (why the bounds are there, shown when one is broken), ``choices``
+(a tuple of allowed values) and ``check`` (a callable returning ``None`` or the text of what
+was expected).  Types: ``bool``, ``int`` (a bool is not an int here), ``float`` (an int is
+accepted and converted), ``str``, ``tuple[X, ...]`` and fixed ``tuple[X, Y]`` (TOML arrays),
+nested.
 
 Every failure raises :class:`~runtime.errors.ScenarioError` with one line naming the file,
 the section and key, and what was expected.
@@ -52,7 +53,9 @@ def _type_name(tp: Any) -> str:
 
 
 def _plural(tp: Any) -> str:
-    return {float: "numbers", int: "integers", bool: "booleans", str: "strings"}.get(tp) or _type_name(tp).replace("an array", "arrays")
+    return {float: "numbers", int: "integers", bool: "booleans", str: "strings"}.get(tp) or _type_name(tp).replace(
+        "an array", "arrays"
+    )
 
 
 def _show(value: Any) -> str:
@@ -120,7 +123,7 @@ def _coerce(value: Any, tp: Any) -> Any:
             return tuple(_coerce(v, args[0]) for v in value)
         if len(value) != len(args):
             raise _Invalid(_type_name(tp))
-        return tuple(_coerce(v, a) for v, a in zip(value, args))
+        return tuple(_coerce(v, a) for v, a in zip(value, args, strict=True))
     raise TypeError(f"unsupported field type {tp!r}")
 
 
@@ -143,8 +146,12 @@ def _check_value(value: Any, meta: Mapping[str, Any]) -> str | None:
         flat.extend(v if isinstance(v, tuple) else (v,))
     numbers = [v for v in flat if isinstance(v, (int, float)) and not isinstance(v, bool)]
     for v in numbers:
-        if ("gt" in meta and not v > meta["gt"]) or ("ge" in meta and not v >= meta["ge"]) \
-                or ("lt" in meta and not v < meta["lt"]) or ("le" in meta and not v <= meta["le"]):
+        if (
+            ("gt" in meta and not v > meta["gt"])
+            or ("ge" in meta and not v >= meta["ge"])
+            or ("lt" in meta and not v < meta["lt"])
+            or ("le" in meta and not v <= meta["le"])
+        ):
             why = meta.get("bound")
             return _bounds_text(meta) + (f" ({why})" if why else "")
     if "choices" in meta and value not in meta["choices"]:
@@ -157,8 +164,10 @@ def _check_value(value: Any, meta: Mapping[str, Any]) -> str | None:
 
 def field_docs(cls: type) -> list[tuple[str, str, str, str]]:
     """(name, unit, doc, source) of each field of a section dataclass, for listings."""
-    return [(f.name, f.metadata.get("unit", ""), f.metadata.get("doc", ""), f.metadata.get("source", ""))
-            for f in dataclasses.fields(cls)]
+    return [
+        (f.name, f.metadata.get("unit", ""), f.metadata.get("doc", ""), f.metadata.get("source", ""))
+        for f in dataclasses.fields(cls)
+    ]
 
 
 def _plain(value: Any) -> Any:
@@ -200,10 +209,18 @@ def describe_section(cls: type, instance: Any = None, given: Mapping[str, Any] |
         else:
             default = None
         value = getattr(instance, f.name) if instance is not None else default
-        rows.append({"key": f.name, "value": _plain(value), "default": _plain(default),
-                     "unit": f.metadata.get("unit", ""), "bounds": expectation(f.metadata),
-                     "doc": f.metadata.get("doc", ""), "source": f.metadata.get("source", ""),
-                     "set": f.name in (given or {})})
+        rows.append(
+            {
+                "key": f.name,
+                "value": _plain(value),
+                "default": _plain(default),
+                "unit": f.metadata.get("unit", ""),
+                "bounds": expectation(f.metadata),
+                "doc": f.metadata.get("doc", ""),
+                "source": f.metadata.get("source", ""),
+                "set": f.name in (given or {}),
+            }
+        )
     return rows
 
 
@@ -242,6 +259,8 @@ def build_section(cls: type[T], table: Mapping[str, Any], *, where: str) -> T:
 
 def section_to_dict(obj: Any) -> dict[str, Any]:
     """The inverse of :func:`build_section`: a plain dict with tuples as lists."""
+
     def plain(v: Any) -> Any:
         return [plain(x) for x in v] if isinstance(v, tuple) else v
+
     return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}

@@ -66,16 +66,27 @@ def _check_lesions(value: tuple[str, ...]) -> str | None:
 class FaultsSection:
     """The ``[faults]`` section: faults and lesions injected on purpose (docs/robustness.md)."""
 
-    crash: tuple[str, ...] = field(default=(), metadata={
-        "doc": "actors that crash: GLOB@T (once at T s) or GLOB~R (R times per simulated s)",
-        "check": _check_timed})
-    nan: tuple[str, ...] = field(default=(), metadata={
-        "doc": "actors that publish a NaN: GLOB@T or GLOB~R", "check": _check_timed})
-    lesion: tuple[str, ...] = field(default=(), metadata={
-        "doc": "actors removed for good before the run: GLOB, or GLOB%F (a seeded fraction F of the matches)",
-        "check": _check_lesions})
-    seed: int | None = field(default=None, metadata={
-        "doc": "root of the fault draws (rates, fractions); unset: the scenario's seed", "ge": 0})
+    crash: tuple[str, ...] = field(
+        default=(),
+        metadata={
+            "doc": "actors that crash: GLOB@T (once at T s) or GLOB~R (R times per simulated s)",
+            "check": _check_timed,
+        },
+    )
+    nan: tuple[str, ...] = field(
+        default=(), metadata={"doc": "actors that publish a NaN: GLOB@T or GLOB~R", "check": _check_timed}
+    )
+    lesion: tuple[str, ...] = field(
+        default=(),
+        metadata={
+            "doc": "actors removed for good before the run: GLOB, or GLOB%F (a seeded fraction F of the matches)",
+            "check": _check_lesions,
+        },
+    )
+    seed: int | None = field(
+        default=None,
+        metadata={"doc": "root of the fault draws (rates, fractions); unset: the scenario's seed", "ge": 0},
+    )
 
     @property
     def any(self) -> bool:
@@ -181,10 +192,16 @@ class FaultPlan:
     def _for(self, name: str) -> tuple[list[_Schedule], list[_Schedule]]:
         """The schedules of actor ``name`` (kept across its restarts: a fault instant fires once)."""
         if name not in self._schedules:
-            crash = [_Schedule(t, self.seed, f"crash{i}:{name}") for i, t in enumerate(self.crash)
-                     if fnmatch.fnmatchcase(name, t.glob)]
-            nan = [_Schedule(t, self.seed, f"nan{i}:{name}") for i, t in enumerate(self.nan)
-                   if fnmatch.fnmatchcase(name, t.glob)]
+            crash = [
+                _Schedule(t, self.seed, f"crash{i}:{name}")
+                for i, t in enumerate(self.crash)
+                if fnmatch.fnmatchcase(name, t.glob)
+            ]
+            nan = [
+                _Schedule(t, self.seed, f"nan{i}:{name}")
+                for i, t in enumerate(self.nan)
+                if fnmatch.fnmatchcase(name, t.glob)
+            ]
             self._schedules[name] = (crash, nan)
         return self._schedules[name]
 
@@ -194,6 +211,7 @@ class FaultPlan:
         clock = actor.clock
         plan = self
         if crash:
+
             def check() -> None:
                 now = clock.now()
                 for schedule in crash:
@@ -242,7 +260,10 @@ def with_nan(message: Any) -> Any:
         value = getattr(message, f.name)
         if isinstance(value, float):
             return dataclasses.replace(message, **{f.name: math.nan})
-        if isinstance(value, tuple) and value and all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                                       for v in value):
+        if (
+            isinstance(value, tuple)
+            and value
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+        ):
             return dataclasses.replace(message, **{f.name: (math.nan, *value[1:])})
     return message

@@ -54,15 +54,21 @@ class PartialFile:
     same kind that dead processes left in the folder are removed first.
     """
 
-    def __init__(self, path: str | os.PathLike[str], *, mode: int = FILE_MODE, suffix: str = TEMPORARY_SUFFIX,
-                 buffering: int = -1, kind: str | None = None) -> None:
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        mode: int = FILE_MODE,
+        suffix: str = TEMPORARY_SUFFIX,
+        buffering: int = -1,
+        kind: str | None = None,
+    ) -> None:
         self.path = os.fspath(path)
         self.mode = mode
         directory = os.path.dirname(os.path.abspath(self.path))
         kind = kind or os.path.basename(self.path)
         remove_stale_partials(directory, kind)
-        descriptor, self.temporary = tempfile.mkstemp(prefix=f".{kind}-{os.getpid()}-", suffix=suffix,
-                                                      dir=directory)
+        descriptor, self.temporary = tempfile.mkstemp(prefix=f".{kind}-{os.getpid()}-", suffix=suffix, dir=directory)
         self.stream: BinaryIO = os.fdopen(descriptor, "wb", buffering=buffering)
 
     def commit(self) -> None:
@@ -91,8 +97,9 @@ class PartialFile:
 
 
 @contextlib.contextmanager
-def replacing(path: str | os.PathLike[str], *, mode: int = FILE_MODE,
-              suffix: str = TEMPORARY_SUFFIX) -> Iterator[PartialFile]:
+def replacing(
+    path: str | os.PathLike[str], *, mode: int = FILE_MODE, suffix: str = TEMPORARY_SUFFIX
+) -> Iterator[PartialFile]:
     """``with replacing(path) as partial:`` write ``partial.stream`` (or ``partial.temporary``);
     ``path`` is replaced when the block ends normally, untouched if it raises."""
     partial = PartialFile(path, mode=mode, suffix=suffix)
@@ -112,6 +119,7 @@ def atomic_write(path: str | os.PathLike[str], data: bytes | str, *, mode: int =
 
 
 # -- input files and destinations ------------------------------------------------------------
+
 
 def shown(path: str | os.PathLike[str]) -> str:
     """A path as an error line may show it (control characters escaped)."""
@@ -183,7 +191,7 @@ def remove_stale_partials(directory: str, kind: str) -> list[str]:
     """Remove the ``.KIND-PID-*.partial`` files in ``directory`` whose process is gone; return them."""
     removed = []
     for path in glob.glob(os.path.join(glob.escape(directory), f".{glob.escape(kind)}-*-*.partial*")):
-        pid_text = os.path.basename(path)[len(kind) + 2:].split("-", 1)[0]
+        pid_text = os.path.basename(path)[len(kind) + 2 :].split("-", 1)[0]
         if not pid_text.isdigit() or _alive(int(pid_text)):
             continue
         with contextlib.suppress(FileNotFoundError):

@@ -69,6 +69,8 @@ def client_cap() -> int:
     if soft == resource.RLIM_INFINITY:
         return MAX_CLIENTS
     return max(1, min(MAX_CLIENTS, soft // 8))
+
+
 SOCKET_PREFIX = "schemabot-trace-"
 SOCKET_NAME = "trace.sock"
 # A Unix socket's path holds at most 107 bytes (sun_path is 108 with its NUL, on Linux).  A
@@ -92,9 +94,11 @@ def _private_socket_dir() -> str:
         # mkdtemp's folder name: the prefix and 8 random characters
         if len(os.fsencode(os.path.join(root, SOCKET_PREFIX + "x" * 8, SOCKET_NAME))) <= SOCKET_PATH_LIMIT:
             return tempfile.mkdtemp(prefix=SOCKET_PREFIX, dir=root)
-    raise InputError(f"--trace: no temporary directory short enough for a Unix socket (TMPDIR "
-                     f"{tempfile.gettempdir()!r} is too long and {SHORT_SOCKET_ROOT} is missing); "
-                     "use --trace-port N instead")
+    raise InputError(
+        f"--trace: no temporary directory short enough for a Unix socket (TMPDIR "
+        f"{tempfile.gettempdir()!r} is too long and {SHORT_SOCKET_ROOT} is missing); "
+        "use --trace-port N instead"
+    )
 
 
 class _Client(asyncio.Protocol):
@@ -146,8 +150,9 @@ class _Client(asyncio.Protocol):
         if token is not None:
             given = request.get("token")
             if not isinstance(given, str) or not hmac.compare_digest(given.encode(), token.encode()):
-                self._reject("this endpoint needs the run's token: schemabot trace TOKEN@HOST:PORT "
-                             "(the run printed it)")
+                self._reject(
+                    "this endpoint needs the run's token: schemabot trace TOKEN@HOST:PORT (the run printed it)"
+                )
                 return
         self.wants = TopicFilter(topics)
         self.accepted = True
@@ -223,9 +228,16 @@ class _Client(asyncio.Protocol):
 class TraceServer:
     """The live endpoint of one run (``--trace`` / ``--trace-port``)."""
 
-    def __init__(self, tracer: Tracer, *, port: int | None = None, path: str | None = None,
-                 buffer_limit: int = BUFFER_LIMIT, info: dict[str, Any] | None = None,
-                 token: str | None = None) -> None:
+    def __init__(
+        self,
+        tracer: Tracer,
+        *,
+        port: int | None = None,
+        path: str | None = None,
+        buffer_limit: int = BUFFER_LIMIT,
+        info: dict[str, Any] | None = None,
+        token: str | None = None,
+    ) -> None:
         self.tracer = tracer
         self.port = port
         # TCP needs a token (any local user reaches 127.0.0.1); a Unix socket is the user's own.
@@ -253,8 +265,10 @@ class TraceServer:
             try:
                 self._server = await loop.create_server(lambda: _Client(self), host="127.0.0.1", port=self.port)
             except OSError as exc:  # in use, or a privileged port
-                raise InputError(f"--trace-port {self.port}: cannot listen on 127.0.0.1:{self.port} "
-                                 f"({exc.strerror or exc}; choose another port, or 0 for any free one)") from None
+                raise InputError(
+                    f"--trace-port {self.port}: cannot listen on 127.0.0.1:{self.port} "
+                    f"({exc.strerror or exc}; choose another port, or 0 for any free one)"
+                ) from None
             port = self._server.sockets[0].getsockname()[1]
             self.endpoint = f"{self.token}@127.0.0.1:{port}" if self.token else f"127.0.0.1:{port}"
         else:
@@ -348,6 +362,7 @@ async def wall_wait(event: asyncio.Event, seconds: float) -> None:
     """
     loop = asyncio.get_running_loop()
     timeout = asyncio.Event()
+
     def wake() -> None:
         with contextlib.suppress(RuntimeError):  # the loop closed meanwhile: nobody waits
             loop.call_soon_threadsafe(timeout.set)
@@ -371,6 +386,7 @@ async def _first_of(*waits: Any) -> None:
             task.cancel()
         await asyncio.gather(*tasks, return_exceptions=True)
 
+
 # -- the client (``schemabot trace``) ---------------------------------------------------
 
 
@@ -380,14 +396,18 @@ def newest_endpoint() -> str | None:
     A run killed outright (SIGKILL, the OOM killer) cannot remove its socket; such a stale
     socket refuses a connection and is passed over.
     """
+
     def started(path: str) -> float:
         try:
             return os.stat(path).st_mtime
         except FileNotFoundError:  # the run ended meanwhile
             return -math.inf
 
-    found = [path for root in _socket_roots()
-             for path in glob.glob(os.path.join(glob.escape(root), SOCKET_PREFIX + "*", SOCKET_NAME))]
+    found = [
+        path
+        for root in _socket_roots()
+        for path in glob.glob(os.path.join(glob.escape(root), SOCKET_PREFIX + "*", SOCKET_NAME))
+    ]
     for path in sorted(found, key=started, reverse=True):
         try:
             info = os.lstat(path)
@@ -424,8 +444,10 @@ def check_owner(path: str) -> None:
         except OSError as exc:
             raise InputError(f"cannot attach to trace endpoint {path!r}: {exc.strerror or exc}") from None
         if info.st_uid != uid:
-            raise InputError(f"trace endpoint {escape_controls(path)}: {escape_controls(item)} belongs to another "
-                             f"user (uid {info.st_uid}); attaching only to this user's runs")
+            raise InputError(
+                f"trace endpoint {escape_controls(path)}: {escape_controls(item)} belongs to another "
+                f"user (uid {info.st_uid}); attaching only to this user's runs"
+            )
 
 
 def connect(endpoint: str, timeout: float = 5.0) -> socket.socket:
@@ -465,11 +487,19 @@ def format_event(event: dict[str, Any]) -> str:
         body = ", ".join(parts)
     else:
         body = repr(payload)
-    return f"{event.get('t', 0.0):11.4f}  {event.get('topic', '?'):<24} {event.get('sender', '?'):<20} {event.get('type', '?')}({body})"
+    t, topic, sender = event.get("t", 0.0), event.get("topic", "?"), event.get("sender", "?")
+    return f"{t:11.4f}  {topic:<24} {sender:<20} {event.get('type', '?')}({body})"
 
 
-def attach(endpoint: str, topics: list[str], *, as_json: bool, out: TextIO = sys.stdout,
-           err: TextIO = sys.stderr, token: str | None = None) -> int:
+def attach(
+    endpoint: str,
+    topics: list[str],
+    *,
+    as_json: bool,
+    out: TextIO = sys.stdout,
+    err: TextIO = sys.stderr,
+    token: str | None = None,
+) -> int:
     """Attach to a running scenario and print its messages until the run ends.
 
     ``endpoint`` may carry the TCP token (``TOKEN@127.0.0.1:PORT``), or ``token`` gives it.
@@ -492,8 +522,11 @@ def attach(endpoint: str, topics: list[str], *, as_json: bool, out: TextIO = sys
                 continue
             if "hello" in item:
                 info = item["hello"]
-                print(f"attached to {info.get('scenario', '?')} (seed {info.get('seed', '?')}); "
-                      f"topics: {', '.join(topics) or 'all'}", file=err)
+                print(
+                    f"attached to {info.get('scenario', '?')} (seed {info.get('seed', '?')}); "
+                    f"topics: {', '.join(topics) or 'all'}",
+                    file=err,
+                )
             elif "dropped" in item:
                 print(f"[the run dropped {item['dropped']} messages for this client: it read too slowly]", file=err)
             elif "error" in item:

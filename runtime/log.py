@@ -55,6 +55,7 @@ def default_log_path(label: str) -> str:
 def make_logger(path: str) -> tuple[Any, LazyFileLogger]:
     """A bound structlog logger writing to ``path`` lazily, and its file logger."""
     sink = LazyFileLogger(path)
-    logger = structlog.wrap_logger(sink, processors=[structlog.processors.add_log_level, _render],
-                                   cache_logger_on_first_use=False)
+    logger = structlog.wrap_logger(
+        sink, processors=[structlog.processors.add_log_level, _render], cache_logger_on_first_use=False
+    )
     return logger, sink

@@ -27,8 +27,14 @@ OFFSET = 0.25 / 60.0  # [s] simulated: a quarter tick off the 60 Hz grid (ours, 
 class RunProgress:
     """Draws ``t 12/600 s · 71x real time · <figure()>`` on ``stream`` while a run goes on."""
 
-    def __init__(self, stream: TextIO, clock: Clock, duration: float,
-                 figure: Callable[[], str] | None = None, now: Callable[[], float] = wall_time) -> None:
+    def __init__(
+        self,
+        stream: TextIO,
+        clock: Clock,
+        duration: float,
+        figure: Callable[[], str] | None = None,
+        now: Callable[[], float] = wall_time,
+    ) -> None:
         self.stream = stream
         self.clock = clock
         self.duration = duration  # [s] simulated

@@ -82,8 +82,15 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
     log, log_file = make_logger(log_path)
     tracer = Tracer()
     faults = FaultPlan(scenario.faults, scenario.seed) if scenario.faults.any else None
-    system = ActorSystem(clock, seed=scenario.seed, intensity=scenario.supervision, policy=scenario.policy,
-                         faults=faults, tracer=tracer, log=log)
+    system = ActorSystem(
+        clock,
+        seed=scenario.seed,
+        intensity=scenario.supervision,
+        policy=scenario.policy,
+        faults=faults,
+        tracer=tracer,
+        log=log,
+    )
     spec.build(scenario, system)  # InputError propagates: nothing opened yet
     if options.on_system is not None:
         options.on_system(system)
@@ -108,10 +115,17 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
             if recorder is not None:
                 tracer.add(recorder)
             if options.trace or options.trace_port is not None:
-                server = TraceServer(tracer, port=options.trace_port, buffer_limit=options.trace_buffer_limit,
-                                     info={"scenario": scenario.name, "seed": scenario.seed,
-                                           "duration": scenario.duration,
-                                           "clock": "virtual" if clock.virtual else f"realtime x{options.speed:g}"})
+                server = TraceServer(
+                    tracer,
+                    port=options.trace_port,
+                    buffer_limit=options.trace_buffer_limit,
+                    info={
+                        "scenario": scenario.name,
+                        "seed": scenario.seed,
+                        "duration": scenario.duration,
+                        "clock": "virtual" if clock.virtual else f"realtime x{options.speed:g}",
+                    },
+                )
                 endpoint = await server.start()
                 if options.on_endpoint is not None:
                     options.on_endpoint(endpoint)
@@ -137,8 +151,9 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
                 loop.call_soon(system.interrupt)
             if options.progress is not None:
                 figure = getattr(spec, "progress", None)
-                progress = RunProgress(options.progress, clock, scenario.duration,
-                                       (lambda: figure(system)) if figure is not None else None)
+                progress = RunProgress(
+                    options.progress, clock, scenario.duration, (lambda: figure(system)) if figure is not None else None
+                )
                 async with progress.shown():
                     outcome = await system.run(scenario.duration)
             else:
@@ -153,7 +168,8 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
             if server is not None:
                 summary["trace_clients"] = [
                     {"sent": c.sent, "dropped": c.dropped_total, "peak_buffered": c.peak_buffered}
-                    for c in server.connected]
+                    for c in server.connected
+                ]
                 await server.close({"outcome": outcome, "sim_seconds": summary["sim_seconds"]})
             if view is not None:
                 summary["view_pages"] = view.figures()
@@ -179,8 +195,14 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
 
 def scenario_info(scenario: Scenario) -> dict[str, Any]:
     """What ran, as JSON-able data: the header of a recording, the hello of a live view."""
-    return {"scenario": scenario.name, "source": scenario.source, "system": scenario.system,
-            "seed": scenario.seed, "duration": scenario.duration, "table": scenario.table}
+    return {
+        "scenario": scenario.name,
+        "source": scenario.source,
+        "system": scenario.system,
+        "seed": scenario.seed,
+        "duration": scenario.duration,
+        "table": scenario.table,
+    }
 
 
 def _summary(scenario: Scenario, spec: Any, system: ActorSystem, outcome: str, wall: float) -> dict[str, Any]:
@@ -225,9 +247,11 @@ def pace_warning(summary: dict[str, Any]) -> str | None:
     pace = summary.get("realtime")
     if not pace or pace["pace_held"]:
         return None
-    return (f"the run fell behind real time x{pace['speed']:g} (worst lag {pace['worst_lag']:.3g} s simulated, "
-            f"{pace['deadlines_late']} of {pace['deadlines']} deadlines late, {pace['messages_skipped']} messages "
-            "skipped): its results may differ from the virtual clock's; try a lower --speed")
+    return (
+        f"the run fell behind real time x{pace['speed']:g} (worst lag {pace['worst_lag']:.3g} s simulated, "
+        f"{pace['deadlines_late']} of {pace['deadlines']} deadlines late, {pace['messages_skipped']} messages "
+        "skipped): its results may differ from the virtual clock's; try a lower --speed"
+    )
 
 
 def supervision_lines(summary: dict[str, Any]) -> list[str]:
@@ -240,18 +264,25 @@ def supervision_lines(summary: dict[str, Any]) -> list[str]:
         text = ", ".join(f"{name} {count}" for name, count in shown[:8])
         more = f" and {len(shown) - 8} more actors" if len(shown) > 8 else ""
         lines.append(f"restarts by actor: {text}{more}")
-    fresh = [(name, t) for name, t in sorted((summary.get("restarted_at") or {}).items())
-             if name not in (summary.get("dropped") or {})]
+    fresh = [
+        (name, t)
+        for name, t in sorted((summary.get("restarted_at") or {}).items())
+        if name not in (summary.get("dropped") or {})
+    ]
     for name, t in fresh[:5]:
-        lines.append(f"note: {name} restarted at t={t:g} s with a fresh state: what it counts covers "
-                     f"{t:g}-{summary['sim_seconds']:g} s only")
+        lines.append(
+            f"note: {name} restarted at t={t:g} s with a fresh state: what it counts covers "
+            f"{t:g}-{summary['sim_seconds']:g} s only"
+        )
     if len(fresh) > 5:
         lines.append(f"note: {len(fresh) - 5} more actors restarted with a fresh state (restarted_at in --json)")
     dropped = summary.get("dropped") or {}
     if dropped:
         names = sorted(dropped)
-        lines.append(f"degraded: {len(names)} actors dropped ({', '.join(names[:8])}"
-                     f"{', ...' if len(names) > 8 else ''}); the run went on without them")
+        lines.append(
+            f"degraded: {len(names)} actors dropped ({', '.join(names[:8])}"
+            f"{', ...' if len(names) > 8 else ''}); the run went on without them"
+        )
     return lines
 
 

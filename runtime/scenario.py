@@ -59,29 +59,54 @@ class ScenarioHeader:
     description: str = field(default="", metadata={"doc": "one line for `schemabot scenarios`"})
     system: str = field(default="robot", metadata={"doc": "the system that builds the actors"})
     seed: int = field(default=1, metadata={"doc": "root of every random generator", "ge": 0})
-    duration: float = field(default=600.0, metadata={
-        "unit": "s", "doc": "simulated time to run", "gt": 0.0, "le": 1e7})
+    duration: float = field(default=600.0, metadata={"unit": "s", "doc": "simulated time to run", "gt": 0.0, "le": 1e7})
 
 
 @dataclass(frozen=True, slots=True)
 class SupervisionSection:
     """The ``[supervision]`` section: the restart intensity."""
 
-    max_restarts: int = field(default=3, metadata={
-        "doc": "restarts of one actor tolerated within `within` (OTP: MaxR)", "ge": 0, "le": 1_000_000,
-        "bound": "ours: more is no intensity; the backoff bounds the rate anyway"})
-    within: float = field(default=10.0, metadata={
-        "unit": "s", "doc": "window of the restart intensity (OTP: MaxT)", "gt": 0.0, "le": 1e7})
-    backoff_initial: float = field(default=0.01, metadata={
-        "unit": "s", "doc": "wait before the 2nd restart in the window; doubles for each later one", "ge": 0.0,
-        "le": 10.0, "source": "ours: under a tick"})
-    backoff_max: float = field(default=0.25, metadata={
-        "unit": "s", "doc": "longest wait before a restart", "ge": 0.0, "le": 60.0,
-        "source": "ours: a FIFO inbox of 256 requests does not fill meanwhile"})
-    drop: tuple[str, ...] = field(default=(), metadata={
-        "doc": "actor-name globs dropped past the intensity (the run goes on degraded), whatever their kind says"})
-    stop_run: tuple[str, ...] = field(default=(), metadata={
-        "doc": "actor-name globs that stop the run past the intensity, whatever their kind says"})
+    max_restarts: int = field(
+        default=3,
+        metadata={
+            "doc": "restarts of one actor tolerated within `within` (OTP: MaxR)",
+            "ge": 0,
+            "le": 1_000_000,
+            "bound": "ours: more is no intensity; the backoff bounds the rate anyway",
+        },
+    )
+    within: float = field(
+        default=10.0, metadata={"unit": "s", "doc": "window of the restart intensity (OTP: MaxT)", "gt": 0.0, "le": 1e7}
+    )
+    backoff_initial: float = field(
+        default=0.01,
+        metadata={
+            "unit": "s",
+            "doc": "wait before the 2nd restart in the window; doubles for each later one",
+            "ge": 0.0,
+            "le": 10.0,
+            "source": "ours: under a tick",
+        },
+    )
+    backoff_max: float = field(
+        default=0.25,
+        metadata={
+            "unit": "s",
+            "doc": "longest wait before a restart",
+            "ge": 0.0,
+            "le": 60.0,
+            "source": "ours: a FIFO inbox of 256 requests does not fill meanwhile",
+        },
+    )
+    drop: tuple[str, ...] = field(
+        default=(),
+        metadata={
+            "doc": "actor-name globs dropped past the intensity (the run goes on degraded), whatever their kind says"
+        },
+    )
+    stop_run: tuple[str, ...] = field(
+        default=(), metadata={"doc": "actor-name globs that stop the run past the intensity, whatever their kind says"}
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -211,8 +236,9 @@ def _read(spec: str) -> tuple[str, str, str]:
         resource = importlib.resources.files(BUNDLED_PACKAGE) / f"{spec}.toml"
         if not resource.is_file():
             known = ", ".join(bundled_names())
-            raise ScenarioError(f"no bundled scenario named {spec!r} "
-                                f"(bundled: {known}; or give a path to a .toml file)")
+            raise ScenarioError(
+                f"no bundled scenario named {spec!r} (bundled: {known}; or give a path to a .toml file)"
+            )
         return spec, f"scenarios/{spec}.toml", resource.read_text(encoding="utf-8")
     path = Path(spec)
     if not path.exists():
@@ -249,8 +275,10 @@ def parse_override(text: str) -> tuple[str, Any]:
     except tomllib.TOMLDecodeError:
         parsed = value  # a bare word is taken as a string
     except (ValueError, RecursionError):  # a number over 4 300 digits, nesting too deep
-        raise ScenarioError(f"override {text!r}: the value is not a TOML value this can read "
-                            "(a number too long or arrays nested too deeply)") from None
+        raise ScenarioError(
+            f"override {text!r}: the value is not a TOML value this can read "
+            "(a number too long or arrays nested too deeply)"
+        ) from None
     return key.strip(), parsed
 
 
@@ -265,8 +293,9 @@ def load_scenario(spec: str, overrides: Mapping[str, Any] | None = None) -> Scen
     return scenario_from_table(table, name=name, source=source, overrides=overrides)
 
 
-def scenario_from_table(table: Mapping[str, Any], *, name: str, source: str,
-                        overrides: Mapping[str, Any] | None = None) -> Scenario:
+def scenario_from_table(
+    table: Mapping[str, Any], *, name: str, source: str, overrides: Mapping[str, Any] | None = None
+) -> Scenario:
     """Validate an already-parsed scenario table (see :func:`load_scenario`).
 
     The table is validated as it is *before* the overrides too: an override (``--duration``,
@@ -298,13 +327,17 @@ def scenario_from_table(table: Mapping[str, Any], *, name: str, source: str,
         check = getattr(cls, "check_table", None)  # a section whose valid keys depend on one of its values
         if check is not None:
             check(data.get(section_name, {}), f"{source}: [{section_name}]")
-        sections[section_name] = build_section(cls, data.get(section_name, {}),
-                                               where=f"{source}: [{section_name}]")
-    return Scenario(name=name, source=source, header=header,
-                    supervision=RestartIntensity(sup.max_restarts, sup.within),
-                    policy=SupervisionPolicy(sup.backoff_initial, sup.backoff_max, sup.drop, sup.stop_run),
-                    faults=faults,
-                    sections=sections, table=data)
+        sections[section_name] = build_section(cls, data.get(section_name, {}), where=f"{source}: [{section_name}]")
+    return Scenario(
+        name=name,
+        source=source,
+        header=header,
+        supervision=RestartIntensity(sup.max_restarts, sup.within),
+        policy=SupervisionPolicy(sup.backoff_initial, sup.backoff_max, sup.drop, sup.stop_run),
+        faults=faults,
+        sections=sections,
+        table=data,
+    )
 
 
 def with_header(scenario: Scenario, **changes: Any) -> Scenario:
@@ -317,6 +350,7 @@ def with_header(scenario: Scenario, **changes: Any) -> Scenario:
 
 def describe_sections(spec: SystemSpec) -> dict[str, list[tuple[str, str, str, str]]]:
     from runtime.config import field_docs
+
     return {name: field_docs(cls) for name, cls in spec.sections.items()}
 
 
@@ -339,7 +373,18 @@ def describe_scenario(scenario: Scenario) -> dict[str, list[dict[str, Any]]]:
 
 
 __all__ = [
-    "Command", "Scenario", "ScenarioHeader", "SystemSpec", "available_systems", "bundled_names", "describe_scenario",
-    "get_system", "load_scenario", "parse_override", "register_system", "scenario_from_table",
-    "unregister_system", "with_header",
+    "Command",
+    "Scenario",
+    "ScenarioHeader",
+    "SystemSpec",
+    "available_systems",
+    "bundled_names",
+    "describe_scenario",
+    "get_system",
+    "load_scenario",
+    "parse_override",
+    "register_system",
+    "scenario_from_table",
+    "unregister_system",
+    "with_header",
 ]

@@ -31,8 +31,9 @@ def handling(signum: int, handler: Any) -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def stopping_on_signals(loop: asyncio.AbstractEventLoop, stop: Callable[[], None],
-                        enabled: bool = True) -> Iterator[None]:
+def stopping_on_signals(
+    loop: asyncio.AbstractEventLoop, stop: Callable[[], None], enabled: bool = True
+) -> Iterator[None]:
     """Inside the block, :data:`STOP_SIGNALS` call ``stop`` on ``loop`` (no KeyboardInterrupt
     raised into the loop's tasks); the handlers are removed after it.  Where the loop cannot
     take signal handlers (not the main thread, or a platform without them) nothing is set."""

@@ -153,8 +153,10 @@ class Bus:
         """
         bad = non_finite_field(msg)
         if bad is not None:  # the sender's failure, whether or not anything is traced
-            raise NonFiniteMessage(f"{sender} published a {type(msg).__name__} on {topic!r} whose {bad} "
-                                   f"is not finite: {repr(getattr(msg, bad))[:120]}")
+            raise NonFiniteMessage(
+                f"{sender} published a {type(msg).__name__} on {topic!r} whose {bad} "
+                f"is not finite: {repr(getattr(msg, bad))[:120]}"
+            )
         self.seq += 1
         now = self._clock.now  # an attribute of the clock instance (see VirtualClock): load, then call
         envelope = Envelope(topic, sender, now(), self.seq, msg)
@@ -181,8 +183,18 @@ def describe(envelope: Envelope | None) -> str:
 
 
 class _Child:
-    __slots__ = ("name", "factory", "actor", "mailbox", "restarts", "restart_times", "task", "dropped",
-                 "last_restart", "drop_reason")
+    __slots__ = (
+        "name",
+        "factory",
+        "actor",
+        "mailbox",
+        "restarts",
+        "restart_times",
+        "task",
+        "dropped",
+        "last_restart",
+        "drop_reason",
+    )
 
     def __init__(self, name: str, factory: Callable[[], Actor], mailbox: Mailbox) -> None:
         self.name = name
@@ -205,9 +217,17 @@ class ActorSystem:
     ``"interrupted"`` or ``"failed"``.
     """
 
-    def __init__(self, clock: Clock, *, seed: int = 0, intensity: RestartIntensity | None = None,
-                 tracer: Tracer | None = None, log: Any = None, policy: SupervisionPolicy | None = None,
-                 faults: Any = None) -> None:
+    def __init__(
+        self,
+        clock: Clock,
+        *,
+        seed: int = 0,
+        intensity: RestartIntensity | None = None,
+        tracer: Tracer | None = None,
+        log: Any = None,
+        policy: SupervisionPolicy | None = None,
+        faults: Any = None,
+    ) -> None:
         self.clock = clock
         self.seed = seed
         self.intensity = intensity or RestartIntensity()
@@ -354,31 +374,47 @@ class ActorSystem:
             times.popleft()
         if len(times) > self.intensity.max_restarts:
             policy = self.policy.exhaustion(actor)
-            exhausted = (f"actor {child.name} failed {len(times)} times within {self.intensity.within:g} s "
-                         f"(restart intensity {self.intensity.max_restarts}); last while handling "
-                         f"{describe(envelope)}: {error}")
+            exhausted = (
+                f"actor {child.name} failed {len(times)} times within {self.intensity.within:g} s "
+                f"(restart intensity {self.intensity.max_restarts}); last while handling "
+                f"{describe(envelope)}: {error}"
+            )
             if policy == "drop":
-                self.log.error("actor_dropped", actor=child.name, t=now, handling=describe(envelope),
-                               error=error, traceback=tb)
+                self.log.error(
+                    "actor_dropped", actor=child.name, t=now, handling=describe(envelope), error=error, traceback=tb
+                )
                 self.drop(child.name, f"restart intensity exhausted: {error}")
                 return None
-            self.log.error("actor_failed", actor=child.name, t=now, handling=describe(envelope),
-                           error=error, traceback=tb)
+            self.log.error(
+                "actor_failed", actor=child.name, t=now, handling=describe(envelope), error=error, traceback=tb
+            )
             self.failure = RunFailed(exhausted)
             self._finish("failed")
             return None
         child.restarts += 1
         child.last_restart = now
         if child.restarts <= RESTARTS_LOGGED:
-            self.log.warning("actor_restarted", actor=child.name, t=now, restarts=child.restarts,
-                             handling=describe(envelope), error=error,
-                             traceback=tb if child.restarts <= TRACEBACKS_IN_FULL else None)
+            self.log.warning(
+                "actor_restarted",
+                actor=child.name,
+                t=now,
+                restarts=child.restarts,
+                handling=describe(envelope),
+                error=error,
+                traceback=tb if child.restarts <= TRACEBACKS_IN_FULL else None,
+            )
         elif child.restarts == RESTARTS_LOGGED + 1:
-            self.log.warning("actor_restarts_not_logged", actor=child.name, t=now,
-                             note=f"more than {RESTARTS_LOGGED} restarts: later ones are only counted")
-        self.bus.publish(SUPERVISOR_TOPIC,
-                         ActorRestarted(child.name, child.restarts, error, describe(envelope)),
-                         "runtime.supervisor")
+            self.log.warning(
+                "actor_restarts_not_logged",
+                actor=child.name,
+                t=now,
+                note=f"more than {RESTARTS_LOGGED} restarts: later ones are only counted",
+            )
+        self.bus.publish(
+            SUPERVISOR_TOPIC,
+            ActorRestarted(child.name, child.restarts, error, describe(envelope)),
+            "runtime.supervisor",
+        )
         return self.policy.backoff(len(times))
 
     def drop(self, name: str, reason: str) -> None:
@@ -398,8 +434,9 @@ class ActorSystem:
             try:
                 child.actor.on_drop()
             except Exception as exc:  # noqa: BLE001 — the drop stands; the log says what went wrong
-                self.log.error("on_drop_raised", actor=name, error=repr(exc),
-                               traceback="".join(traceback.format_exception(exc)))
+                self.log.error(
+                    "on_drop_raised", actor=name, error=repr(exc), traceback="".join(traceback.format_exception(exc))
+                )
         task = child.task
         if task is not None and task is not asyncio.current_task() and not task.done():
             task.cancel()
@@ -418,8 +455,12 @@ class ActorSystem:
             try:
                 child.actor.on_stop()
             except Exception as exc:  # noqa: BLE001 — every actor gets its on_stop
-                self.log.error("on_stop_raised", actor=child.name, error=repr(exc),
-                               traceback="".join(traceback.format_exception(exc)))
+                self.log.error(
+                    "on_stop_raised",
+                    actor=child.name,
+                    error=repr(exc),
+                    traceback="".join(traceback.format_exception(exc)),
+                )
 
     # -- figures --------------------------------------------------------------------
 
@@ -446,8 +487,9 @@ class ActorSystem:
         dropped = {c.name: c.drop_reason for c in self.children.values() if c.dropped}
         if restarted or dropped:
             figures["restarts_by_actor"] = restarted
-            figures["restarted_at"] = {c.name: round(c.last_restart, 6) for c in self.children.values()
-                                       if c.last_restart is not None}
+            figures["restarted_at"] = {
+                c.name: round(c.last_restart, 6) for c in self.children.values() if c.last_restart is not None
+            }
             figures["dropped"] = dropped
             figures["degraded"] = bool(dropped)
         return figures

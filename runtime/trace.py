@@ -76,9 +76,16 @@ class TraceEvent:
         if self._json is None:
             env = self.envelope
             # the message itself, not payload_of's copy: the encoder walks it (equal output)
-            self._json = canonical_json({"t": env.time, "seq": env.seq, "topic": env.topic,
-                                         "sender": env.sender, "type": type(env.message).__name__,
-                                         "payload": env.message})
+            self._json = canonical_json(
+                {
+                    "t": env.time,
+                    "seq": env.seq,
+                    "topic": env.topic,
+                    "sender": env.sender,
+                    "type": type(env.message).__name__,
+                    "payload": env.message,
+                }
+            )
         return self._json
 
 
@@ -132,8 +139,7 @@ class ProcessorSink:
     The last processor must return a ``str`` (e.g. ``structlog.processors.JSONRenderer``).
     """
 
-    def __init__(self, processors: list[Processor], write: Callable[[str], Any],
-                 topics: Iterable[str] = ()) -> None:
+    def __init__(self, processors: list[Processor], write: Callable[[str], Any], topics: Iterable[str] = ()) -> None:
         self.processors = processors
         self.write = write
         self.wants = TopicFilter(topics)
@@ -170,16 +176,18 @@ class JsonlRecorder:
     recorder in that folder (:class:`runtime.files.PartialFile`).
     """
 
-    def __init__(self, path: str | os.PathLike[str], topics: Iterable[str] = (),
-                 header: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self, path: str | os.PathLike[str], topics: Iterable[str] = (), header: dict[str, Any] | None = None
+    ) -> None:
         self.path = os.fspath(path)
         self._partial = PartialFile(self.path, mode=RECORDING_MODE, buffering=1 << 20, kind="trace")
         self._raw = self._partial.stream
         self._gzip: gzip.GzipFile | None = None
         binary: Any = self._raw
         if self.path.endswith(".gz"):
-            self._gzip = binary = gzip.GzipFile(filename="", mode="wb", compresslevel=GZIP_LEVEL,
-                                                fileobj=self._raw, mtime=0)
+            self._gzip = binary = gzip.GzipFile(
+                filename="", mode="wb", compresslevel=GZIP_LEVEL, fileobj=self._raw, mtime=0
+            )
         self._file = io.TextIOWrapper(binary, encoding="utf-8", newline="\n")
         self.wants = TopicFilter(topics)
         self.lines = 0
@@ -240,8 +248,14 @@ def run_header(info: dict[str, Any]) -> dict[str, Any]:
 def run_end(t: float, seq: int, outcome: str, sim_seconds: float) -> dict[str, Any]:
     """The last line of a recording whose run did not complete (``outcome`` "interrupted" or
     "failed"): shaped like a traced message on ``runtime.run``, after every message of the run."""
-    return {"t": t, "seq": seq, "topic": RUN_TOPIC, "sender": "runtime", "type": "RunEnded",
-            "payload": {"outcome": outcome, "complete": False, "sim_seconds": sim_seconds}}
+    return {
+        "t": t,
+        "seq": seq,
+        "topic": RUN_TOPIC,
+        "sender": "runtime",
+        "type": "RunEnded",
+        "payload": {"outcome": outcome, "complete": False, "sim_seconds": sim_seconds},
+    }
 
 
 _CAPTURES: list[Sink] = []

@@ -37,6 +37,16 @@ except PackageNotFoundError:  # running from a source tree that was never instal
     __version__ = "0+unknown"
 
 __all__ = [
-    "InputError", "RunFailed", "RunResult", "Scenario", "ScenarioError", "__version__", "arun",
-    "capture_trace", "experiment", "load_scenario", "run", "train",
+    "InputError",
+    "RunFailed",
+    "RunResult",
+    "Scenario",
+    "ScenarioError",
+    "__version__",
+    "arun",
+    "capture_trace",
+    "experiment",
+    "load_scenario",
+    "run",
+    "train",
 ]

@@ -82,9 +82,15 @@ class ForageEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}  # ours: one frame per step (~3 s of action)
 
-    def __init__(self, scenario: str = "random", *, duration: float | None = None,
-                 ticks_per_step: int | None = None, overrides: Mapping[str, Any] | None = None,
-                 render_mode: str | None = None) -> None:
+    def __init__(
+        self,
+        scenario: str = "random",
+        *,
+        duration: float | None = None,
+        ticks_per_step: int | None = None,
+        overrides: Mapping[str, Any] | None = None,
+        render_mode: str | None = None,
+    ) -> None:
         changes = dict(overrides or {})
         if duration is not None:
             changes["scenario.duration"] = duration
@@ -125,8 +131,9 @@ class ForageEnv(gymnasium.Env):
         self.episode_seed = episode_seed
         # The streams the actor system gives the actors named "world" and "sensor.<modality>".
         self.world.reset(actor_seed_sequence(episode_seed, seed_key("world")))
-        self._noise = {m: SensorNoise(self.params, actor_generator(episode_seed, seed_key(f"sensor.{m}")))
-                       for m in MODALITIES}
+        self._noise = {
+            m: SensorNoise(self.params, actor_generator(episode_seed, seed_key(f"sensor.{m}"))) for m in MODALITIES
+        }
         self.accumulated_reward = 0.0  # [reward·s]
         self._tick = 0
         self._trail.clear()
@@ -169,8 +176,9 @@ class ForageEnv(gymnasium.Env):
             return None
         from actors.view.frame import FrameState, render_frame
 
-        state = FrameState.from_world(self.world, trail=tuple(self._trail),
-                                      caption=f"reward {self.accumulated_reward:.2f}")
+        state = FrameState.from_world(
+            self.world, trail=tuple(self._trail), caption=f"reward {self.accumulated_reward:.2f}"
+        )
         return render_frame(state, FRAME_SIZE)
 
     # -- one tick's sensing, as the world and sensor actors do it -------------------------
@@ -183,9 +191,11 @@ class ForageEnv(gymnasium.Env):
         predators = world.predator_states()
         self._reward_now = sum(true_modal_rewards(rays, pose, prey, predators, self._bounds, self.reward))
         x, y, heading = pose
-        clean = {"obstacles": directional_minima(rays),
-                 "prey": closest_in_robot_frame(x, y, heading, prey),
-                 "predator": closest_in_robot_frame(x, y, heading, predators)}
+        clean = {
+            "obstacles": directional_minima(rays),
+            "prey": closest_in_robot_frame(x, y, heading, prey),
+            "predator": closest_in_robot_frame(x, y, heading, predators),
+        }
         self._percepts = {m: self._noise[m].apply(m, clean[m]) for m in MODALITIES}
         if self.render_mode is not None:
             self._trail.append((x, y))

@@ -53,22 +53,34 @@ class RunResult:
     @classmethod
     def from_runtime(cls, result: _RuntimeResult) -> RunResult:
         s = result.summary
-        return cls(scenario=s["scenario"], seed=s["seed"], outcome=result.outcome,
-                   accumulated_reward=s["accumulated_reward"], reward_obstacles=s["reward_obstacles"],
-                   reward_prey=s["reward_prey"], reward_predator=s["reward_predator"],
-                   sim_seconds=s["sim_seconds"], actions=s["actions"], prey_eaten=s["prey_eaten"],
-                   predator_catches=s["predator_catches"], wall_contacts=s["wall_contacts"],
-                   distance_travelled=s["distance_travelled"], reward_curve=tuple(s["reward_curve"]),
-                   summary=dict(s), failure=str(result.failure) if result.failure is not None else None,
-                   log_path=result.log_path)
+        return cls(
+            scenario=s["scenario"],
+            seed=s["seed"],
+            outcome=result.outcome,
+            accumulated_reward=s["accumulated_reward"],
+            reward_obstacles=s["reward_obstacles"],
+            reward_prey=s["reward_prey"],
+            reward_predator=s["reward_predator"],
+            sim_seconds=s["sim_seconds"],
+            actions=s["actions"],
+            prey_eaten=s["prey_eaten"],
+            predator_catches=s["predator_catches"],
+            wall_contacts=s["wall_contacts"],
+            distance_travelled=s["distance_travelled"],
+            reward_curve=tuple(s["reward_curve"]),
+            summary=dict(s),
+            failure=str(result.failure) if result.failure is not None else None,
+            log_path=result.log_path,
+        )
 
     def figures(self) -> dict[str, Any]:
         """The summary without the wall-clock measurements: equal for equal inputs."""
         return {k: v for k, v in self.summary.items() if k not in WALL_CLOCK_KEYS}
 
 
-def _scenario(scenario: str | Scenario, seed: int | None, duration: float | None,
-              overrides: Mapping[str, Any] | None) -> Scenario:
+def _scenario(
+    scenario: str | Scenario, seed: int | None, duration: float | None, overrides: Mapping[str, Any] | None
+) -> Scenario:
     changes: dict[str, Any] = dict(overrides or {})
     if seed is not None:
         changes["scenario.seed"] = seed
@@ -78,6 +90,7 @@ def _scenario(scenario: str | Scenario, seed: int | None, duration: float | None
         if not changes:
             return scenario
         from runtime.scenario import scenario_from_table
+
         return scenario_from_table(scenario.table, name=scenario.name, source=scenario.source, overrides=changes)
     return load_scenario(scenario, changes)
 
@@ -94,9 +107,14 @@ def _check_record(path: str | os.PathLike[str] | None) -> str | None:
     return path
 
 
-def run(scenario: str | Scenario = "continuous-leaky", *, seed: int | None = None,
-        duration: float | None = None, overrides: Mapping[str, Any] | None = None,
-        record: str | os.PathLike[str] | None = None) -> RunResult:
+def run(
+    scenario: str | Scenario = "continuous-leaky",
+    *,
+    seed: int | None = None,
+    duration: float | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    record: str | os.PathLike[str] | None = None,
+) -> RunResult:
     """Run ``scenario`` (a bundled name, a ``.toml`` path or a loaded :class:`Scenario`) on the
     virtual clock and return its figures.
 
@@ -149,8 +167,11 @@ def _run_in_thread(scenario: Scenario, record: str | None) -> RunResult:
 def _threaded_options(record: str | None, systems: list[tuple[asyncio.AbstractEventLoop, Any]]) -> RunOptions:
     """Options of a run in a worker thread: no signal handlers there (only the main thread may
     set them); the run's loop and system are kept so that another thread can interrupt it."""
-    return RunOptions(record=record, handle_sigint=False,
-                      on_system=lambda system: systems.append((asyncio.get_running_loop(), system)))
+    return RunOptions(
+        record=record,
+        handle_sigint=False,
+        on_system=lambda system: systems.append((asyncio.get_running_loop(), system)),
+    )
 
 
 def _interrupt(systems: list[tuple[asyncio.AbstractEventLoop, Any]]) -> None:
@@ -159,9 +180,14 @@ def _interrupt(systems: list[tuple[asyncio.AbstractEventLoop, Any]]) -> None:
         loop.call_soon_threadsafe(system.interrupt)
 
 
-async def arun(scenario: str | Scenario = "continuous-leaky", *, seed: int | None = None,
-               duration: float | None = None, overrides: Mapping[str, Any] | None = None,
-               record: str | os.PathLike[str] | None = None) -> RunResult:
+async def arun(
+    scenario: str | Scenario = "continuous-leaky",
+    *,
+    seed: int | None = None,
+    duration: float | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    record: str | os.PathLike[str] | None = None,
+) -> RunResult:
     """:func:`run` for code in an event loop: ``result = await schemabot.arun("random", seed=3)``.
 
     The run goes on its own virtual-clock loop in a worker thread, so the caller's loop keeps

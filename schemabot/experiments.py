@@ -11,11 +11,19 @@ from lab import ExperimentOptions, ExperimentResult, load_experiment, run_experi
 from schemabot.episode import in_running_loop
 
 
-def experiment(spec: str, *, seeds: int | None = None, duration: float | None = None,
-               out: str | os.PathLike[str] | None = None, resume: bool = False,
-               workers: int | None = None, engine: str = "local", scheduler: str | None = None,
-               reuse: tuple[str | os.PathLike[str], ...] = (),
-               progress: TextIO | None = sys.stderr) -> ExperimentResult:
+def experiment(
+    spec: str,
+    *,
+    seeds: int | None = None,
+    duration: float | None = None,
+    out: str | os.PathLike[str] | None = None,
+    resume: bool = False,
+    workers: int | None = None,
+    engine: str = "local",
+    scheduler: str | None = None,
+    reuse: tuple[str | os.PathLike[str], ...] = (),
+    progress: TextIO | None = sys.stderr,
+) -> ExperimentResult:
     """Run an experiment spec (a bundled name such as ``"figure5-left"`` or a ``.toml`` path).
 
     Conditions x seeds, episodes in parallel on ``workers`` processes (or a Dask cluster with
@@ -30,8 +38,15 @@ def experiment(spec: str, *, seeds: int | None = None, duration: float | None = 
         result.report_files   # [PosixPath('results/try/summary.md'), ...]
     """
     loaded = load_experiment(spec, seeds=seeds, duration=duration)
-    options = ExperimentOptions(out=out, resume=resume, engine=engine, workers=workers, scheduler=scheduler,
-                                reuse=tuple(reuse), progress=progress)
+    options = ExperimentOptions(
+        out=out,
+        resume=resume,
+        engine=engine,
+        workers=workers,
+        scheduler=scheduler,
+        reuse=tuple(reuse),
+        progress=progress,
+    )
     if in_running_loop():
         with concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="schemabot-experiment") as pool:
             return pool.submit(run_experiment, loaded, options).result()

@@ -13,8 +13,13 @@ from runtime import InputError, load_scenario
 from schemabot.episode import in_running_loop
 
 
-def train(scenario: str = TRAINING_SCENARIO, *, samples_per_schema: int = SAMPLES_PER_SCHEMA,
-          seed: int = DEFAULT_SEED, out: str | os.PathLike[str] | None = None) -> TrainingResult:
+def train(
+    scenario: str = TRAINING_SCENARIO,
+    *,
+    samples_per_schema: int = SAMPLES_PER_SCHEMA,
+    seed: int = DEFAULT_SEED,
+    out: str | os.PathLike[str] | None = None,
+) -> TrainingResult:
     """Train the 150 schema models (paper §4.5) in the world of ``scenario``; write ``out`` if given.
 
     The same run as ``schemabot train --samples-per-schema N --seed S --scenario SCENARIO``
@@ -32,8 +37,12 @@ def train(scenario: str = TRAINING_SCENARIO, *, samples_per_schema: int = SAMPLE
     if not 1 <= samples_per_schema:
         raise InputError(f"samples_per_schema {samples_per_schema}: expected an integer >= 1")
     world = load_scenario(scenario).section("world")
-    words = argparse.Namespace(samples_per_schema=samples_per_schema, seed=seed, scenario=scenario,
-                               out=os.fspath(out) if out is not None else DEFAULT_OUT)
+    words = argparse.Namespace(
+        samples_per_schema=samples_per_schema,
+        seed=seed,
+        scenario=scenario,
+        out=os.fspath(out) if out is not None else DEFAULT_OUT,
+    )
     arguments = (world, samples_per_schema, seed)
     if in_running_loop():
         with concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="schemabot-train") as pool:

@@ -74,9 +74,11 @@ class CompassSchema(SchemaActor):
             return compass_reward(*predict(m, centre_offset))
 
         def gains(m, candidates, now):
-            return [compass_reward(*predict(m, [b + c1 * q1 + c2 * q2
-                                                for b, (c1, c2) in zip(offset, action, strict=True)])) - now
-                    for q1, q2 in candidates]
+            return [
+                compass_reward(*predict(m, [b + c1 * q1 + c2 * q2 for b, (c1, c2) in zip(offset, action, strict=True)]))
+                - now
+                for q1, q2 in candidates
+            ]
 
         assert centre_linear == linear
         return centre, gains

@@ -20,10 +20,19 @@ from runtime import Actor, Envelope, fifo
 class SteadyTurnSettings:
     """The ``[controller]`` keys of kind ``steady-turn``."""
 
-    turn_p1: float = field(default=0.5, metadata={
-        "doc": "steady turn: the action's p1 (forward drive)", "ge": 0.0, "le": 1.0, "source": "ours"})
-    turn_p2: float = field(default=0.5, metadata={
-        "doc": "steady turn: the action's p2 (turning, + to the left)", "ge": -1.0, "le": 1.0, "source": "ours"})
+    turn_p1: float = field(
+        default=0.5,
+        metadata={"doc": "steady turn: the action's p1 (forward drive)", "ge": 0.0, "le": 1.0, "source": "ours"},
+    )
+    turn_p2: float = field(
+        default=0.5,
+        metadata={
+            "doc": "steady turn: the action's p2 (turning, + to the left)",
+            "ge": -1.0,
+            "le": 1.0,
+            "source": "ours",
+        },
+    )
 
 
 class SteadyTurn(Actor):
@@ -51,9 +60,13 @@ def spawn(context: ControlContext) -> None:
 
 
 STEADY_TURN = ControlProcess(
-    name="steady-turn", settings=SteadyTurnSettings, build=spawn, accept_while_busy=False,
+    name="steady-turn",
+    settings=SteadyTurnSettings,
+    build=spawn,
+    accept_while_busy=False,
     figures=lambda system: {"steady_turn_requests": system.actor("controller.steady-turn").asked},
-    doc="the same action whenever the motor is idle")
+    doc="the same action whenever the motor is idle",
+)
 
 
 def register() -> None:

@@ -28,16 +28,23 @@ def cli_figures(capsys, *args: str) -> dict:
 @pytest.fixture(scope="module")
 def cli_random_3(request):
     """``schemabot run random --seed 3 --duration 20 --json`` without the wall-clock figures."""
-    done = subprocess.run([sys.executable, "-m", "runtime.cli", "run", "random", "--seed", "3", "--duration", "20",
-                           "--json"], capture_output=True, text=True, check=True, cwd=REPO)
+    done = subprocess.run(
+        [sys.executable, "-m", "runtime.cli", "run", "random", "--seed", "3", "--duration", "20", "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=REPO,
+    )
     return {k: v for k, v in json.loads(done.stdout).items() if k not in WALL}
 
 
 def test_run_in_a_plain_script_gives_the_figures_of_the_command_line(cli_random_3, tmp_path):
     script = tmp_path / "script.py"
-    script.write_text("import json, schemabot\n"
-                      "result = schemabot.run('random', seed=3, duration=20)\n"
-                      "print(json.dumps(result.figures()))\n")
+    script.write_text(
+        "import json, schemabot\n"
+        "result = schemabot.run('random', seed=3, duration=20)\n"
+        "print(json.dumps(result.figures()))\n"
+    )
     done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, check=True, cwd=tmp_path)
     assert json.loads(done.stdout) == cli_random_3
 
@@ -68,8 +75,9 @@ async def test_arun_leaves_the_callers_loop_serving_other_tasks(cli_random_3):
 
 
 def test_overrides_and_a_loaded_scenario_give_what_the_cli_gives_with_set(capsys):
-    expected = cli_figures(capsys, "continuous-leaky", "--seed", "2", "--duration", "5",
-                           "--set", "controller.tau_leak=1.0")
+    expected = cli_figures(
+        capsys, "continuous-leaky", "--seed", "2", "--duration", "5", "--set", "controller.tau_leak=1.0"
+    )
     by_name = schemabot.run("continuous-leaky", seed=2, duration=5, overrides={"controller.tau_leak": 1.0})
     loaded = schemabot.load_scenario("continuous-leaky", {"controller.tau_leak": 1.0})
     by_scenario = schemabot.run(loaded, seed=2, duration=5)
@@ -83,7 +91,8 @@ def test_a_result_is_frozen_and_typed():
         result.outcome = "failed"  # type: ignore[misc]
     assert isinstance(result.accumulated_reward, float) and isinstance(result.actions, int)
     assert result.accumulated_reward == pytest.approx(
-        result.reward_obstacles + result.reward_prey + result.reward_predator, abs=3e-6)
+        result.reward_obstacles + result.reward_prey + result.reward_predator, abs=3e-6
+    )
 
 
 def test_bad_input_raises_one_line_before_anything_runs(tmp_path):
@@ -107,18 +116,25 @@ def test_capture_trace_sees_a_run_made_from_a_running_loop_too():
 
 
 def test_the_api_example_runs(tmp_path):
-    done = subprocess.run([sys.executable, str(REPO / "docs" / "examples" / "api.py"), "--duration", "3"],
-                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    done = subprocess.run(
+        [sys.executable, str(REPO / "docs" / "examples" / "api.py"), "--duration", "3"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert done.returncode == 0, done.stderr
     assert "random via arun: completed" in done.stdout
     assert done.stdout.count("accumulated reward") == 2
 
 
 def test_schemabot_imports_and_runs_without_gymnasium():
-    code = ("import sys; sys.modules['gymnasium'] = None\n"  # as if the [gym] extra were not installed
-            "import schemabot\n"
-            "assert not hasattr(schemabot, 'env')\n"
-            "print(schemabot.run('random', seed=3, duration=2).outcome)\n")
+    code = (
+        "import sys; sys.modules['gymnasium'] = None\n"  # as if the [gym] extra were not installed
+        "import schemabot\n"
+        "assert not hasattr(schemabot, 'env')\n"
+        "print(schemabot.run('random', seed=3, duration=2).outcome)\n"
+    )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
     assert done.returncode == 0, done.stderr
     assert done.stdout == "completed\n"

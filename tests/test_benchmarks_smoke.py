@@ -12,18 +12,52 @@ import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-ROWS = ("floor", "random", "serial", "continuous", "continuous-leaky", "forward-search-1", "forward-search-2",
-        "forward-search-3", "training", "tracing.off", "tracing.none", "tracing.record", "tracing.live",
-        "tracing.silent", "view.none", "view.regions", "view.page", "sweep.1", "sweep.2", "memory")
-TARGETS = ("`continuous-leaky`", "`forward-search-3`", "training, 100 samples/schema", "tracing, nobody listening",
-           "tracing, recording to a file", "a client that never reads", "memory, 60 vs 10 simulated minutes",
-           "a connected view page", "sweep, 2 workers vs 1")
+ROWS = (
+    "floor",
+    "random",
+    "serial",
+    "continuous",
+    "continuous-leaky",
+    "forward-search-1",
+    "forward-search-2",
+    "forward-search-3",
+    "training",
+    "tracing.off",
+    "tracing.none",
+    "tracing.record",
+    "tracing.live",
+    "tracing.silent",
+    "view.none",
+    "view.regions",
+    "view.page",
+    "sweep.1",
+    "sweep.2",
+    "memory",
+)
+TARGETS = (
+    "`continuous-leaky`",
+    "`forward-search-3`",
+    "training, 100 samples/schema",
+    "tracing, nobody listening",
+    "tracing, recording to a file",
+    "a client that never reads",
+    "memory, 60 vs 10 simulated minutes",
+    "a connected view page",
+    "sweep, 2 workers vs 1",
+)
 
 
 def run_benchmarks(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
-    return subprocess.run([sys.executable, "-m", "benchmarks", *args], cwd=REPO, env=env, capture_output=True,
-                          text=True, timeout=timeout, check=False)
+    return subprocess.run(
+        [sys.executable, "-m", "benchmarks", *args],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+    )
 
 
 def test_quick_suite_prints_every_row_and_target_and_writes_the_report_atomically(tmp_path):
@@ -63,8 +97,9 @@ def test_the_instruction_benchmark_reads_callgrinds_total(monkeypatch):
     monkeypatch.syspath_prepend(str(REPO))  # benchmarks/ is run from the checkout, not installed
     from benchmarks.instructions import parse_refs
 
-    stderr = ("==2369== Events    : Ir\n==2369== Collected : 1397043831\n==2369== \n"
-              "==2369== I   refs:      1,397,043,831\n")
+    stderr = (
+        "==2369== Events    : Ir\n==2369== Collected : 1397043831\n==2369== \n==2369== I   refs:      1,397,043,831\n"
+    )
     assert parse_refs(stderr) == 1_397_043_831
     with pytest.raises(ValueError):
         parse_refs("==1== valgrind: command not found\n")
@@ -76,20 +111,28 @@ def test_the_instruction_benchmark_reads_the_cache_models_last_level_misses(monk
     monkeypatch.syspath_prepend(str(REPO))
     from benchmarks.instructions import parse_ll_misses
 
-    stderr = ("==15999== LLd misses:          412,812  (    140,162 rd +     272,650 wr)\n"
-              "==15999== LL refs:          38,972,395  ( 35,100,842 rd +   3,871,553 wr)\n"
-              "==15999== LL misses:         2,325,014  (  1,800,107 rd +     524,907 wr)\n")
+    stderr = (
+        "==15999== LLd misses:          412,812  (    140,162 rd +     272,650 wr)\n"
+        "==15999== LL refs:          38,972,395  ( 35,100,842 rd +   3,871,553 wr)\n"
+        "==15999== LL misses:         2,325,014  (  1,800,107 rd +     524,907 wr)\n"
+    )
     assert parse_ll_misses(stderr) == 2_325_014  # the total, not the data-only line above it
     with pytest.raises(ValueError, match="cache-sim"):
         parse_ll_misses("==2369== I   refs:      1,397,043,831\n")
 
 
 def test_the_instruction_benchmark_refuses_an_l2_that_is_not_a_power_of_two():
-    done = subprocess.run([sys.executable, "-m", "benchmarks.instructions", "--l2", "1000000"],
-                          cwd=REPO, capture_output=True, text=True, check=False)
+    done = subprocess.run(
+        [sys.executable, "-m", "benchmarks.instructions", "--l2", "1000000"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert done.returncode == 2
-    assert done.stderr.strip() == ("python -m benchmarks.instructions: error: --l2 must be a power of two "
-                                   "of at least 65536 bytes, got 1000000")
+    assert done.stderr.strip() == (
+        "python -m benchmarks.instructions: error: --l2 must be a power of two of at least 65536 bytes, got 1000000"
+    )
 
 
 def test_the_paired_benchmark_summarises_the_median_of_its_ratios_with_an_interval(monkeypatch):
@@ -109,8 +152,15 @@ def test_the_paired_benchmark_summarises_the_median_of_its_ratios_with_an_interv
 
 def test_the_paired_benchmark_refuses_an_unknown_scenario_in_one_line():
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
-    done = subprocess.run([sys.executable, "-m", "benchmarks.paired", "warp-drive", "--pairs", "2"], cwd=REPO,
-                          env=env, capture_output=True, text=True, timeout=60, check=False)
+    done = subprocess.run(
+        [sys.executable, "-m", "benchmarks.paired", "warp-drive", "--pairs", "2"],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
 
     assert done.returncode == 2
     assert done.stderr.count("\n") == 1 and "no bundled scenario named 'warp-drive'" in done.stderr
@@ -137,15 +187,25 @@ def test_the_schema_percept_replay_records_every_schema_percept_in_order_and_rep
     replay(deliveries)
     assert [actor.integral for actor in actors] != integrals  # the handlers ran again, on the same actors
 
+
 def test_the_schema_percept_replay_refuses_a_scenario_without_schemas_in_one_line():
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
-    done = subprocess.run([sys.executable, "-m", "benchmarks.schema_percept", "random"], cwd=REPO, env=env,
-                          capture_output=True, text=True, timeout=60, check=False)
+    done = subprocess.run(
+        [sys.executable, "-m", "benchmarks.schema_percept", "random"],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
 
     assert done.returncode == 2
-    assert done.stderr == ("python -m benchmarks.schema_percept: error: scenario 'random' has controller kind "
-                           "'random', which runs no schema actors; "
-                           "expected one of serial, continuous, continuous-leaky\n")
+    assert done.stderr == (
+        "python -m benchmarks.schema_percept: error: scenario 'random' has controller kind "
+        "'random', which runs no schema actors; "
+        "expected one of serial, continuous, continuous-leaky\n"
+    )
     assert done.stdout == ""
 
 
@@ -153,16 +213,25 @@ def test_every_benchmark_script_refuses_a_bad_duration_or_count_in_one_line():
     # --seconds inf used to be accepted (and run forever); a zero count crashed with a traceback.
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
     finite = "must be a finite number of seconds > 0, got"
-    cases = [("benchmarks.schema_percept", ["--seconds", "inf"], f"--seconds {finite} inf"),
-             ("benchmarks.instructions", ["--seconds", "inf"], f"--seconds {finite} inf"),
-             ("benchmarks.paired", ["--seconds", "nan"], "--seconds must be a finite number of seconds > 0, got nan"),
-             ("benchmarks.episode", ["--seconds", "-1"], "--seconds must be a finite number of seconds > 0, got -1"),
-             ("benchmarks.floor", ["--repeats", "0"], "--repeats must be at least 1, got 0"),
-             ("benchmarks.memory", ["--early", "7200"], "--early must be at most --seconds, got 7200 and 3600"),
-             ("benchmarks.train_speed", ["--prefix", "inf"], f"--prefix {finite} inf")]
+    cases = [
+        ("benchmarks.schema_percept", ["--seconds", "inf"], f"--seconds {finite} inf"),
+        ("benchmarks.instructions", ["--seconds", "inf"], f"--seconds {finite} inf"),
+        ("benchmarks.paired", ["--seconds", "nan"], "--seconds must be a finite number of seconds > 0, got nan"),
+        ("benchmarks.episode", ["--seconds", "-1"], "--seconds must be a finite number of seconds > 0, got -1"),
+        ("benchmarks.floor", ["--repeats", "0"], "--repeats must be at least 1, got 0"),
+        ("benchmarks.memory", ["--early", "7200"], "--early must be at most --seconds, got 7200 and 3600"),
+        ("benchmarks.train_speed", ["--prefix", "inf"], f"--prefix {finite} inf"),
+    ]
     for module, args, problem in cases:
-        done = subprocess.run([sys.executable, "-m", module, *args], cwd=REPO, env=env,
-                              capture_output=True, text=True, timeout=60, check=False)
+        done = subprocess.run(
+            [sys.executable, "-m", module, *args],
+            cwd=REPO,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=False,
+        )
 
         assert done.returncode == 2, module
         assert done.stderr == f"python -m {module}: error: {problem}\n", module

@@ -33,6 +33,7 @@ def exit_code(argv) -> int:
 
 # --- help and version --------------------------------------------------------------------------
 
+
 def test_the_top_level_help_is_written_for_users(capsys):
     assert exit_code(["--help"]) == 0
     out = capsys.readouterr().out
@@ -60,17 +61,29 @@ def test_version(capsys):
 
 # --- errors with suggestions ---------------------------------------------------------------------
 
-@pytest.mark.parametrize("argv, expected", [
-    (["run", "random", "--sed", "3"], "schemabot run: error: unrecognized argument --sed (did you mean --seed?)"),
-    (["run", "--durtion=4", "--jsn"], "schemabot run: error: unrecognized arguments --durtion=4 (did you mean "
-                                      "--duration?), --jsn (did you mean --json?)"),
-    (["run", "--bogus"], "schemabot run: error: unrecognized argument --bogus (see schemabot run --help)"),
-    (["train", "--sample-per-schema", "10"], "schemabot train: error: unrecognized argument --sample-per-schema "
-                                             "(did you mean --samples-per-schema?)"),
-    (["rn"], "schemabot: error: argument COMMAND: invalid choice: 'rn' (choose from "),
-    (["experiment", "x", "--engine", "dsk"], "schemabot experiment: error: argument --engine: invalid choice: "
-                                             "'dsk' (choose from 'local', 'dask') (did you mean dask?)"),
-])
+
+@pytest.mark.parametrize(
+    "argv, expected",
+    [
+        (["run", "random", "--sed", "3"], "schemabot run: error: unrecognized argument --sed (did you mean --seed?)"),
+        (
+            ["run", "--durtion=4", "--jsn"],
+            "schemabot run: error: unrecognized arguments --durtion=4 (did you mean "
+            "--duration?), --jsn (did you mean --json?)",
+        ),
+        (["run", "--bogus"], "schemabot run: error: unrecognized argument --bogus (see schemabot run --help)"),
+        (
+            ["train", "--sample-per-schema", "10"],
+            "schemabot train: error: unrecognized argument --sample-per-schema (did you mean --samples-per-schema?)",
+        ),
+        (["rn"], "schemabot: error: argument COMMAND: invalid choice: 'rn' (choose from "),
+        (
+            ["experiment", "x", "--engine", "dsk"],
+            "schemabot experiment: error: argument --engine: invalid choice: "
+            "'dsk' (choose from 'local', 'dask') (did you mean dask?)",
+        ),
+    ],
+)
 def test_a_misspelled_flag_is_reported_by_its_command_with_a_suggestion(capsys, argv, expected):
     assert exit_code(argv) == 2
     err = capsys.readouterr().err
@@ -81,17 +94,21 @@ def test_a_misspelled_flag_is_reported_by_its_command_with_a_suggestion(capsys, 
 
 # --- models NAME -------------------------------------------------------------------------------
 
+
 def test_models_takes_a_bundled_name_as_the_scenario_does(capsys):
     assert main(["models", "default"]) == 0
     out = capsys.readouterr().out
     assert out.startswith("model file ") and "(bundled model default)" in out.splitlines()[0]
     assert "schema models on held-out data" in out
     assert main(["models", "defalt"]) == 2
-    assert capsys.readouterr().err == ("schemabot models: error: defalt: no such model file, nor a bundled model "
-                                       "of that name (did you mean default? bundled: default, n200, n25, n50)\n")
+    assert capsys.readouterr().err == (
+        "schemabot models: error: defalt: no such model file, nor a bundled model "
+        "of that name (did you mean default? bundled: default, n200, n25, n50)\n"
+    )
 
 
 # --- the progress line ---------------------------------------------------------------------------
+
 
 class FakeTerminal(io.StringIO):
     def isatty(self) -> bool:
@@ -106,15 +123,17 @@ def run_cli(monkeypatch, capsys, stderr, *argv):
 
 def test_the_progress_line_is_drawn_on_a_terminal_and_erased_and_changes_nothing(monkeypatch, capsys, tmp_path):
     terminal = FakeTerminal()
-    code, out = run_cli(monkeypatch, capsys, terminal, "random", "--duration", "30",
-                        "--record", str(tmp_path / "drawn.jsonl"))
+    code, out = run_cli(
+        monkeypatch, capsys, terminal, "random", "--duration", "30", "--record", str(tmp_path / "drawn.jsonl")
+    )
     assert code == 0
     drawn = terminal.getvalue()
     assert drawn.startswith("\rt 0/30 s · ") and " · reward " in drawn
     assert drawn.endswith("\r\x1b[K")  # erased: the summary is all that stays
     plain = io.StringIO()
-    code, plain_out = run_cli(monkeypatch, capsys, plain, "random", "--duration", "30",
-                              "--record", str(tmp_path / "plain.jsonl"))
+    code, plain_out = run_cli(
+        monkeypatch, capsys, plain, "random", "--duration", "30", "--record", str(tmp_path / "plain.jsonl")
+    )
     assert code == 0 and plain.getvalue() == ""  # not a terminal: no progress
     assert (tmp_path / "drawn.jsonl").read_bytes() == (tmp_path / "plain.jsonl").read_bytes()
     strip = [line for line in out.splitlines() if "wall" not in line]
@@ -131,8 +150,13 @@ def test_json_output_has_no_progress_line_even_on_a_terminal(monkeypatch, capsys
 def test_on_a_real_pseudo_terminal_the_progress_goes_to_stderr_only():
     leader, follower = pty.openpty()
     try:
-        done = subprocess.run([*SCHEMABOT, "run", "random", "--duration", "20"], stdout=subprocess.PIPE,
-                              stderr=follower, text=True, timeout=120)
+        done = subprocess.run(
+            [*SCHEMABOT, "run", "random", "--duration", "20"],
+            stdout=subprocess.PIPE,
+            stderr=follower,
+            text=True,
+            timeout=120,
+        )
         os.close(follower)
         follower = -1
         seen = b""
@@ -154,6 +178,7 @@ def test_on_a_real_pseudo_terminal_the_progress_goes_to_stderr_only():
 
 
 # --- gzip recordings ---------------------------------------------------------------------------
+
 
 def test_a_gz_recording_is_gzip_reproducible_and_reads_as_the_plain_one(capsys, tmp_path):
     paths = [tmp_path / "a.jsonl.gz", tmp_path / "b.jsonl.gz", tmp_path / "plain.jsonl"]
@@ -179,6 +204,7 @@ def test_a_gz_recording_is_gzip_reproducible_and_reads_as_the_plain_one(capsys, 
 
 # --- train's warning ---------------------------------------------------------------------------
 
+
 def test_train_warns_once_per_modality_whose_held_out_r2_is_below_zero(tmp_path, capsys, monkeypatch):
     real = actors.training.train_models
 
@@ -192,9 +218,11 @@ def test_train_warns_once_per_modality_whose_held_out_r2_is_below_zero(tmp_path,
     monkeypatch.chdir(tmp_path)
     assert main(["train", "--samples-per-schema", "10"]) == 0
     warnings = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
-    assert warnings == ["schemabot train: warning: the obstacles models predict held-out percepts worse than "
-                        "their mean (R2 -86 < 0) with 10 samples per schema; more samples fit better "
-                        "(docs/learning.md)"]
+    assert warnings == [
+        "schemabot train: warning: the obstacles models predict held-out percepts worse than "
+        "their mean (R2 -86 < 0) with 10 samples per schema; more samples fit better "
+        "(docs/learning.md)"
+    ]
 
 
 def test_no_train_warning_when_every_modality_fits_or_has_no_held_out_data():

@@ -28,8 +28,15 @@ def test_params_lists_every_key_of_every_section_with_its_unit(capsys):
             assert rows[f.name]["doc"] == f.metadata.get("doc", "")
     world = {row["key"]: row for row in sections["world"]}
     assert world["robot_mass"] | {"doc": ""} == {
-        "key": "robot_mass", "value": 1.0, "default": 1.0, "unit": "kg", "bounds": "> 0 and <= 1000", "doc": "",
-        "source": WorldParams.__dataclass_fields__["robot_mass"].metadata["source"], "set": False}
+        "key": "robot_mass",
+        "value": 1.0,
+        "default": 1.0,
+        "unit": "kg",
+        "bounds": "> 0 and <= 1000",
+        "doc": "",
+        "source": WorldParams.__dataclass_fields__["robot_mass"].metadata["source"],
+        "set": False,
+    }
     assert world["ray_count"]["bounds"].startswith(">= 4")  # bounds and the check's own words
     assert "a multiple of 4 with an odd quotient" in world["ray_count"]["bounds"]
     assert world["predator_chase_probability"]["bounds"] == "a probability in [0, 1]"
@@ -37,8 +44,11 @@ def test_params_lists_every_key_of_every_section_with_its_unit(capsys):
 
 def test_params_shows_the_scenario_values_and_what_the_file_sets(capsys):
     controller = {row["key"]: row for row in params_json(capsys, "continuous-leaky")["sections"]["controller"]}
-    assert (controller["kind"]["value"], controller["kind"]["default"], controller["kind"]["set"]) == \
-        ("continuous-leaky", "random", True)
+    assert (controller["kind"]["value"], controller["kind"]["default"], controller["kind"]["set"]) == (
+        "continuous-leaky",
+        "random",
+        True,
+    )
     assert controller["tau_leak"]["unit"] == "s" and controller["tau_leak"]["bounds"] == "> 0"
     assert not controller["publish_region_values"]["set"]
 

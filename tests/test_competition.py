@@ -26,8 +26,14 @@ class Landscape:
         self.values = list(values)
         self.bonus: dict[int, list[float]] = {}  # region -> per-candidate bonus (refined regions)
         self.modalities = tuple(f"m{i}" for i in range(n_modalities))
-        self.competition = RegionCompetition(SchemaSettings(**settings), self.modalities, seed=1,
-                                             continuous=continuous, leaky=leaky, n_regions=len(self.values))
+        self.competition = RegionCompetition(
+            SchemaSettings(**settings),
+            self.modalities,
+            seed=1,
+            continuous=continuous,
+            leaky=leaky,
+            n_regions=len(self.values),
+        )
         self.cells = {}
         for region in range(len(self.values)):
             for index, modality in enumerate(self.modalities):
@@ -42,14 +48,14 @@ class Landscape:
         def gains(m, candidates, now):
             self.candidates_seen.setdefault(region, []).append(candidates)
             bonus = self.bonus.get(region, [0.0] * len(candidates))
-            return [(self.values[region] + b if leading else 0.0) - now for b in bonus[:len(candidates)]]
+            return [(self.values[region] + b if leading else 0.0) - now for b in bonus[: len(candidates)]]
 
         return centre, gains
 
     def tick(self, tick, regions=None):
         """Every schema of ``regions`` (all) perceives at ``tick``; the requests returned, in order."""
         requests = []
-        for region in (range(len(self.values)) if regions is None else regions):
+        for region in range(len(self.values)) if regions is None else regions:
             for modality in self.modalities:
                 request = self.competition.percept(region, self.cells[modality, region], tick, PERCEPT, 0.0)
                 if request is not None:
@@ -160,7 +166,7 @@ def test_a_leaky_region_is_the_sum_of_its_schemas_integrals():
     decay = math.exp(-TICK_SECONDS / 0.5)
     for t in range(5):
         land.tick(t)
-    assert land.competition.region_result(0)[1] == pytest.approx(1.0 - decay ** 5, rel=1e-12)
+    assert land.competition.region_result(0)[1] == pytest.approx(1.0 - decay**5, rel=1e-12)
     land.competition.join("m0", 0, lambda m: 1.0, lambda m, c, now: [1.0] * len(c))  # restarted: starts at 0
     land.tick(5)
     assert land.competition.region_result(0)[1] == pytest.approx(1.0 - decay, rel=1e-12)

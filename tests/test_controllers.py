@@ -29,8 +29,13 @@ def synthetic_models(world: dict | None = None) -> SchemaModels:
         w[:4, :4] = np.eye(4)
         w[:, 4:6] = rng.normal(0.0, 0.5, (4, 2))
         models[key] = LinearSchemaModel(w)
-    return SchemaModels(models=models, ranks={k: 7 for k in schema_keys()}, seed=0, samples_per_schema=10,
-                        world=world if world is not None else WorldParams().to_dict())
+    return SchemaModels(
+        models=models,
+        ranks={k: 7 for k in schema_keys()},
+        seed=0,
+        samples_per_schema=10,
+        world=world if world is not None else WorldParams().to_dict(),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -96,6 +101,7 @@ class Events(Actor):
 
     def on_start(self) -> None:
         from runtime import fifo
+
         self.subscribe("motor.action", fifo(64))
 
     def on_message(self, envelope) -> None:
@@ -178,8 +184,10 @@ def test_a_model_trained_under_other_sensing_gives_the_one_line_error(tmp_path, 
     save_models(str(path), synthetic_models(other))
     assert main(["run", "serial", "--duration", "1", "--set", f'controller.model="{path}"']) == 2
     err = capsys.readouterr().err
-    assert err.startswith(f"schemabot run: error: scenarios/serial.toml: [controller] model {path}: "
-                          "the model does not match the world's sensing (ray_range")
+    assert err.startswith(
+        f"schemabot run: error: scenarios/serial.toml: [controller] model {path}: "
+        "the model does not match the world's sensing (ray_range"
+    )
     assert err.count("\n") == 1
 
 
@@ -187,8 +195,22 @@ def test_a_model_trained_among_other_walls_is_warned_about_once_per_process_and_
     path = tmp_path / "walled.json"
     save_models(str(path), synthetic_models())  # trained with the default walls
     for _ in range(2):  # as an experiment's worker builds one system per episode
-        assert main(["run", "serial", "--duration", "1", "--json", "--set", f'controller.model="{path}"',
-                     "--set", "world.walls=[]"]) == 0
+        assert (
+            main(
+                [
+                    "run",
+                    "serial",
+                    "--duration",
+                    "1",
+                    "--json",
+                    "--set",
+                    f'controller.model="{path}"',
+                    "--set",
+                    "world.walls=[]",
+                ]
+            )
+            == 0
+        )
     err = capsys.readouterr().err
     assert err.count(f"schemabot: warning: model {path} was trained in another world: walls: ") == 1
     assert err.count("\n") == 1
@@ -214,9 +236,15 @@ def test_the_schemas_centre_value_is_the_models_prediction_valued_by_the_innate_
 def test_no_more_than_refined_regions_are_refined_per_tick(model_path):
     """Even when every region is within selection_margin of the best (a flat landscape)."""
     systems = []
-    scenario = load_scenario("continuous-leaky", {
-        "scenario.duration": 3.0, "controller.model": model_path,
-        "controller.selection_margin": 1000.0, "controller.refined_regions": 3})
+    scenario = load_scenario(
+        "continuous-leaky",
+        {
+            "scenario.duration": 3.0,
+            "controller.model": model_path,
+            "controller.selection_margin": 1000.0,
+            "controller.refined_regions": 3,
+        },
+    )
     run_scenario(scenario, RunOptions(handle_sigint=False, on_system=systems.append))
     competition = systems[0].actor("schema.prey.0").competition
     # 180 ticks: nothing is known before the first, then the previous tick's best 3 (no exact ties here)
@@ -246,6 +274,7 @@ class Requests(Actor):
 
     def on_start(self) -> None:
         from runtime import fifo
+
         self.subscribe("motor.request", fifo(64))
 
     def on_message(self, envelope) -> None:
@@ -269,15 +298,22 @@ async def test_a_leaky_region_requests_the_motor_at_the_exact_tick_its_value_cro
     region, threshold = 23, 0.5
     percepts = {"obstacles": (2.0, 2.0, 2.0, 2.0), "prey": (15.0, 0.0, 0.0, 0.0), "predator": (15.0, 15.0, 0.0, 0.0)}
     predicted = {"obstacles": (2.0, 2.0, 2.0, 2.0), "prey": (0.0, 0.0, 0.0, 0.0), "predator": (15.0, 15.0, 0.0, 0.0)}
-    settings = SchemaSettings(tau_leak=tau, trigger_threshold=threshold, urgency_rate=0.0, selection_margin=0.0,
-                              refined_regions=1, local_candidates=0)
+    settings = SchemaSettings(
+        tau_leak=tau,
+        trigger_threshold=threshold,
+        urgency_rate=0.0,
+        selection_margin=0.0,
+        refined_regions=1,
+        local_candidates=0,
+    )
     board = RegionCompetition(settings, MODALITIES, seed=0, continuous=True, leaky=True)
     system = ActorSystem(VirtualClock(asyncio.get_running_loop()))
     for modality in MODALITIES:
         w = np.zeros((4, 7))
         w[:, 6] = predicted[modality]  # a constant prediction: the bias only
-        system.spawn(SchemaActor, f"schema.{modality}.{region}", modality, region, LinearSchemaModel(w), board,
-                     settings)
+        system.spawn(
+            SchemaActor, f"schema.{modality}.{region}", modality, region, LinearSchemaModel(w), board, settings
+        )
     system.spawn(PerceptSource, "sensors", percepts)
     requests = system.spawn(Requests, "requests")
     await system.run(3.0)
@@ -292,14 +328,18 @@ async def test_a_leaky_region_requests_the_motor_at_the_exact_tick_its_value_cro
     assert [r.tick for r in requests.requests[:3]] == [expected, expected + 1, expected + 2]
 
 
-@pytest.mark.parametrize("bid, margin, gain, replaces", [
-    (0.5, 0.25, 0.80, True),    # beats the bid by more than the margin
-    (0.5, 0.25, 0.70, False),   # better than the bid, not by the margin
-    (0.5, 0.00, 0.55, True),    # no margin: any outbidding replaces
-    (1.0, 0.25, 0.90, False),   # below the bid: never, however the executing region re-evaluates now
-])
+@pytest.mark.parametrize(
+    "bid, margin, gain, replaces",
+    [
+        (0.5, 0.25, 0.80, True),  # beats the bid by more than the margin
+        (0.5, 0.25, 0.70, False),  # better than the bid, not by the margin
+        (0.5, 0.00, 0.55, True),  # no margin: any outbidding replaces
+        (1.0, 0.25, 0.90, False),  # below the bid: never, however the executing region re-evaluates now
+    ],
+)
 async def test_a_challenger_replaces_the_executing_action_only_by_outbidding_its_winning_value(
-        bid, margin, gain, replaces):
+    bid, margin, gain, replaces
+):
     """Continuous processes: the executing action keeps the value it won with as its bar (§4.6)."""
     from actors.competition import RegionCompetition, SchemaSettings
     from actors.schema import SchemaActor
@@ -312,10 +352,20 @@ async def test_a_challenger_replaces_the_executing_action_only_by_outbidding_its
     percepts = {"obstacles": (2.0, 2.0, 2.0, 2.0), "prey": far, "predator": far}
     prey_now = DEFAULT_REWARD["prey"](*far)
     distance = -2.0 * math.log(gain + prey_now)  # prey_proximity(d) = exp(-d / 2 m) = gain + now
-    predicted = {challenger: {**percepts, "prey": (distance, 0.0, 0.0, 0.0)},
-                 executing: {**percepts, "prey": (30.0, 30.0, 0.0, 0.0)}}  # re-evaluated now, it looks poor
-    settings = SchemaSettings(trigger_threshold=0.0, urgency_rate=0.0, selection_margin=0.0, refined_regions=1,
-                              local_candidates=0, local_radius=0.5, replace_margin=margin, min_dwell=0.0)
+    predicted = {
+        challenger: {**percepts, "prey": (distance, 0.0, 0.0, 0.0)},
+        executing: {**percepts, "prey": (30.0, 30.0, 0.0, 0.0)},
+    }  # re-evaluated now, it looks poor
+    settings = SchemaSettings(
+        trigger_threshold=0.0,
+        urgency_rate=0.0,
+        selection_margin=0.0,
+        refined_regions=1,
+        local_candidates=0,
+        local_radius=0.5,
+        replace_margin=margin,
+        min_dwell=0.0,
+    )
     competition = RegionCompetition(settings, MODALITIES, seed=0, continuous=True, leaky=False)
     competition.action_started(executing, bid, 0)
     system = ActorSystem(VirtualClock(asyncio.get_running_loop()))
@@ -323,8 +373,15 @@ async def test_a_challenger_replaces_the_executing_action_only_by_outbidding_its
         for modality in MODALITIES:
             w = np.zeros((4, 7))
             w[:, 6] = predicted[region][modality]
-            system.spawn(SchemaActor, f"schema.{modality}.{region}", modality, region, LinearSchemaModel(w),
-                         competition, settings)
+            system.spawn(
+                SchemaActor,
+                f"schema.{modality}.{region}",
+                modality,
+                region,
+                LinearSchemaModel(w),
+                competition,
+                settings,
+            )
     system.spawn(PerceptSource, "sensors", percepts)
     requests = system.spawn(Requests, "requests")
     await system.run(0.5)

@@ -70,6 +70,7 @@ def test_trajectory_is_critically_damped_it_never_crosses_zero_and_decays_monoto
 
 def test_the_papers_printed_equation_would_oscillate_with_tau_two():
     """The reason we use the Ijspeert form: tau yddot = alpha (beta (g - y) - ydot) crosses zero."""
+
     def printed_rhs(_t, state):
         y, ydot = state
         return [ydot, ALPHA * (BETA * (0.0 - y) - ydot) / TAU]

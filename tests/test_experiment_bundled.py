@@ -26,7 +26,8 @@ def check_miniature(spec, out, result) -> None:
     assert (result.done, result.total) == (len(spec.conditions) * spec.seeds,) * 2
     file = read_episodes(out / EPISODES_FILE)
     assert sorted((e["condition"], e["seed"]) for e in file.episodes) == sorted(
-        (c, s) for c in spec.condition_names for s in range(1, spec.seeds + 1))
+        (c, s) for c in spec.condition_names for s in range(1, spec.seeds + 1)
+    )
     for figure in spec.figures:
         image = matplotlib.image.imread(out / figure.file)
         assert image.shape[0] > 200 and image.size > 0
@@ -54,8 +55,10 @@ def test_figure5_right_in_miniature_on_a_dask_local_cluster(tmp_path):
     result = run_experiment(spec, ExperimentOptions(out=tmp_path, engine="dask", workers=2, progress=None))
     check_miniature(spec, tmp_path, result)
     assert multiprocessing.active_children() == []  # the LocalCluster's workers are gone
-    per_decision = {e["condition"]: e["figures"]["predictions_per_decision"]
-                    for e in read_episodes(tmp_path / EPISODES_FILE).episodes}
+    per_decision = {
+        e["condition"]: e["figures"]["predictions_per_decision"]
+        for e in read_episodes(tmp_path / EPISODES_FILE).episodes
+    }
     assert per_decision == {"depth-1": 60.0, "depth-2": 1260.0, "depth-3": 25260.0}  # 3 x (20, 420, 8420)
 
 

@@ -67,8 +67,10 @@ def tiny_spec(tmp_path_factory) -> Path:
 def episodes(directory: Path) -> dict[tuple[str, int], dict]:
     """(condition, seed) -> figures without the wall-time ones."""
     found = read_episodes(directory / EPISODES_FILE).episodes
-    return {(e["condition"], e["seed"]): {k: v for k, v in e["figures"].items() if not is_wall_time_figure(k)}
-            for e in found}
+    return {
+        (e["condition"], e["seed"]): {k: v for k, v in e["figures"].items() if not is_wall_time_figure(k)}
+        for e in found
+    }
 
 
 def run(spec_path: Path, out: Path, **options) -> object:
@@ -132,8 +134,10 @@ def test_resume_refuses_a_changed_spec_and_says_what_changed(tiny_spec, one_work
     assert main(["experiment", str(changed), "--out", str(one_worker), "--resume"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1
-    assert "the experiment changed since its episodes were run (condition leaky.controller.tau_leak was 0.25, " \
-           "now 0.5); use another --out" in err
+    assert (
+        "the experiment changed since its episodes were run (condition leaky.controller.tau_leak was 0.25, "
+        "now 0.5); use another --out" in err
+    )
     assert main(["experiment", str(tiny_spec), "--out", str(one_worker), "--resume", "--duration", "3"]) == 2
     assert "the duration was 4.0 s, now 3.0 s" in capsys.readouterr().err
     assert (one_worker / EPISODES_FILE).read_bytes() == before
@@ -192,20 +196,26 @@ def test_ctrl_c_or_sigterm_keeps_every_finished_episode_and_says_how_to_resume(t
     """A real SIGINT (Ctrl-C) or SIGTERM (`kill`, `timeout`, a batch scheduler) to a running
     `schemabot experiment`: the finished episodes survive, whole, and the workers are stopped."""
     spec = tmp_path / "many.toml"
-    spec.write_text(textwrap.dedent("""
+    spec.write_text(
+        textwrap.dedent("""
         [experiment]
         seeds = 12
         duration = 20.0
         [[condition]]
         name = "random"
         scenario = "random"
-        """), encoding="utf-8")
+        """),
+        encoding="utf-8",
+    )
     out = tmp_path / "out"
-    child = subprocess.Popen([sys.executable, "-m", "runtime.cli", "experiment", str(spec), "--out", str(out),
-                              "--workers", "1"], stderr=subprocess.PIPE, text=True,
-                             env={**os.environ, "PYTHONUNBUFFERED": "1"},
-                             # a shell's background job inherits SIGINT ignored; a terminal's has it
-                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    child = subprocess.Popen(
+        [sys.executable, "-m", "runtime.cli", "experiment", str(spec), "--out", str(out), "--workers", "1"],
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        # a shell's background job inherits SIGINT ignored; a terminal's has it
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     try:
         for line in child.stderr:  # the progress lines: the start, then one per 10% of the episodes
             if line.startswith("many: ") and not line.startswith("many: 0/12"):
@@ -239,6 +249,7 @@ def test_two_experiments_cannot_write_to_one_folder(tiny_spec, one_worker):
 
 # --- progress -------------------------------------------------------------------------------
 
+
 class FakeClock:
     def __init__(self) -> None:
         self.t = 100.0
@@ -267,8 +278,9 @@ def test_progress_without_a_terminal_prints_a_line_per_tenth_with_eta_and_runnin
 
 def test_progress_counts_resumed_episodes_but_not_in_the_eta():
     stream, clock = io.StringIO(), FakeClock()
-    progress = ExperimentProgress(stream, "demo", 4, "accumulated_reward", ["a"],
-                                  done=[record("a", 1.0), record("a", 3.0)], now=clock)
+    progress = ExperimentProgress(
+        stream, "demo", 4, "accumulated_reward", ["a"], done=[record("a", 1.0), record("a", 3.0)], now=clock
+    )
     clock.t += 10.0
     progress.episode(record("a", 5.0))
     assert stream.getvalue() == "demo: 3/4 episodes, 2 resumed · 10s · ETA 10s · mean accumulated_reward: a 3 (3)\n"
@@ -296,6 +308,7 @@ def test_progress_on_a_terminal_redraws_in_place_at_most_four_times_a_second():
 
 # --- failures -------------------------------------------------------------------------------
 
+
 class FailingEngine:
     """Stands in for a pool whose second episode fails past its restart intensity."""
 
@@ -313,8 +326,14 @@ class FailingEngine:
 
     def run(self, tasks, on_record):
         on_record(run_episode(tasks[0]))
-        on_record({"condition": tasks[1].condition, "seed": tasks[1].seed,
-                   "failure": "actor motor failed 4 times within 10 s", "log": "/tmp/x.log"})
+        on_record(
+            {
+                "condition": tasks[1].condition,
+                "seed": tasks[1].seed,
+                "failure": "actor motor failed 4 times within 10 s",
+                "log": "/tmp/x.log",
+            }
+        )
 
 
 def test_a_failed_episode_stops_the_experiment_keeping_the_finished_ones(tiny_spec, tmp_path, monkeypatch, capsys):
@@ -322,8 +341,10 @@ def test_a_failed_episode_stops_the_experiment_keeping_the_finished_ones(tiny_sp
     out = tmp_path / "out"
     assert main(["experiment", str(tiny_spec), "--out", str(out), "--duration", "1"]) == 1
     err = capsys.readouterr().err.splitlines()
-    assert err[-1] == (f"schemabot experiment: error: condition 'leaky' seed 1 failed: actor motor failed 4 times "
-                       f"within 10 s (log: /tmp/x.log); finished episodes are kept in {out / EPISODES_FILE}")
+    assert err[-1] == (
+        f"schemabot experiment: error: condition 'leaky' seed 1 failed: actor motor failed 4 times "
+        f"within 10 s (log: /tmp/x.log); finished episodes are kept in {out / EPISODES_FILE}"
+    )
     file = read_episodes(out / EPISODES_FILE)
     assert [(e["condition"], e["seed"]) for e in file.episodes] == [("random", 1)]
     assert file.sessions[0]["outcome"] == "failed"
@@ -343,7 +364,8 @@ def test_reuse_copies_equal_episodes_from_another_experiment_and_runs_the_rest(o
     """An equal condition (same resolved scenario, duration, seed), under another name, is
     copied and marked; a condition that differs (another tau_leak) is run."""
     other = tmp_path / "other.toml"
-    other.write_text(textwrap.dedent("""
+    other.write_text(
+        textwrap.dedent("""
         [experiment]
         description = "reuse"
         seeds = 2
@@ -357,10 +379,11 @@ def test_reuse_copies_equal_episodes_from_another_experiment_and_runs_the_rest(o
         name = "leaky-half"
         scenario = "continuous-leaky"
         set = { controller.tau_leak = 0.5 }
-    """), encoding="utf-8")
+    """),
+        encoding="utf-8",
+    )
     reused = []
-    result = run(other, tmp_path / "reused", workers=1, reuse=(one_worker,), report=False,
-                 on_record=reused.append)
+    result = run(other, tmp_path / "reused", workers=1, reuse=(one_worker,), report=False, on_record=reused.append)
     assert (result.outcome, result.ran, result.reused) == ("completed", 4, 2)
     by_condition = {(r["condition"], r["seed"]): r for r in reused}
     assert {k for k, r in by_condition.items() if "reused_from" in r} == {("floor", 1), ("floor", 2)}
@@ -391,4 +414,7 @@ def test_the_command_counts_reused_episodes_apart_from_those_it_ran(one_worker, 
 
 def test_counts_are_spelled_with_their_plural():
     assert [cli._count(n, "finished episode") for n in (0, 1, 2)] == [
-        "0 finished episodes", "1 finished episode", "2 finished episodes"]
+        "0 finished episodes",
+        "1 finished episode",
+        "2 finished episodes",
+    ]

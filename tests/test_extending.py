@@ -60,10 +60,14 @@ def test_a_new_obstacle_shape_is_one_function_chosen_by_the_reward_section(monke
 
     monkeypatch.setitem(reward_module.OBSTACLE_SHAPES, "sides", wall_sides)
     obstacles = RewardParams.__dataclass_fields__["obstacles"]
-    monkeypatch.setattr(obstacles, "metadata", MappingProxyType(
-        {**obstacles.metadata, "choices": tuple(reward_module.OBSTACLE_SHAPES)}))
-    table = {"scenario": {"duration": DURATION}, "controller": {"kind": "continuous-leaky"},
-             "reward": {"obstacles": "sides", "contact_reach": 0.5}}
+    monkeypatch.setattr(
+        obstacles, "metadata", MappingProxyType({**obstacles.metadata, "choices": tuple(reward_module.OBSTACLE_SHAPES)})
+    )
+    table = {
+        "scenario": {"duration": DURATION},
+        "controller": {"kind": "continuous-leaky"},
+        "reward": {"obstacles": "sides", "contact_reach": 0.5},
+    }
     system, result, _ = _started_actions(scenario_from_table(table, name="sides", source="sides"))
     summary = result.summary
     assert summary["reward"].startswith("walls sides ×1")

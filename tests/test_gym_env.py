@@ -41,8 +41,11 @@ def recorded_run(tmp_path, seed: int, duration: float, overrides: dict):
 def test_replaying_a_recorded_random_run_gives_its_accumulated_reward_and_percepts(tmp_path, overrides):
     events, run_reward = recorded_run(tmp_path, SEED, DURATION, overrides)
     started = [e["payload"] for e in events if e["topic"] == "motor.action" and e["payload"]["kind"] == "started"]
-    percepts = {(e["payload"]["modality"], e["payload"]["tick"]): e["payload"]["values"]
-                for e in events if e["topic"].startswith("percept.")}
+    percepts = {
+        (e["payload"]["modality"], e["payload"]["tick"]): e["payload"]["values"]
+        for e in events
+        if e["topic"].startswith("percept.")
+    }
     assert started[0]["tick"] == 1  # the random controller answers the motor's idle event of tick 0
 
     env = ForageEnv("random", duration=DURATION, overrides=overrides)
@@ -53,7 +56,7 @@ def test_replaying_a_recorded_random_run_gives_its_accumulated_reward_and_percep
     for action in started:
         assert info["tick"] == action["tick"]  # each action starts on the tick the run started it
         for i, modality in enumerate(("obstacles", "prey", "predator")):
-            assert obs[4 * i: 4 * i + 4].tolist() == percepts[(modality, action["tick"])]
+            assert obs[4 * i : 4 * i + 4].tolist() == percepts[(modality, action["tick"])]
         obs, reward, terminated, truncated, info = env.step(np.array([action["p1"], action["p2"]]))
         total += reward
         assert not terminated
@@ -145,8 +148,13 @@ def test_the_comparison_example_runs(tmp_path):
     from pathlib import Path
 
     script = Path(__file__).resolve().parent.parent / "docs" / "examples" / "gym_compare.py"
-    done = subprocess.run([sys.executable, str(script), "--duration", "4", "--seeds", "2"],
-                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    done = subprocess.run(
+        [sys.executable, str(script), "--duration", "4", "--seeds", "2"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert done.returncode == 0, done.stderr
     lines = done.stdout.splitlines()
     assert lines[0] == "accumulated reward [reward·s] over 4 s, seeds 1, 2"

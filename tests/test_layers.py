@@ -81,8 +81,9 @@ def top_levels(path: Path) -> set[str]:
 @pytest.mark.parametrize("package", sorted(MAY_IMPORT))
 def test_each_layer_imports_only_what_the_design_allows(package):
     allowed = MAY_IMPORT[package] | {package} | set(sys.stdlib_module_names) | {"__future__"}
-    found = {f"{path.relative_to(ROOT)}: {name}" for path in modules(package)
-             for name in sorted(top_levels(path) - allowed)}
+    found = {
+        f"{path.relative_to(ROOT)}: {name}" for path in modules(package) for name in sorted(top_levels(path) - allowed)
+    }
     assert not found, f"{package}/ may import only {sorted(MAY_IMPORT[package])} and the standard library"
 
 
@@ -94,8 +95,12 @@ def test_the_kernel_is_found_to_import_nothing_else():
 
 
 def test_nothing_inside_the_project_imports_the_public_api_package():
-    found = [f"{path.relative_to(ROOT)}" for package in ("runtime", "lab", "actors", "world")
-             for path in modules(package) if "schemabot" in top_levels(path)]
+    found = [
+        f"{path.relative_to(ROOT)}"
+        for package in ("runtime", "lab", "actors", "world")
+        for path in modules(package)
+        if "schemabot" in top_levels(path)
+    ]
     assert not found
 
 
@@ -103,8 +108,9 @@ def cycles(packages, *, deferred: bool) -> list[str]:
     graph: dict[str, set[str]] = {}
     for package in packages:
         for path in modules(package):
-            graph[module_name(path)] = {name for name in imported(path, deferred=deferred)
-                                        if name.split(".")[0] in packages}
+            graph[module_name(path)] = {
+                name for name in imported(path, deferred=deferred) if name.split(".")[0] in packages
+            }
     found = []
     state: dict[str, int] = {}  # 1: on the path being explored, 2: done
 
@@ -112,7 +118,7 @@ def cycles(packages, *, deferred: bool) -> list[str]:
         state[node] = 1
         for target in sorted(graph.get(node, ())):
             if state.get(target) == 1:
-                found.append(" -> ".join(path[path.index(target):] + [target]))
+                found.append(" -> ".join(path[path.index(target) :] + [target]))
             elif target not in state:
                 visit(target, path + [target])
         state[node] = 2

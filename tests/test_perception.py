@@ -192,8 +192,19 @@ def test_true_percepts_match_the_world_and_are_clipped():
     world = World()
     world.reset(9)
     world.place_robot(50.0, 0.0, math.pi)  # far outside: creatures beyond position_range on x
-    percepts = dict(zip(MODALITIES, true_percepts(world.ray_distances(), world.robot_pose(), world.prey_states(),
-                                                  world.predator_states(), modality_bounds(world.params)), strict=True))
+    percepts = dict(
+        zip(
+            MODALITIES,
+            true_percepts(
+                world.ray_distances(),
+                world.robot_pose(),
+                world.prey_states(),
+                world.predator_states(),
+                modality_bounds(world.params),
+            ),
+            strict=True,
+        )
+    )
     assert percepts["obstacles"] == (world.params.ray_range,) * 4
     for modality in ("prey", "predator"):
         x, y, vx, vy = percepts[modality]

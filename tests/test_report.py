@@ -20,31 +20,60 @@ from lab.stats import compare, compare_spread, describe, describe_curves, holm, 
 from runtime.cli import main
 
 
-def write_episodes(directory: Path, spec: dict, values: dict[str, list[float]],
-                   extra: dict[str, dict[str, list[float]]] | None = None, tail: str = "") -> Path:
+def write_episodes(
+    directory: Path,
+    spec: dict,
+    values: dict[str, list[float]],
+    extra: dict[str, dict[str, list[float]]] | None = None,
+    tail: str = "",
+) -> Path:
     """An episodes file by hand: a header holding ``spec``, one episode per value, then ``tail``."""
     directory.mkdir(parents=True, exist_ok=True)
-    lines = [{"type": "header", "format": 1, "experiment": "fixed", "source": "test",
-              "episodes_sha256": "0" * 64, "spec": spec}]
+    lines = [
+        {
+            "type": "header",
+            "format": 1,
+            "experiment": "fixed",
+            "source": "test",
+            "episodes_sha256": "0" * 64,
+            "spec": spec,
+        }
+    ]
     for condition, numbers in values.items():
         for seed, value in enumerate(numbers, 1):
-            figures = {"accumulated_reward": value, "reward_curve": [0.0, value / 2.0],
-                       "wall_seconds": 1.0, "prey_eaten": seed, "actions": 10, "actions_replaced": seed}
+            figures = {
+                "accumulated_reward": value,
+                "reward_curve": [0.0, value / 2.0],
+                "wall_seconds": 1.0,
+                "prey_eaten": seed,
+                "actions": 10,
+                "actions_replaced": seed,
+            }
             for metric, series in (extra or {}).get(condition, {}).items():
                 figures[metric] = series[seed - 1]
             lines.append({"type": "episode", "condition": condition, "seed": seed, "figures": figures})
-    lines.append({"type": "session", "engine": "local", "engine_description": "local process pool, 2 workers",
-                  "started": "2026-01-01T00:00:00+00:00", "wall_seconds": 75.0, "episodes": 12,
-                  "outcome": "completed"})
+    lines.append(
+        {
+            "type": "session",
+            "engine": "local",
+            "engine_description": "local process pool, 2 workers",
+            "started": "2026-01-01T00:00:00+00:00",
+            "wall_seconds": 75.0,
+            "episodes": 12,
+            "outcome": "completed",
+        }
+    )
     path = directory / "episodes.jsonl"
     path.write_text("".join(json.dumps(line) + "\n" for line in lines) + tail, encoding="utf-8")
     return path
 
 
 def spec_table(conditions: list[str], **extra) -> dict:
-    table = {"experiment": {"seeds": 4, "duration": 2.0, "columns": ["prey_eaten", "changes"]},
-             "condition": [{"name": c, "scenario": "random"} for c in conditions],
-             "metric": [{"name": "changes", "numerator": "actions_replaced", "denominator": "actions"}]}
+    table = {
+        "experiment": {"seeds": 4, "duration": 2.0, "columns": ["prey_eaten", "changes"]},
+        "condition": [{"name": c, "scenario": "random"} for c in conditions],
+        "metric": [{"name": "changes", "numerator": "actions_replaced", "denominator": "actions"}],
+    }
     table.update(extra)
     return table
 
@@ -73,10 +102,19 @@ def test_summary_has_the_known_mean_sd_ci_and_holm_corrected_p(tmp_path):
 
 
 def test_report_command_rebuilds_every_file_from_the_episodes_file_alone(tmp_path, capsys):
-    figures = [{"kind": "curve", "file": "curve.png", "metric": "reward_curve", "end_metric": "accumulated_reward"},
-               {"kind": "bars", "file": "bars.png", "metric": "accumulated_reward", "secondary": "prey_eaten"},
-               {"kind": "sweep", "file": "sweep.png", "metric": "accumulated_reward", "conditions": ["a", "b"],
-                "x": [1.0, 2.0], "xscale": "log", "reference": ["c"]}]
+    figures = [
+        {"kind": "curve", "file": "curve.png", "metric": "reward_curve", "end_metric": "accumulated_reward"},
+        {"kind": "bars", "file": "bars.png", "metric": "accumulated_reward", "secondary": "prey_eaten"},
+        {
+            "kind": "sweep",
+            "file": "sweep.png",
+            "metric": "accumulated_reward",
+            "conditions": ["a", "b"],
+            "x": [1.0, 2.0],
+            "xscale": "log",
+            "reference": ["c"],
+        },
+    ]
     write_episodes(tmp_path, spec_table(["a", "b", "c"], figure=figures), SUMMARY_VALUES)
     assert main(["report", str(tmp_path)]) == 0
     names = sorted(p.name for p in tmp_path.iterdir())
@@ -158,10 +196,12 @@ def test_claims_get_the_verdicts_of_the_documented_rules(tmp_path):
 
 def test_a_claim_the_test_cannot_decide_with_two_episodes_is_inconclusive(tmp_path):
     values = {"lo": [1.0, 2.0], "hi": [11.0, 12.0]}
-    claims = [{"text": "hi beats lo", "kind": "greater", "a": "hi", "b": "lo"},
-              {"text": "lo no better", "kind": "not_greater", "a": "lo", "b": "hi"},
-              {"text": "alike", "kind": "similar", "conditions": ["lo", "hi"]},
-              {"text": "spread", "kind": "less_spread", "a": "lo", "b": "hi"}]
+    claims = [
+        {"text": "hi beats lo", "kind": "greater", "a": "hi", "b": "lo"},
+        {"text": "lo no better", "kind": "not_greater", "a": "lo", "b": "hi"},
+        {"text": "alike", "kind": "similar", "conditions": ["lo", "hi"]},
+        {"text": "spread", "kind": "less_spread", "a": "lo", "b": "hi"},
+    ]
     table = spec_table(["lo", "hi"], claim=claims)
     table["experiment"]["seeds"] = 2
     write_episodes(tmp_path, table, values)
@@ -180,6 +220,7 @@ def test_the_report_uses_only_the_seeds_of_the_spec_in_the_header(tmp_path):
 
 
 # --- the statistics -------------------------------------------------------------------------
+
 
 def test_holm_multiplies_by_rank_and_keeps_the_order():
     assert holm([0.01, 0.04, 0.03, None]) == pytest.approx([0.03, 0.06, 0.06, None])

@@ -25,8 +25,12 @@ def toy_registered():
 
 
 def toy(faults: dict, duration: float = 2.0, **toy_section) -> dict:
-    table = {"scenario": {"system": "toy", "seed": 3, "duration": duration}, "toy": toy_section, "faults": faults,
-             "supervision": {"max_restarts": 1000}}
+    table = {
+        "scenario": {"system": "toy", "seed": 3, "duration": duration},
+        "toy": toy_section,
+        "faults": faults,
+        "supervision": {"max_restarts": 1000},
+    }
     scenario = scenario_from_table(table, name="toy", source="toy.toml")
     return run_scenario(scenario, RunOptions(handle_sigint=False)).summary
 
@@ -141,8 +145,16 @@ def test_non_finite_numbers_are_found_in_floats_tuples_and_nested_tuples():
 
 def test_tracing_never_changes_the_outcome_of_a_faulty_run(capsys, tmp_path):
     # Before: a NaN went undetected without a sink and was fatal when the recorder serialised it.
-    faults = ["--fault", "nan:schema.*~5", "--fault", "nan:sensor.prey@1", "--duration", "3",
-              "--set", "supervision.max_restarts=100"]
+    faults = [
+        "--fault",
+        "nan:schema.*~5",
+        "--fault",
+        "nan:sensor.prey@1",
+        "--duration",
+        "3",
+        "--set",
+        "supervision.max_restarts=100",
+    ]
     plain = robot_json(capsys, *faults)
     recorded = robot_json(capsys, *faults, "--record", str(tmp_path / "t.jsonl"))
     assert plain == recorded
@@ -151,7 +163,8 @@ def test_tracing_never_changes_the_outcome_of_a_faulty_run(capsys, tmp_path):
 
 
 def test_a_schema_model_that_yields_nan_fails_its_schemas_the_same_with_and_without_a_recording(
-        capsys, tmp_path, monkeypatch):
+    capsys, tmp_path, monkeypatch
+):
     import actors.schema
 
     real = actors.schema.affine_reward
@@ -181,9 +194,21 @@ def test_a_lesioned_modality_leaves_the_regions_competing_with_the_other_two(cap
 
 def test_chaos_crashes_nan_emitters_and_a_lesioned_modality_complete_with_everything_reported(capsys, tmp_path):
     record = tmp_path / "chaos.jsonl"
-    summary = robot_json(capsys, "--duration", "10", "--record", str(record),
-                         "--fault", "crash:schema.*~0.05", "--fault", "nan:schema.obstacles.*~0.1",
-                         "--fault", "crash:sensor.*~0.1", "--fault", "lesion:schema.predator.*")
+    summary = robot_json(
+        capsys,
+        "--duration",
+        "10",
+        "--record",
+        str(record),
+        "--fault",
+        "crash:schema.*~0.05",
+        "--fault",
+        "nan:schema.obstacles.*~0.1",
+        "--fault",
+        "crash:sensor.*~0.1",
+        "--fault",
+        "lesion:schema.predator.*",
+    )
     assert summary["outcome"] == "completed"
     events = [json.loads(line) for line in open(record)]
     restarts = [e for e in events if e["type"] == "ActorRestarted"]

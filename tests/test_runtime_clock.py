@@ -30,7 +30,7 @@ async def test_periodic_actors_at_different_rates_observe_exact_tick_counts_and_
 
     assert outcome == "completed"
     ticks = {name: [r for r in record if r[0] == name] for name in ("a60", "b7", "c60half")}
-    assert len(ticks["a60"]) == 3600          # t = 0, 1/60, ..., 3599/60 (t = 60 is the end, excluded)
+    assert len(ticks["a60"]) == 3600  # t = 0, 1/60, ..., 3599/60 (t = 60 is the end, excluded)
     assert len(ticks["b7"]) == 420
     assert len(ticks["c60half"]) == 3600
     for name, hz, phase in (("a60", 60.0, 0.0), ("b7", 7.0, 0.0), ("c60half", 60.0, 0.5)):

@@ -31,8 +31,14 @@ def toy_scenario(duration: float = 2.0):
 async def run_with_client(client, tmp_path, duration=2.0, **options):
     """Run the toy scenario with a live endpoint; `client(endpoint)` connects before it starts."""
     endpoint_ready: asyncio.Future[str] = asyncio.get_running_loop().create_future()
-    opts = RunOptions(trace=True, trace_wait=True, handle_sigint=False, record=str(tmp_path / "run.jsonl"),
-                      on_endpoint=endpoint_ready.set_result, **options)
+    opts = RunOptions(
+        trace=True,
+        trace_wait=True,
+        handle_sigint=False,
+        record=str(tmp_path / "run.jsonl"),
+        on_endpoint=endpoint_ready.set_result,
+        **options,
+    )
     run = asyncio.ensure_future(run_scenario_async(toy_scenario(duration), opts))
     endpoint = await endpoint_ready
     assert stat.S_IMODE(os.stat(endpoint).st_mode) == 0o600
@@ -144,9 +150,13 @@ def test_sigterm_stops_a_traced_run_cleanly_and_removes_its_socket(phase, tmp_pa
     import subprocess
     import sys
 
-    child = subprocess.Popen([sys.executable, "-m", "runtime.cli", "run", "random", "--duration", "600", "--trace",
-                              phase], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                             env={**os.environ, "TMPDIR": str(tmp_path), "PYTHONUNBUFFERED": "1"})
+    child = subprocess.Popen(
+        [sys.executable, "-m", "runtime.cli", "run", "random", "--duration", "600", "--trace", phase],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "TMPDIR": str(tmp_path), "PYTHONUNBUFFERED": "1"},
+    )
     try:
         line = child.stderr.readline()  # printed once the endpoint listens and the handlers are in
         assert line.startswith("live trace: schemabot trace "), line

@@ -25,20 +25,28 @@ def write(tmp_path, body: str, name: str = "bad.toml") -> str:
     return str(path)
 
 
-@pytest.mark.parametrize("body, expected", [
-    ("[toy]\nmas = 2.0\n", "[toy]: unknown key 'mas' (did you mean 'mass'?)"),
-    ("[toy]\nzzz = 2.0\n",
-     "[toy]: unknown key 'zzz' (expected one of: rates, sinks, crash_at_tick, crash_always, mass)"),
-    ('[toy]\nmass = "heavy"\n', "[toy] mass: expected a number [kg], got string 'heavy'"),
-    ("[toy]\nmass = -1\n", "[toy] mass = -1: expected > 0 [kg]"),
-    ("[toy]\nsinks = 2.5\n", "[toy] sinks: expected an integer, got 2.5"),
-    ("[toy]\nrates = [60.0, -1.0]\n", "[toy] rates = [60.0, -1.0]: expected > 0 [Hz]"),
-    ("[toy]\ncrash_always = 1\n", "[toy] crash_always: expected true or false, got 1"),
-    ("[robotz]\n", "unknown section [robotz] (expected: faults, scenario, supervision, toy)"),
-    ("[supervision]\nmax_restarts = -1\n", "[supervision] max_restarts = -1: expected >= 0 and <= 1e+06 "
-         "(ours: more is no intensity; the backoff bounds the rate anyway)"),
-    ("[toy\n", "not valid TOML (Expected ']' at the end of a table declaration (at line 4, column 5))"),
-])
+@pytest.mark.parametrize(
+    "body, expected",
+    [
+        ("[toy]\nmas = 2.0\n", "[toy]: unknown key 'mas' (did you mean 'mass'?)"),
+        (
+            "[toy]\nzzz = 2.0\n",
+            "[toy]: unknown key 'zzz' (expected one of: rates, sinks, crash_at_tick, crash_always, mass)",
+        ),
+        ('[toy]\nmass = "heavy"\n', "[toy] mass: expected a number [kg], got string 'heavy'"),
+        ("[toy]\nmass = -1\n", "[toy] mass = -1: expected > 0 [kg]"),
+        ("[toy]\nsinks = 2.5\n", "[toy] sinks: expected an integer, got 2.5"),
+        ("[toy]\nrates = [60.0, -1.0]\n", "[toy] rates = [60.0, -1.0]: expected > 0 [Hz]"),
+        ("[toy]\ncrash_always = 1\n", "[toy] crash_always: expected true or false, got 1"),
+        ("[robotz]\n", "unknown section [robotz] (expected: faults, scenario, supervision, toy)"),
+        (
+            "[supervision]\nmax_restarts = -1\n",
+            "[supervision] max_restarts = -1: expected >= 0 and <= 1e+06 "
+            "(ours: more is no intensity; the backoff bounds the rate anyway)",
+        ),
+        ("[toy\n", "not valid TOML (Expected ']' at the end of a table declaration (at line 4, column 5))"),
+    ],
+)
 def test_a_bad_scenario_file_gives_one_line_naming_file_key_and_expectation(tmp_path, capsys, body, expected):
     path = write(tmp_path, body)
     with pytest.raises(ScenarioError) as info:
@@ -66,15 +74,20 @@ def test_an_unknown_system_is_named(tmp_path):
         load_scenario(str(path))
 
 
-@pytest.mark.parametrize("argv, expected", [
-    (["run", "--duration", "-5"], "schemabot run: error: argument --duration: expected a number > 0, got '-5'"),
-    (["run", "--speed", "0"], "schemabot run: error: argument --speed: expected a number > 0, got '0'"),
-    (["run", "--seed", "x"], "schemabot run: error: argument --seed: expected an integer, got 'x'"),
-    (["run", "--trace-port", "70000"],
-     "schemabot run: error: argument --trace-port: expected a port in 0..65535, got '70000'"),
-    (["run", "--bogus"], "schemabot run: error: unrecognized argument --bogus (see schemabot run --help)"),
-    (["fly"], "schemabot: error: argument COMMAND: invalid choice: 'fly'"),
-])
+@pytest.mark.parametrize(
+    "argv, expected",
+    [
+        (["run", "--duration", "-5"], "schemabot run: error: argument --duration: expected a number > 0, got '-5'"),
+        (["run", "--speed", "0"], "schemabot run: error: argument --speed: expected a number > 0, got '0'"),
+        (["run", "--seed", "x"], "schemabot run: error: argument --seed: expected an integer, got 'x'"),
+        (
+            ["run", "--trace-port", "70000"],
+            "schemabot run: error: argument --trace-port: expected a port in 0..65535, got '70000'",
+        ),
+        (["run", "--bogus"], "schemabot run: error: unrecognized argument --bogus (see schemabot run --help)"),
+        (["fly"], "schemabot: error: argument COMMAND: invalid choice: 'fly'"),
+    ],
+)
 def test_a_bad_flag_gives_one_line_and_exit_status_2(capsys, argv, expected):
     with pytest.raises(SystemExit) as info:
         main(argv)

@@ -85,8 +85,11 @@ async def test_an_actor_whose_on_start_fails_forever_yields_so_an_interrupt_is_h
 
 
 async def test_restarts_back_off_in_simulated_time_bounding_their_rate():
-    system = ActorSystem(VirtualClock(asyncio.get_running_loop()), intensity=RestartIntensity(1_000_000, 10.0),
-                         policy=SupervisionPolicy(backoff_initial=0.01, backoff_max=0.25))
+    system = ActorSystem(
+        VirtualClock(asyncio.get_running_loop()),
+        intensity=RestartIntensity(1_000_000, 10.0),
+        policy=SupervisionPolicy(backoff_initial=0.01, backoff_max=0.25),
+    )
     system.spawn(FailsToStart, "broken")
     assert await system.run(10.0) == "completed"
     # 0, 0.01, 0.02, 0.04, 0.08, 0.16, then 0.25 s each: about 45 restarts in 10 s, not millions.
@@ -116,10 +119,14 @@ def test_sigterm_is_handled_while_on_start_fails_forever(tmp_path):
 
     register_system(Spec())
     try:
-        table = {"scenario": {"system": "toy-broken", "duration": 600.0},
-                 "supervision": {"max_restarts": 1_000_000}, "toy": {}}
-        result = run_scenario(scenario_from_table(table, name="b", source="b.toml"),
-                              RunOptions(log_path=str(tmp_path / "log")))
+        table = {
+            "scenario": {"system": "toy-broken", "duration": 600.0},
+            "supervision": {"max_restarts": 1_000_000},
+            "toy": {},
+        }
+        result = run_scenario(
+            scenario_from_table(table, name="b", source="b.toml"), RunOptions(log_path=str(tmp_path / "log"))
+        )
     finally:
         unregister_system("toy-broken")
     assert result.outcome == "interrupted"
@@ -145,8 +152,11 @@ async def test_a_drop_actor_past_its_intensity_is_removed_and_the_run_completes_
 
 
 async def test_the_supervision_section_globs_override_the_kinds_policy():
-    system = ActorSystem(VirtualClock(asyncio.get_running_loop()), intensity=RestartIntensity(0, 10.0),
-                         policy=SupervisionPolicy(drop=("si*",)))
+    system = ActorSystem(
+        VirtualClock(asyncio.get_running_loop()),
+        intensity=RestartIntensity(0, 10.0),
+        policy=SupervisionPolicy(drop=("si*",)),
+    )
     system.spawn(Source, "src", 0, 10.0)
     system.spawn(Sink, "sink", 3, True)  # a stop-run kind, dropped by the glob
     assert await system.run(1.0) == "completed"
@@ -161,8 +171,11 @@ async def test_tracebacks_are_logged_in_full_for_the_first_few_restarts_then_cou
     from structlog.testing import capture_logs
 
     with capture_logs() as logs:
-        system = ActorSystem(VirtualClock(asyncio.get_running_loop()), intensity=RestartIntensity(1_000_000, 1000.0),
-                             policy=SupervisionPolicy(backoff_initial=0.0, backoff_max=0.0))
+        system = ActorSystem(
+            VirtualClock(asyncio.get_running_loop()),
+            intensity=RestartIntensity(1_000_000, 1000.0),
+            policy=SupervisionPolicy(backoff_initial=0.0, backoff_max=0.0),
+        )
         system.spawn(Source, "src", 0, 100.0)
         system.spawn(Sink, "sink", 0, True)
         await system.run(3.0)

@@ -74,6 +74,7 @@ def test_capture_trace_yields_the_filtered_messages_of_runs_inside_the_block():
 
 def test_a_failed_recording_leaves_no_file_behind(tmp_path):
     target = tmp_path / "trace.jsonl"
+
     def explode(endpoint: str) -> None:
         raise RuntimeError("stopped after the recording was opened")
 

@@ -48,11 +48,15 @@ def test_threshold_is_measured_on_the_normalised_joint_vector():
 
 def test_signed_ranges_map_to_minus_one_one_and_unsigned_to_zero_one():
     prey = SampleTable(5, PREY_BOUNDS)
-    np.testing.assert_allclose(prey.normalised((-10.0, 10.0, 2.0, 0.0), (0.5, -1.0), (0.0, 5.0, -2.0, 1.0)),
-                               [-1.0, 1.0, 1.0, 0.0, 0.5, -1.0, 0.0, 0.5, -1.0, 0.5])
+    np.testing.assert_allclose(
+        prey.normalised((-10.0, 10.0, 2.0, 0.0), (0.5, -1.0), (0.0, 5.0, -2.0, 1.0)),
+        [-1.0, 1.0, 1.0, 0.0, 0.5, -1.0, 0.0, 0.5, -1.0, 0.5],
+    )
     distances = SampleTable(5, DISTANCE_BOUNDS)
-    np.testing.assert_allclose(distances.normalised((0.0, 10.0, 5.0, 2.5), (0.0, 0.0), (10.0, 0.0, 0.0, 0.0)),
-                               [0.0, 1.0, 0.5, 0.25, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(
+        distances.normalised((0.0, 10.0, 5.0, 2.5), (0.0, 0.0), (10.0, 0.0, 0.0, 0.0)),
+        [0.0, 1.0, 0.5, 0.25, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+    )
 
 
 def test_capacity_is_respected():

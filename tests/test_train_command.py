@@ -16,8 +16,9 @@ from runtime.cli import build_parser, main
 from world import WorldParams
 
 BUNDLED = importlib.resources.files("scenarios") / "models" / "default.json"
-BUNDLED_COMMAND = ("schemabot train --samples-per-schema 100 --seed 2022 --scenario random "
-                   "--out scenarios/models/default.json")
+BUNDLED_COMMAND = (
+    "schemabot train --samples-per-schema 100 --seed 2022 --scenario random --out scenarios/models/default.json"
+)
 
 
 def _error_line(capsys) -> str:
@@ -35,7 +36,8 @@ def test_train_refuses_five_samples_per_schema_with_one_line_and_status_2(capsys
     assert exit_info.value.code == 2
     assert _error_line(capsys) == (
         "schemabot train: error: argument --samples-per-schema: expected an integer from 10 to 1000, "
-        "got '5' (see schemabot train --help)")
+        "got '5' (see schemabot train --help)"
+    )
 
 
 @pytest.mark.parametrize("value", ["9", "1001", "ten", "-3", "1e2", ""])
@@ -56,7 +58,8 @@ def test_train_defaults_are_100_samples_the_recorded_seed_and_models_json():
     args = build_parser().parse_args(["train"])
     assert (args.samples_per_schema, args.seed, args.out, args.scenario) == (100, DEFAULT_SEED, "models.json", None)
     assert command_line(args) == (
-        f"schemabot train --samples-per-schema 100 --seed {DEFAULT_SEED} --scenario random --out models.json")
+        f"schemabot train --samples-per-schema 100 --seed {DEFAULT_SEED} --scenario random --out models.json"
+    )
 
 
 def test_train_refuses_a_negative_seed(capsys):
@@ -215,10 +218,13 @@ def test_sigterm_stops_training_cleanly_with_status_130_and_writes_nothing(tmp_p
     import sys
 
     out = tmp_path / "models.json"
-    child = subprocess.Popen([sys.executable, "-m", "runtime.cli", "train", "--samples-per-schema", "10",
-                              "--out", str(out)],
-                             stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
-                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    child = subprocess.Popen(
+        [sys.executable, "-m", "runtime.cli", "train", "--samples-per-schema", "10", "--out", str(out)],
+        stderr=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
     try:
         for line in child.stderr:  # the header, then a progress line per tenth once the actors run
             if line.startswith("schemas full"):

@@ -91,8 +91,7 @@ async def test_one_executed_action_yields_a_sample_for_each_modality():
     system = _system()
     recorders = spawn_training_actors(system, PARAMS, samples_per_schema=4)
     record: list = []
-    system.spawn(Probe, "probe", {"motor.action": fifo(64), **{f"percept.{m}": fifo(1024) for m in MODALITIES}},
-                 record)
+    system.spawn(Probe, "probe", {"motor.action": fifo(64), **{f"percept.{m}": fifo(1024) for m in MODALITIES}}, record)
     await system.run(3.5)  # the first action starts at 1.5/60 s and lasts at most 200 ticks
     events = [msg for _, topic, msg in record if topic == "motor.action"]
     assert [msg.kind for msg in events][:3] == ["idle", "started", "ended"]
@@ -124,14 +123,20 @@ async def test_recorder_rejects_a_near_duplicate_sample_and_reports_it():
     m_other = Percept("prey", 0, (-3.0, 4.0, 0.2, 0.0), 0.0)
     p1, p2 = 0.5, 0.1
     script = {
-        1: [("percept.prey", m)], 2: [("motor.action", _event("started", 1, p1, p2, 2))],
-        3: [("percept.prey", m_next)], 4: [("motor.action", _event("ended", 1, p1, p2, 4))],
+        1: [("percept.prey", m)],
+        2: [("motor.action", _event("started", 1, p1, p2, 2))],
+        3: [("percept.prey", m_next)],
+        4: [("motor.action", _event("ended", 1, p1, p2, 4))],
         # the same situation, the same action, the same outcome: too similar
-        5: [("percept.prey", m)], 6: [("motor.action", _event("started", 2, p1, p2 + 0.001, 6))],
-        7: [("percept.prey", m_next)], 8: [("motor.action", _event("ended", 2, p1, p2 + 0.001, 8))],
+        5: [("percept.prey", m)],
+        6: [("motor.action", _event("started", 2, p1, p2 + 0.001, 6))],
+        7: [("percept.prey", m_next)],
+        8: [("motor.action", _event("ended", 2, p1, p2 + 0.001, 8))],
         # another situation: kept
-        9: [("percept.prey", m_other)], 10: [("motor.action", _event("started", 3, p1, p2, 10))],
-        11: [("percept.prey", m_next)], 12: [("motor.action", _event("ended", 3, p1, p2, 12))],
+        9: [("percept.prey", m_other)],
+        10: [("motor.action", _event("started", 3, p1, p2, 10))],
+        11: [("percept.prey", m_next)],
+        12: [("motor.action", _event("ended", 3, p1, p2, 12))],
     }
     system.spawn(Script, "script", script)
     recorder = system.spawn(RecorderActor, "recorder.prey", "prey", modality_bounds(PARAMS)["prey"], 10)
@@ -146,8 +151,10 @@ async def test_recorder_rejects_a_near_duplicate_sample_and_reports_it():
 async def test_recorder_uses_its_own_modality_only():
     system = _system()
     script = {
-        1: [("percept.prey", Percept("prey", 1, (1.0, 1.0, 0.0, 0.0), 0.0)),
-            ("percept.predator", Percept("predator", 1, (5.0, 5.0, 0.0, 0.0), 0.0))],
+        1: [
+            ("percept.prey", Percept("prey", 1, (1.0, 1.0, 0.0, 0.0), 0.0)),
+            ("percept.predator", Percept("predator", 1, (5.0, 5.0, 0.0, 0.0), 0.0)),
+        ],
         2: [("motor.action", _event("started", 1, 0.3, 0.3, 2))],
         3: [("percept.predator", Percept("predator", 3, (6.0, 6.0, 0.0, 0.0), 0.0))],
         4: [("motor.action", _event("ended", 1, 0.3, 0.3, 4))],
@@ -166,8 +173,12 @@ async def test_recorder_uses_its_own_modality_only():
 async def test_explorer_draws_only_open_regions_and_resets_every_ten_actions():
     system = _system()
     open_region = 37
-    full = [(SCHEMA_FULL_TOPIC, SchemaFull(modality, region, 0))
-            for region in range(N_REGIONS) if region != open_region for modality in MODALITIES]
+    full = [
+        (SCHEMA_FULL_TOPIC, SchemaFull(modality, region, 0))
+        for region in range(N_REGIONS)
+        if region != open_region
+        for modality in MODALITIES
+    ]
     # region 12 is full for two modalities only: still open
     full = [entry for entry in full if entry[1].region != 12 or entry[1].modality == "prey"]
     script = {0: full, **{tick: [("motor.action", _event("ended", tick, 0.5, 0.0, tick))] for tick in range(1, 23)}}
@@ -193,8 +204,10 @@ async def test_explorer_draws_only_open_regions_and_resets_every_ten_actions():
 
 async def test_explorer_stops_the_run_when_all_three_modalities_report_full():
     system = _system()
-    script = {5: [(MODALITY_FULL_TOPIC, ModalityFull("obstacles", 5)), (MODALITY_FULL_TOPIC, ModalityFull("prey", 5))],
-              9: [(MODALITY_FULL_TOPIC, ModalityFull("predator", 9))]}
+    script = {
+        5: [(MODALITY_FULL_TOPIC, ModalityFull("obstacles", 5)), (MODALITY_FULL_TOPIC, ModalityFull("prey", 5))],
+        9: [(MODALITY_FULL_TOPIC, ModalityFull("predator", 9))],
+    }
     system.spawn(Script, "script", script)
     explorer = system.spawn(ExplorerActor, "explorer")
     outcome = await system.run(60.0)
@@ -267,8 +280,12 @@ async def _first_samples(seed: int) -> list:
     system = _system(seed)
     recorders = spawn_training_actors(system, PARAMS, samples_per_schema=4)
     await system.run(8.0)
-    return [recorder.tables[region].arrays()[1].tolist()
-            for recorder in recorders.values() for region in range(N_REGIONS) if len(recorder.tables[region])]
+    return [
+        recorder.tables[region].arrays()[1].tolist()
+        for recorder in recorders.values()
+        for region in range(N_REGIONS)
+        if len(recorder.tables[region])
+    ]
 
 
 async def test_another_seed_gives_other_actions():
@@ -293,8 +310,9 @@ def test_retraining_with_the_recorded_seed_reproduces_the_bundled_model(request)
 
     path = importlib.resources.files("scenarios") / "models" / "default.json"
     bundled = load_models(path)
-    result = train_models(WorldParams.from_dict(bundled.world), bundled.samples_per_schema, bundled.seed,
-                          created_by=bundled.created_by)
+    result = train_models(
+        WorldParams.from_dict(bundled.world), bundled.samples_per_schema, bundled.seed, created_by=bundled.created_by
+    )
     for key in bundled:
         assert np.array_equal(result.models[key].weights, bundled[key].weights), key
     # same numbers, same file: the hash covers weights, ranks, metadata and the quality report

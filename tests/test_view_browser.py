@@ -61,8 +61,14 @@ def browser():
 
     options = webdriver.ChromeOptions()
     options.binary_location = CHROMIUM
-    for flag in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--disable-gpu",
-                 "--window-size=1060,900", "--force-device-scale-factor=1"):
+    for flag in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-dev-shm-usage",
+        "--disable-gpu",
+        "--window-size=1060,900",
+        "--force-device-scale-factor=1",
+    ):
         options.add_argument(flag)
     driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
     driver.set_page_load_timeout(WAIT)
@@ -84,7 +90,10 @@ def pixel(driver, canvas: str, x: float, y: float) -> tuple[int, int, int]:
     rgba = driver.execute_script(
         "const c = document.getElementById(arguments[0]);"
         "return Array.from(c.getContext('2d').getImageData(arguments[1], arguments[2], 1, 1).data);",
-        canvas, int(x), int(y))
+        canvas,
+        int(x),
+        int(y),
+    )
     return tuple(rgba[:3])
 
 
@@ -107,8 +116,9 @@ class LiveRun:
         self.urls: queue.Queue[str] = queue.Queue()
         # The region values recorded too, so that the test can compare the page's heatmap
         # (which reads the blackboard) with the trace.
-        scenario = load_scenario("continuous-leaky", {"scenario.duration": duration,
-                                                      "controller.publish_region_values": True})
+        scenario = load_scenario(
+            "continuous-leaky", {"scenario.duration": duration, "controller.publish_region_values": True}
+        )
         options = RunOptions(handle_sigint=False, record=str(self.trace), view=True, on_view=self.urls.put)
         self.result = None
         self.thread = threading.Thread(target=self._run, args=(scenario, options), daemon=True)
@@ -128,8 +138,9 @@ class LiveRun:
 def reference(tmp_path_factory):
     """The same run without a view (region values recorded, as in LiveRun): trace and figures."""
     path = tmp_path_factory.mktemp("reference") / "reference.jsonl"
-    scenario = load_scenario("continuous-leaky", {"scenario.duration": DURATION,
-                                                  "controller.publish_region_values": True})
+    scenario = load_scenario(
+        "continuous-leaky", {"scenario.duration": DURATION, "controller.publish_region_values": True}
+    )
     result = run_scenario(scenario, RunOptions(handle_sigint=False, record=str(path)))
     return path.read_bytes(), figures(result.summary), path
 
@@ -160,14 +171,19 @@ def test_the_live_page_draws_the_robot_the_best_region_and_the_last_action_of_th
     values = episode.region_values[tick - episode.first]
     best = max(range(N_REGIONS), key=lambda r: values[r])
     column, row = best % 10, 4 - best // 10  # p2 across, p1 up
-    cell = [pixel(browser, "heatmap", (column + fx) * 40, (row + fy) * 40)
-            for fx, fy in ((0.2, 0.5), (0.5, 0.8), (0.8, 0.3))]
+    cell = [
+        pixel(browser, "heatmap", (column + fx) * 40, (row + fy) * 40)
+        for fx, fy in ((0.2, 0.5), (0.5, 0.8), (0.8, 0.3))
+    ]
     assert cell.count(HOTTEST) >= 2, cell
     # the action log: its latest entry is the trace's last action event
     latest = browser.find_element("css selector", "#log tbody tr.latest")
     expected = last_action(run.trace)
-    assert (latest.get_attribute("data-kind"), int(latest.get_attribute("data-action")),
-            int(latest.get_attribute("data-region"))) == (expected["kind"], expected["action"], expected["region"])
+    assert (
+        latest.get_attribute("data-kind"),
+        int(latest.get_attribute("data-action")),
+        int(latest.get_attribute("data-region")),
+    ) == (expected["kind"], expected["action"], expected["region"])
     # and the page changed nothing
     trace, reference_figures, _ = reference
     assert run.trace.read_bytes() == trace
@@ -243,8 +259,9 @@ def test_a_wrong_or_missing_token_gets_403_and_no_websocket(tmp_path):
 @pytest.fixture()
 def replay(reference):
     """``schemabot view TRACE`` as a process; yields its URL, stopped with Ctrl-C (SIGINT)."""
-    process = subprocess.Popen([sys.executable, "-m", "runtime.cli", "view", str(reference[2])],
-                               stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "runtime.cli", "view", str(reference[2])], stderr=subprocess.PIPE, text=True
+    )
     line = process.stderr.readline()
     assert line.startswith("view: open http://127.0.0.1:"), line
     yield line.split()[2]
@@ -257,8 +274,10 @@ def test_the_replay_page_scrubs_to_a_time_and_jumps_to_the_next_action_start(bro
     browser.get(replay)
     wait_until(browser, lambda d: status(d).get("tick") == "0", "the replay shows tick 0")
     target = 50  # scrub to t = 50/60 s (between two bursts of actions)
-    browser.execute_script("const t = document.getElementById('timeline'); t.value = arguments[0];"
-                           "t.dispatchEvent(new Event('input'));", target)
+    browser.execute_script(
+        "const t = document.getElementById('timeline'); t.value = arguments[0];t.dispatchEvent(new Event('input'));",
+        target,
+    )
     wait_until(browser, lambda d: status(d).get("tick") == str(target), "the replay shows the scrubbed tick")
     x, y, _ = episode.poses[target]
     assert pixel(browser, "world", *world_pixel(episode.params.region_half_size, x, y)) == hex_rgb(COLOURS["robot"])

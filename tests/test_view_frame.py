@@ -49,8 +49,14 @@ def test_rays_that_meet_a_wall_end_on_it_and_the_others_reach_the_range():
 
 def test_the_same_state_draws_the_same_pixels_and_a_moved_robot_draws_other_pixels():
     params = WorldParams()
-    a = FrameState.of(params, (1.0, 2.0, 0.3), [params.ray_range] * 12,
-                      events=(FrameEvent("eaten", 4.0, 4.0),), t=1.5, caption="reward 0.1")
+    a = FrameState.of(
+        params,
+        (1.0, 2.0, 0.3),
+        [params.ray_range] * 12,
+        events=(FrameEvent("eaten", 4.0, 4.0),),
+        t=1.5,
+        caption="reward 0.1",
+    )
     b = FrameState.of(params, (-3.0, 2.0, 0.3), [params.ray_range] * 12, t=1.5)
     assert np.array_equal(render_frame(a, (200, 150)), render_frame(a, (200, 150)))
     assert not np.array_equal(render_frame(a, (200, 150)), render_frame(b, (200, 150)))

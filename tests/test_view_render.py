@@ -22,8 +22,9 @@ DURATION = 4.0  # [s] simulated
 def recording(tmp_path_factory):
     """A short continuous-leaky run recorded with its region values, and its summary."""
     path = tmp_path_factory.mktemp("recording") / "run.jsonl"
-    scenario = load_scenario("continuous-leaky", {"scenario.duration": DURATION,
-                                                  "controller.publish_region_values": True})
+    scenario = load_scenario(
+        "continuous-leaky", {"scenario.duration": DURATION, "controller.publish_region_values": True}
+    )
     result = run_scenario(scenario, RunOptions(handle_sigint=False, record=str(path)))
     assert result.outcome == "completed"
     return path, result.summary
@@ -49,12 +50,15 @@ def test_the_episode_of_a_recording_has_every_tick_and_the_runs_accumulated_rewa
     assert episode.regions_seen and all(v is not None for v in episode.region_values)
 
 
-def test_a_gif_has_one_frame_per_step_of_its_size_and_shows_the_robot_where_the_trace_has_it(recording, tmp_path,
-                                                                                             capsys):
+def test_a_gif_has_one_frame_per_step_of_its_size_and_shows_the_robot_where_the_trace_has_it(
+    recording, tmp_path, capsys
+):
     path, _ = recording
     out = tmp_path / "clip.gif"
-    assert main(["render", str(path), "--out", str(out), "--from", "1", "--to", "3", "--fps", "10",
-                 "--size", "200x160"]) == 0
+    assert (
+        main(["render", str(path), "--out", str(out), "--from", "1", "--to", "3", "--fps", "10", "--size", "200x160"])
+        == 0
+    )
     gif = Image.open(out)
     assert gif.n_frames == 21 and gif.size == (200, 160)
     episode = read_trace(path)
@@ -111,8 +115,20 @@ def bad_inputs(path, tmp_path):
     }
 
 
-@pytest.mark.parametrize("case", ["truncated", "garbage", "another format", "empty", "missing",
-                                  "--from past the end", "unwritable --out", "--out a directory", "--size"])
+@pytest.mark.parametrize(
+    "case",
+    [
+        "truncated",
+        "garbage",
+        "another format",
+        "empty",
+        "missing",
+        "--from past the end",
+        "unwritable --out",
+        "--out a directory",
+        "--size",
+    ],
+)
 def test_bad_input_to_render_is_one_line_exit_2_and_writes_nothing(recording, tmp_path, capsys, case):
     path, _ = recording
     argv, expected = bad_inputs(path, tmp_path)[case]
@@ -135,8 +151,9 @@ def test_view_refuses_a_trace_of_another_system_in_one_line(tmp_path, capsys):
     try:
         path = tmp_path / "toy.jsonl"
         table = {"scenario": {"system": "toy", "seed": 1, "duration": 0.5}, "toy": {}}
-        run_scenario(scenario_from_table(table, name="toy", source="toy.toml"),
-                     RunOptions(handle_sigint=False, record=str(path)))
+        run_scenario(
+            scenario_from_table(table, name="toy", source="toy.toml"), RunOptions(handle_sigint=False, record=str(path))
+        )
     finally:
         unregister_system("toy")
     assert main(["view", str(path)]) == 2

@@ -20,8 +20,13 @@ def trajectory(seed, ticks: int = 900):
             world.place_robot_at_random()
         world.step(TICK_SECONDS)
         record.append(
-            (world.robot_pose(), world.robot_velocity(), world.prey_states(), world.predator_states(),
-             world.ray_distances())
+            (
+                world.robot_pose(),
+                world.robot_velocity(),
+                world.prey_states(),
+                world.predator_states(),
+                world.ray_distances(),
+            )
         )
     counters = (world.prey_eaten, world.predator_catches, world.wall_contacts, world.distance_travelled, world.time)
     return record, counters

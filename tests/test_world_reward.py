@@ -23,10 +23,21 @@ DEFAULT = RewardParams()
 CONTACT = ModalReward(RewardParams(obstacles="contact"))
 PROXIMITY = ModalReward(RewardParams(obstacles="proximity"))
 # Constants other than the bundled ones (not unit, not powers of two), for every shape.
-ODD = RewardParams(contact_reach=0.37, safe_distance=1.3, obstacle_weight=0.7, prey_weight=2.5,
-                   prey_length=3.1, predator_weight=0.3, predator_length=1.7)
-REWARDS = {"contact": CONTACT, "proximity": PROXIMITY, "odd contact": ModalReward(ODD),
-           "odd proximity": ModalReward(RewardParams(**{**ODD.to_dict(), "obstacles": "proximity"}))}
+ODD = RewardParams(
+    contact_reach=0.37,
+    safe_distance=1.3,
+    obstacle_weight=0.7,
+    prey_weight=2.5,
+    prey_length=3.1,
+    predator_weight=0.3,
+    predator_length=1.7,
+)
+REWARDS = {
+    "contact": CONTACT,
+    "proximity": PROXIMITY,
+    "odd contact": ModalReward(ODD),
+    "odd proximity": ModalReward(RewardParams(**{**ODD.to_dict(), "obstacles": "proximity"})),
+}
 
 
 def _compiled_available():
@@ -145,8 +156,9 @@ def test_the_sections_constants_reach_the_functions_by_name():
     assert reward["predator"](0.0, 1.7, 0.0, 0.0) == pytest.approx(-0.3 / math.e)
     assert reward["obstacles"](0.0, 5.0, 5.0, 5.0) == pytest.approx(-0.7)
     assert prey_proximity(1.0, 0.0, 0.0, 0.0, prey_weight=1.0, prey_length=1.0) == pytest.approx(1 / math.e)
-    assert predator_proximity(1.0, 0.0, 0.0, 0.0, predator_weight=2.0,
-                              predator_length=1.0) == pytest.approx(-2 / math.e)
+    assert predator_proximity(1.0, 0.0, 0.0, 0.0, predator_weight=2.0, predator_length=1.0) == pytest.approx(
+        -2 / math.e
+    )
 
 
 def test_total_reward_is_the_sum_of_the_three():
@@ -183,8 +195,10 @@ def test_the_fused_affine_reward_is_bitwise_the_reward_of_the_affine_prediction(
         model = LinearSchemaModel(rng.normal(0.0, 1.0, (4, 7)))
         m = tuple(rng.uniform(0.0, 2.0, 4).tolist())  # near walls and clear of them
         linear, offset = model.affine_at(0.3, -0.4)
-        prediction = [row[0] * m[0] + row[1] * m[1] + row[2] * m[2] + row[3] * m[3] + o
-                      for row, o in zip(linear, offset, strict=True)]
+        prediction = [
+            row[0] * m[0] + row[1] * m[1] + row[2] * m[2] + row[3] * m[3] + o
+            for row, o in zip(linear, offset, strict=True)
+        ]
         fused = affine_reward(modality, linear, offset, reward=reward, compiled=compiled)
         assert fused(m) == reward[modality](*prediction)
 
@@ -231,8 +245,9 @@ def test_a_shape_without_a_compiled_kernel_runs_its_python_definition(monkeypatc
 
     monkeypatch.setitem(OBSTACLE_SHAPES, "dread", wall_dread)
     reward = ModalReward(RewardParams(obstacles="dread"))
-    fused = reward_module.affine_reward("obstacles", [[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, 0], [0, 0, 0, 1.0]],
-                                        [0.0] * 4, reward=reward)
+    fused = reward_module.affine_reward(
+        "obstacles", [[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, 0], [0, 0, 0, 1.0]], [0.0] * 4, reward=reward
+    )
     assert fused((0.1, 1.0, 1.0, 1.0)) == -1.0 and fused((0.5, 1.0, 1.0, 1.0)) == 0.0
     expected = "python" if reward_module._fused is None else "compiled+python"
     assert reward_module.fused_implementation(reward) == expected
@@ -250,18 +265,27 @@ def test_the_compiled_rewards_give_the_python_ones_bits_at_the_edges(modality, n
 
     _compiled_available()
     rng = np.random.default_rng(8)
-    percepts = [(0.0, 0.0, 0.0, 0.0), (-0.0, 1.0, 1e-300, 20.0), (1, 2, 3, 4), [0.5, 0.99999999, 1.0, 1.0000001],
-                (1e6, -1e6, 3.0, -3.0), (20.0, 20.0, 20.0, 20.0)]
+    percepts = [
+        (0.0, 0.0, 0.0, 0.0),
+        (-0.0, 1.0, 1e-300, 20.0),
+        (1, 2, 3, 4),
+        [0.5, 0.99999999, 1.0, 1.0000001],
+        (1e6, -1e6, 3.0, -3.0),
+        (20.0, 20.0, 20.0, 20.0),
+    ]
     percepts += [tuple(v) for v in rng.uniform(-2.0, 21.0, (300, 4)).tolist()]
     for _ in range(20):
         linear = rng.normal(0.0, 1.0, (4, 4)).tolist()
         offset = rng.normal(0.0, 1.5, 4).tolist()
         action = rng.normal(0.0, 2.0, (4, 2)).tolist()
         reward = REWARDS[name]
-        centres = [reward_module.affine_reward(modality, linear, offset, reward=reward, compiled=c)
-                   for c in (False, True)]
-        gains = [reward_module.affine_action_gains(modality, linear, offset, action, reward=reward, compiled=c)
-                 for c in (False, True)]
+        centres = [
+            reward_module.affine_reward(modality, linear, offset, reward=reward, compiled=c) for c in (False, True)
+        ]
+        gains = [
+            reward_module.affine_action_gains(modality, linear, offset, action, reward=reward, compiled=c)
+            for c in (False, True)
+        ]
         candidates = [tuple(q) for q in rng.uniform(-1.0, 1.0, (6, 2)).tolist()] + [[0.25, -0.5], (0, 1)]
         for m in percepts:
             python, compiled = centres[0](m), centres[1](m)
@@ -272,16 +296,24 @@ def test_the_compiled_rewards_give_the_python_ones_bits_at_the_edges(modality, n
         assert gains[1](percepts[0], [], 0.0) == []
 
 
-@pytest.mark.parametrize("bad, error", [((1.0, 2.0, 3.0), ValueError), ((1.0, 2.0, 3.0, 4.0, 5.0), ValueError),
-                                        ((1.0, "x", 3.0, 4.0), TypeError), (None, TypeError)])
+@pytest.mark.parametrize(
+    "bad, error",
+    [
+        ((1.0, 2.0, 3.0), ValueError),
+        ((1.0, 2.0, 3.0, 4.0, 5.0), ValueError),
+        ((1.0, "x", 3.0, 4.0), TypeError),
+        (None, TypeError),
+    ],
+)
 def test_the_compiled_rewards_refuse_what_the_python_ones_refuse(bad, error):
     _compiled_available()
     for compiled in (False, True):
         centre = reward_module.affine_reward("prey", [[1.0] * 4] * 4, [0.0] * 4, compiled=compiled)
         with pytest.raises(error):
             centre(bad)
-        gains = reward_module.affine_action_gains("obstacles", [[1.0] * 4] * 4, [0.0] * 4, [[0.5] * 2] * 4,
-                                                  compiled=compiled)
+        gains = reward_module.affine_action_gains(
+            "obstacles", [[1.0] * 4] * 4, [0.0] * 4, [[0.5] * 2] * 4, compiled=compiled
+        )
         with pytest.raises(error):
             gains(bad, [(0.0, 0.0)], 0.0)
         with pytest.raises((TypeError, ValueError)):
@@ -315,11 +347,14 @@ def test_the_implementation_is_compiled_when_built_and_python_when_asked_or_not_
         reward_module.affine_reward("prey", [[0.0] * 4] * 4, [0.0] * 4, compiled=True)
 
 
-@pytest.mark.parametrize("setting, expected", [
-    ('reward.obstacles="walls"', "[reward] obstacles = string 'walls': expected one of 'contact', 'proximity'"),
-    ("reward.contact_reach=-0.1", "[reward] contact_reach = -0.1: expected > 0 and <= 2 [m]"),
-    ("reward.prey_lenght=1.0", "[reward]: unknown key 'prey_lenght' (did you mean 'prey_length'?)"),
-])
+@pytest.mark.parametrize(
+    "setting, expected",
+    [
+        ('reward.obstacles="walls"', "[reward] obstacles = string 'walls': expected one of 'contact', 'proximity'"),
+        ("reward.contact_reach=-0.1", "[reward] contact_reach = -0.1: expected > 0 and <= 2 [m]"),
+        ("reward.prey_lenght=1.0", "[reward]: unknown key 'prey_lenght' (did you mean 'prey_length'?)"),
+    ],
+)
 def test_a_bad_reward_section_is_one_line_and_exit_status_2(capsys, setting, expected):
     from runtime.cli import main
 

@@ -21,7 +21,8 @@ __all__ = [
     "RewardParams",
     "TICK_HZ",
     "TICK_SECONDS",
-    "World", "WorldCannotRun",
+    "World",
+    "WorldCannotRun",
     "WorldParams",
     "field_error",
 ]

@@ -63,8 +63,10 @@ class SegmentCaster:
 
     def any_within(self, point: tuple[float, float], distance: float) -> bool:
         """Whether a shape the filter admits lies within ``distance`` [m] of ``point``."""
-        return lib.cpSpacePointQueryNearest(self._space_handle, point, distance, self._shape_filter,
-                                            self._point_info) != ffi.NULL
+        return (
+            lib.cpSpacePointQueryNearest(self._space_handle, point, distance, self._shape_filter, self._point_info)
+            != ffi.NULL
+        )
 
     def first_hit_fractions(self, start: tuple[float, float], ends) -> list[float | None]:
         """Return, per end point [m], the fraction of start→end at the first hit, or None."""

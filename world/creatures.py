@@ -82,8 +82,9 @@ class CreatureController:
         self.target_x = half * (2.0 * first_draw - 1.0)
         self.target_y = half * (2.0 * second_draw - 1.0)
 
-    def velocity(self, now: float, x: float, y: float, robot_x: float, robot_y: float,
-                 dt: float) -> tuple[float, float]:
+    def velocity(
+        self, now: float, x: float, y: float, robot_x: float, robot_y: float, dt: float
+    ) -> tuple[float, float]:
         """Return the creature's velocity (vx, vy) [m/s] for the step [now, now + dt] [s].
 
         (x, y) is the creature's position and (robot_x, robot_y) the robot's, both [m], world frame.

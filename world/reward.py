@@ -65,14 +65,16 @@ def wall_band(d_n: float, d_e: float, d_s: float, d_w: float, reach: float, weig
     return -weight * penalty
 
 
-def wall_contact(d_n: float, d_e: float, d_s: float, d_w: float, *,
-                 contact_reach: float, obstacle_weight: float) -> float:
+def wall_contact(
+    d_n: float, d_e: float, d_s: float, d_w: float, *, contact_reach: float, obstacle_weight: float
+) -> float:
     """Contact with walls (paper §4.4): ``wall_band`` with the short reach ``contact_reach``."""
     return wall_band(d_n, d_e, d_s, d_w, contact_reach, obstacle_weight)
 
 
-def wall_proximity(d_n: float, d_e: float, d_s: float, d_w: float, *,
-                   safe_distance: float, obstacle_weight: float) -> float:
+def wall_proximity(
+    d_n: float, d_e: float, d_s: float, d_w: float, *, safe_distance: float, obstacle_weight: float
+) -> float:
     """Proximity to walls: ``wall_band`` over a band of ``safe_distance`` (ours, kept for comparison)."""
     return wall_band(d_n, d_e, d_s, d_w, safe_distance, obstacle_weight)
 
@@ -86,8 +88,9 @@ def prey_proximity(x: float, y: float, vx: float, vy: float, *, prey_weight: flo
     return prey_weight * math.exp(-math.hypot(x, y) / prey_length)
 
 
-def predator_proximity(x: float, y: float, vx: float, vy: float, *,
-                       predator_weight: float, predator_length: float) -> float:
+def predator_proximity(
+    x: float, y: float, vx: float, vy: float, *, predator_weight: float, predator_length: float
+) -> float:
     """Reward < 0 of the closest predator at (x, y) [m] in the robot frame, worse the closer it is."""
     return -predator_weight * math.exp(-math.hypot(x, y) / predator_length)
 
@@ -103,35 +106,86 @@ CREATURE_SHAPES: dict[str, Callable[..., float]] = {"prey": prey_proximity, "pre
 class RewardParams:
     """The ``[reward]`` section: each modality's shape and constants (paper §4.4 gives the signs)."""
 
-    obstacles: str = field(default="contact", metadata={
-        "doc": "shape of the wall penalty: 'contact' (zero beyond contact_reach) or 'proximity' (a 1 m band)",
-        "choices": tuple(OBSTACLE_SHAPES),
-        "source": "paper §4.4: 'negative rewards for ... contact with walls'"})
-    contact_reach: float = field(default=0.2, metadata={
-        "unit": "m", "doc": "contact: rim-to-wall distance below which the penalty starts",
-        "gt": 0.0, "le": 2.0,
-        "source": "ours, chosen on development seeds 101-108 (docs/reproduction.md): 0.1 and 0.2 m gave "
-                  "serial and continuous-leaky their widest margins over random, 0.3 and 0.5 m narrower; "
-                  "0.2 m, the longer of the two, leaves the linear predictions more room to rank actions"})
-    safe_distance: float = field(default=1.0, metadata={
-        "unit": "m", "doc": "proximity: rim-to-wall distance below which the penalty starts",
-        "gt": 0.0, "le": 2.0,
-        "source": "ours: ~3 robot radii, the band of earlier versions"})
-    obstacle_weight: float = field(default=1.0, metadata={
-        "unit": "reward", "doc": "wall penalty per direction in contact", "ge": 0.0, "le": 1e6,
-        "source": "ours: as much as a prey at the robot's centre"})
-    prey_weight: float = field(default=1.0, metadata={
-        "unit": "reward", "doc": "prey reward with the prey at the robot's centre", "ge": 0.0, "le": 1e6,
-        "source": "ours"})
-    prey_length: float = field(default=2.0, metadata={
-        "unit": "m", "doc": "decay length of the prey reward", "gt": 0.0, "le": 1e3,
-        "source": "ours: predictions up to ~6 m away (one action) still differ (e^-3 ~ 0.05)"})
-    predator_weight: float = field(default=1.0, metadata={
-        "unit": "reward", "doc": "predator penalty with the predator at the robot's centre", "ge": 0.0, "le": 1e6,
-        "source": "ours: as much to lose from a predator as to win from a prey"})
-    predator_length: float = field(default=2.0, metadata={
-        "unit": "m", "doc": "decay length of the predator penalty", "gt": 0.0, "le": 1e3,
-        "source": "ours: the prey's reach, so neither modality dominates by range"})
+    obstacles: str = field(
+        default="contact",
+        metadata={
+            "doc": "shape of the wall penalty: 'contact' (zero beyond contact_reach) or 'proximity' (a 1 m band)",
+            "choices": tuple(OBSTACLE_SHAPES),
+            "source": "paper §4.4: 'negative rewards for ... contact with walls'",
+        },
+    )
+    contact_reach: float = field(
+        default=0.2,
+        metadata={
+            "unit": "m",
+            "doc": "contact: rim-to-wall distance below which the penalty starts",
+            "gt": 0.0,
+            "le": 2.0,
+            "source": "ours, chosen on development seeds 101-108 (docs/reproduction.md): 0.1 and 0.2 m gave "
+            "serial and continuous-leaky their widest margins over random, 0.3 and 0.5 m narrower; "
+            "0.2 m, the longer of the two, leaves the linear predictions more room to rank actions",
+        },
+    )
+    safe_distance: float = field(
+        default=1.0,
+        metadata={
+            "unit": "m",
+            "doc": "proximity: rim-to-wall distance below which the penalty starts",
+            "gt": 0.0,
+            "le": 2.0,
+            "source": "ours: ~3 robot radii, the band of earlier versions",
+        },
+    )
+    obstacle_weight: float = field(
+        default=1.0,
+        metadata={
+            "unit": "reward",
+            "doc": "wall penalty per direction in contact",
+            "ge": 0.0,
+            "le": 1e6,
+            "source": "ours: as much as a prey at the robot's centre",
+        },
+    )
+    prey_weight: float = field(
+        default=1.0,
+        metadata={
+            "unit": "reward",
+            "doc": "prey reward with the prey at the robot's centre",
+            "ge": 0.0,
+            "le": 1e6,
+            "source": "ours",
+        },
+    )
+    prey_length: float = field(
+        default=2.0,
+        metadata={
+            "unit": "m",
+            "doc": "decay length of the prey reward",
+            "gt": 0.0,
+            "le": 1e3,
+            "source": "ours: predictions up to ~6 m away (one action) still differ (e^-3 ~ 0.05)",
+        },
+    )
+    predator_weight: float = field(
+        default=1.0,
+        metadata={
+            "unit": "reward",
+            "doc": "predator penalty with the predator at the robot's centre",
+            "ge": 0.0,
+            "le": 1e6,
+            "source": "ours: as much to lose from a predator as to win from a prey",
+        },
+    )
+    predator_length: float = field(
+        default=2.0,
+        metadata={
+            "unit": "m",
+            "doc": "decay length of the predator penalty",
+            "gt": 0.0,
+            "le": 1e3,
+            "source": "ours: the prey's reach, so neither modality dominates by range",
+        },
+    )
 
     def to_dict(self) -> dict[str, Any]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -175,10 +229,17 @@ class ModalReward:
     def describe(self) -> str:
         """One line saying which reward this is, for summaries and reports."""
         p = self.params
-        walls = (f"contact (reach {p.contact_reach:g} m)" if p.obstacles == "contact"
-                 else f"{p.obstacles} (band {p.safe_distance:g} m)" if p.obstacles == "proximity" else p.obstacles)
-        return (f"walls {walls} ×{p.obstacle_weight:g}, prey ×{p.prey_weight:g} e^(-d/{p.prey_length:g} m), "
-                f"predator ×{p.predator_weight:g} e^(-d/{p.predator_length:g} m)")
+        walls = (
+            f"contact (reach {p.contact_reach:g} m)"
+            if p.obstacles == "contact"
+            else f"{p.obstacles} (band {p.safe_distance:g} m)"
+            if p.obstacles == "proximity"
+            else p.obstacles
+        )
+        return (
+            f"walls {walls} ×{p.obstacle_weight:g}, prey ×{p.prey_weight:g} e^(-d/{p.prey_length:g} m), "
+            f"predator ×{p.predator_weight:g} e^(-d/{p.predator_length:g} m)"
+        )
 
 
 DEFAULT_REWARD = ModalReward()
@@ -224,8 +285,7 @@ def fused_implementation(reward: ModalReward = DEFAULT_REWARD) -> str:
 
 def _use_compiled(compiled: bool | None, shape: str) -> bool:
     if compiled is None:
-        return (_fused is not None and shape in _KERNELS
-                and os.environ.get(PURE_PYTHON_VARIABLE, "") in ("", "0"))
+        return _fused is not None and shape in _KERNELS and os.environ.get(PURE_PYTHON_VARIABLE, "") in ("", "0")
     if compiled and _fused is None:
         raise RuntimeError("world._fused is not built (the package was installed without a C compiler)")
     if compiled and shape not in _KERNELS:
@@ -263,23 +323,29 @@ def _python_centre(function: ModalFunction, L: tuple[float, ...], o: tuple[float
     return centre
 
 
-def _python_gains(function: ModalFunction, L: tuple[float, ...], o: tuple[float, ...],
-                  C: tuple[float, ...]) -> ActionGains:
+def _python_gains(
+    function: ModalFunction, L: tuple[float, ...], o: tuple[float, ...], C: tuple[float, ...]
+) -> ActionGains:
     rows = [(L[4 * i], L[4 * i + 1], L[4 * i + 2], L[4 * i + 3], o[i]) for i in range(4)]
     c00, c01, c10, c11, c20, c21, c30, c31 = C
 
     def gains(m: Percept, candidates: list[tuple[float, float]], now: float) -> list[float]:
         m1, m2, m3, m4 = m
         b0, b1, b2, b3 = [a0 * m1 + a1 * m2 + a2 * m3 + a3 * m4 + b for a0, a1, a2, a3, b in rows]
-        return [function(b0 + c00 * q1 + c01 * q2, b1 + c10 * q1 + c11 * q2,
-                         b2 + c20 * q1 + c21 * q2, b3 + c30 * q1 + c31 * q2) - now
-                for q1, q2 in candidates]
+        return [
+            function(
+                b0 + c00 * q1 + c01 * q2, b1 + c10 * q1 + c11 * q2, b2 + c20 * q1 + c21 * q2, b3 + c30 * q1 + c31 * q2
+            )
+            - now
+            for q1, q2 in candidates
+        ]
 
     return gains
 
 
-def affine_reward(modality: str, linear: Any, offset: Any, *, reward: ModalReward = DEFAULT_REWARD,
-                  compiled: bool | None = None) -> AffineReward:
+def affine_reward(
+    modality: str, linear: Any, offset: Any, *, reward: ModalReward = DEFAULT_REWARD, compiled: bool | None = None
+) -> AffineReward:
     """``f(m) = r(L·m + o)`` for one modality's reward, ``m`` a percept (a tuple of 4 floats).
 
     ``linear`` is 4 rows of 4 floats (L), ``offset`` 4 floats (o), in the percept's component
@@ -296,8 +362,15 @@ def affine_reward(modality: str, linear: Any, offset: Any, *, reward: ModalRewar
     return _python_centre(reward[modality], L, o)
 
 
-def affine_action_gains(modality: str, linear: Any, offset: Any, action: Any, *,
-                        reward: ModalReward = DEFAULT_REWARD, compiled: bool | None = None) -> ActionGains:
+def affine_action_gains(
+    modality: str,
+    linear: Any,
+    offset: Any,
+    action: Any,
+    *,
+    reward: ModalReward = DEFAULT_REWARD,
+    compiled: bool | None = None,
+) -> ActionGains:
     """``f(m, candidates, now) = [r(L·m + o + C·q) − now for q in candidates]``.
 
     The local pass of a selected region (§4.6, Fig. 4): one schema values several actions q

@@ -100,14 +100,47 @@ class World:
     # Slots: the step and the sensing read these attributes every tick.  (A dict would share
     # its key table only up to 30 keys in CPython 3.11, and every load would be a hashed lookup.)
     # A new attribute needs its name here; a subclass without __slots__ gets a dict as usual.
-    __slots__ = ("params", "_walls", "_ray_directions", "_ray_reach", "_clear_rays", "_ray_filter", "_space",
-                 "_motor_force", "_motor_torque", "_placement_rng", "_respawn_rng", "_robot_rng", "_time",
-                 "_prey_eaten", "_predator_catches", "_wall_contacts", "_distance_travelled",
-                 "_pending_prey", "_pending_predators", "_rays_version", "_version", "_robot_body",
-                 "_robot_handle", "_robot_moment", "_decay_dt", "_predator_bodies", "_prey_bodies",
-                 "_creature_bodies", "_creature_velocities", "_predator_handles", "_prey_handles",
-                 "_creature_handles", "_ray_caster", "_controllers", "_rays", "_linear_decay",
-                 "_linear_gain", "_angular_decay", "_angular_gain")
+    __slots__ = (
+        "params",
+        "_walls",
+        "_ray_directions",
+        "_ray_reach",
+        "_clear_rays",
+        "_ray_filter",
+        "_space",
+        "_motor_force",
+        "_motor_torque",
+        "_placement_rng",
+        "_respawn_rng",
+        "_robot_rng",
+        "_time",
+        "_prey_eaten",
+        "_predator_catches",
+        "_wall_contacts",
+        "_distance_travelled",
+        "_pending_prey",
+        "_pending_predators",
+        "_rays_version",
+        "_version",
+        "_robot_body",
+        "_robot_handle",
+        "_robot_moment",
+        "_decay_dt",
+        "_predator_bodies",
+        "_prey_bodies",
+        "_creature_bodies",
+        "_creature_velocities",
+        "_predator_handles",
+        "_prey_handles",
+        "_creature_handles",
+        "_ray_caster",
+        "_controllers",
+        "_rays",
+        "_linear_decay",
+        "_linear_gain",
+        "_angular_decay",
+        "_angular_gain",
+    )
 
     def __init__(self, params: WorldParams = WorldParams()) -> None:
         self.params = params
@@ -221,8 +254,9 @@ class World:
         moment = pymunk.moment_for_circle(params.robot_mass, 0.0, params.robot_radius)
         body = pymunk.Body(params.robot_mass, moment)
         shape = pymunk.Circle(body, params.robot_radius)
-        shape.filter = pymunk.ShapeFilter(categories=ROBOT_CATEGORY,
-                                          mask=WALL_CATEGORY | PREDATOR_CATEGORY | PREY_CATEGORY)
+        shape.filter = pymunk.ShapeFilter(
+            categories=ROBOT_CATEGORY, mask=WALL_CATEGORY | PREDATOR_CATEGORY | PREY_CATEGORY
+        )
         shape.collision_type = ROBOT_TYPE
         shape.friction = params.robot_friction
         shape.elasticity = 0.0
@@ -233,8 +267,9 @@ class World:
         self._decay_dt = math.nan  # the substep the decay factors below were computed for
         body.velocity_func = self._robot_velocity_func
 
-    def _build_creature(self, space: pymunk.Space, radius: float, category: int, collision_type: int,
-                        index: int) -> pymunk.Body:
+    def _build_creature(
+        self, space: pymunk.Space, radius: float, category: int, collision_type: int, index: int
+    ) -> pymunk.Body:
         body = pymunk.Body(CREATURE_MASS, math.inf)  # infinite moment: creatures never spin
         shape = pymunk.Circle(body, radius)
         shape.filter = pymunk.ShapeFilter(categories=category, mask=WALL_CATEGORY | ROBOT_CATEGORY)

@@ -62,8 +62,9 @@ def check_out(path: str) -> str:
     if not os.access(directory, os.W_OK):
         raise InputError(f"--out {path}: directory {directory} is not writable")
     if extension == ".mp4" and shutil.which("ffmpeg") is None:
-        raise InputError(f"--out {path}: an MP4 needs ffmpeg, which is not installed "
-                         "(apt-get install ffmpeg), or write a .gif")
+        raise InputError(
+            f"--out {path}: an MP4 needs ffmpeg, which is not installed (apt-get install ffmpeg), or write a .gif"
+        )
     return extension
 
 
@@ -91,17 +92,47 @@ def _write_gif(episode: Episode, path: str, ticks: list[int], fps: float, size: 
     # index from frame to frame, which the GIF's LZW compresses.
     palette = Image.new("P", (1, 1))
     palette.putpalette(gif_palette())
-    images = [Image.fromarray(frame).quantize(palette=palette, dither=Image.Dither.NONE)
-              for frame in frames(episode, ticks, size)]
-    images[0].save(path, format="GIF", save_all=True, append_images=images[1:],
-                   duration=round(1000.0 / fps), loop=0, optimize=True, disposal=1)
+    images = [
+        Image.fromarray(frame).quantize(palette=palette, dither=Image.Dither.NONE)
+        for frame in frames(episode, ticks, size)
+    ]
+    images[0].save(
+        path,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=round(1000.0 / fps),
+        loop=0,
+        optimize=True,
+        disposal=1,
+    )
 
 
 def _write_mp4(episode: Episode, path: str, ticks: list[int], fps: float, size: tuple[int, int]) -> None:
     width, height = size
-    command = ["ffmpeg", "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24",
-               "-s", f"{width}x{height}", "-r", f"{fps:g}", "-i", "-",
-               "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-pix_fmt", "yuv420p", "-f", "mp4", path]
+    command = [
+        "ffmpeg",
+        "-loglevel",
+        "error",
+        "-y",
+        "-f",
+        "rawvideo",
+        "-pix_fmt",
+        "rgb24",
+        "-s",
+        f"{width}x{height}",
+        "-r",
+        f"{fps:g}",
+        "-i",
+        "-",
+        "-vf",
+        "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+        "-pix_fmt",
+        "yuv420p",
+        "-f",
+        "mp4",
+        path,
+    ]
     process = subprocess.Popen(command, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
     assert process.stdin is not None
     try:

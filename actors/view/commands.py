@@ -27,12 +27,12 @@ def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | No
     info.pop("table")
     # The heatmap reads the region competition itself, when a page is ready for a frame: no
     # message is added to the run (a recording has the region values only with publish_region_values).
-    competition = next((listener for listener in system.actor("motor").listeners
-                        if isinstance(listener, RegionCompetition)), None)
+    competition = next(
+        (listener for listener in system.actor("motor").listeners if isinstance(listener, RegionCompetition)), None
+    )
     notes = [] if competition is not None else [f"the {controller.kind} controller has no region competition to show"]
     episode = Episode(scenario.section("world"), info, window=LIVE_WINDOW, world_actor=lambda: system.actor("world"))
-    return LiveView(episode, system.tracer, system.clock,
-                    gate, port=port, competition=competition, notes=notes)
+    return LiveView(episode, system.tracer, system.clock, gate, port=port, competition=competition, notes=notes)
 
 
 # -- schemabot view -----------------------------------------------------------------------------
@@ -57,14 +57,21 @@ def view_main(args: argparse.Namespace) -> int:
     from actors.view.state import read_trace
 
     episode = read_trace(args.trace)
-    notes = [] if episode.regions_seen else [
-        "no region values in this recording (record with --set controller.publish_region_values=true)"]
+    notes = (
+        []
+        if episode.regions_seen
+        else ["no region values in this recording (record with --set controller.publish_region_values=true)"]
+    )
 
     async def serve() -> None:
         view = ReplayView(episode, args.port, notes)
         url = await view.start()
-        print(f"view: open {url}  ({episode.ticks - episode.first} ticks, {len(episode.moments)} moments; "
-              f"Ctrl-C to stop)", file=sys.stderr, flush=True)
+        print(
+            f"view: open {url}  ({episode.ticks - episode.first} ticks, {len(episode.moments)} moments; "
+            f"Ctrl-C to stop)",
+            file=sys.stderr,
+            flush=True,
+        )
         try:
             await asyncio.Event().wait()
         finally:
@@ -103,14 +110,31 @@ def _seconds(text: str) -> float:
 def add_render_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("trace", help="a recording (schemabot run --record FILE)")
     parser.add_argument("--out", required=True, metavar="CLIP", help="clip.gif (Pillow) or clip.mp4 (needs ffmpeg)")
-    parser.add_argument("--from", dest="start", type=_seconds, default=0.0, metavar="S",
-                        help="first simulated second shown (default 0)")
-    parser.add_argument("--to", dest="end", type=_seconds, default=None, metavar="S",
-                        help="last simulated second shown (default: the end of the trace)")
-    parser.add_argument("--fps", type=positive_float, default=CLIP_FPS, metavar="N",
-                        help=f"frames per second of the clip, one frame per 1/N simulated s (default {CLIP_FPS:g})")
-    parser.add_argument("--size", type=_size, default=CLIP_SIZE, metavar="WxH",
-                        help=f"frame size in pixels (default {CLIP_SIZE[0]}x{CLIP_SIZE[1]})")
+    parser.add_argument(
+        "--from", dest="start", type=_seconds, default=0.0, metavar="S", help="first simulated second shown (default 0)"
+    )
+    parser.add_argument(
+        "--to",
+        dest="end",
+        type=_seconds,
+        default=None,
+        metavar="S",
+        help="last simulated second shown (default: the end of the trace)",
+    )
+    parser.add_argument(
+        "--fps",
+        type=positive_float,
+        default=CLIP_FPS,
+        metavar="N",
+        help=f"frames per second of the clip, one frame per 1/N simulated s (default {CLIP_FPS:g})",
+    )
+    parser.add_argument(
+        "--size",
+        type=_size,
+        default=CLIP_SIZE,
+        metavar="WxH",
+        help=f"frame size in pixels (default {CLIP_SIZE[0]}x{CLIP_SIZE[1]})",
+    )
 
 
 def render_main(args: argparse.Namespace) -> int:
@@ -123,13 +147,19 @@ def render_main(args: argparse.Namespace) -> int:
     episode = read_trace(args.trace)
     ticks = clip_ticks(episode, args.start, args.end, args.fps)
     write_clip(episode, args.out, ticks, args.fps, args.size)
-    print(f"render: wrote {args.out} ({len(ticks)} frames, {args.size[0]}x{args.size[1]}, {args.fps:g} fps)",
-          file=sys.stderr)
+    print(
+        f"render: wrote {args.out} ({len(ticks)} frames, {args.size[0]}x{args.size[1]}, {args.fps:g} fps)",
+        file=sys.stderr,
+    )
     return 0
 
 
 VIEW_COMMANDS: list[Command] = [
-    Command("view", "replay a recorded run in the browser (timeline, speed, step, next/previous moment)",
-            add_view_arguments, view_main),
+    Command(
+        "view",
+        "replay a recorded run in the browser (timeline, speed, step, next/previous moment)",
+        add_view_arguments,
+        view_main,
+    ),
     Command("render", "draw a recorded run as a GIF or MP4 clip", add_render_arguments, render_main),
 ]

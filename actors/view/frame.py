@@ -77,24 +77,51 @@ class FrameState:
     caption: str = ""  # a second line in the corner (e.g. the accumulated reward)
 
     @classmethod
-    def of(cls, params: WorldParams, robot: tuple[float, float, float], rays: Sequence[float],
-           prey: Sequence[Sequence[float]] = (), predators: Sequence[Sequence[float]] = (),
-           **extra) -> FrameState:
+    def of(
+        cls,
+        params: WorldParams,
+        robot: tuple[float, float, float],
+        rays: Sequence[float],
+        prey: Sequence[Sequence[float]] = (),
+        predators: Sequence[Sequence[float]] = (),
+        **extra,
+    ) -> FrameState:
         """A state with the world's geometry from ``params``; creatures as (x, y, ...) tuples."""
-        return cls(region_half_size=params.region_half_size, walls=tuple(params.walls),
-                   wall_radius=params.wall_radius, robot=tuple(robot), robot_radius=params.robot_radius,
-                   rays=tuple(rays), ray_range=params.ray_range,
-                   prey=tuple((c[0], c[1]) for c in prey), prey_radius=params.prey_radius,
-                   predators=tuple((c[0], c[1]) for c in predators), predator_radius=params.predator_radius,
-                   **extra)
+        return cls(
+            region_half_size=params.region_half_size,
+            walls=tuple(params.walls),
+            wall_radius=params.wall_radius,
+            robot=tuple(robot),
+            robot_radius=params.robot_radius,
+            rays=tuple(rays),
+            ray_range=params.ray_range,
+            prey=tuple((c[0], c[1]) for c in prey),
+            prey_radius=params.prey_radius,
+            predators=tuple((c[0], c[1]) for c in predators),
+            predator_radius=params.predator_radius,
+            **extra,
+        )
 
     @classmethod
-    def from_world(cls, world: World, trail: Sequence[tuple[float, float]] = (),
-                   events: Sequence[FrameEvent] = (), caption: str = "") -> FrameState:
+    def from_world(
+        cls,
+        world: World,
+        trail: Sequence[tuple[float, float]] = (),
+        events: Sequence[FrameEvent] = (),
+        caption: str = "",
+    ) -> FrameState:
         """The state of a live (reset) world now; reads only, changes nothing."""
-        return cls.of(world.params, world.robot_pose(), world.ray_distances(), world.prey_states(),
-                      world.predator_states(), trail=tuple(trail), events=tuple(events),
-                      t=world.time, caption=caption)
+        return cls.of(
+            world.params,
+            world.robot_pose(),
+            world.ray_distances(),
+            world.prey_states(),
+            world.predator_states(),
+            trail=tuple(trail),
+            events=tuple(events),
+            t=world.time,
+            caption=caption,
+        )
 
     def ray_hits(self) -> list[tuple[float, float, bool]]:
         """Each ray's end (x, y) [m] in the world frame, and whether it met a wall there."""
@@ -149,45 +176,81 @@ def render_frame(state: FrameState, size: tuple[int, int] = (480, 480)) -> np.nd
     s = state.region_half_size
     axes.plot([-s, s, s, -s, -s], [-s, -s, s, s, -s], color=COLOURS["region"], linewidth=1.0, zorder=1)
     if state.walls:
-        axes.add_collection(LineCollection(
-            [((x1, y1), (x2, y2)) for x1, y1, x2, y2 in state.walls], colors=COLOURS["wall"],
-            linewidths=max(1.0, 2.0 * state.wall_radius * points_per_m), capstyle="round", zorder=2))
+        axes.add_collection(
+            LineCollection(
+                [((x1, y1), (x2, y2)) for x1, y1, x2, y2 in state.walls],
+                colors=COLOURS["wall"],
+                linewidths=max(1.0, 2.0 * state.wall_radius * points_per_m),
+                capstyle="round",
+                zorder=2,
+            )
+        )
     if len(state.trail) > 1:
-        axes.add_collection(LineCollection([state.trail], colors=COLOURS["trail"], linewidths=1.5,
-                                           alpha=0.8, zorder=3))
+        axes.add_collection(LineCollection([state.trail], colors=COLOURS["trail"], linewidths=1.5, alpha=0.8, zorder=3))
     x, y, heading = state.robot
     hits = state.ray_hits()
-    rim = [(x + state.robot_radius * math.cos(heading + 2.0 * math.pi * i / len(hits)),
-            y + state.robot_radius * math.sin(heading + 2.0 * math.pi * i / len(hits))) for i in range(len(hits))]
+    rim = [
+        (
+            x + state.robot_radius * math.cos(heading + 2.0 * math.pi * i / len(hits)),
+            y + state.robot_radius * math.sin(heading + 2.0 * math.pi * i / len(hits)),
+        )
+        for i in range(len(hits))
+    ]
     if hits:
         segments = [(start, (hx_, hy_)) for start, (hx_, hy_, _) in zip(rim, hits, strict=True)]
         axes.add_collection(LineCollection(segments, colors=COLOURS["ray"], linewidths=0.8, zorder=4))
         met = [(hx_, hy_) for hx_, hy_, hit in hits if hit]
         if met:
-            axes.scatter(*zip(*met, strict=True), s=max(5.0, 0.2 * points_per_m) ** 2, color=COLOURS["hit"],
-                         zorder=5, linewidths=0)
+            axes.scatter(
+                *zip(*met, strict=True),
+                s=max(5.0, 0.2 * points_per_m) ** 2,
+                color=COLOURS["hit"],
+                zorder=5,
+                linewidths=0,
+            )
     for px, py in state.prey:
         axes.add_patch(Circle((px, py), state.prey_radius, color=COLOURS["prey"], zorder=6))
     for px, py in state.predators:
         axes.add_patch(Circle((px, py), state.predator_radius, color=COLOURS["predator"], zorder=6))
     for event in state.events:
-        ring = Circle((event.x, event.y), 2.2 * state.robot_radius, fill=False, linewidth=2.0,
-                      edgecolor=COLOURS.get(event.kind, COLOURS["text"]), zorder=7)
+        ring = Circle(
+            (event.x, event.y),
+            2.2 * state.robot_radius,
+            fill=False,
+            linewidth=2.0,
+            edgecolor=COLOURS.get(event.kind, COLOURS["text"]),
+            zorder=7,
+        )
         axes.add_patch(ring)
     axes.add_patch(Circle((x, y), state.robot_radius, color=COLOURS["robot"], zorder=8))
     # The heading: a short white bar from half the radius to the rim (the centre stays robot-coloured).
     c, n = math.cos(heading), math.sin(heading)
-    axes.plot([x + 0.45 * state.robot_radius * c, x + state.robot_radius * c],
-              [y + 0.45 * state.robot_radius * n, y + state.robot_radius * n],
-              color=COLOURS["heading"], linewidth=max(1.0, 0.12 * points_per_m), solid_capstyle="butt", zorder=9)
+    axes.plot(
+        [x + 0.45 * state.robot_radius * c, x + state.robot_radius * c],
+        [y + 0.45 * state.robot_radius * n, y + state.robot_radius * n],
+        color=COLOURS["heading"],
+        linewidth=max(1.0, 0.12 * points_per_m),
+        solid_capstyle="butt",
+        zorder=9,
+    )
     lines = []
     if state.t is not None:
         lines.append(f"t = {state.t:6.2f} s")
     if state.caption:
         lines.append(state.caption)
     if lines:
-        axes.text(0.015, 0.985, "\n".join(lines), transform=axes.transAxes, va="top", ha="left",
-                  fontsize=max(6.0, min(11.0, height / 48.0)), family="monospace", color=COLOURS["text"], zorder=10)
+        axes.text(
+            0.015,
+            0.985,
+            "\n".join(lines),
+            transform=axes.transAxes,
+            va="top",
+            ha="left",
+            fontsize=max(6.0, min(11.0, height / 48.0)),
+            family="monospace",
+            color=COLOURS["text"],
+            zorder=10,
+        )
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     canvas = FigureCanvasAgg(figure)

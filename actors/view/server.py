@@ -49,8 +49,12 @@ from world import TICK_SECONDS
 
 LIVE_TOPICS = tuple(t for t in TOPICS if t != "blackboard.region")  # live, the competition is read instead
 
-STATIC = {"": ("index.html", "text/html; charset=utf-8"), "index.html": ("index.html", "text/html; charset=utf-8"),
-          "view.js": ("view.js", "text/javascript; charset=utf-8"), "view.css": ("view.css", "text/css; charset=utf-8")}
+STATIC = {
+    "": ("index.html", "text/html; charset=utf-8"),
+    "index.html": ("index.html", "text/html; charset=utf-8"),
+    "view.js": ("view.js", "text/javascript; charset=utf-8"),
+    "view.css": ("view.css", "text/css; charset=utf-8"),
+}
 LIVE_WINDOW = 600  # [ticks] a live episode keeps the last 10 s (the trail and the log need less)
 HOLD_PHASE = 0.75  # [ticks] a held run stops between the motor's half-tick and the next world tick
 MESSAGE_LIMIT = 64 * 1024  # [bytes] a page's control message longer than this is garbage
@@ -106,9 +110,18 @@ class ViewServer:
         self._tasks: set[asyncio.Task] = set()
 
     async def start(self) -> str:
-        self._server = await serve(self._handle, "127.0.0.1", self.port, process_request=self._process_request,
-                                   open_timeout=None, ping_interval=None, close_timeout=1.0,
-                                   max_size=MESSAGE_LIMIT, max_queue=64, server_header=None)
+        self._server = await serve(
+            self._handle,
+            "127.0.0.1",
+            self.port,
+            process_request=self._process_request,
+            open_timeout=None,
+            ping_interval=None,
+            close_timeout=1.0,
+            max_size=MESSAGE_LIMIT,
+            max_queue=64,
+            server_header=None,
+        )
         port = self._server.sockets[0].getsockname()[1] if hasattr(self._server, "sockets") else self.port
         self.port = port
         self.url = f"http://127.0.0.1:{port}/{self.token}/"
@@ -119,17 +132,23 @@ class ViewServer:
     def _process_request(self, connection: ServerConnection, request: Request) -> Response | None:
         path = request.path.split("?", 1)[0]
         prefix = f"/{self.token}/"
-        if not secrets.compare_digest(path[:len(prefix)].encode(), prefix.encode()):
+        if not secrets.compare_digest(path[: len(prefix)].encode(), prefix.encode()):
             return connection.respond(http.HTTPStatus.FORBIDDEN, "403 Forbidden: wrong or missing token\n")
-        rest = path[len(prefix):]
+        rest = path[len(prefix) :]
         if rest == "ws":
             return None  # the WebSocket handshake goes on
         if rest not in STATIC:
             return connection.respond(http.HTTPStatus.NOT_FOUND, "404 Not Found\n")
         name, content_type = STATIC[rest]
         body = _static(name)
-        headers = Headers([("Content-Type", content_type), ("Content-Length", str(len(body))),
-                           ("Cache-Control", "no-store"), ("Connection", "close")])
+        headers = Headers(
+            [
+                ("Content-Type", content_type),
+                ("Content-Length", str(len(body))),
+                ("Cache-Control", "no-store"),
+                ("Connection", "close"),
+            ]
+        )
         return Response(200, "OK", headers, body)
 
     # -- WebSocket -----------------------------------------------------------------------
@@ -243,8 +262,16 @@ class _LiveFeed:
             kind = "prey" if event.envelope.topic == "raw.prey" else "predator"
             episode.creatures(kind, message.tick, message.robot, message.creatures)
         elif isinstance(message, ActionEvent):
-            episode.action(message.kind, message.action, message.region, message.p1, message.p2,
-                           message.value, message.tick, message.duration)
+            episode.action(
+                message.kind,
+                message.action,
+                message.region,
+                message.p1,
+                message.p2,
+                message.value,
+                message.tick,
+                message.duration,
+            )
 
     def close(self) -> None:
         pass
@@ -262,8 +289,17 @@ class LiveView:
     tick's rays, or when a paused run has stopped after the motor's half-tick.
     """
 
-    def __init__(self, episode: Episode, tracer: Any, clock: Any, gate: Any, *, port: int | None,
-                 competition: Any, notes: list[str]) -> None:
+    def __init__(
+        self,
+        episode: Episode,
+        tracer: Any,
+        clock: Any,
+        gate: Any,
+        *,
+        port: int | None,
+        competition: Any,
+        notes: list[str],
+    ) -> None:
         self.episode = episode
         self.tracer = tracer
         self.clock = clock
@@ -340,10 +376,18 @@ class LiveView:
     # -- the server's side -----------------------------------------------------------------
 
     def hello(self, page: _Page) -> dict[str, Any]:
-        return {"type": "hello", "mode": "live", "clock": "virtual" if self.gate is not None else "realtime",
-                "info": self.episode.info, "world": self.episode.world_json(), "colours": COLOURS,
-                "tick_seconds": TICK_SECONDS, "regions": self.competition is not None, "notes": self.notes,
-                "moment_kinds": list(MOMENTS)}
+        return {
+            "type": "hello",
+            "mode": "live",
+            "clock": "virtual" if self.gate is not None else "realtime",
+            "info": self.episode.info,
+            "world": self.episode.world_json(),
+            "colours": COLOURS,
+            "tick_seconds": TICK_SECONDS,
+            "regions": self.competition is not None,
+            "notes": self.notes,
+            "moment_kinds": list(MOMENTS),
+        }
 
     def page_joined(self, page: _Page) -> None:
         if self.shown >= 0:
@@ -424,12 +468,22 @@ class ReplayView:
 
     def hello(self, page: _Page) -> dict[str, Any]:
         e = self.episode
-        return {"type": "hello", "mode": "replay", "clock": "replay",
-                "info": {k: v for k, v in e.info.items() if k != "table"},
-                "world": e.world_json(), "colours": COLOURS, "tick_seconds": TICK_SECONDS,
-                "regions": e.regions_seen, "notes": self.notes, "first": e.first, "ticks": e.ticks,
-                "moments": [[m.tick, m.kind, m.detail] for m in e.moments], "curve": e.curve,
-                "moment_kinds": list(MOMENTS)}
+        return {
+            "type": "hello",
+            "mode": "replay",
+            "clock": "replay",
+            "info": {k: v for k, v in e.info.items() if k != "table"},
+            "world": e.world_json(),
+            "colours": COLOURS,
+            "tick_seconds": TICK_SECONDS,
+            "regions": e.regions_seen,
+            "notes": self.notes,
+            "first": e.first,
+            "ticks": e.ticks,
+            "moments": [[m.tick, m.kind, m.detail] for m in e.moments],
+            "curve": e.curve,
+            "moment_kinds": list(MOMENTS),
+        }
 
     def page_joined(self, page: _Page) -> None:
         page.tick = self.episode.first

@@ -75,16 +75,29 @@ class LogEntry:
     duration: float  # [s]
 
     def to_json(self) -> dict[str, Any]:
-        return {"tick": self.tick, "t": round(self.tick * TICK_SECONDS, 4), "kind": self.kind,
-                "action": self.action, "region": self.region, "p1": round(self.p1, 4),
-                "p2": round(self.p2, 4), "value": round(self.value, 5), "duration": round(self.duration, 3)}
+        return {
+            "tick": self.tick,
+            "t": round(self.tick * TICK_SECONDS, 4),
+            "kind": self.kind,
+            "action": self.action,
+            "region": self.region,
+            "p1": round(self.p1, 4),
+            "p2": round(self.p2, 4),
+            "value": round(self.value, 5),
+            "duration": round(self.duration, 3),
+        }
 
 
 class Episode:
     """The view's account of one run, tick by tick (see the module docstring)."""
 
-    def __init__(self, params: WorldParams, info: dict[str, Any] | None = None,
-                 window: int | None = None, world_actor: Any = None) -> None:
+    def __init__(
+        self,
+        params: WorldParams,
+        info: dict[str, Any] | None = None,
+        window: int | None = None,
+        world_actor: Any = None,
+    ) -> None:
         self.params = params
         self.info = info or {}
         self.window = window  # [ticks] kept (live), or None: every tick (replay)
@@ -146,8 +159,14 @@ class Episode:
         self.region_actions[index][region] = (p1, p2)  # type: ignore[index]
         self.regions_seen = True
 
-    def set_regions(self, tick: int, values: list[float], actions: list[tuple[float, float]],
-                    selected: list[int], candidates: dict[int, list[tuple[float, float]]]) -> None:
+    def set_regions(
+        self,
+        tick: int,
+        values: list[float],
+        actions: list[tuple[float, float]],
+        selected: list[int],
+        candidates: dict[int, list[tuple[float, float]]],
+    ) -> None:
         """The competition at ``tick`` read from the region competition itself (a live run): each region's
         value (NaN: not completed at that tick), action, the regions refined, their candidates."""
         index = tick - self.first
@@ -161,8 +180,9 @@ class Episode:
                 del self.region_selected[old]
         self.regions_seen = True
 
-    def action(self, kind: str, action: int, region: int, p1: float, p2: float, value: float,
-               tick: int, duration: float) -> None:
+    def action(
+        self, kind: str, action: int, region: int, p1: float, p2: float, value: float, tick: int, duration: float
+    ) -> None:
         if kind == "idle":
             return
         entry = LogEntry(tick, kind, action, region, p1, p2, value, duration)
@@ -237,8 +257,9 @@ class Episode:
             eaten, caught, contacts = (now - before for now, before in zip(counts, self._counts, strict=True))
             x, y = pose[0], pose[1]
             before = self.prey[-1] if self.prey else prey
-            jumped = [b for b, c in zip(before, prey, strict=False)
-                      if math.hypot(c[0] - b[0], c[1] - b[1]) > JUMP_DISTANCE]
+            jumped = [
+                b for b, c in zip(before, prey, strict=False) if math.hypot(c[0] - b[0], c[1] - b[1]) > JUMP_DISTANCE
+            ]
             for b in jumped[:eaten] + [(x, y)] * max(0, eaten - len(jumped)):
                 self.moments.append(Moment(tick, "eaten", b[0], b[1], "prey eaten"))
             self.moments.extend(Moment(tick, "catch", x, y, "caught by a predator") for _ in range(caught))
@@ -269,8 +290,9 @@ class Episode:
         index = tick - self.first
         rewards = self.rewards[index]
         if rewards is None:
-            rewards = true_modal_rewards(self.rays[index], self.poses[index], self.prey[index],
-                                         self.predators[index], self._bounds)
+            rewards = true_modal_rewards(
+                self.rays[index], self.poses[index], self.prey[index], self.predators[index], self._bounds
+            )
             self.rewards[index] = rewards
         return rewards
 
@@ -288,13 +310,21 @@ class Episode:
         if self.window is not None:
             for items in (self.moments, self.log):
                 if len(items) > 4 * LOG_LENGTH:
-                    del items[:-2 * LOG_LENGTH]
+                    del items[: -2 * LOG_LENGTH]
             if len(self.curve) > 4 * self.window:
-                del self.curve[:-2 * self.window]
+                del self.curve[: -2 * self.window]
 
     def _columns(self) -> list[list]:
-        return [self.poses, self.rays, self.prey, self.predators, self.rewards, self.accumulated,
-                self.region_values, self.region_actions]
+        return [
+            self.poses,
+            self.rays,
+            self.prey,
+            self.predators,
+            self.rewards,
+            self.accumulated,
+            self.region_values,
+            self.region_actions,
+        ]
 
     # -- reading ------------------------------------------------------------------------
 
@@ -305,21 +335,21 @@ class Episode:
 
     def moments_between(self, start: int, end: int) -> list[Moment]:
         ticks = [m.tick for m in self.moments]
-        return self.moments[bisect.bisect_left(ticks, start):bisect.bisect_right(ticks, end)]
+        return self.moments[bisect.bisect_left(ticks, start) : bisect.bisect_right(ticks, end)]
 
     def next_moment(self, tick: int, direction: int, kinds: tuple[str, ...] = MOMENTS) -> Moment | None:
         """The first moment strictly after (direction +1) or before (−1) ``tick``."""
         ticks = [m.tick for m in self.moments]
         if direction > 0:
-            candidates = self.moments[bisect.bisect_right(ticks, tick):]
+            candidates = self.moments[bisect.bisect_right(ticks, tick) :]
         else:
-            candidates = reversed(self.moments[:bisect.bisect_left(ticks, tick)])
+            candidates = reversed(self.moments[: bisect.bisect_left(ticks, tick)])
         return next((m for m in candidates if m.kind in kinds), None)
 
     def log_until(self, tick: int) -> list[LogEntry]:
         """The last ``LOG_LENGTH`` action events at or before ``tick``."""
         end = bisect.bisect_right([e.tick for e in self.log], tick)
-        return self.log[max(0, end - LOG_LENGTH):end]
+        return self.log[max(0, end - LOG_LENGTH) : end]
 
     def executing(self, tick: int) -> dict[str, Any] | None:
         """The action running at ``tick``: its region, p, and the DMP's progress (0 to 1)."""
@@ -329,8 +359,14 @@ class Episode:
         e = entries[-1]
         length = DmpTrajectory((e.p1, e.p2)).ticks
         progress = 1.0 if length == 0 else min(1.0, (tick - e.tick) / length)
-        return {"region": e.region, "action": e.action, "p": [round(e.p1, 4), round(e.p2, 4)],
-                "value": round(e.value, 5), "since": e.tick, "progress": round(progress, 4)}
+        return {
+            "region": e.region,
+            "action": e.action,
+            "p": [round(e.p1, 4), round(e.p2, 4)],
+            "value": round(e.value, 5),
+            "since": e.tick,
+            "progress": round(progress, 4),
+        }
 
     def trail(self, tick: int) -> list[tuple[float, float]]:
         index = tick - self.first
@@ -345,9 +381,17 @@ class Episode:
         recent = self.moments_between(tick - int(EVENT_SECONDS * TICK_HZ), tick)
         events = tuple(FrameEvent(m.kind, m.x, m.y) for m in recent if m.kind != "action")
         text = f"reward {self.accumulated[index]:+7.3f} reward·s" if caption else ""
-        return FrameState.of(self.params, tuple(self.poses[index]), self.rays[index], self.prey[index],
-                             self.predators[index], trail=tuple(self.trail(tick)), events=events,
-                             t=tick * TICK_SECONDS, caption=text)
+        return FrameState.of(
+            self.params,
+            tuple(self.poses[index]),
+            self.rays[index],
+            self.prey[index],
+            self.predators[index],
+            trail=tuple(self.trail(tick)),
+            events=events,
+            t=tick * TICK_SECONDS,
+            caption=text,
+        )
 
     def frame_json(self, tick: int) -> dict[str, Any]:
         """What the page draws at ``tick`` (floats rounded to what a pixel can show)."""
@@ -362,7 +406,9 @@ class Episode:
         recent = self.moments_between(tick - int(EVENT_SECONDS * TICK_HZ), tick)
         x, y, heading = self.poses[index]
         return {
-            "type": "frame", "tick": tick, "t": round(tick * TICK_SECONDS, 4),
+            "type": "frame",
+            "tick": tick,
+            "t": round(tick * TICK_SECONDS, 4),
             "robot": [round(x, 4), round(y, 4), round(heading, 4)],
             "rays": [round(r, 4) for r in self.rays[index]],
             "prey": [[round(c[0], 3), round(c[1], 3)] for c in self.prey[index]],
@@ -382,9 +428,15 @@ class Episode:
     def world_json(self) -> dict[str, Any]:
         """The fixed geometry, for the page."""
         p = self.params
-        return {"region_half_size": p.region_half_size, "walls": [list(w) for w in p.walls],
-                "wall_radius": p.wall_radius, "robot_radius": p.robot_radius, "prey_radius": p.prey_radius,
-                "predator_radius": p.predator_radius, "ray_range": p.ray_range}
+        return {
+            "region_half_size": p.region_half_size,
+            "walls": [list(w) for w in p.walls],
+            "wall_radius": p.wall_radius,
+            "robot_radius": p.robot_radius,
+            "prey_radius": p.prey_radius,
+            "predator_radius": p.predator_radius,
+            "ray_range": p.ray_range,
+        }
 
 
 _CENTRES = [region_centre(r) for r in range(N_REGIONS)]
@@ -425,8 +477,10 @@ def read_trace(path: str | os.PathLike[str]) -> Episode:
         raise InputError(f"{path}: empty file, expected a JSON-lines trace (schemabot run --record)")
     header = _parse(path, *first)
     if header.get("topic") != "runtime.run" or not isinstance(header.get("payload"), dict):
-        raise InputError(f"{path}: not a schemabot recording (line 1 is not its run header); "
-                         "record one with `schemabot run --record FILE`")
+        raise InputError(
+            f"{path}: not a schemabot recording (line 1 is not its run header); "
+            "record one with `schemabot run --record FILE`"
+        )
     info = header["payload"]
     if info.get("system") != "robot":
         raise InputError(f"{path}: a trace of system {info.get('system')!r}; the view draws the robot system's")
@@ -440,13 +494,16 @@ def read_trace(path: str | os.PathLike[str]) -> Episode:
         try:
             episode.feed(json.loads(line))
         except (ValueError, KeyError, TypeError, IndexError) as exc:
-            raise InputError(f"{path}: line {number}: not a trace event ({type(exc).__name__}); "
-                             "the file is damaged or truncated") from None
+            raise InputError(
+                f"{path}: line {number}: not a trace event ({type(exc).__name__}); the file is damaged or truncated"
+            ) from None
     if not last.endswith("\n"):
         raise InputError(f"{path}: line {number}: truncated (the last line is incomplete)")
     if episode.ticks == 0:
-        raise InputError(f"{path}: no world messages (raw.obstacles, raw.prey, raw.predator) in the trace; "
-                         "was it recorded with --record and no topic filter?")
+        raise InputError(
+            f"{path}: no world messages (raw.obstacles, raw.prey, raw.predator) in the trace; "
+            "was it recorded with --record and no topic filter?"
+        )
     return episode
 
 
@@ -454,8 +511,9 @@ def _parse(path: str, number: int, line: str) -> dict[str, Any]:
     try:
         value = json.loads(line)
     except ValueError:
-        raise InputError(f"{path}: line {number}: not JSON, expected a JSON-lines trace "
-                         "(schemabot run --record)") from None
+        raise InputError(
+            f"{path}: line {number}: not JSON, expected a JSON-lines trace (schemabot run --record)"
+        ) from None
     if not isinstance(value, dict):
         raise InputError(f"{path}: line {number}: not a trace event (a JSON object)")
     return value

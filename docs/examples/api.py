@@ -25,16 +25,16 @@ def compare(duration: float) -> dict[str, list[float]]:
     """Accumulated reward [reward·s] of each controller on each seed."""
     rewards: dict[str, list[float]] = {}
     for scenario in CONTROLLERS:
-        rewards[scenario] = [schemabot.run(scenario, seed=seed, duration=duration).accumulated_reward
-                             for seed in SEEDS]
+        rewards[scenario] = [schemabot.run(scenario, seed=seed, duration=duration).accumulated_reward for seed in SEEDS]
     return rewards
 
 
 def actions_of(duration: float) -> list[dict]:
     """The actions the motor started in one continuous-leaky episode (from its message trace)."""
     with schemabot.capture_trace(["motor.action"]) as events:
-        schemabot.run("continuous-leaky", seed=SEEDS[0], duration=duration,
-                      overrides={"controller.tau_leak": 1.0})  # [s] a slower leak than the bundled 0.5 s
+        schemabot.run(
+            "continuous-leaky", seed=SEEDS[0], duration=duration, overrides={"controller.tau_leak": 1.0}
+        )  # [s] a slower leak than the bundled 0.5 s
     return [e["payload"] for e in events if e["payload"]["kind"] in ("started", "replaced")]
 
 
@@ -52,8 +52,12 @@ def main() -> None:
         text = ", ".join(f"seed {s}: {r:8.3f}" for s, r in zip(SEEDS, rewards, strict=True))
         print(f"{scenario:<17} accumulated reward [reward·s]  {text}")
     actions = actions_of(duration)
-    print(f"continuous-leaky (tau_leak 1 s, seed {SEEDS[0]}): {len(actions)} actions started or replacing; "
-          f"first p = ({actions[0]['p1']:.3f}, {actions[0]['p2']:.3f})" if actions else "no action started")
+    print(
+        f"continuous-leaky (tau_leak 1 s, seed {SEEDS[0]}): {len(actions)} actions started or replacing; "
+        f"first p = ({actions[0]['p1']:.3f}, {actions[0]['p2']:.3f})"
+        if actions
+        else "no action started"
+    )
     result = asyncio.run(from_a_coroutine(duration))
     curve = ", ".join(f"{v:.2f}" for v in result.reward_curve[:5])
     print(f"random via arun: {result.outcome}, reward curve at 0..4 s: {curve}")

@@ -72,8 +72,9 @@ def main() -> None:
     scores = {
         "random agent": [play(random_agent(rng), s, args.duration) for s in seeds],
         "hand-written": [play(hand_written, s, args.duration) for s in seeds],
-        "continuous-leaky": [schemabot.run("continuous-leaky", seed=s, duration=args.duration).accumulated_reward
-                             for s in seeds],
+        "continuous-leaky": [
+            schemabot.run("continuous-leaky", seed=s, duration=args.duration).accumulated_reward for s in seeds
+        ],
     }
     print(f"accumulated reward [reward·s] over {args.duration:g} s, seeds {', '.join(map(str, seeds))}")
     for name, values in scores.items():

@@ -47,13 +47,21 @@ def section(name: str, results: Path) -> str:
     reused = sorted({Path(e["reused_from"]).name for e in episodes if "reused_from" in e})
     copied = sum(1 for e in episodes if "reused_from" in e)
     figures = "".join(f"\n![{p.stem}](reproduction/{name}/{p.name})\n" for p in sorted(source.glob("*.png")))
-    head = (f"## {name}\n\n{len(episodes) - copied} episodes run in {wall / 60:.1f} min of wall time "
-            "(local engine, 2 workers)"
-            + (f"; {copied} copied from {', '.join(f'`{r}`' for r in reused)} with `--reuse`" if copied else "")
-            + f". Raw data: [reproduction/{name}/episodes.jsonl](reproduction/{name}/episodes.jsonl) "
-            "(`schemabot report` rebuilds the report from it).\n")
-    return (head + figures + "\n" + demote((source / "summary.md").read_text(encoding="utf-8")) + "\n"
-            + demote((source / "claims.md").read_text(encoding="utf-8")))
+    head = (
+        f"## {name}\n\n{len(episodes) - copied} episodes run in {wall / 60:.1f} min of wall time "
+        "(local engine, 2 workers)"
+        + (f"; {copied} copied from {', '.join(f'`{r}`' for r in reused)} with `--reuse`" if copied else "")
+        + f". Raw data: [reproduction/{name}/episodes.jsonl](reproduction/{name}/episodes.jsonl) "
+        "(`schemabot report` rebuilds the report from it).\n"
+    )
+    return (
+        head
+        + figures
+        + "\n"
+        + demote((source / "summary.md").read_text(encoding="utf-8"))
+        + "\n"
+        + demote((source / "claims.md").read_text(encoding="utf-8"))
+    )
 
 
 def claims_table(results: Path) -> str:
@@ -81,9 +89,11 @@ def development_section() -> str:
     for row in rows:
         groups.setdefault(tuple(row[k] for k in keys), {})[row["seed"]] = row
     random = {k[2]: v for k, v in groups.items() if k[0] == "random"}
-    lines = ["| process | valuation | reach [m] | wall weight | replacement | margin | dwell [s] | n | "
-             "− random (contact yardstick, paired; ± se) | wall contact [s] | actions per 600 s |",
-             "|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        "| process | valuation | reach [m] | wall weight | replacement | margin | dwell [s] | n | "
+        "− random (contact yardstick, paired; ± se) | wall contact [s] | actions per 600 s |",
+        "|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|",
+    ]
     for key, episodes in sorted(groups.items(), key=lambda kv: (kv[0][0] != "random", kv[0])):
         process, valuation, reach, weight, rule, margin, dwell = key
         if (weight != 1.0 and process != "random") or (process == "random" and reach != 0.2):
@@ -99,8 +109,10 @@ def development_section() -> str:
         contact = statistics.mean(e["wall_contact_seconds"] for e in chosen)
         actions = statistics.mean(e["actions"] for e in chosen) * 600.0 / 180.0
         moving = process in ("continuous", "continuous-leaky")
-        lines.append(f"| {process} | {valuation} | {reach:g} | {weight:g} | {rule if moving else '—'} | "
-                     f"{margin:g} | {dwell:g} | {len(chosen)} | {diff_text} | {contact:.1f} | {actions:.0f} |")
+        lines.append(
+            f"| {process} | {valuation} | {reach:g} | {weight:g} | {rule if moving else '—'} | "
+            f"{margin:g} | {dwell:g} | {len(chosen)} | {diff_text} | {contact:.1f} | {actions:.0f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -136,9 +148,15 @@ def write_references(results: Path) -> None:
     mean = sum(values) / len(values)
     sem = stats.sem(values)
     half = stats.t.ppf(0.975, len(values) - 1) * sem
-    reference = {"label": "random actions", "source": "docs/reproduction.md, figure5-left",
-                 "seeds": f"1-{len(values)}", "duration": duration, "reward": rewards.pop(),
-                 "mean": round(mean, 3), "ci95": [round(mean - half, 3), round(mean + half, 3)]}
+    reference = {
+        "label": "random actions",
+        "source": "docs/reproduction.md, figure5-left",
+        "seeds": f"1-{len(values)}",
+        "duration": duration,
+        "reward": rewards.pop(),
+        "mean": round(mean, 3),
+        "ci95": [round(mean - half, 3), round(mean + half, 3)],
+    }
     atomic_write(REFERENCES, json.dumps({"references": [reference]}, indent=2, ensure_ascii=False) + "\n")
     print(f"wrote {REFERENCES}")
 
@@ -147,10 +165,13 @@ def main(argv: list[str]) -> int:
     results = Path(argv[0] if argv else "results")
     minutes = {name: wall_minutes(name, results) for name in EXPERIMENTS}
     total = sum(minutes.values())
-    parts = [(HERE / "head.md").read_text(encoding="utf-8").rstrip() + "\n"
-             + f"- **Wall time:** {int(total // 60)} h {total % 60:.0f} min in all on the 2 cores ("
-             + ", ".join(f"{name} {m:.1f} min" for name, m in minutes.items() if m)
-             + "; episodes copied with `--reuse` cost nothing).\n"]
+    parts = [
+        (HERE / "head.md").read_text(encoding="utf-8").rstrip()
+        + "\n"
+        + f"- **Wall time:** {int(total // 60)} h {total % 60:.0f} min in all on the 2 cores ("
+        + ", ".join(f"{name} {m:.1f} min" for name, m in minutes.items() if m)
+        + "; episodes copied with `--reuse` cost nothing).\n"
+    ]
     parts[0] = parts[0].replace("<!-- development table -->", development_section())
     parts[0] = parts[0].replace("<!-- claims table -->", claims_table(results))
     parts += [section(name, results) for name in EXPERIMENTS]

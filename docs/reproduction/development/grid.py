@@ -18,9 +18,20 @@ import sys
 from runtime import load_scenario, run_scenario
 from runtime.runner import RunOptions
 
-FIGURES = ["accumulated_reward", "accumulated_reward_contact", "accumulated_reward_proximity", "reward_obstacles",
-           "reward_prey", "reward_predator", "wall_contact_seconds", "wall_contacts", "prey_eaten",
-           "predator_catches", "actions", "actions_replaced"]
+FIGURES = [
+    "accumulated_reward",
+    "accumulated_reward_contact",
+    "accumulated_reward_proximity",
+    "reward_obstacles",
+    "reward_prey",
+    "reward_predator",
+    "wall_contact_seconds",
+    "wall_contacts",
+    "prey_eaten",
+    "predator_catches",
+    "actions",
+    "actions_replaced",
+]
 
 
 def episode(job: tuple) -> dict:
@@ -33,8 +44,11 @@ def episode(job: tuple) -> dict:
 if __name__ == "__main__":
     configs_path, first, last, duration, out_path = sys.argv[1:6]
     configs = json.load(open(configs_path, encoding="utf-8"))
-    jobs = [(c["name"], c["scenario"], c.get("set", {}), seed, float(duration))
-            for c in configs for seed in range(int(first), int(last) + 1)]
+    jobs = [
+        (c["name"], c["scenario"], c.get("set", {}), seed, float(duration))
+        for c in configs
+        for seed in range(int(first), int(last) + 1)
+    ]
     with multiprocessing.Pool(2) as pool, open(out_path, "a", encoding="utf-8") as out:
         for row in pool.imap_unordered(episode, jobs):
             out.write(json.dumps(row) + "\n")
