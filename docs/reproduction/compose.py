@@ -70,7 +70,7 @@ def claims_table(results: Path) -> str:
     for name in EXPERIMENTS:
         path = results / name / "claims.md"
         if not path.exists():
-            lines.append(f"| *(not rerun yet)* | | {name} | |")
+            lines.append(f"| *(not run yet with the current defaults)* | | {name} | |")
             continue
         for row in path.read_text(encoding="utf-8").splitlines():
             cells = [c.strip() for c in row.strip().strip("|").split("|")]
