@@ -161,12 +161,6 @@ def test_the_sections_constants_reach_the_functions_by_name():
     )
 
 
-def test_total_reward_is_the_sum_of_the_three():
-    percepts = {"obstacles": (0.5, 3.0, 3.0, 0.2), "prey": (1.0, 1.0, 0.0, 0.0), "predator": (2.0, -3.0, 1.0, 0.0)}
-    expected = sum(PROXIMITY[m](*percepts[m]) for m in MODALITIES)
-    assert PROXIMITY.total(percepts) == pytest.approx(expected)
-
-
 def test_the_yardsticks_are_every_obstacle_shape_with_the_scenarios_constants():
     yardsticks = ModalReward(ODD).obstacle_yardsticks()
     assert set(yardsticks) == set(OBSTACLE_SHAPES)

@@ -29,7 +29,7 @@ from __future__ import annotations
 import inspect
 import math
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from functools import partial
 from typing import Any
@@ -200,8 +200,7 @@ def _bound(shape: Callable[..., float], params: RewardParams) -> ModalFunction:
 class ModalReward:
     """The innate modal reward of one scenario: a plain function per modality (§4.4).
 
-    ``reward["prey"](x, y, vx, vy)`` is the reward of one percept; :meth:`total` sums the
-    modalities (§4.6: the selection criterion Σ r_i).
+    ``reward["prey"](x, y, vx, vy)`` is the reward of one percept.
     """
 
     __slots__ = ("params", "functions", "shapes")
@@ -217,10 +216,6 @@ class ModalReward:
             return self.functions[modality]
         except KeyError:
             raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}") from None
-
-    def total(self, percepts: Mapping[str, Percept]) -> float:
-        """Σ over the modalities of the reward of each one's percept."""
-        return sum(self.functions[m](*percepts[m]) for m in MODALITIES)
 
     def obstacle_yardsticks(self) -> dict[str, ModalFunction]:
         """Every obstacle shape with this scenario's constants: each a way to score an episode."""
