@@ -7,6 +7,7 @@ which :mod:`runtime.cli` loads: the kernel never imports the laboratory.
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from pathlib import Path
 
@@ -77,7 +78,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         reuse=tuple(args.reuse),
     )
     out = Path(args.out) if args.out else default_out(spec)
-    resume_hint = f"schemabot experiment {args.spec} --out {out} --resume"
+    resume_hint = resume_command(args, out)
     try:
         result = run_experiment(spec, options)
     except KeyboardInterrupt:
@@ -101,6 +102,25 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     for path in result.report_files:
         print(f"  wrote {path}")
     return 0
+
+
+def resume_command(args: argparse.Namespace, out: Path) -> str:
+    """The command that continues this experiment, to run verbatim in the same working folder:
+    every option that defines its episodes or how they run, and ``--resume`` once."""
+    argv = ["schemabot", "experiment", args.spec, "--out", str(out)]
+    if args.seeds is not None:
+        argv += ["--seeds", str(args.seeds)]
+    if args.duration is not None:
+        argv += ["--duration", repr(args.duration)]  # repr: the same float back
+    if args.workers is not None:
+        argv += ["--workers", str(args.workers)]
+    if args.engine is not None:
+        argv += ["--engine", args.engine]
+    if args.scheduler is not None:
+        argv += ["--scheduler", args.scheduler]
+    for folder in args.reuse:
+        argv += ["--reuse", folder]
+    return shlex.join([*argv, "--resume"])
 
 
 def _count(n: int, noun: str) -> str:

@@ -38,10 +38,10 @@ from runtime.arguments import format_duration
 from runtime.clock import wall_time
 from runtime.config import section_to_dict
 from runtime.errors import InputError, ScenarioError
-from runtime.files import atomic_write
+from runtime.files import atomic_write, check_folder
 from runtime.runner import RunOptions, run_scenario
 from runtime.scenario import Scenario, load_scenario, scenario_from_table
-from runtime.signals import handling
+from runtime.signals import die_with_parent, handling
 from runtime.trace import canonical_json
 
 DEFAULT_OUT_ROOT = "results"  # ours: `--out` defaults to results/<experiment name> in the working directory
@@ -248,15 +248,28 @@ def _describe_change(old: Mapping[str, Any], new: Mapping[str, Any]) -> str:
     return "condition " + _first_difference(old.get("conditions"), new.get("conditions"))
 
 
+def _how_to_continue(old: Mapping[str, Any], new: Mapping[str, Any]) -> str:
+    """What to do about a changed experiment: continue the stored one, or start the new one elsewhere."""
+    if old.get("duration") != new.get("duration"):
+        keep = f"give --duration {old.get('duration')} with --resume to continue it (its episodes are kept)"
+    else:  # only the spec file, or a scenario or model it names, sets the conditions
+        keep = f"restore the spec that was run (the header of {EPISODES_FILE} holds it) and --resume continues it"
+    return f"{keep}, or choose another --out for the changed experiment"
+
+
 # --- engines -------------------------------------------------------------------------------
 
 OnRecord = Callable[[dict[str, Any]], None]
 
 
-def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is the main process's to handle (it keeps every finished
-    episode and then stops the workers); a worker interrupted on its own would only lose one."""
+def _start_worker(parent: int) -> None:
+    """Worker initializer.  Ctrl-C is the main process's to handle (it keeps every finished
+    episode and then stops the workers); a worker interrupted on its own would only lose one.
+    And a worker dies with its parent, also when the parent is killed outright (SIGKILL), so
+    no orphan keeps computing episodes nobody will store (and, holding its pipe, keeps
+    multiprocessing's resource tracker alive too)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent(parent)
 
 
 @contextlib.contextmanager
@@ -293,7 +306,8 @@ class LocalEngine:
         self._executor = ProcessPoolExecutor(
             max_workers=min(self.workers, episodes),
             mp_context=multiprocessing.get_context("spawn"),
-            initializer=_ignore_sigint,
+            initializer=_start_worker,
+            initargs=(os.getpid(),),
         )
         try:
             yield
@@ -602,8 +616,7 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
     plan = plan_episodes(spec)
     directory = Path(options.out) if options.out is not None else default_out(spec)
     path = directory / EPISODES_FILE
-    if directory.exists() and not directory.is_dir():
-        raise InputError(f"--out {directory}: exists and is not a folder")
+    check_folder("--out", directory)
     existing: EpisodesFile | None = None
     if options.resume and not path.exists() and options.progress is not None:
         print(f"{spec.name}: nothing to resume in {directory}; starting", file=options.progress)
@@ -613,9 +626,10 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
         existing = read_episodes(path)
         old = existing.header.get("fingerprint", {})
         if existing.header.get("episodes_sha256") != plan.sha256:
+            change, advice = _describe_change(old, plan.fingerprint), _how_to_continue(old, plan.fingerprint)
             raise InputError(
-                f"--resume {directory}: the experiment changed since its episodes were run "
-                f"({_describe_change(old, plan.fingerprint)}); use another --out"
+                f"--resume {directory}: the experiment changed since its {len(existing.episodes)} finished "
+                f"episodes were run ({change}); {advice}"
             )
     pool = reusable_episodes(options.reuse) if options.reuse else {}
     preflight(plan)

@@ -396,8 +396,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     # SIGTERM — what `kill`, `timeout` and batch schedulers send — is handled as Ctrl-C is: a
     # run prints its summary, an experiment keeps its finished episodes, stops its workers and
     # says how to resume, a training run writes nothing; status 130.  (``schemabot run`` and
-    # training also handle both on their event loops while they run.)
-    with handling(signal.SIGTERM, signal.default_int_handler):
+    # training also handle both on their event loops while they run.)  Ctrl-C is handled even
+    # when SIGINT was inherited as ignored, as a script's background job (`cmd &`) inherits it:
+    # Python then installs no handler of its own, and Ctrl-C or `kill -INT` would do nothing.
+    with handling(signal.SIGINT, signal.default_int_handler), handling(signal.SIGTERM, signal.default_int_handler):
         return _dispatch(parser, args)
 
 

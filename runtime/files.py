@@ -178,7 +178,32 @@ def check_destination(flag: str, path: str | os.PathLike[str]) -> None:
         raise InputError(f"{flag} {name}: the file exists and is not writable")
     if not os.access(directory, os.W_OK | os.X_OK):
         raise InputError(f"{flag} {name}: directory {shown(directory)} is not writable")
-    # access() says yes on a read-only mount for root: try creating a file for real.
+    _probe(flag, name, directory)
+
+
+def check_folder(flag: str, path: str | os.PathLike[str]) -> None:
+    """Refuse, before the run, a ``flag`` output folder that cannot be written or created (one
+    line): a file in its place or in the way of its parents, a read-only folder or mount.
+    Nothing is created: a missing folder is judged by its nearest existing parent, which must
+    be a writable folder (the run creates the rest)."""
+    text = os.fspath(path)
+    name = shown(text)
+    if os.path.exists(text) and not os.path.isdir(text):
+        raise InputError(f"{flag} {name}: is a file, expected a folder (or a path to create one)")
+    existing = os.path.abspath(text)
+    while not os.path.exists(existing):
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing):
+        raise InputError(f"{flag} {name}: {shown(existing)} is a file, so the folder cannot be created")
+    what = "folder" if existing == os.path.abspath(text) else "parent folder"
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise InputError(f"{flag} {name}: {what} {shown(existing)} is not writable")
+    _probe(flag, name, existing)
+
+
+def _probe(flag: str, name: str, directory: str) -> None:
+    """Create and remove a file in ``directory``: access() says yes on a read-only mount for
+    root, only trying tells."""
     try:
         fd, probe = tempfile.mkstemp(prefix=".schemabot-probe-", dir=directory)
     except OSError as exc:

@@ -135,8 +135,9 @@ def test_resume_refuses_a_changed_spec_and_says_what_changed(tiny_spec, one_work
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert (
-        "the experiment changed since its episodes were run (condition leaky.controller.tau_leak was 0.25, "
-        "now 0.5); use another --out" in err
+        "the experiment changed since its 4 finished episodes were run (condition leaky.controller.tau_leak "
+        "was 0.25, now 0.5); restore the spec that was run (the header of episodes.jsonl holds it) and "
+        "--resume continues it, or choose another --out for the changed experiment" in err
     )
     assert main(["experiment", str(tiny_spec), "--out", str(one_worker), "--resume", "--duration", "3"]) == 2
     assert "the duration was 4.0 s, now 3.0 s" in capsys.readouterr().err

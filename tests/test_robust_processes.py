@@ -1,0 +1,302 @@
+"""Processes and signals of `schemabot experiment` and `schemabot run`: nothing orphaned, Ctrl-C
+always works, the resume hint works verbatim, the output folder is checked before anything runs.
+
+These tests start real commands and wait for real processes (bounded waits that poll, never a
+fixed sleep): what they check is what the kernel does with processes and signals.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import re
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+from lab.episodes import EPISODES_FILE, read_episodes
+from runtime.cli import main
+
+linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc; PR_SET_PDEATHSIG")
+
+SCHEMABOT = [sys.executable, "-m", "runtime.cli"]
+POLL = 0.05  # [s] wall: how often a bounded wait looks again
+# The spec's own seeds and duration are not the ones run: a resume that forgot --seeds or
+# --duration would run other episodes (or be refused), and the test would see it.
+SPEC = """
+[experiment]
+seeds = 12
+duration = 20.0
+[[condition]]
+name = "random"
+scenario = "random"
+"""
+
+
+def wait_until(condition: Callable[[], object], timeout: float, what: str) -> object:
+    """Poll ``condition`` until it is true (returned) or ``timeout`` wall seconds pass (fail)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = condition()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            pytest.fail(f"not within {timeout} s: {what}")
+        time.sleep(POLL)
+
+
+def session_processes(session: int) -> dict[int, str]:
+    """pid -> command line of the live (not zombie) processes of a session, from /proc."""
+    found = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            stat = Path(f"/proc/{entry}/stat").read_text()
+            command = Path(f"/proc/{entry}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:  # gone meanwhile
+            continue
+        state, _ppid, _group, sid = stat[stat.rindex(")") + 2 :].split()[:4]
+        if int(sid) == session and state != "Z":
+            found[int(entry)] = command
+    return found
+
+
+def kill_session(session: int) -> None:
+    """Clean-up after a failed test: what the test started, by its session id."""
+    for pid in session_processes(session):
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+@pytest.fixture
+def spec(tmp_path) -> Path:
+    path = tmp_path / "many.toml"
+    path.write_text(SPEC, encoding="utf-8")
+    return path
+
+
+@linux_only
+def test_sigkill_of_an_experiment_leaves_no_worker_nor_resource_tracker_behind(spec, tmp_path):
+    """Before: 2 pool workers and multiprocessing's resource tracker lived on for minutes."""
+    command = [*SCHEMABOT, "experiment", str(spec), "--out", str(tmp_path / "out"), "--workers", "2"]
+    with open(tmp_path / "stderr", "wb") as stderr:
+        child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True)
+    try:
+        workers = wait_until(
+            lambda: [p for p, c in session_processes(child.pid).items() if "spawn_main" in c][1:],
+            timeout=60,
+            what="two pool workers started",
+        )
+        assert workers
+        assert any("resource_tracker" in c for c in session_processes(child.pid).values())
+        child.kill()
+        child.wait(timeout=10)
+        left = wait_until(lambda: not session_processes(child.pid), timeout=10, what="every child gone") and {}
+        assert left == {}
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+        kill_session(child.pid)
+
+
+@linux_only
+def test_without_prctl_a_watching_thread_ends_the_process_with_its_parent(tmp_path):
+    """The fallback where prctl is absent: a grandchild told it is not on Linux watches its
+    parent, and ends when the parent is killed outright."""
+    grandchild = (
+        "import os, sys, threading; sys.platform = 'other'; "
+        "from runtime.signals import die_with_parent; "
+        "print(os.getpid(), die_with_parent(os.getppid()), flush=True); threading.Event().wait()"
+    )
+    middle = f"import subprocess, sys; subprocess.Popen([sys.executable, '-c', {grandchild!r}]); input()"
+    child = subprocess.Popen(
+        [sys.executable, "-c", middle], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, start_new_session=True
+    )
+    try:
+        pid, how = child.stdout.readline().split()
+        assert how == "watch"
+        assert int(pid) in session_processes(child.pid)
+        child.kill()
+        child.wait(timeout=10)
+        wait_until(lambda: not session_processes(child.pid), timeout=10, what="the watching grandchild gone")
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+        kill_session(child.pid)
+
+
+def test_die_with_parent_uses_the_kernel_on_linux():
+    if not sys.platform.startswith("linux"):
+        pytest.skip("PR_SET_PDEATHSIG is Linux's")
+    code = "import os; from runtime.signals import die_with_parent; print(die_with_parent(os.getppid()))"
+    result = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert result.stdout.strip() == "prctl", result.stderr
+
+
+def start_experiment(spec: Path, out: Path, *extra: str, sigint_ignored: bool) -> subprocess.Popen:
+    """`schemabot experiment` in a subprocess, SIGINT inherited as ignored (a script's
+    background job, `cmd &`) or as a terminal's job has it."""
+    disposition = signal.SIG_IGN if sigint_ignored else signal.SIG_DFL
+    return subprocess.Popen(
+        [*SCHEMABOT, "experiment", str(spec), "--out", str(out), *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        preexec_fn=lambda: signal.signal(signal.SIGINT, disposition),
+        start_new_session=True,
+    )
+
+
+def interrupt_after_first_progress(child: subprocess.Popen, name: str) -> tuple[int, str]:
+    """SIGINT once the progress says an episode finished; (exit status, the rest of stderr)."""
+    try:
+        for line in child.stderr:
+            if line.startswith(f"{name}: ") and not line.startswith(f"{name}: 0/"):
+                child.send_signal(signal.SIGINT)
+                break
+        rest = child.stderr.read()
+        return child.wait(timeout=60), rest
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+        kill_session(child.pid)
+
+
+def test_ctrl_c_stops_an_experiment_that_inherited_sigint_ignored(spec, tmp_path):
+    """Before: SIGINT did nothing, the experiment ran all its episodes."""
+    child = start_experiment(spec, tmp_path / "out", "--workers", "1", sigint_ignored=True)
+    code, rest = interrupt_after_first_progress(child, "many")
+    assert code == 130, rest
+    assert "schemabot experiment: interrupted;" in rest and "--resume" in rest
+    assert len(read_episodes(tmp_path / "out" / EPISODES_FILE).episodes) < 12
+
+
+def test_ctrl_c_stops_a_run_that_inherited_sigint_ignored(tmp_path):
+    """`schemabot run` handles SIGINT on its event loop; SIGINT inherited ignored changes nothing."""
+    child = subprocess.Popen(
+        [*SCHEMABOT, "run", "random", "--realtime", "--duration", "60", "--json", "--trace-port", "0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
+        start_new_session=True,
+    )
+    try:
+        wait_until(lambda: "live trace:" in child.stderr.readline(), timeout=60, what="the run started")
+        child.send_signal(signal.SIGINT)
+        out, err = child.communicate(timeout=30)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    assert child.returncode == 130, err
+    summary = json.loads(out)
+    assert summary["outcome"] == "interrupted"
+    assert summary["sim_seconds"] < 60
+
+
+def test_the_resume_hint_works_verbatim_and_keeps_the_finished_episodes(spec, tmp_path):
+    """Before: the hint dropped --seeds and --duration, so it was refused ("use another --out")."""
+    out = tmp_path / "out"
+    options = ("--seeds", "6", "--duration", "3", "--workers", "1")
+    code, rest = interrupt_after_first_progress(start_experiment(spec, out, *options, sigint_ignored=False), "many")
+    assert code == 130, rest
+    hint = re.search(r"continue with: (.*)$", rest, re.MULTILINE)
+    assert hint, rest
+    command = hint.group(1)
+    assert shlex.split(command)[:2] == ["schemabot", "experiment"] and command.count("--resume") == 1
+    before = read_episodes(out / EPISODES_FILE).episodes
+    assert 1 <= len(before) < 6
+
+    bin_folder = str(Path(sys.executable).parent)  # where `schemabot` is installed
+    resumed = subprocess.run(
+        command,
+        shell=True,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "PATH": bin_folder + os.pathsep + os.environ.get("PATH", "")},
+    )
+    assert resumed.returncode == 0, resumed.stderr
+    after = read_episodes(out / EPISODES_FILE).episodes
+    ids = [(e["condition"], e["seed"]) for e in after]
+    assert sorted(ids) == [("random", seed) for seed in range(1, 7)]  # every seed once, no duplicate
+    assert after[: len(before)] == before  # the finished ones kept as they were, not run again
+    assert f"{len(before)} resumed" in resumed.stderr
+
+
+def test_a_resume_with_other_options_says_which_and_how_to_continue(spec, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["experiment", str(spec), "--out", str(out), "--seeds", "1", "--duration", "2", "--workers", "1"]) == 0
+    capsys.readouterr()
+    before = (out / EPISODES_FILE).read_bytes()
+    assert main(["experiment", str(spec), "--out", str(out), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert "its 1 finished episodes were run (the duration was 2.0 s, now 20.0 s)" in err
+    assert "give --duration 2.0 with --resume to continue it (its episodes are kept)" in err
+    assert "or choose another --out for the changed experiment" in err
+    assert "use another --out" not in err
+    assert (out / EPISODES_FILE).read_bytes() == before
+
+
+@contextlib.contextmanager
+def read_only(folder: Path) -> Iterator[None]:
+    """``folder`` made unwritable for real: mode 0555, or for root (who ignores permission
+    bits) the immutable attribute, which stops root too (skipped where chattr cannot set it)."""
+    if os.geteuid() != 0:
+        folder.chmod(0o555)
+        try:
+            yield
+        finally:
+            folder.chmod(0o755)
+        return
+    if shutil.which("chattr") is None or subprocess.run(["chattr", "+i", str(folder)], capture_output=True).returncode:
+        pytest.skip("root, and no immutable attribute here (chattr +i): nothing makes a folder read-only")
+    try:
+        yield
+    finally:
+        subprocess.run(["chattr", "-i", str(folder)], check=True)
+
+
+@pytest.mark.parametrize("where", ["read-only folder", "inside a read-only folder", "a file", "under a file"])
+def test_an_unwritable_out_is_one_line_exit_2_and_nothing_written(spec, tmp_path, capsys, where):
+    """Before: a traceback (PermissionError, FileExistsError, NotADirectoryError), exit 1."""
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    blocker = tmp_path / "blocker"
+    blocker.write_text("x", encoding="utf-8")
+    out = {
+        "read-only folder": locked,
+        "inside a read-only folder": locked / "new" / "out",
+        "a file": blocker,
+        "under a file": blocker / "out",
+    }[where]
+    listing = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    with read_only(locked) if "read-only" in where else contextlib.nullcontext():
+        code = main(["experiment", str(spec), "--out", str(out), "--seeds", "1", "--duration", "1"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.count("\n") == 1 and err.startswith(f"schemabot experiment: error: --out {out}: "), err
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == listing
