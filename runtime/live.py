@@ -54,6 +54,8 @@ BUFFER_LIMIT = 1 << 20  # [bytes] per client, ours: ~5 000 messages of a typical
 HANDSHAKE_LIMIT = 64 * 1024  # [bytes] a longer first line is garbage
 HANDSHAKE_SECONDS = 5.0  # [s] wall, ours: a person's `schemabot trace` answers in milliseconds
 MAX_CLIENTS = 32  # ours: far more than anyone watches; well under a default fd limit of 1024
+LISTEN_BACKLOG = 100  # connections the kernel queues before they are accepted (asyncio's default)
+ACCEPT_BATCH = 16  # ours: connections accepted per wake-up, so a flood of them cannot hog the loop
 
 
 def client_cap() -> int:
@@ -162,6 +164,7 @@ class _Client(asyncio.Protocol):
 
     def connection_lost(self, exc: Exception | None) -> None:
         self.closed = True
+        self.server._resume_accepting()  # a descriptor is free
         with contextlib.suppress(ValueError):
             self.server.lingering.remove(self)
         if self not in self.server.connected:
@@ -251,7 +254,9 @@ class TraceServer:
         self.lingering: list[_Client] = []  # rejected, told why, waiting for the client to close
         self.max_clients = client_cap()
         self.endpoint = ""
-        self._server: asyncio.AbstractServer | None = None
+        self._listener: socket.socket | None = None
+        self._accepting = False  # the listener is watched by the loop (paused while descriptors run out)
+        self._opening: set[asyncio.Task[Any]] = set()  # accepted sockets being wrapped in a transport
         self._dir: str | None = None
         # Waits in wall time are on events, never polled: on the virtual clock a polling sleep
         # returns at once, and a wait for a client or a drain would spin a core.
@@ -260,25 +265,90 @@ class TraceServer:
 
     async def start(self) -> str:
         """Listen; return the endpoint as a client would name it (a path, or ``127.0.0.1:PORT``)."""
-        loop = asyncio.get_running_loop()
         if self.port is not None:
             try:
-                self._server = await loop.create_server(lambda: _Client(self), host="127.0.0.1", port=self.port)
+                listener = socket.create_server(("127.0.0.1", self.port), backlog=LISTEN_BACKLOG)
             except OSError as exc:  # in use, or a privileged port
                 raise InputError(
                     f"--trace-port {self.port}: cannot listen on 127.0.0.1:{self.port} "
                     f"({exc.strerror or exc}; choose another port, or 0 for any free one)"
                 ) from None
-            port = self._server.sockets[0].getsockname()[1]
+            port = listener.getsockname()[1]
             self.endpoint = f"{self.token}@127.0.0.1:{port}" if self.token else f"127.0.0.1:{port}"
         else:
             if self.path is None:
                 self._dir = _private_socket_dir()  # mode 0700
                 self.path = os.path.join(self._dir, SOCKET_NAME)
-            self._server = await loop.create_unix_server(lambda: _Client(self), path=self.path)
-            os.chmod(self.path, 0o600)
+            listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+            try:
+                listener.bind(self.path)
+                os.chmod(self.path, 0o600)
+                listener.listen(LISTEN_BACKLOG)
+            except BaseException:
+                listener.close()
+                raise
             self.endpoint = self.path
+        listener.setblocking(False)
+        self._listener = listener
+        self._resume_accepting()
         return self.endpoint
+
+    # accepting ------------------------------------------------------------------------
+    #
+    # Not ``loop.create_server``: when accept() fails for lack of descriptors, asyncio logs
+    # "socket.accept() out of system resource" with a traceback on stderr and retries on a
+    # loop timer one second later, which on the virtual clock fires at once: a spin that
+    # fills stderr.  Here the listener is set aside until a descriptor is freed (a client
+    # gone, or the handshake watcher's next look, in wall time), and nothing is printed.
+
+    def _accept(self) -> None:
+        listener = self._listener
+        if listener is None:
+            return
+        loop = asyncio.get_running_loop()
+        for _ in range(ACCEPT_BATCH):
+            try:
+                connection, _ = listener.accept()
+            except (BlockingIOError, InterruptedError):
+                return
+            except ConnectionAbortedError:
+                continue
+            except OSError:  # EMFILE, ENFILE, ENOBUFS, ENOMEM: wait until something is freed
+                self._pause_accepting()
+                return
+            connection.setblocking(False)
+            task = loop.create_task(self._open(connection))
+            self._opening.add(task)
+            task.add_done_callback(self._opening.discard)
+
+    async def _open(self, connection: socket.socket) -> None:
+        try:
+            await asyncio.get_running_loop().connect_accepted_socket(lambda: _Client(self), connection)
+        except (OSError, asyncio.CancelledError):
+            connection.close()
+
+    def _pause_accepting(self) -> None:
+        if self._accepting and self._listener is not None:
+            asyncio.get_running_loop().remove_reader(self._listener.fileno())
+            self._accepting = False
+        self.watch_handshakes()  # looks again within half a second, even if no client goes
+
+    def _resume_accepting(self) -> None:
+        if not self._accepting and self._listener is not None:
+            asyncio.get_running_loop().add_reader(self._listener.fileno(), self._accept)
+            self._accepting = True
+
+    def _stop_listening(self) -> None:
+        listener, self._listener = self._listener, None
+        if listener is None:
+            return
+        if self._accepting:
+            with contextlib.suppress(RuntimeError):  # no running loop (closed already)
+                asyncio.get_running_loop().remove_reader(listener.fileno())
+            self._accepting = False
+        listener.close()
+        for task in list(self._opening):
+            task.cancel()
 
     @property
     def clients(self) -> list[_Client]:
@@ -304,6 +374,7 @@ class TraceServer:
 
     def _drop_late(self) -> None:
         now = time.monotonic()
+        self._resume_accepting()  # if descriptors ran out, some may be free again
         for client in list(self.connected):
             if not client.accepted and not client.closed and now - client.connected_at > HANDSHAKE_SECONDS:
                 client._reject(f"no handshake within {HANDSHAKE_SECONDS:g} s")
@@ -329,8 +400,7 @@ class TraceServer:
                 client._write_line(json.dumps({"end": end}))
             if client.transport is not None:
                 client.transport.close()
-        if self._server is not None:
-            self._server.close()
+        self._stop_listening()
         if self.connected:
             await wall_wait(self.all_gone, drain_seconds)
         for client in list(self.connected) + list(self.lingering):  # a client that never reads
@@ -342,8 +412,7 @@ class TraceServer:
     def remove_endpoint(self) -> None:
         """Stop listening and remove the Unix socket and its directory (idempotent)."""
         self._watching.set()
-        if self._server is not None:
-            self._server.close()
+        self._stop_listening()
         if self.port is None and self.path is not None:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(self.path)

@@ -222,3 +222,68 @@ class _Recording(logging.Handler):
     def emit(self, record: logging.LogRecord) -> None:
         if record.levelno >= logging.WARNING:
             self.records.append(record)
+
+
+def test_under_a_low_descriptor_limit_80_silent_connections_neither_flood_stderr_nor_starve_a_good_client():
+    """Before: with RLIMIT_NOFILE 64, 80 connections that never say hello exhausted the run's
+    descriptors; asyncio's accept() retry (a loop timer, at once on the virtual clock) spun a
+    core writing MBs of "socket.accept() out of system resource" to stderr."""
+    import resource
+    import subprocess
+    import sys
+    import time
+
+    def low_limit() -> None:
+        resource.setrlimit(resource.RLIMIT_NOFILE, (64, resource.getrlimit(resource.RLIMIT_NOFILE)[1]))
+
+    command = [sys.executable, "-m", "runtime.cli", "run", "continuous-leaky", "--duration", "5", "--json"]
+    baseline = subprocess.run(command, capture_output=True, text=True, timeout=120, preexec_fn=low_limit)
+    assert baseline.returncode == 0, baseline.stderr
+    child = subprocess.Popen(
+        [*command, "--trace-port", "0", "--trace-wait"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        preexec_fn=low_limit,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+    silent: list[socket.socket] = []
+    good = None
+    try:
+        line = child.stderr.readline().decode()
+        assert line.startswith("live trace: schemabot trace "), line
+        token, address = split_token(line.split()[-1])
+        host, port = address.rsplit(":", 1)
+        silent = [socket.create_connection((host, int(port)), timeout=10) for _ in range(80)]
+        # The run serves at most 8 at once under this limit (an eighth of it): the first 8 wait
+        # for their handshake, every other one is told the cap is reached and closed.
+        told = 0
+        for connection in silent[8:]:
+            reply = connection.makefile("rb").readline()
+            told += json.loads(reply) == {"error": "too many clients: this run serves at most 8 at once"}
+        assert told == 72
+        for connection in silent[:8]:  # the clients that held the cap go: a good one is served
+            connection.close()
+        deadline = time.monotonic() + 30
+        while True:
+            good = socket.create_connection((host, int(port)), timeout=10)
+            good.sendall(json.dumps({"topics": ["none.*"], "token": token}).encode() + b"\n")
+            hello = json.loads(good.makefile("rb").readline())
+            if "hello" in hello or time.monotonic() > deadline:
+                break
+            good.close()  # a silent one not yet noticed gone: told the cap, try again
+        assert "hello" in hello, hello
+        out, err = child.communicate(timeout=120)
+    finally:
+        for connection in [*silent, *([good] if good else [])]:
+            connection.close()
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    assert child.returncode == 0, err[-2000:]
+    assert b"out of system resource" not in err and len(err) < 1000, err[-2000:]
+    walls = ("wall_seconds", "cpu_seconds", "speed", "trace_clients")  # the machine's clocks; who watched
+
+    def figures(text: str | bytes) -> dict:
+        return {k: v for k, v in json.loads(text).items() if k not in walls}
+
+    assert figures(out) == figures(baseline.stdout)
