@@ -24,6 +24,7 @@ from typing import TextIO
 from runtime import Command, InputError
 from runtime.arguments import format_duration, non_negative_int
 from runtime.clock import wall_time
+from runtime.files import check_destination
 
 SAMPLES_RANGE = (10, 1000)  # accepted --samples-per-schema (the issue: N from 10 to 1000)
 DEFAULT_OUT = "models.json"  # ours: in the current directory, like most tools' outputs
@@ -130,14 +131,9 @@ def command_line(args: argparse.Namespace) -> str:
 
 
 def _check_out(path: str) -> None:
-    """Refuse an output path that cannot be written, before minutes of training."""
-    directory = os.path.dirname(os.path.abspath(path))
-    if os.path.isdir(path):
-        raise InputError(f"--out {path}: is a directory, expected a file path")
-    if not os.path.isdir(directory):
-        raise InputError(f"--out {path}: directory {directory} does not exist")
-    if not os.access(directory, os.W_OK | os.X_OK):
-        raise InputError(f"--out {path}: directory {directory} is not writable")
+    """Refuse an output path that cannot be written, before minutes of training (a file is
+    created and removed in its folder, so a read-only mount is caught too)."""
+    check_destination("--out", path)
 
 
 def _world_of(spec: str):

@@ -300,3 +300,77 @@ def test_an_unwritable_out_is_one_line_exit_2_and_nothing_written(spec, tmp_path
     assert code == 2, err
     assert err.count("\n") == 1 and err.startswith(f"schemabot experiment: error: --out {out}: "), err
     assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == listing
+
+
+def test_an_out_on_a_read_only_file_system_is_one_line_exit_2(spec, tmp_path):
+    """A real read-only mount (a tmpfs mounted ro in a private mount namespace, `unshare -m`)."""
+    mount = tmp_path / "mount"
+    mount.mkdir()
+    out = mount / "out"
+    script = (
+        f"mount -t tmpfs -o ro none {shlex.quote(str(mount))} && "
+        f"exec {shlex.join([*SCHEMABOT, 'experiment', str(spec), '--out', str(out), '--seeds', '1'])}"
+    )
+    if (
+        shutil.which("unshare") is None
+        or subprocess.run(
+            ["unshare", "-m", "sh", "-c", f"mount -t tmpfs -o ro none {shlex.quote(str(mount))}"], capture_output=True
+        ).returncode
+    ):
+        pytest.skip("cannot mount a read-only file system here (unshare -m needs privileges)")
+    result = subprocess.run(["unshare", "-m", "sh", "-c", script], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.startswith(f"schemabot experiment: error: --out {out}: ") and result.stderr.count("\n") == 1
+    assert "Read-only file system" in result.stderr or "not writable" in result.stderr
+
+
+def start_recording(path: Path) -> subprocess.Popen:
+    """A real-time run recording to ``path``, once its partial file exists (it is running)."""
+    child = subprocess.Popen(
+        [*SCHEMABOT, "run", "random", "--realtime", "--duration", "60", "--json", "--record", str(path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    wait_until(lambda: list(path.parent.glob(".trace-*.partial")), timeout=60, what="the recording started")
+    return child
+
+
+def test_a_recording_cut_by_sigkill_leaves_a_partial_file_that_the_next_recording_removes(tmp_path):
+    child = start_recording(tmp_path / "killed.jsonl")
+    try:
+        child.kill()
+        child.wait(timeout=10)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    (stale,) = tmp_path.glob(".trace-*.partial")
+    assert stale.name.startswith(f".trace-{child.pid}-")
+    result = subprocess.run(
+        [*SCHEMABOT, "run", "random", "--duration", "1", "--record", str(tmp_path / "next.jsonl")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["next.jsonl"]
+
+
+def test_a_recording_cut_by_ctrl_c_ends_with_a_line_saying_so(tmp_path):
+    from runtime.trace import read_trace
+
+    path = tmp_path / "cut.jsonl"
+    child = start_recording(path)
+    try:
+        child.send_signal(signal.SIGINT)
+        out, err = child.communicate(timeout=30)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    assert child.returncode == 130, err
+    last = list(read_trace(path))[-1]
+    assert (last["type"], last["payload"]["complete"]) == ("RunEnded", False)
+    assert last["payload"]["sim_seconds"] == json.loads(out)["sim_seconds"] < 60
+    assert not list(tmp_path.glob(".trace-*.partial"))

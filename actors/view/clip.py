@@ -13,7 +13,7 @@ import numpy as np
 from actors.view.frame import COLOURS, hex_rgb, render_frame
 from actors.view.state import Episode
 from runtime import InputError
-from runtime.files import replacing
+from runtime.files import check_destination, replacing
 from world import TICK_SECONDS
 
 FORMATS = (".gif", ".mp4")
@@ -54,13 +54,7 @@ def check_out(path: str) -> str:
     extension = os.path.splitext(path)[1].lower()
     if extension not in FORMATS:
         raise InputError(f"--out {path}: expected a .gif or .mp4 file name")
-    directory = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(directory):
-        raise InputError(f"--out {path}: directory {directory} does not exist")
-    if os.path.isdir(path):
-        raise InputError(f"--out {path}: is a directory, expected a file path")
-    if not os.access(directory, os.W_OK):
-        raise InputError(f"--out {path}: directory {directory} is not writable")
+    check_destination("--out", path)  # creates and removes a file there: a read-only mount is caught too
     if extension == ".mp4" and shutil.which("ffmpeg") is None:
         raise InputError(
             f"--out {path}: an MP4 needs ffmpeg, which is not installed (apt-get install ffmpeg), or write a .gif"
