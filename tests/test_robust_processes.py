@@ -91,7 +91,8 @@ def spec(tmp_path) -> Path:
 def test_sigkill_of_an_experiment_leaves_no_worker_nor_resource_tracker_behind(spec, tmp_path, engine):
     """Before: 2 pool workers and multiprocessing's resource tracker lived on for minutes.
     (A Dask LocalCluster's workers watch their nanny's process themselves.)"""
-    command = [*SCHEMABOT, "experiment", str(spec), "--out", str(tmp_path / "out"), "--workers", "2", "--engine", engine]
+    out = tmp_path / "out"
+    command = [*SCHEMABOT, "experiment", str(spec), "--out", str(out), "--workers", "2", "--engine", engine]
     with open(tmp_path / "stderr", "wb") as stderr:
         child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True)
     try:
