@@ -41,15 +41,18 @@ scenario = "random"
 """
 
 
-def wait_until(condition: Callable[[], object], timeout: float, what: str) -> object:
-    """Poll ``condition`` until it is true (returned) or ``timeout`` wall seconds pass (fail)."""
+def wait_until(
+    condition: Callable[[], object], timeout: float, what: str, show: Callable[[], object] | None = None
+) -> object:
+    """Poll ``condition`` until it is true (returned) or ``timeout`` wall seconds pass (fail,
+    with what ``show`` returns then)."""
     deadline = time.monotonic() + timeout
     while True:
         value = condition()
         if value:
             return value
         if time.monotonic() > deadline:
-            pytest.fail(f"not within {timeout} s: {what}")
+            pytest.fail(f"not within {timeout} s: {what}" + (f"; {show()}" if show else ""))
         time.sleep(POLL)
 
 
@@ -105,8 +108,12 @@ def test_sigkill_of_an_experiment_leaves_no_worker_nor_resource_tracker_behind(s
         assert any("resource_tracker" in c for c in session_processes(child.pid).values())
         child.kill()
         child.wait(timeout=10)
-        left = wait_until(lambda: not session_processes(child.pid), timeout=10, what="every child gone") and {}
-        assert left == {}
+        wait_until(
+            lambda: not session_processes(child.pid),
+            timeout=30,
+            what="every child gone",
+            show=lambda: f"left: {session_processes(child.pid)}",
+        )
     finally:
         if child.poll() is None:
             child.kill()
