@@ -188,13 +188,13 @@ def check_folder(flag: str, path: str | os.PathLike[str]) -> None:
     be a writable folder (the run creates the rest)."""
     text = os.fspath(path)
     name = shown(text)
-    if os.path.exists(text) and not os.path.isdir(text):
-        raise InputError(f"{flag} {name}: is a file, expected a folder (or a path to create one)")
+    if os.path.lexists(text) and not os.path.isdir(text):  # a file, or a dangling symbolic link
+        raise InputError(f"{flag} {name}: exists and is not a folder (expected a folder, or a path to create one)")
     existing = os.path.abspath(text)
-    while not os.path.exists(existing):
+    while not os.path.lexists(existing):
         existing = os.path.dirname(existing)
     if not os.path.isdir(existing):
-        raise InputError(f"{flag} {name}: {shown(existing)} is a file, so the folder cannot be created")
+        raise InputError(f"{flag} {name}: {shown(existing)} is not a folder, so the folder cannot be created")
     what = "folder" if existing == os.path.abspath(text) else "parent folder"
     if not os.access(existing, os.W_OK | os.X_OK):
         raise InputError(f"{flag} {name}: {what} {shown(existing)} is not writable")

@@ -290,20 +290,25 @@ def read_only(folder: Path) -> Iterator[None]:
         subprocess.run(["chattr", "-i", str(folder)], check=True)
 
 
-@pytest.mark.parametrize("where", ["read-only folder", "inside a read-only folder", "a file", "under a file"])
+@pytest.mark.parametrize(
+    "where", ["read-only folder", "inside a read-only folder", "a file", "under a file", "a dangling link"]
+)
 def test_an_unwritable_out_is_one_line_exit_2_and_nothing_written(spec, tmp_path, capsys, where):
     """Before: a traceback (PermissionError, FileExistsError, NotADirectoryError), exit 1."""
     locked = tmp_path / "locked"
     locked.mkdir()
     blocker = tmp_path / "blocker"
     blocker.write_text("x", encoding="utf-8")
+    dangling = tmp_path / "dangling"
+    dangling.symlink_to(tmp_path / "nowhere")
     out = {
         "read-only folder": locked,
         "inside a read-only folder": locked / "new" / "out",
         "a file": blocker,
         "under a file": blocker / "out",
+        "a dangling link": dangling,
     }[where]
-    listing = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    listing = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))  # rglob lists the link too
     with read_only(locked) if "read-only" in where else contextlib.nullcontext():
         code = main(["experiment", str(spec), "--out", str(out), "--seeds", "1", "--duration", "1"])
     err = capsys.readouterr().err
