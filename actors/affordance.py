@@ -56,13 +56,21 @@ def counter_uniforms(seed: int, region: int, tick: int, count: int) -> list[floa
 
 
 def local_candidates(
-    seed: int, region: int, tick: int, around: tuple[float, float], count: int, radius: float
+    seed: int,
+    region: int,
+    tick: int,
+    around: tuple[float, float],
+    count: int,
+    radius: float,
+    bounds: tuple[float, float, float, float] | None = None,
 ) -> list[tuple[float, float]]:
     """``count`` actions uniformly within ±``radius``·(region width) of ``around``, in the region.
 
-    ``radius`` is a fraction of the region's width (0.2 in both p₁ and p₂, §4.5).
+    ``radius`` is a fraction of the region's width (0.2 in both p₁ and p₂ on the default grid,
+    §4.5); ``bounds`` (p1_lo, p1_hi, p2_lo, p2_hi) are the region's, by default its bounds on
+    the default grid (the competition passes those of its own grid).
     """
-    p1_lo, p1_hi, p2_lo, p2_hi = region_bounds(region)
+    p1_lo, p1_hi, p2_lo, p2_hi = region_bounds(region) if bounds is None else bounds
     half1 = radius * (p1_hi - p1_lo)
     half2 = radius * (p2_hi - p2_lo)
     c1, c2 = around

@@ -2,7 +2,8 @@
 
 No asyncio and no actor here: the schema actors (``actors/schema.py``) call it, the motor
 tells it what executes, and the tests drive it directly.  It knows how many modalities and
-regions compete from its constructor; nothing in it is specific to the robot's three.
+regions compete (its region grid) from its constructor; nothing in it is specific to the
+robot's three modalities or to the default 5 x 10 grid.
 
 The cells are region-major: region r owns cells n·r … n·r + n − 1, one per modality (in the
 order of ``modalities``).  Each schema joins once (:meth:`RegionCompetition.join`) with its two
@@ -50,7 +51,7 @@ from actors.affordance import argmax, local_candidates, trigger_threshold
 from actors.control import ModelSettings
 from actors.leaky import leak_factor
 from actors.messages import ActionRequest
-from actors.schema_model import N_REGIONS, region_centre
+from actors.region_grid import DEFAULT_GRID, RegionGrid
 from world import TICK_SECONDS
 
 Action = tuple[float, float]
@@ -161,6 +162,7 @@ class RegionCompetition:
         "modalities",
         "n_modalities",
         "n_regions",
+        "grid",
         "seed",
         "leaky",
         "decay",
@@ -186,6 +188,7 @@ class RegionCompetition:
         "_cells",
         "_others",
         "_centre",
+        "_bounds",
         "_action",
         "_drawn",
         "_selected",
@@ -218,14 +221,15 @@ class RegionCompetition:
         seed: int,
         continuous: bool,
         leaky: bool,
-        n_regions: int = N_REGIONS,
+        grid: RegionGrid = DEFAULT_GRID,
     ) -> None:
         if not modalities or len(set(modalities)) != len(modalities):
             raise ValueError(f"expected distinct modality names, got {tuple(modalities)!r}")
         n = len(modalities)
         self.modalities = tuple(modalities)
         self.n_modalities = n
-        self.n_regions = n_regions
+        self.grid = grid  # the region grid (actors.region_grid): how many regions, their centres and bounds
+        self.n_regions = n_regions = grid.n_regions
         self.seed = seed
         self.leaky = leaky  # the region's value is the sum of its schemas' leaky integrals
         self.decay = leak_factor(TICK_SECONDS, settings.tau_leak)  # of the leaky integrators, per tick
@@ -254,7 +258,8 @@ class RegionCompetition:
         self._needed = [n] * n_regions  # the cells that complete the region (those not silent)
         self._cells = [slice(n * r, n * r + n) for r in range(n_regions)]
         self._others = [range(n * r + 1, n * r + n) for r in range(n_regions)]
-        self._centre = [region_centre(r) for r in range(n_regions)]
+        self._centre = [grid.centre(r) for r in range(n_regions)]
+        self._bounds = [grid.bounds(r) for r in range(n_regions)]  # (p1_lo, p1_hi, p2_lo, p2_hi) of each
         self._action = list(self._centre)  # each region's current action p* = (p1, p2)
         self._drawn: list[tuple[int, list[Action]]] = [(-1, [])] * n_regions  # local candidates, with their tick
         self._selected = [False] * n_regions  # the region is refined this tick (the local pass)
@@ -436,7 +441,9 @@ class RegionCompetition:
             action = self._action[region]
             candidates = [
                 action,
-                *local_candidates(self.seed, region, tick, action, self.local_count, self.local_radius),
+                *local_candidates(
+                    self.seed, region, tick, action, self.local_count, self.local_radius, self._bounds[region]
+                ),
             ]
             self._drawn[region] = (tick, candidates)
         return candidates

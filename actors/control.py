@@ -30,6 +30,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from actors.region_grid import DEFAULT_GRID, RegionGrid
 from runtime import ScenarioError
 
 ENTRY_POINT_GROUP = "schemabot.controllers"
@@ -75,9 +76,10 @@ class ControlContext:
     motor_listeners: list[Any]  # append an object with action_started(region, value, tick), action_ended(tick)
     load_models: Callable[[str], Any]  # a [controller] model value -> actors.schema_model.SchemaModels
     schema_class: Callable[[str], type]  # modality -> the schema actor class of its schemas
+    grid: RegionGrid = DEFAULT_GRID  # the scenario's [schemas] region grid: one schema per (modality, region)
 
     def models(self) -> Any:
-        """The schema models named by the settings' ``model`` (checked against the world)."""
+        """The schema models named by the settings' ``model`` (checked against the world and the grid)."""
         return self.load_models(self.settings.model)
 
 

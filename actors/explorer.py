@@ -15,7 +15,7 @@ DMP has converged — is spread over these actors with no central loop:
 * each recorder subscribes to its own ``percept.<modality>`` only (latest-wins: constraint 3
   holds for learning too) and to ``motor.action``; at "started" it remembers the latest
   percept m and the action p, at "ended" it offers (m, p, m_next = the latest percept) to the
-  :class:`~actors.sample_table.SampleTable` of region ``region_index(p)``.  One executed action
+  :class:`~actors.sample_table.SampleTable` of region ``grid.index(p)`` (the scenario's grid).  One executed action
   thus gives one sample to each of the 3 modalities;
 * the explorer requests the next action when the motor reports "idle" or "ended".
 
@@ -41,7 +41,8 @@ from __future__ import annotations
 from actors.messages import ActionEvent, ActionRequest, Percept, ResetRobot
 from actors.randomness import actor_generator
 from actors.sample_table import SampleTable
-from actors.schema_model import MODALITIES, N_REGIONS, region_bounds, region_index
+from actors.region_grid import DEFAULT_GRID, RegionGrid
+from actors.schema_model import MODALITIES
 from runtime import LATEST, Actor, Envelope, fifo, message
 
 HELD_OUT_EVERY = 5  # ours: every 5th kept sample is held out, i.e. N // 4 held out for N training
@@ -83,7 +84,7 @@ class ModalityFull:
 class RecorderProgress:
     """``training.progress``: one recorder's counts after an action ended.
 
-    ``filled`` counts its full schemas (0..50); ``kept`` and ``rejected`` are summed over its
+    ``filled`` counts its full schemas (0..50 on the default grid); ``kept`` and ``rejected`` are summed over its
     tables (rejected: too similar to a kept sample); ``surplus`` counts samples that arrived
     for a schema already full.
     """
@@ -97,19 +98,20 @@ class RecorderProgress:
 
 
 class RecorderActor(Actor):
-    """``recorder.<modality>``: the samples (m, p, m_next) of one modality's 50 schemas (§4.5)."""
+    """``recorder.<modality>``: the samples (m, p, m_next) of one modality's schemas, one per region of ``grid`` (§4.5)."""
 
     kind = "recorder"
 
-    def __init__(self, modality: str, bounds, samples_per_schema: int) -> None:
+    def __init__(self, modality: str, bounds, samples_per_schema: int, grid: RegionGrid = DEFAULT_GRID) -> None:
         if modality not in MODALITIES:
             raise ValueError(f"unknown modality {modality!r}")
         if samples_per_schema < 1:
             raise ValueError(f"samples_per_schema must be >= 1, got {samples_per_schema}")
         self.modality = modality
         self.samples_per_schema = samples_per_schema
+        self.grid = grid
         capacity = samples_per_schema + held_out_size(samples_per_schema)
-        self.tables = [SampleTable(capacity, bounds) for _ in range(N_REGIONS)]
+        self.tables = [SampleTable(capacity, bounds) for _ in range(grid.n_regions)]
         self.latest: tuple[float, ...] | None = None
         self.start: tuple[int, tuple[float, ...], float, float] | None = None  # (action, m, p1, p2)
         self.filled = 0
@@ -135,7 +137,7 @@ class RecorderActor(Actor):
                 self._record(m, p1, p2, self.latest, msg.tick)
 
     def _record(self, m, p1: float, p2: float, m_next, tick: int) -> None:
-        region = region_index(p1, p2)
+        region = self.grid.index(p1, p2)
         table = self.tables[region]
         self.samples += 1
         if table.full:
@@ -143,7 +145,7 @@ class RecorderActor(Actor):
         elif table.offer(m, (p1, p2), m_next) and table.full:
             self.filled += 1
             self.publish(SCHEMA_FULL_TOPIC, SchemaFull(self.modality, region, tick))
-            if self.filled == N_REGIONS:
+            if self.filled == self.grid.n_regions:
                 self.full_at = self.clock.now()
                 self.publish(MODALITY_FULL_TOPIC, ModalityFull(self.modality, tick))
         self.publish(
@@ -175,12 +177,13 @@ class ExplorerActor(Actor):
 
     kind = "explorer"
 
-    def __init__(self, reset_every: int = RESET_EVERY) -> None:
+    def __init__(self, reset_every: int = RESET_EVERY, grid: RegionGrid = DEFAULT_GRID) -> None:
         if reset_every < 1:
             raise ValueError(f"reset_every must be >= 1, got {reset_every}")
         self.reset_every = reset_every
-        self.full_modalities_of = [0] * N_REGIONS  # per region: modalities whose schema is full
-        self.open_regions = list(range(N_REGIONS))  # sorted: the draw is reproducible
+        self.grid = grid
+        self.full_modalities_of = [0] * grid.n_regions  # per region: modalities whose schema is full
+        self.open_regions = list(range(grid.n_regions))  # sorted: the draw is reproducible
         self.full_modalities: set[str] = set()
         self.requested = 0
         self.resets = 0
@@ -189,7 +192,7 @@ class ExplorerActor(Actor):
     def on_start(self) -> None:
         self.rng = actor_generator(self.seed, self.seed_key)
         self.subscribe("motor.action", fifo(EVENT_INBOX))
-        self.subscribe(SCHEMA_FULL_TOPIC, fifo(3 * N_REGIONS))
+        self.subscribe(SCHEMA_FULL_TOPIC, fifo(len(MODALITIES) * self.grid.n_regions))
         self.subscribe(MODALITY_FULL_TOPIC, fifo(len(MODALITIES)))
 
     def on_message(self, envelope: Envelope) -> None:
@@ -213,10 +216,10 @@ class ExplorerActor(Actor):
             self.resets += 1
         rng = self.rng
         region = self.open_regions[int(rng.integers(len(self.open_regions)))]
-        p1_lo, p1_hi, p2_lo, p2_hi = region_bounds(region)
+        p1_lo, p1_hi, p2_lo, p2_hi = self.grid.bounds(region)
         p1 = float(rng.uniform(p1_lo, p1_hi))
         p2 = float(rng.uniform(p2_lo, p2_hi))
         self.requested += 1
-        # region_index(p) is the recorders' rule; a draw within 1e-9 of the upper border may
+        # grid.index(p) is the recorders' rule; a draw within 1e-9 of the upper border may
         # count in the neighbour region, which is as good a sample
-        self.publish("motor.request", ActionRequest(region_index(p1, p2), p1, p2, 0.0, tick))
+        self.publish("motor.request", ActionRequest(self.grid.index(p1, p2), p1, p2, 0.0, tick))

@@ -1,4 +1,4 @@
-"""The versioned file of the 150 trained schema models: format reference, save and load.
+"""The versioned file of the trained schema models (150 on the default grid): format reference, save and load.
 
 A model file is UTF-8 JSON text, one top-level object with its keys sorted, each matrix row
 on its own line so two files diff region by region (the comments are not part of the file)::
@@ -21,6 +21,17 @@ on its own line so two files diff region by region (the comments are not part of
      "world": {"ray_range": 10.0, ...}                     # world parameters of the training run
     }
 
+Version 2 is version 1 with one more key, for a region grid other than the default 0.2 x 0.2
+(``actors.region_grid``)::
+
+     "grid": {"region_width_p1": 0.1, "region_width_p2": 0.1},   # the [schemas] widths
+     "version": 2,
+
+and as many regions per modality as the grid has (10 x 20 = 200 here).  A model of the default
+grid is written as version 1, without ``grid``, so it is byte for byte the file it always was
+(and keeps its hash); a version-1 file is of the default grid.  A reader that knows only
+version 1 refuses a version-2 file by its version, before it could misread its regions.
+
 Each W_r is a list of 4 rows of 7 finite numbers: the weights of m_hat = W @ [m1, m2, m3, m4,
 p1, p2, 1] for region r (see ``actors.schema_model``; regions are numbered by
 ``region_index``).  Floats are written with Python's ``repr``, so they read back bit for bit.
@@ -31,7 +42,7 @@ It is computed on the data, not the text, so re-indenting a file keeps it valid,
 any value is detected.
 
 Readers must reject a file whose ``format`` is not ours, whose ``version`` they do not know,
-whose shapes are not 3 modalities x 50 regions x 4 x 7, that holds a non-finite weight, or whose
+whose shapes are not 3 modalities x (the grid's) regions x 4 x 7, that holds a non-finite weight, or whose
 hash does not match.  ``load_models`` does, raising ``ModelFileError`` (an ``InputError``: one
 line, naming the file and what was expected; the CLI exits with status 2).
 
@@ -51,11 +62,11 @@ from typing import NoReturn
 
 import numpy as np
 
+from actors.region_grid import DEFAULT_GRID, RegionGrid
 from actors.schema_model import (
     FEATURE_SIZE,
     FULL_RANK,
     MODALITIES,
-    N_REGIONS,
     PERCEPT_SIZE,
     LinearSchemaModel,
     SchemaModels,
@@ -64,8 +75,9 @@ from runtime.errors import InputError
 from runtime.files import MODEL_LIMIT, atomic_write, read_input
 
 FORMAT_NAME = "schemabot-schema-models"
-FORMAT_VERSION = 1  # the version this code writes
-SUPPORTED_VERSIONS = (1,)  # the versions this code reads
+FORMAT_VERSION = 1  # the version this code writes for the default grid
+GRID_FORMAT_VERSION = 2  # ... and for any other grid (version 1 and a "grid" key)
+SUPPORTED_VERSIONS = (1, 2)  # the versions this code reads
 WEIGHT_LIMIT = 1e12  # ours: trained weights are of order 10; far larger ones overflow the fused rewards to inf
 
 
@@ -106,6 +118,7 @@ def _plain(value, where: str):
 
 def models_document(models: SchemaModels) -> dict:
     """The JSON object of a model file for ``models``, including its ``sha256``."""
+    regions = range(models.grid.n_regions)
     document = {
         "format": FORMAT_NAME,
         "version": FORMAT_VERSION,
@@ -116,13 +129,14 @@ def models_document(models: SchemaModels) -> dict:
         "created_with": _plain(models.created_with, "created_with"),
         "quality": None if models.quality is None else _plain(models.quality, "quality"),
         "models": {
-            modality: [models.model(modality, region).weights.tolist() for region in range(N_REGIONS)]
+            modality: [models.model(modality, region).weights.tolist() for region in regions]
             for modality in MODALITIES
         },
-        "ranks": {
-            modality: [models.ranks[(modality, region)] for region in range(N_REGIONS)] for modality in MODALITIES
-        },
+        "ranks": {modality: [models.ranks[(modality, region)] for region in regions] for modality in MODALITIES},
     }
+    if models.grid != DEFAULT_GRID:  # a default-grid file stays the version-1 file it always was
+        document["version"] = GRID_FORMAT_VERSION
+        document["grid"] = models.grid.as_dict()
     document["sha256"] = content_hash(document)
     return document
 
@@ -183,6 +197,7 @@ class _Validator:
 
     def __init__(self, path: Path) -> None:
         self.name = _shown(path)
+        self.regions = DEFAULT_GRID.n_regions  # until the file's grid is read
 
     def fail(self, what: str) -> NoReturn:
         raise ModelFileError(f"model file {self.name}: {what}")
@@ -202,10 +217,30 @@ class _Validator:
         for modality in MODALITIES:
             regions = table[modality]
             if not isinstance(regions, list):
-                self.fail(f"{key}.{modality} is {_type_name(regions)}, expected a list of {N_REGIONS} regions")
-            if len(regions) != N_REGIONS:
-                self.fail(f"{key}.{modality} has {len(regions)} regions, expected {N_REGIONS}")
+                self.fail(f"{key}.{modality} is {_type_name(regions)}, expected a list of {self.regions} regions")
+            if len(regions) != self.regions:
+                self.fail(f"{key}.{modality} has {len(regions)} regions, expected {self.regions}")
         return table
+
+    def grid(self, document: dict, version: int) -> RegionGrid:
+        if version == FORMAT_VERSION:
+            if "grid" in document:
+                self.fail(f'a "grid" field needs format version {GRID_FORMAT_VERSION} (version 1 is of the 0.2 x 0.2 grid)')
+            return DEFAULT_GRID
+        widths = self.field(
+            document,
+            "grid",
+            lambda value: isinstance(value, dict)
+            and set(value) == {"region_width_p1", "region_width_p2"}
+            and all(_is_number(width) for width in value.values()),
+            'an object {"region_width_p1": number, "region_width_p2": number}',
+        )
+        try:
+            grid = RegionGrid.of_widths(widths["region_width_p1"], widths["region_width_p2"])
+        except ValueError as error:
+            self.fail(f'"grid": {error}')
+        self.regions = grid.n_regions
+        return grid
 
     def weights(self, modality: str, region: int, matrix) -> list:
         where = f"models.{modality}[{region}]"
@@ -242,8 +277,8 @@ def load_models(path) -> SchemaModels:
     """Read and validate a model file; raise ModelFileError (one line) if anything is wrong.
 
     Checked in order: the file exists and reads; it is JSON; ``format`` is ours; ``version`` is
-    supported; every field has its type; 3 modalities x 50 regions x 4x7 finite weights and 50
-    ranks each; the content hash matches.
+    supported; every field has its type; 3 modalities x the grid's regions (50 by default) x 4x7
+    finite weights and as many ranks each; the content hash matches.
     """
     path = Path(path)
     check = _Validator(path)
@@ -290,12 +325,13 @@ def load_models(path) -> SchemaModels:
         lambda value: isinstance(value, str) and len(value) == 64 and all(c in "0123456789abcdef" for c in value),
         "64 lowercase hex digits",
     )
+    grid = check.grid(document, version)
     weights = check.per_modality(document, "models")
     ranks = check.per_modality(document, "ranks")
     models = {}
     rank_of = {}
     for modality in MODALITIES:
-        for region in range(N_REGIONS):
+        for region in range(grid.n_regions):
             matrix = check.weights(modality, region, weights[modality][region])
             models[(modality, region)] = LinearSchemaModel(matrix)
             rank_of[(modality, region)] = check.rank(modality, region, ranks[modality][region])
@@ -318,6 +354,7 @@ def load_models(path) -> SchemaModels:
         created_by=created_by,
         created_with=created_with,
         quality=quality,
+        grid=grid,
     )
 
 

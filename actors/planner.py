@@ -22,17 +22,10 @@ from actors.control import ControlContext, ControlProcess, ModelSettings
 from actors.messages import ActionRequest, Percept
 from actors.perception import modality_bounds
 from actors.randomness import actor_generator
-from actors.schema_model import N_REGIONS, SchemaModels
+from actors.schema_model import SchemaModels
 from runtime import LATEST, Actor, Envelope, fifo
 from runtime.clock import wall_time
 from world import DEFAULT_REWARD, MODALITIES, ModalReward, WorldParams
-
-
-def region_indices(P: np.ndarray) -> np.ndarray:
-    """Vectorised ``region_index`` for actions P (n, 2): r = 10·band(p₁) + band(p₂)."""
-    i1 = np.clip(np.floor(P[:, 0] * 5.0 + 1e-9), 0, 4).astype(np.int64)
-    i2 = np.clip(np.floor((P[:, 1] + 1.0) * 5.0 + 1e-9), 0, 9).astype(np.int64)
-    return i1 * 10 + i2
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,9 +63,10 @@ class ForwardSearch:
         self.depth = depth
         self.width = width
         self.modalities = tuple(modalities)
-        # (modalities, 50, 4, 7): every schema's weights, gathered per leaf at prediction time
+        self.grid = grid = models.grid  # the models' region grid (the scenario's, checked on loading)
+        # (modalities, regions, 4, 7): every schema's weights, gathered per leaf at prediction time
         self.weights = np.stack(
-            [np.stack([models.model(mod, r).weights for r in range(N_REGIONS)]) for mod in self.modalities]
+            [np.stack([models.model(mod, r).weights for r in range(grid.n_regions)]) for mod in self.modalities]
         )
         bounds = modality_bounds(params)
         self.low = np.array([bounds[mod][0] for mod in self.modalities])  # (modalities, 4)
@@ -92,7 +86,7 @@ class ForwardSearch:
                 first = np.arange(self.width)
             else:
                 first = np.repeat(first, self.width)
-            regions = region_indices(P)
+            regions = self.grid.indices(P)
             parents = np.repeat(states, self.width, axis=0)  # (n·w, modalities, 4)
             ones = np.ones((len(P), 1))
             nxt = np.empty_like(parents)
@@ -157,7 +151,7 @@ class ForwardSearchPlanner(Actor):
         self.decisions += 1
         self.predictions += predictions
         self.publish(
-            "motor.request", ActionRequest(int(region_indices(np.array([[p1, p2]]))[0]), p1, p2, 0.0, msg.tick)
+            "motor.request", ActionRequest(int(self.search.grid.indices(np.array([[p1, p2]]))[0]), p1, p2, 0.0, msg.tick)
         )
 
     def figures(self) -> dict[str, Any]:

@@ -1,4 +1,4 @@
-"""The sensorimotor schema as an actor: one per (modality, region), 150 in all (§4.4, §4.6).
+"""The sensorimotor schema as an actor: one per (modality, region), 150 on the default grid (§4.4, §4.6).
 
 Each schema subscribes to its own modality's percepts only (constraint 3).  On each percept
 m (60 Hz) it predicts, with its linear model, the percept at the end of the actions it
@@ -25,7 +25,7 @@ from __future__ import annotations
 from actors.competition import Centre, Gains, RegionCompetition, SchemaSettings
 from actors.control import ControlContext, ControlProcess
 from actors.messages import RegionValue
-from actors.schema_model import N_REGIONS, LinearSchemaModel, region_centre
+from actors.schema_model import LinearSchemaModel
 from runtime import LATEST, Actor, Envelope
 from world import DEFAULT_REWARD, ModalReward
 from world.reward import affine_action_gains, affine_reward
@@ -35,7 +35,7 @@ class SchemaActor(Actor):
     """``schema.<modality>.<region>``: one schema, parameterised by (modality, region)."""
 
     kind = "schema"
-    exhaustion = "drop"  # one schema of 150 failing for good leaves its cell silent, not the run dead
+    exhaustion = "drop"  # one schema of many failing for good leaves its cell silent, not the run dead
     __slots__ = (
         "modality",
         "region",
@@ -71,8 +71,9 @@ class SchemaActor(Actor):
         gains r(m̂) − r(m) of several candidate actions — the model's prediction fused with the
         modal reward.  A schema of a modality ``world.reward`` does not know overrides this."""
         model = self.model
+        centre = self.competition.grid.centre(self.region)  # the action p at the region's centre
         return (
-            affine_reward(self.modality, *model.affine_at(*region_centre(self.region)), reward=reward),
+            affine_reward(self.modality, *model.affine_at(*centre), reward=reward),
             affine_action_gains(self.modality, *model.affine_parts(), reward=reward),
         )
 
@@ -102,15 +103,16 @@ class SchemaActor(Actor):
 
 
 def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> None:
-    """One schema per (modality, region), sharing one region competition the motor reports to."""
+    """One schema per (modality, region) of the scenario's grid, sharing one region competition
+    the motor reports to."""
     settings: SchemaSettings = context.settings
     models = context.models()
     competition = RegionCompetition(
-        settings, context.modalities, seed=context.system.seed, continuous=continuous, leaky=leaky
+        settings, context.modalities, seed=context.system.seed, continuous=continuous, leaky=leaky, grid=context.grid
     )
     context.motor_listeners.append(competition)
     for modality in context.modalities:
-        for region in range(N_REGIONS):
+        for region in range(context.grid.n_regions):
             context.system.spawn(
                 context.schema_class(modality),
                 f"schema.{modality}.{region}",

@@ -1,8 +1,9 @@
-"""The 150 linear predictive models of the sensorimotor schemas (paper §4.4-4.5).
+"""The linear predictive models of the sensorimotor schemas (paper §4.4-4.5), 150 by default.
 
-The action domain p1 in [0, 1], p2 in [-1, 1] is cut into 0.2 x 0.2 regions: 5 bands along p1
-and 10 along p2, 50 regions numbered r = i1 * 10 + i2 (i1 the p1 band 0..4, i2 the p2 band
-0..9).  For each of the three modalities and each region, one schema predicts the modal percept
+The action domain p1 in [0, 1], p2 in [-1, 1] is cut into regions (``actors.region_grid``): by
+default 0.2 x 0.2, 5 bands along p1 and 10 along p2, 50 regions numbered r = i1 * 10 + i2 (i1
+the p1 band 0..4, i2 the p2 band 0..9); the scenario's ``[schemas]`` may choose another grid.
+For each of the three modalities and each region, one schema predicts the modal percept
 at the end of the action (when the DMP has converged) with a linear model of the joint vector
 (m, p) plus a bias (§4.4):
 
@@ -34,23 +35,21 @@ import numpy as np
 import scipy
 import scipy.linalg
 
+from actors.region_grid import DEFAULT_GRID, DEFAULT_REGION_WIDTH, RegionGrid
 from world import MODALITIES  # paper §4.2, in this order
 
 P1_RANGE = (0.0, 1.0)  # [1] domain of p1 (how far the robot moves), paper §4.5
 P2_RANGE = (-1.0, 1.0)  # [1] domain of p2 (how much and which way it turns), paper §4.5
-REGION_WIDTH = 0.2  # [1] side of a region along p1 and p2, paper §4.5
-P1_BANDS = 5  # (1 - 0) / 0.2, paper §4.5
-P2_BANDS = 10  # (1 - (-1)) / 0.2, paper §4.5
-N_REGIONS = P1_BANDS * P2_BANDS  # 50 regions, paper §4.5
+# The default grid (the scenario's [schemas] may choose another: actors.region_grid)
+REGION_WIDTH = DEFAULT_REGION_WIDTH  # [1] side of a region along p1 and p2, paper §4.5
+P1_BANDS = DEFAULT_GRID.p1_bands  # (1 - 0) / 0.2, paper §4.5
+P2_BANDS = DEFAULT_GRID.p2_bands  # (1 - (-1)) / 0.2, paper §4.5
+N_REGIONS = DEFAULT_GRID.n_regions  # 50 regions, paper §4.5
 PERCEPT_SIZE = 4  # components of a modal percept, paper §4.2
 ACTION_SIZE = 2  # (p1, p2), paper §4.3
 FEATURE_SIZE = PERCEPT_SIZE + ACTION_SIZE + 1  # the joint vector (m, p) and a bias, paper §4.4
 FULL_RANK = FEATURE_SIZE
 
-# ours: a value within this many band widths of a border is treated as on it (so -0.6, which is
-# -0.59999999999999998 in binary, falls in band 2 as written), and p within this of the domain
-# edge is clamped in rather than rejected.
-_BORDER_SLACK = 1e-9  # [band widths]
 # ours: singular values of the design matrix below this fraction of the largest are treated as
 # zero.  The features span ranges that differ by at most ~1e3 (metres vs a 0.2-wide band of p),
 # so a ratio of 1e-10 is a collinearity, not information.  LAPACK's default (machine epsilon)
@@ -59,41 +58,22 @@ _BORDER_SLACK = 1e-9  # [band widths]
 RANK_CUTOFF = 1e-10  # [1]
 
 
-def _band(value: float, low: float, bands: int, name: str) -> int:
-    high = low + bands * REGION_WIDTH
-    position = (value - low) / REGION_WIDTH
-    if not (-_BORDER_SLACK <= position <= bands + _BORDER_SLACK):
-        raise ValueError(f"{name} = {value!r} is outside its domain [{low}, {high}]")
-    # an inner border belongs to the upper band; the top edge belongs to the last band
-    return min(max(math.floor(position + _BORDER_SLACK), 0), bands - 1)
-
-
 def region_index(p1: float, p2: float) -> int:
-    """The region r = i1 * 10 + i2 whose 0.2 x 0.2 cell contains the action p (paper §4.5).
+    """The region r = i1 * 10 + i2 of the default 0.2 x 0.2 grid containing the action p (§4.5).
 
-    A value on an inner border belongs to the upper band; p1 = 1 is in band 4, p2 = 1 in band
-    9, p2 = -1 in band 0.  Raises ValueError for p outside [0, 1] x [-1, 1] (or NaN).
+    See :meth:`RegionGrid.index <actors.region_grid.RegionGrid.index>` (borders, errors).
     """
-    return _band(p1, P1_RANGE[0], P1_BANDS, "p1") * P2_BANDS + _band(p2, P2_RANGE[0], P2_BANDS, "p2")
-
-
-def _check_region(region: int) -> tuple[int, int]:
-    if not (isinstance(region, (int, np.integer)) and 0 <= region < N_REGIONS):
-        raise ValueError(f"region must be an integer in 0..{N_REGIONS - 1}, got {region!r}")
-    return divmod(int(region), P2_BANDS)
+    return DEFAULT_GRID.index(p1, p2)
 
 
 def region_bounds(region: int) -> tuple[float, float, float, float]:
-    """(p1_lo, p1_hi, p2_lo, p2_hi) of a region; each bound is the float nearest its decimal."""
-    i1, i2 = _check_region(region)
-    # integer tenths divided once, so the bounds are 0.2, 0.4, -0.6 ... and not accumulations
-    return (2 * i1) / 10, (2 * i1 + 2) / 10, (2 * i2 - 10) / 10, (2 * i2 - 8) / 10
+    """(p1_lo, p1_hi, p2_lo, p2_hi) of a region of the default grid (the floats nearest their decimals)."""
+    return DEFAULT_GRID.bounds(region)
 
 
 def region_centre(region: int) -> tuple[float, float]:
-    """The action p at the centre of a region."""
-    i1, i2 = _check_region(region)
-    return (2 * i1 + 1) / 10, (2 * i2 - 9) / 10
+    """The action p at the centre of a region of the default grid."""
+    return DEFAULT_GRID.centre(region)
 
 
 def software_versions() -> dict[str, str]:
@@ -241,19 +221,21 @@ def fit_linear_schema(M, P, M_next) -> FitResult:
 SchemaKey = tuple[str, int]  # (modality, region)
 
 
-def schema_keys() -> list[SchemaKey]:
-    """The 150 (modality, region) keys in canonical order: modality as in MODALITIES, then region."""
-    return [(modality, region) for modality in MODALITIES for region in range(N_REGIONS)]
+def schema_keys(grid: RegionGrid = DEFAULT_GRID) -> list[SchemaKey]:
+    """The (modality, region) keys of ``grid`` (150 by default) in canonical order: modality as
+    in MODALITIES, then region."""
+    return [(modality, region) for modality in MODALITIES for region in range(grid.n_regions)]
 
 
 @dataclass(frozen=True)
 class SchemaModels:
-    """The 150 trained schema models, keyed by (modality, region), and how they were made.
+    """The trained schema models of one region grid, keyed by (modality, region), and how they were made.
 
     ``world`` is the plain dict of world parameters the training ran with (compared with a
     scenario's to warn about a mismatch); ``ranks`` the design-matrix rank of each fit;
-    ``quality`` an optional held-out report (``QualityReport.as_dict()``).  Every one of the
-    150 keys must be present in ``models`` and ``ranks``.
+    ``quality`` an optional held-out report (``QualityReport.as_dict()``); ``grid`` the region
+    grid (0.2 x 0.2 by default).  Every key of ``schema_keys(grid)`` (150 for the default grid)
+    must be present in ``models`` and ``ranks``.
     """
 
     models: Mapping[SchemaKey, LinearSchemaModel]
@@ -264,17 +246,22 @@ class SchemaModels:
     created_by: str = ""
     created_with: Mapping[str, str] = field(default_factory=software_versions)
     quality: Mapping | None = None
+    grid: RegionGrid = DEFAULT_GRID
 
     def __post_init__(self) -> None:
-        expected = set(schema_keys())
+        if not isinstance(self.grid, RegionGrid):
+            raise TypeError(f"grid must be a RegionGrid, got {self.grid!r}")
+        keys = schema_keys(self.grid)
+        expected = set(keys)
         if set(self.models) != expected:
             missing = sorted(expected - set(self.models))
             extra = sorted(set(self.models) - expected, key=repr)
             raise ValueError(
-                f"SchemaModels needs exactly the 150 (modality, region) keys; missing {missing[:3]}, extra {extra[:3]}"
+                f"SchemaModels needs exactly the {len(keys)} (modality, region) keys of the grid "
+                f"{self.grid.describe()}; missing {missing[:3]}, extra {extra[:3]}"
             )
         if set(self.ranks) != expected:
-            raise ValueError("SchemaModels needs a rank for each of the 150 (modality, region) keys")
+            raise ValueError(f"SchemaModels needs a rank for each of the {len(keys)} (modality, region) keys")
         for key, model in self.models.items():
             if not isinstance(model, LinearSchemaModel):
                 raise TypeError(f"model {key} is a {type(model).__name__}, not a LinearSchemaModel")
@@ -286,8 +273,8 @@ class SchemaModels:
         if isinstance(self.samples_per_schema, bool) or not isinstance(self.samples_per_schema, (int, np.integer)):
             raise TypeError(f"samples_per_schema must be an integer, got {self.samples_per_schema!r}")
         # canonical key order and plain types, so iteration and the saved file are deterministic
-        object.__setattr__(self, "models", {key: self.models[key] for key in schema_keys()})
-        object.__setattr__(self, "ranks", {key: int(self.ranks[key]) for key in schema_keys()})
+        object.__setattr__(self, "models", {key: self.models[key] for key in keys})
+        object.__setattr__(self, "ranks", {key: int(self.ranks[key]) for key in keys})
         object.__setattr__(self, "seed", int(self.seed))
         object.__setattr__(self, "samples_per_schema", int(self.samples_per_schema))
         object.__setattr__(self, "world", dict(self.world))
@@ -305,8 +292,9 @@ class SchemaModels:
         world: Mapping,
         created_by: str = "",
         quality: Mapping | None = None,
+        grid: RegionGrid = DEFAULT_GRID,
     ) -> SchemaModels:
-        """Assemble the container from the 150 fit results (models and ranks)."""
+        """Assemble the container from the fit results of every schema of ``grid`` (models and ranks)."""
         return cls(
             models={key: fit.model for key, fit in fits.items()},
             ranks={key: fit.rank for key, fit in fits.items()},
@@ -315,6 +303,7 @@ class SchemaModels:
             world=world,
             created_by=created_by,
             quality=quality,
+            grid=grid,
         )
 
     def model(self, modality: str, region: int) -> LinearSchemaModel:
@@ -357,7 +346,7 @@ class RegionQuality:
 
 @dataclass(frozen=True, slots=True)
 class ModalityQuality:
-    """Held-out error of the 50 schemas of one modality, pooled, and its worst regions.
+    """Held-out error of the schemas of one modality (50 by default), pooled, and its worst regions.
 
     RMSE is in the modality's percept units over all components and samples; R² = 1 - SS_res /
     SS_tot with SS_tot around the per-component mean of the pooled targets (nan if constant).
@@ -464,7 +453,7 @@ def quality_report(models: SchemaModels, held_out: Mapping[SchemaKey, tuple]) ->
     qualities = []
     for modality in MODALITIES:
         model_residuals, naive_residuals, targets, regions = [], [], [], []
-        for region in range(N_REGIONS):
+        for region in range(models.grid.n_regions):
             if (modality, region) not in held_out:
                 continue
             M, P, M_next = _as_samples(*held_out[(modality, region)])
@@ -504,8 +493,10 @@ def _number(value: float, width: int, decimals: int) -> str:
     return f"{'n/a' if math.isnan(value) else 'inf':>{width}}"
 
 
-def format_quality_report(report: QualityReport | Mapping) -> str:
-    """A fixed-width table of a quality report for a terminal (accepts ``as_dict()`` too)."""
+def format_quality_report(report: QualityReport | Mapping, grid: RegionGrid = DEFAULT_GRID) -> str:
+    """A fixed-width table of a quality report for a terminal (accepts ``as_dict()`` too).
+
+    ``grid`` is the models' region grid (it gives the worst regions' bounds)."""
     if not isinstance(report, QualityReport):
         report = QualityReport.from_dict(report)
     lines = [
@@ -522,11 +513,20 @@ def format_quality_report(report: QualityReport | Mapping) -> str:
         f"worst {WORST_REGIONS_SHOWN} regions per modality by rmse model / rmse naive (below 1: the schema beats naive)"
     )
     lines.append(f"{'modality':<10} {'region':>6} {'p1':>9} {'p2':>11} {'samples':>8} {'ratio':>7}")
+    d1, d2 = _decimals(grid.p1_width), _decimals(grid.p2_width)  # 1 for the default grid's 0.2
     for quality in report.modalities:
         for region in quality.worst_regions:
-            p1_lo, p1_hi, p2_lo, p2_hi = region_bounds(region.region)
+            p1_lo, p1_hi, p2_lo, p2_hi = grid.bounds(region.region)
             lines.append(
-                f"{quality.modality:<10} {region.region:>6d} {f'{p1_lo:.1f}..{p1_hi:.1f}':>9} "
-                f"{f'{p2_lo:+.1f}..{p2_hi:+.1f}':>11} {region.n_samples:>8d} {_number(region.ratio, 7, 3)}"
+                f"{quality.modality:<10} {region.region:>6d} {f'{p1_lo:.{d1}f}..{p1_hi:.{d1}f}':>9} "
+                f"{f'{p2_lo:+.{d2}f}..{p2_hi:+.{d2}f}':>11} {region.n_samples:>8d} {_number(region.ratio, 7, 3)}"
             )
     return "\n".join(lines)
+
+
+def _decimals(width: float) -> int:
+    """The decimals that show every border of a grid of this width (1 for 0.2, 2 for 0.05; at most 4)."""
+    for decimals in range(1, 4):
+        if abs(round(width, decimals) - width) < 1e-9:
+            return decimals
+    return 4

@@ -19,6 +19,7 @@ from typing import Any
 from actors.control import ControlContext, control_process, control_processes, controller_section
 from actors.model_file import load_models, world_param_differences
 from actors.motor import MotorActor
+from actors.region_grid import DEFAULT_GRID, RegionGrid, SchemasSection, scenario_grid
 from actors.schema import SchemaActor
 from actors.schema_model import SchemaModels
 from actors.sensor import SensorActor
@@ -88,6 +89,23 @@ def load_controller_models(spec: str, params: WorldParams, source: str, log: Any
     return models
 
 
+def check_model_grid(models: Any, grid: RegionGrid, spec: str, source: str) -> Any:
+    """``models`` if they are of the scenario's region ``grid``; else InputError (one line, exit 2).
+
+    A container without a ``grid`` (a system's own, see ``docs/extending.md``) is of the default grid.
+    """
+    trained = getattr(models, "grid", DEFAULT_GRID)
+    if trained != grid:
+        widths = trained.as_dict()
+        raise InputError(
+            f"{source}: [controller] model {spec}: the model is of the region grid {trained.describe()}, "
+            f"the scenario's [schemas] of {grid.describe()} (expected a model trained for this grid: "
+            f"schemabot train --set schemas.region_width_p1=... ; or [schemas] region_width_p1 = "
+            f"{widths['region_width_p1']:g}, region_width_p2 = {widths['region_width_p2']:g})"
+        )
+    return models
+
+
 _WARNED: set[tuple[str, str]] = set()  # (model path, differences) already warned about on stderr
 REFERENCES_FILE = "references.json"  # scenarios/references.json: what an episode's reward means
 
@@ -129,8 +147,14 @@ class RobotSystem:
 
     @property
     def sections(self) -> Mapping[str, type]:
-        """``[world]``, ``[reward]`` and ``[controller]`` (derived from the control processes)."""
-        return {"world": WorldParams, "reward": RewardParams, "controller": controller_section()}
+        """``[world]``, ``[reward]``, ``[controller]`` (derived from the control processes) and
+        ``[schemas]`` (the region grid)."""
+        return {
+            "world": WorldParams,
+            "reward": RewardParams,
+            "controller": controller_section(),
+            "schemas": SchemasSection,
+        }
 
     def build(self, scenario: Scenario, system: ActorSystem) -> None:
         params: WorldParams = scenario.section("world")
@@ -141,6 +165,7 @@ class RobotSystem:
                 f'{", ".join(control_processes())}; write kind = "random" for the random baseline)'
             )
         reward = ModalReward(scenario.section("reward"))
+        grid = scenario_grid(scenario)
         system.spawn(WorldActor, "world", params, reward)
         self.spawn_sensors(system, params, reward)
         process = control_process(section.kind)
@@ -158,7 +183,10 @@ class RobotSystem:
                 modalities=self.modalities,
                 motor_listeners=listeners,
                 schema_class=self.schema_class,
-                load_models=lambda spec: self.load_models(spec, params, scenario.source, system.log),
+                load_models=lambda spec: check_model_grid(
+                    self.load_models(spec, params, scenario.source, system.log), grid, spec, scenario.source
+                ),
+                grid=grid,
             )
         )
 

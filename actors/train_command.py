@@ -1,8 +1,9 @@
 """The ``schemabot train`` and ``schemabot models`` commands (paper §4.5).
 
-``schemabot train [--samples-per-schema N] [--seed S] [--out FILE] [--scenario NAME_OR_PATH]``
-trains the 150 schema models in the world of a scenario (default: the bundled `random`
-scenario), shows its progress on stderr, prints the held-out quality report and writes the
+``schemabot train [--samples-per-schema N] [--seed S] [--out FILE] [--scenario NAME_OR_PATH]
+[--set SECTION.KEY=VALUE ...]`` trains the schema models — one per (modality, region) of the
+scenario's ``[schemas]`` region grid, 150 by default — in the world of a scenario (default: the
+bundled `random` scenario, changed by any ``--set``), shows its progress on stderr, prints the held-out quality report and writes the
 model file atomically.  The file records ``created_by``: the command line that reproduces it,
 with every option spelled out (defaults included), so it does not depend on how it was typed.
 
@@ -21,6 +22,7 @@ import sys
 from collections.abc import Callable
 from typing import TextIO
 
+from actors.region_grid import DEFAULT_GRID
 from runtime import Command, InputError
 from runtime.arguments import format_duration, non_negative_int
 from runtime.clock import wall_time
@@ -60,8 +62,11 @@ class ProgressDisplay:
     wall time spent so far by the fraction of samples kept.
     """
 
-    def __init__(self, stream: TextIO, *, tty: bool | None = None, now: Callable[[], float] = wall_time) -> None:
+    def __init__(
+        self, stream: TextIO, *, tty: bool | None = None, now: Callable[[], float] = wall_time, schemas: int = 150
+    ) -> None:
         self.stream = stream
+        self.schemas = schemas  # how many schemas the run trains (150 on the default grid)
         self.tty = stream.isatty() if tty is None else tty
         self.now = now
         self.started = now()
@@ -76,7 +81,7 @@ class ProgressDisplay:
         eta = elapsed * (1.0 - fraction) / fraction if fraction > 0 else math.inf
         speed = snapshot.sim_seconds / elapsed if elapsed > 0 else math.inf
         return (
-            f"schemas full {snapshot.filled}/150, samples kept {snapshot.kept}/{snapshot.target} "
+            f"schemas full {snapshot.filled}/{self.schemas}, samples kept {snapshot.kept}/{snapshot.target} "
             f"({100 * fraction:.0f}%), rejected {snapshot.rejected}, "
             f"{snapshot.sim_seconds:.0f} s simulated ({speed:.0f}x real time), ETA {format_duration(eta)}"
         )
@@ -126,6 +131,8 @@ def command_line(args: argparse.Namespace) -> str:
         "--out",
         args.out,
     ]
+    for override in getattr(args, "set", None) or []:  # none: the command line of the bundled models
+        words += ["--set", override]
     return shlex.join(words)
 
 
@@ -140,10 +147,10 @@ def _check_out(path: str) -> None:
         raise InputError(f"--out {path}: directory {directory} is not writable")
 
 
-def _world_of(spec: str):
-    from runtime import load_scenario
+def _world_of(spec: str, overrides: list[str] | None = None):
+    from runtime import load_scenario, parse_override
 
-    scenario = load_scenario(spec)
+    scenario = load_scenario(spec, dict(parse_override(text) for text in overrides or []))
     if "world" not in scenario.sections:
         raise InputError(f"{scenario.source}: system {scenario.system!r} has no [world] section to train in")
     return scenario
@@ -181,6 +188,14 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="NAME_OR_PATH",
         help=f"train in this scenario's world (default: {_default_scenario()})",
     )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override a value of the scenario (TOML syntax), repeatable; e.g. the region grid: "
+        "--set schemas.region_width_p1=0.1 --set schemas.region_width_p2=0.1 (docs/learning.md)",
+    )
 
 
 def train_main(args: argparse.Namespace) -> int:
@@ -189,16 +204,22 @@ def train_main(args: argparse.Namespace) -> int:
     from actors.training import train_models
     from runtime.log import default_log_path, make_logger
 
-    scenario = _world_of(args.scenario or _default_scenario())
+    from actors.region_grid import scenario_grid
+    from actors.schema_model import MODALITIES
+
+    scenario = _world_of(args.scenario or _default_scenario(), args.set)
+    grid = scenario_grid(scenario)
+    schemas = len(MODALITIES) * grid.n_regions
     _check_out(args.out)
     created_by = command_line(args)
+    grid_text = "" if grid == DEFAULT_GRID else f" (region grid {grid.describe()})"
     print(
-        f"training 150 schemas, {args.samples_per_schema} samples each (+{args.samples_per_schema // 4} held out), "
+        f"training {schemas} schemas{grid_text}, {args.samples_per_schema} samples each (+{args.samples_per_schema // 4} held out), "
         f"seed {args.seed}, world of {scenario.source}",
         file=sys.stderr,
         flush=True,
     )
-    display = ProgressDisplay(sys.stderr)
+    display = ProgressDisplay(sys.stderr, schemas=schemas)
     last = []
 
     def on_progress(snapshot) -> None:
@@ -215,6 +236,7 @@ def train_main(args: argparse.Namespace) -> int:
             on_progress=on_progress,
             handle_sigint=True,
             log=log,
+            grid=grid,
         )
     finally:
         if last:
@@ -222,7 +244,7 @@ def train_main(args: argparse.Namespace) -> int:
         log_file.close()
     digest = save_models(args.out, result.models)
     print(
-        f"trained 150 schemas in {result.sim_seconds:.0f} s simulated, {result.wall_seconds:.1f} s wall "
+        f"trained {schemas} schemas in {result.sim_seconds:.0f} s simulated, {result.wall_seconds:.1f} s wall "
         f"({result.speed:.0f}x real time): {result.actions} actions, {result.resets} robot resets, "
         f"{result.kept} samples kept, {result.rejected} rejected as too similar, "
         f"{result.surplus} for schemas already full"
@@ -231,7 +253,7 @@ def train_main(args: argparse.Namespace) -> int:
     if deficient:
         print(f"rank-deficient fits: {len(deficient)} ({', '.join(f'{m}.{r}' for m, r in deficient[:5])}...)")
     print()
-    print(format_quality_report(result.report))
+    print(format_quality_report(result.report, grid))
     print()
     print(f"wrote {args.out} (sha256 {digest})")
     for line in quality_warnings(result.report, args.samples_per_schema):
@@ -300,7 +322,7 @@ def models_main(args: argparse.Namespace) -> int:
     print(f"  format {document['format']} version {document['version']}, sha256 {document['sha256']}")
     print(f"  created by: {models.created_by or '-'}")
     print(f"  created with: {', '.join(f'{k} {v}' for k, v in sorted(models.created_with.items())) or '-'}")
-    print(f"  seed {models.seed}, {models.samples_per_schema} samples per schema")
+    print(f"  seed {models.seed}, {models.samples_per_schema} samples per schema, region grid {models.grid.describe()}")
     deficient = models.rank_deficient()
     print(
         f"  rank-deficient fits: {len(deficient)}"
@@ -322,7 +344,7 @@ def models_main(args: argparse.Namespace) -> int:
         print("no quality report stored")
         return 0
     try:  # the hash proves the file is as written, not that its report is well formed
-        report = format_quality_report(models.quality)
+        report = format_quality_report(models.quality, models.grid)
     except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError):
         raise InputError(
             f'model file {path}: "quality" is not a quality report (expected what `schemabot train` writes, or null)'
@@ -342,7 +364,10 @@ def _escaped_print(escape):
 
 TRAIN_COMMANDS: list[Command] = [
     Command(
-        "train", "train the 150 schema models (paper §4.5) and write a model file", add_train_arguments, train_main
+        "train",
+        "train the schema models (150 on the default grid, paper §4.5) and write a model file",
+        add_train_arguments,
+        train_main,
     ),
     Command("models", "print a model file's metadata and held-out quality report", add_models_arguments, models_main),
 ]

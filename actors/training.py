@@ -29,9 +29,9 @@ from actors.explorer import (
 )
 from actors.motor import MotorActor
 from actors.perception import modality_bounds
+from actors.region_grid import DEFAULT_GRID, RegionGrid
 from actors.schema_model import (
     MODALITIES,
-    N_REGIONS,
     QualityReport,
     SchemaKey,
     SchemaModels,
@@ -127,24 +127,30 @@ class TrainingResult:
 
 
 def spawn_training_actors(
-    system: ActorSystem, params: WorldParams, samples_per_schema: int, reset_every: int = RESET_EVERY
+    system: ActorSystem,
+    params: WorldParams,
+    samples_per_schema: int,
+    reset_every: int = RESET_EVERY,
+    grid: RegionGrid = DEFAULT_GRID,
 ) -> dict[str, RecorderActor]:
-    """Spawn the world, sensors, serial motor, explorer and recorders; return the recorders."""
+    """Spawn the world, sensors, serial motor, explorer and recorders (of ``grid``); return the recorders."""
     system.spawn(WorldActor, "world", params)
     for modality in MODALITIES:
         system.spawn(SensorActor, f"sensor.{modality}", modality, params)
     system.spawn(MotorActor, "motor", params.robot_max_force, params.robot_max_torque, False)
-    system.spawn(ExplorerActor, "explorer", reset_every)
+    system.spawn(ExplorerActor, "explorer", reset_every, grid)
     bounds = modality_bounds(params)
     return {
-        modality: system.spawn(RecorderActor, f"recorder.{modality}", modality, bounds[modality], samples_per_schema)
+        modality: system.spawn(
+            RecorderActor, f"recorder.{modality}", modality, bounds[modality], samples_per_schema, grid
+        )
         for modality in MODALITIES
     }
 
 
-def time_budget(samples_per_schema: int) -> float:
+def time_budget(samples_per_schema: int, grid: RegionGrid = DEFAULT_GRID) -> float:
     """[s] simulated after which training gives up (see MAX_SECONDS_PER_SLOT)."""
-    return MAX_SECONDS_PER_SLOT * N_REGIONS * (samples_per_schema + held_out_size(samples_per_schema))
+    return MAX_SECONDS_PER_SLOT * grid.n_regions * (samples_per_schema + held_out_size(samples_per_schema))
 
 
 async def run_training(
@@ -158,8 +164,11 @@ async def run_training(
     handle_sigint: bool = False,
     log=None,
     on_system: Callable[[ActorSystem], None] | None = None,
+    grid: RegionGrid = DEFAULT_GRID,
 ) -> TrainingResult:
     """Train on the running (looptime) event loop; see the module docstring.
+
+    ``grid`` is the region grid: one schema per (modality, region), each with its N samples.
 
     ``on_system`` is handed the built system before it runs (tests inspect the actors).
     Raises KeyboardInterrupt if interrupted (``handle_sigint``), RunFailed if an actor failed
@@ -169,12 +178,12 @@ async def run_training(
         raise ValueError(f"samples_per_schema must be >= 1, got {samples_per_schema}")
     loop = asyncio.get_running_loop()
     system = ActorSystem(VirtualClock(loop), seed=seed, log=log)
-    recorders = spawn_training_actors(system, params, samples_per_schema, reset_every)
-    target = len(MODALITIES) * N_REGIONS * (samples_per_schema + held_out_size(samples_per_schema))
+    recorders = spawn_training_actors(system, params, samples_per_schema, reset_every, grid)
+    target = len(MODALITIES) * grid.n_regions * (samples_per_schema + held_out_size(samples_per_schema))
     system.spawn(TrainingMonitor, "training.monitor", target, on_progress)
     if on_system is not None:
         on_system(system)
-    budget = time_budget(samples_per_schema)
+    budget = time_budget(samples_per_schema, grid)
     started = wall_time()
     with stopping_on_signals(loop, system.interrupt, enabled=handle_sigint):  # Ctrl-C, SIGTERM: write nothing
         outcome = await system.run(budget)
@@ -187,20 +196,25 @@ async def run_training(
     if explorer.stopped_at is None:
         filled = sum(recorder.filled for recorder in recorders.values())
         raise TrainingIncomplete(
-            f"training gave up after {budget:.0f} s simulated with {filled}/{len(MODALITIES) * N_REGIONS} "
+            f"training gave up after {budget:.0f} s simulated with {filled}/{len(MODALITIES) * grid.n_regions} "
             f"schemas full (rejected {sum(r.rejected for r in recorders.values())} samples as too similar): "
             "this world does not give every region enough distinct samples"
         )
     motor: MotorActor = system.actor("motor")  # type: ignore[assignment]
     fits, held_out = {}, {}
     for modality, recorder in recorders.items():
-        for region in range(N_REGIONS):
+        for region in range(grid.n_regions):
             training, held = recorder.split(region)
             fits[(modality, region)] = fit_linear_schema(*training)
             if len(held[0]):
                 held_out[(modality, region)] = held
     models = SchemaModels.from_fits(
-        fits, seed=seed, samples_per_schema=samples_per_schema, world=params.to_dict(), created_by=created_by
+        fits,
+        seed=seed,
+        samples_per_schema=samples_per_schema,
+        world=params.to_dict(),
+        created_by=created_by,
+        grid=grid,
     )
     report = quality_report(models, held_out)
     models = dataclasses.replace(models, quality=report.as_dict())
@@ -229,8 +243,9 @@ def train_models(
     handle_sigint: bool = False,
     log=None,
     on_system: Callable[[ActorSystem], None] | None = None,
+    grid: RegionGrid = DEFAULT_GRID,
 ) -> TrainingResult:
-    """Train the 150 schema models on a fresh virtual-clock loop (see ``run_training``)."""
+    """Train the schema models of ``grid`` (150 by default) on a fresh virtual-clock loop (see ``run_training``)."""
     loop = VirtualClock.new_loop()
     try:
         return loop.run_until_complete(
@@ -244,6 +259,7 @@ def train_models(
                 handle_sigint=handle_sigint,
                 log=log,
                 on_system=on_system,
+                grid=grid,
             )
         )
     finally:

@@ -103,7 +103,12 @@ def _resolved(scenario: Scenario) -> dict[str, Any]:
     return {
         "scenario": head,
         "supervision": section_to_dict(scenario.supervision),
-        **{name: section_to_dict(value) for name, value in scenario.sections.items()},
+        **{
+            name: section_to_dict(value)
+            for name, value in scenario.sections.items()
+            # a section added later (``[schemas]``) counts only once changed: older fingerprints hold
+            if not (getattr(value, "FINGERPRINT_ONLY_IF_CHANGED", False) and value == type(value)())
+        },
     }
 
 

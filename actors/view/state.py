@@ -32,10 +32,10 @@ from typing import Any
 
 from actors.dmp import DmpTrajectory
 from actors.perception import modality_bounds
-from actors.schema_model import N_REGIONS, region_centre
+from actors.region_grid import DEFAULT_GRID, RegionGrid, scenario_grid
 from actors.view.frame import FrameEvent, FrameState
 from actors.world_actor import true_modal_rewards
-from runtime import InputError
+from runtime import InputError, Scenario
 from runtime.trace import open_trace
 from world import TICK_HZ, TICK_SECONDS, WorldParams
 
@@ -97,8 +97,11 @@ class Episode:
         info: dict[str, Any] | None = None,
         window: int | None = None,
         world_actor: Any = None,
+        grid: RegionGrid = DEFAULT_GRID,
     ) -> None:
         self.params = params
+        self.grid = grid  # the run's region grid: the heatmap's p1_bands rows x p2_bands columns
+        self.centres = [grid.centre(r) for r in range(grid.n_regions)]
         self.info = info or {}
         self.window = window  # [ticks] kept (live), or None: every tick (replay)
         # Live, a function giving the world actor itself: its accumulated reward and its counters (prey eaten,
@@ -153,8 +156,8 @@ class Episode:
             return
         values = self.region_values[index]
         if values is None:
-            values = self.region_values[index] = [math.nan] * N_REGIONS
-            self.region_actions[index] = list(_CENTRES)
+            values = self.region_values[index] = [math.nan] * self.grid.n_regions
+            self.region_actions[index] = list(self.centres)
         values[region] = value
         self.region_actions[index][region] = (p1, p2)  # type: ignore[index]
         self.regions_seen = True
@@ -401,7 +404,7 @@ class Episode:
         if tick in self.region_selected:  # read from the competition: exact, with the candidates
             selected, candidates = self.region_selected[tick]
         else:  # from a recording: a refined region's action is off its centre
-            selected = [] if actions is None else [r for r, p in enumerate(actions) if p != _CENTRES[r]]
+            selected = [] if actions is None else [r for r, p in enumerate(actions) if p != self.centres[r]]
             candidates = {}
         recent = self.moments_between(tick - int(EVENT_SECONDS * TICK_HZ), tick)
         x, y, heading = self.poses[index]
@@ -425,6 +428,10 @@ class Episode:
             "log": [e.to_json() for e in self.log_until(tick)],
         }
 
+    def grid_json(self) -> dict[str, int]:
+        """The region grid, for the page's heatmap (regions r = i1 * p2_bands + i2)."""
+        return {"p1_bands": self.grid.p1_bands, "p2_bands": self.grid.p2_bands}
+
     def world_json(self) -> dict[str, Any]:
         """The fixed geometry, for the page."""
         p = self.params
@@ -437,9 +444,6 @@ class Episode:
             "predator_radius": p.predator_radius,
             "ray_range": p.ray_range,
         }
-
-
-_CENTRES = [region_centre(r) for r in range(N_REGIONS)]
 
 
 # -- recordings ---------------------------------------------------------------------------
@@ -484,8 +488,8 @@ def read_trace(path: str | os.PathLike[str]) -> Episode:
     info = header["payload"]
     if info.get("system") != "robot":
         raise InputError(f"{path}: a trace of system {info.get('system')!r}; the view draws the robot system's")
-    params = _world_params(path, info)
-    episode = Episode(params, info)
+    scenario = _scenario(path, info)
+    episode = Episode(scenario.section("world"), info, grid=scenario_grid(scenario))
     number, last = first
     for number, line in lines:
         last = line
@@ -519,7 +523,7 @@ def _parse(path: str, number: int, line: str) -> dict[str, Any]:
     return value
 
 
-def _world_params(path: str, info: dict[str, Any]) -> WorldParams:
+def _scenario(path: str, info: dict[str, Any]) -> Scenario:
     from runtime import scenario_from_table
 
     table = info.get("table")
@@ -529,4 +533,4 @@ def _world_params(path: str, info: dict[str, Any]) -> WorldParams:
         scenario = scenario_from_table(table, name=str(info.get("scenario", "?")), source=f"{path} (header)")
     except InputError as exc:
         raise InputError(f"{path}: the recorded scenario does not load here: {exc}") from None
-    return scenario.section("world")
+    return scenario

@@ -36,6 +36,7 @@ function start(msg) {
   $("back").classList.toggle("hidden", !replay);
   const follows = msg.mode === "live" && msg.clock !== "virtual";
   for (const id of ["play", "step", "speed"]) $(id).disabled = follows;
+  $("grid-size").textContent = `${msg.grid.p1_bands} × ${msg.grid.p2_bands}`;
   if (!msg.regions) $("competition-note").textContent = msg.mode === "live"
     ? "this controller has no region competition to show"
     : "no region values in this trace: record with --set controller.publish_region_values=true";
@@ -123,11 +124,15 @@ function heat(u) {  // u in [0, 1]; 1 is exactly the last stop
   return mix(HEAT[i], HEAT[i + 1], x - i);
 }
 
-function cellOf(region) { return [region % 10, 4 - Math.floor(region / 10)]; }  // (column: p2 band, row: p1 band from the top)
+// regions r = i1 * p2_bands + i2 (actors/region_grid.py): (column: p2 band, row: p1 band from the top)
+function cellOf(region) {
+  const g = hello.grid;
+  return [region % g.p2_bands, g.p1_bands - 1 - Math.floor(region / g.p2_bands)];
+}
 
 function drawHeatmap(f) {
   const canvas = $("heatmap"), ctx = canvas.getContext("2d");
-  const cw = canvas.width / 10, ch = canvas.height / 5;
+  const cw = canvas.width / hello.grid.p2_bands, ch = canvas.height / hello.grid.p1_bands;
   ctx.fillStyle = "#ddd"; ctx.fillRect(0, 0, canvas.width, canvas.height);
   if (!f.regions) return;
   const known = f.regions.filter((v) => v !== null);
