@@ -98,10 +98,10 @@ def check_model_grid(models: Any, grid: RegionGrid, spec: str, source: str) -> A
     if trained != grid:
         widths = trained.as_dict()
         raise InputError(
-            f"{source}: [controller] model {spec}: the model is of the region grid {trained.describe()}, "
-            f"the scenario's [schemas] of {grid.describe()} (expected a model trained for this grid: "
-            f"schemabot train --set schemas.region_width_p1=... ; or [schemas] region_width_p1 = "
-            f"{widths['region_width_p1']:g}, region_width_p2 = {widths['region_width_p2']:g})"
+            f"{source}: [controller] model {spec}: a model of the region grid {trained.describe()}, the "
+            f"scenario's [schemas] grid is {grid.describe()} (expected a model trained on the scenario's grid, "
+            f"or [schemas] region_width_p1 = {widths['region_width_p1']:g}, region_width_p2 = "
+            f"{widths['region_width_p2']:g}; docs/learning.md)"
         )
     return models
 

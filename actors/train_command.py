@@ -148,7 +148,8 @@ def _check_out(path: str) -> None:
 
 
 def _world_of(spec: str, overrides: list[str] | None = None):
-    from runtime import load_scenario, parse_override
+    from runtime import load_scenario
+    from runtime.scenario import parse_override
 
     scenario = load_scenario(spec, dict(parse_override(text) for text in overrides or []))
     if "world" not in scenario.sections:

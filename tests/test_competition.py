@@ -14,6 +14,7 @@ import pytest
 
 from actors.affordance import trigger_threshold
 from actors.competition import RegionCompetition, SchemaSettings
+from actors.region_grid import RegionGrid
 from world import TICK_SECONDS
 
 PERCEPT = (0.0, 0.0, 0.0, 0.0)
@@ -22,8 +23,9 @@ PERCEPT = (0.0, 0.0, 0.0, 0.0)
 class Landscape:
     """A competition whose region values the test sets: ``values[region]`` [reward]."""
 
-    def __init__(self, values, *, n_modalities=3, continuous=True, leaky=False, **settings):
+    def __init__(self, values, *, n_modalities=3, continuous=True, leaky=False, grid=None, **settings):
         self.values = list(values)
+        grid = RegionGrid(1, len(self.values)) if grid is None else grid  # one p1 band: any count tiles
         self.bonus: dict[int, list[float]] = {}  # region -> per-candidate bonus (refined regions)
         self.modalities = tuple(f"m{i}" for i in range(n_modalities))
         self.competition = RegionCompetition(
@@ -32,7 +34,7 @@ class Landscape:
             seed=1,
             continuous=continuous,
             leaky=leaky,
-            n_regions=len(self.values),
+            grid=grid,
         )
         self.cells = {}
         for region in range(len(self.values)):
@@ -99,13 +101,13 @@ def test_a_refined_region_values_the_same_candidates_in_every_schema_and_keeps_t
     land.tick(1)
     seen = land.candidates_seen[0]
     assert len(seen) == 3 and seen[0] == seen[1] == seen[2]  # one list per tick for the region's schemas
-    assert len(seen[0]) == 5 and seen[0][0] == (0.1, -0.9)  # the region's action (its centre) first
+    assert len(seen[0]) == 5 and seen[0][0] == (0.5, -0.5)  # the region's action (its centre on the 1 x 2 grid) first
     assert land.competition.action(0) == seen[0][2]
     assert land.competition.region_result(0) == (1, 1.3)  # not leaky: the best candidate's sum
     land.values[0] = -1.0  # region 0 falls below region 1: it leaves the local pass, back to its centre
     land.tick(2)
     land.tick(3)
-    assert land.refined() == [1] and land.competition.action(0) == (0.1, -0.9)
+    assert land.refined() == [1] and land.competition.action(0) == (0.5, -0.5)
 
 
 def test_an_idle_motor_is_asked_once_the_value_reaches_the_falling_bar():
@@ -115,7 +117,7 @@ def test_an_idle_motor_is_asked_once_the_value_reaches_the_falling_bar():
     assert asked[0] == first and first > 0
     request = land.tick(first + 3)[0]
     assert (request.region, request.value, request.tick) == (0, 0.3, first + 3)
-    assert request.p1 == pytest.approx(0.1) and request.p2 == pytest.approx(-0.9)
+    assert (request.p1, request.p2) == (0.5, -0.5)  # region 0's centre on the 1 x 2 grid
 
 
 def test_a_challenger_must_outbid_the_executing_bid_by_the_margin_after_the_dwell():

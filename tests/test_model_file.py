@@ -185,12 +185,12 @@ def test_foreign_json(saved, text):
     assert error_of(saved) == f'{saved} is not a schemabot model file (expected "format": "{FORMAT_NAME}")'
 
 
-@pytest.mark.parametrize("version", [2, 0, "1", None])
+@pytest.mark.parametrize("version", [3, 0, "1", None])
 def test_wrong_version(saved, version):
     rewrite(saved, lambda document: document.__setitem__("version", version))
     message = error_of(saved)
     assert f"format version {version!r} is not supported" in message
-    assert "reads version 1" in message
+    assert "reads version 1, 2" in message
 
 
 def test_missing_region(saved):
