@@ -40,8 +40,8 @@ from __future__ import annotations
 
 from actors.messages import ActionEvent, ActionRequest, Percept, ResetRobot
 from actors.randomness import actor_generator
-from actors.sample_table import SampleTable
 from actors.region_grid import DEFAULT_GRID, RegionGrid
+from actors.sample_table import SampleTable
 from actors.schema_model import MODALITIES
 from runtime import LATEST, Actor, Envelope, fifo, message
 
@@ -98,7 +98,10 @@ class RecorderProgress:
 
 
 class RecorderActor(Actor):
-    """``recorder.<modality>``: the samples (m, p, m_next) of one modality's schemas, one per region of ``grid`` (§4.5)."""
+    """``recorder.<modality>``: the samples (m, p, m_next) of one modality's schemas (§4.5).
+
+    One sample table per region of ``grid`` (50 on the default grid).
+    """
 
     kind = "recorder"
 

@@ -129,8 +129,7 @@ def models_document(models: SchemaModels) -> dict:
         "created_with": _plain(models.created_with, "created_with"),
         "quality": None if models.quality is None else _plain(models.quality, "quality"),
         "models": {
-            modality: [models.model(modality, region).weights.tolist() for region in regions]
-            for modality in MODALITIES
+            modality: [models.model(modality, region).weights.tolist() for region in regions] for modality in MODALITIES
         },
         "ranks": {modality: [models.ranks[(modality, region)] for region in regions] for modality in MODALITIES},
     }
@@ -225,14 +224,18 @@ class _Validator:
     def grid(self, document: dict, version: int) -> RegionGrid:
         if version == FORMAT_VERSION:
             if "grid" in document:
-                self.fail(f'a "grid" field needs format version {GRID_FORMAT_VERSION} (version 1 is of the 0.2 x 0.2 grid)')
+                self.fail(
+                    f'a "grid" field needs format version {GRID_FORMAT_VERSION} (version 1 is of the 0.2 x 0.2 grid)'
+                )
             return DEFAULT_GRID
         widths = self.field(
             document,
             "grid",
-            lambda value: isinstance(value, dict)
-            and set(value) == {"region_width_p1", "region_width_p2"}
-            and all(_is_number(width) for width in value.values()),
+            lambda value: (
+                isinstance(value, dict)
+                and set(value) == {"region_width_p1", "region_width_p2"}
+                and all(_is_number(width) for width in value.values())
+            ),
             'an object {"region_width_p1": number, "region_width_p2": number}',
         )
         try:

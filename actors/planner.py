@@ -151,7 +151,8 @@ class ForwardSearchPlanner(Actor):
         self.decisions += 1
         self.predictions += predictions
         self.publish(
-            "motor.request", ActionRequest(int(self.search.grid.indices(np.array([[p1, p2]]))[0]), p1, p2, 0.0, msg.tick)
+            "motor.request",
+            ActionRequest(int(self.search.grid.indices(np.array([[p1, p2]]))[0]), p1, p2, 0.0, msg.tick),
         )
 
     def figures(self) -> dict[str, Any]:

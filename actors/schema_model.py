@@ -36,7 +36,7 @@ import scipy
 import scipy.linalg
 
 from actors.region_grid import DEFAULT_GRID, DEFAULT_REGION_WIDTH, RegionGrid
-from world import MODALITIES  # paper §4.2, in this order
+from world import MODALITIES, WorldParams  # MODALITIES: paper §4.2, in this order
 
 P1_RANGE = (0.0, 1.0)  # [1] domain of p1 (how far the robot moves), paper §4.5
 P2_RANGE = (-1.0, 1.0)  # [1] domain of p2 (how much and which way it turns), paper §4.5
@@ -322,6 +322,36 @@ class SchemaModels:
     def rank_deficient(self) -> list[SchemaKey]:
         """The schemas whose fit had rank below 7, in canonical order."""
         return [key for key, rank in self.ranks.items() if rank < FULL_RANK]
+
+
+def untrained_models(grid: RegionGrid, seed: int = 2022, world: Mapping | None = None) -> SchemaModels:
+    """Schema models of ``grid`` with random, finite weights (no training): for costs and plumbing, not behaviour.
+
+    What a percept costs does not depend on the weights' values (``benchmarks.grid_scaling``
+    measures grids whose trained models would take hours to make); a test can run any grid.
+
+    m_hat = (I + 0.05 N) m + 0.5 N p + 0.1 N, N standard normal entries drawn from ``seed``, so
+    predictions stay of the order of the percepts.  ``world`` is the dict recorded as the
+    training world (default: the default world's, so no "trained in another world" warning).
+    """
+    rng = np.random.default_rng(seed)
+    models, ranks = {}, {}
+    for key in schema_keys(grid):  # m_hat = A m + C p + b, A near the identity
+        weights = np.zeros((PERCEPT_SIZE, FEATURE_SIZE))
+        weights[:, :PERCEPT_SIZE] = np.eye(PERCEPT_SIZE) + 0.05 * rng.standard_normal((PERCEPT_SIZE, PERCEPT_SIZE))
+        weights[:, PERCEPT_SIZE : PERCEPT_SIZE + 2] = 0.5 * rng.standard_normal((PERCEPT_SIZE, 2))
+        weights[:, -1] = 0.1 * rng.standard_normal(PERCEPT_SIZE)
+        models[key] = LinearSchemaModel(weights)
+        ranks[key] = FEATURE_SIZE
+    return SchemaModels(
+        models=models,
+        ranks=ranks,
+        seed=seed,
+        samples_per_schema=0,
+        world=WorldParams().to_dict() if world is None else world,
+        created_by=f"actors.schema_model.untrained_models(seed={seed})",
+        grid=grid,
+    )
 
 
 # --- quality on held-out data -------------------------------------------------------------

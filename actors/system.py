@@ -13,6 +13,7 @@ Actors built for every scenario::
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Mapping
 from typing import Any
 
@@ -106,6 +107,30 @@ def check_model_grid(models: Any, grid: RegionGrid, spec: str, source: str) -> A
     return models
 
 
+def model_figures(models: Any, schemas: int) -> dict[str, Any]:
+    """What a run's schema models were: ``schemas`` (their count, 150 on the default grid) and
+    ``model_r2_<modality>``, the held-out R² their file records (``actors.schema_model.QualityReport``).
+
+    Empty for a run that loaded no models (the random baseline); no R² for a file without a quality report.
+    """
+    if models is None:
+        return {}
+    figures: dict[str, Any] = {"schemas": schemas}
+    quality = getattr(models, "quality", None) or {}
+    for modality, entry in quality.items():
+        r2 = entry.get("r2_model") if isinstance(entry, Mapping) else None
+        if isinstance(r2, (int, float)) and not isinstance(r2, bool):
+            figures[f"model_r2_{modality}"] = r2
+    return figures
+
+
+def _loaded(system: ActorSystem, models: Any) -> Any:
+    _LOADED_MODELS[system] = models
+    return models
+
+
+# The models each system loaded (for its summary), forgotten with the system.
+_LOADED_MODELS: weakref.WeakKeyDictionary[ActorSystem, Any] = weakref.WeakKeyDictionary()
 _WARNED: set[tuple[str, str]] = set()  # (model path, differences) already warned about on stderr
 REFERENCES_FILE = "references.json"  # scenarios/references.json: what an episode's reward means
 
@@ -183,8 +208,11 @@ class RobotSystem:
                 modalities=self.modalities,
                 motor_listeners=listeners,
                 schema_class=self.schema_class,
-                load_models=lambda spec: check_model_grid(
-                    self.load_models(spec, params, scenario.source, system.log), grid, spec, scenario.source
+                load_models=lambda spec: _loaded(
+                    system,
+                    check_model_grid(
+                        self.load_models(spec, params, scenario.source, system.log), grid, spec, scenario.source
+                    ),
                 ),
                 grid=grid,
             )
@@ -217,6 +245,8 @@ class RobotSystem:
         figures.update(motor.figures(sim))
         if process.figures is not None:
             figures.update(process.figures(system))
+        schemas = len(self.modalities) * scenario_grid(scenario).n_regions
+        figures.update(model_figures(_LOADED_MODELS.get(system), schemas))
         figures["reward_curve"] = [round(v, 6) for v in world.reward_curve]
         return figures
 

@@ -3,9 +3,10 @@
 ``schemabot train [--samples-per-schema N] [--seed S] [--out FILE] [--scenario NAME_OR_PATH]
 [--set SECTION.KEY=VALUE ...]`` trains the schema models — one per (modality, region) of the
 scenario's ``[schemas]`` region grid, 150 by default — in the world of a scenario (default: the
-bundled `random` scenario, changed by any ``--set``), shows its progress on stderr, prints the held-out quality report and writes the
-model file atomically.  The file records ``created_by``: the command line that reproduces it,
-with every option spelled out (defaults included), so it does not depend on how it was typed.
+bundled `random` scenario, changed by any ``--set``), shows its progress on stderr, prints the
+held-out quality report and writes the model file atomically.  The file records ``created_by``:
+the command line that reproduces it, with every option spelled out (defaults included, and each
+``--set`` in order), so it does not depend on how it was typed.
 
 ``schemabot models FILE [--scenario NAME_OR_PATH]`` prints a model file's metadata, the world
 parameters that differ from the scenario's, and the stored quality report.
@@ -201,12 +202,10 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
 
 def train_main(args: argparse.Namespace) -> int:
     from actors.model_file import save_models
-    from actors.schema_model import format_quality_report
+    from actors.region_grid import scenario_grid
+    from actors.schema_model import MODALITIES, format_quality_report
     from actors.training import train_models
     from runtime.log import default_log_path, make_logger
-
-    from actors.region_grid import scenario_grid
-    from actors.schema_model import MODALITIES
 
     scenario = _world_of(args.scenario or _default_scenario(), args.set)
     grid = scenario_grid(scenario)
@@ -215,7 +214,8 @@ def train_main(args: argparse.Namespace) -> int:
     created_by = command_line(args)
     grid_text = "" if grid == DEFAULT_GRID else f" (region grid {grid.describe()})"
     print(
-        f"training {schemas} schemas{grid_text}, {args.samples_per_schema} samples each (+{args.samples_per_schema // 4} held out), "
+        f"training {schemas} schemas{grid_text}, {args.samples_per_schema} samples each "
+        f"(+{args.samples_per_schema // 4} held out), "
         f"seed {args.seed}, world of {scenario.source}",
         file=sys.stderr,
         flush=True,

@@ -16,7 +16,7 @@ delivery at the same actor count, their ratio (``× floor``: the flat-cost crite
 that grows faster than the number of schemas shows as a rising ratio), the whole episode's wall
 time over the floor's, and the real-time factor.
 
-The models are untrained (:func:`untrained_models`: random but finite weights of the right
+The models are untrained (``actors.schema_model.untrained_models``: random but finite weights of the right
 shape, the same every run): what a percept costs does not depend on the weights' values, only
 on the branches taken (global pass, local pass of the refined regions, completion), and
 ``refined_regions`` bounds the local pass per tick at every grid.
@@ -31,8 +31,6 @@ import os
 import statistics
 import tempfile
 
-import numpy as np
-
 from benchmarks import refuse, require_at_least, require_seconds
 from benchmarks.episode import run_episode
 from benchmarks.floor import run_floor
@@ -41,37 +39,6 @@ PROG = "python -m benchmarks.grid_scaling"
 WIDTHS = (0.5, 0.2, 0.1, 0.05)  # the issue's grids (0.5 rather than 0.4, which does not tile p1 in [0, 1])
 SCENARIO = "continuous-leaky"
 SEED = 1
-WEIGHT_SEED = 2022  # ours: the untrained models' weights
-
-
-def untrained_models(grid, seed: int = WEIGHT_SEED, world=None):
-    """Schema models of ``grid`` with random, finite weights (no training): for costs, not behaviour.
-
-    m_hat = (I + 0.05 N) m + 0.5 N p + 0.1 N, N standard normal entries drawn from ``seed``, so
-    predictions stay of the order of the percepts.  ``world`` is the dict recorded as the
-    training world (default: the default world's, so no "trained in another world" warning).
-    """
-    from actors.schema_model import FEATURE_SIZE, PERCEPT_SIZE, LinearSchemaModel, SchemaModels, schema_keys
-    from world import WorldParams
-
-    rng = np.random.default_rng(seed)
-    models, ranks = {}, {}
-    for key in schema_keys(grid):
-        weights = np.zeros((PERCEPT_SIZE, FEATURE_SIZE))
-        weights[:, :PERCEPT_SIZE] = np.eye(PERCEPT_SIZE) + 0.05 * rng.standard_normal((PERCEPT_SIZE, PERCEPT_SIZE))
-        weights[:, PERCEPT_SIZE : PERCEPT_SIZE + 2] = 0.5 * rng.standard_normal((PERCEPT_SIZE, 2))
-        weights[:, -1] = 0.1 * rng.standard_normal(PERCEPT_SIZE)
-        models[key] = LinearSchemaModel(weights)
-        ranks[key] = FEATURE_SIZE
-    return SchemaModels(
-        models=models,
-        ranks=ranks,
-        seed=seed,
-        samples_per_schema=0,
-        world=WorldParams().to_dict() if world is None else world,
-        created_by=f"benchmarks.grid_scaling.untrained_models(seed={seed})",
-        grid=grid,
-    )
 
 
 def grid_overrides(width: float, model_path: str) -> dict:
@@ -82,7 +49,7 @@ def grid_overrides(width: float, model_path: str) -> dict:
 def main() -> None:
     from actors.model_file import save_models
     from actors.region_grid import RegionGrid
-    from actors.schema_model import MODALITIES
+    from actors.schema_model import MODALITIES, untrained_models
 
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per run (default 5)")

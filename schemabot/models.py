@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
 import concurrent.futures
+import json
 import os
-
 from collections.abc import Mapping
 from typing import Any
 

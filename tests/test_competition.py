@@ -247,3 +247,20 @@ def test_a_non_finite_value_is_the_schemas_failure_and_nothing_is_written():
     land.values[0] = 0.5  # a restarted schema values again: the region completes as if nothing happened
     land.tick(0, regions=[0])
     assert competition.region_result(0) == (0, 0.5)
+
+
+@pytest.mark.parametrize("grid", [RegionGrid(2, 4), RegionGrid(10, 20)])
+def test_at_another_grid_the_best_region_is_refined_and_asks_with_an_action_inside_it(grid):
+    values = [math.sin(3.7 * r) for r in range(grid.n_regions)]  # no order to the landscape
+    best = max(range(grid.n_regions), key=values.__getitem__)
+    land = Landscape(values, grid=grid, selection_margin=0.0, refined_regions=1, local_candidates=4)
+    first = land.tick(0)
+    assert [r.region for r in first][-1] == best  # the idle motor: the last (best so far) request is the best
+    assert (first[-1].p1, first[-1].p2) == grid.centre(best)
+    land.bonus[best] = [0.0, 0.5, 0.0, 0.0, 0.0]  # the second candidate beats the centre
+    (request,) = land.tick(1, regions=[best])  # only the best region's schemas perceive at tick 1
+    assert land.refined() == [best]
+    p1_lo, p1_hi, p2_lo, p2_hi = grid.bounds(best)
+    assert p1_lo <= request.p1 <= p1_hi and p2_lo <= request.p2 <= p2_hi
+    assert (request.p1, request.p2) == land.candidates_seen[best][-1][1] != grid.centre(best)
+    assert grid.index(request.p1, request.p2) == best
