@@ -14,7 +14,16 @@ from lab.spec import bundled_experiment_names, load_experiment
 from runtime import InputError
 from runtime.cli import main
 
-BUNDLED = ["figure5-left", "figure5-right", "leak-tau", "lesions", "no-walls", "training-size", "wall-reward"]
+BUNDLED = [
+    "figure5-left",
+    "figure5-right",
+    "leak-tau",
+    "lesions",
+    "no-walls",
+    "region-size",
+    "training-size",
+    "wall-reward",
+]
 
 MINIMAL = """
 [experiment]
@@ -176,7 +185,8 @@ def test_an_unknown_experiment_lists_the_bundled_ones(capsys):
     err = capsys.readouterr().err
     assert err == (
         "schemabot experiment: error: no bundled experiment named 'figure6' (bundled: figure5-left, "
-        "figure5-right, leak-tau, lesions, no-walls, training-size, wall-reward; or give a path to a .toml file)\n"
+        "figure5-right, leak-tau, lesions, no-walls, region-size, training-size, wall-reward; or give a path to a "
+        ".toml file)\n"
     )
 
 
