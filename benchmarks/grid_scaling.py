@@ -22,14 +22,20 @@ on the branches taken (global pass, local pass of the refined regions, completio
 ``refined_regions`` bounds the local pass per tick at every grid.
 
     python -m benchmarks.grid_scaling [--seconds 5] [--repeats 3] [--widths 0.5 0.2 0.1 0.05]
+
+The suite (``python -m benchmarks --only scaling``) runs the same passes (:func:`measure_pass`)
+as its ``scaling.*`` rows and judges the target: the ratio at 2 400 schemas within 10 % of the
+ratio at 150.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import statistics
 import tempfile
+from dataclasses import dataclass
 
 from benchmarks import refuse, require_at_least, require_seconds
 from benchmarks.episode import run_episode
@@ -41,67 +47,110 @@ SCENARIO = "continuous-leaky"
 SEED = 1
 
 
+@dataclass(frozen=True)
+class GridRun:
+    """One grid's runs in one pass: the episode and the floor at its actor count."""
+
+    width: float
+    schemas: int
+    episode_wall: float  # [s] the continuous-leaky episode at this grid
+    percepts: int  # the schemas' deliveries in it (the episode's beyond the schema-free run's)
+    floor_wall: float  # [s] the floor with ``schemas`` bare actors, same simulated time
+    floor_deliveries: int
+
+    def per_percept(self, world_wall: float) -> float:
+        """[s] wall time per schema percept: the episode less the schema-free run, per percept."""
+        return (self.episode_wall - world_wall) / self.percepts
+
+    def per_delivery(self) -> float:
+        """[s] the floor's wall time per delivery."""
+        return self.floor_wall / self.floor_deliveries
+
+    def ratio(self, world_wall: float) -> float:
+        """Wall time per schema percept over the floor's per delivery (× floor)."""
+        return self.per_percept(world_wall) / self.per_delivery()
+
+
 def grid_overrides(width: float, model_path: str) -> dict:
     """The ``--set`` values of a run at a ``width`` x ``width`` grid with the model at ``model_path``."""
     return {"schemas.region_width_p1": width, "schemas.region_width_p2": width, "controller.model": model_path}
 
 
-def main() -> None:
+_MODELS: dict[float, str] = {}
+_FOLDER: list[tempfile.TemporaryDirectory] = []  # removed when the process ends
+
+
+def grid_models(widths=WIDTHS) -> dict[float, str]:
+    """A model file of untrained models per grid, written once per process to a temporary folder."""
     from actors.model_file import save_models
     from actors.region_grid import RegionGrid
-    from actors.schema_model import MODALITIES, untrained_models
+    from actors.schema_model import untrained_models
+
+    if not _FOLDER:
+        _FOLDER.append(tempfile.TemporaryDirectory(prefix="schemabot-grid-scaling-"))
+    for width in widths:
+        if width not in _MODELS:
+            path = os.path.join(_FOLDER[0].name, f"grid-{width:g}.json")
+            save_models(path, untrained_models(RegionGrid.of_widths(width, width)))
+            _MODELS[width] = path
+    return {width: _MODELS[width] for width in widths}
+
+
+def measure_pass(widths, seconds: float) -> tuple[float, list[GridRun]]:
+    """One pass: the schema-free run (its wall time [s]) and, per grid, the episode and its floor."""
+    from actors.region_grid import RegionGrid
+    from actors.schema_model import MODALITIES
+
+    paths = grid_models(widths)
+    gc.collect()  # the garbage of the previous run is not this run's cost
+    alone = run_episode("random", seconds, SEED)
+    runs = []
+    for width in widths:
+        schemas = len(MODALITIES) * RegionGrid.of_widths(width, width).n_regions
+        gc.collect()
+        summary = run_episode(SCENARIO, seconds, SEED, overrides=grid_overrides(width, paths[width]))
+        gc.collect()
+        floor_wall, deliveries = run_floor(schemas, seconds)
+        percepts = summary["deliveries"] - alone["deliveries"]
+        runs.append(GridRun(width, schemas, summary["wall_seconds"], percepts, floor_wall, deliveries))
+    return alone["wall_seconds"], runs
+
+
+def main() -> None:
+    from actors.region_grid import RegionGrid
 
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per run (default 5)")
-    parser.add_argument("--repeats", type=int, default=3, help="interleaved repeats; medians shown (default 3)")
+    parser.add_argument("--repeats", type=int, default=3, help="interleaved passes; medians shown (default 3)")
     parser.add_argument("--widths", type=float, nargs="+", default=list(WIDTHS), metavar="W")
     args = parser.parse_args()
     require_seconds(PROG, seconds=args.seconds)
     require_at_least(PROG, 1, repeats=args.repeats)
-    grids = {}
     for width in args.widths:
         try:
-            grids[width] = RegionGrid.of_widths(width, width)
+            RegionGrid.of_widths(width, width)
         except ValueError as error:
             refuse(PROG, f"--widths {width:g}: {error}")
-    with tempfile.TemporaryDirectory() as folder:
-        paths = {}
-        for width, grid in grids.items():
-            paths[width] = os.path.join(folder, f"grid-{width:g}.json")
-            save_models(paths[width], untrained_models(grid))
-        episode: dict[float, list[float]] = {w: [] for w in grids}
-        percepts: dict[float, int] = {}
-        floor: dict[float, list[tuple[float, int]]] = {w: [] for w in grids}
-        base: list[float] = []
-        for _ in range(args.repeats):  # interleaved: every row sees the same load
-            alone = run_episode("random", args.seconds, SEED)
-            base.append(alone["wall_seconds"])
-            for width, grid in grids.items():
-                summary = run_episode(SCENARIO, args.seconds, SEED, overrides=grid_overrides(width, paths[width]))
-                episode[width].append(summary["wall_seconds"])
-                # the deliveries beyond the schema-free run's: the schemas' percepts (and a few requests)
-                percepts[width] = summary["deliveries"] - alone["deliveries"]
-                floor[width].append(run_floor(len(MODALITIES) * grid.n_regions, args.seconds))
-    world = statistics.median(base)
+    passes = [measure_pass(args.widths, args.seconds) for _ in range(args.repeats)]
+    world = statistics.median(w for w, _ in passes)
     print(
-        f"{SCENARIO}, untrained models, {args.seconds:g} s simulated per run, median of {args.repeats} interleaved; "
+        f"{SCENARIO}, untrained models, {args.seconds:g} s simulated per run, median of {args.repeats} passes; "
         f"the world, sensors and motor alone (random controller): {world:.3f} s"
     )
     print(
-        f"{'grid':>6}{'regions':>9}{'schemas':>9}{'episode [s]':>13}{'µs/percept':>12}"
+        f"{'grid':>6}{'schemas':>9}{'episode [s]':>13}{'µs/percept':>12}"
         f"{'floor µs/deliv':>16}{'× floor':>9}{'episode/floor':>15}{'x real time':>13}"
     )
-    for width, grid in grids.items():
-        schemas = len(MODALITIES) * grid.n_regions
-        wall = statistics.median(episode[width])
-        floor_wall = statistics.median(w for w, _ in floor[width])
-        deliveries = floor[width][0][1]
-        per_percept = (wall - world) / percepts[width]  # [s] about one percept per schema and tick
-        per_delivery = floor_wall / deliveries
+    for i, width in enumerate(args.widths):
+        runs = [runs[i] for _, runs in passes]
+        wall = statistics.median(r.episode_wall for r in runs)
+        floor_wall = statistics.median(r.floor_wall for r in runs)
+        per_percept = statistics.median(r.per_percept(w) for (w, _), r in zip(passes, runs, strict=True))
+        per_delivery = statistics.median(r.per_delivery() for r in runs)
+        ratio = statistics.median(r.ratio(w) for (w, _), r in zip(passes, runs, strict=True))  # within each pass
         print(
-            f"{width:6g}{grid.n_regions:9d}{schemas:9d}{wall:13.3f}{per_percept * 1e6:12.2f}"
-            f"{per_delivery * 1e6:16.2f}{per_percept / per_delivery:9.2f}{wall / floor_wall:15.2f}"
-            f"{args.seconds / wall:13.1f}"
+            f"{width:6g}{runs[0].schemas:9d}{wall:13.3f}{per_percept * 1e6:12.2f}"
+            f"{per_delivery * 1e6:16.2f}{ratio:9.2f}{wall / floor_wall:15.2f}{args.seconds / wall:13.1f}"
         )
 
 

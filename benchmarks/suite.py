@@ -4,10 +4,11 @@
                          [--training-seconds S] [--sweep-seconds S] [--memory-minutes M]
                          [--tracing-scenario NAME]
 
-Defaults: 3 passes; 30 s simulated per episode row; training 300 s; sweep 8 x 10 s; memory 60 min.
+Defaults: 3 passes; 30 s simulated per episode row; training 300 s; sweep 8 x 10 s; scaling 5 s; memory 60 min.
 
 Rows (``--only`` names): ``floor``; ``random``; the controllers ``serial``, ``continuous``,
-``continuous-leaky``, ``forward-search-1/2/3``; ``training``; ``tracing``; ``view``; ``sweep``; ``memory``.
+``continuous-leaky``, ``forward-search-1/2/3``; ``training``; ``tracing``; ``view``; ``sweep``;
+``scaling``; ``memory``.
 
 How it measures, and why:
 
@@ -37,6 +38,10 @@ How it measures, and why:
   per pass.
 * ``sweep`` runs an experiment (``lab.experiment.run_experiment``) of 8 short
   ``continuous-leaky`` episodes (seeds 1-8) on 1 and on 2 workers of its local engine.
+* ``scaling`` is ``benchmarks.grid_scaling.measure_pass``: continuous-leaky at the region grids
+  0.5, 0.2, 0.1 and 0.05 (24 to 2 400 schemas, untrained models), each beside the floor with as
+  many bare actors, and the schema-free world once; ``× floor/percept`` is the wall time per
+  schema percept over the floor's per delivery (``--scaling-seconds`` simulated each).
 * ``memory`` runs ``benchmarks.memory`` once, in a fresh process: a 60-minute simulated
   ``continuous-leaky`` episode with its peak RSS sampled at 10 and 60 simulated minutes.
 
@@ -72,6 +77,8 @@ from unittest import mock
 import runtime.system
 from benchmarks.episode import run_episode
 from benchmarks.floor import HZ, run_floor
+from benchmarks.grid_scaling import WIDTHS as SCALING_WIDTHS
+from benchmarks.grid_scaling import measure_pass
 from benchmarks.memory import ProbeRecord, probed
 from benchmarks.train_speed import time_training_prefix
 from runtime import RunOptions
@@ -84,7 +91,7 @@ DEFAULT_OUT = os.path.join(REPO, "docs", "benchmarks.md")
 SEED = 1  # the bundled scenarios' seed
 FLOOR_ACTORS = 150  # as many as the schema actors
 CONTROLLERS = ("serial", "continuous", "continuous-leaky", "forward-search-1", "forward-search-2", "forward-search-3")
-ROWS = ("floor", "random", *CONTROLLERS, "training", "tracing", "view", "sweep", "memory")
+ROWS = ("floor", "random", *CONTROLLERS, "training", "tracing", "view", "sweep", "scaling", "memory")
 NEEDS_FLOOR = ("random", *CONTROLLERS, "training")
 TRAINING_SAMPLES = 100  # [samples per schema] the training target's protocol
 FULL_TRAINING_SECONDS = 19369.0  # [s] simulated by a whole training at N = 100, seed 2022 (docs/learning.md)
@@ -104,6 +111,7 @@ class Config:
     training_seconds: float = 300.0  # [s] simulated prefix of training
     # [s] simulated per sweep episode: long enough that the pool start (~2.6 s) does not dominate
     sweep_seconds: float = 60.0
+    scaling_seconds: float = 5.0  # [s] simulated per scaling run: 2 400 schemas run at ~1x real time
     memory_seconds: float = 3600.0  # [s] simulated: the 60-minute episode of the memory target
     memory_early: float = 600.0  # [s] simulated: the first sample, at 10 minutes
     tracing_scenario: str = "continuous-leaky"  # the default scenario: the run users trace
@@ -116,6 +124,7 @@ class Config:
             repeats=1,
             training_seconds=4.0,
             sweep_seconds=1.0,
+            scaling_seconds=0.5,
             memory_seconds=12.0,
             memory_early=2.0,
             quick=True,
@@ -581,6 +590,36 @@ def bench_memory(cfg: Config, results: Results) -> None:
     )
 
 
+def bench_scaling(cfg: Config, results: Results, order: int) -> None:
+    world, runs = measure_pass(SCALING_WIDTHS, cfg.scaling_seconds)
+    what = "world, 3 sensors, motor, random controller (what every grid adds to)"
+    results.add("scaling.world", what, cfg.scaling_seconds, world, order)
+    for run in runs:
+        key = f"scaling.{run.width:g}"
+        earlier = results.get(key)
+        ratios = (earlier.info["ratios"] if earlier else []) + [run.ratio(world)]  # one per pass
+        per_percept = (earlier.info["per_percept"] if earlier else []) + [run.per_percept(world)]
+        what = f"continuous-leaky, {run.width:g} × {run.width:g} regions: {run.schemas} schemas (untrained models)"
+        results.add(
+            key, what, cfg.scaling_seconds, run.episode_wall, order,
+            ratios=ratios, per_percept=per_percept, percepts=run.percepts,
+        )  # fmt: skip
+        results.add(
+            f"scaling.floor.{run.width:g}",
+            f"the floor with {run.schemas} bare actors",
+            cfg.scaling_seconds,
+            run.floor_wall,
+            order,
+            deliveries=run.floor_deliveries,
+        )
+
+
+def scaling_ratio(results: Results, width: float) -> float | None:
+    """The median over passes of the grid's wall time per schema percept over the floor's per delivery."""
+    row = results.get(f"scaling.{width:g}")
+    return statistics.median(row.info["ratios"]) if row is not None else None
+
+
 BENCHES: dict[str, Callable[[Config, Results, int], None]] = {
     "floor": bench_floor,
     "random": bench_episode("random"),
@@ -589,6 +628,7 @@ BENCHES: dict[str, Callable[[Config, Results, int], None]] = {
     "tracing": bench_tracing,
     "view": bench_view,
     "sweep": bench_sweep,
+    "scaling": bench_scaling,
 }
 
 
@@ -707,6 +747,13 @@ def verdicts(results: Results) -> list[Verdict]:
         sweep and f"{sweep:.2f}× faster{within('sweep.1', 'sweep.2')}",
         sweep and sweep >= 1.8,
     )
+    fine, default = scaling_ratio(r, 0.05), scaling_ratio(r, 0.2)
+    add(
+        "flat cost per schema, 2 400 vs 150 schemas",
+        "× floor/percept within 10 % of 150's",
+        fine and default and f"{fine:.2f}× vs {default:.2f}× the floor per percept ({_pct(fine / default)})",
+        fine and default and abs(fine / default - 1.0) <= 0.10,
+    )
     for v in out:
         if v.met is not None:
             v.met = bool(v.met)
@@ -724,6 +771,8 @@ def _ratio_text(results: Results, row: Row) -> str:
         return f"{results.ratio(row.key, 'tracing.off'):.3f}× off"
     if row.key == "sweep.2" and results.get("sweep.1"):
         return f"{results.ratio('sweep.1', 'sweep.2'):.2f}× speed-up"
+    if "ratios" in row.info:
+        return f"{statistics.median(row.info['ratios']):.2f}× floor/percept"
     return ""
 
 
@@ -738,6 +787,7 @@ def _target_of(row: Row, marks: dict[str, Verdict]) -> tuple[str, str]:
         "memory": "memory, 60 vs 10 simulated minutes",
         "sweep.2": "sweep, 2 workers vs 1",
         "view.page": "a connected view page",
+        "scaling.0.05": "flat cost per schema, 2 400 vs 150 schemas",
     }.get(row.key)
     verdict = marks.get(key) if key else None
     if verdict is None:
@@ -786,6 +836,12 @@ def _note(results: Results, row: Row) -> str:
         return cpu
     if row.key.startswith("sweep."):
         return f"load average {i['load']:.2f} after the last run"
+    if "per_percept" in i:
+        floor = results.get(row.key.replace("scaling.", "scaling.floor.", 1))
+        floor_text = f"; floor {floor.wall / floor.info['deliveries'] * 1e6:.2f} µs per delivery" if floor else ""
+        return f"{i['percepts']} schema percepts, {statistics.median(i['per_percept']) * 1e6:.2f} µs each{floor_text}"
+    if row.key.startswith("scaling.floor."):
+        return f"{i['deliveries']} deliveries, {row.wall / i['deliveries'] * 1e6:.2f} µs each"
     if row.key == "memory":
         e, z = i["early"], i["end"]
         return (
@@ -904,6 +960,7 @@ edit by hand, rerun it.
 - **Software:** Python {m["python"]}; {m["versions"]}; schemabot at `{m["commit"]}`
 - **Durations:** {cfg.seconds:g} s simulated per episode row, the floor and the tracing rows;
   training: the first {cfg.training_seconds:g} s; sweep: {SWEEP_EPISODES} × {cfg.sweep_seconds:g} s;
+  scaling: {cfg.scaling_seconds:g} s per run;
   memory: {cfg.memory_seconds:g} s sampled at {cfg.memory_early:g} s. Wall time is the median of
   {cfg.repeats} interleaved passes (memory: one run); ratios are medians of per-pass ratios.
 
@@ -952,6 +1009,14 @@ within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times a
   (a "spawn" process pool); the wall time is the experiment's own `wall_seconds`: the pool's
   start-up, each worker importing the project, and the episodes (not the preflight). Any other
   job on the 2 cores takes its share from the 2-worker run.
+- **scaling**: `benchmarks.grid_scaling.measure_pass`: `continuous-leaky` at the region grids
+  0.5, 0.2, 0.1 and 0.05 (`[schemas] region_width_p1/p2`; 24, 150, 600 and 2 400 schemas) with
+  untrained models (random, finite weights: a percept's cost does not depend on their values), each
+  run beside `benchmarks.floor.run_floor` with as many bare actors, and the schema-free world
+  (`random`) once per pass. *µs per schema percept* = (the episode's wall time − the schema-free
+  run's) / the schemas' deliveries; *× floor/percept* = that over the floor's µs per delivery at
+  the same actor count, the median of the per-pass ratios. Flat cost per schema: the ratio at
+  2 400 schemas within 10 % of the ratio at 150.
 - **memory**: `python -m benchmarks.memory` in a fresh process: one `{MEMORY_SCENARIO}` episode;
   a probe actor reads `VmRSS` and `VmHWM` from `/proc/self/status` once a simulated second; the
   target compares the peak (`VmHWM`) at {cfg.memory_early / 60:g} and at {cfg.memory_seconds / 60:g}
@@ -985,6 +1050,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seconds", type=_positive, help="simulated seconds per episode row (default 30)")
     parser.add_argument("--training-seconds", type=_positive, help="simulated prefix of training (default 300)")
     parser.add_argument("--sweep-seconds", type=_positive, help="simulated seconds per sweep episode (default 60)")
+    parser.add_argument("--scaling-seconds", type=_positive, help="simulated seconds per scaling run (default 5)")
     parser.add_argument(
         "--memory-minutes",
         type=_positive,
@@ -1008,6 +1074,8 @@ def main(argv: list[str] | None = None) -> int:
         cfg.training_seconds = args.training_seconds
     if args.sweep_seconds:
         cfg.sweep_seconds = args.sweep_seconds
+    if args.scaling_seconds:
+        cfg.scaling_seconds = args.scaling_seconds
     if args.tracing_scenario:
         cfg.tracing_scenario = args.tracing_scenario
     if args.memory_minutes:
