@@ -32,6 +32,11 @@ ROWS = (
     "view.page",
     "sweep.1",
     "sweep.2",
+    "scaling.world",
+    "scaling.0.5",
+    "scaling.floor.0.5",
+    "scaling.0.05",
+    "scaling.floor.0.05",
     "memory",
 )
 TARGETS = (
@@ -44,6 +49,7 @@ TARGETS = (
     "memory, 60 vs 10 simulated minutes",
     "a connected view page",
     "sweep, 2 workers vs 1",
+    "flat cost per schema, 2 400 vs 150 schemas",
 )
 
 
