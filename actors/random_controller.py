@@ -5,7 +5,7 @@ from __future__ import annotations
 from actors.control import ControlProcess
 from actors.messages import ActionRequest
 from actors.randomness import actor_generator
-from actors.schema_model import region_index
+from actors.region_grid import DEFAULT_GRID, RegionGrid
 from runtime import Actor, Envelope, fifo
 
 
@@ -13,6 +13,9 @@ class RandomController(Actor):
     """``controller.random``: p₁ ~ U[0, 1], p₂ ~ U[−1, 1] whenever an action ends (§6's floor)."""
 
     kind = "controller.random"
+
+    def __init__(self, grid: RegionGrid = DEFAULT_GRID) -> None:
+        self.grid = grid  # the scenario's region grid: it only names the region of each request
 
     def on_start(self) -> None:
         self.rng = actor_generator(self.seed, self.seed_key)
@@ -23,12 +26,12 @@ class RandomController(Actor):
         if event.kind in ("idle", "ended"):
             p1 = float(self.rng.uniform(0.0, 1.0))
             p2 = float(self.rng.uniform(-1.0, 1.0))
-            self.publish("motor.request", ActionRequest(region_index(p1, p2), p1, p2, 0.0, event.tick))
+            self.publish("motor.request", ActionRequest(self.grid.index(p1, p2), p1, p2, 0.0, event.tick))
 
 
 RANDOM = ControlProcess(
     name="random",
     accept_while_busy=False,
     doc="a uniformly random action whenever the motor is idle (§6's floor)",
-    build=lambda context: context.system.spawn(RandomController, "controller.random"),
+    build=lambda context: context.system.spawn(RandomController, "controller.random", context.grid),
 )

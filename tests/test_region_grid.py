@@ -366,3 +366,29 @@ def test_the_region_size_spec_runs_each_grid_with_its_own_bundled_model_at_20_se
         "grid-0.05": (0.05, "grid-0.05"),
     }
     assert [c.source for c in spec.claims][:2] == ["§4.5", "§4.5"]
+
+
+def test_the_random_baseline_names_its_requests_regions_on_the_scenarios_grid(tmp_path):
+    trace = tmp_path / "run.jsonl"
+    overrides = {"scenario.duration": 30.0, "schemas.region_width_p1": 0.5, "schemas.region_width_p2": 0.25}
+    run_scenario(load_scenario("random", overrides), RunOptions(handle_sigint=False, record=str(trace)))
+    events = [json.loads(line) for line in trace.read_text().splitlines()]
+    requests = [e["payload"] for e in events if e["topic"] == "motor.request"]
+    grid = RegionGrid(2, 8)
+    assert len(requests) > 3
+    assert all(r["region"] == grid.index(r["p1"], r["p2"]) for r in requests)
+    assert any(r["region"] != DEFAULT_GRID.index(r["p1"], r["p2"]) for r in requests)
+
+
+def test_schemabot_train_takes_the_grid_as_overrides_and_records_them_as_set_flags(tmp_path):
+    import schemabot
+
+    result = schemabot.train(
+        samples_per_schema=1,
+        overrides={"schemas.region_width_p1": 0.5, "schemas.region_width_p2": 1.0},
+        out=tmp_path / "m.json",
+    )
+    assert result.models.grid == RegionGrid(2, 2) and len(result.models) == 12
+    assert load_models(tmp_path / "m.json").created_by.endswith(
+        "--set schemas.region_width_p1=0.5 --set schemas.region_width_p2=1.0"
+    )
