@@ -392,3 +392,13 @@ def test_schemabot_train_takes_the_grid_as_overrides_and_records_them_as_set_fla
     assert load_models(tmp_path / "m.json").created_by.endswith(
         "--set schemas.region_width_p1=0.5 --set schemas.region_width_p2=1.0"
     )
+
+
+def test_the_grid_enters_an_experiments_fingerprint_only_when_it_is_not_the_default():
+    from lab.experiment import plan_episodes
+    from lab.spec import load_experiment
+
+    conditions = plan_episodes(load_experiment("region-size", seeds=1, duration=1.0)).fingerprint["conditions"]
+    assert conditions["grid-0.1"]["schemas"] == {"region_width_p1": 0.1, "region_width_p2": 0.1}
+    assert "schemas" not in conditions["grid-0.2"]  # so fingerprints made before [schemas] existed still match
+    assert "schemas" not in conditions["random"]
