@@ -22,6 +22,7 @@ from actors.control import ControlContext, ControlProcess, ModelSettings
 from actors.messages import ActionRequest, Percept
 from actors.perception import modality_bounds
 from actors.randomness import actor_generator
+from actors.region_grid import DEFAULT_GRID
 from actors.schema_model import SchemaModels
 from runtime import LATEST, Actor, Envelope, fifo
 from runtime.clock import wall_time
@@ -63,7 +64,8 @@ class ForwardSearch:
         self.depth = depth
         self.width = width
         self.modalities = tuple(modalities)
-        self.grid = grid = models.grid  # the models' region grid (the scenario's, checked on loading)
+        # the models' region grid (the scenario's, checked on loading); a container without one is of the default grid
+        self.grid = grid = getattr(models, "grid", DEFAULT_GRID)
         # (modalities, regions, 4, 7): every schema's weights, gathered per leaf at prediction time
         self.weights = np.stack(
             [np.stack([models.model(mod, r).weights for r in range(grid.n_regions)]) for mod in self.modalities]
