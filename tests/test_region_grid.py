@@ -402,3 +402,17 @@ def test_the_grid_enters_an_experiments_fingerprint_only_when_it_is_not_the_defa
     assert conditions["grid-0.1"]["schemas"] == {"region_width_p1": 0.1, "region_width_p2": 0.1}
     assert "schemas" not in conditions["grid-0.2"]  # so fingerprints made before [schemas] existed still match
     assert "schemas" not in conditions["random"]
+
+
+@pytest.mark.parametrize(
+    ("flag", "expected"),
+    [
+        ("schemas.region_width_p1=0.3", "[schemas] region_width_p1 = 0.3: expected a width that tiles p1"),
+        ("schemas.region_width", "expected section.key=value"),
+        ("schemas.width=0.1", "unknown key 'width'"),
+    ],
+)
+def test_train_refuses_a_bad_set_in_one_line_before_training(tmp_path, capsys, flag, expected):
+    code, out, err = run_cli(capsys, "train", "--out", str(tmp_path / "m.json"), "--set", flag)
+    assert expected in assert_one_line_error(code, err, "train")
+    assert out == "" and list(tmp_path.iterdir()) == []
