@@ -13,12 +13,14 @@ Actors built for every scenario::
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Mapping
 from typing import Any
 
 from actors.control import ControlContext, control_process, control_processes, controller_section
 from actors.model_file import load_models, world_param_differences
 from actors.motor import MotorActor
+from actors.region_grid import DEFAULT_GRID, RegionGrid, SchemasSection, scenario_grid
 from actors.schema import SchemaActor
 from actors.schema_model import SchemaModels
 from actors.sensor import SensorActor
@@ -88,6 +90,47 @@ def load_controller_models(spec: str, params: WorldParams, source: str, log: Any
     return models
 
 
+def check_model_grid(models: Any, grid: RegionGrid, spec: str, source: str) -> Any:
+    """``models`` if they are of the scenario's region ``grid``; else InputError (one line, exit 2).
+
+    A container without a ``grid`` (a system's own, see ``docs/extending.md``) is of the default grid.
+    """
+    trained = getattr(models, "grid", DEFAULT_GRID)
+    if trained != grid:
+        widths = trained.as_dict()
+        raise InputError(
+            f"{source}: [controller] model {spec}: a model of the region grid {trained.describe()}, the "
+            f"scenario's [schemas] grid is {grid.describe()} (expected a model trained on the scenario's grid, "
+            f"or [schemas] region_width_p1 = {widths['region_width_p1']:g}, region_width_p2 = "
+            f"{widths['region_width_p2']:g}; docs/learning.md)"
+        )
+    return models
+
+
+def model_figures(models: Any, schemas: int) -> dict[str, Any]:
+    """What a run's schema models were: ``schemas`` (their count, 150 on the default grid) and
+    ``model_r2_<modality>``, the held-out R² their file records (``actors.schema_model.QualityReport``).
+
+    Empty for a run that loaded no models (the random baseline); no R² for a file without a quality report.
+    """
+    if models is None:
+        return {}
+    figures: dict[str, Any] = {"schemas": schemas}
+    quality = getattr(models, "quality", None) or {}
+    for modality, entry in quality.items():
+        r2 = entry.get("r2_model") if isinstance(entry, Mapping) else None
+        if isinstance(r2, (int, float)) and not isinstance(r2, bool):
+            figures[f"model_r2_{modality}"] = r2
+    return figures
+
+
+def _loaded(system: ActorSystem, models: Any) -> Any:
+    _LOADED_MODELS[system] = models
+    return models
+
+
+# The models each system loaded (for its summary), forgotten with the system.
+_LOADED_MODELS: weakref.WeakKeyDictionary[ActorSystem, Any] = weakref.WeakKeyDictionary()
 _WARNED: set[tuple[str, str]] = set()  # (model path, differences) already warned about on stderr
 REFERENCES_FILE = "references.json"  # scenarios/references.json: what an episode's reward means
 
@@ -129,8 +172,14 @@ class RobotSystem:
 
     @property
     def sections(self) -> Mapping[str, type]:
-        """``[world]``, ``[reward]`` and ``[controller]`` (derived from the control processes)."""
-        return {"world": WorldParams, "reward": RewardParams, "controller": controller_section()}
+        """``[world]``, ``[reward]``, ``[controller]`` (derived from the control processes) and
+        ``[schemas]`` (the region grid)."""
+        return {
+            "world": WorldParams,
+            "reward": RewardParams,
+            "controller": controller_section(),
+            "schemas": SchemasSection,
+        }
 
     def build(self, scenario: Scenario, system: ActorSystem) -> None:
         params: WorldParams = scenario.section("world")
@@ -141,6 +190,7 @@ class RobotSystem:
                 f'{", ".join(control_processes())}; write kind = "random" for the random baseline)'
             )
         reward = ModalReward(scenario.section("reward"))
+        grid = scenario_grid(scenario)
         system.spawn(WorldActor, "world", params, reward)
         self.spawn_sensors(system, params, reward)
         process = control_process(section.kind)
@@ -158,7 +208,13 @@ class RobotSystem:
                 modalities=self.modalities,
                 motor_listeners=listeners,
                 schema_class=self.schema_class,
-                load_models=lambda spec: self.load_models(spec, params, scenario.source, system.log),
+                load_models=lambda spec: _loaded(
+                    system,
+                    check_model_grid(
+                        self.load_models(spec, params, scenario.source, system.log), grid, spec, scenario.source
+                    ),
+                ),
+                grid=grid,
             )
         )
 
@@ -189,6 +245,8 @@ class RobotSystem:
         figures.update(motor.figures(sim))
         if process.figures is not None:
             figures.update(process.figures(system))
+        schemas = len(self.modalities) * scenario_grid(scenario).n_regions
+        figures.update(model_figures(_LOADED_MODELS.get(system), schemas))
         figures["reward_curve"] = [round(v, 6) for v in world.reward_curve]
         return figures
 

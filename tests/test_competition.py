@@ -14,6 +14,7 @@ import pytest
 
 from actors.affordance import trigger_threshold
 from actors.competition import RegionCompetition, SchemaSettings
+from actors.region_grid import RegionGrid
 from world import TICK_SECONDS
 
 PERCEPT = (0.0, 0.0, 0.0, 0.0)
@@ -22,8 +23,9 @@ PERCEPT = (0.0, 0.0, 0.0, 0.0)
 class Landscape:
     """A competition whose region values the test sets: ``values[region]`` [reward]."""
 
-    def __init__(self, values, *, n_modalities=3, continuous=True, leaky=False, **settings):
+    def __init__(self, values, *, n_modalities=3, continuous=True, leaky=False, grid=None, **settings):
         self.values = list(values)
+        grid = RegionGrid(1, len(self.values)) if grid is None else grid  # one p1 band: any count tiles
         self.bonus: dict[int, list[float]] = {}  # region -> per-candidate bonus (refined regions)
         self.modalities = tuple(f"m{i}" for i in range(n_modalities))
         self.competition = RegionCompetition(
@@ -32,7 +34,7 @@ class Landscape:
             seed=1,
             continuous=continuous,
             leaky=leaky,
-            n_regions=len(self.values),
+            grid=grid,
         )
         self.cells = {}
         for region in range(len(self.values)):
@@ -99,13 +101,13 @@ def test_a_refined_region_values_the_same_candidates_in_every_schema_and_keeps_t
     land.tick(1)
     seen = land.candidates_seen[0]
     assert len(seen) == 3 and seen[0] == seen[1] == seen[2]  # one list per tick for the region's schemas
-    assert len(seen[0]) == 5 and seen[0][0] == (0.1, -0.9)  # the region's action (its centre) first
+    assert len(seen[0]) == 5 and seen[0][0] == (0.5, -0.5)  # the region's action (its centre on the 1 x 2 grid) first
     assert land.competition.action(0) == seen[0][2]
     assert land.competition.region_result(0) == (1, 1.3)  # not leaky: the best candidate's sum
     land.values[0] = -1.0  # region 0 falls below region 1: it leaves the local pass, back to its centre
     land.tick(2)
     land.tick(3)
-    assert land.refined() == [1] and land.competition.action(0) == (0.1, -0.9)
+    assert land.refined() == [1] and land.competition.action(0) == (0.5, -0.5)
 
 
 def test_an_idle_motor_is_asked_once_the_value_reaches_the_falling_bar():
@@ -115,7 +117,7 @@ def test_an_idle_motor_is_asked_once_the_value_reaches_the_falling_bar():
     assert asked[0] == first and first > 0
     request = land.tick(first + 3)[0]
     assert (request.region, request.value, request.tick) == (0, 0.3, first + 3)
-    assert request.p1 == pytest.approx(0.1) and request.p2 == pytest.approx(-0.9)
+    assert (request.p1, request.p2) == (0.5, -0.5)  # region 0's centre on the 1 x 2 grid
 
 
 def test_a_challenger_must_outbid_the_executing_bid_by_the_margin_after_the_dwell():
@@ -245,3 +247,20 @@ def test_a_non_finite_value_is_the_schemas_failure_and_nothing_is_written():
     land.values[0] = 0.5  # a restarted schema values again: the region completes as if nothing happened
     land.tick(0, regions=[0])
     assert competition.region_result(0) == (0, 0.5)
+
+
+@pytest.mark.parametrize("grid", [RegionGrid(2, 4), RegionGrid(10, 20)])
+def test_at_another_grid_the_best_region_is_refined_and_asks_with_an_action_inside_it(grid):
+    values = [math.sin(3.7 * r) for r in range(grid.n_regions)]  # no order to the landscape
+    best = max(range(grid.n_regions), key=values.__getitem__)
+    land = Landscape(values, grid=grid, selection_margin=0.0, refined_regions=1, local_candidates=4)
+    first = land.tick(0)
+    assert [r.region for r in first][-1] == best  # the idle motor: the last (best so far) request is the best
+    assert (first[-1].p1, first[-1].p2) == grid.centre(best)
+    land.bonus[best] = [0.0, 0.5, 0.0, 0.0, 0.0]  # the second candidate beats the centre
+    (request,) = land.tick(1, regions=[best])  # only the best region's schemas perceive at tick 1
+    assert land.refined() == [best]
+    p1_lo, p1_hi, p2_lo, p2_hi = grid.bounds(best)
+    assert p1_lo <= request.p1 <= p1_hi and p2_lo <= request.p2 <= p2_hi
+    assert (request.p1, request.p2) == land.candidates_seen[best][-1][1] != grid.centre(best)
+    assert grid.index(request.p1, request.p2) == best
