@@ -123,8 +123,11 @@ class VirtualClock:
 
     @staticmethod
     def new_loop(end: float | None = None) -> asyncio.AbstractEventLoop:
-        """A looptime loop at t = 0; ``end`` [s] is an end-of-time guard (tests)."""
-        return looptime.new_event_loop(start=0, end=end, noop_cycles=0)
+        """A looptime loop at t = 0, fast-forwarding (see ``fast_forward``); ``end`` [s] is an
+        end-of-time guard (tests)."""
+        loop = looptime.new_event_loop(start=0, end=end, noop_cycles=0)
+        fast_forward(loop)
+        return loop
 
 
 class RealtimeClock:
@@ -174,6 +177,67 @@ class RealtimeClock:
     @staticmethod
     def new_loop() -> asyncio.AbstractEventLoop:
         return asyncio.new_event_loop()
+
+
+# The looptime internals fast_forward reads and writes (looptime is pinned to 0.x in
+# pyproject.toml; tests/test_runtime_clock.py checks them, so a looptime that renames them fails
+# loudly instead of silently running slow).
+_LOOPTIME = "_LoopTimeEventLoop__"
+LOOPTIME_INTERNALS = (
+    "now", "end", "original_select", "sync_futures", "noop_limit", "noop_cycle", "noop_cycles", "idle_end",
+    "resolution_reciprocal",
+)
+
+
+def fast_forward(loop: Any) -> None:
+    """Make a looptime loop (built with ``noop_cycles=0``) jump to its next timer in one loop cycle.
+
+    Why: with ``noop_cycles=0`` looptime still spends one empty loop cycle before each jump
+    (it arms its no-op countdown on the first cycle that would sleep and moves the time on
+    the next), each of its ``select`` calls walks a ``WeakSet`` of executor futures, and its
+    ``time()`` is two method calls.  The runs jump the clock twice per 60 Hz tick and read the
+    time many times per cycle: that machinery was a fifth of a tick of the training system
+    (docs/learning.md, "Training time").
+
+    Exact: the empty cycle runs nothing (no timer is due, nothing is ready, no I/O came), so
+    skipping it changes no order; the time moves by looptime's own step (the timeout in whole
+    microseconds, plus one for a timeout below a microsecond) and reads as looptime reads it
+    (integer microseconds / 10⁶).  Everything else — I/O ready, executor futures pending, no
+    timer at all, the end of time reached, a no-op countdown in progress — is left to
+    looptime's own ``select``.
+    """
+    # Literal attribute names: outside a class body Python does not mangle them.
+    if loop._LoopTimeEventLoop__noop_cycles != 0 or loop._LoopTimeEventLoop__resolution_reciprocal != _PER_SECOND:
+        raise ValueError("fast_forward needs a looptime loop built with noop_cycles=0 at a microsecond resolution")
+    looptime_select = loop._selector.select  # looptime's own, which it installed on the selector
+    poll = loop._LoopTimeEventLoop__original_select
+    # The WeakSet's own set of references: its truth is a C check, the WeakSet's a Python
+    # __len__; a dead reference not yet purged only sends a cycle to looptime's select.
+    sync_futures = loop._LoopTimeEventLoop__sync_futures.data
+    end = loop._LoopTimeEventLoop__end
+    one_step = 1 / _PER_SECOND
+
+    def select(timeout: float | None = None) -> list:
+        if timeout is None or timeout <= 0 or sync_futures or loop._LoopTimeEventLoop__noop_limit is not None:
+            return looptime_select(timeout)
+        ready = poll(timeout=0)
+        if ready:  # I/O first, the time stays: looptime's rule (it also resets its countdowns)
+            loop._LoopTimeEventLoop__idle_end = None
+            return ready
+        now = loop._LoopTimeEventLoop__now
+        step = round(timeout * _PER_SECOND)
+        if end is not None and now + step >= end:
+            return looptime_select(timeout)  # the end of time: looptime fails the run's tasks
+        if timeout < one_step:
+            step += 1  # looptime's rule: a sub-microsecond timer must still come due
+        loop._LoopTimeEventLoop__now = now + step
+        return ready
+
+    def time() -> float:
+        return loop._LoopTimeEventLoop__now / _PER_SECOND
+
+    loop._selector.select = select
+    loop.time = time  # asyncio reads self.time(): the instance's function shadows the class's
 
 
 def _resolve(future: asyncio.Future, value: object) -> None:
