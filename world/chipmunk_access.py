@@ -13,12 +13,58 @@ tests/world/test_chipmunk_access.py checks every function here against the publi
 that changes them fails loudly rather than silently.
 """
 
+import os
+
 import pymunk
 from pymunk._chipmunk_cffi import ffi, lib
+
+try:
+    from world import _chipmunk_calls
+except ImportError:  # not built: no C compiler when the package was installed
+    _chipmunk_calls = None
+
+# SCHEMABOT_PURE_PYTHON=1 runs the Python reference everywhere (world/reward.py reads it too).
+PURE_PYTHON_VARIABLE = "SCHEMABOT_PURE_PYTHON"
+# The chipmunk functions world/_chipmunk_calls.c calls, in the order its bind() takes them.
+BOUND_FUNCTIONS = (
+    "cpBodyGetAngle",
+    "cpBodyGetPosition",
+    "cpBodyGetVelocity",
+    "cpBodyGetAngularVelocity",
+    "cpBodySetVelocity",
+    "cpBodySetAngularVelocity",
+    "cpBodySetVelocityUpdateFunc",
+    "cpBodyUpdateVelocity",
+    "cpSpaceSegmentQueryFirst",
+    "cpSpacePointQueryNearest",
+)
+_bound = False
 
 _get_position = lib.cpBodyGetPosition
 _get_velocity = lib.cpBodyGetVelocity
 _set_velocity = lib.cpBodySetVelocity
+
+
+def address(handle) -> int:
+    """The address of a chipmunk handle (``body_handle(b)``, ``space._space``) as an int."""
+    return int(ffi.cast("uintptr_t", handle))
+
+
+def compiled_calls():
+    """The compiled per-tick calls (``world._chipmunk_calls``, bound to pymunk's chipmunk), or
+    None: not built, or ``SCHEMABOT_PURE_PYTHON=1``.  Either gives the same bits (tested)."""
+    global _bound
+    if _chipmunk_calls is None or os.environ.get(PURE_PYTHON_VARIABLE, "") not in ("", "0"):
+        return None
+    if not _bound:
+        _chipmunk_calls.bind(tuple(address(ffi.addressof(lib, name)) for name in BOUND_FUNCTIONS))
+        _bound = True
+    return _chipmunk_calls
+
+
+def world_implementation() -> str:
+    """What runs the robot's velocity update and the rays: "compiled" or "python"."""
+    return "python" if compiled_calls() is None else "compiled"
 
 
 def body_handle(body: pymunk.Body):

@@ -140,6 +140,8 @@ class World:
         "_linear_gain",
         "_angular_decay",
         "_angular_gain",
+        "_drive",
+        "_compiled_rays",
     )
 
     def __init__(self, params: WorldParams = WorldParams()) -> None:
@@ -157,6 +159,8 @@ class World:
         self._space: pymunk.Space | None = None
         self._motor_force = 0.0  # [N]
         self._motor_torque = 0.0  # [N·m]
+        self._drive = None  # the compiled velocity update of the robot, if any (see _build_robot)
+        self._compiled_rays = None  # the compiled ray_distances, if any
 
     # ------------------------------------------------------------------ building and placing
     def reset(self, seed: int | np.random.SeedSequence) -> None:
@@ -206,6 +210,23 @@ class World:
         self._prey_handles = [chipmunk_access.body_handle(b) for b in self._prey_bodies]
         self._creature_handles = self._predator_handles + self._prey_handles
         self._ray_caster = chipmunk_access.SegmentCaster(space, self._ray_filter)
+        calls = chipmunk_access.compiled_calls()
+        if calls is not None:  # ray_distances compiled, bit for bit (tests/test_world_compiled.py)
+            ray_filter = self._ray_filter
+            self._compiled_rays = calls.rays(
+                space,
+                chipmunk_access.address(space._space),
+                chipmunk_access.address(self._robot_handle),
+                (ray_filter.group, ray_filter.categories, ray_filter.mask),
+                self._ray_directions,
+                self._ray_reach,
+                params.robot_radius,
+                params.ray_range,
+                _CLEAR_MARGIN,
+                self._clear_rays,
+            )
+        else:
+            self._compiled_rays = None
         self._controllers = [
             CreatureController(
                 speed=params.predator_speed if i < params.predator_count else params.prey_speed,
@@ -265,7 +286,21 @@ class World:
         self._robot_handle = chipmunk_access.body_handle(body)
         self._robot_moment = moment  # [kg·m²]
         self._decay_dt = math.nan  # the substep the decay factors below were computed for
-        body.velocity_func = self._robot_velocity_func
+        calls = chipmunk_access.compiled_calls()
+        if calls is not None:
+            # _robot_velocity_func compiled, bit for bit, installed as the body's chipmunk
+            # velocity function: no Python call per substep (tests/test_world_compiled.py).
+            self._drive = calls.drive(
+                body,
+                chipmunk_access.address(self._robot_handle),
+                params.robot_linear_damping,
+                params.robot_angular_damping,
+                params.robot_mass,
+                moment,
+            )
+        else:
+            self._drive = None
+            body.velocity_func = self._robot_velocity_func
 
     def _build_creature(
         self, space: pymunk.Space, radius: float, category: int, collision_type: int, index: int
@@ -368,6 +403,8 @@ class World:
         max_force, max_torque = self.params.robot_max_force, self.params.robot_max_torque
         self._motor_force = min(max(force, -max_force), max_force)
         self._motor_torque = min(max(torque, -max_torque), max_torque)
+        if self._drive is not None:
+            self._drive.set_motor(self._motor_force, self._motor_torque)
 
     def step(self, dt: float) -> None:
         """Advance the world by ``dt`` [s] (> 0): creature modes, physics, events, time."""
@@ -514,6 +551,10 @@ class World:
         reads ``ray_range``; touching a wall reads 0. Cached until the robot next moves.
         """
         if self._rays_version == self._version:
+            return self._rays
+        if self._compiled_rays is not None:  # the same computation as below, compiled
+            self._rays = self._compiled_rays.distances()
+            self._rays_version = self._version
             return self._rays
         body = self._robot_body
         x, y = body.position
