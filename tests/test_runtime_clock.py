@@ -50,3 +50,86 @@ async def test_actors_with_the_same_instant_run_in_a_reproducible_order():
     await system.run(1.0)
     names = [r[0] for r in record]
     assert names == ["first", "second"] * 10
+
+
+# --- the fast-forwarded looptime loop (VirtualClock.new_loop) ---------------------------------
+
+
+def _wakeups(loop) -> list:
+    """(task, loop time) at every wake-up of tasks sleeping odd, equal, zero and sub-microsecond delays."""
+    record: list = []
+
+    async def sleeper(name: str, delays: list[float]) -> None:
+        for delay in delays:
+            await asyncio.sleep(delay)
+            record.append((name, loop.time()))
+
+    async def main() -> None:
+        delays = [0.0, 1e-7, 1 / 60, 1 / 120, 0.5e-6, 1 / 7, 0.0, 2.5e-6, 1 / 60, 1 / 3]
+        await asyncio.gather(
+            *(sleeper(f"s{i}", delays[i:] + delays[:i]) for i in range(len(delays))),
+            sleeper("same", [1 / 60] * 5),
+            sleeper("same too", [1 / 60] * 5),
+        )
+
+    try:
+        loop.run_until_complete(main())
+    finally:
+        loop.close()
+    return record
+
+
+def test_the_fast_forwarded_loop_wakes_every_sleeper_at_looptimes_instants_in_its_order():
+    import looptime
+
+    plain = _wakeups(looptime.new_event_loop(start=0, end=100.0, noop_cycles=0))  # end: a hang fails fast
+    fast = _wakeups(VirtualClock.new_loop(end=100.0))
+    assert fast == plain
+    assert len(fast) == 110
+
+
+def test_the_fast_forwarded_loop_keeps_looptimes_end_of_time():
+    import looptime
+
+    loop = VirtualClock.new_loop(end=1.0)
+
+    async def forever() -> None:
+        while True:
+            await asyncio.sleep(0.3)
+
+    try:
+        try:
+            loop.run_until_complete(forever())
+        except looptime.LoopTimeoutError:
+            pass
+        else:
+            raise AssertionError("the end of time did not stop the task")
+        assert loop.time() == 1.0
+    finally:
+        loop.close()
+
+
+def test_the_fast_forwarded_loop_waits_for_an_executor_as_looptime_does():
+    loop = VirtualClock.new_loop()
+
+    async def main() -> int:
+        await asyncio.sleep(0.25)
+        return await loop.run_in_executor(None, sum, [1, 2, 3])
+
+    try:
+        assert loop.run_until_complete(main()) == 6
+    finally:
+        loop.close()
+
+
+def test_the_looptime_internals_the_fast_forward_reads_are_there():
+    import looptime
+
+    from runtime.clock import LOOPTIME_INTERNALS
+
+    loop = looptime.new_event_loop(start=0, noop_cycles=0)
+    try:
+        for name in LOOPTIME_INTERNALS:
+            assert hasattr(loop, "_LoopTimeEventLoop__" + name), name
+    finally:
+        loop.close()
