@@ -9,8 +9,12 @@ wall time of the actor run and of the fit, and simulated seconds per wall second
 its simulation at up to 10x real time (§4.1).
 
 ``--breakdown`` instead runs ``BREAKDOWN_SECONDS`` of the training system built up one layer at a
-time — the world alone, + the 3 sensors, + the motor and explorer, + the 3 recorders — and prints
-the wall time per 60 Hz tick of each, so the cost of each layer is the difference of two rows.
+time — the clock alone (two idle periodic actors at the world's and the motor's phases: the
+event loop's two jumps per tick), the world alone, + the 3 sensors, + the motor and explorer,
++ the 3 recorders — and prints the wall and CPU time per 60 Hz tick of each, so the cost of each
+layer is the difference of two rows.  Then it times the world's own parts per tick outside the
+actor system (``World.step``, the sensing the world actor publishes, and the true percepts and
+rewards it sums for the episode's figures).
 
 ``--prefix S`` runs only the first S simulated seconds of the training system (what
 ``python -m benchmarks`` times: the whole training takes minutes).
@@ -27,20 +31,118 @@ from __future__ import annotations
 import argparse
 import asyncio
 
+import numpy as np
+
 from actors.explorer import ExplorerActor
+from actors.perception import modality_bounds, true_percepts
 from actors.motor import MotorActor
 from actors.sensor import SensorActor
 from actors.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA, TrainingMonitor, spawn_training_actors, train_models
 from actors.world_actor import WorldActor
 from benchmarks import require_at_least, require_seconds
-from runtime import ActorSystem, VirtualClock
-from runtime.clock import wall_time
-from world import MODALITIES, WorldParams
+from actors.messages import MotorCommand, Percept, RawCreatures, RawObstacles
+from runtime import LATEST, Actor, ActorSystem, VirtualClock, fifo
+from runtime.clock import cpu_time, wall_time
+from world import DEFAULT_REWARD, MODALITIES, TICK_SECONDS, World, WorldParams
+from world.chipmunk_access import world_implementation
+from world.reward import fused_implementation
 
 TEST_SEED = 99  # ours: any seed other than the training seeds
 TEST_SAMPLES = 25  # [samples per schema] of the common test set: 1250 per modality
 BREAKDOWN_SECONDS = 300.0  # [s] simulated per layer
 TICK_HZ = 60.0  # [Hz] paper §4.2
+
+
+class _IdleTick(Actor):
+    """Ticks with the world (phase 0) and does nothing: the clock's share of a tick."""
+
+    kind = "idle"
+    hz = TICK_HZ
+    phase = 0.0
+
+
+class _IdleHalfTick(_IdleTick):
+    """Ticks with the motor (phase 0.5) and does nothing."""
+
+    phase = 0.5
+
+
+def _clock(system: ActorSystem, params: WorldParams) -> None:
+    system.spawn(_IdleTick, "idle.tick")
+    system.spawn(_IdleHalfTick, "idle.half_tick")
+
+
+class _SkeletonWorld(_IdleTick):
+    """The world actor's traffic without its work: the same three publications each tick, of
+    messages built once, and the motor's command taken in."""
+
+    kind = "skeleton.world"
+
+    def on_start(self) -> None:
+        self.subscribe("motor.command", LATEST)
+        pose, creature = (0.5, -0.5, 0.1), (1.0, 2.0, 0.1, -0.1)
+        self.obstacles = RawObstacles(0, (10.0,) * 12)
+        self.prey = RawCreatures(0, pose, (creature,) * WorldParams().prey_count)
+        self.predators = RawCreatures(0, pose, (creature,) * WorldParams().predator_count)
+
+    def on_tick(self, tick: int) -> None:
+        publish = self.publish
+        publish("raw.obstacles", self.obstacles)
+        publish("raw.prey", self.prey)
+        publish("raw.predator", self.predators)
+
+
+class _SkeletonSensor(Actor):
+    """A sensor's traffic without its work: a fixed percept per raw message."""
+
+    kind = "skeleton.sensor"
+
+    def __init__(self, modality: str) -> None:
+        self.modality = modality
+
+    def on_start(self) -> None:
+        self.subscribe(f"raw.{self.modality}", LATEST)
+        self.topic = f"percept.{self.modality}"
+        self.percept = Percept(self.modality, 0, (1.0, 2.0, 0.1, -0.1), -0.5)
+
+    def on_message(self, envelope) -> None:
+        self.publish(self.topic, self.percept)
+
+
+class _SkeletonMotor(_IdleHalfTick):
+    """The motor's traffic without its work: a command each tick."""
+
+    kind = "skeleton.motor"
+
+    def on_start(self) -> None:
+        self.command = MotorCommand(0, 1.0, 0.1)
+
+    def on_tick(self, tick: int) -> None:
+        self.publish("motor.command", self.command)
+
+
+class _SkeletonRecorder(Actor):
+    """A recorder's traffic without its work: the latest percept kept."""
+
+    kind = "skeleton.recorder"
+
+    def __init__(self, modality: str) -> None:
+        self.modality = modality
+
+    def on_start(self) -> None:
+        self.subscribe(f"percept.{self.modality}", LATEST)
+        self.subscribe("motor.action", fifo(64))
+
+    def on_message(self, envelope) -> None:
+        self.latest = envelope.message
+
+
+def _skeleton(system: ActorSystem, params: WorldParams) -> None:
+    system.spawn(_SkeletonWorld, "world")
+    for modality in MODALITIES:
+        system.spawn(_SkeletonSensor, f"sensor.{modality}", modality)
+        system.spawn(_SkeletonRecorder, f"recorder.{modality}", modality)
+    system.spawn(_SkeletonMotor, "motor")
 
 
 def _world(system: ActorSystem, params: WorldParams) -> None:
@@ -63,19 +165,22 @@ def _recorders(system: ActorSystem, params: WorldParams) -> None:
     spawn_training_actors(system, params, samples_per_schema=1000)  # never full: runs to the end
 
 
-LAYERS = (("world", _world), ("+ 3 sensors", _sensors), ("+ motor, explorer", _motor), ("+ 3 recorders", _recorders))
+LAYERS = (
+    ("clock (2 jumps)", _clock),
+    ("skeleton", _skeleton),
+    ("world", _world), ("+ 3 sensors", _sensors), ("+ motor, explorer", _motor), ("+ 3 recorders", _recorders))
 
 
-def time_layer(build, seconds: float, seed: int) -> float:
-    """Wall seconds of ``seconds`` simulated with the actors ``build`` spawns."""
+def time_layer(build, seconds: float, seed: int) -> tuple[float, float]:
+    """(wall, CPU) seconds of ``seconds`` simulated with the actors ``build`` spawns."""
     loop = VirtualClock.new_loop()
 
-    async def run() -> float:
+    async def run() -> tuple[float, float]:
         system = ActorSystem(VirtualClock(asyncio.get_running_loop()), seed=seed)
         build(system, WorldParams())
-        started = wall_time()
+        started, started_cpu = wall_time(), cpu_time()
         await system.run(seconds)
-        return wall_time() - started
+        return wall_time() - started, cpu_time() - started_cpu
 
     try:
         return loop.run_until_complete(run())
@@ -109,11 +214,49 @@ def time_training_prefix(
         loop.close()
 
 
+def time_world_parts(seconds: float, seed: int) -> dict[str, float]:
+    """CPU µs per tick of the world actor's parts, called directly (no actor system): the
+    world's step, its sensing, and the true percepts and rewards of the episode's figures.
+
+    The robot is driven by a new random command every 30 ticks (what a training's actions do).
+    """
+    world = World(WorldParams())
+    world.reset(seed)
+    bounds = modality_bounds(world.params)
+    rewards = [DEFAULT_REWARD[modality] for modality in MODALITIES]
+    ticks = round(seconds * TICK_HZ)
+    commands = iter(np.random.default_rng(seed).uniform(-1.0, 1.0, (ticks // 30 + 1, 2)).tolist())
+    step = sensing = reward = 0.0
+    for tick in range(ticks):
+        if tick % 30 == 0:
+            force, torque = next(commands)
+            world.set_motor(force * world.params.robot_max_force, torque * world.params.robot_max_torque)
+        t0 = cpu_time()
+        world.step(TICK_SECONDS)
+        t1 = cpu_time()
+        rays, pose, prey, predators = world.ray_distances(), world.robot_pose(), world.prey_states(), world.predator_states()
+        t2 = cpu_time()
+        percepts = true_percepts(rays, pose, prey, predators, bounds)
+        [function(*percept) for function, percept in zip(rewards, percepts, strict=True)]
+        t3 = cpu_time()
+        step, sensing, reward = step + t1 - t0, sensing + t2 - t1, reward + t3 - t2
+    micro = 1e6 / ticks
+    return {"World.step": step * micro, "sensing": sensing * micro, "true percepts, rewards": reward * micro}
+
+
 def breakdown(seed: int) -> None:
-    print(f"{'actors':20}{'wall [s]':>10}{'x real':>8}{'us/tick':>9}")
+    ticks = BREAKDOWN_SECONDS * TICK_HZ
+    print(f"world: {world_implementation()}, rewards: {fused_implementation()}")
+    print(f"{'actors':20}{'wall [s]':>10}{'x real':>8}{'us/tick':>9}{'cpu us/tick':>13}{'x real (cpu)':>14}")
     for name, build in LAYERS:
-        wall = time_layer(build, BREAKDOWN_SECONDS, seed)
-        print(f"{name:20}{wall:10.2f}{BREAKDOWN_SECONDS / wall:8.1f}{1e6 * wall / (BREAKDOWN_SECONDS * TICK_HZ):9.1f}")
+        wall, cpu = time_layer(build, BREAKDOWN_SECONDS, seed)
+        print(
+            f"{name:20}{wall:10.2f}{BREAKDOWN_SECONDS / wall:8.1f}{1e6 * wall / ticks:9.1f}"
+            f"{1e6 * cpu / ticks:13.1f}{BREAKDOWN_SECONDS / cpu:14.1f}"
+        )
+    print(f"\nthe world's parts, called directly ({BREAKDOWN_SECONDS:g} s simulated)")
+    for part, micro in time_world_parts(BREAKDOWN_SECONDS, seed).items():
+        print(f"{part:24}{micro:9.1f} cpu us/tick")
 
 
 def common_test_set(seed: int = TEST_SEED, per_schema: int = TEST_SAMPLES) -> dict:

@@ -202,7 +202,8 @@ def fast_forward(loop: Any) -> None:
     Exact: the empty cycle runs nothing (no timer is due, nothing is ready, no I/O came), so
     skipping it changes no order; the time moves by looptime's own step (the timeout in whole
     microseconds, plus one for a timeout below a microsecond) and reads as looptime reads it
-    (integer microseconds / 10⁶).  Everything else — I/O ready, executor futures pending, no
+    (integer microseconds / 10⁶); a cycle with callbacks ready (timeout 0) only polls, as in
+    looptime.  Everything else — I/O ready, executor futures pending, no
     timer at all, the end of time reached, a no-op countdown in progress — is left to
     looptime's own ``select``.
     """
@@ -218,11 +219,13 @@ def fast_forward(loop: Any) -> None:
     one_step = 1 / _PER_SECOND
 
     def select(timeout: float | None = None) -> list:
-        if timeout is None or timeout <= 0 or sync_futures or loop._LoopTimeEventLoop__noop_limit is not None:
+        if timeout is None or timeout < 0 or sync_futures or loop._LoopTimeEventLoop__noop_limit is not None:
             return looptime_select(timeout)
         ready = poll(timeout=0)
         if ready:  # I/O first, the time stays: looptime's rule (it also resets its countdowns)
             loop._LoopTimeEventLoop__idle_end = None
+            return ready
+        if timeout == 0:  # callbacks are ready: a poll, no time moves (looptime's rule too)
             return ready
         now = loop._LoopTimeEventLoop__now
         step = round(timeout * _PER_SECOND)

@@ -126,18 +126,24 @@ def non_finite_field(msg: Any) -> str | None:
 
 
 def _finite_items(items: Any) -> bool:
-    try:
-        total = sum(items, 0.0)
-    except TypeError:  # not all numbers: nested tuples, strings, messages
-        for item in items:
-            kind = type(item)
-            if kind is float:
-                if item - item != 0.0:
-                    return False
-            elif kind is tuple or kind is list:
-                if not _finite_items(item):
-                    return False
-            elif dataclasses.is_dataclass(item) and non_finite_field(item) is not None:
+    # A sequence of tuples (a RawCreatures' creatures, every tick) goes straight to the loop:
+    # the sum would raise TypeError at its first item, and raising costs more than the loop.
+    first = type(items[0]) if items else None
+    if first is not tuple and first is not list:
+        try:
+            total = sum(items, 0.0)
+        except TypeError:  # not all numbers: nested tuples, strings, messages
+            pass
+        else:
+            return total - total == 0.0
+    for item in items:
+        kind = type(item)
+        if kind is float:
+            if item - item != 0.0:
                 return False
-        return True
-    return total - total == 0.0
+        elif kind is tuple or kind is list:
+            if not _finite_items(item):
+                return False
+        elif dataclasses.is_dataclass(item) and non_finite_field(item) is not None:
+            return False
+    return True
