@@ -34,13 +34,13 @@ import asyncio
 import numpy as np
 
 from actors.explorer import ExplorerActor
-from actors.perception import modality_bounds, true_percepts
+from actors.messages import MotorCommand, Percept, RawCreatures, RawObstacles
 from actors.motor import MotorActor
+from actors.perception import modality_bounds, true_percepts
 from actors.sensor import SensorActor
 from actors.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA, TrainingMonitor, spawn_training_actors, train_models
 from actors.world_actor import WorldActor
 from benchmarks import require_at_least, require_seconds
-from actors.messages import MotorCommand, Percept, RawCreatures, RawObstacles
 from runtime import LATEST, Actor, ActorSystem, VirtualClock, fifo
 from runtime.clock import cpu_time, wall_time
 from world import DEFAULT_REWARD, MODALITIES, TICK_SECONDS, World, WorldParams
@@ -168,7 +168,11 @@ def _recorders(system: ActorSystem, params: WorldParams) -> None:
 LAYERS = (
     ("clock (2 jumps)", _clock),
     ("skeleton", _skeleton),
-    ("world", _world), ("+ 3 sensors", _sensors), ("+ motor, explorer", _motor), ("+ 3 recorders", _recorders))
+    ("world", _world),
+    ("+ 3 sensors", _sensors),
+    ("+ motor, explorer", _motor),
+    ("+ 3 recorders", _recorders),
+)
 
 
 def time_layer(build, seconds: float, seed: int) -> tuple[float, float]:
@@ -234,7 +238,12 @@ def time_world_parts(seconds: float, seed: int) -> dict[str, float]:
         t0 = cpu_time()
         world.step(TICK_SECONDS)
         t1 = cpu_time()
-        rays, pose, prey, predators = world.ray_distances(), world.robot_pose(), world.prey_states(), world.predator_states()
+        rays, pose, prey, predators = (
+            world.ray_distances(),
+            world.robot_pose(),
+            world.prey_states(),
+            world.predator_states(),
+        )
         t2 = cpu_time()
         percepts = true_percepts(rays, pose, prey, predators, bounds)
         [function(*percept) for function, percept in zip(rewards, percepts, strict=True)]

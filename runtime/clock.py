@@ -184,7 +184,14 @@ class RealtimeClock:
 # loudly instead of silently running slow).
 _LOOPTIME = "_LoopTimeEventLoop__"
 LOOPTIME_INTERNALS = (
-    "now", "end", "original_select", "sync_futures", "noop_limit", "noop_cycle", "noop_cycles", "idle_end",
+    "now",
+    "end",
+    "original_select",
+    "sync_futures",
+    "noop_limit",
+    "noop_cycle",
+    "noop_cycles",
+    "idle_end",
     "resolution_reciprocal",
 )
 

@@ -150,3 +150,23 @@ def test_without_the_extension_the_world_runs_its_python(monkeypatch):
     assert world._drive is None and world._compiled_rays is None
     assert world._robot_body.velocity_func == world._robot_velocity_func
     assert len(world.ray_distances()) == world.params.ray_count
+
+
+def test_a_compiled_body_group_reads_and_sets_what_the_python_one_does(monkeypatch, compiled_available):
+    monkeypatch.setenv(chipmunk_access.PURE_PYTHON_VARIABLE, "")
+    world = World(WorldParams())
+    world.reset(8)
+    bodies = world._creature_bodies
+    compiled, python = chipmunk_access.body_group(bodies), chipmunk_access.BodyGroup(bodies)
+    assert type(compiled) is not chipmunk_access.BodyGroup
+    assert _hex(compiled.states()) == _hex(python.states())
+    velocities = [(0.1 * i, -0.25 * i) for i in range(len(bodies))]
+    compiled.set_velocities(velocities)
+    expected = tuple((b.position.x, b.position.y, *v) for b, v in zip(bodies, velocities, strict=True))
+    assert _hex(python.states()) == _hex(expected)
+    before = compiled.states()
+    with pytest.raises(ValueError, match="velocities for"):
+        compiled.set_velocities(velocities[:-1])
+    with pytest.raises(TypeError):
+        compiled.set_velocities([(0.0, 0.0)] * (len(bodies) - 1) + [("fast", 0.0)])
+    assert compiled.states() == before  # nothing half-set

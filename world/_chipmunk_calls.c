@@ -11,6 +11,8 @@
  *     twin).  Called by cpSpaceStep with no Python in between.
  *   - RayCaster: World.ray_distances (the point query that rules out every cast, the 12
  *     segment queries, the fraction -> rim distance).
+ *   - BodyGroup: chipmunk_access.body_states and set_body_velocities for a fixed group of
+ *     bodies (the creatures, the prey, the predators), reading and writing the same doubles.
  *
  * The chipmunk functions are pymunk's own (its cffi module is the chipmunk library): their
  * addresses are handed over once by world/chipmunk_access.py (bind()), so this module links
@@ -21,6 +23,7 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
+#include <stddef.h>
 #include <stdint.h>
 
 typedef struct {
@@ -380,7 +383,119 @@ rays(PyObject *module, PyObject *args)
     return (PyObject *)r;
 }
 
+/* ------------------------------------------------------------------ groups of bodies */
+
+typedef struct {
+    PyObject_HEAD
+    PyObject *owners; /* the pymunk.Body objects: keep the cpBodies alive */
+    Py_ssize_t n;
+    cpBody *bodies[1]; /* n of them (a variable-size object) */
+} BodyGroup;
+
+static void
+group_dealloc(PyObject *self)
+{
+    Py_XDECREF(((BodyGroup *)self)->owners);
+    PyObject_Free(self);
+}
+
+/* states() -> ((x, y, vx, vy), ...) of every body, in order: chipmunk_access.body_states */
+static PyObject *
+group_states(PyObject *self, PyObject *unused)
+{
+    BodyGroup *g = (BodyGroup *)self;
+    PyObject *states = PyTuple_New(g->n);
+    if (states == NULL)
+        return NULL;
+    for (Py_ssize_t i = 0; i < g->n; i++) {
+        cpVect p = cp.body_get_position(g->bodies[i]);
+        cpVect v = cp.body_get_velocity(g->bodies[i]);
+        PyObject *state = Py_BuildValue("(dddd)", p.x, p.y, v.x, v.y);
+        if (state == NULL) {
+            Py_DECREF(states);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(states, i, state);
+    }
+    return states;
+}
+
+/* set_velocities(velocities): (vx, vy) per body, pairwise: chipmunk_access.set_body_velocities */
+static PyObject *
+group_set_velocities(PyObject *self, PyObject *velocities)
+{
+    BodyGroup *g = (BodyGroup *)self;
+    PyObject *seq = PySequence_Fast(velocities, "velocities are a sequence of (vx, vy) pairs");
+    if (seq == NULL)
+        return NULL;
+    if (PySequence_Fast_GET_SIZE(seq) != g->n) {
+        PyErr_Format(PyExc_ValueError, "%zd velocities for %zd bodies", PySequence_Fast_GET_SIZE(seq), g->n);
+        Py_DECREF(seq);
+        return NULL;
+    }
+    cpVect v[256];
+    for (Py_ssize_t i = 0; i < g->n; i++) {
+        if (!PyArg_ParseTuple(PySequence_Fast_GET_ITEM(seq, i), "dd:a velocity", &v[i].x, &v[i].y)) {
+            Py_DECREF(seq);
+            return NULL;
+        }
+    }
+    Py_DECREF(seq);
+    for (Py_ssize_t i = 0; i < g->n; i++) /* all checked first: nothing half-set */
+        cp.body_set_velocity(g->bodies[i], v[i]);
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef group_methods[] = {
+    {"states", group_states, METH_NOARGS, "states() -> ((x, y, vx, vy), ...) [m, m/s], world frame, in order"},
+    {"set_velocities", group_set_velocities, METH_O, "set_velocities(velocities): (vx, vy) [m/s] per body"},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyTypeObject BodyGroupType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "world._chipmunk_calls.BodyGroup",
+    .tp_doc = "Bodies read and set together: chipmunk_access.body_states and set_body_velocities, compiled.",
+    .tp_basicsize = offsetof(BodyGroup, bodies),
+    .tp_itemsize = sizeof(cpBody *),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_dealloc = group_dealloc,
+    .tp_methods = group_methods,
+};
+
+/* bodies(owners, addresses) -> BodyGroup */
+static PyObject *
+bodies(PyObject *module, PyObject *args)
+{
+    PyObject *owners, *addresses;
+    if (!PyArg_ParseTuple(args, "O!O!:bodies", &PyTuple_Type, &owners, &PyTuple_Type, &addresses))
+        return NULL;
+    if (require_bound() < 0)
+        return NULL;
+    Py_ssize_t n = PyTuple_GET_SIZE(addresses);
+    if (n > 256 || PyTuple_GET_SIZE(owners) != n) {
+        PyErr_SetString(PyExc_ValueError, "at most 256 bodies, one owner per address");
+        return NULL;
+    }
+    BodyGroup *g = PyObject_NewVar(BodyGroup, &BodyGroupType, n);
+    if (g == NULL)
+        return NULL;
+    g->owners = NULL;
+    g->n = n;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        g->bodies[i] = as_pointer(PyTuple_GET_ITEM(addresses, i));
+        if (g->bodies[i] == NULL) {
+            Py_DECREF(g);
+            return NULL;
+        }
+    }
+    Py_INCREF(owners);
+    g->owners = owners;
+    return (PyObject *)g;
+}
+
 static PyMethodDef methods[] = {
+    {"bodies", bodies, METH_VARARGS, "bodies(owners, addresses) -> BodyGroup"},
     {"bind", bind, METH_O, "bind(addresses): the chipmunk functions to call, once per process"},
     {"drive", drive, METH_VARARGS,
      "drive(body, body_address, linear_damping, angular_damping, mass, moment) -> RobotDrive"},
@@ -401,7 +516,7 @@ static struct PyModuleDef module_def = {
 PyMODINIT_FUNC
 PyInit__chipmunk_calls(void)
 {
-    if (PyType_Ready(&RobotDriveType) < 0 || PyType_Ready(&RayCasterType) < 0)
+    if (PyType_Ready(&RobotDriveType) < 0 || PyType_Ready(&RayCasterType) < 0 || PyType_Ready(&BodyGroupType) < 0)
         return NULL;
     return PyModule_Create(&module_def);
 }

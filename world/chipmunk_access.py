@@ -88,6 +88,34 @@ def set_body_velocities(handles, velocities) -> None:
         _set_velocity(handle, velocity)
 
 
+class BodyGroup:
+    """Bodies read and set together, in order: ``states()`` is ``body_states`` of their handles,
+    ``set_velocities(v)`` is ``set_body_velocities``.  The Python reference of
+    ``world._chipmunk_calls.BodyGroup``, which ``body_group`` returns when it is built."""
+
+    __slots__ = ("_bodies", "_handles")
+
+    def __init__(self, bodies) -> None:
+        self._bodies = tuple(bodies)  # keeps the chipmunk bodies alive
+        self._handles = tuple(body_handle(b) for b in self._bodies)
+
+    def states(self) -> tuple[tuple[float, float, float, float], ...]:
+        return body_states(self._handles)
+
+    def set_velocities(self, velocities) -> None:
+        set_body_velocities(self._handles, velocities)
+
+
+def body_group(bodies):
+    """A group of pymunk bodies to read (``states()``) and set (``set_velocities``) together:
+    compiled when ``compiled_calls()`` is, else :class:`BodyGroup`; the same numbers either way."""
+    calls = compiled_calls()
+    if calls is None:
+        return BodyGroup(bodies)
+    bodies = tuple(bodies)
+    return calls.bodies(bodies, tuple(address(body_handle(b)) for b in bodies))
+
+
 class SegmentCaster:
     """Casts zero-radius segments through one space and returns the first hit's fraction.
 

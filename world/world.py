@@ -130,9 +130,10 @@ class World:
         "_prey_bodies",
         "_creature_bodies",
         "_creature_velocities",
-        "_predator_handles",
-        "_prey_handles",
-        "_creature_handles",
+        "_robot_group",
+        "_predator_group",
+        "_prey_group",
+        "_creature_group",
         "_ray_caster",
         "_controllers",
         "_rays",
@@ -206,9 +207,11 @@ class World:
         ]
         self._creature_bodies = self._predator_bodies + self._prey_bodies
         self._creature_velocities = [(0.0, 0.0)] * len(self._creature_bodies)
-        self._predator_handles = [chipmunk_access.body_handle(b) for b in self._predator_bodies]
-        self._prey_handles = [chipmunk_access.body_handle(b) for b in self._prey_bodies]
-        self._creature_handles = self._predator_handles + self._prey_handles
+        # read and set together every step (compiled when world._chipmunk_calls is built)
+        self._robot_group = chipmunk_access.body_group((self._robot_body,))
+        self._predator_group = chipmunk_access.body_group(self._predator_bodies)
+        self._prey_group = chipmunk_access.body_group(self._prey_bodies)
+        self._creature_group = chipmunk_access.body_group(self._creature_bodies)
         self._ray_caster = chipmunk_access.SegmentCaster(space, self._ray_filter)
         calls = chipmunk_access.compiled_calls()
         if calls is not None:  # ray_distances compiled, bit for bit (tests/test_world_compiled.py)
@@ -412,16 +415,16 @@ class World:
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f"dt must be a positive finite number of seconds, got {dt}")
         robot = self._robot_handle
-        robot_x, robot_y, _, _ = chipmunk_access.body_states((robot,))[0]
+        robot_x, robot_y, _, _ = self._robot_group.states()[0]
         now = self._time
         velocities = self._creature_velocities
-        creature_states = chipmunk_access.body_states(self._creature_handles)
+        creature_states = self._creature_group.states()
         for index, controller in enumerate(self._controllers):
             x, y, _, _ = creature_states[index]
             velocities[index] = controller.velocity(now, x, y, robot_x, robot_y, dt)
         # Imposed once per step: the first substep moves a creature at its chosen velocity, the
         # contact solver then removes any component into a wall, and later substeps keep that.
-        chipmunk_access.set_body_velocities(self._creature_handles, velocities)
+        self._creature_group.set_velocities(velocities)
         substeps = self.params.physics_substeps
         substep = dt / substeps
         space = self._space
@@ -531,11 +534,11 @@ class World:
 
     def prey_states(self) -> tuple[tuple[float, float, float, float], ...]:
         """(x, y, vx, vy) [m, m, m/s, m/s] of every prey, world frame, in index order."""
-        return chipmunk_access.body_states(self._prey_handles)
+        return self._prey_group.states()
 
     def predator_states(self) -> tuple[tuple[float, float, float, float], ...]:
         """(x, y, vx, vy) [m, m, m/s, m/s] of every predator, world frame, in index order."""
-        return chipmunk_access.body_states(self._predator_handles)
+        return self._predator_group.states()
 
     def in_central_region(self) -> bool:
         """Whether the robot's centre lies in the central region [-s, s]²."""
