@@ -126,16 +126,19 @@ def non_finite_field(msg: Any) -> str | None:
 
 
 def _finite_items(items: Any) -> bool:
-    # A sequence of tuples (a RawCreatures' creatures, every tick) goes straight to the loop:
-    # the sum would raise TypeError at its first item, and raising costs more than the loop.
+    # A flat sequence of numbers is one C sum; a sequence of such sequences (a RawCreatures'
+    # creatures, every tick) the sum of their sums; anything else (mixed, deeper, strings,
+    # messages) raises TypeError in the sum and is walked item by item below.
     first = type(items[0]) if items else None
-    if first is not tuple and first is not list:
-        try:
-            total = sum(items, 0.0)
-        except TypeError:  # not all numbers: nested tuples, strings, messages
-            pass
+    try:
+        if first is tuple or first is list:
+            total = sum(map(sum, items), 0.0)
         else:
-            return total - total == 0.0
+            total = sum(items, 0.0)
+    except TypeError:
+        pass
+    else:
+        return total - total == 0.0
     for item in items:
         kind = type(item)
         if kind is float:

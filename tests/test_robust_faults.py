@@ -141,6 +141,12 @@ def test_non_finite_numbers_are_found_in_floats_tuples_and_nested_tuples():
     assert non_finite_field(good) is None
     bad = RawCreatures(3, (0.0, 1.0, 2.0), ((1.0, 2.0, 0.0, 0.0), (3.0, math.nan, 0.5, 0.5)))
     assert non_finite_field(bad) == "creatures"
+    infinite = RawCreatures(3, (0.0, 1.0, 2.0), ((1.0, 2.0, 0.0, 0.0), (3.0, 4.0, -math.inf, 0.5)))
+    assert non_finite_field(infinite) == "creatures"
+    # mixed and deeper sequences are walked item by item
+    assert non_finite_field(RawCreatures(3, (0.0, 1.0, 2.0), ((1.0, 2.0), math.nan))) == "creatures"
+    assert non_finite_field(RawCreatures(3, (0.0, 1.0, 2.0), (((1.0,), (math.inf,)),))) == "creatures"
+    assert non_finite_field(RawCreatures(3, (0.0, 1.0, 2.0), ((1.0, 2.0), ("a", 0.5)))) is None
 
 
 def test_tracing_never_changes_the_outcome_of_a_faulty_run(capsys, tmp_path):
