@@ -236,3 +236,29 @@ def test_every_benchmark_script_refuses_a_bad_duration_or_count_in_one_line():
         assert done.returncode == 2, module
         assert done.stderr == f"python -m {module}: error: {problem}\n", module
         assert done.stdout == "", module
+
+
+def test_the_training_skeleton_carries_the_trainings_per_tick_traffic(monkeypatch):
+    # The breakdown's skeleton bounds what any change of the actors' work can give: it must
+    # publish what the training publishes every tick (the world's 3 raw topics, the 3 percepts,
+    # the motor's command), with no work.
+    from collections import Counter
+
+    monkeypatch.syspath_prepend(str(REPO))  # benchmarks/ is run from the checkout, not installed
+    from benchmarks.train_speed import LAYERS, time_layer
+    from runtime import capture_trace
+
+    layers = dict(LAYERS)
+    per_tick = {"raw.obstacles", "raw.prey", "raw.predator", "percept.obstacles", "percept.prey"}
+    per_tick |= {"percept.predator", "motor.command"}
+    counts = {}
+    for name in ("skeleton", "+ 3 recorders"):
+        with capture_trace() as events:
+            wall, cpu = time_layer(layers[name], 2.0, 2022)
+        assert wall > 0.0 and cpu > 0.0
+        counts[name] = Counter(e["topic"] for e in events if e["topic"] in per_tick)
+    skeleton, training = counts["skeleton"], counts["+ 3 recorders"]
+    assert set(skeleton) == per_tick and set(skeleton.values()) == {120}  # every tick of 2 s at 60 Hz
+    # the same, except that the training's motor sends no command while idle (tick 0): a bound
+    assert skeleton - Counter({"motor.command": 120}) == training - Counter({"motor.command": 120})
+    assert 0 < training["motor.command"] <= skeleton["motor.command"]
