@@ -11,6 +11,11 @@ This leans on two pymunk internals: the ``pymunk._chipmunk_cffi`` module and the
 ``_body`` handles of ``Space`` and ``Body``. pymunk is pinned to 7.x in pyproject.toml, and
 tests/world/test_chipmunk_access.py checks every function here against the public API, so a pymunk
 that changes them fails loudly rather than silently.
+
+Compiled (optional): ``world._chipmunk_calls`` (world/_chipmunk_calls.c) runs the robot's velocity
+update, the rays and the body groups in C, calling the same chipmunk functions through the
+addresses ``compiled_calls`` hands it from pymunk's cffi module, with the Python reference's
+arithmetic in the same order (tests/test_world_compiled.py compares them by ``float.hex``).
 """
 
 import os

@@ -87,7 +87,9 @@ class World:
     ``step`` (not kinematic bodies, which walls could not stop): the contact solver then removes
     any component into a wall, so walls block creatures too. Creatures never collide with one
     another (shape filters); robot–creature contacts are detected but not resolved (nothing is
-    pushed). Hot paths (rays, body states) call chipmunk directly, see ``chipmunk_access``.
+    pushed). Hot paths (rays, body states) call chipmunk directly, see ``chipmunk_access``; when
+    ``world._chipmunk_calls`` is built (and ``SCHEMABOT_PURE_PYTHON`` is unset) the robot's
+    velocity function, the rays and the body states run compiled, bit for bit the Python here.
 
     Events. Robot touches a prey → ``prey_eaten += 1`` and the prey reappears at a free point of
     the region at least ``prey_respawn_min_distance`` from the robot. A predator touches the
