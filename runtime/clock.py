@@ -7,7 +7,9 @@ clocks count simulated seconds from 0 at the start of the run.
   the loop jumps straight to the next timer, so a run goes as fast as the CPU allows and
   its result depends only on its inputs.  ``noop_cycles=0`` matters here: looptime's
   default of 42 no-op loop cycles before each jump costs ~130 µs per jump on these
-  machines (measured), i.e. most of a 60 Hz tick's budget.
+  machines (measured), i.e. most of a 60 Hz tick's budget; ``fast_forward`` removes the one
+  empty cycle that even ``noop_cycles=0`` leaves before a jump (the same instants, the same
+  order).
 * :class:`RealtimeClock` runs on a plain asyncio loop and maps simulated time ``t`` to
   wall time ``t / speed``.  When the run falls behind it does not sleep, it catches up,
   and ``lag`` says by how much it was late at worst.
