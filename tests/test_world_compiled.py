@@ -170,3 +170,37 @@ def test_a_compiled_body_group_reads_and_sets_what_the_python_one_does(monkeypat
     with pytest.raises(TypeError):
         compiled.set_velocities([(0.0, 0.0)] * (len(bodies) - 1) + [("fast", 0.0)])
     assert compiled.states() == before  # nothing half-set
+
+
+def test_worlds_in_threads_step_as_they_do_alone(monkeypatch, compiled_available):
+    # pymunk steps with the GIL released: one thread's robot drive is looked up while another
+    # thread installs and drops drives of its own worlds
+    import threading
+
+    monkeypatch.setenv(chipmunk_access.PURE_PYTHON_VARIABLE, "")
+
+    def run(seed: int, out: list) -> None:
+        world = World(WorldParams())
+        world.reset(seed)
+        world.set_motor(5.0, 0.5)
+        for _ in range(1500):
+            world.step(TICK_SECONDS)
+        out.append((seed, _hex(world.robot_pose())))
+
+    def churn() -> None:
+        for seed in range(100):
+            world = World(WorldParams())
+            world.reset(seed)
+            world.step(TICK_SECONDS)
+
+    threaded: list = []
+    threads = [threading.Thread(target=run, args=(seed, threaded)) for seed in (1, 2)]
+    threads.append(threading.Thread(target=churn))
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    alone: list = []
+    for seed in (1, 2):
+        run(seed, alone)
+    assert sorted(threaded) == sorted(alone)

@@ -132,13 +132,18 @@ typedef struct RobotDrive {
 } RobotDrive;
 
 static RobotDrive *installed = NULL;
+/* pymunk's cffi calls cpSpaceStep with the GIL released, so a drive can be looked up in one
+ * thread while another thread's World installs or drops its own: the list has its own lock. */
+static PyThread_type_lock installed_lock = NULL;
 
 static void
 robot_velocity(cpBody *body, cpVect gravity, double damping, double dt)
 {
+    PyThread_acquire_lock(installed_lock, WAIT_LOCK);
     RobotDrive *d = installed;
     while (d != NULL && d->body != body)
         d = d->next;
+    PyThread_release_lock(installed_lock);
     if (d == NULL) { /* cannot happen: a drive uninstalls itself before it goes */
         cp.body_update_velocity(body, gravity, damping, dt);
         return;
@@ -164,13 +169,16 @@ static void
 drive_dealloc(PyObject *self)
 {
     RobotDrive *d = (RobotDrive *)self;
+    PyThread_acquire_lock(installed_lock, WAIT_LOCK);
     RobotDrive **link = &installed;
     while (*link != NULL && *link != d)
         link = &(*link)->next;
-    if (*link == d) {
+    int found = *link == d;
+    if (found)
         *link = d->next;
-        cp.body_set_velocity_update_func(d->body, cp.body_update_velocity); /* the body is still alive */
-    }
+    PyThread_release_lock(installed_lock);
+    if (found) /* the body is still alive: this drive holds it */
+        cp.body_set_velocity_update_func(d->body, cp.body_update_velocity);
     Py_XDECREF(d->body_object);
     PyObject_Free(self);
 }
@@ -223,11 +231,14 @@ drive(PyObject *module, PyObject *args)
     cpBody *body = as_pointer(address);
     if (body == NULL)
         return NULL;
-    for (RobotDrive *other = installed; other != NULL; other = other->next) {
-        if (other->body == body) {
-            PyErr_SetString(PyExc_ValueError, "this body already has a drive");
-            return NULL;
-        }
+    PyThread_acquire_lock(installed_lock, WAIT_LOCK);
+    int taken = 0;
+    for (RobotDrive *other = installed; other != NULL; other = other->next)
+        taken |= other->body == body;
+    PyThread_release_lock(installed_lock);
+    if (taken) {
+        PyErr_SetString(PyExc_ValueError, "this body already has a drive");
+        return NULL;
     }
     RobotDrive *d = PyObject_New(RobotDrive, &RobotDriveType);
     if (d == NULL)
@@ -243,8 +254,10 @@ drive(PyObject *module, PyObject *args)
     d->torque = 0.0;
     d->decay_dt = NAN;
     d->linear_decay = d->linear_gain = d->angular_decay = d->angular_gain = NAN;
+    PyThread_acquire_lock(installed_lock, WAIT_LOCK);
     d->next = installed;
     installed = d;
+    PyThread_release_lock(installed_lock);
     cp.body_set_velocity_update_func(body, robot_velocity);
     return (PyObject *)d;
 }
@@ -518,5 +531,9 @@ PyInit__chipmunk_calls(void)
 {
     if (PyType_Ready(&RobotDriveType) < 0 || PyType_Ready(&RayCasterType) < 0 || PyType_Ready(&BodyGroupType) < 0)
         return NULL;
+    if (installed_lock == NULL && (installed_lock = PyThread_allocate_lock()) == NULL) {
+        PyErr_NoMemory();
+        return NULL;
+    }
     return PyModule_Create(&module_def);
 }
