@@ -126,18 +126,27 @@ def non_finite_field(msg: Any) -> str | None:
 
 
 def _finite_items(items: Any) -> bool:
+    # A flat sequence of numbers is one C sum; a sequence of such sequences (a RawCreatures'
+    # creatures, every tick) the sum of their sums; anything else (mixed, deeper, strings,
+    # messages) raises TypeError in the sum and is walked item by item below.
+    first = type(items[0]) if items else None
     try:
-        total = sum(items, 0.0)
-    except TypeError:  # not all numbers: nested tuples, strings, messages
-        for item in items:
-            kind = type(item)
-            if kind is float:
-                if item - item != 0.0:
-                    return False
-            elif kind is tuple or kind is list:
-                if not _finite_items(item):
-                    return False
-            elif dataclasses.is_dataclass(item) and non_finite_field(item) is not None:
+        if first is tuple or first is list:
+            total = sum(map(sum, items), 0.0)
+        else:
+            total = sum(items, 0.0)
+    except TypeError:
+        pass
+    else:
+        return total - total == 0.0
+    for item in items:
+        kind = type(item)
+        if kind is float:
+            if item - item != 0.0:
                 return False
-        return True
-    return total - total == 0.0
+        elif kind is tuple or kind is list:
+            if not _finite_items(item):
+                return False
+        elif dataclasses.is_dataclass(item) and non_finite_field(item) is not None:
+            return False
+    return True

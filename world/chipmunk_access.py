@@ -11,14 +11,65 @@ This leans on two pymunk internals: the ``pymunk._chipmunk_cffi`` module and the
 ``_body`` handles of ``Space`` and ``Body``. pymunk is pinned to 7.x in pyproject.toml, and
 tests/world/test_chipmunk_access.py checks every function here against the public API, so a pymunk
 that changes them fails loudly rather than silently.
+
+Compiled (optional): ``world._chipmunk_calls`` (world/_chipmunk_calls.c) runs the robot's velocity
+update, the rays and the body groups in C, calling the same chipmunk functions through the
+addresses ``compiled_calls`` hands it from pymunk's cffi module, with the Python reference's
+arithmetic in the same order (tests/test_world_compiled.py compares them by ``float.hex``).
 """
+
+import os
 
 import pymunk
 from pymunk._chipmunk_cffi import ffi, lib
 
+try:
+    from world import _chipmunk_calls
+except ImportError:  # not built: no C compiler when the package was installed
+    _chipmunk_calls = None
+
+# SCHEMABOT_PURE_PYTHON=1 runs the Python reference everywhere (world/reward.py reads it too).
+PURE_PYTHON_VARIABLE = "SCHEMABOT_PURE_PYTHON"
+# The chipmunk functions world/_chipmunk_calls.c calls, in the order its bind() takes them.
+BOUND_FUNCTIONS = (
+    "cpBodyGetAngle",
+    "cpBodyGetPosition",
+    "cpBodyGetVelocity",
+    "cpBodyGetAngularVelocity",
+    "cpBodySetVelocity",
+    "cpBodySetAngularVelocity",
+    "cpBodySetVelocityUpdateFunc",
+    "cpBodyUpdateVelocity",
+    "cpSpaceSegmentQueryFirst",
+    "cpSpacePointQueryNearest",
+)
+_bound = False
+
 _get_position = lib.cpBodyGetPosition
 _get_velocity = lib.cpBodyGetVelocity
 _set_velocity = lib.cpBodySetVelocity
+
+
+def address(handle) -> int:
+    """The address of a chipmunk handle (``body_handle(b)``, ``space._space``) as an int."""
+    return int(ffi.cast("uintptr_t", handle))
+
+
+def compiled_calls():
+    """The compiled per-tick calls (``world._chipmunk_calls``, bound to pymunk's chipmunk), or
+    None: not built, or ``SCHEMABOT_PURE_PYTHON=1``.  Either gives the same bits (tested)."""
+    global _bound
+    if _chipmunk_calls is None or os.environ.get(PURE_PYTHON_VARIABLE, "") not in ("", "0"):
+        return None
+    if not _bound:
+        _chipmunk_calls.bind(tuple(address(ffi.addressof(lib, name)) for name in BOUND_FUNCTIONS))
+        _bound = True
+    return _chipmunk_calls
+
+
+def world_implementation() -> str:
+    """What runs the robot's velocity update and the rays: "compiled" or "python"."""
+    return "python" if compiled_calls() is None else "compiled"
 
 
 def body_handle(body: pymunk.Body):
@@ -40,6 +91,34 @@ def set_body_velocities(handles, velocities) -> None:
     """Set the velocity (vx, vy) [m/s] of each body handle, pairwise."""
     for handle, velocity in zip(handles, velocities, strict=True):
         _set_velocity(handle, velocity)
+
+
+class BodyGroup:
+    """Bodies read and set together, in order: ``states()`` is ``body_states`` of their handles,
+    ``set_velocities(v)`` is ``set_body_velocities``.  The Python reference of
+    ``world._chipmunk_calls.BodyGroup``, which ``body_group`` returns when it is built."""
+
+    __slots__ = ("_bodies", "_handles")
+
+    def __init__(self, bodies) -> None:
+        self._bodies = tuple(bodies)  # keeps the chipmunk bodies alive
+        self._handles = tuple(body_handle(b) for b in self._bodies)
+
+    def states(self) -> tuple[tuple[float, float, float, float], ...]:
+        return body_states(self._handles)
+
+    def set_velocities(self, velocities) -> None:
+        set_body_velocities(self._handles, velocities)
+
+
+def body_group(bodies):
+    """A group of pymunk bodies to read (``states()``) and set (``set_velocities``) together:
+    compiled when ``compiled_calls()`` is, else :class:`BodyGroup`; the same numbers either way."""
+    calls = compiled_calls()
+    if calls is None:
+        return BodyGroup(bodies)
+    bodies = tuple(bodies)
+    return calls.bodies(bodies, tuple(address(body_handle(b)) for b in bodies))
 
 
 class SegmentCaster:

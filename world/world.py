@@ -87,7 +87,9 @@ class World:
     ``step`` (not kinematic bodies, which walls could not stop): the contact solver then removes
     any component into a wall, so walls block creatures too. Creatures never collide with one
     another (shape filters); robot–creature contacts are detected but not resolved (nothing is
-    pushed). Hot paths (rays, body states) call chipmunk directly, see ``chipmunk_access``.
+    pushed). Hot paths (rays, body states) call chipmunk directly, see ``chipmunk_access``; when
+    ``world._chipmunk_calls`` is built (and ``SCHEMABOT_PURE_PYTHON`` is unset) the robot's
+    velocity function, the rays and the body states run compiled, bit for bit the Python here.
 
     Events. Robot touches a prey → ``prey_eaten += 1`` and the prey reappears at a free point of
     the region at least ``prey_respawn_min_distance`` from the robot. A predator touches the
@@ -130,9 +132,10 @@ class World:
         "_prey_bodies",
         "_creature_bodies",
         "_creature_velocities",
-        "_predator_handles",
-        "_prey_handles",
-        "_creature_handles",
+        "_robot_group",
+        "_predator_group",
+        "_prey_group",
+        "_creature_group",
         "_ray_caster",
         "_controllers",
         "_rays",
@@ -140,6 +143,8 @@ class World:
         "_linear_gain",
         "_angular_decay",
         "_angular_gain",
+        "_drive",
+        "_compiled_rays",
     )
 
     def __init__(self, params: WorldParams = WorldParams()) -> None:
@@ -157,6 +162,8 @@ class World:
         self._space: pymunk.Space | None = None
         self._motor_force = 0.0  # [N]
         self._motor_torque = 0.0  # [N·m]
+        self._drive = None  # the compiled velocity update of the robot, if any (see _build_robot)
+        self._compiled_rays = None  # the compiled ray_distances, if any
 
     # ------------------------------------------------------------------ building and placing
     def reset(self, seed: int | np.random.SeedSequence) -> None:
@@ -202,10 +209,29 @@ class World:
         ]
         self._creature_bodies = self._predator_bodies + self._prey_bodies
         self._creature_velocities = [(0.0, 0.0)] * len(self._creature_bodies)
-        self._predator_handles = [chipmunk_access.body_handle(b) for b in self._predator_bodies]
-        self._prey_handles = [chipmunk_access.body_handle(b) for b in self._prey_bodies]
-        self._creature_handles = self._predator_handles + self._prey_handles
+        # read and set together every step (compiled when world._chipmunk_calls is built)
+        self._robot_group = chipmunk_access.body_group((self._robot_body,))
+        self._predator_group = chipmunk_access.body_group(self._predator_bodies)
+        self._prey_group = chipmunk_access.body_group(self._prey_bodies)
+        self._creature_group = chipmunk_access.body_group(self._creature_bodies)
         self._ray_caster = chipmunk_access.SegmentCaster(space, self._ray_filter)
+        calls = chipmunk_access.compiled_calls()
+        if calls is not None:  # ray_distances compiled, bit for bit (tests/test_world_compiled.py)
+            ray_filter = self._ray_filter
+            self._compiled_rays = calls.rays(
+                space,
+                chipmunk_access.address(space._space),
+                chipmunk_access.address(self._robot_handle),
+                (ray_filter.group, ray_filter.categories, ray_filter.mask),
+                self._ray_directions,
+                self._ray_reach,
+                params.robot_radius,
+                params.ray_range,
+                _CLEAR_MARGIN,
+                self._clear_rays,
+            )
+        else:
+            self._compiled_rays = None
         self._controllers = [
             CreatureController(
                 speed=params.predator_speed if i < params.predator_count else params.prey_speed,
@@ -265,7 +291,21 @@ class World:
         self._robot_handle = chipmunk_access.body_handle(body)
         self._robot_moment = moment  # [kg·m²]
         self._decay_dt = math.nan  # the substep the decay factors below were computed for
-        body.velocity_func = self._robot_velocity_func
+        calls = chipmunk_access.compiled_calls()
+        if calls is not None:
+            # _robot_velocity_func compiled, bit for bit, installed as the body's chipmunk
+            # velocity function: no Python call per substep (tests/test_world_compiled.py).
+            self._drive = calls.drive(
+                body,
+                chipmunk_access.address(self._robot_handle),
+                params.robot_linear_damping,
+                params.robot_angular_damping,
+                params.robot_mass,
+                moment,
+            )
+        else:
+            self._drive = None
+            body.velocity_func = self._robot_velocity_func
 
     def _build_creature(
         self, space: pymunk.Space, radius: float, category: int, collision_type: int, index: int
@@ -368,6 +408,8 @@ class World:
         max_force, max_torque = self.params.robot_max_force, self.params.robot_max_torque
         self._motor_force = min(max(force, -max_force), max_force)
         self._motor_torque = min(max(torque, -max_torque), max_torque)
+        if self._drive is not None:
+            self._drive.set_motor(self._motor_force, self._motor_torque)
 
     def step(self, dt: float) -> None:
         """Advance the world by ``dt`` [s] (> 0): creature modes, physics, events, time."""
@@ -375,16 +417,16 @@ class World:
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f"dt must be a positive finite number of seconds, got {dt}")
         robot = self._robot_handle
-        robot_x, robot_y, _, _ = chipmunk_access.body_states((robot,))[0]
+        robot_x, robot_y, _, _ = self._robot_group.states()[0]
         now = self._time
         velocities = self._creature_velocities
-        creature_states = chipmunk_access.body_states(self._creature_handles)
+        creature_states = self._creature_group.states()
         for index, controller in enumerate(self._controllers):
             x, y, _, _ = creature_states[index]
             velocities[index] = controller.velocity(now, x, y, robot_x, robot_y, dt)
         # Imposed once per step: the first substep moves a creature at its chosen velocity, the
         # contact solver then removes any component into a wall, and later substeps keep that.
-        chipmunk_access.set_body_velocities(self._creature_handles, velocities)
+        self._creature_group.set_velocities(velocities)
         substeps = self.params.physics_substeps
         substep = dt / substeps
         space = self._space
@@ -494,11 +536,11 @@ class World:
 
     def prey_states(self) -> tuple[tuple[float, float, float, float], ...]:
         """(x, y, vx, vy) [m, m, m/s, m/s] of every prey, world frame, in index order."""
-        return chipmunk_access.body_states(self._prey_handles)
+        return self._prey_group.states()
 
     def predator_states(self) -> tuple[tuple[float, float, float, float], ...]:
         """(x, y, vx, vy) [m, m, m/s, m/s] of every predator, world frame, in index order."""
-        return chipmunk_access.body_states(self._predator_handles)
+        return self._predator_group.states()
 
     def in_central_region(self) -> bool:
         """Whether the robot's centre lies in the central region [-s, s]²."""
@@ -514,6 +556,10 @@ class World:
         reads ``ray_range``; touching a wall reads 0. Cached until the robot next moves.
         """
         if self._rays_version == self._version:
+            return self._rays
+        if self._compiled_rays is not None:  # the same computation as below, compiled
+            self._rays = self._compiled_rays.distances()
+            self._rays_version = self._version
             return self._rays
         body = self._robot_body
         x, y = body.position
