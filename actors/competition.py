@@ -28,8 +28,10 @@ No code loops over the regions: regions see each other only through a few number
 region value of the previous tick and its k-th best (a min-heap holds the running tick's best
 k), the best value requested this tick (weaker regions do not flood the motor), and what the
 motor executes (:meth:`action_started`, :meth:`action_ended`, called by the motor).  A schema gone
-for good (dropped by its supervisor, or lesioned) is silenced (:meth:`silence`): its cell
-counts as 0 and its region completes from its other cells.
+for good (dropped by its supervisor, or lesioned) is silenced (:meth:`silence`); what its region
+does then is ``missing_schema`` (``[schemas]``): ``"zero"``, its cell counts as 0 (no predicted
+change in that modality) and the region completes from its other cells; ``"withdraw"``, the
+region stops competing (its action is lost, the others are valued as before).
 
 The trigger: while the motor is idle a region asks once its value reaches the bar
 ``trigger_threshold − urgency_rate · idle time`` (urgency gating).  While an action runs, a
@@ -56,6 +58,7 @@ from world import TICK_SECONDS
 
 Action = tuple[float, float]
 Percept = tuple[float, ...]
+MISSING_SCHEMA = ("zero", "withdraw")  # what a region does when one of its schemas is gone for good
 SILENT = -2  # the stamp of a cell whose schema is gone for good (never a tick)
 Centre = Callable[[Percept], float]  # m -> r(m̂) at the region's centre [reward]
 Gains = Callable[[Percept, list[Action], float], list[float]]  # (m, candidates, now) -> r(m̂) − now
@@ -202,6 +205,7 @@ class RegionCompetition:
         "_previous_kth",
         "_request_tick",
         "_request_value",
+        "withdraw",
         "_busy",
         "_executing_region",
         "_started_tick",
@@ -222,7 +226,10 @@ class RegionCompetition:
         continuous: bool,
         leaky: bool,
         grid: RegionGrid = DEFAULT_GRID,
+        missing_schema: str = "zero",
     ) -> None:
+        if missing_schema not in MISSING_SCHEMA:
+            raise ValueError(f"missing_schema must be one of {MISSING_SCHEMA}, got {missing_schema!r}")
         if not modalities or len(set(modalities)) != len(modalities):
             raise ValueError(f"expected distinct modality names, got {tuple(modalities)!r}")
         n = len(modalities)
@@ -231,6 +238,7 @@ class RegionCompetition:
         self.grid = grid  # the region grid (actors.region_grid): how many regions, their centres and bounds
         self.n_regions = n_regions = grid.n_regions
         self.seed = seed
+        self.withdraw = missing_schema == "withdraw"  # a region with a silenced cell stops competing
         self.leaky = leaky  # the region's value is the sum of its schemas' leaky integrals
         self.decay = leak_factor(TICK_SECONDS, settings.tau_leak)  # of the leaky integrators, per tick
         self.feed = 1.0 - self.decay
@@ -373,7 +381,8 @@ class RegionCompetition:
 
     def silence(self, cell: int) -> None:
         """The schema of ``cell`` is gone for good (dropped or lesioned): its cell counts as 0
-        (its value and each candidate's reward) and its region completes from its other cells."""
+        (its value and each candidate's reward) and its region completes from its other cells;
+        or, with ``missing_schema = "withdraw"``, the region never completes again."""
         stamp = self._stamp
         if stamp[cell] == SILENT:
             return
@@ -384,7 +393,8 @@ class RegionCompetition:
         self._value[cell] = 0.0
         self._integral[cell] = 0.0
         self._rewards[cell] = [0.0] * (self.local_count + 1)
-        self._needed[region] -= 1
+        # withdrawn: more cells than a region has can never be written at one tick
+        self._needed[region] = self.n_modalities + 1 if self.withdraw else self._needed[region] - 1
 
     # -- the motor ----------------------------------------------------------------------------
 

@@ -77,6 +77,7 @@ class ControlContext:
     load_models: Callable[[str], Any]  # a [controller] model value -> actors.schema_model.SchemaModels
     schema_class: Callable[[str], type]  # modality -> the schema actor class of its schemas
     grid: RegionGrid = DEFAULT_GRID  # the scenario's [schemas] region grid: one schema per (modality, region)
+    missing_schema: str = "zero"  # the scenario's [schemas] missing_schema (actors.competition)
 
     def models(self) -> Any:
         """The schema models named by the settings' ``model`` (checked against the world and the grid)."""

@@ -158,7 +158,8 @@ DEFAULT_GRID = RegionGrid(5, 10)  # 0.2 x 0.2, paper §4.5
 
 @dataclass(frozen=True, slots=True)
 class SchemasSection:
-    """The ``[schemas]`` section: the region grid every schema-based process and the training use."""
+    """The ``[schemas]`` section: the region grid every schema-based process and the training use,
+    and what a region does when one of its schemas is gone."""
 
     # marks the section for lab.experiment: left out of an experiment's fingerprint while at its
     # defaults, so the fingerprints of experiments from before the section existed do not change
@@ -184,6 +185,17 @@ class SchemasSection:
             "le": 2.0,
             "check": _tiles(P2_HIGH - P2_LOW, "p2 in [-1, 1]"),
             "source": "paper §4.5: 0.2 x 0.2 regions lead to good predictions with few training data (< 100)",
+        },
+    )
+
+    missing_schema: str = field(
+        default="zero",
+        metadata={
+            "doc": "a region one of whose schemas is gone for good (lesioned, or dropped by its supervisor): "
+            "'zero' (that schema's value counts as 0, the region competes on its other schemas) or "
+            "'withdraw' (the region stops competing)",
+            "choices": ("zero", "withdraw"),
+            "source": "ours (docs/robustness.md: 'zero' favours regions that lost a penalising modality)",
         },
     )
 

@@ -108,7 +108,13 @@ def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> 
     settings: SchemaSettings = context.settings
     models = context.models()
     competition = RegionCompetition(
-        settings, context.modalities, seed=context.system.seed, continuous=continuous, leaky=leaky, grid=context.grid
+        settings,
+        context.modalities,
+        seed=context.system.seed,
+        continuous=continuous,
+        leaky=leaky,
+        grid=context.grid,
+        missing_schema=context.missing_schema,
     )
     context.motor_listeners.append(competition)
     for modality in context.modalities:

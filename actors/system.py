@@ -90,6 +90,12 @@ def load_controller_models(spec: str, params: WorldParams, source: str, log: Any
     return models
 
 
+def _missing_schema(scenario: Scenario) -> str:
+    """The scenario's ``[schemas] missing_schema`` ("zero" for a system without the section)."""
+    section = scenario.sections.get("schemas")
+    return "zero" if section is None else section.missing_schema
+
+
 def check_model_grid(models: Any, grid: RegionGrid, spec: str, source: str) -> Any:
     """``models`` if they are of the scenario's region ``grid``; else InputError (one line, exit 2).
 
@@ -215,6 +221,7 @@ class RobotSystem:
                     ),
                 ),
                 grid=grid,
+                missing_schema=_missing_schema(scenario),
             )
         )
 

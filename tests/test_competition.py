@@ -23,7 +23,9 @@ PERCEPT = (0.0, 0.0, 0.0, 0.0)
 class Landscape:
     """A competition whose region values the test sets: ``values[region]`` [reward]."""
 
-    def __init__(self, values, *, n_modalities=3, continuous=True, leaky=False, grid=None, **settings):
+    def __init__(
+        self, values, *, n_modalities=3, continuous=True, leaky=False, grid=None, missing_schema="zero", **settings
+    ):
         self.values = list(values)
         grid = RegionGrid(1, len(self.values)) if grid is None else grid  # one p1 band: any count tiles
         self.bonus: dict[int, list[float]] = {}  # region -> per-candidate bonus (refined regions)
@@ -35,6 +37,7 @@ class Landscape:
             continuous=continuous,
             leaky=leaky,
             grid=grid,
+            missing_schema=missing_schema,
         )
         self.cells = {}
         for region in range(len(self.values)):
@@ -237,6 +240,39 @@ def test_a_cell_silenced_after_writing_at_the_latest_tick_no_longer_counts_for_i
     for modality in ("m1", "m2"):  # refined at tick 1: the silent cell's candidates count as 0 too
         competition.percept(1, land.cells[modality, 1], 1, PERCEPT, 0.0)
     assert competition.refined(1) and competition.region_result(1) == (1, 0.0)
+
+
+def _requests_without(land, gone, tick=0):
+    """Every schema but ``gone`` (a (modality, region)) perceives at ``tick``; the requests."""
+    requests = []
+    for region in range(len(land.values)):
+        for modality in land.modalities:
+            if (modality, region) != gone:
+                request = land.competition.percept(region, land.cells[modality, region], tick, PERCEPT, 0.0)
+                requests += [request] if request is not None else []
+    return requests
+
+
+def test_with_missing_schema_withdraw_a_region_that_lost_a_schema_stops_competing():
+    # Region 0 (value 0.5) loses a schema valuing 0: under "zero" it still leads at 0.5 and asks
+    # the motor (the next test); withdrawn, it never completes, and region 1 (0.3) asks instead.
+    land = Landscape([0.5, 0.3], trigger_threshold=0.2, missing_schema="withdraw")
+    land.competition.silence(land.cells["m2", 0])
+    assert [r.region for r in _requests_without(land, ("m2", 0))] == [1]
+    assert land.competition.region_result(0) == (-1, -math.inf)
+    assert land.competition.region_result(1) == (0, 0.3)
+
+
+def test_with_missing_schema_zero_the_same_region_still_competes_and_wins():
+    land = Landscape([0.5, 0.3], trigger_threshold=0.2)
+    land.competition.silence(land.cells["m2", 0])
+    assert [r.region for r in _requests_without(land, ("m2", 0))][:1] == [0]
+    assert land.competition.region_result(0) == (0, 0.5)
+
+
+def test_missing_schema_must_be_a_known_policy():
+    with pytest.raises(ValueError, match="missing_schema must be one of"):
+        Landscape([0.5], missing_schema="ignore")
 
 
 def test_a_non_finite_value_is_the_schemas_failure_and_nothing_is_written():

@@ -234,9 +234,28 @@ def test_the_lesions_experiment_plans_its_conditions_with_their_lesions():
     from lab.spec import load_experiment
 
     plan = plan_episodes(load_experiment("lesions", seeds=2, duration=1.0))
-    assert len(plan.tasks) == 16
+    assert len(plan.tasks) == 22
     assert plan.scenarios["lesion-25"].faults.lesion == ("schema.*%0.25",)
+    assert plan.scenarios["withdraw-25"].faults.lesion == ("schema.*%0.25",)
+    assert plan.scenarios["withdraw-25"].section("schemas").missing_schema == "withdraw"
+    assert "schemas" not in plan.fingerprint["conditions"]["lesion-25"]  # at its defaults: left out
     assert plan.scenarios["no-prey"].faults.lesion == ("schema.prey.*",)
     assert not plan.scenarios["intact"].faults.any
     assert plan.fingerprint["conditions"]["lesion-10"]["faults"]["lesion"] == ["schema.*%0.1"]
     assert "faults" not in plan.fingerprint["conditions"]["intact"]  # other experiments' fingerprints unchanged
+
+
+@pytest.mark.parametrize("policy", ["zero", "withdraw"])
+def test_missing_schema_decides_whether_a_lesioned_region_still_starts_actions(policy):
+    # 30 % of the predator schemas lesioned: under "zero" their regions still compete (and, lacking
+    # the predator penalty, win often); withdrawn, no action ever starts in one of them.
+    import schemabot
+
+    overrides = {"faults.lesion": ["schema.predator.*%0.3"], "schemas.missing_schema": policy}
+    with schemabot.capture_trace(topics=["motor.action"]) as events:
+        result = schemabot.run("continuous-leaky", seed=4, duration=30, overrides=overrides)
+    lesioned_regions = {int(name.rsplit(".", 1)[1]) for name in result.summary["lesioned"]}
+    assert len(lesioned_regions) == 15
+    started = [e["payload"]["region"] for e in events if e["payload"]["kind"] in ("started", "replaced")]
+    in_lesioned = sum(region in lesioned_regions for region in started)
+    assert started and (in_lesioned == 0) == (policy == "withdraw")

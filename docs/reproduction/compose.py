@@ -20,7 +20,16 @@ from runtime.files import atomic_write
 
 HERE = Path(__file__).resolve().parent
 DOC = HERE.parent / "reproduction.md"
-EXPERIMENTS = ("figure5-left", "training-size", "figure5-right", "wall-reward", "leak-tau", "no-walls")
+EXPERIMENTS = (
+    "figure5-left",
+    "training-size",
+    "figure5-right",
+    "wall-reward",
+    "leak-tau",
+    "no-walls",
+    "lesions",
+    "region-size",
+)
 DEVELOPMENT = HERE / "development" / "episodes.jsonl"
 
 
@@ -32,7 +41,7 @@ def _lines(path: Path) -> list[dict]:
 def section(name: str, results: Path) -> str:
     source, dest = results / name, HERE / name
     if not (source / "summary.md").exists():
-        return f"## {name}\n\nNot run.\n"
+        return f"## {name}\n\nNot run yet with the current code: `schemabot experiment {name}` runs it (see above).\n"
     dest.mkdir(exist_ok=True)
     for file in [*sorted(source.glob("*.png")), source / "episodes.jsonl", source / "summary.md", source / "claims.md"]:
         shutil.copy(file, dest / file.name)
