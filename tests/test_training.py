@@ -313,9 +313,18 @@ def test_retraining_with_the_recorded_seed_reproduces_the_bundled_model(request)
     result = train_models(
         WorldParams.from_dict(bundled.world), bundled.samples_per_schema, bundled.seed, created_by=bundled.created_by
     )
+    # The simulation is bit for bit the same on every host we ran (same samples, same actions);
+    # the least squares is not: OpenBLAS picks its kernels for the CPU, and the weights of a
+    # retraining on another CPU differ in their last bits (8.5e-13 relative, measured).  So:
+    # the weights to 1e-9 relative, and the file's hash only where the weights are bitwise equal.
+    bitwise = True
     for key in bundled:
-        assert np.array_equal(result.models[key].weights, bundled[key].weights), key
-    # same numbers, same file: the hash covers weights, ranks, metadata and the quality report
-    # (created_with is copied: another numpy version may give the same numbers)
-    retrained = dataclasses.replace(result.models, created_with=bundled.created_with)
-    assert models_document(retrained)["sha256"] == models_document(bundled)["sha256"]
+        np.testing.assert_allclose(
+            result.models[key].weights, bundled[key].weights, rtol=1e-9, atol=1e-12, err_msg=str(key)
+        )
+        bitwise = bitwise and np.array_equal(result.models[key].weights, bundled[key].weights)
+    assert result.models.samples_per_schema == bundled.samples_per_schema
+    if bitwise:  # same numbers, same file: the hash covers weights, ranks, metadata and quality report
+        # (created_with is copied: another numpy version may give the same numbers)
+        retrained = dataclasses.replace(result.models, created_with=bundled.created_with)
+        assert models_document(retrained)["sha256"] == models_document(bundled)["sha256"]
