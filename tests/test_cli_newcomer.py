@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import gzip
+import importlib.resources
 import io
 import json
 import os
@@ -101,9 +102,12 @@ def test_models_takes_a_bundled_name_as_the_scenario_does(capsys):
     assert out.startswith("model file ") and "(bundled model default)" in out.splitlines()[0]
     assert "schema models on held-out data" in out
     assert main(["models", "defalt"]) == 2
+    bundled = sorted(
+        p.stem for p in (importlib.resources.files("scenarios") / "models").iterdir() if p.name.endswith(".json")
+    )
     assert capsys.readouterr().err == (
         "schemabot models: error: defalt: no such model file, nor a bundled model "
-        "of that name (did you mean default? bundled: default, n200, n25, n50)\n"
+        f"of that name (did you mean default? bundled: {', '.join(bundled)})\n"
     )
 
 
