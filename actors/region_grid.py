@@ -161,9 +161,11 @@ class SchemasSection:
     """The ``[schemas]`` section: the region grid every schema-based process and the training use,
     and what a region does when one of its schemas is gone."""
 
-    # marks the section for lab.experiment: left out of an experiment's fingerprint while at its
-    # defaults, so the fingerprints of experiments from before the section existed do not change
-    FINGERPRINT_ONLY_IF_CHANGED = True
+    # for lab.experiment: the section is left out of an experiment's fingerprint while it holds
+    # exactly these values (what every run did before the section existed), so the fingerprints
+    # of older experiments do not change.  Frozen on purpose, not "the defaults": if a default
+    # changes, runs at the new default differ from the stored ones and must not be taken for them.
+    FINGERPRINT_OMITTED_WHEN = {"region_width_p1": 0.2, "region_width_p2": 0.2, "missing_schema": "zero"}
 
     region_width_p1: float = field(
         default=DEFAULT_REGION_WIDTH,

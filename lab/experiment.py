@@ -106,8 +106,9 @@ def _resolved(scenario: Scenario) -> dict[str, Any]:
         **{
             name: section_to_dict(value)
             for name, value in scenario.sections.items()
-            # a section added later (``[schemas]``) counts only once changed: older fingerprints hold
-            if not (getattr(value, "FINGERPRINT_ONLY_IF_CHANGED", False) and value == type(value)())
+            # a section added later (``[schemas]``) counts only once it differs from what every
+            # run did before it existed: older fingerprints hold
+            if section_to_dict(value) != getattr(value, "FINGERPRINT_OMITTED_WHEN", None)
         },
     }
 

@@ -16,11 +16,11 @@ DURATION = 1.0  # [s] simulated
 WAIT = 30.0  # [s] wall: a backstop for a hung run, not a pace
 
 
-def run_with_page(tmp_path, page) -> tuple[bytes, dict]:
+def run_with_page(tmp_path, page, duration=DURATION) -> tuple[bytes, dict]:
     """Run continuous-leaky with --view in a thread; ``page(ws)`` drives it from this thread."""
     urls: queue.Queue[str] = queue.Queue()
     trace = tmp_path / "view.jsonl"
-    scenario = load_scenario("continuous-leaky", {"scenario.duration": DURATION})
+    scenario = load_scenario("continuous-leaky", {"scenario.duration": duration})
     results = []
     options = RunOptions(handle_sigint=False, record=str(trace), view=True, on_view=urls.put)
     thread = threading.Thread(target=lambda: results.append(run_scenario(scenario, options)), daemon=True)
@@ -47,9 +47,9 @@ def frames_until(ws, condition) -> dict:
             return message
 
 
-def reference(tmp_path) -> tuple[bytes, dict]:
+def reference(tmp_path, duration=DURATION) -> tuple[bytes, dict]:
     path = tmp_path / "reference.jsonl"
-    scenario = load_scenario("continuous-leaky", {"scenario.duration": DURATION})
+    scenario = load_scenario("continuous-leaky", {"scenario.duration": duration})
     result = run_scenario(scenario, RunOptions(handle_sigint=False, record=str(path)))
     return path.read_bytes(), result.summary
 
@@ -77,19 +77,23 @@ def test_a_paused_stepped_and_paced_run_is_the_same_run(tmp_path):
 
 
 def test_a_pause_after_running_free_holds_the_run_and_changes_nothing(tmp_path):
+    # Long enough that the run, free, cannot reach its end before the pause arrives, even when
+    # the machine is loaded and this thread is slow to answer (1 s was raced under load).
+    duration = 10.0  # [s] simulated
+
     def page(ws, run):
         ws.send('{"cmd": "pace", "speed": 0}')
         frames_until(ws, lambda m: m["type"] == "frame" and m["tick"] >= 10)
         ws.send('{"cmd": "pause"}')
         held = frames_until(ws, lambda m: m["type"] == "frame" and m["state"]["paused"])
-        assert not held["state"]["ended"] and held["tick"] < 60 * DURATION - 1  # held, not run to the end
+        assert not held["state"]["ended"] and held["tick"] < 60 * duration - 1  # held, not run to the end
         ws.send('{"cmd": "step", "ticks": 2}')
         frames_until(ws, lambda m: m["type"] == "frame" and m["tick"] == held["tick"] + 2)
         ws.send('{"cmd": "pace", "speed": 0}')
         frames_until(ws, lambda m: m["type"] == "end")
 
-    trace, summary = run_with_page(tmp_path, page)
-    expected_trace, expected = reference(tmp_path)
+    trace, summary = run_with_page(tmp_path, page, duration)
+    expected_trace, expected = reference(tmp_path, duration)
     assert trace == expected_trace and results(summary) == results(expected)
 
 
