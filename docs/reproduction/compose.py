@@ -82,7 +82,7 @@ def claims_table(results: Path) -> str:
             lines.append(f"| *(not run yet with the current defaults)* | | {name} | |")
             continue
         for row in path.read_text(encoding="utf-8").splitlines():
-            cells = [c.strip() for c in row.strip().strip("|").split("|")]
+            cells = [c.strip() for c in re.split(r"(?<!\\)\|", row.strip().strip("|"))]  # not on an escaped \|
             if len(cells) >= 6 and cells[0].isdigit():
                 lines.append(f"| {cells[1]} | {cells[2]} | [{name}](#{name}) | {cells[4]} |")
     return "\n".join(lines) + "\n"
