@@ -399,7 +399,11 @@ def test_the_grid_enters_an_experiments_fingerprint_only_when_it_is_not_the_defa
     from lab.spec import load_experiment
 
     conditions = plan_episodes(load_experiment("region-size", seeds=1, duration=1.0)).fingerprint["conditions"]
-    assert conditions["grid-0.1"]["schemas"] == {"region_width_p1": 0.1, "region_width_p2": 0.1, "missing_schema": "zero"}
+    assert conditions["grid-0.1"]["schemas"] == {
+        "region_width_p1": 0.1,
+        "region_width_p2": 0.1,
+        "missing_schema": "zero",
+    }
     assert "schemas" not in conditions["grid-0.2"]  # so fingerprints made before [schemas] existed still match
     assert "schemas" not in conditions["random"]
 
