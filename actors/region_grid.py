@@ -206,7 +206,12 @@ class SchemasSection:
         return RegionGrid.of_widths(self.region_width_p1, self.region_width_p2)
 
 
+def scenario_schemas(scenario: Any) -> SchemasSection:
+    """A scenario's ``[schemas]`` (its defaults for a system without the section)."""
+    section = scenario.sections.get("schemas")
+    return SchemasSection() if section is None else section
+
+
 def scenario_grid(scenario: Any) -> RegionGrid:
     """The region grid of a scenario's ``[schemas]`` (the default grid for a system without it)."""
-    section = scenario.sections.get("schemas")
-    return DEFAULT_GRID if section is None else section.grid
+    return scenario_schemas(scenario).grid

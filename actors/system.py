@@ -20,7 +20,7 @@ from typing import Any
 from actors.control import ControlContext, control_process, control_processes, controller_section
 from actors.model_file import load_models, world_param_differences
 from actors.motor import MotorActor
-from actors.region_grid import DEFAULT_GRID, RegionGrid, SchemasSection, scenario_grid
+from actors.region_grid import DEFAULT_GRID, RegionGrid, SchemasSection, scenario_grid, scenario_schemas
 from actors.schema import SchemaActor
 from actors.schema_model import SchemaModels
 from actors.sensor import SensorActor
@@ -88,12 +88,6 @@ def load_controller_models(spec: str, params: WorldParams, source: str, log: Any
             print(f"schemabot: warning: model {spec} was trained in another world: {text}", file=sys.stderr)
         log.warning("model_world_differs", model=spec, differences=differences)
     return models
-
-
-def _missing_schema(scenario: Scenario) -> str:
-    """The scenario's ``[schemas] missing_schema`` ("zero" for a system without the section)."""
-    section = scenario.sections.get("schemas")
-    return "zero" if section is None else section.missing_schema
 
 
 def check_model_grid(models: Any, grid: RegionGrid, spec: str, source: str) -> Any:
@@ -221,7 +215,7 @@ class RobotSystem:
                     ),
                 ),
                 grid=grid,
-                missing_schema=_missing_schema(scenario),
+                missing_schema=scenario_schemas(scenario).missing_schema,
             )
         )
 
