@@ -240,7 +240,7 @@ def test_a_wrong_or_missing_token_gets_403_and_no_websocket(tmp_path):
         with pytest.raises(urllib.error.HTTPError) as refused:
             urllib.request.urlopen(url, timeout=WAIT)
         assert refused.value.code == 403, url
-    from websockets.exceptions import InvalidStatus
+    from websockets.exceptions import ConnectionClosed, InvalidStatus
     from websockets.sync.client import connect
 
     with pytest.raises(InvalidStatus) as refused_ws:
@@ -252,7 +252,10 @@ def test_a_wrong_or_missing_token_gets_403_and_no_websocket(tmp_path):
         assert json.loads(ws.recv(timeout=WAIT))["type"] == "hello"
         ws.send(json.dumps({"cmd": "pace", "speed": 0}))
         while json.loads(ws.recv(timeout=WAIT))["type"] != "end":
-            ws.send('{"cmd": "ack"}')
+            try:
+                ws.send('{"cmd": "ack"}')
+            except ConnectionClosed:  # the run ended meanwhile: what it sent before closing is still to read
+                pass
     assert run.join().outcome == "completed"
 
 
