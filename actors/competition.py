@@ -53,12 +53,11 @@ from actors.affordance import argmax, local_candidates, trigger_threshold
 from actors.control import ModelSettings
 from actors.leaky import leak_factor
 from actors.messages import ActionRequest
-from actors.region_grid import DEFAULT_GRID, RegionGrid
+from actors.region_grid import DEFAULT_GRID, MISSING_SCHEMA, RegionGrid
 from world import TICK_SECONDS
 
 Action = tuple[float, float]
 Percept = tuple[float, ...]
-MISSING_SCHEMA = ("zero", "withdraw")  # what a region does when one of its schemas is gone for good
 SILENT = -2  # the stamp of a cell whose schema is gone for good (never a tick)
 Centre = Callable[[Percept], float]  # m -> r(m̂) at the region's centre [reward]
 Gains = Callable[[Percept, list[Action], float], list[float]]  # (m, candidates, now) -> r(m̂) − now

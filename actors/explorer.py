@@ -17,6 +17,11 @@ DMP has converged — is spread over these actors with no central loop:
   percept m and the action p, at "ended" it offers (m, p, m_next = the latest percept) to the
   :class:`~actors.sample_table.SampleTable` of region ``grid.index(p)`` (the scenario's grid).  One executed action
   thus gives one sample to each of the 3 modalities;
+* the obstacle recorder's target is, by default (``[schemas] obstacle_target = "closest"``), not
+  the end percept but, per direction, the closest the robot came to a wall while the action ran:
+  the minimum over the action of the percept filtered by the median of three consecutive
+  percepts (a single tampered reading, §4.2, does not set the minimum), the start percept
+  included.  With ``"end"`` it is the end percept, the paper's §4.4;
 * the explorer requests the next action when the motor reports "idle" or "ended".
 
 Held-out samples (ours): each schema's table holds N + N // 4 samples; of the samples it keeps,
@@ -40,7 +45,7 @@ from __future__ import annotations
 
 from actors.messages import ActionEvent, ActionRequest, Percept, ResetRobot
 from actors.randomness import actor_generator
-from actors.region_grid import DEFAULT_GRID, RegionGrid
+from actors.region_grid import DEFAULT_GRID, OBSTACLE_TARGETS, RegionGrid
 from actors.sample_table import SampleTable
 from actors.schema_model import MODALITIES
 from runtime import LATEST, Actor, Envelope, fifo, message
@@ -100,17 +105,32 @@ class RecorderProgress:
 class RecorderActor(Actor):
     """``recorder.<modality>``: the samples (m, p, m_next) of one modality's schemas (§4.5).
 
-    One sample table per region of ``grid`` (50 on the default grid).
+    One sample table per region of ``grid`` (50 on the default grid).  ``target`` is what
+    m_next is: ``"end"``, the latest percept when the action ended, or ``"closest"`` (obstacles
+    only), the per-direction minimum of the median-filtered percept while it ran.
     """
 
     kind = "recorder"
 
-    def __init__(self, modality: str, bounds, samples_per_schema: int, grid: RegionGrid = DEFAULT_GRID) -> None:
+    def __init__(
+        self,
+        modality: str,
+        bounds,
+        samples_per_schema: int,
+        grid: RegionGrid = DEFAULT_GRID,
+        target: str = "end",
+    ) -> None:
         if modality not in MODALITIES:
             raise ValueError(f"unknown modality {modality!r}")
         if samples_per_schema < 1:
             raise ValueError(f"samples_per_schema must be >= 1, got {samples_per_schema}")
+        if target not in OBSTACLE_TARGETS or (target == "closest" and modality != "obstacles"):
+            raise ValueError(f"target {target!r} for {modality}: expected 'end', or 'closest' for obstacles")
         self.modality = modality
+        self.target = target
+        # the two percepts before the latest (target "closest"): a median needs three
+        self.recent: tuple[tuple[float, ...] | None, tuple[float, ...] | None] = (None, None)
+        self.closest: tuple[float, ...] | None = None  # per direction, the minimum so far of this action
         self.samples_per_schema = samples_per_schema
         self.grid = grid
         capacity = samples_per_schema + held_out_size(samples_per_schema)
@@ -130,14 +150,29 @@ class RecorderActor(Actor):
         msg = envelope.message
         if isinstance(msg, Percept):
             self.latest = msg.values
+            if self.target == "closest":
+                self._track_closest(msg.values)
         elif isinstance(msg, ActionEvent):
             if msg.kind in ("started", "replaced"):
                 # a replaced action (not in serial training) never converged: no sample
                 self.start = None if self.latest is None else (msg.action, self.latest, msg.p1, msg.p2)
+                self.closest = self.latest
             elif msg.kind == "ended" and self.start is not None and self.start[0] == msg.action:
                 _action, m, p1, p2 = self.start
                 self.start = None
-                self._record(m, p1, p2, self.latest, msg.tick)
+                m_next = self.closest if self.target == "closest" else self.latest
+                self._record(m, p1, p2, m_next, msg.tick)
+
+    def _track_closest(self, values: tuple[float, ...]) -> None:
+        """Fold the median of the last three percepts into the running action's minimum."""
+        older, old = self.recent
+        self.recent = (old, values)
+        if self.start is None or self.closest is None or older is None or old is None:
+            return
+        self.closest = tuple(
+            min(low, max(min(a, b), min(max(a, b), c)))  # the median of a, b and c
+            for low, a, b, c in zip(self.closest, older, old, values, strict=True)
+        )
 
     def _record(self, m, p1: float, p2: float, m_next, tick: int) -> None:
         region = self.grid.index(p1, p2)

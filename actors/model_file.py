@@ -32,6 +32,15 @@ grid is written as version 1, without ``grid``, so it is byte for byte the file 
 (and keeps its hash); a version-1 file is of the default grid.  A reader that knows only
 version 1 refuses a version-2 file by its version, before it could misread its regions.
 
+Version 3 is version 2 (``grid`` always present) with one more key, for obstacle schemas that
+predict something other than the end-of-action percept (``[schemas] obstacle_target``)::
+
+     "obstacle_target": "closest",   # per direction, the closest approach while the action ran
+     "version": 3,
+
+A version-1 or version-2 file has obstacle schemas that predict the end of the action
+(``"end"``), and a model trained so is still written as version 1 or 2, byte for byte as before.
+
 Each W_r is a list of 4 rows of 7 finite numbers: the weights of m_hat = W @ [m1, m2, m3, m4,
 p1, p2, 1] for region r (see ``actors.schema_model``; regions are numbered by
 ``region_index``).  Floats are written with Python's ``repr``, so they read back bit for bit.
@@ -62,7 +71,7 @@ from typing import NoReturn
 
 import numpy as np
 
-from actors.region_grid import DEFAULT_GRID, RegionGrid
+from actors.region_grid import DEFAULT_GRID, OBSTACLE_TARGETS, RegionGrid
 from actors.schema_model import (
     FEATURE_SIZE,
     FULL_RANK,
@@ -77,7 +86,8 @@ from runtime.files import MODEL_LIMIT, atomic_write, read_input
 FORMAT_NAME = "schemabot-schema-models"
 FORMAT_VERSION = 1  # the version this code writes for the default grid
 GRID_FORMAT_VERSION = 2  # ... and for any other grid (version 1 and a "grid" key)
-SUPPORTED_VERSIONS = (1, 2)  # the versions this code reads
+TARGET_FORMAT_VERSION = 3  # ... and for an obstacle target other than "end" (version 2 and "obstacle_target")
+SUPPORTED_VERSIONS = (1, 2, 3)  # the versions this code reads
 WEIGHT_LIMIT = 1e12  # ours: trained weights are of order 10; far larger ones overflow the fused rewards to inf
 
 
@@ -133,7 +143,11 @@ def models_document(models: SchemaModels) -> dict:
         },
         "ranks": {modality: [models.ranks[(modality, region)] for region in regions] for modality in MODALITIES},
     }
-    if models.grid != DEFAULT_GRID:  # a default-grid file stays the version-1 file it always was
+    if models.obstacle_target != "end":
+        document["version"] = TARGET_FORMAT_VERSION
+        document["grid"] = models.grid.as_dict()
+        document["obstacle_target"] = models.obstacle_target
+    elif models.grid != DEFAULT_GRID:  # a default-grid file stays the version-1 file it always was
         document["version"] = GRID_FORMAT_VERSION
         document["grid"] = models.grid.as_dict()
     document["sha256"] = content_hash(document)
@@ -245,6 +259,20 @@ class _Validator:
         self.regions = grid.n_regions
         return grid
 
+    def obstacle_target(self, document: dict, version: int) -> str:
+        if version < TARGET_FORMAT_VERSION:
+            if "obstacle_target" in document:
+                self.fail(f'an "obstacle_target" field needs format version {TARGET_FORMAT_VERSION}')
+            return "end"
+        choices = " or ".join(f'"{choice}"' for choice in OBSTACLE_TARGETS)
+        if "obstacle_target" not in document:
+            self.fail(f'no "obstacle_target" field (expected {choices})')
+        value = document["obstacle_target"]
+        if not (isinstance(value, str) and value in OBSTACLE_TARGETS):
+            shown = json.dumps(value) if isinstance(value, str) else _type_name(value)
+            self.fail(f'"obstacle_target" is {shown}, expected {choices}')
+        return value
+
     def weights(self, modality: str, region: int, matrix) -> list:
         where = f"models.{modality}[{region}]"
         if not (
@@ -329,6 +357,7 @@ def load_models(path) -> SchemaModels:
         "64 lowercase hex digits",
     )
     grid = check.grid(document, version)
+    obstacle_target = check.obstacle_target(document, version)
     weights = check.per_modality(document, "models")
     ranks = check.per_modality(document, "ranks")
     models = {}
@@ -358,6 +387,7 @@ def load_models(path) -> SchemaModels:
         created_with=created_with,
         quality=quality,
         grid=grid,
+        obstacle_target=obstacle_target,
     )
 
 

@@ -154,6 +154,15 @@ def _band(value: float, low: int, high: int, bands: int, name: str) -> int:
 
 
 DEFAULT_GRID = RegionGrid(5, 10)  # 0.2 x 0.2, paper §4.5
+MISSING_SCHEMA = ("zero", "withdraw")  # what a region does when one of its schemas is gone (actors.competition)
+# what the obstacle schemas learn to predict (actors.explorer.RecorderActor): the percept at the
+# end of the action (paper §4.4), or the closest each direction came to a wall while it ran (ours)
+OBSTACLE_TARGETS = ("closest", "end")
+DEFAULT_OBSTACLE_TARGET = "closest"
+OBSTACLE_TARGET_TEXT = {  # each target in words, for what the commands print
+    "closest": "the closest approach to the walls during the action",
+    "end": "the obstacle percept at the end of the action (§4.4)",
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -165,7 +174,12 @@ class SchemasSection:
     # exactly these values (what every run did before the section existed), so the fingerprints
     # of older experiments do not change.  Frozen on purpose, not "the defaults": if a default
     # changes, runs at the new default differ from the stored ones and must not be taken for them.
-    FINGERPRINT_OMITTED_WHEN = {"region_width_p1": 0.2, "region_width_p2": 0.2, "missing_schema": "zero"}
+    FINGERPRINT_OMITTED_WHEN = {
+        "region_width_p1": 0.2,
+        "region_width_p2": 0.2,
+        "missing_schema": "zero",
+        "obstacle_target": "end",
+    }
 
     region_width_p1: float = field(
         default=DEFAULT_REGION_WIDTH,
@@ -196,8 +210,20 @@ class SchemasSection:
             "doc": "a region one of whose schemas is gone for good (lesioned, or dropped by its supervisor): "
             "'zero' (that schema's value counts as 0, the region competes on its other schemas) or "
             "'withdraw' (the region stops competing)",
-            "choices": ("zero", "withdraw"),
+            "choices": MISSING_SCHEMA,
             "source": "ours (docs/robustness.md: 'zero' favours regions that lost a penalising modality)",
+        },
+    )
+    obstacle_target: str = field(
+        default=DEFAULT_OBSTACLE_TARGET,
+        metadata={
+            "doc": "what the obstacle schemas predict (the model must have been trained so): 'closest', per "
+            "direction the closest the robot came to a wall while the action ran, or 'end', the obstacle "
+            "percept at the end of the action (the paper's reading); prey and predator schemas always "
+            "predict the end of the action",
+            "choices": OBSTACLE_TARGETS,
+            "source": "paper §4.4 for 'end'; 'closest' ours: the wall reward is for contact, and half of the "
+            "wall contact is paid during actions that end clear of the walls (docs/learning.md)",
         },
     )
 

@@ -35,7 +35,13 @@ import numpy as np
 import scipy
 import scipy.linalg
 
-from actors.region_grid import DEFAULT_GRID, DEFAULT_REGION_WIDTH, RegionGrid
+from actors.region_grid import (
+    DEFAULT_GRID,
+    DEFAULT_OBSTACLE_TARGET,
+    DEFAULT_REGION_WIDTH,
+    OBSTACLE_TARGETS,
+    RegionGrid,
+)
 from world import MODALITIES, WorldParams  # MODALITIES: paper §4.2, in this order
 
 P1_RANGE = (0.0, 1.0)  # [1] domain of p1 (how far the robot moves), paper §4.5
@@ -234,8 +240,9 @@ class SchemaModels:
     ``world`` is the plain dict of world parameters the training ran with (compared with a
     scenario's to warn about a mismatch); ``ranks`` the design-matrix rank of each fit;
     ``quality`` an optional held-out report (``QualityReport.as_dict()``); ``grid`` the region
-    grid (0.2 x 0.2 by default).  Every key of ``schema_keys(grid)`` (150 for the default grid)
-    must be present in ``models`` and ``ranks``.
+    grid (0.2 x 0.2 by default); ``obstacle_target`` what the obstacle schemas were trained to
+    predict (a model file older than the choice: ``"end"``, the end-of-action percept).  Every key
+    of ``schema_keys(grid)`` (150 for the default grid) must be present in ``models`` and ``ranks``.
     """
 
     models: Mapping[SchemaKey, LinearSchemaModel]
@@ -247,10 +254,13 @@ class SchemaModels:
     created_with: Mapping[str, str] = field(default_factory=software_versions)
     quality: Mapping | None = None
     grid: RegionGrid = DEFAULT_GRID
+    obstacle_target: str = DEFAULT_OBSTACLE_TARGET  # what the obstacle schemas predict ([schemas] obstacle_target)
 
     def __post_init__(self) -> None:
         if not isinstance(self.grid, RegionGrid):
             raise TypeError(f"grid must be a RegionGrid, got {self.grid!r}")
+        if self.obstacle_target not in OBSTACLE_TARGETS:
+            raise ValueError(f"obstacle_target must be one of {OBSTACLE_TARGETS}, got {self.obstacle_target!r}")
         keys = schema_keys(self.grid)
         expected = set(keys)
         if set(self.models) != expected:
@@ -293,6 +303,7 @@ class SchemaModels:
         created_by: str = "",
         quality: Mapping | None = None,
         grid: RegionGrid = DEFAULT_GRID,
+        obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
     ) -> SchemaModels:
         """Assemble the container from the fit results of every schema of ``grid`` (models and ranks)."""
         return cls(
@@ -304,6 +315,7 @@ class SchemaModels:
             created_by=created_by,
             quality=quality,
             grid=grid,
+            obstacle_target=obstacle_target,
         )
 
     def model(self, modality: str, region: int) -> LinearSchemaModel:

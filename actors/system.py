@@ -20,7 +20,15 @@ from typing import Any
 from actors.control import ControlContext, control_process, control_processes, controller_section
 from actors.model_file import load_models, world_param_differences
 from actors.motor import MotorActor
-from actors.region_grid import DEFAULT_GRID, RegionGrid, SchemasSection, scenario_grid, scenario_schemas
+from actors.region_grid import (
+    DEFAULT_GRID,
+    DEFAULT_OBSTACLE_TARGET,
+    OBSTACLE_TARGET_TEXT,
+    RegionGrid,
+    SchemasSection,
+    scenario_grid,
+    scenario_schemas,
+)
 from actors.schema import SchemaActor
 from actors.schema_model import SchemaModels
 from actors.sensor import SensorActor
@@ -90,10 +98,14 @@ def load_controller_models(spec: str, params: WorldParams, source: str, log: Any
     return models
 
 
-def check_model_grid(models: Any, grid: RegionGrid, spec: str, source: str) -> Any:
-    """``models`` if they are of the scenario's region ``grid``; else InputError (one line, exit 2).
+def check_model_grid(
+    models: Any, grid: RegionGrid, spec: str, source: str, obstacle_target: str = DEFAULT_OBSTACLE_TARGET
+) -> Any:
+    """``models`` if they are of the scenario's region ``grid`` and ``[schemas] obstacle_target``;
+    else InputError (one line, exit 2).
 
-    A container without a ``grid`` (a system's own, see ``docs/extending.md``) is of the default grid.
+    A container without a ``grid`` (a system's own, see ``docs/extending.md``) is of the default
+    grid; one without an ``obstacle_target`` is not checked for it.
     """
     trained = getattr(models, "grid", DEFAULT_GRID)
     if trained != grid:
@@ -104,11 +116,20 @@ def check_model_grid(models: Any, grid: RegionGrid, spec: str, source: str) -> A
             f"or [schemas] region_width_p1 = {widths['region_width_p1']:g}, region_width_p2 = "
             f"{widths['region_width_p2']:g}; docs/learning.md)"
         )
+    target = getattr(models, "obstacle_target", obstacle_target)
+    if target != obstacle_target:
+        raise InputError(
+            f"{source}: [controller] model {spec}: its obstacle schemas were trained to predict "
+            f'obstacle_target = "{target}", the scenario\'s [schemas] obstacle_target is "{obstacle_target}" '
+            f'(expected a model trained with the scenario\'s target, or [schemas] obstacle_target = "{target}"; '
+            "docs/learning.md)"
+        )
     return models
 
 
 def model_figures(models: Any, schemas: int) -> dict[str, Any]:
-    """What a run's schema models were: ``schemas`` (their count, 150 on the default grid) and
+    """What a run's schema models were: ``schemas`` (their count, 150 on the default grid),
+    ``obstacle_target`` (what their obstacle schemas predict, ``[schemas] obstacle_target``) and
     ``model_r2_<modality>``, the held-out R² their file records (``actors.schema_model.QualityReport``).
 
     Empty for a run that loaded no models (the random baseline); no R² for a file without a quality report.
@@ -116,12 +137,24 @@ def model_figures(models: Any, schemas: int) -> dict[str, Any]:
     if models is None:
         return {}
     figures: dict[str, Any] = {"schemas": schemas}
+    target = getattr(models, "obstacle_target", None)
+    if target is not None:
+        figures["obstacle_target"] = target
     quality = getattr(models, "quality", None) or {}
     for modality, entry in quality.items():
         r2 = entry.get("r2_model") if isinstance(entry, Mapping) else None
         if isinstance(r2, (int, float)) and not isinstance(r2, bool):
             figures[f"model_r2_{modality}"] = r2
     return figures
+
+
+def schema_lines(summary: Mapping[str, Any]) -> list[str]:
+    """The summary's line on the schemas, for a run that loaded models."""
+    if "schemas" not in summary:
+        return []
+    target = summary.get("obstacle_target")
+    text = f"; obstacle schemas predict {OBSTACLE_TARGET_TEXT.get(target, target)}" if target else ""
+    return [f"schemas {summary['schemas']}{text}"]
 
 
 def _loaded(system: ActorSystem, models: Any) -> Any:
@@ -211,7 +244,11 @@ class RobotSystem:
                 load_models=lambda spec: _loaded(
                     system,
                     check_model_grid(
-                        self.load_models(spec, params, scenario.source, system.log), grid, spec, scenario.source
+                        self.load_models(spec, params, scenario.source, system.log),
+                        grid,
+                        spec,
+                        scenario.source,
+                        scenario_schemas(scenario).obstacle_target,
                     ),
                 ),
                 grid=grid,
@@ -258,8 +295,11 @@ class RobotSystem:
             f"controller {summary['controller']}: accumulated reward {summary['accumulated_reward']:.3f} reward·s",
             *reference_lines(summary),
             f"reward: {summary['reward']}",
+            *schema_lines(summary),
             f"prey eaten {summary['prey_eaten']}, predator catches {summary['predator_catches']}, "
             f"wall contacts {summary['wall_contacts']}, distance travelled {summary['distance_travelled']:.1f} m",
+            f"outside the central region {summary['outside_region_seconds']:.1f} s, "
+            f"mean distance from its centre {summary['mean_centre_distance']:.1f} m",
             f"actions {summary['actions']} (replaced mid-flight {summary['actions_replaced']}, "
             f"mean duration {mean_text}, {summary['decisions_per_second'] or 0:.3f} decisions/s)",
         ]

@@ -198,7 +198,7 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
 
 def train_main(args: argparse.Namespace) -> int:
     from actors.model_file import save_models
-    from actors.region_grid import scenario_grid
+    from actors.region_grid import OBSTACLE_TARGET_TEXT, scenario_grid, scenario_schemas
     from actors.schema_model import MODALITIES, format_quality_report
     from actors.training import train_models
     from runtime.log import default_log_path, make_logger
@@ -208,9 +208,11 @@ def train_main(args: argparse.Namespace) -> int:
     schemas = len(MODALITIES) * grid.n_regions
     _check_out(args.out)
     created_by = command_line(args)
+    obstacle_target = scenario_schemas(scenario).obstacle_target
     grid_text = "" if grid == DEFAULT_GRID else f" (region grid {grid.describe()})"
     print(
-        f"training {schemas} schemas{grid_text}, {args.samples_per_schema} samples each "
+        f"training {schemas} schemas{grid_text}, obstacle schemas predicting {OBSTACLE_TARGET_TEXT[obstacle_target]}, "
+        f"{args.samples_per_schema} samples each "
         f"(+{args.samples_per_schema // 4} held out), "
         f"seed {args.seed}, world of {scenario.source}",
         file=sys.stderr,
@@ -234,6 +236,7 @@ def train_main(args: argparse.Namespace) -> int:
             handle_sigint=True,
             log=log,
             grid=grid,
+            obstacle_target=obstacle_target,
         )
     finally:
         if last:
@@ -320,6 +323,7 @@ def models_main(args: argparse.Namespace) -> int:
     print(f"  created by: {models.created_by or '-'}")
     print(f"  created with: {', '.join(f'{k} {v}' for k, v in sorted(models.created_with.items())) or '-'}")
     print(f"  seed {models.seed}, {models.samples_per_schema} samples per schema, region grid {models.grid.describe()}")
+    print(f"  obstacle schemas predict: {models.obstacle_target} ([schemas] obstacle_target)")
     deficient = models.rank_deficient()
     print(
         f"  rank-deficient fits: {len(deficient)}"

@@ -29,7 +29,7 @@ from actors.explorer import (
 )
 from actors.motor import MotorActor
 from actors.perception import modality_bounds
-from actors.region_grid import DEFAULT_GRID, RegionGrid
+from actors.region_grid import DEFAULT_GRID, DEFAULT_OBSTACLE_TARGET, RegionGrid
 from actors.schema_model import (
     MODALITIES,
     QualityReport,
@@ -132,8 +132,10 @@ def spawn_training_actors(
     samples_per_schema: int,
     reset_every: int = RESET_EVERY,
     grid: RegionGrid = DEFAULT_GRID,
+    obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
 ) -> dict[str, RecorderActor]:
-    """Spawn the world, sensors, serial motor, explorer and recorders (of ``grid``); return the recorders."""
+    """Spawn the world, sensors, serial motor, explorer and recorders (of ``grid``, the obstacle
+    recorder with ``obstacle_target``); return the recorders."""
     system.spawn(WorldActor, "world", params)
     for modality in MODALITIES:
         system.spawn(SensorActor, f"sensor.{modality}", modality, params)
@@ -142,7 +144,13 @@ def spawn_training_actors(
     bounds = modality_bounds(params)
     return {
         modality: system.spawn(
-            RecorderActor, f"recorder.{modality}", modality, bounds[modality], samples_per_schema, grid
+            RecorderActor,
+            f"recorder.{modality}",
+            modality,
+            bounds[modality],
+            samples_per_schema,
+            grid,
+            obstacle_target if modality == "obstacles" else "end",
         )
         for modality in MODALITIES
     }
@@ -165,10 +173,12 @@ async def run_training(
     log=None,
     on_system: Callable[[ActorSystem], None] | None = None,
     grid: RegionGrid = DEFAULT_GRID,
+    obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
 ) -> TrainingResult:
     """Train on the running (looptime) event loop; see the module docstring.
 
-    ``grid`` is the region grid: one schema per (modality, region), each with its N samples.
+    ``grid`` is the region grid: one schema per (modality, region), each with its N samples;
+    ``obstacle_target`` what the obstacle schemas learn to predict (``[schemas] obstacle_target``).
 
     ``on_system`` is handed the built system before it runs (tests inspect the actors).
     Raises KeyboardInterrupt if interrupted (``handle_sigint``), RunFailed if an actor failed
@@ -178,7 +188,7 @@ async def run_training(
         raise ValueError(f"samples_per_schema must be >= 1, got {samples_per_schema}")
     loop = asyncio.get_running_loop()
     system = ActorSystem(VirtualClock(loop), seed=seed, log=log)
-    recorders = spawn_training_actors(system, params, samples_per_schema, reset_every, grid)
+    recorders = spawn_training_actors(system, params, samples_per_schema, reset_every, grid, obstacle_target)
     target = len(MODALITIES) * grid.n_regions * (samples_per_schema + held_out_size(samples_per_schema))
     system.spawn(TrainingMonitor, "training.monitor", target, on_progress)
     if on_system is not None:
@@ -215,6 +225,7 @@ async def run_training(
         world=params.to_dict(),
         created_by=created_by,
         grid=grid,
+        obstacle_target=obstacle_target,
     )
     report = quality_report(models, held_out)
     models = dataclasses.replace(models, quality=report.as_dict())
@@ -244,6 +255,7 @@ def train_models(
     log=None,
     on_system: Callable[[ActorSystem], None] | None = None,
     grid: RegionGrid = DEFAULT_GRID,
+    obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
 ) -> TrainingResult:
     """Train the schema models of ``grid`` (150 by default) on a fresh virtual-clock loop (see ``run_training``)."""
     loop = VirtualClock.new_loop()
@@ -260,6 +272,7 @@ def train_models(
                 log=log,
                 on_system=on_system,
                 grid=grid,
+                obstacle_target=obstacle_target,
             )
         )
     finally:

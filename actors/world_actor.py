@@ -16,6 +16,7 @@ yardstick, behaviour unchanged), with the time the robot spent in contact with a
 
 from __future__ import annotations
 
+import math
 from functools import reduce
 from operator import add
 from typing import Any
@@ -53,6 +54,9 @@ class WorldActor(Actor):
         self.yardsticks = reward.obstacle_yardsticks()  # obstacle shape -> its function
         self.yardstick_reward = dict.fromkeys(self.yardsticks, 0.0)  # [reward·s] per obstacle shape
         self.contact_ticks = 0  # ticks with the robot within CONTACT_GAP of a wall
+        self.outside_ticks = 0  # ticks with the robot's centre outside the central region (§4.1)
+        self.centre_distance = 0.0  # [m] sum over the ticks of the robot's distance from the region's centre
+        self.ticks = 0  # ticks seen
         self.accumulated_reward = 0.0  # [reward·s]
         self.functions = [reward[modality] for modality in MODALITIES]
         self.modal_reward = [0.0] * len(MODALITIES)  # [reward·s] the same integral, per modality
@@ -66,6 +70,7 @@ class WorldActor(Actor):
         except WorldCannotRun as exc:  # bad input: the runtime stops the run with one line, exit 2
             raise InputError(f"[world]: the world cannot be laid out with these parameters: {exc}") from None
         self._bounds = modality_bounds(self.params)
+        self._half = self.params.region_half_size  # [m] the central region is [-half, half]² (§4.1)
         self.subscribe("motor.command", LATEST)
         self.subscribe("world.reset_robot", fifo(8))
 
@@ -99,6 +104,11 @@ class WorldActor(Actor):
             self.yardstick_reward[shape] += TICK_SECONDS * reduce(add, rewards[1:], function(*obstacles))
         if min(obstacles) < CONTACT_GAP:
             self.contact_ticks += 1
+        x, y = pose[0], pose[1]
+        if abs(x) > self._half or abs(y) > self._half:
+            self.outside_ticks += 1
+        self.centre_distance += math.hypot(x, y)
+        self.ticks += 1
         publish = self.publish
         publish("raw.obstacles", RawObstacles(tick, rays))
         publish("raw.prey", RawCreatures(tick, pose, prey))
@@ -118,5 +128,8 @@ class WorldActor(Actor):
             "predator_catches": world.predator_catches,
             "wall_contacts": world.wall_contacts,
             "distance_travelled": round(world.distance_travelled, 3),
+            # Where the robot was: the walls, the prey and the respawns are in the central region.
+            "outside_region_seconds": round(self.outside_ticks * TICK_SECONDS, 4),
+            "mean_centre_distance": round(self.centre_distance / max(1, self.ticks), 3),
             "robot_resets": self.resets,
         }

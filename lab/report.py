@@ -397,18 +397,33 @@ def _scored_by(data: ExperimentData) -> list[str]:
         for text in dict.fromkeys(str(e["figures"]["reward"]) for e in episodes if "reward" in e["figures"]):
             by_reward.setdefault(text, []).append(condition)
     if not by_reward:
-        return []
-    if len(by_reward) == 1:
-        return [
+        lines = []
+    elif len(by_reward) == 1:
+        lines = [
             f"The reward ([reward]: it valued the predictions and defines accumulated_reward): "
             f"{next(iter(by_reward))}.",
             "",
         ]
-    return (
-        ["The rewards ([reward]: each valued its predictions and defines its accumulated_reward):"]
-        + [f"- {text}: {', '.join(names)}" for text, names in by_reward.items()]
-        + [""]
-    )
+    else:
+        lines = (
+            ["The rewards ([reward]: each valued its predictions and defines its accumulated_reward):"]
+            + [f"- {text}: {', '.join(names)}" for text, names in by_reward.items()]
+            + [""]
+        )
+    return lines + _obstacle_targets(data)
+
+
+def _obstacle_targets(data: ExperimentData) -> list[str]:
+    """What the obstacle schemas predicted: the ``obstacle_target`` figure of runs that loaded models."""
+    by_target: dict[str, list[str]] = {}
+    for condition, episodes in data.episodes.items():
+        recorded = (str(e["figures"]["obstacle_target"]) for e in episodes if "obstacle_target" in e["figures"])
+        for target in dict.fromkeys(recorded):
+            by_target.setdefault(target, []).append(condition)
+    if not by_target:
+        return []
+    shown = "; ".join(f'"{target}" ({", ".join(names)})' for target, names in by_target.items())
+    return [f"The obstacle schemas' target ([schemas] obstacle_target): {shown}.", ""]
 
 
 def render_summary(report: Report) -> str:

@@ -10,7 +10,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from actors.model_file import save_models
-from actors.region_grid import scenario_grid
+from actors.region_grid import scenario_grid, scenario_schemas
 from actors.train_command import DEFAULT_OUT, TRAINING_SCENARIO, command_line
 from actors.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA, TrainingResult, train_models
 from runtime import InputError, load_scenario
@@ -28,10 +28,11 @@ def train(
     """Train the schema models (paper §4.5) in the world of ``scenario``; write ``out`` if given.
 
     The same run as ``schemabot train --samples-per-schema N --seed S --scenario SCENARIO``
-    (a pure function of the world, the region grid, N and the seed).  ``overrides`` change the
-    scenario as ``--set`` does: ``{"schemas.region_width_p1": 0.1, "schemas.region_width_p2": 0.1}``
-    trains the 600 schemas of the 0.1 x 0.1 grid (one model per region of the scenario's
-    ``[schemas]`` grid; 150 on the default grid).  The result holds the models
+    (a pure function of the world, the ``[schemas]`` grid and obstacle target, N and the seed).
+    ``overrides`` change the scenario as ``--set`` does:
+    ``{"schemas.region_width_p1": 0.1, "schemas.region_width_p2": 0.1}`` trains the 600 schemas
+    of the 0.1 x 0.1 grid (one model per region of the scenario's ``[schemas]`` grid; 150 on the
+    default grid).  The result holds the models
     (``result.models``, usable as ``controller.model`` once saved), the held-out quality
     report (``result.report``) and how the run went (``sim_seconds``, ``actions``, ...).
     ``out`` is written atomically; the file records the command line that reproduces it.
@@ -47,6 +48,7 @@ def train(
     loaded = load_scenario(scenario, dict(overrides or {}))
     world = loaded.section("world")
     grid = scenario_grid(loaded)
+    target = scenario_schemas(loaded).obstacle_target
     words = argparse.Namespace(
         samples_per_schema=samples_per_schema,
         seed=seed,
@@ -57,9 +59,13 @@ def train(
     arguments = (world, samples_per_schema, seed)
     if in_running_loop():
         with concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="schemabot-train") as pool:
-            result = pool.submit(train_models, *arguments, created_by=command_line(words), grid=grid).result()
+            result = pool.submit(
+                train_models, *arguments, created_by=command_line(words), grid=grid, obstacle_target=target
+            ).result()
     else:
-        result = train_models(*arguments, created_by=command_line(words), handle_sigint=True, grid=grid)
+        result = train_models(
+            *arguments, created_by=command_line(words), handle_sigint=True, grid=grid, obstacle_target=target
+        )
     if out is not None:
         save_models(out, result.models)
     return result

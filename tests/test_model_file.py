@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -91,7 +92,9 @@ def test_saving_twice_gives_identical_bytes_and_the_returned_hash(tmp_path, mode
 def test_file_is_diff_friendly_text_with_one_matrix_row_per_line(saved):
     lines = saved.read_text().splitlines()
     document = json.loads(saved.read_text())
-    assert document["format"] == FORMAT_NAME and document["version"] == 1
+    assert document["format"] == FORMAT_NAME and document["version"] == 3
+    assert document["obstacle_target"] == "closest"
+    assert document["grid"] == {"region_width_p1": 0.2, "region_width_p2": 0.2}
     assert sorted(document["models"]) == sorted(MODALITIES)
     row = document["models"]["obstacles"][3][2]
     assert any(line.strip().rstrip(",") == json.dumps(row) for line in lines)
@@ -185,12 +188,44 @@ def test_foreign_json(saved, text):
     assert error_of(saved) == f'{saved} is not a schemabot model file (expected "format": "{FORMAT_NAME}")'
 
 
-@pytest.mark.parametrize("version", [3, 0, "1", None])
+@pytest.mark.parametrize("version", [4, 0, "1", None])
 def test_wrong_version(saved, version):
     rewrite(saved, lambda document: document.__setitem__("version", version))
     message = error_of(saved)
     assert f"format version {version!r} is not supported" in message
-    assert "reads version 1, 2" in message
+    assert "reads version 1, 2, 3" in message
+
+
+def test_an_end_of_action_model_is_the_version_1_file_and_reads_back_as_end(tmp_path, models):
+    path = tmp_path / "end.json"
+    save_models(path, dataclasses.replace(models, obstacle_target="end"))
+    document = json.loads(path.read_text())
+    assert document["version"] == 1 and "obstacle_target" not in document and "grid" not in document
+    assert load_models(path).obstacle_target == "end"
+
+
+def test_the_obstacle_target_reads_back(saved):
+    assert load_models(saved).obstacle_target == "closest"
+
+
+@pytest.mark.parametrize(("target", "shown"), [("nearest", '"nearest"'), (None, "null"), (3, "a number")])
+def test_an_unknown_obstacle_target_is_refused_in_one_line(saved, target, shown):
+    rewrite(saved, lambda document: document.__setitem__("obstacle_target", target))
+    assert error_of(saved) == f'model file {saved}: "obstacle_target" is {shown}, expected "closest" or "end"'
+
+
+def test_a_version_3_file_without_its_obstacle_target_is_refused(saved):
+    rewrite(saved, lambda document: document.pop("obstacle_target"))
+    assert error_of(saved) == f'model file {saved}: no "obstacle_target" field (expected "closest" or "end")'
+
+
+def test_an_obstacle_target_in_a_version_1_file_is_refused(saved):
+    def older(document):
+        document["version"] = 1
+        del document["grid"]
+
+    rewrite(saved, older)
+    assert error_of(saved) == f'model file {saved}: an "obstacle_target" field needs format version 3'
 
 
 def test_missing_region(saved):

@@ -8,6 +8,7 @@ another grid is refused in one line), the training loop and the view's heatmap.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import json
 import math
@@ -49,6 +50,9 @@ def assert_one_line_error(code: int, err: str, command: str = "run") -> str:
     assert len(lines) == 1 and lines[0].startswith(f"schemabot {command}: error: "), err
     assert "Traceback" not in err
     return lines[0]
+
+
+END_TARGET = ["--set", 'schemas.obstacle_target="end"']  # the region-size grids' obstacle schemas (§4.4)
 
 
 def grid_set(width1: float, width2: float | None = None) -> list[str]:
@@ -111,8 +115,8 @@ def test_a_grid_that_does_not_tile_is_refused_in_one_line(capsys, key, value, ex
 # -- model files -------------------------------------------------------------------------------
 
 
-def test_a_default_grid_model_file_is_still_the_version_1_file_byte_for_byte(tmp_path):
-    bundled = bundled_model_path("default")
+def test_an_end_of_action_default_grid_model_file_is_still_the_version_1_file_byte_for_byte(tmp_path):
+    bundled = bundled_model_path("end-of-action")
     models = load_models(bundled)
     assert models.grid == DEFAULT_GRID and len(models) == 150
     document = models_document(models)
@@ -121,13 +125,14 @@ def test_a_default_grid_model_file_is_still_the_version_1_file_byte_for_byte(tmp
     assert (tmp_path / "again.json").read_bytes() == open(bundled, "rb").read()  # and so its sha256
 
 
-def test_a_model_of_another_grid_is_written_as_version_2_and_reads_back_with_its_grid(tmp_path):
+def test_an_end_of_action_model_of_another_grid_is_written_as_version_2_and_reads_back_with_its_grid(tmp_path):
     grid = RegionGrid.of_widths(0.5, 0.25)
-    models = untrained_models(grid)
+    models = dataclasses.replace(untrained_models(grid), obstacle_target="end")
     assert len(models) == 3 * 2 * 8
     save_models(tmp_path / "m.json", models)
     document = json.loads((tmp_path / "m.json").read_text())
     assert document["version"] == 2 and document["grid"] == {"region_width_p1": 0.5, "region_width_p2": 0.25}
+    assert "obstacle_target" not in document
     assert len(document["models"]["prey"]) == 16
     again = load_models(tmp_path / "m.json")
     assert again.grid == grid and all(again[key] == models[key] for key in schema_keys(grid))
@@ -163,6 +168,28 @@ def test_a_model_of_another_grid_is_refused_in_one_line(tmp_path, capsys):
     assert "[schemas] grid is 0.2 x 0.2 (5 x 10 regions)" in line and out == ""
     code, _out, err = run_cli(capsys, "run", "forward-search-1", "--duration", "1", *grid_set(0.1))  # default model
     assert "a model of the region grid 0.2 x 0.2 (5 x 10 regions)" in assert_one_line_error(code, err)
+
+
+def test_a_model_of_the_other_obstacle_target_is_refused_in_one_line(capsys):
+    code, out, err = run_cli(capsys, "run", "serial", "--duration", "1", "--set", 'controller.model="end-of-action"')
+    line = assert_one_line_error(code, err)
+    assert 'trained to predict obstacle_target = "end"' in line and 'obstacle_target is "closest"' in line
+    assert out == ""
+    code, out, err = run_cli(
+        capsys, "run", "serial", "--duration", "1", "--set", 'schemas.obstacle_target="end"'
+    )  # the default model's obstacle schemas predict the closest approach
+    assert 'trained to predict obstacle_target = "closest"' in assert_one_line_error(code, err)
+    code, out, err = run_cli(capsys, "run", "serial", "--duration", "1", "--set", 'schemas.obstacle_target="nearest"')
+    assert "obstacle_target" in assert_one_line_error(code, err) and "'closest', 'end'" in err
+
+
+def test_an_end_of_action_model_runs_with_the_end_target_and_the_run_says_so(capsys):
+    overrides = ["--set", 'controller.model="end-of-action"', "--set", 'schemas.obstacle_target="end"']
+    code, out, err = run_cli(capsys, "run", "serial", "--duration", "1", *overrides)
+    assert code == 0, err
+    assert "schemas 150; obstacle schemas predict the obstacle percept at the end of the action" in out
+    code, out, err = run_cli(capsys, "run", "serial", "--duration", "1", "--json")
+    assert json.loads(out)["obstacle_target"] == "closest"
 
 
 # -- the controllers at other grids --------------------------------------------------------------
@@ -271,7 +298,7 @@ def coarse_model(tmp_path_factory):
     out = tmp_path_factory.mktemp("trained") / "grid-0.5.json"
     stdout, stderr = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-        code = main(["train", "--samples-per-schema", "10", "--out", str(out), *grid_set(0.5)])
+        code = main(["train", "--samples-per-schema", "10", "--out", str(out), *grid_set(0.5), *END_TARGET])
     assert code == 0, stderr.getvalue()
     return out, stdout.getvalue(), stderr.getvalue()
 
@@ -282,10 +309,14 @@ def test_train_with_the_grid_set_trains_one_model_per_region_of_that_grid(coarse
     assert models.grid == RegionGrid(2, 4) and len(models) == 24 and models.samples_per_schema == 10
     assert models.created_by == (
         f"schemabot train --samples-per-schema 10 --seed 2022 --scenario random --out {out} "
-        "--set schemas.region_width_p1=0.5 --set schemas.region_width_p2=0.5"
+        "--set schemas.region_width_p1=0.5 --set schemas.region_width_p2=0.5 --set 'schemas.obstacle_target=\"end\"'"
     )
+    assert models.obstacle_target == "end"
     assert set(models.quality) == set(MODALITIES)  # the held-out report, per modality
-    assert "training 24 schemas (region grid 0.5 x 0.5 (2 x 4 regions))" in progress
+    assert (
+        "training 24 schemas (region grid 0.5 x 0.5 (2 x 4 regions)), "
+        "obstacle schemas predicting the obstacle percept at the end"
+    ) in progress
     assert [line for line in progress.splitlines() if line.startswith("schemas full")][-1].startswith(
         "schemas full 24/24"
     )
@@ -306,13 +337,14 @@ def refined_copy(models: SchemaModels, grid: RegionGrid) -> SchemaModels:
         created_by="tests: refined copy of the default model",
         quality=models.quality,
         grid=grid,
+        obstacle_target=models.obstacle_target,
     )
 
 
 @pytest.mark.slow
 def test_region_size_in_miniature(coarse_model, tmp_path):
     """The bundled spec, 2 seeds x 3 s, with tiny models: 0.5 trained (10 samples per schema), 0.2
-    the default model, 0.1 and 0.05 refined copies of it (training those takes minutes to hours)."""
+    the end-of-action model, 0.1 and 0.05 refined copies of it (training those takes minutes to hours)."""
     import matplotlib.image
 
     from lab.episodes import EPISODES_FILE, read_episodes
@@ -320,8 +352,8 @@ def test_region_size_in_miniature(coarse_model, tmp_path):
     from lab.spec import load_experiment, spec_from_table
 
     bundled = load_experiment("region-size", seeds=2, duration=3.0)
-    default = load_models(bundled_model_path("default"))
-    models = {"grid-0.5": str(coarse_model[0]), "grid-0.2": "default"}
+    default = load_models(bundled_model_path("end-of-action"))
+    models = {"grid-0.5": str(coarse_model[0]), "grid-0.2": "end-of-action"}
     for width in (0.1, 0.05):
         models[f"grid-{width}"] = str(tmp_path / f"grid-{width}.json")
         save_models(models[f"grid-{width}"], refined_copy(default, RegionGrid.of_widths(width, width)))
@@ -359,9 +391,10 @@ def test_the_region_size_spec_runs_each_grid_with_its_own_bundled_model_at_20_se
             width = condition.overrides.get("schemas.region_width_p1", 0.2)
             assert condition.overrides.get("schemas.region_width_p2", 0.2) == width
             grids[condition.name] = (width, condition.overrides["controller.model"])
+            assert condition.overrides["schemas.obstacle_target"] == "end"  # the paper's schemas, §4.4
     assert grids == {
         "grid-0.5": (0.5, "grid-0.5"),
-        "grid-0.2": (0.2, "default"),
+        "grid-0.2": (0.2, "end-of-action"),
         "grid-0.1": (0.1, "grid-0.1"),
         "grid-0.05": (0.05, "grid-0.05"),
     }
@@ -403,9 +436,10 @@ def test_the_grid_enters_an_experiments_fingerprint_only_when_it_is_not_the_defa
         "region_width_p1": 0.1,
         "region_width_p2": 0.1,
         "missing_schema": "zero",
+        "obstacle_target": "end",
     }
     assert "schemas" not in conditions["grid-0.2"]  # so fingerprints made before [schemas] existed still match
-    assert "schemas" not in conditions["random"]
+    assert conditions["random"]["schemas"]["obstacle_target"] == "closest"  # the default: not an older run's
 
 
 @pytest.mark.parametrize(

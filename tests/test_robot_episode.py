@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -11,6 +12,7 @@ import pytest
 
 from runtime import RunOptions, load_scenario, run_scenario
 from runtime.cli import main
+from runtime.trace import read_trace
 
 EPISODE_KEYS = {
     "accumulated_reward",
@@ -22,6 +24,8 @@ EPISODE_KEYS = {
     "wall_seconds",
     "messages",
     "distance_travelled",
+    "outside_region_seconds",
+    "mean_centre_distance",
     "actions_replaced",
     "mean_action_duration",
     "decisions_per_second",
@@ -40,6 +44,20 @@ def test_a_random_episode_from_the_cli_prints_its_figures_as_json(capsys):
     assert summary["actions"] >= 5  # ~3 s per random action
     assert summary["distance_travelled"] > 5.0
     assert len(summary["reward_curve"]) == 30  # sampled at t = 0, 1, ..., 29 s
+
+
+def test_where_the_robot_was_matches_the_poses_of_its_recording(tmp_path, capsys):
+    """outside_region_seconds and mean_centre_distance, recomputed from the recorded world poses."""
+    path = tmp_path / "run.jsonl"
+    assert main(["run", "random", "--duration", "60", "--seed", "3", "--record", str(path), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    poses = [e["payload"]["robot"][:2] for e in read_trace(path) if e.get("topic") == "raw.predator"]
+    assert len(poses) == 3600  # one per tick
+    outside = sum(1 for x, y in poses if max(abs(x), abs(y)) > 10.0)  # the central region is [-10, 10]²
+    assert 0 < outside < len(poses)  # this episode leaves the region: both branches are exercised
+    assert summary["outside_region_seconds"] == pytest.approx(outside / 60.0, abs=1e-4)  # rounded to 0.1 ms
+    mean = sum(math.hypot(x, y) for x, y in poses) / len(poses)
+    assert summary["mean_centre_distance"] == pytest.approx(mean, abs=5e-4)
 
 
 def test_the_same_seed_gives_the_same_episode_and_another_seed_does_not():

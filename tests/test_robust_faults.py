@@ -238,7 +238,7 @@ def test_the_lesions_experiment_plans_its_conditions_with_their_lesions():
     assert plan.scenarios["lesion-25"].faults.lesion == ("schema.*%0.25",)
     assert plan.scenarios["withdraw-25"].faults.lesion == ("schema.*%0.25",)
     assert plan.scenarios["withdraw-25"].section("schemas").missing_schema == "withdraw"
-    assert "schemas" not in plan.fingerprint["conditions"]["lesion-25"]  # as before the section: left out
+    assert plan.fingerprint["conditions"]["lesion-25"]["schemas"]["missing_schema"] == "zero"
     assert plan.fingerprint["conditions"]["withdraw-25"]["schemas"]["missing_schema"] == "withdraw"
     assert plan.scenarios["no-prey"].faults.lesion == ("schema.prey.*",)
     assert not plan.scenarios["intact"].faults.any

@@ -87,9 +87,10 @@ def test_every_fifth_kept_sample_is_held_out_leaving_exactly_n_for_training(n):
 # --- one action, three samples ---------------------------------------------------------------
 
 
-async def test_one_executed_action_yields_a_sample_for_each_modality():
+@pytest.mark.parametrize("obstacle_target", ["closest", "end"])
+async def test_one_executed_action_yields_a_sample_for_each_modality(obstacle_target):
     system = _system()
-    recorders = spawn_training_actors(system, PARAMS, samples_per_schema=4)
+    recorders = spawn_training_actors(system, PARAMS, samples_per_schema=4, obstacle_target=obstacle_target)
     record: list = []
     system.spawn(Probe, "probe", {"motor.action": fifo(64), **{f"percept.{m}": fifo(1024) for m in MODALITIES}}, record)
     await system.run(3.5)  # the first action starts at 1.5/60 s and lasts at most 200 ticks
@@ -107,10 +108,39 @@ async def test_one_executed_action_yields_a_sample_for_each_modality():
     for modality, recorder in recorders.items():
         assert recorder.samples == recorder.kept == n_ended  # one sample per ended action
         M, P, M_next = recorder.tables[region].arrays()
-        # m: the percept of the tick the action started at; m_next: that of the tick it ended at
+        # m: the percept of the tick the action started at; m_next: that of the tick it ended at ...
         assert M[0].tolist() == list(percept(modality, started.tick))
         assert P[0].tolist() == [started.p1, started.p2]
-        assert M_next[0].tolist() == list(percept(modality, ended.tick))
+        if modality != "obstacles" or obstacle_target == "end":
+            assert M_next[0].tolist() == list(percept(modality, ended.tick))
+            continue
+        # ... or, for the obstacles by default, per direction the smallest median of three
+        # consecutive percepts while the action ran, the start percept included
+        closest = list(percept(modality, started.tick))
+        for tick in range(started.tick + 1, ended.tick + 1):
+            window = [percept(modality, t) for t in (tick - 2, tick - 1, tick)]
+            medians = [sorted(column)[1] for column in zip(*window, strict=True)]
+            closest = [min(low, median) for low, median in zip(closest, medians, strict=True)]
+        assert M_next[0].tolist() == closest
+        assert closest != list(percept(modality, ended.tick))  # the action came closer than where it ended
+
+
+def test_a_single_tampered_reading_does_not_set_the_closest_approach_two_in_a_row_do():
+    recorder = RecorderActor("obstacles", modality_bounds(PARAMS)["obstacles"], 4, target="closest")
+    recorder.start = (1, (2.0, 2.0, 2.0, 2.0), 0.5, 0.0)
+    recorder.closest = (2.0, 2.0, 2.0, 2.0)
+    for values in [(2.0, 1.5, 2.0, 2.0), (2.0, 1.4, 2.0, 2.0), (0.1, 1.3, 2.0, 2.0), (2.0, 1.2, 2.0, 2.0)]:
+        recorder._track_closest(values)
+    assert recorder.closest == (2.0, 1.3, 2.0, 2.0)  # d_N's 0.1 was a single reading; d_E came closer
+    for values in [(0.3, 1.2, 2.0, 2.0), (0.3, 1.2, 2.0, 2.0), (2.0, 1.2, 2.0, 2.0)]:
+        recorder._track_closest(values)
+    assert recorder.closest == (0.3, 1.2, 2.0, 2.0)
+
+
+@pytest.mark.parametrize("modality", ["prey", "predator"])
+def test_only_the_obstacles_can_record_the_closest_approach(modality):
+    with pytest.raises(ValueError, match="closest"):
+        RecorderActor(modality, modality_bounds(PARAMS)[modality], 4, target="closest")
 
 
 # --- the similarity filter -------------------------------------------------------------------

@@ -58,7 +58,9 @@ STATIC = {
 LIVE_WINDOW = 600  # [ticks] a live episode keeps the last 10 s (the trail and the log need less)
 HOLD_PHASE = 0.75  # [ticks] a held run stops between the motor's half-tick and the next world tick
 MESSAGE_LIMIT = 64 * 1024  # [bytes] a page's control message longer than this is garbage
-END_DRAIN = 1.0  # [s] wall: how long the last frame and the end may take to reach the pages
+END_DRAIN = 5.0  # [s] wall: how long the last frame and the end may take to reach the pages (a backstop
+# for a page that stopped reading; 1 s was missed on a loaded machine, where the page, the server and the
+# run share one GIL)
 FRAME_RATE = 30.0  # [frames/s] wall, per page at most (ours: smooth to the eye, cheap for the run)
 
 
