@@ -19,6 +19,7 @@ from collections import defaultdict
 
 from actors.perception import directional_minima
 from actors.world_actor import CONTACT_GAP
+from runtime.errors import InputError
 from runtime.trace import read_trace
 from world import TICK_SECONDS
 
@@ -73,4 +74,8 @@ if __name__ == "__main__":
     if len(sys.argv) != 2:
         print("usage: python docs/reproduction/actions.py RECORDING.jsonl[.gz]", file=sys.stderr)
         sys.exit(2)
-    sys.exit(main(sys.argv[1]))
+    try:
+        sys.exit(main(sys.argv[1]))
+    except (OSError, InputError) as error:  # a missing or unreadable recording or model: one line
+        print(f"{sys.argv[0]}: {error}", file=sys.stderr)
+        sys.exit(2)

@@ -23,6 +23,7 @@ DOC = HERE.parent / "reproduction.md"
 EXPERIMENTS = (
     "figure5-left",
     "training-size",
+    "obstacle-target",
     "figure5-right",
     "wall-reward",
     "leak-tau",
@@ -55,13 +56,15 @@ def section(name: str, results: Path) -> str:
     episodes = [line for line in lines if line["type"] == "episode"]
     reused = sorted({Path(e["reused_from"]).name for e in episodes if "reused_from" in e})
     copied = sum(1 for e in episodes if "reused_from" in e)
+    engines = sorted({line["engine_description"] for line in lines if line["type"] == "session"})
     figures = "".join(f"\n![{p.stem}](reproduction/{name}/{p.name})\n" for p in sorted(source.glob("*.png")))
     head = (
         f"## {name}\n\n{len(episodes) - copied} episodes run in {wall / 60:.1f} min of wall time "
-        "(local engine, 2 workers)"
+        + f"({'; '.join(engines) or 'local engine, 2 workers'})"
         + (f"; {copied} copied from {', '.join(f'`{r}`' for r in reused)} with `--reuse`" if copied else "")
         + f". Raw data: [reproduction/{name}/episodes.jsonl](reproduction/{name}/episodes.jsonl) "
-        "(`schemabot report` rebuilds the report from it).\n"
+        "(`schemabot report` rebuilds the report from it). Obstacle schemas of its schema conditions "
+        f"(`[schemas] obstacle_target`): {obstacle_targets(name, results)}.\n"
     )
     return (
         head
@@ -73,18 +76,37 @@ def section(name: str, results: Path) -> str:
     )
 
 
+def obstacle_targets(name: str, results: Path) -> str:
+    """What the obstacle schemas of RESULTS/<name>'s schema conditions predicted, from its fingerprint.
+
+    A condition's ``[schemas]`` is left out of the fingerprint while it holds the values every run
+    had before the section existed (``SchemasSection.FINGERPRINT_OMITTED_WHEN``: ``"end"``).
+    """
+    path = results / name / "episodes.jsonl"
+    if not path.exists():
+        return ""
+    header = next(line for line in _lines(path) if line["type"] == "header")
+    targets = set()
+    for condition in header["fingerprint"]["conditions"].values():
+        if condition.get("controller", {}).get("kind") in (None, "random"):
+            continue
+        targets.add(condition.get("schemas", {}).get("obstacle_target", "end"))
+    return " and ".join(f"`{t}`" for t in sorted(targets))
+
+
 def claims_table(results: Path) -> str:
     """Every claim of every experiment that ran, with its verdict (from each claims.md)."""
-    lines = ["| claim | source | experiment | verdict |", "|---|---|---|---|"]
+    lines = ["| claim | source | experiment | obstacle schemas | verdict |", "|---|---|---|---|---|"]
     for name in EXPERIMENTS:
         path = results / name / "claims.md"
         if not path.exists():
-            lines.append(f"| *(not run yet with the current defaults)* | | {name} | |")
+            lines.append(f"| *(not run yet with the current defaults)* | | {name} | | |")
             continue
+        targets = obstacle_targets(name, results)
         for row in path.read_text(encoding="utf-8").splitlines():
             cells = [c.strip() for c in re.split(r"(?<!\\)\|", row.strip().strip("|"))]  # not on an escaped \|
             if len(cells) >= 6 and cells[0].isdigit():
-                lines.append(f"| {cells[1]} | {cells[2]} | [{name}](#{name}) | {cells[4]} |")
+                lines.append(f"| {cells[1]} | {cells[2]} | [{name}](#{name}) | {targets} | {cells[4]} |")
     return "\n".join(lines) + "\n"
 
 
