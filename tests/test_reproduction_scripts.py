@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import re
 import subprocess
 import sys
@@ -49,7 +50,38 @@ def test_actions_classes_the_recorded_actions(recording):
     assert counted == total > 0
 
 
-@pytest.mark.parametrize("name", ["obstacle_voice.py", "actions.py"])
+def test_touching_reports_each_model_and_clipping_never_lowers_the_best_value(recording):
+    done = script("touching.py", str(recording))
+    assert done.returncode == 0, done.stderr
+    header = re.search(r"(\d+) action starts, (\d+) touching a wall; the motor idle ([\d.]+) s of (\d+) s", done.stdout)
+    assert header and int(header[1]) >= int(header[2]) and 0.0 <= float(header[3]) <= float(header[4]) == 40
+    rows = re.findall(
+        r"^\| (\S+) \| (\d+)% \| (-?[\d.]+) / (-?[\d.]+) \| (\d+)/(\d+) / (\d+)/(\d+) \|$", done.stdout, re.MULTILINE
+    )
+    assert [row[0] for row in rows] == ["default", "n200"]
+    for _, share, valued, clipped, *counts in rows:
+        assert 0 <= int(share) <= 100
+        # A clipped prediction is never further below 0 m, so no region's value can fall by it.
+        assert float(clipped) >= float(valued)
+        assert counts[1] == counts[3] == header[2]
+
+
+def test_touching_counts_idle_time_between_an_end_and_the_next_start():
+    spec = importlib.util.spec_from_file_location("touching", SCRIPTS / "touching.py")
+    touching = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(touching)
+    events = [
+        {"kind": "idle", "tick": 0},
+        {"kind": "started", "tick": 10},
+        {"kind": "replaced", "tick": 40},  # no idle time: an action was running
+        {"kind": "ended", "tick": 70},
+        {"kind": "started", "tick": 100},
+        {"kind": "ended", "tick": 130},
+    ]
+    assert touching.idle_seconds(events, last_tick=159) == pytest.approx((10 + 30 + 30) / 60)
+
+
+@pytest.mark.parametrize("name", ["obstacle_voice.py", "actions.py", "touching.py"])
 def test_a_missing_recording_is_one_line_and_exit_2(tmp_path, name):
     done = script(name, str(tmp_path / "nothing.jsonl.gz"))
     assert done.returncode == 2
