@@ -43,6 +43,8 @@ before the motor starts that action, so the next start percept is taken after th
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from actors.messages import ActionEvent, ActionRequest, Percept, ResetRobot
 from actors.randomness import actor_generator
 from actors.region_grid import DEFAULT_GRID, OBSTACLE_TARGETS, RegionGrid
@@ -107,7 +109,10 @@ class RecorderActor(Actor):
 
     One sample table per region of ``grid`` (50 on the default grid).  ``target`` is what
     m_next is: ``"end"``, the latest percept when the action ended, or ``"closest"`` (obstacles
-    only), the per-direction minimum of the median-filtered percept while it ran.
+    only), the per-direction minimum of the median-filtered percept while it ran.  ``regions``
+    (default: all of the grid's) are the regions this recorder fills, a training shard's
+    (:mod:`actors.sharded_training`): a sample of another region counts as surplus, and the
+    modality is full when these are.
     """
 
     kind = "recorder"
@@ -119,6 +124,7 @@ class RecorderActor(Actor):
         samples_per_schema: int,
         grid: RegionGrid = DEFAULT_GRID,
         target: str = "end",
+        regions: Sequence[int] | None = None,
     ) -> None:
         if modality not in MODALITIES:
             raise ValueError(f"unknown modality {modality!r}")
@@ -135,6 +141,7 @@ class RecorderActor(Actor):
         self.grid = grid
         capacity = samples_per_schema + held_out_size(samples_per_schema)
         self.tables = [SampleTable(capacity, bounds) for _ in range(grid.n_regions)]
+        self.regions = frozenset(range(grid.n_regions) if regions is None else regions)
         self.latest: tuple[float, ...] | None = None
         self.start: tuple[int, tuple[float, ...], float, float] | None = None  # (action, m, p1, p2)
         self.filled = 0
@@ -178,12 +185,12 @@ class RecorderActor(Actor):
         region = self.grid.index(p1, p2)
         table = self.tables[region]
         self.samples += 1
-        if table.full:
+        if table.full or region not in self.regions:
             self.surplus += 1
         elif table.offer(m, (p1, p2), m_next) and table.full:
             self.filled += 1
             self.publish(SCHEMA_FULL_TOPIC, SchemaFull(self.modality, region, tick))
-            if self.filled == self.grid.n_regions:
+            if self.filled == len(self.regions):
                 self.full_at = self.clock.now()
                 self.publish(MODALITY_FULL_TOPIC, ModalityFull(self.modality, tick))
         self.publish(
@@ -215,13 +222,16 @@ class ExplorerActor(Actor):
 
     kind = "explorer"
 
-    def __init__(self, reset_every: int = RESET_EVERY, grid: RegionGrid = DEFAULT_GRID) -> None:
+    def __init__(
+        self, reset_every: int = RESET_EVERY, grid: RegionGrid = DEFAULT_GRID, regions: Sequence[int] | None = None
+    ) -> None:
+        """``regions``: the regions to draw actions in until they are full (default: all of the grid's)."""
         if reset_every < 1:
             raise ValueError(f"reset_every must be >= 1, got {reset_every}")
         self.reset_every = reset_every
         self.grid = grid
         self.full_modalities_of = [0] * grid.n_regions  # per region: modalities whose schema is full
-        self.open_regions = list(range(grid.n_regions))  # sorted: the draw is reproducible
+        self.open_regions = sorted(range(grid.n_regions) if regions is None else regions)  # sorted: reproducible
         self.full_modalities: set[str] = set()
         self.requested = 0
         self.resets = 0

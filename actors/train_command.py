@@ -25,7 +25,7 @@ from typing import TextIO
 
 from actors.region_grid import DEFAULT_GRID
 from runtime import Command, InputError
-from runtime.arguments import format_duration, non_negative_int
+from runtime.arguments import format_duration, non_negative_int, positive_int
 from runtime.clock import wall_time
 from runtime.files import check_destination
 
@@ -133,6 +133,8 @@ def command_line(args: argparse.Namespace) -> str:
         "--out",
         args.out,
     ]
+    if getattr(args, "shards", 1) > 1:  # one shard is the plain training: the bundled models' lines
+        words += ["--shards", str(args.shards)]
     for override in getattr(args, "set", None) or []:  # none: the command line of the bundled models
         words += ["--set", override]
     return shlex.join(words)
@@ -187,6 +189,22 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"train in this scenario's world (default: {_default_scenario()})",
     )
     parser.add_argument(
+        "--shards",
+        type=positive_int,
+        default=1,
+        metavar="K",
+        help="split the grid's regions among K independent trainings, each in its own world, run in "
+        "parallel and fitted as one (default 1: one training; K > 1 gives another model, named in "
+        "created_by; docs/learning.md)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        default=None,
+        metavar="W",
+        help="processes for the shards (default: the number of cores, at most K); it does not change the model",
+    )
+    parser.add_argument(
         "--set",
         action="append",
         default=[],
@@ -206,6 +224,10 @@ def train_main(args: argparse.Namespace) -> int:
     scenario = _world_of(args.scenario or _default_scenario(), args.set)
     grid = scenario_grid(scenario)
     schemas = len(MODALITIES) * grid.n_regions
+    shards = getattr(args, "shards", 1)
+    if shards > grid.n_regions:
+        raise InputError(f"--shards {shards}: expected at most the grid's {grid.n_regions} regions (one per shard)")
+    workers = min(shards, getattr(args, "workers", None) or os.cpu_count() or 1)
     _check_out(args.out)
     created_by = command_line(args)
     obstacle_target = scenario_schemas(scenario).obstacle_target
@@ -214,7 +236,8 @@ def train_main(args: argparse.Namespace) -> int:
         f"training {schemas} schemas{grid_text}, obstacle schemas predicting {OBSTACLE_TARGET_TEXT[obstacle_target]}, "
         f"{args.samples_per_schema} samples each "
         f"(+{args.samples_per_schema // 4} held out), "
-        f"seed {args.seed}, world of {scenario.source}",
+        f"seed {args.seed}, world of {scenario.source}"
+        + (f", in {shards} shards on {workers} processes" if shards > 1 else ""),
         file=sys.stderr,
         flush=True,
     )
@@ -227,17 +250,32 @@ def train_main(args: argparse.Namespace) -> int:
 
     log, log_file = make_logger(default_log_path("train"))
     try:
-        result = train_models(
-            scenario.section("world"),
-            args.samples_per_schema,
-            args.seed,
-            created_by=created_by,
-            on_progress=on_progress,
-            handle_sigint=True,
-            log=log,
-            grid=grid,
-            obstacle_target=obstacle_target,
-        )
+        if shards > 1:
+            from actors.sharded_training import train_sharded
+
+            result = train_sharded(
+                scenario.section("world"),
+                args.samples_per_schema,
+                args.seed,
+                shards,
+                workers=workers,
+                created_by=created_by,
+                on_progress=on_progress,
+                grid=grid,
+                obstacle_target=obstacle_target,
+            )
+        else:
+            result = train_models(
+                scenario.section("world"),
+                args.samples_per_schema,
+                args.seed,
+                created_by=created_by,
+                on_progress=on_progress,
+                handle_sigint=True,
+                log=log,
+                grid=grid,
+                obstacle_target=obstacle_target,
+            )
     finally:
         if last:
             display.finish(last[0])

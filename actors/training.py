@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from actors.explorer import (
@@ -133,14 +133,15 @@ def spawn_training_actors(
     reset_every: int = RESET_EVERY,
     grid: RegionGrid = DEFAULT_GRID,
     obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
+    regions: Sequence[int] | None = None,
 ) -> dict[str, RecorderActor]:
     """Spawn the world, sensors, serial motor, explorer and recorders (of ``grid``, the obstacle
-    recorder with ``obstacle_target``); return the recorders."""
+    recorder with ``obstacle_target``; filling ``regions``, default all); return the recorders."""
     system.spawn(WorldActor, "world", params)
     for modality in MODALITIES:
         system.spawn(SensorActor, f"sensor.{modality}", modality, params)
     system.spawn(MotorActor, "motor", params.robot_max_force, params.robot_max_torque, False)
-    system.spawn(ExplorerActor, "explorer", reset_every, grid)
+    system.spawn(ExplorerActor, "explorer", reset_every, grid, regions)
     bounds = modality_bounds(params)
     return {
         modality: system.spawn(
@@ -151,6 +152,7 @@ def spawn_training_actors(
             samples_per_schema,
             grid,
             obstacle_target if modality == "obstacles" else "end",
+            regions,
         )
         for modality in MODALITIES
     }
@@ -159,6 +161,125 @@ def spawn_training_actors(
 def time_budget(samples_per_schema: int, grid: RegionGrid = DEFAULT_GRID) -> float:
     """[s] simulated after which training gives up (see MAX_SECONDS_PER_SLOT)."""
     return MAX_SECONDS_PER_SLOT * grid.n_regions * (samples_per_schema + held_out_size(samples_per_schema))
+
+
+@dataclass(frozen=True)
+class CollectedSamples:
+    """What a training run's actors collected, before any fit: each schema's samples, and how it went.
+
+    ``samples[(modality, region)]`` is ``(training, held_out)``, each an ``(M, P, M_next)`` triple
+    of arrays in percept units, for the regions the run filled (all, or a shard's).
+    """
+
+    samples: dict[SchemaKey, tuple[tuple, tuple]]
+    sim_seconds: float  # [s] simulated: the instant the last schema filled
+    wall_seconds: float  # [s] wall time of the actor run
+    actions: int
+    resets: int
+    kept: int
+    rejected: int
+    surplus: int
+
+
+async def collect_samples(
+    params: WorldParams,
+    samples_per_schema: int,
+    seed: int,
+    *,
+    reset_every: int = RESET_EVERY,
+    on_progress: Callable[[TrainingSnapshot], None] | None = None,
+    handle_sigint: bool = False,
+    log=None,
+    on_system: Callable[[ActorSystem], None] | None = None,
+    grid: RegionGrid = DEFAULT_GRID,
+    obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
+    regions: Sequence[int] | None = None,
+) -> CollectedSamples:
+    """Run the training actors on the running (looptime) event loop until every schema of
+    ``regions`` (default: all of ``grid``'s) is full; return their samples (see ``run_training``)."""
+    if samples_per_schema < 1:
+        raise ValueError(f"samples_per_schema must be >= 1, got {samples_per_schema}")
+    filling = tuple(range(grid.n_regions)) if regions is None else tuple(sorted(regions))
+    loop = asyncio.get_running_loop()
+    system = ActorSystem(VirtualClock(loop), seed=seed, log=log)
+    recorders = spawn_training_actors(system, params, samples_per_schema, reset_every, grid, obstacle_target, regions)
+    target = len(MODALITIES) * len(filling) * (samples_per_schema + held_out_size(samples_per_schema))
+    system.spawn(TrainingMonitor, "training.monitor", target, on_progress)
+    if on_system is not None:
+        on_system(system)
+    budget = time_budget(samples_per_schema, grid)
+    started = wall_time()
+    with stopping_on_signals(loop, system.interrupt, enabled=handle_sigint):  # Ctrl-C, SIGTERM: write nothing
+        outcome = await system.run(budget)
+    wall = wall_time() - started
+    if outcome == "failed":
+        raise system.failure  # type: ignore[misc]
+    if outcome == "interrupted":
+        raise KeyboardInterrupt
+    explorer: ExplorerActor = system.actor("explorer")  # type: ignore[assignment]
+    if explorer.stopped_at is None:
+        filled = sum(recorder.filled for recorder in recorders.values())
+        raise TrainingIncomplete(
+            f"training gave up after {budget:.0f} s simulated with {filled}/{len(MODALITIES) * len(filling)} "
+            f"schemas full (rejected {sum(r.rejected for r in recorders.values())} samples as too similar): "
+            "this world does not give every region enough distinct samples"
+        )
+    motor: MotorActor = system.actor("motor")  # type: ignore[assignment]
+    return CollectedSamples(
+        samples={
+            (modality, region): recorder.split(region) for modality, recorder in recorders.items() for region in filling
+        },
+        sim_seconds=explorer.stopped_at,
+        wall_seconds=wall,
+        actions=motor.started,
+        resets=explorer.resets,
+        kept=sum(r.kept for r in recorders.values()),
+        rejected=sum(r.rejected for r in recorders.values()),
+        surplus=sum(r.surplus for r in recorders.values()),
+    )
+
+
+def fit_samples(
+    collected: CollectedSamples,
+    params: WorldParams,
+    samples_per_schema: int,
+    seed: int,
+    *,
+    created_by: str = "",
+    grid: RegionGrid = DEFAULT_GRID,
+    obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
+) -> TrainingResult:
+    """Fit every schema of ``grid`` on its training samples; the quality report on the held-out ones."""
+    fits, held_out = {}, {}
+    for modality in MODALITIES:
+        for region in range(grid.n_regions):
+            training, held = collected.samples[(modality, region)]
+            fits[(modality, region)] = fit_linear_schema(*training)
+            if len(held[0]):
+                held_out[(modality, region)] = held
+    models = SchemaModels.from_fits(
+        fits,
+        seed=seed,
+        samples_per_schema=samples_per_schema,
+        world=params.to_dict(),
+        created_by=created_by,
+        grid=grid,
+        obstacle_target=obstacle_target,
+    )
+    report = quality_report(models, held_out)
+    models = dataclasses.replace(models, quality=report.as_dict())
+    return TrainingResult(
+        models=models,
+        report=report,
+        held_out=held_out,
+        sim_seconds=collected.sim_seconds,
+        wall_seconds=collected.wall_seconds,
+        actions=collected.actions,
+        resets=collected.resets,
+        kept=collected.kept,
+        rejected=collected.rejected,
+        surplus=collected.surplus,
+    )
 
 
 async def run_training(
@@ -184,62 +305,26 @@ async def run_training(
     Raises KeyboardInterrupt if interrupted (``handle_sigint``), RunFailed if an actor failed
     past its restart intensity, TrainingIncomplete past the time budget.
     """
-    if samples_per_schema < 1:
-        raise ValueError(f"samples_per_schema must be >= 1, got {samples_per_schema}")
-    loop = asyncio.get_running_loop()
-    system = ActorSystem(VirtualClock(loop), seed=seed, log=log)
-    recorders = spawn_training_actors(system, params, samples_per_schema, reset_every, grid, obstacle_target)
-    target = len(MODALITIES) * grid.n_regions * (samples_per_schema + held_out_size(samples_per_schema))
-    system.spawn(TrainingMonitor, "training.monitor", target, on_progress)
-    if on_system is not None:
-        on_system(system)
-    budget = time_budget(samples_per_schema, grid)
-    started = wall_time()
-    with stopping_on_signals(loop, system.interrupt, enabled=handle_sigint):  # Ctrl-C, SIGTERM: write nothing
-        outcome = await system.run(budget)
-    wall = wall_time() - started
-    if outcome == "failed":
-        raise system.failure  # type: ignore[misc]
-    if outcome == "interrupted":
-        raise KeyboardInterrupt
-    explorer: ExplorerActor = system.actor("explorer")  # type: ignore[assignment]
-    if explorer.stopped_at is None:
-        filled = sum(recorder.filled for recorder in recorders.values())
-        raise TrainingIncomplete(
-            f"training gave up after {budget:.0f} s simulated with {filled}/{len(MODALITIES) * grid.n_regions} "
-            f"schemas full (rejected {sum(r.rejected for r in recorders.values())} samples as too similar): "
-            "this world does not give every region enough distinct samples"
-        )
-    motor: MotorActor = system.actor("motor")  # type: ignore[assignment]
-    fits, held_out = {}, {}
-    for modality, recorder in recorders.items():
-        for region in range(grid.n_regions):
-            training, held = recorder.split(region)
-            fits[(modality, region)] = fit_linear_schema(*training)
-            if len(held[0]):
-                held_out[(modality, region)] = held
-    models = SchemaModels.from_fits(
-        fits,
-        seed=seed,
-        samples_per_schema=samples_per_schema,
-        world=params.to_dict(),
-        created_by=created_by,
+    collected = await collect_samples(
+        params,
+        samples_per_schema,
+        seed,
+        reset_every=reset_every,
+        on_progress=on_progress,
+        handle_sigint=handle_sigint,
+        log=log,
+        on_system=on_system,
         grid=grid,
         obstacle_target=obstacle_target,
     )
-    report = quality_report(models, held_out)
-    models = dataclasses.replace(models, quality=report.as_dict())
-    return TrainingResult(
-        models=models,
-        report=report,
-        held_out=held_out,
-        sim_seconds=explorer.stopped_at,
-        wall_seconds=wall,
-        actions=motor.started,
-        resets=explorer.resets,
-        kept=sum(r.kept for r in recorders.values()),
-        rejected=sum(r.rejected for r in recorders.values()),
-        surplus=sum(r.surplus for r in recorders.values()),
+    return fit_samples(
+        collected,
+        params,
+        samples_per_schema,
+        seed,
+        created_by=created_by,
+        grid=grid,
+        obstacle_target=obstacle_target,
     )
 
 

@@ -1,0 +1,109 @@
+"""Training in shards (``schemabot train --shards K``): the regions split among independent trainings."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import actors.sharded_training
+from actors.model_file import load_models
+from actors.region_grid import DEFAULT_GRID, RegionGrid
+from actors.schema_model import MODALITIES
+from actors.sharded_training import ShardJob, collect_shard, shard_regions, shard_seed, train_sharded
+from actors.training import train_models
+from runtime.cli import main
+from world import WorldParams
+
+PARAMS = WorldParams()
+COARSE = RegionGrid.of_widths(0.5, 0.5)  # 8 regions, 24 schemas: a training of one sample each takes seconds
+
+
+def weights(models) -> dict:
+    return {key: model.weights.tobytes() for key, model in models.models.items()}
+
+
+@pytest.mark.parametrize("shards", [1, 2, 3, 7, 50])
+def test_the_shards_partition_the_grid_and_each_spans_p1(shards):
+    parts = [shard_regions(DEFAULT_GRID, shards, k) for k in range(shards)]
+    assert sorted(r for part in parts for r in part) == list(range(DEFAULT_GRID.n_regions))
+    assert max(map(len, parts)) - min(map(len, parts)) <= 1  # balanced
+    if shards <= 5:  # interleaved: every shard holds regions of both halves of p1
+        for part in parts:
+            assert {DEFAULT_GRID.centre(r)[0] < 0.5 for r in part} == {True, False}
+
+
+def test_a_shard_outside_its_count_is_refused():
+    with pytest.raises(ValueError, match="shard 2 of 2"):
+        shard_regions(DEFAULT_GRID, 2, 2)
+
+
+def test_one_shard_is_the_training_seed_and_more_draw_independent_seeds():
+    assert shard_seed(2022, 1, 0) == 2022
+    seeds = {shard_seed(2022, shards, k) for shards in (2, 3, 4) for k in range(shards)}
+    assert len(seeds) == 9 and 2022 not in seeds
+    assert shard_seed(2022, 2, 1) == shard_seed(2022, 2, 1) != shard_seed(2023, 2, 1)
+
+
+def test_a_shard_fills_exactly_its_regions_and_counts_the_others_as_surplus():
+    job = ShardJob(PARAMS, 1, 5, 3, 1, 10, COARSE, "closest")
+    collected = collect_shard(job)
+    assert sorted({region for _, region in collected.samples}) == list(shard_regions(COARSE, 3, 1)) == [1, 4, 7]
+    assert {modality for modality, _ in collected.samples} == set(MODALITIES)
+    assert collected.kept == len(MODALITIES) * 3  # one sample per schema of the shard, nothing else kept
+    # every action that ended gave each modality a sample: kept, refused as too similar, or surplus
+    assert collected.actions * len(MODALITIES) >= collected.kept + collected.rejected + collected.surplus
+
+
+def test_one_shard_reproduces_the_plain_training_bit_for_bit():
+    plain = train_models(PARAMS, 1, 4, grid=COARSE)
+    sharded = train_sharded(PARAMS, 1, 4, 1, grid=COARSE)
+    assert weights(sharded.models) == weights(plain.models)
+    assert sharded.sim_seconds == plain.sim_seconds and sharded.actions == plain.actions
+
+
+def test_the_model_depends_on_the_shards_not_on_the_workers():
+    snapshots = []
+    one = train_sharded(PARAMS, 1, 4, 2, workers=1, grid=COARSE, on_progress=snapshots.append)
+    two = train_sharded(PARAMS, 1, 4, 2, workers=2, grid=COARSE)
+    assert weights(one.models) == weights(two.models)
+    assert one.sim_seconds == two.sim_seconds and one.actions == two.actions
+    assert weights(one.models) != weights(train_models(PARAMS, 1, 4, grid=COARSE).models)
+    assert len(one.models.models) == len(MODALITIES) * COARSE.n_regions
+    # the progress ends with every schema of both shards full
+    assert snapshots[-1].filled == snapshots[-1].target == len(MODALITIES) * COARSE.n_regions
+    assert snapshots[-1].sim_seconds == pytest.approx(one.sim_seconds)
+
+
+def test_train_with_shards_names_them_in_created_by(tmp_path, capsys, monkeypatch):
+    real = actors.sharded_training.train_sharded
+
+    def one_sample_per_schema(params, samples_per_schema, seed, shards, **options):
+        return real(params, 1, seed, shards, **options)  # the flag's minimum, 10, takes a minute
+
+    monkeypatch.setattr(actors.sharded_training, "train_sharded", one_sample_per_schema)
+    monkeypatch.chdir(tmp_path)
+    grid = ["--set", "schemas.region_width_p1=0.5", "--set", "schemas.region_width_p2=0.5"]
+    assert main(["train", "--seed", "3", "--samples-per-schema", "10", "--shards", "2", "--workers", "1", *grid]) == 0
+    captured = capsys.readouterr()
+    models = load_models(tmp_path / "models.json")
+    assert models.created_by == (
+        "schemabot train --samples-per-schema 10 --seed 3 --scenario random --out models.json --shards 2 "
+        "--set schemas.region_width_p1=0.5 --set schemas.region_width_p2=0.5"
+    )
+    assert "in 2 shards on 1 processes" in captured.err
+    assert np.isfinite(models.model("prey", 0).predict_one([0.0, 0.0, 0.0, 0.0], 0.25, -0.75)).all()
+
+
+def test_train_refuses_zero_shards_with_one_line_and_status_2(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["train", "--shards", "0", "--out", str(tmp_path / "m.json")])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "argument --shards: expected an integer >= 1, got '0'" in err
+
+
+def test_train_refuses_more_shards_than_regions_with_one_line_before_training(tmp_path, capsys):
+    assert main(["train", "--shards", "51", "--out", str(tmp_path / "m.json")]) == 2
+    err = capsys.readouterr().err
+    assert err == "schemabot train: error: --shards 51: expected at most the grid's 50 regions (one per shard)\n"
+    assert not (tmp_path / "m.json").exists()
