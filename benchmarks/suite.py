@@ -80,7 +80,7 @@ from benchmarks.floor import HZ, run_floor
 from benchmarks.grid_scaling import WIDTHS as SCALING_WIDTHS
 from benchmarks.grid_scaling import measure_pass
 from benchmarks.memory import ProbeRecord, probed
-from benchmarks.train_speed import time_training_prefix
+from benchmarks.train_speed import time_sharded_training_prefix, time_training_prefix
 from runtime import RunOptions
 from runtime.clock import wall_time
 from runtime.files import atomic_write
@@ -94,6 +94,7 @@ CONTROLLERS = ("serial", "continuous", "continuous-leaky", "forward-search-1", "
 ROWS = ("floor", "random", *CONTROLLERS, "training", "tracing", "view", "sweep", "scaling", "memory")
 NEEDS_FLOOR = ("random", *CONTROLLERS, "training")
 TRAINING_SAMPLES = 100  # [samples per schema] the training target's protocol
+TRAINING_SHARDS = 2  # the sharded training row: one shard per core of this 2-core machine
 FULL_TRAINING_SECONDS = 19369.0  # [s] simulated by a whole training at N = 100, seed 2022 (docs/learning.md)
 SWEEP_SCENARIO = "continuous-leaky"
 SWEEP_EPISODES = 8
@@ -258,6 +259,16 @@ def bench_training(cfg: Config, results: Results, order: int) -> None:
     gc.collect()
     sim, wall = time_training_prefix(cfg.training_seconds, TRAINING_SAMPLES)
     results.add("training", f"training system, N = {TRAINING_SAMPLES}, first {sim:g} s simulated", sim, wall, order)
+    gc.collect()
+    sim, wall = time_sharded_training_prefix(cfg.training_seconds, TRAINING_SHARDS, TRAINING_SHARDS, TRAINING_SAMPLES)
+    results.add(
+        "training.shards",
+        f"the same in {TRAINING_SHARDS} shards on {TRAINING_SHARDS} processes (`train --shards`), "
+        f"first {cfg.training_seconds:g} s simulated each",
+        sim,
+        wall,
+        order,
+    )
 
 
 def publish_without_tracing() -> Callable[..., None] | None:
@@ -691,6 +702,13 @@ def verdicts(results: Results) -> list[Verdict]:
         training and f"{training.speed:.1f}× real time",
         training and training.speed >= 200.0,
     )
+    shards = r.get("training.shards")
+    add(
+        f"training in {TRAINING_SHARDS} shards (another model)",
+        "≥ 200× real time",
+        shards and f"{shards.speed:.1f}× real time",
+        shards and shards.speed >= 200.0,
+    )
     # Tracing is judged on the CPU time of the run (its own work), with the wall-time figure
     # beside it: the costs tested (down to one attribute test per message) are smaller than the
     # wall-time noise that other jobs on this 2-core machine add from one run to the next.
@@ -781,6 +799,7 @@ def _target_of(row: Row, marks: dict[str, Verdict]) -> tuple[str, str]:
         "continuous-leaky": "`continuous-leaky`",
         "forward-search-3": "`forward-search-3`",
         "training": f"training, {TRAINING_SAMPLES} samples/schema",
+        "training.shards": f"training in {TRAINING_SHARDS} shards (another model)",
         "tracing.none": "tracing, nobody listening",
         "tracing.record": "tracing, recording to a file",
         "tracing.silent": "a client that never reads",
@@ -805,6 +824,10 @@ def _note(results: Results, row: Row) -> str:
         return f"{i['deliveries']} deliveries, {row.wall / i['deliveries'] * 1e6:.2f} µs each"
     if "messages" in i and "actions" in i:
         return f"{i['messages']} messages, {i['actions']} actions"
+    if row.key == "training.shards":
+        one = results.get("training")
+        faster = f"{row.speed / one.speed:.2f}× the one-process row's speed; " if one else ""
+        return f"{faster}a model of its own, not the bundled one (docs/learning.md)"
     if row.key == "training":
         return (
             f"a whole training (~{FULL_TRAINING_SECONDS:.0f} s simulated) ≈ "
@@ -986,7 +1009,11 @@ within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times a
 - **training**: `benchmarks.train_speed.time_training_prefix`: the actors of `schemabot train`
   (world, 3 sensors, serial motor, explorer, 3 recorders at N = {TRAINING_SAMPLES}, monitor) for the
   first {cfg.training_seconds:g} s simulated; a whole training simulates ~{FULL_TRAINING_SECONDS:.0f} s
-  (docs/learning.md) and its speed is steady; the fit is not timed.
+  (docs/learning.md) and its speed is steady; the fit is not timed. *training.shards*:
+  `benchmarks.train_speed.time_sharded_training_prefix`, the same actors in {TRAINING_SHARDS} shards
+  (`schemabot train --shards {TRAINING_SHARDS}`), each on its own process (started before the clock
+  starts) for the first {cfg.training_seconds:g} s simulated: simulated time summed over the shards
+  per wall second.
 - **tracing**: the `{cfg.tracing_scenario}` scenario (the default is the default scenario,
   `continuous-leaky`, the run a user traces; `--tracing-scenario random` measures the cheapest
   run, where the same per-message cost is the largest fraction). Judged on the CPU time of the run's process (from the

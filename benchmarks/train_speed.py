@@ -30,6 +30,9 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import concurrent.futures
+import multiprocessing
+import time
 
 import numpy as np
 
@@ -37,7 +40,9 @@ from actors.explorer import ExplorerActor
 from actors.messages import MotorCommand, Percept, RawCreatures, RawObstacles
 from actors.motor import MotorActor
 from actors.perception import modality_bounds, true_percepts
+from actors.region_grid import DEFAULT_GRID
 from actors.sensor import SensorActor
+from actors.sharded_training import shard_regions, shard_seed
 from actors.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA, TrainingMonitor, spawn_training_actors, train_models
 from actors.world_actor import WorldActor
 from benchmarks import require_at_least, require_seconds
@@ -51,6 +56,7 @@ TEST_SEED = 99  # ours: any seed other than the training seeds
 TEST_SAMPLES = 25  # [samples per schema] of the common test set: 1250 per modality
 BREAKDOWN_SECONDS = 300.0  # [s] simulated per layer
 TICK_HZ = 60.0  # [Hz] paper §4.2
+WARM_HOLD = 0.5  # [s] wall: how long a warming worker holds, so the next warm-up goes to another
 
 
 class _IdleTick(Actor):
@@ -216,6 +222,57 @@ def time_training_prefix(
         return loop.run_until_complete(run())
     finally:
         loop.close()
+
+
+def _shard_prefix(seconds: float, samples_per_schema: int, seed: int, shards: int, shard: int) -> tuple[float, float]:
+    """(simulated, wall) of the first ``seconds`` of shard ``shard`` of ``shards`` (in this process)."""
+    loop = VirtualClock.new_loop()
+
+    async def run() -> tuple[float, float]:
+        system = ActorSystem(VirtualClock(asyncio.get_running_loop()), seed=shard_seed(seed, shards, shard))
+        regions = shard_regions(DEFAULT_GRID, shards, shard)
+        spawn_training_actors(system, WorldParams(), samples_per_schema, regions=regions)
+        system.spawn(TrainingMonitor, "training.monitor", 0, None)
+        started = wall_time()
+        await system.run(seconds)
+        wall = wall_time() - started
+        return min(system.clock.now(), seconds), wall
+
+    try:
+        return loop.run_until_complete(run())
+    finally:
+        loop.close()
+
+
+def _warm_worker() -> None:
+    """Import what a shard needs and hold the worker a moment, so that every worker starts now."""
+    import actors.training  # noqa: F401
+
+    time.sleep(WARM_HOLD)
+
+
+def time_sharded_training_prefix(
+    seconds: float,
+    shards: int = 2,
+    workers: int = 2,
+    samples_per_schema: int = SAMPLES_PER_SCHEMA,
+    seed: int = DEFAULT_SEED,
+) -> tuple[float, float]:
+    """(simulated summed over the shards, wall) of the first ``seconds`` of each of ``shards``
+    training shards (``schemabot train --shards``) run on ``workers`` processes.
+
+    The processes are started and have imported the training code before the clock starts (a
+    whole training pays that once, ~2 s); the wall time runs from the first submission to the
+    last shard's result, so it includes handing the jobs out and the results back.
+    """
+    context = multiprocessing.get_context("spawn")
+    with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
+        for future in [pool.submit(_warm_worker) for _ in range(workers)]:
+            future.result()
+        started = wall_time()
+        futures = [pool.submit(_shard_prefix, seconds, samples_per_schema, seed, shards, k) for k in range(shards)]
+        simulated = sum(future.result()[0] for future in futures)
+        return simulated, wall_time() - started
 
 
 def time_world_parts(seconds: float, seed: int) -> dict[str, float]:

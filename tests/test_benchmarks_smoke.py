@@ -22,6 +22,7 @@ ROWS = (
     "forward-search-2",
     "forward-search-3",
     "training",
+    "training.shards",
     "tracing.off",
     "tracing.none",
     "tracing.record",
@@ -43,6 +44,7 @@ TARGETS = (
     "`continuous-leaky`",
     "`forward-search-3`",
     "training, 100 samples/schema",
+    "training in 2 shards (another model)",
     "tracing, nobody listening",
     "tracing, recording to a file",
     "a client that never reads",
@@ -53,7 +55,7 @@ TARGETS = (
 )
 
 
-def run_benchmarks(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+def run_benchmarks(*args: str, timeout: float = 300.0) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
     return subprocess.run(
         [sys.executable, "-m", "benchmarks", *args],
