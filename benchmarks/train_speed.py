@@ -199,38 +199,25 @@ def time_layer(build, seconds: float, seed: int) -> tuple[float, float]:
 
 
 def time_training_prefix(
-    seconds: float, samples_per_schema: int = SAMPLES_PER_SCHEMA, seed: int = DEFAULT_SEED
+    seconds: float,
+    samples_per_schema: int = SAMPLES_PER_SCHEMA,
+    seed: int = DEFAULT_SEED,
+    *,
+    shards: int = 1,
+    shard: int = 0,
 ) -> tuple[float, float]:
     """(simulated, wall) seconds of the first ``seconds`` of training, without the fit.
 
     The actors are those of ``train_models`` (world, sensors, serial motor, explorer, the three
-    recorders at ``samples_per_schema``, the monitor); the run stops early if training ends
-    first, which the simulated time returned says.
+    recorders at ``samples_per_schema``, the monitor); with ``shards`` > 1, those of shard
+    ``shard`` (its seed and regions, as ``schemabot train --shards``).  The run stops early if
+    training ends first, which the simulated time returned says.
     """
     loop = VirtualClock.new_loop()
-
-    async def run() -> tuple[float, float]:
-        system = ActorSystem(VirtualClock(asyncio.get_running_loop()), seed=seed)
-        spawn_training_actors(system, WorldParams(), samples_per_schema)
-        system.spawn(TrainingMonitor, "training.monitor", 0, None)
-        started = wall_time()
-        await system.run(seconds)
-        wall = wall_time() - started
-        return min(system.clock.now(), seconds), wall
-
-    try:
-        return loop.run_until_complete(run())
-    finally:
-        loop.close()
-
-
-def _shard_prefix(seconds: float, samples_per_schema: int, seed: int, shards: int, shard: int) -> tuple[float, float]:
-    """(simulated, wall) of the first ``seconds`` of shard ``shard`` of ``shards`` (in this process)."""
-    loop = VirtualClock.new_loop()
+    regions = shard_regions(DEFAULT_GRID, shards, shard) if shards > 1 else None
 
     async def run() -> tuple[float, float]:
         system = ActorSystem(VirtualClock(asyncio.get_running_loop()), seed=shard_seed(seed, shards, shard))
-        regions = shard_regions(DEFAULT_GRID, shards, shard)
         spawn_training_actors(system, WorldParams(), samples_per_schema, regions=regions)
         system.spawn(TrainingMonitor, "training.monitor", 0, None)
         started = wall_time()
@@ -270,7 +257,10 @@ def time_sharded_training_prefix(
         for future in [pool.submit(_warm_worker) for _ in range(workers)]:
             future.result()
         started = wall_time()
-        futures = [pool.submit(_shard_prefix, seconds, samples_per_schema, seed, shards, k) for k in range(shards)]
+        futures = [
+            pool.submit(time_training_prefix, seconds, samples_per_schema, seed, shards=shards, shard=k)
+            for k in range(shards)
+        ]
         simulated = sum(future.result()[0] for future in futures)
         return simulated, wall_time() - started
 
