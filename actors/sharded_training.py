@@ -17,13 +17,24 @@ train``); it is a pure function of (world, N, seed, K), whatever the number of w
 with W cores the wall time falls by up to min(K, W) — the region grids of ``region-size`` need
 ~930 000 s simulated at 0.05 × 0.05 (2 400 schemas).  Interleaving makes every shard span the
 whole of p, so the shards' explorations look alike and take about as long.
+
+A long training survives a stop: given a folder (``schemabot train`` uses ``OUT.shards`` beside
+the model file), every shard's samples are written there, atomically, the moment it finishes —
+one ``.npz`` file per shard, which records what defines the shard (world, N, seed, K, k, grid,
+obstacle target) — and ``--resume`` loads the finished ones instead of running them again.  The
+model is the same as that of an uninterrupted run: a shard's samples are a pure function of its
+job.  The record does not cover the code: resume only with the code the shards ran with.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
+import io
+import json
 import multiprocessing
+import os
 import queue as queue_module
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -39,11 +50,15 @@ from actors.training import (
     collect_samples,
     fit_samples,
 )
-from runtime import VirtualClock
+from runtime import InputError, VirtualClock
 from runtime.clock import wall_time
+from runtime.files import read_input, replacing, shown
 from world import WorldParams
 
 PROGRESS_EVERY = 0.5  # [s] wall: a shard reports its progress to the parent at most this often
+CHECKPOINT_FORMAT = "schemabot-training-shard"  # what a shard's samples file says it is
+CHECKPOINT_LIMIT = 1 << 30  # [bytes] ours: a shard of the 2 400-schema grid holds ~1-5 MB
+COUNTS = ("sim_seconds", "wall_seconds", "actions", "resets", "kept", "rejected", "surplus")
 
 
 def shard_regions(grid: RegionGrid, shards: int, shard: int) -> tuple[int, ...]:
@@ -142,6 +157,138 @@ def merge(parts: list[CollectedSamples], wall_seconds: float) -> CollectedSample
     )
 
 
+def shard_jobs(
+    params: WorldParams,
+    samples_per_schema: int,
+    seed: int,
+    shards: int,
+    *,
+    reset_every: int = RESET_EVERY,
+    grid: RegionGrid = DEFAULT_GRID,
+    obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
+) -> list[ShardJob]:
+    """The ``shards`` jobs of one training in shards (ValueError if ``shards`` is out of range)."""
+    if shards < 1 or shards > grid.n_regions:
+        raise ValueError(f"shards must be from 1 to the grid's {grid.n_regions} regions, got {shards}")
+    return [
+        ShardJob(params, samples_per_schema, seed, shards, k, reset_every, grid, obstacle_target) for k in range(shards)
+    ]
+
+
+# -- checkpoints: a finished shard's samples on disk -------------------------------------------
+
+
+def job_record(job: ShardJob) -> dict:
+    """What defines a shard's samples, as a checkpoint records it (JSON)."""
+    return {
+        "format": CHECKPOINT_FORMAT,
+        "version": 1,
+        "world": job.world.to_dict(),
+        "samples_per_schema": job.samples_per_schema,
+        "seed": job.seed,
+        "shards": job.shards,
+        "shard": job.shard,
+        "reset_every": job.reset_every,
+        "grid": [job.grid.p1_bands, job.grid.p2_bands],
+        "obstacle_target": job.obstacle_target,
+    }
+
+
+def checkpoint_path(folder: str, job: ShardJob) -> str:
+    """E.g. ``FOLDER/shard-03-of-16.npz`` (k counted from 0)."""
+    digits = len(str(job.shards - 1))
+    return os.path.join(folder, f"shard-{job.shard:0{digits}d}-of-{job.shards}.npz")
+
+
+def save_checkpoint(folder: str, job: ShardJob, collected: CollectedSamples) -> str:
+    """Write shard ``job``'s samples to ``folder`` (created if missing), atomically; return the path."""
+    os.makedirs(folder, exist_ok=True)
+    arrays = {
+        "record": np.array(json.dumps(job_record(job), sort_keys=True)),
+        "counts": np.array(json.dumps({name: getattr(collected, name) for name in COUNTS})),
+    }
+    for (modality, region), (training, held_out) in collected.samples.items():
+        for part, triple in (("training", training), ("held_out", held_out)):
+            for name, array in zip(("M", "P", "M_next"), triple, strict=True):
+                arrays[f"{modality}/{region}/{part}/{name}"] = array
+    path = checkpoint_path(folder, job)
+    with replacing(path) as partial:
+        np.savez(partial.stream, **arrays)
+    return path
+
+
+def load_checkpoint(path: str, job: ShardJob) -> CollectedSamples:
+    """Shard ``job``'s samples from ``path``; InputError (one line) if the file is not that shard's."""
+    data = read_input(path, "shard checkpoint", CHECKPOINT_LIMIT)
+    where = shown(path)
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as archive:
+            record = json.loads(str(archive["record"]))
+            counts = json.loads(str(archive["counts"]))
+            arrays = {name: archive[name] for name in archive.files if name not in ("record", "counts")}
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError):
+        raise InputError(
+            f"{where}: not a shard checkpoint written by `schemabot train --shards` (unreadable)"
+        ) from None
+    expected = job_record(job)
+    if not isinstance(record, dict) or record.get("format") != CHECKPOINT_FORMAT:
+        raise InputError(f"{where}: not a shard checkpoint written by `schemabot train --shards`")
+    differing = sorted(key for key in expected.keys() | record.keys() if record.get(key) != expected.get(key))
+    if differing:
+        raise InputError(
+            f"{where}: this shard was trained with other settings ({', '.join(differing)} differ): "
+            "remove the folder to start again, or resume with the command that began it"
+        )
+    samples = {}
+    regions = shard_regions(job.grid, job.shards, job.shard)
+    try:
+        for modality in MODALITIES:
+            for region in regions:
+                samples[(modality, region)] = tuple(
+                    tuple(arrays[f"{modality}/{region}/{part}/{name}"] for name in ("M", "P", "M_next"))
+                    for part in ("training", "held_out")
+                )
+        values = {name: counts[name] for name in COUNTS}
+    except (KeyError, TypeError):
+        raise InputError(
+            f"{where}: the shard checkpoint is incomplete (a schema's samples or a count is missing)"
+        ) from None
+    return CollectedSamples(samples=samples, **values)  # type: ignore[arg-type]
+
+
+def load_checkpoints(folder: str, jobs: list[ShardJob]) -> dict[int, CollectedSamples]:
+    """The finished shards of ``jobs`` found in ``folder`` (none if it does not exist), by shard."""
+    if not os.path.isdir(folder):
+        return {}
+    expected = {os.path.basename(checkpoint_path(folder, job)): job for job in jobs}
+    for name in sorted(os.listdir(folder)):
+        if name.endswith(".npz") and name not in expected:
+            raise InputError(
+                f"{shown(os.path.join(folder, name))}: a shard of another training in shards "
+                f"(this one has {len(jobs)} shards): remove the folder to start again"
+            )
+    return {
+        job.shard: load_checkpoint(path, job)
+        for name, job in expected.items()
+        if os.path.exists(path := os.path.join(folder, name))
+    }
+
+
+def checkpoint_files(folder: str) -> list[str]:
+    """The shard checkpoints in ``folder`` (none if it does not exist)."""
+    if not os.path.isdir(folder):
+        return []
+    return sorted(name for name in os.listdir(folder) if name.startswith("shard-") and name.endswith(".npz"))
+
+
+def remove_checkpoints(folder: str) -> None:
+    """Remove ``folder``'s shard checkpoints, and the folder if nothing else is left in it."""
+    for name in checkpoint_files(folder):
+        os.unlink(os.path.join(folder, name))
+    if os.path.isdir(folder) and not os.listdir(folder):
+        os.rmdir(folder)
+
+
 def train_sharded(
     params: WorldParams,
     samples_per_schema: int,
@@ -154,39 +301,51 @@ def train_sharded(
     on_progress: Callable[[TrainingSnapshot], None] | None = None,
     grid: RegionGrid = DEFAULT_GRID,
     obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
+    checkpoints: str | None = None,
+    finished: dict[int, CollectedSamples] | None = None,
 ) -> TrainingResult:
     """Train ``grid``'s schemas in ``shards`` shards on ``workers`` processes (see the module docstring).
 
     ``on_progress`` sees the shards' summed progress (simulated time summed over the shards).
-    Ctrl-C stops the workers and raises KeyboardInterrupt: nothing is written.
+    ``checkpoints``, a folder: every shard that finishes is saved there at once.  ``finished``:
+    shards done earlier (:func:`load_checkpoints`), by shard number; they are not run again.
+    Ctrl-C stops the workers and raises KeyboardInterrupt: no model is written; the saved shards stay.
+    The result's ``wall_seconds`` is this call's; the shards it was given ran earlier.
     """
-    if shards < 1 or shards > grid.n_regions:
-        raise ValueError(f"shards must be from 1 to the grid's {grid.n_regions} regions, got {shards}")
+    jobs = shard_jobs(
+        params, samples_per_schema, seed, shards, reset_every=reset_every, grid=grid, obstacle_target=obstacle_target
+    )
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
-    jobs = [
-        ShardJob(params, samples_per_schema, seed, shards, k, reset_every, grid, obstacle_target) for k in range(shards)
-    ]
+    finished = dict(finished or {})
     target = sum(shard_target(job) for job in jobs)
     started = wall_time()
-    context = multiprocessing.get_context("spawn")  # no fork of a process that may hold threads
-    with context.Manager() as manager:
-        progress = manager.Queue()
-        latest: dict[int, TrainingSnapshot] = {}
-        with concurrent.futures.ProcessPoolExecutor(min(workers, shards), mp_context=context) as pool:
-            futures = [pool.submit(collect_shard, job, progress) for job in jobs]
-            try:
-                pending = set(futures)
-                while pending:
-                    done, pending = concurrent.futures.wait(pending, timeout=PROGRESS_EVERY)
-                    _drain(progress, latest, on_progress, target)
-                parts = [future.result() for future in futures]  # a shard's exception is raised here
-            except BaseException:
-                for future in futures:
-                    future.cancel()
-                pool.shutdown(wait=False, cancel_futures=True)
-                raise
-    collected = merge(parts, wall_time() - started)
+    latest: dict[int, TrainingSnapshot] = {k: final_snapshot(jobs[k], part) for k, part in finished.items()}
+    to_run = [job for job in jobs if job.shard not in finished]
+    if finished and on_progress is not None:
+        _drain(queue_module.Queue(), latest, on_progress, target, changed=True)
+    if to_run:
+        context = multiprocessing.get_context("spawn")  # no fork of a process that may hold threads
+        with context.Manager() as manager:
+            progress = manager.Queue()
+            with concurrent.futures.ProcessPoolExecutor(min(workers, len(to_run)), mp_context=context) as pool:
+                futures = {pool.submit(collect_shard, job, progress): job for job in to_run}
+                try:
+                    pending = set(futures)
+                    while pending:
+                        done, pending = concurrent.futures.wait(pending, timeout=PROGRESS_EVERY)
+                        for future in done:
+                            job = futures[future]
+                            finished[job.shard] = future.result()  # a shard's exception is raised here
+                            if checkpoints is not None:
+                                save_checkpoint(checkpoints, job, finished[job.shard])
+                        _drain(progress, latest, on_progress, target)
+                except BaseException:
+                    for future in futures:
+                        future.cancel()
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    raise
+    collected = merge([finished[job.shard] for job in jobs], wall_time() - started)
     return fit_samples(
         collected,
         params,
@@ -198,9 +357,8 @@ def train_sharded(
     )
 
 
-def _drain(progress, latest: dict[int, TrainingSnapshot], on_progress, target: int) -> None:
+def _drain(progress, latest: dict[int, TrainingSnapshot], on_progress, target: int, *, changed: bool = False) -> None:
     """Fold the shards' reports into one snapshot for ``on_progress``."""
-    changed = False
     while True:
         try:
             shard, snapshot = progress.get_nowait()

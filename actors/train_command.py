@@ -6,7 +6,9 @@ scenario's ``[schemas]`` region grid, 150 by default — in the world of a scena
 bundled `random` scenario, changed by any ``--set``), shows its progress on stderr, prints the
 held-out quality report and writes the model file atomically.  The file records ``created_by``:
 the command line that reproduces it, with every option spelled out (defaults included, and each
-``--set`` in order), so it does not depend on how it was typed.
+``--set`` in order), so it does not depend on how it was typed.  ``--shards K [--workers W]
+[--resume]`` trains in K independent shards (:mod:`actors.sharded_training`), each kept in
+``OUT.shards`` when it finishes, so that ``--resume`` continues a stopped training.
 
 ``schemabot models FILE [--scenario NAME_OR_PATH]`` prints a model file's metadata, the world
 parameters that differ from the scenario's, and the stored quality report.
@@ -27,7 +29,7 @@ from actors.region_grid import DEFAULT_GRID
 from runtime import Command, InputError
 from runtime.arguments import format_duration, non_negative_int, positive_int
 from runtime.clock import wall_time
-from runtime.files import check_destination
+from runtime.files import check_destination, shown
 
 SAMPLES_RANGE = (10, 1000)  # accepted --samples-per-schema (the issue: N from 10 to 1000)
 DEFAULT_OUT = "models.json"  # ours: in the current directory, like most tools' outputs
@@ -146,6 +148,11 @@ def _check_out(path: str) -> None:
     check_destination("--out", path)
 
 
+def checkpoint_folder(out: str) -> str:
+    """Where ``train --shards`` keeps the shards it finished, until the model is written: ``OUT.shards``."""
+    return f"{out}.shards"
+
+
 def _world_of(spec: str, overrides: list[str] | None = None):
     from runtime import load_scenario
     from runtime.scenario import parse_override
@@ -205,6 +212,12 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
         help="processes for the shards (default: the number of cores, at most K); it does not change the model",
     )
     parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="with --shards: continue a stopped training, loading the shards it finished from OUT.shards "
+        "(each finished shard is saved there; the folder is removed once the model is written)",
+    )
+    parser.add_argument(
         "--set",
         action="append",
         default=[],
@@ -212,6 +225,28 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
         help="override a value of the scenario (TOML syntax), repeatable; e.g. the region grid: "
         "--set schemas.region_width_p1=0.1 --set schemas.region_width_p2=0.1 (docs/learning.md)",
     )
+
+
+def _finished_shards(args, world, grid, obstacle_target: str, checkpoints: str) -> dict:
+    """The shards a ``--resume`` takes from ``checkpoints``, each checked before anything runs;
+    InputError if there are some and ``--resume`` is not given, or ``--resume`` without shards."""
+    from actors.sharded_training import checkpoint_files, load_checkpoints, shard_jobs
+
+    shards, resume = getattr(args, "shards", 1), getattr(args, "resume", False)
+    if shards == 1:
+        if resume:
+            raise InputError("--resume continues a training in shards (--shards K, K > 1); one training keeps none")
+        return {}
+    saved = checkpoint_files(checkpoints)
+    if saved and not resume:
+        raise InputError(
+            f"{shown(checkpoints)} holds {len(saved)} finished shards of an earlier training: give --resume to "
+            "continue it, or remove the folder to start again"
+        )
+    if not saved:
+        return {}
+    jobs = shard_jobs(world, args.samples_per_schema, args.seed, shards, grid=grid, obstacle_target=obstacle_target)
+    return load_checkpoints(checkpoints, jobs)
 
 
 def train_main(args: argparse.Namespace) -> int:
@@ -231,13 +266,16 @@ def train_main(args: argparse.Namespace) -> int:
     _check_out(args.out)
     created_by = command_line(args)
     obstacle_target = scenario_schemas(scenario).obstacle_target
+    checkpoints = checkpoint_folder(args.out)
+    finished = _finished_shards(args, scenario.section("world"), grid, obstacle_target, checkpoints)
     grid_text = "" if grid == DEFAULT_GRID else f" (region grid {grid.describe()})"
     print(
         f"training {schemas} schemas{grid_text}, obstacle schemas predicting {OBSTACLE_TARGET_TEXT[obstacle_target]}, "
         f"{args.samples_per_schema} samples each "
         f"(+{args.samples_per_schema // 4} held out), "
         f"seed {args.seed}, world of {scenario.source}"
-        + (f", in {shards} shards on {workers} processes" if shards > 1 else ""),
+        + (f", in {shards} shards on {workers} processes" if shards > 1 else "")
+        + (f", {len(finished)} of them resumed from {shown(checkpoints)}" if finished else ""),
         file=sys.stderr,
         flush=True,
     )
@@ -253,17 +291,31 @@ def train_main(args: argparse.Namespace) -> int:
         if shards > 1:
             from actors.sharded_training import train_sharded
 
-            result = train_sharded(
-                scenario.section("world"),
-                args.samples_per_schema,
-                args.seed,
-                shards,
-                workers=workers,
-                created_by=created_by,
-                on_progress=on_progress,
-                grid=grid,
-                obstacle_target=obstacle_target,
-            )
+            try:
+                result = train_sharded(
+                    scenario.section("world"),
+                    args.samples_per_schema,
+                    args.seed,
+                    shards,
+                    workers=workers,
+                    created_by=created_by,
+                    on_progress=on_progress,
+                    grid=grid,
+                    obstacle_target=obstacle_target,
+                    checkpoints=checkpoints,
+                    finished=finished,
+                )
+            except KeyboardInterrupt:
+                from actors.sharded_training import checkpoint_files
+
+                kept = len(checkpoint_files(checkpoints))
+                if kept:
+                    print(
+                        f"\nschemabot train: stopped; the {kept} of {shards} shards that finished are kept in "
+                        f"{shown(checkpoints)}: the same command with --resume continues",
+                        file=sys.stderr,
+                    )
+                raise
         else:
             result = train_models(
                 scenario.section("world"),
@@ -281,9 +333,18 @@ def train_main(args: argparse.Namespace) -> int:
             display.finish(last[0])
         log_file.close()
     digest = save_models(args.out, result.models)
+    if shards > 1:
+        from actors.sharded_training import remove_checkpoints
+
+        remove_checkpoints(checkpoints)  # the model holds them now
+    timing = (
+        f"{result.wall_seconds:.1f} s wall ({result.speed:.0f}x real time)"
+        if not finished
+        else f"{len(finished)} of the {shards} shards in an earlier run, this run {result.wall_seconds:.1f} s wall"
+    )
     print(
-        f"trained {schemas} schemas in {result.sim_seconds:.0f} s simulated, {result.wall_seconds:.1f} s wall "
-        f"({result.speed:.0f}x real time): {result.actions} actions, {result.resets} robot resets, "
+        f"trained {schemas} schemas in {result.sim_seconds:.0f} s simulated, {timing}: "
+        f"{result.actions} actions, {result.resets} robot resets, "
         f"{result.kept} samples kept, {result.rejected} rejected as too similar, "
         f"{result.surplus} for schemas already full"
     )

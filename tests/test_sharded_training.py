@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+import os
+
 import numpy as np
 import pytest
 
@@ -9,8 +12,21 @@ import actors.sharded_training
 from actors.model_file import load_models
 from actors.region_grid import DEFAULT_GRID, RegionGrid
 from actors.schema_model import MODALITIES
-from actors.sharded_training import ShardJob, collect_shard, shard_regions, shard_seed, train_sharded
+from actors.sharded_training import (
+    ShardJob,
+    checkpoint_files,
+    checkpoint_path,
+    collect_shard,
+    load_checkpoint,
+    load_checkpoints,
+    save_checkpoint,
+    shard_jobs,
+    shard_regions,
+    shard_seed,
+    train_sharded,
+)
 from actors.training import train_models
+from runtime import InputError
 from runtime.cli import main
 from world import WorldParams
 
@@ -107,3 +123,86 @@ def test_train_refuses_more_shards_than_regions_with_one_line_before_training(tm
     err = capsys.readouterr().err
     assert err == "schemabot train: error: --shards 51: expected at most the grid's 50 regions (one per shard)\n"
     assert not (tmp_path / "m.json").exists()
+
+
+# -- checkpoints: a stopped training in shards continues (`train --shards K --resume`) ----------
+
+
+def test_a_shard_checkpoint_gives_back_its_samples_and_counts_exactly(tmp_path):
+    job = ShardJob(PARAMS, 1, 5, 3, 1, 10, COARSE, "closest")
+    collected = collect_shard(job)
+    path = save_checkpoint(str(tmp_path / "out.json.shards"), job, collected)
+    assert path.endswith("shard-1-of-3.npz")
+    loaded = load_checkpoint(path, job)
+    assert loaded.samples.keys() == collected.samples.keys()
+    for key, (training, held_out) in collected.samples.items():
+        for mine, theirs in zip(
+            (*training, *held_out), (*loaded.samples[key][0], *loaded.samples[key][1]), strict=True
+        ):
+            assert theirs.dtype == mine.dtype and theirs.shape == mine.shape and theirs.tobytes() == mine.tobytes()
+    assert dataclasses.replace(loaded, samples={}) == dataclasses.replace(collected, samples={})
+    other = dataclasses.replace(job, seed=6)
+    with pytest.raises(
+        InputError, match=r"shard-1-of-3.npz: this shard was trained with other settings \(seed differ\)"
+    ):
+        load_checkpoint(path, other)
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    with pytest.raises(InputError, match="bad.npz: not a shard checkpoint"):
+        load_checkpoint(str(tmp_path / "bad.npz"), job)
+
+
+def test_a_resumed_training_loads_the_finished_shards_and_gives_the_same_model(tmp_path):
+    folder = str(tmp_path / "models.json.shards")
+    whole = train_sharded(PARAMS, 1, 4, 2, workers=1, grid=COARSE, checkpoints=folder)
+    assert checkpoint_files(folder) == ["shard-0-of-2.npz", "shard-1-of-2.npz"]  # each saved as it finished
+    jobs = shard_jobs(PARAMS, 1, 4, 2, grid=COARSE)
+    first = load_checkpoint(checkpoint_path(folder, jobs[0]), jobs[0])
+    # shard 0 "stopped after finishing": its file says 1000 more actions, so a rerun would show
+    save_checkpoint(folder, jobs[0], dataclasses.replace(first, actions=first.actions + 1000))
+    os.unlink(checkpoint_path(folder, jobs[1]))  # shard 1 had not finished
+    snapshots = []
+    finished = load_checkpoints(folder, jobs)
+    assert list(finished) == [0]
+    resumed = train_sharded(
+        PARAMS, 1, 4, 2, workers=1, grid=COARSE, checkpoints=folder, finished=finished, on_progress=snapshots.append
+    )
+    assert weights(resumed.models) == weights(whole.models)
+    assert resumed.actions == whole.actions + 1000  # shard 0 was loaded, not run again
+    assert snapshots[0].filled == len(MODALITIES) * len(shard_regions(COARSE, 2, 0))  # the progress starts from it
+    assert checkpoint_files(folder) == ["shard-0-of-2.npz", "shard-1-of-2.npz"]
+    with pytest.raises(
+        InputError, match=r"shard-0-of-2.npz: a shard of another training in shards \(this one has 3 shards\)"
+    ):
+        load_checkpoints(folder, shard_jobs(PARAMS, 1, 4, 3, grid=COARSE))  # the files are a 2-shard training's
+
+
+def test_train_keeps_no_shards_after_the_model_and_refuses_to_overwrite_an_unfinished_one(
+    tmp_path, capsys, monkeypatch
+):
+    real = actors.sharded_training.train_sharded
+
+    def one_sample_per_schema(params, samples_per_schema, seed, shards, **options):
+        return real(params, 1, seed, shards, **options)
+
+    monkeypatch.setattr(actors.sharded_training, "train_sharded", one_sample_per_schema)
+    monkeypatch.chdir(tmp_path)
+    grid = ["--set", "schemas.region_width_p1=0.5", "--set", "schemas.region_width_p2=0.5"]
+    argv = ["train", "--seed", "3", "--samples-per-schema", "10", "--shards", "2", "--workers", "1", *grid]
+    assert main(argv) == 0
+    assert (tmp_path / "models.json").exists() and not (tmp_path / "models.json.shards").exists()
+    capsys.readouterr()
+    (tmp_path / "models.json.shards").mkdir()
+    (tmp_path / "models.json.shards" / "shard-0-of-2.npz").write_bytes(b"")
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        "schemabot train: error: models.json.shards holds 1 finished shards of an earlier training: give --resume "
+        "to continue it, or remove the folder to start again\n"
+    )
+    assert main([*argv, "--resume"]) == 2  # an empty file is no shard of this training: one line, before training
+    assert capsys.readouterr().err == (
+        "schemabot train: error: models.json.shards/shard-0-of-2.npz: not a shard checkpoint written by "
+        "`schemabot train --shards` (unreadable)\n"
+    )
+    assert main(["train", "--resume", "--out", "m.json"]) == 2
+    assert "--resume continues a training in shards" in capsys.readouterr().err
