@@ -176,7 +176,7 @@ def test_a_resumed_training_loads_the_finished_shards_and_gives_the_same_model(t
         load_checkpoints(folder, shard_jobs(PARAMS, 1, 4, 3, grid=COARSE))  # the files are a 2-shard training's
 
 
-def test_train_keeps_no_shards_after_the_model_and_refuses_to_overwrite_an_unfinished_one(
+def test_train_resumes_from_its_shards_removes_them_with_the_model_and_never_restarts_over_them(
     tmp_path, capsys, monkeypatch
 ):
     real = actors.sharded_training.train_sharded
@@ -190,7 +190,17 @@ def test_train_keeps_no_shards_after_the_model_and_refuses_to_overwrite_an_unfin
     argv = ["train", "--seed", "3", "--samples-per-schema", "10", "--shards", "2", "--workers", "1", *grid]
     assert main(argv) == 0
     assert (tmp_path / "models.json").exists() and not (tmp_path / "models.json.shards").exists()
+    first = load_models(tmp_path / "models.json")
     capsys.readouterr()
+    jobs = shard_jobs(PARAMS, 1, 3, 2, grid=COARSE)  # the bundled `random` world is the default one
+    # as if stopped after shard 0; recorded as the command's N = 10, whose samples the patch makes N = 1's
+    save_checkpoint("models.json.shards", dataclasses.replace(jobs[0], samples_per_schema=10), collect_shard(jobs[0]))
+    assert main([*argv, "--resume"]) == 0
+    captured = capsys.readouterr()
+    assert "in 2 shards on 1 processes, 1 of them resumed from models.json.shards" in captured.err
+    assert "1 of the 2 shards in an earlier run, this run" in captured.out
+    assert weights(load_models(tmp_path / "models.json")) == weights(first)
+    assert not (tmp_path / "models.json.shards").exists()
     (tmp_path / "models.json.shards").mkdir()
     (tmp_path / "models.json.shards" / "shard-0-of-2.npz").write_bytes(b"")
     assert main(argv) == 2
