@@ -322,8 +322,8 @@ def train_sharded(
     started = wall_time()
     latest: dict[int, TrainingSnapshot] = {k: final_snapshot(jobs[k], part) for k, part in finished.items()}
     to_run = [job for job in jobs if job.shard not in finished]
-    if finished and on_progress is not None:
-        _drain(queue_module.Queue(), latest, on_progress, target, changed=True)
+    if finished:  # the progress starts from the shards done earlier
+        _report(latest, on_progress, target)
     if to_run:
         context = multiprocessing.get_context("spawn")  # no fork of a process that may hold threads
         with context.Manager() as manager:
@@ -357,8 +357,9 @@ def train_sharded(
     )
 
 
-def _drain(progress, latest: dict[int, TrainingSnapshot], on_progress, target: int, *, changed: bool = False) -> None:
-    """Fold the shards' reports into one snapshot for ``on_progress``."""
+def _drain(progress, latest: dict[int, TrainingSnapshot], on_progress, target: int) -> None:
+    """Fold the shards' reports into ``latest``; report the sum if any arrived."""
+    changed = False
     while True:
         try:
             shard, snapshot = progress.get_nowait()
@@ -366,7 +367,13 @@ def _drain(progress, latest: dict[int, TrainingSnapshot], on_progress, target: i
             break
         latest[shard] = snapshot
         changed = True
-    if changed and on_progress is not None:
+    if changed:
+        _report(latest, on_progress, target)
+
+
+def _report(latest: dict[int, TrainingSnapshot], on_progress, target: int) -> None:
+    """One snapshot for ``on_progress``: the shards' latest, summed."""
+    if on_progress is not None:
         on_progress(
             TrainingSnapshot(
                 sim_seconds=sum(s.sim_seconds for s in latest.values()),
