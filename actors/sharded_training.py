@@ -15,7 +15,7 @@ shards is not the model of one training with the same seed (K = 1 is exactly ``s
 train``); it is a pure function of (world, N, seed, K), whatever the number of worker processes
 (``--workers``), and its ``created_by`` names K.  What it buys: the K runs share no state, so
 with W cores the wall time falls by up to min(K, W) — the region grids of ``region-size`` need
-~930 000 s simulated at 0.05 × 0.05 (2 400 schemas).  Interleaving makes every shard span the
+~465 000 s simulated at 0.05 × 0.05 (2 400 schemas).  Interleaving makes every shard span the
 whole of p, so the shards' explorations look alike and take about as long.
 
 A long training survives a stop: given a folder (``schemabot train`` uses ``OUT.shards`` beside
