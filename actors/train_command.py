@@ -63,14 +63,23 @@ class ProgressDisplay:
 
     Called with a :class:`~actors.training.TrainingSnapshot` after every action; it decides
     by wall time whether to draw (``now`` is injectable for tests).  The ETA extrapolates the
-    wall time spent so far by the fraction of samples kept.
+    wall time spent so far by the samples kept in it.  ``resumed``: the first snapshot is what an
+    earlier run did (a ``--resume``), so the speed and the ETA count only what comes after it.
     """
 
     def __init__(
-        self, stream: TextIO, *, tty: bool | None = None, now: Callable[[], float] = wall_time, schemas: int = 150
+        self,
+        stream: TextIO,
+        *,
+        tty: bool | None = None,
+        now: Callable[[], float] = wall_time,
+        schemas: int = 150,
+        resumed: bool = False,
     ) -> None:
         self.stream = stream
         self.schemas = schemas  # how many schemas the run trains (150 on the default grid)
+        self.resumed = resumed
+        self.start = None  # the snapshot progress is counted from (set by the first call if resumed)
         self.tty = stream.isatty() if tty is None else tty
         self.now = now
         self.started = now()
@@ -82,8 +91,10 @@ class ProgressDisplay:
     def line(self, snapshot) -> str:
         elapsed = self.now() - self.started
         fraction = snapshot.fraction
-        eta = elapsed * (1.0 - fraction) / fraction if fraction > 0 else math.inf
-        speed = snapshot.sim_seconds / elapsed if elapsed > 0 else math.inf
+        kept0, sim0 = (self.start.kept, self.start.sim_seconds) if self.start is not None else (0, 0.0)
+        ran = snapshot.kept - kept0  # samples kept in this run's wall time
+        eta = elapsed * (snapshot.target - snapshot.kept) / ran if ran > 0 else math.inf
+        speed = (snapshot.sim_seconds - sim0) / elapsed if elapsed > 0 else math.inf
         return (
             f"schemas full {snapshot.filled}/{self.schemas}, samples kept {snapshot.kept}/{snapshot.target} "
             f"({100 * fraction:.0f}%), rejected {snapshot.rejected}, "
@@ -91,6 +102,9 @@ class ProgressDisplay:
         )
 
     def __call__(self, snapshot) -> None:
+        if self.resumed and self.start is None:
+            self.start = snapshot
+            self.started = self.now()
         if self.tty:
             now = self.now()
             if now - self.last_draw >= PROGRESS_INTERVAL:
@@ -279,7 +293,7 @@ def train_main(args: argparse.Namespace) -> int:
         file=sys.stderr,
         flush=True,
     )
-    display = ProgressDisplay(sys.stderr, schemas=schemas)
+    display = ProgressDisplay(sys.stderr, schemas=schemas, resumed=bool(finished))
     last = []
 
     def on_progress(snapshot) -> None:

@@ -209,6 +209,17 @@ def test_progress_without_a_terminal_prints_a_line_every_tenth_with_an_eta():
     assert lines[-1].endswith("ETA 0s")
 
 
+def test_a_resumed_training_counts_its_speed_and_eta_from_where_it_resumed():
+    stream, wall = io.StringIO(), FakeWall()
+    display = ProgressDisplay(stream, tty=False, now=wall, resumed=True)
+    wall.t = 5.0
+    display(_snapshot(500))  # half the samples, kept by an earlier run
+    wall.t += 10.0  # this run: 100 samples (300 s simulated) in 10 s
+    display(_snapshot(600))
+    last = stream.getvalue().splitlines()[-1]
+    assert "(60%)" in last and "(30x real time), ETA 40s" in last  # 400 to go at 10 per second
+
+
 def test_sigterm_stops_training_cleanly_with_status_130_and_writes_nothing(tmp_path):
     """SIGTERM (`kill`, `timeout`, a batch scheduler) is handled as Ctrl-C: one line, no model
     file, no traceback or pending-task noise from the event loop."""
