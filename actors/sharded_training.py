@@ -258,11 +258,9 @@ def load_checkpoint(path: str, job: ShardJob) -> CollectedSamples:
 
 def load_checkpoints(folder: str, jobs: list[ShardJob]) -> dict[int, CollectedSamples]:
     """The finished shards of ``jobs`` found in ``folder`` (none if it does not exist), by shard."""
-    if not os.path.isdir(folder):
-        return {}
     expected = {os.path.basename(checkpoint_path(folder, job)): job for job in jobs}
-    for name in sorted(os.listdir(folder)):
-        if name.endswith(".npz") and name not in expected:
+    for name in checkpoint_files(folder):
+        if name not in expected:
             raise InputError(
                 f"{shown(os.path.join(folder, name))}: a shard of another training in shards "
                 f"(this one has {len(jobs)} shards): remove the folder to start again"
