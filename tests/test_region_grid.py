@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pytest
 
-from actors.model_file import content_hash, load_models, models_document, save_models
+from actors.model_file import content_hash, load_models, models_document, save_models, world_param_differences
 from actors.planner import ForwardSearch
 from actors.region_grid import DEFAULT_GRID, RegionGrid
 from actors.schema_model import (
@@ -399,6 +399,23 @@ def test_the_region_size_spec_runs_each_grid_with_its_own_bundled_model_at_20_se
         "grid-0.05": (0.05, "grid-0.05"),
     }
     assert [c.source for c in spec.claims][:2] == ["§4.5", "§4.5"]
+
+
+def test_each_region_size_model_is_bundled_on_its_conditions_grid_with_the_same_training():
+    from lab.spec import load_experiment
+
+    for condition in load_experiment("region-size").conditions:
+        if condition.scenario != "continuous-leaky":
+            continue
+        width = condition.overrides.get("schemas.region_width_p1", 0.2)
+        models = load_models(bundled_model_path(condition.overrides["controller.model"]))
+        assert models.grid == RegionGrid.of_widths(width, width), condition.name
+        assert len(models) == 3 * models.grid.n_regions  # 24, 150, 600, 2 400 schemas
+        assert (models.seed, models.samples_per_schema, models.obstacle_target) == (2022, 100, "end")
+        assert models.created_by.startswith(
+            "schemabot train --samples-per-schema 100 --seed 2022 --scenario random --out scenarios/models/"
+        )
+        assert world_param_differences(models.world, WorldParams().to_dict()) == []  # the default world
 
 
 def test_the_random_baseline_names_its_requests_regions_on_the_scenarios_grid(tmp_path):
