@@ -398,7 +398,11 @@ def test_the_region_size_spec_runs_each_grid_with_its_own_bundled_model_at_20_se
         "grid-0.1": (0.1, "grid-0.1"),
         "grid-0.05": (0.05, "grid-0.05"),
     }
-    assert [c.source for c in spec.claims][:2] == ["§4.5", "§4.5"]
+    assert [(c.source, c.a, c.b) for c in spec.claims][:3] == [
+        ("§4.5", "grid-0.1", "grid-0.2"),
+        ("§4.5", "grid-0.05", "grid-0.2"),
+        ("§4.5", "grid-0.5", "grid-0.2"),
+    ]  # every finer grid, and the coarser one, against the paper's
 
 
 def test_each_region_size_model_is_bundled_on_its_conditions_grid_with_the_same_training():
