@@ -42,6 +42,9 @@ BUNDLED = (
     "actors.schema:CONTINUOUS",
     "actors.schema:CONTINUOUS_LEAKY",
     "actors.planner:FORWARD_SEARCH",
+    "actors.still:STILL",
+    "actors.flee:FLEE",
+    "actors.forager:FORAGER",
 )
 
 

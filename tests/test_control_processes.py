@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import json
 from pathlib import Path
 
@@ -10,6 +11,7 @@ import pytest
 
 from actors.competition import SchemaSettings
 from actors.control import (
+    BUNDLED,
     ControlProcess,
     control_process,
     control_processes,
@@ -22,6 +24,10 @@ from actors.system import ROBOT_SYSTEM
 from runtime import RunOptions, ScenarioError, capture_trace, load_scenario, run_scenario
 from runtime.cli import main
 
+# The processes declared by the package itself (actors/control.py's BUNDLED), by name.
+BUNDLED_NAMES = tuple(
+    getattr(importlib.import_module(spec.partition(":")[0]), spec.partition(":")[2]).name for spec in BUNDLED
+)
 STEADY_TURN_SCENARIO = str(Path(__file__).parent / "steady-turn.toml")
 
 
@@ -36,8 +42,14 @@ def steady_turn():
 
 def test_the_bundled_processes_are_found_by_name_with_their_motor_policy():
     processes = control_processes()
-    assert list(processes) == ["random", "serial", "continuous", "continuous-leaky", "forward-search"]
-    assert [p.name for p in processes.values() if p.accept_while_busy] == ["continuous", "continuous-leaky"]
+    bundled = [name for name in processes if name in BUNDLED_NAMES]
+    assert bundled == list(BUNDLED_NAMES)  # the bundled ones first, in their declared order
+    # The motor policy of each paper process (§5.1): only the continuous ones revise an action.
+    assert {n: processes[n].accept_while_busy for n in ("serial", "continuous", "continuous-leaky")} == {
+        "serial": False,
+        "continuous": True,
+        "continuous-leaky": True,
+    }
     assert control_process("serial").settings is SchemaSettings
     assert control_process("forward-search").settings is ForwardSearchSettings
     with pytest.raises(ValueError, match="unknown control process 'nope' \\(known: random, serial"):
@@ -46,7 +58,11 @@ def test_the_bundled_processes_are_found_by_name_with_their_motor_policy():
 
 def test_the_controller_section_is_kind_and_each_setting_once_from_the_processes():
     names = [f.name for f in dataclasses.fields(controller_section())]
-    assert names == ["kind", *(f.name for f in dataclasses.fields(SchemaSettings)), "search_depth", "search_width"]
+    expected = ["kind"]
+    for process in control_processes().values():  # each process's keys, first declaration wins
+        expected += [f.name for f in dataclasses.fields(process.settings) if f.name not in expected]
+    assert names == expected
+    assert names[: 1 + len(dataclasses.fields(SchemaSettings))] == ["kind", *(f.name for f in dataclasses.fields(SchemaSettings))]
     kind = dataclasses.fields(controller_section())[0]
     assert kind.metadata["choices"] == tuple(control_processes())
     assert ROBOT_SYSTEM.sections["controller"] is controller_section()
