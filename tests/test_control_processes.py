@@ -62,7 +62,10 @@ def test_the_controller_section_is_kind_and_each_setting_once_from_the_processes
     for process in control_processes().values():  # each process's keys, first declaration wins
         expected += [f.name for f in dataclasses.fields(process.settings) if f.name not in expected]
     assert names == expected
-    assert names[: 1 + len(dataclasses.fields(SchemaSettings))] == ["kind", *(f.name for f in dataclasses.fields(SchemaSettings))]
+    assert names[: 1 + len(dataclasses.fields(SchemaSettings))] == [
+        "kind",
+        *(f.name for f in dataclasses.fields(SchemaSettings)),
+    ]
     kind = dataclasses.fields(controller_section())[0]
     assert kind.metadata["choices"] == tuple(control_processes())
     assert ROBOT_SYSTEM.sections["controller"] is controller_section()

@@ -8,7 +8,10 @@ controller is a small state machine, pure Python, fed by its own ``numpy.random.
 - *wander*: straight motion at ``speed`` in a direction drawn uniformly when the mode starts;
 - *toward* (with probability ``toward_probability``): a predator heads for the robot's current
   position, re-aimed every step (a pursuit: "straight" between steps); a prey heads for a point
-  of the central region drawn uniformly when the mode starts, and stops on it when it arrives.
+  of the central region drawn uniformly when the mode starts, and stops on it when it arrives;
+- a predator with ``pursues_beyond_region`` chases the robot whatever its mode while the robot is
+  outside the central region ("although it can reach any location in space, the robot is
+  constantly chased by predators", §4.1); its modes go on being drawn, so its stream is the same.
 
 Every mode draw takes the same four uniforms from the generator, whatever mode results, so a
 creature's stream of modes depends only on its seed and on the times at which modes end.
@@ -33,6 +36,7 @@ class CreatureController:
         "speed",
         "toward_probability",
         "chases_robot",
+        "pursues_beyond_region",
         "region_half_size",
         "min_duration",
         "max_duration",
@@ -52,6 +56,7 @@ class CreatureController:
         toward_probability: float,
         chases_robot: bool,
         region_half_size: float,
+        pursues_beyond_region: bool = False,
         min_duration: float,
         max_duration: float,
         rng: np.random.Generator,
@@ -59,6 +64,7 @@ class CreatureController:
         self.speed = speed  # [m/s]
         self.toward_probability = toward_probability
         self.chases_robot = chases_robot
+        self.pursues_beyond_region = pursues_beyond_region
         self.region_half_size = region_half_size  # [m]
         self.min_duration = min_duration  # [s]
         self.max_duration = max_duration  # [s]
@@ -92,7 +98,10 @@ class CreatureController:
         if now >= self.mode_ends_at:
             self.start_mode(now)
         speed = self.speed
-        if self.mode == WANDER:
+        if self.mode == WANDER and not (
+            self.pursues_beyond_region
+            and (abs(robot_x) > self.region_half_size or abs(robot_y) > self.region_half_size)
+        ):
             return speed * self.direction_x, speed * self.direction_y
         if self.chases_robot:
             dx, dy = robot_x - x, robot_y - y

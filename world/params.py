@@ -253,6 +253,15 @@ class WorldParams:
             "check": _probability_error,
         },
     )
+    predator_pursuit_outside: bool = field(
+        default=False,
+        metadata={
+            "unit": "1",
+            "doc": "while the robot is outside the central region, every predator chases it, whatever its mode",
+            "source": "paper §4.1: 'although it can reach any location in space, the robot is constantly "
+            "chased by predators'",
+        },
+    )
     predator_respawn_min_distance: float = field(
         default=8.0,
         metadata={

@@ -239,6 +239,7 @@ class World:
                     params.predator_chase_probability if i < params.predator_count else params.prey_homing_probability
                 ),
                 chases_robot=i < params.predator_count,
+                pursues_beyond_region=i < params.predator_count and params.predator_pursuit_outside,
                 region_half_size=params.region_half_size,
                 min_duration=params.creature_mode_min_duration,
                 max_duration=params.creature_mode_max_duration,
