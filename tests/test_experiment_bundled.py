@@ -58,6 +58,7 @@ def test_figure5_right_in_miniature_on_a_dask_local_cluster(tmp_path):
     per_decision = {
         e["condition"]: e["figures"]["predictions_per_decision"]
         for e in read_episodes(tmp_path / EPISODES_FILE).episodes
+        if e["condition"].startswith("depth-")  # the planners; the reference policies do not search
     }
     assert per_decision == {"depth-1": 60.0, "depth-2": 1260.0, "depth-3": 25260.0}  # 3 x (20, 420, 8420)
 

@@ -55,17 +55,13 @@ def test_the_bundled_experiments_load_with_the_paper_protocol():
 def test_conditions_run_their_scenario_with_overrides_and_the_same_seeds():
     spec = load_experiment("leak-tau", seeds=3, duration=5.0)
     plan = plan_episodes(spec)
-    assert len(plan.tasks) == 5 * 3
-    assert [(t.condition, t.seed) for t in plan.tasks[:6]] == [
-        ("tau-0.1", 1),
-        ("tau-0.25", 1),
-        ("tau-0.5", 1),
-        ("tau-1", 1),
-        ("tau-2", 1),
-        ("tau-0.1", 2),
-    ]
-    tau = {name: s.section("controller").tau_leak for name, s in plan.scenarios.items()}
-    assert tau == {"tau-0.1": 0.1, "tau-0.25": 0.25, "tau-0.5": 0.5, "tau-1": 1.0, "tau-2": 2.0}
+    names = [c.name for c in spec.conditions]
+    assert len(plan.tasks) == len(names) * 3
+    # Seed by seed, every condition in the spec's order: the same worlds start every condition.
+    assert [(t.condition, t.seed) for t in plan.tasks[: len(names) + 1]] == [*((n, 1) for n in names), (names[0], 2)]
+    taus = {"tau-0.1": 0.1, "tau-0.25": 0.25, "tau-0.5": 0.5, "tau-1": 1.0, "tau-2": 2.0}
+    tau = {name: plan.scenarios[name].section("controller").tau_leak for name in taus}
+    assert tau == taus
     assert {t.table["scenario"]["duration"] for t in plan.tasks} == {5.0}
 
 
@@ -215,7 +211,8 @@ def test_the_list_names_each_bundled_experiment(capsys):
     assert main(["experiment", "--list"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert [line.split()[0] for line in lines] == BUNDLED
-    assert "(3 conditions, 20 seeds x 600 s)" in lines[1]
+    conditions = len(load_experiment(BUNDLED[1]).conditions)
+    assert f"({conditions} conditions, 20 seeds x 600 s)" in lines[1]
 
 
 def test_a_missing_bundled_model_stops_before_anything_is_written(tmp_path, capsys):
