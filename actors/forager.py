@@ -4,8 +4,9 @@ The yardstick of competence without learning (docs/reproduction.md, "The world, 
 reference policies").  On the same noisy percepts as the schemas (§4.2), every
 ``forager_period`` it applies four rules, in the robot's frame (x forward, y left):
 
-1. **Flee or forage.**  If the closest predator is within ``forager_danger_distance``, the goal
-   is the direction away from it — sideways (to the side away from it) when that direction is
+1. **Flee or forage.**  If the closest predator is within ``forager_danger_distance`` and coming
+   closer (its velocity points toward the robot), or within 2 m whatever it does, the goal is
+   the direction away from it — sideways (to the side away from it) when that direction is
    behind, because turning round takes the robot about a second (π rad/s at most) while a
    chasing predator closes in; otherwise the goal is the closest prey.
 2. **Walls push.**  Each direction (N, E, S, W) closer to a wall than ``forager_wall_distance``
@@ -14,15 +15,16 @@ reference policies").  On the same noisy percepts as the schemas (§4.2), every
    ahead within ``forager_wall_distance`` it turns to the freer side (W or E) instead, so it
    never dithers between the two ways round a wall.
 4. **Drive.**  p₁ = ``forager_cruise`` × max(0, cos φ) while foraging (forward only when facing
-   the goal), the whole cruise while fleeing; both scaled by the free distance ahead over the
+   the goal), slowed in proportion within 2 m of the prey so that it stays on it rather than
+   overshoot; the whole cruise while fleeing; both scaled by the free distance ahead over the
    ray range, so it slows down as a wall comes near.
 
 Unlike the schemas it sees all three modalities at once: like the forward-search planner, it is
 outside the paper's constraint 3 on purpose, to be compared with.  Each decision replaces the
 running action (the motor accepts requests while busy, as for the continuous processes), so the
 robot is steered at 1 / forager_period Hz.  The rules were shaped on development seeds 101–106
-in the world of before the calibration and frozen before the calibration round
-(docs/reproduction.md); nothing was tuned on evaluation seeds.
+during the calibration's exploration (docs/reproduction/calibration/) and frozen before its
+choice stage; nothing was tuned on evaluation seeds.
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ from actors.region_grid import DEFAULT_GRID, RegionGrid
 from runtime import LATEST, Actor, Envelope
 from world import MODALITIES, TICK_HZ
 
+CLOSE_FRACTION = 0.4  # ours: within 0.4 x the danger distance (2 m) a predator is fled whatever it does
+ARRIVE_DISTANCE = 2.0  # [m] ours: the forager slows within this of its prey, so it stays on it
 # (N, E, S, W) as unit vectors in the robot frame (x forward, y left; E is the robot's right).
 DIRECTIONS = ((1.0, 0.0), (0.0, -1.0), (-1.0, 0.0), (0.0, 1.0))
 
@@ -101,8 +105,12 @@ def forager_action(
     are (x, y, vx, vy) of the closest one in the robot frame [m, m/s] (velocities unused).
     Pure: no state, no noise.  The four rules are the module docstring's.
     """
-    qx, qy = predator[0], predator[1]
-    fleeing = math.hypot(qx, qy) < settings.forager_danger_distance
+    qx, qy, qvx, qvy = predator
+    distance = math.hypot(qx, qy)
+    danger = settings.forager_danger_distance
+    # A near predator is fled if it comes closer (its velocity points toward the robot), and
+    # whatever it does once it is within CLOSE_FRACTION of the danger distance.
+    fleeing = distance < danger and (distance < CLOSE_FRACTION * danger or qx * qvx + qy * qvy < 0.0)
     if fleeing:
         away_x, away_y = _unit(-qx, -qy)
         if away_x < 0.0:  # the way out is behind: dodge sideways rather than turn round
@@ -123,7 +131,10 @@ def forager_action(
         p2 = 1.0 if obstacles[3] >= obstacles[1] else -1.0
     else:
         p2 = min(1.0, max(-1.0, bearing / (0.5 * math.pi)))
-    drive = 1.0 if fleeing else max(0.0, math.cos(bearing))
+    if fleeing:
+        drive = 1.0
+    else:  # forward when facing the goal, slower as the prey comes within ARRIVE_DISTANCE
+        drive = max(0.0, math.cos(bearing)) * min(1.0, math.hypot(prey[0], prey[1]) / ARRIVE_DISTANCE)
     p1 = settings.forager_cruise * drive * min(1.0, ahead / ray_range)
     return p1, p2
 

@@ -125,6 +125,7 @@ class WorldActor(Actor):
             **{f"accumulated_reward_{shape}": round(value, 6) for shape, value in self.yardstick_reward.items()},
             "wall_contact_seconds": round(self.contact_ticks * TICK_SECONDS, 4),
             "prey_eaten": world.prey_eaten,
+            "prey_touches": world.prey_touches,
             "predator_catches": world.predator_catches,
             "wall_contacts": world.wall_contacts,
             "distance_travelled": round(world.distance_travelled, 3),

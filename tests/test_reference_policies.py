@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from actors.forager import ForagerSettings, forager_action
+from actors.forager import ARRIVE_DISTANCE, ForagerSettings, forager_action
 from runtime import RunOptions, capture_trace, load_scenario, run_scenario
 from world import TICK_HZ, WorldParams
 from world.creatures import WANDER, CreatureController
@@ -58,19 +58,30 @@ def test_the_forager_heads_for_the_closest_prey_at_cruise_speed_when_nothing_thr
     assert p2 == pytest.approx(-0.5) and p1 == pytest.approx(SETTINGS.forager_cruise * math.cos(math.pi / 4))
 
 
-def test_a_predator_within_the_danger_distance_beats_any_prey():
+def test_the_forager_slows_as_it_arrives_on_its_prey():
+    p1, _ = forager_action(CLEAR, (ARRIVE_DISTANCE / 2, 0.0, 0.0, 0.0), FAR, SETTINGS)
+    assert p1 == pytest.approx(SETTINGS.forager_cruise / 2)
+    p1, _ = forager_action(CLEAR, (0.0, 0.0, 0.0, 0.0), FAR, SETTINGS)  # on it: stay
+    assert p1 == 0.0
+
+
+def test_a_predator_coming_closer_within_the_danger_distance_beats_any_prey():
     prey_ahead = (1.0, 0.0, 0.0, 0.0)
-    behind = (-2.0, 0.0, 0.0, 0.0)  # a predator 2 m behind: flee straight ahead, full cruise
+    behind = (-3.0, 0.0, 1.0, 0.0)  # 3 m behind, coming on: flee straight ahead at full cruise
     assert forager_action(CLEAR, prey_ahead, behind, SETTINGS) == (pytest.approx(SETTINGS.forager_cruise), 0.0)
-    ahead_left = (2.0, 1.0, 0.0, 0.0)  # ahead on the left: dodge to the right, sideways, full cruise
-    p1, p2 = forager_action(CLEAR, prey_ahead, ahead_left, SETTINGS)
-    assert (p1, p2) == (pytest.approx(SETTINGS.forager_cruise), -1.0)
-    p1_far, _ = forager_action(CLEAR, (0.0, 3.0, 0.0, 0.0), (SETTINGS.forager_danger_distance + 0.1, 0.0, 0, 0))
-    assert p1_far == pytest.approx(0.0, abs=1e-12)  # just beyond the danger distance: the prey on its left rules
+    ahead_left = (3.0, 1.5, -1.0, 0.0)  # ahead on the left, coming on: dodge right, sideways, full cruise
+    assert forager_action(CLEAR, prey_ahead, ahead_left, SETTINGS) == (pytest.approx(SETTINGS.forager_cruise), -1.0)
+    going_away = (-3.0, 0.0, -1.0, 0.0)  # 3 m behind but leaving: the prey rules (slowed on arrival)
+    assert forager_action(CLEAR, prey_ahead, going_away, SETTINGS) == (pytest.approx(SETTINGS.forager_cruise / 2), 0.0)
+    close = (-1.5, 0.0, -1.0, 0.0)  # within 2 m: fled whatever it does
+    assert forager_action(CLEAR, prey_ahead, close, SETTINGS) == (pytest.approx(SETTINGS.forager_cruise), 0.0)
+    beyond = (SETTINGS.forager_danger_distance + 0.1, 0.0, -1.0, 0.0)  # coming on, but beyond the danger distance
+    p1, p2 = forager_action(CLEAR, (0.0, 3.0, 0.0, 0.0), beyond, SETTINGS)
+    assert (p1, p2) == (pytest.approx(0.0, abs=1e-12), 1.0)  # the prey on its left rules
 
 
 def test_a_predator_dead_ahead_is_dodged_to_the_freer_side():
-    dead_ahead = (2.0, 0.0, 0.0, 0.0)
+    dead_ahead = (2.5, 0.0, -1.0, 0.0)
     wall_left = (2.0, 2.0, 2.0, 0.7)  # W (left) nearer than E (right): dodge right
     _, p2 = forager_action(wall_left, (5.0, 0.0, 0.0, 0.0), dead_ahead, SETTINGS)
     assert p2 == -1.0

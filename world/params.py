@@ -317,6 +317,14 @@ class WorldParams:
             "check": _probability_error,
         },
     )
+    prey_eaten_on_contact: bool = field(
+        default=True,
+        metadata={
+            "unit": "1",
+            "doc": "a prey the robot touches is eaten and reappears elsewhere (else the robot passes over it)",
+            "source": "ours",
+        },
+    )
     prey_respawn_min_distance: float = field(
         default=3.0,
         metadata={

@@ -91,8 +91,10 @@ class World:
     ``world._chipmunk_calls`` is built (and ``SCHEMABOT_PURE_PYTHON`` is unset) the robot's
     velocity function, the rays and the body states run compiled, bit for bit the Python here.
 
-    Events. Robot touches a prey → ``prey_eaten += 1`` and the prey reappears at a free point of
-    the region at least ``prey_respawn_min_distance`` from the robot. A predator touches the
+    Events. Robot starts touching a prey → ``prey_touches += 1``; with ``prey_eaten_on_contact``
+    also ``prey_eaten += 1`` and the prey reappears at a free point of the region at least
+    ``prey_respawn_min_distance`` from the robot (without it, the robot passes over the prey,
+    which goes on its way). A predator touches the
     robot → ``predator_catches += 1`` and the predator reappears on the region's border at least
     ``predator_respawn_min_distance`` from the robot (ours: otherwise one predator would count a
     catch every tick). The robot starts touching a wall segment → ``wall_contacts += 1`` (contact
@@ -117,6 +119,7 @@ class World:
         "_robot_rng",
         "_time",
         "_prey_eaten",
+        "_prey_touches",
         "_predator_catches",
         "_wall_contacts",
         "_distance_travelled",
@@ -181,6 +184,7 @@ class World:
 
         self._time = 0.0  # [s]
         self._prey_eaten = 0
+        self._prey_touches = 0
         self._predator_catches = 0
         self._wall_contacts = 0
         self._distance_travelled = 0.0  # [m]
@@ -465,7 +469,10 @@ class World:
 
     def _on_prey_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data) -> None:
         arbiter.process_collision = False
-        self._pending_prey.append(arbiter.shapes[1].creature_index)
+        if self.params.prey_eaten_on_contact:
+            self._pending_prey.append(arbiter.shapes[1].creature_index)
+        else:
+            self._prey_touches += 1
 
     def _on_predator_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data) -> None:
         arbiter.process_collision = False
@@ -477,6 +484,7 @@ class World:
         # Sorted and de-duplicated: the order of callbacks within a substep must not matter.
         for index in sorted(set(self._pending_prey)):
             self._prey_eaten += 1
+            self._prey_touches += 1
             body = self._prey_bodies[index]
             body.position = self._free_prey_point(rng)
             body.velocity = (0.0, 0.0)
@@ -500,8 +508,13 @@ class World:
 
     @property
     def prey_eaten(self) -> int:
-        """Number of prey the robot touched since reset."""
+        """Number of prey the robot ate since reset (0 unless ``prey_eaten_on_contact``)."""
         return self._prey_eaten
+
+    @property
+    def prey_touches(self) -> int:
+        """Number of times the robot started touching a prey since reset (eaten or passed over)."""
+        return self._prey_touches
 
     @property
     def predator_catches(self) -> int:

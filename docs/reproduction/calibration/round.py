@@ -41,8 +41,8 @@ DURATION = 600.0  # [s] the paper's 10 minutes (§5.1)
 REACHES = (0.1, 0.2, 0.3)  # [m] contact reaches scored
 LENGTHS = (0.5, 0.75, 1.0, 1.5, 2.0, 3.0)  # [m] prey and predator decay lengths scored
 # The reward grid ``score`` searches (prey weight 1: the unit of reward, criteria.md).
-OBSTACLE_WEIGHTS = (0.25, 0.5, 1.0)
-PREDATOR_WEIGHTS = (0.25, 0.5, 1.0, 1.5, 2.0, 3.0)
+OBSTACLE_WEIGHTS = (0.1, 0.25, 0.5, 1.0)
+PREDATOR_WEIGHTS = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)
 PIECES_TOPICS = ("raw.obstacles", "raw.prey", "raw.predator")
 FIGURES = (
     "accumulated_reward",
@@ -151,10 +151,10 @@ def run(configs_path: str, first: int, last: int, out_path: str, workers: int = 
         for line in Path(out_path).read_text(encoding="utf-8").splitlines():
             row = json.loads(line)
             done.add((row["config"], json.dumps(row["set"], sort_keys=True), row["policy"], row["seed"]))
-    jobs = [
+    jobs = [  # seed by seed, so that a stopped round has every configuration on its first seeds
         (c["name"], c.get("set", {}), policy, seed)
-        for c in configs
         for seed in range(first, last + 1)
+        for c in configs
         for policy in POLICIES
         if (c["name"], json.dumps(c.get("set", {}), sort_keys=True), policy, seed) not in done
     ]
