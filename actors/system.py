@@ -296,8 +296,10 @@ class RobotSystem:
             *reference_lines(summary),
             f"reward: {summary['reward']}",
             *schema_lines(summary),
-            f"prey eaten {summary['prey_eaten']}, predator catches {summary['predator_catches']}, "
-            f"wall contacts {summary['wall_contacts']}, distance travelled {summary['distance_travelled']:.1f} m",
+            f"prey eaten {summary['prey_eaten']} (touched {summary['prey_touches']}), "
+            f"predator catches {summary['predator_catches']}, wall contacts {summary['wall_contacts']} "
+            f"({summary['wall_contact_seconds']:.1f} s in contact), "
+            f"distance travelled {summary['distance_travelled']:.1f} m",
             f"outside the central region {summary['outside_region_seconds']:.1f} s, "
             f"mean distance from its centre {summary['mean_centre_distance']:.1f} m",
             f"actions {summary['actions']} (replaced mid-flight {summary['actions_replaced']}, "

@@ -200,11 +200,12 @@ class WorldParams:
         },
     )
     robot_start_radius: float = field(
-        default=1.5,
+        default=8.0,
         metadata={
             "unit": "m",
             "doc": "reset puts the robot at a uniform random point within this distance of the centre",
-            "source": "ours: starts inside the maze, never inside a wall",
+            "source": "ours, calibrated on reference policies (docs/reproduction.md): anywhere among the walls; "
+            "started at the centre, where the prey paths cross, a robot that never moved outscored every controller",
             "ge": 0.0,
             "le": 1000.0,
             "bound": "ours: inside the region (checked against region_half_size too)",
@@ -234,11 +235,12 @@ class WorldParams:
         },
     )
     predator_speed: float = field(
-        default=1.5,
+        default=1.0,
         metadata={
             "unit": "m/s",
             "doc": "speed of a predator in either mode",
-            "source": "ours: below the robot's top speed (6 m/s) so the robot can outrun predators",
+            "source": "ours, calibrated on reference policies (docs/reproduction.md): at 1.5 m/s the "
+            "hand-written forager spent a third of every episode fleeing outside the region",
             "ge": 0.0,
             "le": 100.0,
             "bound": "ours: faster, a predator crosses the region between two ticks",
@@ -275,11 +277,12 @@ class WorldParams:
     )
     # --- prey (paper §4.1) ---
     prey_count: int = field(
-        default=6,
+        default=3,
         metadata={
             "unit": "1",
             "doc": "number of prey",
-            "source": "ours: enough that one is usually within reach",
+            "source": "ours, calibrated on reference policies (docs/reproduction.md): with 6, a robot that "
+            "never moved was visited by enough prey to be paid for nothing",
             "ge": 1,
             "le": 100,
             "bound": "ours: every creature is stepped and sensed each tick; 100 keeps a run of minutes",
@@ -318,11 +321,13 @@ class WorldParams:
         },
     )
     prey_eaten_on_contact: bool = field(
-        default=True,
+        default=False,
         metadata={
             "unit": "1",
             "doc": "a prey the robot touches is eaten and reappears elsewhere (else the robot passes over it)",
-            "source": "ours",
+            "source": "ours, calibrated on reference policies (docs/reproduction.md): the paper's reward is "
+            "for proximity (§4.4) and §4.1 never says a prey disappears; eaten on contact, touching a prey "
+            "ended its reward",
         },
     )
     prey_respawn_min_distance: float = field(

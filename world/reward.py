@@ -137,13 +137,14 @@ class RewardParams:
         },
     )
     obstacle_weight: float = field(
-        default=1.0,
+        default=0.1,
         metadata={
             "unit": "reward",
             "doc": "wall penalty per direction in contact",
             "ge": 0.0,
             "le": 1e6,
-            "source": "ours: as much as a prey at the robot's centre",
+            "source": "ours, calibrated on reference policies (docs/reproduction.md): a tenth of a prey at the "
+            "robot's centre per direction in contact; at 0.25 and more no reward of the round met its criteria",
         },
     )
     prey_weight: float = field(
@@ -157,33 +158,36 @@ class RewardParams:
         },
     )
     prey_length: float = field(
-        default=2.0,
+        default=0.5,
         metadata={
             "unit": "m",
             "doc": "decay length of the prey reward",
             "gt": 0.0,
             "le": 1e3,
-            "source": "ours: predictions up to ~6 m away (one action) still differ (e^-3 ~ 0.05)",
+            "source": "ours, calibrated on reference policies (docs/reproduction.md): a prey pays when it is "
+            "within a metre or so; at 2 m a robot that never moved was paid by prey passing several metres away",
         },
     )
     predator_weight: float = field(
-        default=1.0,
+        default=0.25,
         metadata={
             "unit": "reward",
             "doc": "predator penalty with the predator at the robot's centre",
             "ge": 0.0,
             "le": 1e6,
-            "source": "ours: as much to lose from a predator as to win from a prey",
+            "source": "ours, calibrated on reference policies (docs/reproduction.md): by the round's rule, "
+            "the largest smallest slack over its criteria",
         },
     )
     predator_length: float = field(
-        default=2.0,
+        default=1.0,
         metadata={
             "unit": "m",
             "doc": "decay length of the predator penalty",
             "gt": 0.0,
             "le": 1e3,
-            "source": "ours: the prey's reach, so neither modality dominates by range",
+            "source": "ours, calibrated on reference policies (docs/reproduction.md): by the round's rule, "
+            "the largest smallest slack over its criteria",
         },
     )
 
