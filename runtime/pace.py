@@ -21,6 +21,7 @@ import contextlib
 import math
 import threading
 from collections.abc import Callable
+from typing import Any
 
 from runtime.clock import wall_time
 
@@ -36,14 +37,23 @@ class PaceGate:
     and the run's instants keep their order whatever the wall clock did.
     """
 
-    def __init__(self, hold: float = 0.0) -> None:
+    def __init__(
+        self,
+        hold: float = 0.0,
+        *,
+        wall: Callable[[], float] = wall_time,
+        timer: Callable[[float, Callable[[], None]], Any] = threading.Timer,
+    ) -> None:
         self.limit = hold  # [s] simulated: nothing beyond it runs until the gate moves
         self.speed: float | None = None  # paced: simulated s per wall s
         self.held = True
         self._anchor = (0.0, 0.0)  # (wall time, simulated time) where pacing started
         self._changed = asyncio.Event()
-        self._timer: threading.Timer | None = None
-        self._wanted = math.inf  # [s] the earliest instant a waiter wants (pacing)
+        self._wall = wall  # the wall clock and the timer factory (injected by tests)
+        self._new_timer = timer
+        self._timer: Any = None  # the one armed wall-clock timer (``threading.Timer``), or None
+        self._armed = 0  # bumped at each arming: a timer that fires after it was replaced is ignored
+        self._wanted = math.inf  # [s] the earliest instant a waiter wants, which the armed timer is for
         self.waits = 0  # how many times a sleeper waited (figures)
         self.on_wait: Callable[[], None] | None = None  # told each time a sleeper starts waiting
         self.sleepers: set[asyncio.Future] = set()  # sleepers past the gate (the clock's), woken if it is lowered
@@ -81,7 +91,7 @@ class PaceGate:
         self._stop_pacing()
         self.held = False
         self.speed = speed
-        self._anchor = (wall_time(), now)
+        self._anchor = (self._wall(), now)
         lowered = now < self.limit
         self.limit = now
         self._moved(lowered)
@@ -99,34 +109,45 @@ class PaceGate:
     def _stop_pacing(self) -> None:
         self.speed = None
         self._wanted = math.inf
+        self._disarm()
+
+    def _disarm(self) -> None:
+        self._armed += 1
         if self._timer is not None:
             self._timer.cancel()
             self._timer = None
 
     def _arm(self, t: float) -> None:
-        """Wake (in wall time) when the pace allows ``t``, at most every ``PACE_QUANTUM``."""
-        self._wanted = min(self._wanted, t)
-        if self._timer is not None or self.speed is None:
+        """Wake (in wall time) when the pace allows ``t``, at most every ``PACE_QUANTUM``.
+
+        The timer is for the *earliest* instant any waiter wants: a waiter that wants an earlier
+        one than the armed timer's re-arms it.  (Keeping the first waiter's timer froze a paced
+        run: the sleeper of the run's end, at its duration, came first and armed a timer that
+        long in wall time, and the next tick's sleepers waited behind it.)
+        """
+        if self.speed is None or (self._timer is not None and t >= self._wanted):
             return
+        self._disarm()
+        self._wanted = min(self._wanted, t)
         wall, sim = self._anchor
-        delay = max(wall + (self._wanted - sim) / self.speed - wall_time(), PACE_QUANTUM)
+        delay = max(wall + (self._wanted - sim) / self.speed - self._wall(), PACE_QUANTUM)
         loop = asyncio.get_running_loop()
-        speed = self.speed
+        speed, armed = self.speed, self._armed
 
         def fire() -> None:
             with contextlib.suppress(RuntimeError):  # the loop closed meanwhile: nobody waits
-                loop.call_soon_threadsafe(self._advance, speed)
+                loop.call_soon_threadsafe(self._advance, speed, armed)
 
-        self._timer = threading.Timer(delay, fire)
+        self._timer = self._new_timer(delay, fire)
         self._timer.daemon = True
         self._timer.start()
 
-    def _advance(self, speed: float) -> None:
-        self._timer = None
-        if self.speed != speed:  # paused or re-paced meanwhile
+    def _advance(self, speed: float, armed: int) -> None:
+        if armed != self._armed or self.speed != speed:  # re-armed, paused or re-paced meanwhile
             return
+        self._timer = None
         wall, sim = self._anchor
-        self.limit = sim + (wall_time() - wall) * speed
+        self.limit = max(self.limit, sim + (self._wall() - wall) * speed)
         self._wanted = math.inf
         self._moved()
 

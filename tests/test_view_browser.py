@@ -19,6 +19,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 import urllib.error
 import urllib.request
 
@@ -36,6 +37,7 @@ WAIT = 30.0  # [s] wall: the longest a condition of the page may take (a backsto
 HOTTEST = (253, 231, 37)  # the heatmap's colour for the best region (view.js HEAT[-1])
 CANVAS = 560  # [px] the world canvas
 VIEW_MARGIN = 0.5  # [m] as frame.py
+PACED_SECONDS = 10.0  # [s] wall: how long the default pace is watched
 
 
 def _browser_missing() -> str | None:
@@ -56,6 +58,7 @@ def browser():
         if os.environ.get("CI") == "true":
             pytest.fail(f"the browser tests need a browser in CI: {missing}")
         pytest.skip(missing)
+    os.environ.setdefault("SE_AVOID_STATS", "true")  # Selenium Manager sends no usage statistics
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
@@ -66,6 +69,10 @@ def browser():
         "--no-sandbox",
         "--disable-dev-shm-usage",
         "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
         "--window-size=1060,900",
         "--force-device-scale-factor=1",
     ):
@@ -190,6 +197,22 @@ def test_the_live_page_draws_the_robot_the_best_region_and_the_last_action_of_th
     assert figures(result.summary) == reference_figures
     (page,) = result.summary["view_pages"]
     assert page["sent"] >= 1
+
+
+def test_the_live_page_at_its_default_pace_runs_the_run_at_one_simulated_second_per_second(browser, tmp_path):
+    # The page as a user opens it: no ?pace=, so the speed menu's default (1x real time).
+    run = LiveRun(tmp_path, "default-pace", duration=PACED_SECONDS + 6.0)
+    browser.get(run.url)
+    wait_until(browser, lambda d: int(status(d).get("tick", -1)) >= 30, "the run starts at the page's pace")
+    start_tick, start = int(status(browser)["tick"]), time.monotonic()
+    target = start_tick + round(PACED_SECONDS * 60)
+    wait_until(browser, lambda d: int(status(d)["tick"]) >= target, f"the run reaches tick {target}")
+    ticks, seconds = int(status(browser)["tick"]) - start_tick, time.monotonic() - start
+    pace = ticks / 60 / seconds  # simulated s per wall s
+    assert 0.8 <= pace <= 1.2, f"{ticks} ticks in {seconds:.2f} s of wall time: {pace:.2f}x, expected 1x"
+    browser.find_element("id", "speed").send_keys("max")  # the rest as fast as it goes
+    wait_until(browser, lambda d: status(d).get("ended") == "1", "the page sees the end")
+    assert run.join().outcome == "completed"
 
 
 def test_two_pages_pause_step_and_release_one_run_and_see_the_same_tick(browser, tmp_path, reference):
