@@ -422,23 +422,33 @@ class TraceServer:
             self._dir = None
 
 
-async def wall_wait(event: asyncio.Event, seconds: float) -> None:
-    """Wait until ``event`` is set or ``seconds`` of wall time have passed, whichever is first.
+def wall_timer(seconds: float, callback: Any) -> threading.Timer:
+    """Call ``callback()`` on the running loop after ``seconds`` of wall time; ``cancel()`` it.
 
-    The deadline is a thread's timer, not a loop timer: on the virtual clock a loop timer
-    fires at once. Waiting on an event with no loop timer pending makes looptime block in
-    ``select`` until I/O or the timer's wake-up arrives, so the wait costs no CPU.
+    A thread's timer, not a loop timer: on the virtual clock a loop timer fires at once, and
+    a pending one would make looptime jump the clock to it.
     """
     loop = asyncio.get_running_loop()
-    timeout = asyncio.Event()
 
     def wake() -> None:
         with contextlib.suppress(RuntimeError):  # the loop closed meanwhile: nobody waits
-            loop.call_soon_threadsafe(timeout.set)
+            loop.call_soon_threadsafe(callback)
 
     timer = threading.Timer(seconds, wake)
     timer.daemon = True
     timer.start()
+    return timer
+
+
+async def wall_wait(event: asyncio.Event, seconds: float) -> None:
+    """Wait until ``event`` is set or ``seconds`` of wall time have passed, whichever is first.
+
+    The deadline is a thread's timer (:func:`wall_timer`). Waiting on an event with no loop
+    timer pending makes looptime block in ``select`` until I/O or the timer's wake-up arrives,
+    so the wait costs no CPU.
+    """
+    timeout = asyncio.Event()
+    timer = wall_timer(seconds, timeout.set)
     try:
         await _first_of(event.wait(), timeout.wait())
     finally:

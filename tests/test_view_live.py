@@ -5,7 +5,13 @@ from __future__ import annotations
 
 import json
 import queue
+import signal
+import socket
+import subprocess
+import sys
 import threading
+import time
+import urllib.request
 
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
@@ -14,6 +20,7 @@ from runtime import RunOptions, load_scenario, run_scenario
 
 DURATION = 1.0  # [s] simulated
 WAIT = 30.0  # [s] wall: a backstop for a hung run, not a pace
+STOP_SECONDS = 5.0  # [s] wall: Ctrl-C stops a server within this, whatever its clients do
 
 
 def run_with_page(tmp_path, page, duration=DURATION) -> tuple[bytes, dict]:
@@ -106,3 +113,85 @@ def test_a_page_that_never_acks_is_sent_one_frame_and_the_run_goes_on(tmp_path):
     (stalled,) = summary["view_pages"]
     assert stalled["sent"] <= 2 and stalled["dropped"] > 0
     assert trace == reference(tmp_path)[0]
+
+
+# -- connections that never become a page ------------------------------------------------------
+
+SCHEMABOT = [sys.executable, "-m", "runtime.cli"]
+
+
+def idle_connections(url: str, count: int) -> list[socket.socket]:
+    """``count`` TCP connections to the view's port that say nothing, and one unfinished GET."""
+    port = int(url.split(":")[2].split("/")[0])
+    sockets = [socket.create_connection(("127.0.0.1", port), timeout=WAIT) for _ in range(count)]
+    slow = socket.create_connection(("127.0.0.1", port), timeout=WAIT)
+    slow.sendall(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\n")  # and never the blank line
+    return [*sockets, slow]
+
+
+def closed_by_the_server(s: socket.socket) -> bool:
+    s.settimeout(WAIT)
+    try:
+        return s.recv(1) == b""
+    except ConnectionResetError:
+        return True
+    finally:
+        s.close()
+
+
+def test_idle_and_unfinished_connections_do_not_keep_a_live_run_from_ending_and_printing_its_json(tmp_path):
+    process = subprocess.Popen(
+        [*SCHEMABOT, "run", "random", "--duration", "1", "--view", "--json"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        url = process.stderr.readline().split()[2]
+        held = idle_connections(url, 40)  # more than the server keeps: the rest are closed at once
+        with connect(url.replace("http", "ws") + "ws", open_timeout=WAIT) as ws:
+            ws.recv(timeout=WAIT)
+            ws.send('{"cmd": "pace", "speed": 0}')
+            frames_until(ws, lambda m: m["type"] == "end")
+        out, _ = process.communicate(timeout=WAIT)  # on main: never, while a connection is idle
+        assert process.returncode == 0 and json.loads(out)["outcome"] == "completed"
+        assert all(closed_by_the_server(s) for s in held)
+    finally:
+        process.kill()
+        process.wait()
+
+
+def test_a_connection_that_never_asks_is_closed_after_the_request_time(tmp_path, monkeypatch):
+    import actors.view.server as server
+
+    monkeypatch.setattr(server, "REQUEST_SECONDS", 0.2)
+
+    def page(ws, run):
+        (idle,) = idle_connections(ws.request.headers["Host"].join(["http://", "/x/"]), 0)
+        assert closed_by_the_server(idle)  # while the run is still held
+        assert run.is_alive()
+        ws.send('{"cmd": "pace", "speed": 0}')
+        frames_until(ws, lambda m: m["type"] == "end")
+
+    run_with_page(tmp_path, page)
+
+
+def test_the_replay_server_stops_at_once_on_ctrl_c_with_an_idle_connection_open(tmp_path):
+    trace = tmp_path / "run.jsonl"
+    scenario = load_scenario("random", {"scenario.duration": 1.0})
+    run_scenario(scenario, RunOptions(handle_sigint=False, record=str(trace)))
+    process = subprocess.Popen([*SCHEMABOT, "view", str(trace)], stderr=subprocess.PIPE, text=True)
+    try:
+        url = process.stderr.readline().split()[2]
+        held = idle_connections(url, 3)
+        with urllib.request.urlopen(url, timeout=WAIT) as response:  # the page is served meanwhile
+            assert response.status == 200
+        process.send_signal(signal.SIGINT)
+        started = time.monotonic()
+        assert process.wait(WAIT) == 0
+        assert time.monotonic() - started < STOP_SECONDS  # on main: ~20 s, blocked on the idle sockets
+        for s in held:
+            s.close()
+    finally:
+        process.kill()
+        process.wait()

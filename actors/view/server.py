@@ -14,6 +14,12 @@ messages:
   possible), and for a replay ``seek`` (``t`` [s]), ``next`` / ``prev`` (the next or previous
   moment: action start, contact, catch, prey eaten).
 
+Connections that never become a page cannot hold a run: at most ``MAX_CONNECTIONS`` TCP
+connections at once (past it the oldest one that has not asked anything is closed), a request must arrive within
+``REQUEST_SECONDS`` of wall time (an idle socket, a browser's unused preconnect, a
+slowloris' unfinished ``GET``), and ``close()`` aborts whatever is still open after a bounded
+wait, so ``run --view`` exits and ``schemabot view`` stops on Ctrl-C at once.
+
 Flow control, so that a page never slows a run: frames are *latest-wins* per page and one is
 in flight at a time (the next is sent after the page's ack), so a slow page sees fewer frames
 and a stalled page none; the frames it missed are counted (``dropped``).  Frames are built
@@ -38,12 +44,13 @@ from websockets.asyncio.server import ServerConnection, serve
 from websockets.datastructures import Headers
 from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
+from websockets.protocol import State
 
 from actors.messages import ActionEvent, RawCreatures, RawObstacles
 from actors.view.frame import COLOURS
 from actors.view.state import MOMENTS, TOPICS, Episode
 from runtime.clock import VIRTUAL_RESOLUTION
-from runtime.live import wall_wait
+from runtime.live import client_cap, wall_timer, wall_wait
 from runtime.trace import TopicFilter, TraceEvent
 from world import TICK_SECONDS
 
@@ -62,6 +69,9 @@ END_DRAIN = 5.0  # [s] wall: how long the last frame and the end may take to rea
 # for a page that stopped reading; 1 s was missed on a loaded machine, where the page, the server and the
 # run share one GIL)
 FRAME_RATE = 30.0  # [frames/s] wall, per page at most (ours: smooth to the eye, cheap for the run)
+REQUEST_SECONDS = 5.0  # [s] wall, ours (as the trace server's handshake): a browser asks in milliseconds
+MAX_CONNECTIONS = 32  # ours, as the trace server's cap (fewer under a low fd limit: runtime.live.client_cap)
+CLOSE_SECONDS = 2.0  # [s] wall: how long closing waits for connections to end before aborting them
 
 
 def _static(name: str) -> bytes:
@@ -109,7 +119,8 @@ class ViewServer:
         self.page_arrived = asyncio.Event()
         self.url = ""
         self._server: Any = None
-        self._tasks: set[asyncio.Task] = set()
+        self._connections: dict[ServerConnection, None] = {}  # every open TCP connection, page or not, oldest first
+        self.max_connections = client_cap()
 
     async def start(self) -> str:
         self._server = await serve(
@@ -117,17 +128,54 @@ class ViewServer:
             "127.0.0.1",
             self.port,
             process_request=self._process_request,
-            open_timeout=None,
+            open_timeout=None,  # a loop timer: on the virtual clock it would fire at once (REQUEST_SECONDS instead)
             ping_interval=None,
             close_timeout=1.0,
             max_size=MESSAGE_LIMIT,
             max_queue=64,
             server_header=None,
+            create_connection=self._connection_class(),
         )
         port = self._server.sockets[0].getsockname()[1] if hasattr(self._server, "sockets") else self.port
         self.port = port
         self.url = f"http://127.0.0.1:{port}/{self.token}/"
         return self.url
+
+    def _connection_class(self) -> type[ServerConnection]:
+        """websockets' connection, told to this server from the moment its TCP connection opens
+        (websockets' own bookkeeping starts only once a WebSocket is open)."""
+        server = self
+
+        class _Connection(ServerConnection):
+            def connection_made(self, transport: asyncio.BaseTransport) -> None:
+                super().connection_made(transport)
+                server._opened(self)
+
+            def connection_lost(self, exc: Exception | None) -> None:
+                super().connection_lost(exc)
+                server._connections.pop(self, None)
+
+        return _Connection
+
+    def _opened(self, connection: ServerConnection) -> None:
+        if len(self._connections) >= self.max_connections:
+            # At the cap, the oldest connection that has not asked anything yet makes room (a
+            # browser asks within milliseconds: what is silent is idle); with none, the new one goes.
+            silent = next((c for c in self._connections if c.request is None), None)
+            if silent is None:
+                connection.transport.abort()
+                return
+            self._connections.pop(silent)
+            silent.transport.abort()
+        self._connections[connection] = None
+
+        def too_slow() -> None:
+            if connection.request is None and connection.protocol.state is State.CONNECTING:
+                connection.transport.abort()
+
+        timer = wall_timer(REQUEST_SECONDS, too_slow)
+        connection.request_rcvd.add_done_callback(lambda _: timer.cancel())
+        connection.connection_lost_waiter.add_done_callback(lambda _: timer.cancel())
 
     # -- HTTP ----------------------------------------------------------------------------
 
@@ -235,12 +283,31 @@ class ViewServer:
             await task
 
     async def close(self) -> None:
+        """Stop listening, close the pages' WebSockets, abort every other connection; bounded in
+        wall time (``CLOSE_SECONDS``), whatever the peers do."""
         if self._server is None:
             return
         server, self._server = self._server, None
+        for connection in list(self._connections):  # never asked, or asked and answered: nothing to say
+            if connection.protocol.state is not State.OPEN:
+                connection.transport.abort()
         server.close(close_connections=True)
-        with contextlib.suppress(Exception):
-            await server.wait_closed()
+        closed = asyncio.Event()
+
+        async def wait_closed() -> None:
+            with contextlib.suppress(Exception):
+                await server.wait_closed()
+            closed.set()
+
+        waiter = asyncio.ensure_future(wait_closed())
+        await wall_wait(closed, CLOSE_SECONDS)
+        for connection in list(self._connections):  # a page that stopped reading
+            connection.transport.abort()
+        if not closed.is_set():
+            await wall_wait(closed, CLOSE_SECONDS)
+        waiter.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await waiter
 
     def figures(self, latest: int | None = None) -> list[dict[str, int]]:
         """Per page that connected: frames sent, and ticks up to ``latest`` it was not sent."""
