@@ -127,12 +127,12 @@ def shown(path: str | os.PathLike[str]) -> str:
     return text if text.isprintable() else repr(text)
 
 
-def read_input(path: str | os.PathLike[str], what: str, limit: int, error: type[InputError] = InputError) -> bytes:
-    """The bytes of the user's file ``path`` (``what`` names it in messages: "scenario file").
+def open_regular(path: str | os.PathLike[str], what: str, error: type[InputError] = InputError) -> BinaryIO:
+    """The user's file ``path`` opened for reading in binary (``what`` names it in messages).
 
     Refused with one line (``error``): missing, not a regular file (a folder, a FIFO, a device
-    such as /dev/zero), larger than ``limit`` bytes, or unreadable.  The type and the size are
-    checked on the opened file (``fstat``), opened without blocking, so a FIFO never hangs.
+    such as /dev/zero or a socket), or unreadable.  The type is checked on the opened file
+    (``fstat``), opened without blocking, so a FIFO never hangs and nothing is read first.
     """
     name = shown(path)
     try:
@@ -149,17 +149,28 @@ def read_input(path: str | os.PathLike[str], what: str, limit: int, error: type[
             raise error(f"{what} {name} is a directory, expected a file")
         if not stat.S_ISREG(info.st_mode):
             raise error(f"{what} {name} is not a regular file (a device, a FIFO or a socket), expected a file")
-        if info.st_size > limit:
-            raise error(f"{what} {name} is {info.st_size} bytes, larger than the {limit} bytes a {what} may have")
-        with os.fdopen(fd, "rb") as stream:
-            fd = -1  # the stream closes it
-            try:
-                data = stream.read(limit + 1)
-            except OSError as exc:
-                raise error(f"{what} {name} cannot be read: {exc.strerror or exc}") from None
-    finally:
-        if fd >= 0:
-            os.close(fd)
+        stream = os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+    return stream
+
+
+def read_input(path: str | os.PathLike[str], what: str, limit: int, error: type[InputError] = InputError) -> bytes:
+    """The bytes of the user's file ``path`` (``what`` names it in messages: "scenario file").
+
+    Refused with one line (``error``): what :func:`open_regular` refuses, or larger than
+    ``limit`` bytes (checked on the opened file before reading, and while reading).
+    """
+    name = shown(path)
+    with open_regular(path, what, error) as stream:
+        size = os.fstat(stream.fileno()).st_size
+        if size > limit:
+            raise error(f"{what} {name} is {size} bytes, larger than the {limit} bytes a {what} may have")
+        try:
+            data = stream.read(limit + 1)
+        except OSError as exc:
+            raise error(f"{what} {name} cannot be read: {exc.strerror or exc}") from None
     if len(data) > limit:  # grew while we read it
         raise error(f"{what} {name} is larger than the {limit} bytes a {what} may have")
     return data

@@ -23,12 +23,14 @@ import gzip
 import io
 import json
 import os
+import zlib
 from collections.abc import Callable, Iterable, Iterator
-from typing import Any, Protocol, TextIO
+from typing import Any, Protocol
 
 import structlog
 
-from runtime.files import PartialFile
+from runtime.errors import InputError
+from runtime.files import PartialFile, open_regular, shown
 from runtime.messages import Envelope, json_default, payload_of
 
 Processor = Callable[[Any, str, dict], Any]
@@ -217,20 +219,81 @@ class JsonlRecorder:
         self._partial.discard()
 
 
-def open_trace(path: str | os.PathLike[str]) -> TextIO:
-    """Open a recorded trace for reading as text, gzip-compressed or not (told by its first bytes)."""
-    with open(path, "rb") as probe:
-        compressed = probe.read(2) == GZIP_MAGIC
-    if compressed:
-        return gzip.open(path, "rt", encoding="utf-8", newline="\n")
-    return open(path, encoding="utf-8", newline="\n")
+TRACE_LINE_LIMIT = 16 << 20  # [bytes] ours: the longest line a recording holds is its header (~10 KB)
+# A recording compresses ~5x (the region values' lines ~10x); a run of zeros or of empty lines,
+# what a gzip bomb holds, ~1000x.  Past this ratio, once this much has come out, it is not a trace.
+GZIP_RATIO_LIMIT = 100  # ours
+GZIP_RATIO_FLOOR = 8 << 20  # [bytes] decompressed: below it no ratio is checked (a small file may compress well)
+
+
+def trace_lines(path: str | os.PathLike[str], what: str = "trace") -> Iterator[tuple[int, str]]:
+    """The lines of a recording (plain or gzip, told by its first bytes), numbered from 1.
+
+    Reads in bounded memory whatever the file holds: refused with one :class:`InputError` line
+    are a file that is not a regular file (a device such as /dev/zero, a FIFO, a folder; nothing
+    is read), a damaged or truncated gzip stream, a line longer than ``TRACE_LINE_LIMIT``, a gzip
+    stream that inflates more than ``GZIP_RATIO_LIMIT`` times (a bomb), and bytes that are not
+    UTF-8.  Each line keeps its newline (the last one may have none: a truncated file).
+    """
+    name = shown(path)
+    raw = open_regular(path, what)
+    with raw:
+        try:
+            compressed = raw.read(2) == GZIP_MAGIC
+            raw.seek(0)
+            stream: Any = gzip.GzipFile(fileobj=raw, mode="rb") if compressed else raw
+            number = 0
+            inflated = 0
+            while True:
+                line = stream.readline(TRACE_LINE_LIMIT + 1)
+                if not line:
+                    return
+                number += 1
+                if len(line) > TRACE_LINE_LIMIT:
+                    raise InputError(
+                        f"{what} {name}: line {number} is longer than {TRACE_LINE_LIMIT} bytes: "
+                        "not a JSON-lines trace (schemabot run --record)"
+                    )
+                if line == b"\n" or line == b"\r\n":
+                    raise InputError(f"{what} {name}: line {number} is empty: not a JSON-lines trace")
+                if compressed:
+                    inflated += len(line)
+                    if inflated > GZIP_RATIO_FLOOR and inflated > GZIP_RATIO_LIMIT * max(1, raw.tell()):
+                        raise InputError(
+                            f"{what} {name}: the gzip stream inflates more than {GZIP_RATIO_LIMIT} times its size "
+                            f"(a recording compresses ~5 times): not a trace"
+                        )
+                try:
+                    text = line.decode("utf-8")
+                except UnicodeDecodeError:
+                    raise InputError(
+                        f"{what} {name}: line {number} is not UTF-8 text: not a JSON-lines trace "
+                        "(schemabot run --record)"
+                    ) from None
+                yield number, text
+        except (EOFError, zlib.error, gzip.BadGzipFile) as exc:  # cut short, or damaged
+            reason = exc or type(exc).__name__
+            raise InputError(f"{what} {name}: a damaged or truncated gzip stream ({reason})") from None
+        except OSError as exc:
+            raise InputError(f"{what} {name} cannot be read: {exc.strerror or exc}") from None
 
 
 def read_trace(path: str | os.PathLike[str]) -> Iterator[dict[str, Any]]:
-    """The events of a recording (``--record``, plain or ``.gz``), one dict per line, in order."""
-    with open_trace(path) as lines:
-        for line in lines:
-            yield json.loads(line)
+    """The events of a recording (``--record``, plain or ``.gz``), one dict per line, in order.
+
+    Bad input (see :func:`trace_lines`, and a line that is not a JSON object) is one
+    :class:`InputError` line naming the file and the line.
+    """
+    for number, line in trace_lines(path):
+        try:
+            event = json.loads(line)
+        except ValueError:
+            raise InputError(
+                f"trace {shown(path)}: line {number} is not JSON, expected a JSON-lines trace (schemabot run --record)"
+            ) from None
+        if not isinstance(event, dict):
+            raise InputError(f"trace {shown(path)}: line {number} is not a trace event (a JSON object)")
+        yield event
 
 
 RUN_TOPIC = "runtime.run"  # the topic of a recording's first line, which says what ran

@@ -107,7 +107,7 @@ def bad_inputs(path, tmp_path):
         "garbage": ([str(garbage), "--out", str(tmp_path / "b.gif")], "not"),
         "another format": ([str(headless), "--out", str(tmp_path / "c.gif")], "not a schemabot recording"),
         "empty": ([str(empty), "--out", str(tmp_path / "d.gif")], "empty"),
-        "missing": ([str(tmp_path / "none.jsonl"), "--out", str(tmp_path / "e.gif")], "no such trace file"),
+        "missing": ([str(tmp_path / "none.jsonl"), "--out", str(tmp_path / "e.gif")], "does not exist"),
         "--from past the end": ([str(path), "--out", str(tmp_path / "f.gif"), "--from", "99"], "past the end"),
         "unwritable --out": ([str(path), "--out", str(tmp_path / "no" / "such" / "g.gif")], "does not exist"),
         "--out a directory": ([str(path), "--out", str(tmp_path)], "expected a .gif or .mp4"),
@@ -158,7 +158,7 @@ def test_view_refuses_a_trace_of_another_system_in_one_line(tmp_path, capsys):
         unregister_system("toy")
     assert main(["view", str(path)]) == 2
     err = capsys.readouterr().err
-    assert err == f"schemabot view: error: {path}: a trace of system 'toy'; the view draws the robot system's\n"
+    assert err == f"schemabot view: error: trace {path}: a trace of system 'toy'; the view draws the robot system's\n"
 
 
 def cli(argv: list[str]) -> int:

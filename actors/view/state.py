@@ -36,7 +36,8 @@ from actors.region_grid import DEFAULT_GRID, RegionGrid, scenario_grid
 from actors.view.frame import FrameEvent, FrameState
 from actors.world_actor import true_modal_rewards
 from runtime import InputError, Scenario
-from runtime.trace import open_trace
+from runtime.files import shown
+from runtime.trace import RUN_TOPIC, trace_lines
 from world import TICK_HZ, TICK_SECONDS, WorldParams
 
 TOPICS = ("raw.obstacles", "raw.prey", "raw.predator", "blackboard.region", "motor.action")
@@ -449,65 +450,73 @@ class Episode:
 # -- recordings ---------------------------------------------------------------------------
 
 
-def _lines(path: str) -> Iterator[tuple[int, str]]:
-    try:
-        handle = open_trace(path)  # plain or gzip (--record FILE.gz)
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such trace file") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read the trace ({exc.strerror or exc})") from None
-    with handle:
-        try:
-            yield from enumerate(handle, start=1)
-        except UnicodeDecodeError:
-            raise InputError(f"{path}: not a text file, expected a JSON-lines trace (schemabot run --record)") from None
-        except (EOFError, OSError) as exc:  # gzip: cut short (EOFError) or damaged (BadGzipFile)
-            raise InputError(f"{path}: a damaged or truncated gzip trace ({exc})") from None
-
-
 _WANTED = tuple(f'"topic":"{t}"' for t in TOPICS)
+_OBSTACLES = '"topic":"raw.obstacles"'  # a tick's first message: the previous tick is whole
 
 
-def read_trace(path: str | os.PathLike[str]) -> Episode:
-    """The episode of a recording (``schemabot run --record FILE``), every tick kept.
+def iter_trace(path: str | os.PathLike[str], window: int | None = None) -> Iterator[tuple[Episode, int]]:
+    """Read a recording (``schemabot run --record FILE``) in one pass, yielding ``(episode, tick)``
+    each time a tick is whole (its world, its regions, its actions: when the next tick's rays
+    come, or the file ends).  ``window`` [ticks] keeps only the recent ticks (a clip, drawn as
+    it is read, in memory that does not grow with the recording); None keeps them all.
 
-    Raises :class:`InputError` (one line) for a file that is missing, not JSON lines,
-    truncated, of another format (no run header, another system) or without world messages.
+    Raises :class:`InputError` (one line) for a file that is missing, not a regular file, not
+    JSON lines, damaged, truncated, a gzip bomb (:func:`runtime.trace.trace_lines`), of another
+    format (no run header, another system) or without world messages.
     """
     path = os.fspath(path)
-    lines = _lines(path)
+    lines = trace_lines(path)
     first = next(lines, None)
     if first is None:
-        raise InputError(f"{path}: empty file, expected a JSON-lines trace (schemabot run --record)")
+        raise InputError(f"trace {shown(path)}: empty file, expected a JSON-lines trace (schemabot run --record)")
     header = _parse(path, *first)
-    if header.get("topic") != "runtime.run" or not isinstance(header.get("payload"), dict):
+    if header.get("topic") != RUN_TOPIC or not isinstance(header.get("payload"), dict):
         raise InputError(
-            f"{path}: not a schemabot recording (line 1 is not its run header); "
+            f"trace {shown(path)}: not a schemabot recording (line 1 is not its run header); "
             "record one with `schemabot run --record FILE`"
         )
     info = header["payload"]
     if info.get("system") != "robot":
-        raise InputError(f"{path}: a trace of system {info.get('system')!r}; the view draws the robot system's")
+        raise InputError(
+            f"trace {shown(path)}: a trace of system {info.get('system')!r}; the view draws the robot system's"
+        )
     scenario = _scenario(path, info)
-    episode = Episode(scenario.section("world"), info, grid=scenario_grid(scenario))
+    episode = Episode(scenario.section("world"), info, window=window, grid=scenario_grid(scenario))
     number, last = first
+    shown_tick = -1
     for number, line in lines:
         last = line
+        if not line.startswith("{"):  # every event is a JSON object: so is what the view skips
+            raise InputError(f"trace {shown(path)}: line {number}: not a trace event (a JSON object)")
         if not any(key in line for key in _WANTED):
-            continue  # percepts, commands, requests: parsed only to be skipped otherwise
+            continue  # percepts, commands, requests: not parsed, only skipped
+        if _OBSTACLES in line and episode.ticks - 1 > shown_tick:  # the next tick begins
+            shown_tick = episode.ticks - 1
+            yield episode, shown_tick
         try:
             episode.feed(json.loads(line))
         except (ValueError, KeyError, TypeError, IndexError) as exc:
             raise InputError(
-                f"{path}: line {number}: not a trace event ({type(exc).__name__}); the file is damaged or truncated"
+                f"trace {shown(path)}: line {number}: not a trace event ({type(exc).__name__}); "
+                "the file is damaged or truncated"
             ) from None
     if not last.endswith("\n"):
-        raise InputError(f"{path}: line {number}: truncated (the last line is incomplete)")
+        raise InputError(f"trace {shown(path)}: line {number}: truncated (the last line is incomplete)")
     if episode.ticks == 0:
         raise InputError(
-            f"{path}: no world messages (raw.obstacles, raw.prey, raw.predator) in the trace; "
+            f"trace {shown(path)}: no world messages (raw.obstacles, raw.prey, raw.predator) in the trace; "
             "was it recorded with --record and no topic filter?"
         )
+    if episode.ticks - 1 > shown_tick:
+        yield episode, episode.ticks - 1
+
+
+def read_trace(path: str | os.PathLike[str]) -> Episode:
+    """The episode of a recording, every tick kept (a replay); bad input as :func:`iter_trace`."""
+    ticks = iter_trace(path)
+    episode, _ = next(ticks)  # iter_trace yields at least the last tick, or raises
+    for _ in ticks:
+        pass
     return episode
 
 
@@ -516,10 +525,10 @@ def _parse(path: str, number: int, line: str) -> dict[str, Any]:
         value = json.loads(line)
     except ValueError:
         raise InputError(
-            f"{path}: line {number}: not JSON, expected a JSON-lines trace (schemabot run --record)"
+            f"trace {shown(path)}: line {number}: not JSON, expected a JSON-lines trace (schemabot run --record)"
         ) from None
     if not isinstance(value, dict):
-        raise InputError(f"{path}: line {number}: not a trace event (a JSON object)")
+        raise InputError(f"trace {shown(path)}: line {number}: not a trace event (a JSON object)")
     return value
 
 
@@ -528,9 +537,9 @@ def _scenario(path: str, info: dict[str, Any]) -> Scenario:
 
     table = info.get("table")
     if not isinstance(table, dict):
-        raise InputError(f"{path}: the run header has no scenario table")
+        raise InputError(f"trace {shown(path)}: the run header has no scenario table")
     try:
         scenario = scenario_from_table(table, name=str(info.get("scenario", "?")), source=f"{path} (header)")
     except InputError as exc:
-        raise InputError(f"{path}: the recorded scenario does not load here: {exc}") from None
+        raise InputError(f"trace {shown(path)}: the recorded scenario does not load here: {exc}") from None
     return scenario
