@@ -239,7 +239,7 @@ class ExplorerActor(Actor):
 
     def on_start(self) -> None:
         self.rng = actor_generator(self.seed, self.seed_key)
-        self.subscribe("motor.action", fifo(EVENT_INBOX))
+        self.subscribe("motor.action", fifo(EVENT_INBOX, resume=True))  # a restart resumes from the last event
         self.subscribe(SCHEMA_FULL_TOPIC, fifo(len(MODALITIES) * self.grid.n_regions))
         self.subscribe(MODALITY_FULL_TOPIC, fifo(len(MODALITIES)))
 

@@ -24,7 +24,7 @@ from actors.perception import modality_bounds
 from actors.randomness import actor_generator
 from actors.region_grid import DEFAULT_GRID
 from actors.schema_model import SchemaModels
-from runtime import LATEST, Actor, Envelope, fifo
+from runtime import RESUMED_LATEST, Actor, Envelope, fifo
 from runtime.clock import wall_time
 from world import DEFAULT_REWARD, MODALITIES, ModalReward, WorldParams
 
@@ -135,9 +135,11 @@ class ForwardSearchPlanner(Actor):
 
     def on_start(self) -> None:
         self.rng = actor_generator(self.seed, self.seed_key)
+        # Resumed: a restarted planner is handed the last percepts and action event again, so it
+        # decides on the current state instead of waiting for an action that is not coming.
         for modality in self.search.modalities:
-            self.subscribe(f"percept.{modality}", LATEST)
-        self.subscribe("motor.action", fifo(16))
+            self.subscribe(f"percept.{modality}", RESUMED_LATEST)
+        self.subscribe("motor.action", fifo(16, resume=True))
 
     def on_message(self, envelope: Envelope) -> None:
         msg = envelope.message

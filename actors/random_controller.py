@@ -19,7 +19,9 @@ class RandomController(Actor):
 
     def on_start(self) -> None:
         self.rng = actor_generator(self.seed, self.seed_key)
-        self.subscribe("motor.action", fifo(16))
+        # Resumed: a restarted controller is handed the last action event again (the one it
+        # failed on, if that was the last), so it requests the next action instead of waiting.
+        self.subscribe("motor.action", fifo(16, resume=True))
 
     def on_message(self, envelope: Envelope) -> None:
         event = envelope.message

@@ -10,7 +10,7 @@ from runtime.actor import Actor
 from runtime.clock import Clock, RealtimeClock, VirtualClock
 from runtime.config import build_section, section_to_dict
 from runtime.errors import InputError, RunFailed, ScenarioError
-from runtime.mailbox import LATEST, MailboxFull, Policy, fifo
+from runtime.mailbox import LATEST, RESUMED_LATEST, MailboxFull, Policy, fifo
 from runtime.messages import Envelope, message, payload_of
 from runtime.runner import RunOptions, RunResult, run_scenario
 from runtime.scenario import (
@@ -27,6 +27,7 @@ from runtime.trace import capture_trace
 
 __all__ = [
     "LATEST",
+    "RESUMED_LATEST",
     "Actor",
     "ActorRestarted",
     "ActorSystem",

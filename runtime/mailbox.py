@@ -8,6 +8,13 @@ Two policies, declared by the subscriber (ROS 2 QoS has the same split):
 * :func:`fifo` — bounded first-in first-out, for commands and requests.  When the inbox is
   full, :class:`MailboxFull` is raised to the *publisher*: nothing is lost silently.
 
+Either may be *resumed* (``resume=True``; ROS 2's transient-local durability, ROS 1's latched
+topics, for the one case they matter here): when the subscriber restarts, the last message the
+inbox took is handed to the fresh instance again, unless something newer is waiting.  A
+subscriber that only acts on a change of state (an action ended: request the next) would
+otherwise wait for ever after a restart that lost the message it was handling; with it, the
+fresh instance starts from the current state, as a new subscriber of a latched topic would.
+
 An actor handles one message at a time.  When several inboxes hold messages, the one
 published first (lowest bus sequence number) is taken, so the order is reproducible.
 """
@@ -37,6 +44,7 @@ class Policy:
 
     kind: str
     maxsize: int = 1
+    resume: bool = False  # a restarted subscriber is handed the last message again (see the module docstring)
 
     def __post_init__(self) -> None:
         if self.kind not in ("latest", "fifo"):
@@ -46,17 +54,19 @@ class Policy:
 
 
 LATEST = Policy("latest")
+RESUMED_LATEST = Policy("latest", resume=True)  # keep-last-1, handed over again after a restart
 
 
-def fifo(maxsize: int = 64) -> Policy:
-    """A bounded FIFO policy holding at most ``maxsize`` unread messages."""
-    return Policy("fifo", maxsize)
+def fifo(maxsize: int = 64, *, resume: bool = False) -> Policy:
+    """A bounded FIFO policy holding at most ``maxsize`` unread messages (``resume``: see the
+    module docstring)."""
+    return Policy("fifo", maxsize, resume)
 
 
 class LatestInbox:
     """Keep-last-1 inbox: a slot that a new message overwrites."""
 
-    __slots__ = ("topic", "mailbox", "slot", "skipped", "delivered")
+    __slots__ = ("topic", "mailbox", "slot", "skipped", "delivered", "last")
 
     def __init__(self, topic: str, mailbox: Mailbox) -> None:
         self.topic = topic
@@ -64,6 +74,7 @@ class LatestInbox:
         self.slot: Envelope | None = None
         self.skipped = 0  # messages overwritten before the subscriber read them
         self.delivered = 0
+        self.last: Envelope | None = None  # resumed inboxes only: the last message taken
 
     def put(self, envelope: Envelope) -> None:
         if self.slot is not None:
@@ -91,7 +102,7 @@ class LatestInbox:
 class FifoInbox:
     """Bounded FIFO inbox; a put beyond ``maxsize`` raises :class:`MailboxFull`."""
 
-    __slots__ = ("topic", "mailbox", "queue", "maxsize", "delivered", "skipped")
+    __slots__ = ("topic", "mailbox", "queue", "maxsize", "delivered", "skipped", "last")
 
     def __init__(self, topic: str, mailbox: Mailbox, maxsize: int) -> None:
         self.topic = topic
@@ -100,6 +111,7 @@ class FifoInbox:
         self.maxsize = maxsize
         self.delivered = 0
         self.skipped = 0  # always 0: a FIFO inbox never drops
+        self.last: Envelope | None = None  # resumed inboxes only: the last message taken
 
     def put(self, envelope: Envelope) -> None:
         if len(self.queue) >= self.maxsize:
@@ -120,6 +132,40 @@ class FifoInbox:
 
     def __len__(self) -> int:
         return len(self.queue)
+
+
+class ResumedLatestInbox(LatestInbox):
+    """A latest-wins inbox that remembers the last message taken, to hand it over after a restart."""
+
+    __slots__ = ()
+
+    def take(self) -> Envelope:
+        self.last = envelope = super().take()
+        return envelope
+
+    def resume(self) -> bool:
+        """Put the last message taken back, unless a newer one waits (it says more)."""
+        if self.last is None or self.slot is not None:
+            return False
+        self.slot = self.last
+        return True
+
+
+class ResumedFifoInbox(FifoInbox):
+    """A FIFO inbox that remembers the last message taken, to hand it over after a restart."""
+
+    __slots__ = ()
+
+    def take(self) -> Envelope:
+        self.last = envelope = super().take()
+        return envelope
+
+    def resume(self) -> bool:
+        """Put the last message taken back, unless newer ones wait (they say more)."""
+        if self.last is None or self.queue:
+            return False
+        self.queue.append(self.last)
+        return True
 
 
 Inbox = LatestInbox | FifoInbox
@@ -150,9 +196,9 @@ class Mailbox:
     def add_inbox(self, topic: str, policy: Policy) -> Inbox:
         inbox: Inbox
         if policy.kind == "latest":
-            inbox = LatestInbox(topic, self)
+            inbox = ResumedLatestInbox(topic, self) if policy.resume else LatestInbox(topic, self)
         else:
-            inbox = FifoInbox(topic, self, policy.maxsize)
+            inbox = (ResumedFifoInbox if policy.resume else FifoInbox)(topic, self, policy.maxsize)
         self.inboxes.append(inbox)
         self._single = inbox if len(self.inboxes) == 1 else None
         return inbox
@@ -179,6 +225,12 @@ class Mailbox:
 
     def pending(self) -> int:
         return sum(len(inbox) for inbox in self.inboxes)
+
+    def resume(self) -> list[str]:
+        """After the owner's restart: each resumed inbox hands its last message over again
+        (see the module docstring).  Returns the topics that did."""
+        resumed = (ResumedLatestInbox, ResumedFifoInbox)
+        return [inbox.topic for inbox in self.inboxes if isinstance(inbox, resumed) and inbox.resume()]
 
     @property
     def skipped(self) -> int:

@@ -321,12 +321,15 @@ class ActorSystem:
         child.task = asyncio.get_running_loop().create_task(self._supervise(child), name=child.name)
 
     async def _supervise(self, child: _Child) -> None:
+        restarted = False
         while True:
             actor = child.actor
             assert actor is not None
             envelope: Envelope | None = None
             try:
                 actor.on_start()
+                if restarted:  # its resumed subscriptions hand the fresh instance the current state
+                    child.mailbox.resume()
                 if not self._all_started.is_set():  # type: ignore[union-attr]
                     await self._all_started.wait()  # type: ignore[union-attr]
                 await actor._serve(self.end)
@@ -354,6 +357,7 @@ class ActorSystem:
             if child.dropped or self._done is None or self._done.done():
                 return
             child.actor = self._instantiate(child)
+            restarted = True
 
     def _input_error(self, error: InputError) -> None:
         self.input_error = self.input_error or error

@@ -260,3 +260,33 @@ def test_missing_schema_decides_whether_a_lesioned_region_still_starts_actions(p
     started = [e["payload"]["region"] for e in events if e["payload"]["kind"] in ("started", "replaced")]
     in_lesioned = sum(region in lesioned_regions for region in started)
     assert started and (in_lesioned == 0) == (policy == "withdraw")
+
+
+# -- a restarted controller resumes ------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "scenario, controller", [("random", "controller.random"), ("forward-search-1", "controller.*")]
+)
+def test_a_controller_that_crashes_resumes_and_the_motor_is_never_left_idle(tmp_path, capsys, scenario, controller):
+    # The crash at t = 5 s hits the controller while it handles an action's "ended" event (the
+    # only messages it acts on): before, that event was lost and the controller waited for ever.
+    trace = tmp_path / "run.jsonl"
+    code = main(
+        ["run", scenario, "--duration", "20", "--fault", f"crash:{controller}@5", "--json", "--record", str(trace)]
+    )
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    summary = json.loads(out)
+    assert summary["outcome"] == "completed" and summary["faults_injected"]["crash"] == 1
+    assert sum(summary["restarts_by_actor"].values()) == 1
+    events = [json.loads(line) for line in trace.read_text().splitlines()]
+    restart = next(e["t"] for e in events if e["type"] == "ActorRestarted")
+    actions = [e["payload"] for e in events if e["topic"] == "motor.action"]
+    assert any(a["kind"] == "started" and a["tick"] / 60 > restart for a in actions)
+    # every end of an action is followed by the next start within a tick, before and after the crash
+    ends = [a["tick"] for a in actions if a["kind"] == "ended"]
+    starts = [a["tick"] for a in actions if a["kind"] == "started"]
+    for end in ends:
+        assert any(end <= s <= end + 1 for s in starts) or end >= 20 * 60 - 1, (end, starts)
+    assert summary["actions"] == len(starts) and summary["actions_completed"] == len(ends)

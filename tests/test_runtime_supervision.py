@@ -196,3 +196,69 @@ async def test_restart_counts_and_the_span_a_restarted_actor_covers_are_in_the_s
     assert stats["restarted_at"] == {"sink": 0.5}
     assert stats["degraded"] is False
     assert ActorDropped("a", 1, "why").actor == "a"
+
+
+# -- resumed subscriptions: a restarted actor is handed the current state ------------------------
+
+from toy_system import Sample  # noqa: E402
+
+from runtime import fifo  # noqa: E402
+
+
+class OnChange(Actor):
+    """Acts only on a change of state (as a controller on an action's end), and fails once."""
+
+    kind = "toy.onchange"
+
+    def __init__(self, record: list, resume: bool, fail_on: int) -> None:
+        self.record = record
+        self.resume = resume
+        self.fail_on = fail_on
+
+    def on_start(self) -> None:
+        self.subscribe("toy.state", fifo(4, resume=self.resume))
+        self.record.append(("start", self.clock.now()))
+
+    def on_message(self, envelope) -> None:
+        tick = envelope.message.tick
+        if tick == self.fail_on and not any(r[0] == "start" for r in self.record[1:]):
+            raise ZeroDivisionError("lost while handling the change")
+        self.record.append(("handled", tick, self.clock.now()))
+
+
+class Changes(Actor):
+    """Publishes changes at the ticks of a 1 Hz clock: ``at`` maps a tick to the states published then."""
+
+    kind = "toy.changes"
+    hz = 1.0
+
+    def __init__(self, at: dict[int, tuple[int, ...]]) -> None:
+        self.at = at
+
+    def on_tick(self, tick: int) -> None:
+        for state in self.at.get(tick, ()):
+            self.publish("toy.state", Sample("changes", state, 0.0))
+
+
+async def run_on_change(resume: bool, at: dict[int, tuple[int, ...]], fail_on: int) -> list:
+    record: list = []
+    system = ActorSystem(VirtualClock(asyncio.get_running_loop()))
+    system.spawn(Changes, "changes", at)
+    system.spawn(OnChange, "follower", record, resume, fail_on)
+    assert await system.run(5.0) == "completed"
+    return record
+
+
+async def test_a_resumed_subscription_hands_a_restarted_actor_the_message_it_failed_on():
+    record = await run_on_change(resume=True, at={1: (1,), 3: (3,)}, fail_on=1)
+    assert record == [("start", 0.0), ("start", 1.0), ("handled", 1, 1.0), ("handled", 3, 3.0)]
+
+
+async def test_without_resume_the_message_a_restarted_actor_failed_on_is_lost():
+    record = await run_on_change(resume=False, at={1: (1,), 3: (3,)}, fail_on=1)
+    assert record == [("start", 0.0), ("start", 1.0), ("handled", 3, 3.0)]  # state 1 never handled
+
+
+async def test_a_resumed_subscription_hands_over_nothing_when_a_newer_message_waits():
+    record = await run_on_change(resume=True, at={1: (1, 2)}, fail_on=1)  # 2 is queued when it restarts
+    assert record == [("start", 0.0), ("start", 1.0), ("handled", 2, 1.0)]
