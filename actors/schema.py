@@ -22,6 +22,9 @@ The three schema-based control processes (§5.1) are declared at the end of this
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
 from actors.competition import Centre, Gains, RegionCompetition, SchemaSettings
 from actors.control import ControlContext, ControlProcess
 from actors.messages import RegionValue
@@ -85,6 +88,17 @@ class SchemaActor(Actor):
     def on_drop(self) -> None:
         """Gone for good: the cell goes silent, so the region's other schemas still complete it."""
         self.competition.silence(self.cell)
+
+    def inject_nan(self) -> None:
+        """A ``nan`` fault (runtime/faults.py): the next value this schema hands the competition
+        is NaN (its output is a value in the competition, not a message), which fails it there."""
+        percept = self._percept
+
+        def poisoned(region: int, cell: int, tick: int, values: Any, now: float) -> Any:
+            self._percept = percept  # once
+            return percept(region, cell, tick, values, math.nan)  # r(m̂) − NaN: the value is NaN
+
+        self._percept = poisoned
 
     def on_start(self) -> None:
         self.subscribe(f"percept.{self.modality}", LATEST)

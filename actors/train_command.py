@@ -169,9 +169,9 @@ def checkpoint_folder(out: str) -> str:
 
 def _world_of(spec: str, overrides: list[str] | None = None):
     from runtime import load_scenario
-    from runtime.scenario import parse_override
+    from runtime.cli import set_overrides
 
-    scenario = load_scenario(spec, dict(parse_override(text) for text in overrides or []))
+    scenario = load_scenario(spec, *set_overrides(overrides or []))  # an error names its --set
     if "world" not in scenario.sections:
         raise InputError(f"{scenario.source}: system {scenario.system!r} has no [world] section to train in")
     return scenario

@@ -24,7 +24,7 @@ from typing import Any, NoReturn
 from runtime.arguments import non_negative_int as _non_negative_int
 from runtime.arguments import positive_float as _positive_float
 from runtime.errors import InputError, ScenarioError
-from runtime.faults import FAULT_KINDS
+from runtime.faults import FAULT_KINDS, parse_lesion, parse_timed
 from runtime.files import check_destination
 from runtime.live import attach, newest_endpoint
 from runtime.runner import RunOptions, format_summary, pace_warning, run_scenario
@@ -43,9 +43,11 @@ from runtime.signals import handling
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
-def fault_overrides(scenario: str, specs: Iterable[str]) -> dict[str, list[str]]:
+def fault_overrides(scenario: str, specs: Iterable[str], origins: dict[str, str] | None = None) -> dict[str, list[str]]:
     """``--fault KIND:SPEC`` flags as overrides ``faults.KIND = [...]``: the file's own faults
-    of that kind (read from ``scenario``, a bundled name or path), then the flags'."""
+    of that kind (read from ``scenario``, a bundled name or path), then the flags'.  Each flag
+    is checked on its own (an error names the flag); ``origins``, if given, is told where
+    each override and each fault came from (:attr:`runtime.scenario.Scenario.origins`)."""
     added: dict[str, list[str]] = {}
     for text in specs:
         kind, sep, spec = text.partition(":")
@@ -54,9 +56,27 @@ def fault_overrides(scenario: str, specs: Iterable[str]) -> dict[str, list[str]]
                 f"--fault {text!r}: expected KIND:SPEC with KIND one of {', '.join(FAULT_KINDS)} "
                 "(e.g. crash:schema.prey.*~0.1, nan:motor@5, lesion:schema.*%0.25)"
             )
+        try:
+            parse_lesion(spec) if kind == "lesion" else parse_timed(spec)
+        except ValueError as exc:
+            raise ScenarioError(f"--fault {text!r}: {exc}") from None
         added.setdefault(kind, []).append(spec)
+        if origins is not None:
+            origins[f"faults.{kind}:{spec}"] = f"--fault {text}"
+            origins[f"faults.{kind}"] = ", ".join(f"--fault {kind}:{s}" for s in added[kind])
     own = load_scenario(scenario).faults
     return {f"faults.{kind}": [*getattr(own, kind), *specs_of_kind] for kind, specs_of_kind in added.items()}
+
+
+def set_overrides(texts: Iterable[str]) -> tuple[dict[str, Any], dict[str, str]]:
+    """``--set SECTION.KEY=VALUE`` flags as overrides, and where each came from (the flag)."""
+    overrides: dict[str, Any] = {}
+    origins: dict[str, str] = {}
+    for text in texts:
+        key, value = parse_override(text)
+        overrides[key] = value
+        origins[key] = f"--set {text}"
+    return overrides, origins
 
 
 COMMANDS_GROUP = "schemabot.commands"  # entry points naming a runtime.scenario.Command each
@@ -280,14 +300,16 @@ def installed_commands() -> list[Command]:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    overrides: dict[str, Any] = dict(parse_override(text) for text in args.set)
+    overrides, origins = set_overrides(args.set)
     if args.seed is not None:
         overrides["scenario.seed"] = args.seed
+        origins["scenario.seed"] = f"--seed {args.seed}"
     if args.duration is not None:
         overrides["scenario.duration"] = args.duration
+        origins["scenario.duration"] = f"--duration {args.duration:g}"
     if args.fault:
-        overrides.update(fault_overrides(args.scenario or default_scenario(), args.fault))
-    scenario = load_scenario(args.scenario or default_scenario(), overrides)
+        overrides.update(fault_overrides(args.scenario or default_scenario(), args.fault, origins))
+    scenario = load_scenario(args.scenario or default_scenario(), overrides, origins)
     if args.view_port is not None and not args.view:
         raise InputError("--view-port needs --view")
     realtime = args.realtime or args.speed is not None

@@ -12,11 +12,18 @@ scenario's ``[faults]`` section (and ``schemabot run --fault KIND:SPEC``) lists 
 
 * **crash**: the actor raises :class:`InjectedFault` while handling its first message (or
   tick) at or after each fault instant; its supervisor restarts it as for any failure.
-* **nan**: at each fault instant, the actor's next publication has its first number replaced
-  by NaN; the bus refuses it (:class:`~runtime.messages.NonFiniteMessage`), a failure of the
-  actor, as a real NaN would be.
+* **nan**: at each fault instant, the actor's next output is a NaN: an actor with an
+  ``inject_nan()`` method (one whose output is not a message: a schema's value in the region
+  competition) is told so before it handles its next message or tick; any other has its next
+  publication's first number replaced by NaN, which the bus refuses
+  (:class:`~runtime.messages.NonFiniteMessage`).  Either way a failure of the actor, as a
+  real NaN would be.
 * **lesion**: the actors are removed before the run starts (``ActorSystem.drop``, reason
-  ``lesioned``): they never start, receive or publish anything.
+  ``lesioned``): they never start, receive or publish anything.  Only actors the run can go on
+  without (exhaustion policy ``drop``) can be lesioned.
+
+A fault whose glob matches no actor of the run is bad input (:meth:`FaultPlan.problems`):
+a misspelt name would otherwise measure an intact controller as a faulty one.
 
 Rates are Poisson processes per actor; instants and fractions are drawn from SHA-256 of
 (seed, actor name, counter), so a run with faults is as reproducible as one without, and a
@@ -44,12 +51,17 @@ class InjectedFault(RuntimeError):
     """The failure a ``crash`` fault makes an actor raise."""
 
 
+def _expected(exc: ValueError) -> str:
+    """What was expected, for a section's ``check`` (which the validator prefixes with "expected")."""
+    return str(exc).removeprefix("expected ")
+
+
 def _check_timed(value: tuple[str, ...]) -> str | None:
     for spec in value:
         try:
             parse_timed(spec)
         except ValueError as exc:
-            return str(exc)
+            return _expected(exc)
     return None
 
 
@@ -58,7 +70,7 @@ def _check_lesions(value: tuple[str, ...]) -> str | None:
         try:
             parse_lesion(spec)
         except ValueError as exc:
-            return str(exc)
+            return _expected(exc)
     return None
 
 
@@ -189,6 +201,33 @@ class FaultPlan:
     def lesions(self, names: list[str]) -> list[str]:
         return lesioned(names, self.section.lesion, self.seed)
 
+    def problems(self, names: list[str], droppable: Any) -> list[tuple[str, str, str]]:
+        """What is wrong with these faults for a run of actors ``names`` (spawn order), as
+        (kind, spec, why): a glob that matches no actor, a lesion of an actor the run cannot go
+        on without (``droppable(name)`` False: its exhaustion policy is stop-run)."""
+        found = []
+        specs = [("crash", s, t.glob) for s, t in zip(self.section.crash, self.crash, strict=True)]
+        specs += [("nan", s, t.glob) for s, t in zip(self.section.nan, self.nan, strict=True)]
+        specs += [("lesion", s, parse_lesion(s)[0]) for s in self.section.lesion]
+        families = ", ".join(actor_families(names))
+        for kind, spec, glob in specs:
+            matches = [n for n in names if fnmatch.fnmatchcase(n, glob)]
+            if not matches:
+                found.append((kind, spec, f"{glob!r} matches no actor of this run (its actors: {families})"))
+            elif kind == "lesion":
+                vital = [n for n in matches if not droppable(n)]
+                if vital:
+                    found.append(
+                        (
+                            kind,
+                            spec,
+                            f"{vital[0]} cannot be lesioned: the run cannot go on without it (its exhaustion "
+                            "policy is stop-run); lesion actors that can be dropped (e.g. schemas), or name it "
+                            "in [supervision] drop",
+                        )
+                    )
+        return found
+
     def _for(self, name: str) -> tuple[list[_Schedule], list[_Schedule]]:
         """The schedules of actor ``name`` (kept across its restarts: a fault instant fires once)."""
         if name not in self._schedules:
@@ -206,10 +245,34 @@ class FaultPlan:
         return self._schedules[name]
 
     def arm(self, actor: Actor) -> None:
-        """Wrap ``actor``'s handlers (crash) and ``publish`` (nan) if a fault targets it."""
+        """Wrap ``actor``'s handlers (crash; nan on an actor with ``inject_nan``) and its
+        ``publish`` (nan on any other) if a fault targets it."""
         crash, nan = self._for(actor.name)
         clock = actor.clock
         plan = self
+        inject_nan = getattr(actor, "inject_nan", None)
+        if nan and inject_nan is not None:
+            on_message, on_tick = actor.on_message, actor.on_tick
+            injected_into_actor = nan
+
+            def poison() -> None:
+                now = clock.now()
+                for schedule in injected_into_actor:
+                    if schedule.due(now):
+                        plan.injected["nan"] += 1
+                        inject_nan()
+
+            def poisoned_message(envelope: Any) -> None:
+                poison()
+                on_message(envelope)
+
+            def poisoned_tick(tick: int) -> None:
+                poison()
+                on_tick(tick)
+
+            actor.on_message = poisoned_message  # type: ignore[method-assign]
+            actor.on_tick = poisoned_tick  # type: ignore[method-assign]
+            nan = []  # injected through the actor, not its publications
         if crash:
 
             def check() -> None:
@@ -249,6 +312,16 @@ class FaultPlan:
                 publish(topic, message)
 
             actor.publish = poisoned_publish  # type: ignore[method-assign]
+
+
+def actor_families(names: list[str]) -> list[str]:
+    """Actor names with a numbered tail folded into a glob (``schema.prey.*``), in order: what
+    a line can list of a run of thousands of actors."""
+    families: dict[str, None] = {}
+    for name in names:
+        head, dot, tail = name.rpartition(".")
+        families[f"{head}.*" if dot and tail.isdigit() else name] = None
+    return list(families)
 
 
 def with_nan(message: Any) -> Any:

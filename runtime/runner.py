@@ -92,6 +92,11 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
         log=log,
     )
     spec.build(scenario, system)  # InputError propagates: nothing opened yet
+    if faults is not None:  # a fault that targets nothing would measure an intact run as a faulty one
+        for kind, fault, why in faults.problems(
+            list(system.children), lambda name: system.policy.exhaustion(system.actor(name)) == "drop"
+        ):
+            raise InputError(f"{scenario.fault_origin(kind, fault)}: {why}")
     if options.on_system is not None:
         options.on_system(system)
     open_view = getattr(spec, "live_view", None) if options.view else None

@@ -194,6 +194,13 @@ class Scenario:
     table: dict[str, Any]  # the TOML after overrides (what an experiment records)
     policy: SupervisionPolicy = SupervisionPolicy()  # backoff and exhaustion globs of [supervision]
     faults: FaultsSection = FaultsSection()  # [faults]: none by default
+    # Where each override came from, for error lines: "section.key" -> e.g. "--set world.prey_count=abc",
+    # and "faults.KIND:SPEC" -> "--fault KIND:SPEC" (what is not here came from ``source``).
+    origins: Mapping[str, str] = field(default_factory=dict)
+
+    def fault_origin(self, kind: str, spec: str) -> str:
+        """Fault ``kind:spec`` as an error line names it: its ``--fault`` flag, or the file's entry."""
+        return self.origins.get(f"faults.{kind}:{spec}") or f"{self.source}: [faults] {kind} {spec!r}"
 
     @property
     def seed(self) -> int:
@@ -282,41 +289,60 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key.strip(), parsed
 
 
-def load_scenario(spec: str, overrides: Mapping[str, Any] | None = None) -> Scenario:
+def load_scenario(
+    spec: str, overrides: Mapping[str, Any] | None = None, origins: Mapping[str, str] | None = None
+) -> Scenario:
     """Load and validate a bundled scenario (by name) or a scenario file (by path).
 
     ``overrides`` maps ``"section.key"`` to a value applied before validation (CLI flags,
-    experiment conditions).  Raises :class:`ScenarioError` with one line on any problem.
+    experiment conditions); ``origins`` says where each came from (``"--set KEY=VALUE"``), for
+    error lines.  Raises :class:`ScenarioError` with one line on any problem.
     """
     name, source, text = _read(spec)
     table = parse_toml(text, source)
-    return scenario_from_table(table, name=name, source=source, overrides=overrides)
+    return scenario_from_table(table, name=name, source=source, overrides=overrides, origins=origins)
 
 
 def scenario_from_table(
-    table: Mapping[str, Any], *, name: str, source: str, overrides: Mapping[str, Any] | None = None
+    table: Mapping[str, Any],
+    *,
+    name: str,
+    source: str,
+    overrides: Mapping[str, Any] | None = None,
+    origins: Mapping[str, str] | None = None,
 ) -> Scenario:
     """Validate an already-parsed scenario table (see :func:`load_scenario`).
 
     The table is validated as it is *before* the overrides too: an override (``--duration``,
-    ``--set``) never hides an invalid value of the file — a file must be valid by itself.
+    ``--set``) never hides an invalid value of the file — a file must be valid by itself.  So
+    an error in a section an override touches is the override's: its line names the override
+    (its ``origins`` entry, e.g. ``--set world.prey_count=abc``), not the file.
     """
+    origins = dict(origins or {})
     if overrides:
         scenario_from_table(table, name=name, source=source)
     data: dict[str, Any] = copy.deepcopy(dict(table))
+    touched: dict[str, list[str]] = {}  # section -> where its overrides came from
     for dotted, value in (overrides or {}).items():
         section, _, key = dotted.partition(".")
+        label = origins.get(dotted) or f"override {dotted}={_shown_value(value)}"
         if not key:
-            raise ScenarioError(f"override {dotted!r}: expected section.key")
+            raise ScenarioError(f"{label}: expected section.key")
         target = data.setdefault(section, {})
         if not isinstance(target, dict):
-            raise ScenarioError(f"{source}: [{section}] is not a table")
+            raise ScenarioError(f"{label}: [{section}] is not a table in {source}")
         target[key] = value
-    header = build_section(ScenarioHeader, data.get("scenario", {}), where=f"{source}: [scenario]")
-    sup = build_section(SupervisionSection, data.get("supervision", {}), where=f"{source}: [supervision]")
-    spec = get_system(header.system, where=f"{source}: [scenario] system: ")
+        touched.setdefault(section, []).append(label)
+
+    def where(section: str) -> str:
+        labels = list(dict.fromkeys(touched.get(section, ())))
+        return f"{', '.join(labels)}: [{section}]" if labels else f"{source}: [{section}]"
+
+    header = build_section(ScenarioHeader, data.get("scenario", {}), where=where("scenario"))
+    sup = build_section(SupervisionSection, data.get("supervision", {}), where=where("supervision"))
+    spec = get_system(header.system, where=f"{where('scenario')} system: ")
     sections: dict[str, Any] = {}
-    faults = build_section(FaultsSection, data.get("faults", {}), where=f"{source}: [faults]")
+    faults = build_section(FaultsSection, data.get("faults", {}), where=where("faults"))
     if "faults" in data:  # a section of the scenario's content (an experiment's fingerprint) only when set
         sections["faults"] = faults
     allowed = {"scenario", "supervision", "faults", *spec.sections}
@@ -326,8 +352,8 @@ def scenario_from_table(
     for section_name, cls in spec.sections.items():
         check = getattr(cls, "check_table", None)  # a section whose valid keys depend on one of its values
         if check is not None:
-            check(data.get(section_name, {}), f"{source}: [{section_name}]")
-        sections[section_name] = build_section(cls, data.get(section_name, {}), where=f"{source}: [{section_name}]")
+            check(data.get(section_name, {}), where(section_name))
+        sections[section_name] = build_section(cls, data.get(section_name, {}), where=where(section_name))
     return Scenario(
         name=name,
         source=source,
@@ -337,7 +363,14 @@ def scenario_from_table(
         faults=faults,
         sections=sections,
         table=data,
+        origins=origins,
     )
+
+
+def _shown_value(value: Any) -> str:
+    """An override's value in an error line, short."""
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def with_header(scenario: Scenario, **changes: Any) -> Scenario:

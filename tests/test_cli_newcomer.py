@@ -200,7 +200,7 @@ def test_a_gz_recording_is_gzip_reproducible_and_reads_as_the_plain_one(capsys, 
     assert compressed.ticks == uncompressed.ticks == 300
     truncated = tmp_path / "cut.jsonl.gz"
     truncated.write_bytes(a[: len(a) // 2])
-    with pytest.raises(InputError, match="cut.jsonl.gz: a damaged or truncated gzip trace"):
+    with pytest.raises(InputError, match="cut.jsonl.gz: a damaged or truncated gzip stream"):
         read_episode(truncated)
     truncated.unlink()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.jsonl.gz", "b.jsonl.gz", "plain.jsonl"]

@@ -11,6 +11,7 @@ from toy_system import TOY, Sample
 
 from runtime import RunOptions, capture_trace, register_system, run_scenario, scenario_from_table, unregister_system
 from runtime.cli import main
+from runtime.errors import InputError
 from runtime.faults import lesioned, parse_lesion, parse_timed, with_nan
 from runtime.messages import non_finite_field
 
@@ -24,12 +25,12 @@ def toy_registered():
     unregister_system("toy")
 
 
-def toy(faults: dict, duration: float = 2.0, **toy_section) -> dict:
+def toy(faults: dict, duration: float = 2.0, drop: tuple[str, ...] = (), **toy_section) -> dict:
     table = {
         "scenario": {"system": "toy", "seed": 3, "duration": duration},
         "toy": toy_section,
         "faults": faults,
-        "supervision": {"max_restarts": 1000},
+        "supervision": {"max_restarts": 1000, "drop": list(drop)},
     }
     scenario = scenario_from_table(table, name="toy", source="toy.toml")
     return run_scenario(scenario, RunOptions(handle_sigint=False)).summary
@@ -112,13 +113,18 @@ def test_a_nan_fault_makes_the_sender_fail_whether_or_not_anything_is_traced():
 
 def test_a_lesion_removes_the_actors_before_they_start_and_the_run_says_so():
     with capture_trace(["runtime.*"]) as events:
-        summary = toy({"lesion": ["toy.sink0"]})
+        summary = toy({"lesion": ["toy.sink0"]}, drop=("toy.sink*",))  # a sink the run can go on without
     assert summary["lesioned"] == ["toy.sink0"]
     assert summary["dropped"] == {"toy.sink0": "lesioned"}
     assert summary["degraded"] is True
     assert summary["sink0_received"] == 0
     assert [e["type"] for e in events] == ["ActorDropped"]
     assert events[0]["t"] == 0.0
+
+
+def test_a_lesion_of_an_actor_the_run_needs_is_refused_before_it_runs():
+    with pytest.raises(InputError, match="toy.sink0 cannot be lesioned"):
+        toy({"lesion": ["toy.sink0"]})  # a toy sink's policy is stop-run
 
 
 def test_without_faults_no_actor_is_wrapped():
@@ -290,3 +296,89 @@ def test_a_controller_that_crashes_resumes_and_the_motor_is_never_left_idle(tmp_
     for end in ends:
         assert any(end <= s <= end + 1 for s in starts) or end >= 20 * 60 - 1, (end, starts)
     assert summary["actions"] == len(starts) and summary["actions_completed"] == len(ends)
+
+
+# -- faults that target nothing, and errors named after the flag that made them ------------------
+
+
+def run_error(capsys, *argv: str) -> str:
+    code = main(["run", *argv])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and err.startswith("schemabot run: error: "), err
+    assert "Traceback" not in err and "expected expected" not in err, err
+    return err
+
+
+@pytest.mark.parametrize(
+    "scenario, fault, glob",
+    [
+        ("random", "crash:nosuch.actor@1", "nosuch.actor"),
+        ("continuous-leaky", "lesion:nosuch.*", "nosuch.*"),
+        ("continuous-leaky", "crash:controller*@5", "controller*"),  # the schemas are its controller
+        ("forward-search-2", "lesion:schema.*", "schema.*"),  # a planner, no schemas
+        ("continuous-leaky", "nan:schema.prey.50@1", "schema.prey.50"),  # regions 0-49
+    ],
+)
+def test_a_fault_that_matches_no_actor_is_refused_naming_the_flag_and_the_actors(capsys, scenario, fault, glob):
+    err = run_error(capsys, scenario, "--duration", "1", "--fault", fault)
+    assert err.startswith(f"schemabot run: error: --fault {fault}: {glob!r} matches no actor of this run"), err
+    assert "motor" in err  # the run's actors are listed, numbered families folded
+
+
+def test_a_fault_of_the_file_that_matches_no_actor_names_the_file(capsys, tmp_path):
+    path = tmp_path / "faulty.toml"
+    path.write_text('[scenario]\nseed = 1\n[controller]\nkind = "random"\n[faults]\ncrash = ["motr@1"]\n')
+    err = run_error(capsys, str(path), "--duration", "1")
+    assert f"{path}: [faults] crash 'motr@1': 'motr' matches no actor" in err, err
+
+
+@pytest.mark.parametrize("target", ["world", "motor", "sensor.*", "controller.random"])
+def test_an_actor_the_run_cannot_go_on_without_cannot_be_lesioned(capsys, target):
+    err = run_error(capsys, "random", "--duration", "1", "--fault", f"lesion:{target}")
+    assert f"--fault lesion:{target}: " in err and "cannot be lesioned" in err, err
+
+
+def test_a_nan_fault_on_a_schema_makes_its_value_nan_and_fails_it_there(capsys):
+    summary = robot_json(capsys, "--duration", "6", "--fault", "nan:schema.prey.3@5")
+    assert summary["faults_injected"] == {"crash": 0, "nan": 1}
+    assert summary["restarts_by_actor"] == {"schema.prey.3": 1} and summary["restarted_at"]["schema.prey.3"] >= 5.0
+
+
+@pytest.mark.parametrize(
+    "fault, expected",
+    [
+        ("crash:schema.*@x", "--fault 'crash:schema.*@x': expected GLOB@T"),
+        ("nan:motor~0", "--fault 'nan:motor~0': expected GLOB@T"),
+        ("lesion:schema.*%2", "--fault 'lesion:schema.*%2': expected GLOB%F"),
+    ],
+)
+def test_a_bad_fault_flag_is_reported_against_the_flag_not_the_file(capsys, fault, expected):
+    err = run_error(capsys, "random", "--duration", "1", "--fault", fault)
+    assert err.startswith(f"schemabot run: error: {expected}"), err
+    assert "random.toml" not in err
+
+
+def test_a_bad_fault_in_the_file_says_expected_once(capsys, tmp_path):
+    path = tmp_path / "faulty.toml"
+    path.write_text('[scenario]\nseed = 1\n[controller]\nkind = "random"\n[faults]\ncrash = ["motor@x"]\n')
+    err = run_error(capsys, str(path), "--duration", "1")
+    assert f"{path}: [faults] crash = " in err and ": expected GLOB@T" in err, err
+
+
+@pytest.mark.parametrize(
+    "argv, flag",
+    [
+        (["--set", "world.prey_count=abc"], "--set world.prey_count=abc"),
+        (["--set", "world.prey_count=20000"], "--set world.prey_count=20000"),
+        (["--set", "controller.kind=nosuch"], "--set controller.kind=nosuch"),
+        (["--seed", "-3"], None),  # argparse's own check: named after the flag too
+    ],
+)
+def test_a_bad_set_value_is_reported_against_the_flag_not_the_file(capsys, argv, flag):
+    try:
+        err = run_error(capsys, "random", "--duration", "1", *argv)
+    except SystemExit:  # argparse
+        err = capsys.readouterr().err
+    assert "random.toml" not in err, err
+    if flag is not None:
+        assert err.startswith(f"schemabot run: error: {flag}: "), err

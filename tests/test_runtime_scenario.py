@@ -97,10 +97,10 @@ def test_a_bad_flag_gives_one_line_and_exit_status_2(capsys, argv, expected):
     assert err.count("\n") == 1
 
 
-def test_overrides_are_validated_like_the_file(tmp_path, capsys):
+def test_overrides_are_validated_like_the_file_and_their_errors_name_the_flag(tmp_path, capsys):
     path = write(tmp_path, "", "good.toml")
     assert main(["run", path, "--set", "toy.mass=-3", "--json"]) == 2
-    assert capsys.readouterr().err == f"schemabot run: error: {path}: [toy] mass = -3: expected > 0 [kg]\n"
+    assert capsys.readouterr().err == "schemabot run: error: --set toy.mass=-3: [toy] mass = -3: expected > 0 [kg]\n"
 
 
 def test_a_good_toy_run_prints_one_json_object(tmp_path, capsys):
