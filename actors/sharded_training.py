@@ -37,6 +37,7 @@ import queue as queue_module
 import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -53,6 +54,7 @@ from actors.training import (
 from runtime import InputError, VirtualClock
 from runtime.clock import wall_time
 from runtime.files import read_input, replacing, shown
+from runtime.pool import terminate_workers, worker_pool
 from world import WorldParams
 
 PROGRESS_EVERY = 0.5  # [s] wall: a shard reports its progress to the parent at most this often
@@ -88,6 +90,21 @@ class ShardJob:
     reset_every: int
     grid: RegionGrid
     obstacle_target: str
+
+
+_PROGRESS: Any = None  # in a worker process: the queue its shards report to (set by _set_progress)
+
+
+def _set_progress(queue: Any) -> None:
+    """Worker initializer: the progress queue (a ``multiprocessing`` queue is handed to a process
+    as it starts, not with each job: no manager process to outlive the training)."""
+    global _PROGRESS
+    _PROGRESS = queue
+
+
+def collect_worker_shard(job: ShardJob) -> CollectedSamples:
+    """:func:`collect_shard` in a worker of :func:`train_sharded`'s pool, reporting to its queue."""
+    return collect_shard(job, _PROGRESS)
 
 
 def collect_shard(job: ShardJob, progress=None) -> CollectedSamples:
@@ -307,7 +324,9 @@ def train_sharded(
     ``on_progress`` sees the shards' summed progress (simulated time summed over the shards).
     ``checkpoints``, a folder: every shard that finishes is saved there at once.  ``finished``:
     shards done earlier (:func:`load_checkpoints`), by shard number; they are not run again.
-    Ctrl-C stops the workers and raises KeyboardInterrupt: no model is written; the saved shards stay.
+    Ctrl-C or SIGTERM (KeyboardInterrupt) stops the workers at once and is raised: no model is
+    written; the saved shards stay.  The workers ignore Ctrl-C and die with this process, even
+    by SIGKILL (:func:`runtime.pool.worker_pool`).
     The result's ``wall_seconds`` is this call's; the shards it was given ran earlier.
     """
     jobs = shard_jobs(
@@ -323,26 +342,26 @@ def train_sharded(
     if finished:  # the progress starts from the shards done earlier
         _report(latest, on_progress, target)
     if to_run:
-        context = multiprocessing.get_context("spawn")  # no fork of a process that may hold threads
-        with context.Manager() as manager:
-            progress = manager.Queue()
-            with concurrent.futures.ProcessPoolExecutor(min(workers, len(to_run)), mp_context=context) as pool:
-                futures = {pool.submit(collect_shard, job, progress): job for job in to_run}
-                try:
-                    pending = set(futures)
-                    while pending:
-                        done, pending = concurrent.futures.wait(pending, timeout=PROGRESS_EVERY)
-                        for future in done:
-                            job = futures[future]
-                            finished[job.shard] = future.result()  # a shard's exception is raised here
-                            if checkpoints is not None:
-                                save_checkpoint(checkpoints, job, finished[job.shard])
-                        _drain(progress, latest, on_progress, target)
-                except BaseException:
-                    for future in futures:
-                        future.cancel()
-                    pool.shutdown(wait=False, cancel_futures=True)
-                    raise
+        progress = multiprocessing.get_context("spawn").Queue()
+        pool = worker_pool(min(workers, len(to_run)), _set_progress, (progress,))
+        try:
+            futures = {pool.submit(collect_worker_shard, job): job for job in to_run}
+            pending = set(futures)
+            while pending:
+                done, pending = concurrent.futures.wait(pending, timeout=PROGRESS_EVERY)
+                for future in done:
+                    job = futures[future]
+                    finished[job.shard] = future.result()  # a shard's exception is raised here
+                    if checkpoints is not None:
+                        save_checkpoint(checkpoints, job, finished[job.shard])
+                _drain(progress, latest, on_progress, target)
+        except BaseException:
+            terminate_workers(pool)  # now, not when their shards end
+            raise
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)  # reaps them: no process is left behind
+            progress.close()
+            progress.join_thread()
     collected = merge([finished[job.shard] for job in jobs], wall_time() - started)
     return fit_samples(
         collected,

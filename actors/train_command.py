@@ -156,6 +156,24 @@ def command_line(args: argparse.Namespace) -> str:
     return shlex.join(words)
 
 
+def resume_hint(args: argparse.Namespace, checkpoints: str) -> str:
+    """What a stopped training in shards kept, and the command that continues it (verbatim, for a
+    POSIX shell, in the same working folder): the canonical command line, the workers, ``--resume``."""
+    from actors.sharded_training import checkpoint_files
+
+    kept = len(checkpoint_files(checkpoints))
+    words = shlex.split(command_line(args))
+    if getattr(args, "workers", None):
+        words += ["--workers", str(args.workers)]
+    words.append("--resume")
+    what = (
+        f"the {kept} of {args.shards} shards that finished are kept in {shown(checkpoints)}"
+        if kept
+        else f"none of the {args.shards} shards had finished (it starts over)"
+    )
+    return f"{what}; continue with: {shlex.join(words)}"
+
+
 def _check_out(path: str) -> None:
     """Refuse an output path that cannot be written, before minutes of training (a file is
     created and removed in its folder, so a read-only mount is caught too)."""
@@ -319,17 +337,12 @@ def train_main(args: argparse.Namespace) -> int:
                     checkpoints=checkpoints,
                     finished=finished,
                 )
-            except KeyboardInterrupt:
-                from actors.sharded_training import checkpoint_files
-
-                kept = len(checkpoint_files(checkpoints))
-                if kept:
-                    print(
-                        f"\nschemabot train: stopped; the {kept} of {shards} shards that finished are kept in "
-                        f"{shown(checkpoints)}: the same command with --resume continues",
-                        file=sys.stderr,
-                    )
-                raise
+            except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the workers are stopped, the finished shards kept
+                if last:
+                    display.finish(last[0])
+                    last.clear()
+                print(f"\nschemabot train: interrupted; {resume_hint(args, checkpoints)}", file=sys.stderr)
+                return 130
         else:
             result = train_models(
                 scenario.section("world"),

@@ -20,7 +20,6 @@ import copy
 import datetime
 import hashlib
 import math
-import multiprocessing
 import os
 import shutil
 import signal
@@ -39,9 +38,10 @@ from runtime.clock import wall_time
 from runtime.config import section_to_dict
 from runtime.errors import InputError, ScenarioError
 from runtime.files import atomic_write, check_folder
+from runtime.pool import terminate_workers, worker_pool
 from runtime.runner import RunOptions, run_scenario
 from runtime.scenario import Scenario, load_scenario, scenario_from_table
-from runtime.signals import die_with_parent, handling
+from runtime.signals import handling
 from runtime.trace import canonical_json
 
 DEFAULT_OUT_ROOT = "results"  # ours: `--out` defaults to results/<experiment name> in the working directory
@@ -268,16 +268,6 @@ def _how_to_continue(old: Mapping[str, Any], new: Mapping[str, Any]) -> str:
 OnRecord = Callable[[dict[str, Any]], None]
 
 
-def _start_worker(parent: int) -> None:
-    """Worker initializer.  Ctrl-C is the main process's to handle (it keeps every finished
-    episode and then stops the workers); a worker interrupted on its own would only lose one.
-    And a worker dies with its parent, also when the parent is killed outright (SIGKILL), so
-    no orphan keeps computing episodes nobody will store (and, holding its pipe, keeps
-    multiprocessing's resource tracker alive too)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    die_with_parent(parent)
-
-
 @contextlib.contextmanager
 def _children_ignore_sigint() -> Iterator[None]:
     """Processes started inside inherit SIGINT ignored (it survives exec, and Python then
@@ -309,12 +299,7 @@ class LocalEngine:
         if episodes == 0:
             yield
             return
-        self._executor = ProcessPoolExecutor(
-            max_workers=min(self.workers, episodes),
-            mp_context=multiprocessing.get_context("spawn"),
-            initializer=_start_worker,
-            initargs=(os.getpid(),),
-        )
+        self._executor = worker_pool(min(self.workers, episodes))  # workers ignore Ctrl-C and die with us
         try:
             yield
         finally:
@@ -335,22 +320,8 @@ class LocalEngine:
                     raise ExperimentFailed(f"a worker process died ({exc})") from None
                 on_record(record)
         except BaseException:
-            # Not future.cancel(): the pool's manager thread then fails the pending futures
-            # itself (BrokenProcessPool), and Python 3.11 raises InvalidStateError in that
-            # thread for any future already cancelled.
-            _terminate_workers(executor)
+            terminate_workers(executor)  # stop running episodes now (Ctrl-C, a failure)
             raise
-
-
-def _terminate_workers(executor: ProcessPoolExecutor) -> None:
-    """Stop running episodes now (Ctrl-C, a failure) rather than wait for them to finish."""
-    terminate = getattr(executor, "terminate_workers", None)  # Python >= 3.14
-    if terminate is not None:
-        terminate()
-        return
-    for process in list(getattr(executor, "_processes", {}).values()):  # Python 3.11-3.13
-        with contextlib.suppress(Exception):
-            process.terminate()
 
 
 class DaskEngine:

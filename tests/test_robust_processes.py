@@ -389,3 +389,53 @@ def test_a_recording_cut_by_ctrl_c_ends_with_a_line_saying_so(tmp_path):
     assert (last["type"], last["payload"]["complete"]) == ("RunEnded", False)
     assert last["payload"]["sim_seconds"] == json.loads(out)["sim_seconds"] < 60
     assert not list(tmp_path.glob(".trace-*.partial"))
+
+
+# -- schemabot train --shards: a stop, or a kill, ends every process of it -----------------------
+
+
+@linux_only
+@pytest.mark.parametrize(
+    "signum, to_group", [(signal.SIGINT, True), (signal.SIGTERM, False), (signal.SIGKILL, False)], ids=str
+)
+def test_a_stopped_training_in_shards_leaves_no_process_and_says_how_to_resume(tmp_path, signum, to_group):
+    """Before: SIGTERM exited 143 and left the workers running under PID 1, writing BrokenPipe
+    tracebacks; a terminal's Ctrl-C (SIGINT to the whole process group) printed ~70 lines of
+    tracebacks; SIGKILL left the workers and the resource tracker."""
+    out = tmp_path / "m.json"
+    command = [*SCHEMABOT, "train", "--shards", "2", "--workers", "2", "--samples-per-schema", "10", "--out", str(out)]
+    with open(tmp_path / "stderr", "wb") as stderr:
+        child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=stderr, start_new_session=True)
+    try:
+        wait_until(
+            lambda: len([c for c in session_processes(child.pid).values() if "spawn_main" in c]) >= 2,
+            timeout=60,
+            what="two shard workers started",
+        )
+        wait_until(lambda: "samples kept" in (tmp_path / "stderr").read_text(), timeout=60, what="the shards run")
+        if to_group:
+            os.killpg(child.pid, signum)  # what a terminal's Ctrl-C does
+        else:
+            os.kill(child.pid, signum)
+        code = child.wait(timeout=60)
+        wait_until(
+            lambda: not session_processes(child.pid),
+            timeout=30,
+            what="every process of the training gone",
+            show=lambda: f"left: {session_processes(child.pid)}",
+        )
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+        kill_session(child.pid)
+    err = (tmp_path / "stderr").read_text()
+    assert not out.exists()
+    if signum == signal.SIGKILL:
+        assert code == -signal.SIGKILL
+        return
+    assert code == 130, err
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err
+    hint = err.strip().splitlines()[-1]
+    assert hint.startswith("schemabot train: interrupted; ") and "continue with: schemabot train " in hint, err
+    assert hint.endswith(" --workers 2 --resume") and "--shards 2" in hint, hint
