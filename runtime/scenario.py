@@ -298,7 +298,11 @@ def load_scenario(
     experiment conditions); ``origins`` says where each came from (``"--set KEY=VALUE"``), for
     error lines.  Raises :class:`ScenarioError` with one line on any problem.
     """
-    name, source, text = _read(spec)
+    if not isinstance(spec, (str, os.PathLike)):
+        raise TypeError(
+            f"scenario: expected a bundled scenario's name or a path to a .toml file, got {type(spec).__name__} {spec!r}"
+        )
+    name, source, text = _read(os.fspath(spec))
     table = parse_toml(text, source)
     return scenario_from_table(table, name=name, source=source, overrides=overrides, origins=origins)
 
@@ -319,6 +323,11 @@ def scenario_from_table(
     (its ``origins`` entry, e.g. ``--set world.prey_count=abc``), not the file.
     """
     origins = dict(origins or {})
+    if overrides is not None and not isinstance(overrides, Mapping):
+        raise TypeError(f"overrides: expected a mapping of 'section.key' to a value, got {type(overrides).__name__}")
+    for dotted in overrides or {}:
+        if not isinstance(dotted, str):
+            raise TypeError(f"overrides: expected 'section.key' strings as keys, got {type(dotted).__name__} {dotted!r}")
     if overrides:
         scenario_from_table(table, name=name, source=source)
     data: dict[str, Any] = copy.deepcopy(dict(table))

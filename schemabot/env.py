@@ -57,6 +57,7 @@ from actors.randomness import actor_generator, actor_seed_sequence
 from actors.world_actor import true_modal_rewards
 from runtime import load_scenario
 from runtime.actor import seed_key
+from runtime.config import INT_LIMIT
 from world import DEFAULT_REWARD, MODALITIES, TICK_HZ, TICK_SECONDS, ModalReward, World, WorldParams
 
 ENV_ID = "schemabot/Forage-v0"
@@ -122,12 +123,12 @@ class ForageEnv(gymnasium.Env):
     # -- the Gymnasium contract -------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is not None:
+            seed = check_seed(seed)  # before anything changes: a refused reset leaves the env as it was
         if seed is None and self._np_random is None:
             seed = self.scenario_seed  # the first episode is the scenario's, as `schemabot run`
         super().reset(seed=seed)
         episode_seed = seed if seed is not None else int(self.np_random.integers(0, 2**32))
-        if episode_seed < 0:
-            raise ValueError(f"seed must be >= 0, got {episode_seed}")
         self.episode_seed = episode_seed
         # The streams the actor system gives the actors named "world" and "sensor.<modality>".
         self.world.reset(actor_seed_sequence(episode_seed, seed_key("world")))
@@ -218,7 +219,25 @@ class ForageEnv(gymnasium.Env):
         }
 
 
+def check_seed(seed: Any) -> int:
+    """``seed`` if ``schemabot run --seed`` takes it (an integer from 0 to 2**63 − 1), else ValueError
+    (TypeError for what is not an integer)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"seed must be an integer, got {type(seed).__name__} {seed!r}")
+    if not 0 <= int(seed) <= INT_LIMIT:
+        raise ValueError(f"seed must be from 0 to {INT_LIMIT} (a 64-bit integer, as `schemabot run` takes), got {seed}")
+    return int(seed)
+
+
 def register_environments() -> None:
-    """Register ``schemabot/Forage-v0`` with Gymnasium (once; ``import schemabot`` calls it)."""
+    """Register ``schemabot/Forage-v0`` with Gymnasium (once; ``import schemabot`` calls it).
+
+    Without Gymnasium's passive environment checker at ``make``: after a first ``reset`` that
+    raises (a refused seed) the checker's wrapper keeps no first observation and fails every
+    later ``step`` with a TypeError of its own, even after a good reset (Gymnasium 1.x).  The
+    environment passes the full checker (``gymnasium.utils.env_checker.check_env``, in the tests).
+    """
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="schemabot.env:ForageEnv", nondeterministic=False)
+        gymnasium.register(
+            id=ENV_ID, entry_point="schemabot.env:ForageEnv", nondeterministic=False, disable_env_checker=True
+        )

@@ -81,23 +81,30 @@ class RunResult:
 def _scenario(
     scenario: str | Scenario, seed: int | None, duration: float | None, overrides: Mapping[str, Any] | None
 ) -> Scenario:
+    if overrides is not None and not isinstance(overrides, Mapping):
+        raise TypeError(f"overrides: expected a mapping of 'section.key' to a value, got {type(overrides).__name__}")
     changes: dict[str, Any] = dict(overrides or {})
-    if seed is not None:
-        changes["scenario.seed"] = seed
-    if duration is not None:
-        changes["scenario.duration"] = duration
+    origins = {key: f"overrides[{key!r}]={changes[key]!r}" for key in changes if isinstance(key, str)}
+    for name, key, value in (("seed", "scenario.seed", seed), ("duration", "scenario.duration", duration)):
+        if value is not None:
+            changes[key] = value
+            origins[key] = f"{name}={value!r}"
     if isinstance(scenario, Scenario):
         if not changes:
             return scenario
         from runtime.scenario import scenario_from_table
 
-        return scenario_from_table(scenario.table, name=scenario.name, source=scenario.source, overrides=changes)
-    return load_scenario(scenario, changes)
+        return scenario_from_table(
+            scenario.table, name=scenario.name, source=scenario.source, overrides=changes, origins=origins
+        )
+    return load_scenario(scenario, changes, origins)  # TypeError for a scenario that is not a name or a path
 
 
 def _check_record(path: str | os.PathLike[str] | None) -> str | None:
     if path is None:
         return None
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"record: expected a file path, got {type(path).__name__} {path!r}")
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):

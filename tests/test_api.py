@@ -138,3 +138,35 @@ def test_schemabot_imports_and_runs_without_gymnasium():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
     assert done.returncode == 0, done.stderr
     assert done.stdout == "completed\n"
+
+
+# -- arguments of the wrong type or value: a clear TypeError or InputError, before anything runs ----
+
+
+@pytest.mark.parametrize(
+    "args, kwargs, error, words",
+    [
+        ((5,), {}, TypeError, "scenario: expected a bundled scenario's name or a path to a .toml file, got int 5"),
+        ((None,), {}, TypeError, "got NoneType None"),
+        (("random",), {"overrides": {5: 1}}, TypeError, "overrides: expected 'section.key' strings as keys, got int 5"),
+        (("random",), {"overrides": [("world.prey_count", 3)]}, TypeError, "overrides: expected a mapping"),
+        (("random",), {"record": 5}, TypeError, "record: expected a file path, got int 5"),
+        (("random",), {"seed": 2**70}, schemabot.InputError, "seed=1180591620717411303424"),
+        (("random",), {"overrides": {"world.prey_count": "x"}}, schemabot.InputError, "overrides['world.prey_count']"),
+    ],
+)
+def test_bad_arguments_to_run_say_what_is_wrong_in_one_line(args, kwargs, error, words):
+    with pytest.raises(error) as raised:
+        schemabot.run(*args, duration=0.1, **kwargs)
+    assert words in str(raised.value) and "\n" not in str(raised.value)
+    assert not isinstance(raised.value, AttributeError)
+
+
+def test_the_figure_docs_api_md_shows_for_its_example_is_the_runs():
+    import re
+
+    docs = (REPO / "docs" / "api.md").read_text(encoding="utf-8")
+    shown = re.search(r"result\.outcome, result\.accumulated_reward  # \('(\w+)', (-?\d+\.\d+)\)", docs)
+    assert shown, "docs/api.md's example shows no figure"
+    result = schemabot.run("random", seed=3, duration=20)  # the example's call
+    assert (result.outcome, result.accumulated_reward) == (shown[1], float(shown[2]))

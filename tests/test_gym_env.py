@@ -142,20 +142,38 @@ def test_the_environment_is_registered_by_importing_schemabot():
     assert schemabot.env.ForageEnv is ForageEnv
 
 
-def test_the_comparison_example_runs(tmp_path):
+def test_the_comparison_example_prints_the_table_docs_api_md_shows(tmp_path):
     import subprocess
     import sys
     from pathlib import Path
 
-    script = Path(__file__).resolve().parent.parent / "docs" / "examples" / "gym_compare.py"
-    done = subprocess.run(
-        [sys.executable, str(script), "--duration", "4", "--seeds", "2"],
+    repo = Path(__file__).resolve().parent.parent
+    done = subprocess.run(  # its defaults: 60 s, seeds 1-3, what docs/api.md ran
+        [sys.executable, str(repo / "docs" / "examples" / "gym_compare.py")],
         capture_output=True,
         text=True,
         cwd=tmp_path,
-        timeout=120,
+        timeout=300,
     )
     assert done.returncode == 0, done.stderr
     lines = done.stdout.splitlines()
-    assert lines[0] == "accumulated reward [reward·s] over 4 s, seeds 1, 2"
+    assert lines[0] == "accumulated reward [reward·s] over 60 s, seeds 1, 2, 3"
     assert [line.split()[0] for line in lines[1:]] == ["random", "hand-written", "continuous-leaky"]
+    docs = (repo / "docs" / "api.md").read_text(encoding="utf-8")
+    assert "\n".join(lines) in docs, "docs/api.md shows other figures: rerun docs/examples/gym_compare.py"
+
+
+@pytest.mark.parametrize("bad, error", [(-1, ValueError), (2**70, ValueError), (1.5, TypeError), (True, TypeError)])
+def test_a_refused_reset_leaves_the_environment_usable_and_refuses_what_run_refuses(bad, error):
+    env = gymnasium.make(ENV_ID, duration=10)  # with gymnasium.make's wrappers, as a user has it
+    with pytest.raises(error, match="seed must be"):
+        env.reset(seed=bad)
+    obs, info = env.reset(seed=SEED)
+    first = env.step([0.8, -0.2])
+    fresh = gymnasium.make(ENV_ID, duration=10)
+    assert np.array_equal(fresh.reset(seed=SEED)[0], obs)
+    again = fresh.step([0.8, -0.2])
+    assert np.array_equal(first[0], again[0]) and first[1] == again[1]
+    if error is ValueError:  # the same seed is refused by run
+        with pytest.raises(schemabot.InputError, match="seed"):
+            schemabot.run("random", seed=bad, duration=0.1)
