@@ -299,9 +299,8 @@ def load_scenario(
     error lines.  Raises :class:`ScenarioError` with one line on any problem.
     """
     if not isinstance(spec, (str, os.PathLike)):
-        raise TypeError(
-            f"scenario: expected a bundled scenario's name or a path to a .toml file, got {type(spec).__name__} {spec!r}"
-        )
+        got = f"{type(spec).__name__} {spec!r}"
+        raise TypeError(f"scenario: expected a bundled scenario's name or a path to a .toml file, got {got}")
     name, source, text = _read(os.fspath(spec))
     table = parse_toml(text, source)
     return scenario_from_table(table, name=name, source=source, overrides=overrides, origins=origins)
@@ -327,7 +326,8 @@ def scenario_from_table(
         raise TypeError(f"overrides: expected a mapping of 'section.key' to a value, got {type(overrides).__name__}")
     for dotted in overrides or {}:
         if not isinstance(dotted, str):
-            raise TypeError(f"overrides: expected 'section.key' strings as keys, got {type(dotted).__name__} {dotted!r}")
+            got = f"{type(dotted).__name__} {dotted!r}"
+            raise TypeError(f"overrides: expected 'section.key' strings as keys, got {got}")
     if overrides:
         scenario_from_table(table, name=name, source=source)
     data: dict[str, Any] = copy.deepcopy(dict(table))
