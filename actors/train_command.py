@@ -446,8 +446,8 @@ def models_main(args: argparse.Namespace) -> int:
     print = _escaped_print(escape_controls)  # noqa: A001 — every line below is the file's
     print(f"model file {path}" + (f" (bundled model {args.file})" if path != args.file else ""))
     print(f"  format {document['format']} version {document['version']}, sha256 {document['sha256']}")
-    print(f"  created by: {models.created_by or '-'}")
-    print(f"  created with: {', '.join(f'{k} {v}' for k, v in sorted(models.created_with.items())) or '-'}")
+    print(f"  created by: {_shortened(models.created_by or '-')}")
+    print(f"  created with: {_shortened(', '.join(f'{k} {v}' for k, v in sorted(models.created_with.items())) or '-')}")
     print(f"  seed {models.seed}, {models.samples_per_schema} samples per schema, region grid {models.grid.describe()}")
     print(f"  obstacle schemas predict: {models.obstacle_target} ([schemas] obstacle_target)")
     deficient = models.rank_deficient()
@@ -478,6 +478,16 @@ def models_main(args: argparse.Namespace) -> int:
         ) from None
     print(report)
     return 0
+
+
+SHOWN_LIMIT = 300  # [characters] ours: what a model file says about itself is shown up to this (a command line fits)
+
+
+def _shortened(text: str, limit: int = SHOWN_LIMIT) -> str:
+    """``text`` cut to ``limit`` characters, saying how long it is (a shared file's 1 MB field)."""
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text)} characters in all)"
 
 
 def _escaped_print(escape):

@@ -138,11 +138,11 @@ class Actor:
 
     # -- the loops (run by the supervisor) --------------------------------------------
 
-    async def _serve(self, end: float) -> None:
+    async def _serve(self, end: float, resume: bool = False) -> None:
         if self.hz is None:
             await self._serve_messages()
         else:
-            await self._serve_ticks(end)
+            await self._serve_ticks(end, resume)
 
     async def _serve_messages(self) -> None:
         # Mailbox.get inlined: one future per wait, no coroutine frame per message (the hot
@@ -162,14 +162,15 @@ class Actor:
             except Exception as exc:
                 raise HandlerFailed(envelope) from exc
 
-    async def _serve_ticks(self, end: float) -> None:
+    async def _serve_ticks(self, end: float, resume: bool = False) -> None:
         hz = float(self.hz)  # type: ignore[arg-type]
         phase = self.phase
         clock = self.clock
         get_nowait = self.mailbox.get_nowait
         handle = self.on_message
-        # First tick not in the past (a restarted actor resumes on the next instant).
-        tick = max(0, math.ceil(clock.now() * hz - phase - 1e-9))
+        # From tick 0 at the start of the run (late on the real clock if starting took wall time:
+        # the clock counts it); a restarted actor resumes on its next instant not in the past.
+        tick = max(0, math.ceil(clock.now() * hz - phase - 1e-9)) if resume else 0
         while True:
             t = (tick + phase) / hz
             if t >= end:

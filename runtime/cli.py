@@ -15,9 +15,12 @@ import argparse
 import difflib
 import importlib.metadata
 import json
+import os
 import re
+import shutil
 import signal
 import sys
+import textwrap
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, NoReturn
 
@@ -41,6 +44,10 @@ from runtime.scenario import (
 from runtime.signals import handling
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+# How long the default run (600 s of continuous-leaky) takes: ~23 s of CPU, ~21x real time on a quiet
+# 2-core machine (docs/benchmarks.md); README.md and docs/command-line.md say the same (tested).
+DEFAULT_RUN_WALL = "about half a minute"
+MIN_WIDTH = 40  # [columns] ours: narrower than this, a wrapped table is no longer readable anyway
 
 
 def fault_overrides(scenario: str, specs: Iterable[str], origins: dict[str, str] | None = None) -> dict[str, list[str]]:
@@ -197,7 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_float,
         metavar="SECONDS",
         help=f"simulated seconds to run (default: the scenario's; {header.duration:g} s in {default}, "
-        "which takes about a minute)",
+        f"which takes {DEFAULT_RUN_WALL})",
     )
     run.add_argument(
         "--set",
@@ -385,7 +392,9 @@ def _cmd_params(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"scenario": scenario.name, "source": scenario.source, "sections": sections}, sort_keys=True))
         return EXIT_OK
-    print(f"{scenario.source}: every key, its value (* set by the file), default, unit and accepted values")
+    width = output_width()
+    title = f"{scenario.source}: every key, its value (* set by the file), default, unit and accepted values"
+    print("\n".join(textwrap.wrap(title, width)) if width else title)
     for name, rows in sections.items():
         print(f"\n[{name}]")
         cells = [
@@ -399,11 +408,36 @@ def _cmd_params(args: argparse.Namespace) -> int:
             for row in rows
         ]
         widths = [max(len(c[i]) for c in cells) for i in range(5)]
-        for row, cell in zip(rows, cells, strict=True):
-            text = "  ".join(c.ljust(w) for c, w in zip(cell, widths, strict=True))
-            about = row["doc"] + (f" ({row['source']})" if row["source"] else "")
-            print(f"  {text}  {about}".rstrip())
+        abouts = [row["doc"] + (f" ({row['source']})" if row["source"] else "") for row in rows]
+        lines = [
+            f"  {'  '.join(c.ljust(w) for c, w in zip(cell, widths, strict=True))}  {about}".rstrip()
+            for cell, about in zip(cells, abouts, strict=True)
+        ]
+        if width is None or max(len(line) for line in lines) <= width:
+            print("\n".join(lines))  # one aligned line per key
+            continue
+        for cell, about in zip(cells, abouts, strict=True):  # narrower: each key, then its text wrapped
+            key, value, default, unit, bounds = cell
+            head = f"{key} = {value}  (default {default}{'' if unit == '-' else f', {unit}'})"
+            for line in textwrap.wrap(head, width - 2, subsequent_indent="    ", break_on_hyphens=False):
+                print(f"  {line}")
+            body = (f"accepted: {bounds}; " if bounds != "-" else "") + about
+            for line in textwrap.wrap(body, width - 6, break_on_hyphens=False):
+                print(f"      {line}")
     return EXIT_OK
+
+
+def output_width(stream: Any = None) -> int | None:
+    """The columns to wrap a table to: ``COLUMNS`` if set (as ``shutil.get_terminal_size`` reads
+    it), else the terminal's width; None (no wrapping) when the output is not a terminal, so a
+    pipe or a file keeps one line per row, for grep."""
+    stream = stream or sys.stdout
+    columns = os.environ.get("COLUMNS", "")
+    if columns.isdigit() and int(columns) > 0:
+        return max(int(columns), MIN_WIDTH)
+    if not stream.isatty():
+        return None
+    return max(shutil.get_terminal_size().columns, MIN_WIDTH)
 
 
 def _cell(value: Any) -> str:

@@ -248,14 +248,21 @@ def format_summary(summary: dict[str, Any], extra: list[str] | None) -> str:
 
 
 def pace_warning(summary: dict[str, Any]) -> str | None:
-    """A warning line if a real-time run fell behind the wall clock, else None."""
+    """A warning line if a real-time run fell behind the wall clock or skipped messages, else None.
+
+    On the virtual clock time stands still until every actor has handled what it was sent; on
+    the real clock it does not wait: an actor still busy when the next percept comes skips the
+    stale one (latest-wins), and the run decides on other data than the virtual clock's run.
+    With nothing skipped and the pace held, the figures are the virtual clock's.
+    """
     pace = summary.get("realtime")
-    if not pace or pace["pace_held"]:
+    if not pace or (pace["pace_held"] and not pace["messages_skipped"]):
         return None
+    behind = "fell behind" if not pace["pace_held"] else "kept the pace but not every actor kept up with"
     return (
-        f"the run fell behind real time x{pace['speed']:g} (worst lag {pace['worst_lag']:.3g} s simulated, "
+        f"the run {behind} real time x{pace['speed']:g} (worst lag {pace['worst_lag']:.3g} s simulated, "
         f"{pace['deadlines_late']} of {pace['deadlines']} deadlines late, {pace['messages_skipped']} messages "
-        "skipped): its results may differ from the virtual clock's; try a lower --speed"
+        "skipped): its results differ from the virtual clock's; try a lower --speed"
     )
 
 

@@ -321,7 +321,10 @@ class ActorSystem:
         child.task = asyncio.get_running_loop().create_task(self._supervise(child), name=child.name)
 
     async def _supervise(self, child: _Child) -> None:
-        restarted = False
+        # A periodic actor there from the start ticks from tick 0, even if its first instant has
+        # passed (on the real clock, starting the actors takes wall time); a restarted one, or one
+        # spawned mid-run, from its next instant.
+        restarted = self._all_started is not None and self._all_started.is_set()
         while True:
             actor = child.actor
             assert actor is not None
@@ -332,7 +335,7 @@ class ActorSystem:
                     child.mailbox.resume()
                 if not self._all_started.is_set():  # type: ignore[union-attr]
                     await self._all_started.wait()  # type: ignore[union-attr]
-                await actor._serve(self.end)
+                await actor._serve(self.end, resume=restarted)
                 return  # a periodic actor reached the end of the run
             except asyncio.CancelledError:
                 raise

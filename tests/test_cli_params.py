@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 import json
 
+import pytest
+
 from actors.system import ROBOT_SYSTEM
 from runtime.cli import main
 from world import WorldParams
@@ -80,3 +82,30 @@ def test_every_bundled_scenario_file_points_to_params():
         text = (importlib.resources.files("scenarios") / f"{name}.toml").read_text(encoding="utf-8")
         assert f"schemabot params {name}" in text, name
         assert "README" not in text, name
+
+
+@pytest.mark.parametrize("columns", [80, 50])
+def test_params_wraps_to_the_terminal_width_and_keeps_every_key(capsys, monkeypatch, columns):
+    monkeypatch.setenv("COLUMNS", str(columns))
+    assert main(["params", "continuous-leaky"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert max(len(line) for line in lines) <= columns  # on main: lines up to 633 characters
+    keys = [line.split(" = ")[0].strip() for line in lines if line.startswith("  ") and not line.startswith("   ")]
+    expected = [row["key"] for rows in params_json(capsys, "continuous-leaky")["sections"].values() for row in rows]
+    assert sorted(keys) == sorted(expected)  # (the JSON sorts the sections)
+
+
+def test_the_default_runs_duration_is_told_the_same_by_the_help_the_readme_and_the_docs(capsys):
+    from pathlib import Path
+
+    from runtime.cli import DEFAULT_RUN_WALL
+
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    repo = Path(__file__).resolve().parent.parent
+    readme = " ".join((repo / "README.md").read_text(encoding="utf-8").split())
+    docs = " ".join((repo / "docs" / "command-line.md").read_text(encoding="utf-8").split())
+    assert f"which takes {DEFAULT_RUN_WALL}" in help_text
+    assert f"10 simulated minutes, {DEFAULT_RUN_WALL} of wall time" in readme
+    assert f"600 s simulated in every bundled scenario ({DEFAULT_RUN_WALL} of wall time" in docs

@@ -114,7 +114,7 @@ def test_recorded_traces_of_a_random_episode_match_across_processes(tmp_path):
 def test_bad_world_or_controller_parameters_give_the_one_line_error(capsys, override, expected):
     assert main(["run", "random", "--set", override]) == 2
     err = capsys.readouterr().err
-    assert err.startswith(f"schemabot run: error: scenarios/random.toml: {expected}")
+    assert err.startswith(f"schemabot run: error: --set {override}: {expected}")  # the flag's error, not the file's
     assert err.count("\n") == 1
 
 

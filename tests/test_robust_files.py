@@ -108,3 +108,66 @@ async def test_a_deadline_already_past_counts_as_late_and_sets_the_worst_lag():
         "pace_held": False,
     }
     assert clock.lag >= 2.0
+
+
+def test_a_real_time_run_that_keeps_up_gives_the_virtual_clocks_figures(capsys):
+    from runtime.cli import main
+
+    volatile = ("wall_seconds", "cpu_seconds", "speed", "realtime")
+    figures = []
+    for pace in ([], ["--speed", "2"]):
+        assert main(["run", "random", "--duration", "2", "--json", *pace]) == 0
+        summary = json.loads(capsys.readouterr().out)
+        if pace:
+            assert summary["realtime"]["messages_skipped"] == 0, summary["realtime"]
+        figures.append({k: v for k, v in summary.items() if k not in volatile})
+    assert figures[0] == figures[1]  # on main: the real clock's run lost its tick 0
+
+
+def test_a_real_time_run_that_skipped_messages_warns_even_if_the_pace_held():
+    from runtime.runner import pace_warning
+
+    pace = {"speed": 4.0, "worst_lag": 0.04, "deadlines": 600, "deadlines_late": 38, "pace_held": True}
+    assert pace_warning({"realtime": {**pace, "messages_skipped": 0}}) is None
+    warning = pace_warning({"realtime": {**pace, "messages_skipped": 81}})
+    assert warning is not None and "81 messages skipped" in warning and "differ from the virtual" in warning
+
+
+class LateClock:
+    """The virtual clock of a run whose actors started 20 ms after the clock (as on the real
+    clock, where starting them takes wall time): ``now()`` is 0.02 s ahead of the loop."""
+
+    virtual = True
+
+    def __init__(self, loop) -> None:
+        from runtime.clock import VirtualClock
+
+        self.inner = VirtualClock(loop)
+
+    def start(self) -> None:
+        self.inner.start()
+
+    def now(self) -> float:
+        return self.inner.now() + 0.02
+
+    async def sleep_until(self, t: float) -> None:
+        await self.inner.sleep_until(t - 0.02)
+
+
+async def test_a_periodic_actor_ticks_from_tick_0_even_when_the_run_started_late():
+    from runtime import Actor, ActorSystem
+
+    class Ticker(Actor):
+        hz = 60.0
+
+        def __init__(self, ticks: list) -> None:
+            self.ticks = ticks
+
+        def on_tick(self, tick: int) -> None:
+            self.ticks.append(tick)
+
+    ticks: list[int] = []
+    system = ActorSystem(LateClock(asyncio.get_running_loop()))
+    system.spawn(Ticker, "ticker", ticks)
+    assert await system.run(0.1) == "completed"
+    assert ticks == list(range(6))  # on main: [2, 3, 4, 5]: the ticks whose instant had passed were lost

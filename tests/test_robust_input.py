@@ -530,3 +530,13 @@ def test_property_a_mutated_experiment_spec_is_an_input_error_or_plans(tmp_path,
         plan_episodes(load_experiment(str(path)))
     except InputError as exc:
         assert "\n" not in str(exc) and len(str(exc)) <= 400
+
+
+def test_a_megabyte_created_by_is_shown_cut_saying_how_long_it_is(capsys, tmp_path):
+    document = _model_document()
+    document["created_by"] = "schemabot train " + "x" * (1 << 20)
+    code, out, err = run_cli(capsys, "models", _write_model(tmp_path, document))
+    assert code == 0, err
+    line = next(line for line in out.splitlines() if line.startswith("  created by: "))
+    assert len(line) < 400 and line.endswith(f"... ({len(document['created_by'])} characters in all)")
+    assert max(len(line) for line in out.splitlines()) < 400
