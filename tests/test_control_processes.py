@@ -64,7 +64,7 @@ def test_a_key_of_another_kind_is_one_line_naming_its_kind():
     with pytest.raises(ScenarioError) as caught:
         load_scenario("random", {"controller.tau_leak": 1.0})
     assert str(caught.value) == (
-        "scenarios/random.toml: [controller] tau_leak: not a setting of kind 'random' (a setting of 'serial', "
+        "override controller.tau_leak=1.0: [controller] tau_leak: not a setting of kind 'random' (a setting of 'serial', "
         "'continuous', 'continuous-leaky'; 'random' takes: kind)"
     )
     with pytest.raises(
@@ -79,7 +79,7 @@ def test_the_cli_refuses_a_key_of_another_kind_with_exit_2(capsys):
     assert main(["run", "forward-search-2", "--duration", "1", "--set", "controller.tau_leak=0.3"]) == 2
     err = capsys.readouterr().err
     assert err.startswith(
-        "schemabot run: error: scenarios/forward-search-2.toml: [controller] tau_leak: "
+        "schemabot run: error: --set controller.tau_leak=0.3: [controller] tau_leak: "
         "not a setting of kind 'forward-search'"
     )
     assert err.count("\n") == 1
