@@ -64,8 +64,8 @@ def test_a_key_of_another_kind_is_one_line_naming_its_kind():
     with pytest.raises(ScenarioError) as caught:
         load_scenario("random", {"controller.tau_leak": 1.0})
     assert str(caught.value) == (
-        "override controller.tau_leak=1.0: [controller] tau_leak: not a setting of kind 'random' (a setting of 'serial', "
-        "'continuous', 'continuous-leaky'; 'random' takes: kind)"
+        "override controller.tau_leak=1.0: [controller] tau_leak: not a setting of kind 'random' "
+        "(a setting of 'serial', 'continuous', 'continuous-leaky'; 'random' takes: kind)"
     )
     with pytest.raises(
         ScenarioError,
