@@ -4,21 +4,84 @@ A message is a frozen, slotted dataclass defined once by whoever publishes it; d
 with :func:`message`.  The bus wraps each published message in an :class:`Envelope` that
 records who sent it, on which topic, at which virtual instant, and its bus-wide sequence
 number (a total order that makes ties reproducible, as in SimPy's event heap).
+
+Every message class is known by its name (:func:`message_type`), and its JSON Schema is derived
+from its annotations (:func:`message_schema`): what an exporter of recordings (MCAP) says the
+payloads of a topic look like, from the one definition of each message.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import types
+import typing
 from dataclasses import dataclass
 from typing import Any, TypeVar, dataclass_transform
 
 T = TypeVar("T")
 
+_TYPES: dict[str, list[type]] = {}  # class name -> the message classes of that name
+
 
 @dataclass_transform(frozen_default=True)
 def message(cls: type[T]) -> type[T]:
     """Class decorator: make ``cls`` a frozen, slotted dataclass usable as a bus message."""
-    return dataclass(frozen=True, slots=True)(cls)
+    made = dataclass(frozen=True, slots=True)(cls)
+    _TYPES.setdefault(made.__name__, []).append(made)
+    return made
+
+
+def message_type(name: str) -> type | None:
+    """The message class a trace names ``name`` (its ``type`` field), if exactly one is defined."""
+    found = _TYPES.get(name, [])
+    return found[0] if len(found) == 1 else None
+
+
+def message_schema(cls: type) -> dict[str, Any]:
+    """The JSON Schema (2020-12) of ``cls``'s payloads as the trace writes them (:func:`payload_of`):
+    an object of its fields, each typed from its annotation (tuples as arrays)."""
+    schema = _schema_of(cls)
+    doc = (cls.__doc__ or "").strip().splitlines()
+    if doc:
+        schema["description"] = doc[0]
+    return schema
+
+
+def _schema_of(tp: Any) -> dict[str, Any]:
+    if tp is Any:
+        return {}
+    if tp is type(None) or tp is None:
+        return {"type": "null"}
+    if tp is bool:
+        return {"type": "boolean"}
+    if tp is int:
+        return {"type": "integer"}
+    if tp is float:
+        return {"type": "number"}
+    if tp is str:
+        return {"type": "string"}
+    if dataclasses.is_dataclass(tp) and isinstance(tp, type):
+        hints = typing.get_type_hints(tp)
+        fields = [f.name for f in dataclasses.fields(tp)]
+        return {
+            "title": tp.__name__,
+            "type": "object",
+            "properties": {name: _schema_of(hints.get(name, Any)) for name in fields},
+            "required": fields,
+        }
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is tuple or origin is list:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return {"type": "array", "items": _schema_of(args[0])}
+        if origin is list:
+            return {"type": "array", "items": _schema_of(args[0]) if args else {}}
+        items = [_schema_of(a) for a in args]
+        return {"type": "array", "prefixItems": items, "minItems": len(items), "maxItems": len(items)}
+    if origin is dict:
+        return {"type": "object", "additionalProperties": _schema_of(args[1]) if len(args) == 2 else {}}
+    if origin is typing.Union or origin is types.UnionType:
+        return {"anyOf": [_schema_of(a) for a in args]}
+    return {}  # anything else: no constraint
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,7 +1,8 @@
 """The trace readers take any file: one line and exit status 2, promptly, in bounded memory.
 
 ``schemabot render`` and ``schemabot view`` read recordings through ``actors.view.state``,
-scripts through ``runtime.trace.read_trace``; both go through ``runtime.trace.trace_lines``.
+``schemabot export`` and scripts through ``runtime.trace.trace_lines`` (``read_trace``), which
+the view's reader uses too.
 A damaged gzip stream, a device (/dev/zero), a FIFO, a folder, a gzip bomb, a line that never
 ends: each is refused in one line.  The property-based tests (hypothesis, bounded by the
 profile in conftest.py) flip, cut and splice the bytes of a real recording, plain and gzip,
@@ -178,13 +179,16 @@ def test_property_a_mutated_recording_is_an_episode_or_one_input_error_line(reco
         assert "\n" not in str(exc)
     else:
         assert all(isinstance(e, dict) for e in events)
-    out = tmp_path / "clip.gif"
-    try:
-        code = main(["render", str(path), "--out", str(out), "--fps", "4", "--size", "32x32"])
-    except SystemExit as exit_:
-        code = int(exit_.code)
-    err = capsys.readouterr().err
-    assert code in (0, 2) and "Traceback" not in err, err
-    if code == 2:
-        assert err.count("\n") == 1 and not out.exists(), err
-    out.unlink(missing_ok=True)
+    for argv, out in (
+        (["render", str(path), "--fps", "4", "--size", "32x32"], tmp_path / "clip.gif"),
+        (["export", str(path)], tmp_path / "run.mcap"),
+    ):
+        try:
+            code = main([*argv, "--out", str(out)])
+        except SystemExit as exit_:
+            code = int(exit_.code)
+        err = capsys.readouterr().err
+        assert code in (0, 2) and "Traceback" not in err, err
+        if code == 2:
+            assert err.count("\n") == 1 and not out.exists(), err
+        out.unlink(missing_ok=True)

@@ -161,6 +161,23 @@ def render_main(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- schemabot export -------------------------------------------------------------------------
+
+
+def add_export_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("trace", help="a recording (schemabot run --record FILE)")
+    parser.add_argument("--out", required=True, metavar="FILE.mcap", help="the MCAP file to write (Foxglove opens it)")
+
+
+def export_main(args: argparse.Namespace) -> int:
+    from actors.view.export import check_out, export_mcap
+
+    check_out(args.out)  # before reading a long trace
+    counts = export_mcap(args.trace, args.out)
+    print(f"export: wrote {args.out} ({counts['messages']} messages on {counts['channels']} topics)", file=sys.stderr)
+    return 0
+
+
 VIEW_COMMANDS: list[Command] = [
     Command(
         "view",
@@ -169,4 +186,10 @@ VIEW_COMMANDS: list[Command] = [
         view_main,
     ),
     Command("render", "draw a recorded run as a GIF or MP4 clip", add_render_arguments, render_main),
+    Command(
+        "export",
+        "write a recorded run as an MCAP file (one JSON channel per topic; Foxglove opens it)",
+        add_export_arguments,
+        export_main,
+    ),
 ]
