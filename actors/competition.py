@@ -155,6 +155,14 @@ class SchemaSettings(ModelSettings):
         default=False,
         metadata={"doc": "publish every region's value each tick on blackboard.region (verbose)", "source": "ours"},
     )
+    record_region_values: bool = field(
+        default=True,
+        metadata={
+            "doc": "a recording (--record) carries every region's value each tick in one line, to 256 levels "
+            "(recording.regions: a replay's heatmap); it changes nothing in the run",
+            "source": "ours: a recording ~18 % larger; the exact values need publish_region_values",
+        },
+    )
 
 
 class RegionCompetition:

@@ -315,6 +315,11 @@ class RobotSystem:
         return list(TRAIN_COMMANDS) + list(VIEW_COMMANDS)
 
     # ``schemabot run --view`` (actors/view; runtime/scenario.py says what these return)
+    def recording_notes(self, scenario: Scenario, system: ActorSystem, note: Any) -> Any:
+        from actors.view.commands import recording_notes
+
+        return recording_notes(scenario, system, note)
+
     def live_view(self, scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
         from actors.view.commands import live_view
 

@@ -252,7 +252,6 @@ class FaultPlan:
         plan = self
         inject_nan = getattr(actor, "inject_nan", None)
         if nan and inject_nan is not None:
-            on_message, on_tick = actor.on_message, actor.on_tick
             injected_into_actor = nan
 
             def poison() -> None:
@@ -262,16 +261,7 @@ class FaultPlan:
                         plan.injected["nan"] += 1
                         inject_nan()
 
-            def poisoned_message(envelope: Any) -> None:
-                poison()
-                on_message(envelope)
-
-            def poisoned_tick(tick: int) -> None:
-                poison()
-                on_tick(tick)
-
-            actor.on_message = poisoned_message  # type: ignore[method-assign]
-            actor.on_tick = poisoned_tick  # type: ignore[method-assign]
+            _before_handlers(actor, poison)
             nan = []  # injected through the actor, not its publications
         if crash:
 
@@ -282,18 +272,7 @@ class FaultPlan:
                         plan.injected["crash"] += 1
                         raise InjectedFault(f"fault injected: crash of {actor.name} at t={now:.6f} s")
 
-            on_message, on_tick = actor.on_message, actor.on_tick
-
-            def crashing_message(envelope: Any) -> None:
-                check()
-                on_message(envelope)
-
-            def crashing_tick(tick: int) -> None:
-                check()
-                on_tick(tick)
-
-            actor.on_message = crashing_message  # type: ignore[method-assign]
-            actor.on_tick = crashing_tick  # type: ignore[method-assign]
+            _before_handlers(actor, check)
         if nan:
             publish = actor.publish
             armed = [False]
@@ -312,6 +291,22 @@ class FaultPlan:
                 publish(topic, message)
 
             actor.publish = poisoned_publish  # type: ignore[method-assign]
+
+
+def _before_handlers(actor: Actor, before: Any) -> None:
+    """Make ``actor`` call ``before()`` first whenever it handles a message or a tick."""
+    on_message, on_tick = actor.on_message, actor.on_tick
+
+    def message_handled(envelope: Any) -> None:
+        before()
+        on_message(envelope)
+
+    def tick_handled(tick: int) -> None:
+        before()
+        on_tick(tick)
+
+    actor.on_message = message_handled  # type: ignore[method-assign]
+    actor.on_tick = tick_handled  # type: ignore[method-assign]
 
 
 def actor_families(names: list[str]) -> list[str]:

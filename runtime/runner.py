@@ -115,9 +115,14 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
         interrupted.set()
         system.interrupt()
 
+    notes: Any = None  # the system's lines for the recording, if it writes any
     with stopping_on_signals(loop, interrupt, enabled=options.handle_sigint):
         try:
             if recorder is not None:
+                make_notes = getattr(spec, "recording_notes", None)
+                notes = make_notes(scenario, system, recorder.note) if make_notes is not None else None
+                if notes is not None:
+                    tracer.add(notes)  # before the recorder: it sees each event first
                 tracer.add(recorder)
             if options.trace or options.trace_port is not None:
                 server = TraceServer(
@@ -180,6 +185,9 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
                 summary["view_pages"] = view.figures()
                 await view.close({"outcome": outcome, "sim_seconds": summary["sim_seconds"]})
             if recorder is not None:
+                if notes is not None:
+                    tracer.remove(notes)
+                    notes.close()
                 if outcome != "completed":  # a cut recording says so in its last line
                     recorder.end(run_end(system.clock.now(), system.bus.seq + 1, outcome, summary["sim_seconds"]))
                 recorder.close()

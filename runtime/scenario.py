@@ -142,6 +142,12 @@ class SystemSpec(Protocol):
     # Optional: ``progress(system) -> str``, a short figure of the run so far for the progress
     # line of ``schemabot run`` on a terminal (e.g. "reward -3.20"); read, never changes anything.
 
+    # Optional: ``recording_notes(scenario, system, note)``: for a recorded run (``--record``), a trace
+    # sink (``wants``, ``emit``, ``close``) that may write lines that are not messages into the
+    # recording with ``note(t, seq, topic, sender, payload)`` (what a reader needs of the system's
+    # state: the robot's region values), or None.  It sees each event before the recorder writes
+    # it, and ``close()`` runs as the run ends, before the recording does.  It must change nothing.
+
     # Optional (``schemabot run --view``; a system without them has no live view):
     #
     # ``live_view(scenario, system, gate, port)``: an object with ``async start() -> url``,

@@ -202,6 +202,24 @@ class JsonlRecorder:
         self._file.write("\n")
         self.lines += 1
 
+    def note(self, t: float, seq: int, topic: str, sender: str, payload: Any) -> None:
+        """Write a line that is not a bus message (what a system reads of its state for a reader of
+        the recording: :meth:`SystemSpec.recording_notes`), shaped as one: ``seq`` is that of the
+        last message published before it, ``type`` the payload's class."""
+        self._file.write(
+            canonical_json(
+                {
+                    "t": t,
+                    "seq": seq,
+                    "topic": topic,
+                    "sender": sender,
+                    "type": type(payload).__name__,
+                    "payload": payload,
+                }
+            )
+        )
+        self._file.write("\n")
+
     def end(self, line: dict[str, Any]) -> None:
         """Write ``line`` (a :func:`run_end`) last, before :meth:`close`."""
         self._file.write(canonical_json(line))
@@ -285,15 +303,20 @@ def read_trace(path: str | os.PathLike[str]) -> Iterator[dict[str, Any]]:
     :class:`InputError` line naming the file and the line.
     """
     for number, line in trace_lines(path):
-        try:
-            event = json.loads(line)
-        except ValueError:
-            raise InputError(
-                f"trace {shown(path)}: line {number} is not JSON, expected a JSON-lines trace (schemabot run --record)"
-            ) from None
-        if not isinstance(event, dict):
-            raise InputError(f"trace {shown(path)}: line {number} is not a trace event (a JSON object)")
-        yield event
+        yield parse_event(path, number, line)
+
+
+def parse_event(path: str | os.PathLike[str], number: int, line: str) -> dict[str, Any]:
+    """Line ``number`` of recording ``path`` as a dict; InputError if it is not a JSON object."""
+    try:
+        event = json.loads(line)
+    except ValueError:
+        raise InputError(
+            f"trace {shown(path)}: line {number}: not JSON, expected a JSON-lines trace (schemabot run --record)"
+        ) from None
+    if not isinstance(event, dict):
+        raise InputError(f"trace {shown(path)}: line {number}: not a trace event (a JSON object)")
+    return event
 
 
 RUN_TOPIC = "runtime.run"  # the topic of a recording's first line, which says what ran

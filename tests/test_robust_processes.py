@@ -82,6 +82,24 @@ def kill_session(session: int) -> None:
             pass
 
 
+def wait_session_gone(child: subprocess.Popen, what: str) -> None:
+    """Wait (bounded) until no live process of ``child``'s session is left."""
+    wait_until(
+        lambda: not session_processes(child.pid),
+        timeout=30,
+        what=what,
+        show=lambda: f"left: {session_processes(child.pid)}",
+    )
+
+
+def end_session(child: subprocess.Popen) -> None:
+    """Clean-up after a test, passed or failed: ``child`` and whatever is left of its session."""
+    if child.poll() is None:
+        child.kill()
+        child.wait()
+    kill_session(child.pid)
+
+
 @pytest.fixture
 def spec(tmp_path) -> Path:
     path = tmp_path / "many.toml"
@@ -108,17 +126,9 @@ def test_sigkill_of_an_experiment_leaves_no_worker_nor_resource_tracker_behind(s
         assert any("resource_tracker" in c for c in session_processes(child.pid).values())
         child.kill()
         child.wait(timeout=10)
-        wait_until(
-            lambda: not session_processes(child.pid),
-            timeout=30,
-            what="every child gone",
-            show=lambda: f"left: {session_processes(child.pid)}",
-        )
+        wait_session_gone(child, "every child gone")
     finally:
-        if child.poll() is None:
-            child.kill()
-            child.wait()
-        kill_session(child.pid)
+        end_session(child)
 
 
 @linux_only
@@ -418,17 +428,9 @@ def test_a_stopped_training_in_shards_leaves_no_process_and_says_how_to_resume(t
         else:
             os.kill(child.pid, signum)
         code = child.wait(timeout=60)
-        wait_until(
-            lambda: not session_processes(child.pid),
-            timeout=30,
-            what="every process of the training gone",
-            show=lambda: f"left: {session_processes(child.pid)}",
-        )
+        wait_session_gone(child, "every process of the training gone")
     finally:
-        if child.poll() is None:
-            child.kill()
-            child.wait()
-        kill_session(child.pid)
+        end_session(child)
     err = (tmp_path / "stderr").read_text()
     assert not out.exists()
     if signum == signal.SIGKILL:

@@ -12,6 +12,7 @@ Waits are Selenium's explicit waits on a condition of the page (never a fixed sl
 from __future__ import annotations
 
 import json
+import math
 import os
 import queue
 import shutil
@@ -26,7 +27,7 @@ import urllib.request
 import pytest
 
 from actors.schema_model import N_REGIONS
-from actors.view.frame import COLOURS, hex_rgb
+from actors.view.frame import COLOURS, hex_rgb, offscreen_markers
 from actors.view.state import read_trace
 from runtime import RunOptions, load_scenario, run_scenario
 
@@ -324,3 +325,131 @@ def test_the_replay_page_scrubs_to_a_time_and_jumps_to_the_next_action_start(bro
 def test_the_ci_script_installs_the_browser():
     text = open(os.path.join(os.path.dirname(__file__), "..", ".ci", "run"), encoding="utf-8").read()
     assert "chromium-driver" in text and shutil.which("bash")
+
+
+# -- the camera, the layers, the colour scale, the plots' axes; a default recording's heatmap ------
+
+OUTSIDE_SECONDS = 50.0  # [s] simulated: in the default run the robot leaves the region at ~22 s, far at ~43 s
+
+
+@pytest.fixture(scope="module")
+def wanderer(tmp_path_factory):
+    """A default recording (no publish_region_values) of a run whose robot leaves the region."""
+    path = tmp_path_factory.mktemp("wanderer") / "run.jsonl.gz"
+    scenario = load_scenario("continuous-leaky", {"scenario.duration": OUTSIDE_SECONDS})
+    run_scenario(scenario, RunOptions(handle_sigint=False, record=str(path)))
+    return path
+
+
+@pytest.fixture()
+def wanderer_replay(wanderer):
+    process = subprocess.Popen(
+        [sys.executable, "-m", "runtime.cli", "view", str(wanderer)], stderr=subprocess.PIPE, text=True
+    )
+    line = process.stderr.readline()
+    assert line.startswith("view: open http://127.0.0.1:"), line
+    yield line.split()[2]
+    process.send_signal(signal.SIGINT)
+    assert process.wait(WAIT) == 0
+
+
+def seek(driver, tick: int) -> None:
+    driver.execute_script(
+        "const t = document.getElementById('timeline'); t.value = arguments[0]; t.dispatchEvent(new Event('input'));",
+        tick,
+    )
+    wait_until(driver, lambda d: status(d).get("tick") == str(tick), f"the replay shows tick {tick}")
+
+
+def drawn_at(driver, x: float, y: float) -> tuple[int, int, int]:
+    """The world canvas's pixel where world point (x, y) [m] lands in the view it shows now."""
+    cx, cy, hx, hy = (
+        float(v) for v in driver.execute_script("return document.getElementById('world').dataset.view").split(",")
+    )
+    return pixel(driver, "world", (x - cx + hx) / (2 * hx) * CANVAS, (cy + hy - y) / (2 * hy) * CANVAS)
+
+
+def world_data(driver) -> dict[str, str]:
+    return driver.execute_script("return Object.assign({}, document.getElementById('world').dataset)")
+
+
+def test_the_replay_keeps_the_robot_in_the_picture_and_marks_what_is_off_screen(browser, wanderer_replay, wanderer):
+    """Before: at t = 300 s of the default run the page showed walls and prey, no robot, no hint where."""
+    episode = read_trace(wanderer)
+    half = episode.params.region_half_size
+    far = next(k for k in range(episode.ticks) if max(abs(v) for v in episode.poses[k][:2]) > half + VIEW_MARGIN + 1)
+    x, y, _ = episode.poses[far]
+    browser.get(wanderer_replay)
+    wait_until(browser, lambda d: status(d).get("tick") == "0", "the replay shows tick 0")
+    seek(browser, far)
+    robot = hex_rgb(COLOURS["robot"])
+    assert world_data(browser)["camera"] == "fit" and world_data(browser)["offscreen"] in ("", "predator")
+    assert drawn_at(browser, x, y) == robot  # fit: the region and the robot, however far it went
+    browser.find_element("id", "camera-region").click()
+    wait_until(browser, lambda d: "robot" in world_data(d)["offscreen"].split(","), "the region view marks the robot")
+    marker = next(
+        m for m in offscreen_markers(episode.frame_state(far, camera="region"), (CANVAS, CANVAS)) if m[0] == "robot"
+    )
+    assert drawn_at(browser, marker[1], marker[2]) == robot  # the marker at the edge, towards the robot
+    browser.find_element("id", "camera-follow").click()
+    wait_until(browser, lambda d: world_data(d)["camera"] == "follow", "follow")
+    assert pixel(browser, "world", CANVAS / 2, CANVAS / 2) == robot  # centred on the robot
+    half_before = float(world_data(browser)["view"].split(",")[2])
+    browser.find_element("id", "zoom-in").click()
+    wait_until(browser, lambda d: float(world_data(d)["view"].split(",")[2]) < half_before, "zoomed in")
+    assert float(world_data(browser)["view"].split(",")[2]) == pytest.approx(half_before / 1.25, rel=1e-3)
+    assert pixel(browser, "world", CANVAS / 2, CANVAS / 2) == robot
+
+
+def test_the_layers_can_be_hidden_one_by_one(browser, wanderer_replay, wanderer):
+    episode = read_trace(wanderer)
+    browser.get(wanderer_replay + "?camera=region")
+    wait_until(browser, lambda d: status(d).get("tick") == "0", "the replay shows tick 0")
+    seek(browser, 30)
+    px, py = episode.predators[30][0]
+    assert drawn_at(browser, px, py) == hex_rgb(COLOURS["predator"])
+    browser.find_element("id", "layer-creatures").click()
+    wait_until(browser, lambda d: drawn_at(d, px, py) != hex_rgb(COLOURS["predator"]), "the creatures hidden")
+    assert drawn_at(browser, px, py) == hex_rgb(COLOURS["background"])
+    browser.find_element("id", "layer-heatmap").click()
+    wait_until(browser, lambda d: not d.find_element("id", "heatmap").is_displayed(), "the heatmap hidden")
+    for layer in ("rays", "trail"):
+        assert browser.find_element("id", f"layer-{layer}").is_selected()
+
+
+def test_a_default_recordings_replay_shows_the_competition_with_its_colour_scale(browser, wanderer_replay, wanderer):
+    """Before: grey unless the run was recorded with --set controller.publish_region_values=true."""
+    episode = read_trace(wanderer)
+    tick = 120
+    browser.get(wanderer_replay)
+    wait_until(browser, lambda d: status(d).get("tick") == "0", "the replay shows tick 0")
+    seek(browser, tick)
+    values = episode.region_values[tick - episode.first]
+    known = [r for r in range(N_REGIONS) if not math.isnan(values[r])]
+    best = max(known, key=lambda r: values[r])
+    column, row = best % 10, 4 - best // 10
+    cell = [
+        pixel(browser, "heatmap", (column + fx) * 40, (row + fy) * 40)
+        for fx, fy in ((0.2, 0.5), (0.5, 0.8), (0.8, 0.3))
+    ]
+    assert cell.count(HOTTEST) >= 2, cell
+    scale = browser.execute_script("return Object.assign({}, document.getElementById('heat-scale').dataset)")
+    assert float(scale["lo"]) == pytest.approx(min(values[r] for r in known), abs=1e-5)  # frames round to 1e-5
+    assert float(scale["hi"]) == pytest.approx(max(values[r] for r in known), abs=1e-5)
+    assert pixel(browser, "heat-scale", 399, 3) == HOTTEST  # the scale ends on the best region's colour
+
+
+def test_the_reward_plots_have_a_time_axis_and_their_titles_do_not_overlap_the_curves(browser, wanderer_replay):
+    browser.get(wanderer_replay)
+    wait_until(browser, lambda d: status(d).get("tick") == "0", "the replay shows tick 0")
+    seek(browser, 600)
+    plot = browser.execute_script("return Object.assign({}, document.getElementById('rewards').dataset)")
+    ticks = [float(t) for t in plot["ticks"].split(",")]
+    assert ticks[0] == 0 and ticks[-1] <= OUTSIDE_SECONDS and len(ticks) >= 3  # seconds, round steps
+    assert float(plot["t1"]) == pytest.approx(OUTSIDE_SECONDS - 0.1, abs=0.2)
+    strip = browser.execute_script(
+        "const c = document.getElementById('rewards');"
+        "return Array.from(c.getContext('2d').getImageData(0, 0, c.width, 12).data);"
+    )
+    curve = (0x22, 0x22, 0x22)  # the accumulated reward's colour: never in its title's strip
+    assert not any(tuple(strip[i : i + 3]) == curve for i in range(0, len(strip), 4))

@@ -7,7 +7,17 @@ import math
 import numpy as np
 import pytest
 
-from actors.view.frame import COLOURS, FrameEvent, FrameState, hex_rgb, render_frame, world_to_pixel
+from actors.view.frame import (
+    COLOURS,
+    MARKER_INSET,
+    FrameEvent,
+    FrameState,
+    hex_rgb,
+    offscreen_markers,
+    render_frame,
+    view_box,
+    world_to_pixel,
+)
 from world import World, WorldParams
 
 
@@ -66,3 +76,40 @@ def test_a_frame_too_small_to_draw_is_refused():
     state = FrameState.of(WorldParams(), (0.0, 0.0, math.pi), [2.0] * 12)
     with pytest.raises(ValueError, match="at least 16x16"):
         render_frame(state, (8, 100))
+
+
+def far_state(camera: str, robot=(30.0, -4.0, 0.0)) -> FrameState:
+    """A robot 20 m beyond the central region's edge, and a predator inside it."""
+    return FrameState.of(WorldParams(), robot, [2.0] * 12, predators=[(1.0, 1.0, 0.0, 0.0)], camera=camera)
+
+
+def test_the_fitted_camera_keeps_a_robot_far_outside_the_region_in_the_picture():
+    size = (240, 240)
+    state = far_state("fit")
+    image = render_frame(state, size)
+    assert pixel(image, state, size, 30.0, -4.0) == hex_rgb(COLOURS["robot"])
+    assert pixel(image, state, size, 1.0, 1.0) == hex_rgb(COLOURS["predator"])  # the region stays in view too
+    assert offscreen_markers(state, size) == []
+    inside = far_state("fit", robot=(1.0, 2.0, 0.0))  # inside the region: the region's own view
+    assert view_box(inside, size) == view_box(far_state("region"), size)
+
+
+def test_the_region_camera_marks_the_robot_at_the_edge_towards_it_with_its_distance():
+    size = (240, 240)
+    state = far_state("region")
+    ((kind, mx, my, angle, beyond),) = offscreen_markers(state, size)
+    cx, cy, hx, hy = view_box(state, size)
+    assert kind == "robot" and mx == pytest.approx(cx + hx * (1 - MARKER_INSET)) and my < 0
+    assert angle == pytest.approx(math.atan2(-4.0, 30.0)) and beyond == pytest.approx(math.hypot(30, 4) * (1 - hx / 30))
+    image = render_frame(state, size)
+    assert pixel(image, state, size, mx, my) == hex_rgb(COLOURS["robot"])  # the marker, robot-coloured
+
+
+def test_the_following_camera_centres_the_robot_and_marks_a_predator_left_behind():
+    size = (200, 120)
+    state = far_state("follow")
+    image = render_frame(state, size)
+    assert tuple(int(v) for v in image[60, 100]) == hex_rgb(COLOURS["robot"])
+    assert [m[0] for m in offscreen_markers(state, size)] == ["predator"]
+    with pytest.raises(ValueError, match="camera 'orbit'"):
+        view_box(far_state("orbit"), size)

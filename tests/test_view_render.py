@@ -9,13 +9,14 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from actors.view.frame import COLOURS, hex_rgb, world_to_pixel
+from actors.view.frame import COLOURS, hex_rgb, offscreen_markers, world_to_pixel
 from actors.view.state import read_trace
 from runtime import RunOptions, load_scenario, run_scenario
 from runtime.cli import main
 from world import TICK_SECONDS
 
 DURATION = 4.0  # [s] simulated
+RENDER_RSS_LIMIT = 300 << 20  # [bytes] a clip of a 600 s recording is drawn in less (docs/benchmarks.md)
 
 
 @pytest.fixture(scope="module")
@@ -167,3 +168,119 @@ def cli(argv: list[str]) -> int:
         return main(argv)
     except SystemExit as exit_:
         return int(exit_.code)
+
+
+def gif_durations(path) -> list[int]:
+    gif = Image.open(path)
+    durations = []
+    for index in range(gif.n_frames):
+        gif.seek(index)
+        durations.append(gif.info["duration"])  # [ms], whole hundredths of a second in a GIF
+    return durations
+
+
+@pytest.mark.parametrize("fps", [15.0, 10.0, 24.0])
+def test_a_gifs_frames_last_one_over_fps_and_the_clip_never_drifts(recording, tmp_path, fps):
+    path, _ = recording
+    out = tmp_path / "clip.gif"
+    assert main(["render", str(path), "--out", str(out), "--fps", f"{fps:g}", "--size", "64x64"]) == 0
+    durations = gif_durations(out)
+    count = int((DURATION - TICK_SECONDS) * fps + 1e-9) + 1
+    assert len(durations) == count  # no frame is the same picture as the one before it here
+    elapsed = 0
+    for n, duration in enumerate(durations, start=1):
+        elapsed += duration
+        assert elapsed == 10 * round(n * 100 / fps)  # [ms]: each frame ends on the hundredth nearest its time
+    assert abs(elapsed / count - 1000 / fps) < 1000 / fps * 0.01
+
+
+def test_a_gif_faster_than_50_fps_is_refused_in_one_line(recording, tmp_path, capsys):
+    path, _ = recording
+    assert main(["render", str(path), "--out", str(tmp_path / "clip.gif"), "--fps", "60"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("schemabot render: error: --fps 60: a GIF shows at most 50 frames per second")
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.slow
+def test_rendering_a_600_s_recording_streams_its_frames_in_bounded_memory(tmp_path):
+    """Before: every frame was kept until the GIF was written (600 frames: ~510 MB, a 15 fps clip
+    of 600 s ~5 GB).  Now a frame is encoded as soon as it is drawn and the recording is read
+    keeping a few seconds: the peak is that of the reader and the drawing."""
+    import os
+    import subprocess
+    import sys
+
+    recording = tmp_path / "run.jsonl.gz"
+    scenario = load_scenario("random", {"scenario.duration": 600.0})
+    run_scenario(scenario, RunOptions(handle_sigint=False, record=str(recording)))
+    out = tmp_path / "clip.gif"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "runtime.cli", "render", str(recording), "--out", str(out), "--fps", "1"],
+        stderr=subprocess.PIPE,
+    )
+    err = process.stderr.read().decode()
+    _, status, usage = os.wait4(process.pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0, err
+    peak = usage.ru_maxrss * 1024  # [bytes] of this child only
+    assert peak < RENDER_RSS_LIMIT, f"peak RSS {peak / 2**20:.0f} MiB"
+    assert len(gif_durations(out)) == 600 and "600 frames" in err
+
+
+def test_a_default_recording_carries_the_region_values_and_changes_nothing_in_the_run(tmp_path):
+    """Before: a replay's heatmap was grey unless the run was recorded with publish_region_values."""
+    exact_path = tmp_path / "exact.jsonl"
+    exact = run_scenario(
+        load_scenario("continuous-leaky", {"scenario.duration": 2.0, "controller.publish_region_values": True}),
+        RunOptions(handle_sigint=False, record=str(exact_path)),
+    )
+    noted_path = tmp_path / "noted.jsonl.gz"
+    scenario = load_scenario("continuous-leaky", {"scenario.duration": 2.0})
+    noted = run_scenario(scenario, RunOptions(handle_sigint=False, record=str(noted_path)))
+    unrecorded = run_scenario(scenario, RunOptions(handle_sigint=False))
+    volatile = ("wall_seconds", "cpu_seconds", "speed")
+    assert {k: v for k, v in noted.summary.items() if k not in volatile} == {
+        k: v for k, v in unrecorded.summary.items() if k not in volatile
+    }  # recording the regions adds no message to the run
+    assert noted.summary["accumulated_reward"] == exact.summary["accumulated_reward"]
+    replay, reference = read_trace(noted_path), read_trace(exact_path)
+    assert replay.regions_seen and replay.ticks == reference.ticks
+    for index in range(replay.ticks):
+        values, truth = replay.region_values[index], reference.region_values[index]
+        assert values is not None
+        known = [r for r, v in enumerate(truth) if not np.isnan(v)]
+        assert [r for r, v in enumerate(values) if not np.isnan(v)] == known
+        if known:
+            span = max(truth[r] for r in known) - min(truth[r] for r in known)
+            best = max(known, key=lambda r: truth[r])
+            assert values[best] == max(truth[r] for r in known)  # the best region's value is exact
+            assert max(abs(values[r] - truth[r]) for r in known) <= span / 254 / 2 + 1e-12  # 256 levels
+
+
+def test_recording_the_regions_can_be_turned_off(tmp_path):
+    path = tmp_path / "off.jsonl"
+    scenario = load_scenario("continuous-leaky", {"scenario.duration": 1.0, "controller.record_region_values": False})
+    run_scenario(scenario, RunOptions(handle_sigint=False, record=str(path)))
+    assert "recording.regions" not in path.read_text() and not read_trace(path).regions_seen
+
+
+def test_a_clip_keeps_the_robot_in_the_picture_when_it_leaves_the_region(tmp_path):
+    """Before: the clip showed the central region only, and the robot was out of it most of a run."""
+    recording = tmp_path / "run.jsonl.gz"
+    scenario = load_scenario("continuous-leaky", {"scenario.duration": 50.0})
+    run_scenario(scenario, RunOptions(handle_sigint=False, record=str(recording)))
+    episode = read_trace(recording)
+    half = episode.params.region_half_size
+    far = next(k for k in range(episode.ticks) if max(abs(v) for v in episode.poses[k][:2]) > half + 1.5)
+    x, y, _ = episode.poses[far]
+    for camera, expected in (("fit", []), ("region", ["robot"])):
+        out = tmp_path / f"{camera}.gif"
+        at = f"{far * TICK_SECONDS:.6f}"
+        argv = ["render", str(recording), "--out", str(out), "--from", at, "--to", at, "--camera", camera]
+        assert main([*argv, "--size", "240x240"]) == 0
+        frame = np.asarray(Image.open(out).convert("RGB"))
+        state = episode.frame_state(far, camera=camera)
+        assert [m[0] for m in offscreen_markers(state, (240, 240)) if m[0] == "robot"] == expected
+        if camera == "fit":
+            column, row = world_to_pixel(state, (240, 240), x, y)
+            assert np.abs(frame[int(row), int(column)].astype(int) - hex_rgb(COLOURS["robot"])).max() <= 12

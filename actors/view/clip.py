@@ -1,23 +1,38 @@
-"""Clips of an episode: frames drawn by :mod:`actors.view.frame`, written as a GIF (Pillow) or
-an MP4 (ffmpeg, when it is installed), atomically."""
+"""Clips of a recording: frames drawn by :mod:`actors.view.frame` as the recording is read, and
+written as they are drawn — a GIF (Pillow) or an MP4 (ffmpeg, when it is installed) — atomically.
+
+Memory does not grow with the clip: the recording is read in one pass keeping a few seconds of
+ticks (:func:`actors.view.state.iter_trace` with a window), each frame is drawn when its tick is
+whole, and the encoder takes it at once.  A GIF is written frame by frame with Pillow's GIF
+encoder (``GifImagePlugin.getheader`` / ``getdata``): one palette of the picture's own colours
+for the whole clip, each frame cropped to what changed since the previous one (an unchanged
+frame lengthens the previous one's delay).  A GIF's delays are whole hundredths of a second:
+frame i lasts round((i + 1)·100/fps) − round(i·100/fps) of them (7, 6, 7, 7, 6, 7, … at 15 fps),
+so the clip's clock never drifts from the recording's.
+"""
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import subprocess
 from collections.abc import Iterator
+from typing import BinaryIO
 
 import numpy as np
 
 from actors.view.frame import COLOURS, hex_rgb, render_frame
-from actors.view.state import Episode
+from actors.view.state import iter_trace
 from runtime import InputError
 from runtime.files import check_destination, replacing
-from world import TICK_SECONDS
+from world import TICK_HZ, TICK_SECONDS
 
 FORMATS = (".gif", ".mp4")
 BLENDS = (0.25, 0.5, 0.75)  # ours: how much of each colour its antialiased edges keep
+CLIP_WINDOW = 600  # [ticks] kept while a clip is drawn: the trail (4 s) and the rings (0.6 s) need less
+GIF_MAX_FPS = 50.0  # [frames/s] a GIF's delays are hundredths of a second, and browsers slow those under 2 down
+CENTISECONDS = 100  # a GIF delay's unit, per second
 
 
 def gif_palette() -> list[int]:
@@ -33,27 +48,22 @@ def gif_palette() -> list[int]:
     return [v for rgb in unique for v in rgb]
 
 
-def clip_ticks(episode: Episode, start: float, end: float | None, fps: float) -> list[int]:
-    """The ticks drawn for a clip from ``start`` to ``end`` [s] at ``fps`` frames per second.
-
-    Frame i shows simulated time start + i/fps (the tick at or before it), up to ``end`` or
-    the episode's last tick.  Raises :class:`InputError` for an empty range.
-    """
-    last = (episode.ticks - 1) * TICK_SECONDS
-    if start > last:
-        raise InputError(f"--from {start:g}: past the end of the trace ({last:.3f} s)")
-    stop = last if end is None else min(end, last)
-    if stop < start:
-        raise InputError(f"--to {end:g}: before --from {start:g}")
-    count = int((stop - start) * fps + 1e-9) + 1
-    return [episode.tick_at(start + i / fps) for i in range(count)]
+def gif_delays(count: int, fps: float) -> list[int]:
+    """The delays [1/100 s] of ``count`` frames at ``fps``: each frame ends at the hundredth nearest
+    to its end in the recording's time, so the sum of the first n is round(n·100/fps)."""
+    return [_delay(index, fps) for index in range(1, count + 1)]
 
 
-def check_out(path: str) -> str:
+def check_out(path: str, fps: float | None = None) -> str:
     """The clip's format (``.gif`` or ``.mp4``) if ``path`` can be written; else one-line InputError."""
     extension = os.path.splitext(path)[1].lower()
     if extension not in FORMATS:
         raise InputError(f"--out {path}: expected a .gif or .mp4 file name")
+    if extension == ".gif" and fps is not None and fps > GIF_MAX_FPS:
+        raise InputError(
+            f"--fps {fps:g}: a GIF shows at most {GIF_MAX_FPS:g} frames per second (its delays are hundredths "
+            "of a second, and browsers slow down those under two); write an .mp4 for more"
+        )
     check_destination("--out", path)  # creates and removes a file there: a read-only mount is caught too
     if extension == ".mp4" and shutil.which("ffmpeg") is None:
         raise InputError(
@@ -62,47 +72,107 @@ def check_out(path: str) -> str:
     return extension
 
 
-def frames(episode: Episode, ticks: list[int], size: tuple[int, int]) -> Iterator[np.ndarray]:
-    for tick in ticks:
-        yield render_frame(episode.frame_state(tick), size)
+def clip_frames(
+    recording: str | os.PathLike[str],
+    start: float,
+    end: float | None,
+    fps: float,
+    size: tuple[int, int],
+    camera: str = "fit",
+) -> Iterator[np.ndarray]:
+    """The frames of a clip of ``recording`` from ``start`` to ``end`` [s] at ``fps``, drawn while
+    it is read: frame i shows simulated time start + i/fps (the tick at or before it), up to
+    ``end`` or the recording's last tick.  InputError for an empty range (raised before the
+    first frame if ``end`` < ``start``, at the end of the recording if ``start`` is past it)."""
+    if end is not None and end < start:
+        raise InputError(f"--to {end:g}: before --from {start:g}")
+    drawn = 0
+    episode = None
+    for episode, tick in iter_trace(recording, window=CLIP_WINDOW):
+        while True:
+            t = start + drawn / fps
+            if end is not None and t > end + 1e-9:
+                return  # the rest of the recording is not needed
+            wanted = max(math.floor(t * TICK_HZ + 1e-9), episode.first)
+            if wanted > tick:
+                break
+            yield render_frame(episode.frame_state(wanted, camera=camera), size)
+            drawn += 1
+    if drawn == 0 and episode is not None:
+        last = (episode.ticks - 1) * TICK_SECONDS
+        raise InputError(f"--from {start:g}: past the end of the trace ({last:.3f} s)")
 
 
-def write_clip(episode: Episode, path: str, ticks: list[int], fps: float, size: tuple[int, int]) -> None:
-    """Draw ``ticks`` and write them to ``path`` (.gif or .mp4), replacing it only when complete."""
-    extension = check_out(path)
+def write_clip(
+    recording: str | os.PathLike[str],
+    path: str,
+    start: float,
+    end: float | None,
+    fps: float,
+    size: tuple[int, int],
+    camera: str = "fit",
+) -> int:
+    """Draw the clip through ``camera`` and write it to ``path`` (.gif or .mp4), replacing it only
+    when complete; returns the number of frames."""
+    extension = check_out(path, fps)
+    frames = clip_frames(recording, start, end, fps, size, camera)
     with replacing(path, suffix=".partial" + extension) as partial:  # the encoders go by the extension
-        partial.stream.close()  # they open the file by its name
         if extension == ".gif":
-            _write_gif(episode, partial.temporary, ticks, fps, size)
-        else:
-            _write_mp4(episode, partial.temporary, ticks, fps, size)
+            return write_gif(partial.stream, frames, fps)
+        partial.stream.close()  # ffmpeg opens the file by its name
+        return _write_mp4(partial.temporary, frames, fps, size)
 
 
-def _write_gif(episode: Episode, path: str, ticks: list[int], fps: float, size: tuple[int, int]) -> None:
-    from PIL import Image
+def write_gif(stream: BinaryIO, frames: Iterator[np.ndarray], fps: float) -> int:
+    """Encode ``frames`` (RGB arrays of one size) as a looping GIF on ``stream``, one at a time;
+    returns how many frames came (an unchanged frame lengthens the previous one instead)."""
+    from PIL import GifImagePlugin, Image
 
-    # One palette for every frame, made of the picture's own colours and their blends with the
-    # background (antialiased edges): the colours are exact, and unchanged pixels keep their
-    # index from frame to frame, which the GIF's LZW compresses.
     palette = Image.new("P", (1, 1))
     palette.putpalette(gif_palette())
-    images = [
-        Image.fromarray(frame).quantize(palette=palette, dither=Image.Dither.NONE)
-        for frame in frames(episode, ticks, size)
-    ]
-    images[0].save(
-        path,
-        format="GIF",
-        save_all=True,
-        append_images=images[1:],
-        duration=round(1000.0 / fps),
-        loop=0,
-        optimize=True,
-        disposal=1,
-    )
+    count = 0
+    previous: np.ndarray | None = None  # the last frame's palette indices
+    pending: tuple[Image.Image, tuple[int, int], int] | None = None  # (image, offset, delay [1/100 s])
+    for count, frame in enumerate(frames, start=1):
+        delay = _delay(count, fps)
+        image = Image.fromarray(frame).quantize(palette=palette, dither=Image.Dither.NONE)
+        indices = np.asarray(image)
+        if previous is None:
+            header, _ = GifImagePlugin.getheader(image, info={"loop": 0})
+            stream.write(b"".join(header))
+            pending = (image, (0, 0), delay)
+        else:
+            assert pending is not None
+            changed = indices != previous
+            if not changed.any():  # the same picture: the previous frame lasts longer
+                pending = (pending[0], pending[1], pending[2] + delay)
+            else:
+                _write_gif_frame(stream, *pending)
+                rows, columns = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
+                box = (int(columns[0]), int(rows[0]), int(columns[-1]) + 1, int(rows[-1]) + 1)
+                pending = (image.crop(box), box[:2], delay)
+        previous = indices
+    if pending is None:
+        raise InputError("the clip has no frame")
+    _write_gif_frame(stream, *pending)
+    stream.write(b";")  # the GIF trailer
+    return count
 
 
-def _write_mp4(episode: Episode, path: str, ticks: list[int], fps: float, size: tuple[int, int]) -> None:
+def _delay(index: int, fps: float) -> int:
+    """The delay [1/100 s] of frame ``index`` (counted from 1) at ``fps`` (see :func:`gif_delays`)."""
+    return round(index * CENTISECONDS / fps) - round((index - 1) * CENTISECONDS / fps)
+
+
+def _write_gif_frame(stream: BinaryIO, image, offset: tuple[int, int], delay: int) -> None:
+    from PIL import GifImagePlugin
+
+    # disposal 1: the next frame is drawn over this one (it holds only what changed).
+    for chunk in GifImagePlugin.getdata(image, offset, duration=10 * delay, disposal=1):
+        stream.write(chunk)
+
+
+def _write_mp4(path: str, frames: Iterator[np.ndarray], fps: float, size: tuple[int, int]) -> int:
     width, height = size
     command = [
         "ffmpeg",
@@ -129,12 +199,21 @@ def _write_mp4(episode: Episode, path: str, ticks: list[int], fps: float, size: 
     ]
     process = subprocess.Popen(command, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
     assert process.stdin is not None
+    count = 0
     try:
-        for frame in frames(episode, ticks, size):
+        for frame in frames:
             process.stdin.write(frame.tobytes())
+            count += 1
         process.stdin.close()
     except BrokenPipeError:
         pass
+    except BaseException:
+        process.kill()
+        process.wait()
+        raise
     error = process.stderr.read().decode("utf-8", "replace").strip() if process.stderr else ""
     if process.wait() != 0:
         raise InputError(f"ffmpeg failed writing {path}: {error.splitlines()[-1] if error else 'no message'}")
+    if count == 0:
+        raise InputError("the clip has no frame")
+    return count

@@ -16,8 +16,31 @@ CLIP_SIZE = (480, 480)  # [px] ours: the default clip
 CLIP_FPS = 15.0  # [frames/s] ours: smooth enough for a robot at ~1 m/s, small files
 
 
-def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
+def region_competition(system: ActorSystem) -> Any:
+    """The run's region competition (the schemas' blackboard, a listener of the motor), or None."""
     from actors.competition import RegionCompetition
+
+    return next(
+        (listener for listener in system.actor("motor").listeners if isinstance(listener, RegionCompetition)), None
+    )
+
+
+def recording_notes(scenario: Scenario, system: ActorSystem, note: Any) -> Any:
+    """The robot's lines for a recording: each tick's region values (actors/view/record.py), when
+    the controller has a region competition and ``record_region_values`` is on (and the exact
+    values are not published already)."""
+    from actors.view.record import RegionNotes
+
+    settings = scenario.section("controller")
+    if not getattr(settings, "record_region_values", False) or getattr(settings, "publish_region_values", False):
+        return None
+    if "motor" not in system.children:
+        return None
+    competition = region_competition(system)
+    return None if competition is None else RegionNotes(competition, note, system)
+
+
+def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
     from actors.region_grid import scenario_grid
     from actors.view.server import LIVE_WINDOW, LiveView
     from actors.view.state import Episode
@@ -27,10 +50,8 @@ def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | No
     info = {**scenario_info(scenario), "controller": controller.kind}
     info.pop("table")
     # The heatmap reads the region competition itself, when a page is ready for a frame: no
-    # message is added to the run (a recording has the region values only with publish_region_values).
-    competition = next(
-        (listener for listener in system.actor("motor").listeners if isinstance(listener, RegionCompetition)), None
-    )
+    # message is added to the run (a recording notes the values itself: recording_notes).
+    competition = region_competition(system)
     notes = [] if competition is not None else [f"the {controller.kind} controller has no region competition to show"]
     episode = Episode(
         scenario.section("world"),
@@ -67,7 +88,10 @@ def view_main(args: argparse.Namespace) -> int:
     notes = (
         []
         if episode.regions_seen
-        else ["no region values in this recording (record with --set controller.publish_region_values=true)"]
+        else [
+            "no region values in this recording (its controller has no region competition, or it was recorded "
+            "with controller.record_region_values=false)"
+        ]
     )
 
     async def serve() -> None:
@@ -142,20 +166,24 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="WxH",
         help=f"frame size in pixels (default {CLIP_SIZE[0]}x{CLIP_SIZE[1]})",
     )
+    parser.add_argument(
+        "--camera",
+        choices=("fit", "follow", "region"),
+        default="fit",
+        help="fit: the central region and the robot, wherever it goes (default); follow: centred on the robot; "
+        "region: the central region only (off-screen robot and predators are marked at the edge)",
+    )
 
 
 def render_main(args: argparse.Namespace) -> int:
-    from actors.view.clip import check_out, clip_ticks, write_clip
-    from actors.view.state import read_trace
+    from actors.view.clip import check_out, write_clip
 
     if args.fps > 100:
         raise InputError(f"--fps {args.fps:g}: at most 100 frames per second")
-    check_out(args.out)  # before reading a long trace
-    episode = read_trace(args.trace)
-    ticks = clip_ticks(episode, args.start, args.end, args.fps)
-    write_clip(episode, args.out, ticks, args.fps, args.size)
+    check_out(args.out, args.fps)  # before reading a long trace
+    count = write_clip(args.trace, args.out, args.start, args.end, args.fps, args.size, args.camera)
     print(
-        f"render: wrote {args.out} ({len(ticks)} frames, {args.size[0]}x{args.size[1]}, {args.fps:g} fps)",
+        f"render: wrote {args.out} ({count} frames, {args.size[0]}x{args.size[1]}, {args.fps:g} fps)",
         file=sys.stderr,
     )
     return 0

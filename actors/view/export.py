@@ -28,7 +28,7 @@ from typing import Any
 from runtime import InputError
 from runtime.files import check_destination, replacing, shown
 from runtime.messages import message_schema, message_type
-from runtime.trace import RECORDING_MODE, trace_lines
+from runtime.trace import RECORDING_MODE, parse_event, trace_lines
 
 NS_PER_S = 1_000_000_000
 SEQUENCE_LIMIT = 1 << 32  # MCAP's sequence is a uint32: a longer run's seq wraps there (the data keeps it whole)
@@ -81,13 +81,9 @@ def _events(recording: str | os.PathLike[str]) -> Iterator[tuple[int, str, dict[
     """(line number, line, event) of each line; InputError for a line that is not a trace event."""
     name = shown(recording)
     for number, line in trace_lines(recording):
-        try:
-            event = json.loads(line)
-        except ValueError:
-            raise InputError(f"trace {name}: line {number} is not JSON, expected a JSON-lines trace") from None
+        event = parse_event(recording, number, line)
         if not (
-            isinstance(event, dict)
-            and isinstance(event.get("topic"), str)
+            isinstance(event.get("topic"), str)
             and isinstance(event.get("type"), str)
             and isinstance(event.get("t"), (int, float))
             and not isinstance(event.get("t"), bool)

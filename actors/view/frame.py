@@ -39,6 +39,13 @@ COLOURS = {
     "text": "#222222",
 }
 VIEW_MARGIN = 0.5  # [m] ours: drawn beyond the central region, so border walls show whole
+# Cameras: "fit" (the default) frames the central region and the robot with FIT_MARGIN around it,
+# however far it went (the robot wins by keeping away from the centre: in the default run it is
+# outside the region for ~470 of 600 s); "follow" centres the robot at the region's scale;
+# "region" shows the central region only.  The page (static/view.js) has the same three, and zoom.
+CAMERAS = ("fit", "follow", "region")
+FIT_MARGIN = 2.0  # [m] ours: what a fitted view shows around the robot, its rays' reach by default
+MARKER_INSET = 0.06  # ours: an off-screen marker sits this fraction of the half-width inside the edge
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,6 +82,7 @@ class FrameState:
     events: tuple[FrameEvent, ...] = ()
     t: float | None = None  # [s] simulated, shown in the corner
     caption: str = ""  # a second line in the corner (e.g. the accumulated reward)
+    camera: str = "fit"  # one of CAMERAS: what part of the world is drawn
 
     @classmethod
     def of(
@@ -135,31 +143,68 @@ class FrameState:
         return hits
 
 
-def view_box(region_half_size: float, size: tuple[int, int]) -> tuple[float, float]:
-    """Half-width and half-height [m] of the drawn area, centred on the origin, fitting ``size``.
+def view_box(state: FrameState, size: tuple[int, int]) -> tuple[float, float, float, float]:
+    """(centre x, centre y, half-width, half-height) [m] of the area ``state.camera`` draws in a
+    frame of ``size`` = (W, H): the shorter side spans the box the camera wants, the longer side
+    shows more, so a metre is as many pixels across as up.
 
-    The central region plus ``VIEW_MARGIN`` fits in the shorter side; the longer side shows
-    more, so a metre is as many pixels across as up.
+    ``region``: the central region plus ``VIEW_MARGIN``, centred on the origin; ``follow``: the
+    same size, centred on the robot; ``fit``: the smallest box holding both the region plus
+    ``VIEW_MARGIN`` and the robot plus ``FIT_MARGIN`` (the region's box while the robot is inside).
     """
+    if state.camera not in CAMERAS:
+        raise ValueError(f"camera {state.camera!r}: expected one of {', '.join(CAMERAS)}")
     width, height = size
-    half = region_half_size + VIEW_MARGIN
-    if width >= height:
-        return half * width / height, half
-    return half, half * height / width
+    half = state.region_half_size + VIEW_MARGIN
+    x, y, _ = state.robot
+    if state.camera == "region":
+        cx, cy, hx, hy = 0.0, 0.0, half, half
+    elif state.camera == "follow":
+        cx, cy, hx, hy = x, y, half, half
+    else:
+        reach = state.robot_radius + FIT_MARGIN
+        left, right = min(-half, x - reach), max(half, x + reach)
+        bottom, top = min(-half, y - reach), max(half, y + reach)
+        cx, cy, hx, hy = (left + right) / 2, (bottom + top) / 2, (right - left) / 2, (top - bottom) / 2
+    if hx * height < hy * width:  # the frame is wider than the box: show more across
+        hx = hy * width / height
+    else:
+        hy = hx * height / width
+    return cx, cy, hx, hy
 
 
 def world_to_pixel(state: FrameState, size: tuple[int, int], x: float, y: float) -> tuple[float, float]:
     """Where world point (x, y) [m] lands in a frame of ``size`` = (W, H): (column, row) [px]."""
     width, height = size
-    hx, hy = view_box(state.region_half_size, size)
-    return (x + hx) / (2.0 * hx) * width, (hy - y) / (2.0 * hy) * height
+    cx, cy, hx, hy = view_box(state, size)
+    return (x - cx + hx) / (2.0 * hx) * width, (cy + hy - y) / (2.0 * hy) * height
+
+
+def offscreen_markers(state: FrameState, size: tuple[int, int]) -> list[tuple[str, float, float, float, float]]:
+    """What the frame cannot show: the robot and each predator outside the drawn area, as
+    (kind, x, y, angle [rad], distance [m]): a marker's place just inside the edge, towards it, and
+    how far beyond the edge it is."""
+    cx, cy, hx, hy = view_box(state, size)
+    found = []
+    for kind, (px, py) in [("robot", state.robot[:2]), *(("predator", p) for p in state.predators)]:
+        dx, dy = px - cx, py - cy
+        if abs(dx) <= hx and abs(dy) <= hy:
+            continue
+        scale = min(
+            (hx * (1 - MARKER_INSET)) / abs(dx) if dx else math.inf,
+            (hy * (1 - MARKER_INSET)) / abs(dy) if dy else math.inf,
+        )
+        mx, my = cx + dx * scale, cy + dy * scale
+        beyond = math.hypot(dx, dy) * (1 - min(hx / abs(dx) if dx else math.inf, hy / abs(dy) if dy else math.inf))
+        found.append((kind, mx, my, math.atan2(dy, dx), beyond))
+    return found
 
 
 def render_frame(state: FrameState, size: tuple[int, int] = (480, 480)) -> np.ndarray:
     """Draw ``state`` as an (H, W, 3) uint8 RGB array of ``size`` = (W, H) pixels."""
     from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
-    from matplotlib.patches import Circle
+    from matplotlib.patches import Circle, Polygon
 
     width, height = size
     if width < 16 or height < 16:
@@ -168,9 +213,9 @@ def render_frame(state: FrameState, size: tuple[int, int] = (480, 480)) -> np.nd
     figure = Figure(figsize=(width / dpi, height / dpi), dpi=dpi, facecolor=COLOURS["background"])
     axes = figure.add_axes((0.0, 0.0, 1.0, 1.0))
     axes.set_axis_off()
-    hx, hy = view_box(state.region_half_size, size)
-    axes.set_xlim(-hx, hx)
-    axes.set_ylim(-hy, hy)
+    cx, cy, hx, hy = view_box(state, size)
+    axes.set_xlim(cx - hx, cx + hx)
+    axes.set_ylim(cy - hy, cy + hy)
     px_per_m = width / (2.0 * hx)
     points_per_m = px_per_m * 72.0 / dpi  # line widths are in points
     s = state.region_half_size
@@ -233,6 +278,24 @@ def render_frame(state: FrameState, size: tuple[int, int] = (480, 480)) -> np.nd
         solid_capstyle="butt",
         zorder=9,
     )
+    for kind, mx, my, angle, beyond in offscreen_markers(state, size):  # what is out of the picture, and where
+        tip = 0.035 * hx
+        points = [
+            (mx + tip * math.cos(angle), my + tip * math.sin(angle)),
+            (mx + tip * math.cos(angle + 2.5), my + tip * math.sin(angle + 2.5)),
+            (mx + tip * math.cos(angle - 2.5), my + tip * math.sin(angle - 2.5)),
+        ]
+        axes.add_patch(Polygon(points, closed=True, color=COLOURS[kind], zorder=11))
+        axes.text(
+            mx - 2.2 * tip * math.cos(angle),
+            my - 2.2 * tip * math.sin(angle),
+            f"{beyond:.0f} m",
+            ha="center",
+            va="center",
+            fontsize=max(6.0, min(9.0, height / 60.0)),
+            color=COLOURS[kind],
+            zorder=11,
+        )
     lines = []
     if state.t is not None:
         lines.append(f"t = {state.t:6.2f} s")

@@ -54,7 +54,7 @@ from runtime.live import client_cap, wall_timer, wall_wait
 from runtime.trace import TopicFilter, TraceEvent
 from world import TICK_SECONDS
 
-LIVE_TOPICS = tuple(t for t in TOPICS if t != "blackboard.region")  # live, the competition is read instead
+LIVE_TOPICS = tuple(t for t in TOPICS if t not in ("blackboard.region", "recording.regions"))  # live, read instead
 
 STATIC = {
     "": ("index.html", "text/html; charset=utf-8"),

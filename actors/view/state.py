@@ -1,8 +1,9 @@
 """Frame states from the trace: what the world looks like at tick k, the competition, the log.
 
 An :class:`Episode` is fed the traced messages of a run in order — ``raw.obstacles``,
-``raw.prey``, ``raw.predator`` (the world at each tick), ``blackboard.region`` (each
-region's summed value, when ``[controller] publish_region_values`` is on) and
+``raw.prey``, ``raw.predator`` (the world at each tick), ``recording.regions`` (a recording's
+line per tick of the region values, :mod:`actors.view.record`) or ``blackboard.region`` (each
+region's exact value, when ``[controller] publish_region_values`` is on) and
 ``motor.action`` (the action log) — from a live run (:mod:`actors.view.server`) or from a
 recording (:func:`read_trace`).  It keeps, per tick, what a frame needs and derives what
 the trace does not carry:
@@ -14,8 +15,8 @@ the trace does not carry:
   respawn point: it moved farther in one tick than it can), a wall contact (a ray reads
   about zero: ``CONTACT_RAY_DISTANCE``; a contact between two rays is missed), an action
   started or replaced (``motor.action``);
-* the regions being refined: a region's action is off its centre only during the local
-  pass (the candidates themselves are not traced).
+* with ``blackboard.region`` only, the regions being refined: a region's action is off its
+  centre only during the local pass (the candidates themselves are not traced).
 
 A live episode keeps a ``window`` of recent ticks; a replay keeps them all.
 """
@@ -37,10 +38,10 @@ from actors.view.frame import FrameEvent, FrameState
 from actors.world_actor import true_modal_rewards
 from runtime import InputError, Scenario
 from runtime.files import shown
-from runtime.trace import RUN_TOPIC, trace_lines
+from runtime.trace import RUN_TOPIC, parse_event, trace_lines
 from world import TICK_HZ, TICK_SECONDS, WorldParams
 
-TOPICS = ("raw.obstacles", "raw.prey", "raw.predator", "blackboard.region", "motor.action")
+TOPICS = ("raw.obstacles", "raw.prey", "raw.predator", "blackboard.region", "recording.regions", "motor.action")
 TRAIL_SECONDS = 4.0  # [s] ours: the robot's trail shows its last few seconds
 TRAIL_STRIDE = 3  # [ticks] ours: one trail point every 3 ticks (20 Hz) is smooth enough
 EVENT_SECONDS = 0.6  # [s] ours: how long a moment (eaten, catch, contact) stays ringed
@@ -184,6 +185,13 @@ class Episode:
                 del self.region_selected[old]
         self.regions_seen = True
 
+    def snapshot(self, payload: dict[str, Any]) -> None:
+        """A recording's ``recording.regions`` line: the competition at the end of its tick."""
+        from actors.view.record import decode_regions
+
+        values, actions, refined = decode_regions(payload, self.centres)
+        self.set_regions(int(payload["tick"]), values, actions, refined, {})
+
     def action(
         self, kind: str, action: int, region: int, p1: float, p2: float, value: float, tick: int, duration: float
     ) -> None:
@@ -206,6 +214,8 @@ class Episode:
             self.creatures("prey", p["tick"], p["robot"], p["creatures"])
         elif topic == "raw.predator":
             self.creatures("predator", p["tick"], p["robot"], p["creatures"])
+        elif topic == "recording.regions":
+            self.snapshot(p)
         elif topic == "blackboard.region":
             self.region(p["region"], p["tick"], p["value"], p["p1"], p["p2"])
         elif topic == "motor.action":
@@ -379,8 +389,9 @@ class Episode:
         points.append(self.poses[index][:2])
         return points
 
-    def frame_state(self, tick: int, caption: bool = True) -> FrameState:
-        """The world at ``tick`` as :func:`~actors.view.frame.render_frame` draws it."""
+    def frame_state(self, tick: int, caption: bool = True, camera: str = "fit") -> FrameState:
+        """The world at ``tick`` as :func:`~actors.view.frame.render_frame` draws it, through
+        ``camera`` (:data:`actors.view.frame.CAMERAS`)."""
         index = tick - self.first
         recent = self.moments_between(tick - int(EVENT_SECONDS * TICK_HZ), tick)
         events = tuple(FrameEvent(m.kind, m.x, m.y) for m in recent if m.kind != "action")
@@ -395,6 +406,7 @@ class Episode:
             events=events,
             t=tick * TICK_SECONDS,
             caption=text,
+            camera=camera,
         )
 
     def frame_json(self, tick: int) -> dict[str, Any]:
@@ -469,7 +481,7 @@ def iter_trace(path: str | os.PathLike[str], window: int | None = None) -> Itera
     first = next(lines, None)
     if first is None:
         raise InputError(f"trace {shown(path)}: empty file, expected a JSON-lines trace (schemabot run --record)")
-    header = _parse(path, *first)
+    header = parse_event(path, *first)
     if header.get("topic") != RUN_TOPIC or not isinstance(header.get("payload"), dict):
         raise InputError(
             f"trace {shown(path)}: not a schemabot recording (line 1 is not its run header); "
@@ -518,18 +530,6 @@ def read_trace(path: str | os.PathLike[str]) -> Episode:
     for _ in ticks:
         pass
     return episode
-
-
-def _parse(path: str, number: int, line: str) -> dict[str, Any]:
-    try:
-        value = json.loads(line)
-    except ValueError:
-        raise InputError(
-            f"trace {shown(path)}: line {number}: not JSON, expected a JSON-lines trace (schemabot run --record)"
-        ) from None
-    if not isinstance(value, dict):
-        raise InputError(f"trace {shown(path)}: line {number}: not a trace event (a JSON object)")
-    return value
 
 
 def _scenario(path: str, info: dict[str, Any]) -> Scenario:

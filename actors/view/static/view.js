@@ -7,7 +7,14 @@ const $ = (id) => document.getElementById(id);
 const HEAT = ["#440154", "#3b528b", "#21918c", "#5ec962", "#fde725"];  // viridis stops; the best region is the last
 const MOMENT_COLOURS = { action: "#1f5fbf", contact: "#e07b00", catch: "#c62828", eaten: "#2a9d3a" };
 const VIEW_MARGIN = 0.5;  // [m] as frame.py
+const FIT_MARGIN = 2.0;  // [m] as frame.py: what the fitted view shows around the robot
+const MARKER_INSET = 0.06;  // as frame.py: an off-screen marker sits this fraction of the half-width inside the edge
+const ZOOM_STEP = 1.25, ZOOM_MIN = 0.02, ZOOM_MAX = 50;  // ours
 let hello = null, socket = null, last = null, curve = [];
+// The camera (frame.py's three, and a free one that zoom and pan leave): fit frames the central
+// region and the robot however far it went; follow centres the robot; region shows the region.
+const camera = { mode: ["fit", "follow", "region"].includes(params.get("camera")) ? params.get("camera") : "fit", zoom: 1, cx: 0, cy: 0 };
+const layers = { rays: true, trail: true, heatmap: true, creatures: true };
 
 function connect() {
   const scheme = location.protocol === "https:" ? "wss:" : "ws:";
@@ -56,20 +63,33 @@ function start(msg) {
 
 // -- the world -----------------------------------------------------------------------
 
-function viewBox(canvas) {
+function viewBox(canvas) {  // [cx, cy, hx, hy] in metres: view_box in frame.py, and zoom and pan
   const half = hello.world.region_half_size + VIEW_MARGIN;
-  return canvas.width >= canvas.height ? [half * canvas.width / canvas.height, half] : [half, half * canvas.height / canvas.width];
+  const [x, y] = last ? last.robot : [0, 0];
+  let cx, cy, hx, hy;
+  if (camera.mode === "fit") {
+    const reach = hello.world.robot_radius + FIT_MARGIN;
+    const left = Math.min(-half, x - reach), right = Math.max(half, x + reach);
+    const bottom = Math.min(-half, y - reach), top = Math.max(half, y + reach);
+    [cx, cy, hx, hy] = [(left + right) / 2, (bottom + top) / 2, (right - left) / 2, (top - bottom) / 2];
+  } else {
+    [cx, cy] = camera.mode === "follow" ? [x, y] : camera.mode === "region" ? [0, 0] : [camera.cx, camera.cy];
+    hx = hy = half / camera.zoom;
+  }
+  if (hx * canvas.height < hy * canvas.width) hx = hy * canvas.width / canvas.height;
+  else hy = hx * canvas.height / canvas.width;
+  return [cx, cy, hx, hy];
 }
 
 function toPixel(canvas, x, y) {  // world_to_pixel in frame.py
-  const [hx, hy] = viewBox(canvas);
-  return [(x + hx) / (2 * hx) * canvas.width, (hy - y) / (2 * hy) * canvas.height];
+  const [cx, cy, hx, hy] = viewBox(canvas);
+  return [(x - cx + hx) / (2 * hx) * canvas.width, (cy + hy - y) / (2 * hy) * canvas.height];
 }
 
 function disc(ctx, canvas, x, y, r, colour) {
   const [px, py] = toPixel(canvas, x, y);
-  const [hx] = viewBox(canvas);
-  ctx.beginPath(); ctx.arc(px, py, r * canvas.width / (2 * hx), 0, 2 * Math.PI);
+  const hx = viewBox(canvas)[2];
+  ctx.beginPath(); ctx.arc(px, py, Math.max(r * canvas.width / (2 * hx), 1), 0, 2 * Math.PI);
   ctx.fillStyle = colour; ctx.fill();
 }
 
@@ -79,25 +99,42 @@ function line(ctx, canvas, points, colour, width) {
   ctx.strokeStyle = colour; ctx.lineWidth = width; ctx.stroke();
 }
 
+function offscreen(canvas, f) {  // offscreen_markers in frame.py: [kind, x, y, angle, metres beyond the edge]
+  const [cx, cy, hx, hy] = viewBox(canvas), found = [];
+  for (const [kind, [px, py]] of [["robot", f.robot], ...f.predators.map((p) => ["predator", p])]) {
+    const dx = px - cx, dy = py - cy;
+    if (Math.abs(dx) <= hx && Math.abs(dy) <= hy) continue;
+    const scale = Math.min(dx ? hx * (1 - MARKER_INSET) / Math.abs(dx) : Infinity, dy ? hy * (1 - MARKER_INSET) / Math.abs(dy) : Infinity);
+    const inside = Math.min(dx ? hx / Math.abs(dx) : Infinity, dy ? hy / Math.abs(dy) : Infinity);
+    found.push([kind, cx + dx * scale, cy + dy * scale, Math.atan2(dy, dx), Math.hypot(dx, dy) * (1 - inside)]);
+  }
+  return found;
+}
+
 function drawWorld(f) {
   const canvas = $("world"), ctx = canvas.getContext("2d"), w = hello.world, c = hello.colours;
-  const [hx] = viewBox(canvas), pxPerM = canvas.width / (2 * hx);
+  const box = viewBox(canvas), pxPerM = canvas.width / (2 * box[2]);
+  Object.assign(canvas.dataset, { camera: camera.mode, view: box.map((v) => v.toFixed(4)).join(",") });
   ctx.fillStyle = c.background; ctx.fillRect(0, 0, canvas.width, canvas.height);
   const s = w.region_half_size;
   line(ctx, canvas, [[-s, -s], [s, -s], [s, s], [-s, s], [-s, -s]], c.region, 1);
   ctx.lineCap = "round";
   for (const [x1, y1, x2, y2] of w.walls) line(ctx, canvas, [[x1, y1], [x2, y2]], c.wall, Math.max(1, 2 * w.wall_radius * pxPerM));
   ctx.lineCap = "butt";
-  if (f.trail.length > 1) line(ctx, canvas, f.trail, c.trail, 1.5);
+  if (layers.trail && f.trail.length > 1) line(ctx, canvas, f.trail, c.trail, 1.5);
   const [x, y, h] = f.robot, n = f.rays.length;
-  for (let i = 0; i < n; i++) {
-    const a = h + 2 * Math.PI * i / n, reach = w.robot_radius + f.rays[i];
-    const end = [x + reach * Math.cos(a), y + reach * Math.sin(a)];
-    line(ctx, canvas, [[x + w.robot_radius * Math.cos(a), y + w.robot_radius * Math.sin(a)], end], c.ray, 0.8);
-    if (f.rays[i] < w.ray_range) disc(ctx, canvas, end[0], end[1], 0.1, c.hit);
+  if (layers.rays) {
+    for (let i = 0; i < n; i++) {
+      const a = h + 2 * Math.PI * i / n, reach = w.robot_radius + f.rays[i];
+      const end = [x + reach * Math.cos(a), y + reach * Math.sin(a)];
+      line(ctx, canvas, [[x + w.robot_radius * Math.cos(a), y + w.robot_radius * Math.sin(a)], end], c.ray, 0.8);
+      if (f.rays[i] < w.ray_range) disc(ctx, canvas, end[0], end[1], 0.1, c.hit);
+    }
   }
-  for (const [px, py] of f.prey) disc(ctx, canvas, px, py, w.prey_radius, c.prey);
-  for (const [px, py] of f.predators) disc(ctx, canvas, px, py, w.predator_radius, c.predator);
+  if (layers.creatures) {
+    for (const [px, py] of f.prey) disc(ctx, canvas, px, py, w.prey_radius, c.prey);
+    for (const [px, py] of f.predators) disc(ctx, canvas, px, py, w.predator_radius, c.predator);
+  }
   for (const e of f.events) {
     if (e.kind === "action") continue;
     const [px, py] = toPixel(canvas, e.x, e.y);
@@ -107,8 +144,44 @@ function drawWorld(f) {
   disc(ctx, canvas, x, y, w.robot_radius, c.robot);
   line(ctx, canvas, [[x + 0.45 * w.robot_radius * Math.cos(h), y + 0.45 * w.robot_radius * Math.sin(h)],
                      [x + w.robot_radius * Math.cos(h), y + w.robot_radius * Math.sin(h)]], c.heading, Math.max(1, 0.12 * pxPerM));
+  const markers = offscreen(canvas, { ...f, predators: layers.creatures ? f.predators : [] });
+  for (const [kind, mx, my, angle, beyond] of markers) {  // what is out of the picture, and where
+    const [px, py] = toPixel(canvas, mx, my), tip = 10;
+    ctx.beginPath();  // a triangle pointing at it (canvas y grows downwards)
+    for (const da of [0, 2.5, -2.5]) ctx.lineTo(px + tip * Math.cos(angle + da), py - tip * Math.sin(angle + da));
+    ctx.closePath(); ctx.fillStyle = c[kind]; ctx.fill();
+    ctx.font = "11px sans-serif"; ctx.textAlign = "center"; ctx.textBaseline = "middle";
+    ctx.fillText(`${beyond.toFixed(0)} m`, px - 2.4 * tip * Math.cos(angle), py + 2.4 * tip * Math.sin(angle));
+  }
+  ctx.textAlign = "start"; ctx.textBaseline = "alphabetic";
+  canvas.dataset.offscreen = markers.map((m) => m[0]).join(",");
   ctx.fillStyle = c.text; ctx.font = "13px monospace";
   ctx.fillText(`t = ${f.t.toFixed(2)} s   reward ${f.accumulated.toFixed(3)}`, 8, 18);
+}
+
+// The camera's controls: buttons, the wheel to zoom (about the pointer), a drag to pan.
+function setCamera(mode) {
+  if (mode === "free" && camera.mode !== "free") {  // keep what is shown: the free camera starts there
+    const [cx, cy, hx, hy] = viewBox($("world"));
+    Object.assign(camera, { cx, cy, zoom: (hello.world.region_half_size + VIEW_MARGIN) / Math.min(hx, hy) });
+  }
+  camera.mode = mode;
+  if (mode !== "free" && mode !== "follow") camera.zoom = 1;
+  for (const name of ["fit", "follow", "region"]) $(`camera-${name}`).classList.toggle("on", camera.mode === name);
+  if (last) drawWorld(last);
+}
+
+function zoomBy(factor, px, py) {
+  const canvas = $("world");
+  const [cx, cy, hx, hy] = viewBox(canvas);
+  if (camera.mode !== "follow") setCamera("free");
+  const zoom = Math.min(ZOOM_MAX, Math.max(ZOOM_MIN, camera.zoom * factor));
+  if (camera.mode === "free" && px !== undefined) {  // the point under the pointer stays under it
+    const wx = cx - hx + px / canvas.width * 2 * hx, wy = cy + hy - py / canvas.height * 2 * hy, k = camera.zoom / zoom;
+    camera.cx = wx + (camera.cx - wx) * k; camera.cy = wy + (camera.cy - wy) * k;
+  }
+  camera.zoom = zoom;
+  if (last) drawWorld(last);
 }
 
 // -- the competition -------------------------------------------------------------------
@@ -130,13 +203,27 @@ function cellOf(region) {
   return [region % g.p2_bands, g.p1_bands - 1 - Math.floor(region / g.p2_bands)];
 }
 
+function drawScale(lo, hi) {  // the heatmap's colour scale: the tick's lowest value to its highest
+  const canvas = $("heat-scale"), ctx = canvas.getContext("2d"), W = canvas.width, bar = 8;
+  ctx.clearRect(0, 0, W, canvas.height);
+  for (let px = 0; px < W; px++) { ctx.fillStyle = heat(px / (W - 1)); ctx.fillRect(px, 0, 1, bar); }
+  ctx.fillStyle = "#444"; ctx.font = "11px sans-serif"; ctx.textBaseline = "top";
+  const known = lo !== null && Number.isFinite(lo);
+  ctx.textAlign = "left"; ctx.fillText(known ? lo.toPrecision(3) : "–", 0, bar + 2);
+  ctx.textAlign = "right"; ctx.fillText(known ? hi.toPrecision(3) : "–", W, bar + 2);
+  ctx.textAlign = "center"; ctx.fillText("region value this tick [reward]", W / 2, bar + 2);
+  ctx.textAlign = "start"; ctx.textBaseline = "alphabetic";
+  Object.assign(canvas.dataset, { lo: known ? lo : "", hi: known ? hi : "" });
+}
+
 function drawHeatmap(f) {
   const canvas = $("heatmap"), ctx = canvas.getContext("2d");
   const cw = canvas.width / hello.grid.p2_bands, ch = canvas.height / hello.grid.p1_bands;
   ctx.fillStyle = "#ddd"; ctx.fillRect(0, 0, canvas.width, canvas.height);
-  if (!f.regions) return;
+  if (!f.regions) { drawScale(null, null); return; }
   const known = f.regions.filter((v) => v !== null);
-  const lo = Math.min(...known), hi = Math.max(...known);
+  const lo = known.length ? Math.min(...known) : null, hi = known.length ? Math.max(...known) : null;
+  drawScale(lo, hi);
   f.regions.forEach((v, r) => {
     const [col, row] = cellOf(r);
     ctx.fillStyle = v === null ? "#bbb" : heat(hi > lo ? (v - lo) / (hi - lo) : 1);
@@ -168,6 +255,11 @@ function drawExecuting(f) {
 
 // -- rewards ---------------------------------------------------------------------------------
 
+function niceStep(span, most) {  // a round step giving at most `most` ticks over `span`
+  for (const step of [0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 30, 60, 120, 300, 600, 1200, 3600]) if (span / step <= most) return step;
+  return span / most;
+}
+
 function drawRewards(f) {
   if (hello.mode === "live" && (!curve.length || f.t > curve[curve.length - 1][0])) {
     curve.push([f.t, f.accumulated, ...f.rewards]);
@@ -176,24 +268,49 @@ function drawRewards(f) {
   const canvas = $("rewards"), ctx = canvas.getContext("2d"), W = canvas.width, H = canvas.height;
   ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, W, H);
   if (!curve.length) return;
+  // Two panels, each under its own title strip, and a shared time axis at the bottom: no label on a curve.
+  const left = 46, right = 8, title = 13, bottom = 20, gap = 6;
+  const panel = (H - bottom - 2 * title - gap) / 2;
+  const top1 = title, top2 = title + panel + gap + title;
   const t0 = curve[0][0], t1 = Math.max(curve[curve.length - 1][0], t0 + 1);
-  const half = H / 2 - 4;
   const acc = curve.map((p) => p[1]), accLo = Math.min(0, ...acc), accHi = Math.max(0.001, ...acc);
-  const X = (t) => (t - t0) / (t1 - t0) * (W - 4) + 2;
-  const series = (k, colour, lo, hi, top, height) => {
-    ctx.beginPath();
-    curve.forEach((p, i) => { const yy = top + height - (p[k] - lo) / (hi - lo || 1) * height; i ? ctx.lineTo(X(p[0]), yy) : ctx.moveTo(X(p[0]), yy); });
-    ctx.strokeStyle = colour; ctx.lineWidth = 1.2; ctx.stroke();
+  const modal = curve.flatMap((p) => p.slice(2)), modLo = Math.min(-1, ...modal), modHi = Math.max(1, ...modal);
+  const X = (t) => left + (t - t0) / (t1 - t0) * (W - left - right);
+  const Y = (v, lo, hi, top) => top + panel - (v - lo) / (hi - lo || 1) * panel;
+  ctx.font = "11px sans-serif"; ctx.fillStyle = "#555"; ctx.strokeStyle = "#e4e4e4"; ctx.lineWidth = 1;
+  const step = niceStep(t1 - t0, 6), ticks = [];
+  for (let t = Math.ceil(t0 / step) * step; t <= t1 + 1e-9; t += step) ticks.push(t);
+  ctx.textAlign = "center";
+  for (const t of ticks) {  // the time axis: gridlines through both panels, labels under them
+    ctx.beginPath(); ctx.moveTo(X(t), top1); ctx.lineTo(X(t), top2 + panel); ctx.stroke();
+    ctx.fillText(`${Number(t.toFixed(1))}`, X(t), H - bottom + 12);
+  }
+  ctx.textAlign = "right"; ctx.fillText("t [s]", W - right, H - 2);
+  const axis = (lo, hi, top, labels) => {  // a panel's frame and its value labels, left of it
+    ctx.strokeStyle = "#bbb"; ctx.strokeRect(left, top, W - left - right, panel);
+    ctx.textAlign = "right"; ctx.textBaseline = "middle"; ctx.fillStyle = "#555";
+    for (const v of labels) ctx.fillText(v.toFixed(Math.abs(v) < 10 ? 2 : 0), left - 4, Y(v, lo, hi, top));
+    if (lo < 0 && hi > 0) { ctx.strokeStyle = "#ddd"; ctx.beginPath(); ctx.moveTo(left, Y(0, lo, hi, top)); ctx.lineTo(W - right, Y(0, lo, hi, top)); ctx.stroke(); }
+    ctx.textBaseline = "alphabetic";
   };
-  series(1, "#222", accLo, accHi, 2, half);  // accumulated (top half)
-  ctx.strokeStyle = "#ccc"; ctx.beginPath(); ctx.moveTo(0, H / 2); ctx.lineTo(W, H / 2); ctx.stroke();
-  series(2, hello.colours.wall, -1, 1, H / 2 + 2, half);  // modal rewards (bottom half, -1..1)
-  series(3, hello.colours.prey, -1, 1, H / 2 + 2, half);
-  series(4, hello.colours.predator, -1, 1, H / 2 + 2, half);
-  ctx.strokeStyle = "#1f5fbf"; ctx.beginPath(); ctx.moveTo(X(f.t), 0); ctx.lineTo(X(f.t), H); ctx.stroke();
-  ctx.fillStyle = "#555"; ctx.font = "11px sans-serif";
-  ctx.fillText(`accumulated ${accLo.toFixed(2)} … ${accHi.toFixed(2)}`, 4, 12);
-  ctx.fillText("obstacles · prey · predator (−1 … 1)", 4, H / 2 + 13);
+  axis(accLo, accHi, top1, [accLo, accHi]);
+  axis(modLo, modHi, top2, [...new Set([modLo, -1, 0, 1, modHi])]);
+  const series = (k, colour, lo, hi, top) => {
+    ctx.save(); ctx.beginPath(); ctx.rect(left, top, W - left - right, panel); ctx.clip();  // inside its panel
+    ctx.beginPath();
+    curve.forEach((p, i) => { const yy = Y(p[k], lo, hi, top); i ? ctx.lineTo(X(p[0]), yy) : ctx.moveTo(X(p[0]), yy); });
+    ctx.strokeStyle = colour; ctx.lineWidth = 1.2; ctx.stroke();
+    ctx.restore();
+  };
+  series(1, "#222", accLo, accHi, top1);
+  series(2, hello.colours.wall, modLo, modHi, top2);
+  series(3, hello.colours.prey, modLo, modHi, top2);
+  series(4, hello.colours.predator, modLo, modHi, top2);
+  ctx.strokeStyle = "#1f5fbf"; ctx.lineWidth = 1; ctx.beginPath(); ctx.moveTo(X(f.t), top1); ctx.lineTo(X(f.t), top2 + panel); ctx.stroke();
+  ctx.textAlign = "left"; ctx.fillStyle = "#555";
+  ctx.fillText("accumulated reward [reward·s]", left, top1 - 3);
+  ctx.fillText("modal rewards now: obstacles · prey · predator", left, top2 - 3);
+  Object.assign(canvas.dataset, { t0, t1, ticks: ticks.join(",") });
   const [ro, rp, rq] = f.rewards;
   $("reward-now").textContent = `now: obstacles ${ro.toFixed(3)}  prey ${rp.toFixed(3)}  predator ${rq.toFixed(3)}   accumulated ${f.accumulated.toFixed(3)} reward·s`;
 }
@@ -223,7 +340,7 @@ function drawMarks() {
 
 function show(f) {
   last = f;
-  drawWorld(f); drawHeatmap(f); drawExecuting(f); drawRewards(f); drawLog(f);
+  drawWorld(f); if (layers.heatmap) drawHeatmap(f); drawExecuting(f); drawRewards(f); drawLog(f);
   const st = f.state || {};
   $("status").textContent = `tick ${f.tick} · t = ${f.t.toFixed(3)} s` + (f.dropped ? ` · ${f.dropped} frames skipped` : "");
   Object.assign($("status").dataset, { tick: f.tick, t: f.t, paused: st.paused ? "1" : "0" });
@@ -248,4 +365,30 @@ const kinds = () => ($("moment-kind").value === "all" ? undefined : [$("moment-k
 $("next").onclick = () => send({ cmd: "next", kinds: kinds() });
 $("prev").onclick = () => send({ cmd: "prev", kinds: kinds() });
 $("timeline").oninput = () => send({ cmd: "seek", t: Number($("timeline").value) * hello.tick_seconds });
+for (const name of ["fit", "follow", "region"]) $(`camera-${name}`).onclick = () => setCamera(name);
+$("zoom-in").onclick = () => zoomBy(ZOOM_STEP);
+$("zoom-out").onclick = () => zoomBy(1 / ZOOM_STEP);
+$("world").addEventListener("wheel", (event) => {
+  event.preventDefault();
+  const r = $("world").getBoundingClientRect();
+  zoomBy(event.deltaY < 0 ? ZOOM_STEP : 1 / ZOOM_STEP, event.clientX - r.left, event.clientY - r.top);
+}, { passive: false });
+let dragging = null;  // a drag pans: the world point under the pointer stays under it
+$("world").addEventListener("mousedown", (event) => { if (hello) { setCamera("free"); dragging = [event.clientX, event.clientY]; } });
+window.addEventListener("mouseup", () => { dragging = null; });
+window.addEventListener("mousemove", (event) => {
+  if (!dragging || !last) return;
+  const canvas = $("world"), hx = viewBox(canvas)[2], perPixel = 2 * hx / canvas.width;
+  camera.cx -= (event.clientX - dragging[0]) * perPixel; camera.cy += (event.clientY - dragging[1]) * perPixel;
+  dragging = [event.clientX, event.clientY];
+  drawWorld(last);
+});
+for (const name of Object.keys(layers)) {
+  $(`layer-${name}`).onchange = () => {
+    layers[name] = $(`layer-${name}`).checked;
+    $("heatmap-box").classList.toggle("hidden", !layers.heatmap);
+    if (last) { drawWorld(last); if (layers.heatmap) drawHeatmap(last); }
+  };
+}
+setCamera(camera.mode);
 connect();
