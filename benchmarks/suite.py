@@ -499,7 +499,7 @@ def bench_view(cfg: Config, results: Results, order: int) -> None:
         wall, summary, probe = run(RunOptions(handle_sigint=False), {"controller.publish_region_values": True})
         results.add(
             "view.regions",
-            f"{name}, publish_region_values on (for a replay's heatmap)",
+            f"{name}, publish_region_values on (the exact values as messages)",
             seconds,
             wall,
             order,
@@ -1027,8 +1027,9 @@ within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times a
   which messages are dropped for it). A probe actor ticking once a simulated second, in all five,
   records that client's buffer. *off* and *none* alternate {TRACING_PAIRS} times per pass.
 - **view**: the same scenario as tracing, three ways, judged on the run's CPU time: *none*:
-  nobody watching; *regions*: with `[controller] publish_region_values` on and no page (what a
-  recording needs for a replay's heatmap; the live view reads the blackboard instead); *page*:
+  nobody watching; *regions*: with `[controller] publish_region_values` on and no page (the
+  exact region values as messages; a recording notes them to 256 levels without it, and the
+  live view reads the blackboard); *page*:
   `--view` with one page, another process speaking the page's protocol (`PAGE`) and acking every
   frame at once, so it is sent as many frames as the server gives a page (30 a second).
 - **sweep**: `lab.experiment.run_experiment` of one condition, {SWEEP_EPISODES}

@@ -270,3 +270,22 @@ def test_the_training_skeleton_carries_the_trainings_per_tick_traffic(monkeypatc
     # the same, except that the training's motor sends no command while idle (tick 0): a bound
     assert skeleton - Counter({"motor.command": 120}) == training - Counter({"motor.command": 120})
     assert 0 < training["motor.command"] <= skeleton["motor.command"]
+
+
+def test_the_render_memory_benchmark_runs_and_reports_its_peak(tmp_path):
+    import json
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
+    done = subprocess.run(
+        [sys.executable, "-m", "benchmarks.render_memory", "--seconds", "2", "--fps", "4", "--size", "64x64", "--json"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    figures = json.loads(done.stdout)
+    assert figures["frames"] == 8 and 0 < figures["peak_rss_mib"] and figures["target_mib"] == 300
+    assert figures["met"] == (figures["peak_rss_mib"] < 300)

@@ -41,6 +41,7 @@ def export_mcap(recording: str | os.PathLike[str], out: str | os.PathLike[str]) 
     counts (messages, channels).  Bad input raises :class:`InputError`; nothing is written then."""
     import actors.explorer  # noqa: F401 — their message classes, for the schemas (training's messages)
     import actors.messages  # noqa: F401
+    import actors.view.record  # noqa: F401 — the region values' lines
     import runtime.system  # noqa: F401
 
     try:
