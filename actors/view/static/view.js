@@ -46,7 +46,7 @@ function start(msg) {
   $("grid-size").textContent = `${msg.grid.p1_bands} × ${msg.grid.p2_bands}`;
   if (!msg.regions) $("competition-note").textContent = msg.mode === "live"
     ? "this controller has no region competition to show"
-    : "no region values in this trace: record with --set controller.publish_region_values=true";
+    : "no region values in this recording: its controller has no region competition, or it was recorded with controller.record_region_values=false";
   if (replay) {
     $("timeline").min = msg.first; $("timeline").max = msg.ticks - 1;
     drawMarks();
