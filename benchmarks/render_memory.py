@@ -2,7 +2,9 @@
 
 Scenario: ``continuous-leaky`` (seed 1) recorded for 600 simulated seconds (``--record
 run.jsonl.gz``), then ``schemabot render run.jsonl.gz --out clip.gif`` at the defaults (15 fps,
-480x480: 9 000 frames), in a fresh process whose own peak resident set is read from ``wait4``.
+480x480: 9 000 frames), in a fresh process that reports its own peak resident set
+(:func:`command_peak`: ``VmHWM``, not ``wait4``'s figure, which also counts the parent's pages the
+child had before it exec'd).
 The target: under 300 MiB whatever the clip's length (the frames are encoded as they are drawn,
 the recording read keeping a few seconds of it).
 
@@ -28,20 +30,43 @@ from runtime.clock import wall_time
 TARGET_MIB = 300  # [MiB] the issue's bound on rendering a 600 s recording
 
 
+# Runs `schemabot ARGV` in this interpreter and prints its own peak RSS [KiB] last on stdout.  VmHWM is
+# the high-water mark of the process's memory since it exec'd; getrusage's and wait4's maxrss also
+# hold the pages it had before, as a fork of its parent (a test process of hundreds of MiB).
+_PEAK_WRAPPER = """
+import sys
+import runtime.cli
+try:
+    code = runtime.cli.main(sys.argv[1:])
+except SystemExit as exit_:
+    code = exit_.code
+with open("/proc/self/status", encoding="ascii") as status:
+    peak = next(line.split()[1] for line in status if line.startswith("VmHWM:"))
+print(f"peak-rss-kib {peak}", flush=True)
+sys.exit(code)
+"""
+
+
+def command_peak(argv: list[str], timeout: float = 3600.0) -> tuple[int, str, str, int]:
+    """``schemabot ARGV`` in a fresh process: (exit status, stdout, stderr, its own peak RSS [bytes])."""
+    done = subprocess.run(
+        [sys.executable, "-c", _PEAK_WRAPPER, *argv], capture_output=True, text=True, timeout=timeout, check=False
+    )
+    out, _, last = done.stdout.rstrip("\n").rpartition("\n")
+    if not last.startswith("peak-rss-kib "):
+        return done.returncode, done.stdout, done.stderr, 0
+    return done.returncode, out, done.stderr, int(last.split()[1]) * 1024
+
+
 def render_peak(recording: str, out: str, fps: float, size: str) -> dict:
     """Run ``schemabot render`` in a process of its own: its peak RSS [MiB], wall time [s], frames."""
-    command = [sys.executable, "-m", "runtime.cli", "render", recording, "--out", out, "--fps", f"{fps:g}"]
-    command += ["--size", size]
     started = wall_time()
-    process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
-    assert process.stderr is not None
-    err = process.stderr.read()
-    _, status, usage = os.wait4(process.pid, 0)
+    code, _, err, peak = command_peak(["render", recording, "--out", out, "--fps", f"{fps:g}", "--size", size])
     wall = wall_time() - started
-    if os.waitstatus_to_exitcode(status) != 0:
+    if code != 0:
         refuse("benchmarks.render_memory", f"render failed: {err.strip()}")
     frames = int(err.split("(", 1)[1].split(" frames", 1)[0])
-    return {"peak_rss_mib": round(usage.ru_maxrss / 1024, 1), "wall_seconds": round(wall, 1), "frames": frames}
+    return {"peak_rss_mib": round(peak / 2**20, 1), "wall_seconds": round(wall, 1), "frames": frames}
 
 
 def main(argv: list[str] | None = None) -> int:

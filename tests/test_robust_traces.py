@@ -12,9 +12,6 @@ and hold the contract: a valid episode, or one line and exit 2; never a tracebac
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
-import threading
 import zlib
 
 import pytest
@@ -22,6 +19,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from actors.view.state import read_trace as read_episode
+from benchmarks.render_memory import command_peak
 from runtime import RunOptions, load_scenario, run_scenario
 from runtime.cli import main
 from runtime.errors import InputError
@@ -100,21 +98,6 @@ def bomb(path, chunk: bytes, size: int) -> None:
         out.write(compressor.flush())
 
 
-def run_measured(argv: list[str]) -> tuple[int, str, int]:
-    """Exit status, stderr and peak RSS [bytes] of ``schemabot ARGV`` (wait4 on this child only)."""
-    process = subprocess.Popen([sys.executable, "-m", "runtime.cli", *argv], stderr=subprocess.PIPE)
-    assert process.stderr is not None
-    backstop = threading.Timer(WAIT, process.kill)  # a reader that hangs fails, it does not hang the suite
-    backstop.start()
-    try:
-        err = process.stderr.read()  # to its end: the process has closed stderr, i.e. exited or is exiting
-        _, status, usage = os.wait4(process.pid, 0)
-    finally:
-        backstop.cancel()
-    process.returncode = os.waitstatus_to_exitcode(status)
-    return process.returncode, err.decode("utf-8", "replace"), usage.ru_maxrss * 1024
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "kind, chunk",
@@ -123,7 +106,7 @@ def run_measured(argv: list[str]) -> tuple[int, str, int]:
 def test_a_gzip_bomb_is_refused_in_one_line_and_bounded_memory(tmp_path, kind, chunk):
     path = tmp_path / "bomb.jsonl.gz"
     bomb(path, chunk, 1 << 30)  # 1 GiB inflated, ~1 MB on disk
-    code, err, peak = run_measured(["render", str(path), "--out", str(tmp_path / "clip.gif")])
+    code, _, err, peak = command_peak(["render", str(path), "--out", str(tmp_path / "clip.gif")], timeout=WAIT)
     assert code == 2 and err.count("\n") == 1 and "Traceback" not in err, err
     assert peak < READER_RSS_LIMIT, f"{kind}: peak RSS {peak / 2**20:.0f} MiB"
     assert not (tmp_path / "clip.gif").exists()

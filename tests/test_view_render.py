@@ -207,22 +207,14 @@ def test_rendering_a_600_s_recording_streams_its_frames_in_bounded_memory(tmp_pa
     """Before: every frame was kept until the GIF was written (600 frames: ~510 MB, a 15 fps clip
     of 600 s ~5 GB).  Now a frame is encoded as soon as it is drawn and the recording is read
     keeping a few seconds: the peak is that of the reader and the drawing."""
-    import os
-    import subprocess
-    import sys
+    from benchmarks.render_memory import command_peak
 
     recording = tmp_path / "run.jsonl.gz"
     scenario = load_scenario("random", {"scenario.duration": 600.0})
     run_scenario(scenario, RunOptions(handle_sigint=False, record=str(recording)))
     out = tmp_path / "clip.gif"
-    process = subprocess.Popen(
-        [sys.executable, "-m", "runtime.cli", "render", str(recording), "--out", str(out), "--fps", "1"],
-        stderr=subprocess.PIPE,
-    )
-    err = process.stderr.read().decode()
-    _, status, usage = os.wait4(process.pid, 0)
-    assert os.waitstatus_to_exitcode(status) == 0, err
-    peak = usage.ru_maxrss * 1024  # [bytes] of this child only
+    code, _, err, peak = command_peak(["render", str(recording), "--out", str(out), "--fps", "1"], timeout=600)
+    assert code == 0, err
     assert peak < RENDER_RSS_LIMIT, f"peak RSS {peak / 2**20:.0f} MiB"
     assert len(gif_durations(out)) == 600 and "600 frames" in err
 
