@@ -12,7 +12,8 @@ still give equal recordings.
 Values are stored to 256 levels over the tick's range (``lo`` + level/254 · (``hi`` − ``lo``),
 level 255: the region did not complete that tick), which is what a colour scale shows; the
 regions being refined and their current actions come whole.  A line is ~400 bytes on the default
-grid (a recording ~18 % larger, gzip or not), ~9 KB at 2 400 regions.
+grid (a recording ~18 % larger, gzip or not; ~12 % more CPU for a recorded run), ~9 KB at 2 400
+regions.
 """
 
 from __future__ import annotations
