@@ -156,6 +156,24 @@ def command_line(args: argparse.Namespace) -> str:
     return shlex.join(words)
 
 
+def resume_hint(args: argparse.Namespace, checkpoints: str) -> str:
+    """What a stopped training in shards kept, and the command that continues it (verbatim, for a
+    POSIX shell, in the same working folder): the canonical command line, the workers, ``--resume``."""
+    from actors.sharded_training import checkpoint_files
+
+    kept = len(checkpoint_files(checkpoints))
+    words = shlex.split(command_line(args))
+    if getattr(args, "workers", None):
+        words += ["--workers", str(args.workers)]
+    words.append("--resume")
+    what = (
+        f"the {kept} of {args.shards} shards that finished are kept in {shown(checkpoints)}"
+        if kept
+        else f"none of the {args.shards} shards had finished (it starts over)"
+    )
+    return f"{what}; continue with: {shlex.join(words)}"
+
+
 def _check_out(path: str) -> None:
     """Refuse an output path that cannot be written, before minutes of training (a file is
     created and removed in its folder, so a read-only mount is caught too)."""
@@ -169,9 +187,9 @@ def checkpoint_folder(out: str) -> str:
 
 def _world_of(spec: str, overrides: list[str] | None = None):
     from runtime import load_scenario
-    from runtime.scenario import parse_override
+    from runtime.cli import set_overrides
 
-    scenario = load_scenario(spec, dict(parse_override(text) for text in overrides or []))
+    scenario = load_scenario(spec, *set_overrides(overrides or []))  # an error names its --set
     if "world" not in scenario.sections:
         raise InputError(f"{scenario.source}: system {scenario.system!r} has no [world] section to train in")
     return scenario
@@ -319,17 +337,12 @@ def train_main(args: argparse.Namespace) -> int:
                     checkpoints=checkpoints,
                     finished=finished,
                 )
-            except KeyboardInterrupt:
-                from actors.sharded_training import checkpoint_files
-
-                kept = len(checkpoint_files(checkpoints))
-                if kept:
-                    print(
-                        f"\nschemabot train: stopped; the {kept} of {shards} shards that finished are kept in "
-                        f"{shown(checkpoints)}: the same command with --resume continues",
-                        file=sys.stderr,
-                    )
-                raise
+            except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the workers are stopped, the finished shards kept
+                if last:
+                    display.finish(last[0])
+                    last.clear()
+                print(f"\nschemabot train: interrupted; {resume_hint(args, checkpoints)}", file=sys.stderr)
+                return 130
         else:
             result = train_models(
                 scenario.section("world"),
@@ -433,8 +446,8 @@ def models_main(args: argparse.Namespace) -> int:
     print = _escaped_print(escape_controls)  # noqa: A001 — every line below is the file's
     print(f"model file {path}" + (f" (bundled model {args.file})" if path != args.file else ""))
     print(f"  format {document['format']} version {document['version']}, sha256 {document['sha256']}")
-    print(f"  created by: {models.created_by or '-'}")
-    print(f"  created with: {', '.join(f'{k} {v}' for k, v in sorted(models.created_with.items())) or '-'}")
+    print(f"  created by: {_shortened(models.created_by or '-')}")
+    print(f"  created with: {_shortened(', '.join(f'{k} {v}' for k, v in sorted(models.created_with.items())) or '-')}")
     print(f"  seed {models.seed}, {models.samples_per_schema} samples per schema, region grid {models.grid.describe()}")
     print(f"  obstacle schemas predict: {models.obstacle_target} ([schemas] obstacle_target)")
     deficient = models.rank_deficient()
@@ -465,6 +478,16 @@ def models_main(args: argparse.Namespace) -> int:
         ) from None
     print(report)
     return 0
+
+
+SHOWN_LIMIT = 300  # [characters] ours: what a model file says about itself is shown up to this (a command line fits)
+
+
+def _shortened(text: str, limit: int = SHOWN_LIMIT) -> str:
+    """``text`` cut to ``limit`` characters, saying how long it is (a shared file's 1 MB field)."""
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text)} characters in all)"
 
 
 def _escaped_print(escape):

@@ -15,16 +15,19 @@ import argparse
 import difflib
 import importlib.metadata
 import json
+import os
 import re
+import shutil
 import signal
 import sys
+import textwrap
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, NoReturn
 
 from runtime.arguments import non_negative_int as _non_negative_int
 from runtime.arguments import positive_float as _positive_float
 from runtime.errors import InputError, ScenarioError
-from runtime.faults import FAULT_KINDS
+from runtime.faults import FAULT_KINDS, parse_lesion, parse_timed
 from runtime.files import check_destination
 from runtime.live import attach, newest_endpoint
 from runtime.runner import RunOptions, format_summary, pace_warning, run_scenario
@@ -41,11 +44,17 @@ from runtime.scenario import (
 from runtime.signals import handling
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+# How long the default run (600 s of continuous-leaky) takes: ~23 s of CPU, ~21x real time on a quiet
+# 2-core machine (docs/benchmarks.md); README.md and docs/command-line.md say the same (tested).
+DEFAULT_RUN_WALL = "about half a minute"
+MIN_WIDTH = 40  # [columns] ours: narrower than this, a wrapped table is no longer readable anyway
 
 
-def fault_overrides(scenario: str, specs: Iterable[str]) -> dict[str, list[str]]:
+def fault_overrides(scenario: str, specs: Iterable[str], origins: dict[str, str] | None = None) -> dict[str, list[str]]:
     """``--fault KIND:SPEC`` flags as overrides ``faults.KIND = [...]``: the file's own faults
-    of that kind (read from ``scenario``, a bundled name or path), then the flags'."""
+    of that kind (read from ``scenario``, a bundled name or path), then the flags'.  Each flag
+    is checked on its own (an error names the flag); ``origins``, if given, is told where
+    each override and each fault came from (:attr:`runtime.scenario.Scenario.origins`)."""
     added: dict[str, list[str]] = {}
     for text in specs:
         kind, sep, spec = text.partition(":")
@@ -54,9 +63,27 @@ def fault_overrides(scenario: str, specs: Iterable[str]) -> dict[str, list[str]]
                 f"--fault {text!r}: expected KIND:SPEC with KIND one of {', '.join(FAULT_KINDS)} "
                 "(e.g. crash:schema.prey.*~0.1, nan:motor@5, lesion:schema.*%0.25)"
             )
+        try:
+            parse_lesion(spec) if kind == "lesion" else parse_timed(spec)
+        except ValueError as exc:
+            raise ScenarioError(f"--fault {text!r}: {exc}") from None
         added.setdefault(kind, []).append(spec)
+        if origins is not None:
+            origins[f"faults.{kind}:{spec}"] = f"--fault {text}"
+            origins[f"faults.{kind}"] = ", ".join(f"--fault {kind}:{s}" for s in added[kind])
     own = load_scenario(scenario).faults
     return {f"faults.{kind}": [*getattr(own, kind), *specs_of_kind] for kind, specs_of_kind in added.items()}
+
+
+def set_overrides(texts: Iterable[str]) -> tuple[dict[str, Any], dict[str, str]]:
+    """``--set SECTION.KEY=VALUE`` flags as overrides, and where each came from (the flag)."""
+    overrides: dict[str, Any] = {}
+    origins: dict[str, str] = {}
+    for text in texts:
+        key, value = parse_override(text)
+        overrides[key] = value
+        origins[key] = f"--set {text}"
+    return overrides, origins
 
 
 COMMANDS_GROUP = "schemabot.commands"  # entry points naming a runtime.scenario.Command each
@@ -177,7 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_float,
         metavar="SECONDS",
         help=f"simulated seconds to run (default: the scenario's; {header.duration:g} s in {default}, "
-        "which takes about a minute)",
+        f"which takes {DEFAULT_RUN_WALL})",
     )
     run.add_argument(
         "--set",
@@ -280,14 +307,16 @@ def installed_commands() -> list[Command]:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    overrides: dict[str, Any] = dict(parse_override(text) for text in args.set)
+    overrides, origins = set_overrides(args.set)
     if args.seed is not None:
         overrides["scenario.seed"] = args.seed
+        origins["scenario.seed"] = f"--seed {args.seed}"
     if args.duration is not None:
         overrides["scenario.duration"] = args.duration
+        origins["scenario.duration"] = f"--duration {args.duration:g}"
     if args.fault:
-        overrides.update(fault_overrides(args.scenario or default_scenario(), args.fault))
-    scenario = load_scenario(args.scenario or default_scenario(), overrides)
+        overrides.update(fault_overrides(args.scenario or default_scenario(), args.fault, origins))
+    scenario = load_scenario(args.scenario or default_scenario(), overrides, origins)
     if args.view_port is not None and not args.view:
         raise InputError("--view-port needs --view")
     realtime = args.realtime or args.speed is not None
@@ -363,7 +392,9 @@ def _cmd_params(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"scenario": scenario.name, "source": scenario.source, "sections": sections}, sort_keys=True))
         return EXIT_OK
-    print(f"{scenario.source}: every key, its value (* set by the file), default, unit and accepted values")
+    width = output_width()
+    title = f"{scenario.source}: every key, its value (* set by the file), default, unit and accepted values"
+    print("\n".join(textwrap.wrap(title, width)) if width else title)
     for name, rows in sections.items():
         print(f"\n[{name}]")
         cells = [
@@ -377,11 +408,36 @@ def _cmd_params(args: argparse.Namespace) -> int:
             for row in rows
         ]
         widths = [max(len(c[i]) for c in cells) for i in range(5)]
-        for row, cell in zip(rows, cells, strict=True):
-            text = "  ".join(c.ljust(w) for c, w in zip(cell, widths, strict=True))
-            about = row["doc"] + (f" ({row['source']})" if row["source"] else "")
-            print(f"  {text}  {about}".rstrip())
+        abouts = [row["doc"] + (f" ({row['source']})" if row["source"] else "") for row in rows]
+        lines = [
+            f"  {'  '.join(c.ljust(w) for c, w in zip(cell, widths, strict=True))}  {about}".rstrip()
+            for cell, about in zip(cells, abouts, strict=True)
+        ]
+        if width is None or max(len(line) for line in lines) <= width:
+            print("\n".join(lines))  # one aligned line per key
+            continue
+        for cell, about in zip(cells, abouts, strict=True):  # narrower: each key, then its text wrapped
+            key, value, default, unit, bounds = cell
+            head = f"{key} = {value}  (default {default}{'' if unit == '-' else f', {unit}'})"
+            for line in textwrap.wrap(head, width - 2, subsequent_indent="    ", break_on_hyphens=False):
+                print(f"  {line}")
+            body = (f"accepted: {bounds}; " if bounds != "-" else "") + about
+            for line in textwrap.wrap(body, width - 6, break_on_hyphens=False):
+                print(f"      {line}")
     return EXIT_OK
+
+
+def output_width(stream: Any = None) -> int | None:
+    """The columns to wrap a table to: ``COLUMNS`` if set (as ``shutil.get_terminal_size`` reads
+    it), else the terminal's width; None (no wrapping) when the output is not a terminal, so a
+    pipe or a file keeps one line per row, for grep."""
+    stream = stream or sys.stdout
+    columns = os.environ.get("COLUMNS", "")
+    if columns.isdigit() and int(columns) > 0:
+        return max(int(columns), MIN_WIDTH)
+    if not stream.isatty():
+        return None
+    return max(shutil.get_terminal_size().columns, MIN_WIDTH)
 
 
 def _cell(value: Any) -> str:

@@ -92,6 +92,11 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
         log=log,
     )
     spec.build(scenario, system)  # InputError propagates: nothing opened yet
+    if faults is not None:  # a fault that targets nothing would measure an intact run as a faulty one
+        for kind, fault, why in faults.problems(
+            list(system.children), lambda name: system.policy.exhaustion(system.actor(name)) == "drop"
+        ):
+            raise InputError(f"{scenario.fault_origin(kind, fault)}: {why}")
     if options.on_system is not None:
         options.on_system(system)
     open_view = getattr(spec, "live_view", None) if options.view else None
@@ -110,9 +115,14 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
         interrupted.set()
         system.interrupt()
 
+    notes: Any = None  # the system's lines for the recording, if it writes any
     with stopping_on_signals(loop, interrupt, enabled=options.handle_sigint):
         try:
             if recorder is not None:
+                make_notes = getattr(spec, "recording_notes", None)
+                notes = make_notes(scenario, system, recorder.note) if make_notes is not None else None
+                if notes is not None:
+                    tracer.add(notes)  # before the recorder: it sees each event first
                 tracer.add(recorder)
             if options.trace or options.trace_port is not None:
                 server = TraceServer(
@@ -175,6 +185,9 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
                 summary["view_pages"] = view.figures()
                 await view.close({"outcome": outcome, "sim_seconds": summary["sim_seconds"]})
             if recorder is not None:
+                if notes is not None:
+                    tracer.remove(notes)
+                    notes.close()
                 if outcome != "completed":  # a cut recording says so in its last line
                     recorder.end(run_end(system.clock.now(), system.bus.seq + 1, outcome, summary["sim_seconds"]))
                 recorder.close()
@@ -243,14 +256,21 @@ def format_summary(summary: dict[str, Any], extra: list[str] | None) -> str:
 
 
 def pace_warning(summary: dict[str, Any]) -> str | None:
-    """A warning line if a real-time run fell behind the wall clock, else None."""
+    """A warning line if a real-time run fell behind the wall clock or skipped messages, else None.
+
+    On the virtual clock time stands still until every actor has handled what it was sent; on
+    the real clock it does not wait: an actor still busy when the next percept comes skips the
+    stale one (latest-wins), and the run decides on other data than the virtual clock's run.
+    With nothing skipped and the pace held, the figures are the virtual clock's.
+    """
     pace = summary.get("realtime")
-    if not pace or pace["pace_held"]:
+    if not pace or (pace["pace_held"] and not pace["messages_skipped"]):
         return None
+    behind = "fell behind" if not pace["pace_held"] else "kept the pace but not every actor kept up with"
     return (
-        f"the run fell behind real time x{pace['speed']:g} (worst lag {pace['worst_lag']:.3g} s simulated, "
+        f"the run {behind} real time x{pace['speed']:g} (worst lag {pace['worst_lag']:.3g} s simulated, "
         f"{pace['deadlines_late']} of {pace['deadlines']} deadlines late, {pace['messages_skipped']} messages "
-        "skipped): its results may differ from the virtual clock's; try a lower --speed"
+        "skipped): its results differ from the virtual clock's; try a lower --speed"
     )
 
 
