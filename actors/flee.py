@@ -25,7 +25,9 @@ class FleeController(Actor):
         self.grid = grid  # the scenario's region grid: it only names the region of each request
 
     def on_start(self) -> None:
-        self.subscribe("motor.action", fifo(16))
+        # Resumed: a restarted controller is handed the last action event again, so it asks for
+        # the next action instead of waiting for an event that already passed.
+        self.subscribe("motor.action", fifo(16, resume=True))
 
     def on_message(self, envelope: Envelope) -> None:
         event = envelope.message

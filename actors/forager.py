@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from actors.control import ControlContext, ControlProcess
 from actors.messages import ActionRequest, Percept
 from actors.region_grid import DEFAULT_GRID, RegionGrid
-from runtime import LATEST, Actor, Envelope
+from runtime import RESUMED_LATEST, Actor, Envelope
 from world import MODALITIES, TICK_HZ
 
 CLOSE_FRACTION = 0.4  # ours: within 0.4 x the danger distance (2 m) a predator is fled whatever it does
@@ -167,7 +167,7 @@ class ForagerController(Actor):
 
     def on_start(self) -> None:
         for modality in MODALITIES:
-            self.subscribe(f"percept.{modality}", LATEST)
+            self.subscribe(f"percept.{modality}", RESUMED_LATEST)  # a restart resumes from the last percepts
 
     def on_message(self, envelope: Envelope) -> None:
         percept: Percept = envelope.message
