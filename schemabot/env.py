@@ -214,6 +214,7 @@ class ForageEnv(gymnasium.Env):
             "accumulated_reward": self.accumulated_reward,  # [reward·s] of the episode so far
             "percepts": {m: self._percepts[m] for m in MODALITIES},
             "prey_eaten": world.prey_eaten,
+            "prey_touches": world.prey_touches,
             "predator_catches": world.predator_catches,
             "wall_contacts": world.wall_contacts,
         }

@@ -42,6 +42,7 @@ class RunResult:
     sim_seconds: float  # [s] simulated
     actions: int
     prey_eaten: int
+    prey_touches: int
     predator_catches: int
     wall_contacts: int
     distance_travelled: float  # [m]
@@ -64,6 +65,7 @@ class RunResult:
             sim_seconds=s["sim_seconds"],
             actions=s["actions"],
             prey_eaten=s["prey_eaten"],
+            prey_touches=s["prey_touches"],
             predator_catches=s["predator_catches"],
             wall_contacts=s["wall_contacts"],
             distance_travelled=s["distance_travelled"],

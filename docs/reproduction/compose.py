@@ -32,6 +32,14 @@ EXPERIMENTS = (
     "region-size",
 )
 DEVELOPMENT = HERE / "development" / "episodes.jsonl"
+CALIBRATION = HERE / "calibration"
+# The calibration's stages (docs/reproduction/calibration/README.md): file, seeds, what they were.
+CALIBRATION_STAGES = (
+    ("stage2-episodes.jsonl", (101, 130), "choice (development)"),
+    ("stage3-episodes.jsonl", (131, 199), "confirmation (development, not looked at by the choice)"),
+    ("evaluation-episodes.jsonl", (1, 20), "evaluation (the bundled experiments' seeds)"),
+    ("unseen-episodes.jsonl", (1001, 1020), "unseen"),
+)
 
 
 def _lines(path: Path) -> list[dict]:
@@ -147,6 +155,39 @@ def development_section() -> str:
     return "\n".join(lines) + "\n"
 
 
+def calibration_section() -> str:
+    """The calibrated world's reference policies at every stage of the round, with criteria a-c."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("calibration_round", CALIBRATION / "round.py")
+    round_module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(round_module)  # type: ignore[union-attr]
+    chosen = json.loads((CALIBRATION / "stage3.json").read_text(encoding="utf-8"))[0]
+    reward = round_module.Reward(*(v for v in round_module.DEFAULT_CHOICE))
+    lines = [
+        "| seeds | stage | n per policy | random | still | flee | forager | a | b | c (Holm p, largest) | smallest slack |",
+        "|---|---|---:|---:|---:|---:|---:|---|---|---|---:|",
+    ]
+    for name, (first, last), what in CALIBRATION_STAGES:
+        path = CALIBRATION / name
+        if not path.exists():
+            lines.append(f"| {first}–{last} | {what} | not run yet | | | | | | | | |")
+            continue
+        rows = [r for r in round_module.load(str(path), first, last) if r["config"] == chosen["name"]]
+        values = round_module.setting_values(rows, reward)
+        result = round_module.criteria(values)
+        m, sl = result["mean"], result["slacks"]
+        a = "holds" if sl["a_low"] >= 0 and sl["a_high"] >= 0 else "fails"
+        b = "holds" if sl["b_still"] >= 0 and sl["b_flee"] >= 0 else "fails"
+        c_ok = all(sl[f"c_{o}"] >= 0 for o in ("random", "still", "flee")) and all(p < 0.05 for p in result["p_holm"])
+        lines.append(
+            f"| {first}–{last} | {what} | {len(values['random'])} | {m['random']:.1f} | {m['still']:.1f} | "
+            f"{m['flee']:.1f} | {m['forager']:.1f} | {a} | {b} | {'holds' if c_ok else 'fails'} "
+            f"({max(result['p_holm']):.1g}) | {result['smallest_slack']:.1f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def wall_minutes(name: str, results: Path) -> float:
     """Wall time of every session that ran episodes of RESULTS/<name> [min]."""
     path = results / name / "episodes.jsonl"
@@ -204,6 +245,7 @@ def main(argv: list[str]) -> int:
         + "; episodes copied with `--reuse` cost nothing).\n"
     ]
     parts[0] = parts[0].replace("<!-- development table -->", development_section())
+    parts[0] = parts[0].replace("<!-- calibration table -->", calibration_section())
     parts[0] = parts[0].replace("<!-- claims table -->", claims_table(results))
     parts += [section(name, results) for name in EXPERIMENTS]
     parts.append((HERE / "discussion.md").read_text(encoding="utf-8"))

@@ -195,6 +195,8 @@ class Reward:
 
 
 TODAY = Reward(1.0, 0.2, 2.0, 1.0, 2.0)  # the [reward] of before the round
+# The [reward] the round chose (stage 2; now world/reward.py's defaults): w_o, reach, L_prey, w_pred, L_pred.
+DEFAULT_CHOICE = (0.1, 0.2, 0.5, 0.25, 1.0)
 
 
 def reward_grid() -> list[Reward]:
