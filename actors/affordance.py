@@ -17,8 +17,6 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 
-from actors.schema_model import region_bounds
-
 _MASK64 = (1 << 64) - 1
 _TO_UNIT = 1.0 / 65536.0  # 16-bit lanes -> [0, 1)
 
@@ -62,15 +60,14 @@ def local_candidates(
     around: tuple[float, float],
     count: int,
     radius: float,
-    bounds: tuple[float, float, float, float] | None = None,
+    bounds: tuple[float, float, float, float],
 ) -> list[tuple[float, float]]:
     """``count`` actions uniformly within ±``radius``·(region width) of ``around``, in the region.
 
     ``radius`` is a fraction of the region's width (0.2 in both p₁ and p₂ on the default grid,
-    §4.5); ``bounds`` (p1_lo, p1_hi, p2_lo, p2_hi) are the region's, by default its bounds on
-    the default grid (the competition passes those of its own grid).
+    §4.5); ``bounds`` (p1_lo, p1_hi, p2_lo, p2_hi) are the region's (``RegionGrid.bounds``).
     """
-    p1_lo, p1_hi, p2_lo, p2_hi = region_bounds(region) if bounds is None else bounds
+    p1_lo, p1_hi, p2_lo, p2_hi = bounds
     half1 = radius * (p1_hi - p1_lo)
     half2 = radius * (p2_hi - p2_lo)
     c1, c2 = around

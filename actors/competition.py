@@ -53,7 +53,7 @@ from actors.affordance import argmax, local_candidates, trigger_threshold
 from actors.control import ModelSettings
 from actors.leaky import leak_factor
 from actors.messages import ActionRequest
-from actors.region_grid import DEFAULT_GRID, MISSING_SCHEMA, RegionGrid
+from actors.region_grid import MISSING_SCHEMA, RegionGrid
 from world import TICK_SECONDS
 
 Action = tuple[float, float]
@@ -224,7 +224,7 @@ class RegionCompetition:
         seed: int,
         continuous: bool,
         leaky: bool,
-        grid: RegionGrid = DEFAULT_GRID,
+        grid: RegionGrid,
         missing_schema: str = "zero",
     ) -> None:
         if missing_schema not in MISSING_SCHEMA:

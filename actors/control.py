@@ -5,7 +5,8 @@ A :class:`ControlProcess` says everything the robot system needs to know about o
 * ``settings``: a frozen dataclass whose fields (with their ``unit``/``doc``/bounds/``source``
   metadata) are the ``[controller]`` keys of that kind — written once, passed to its actors as is;
 * ``build``: a function of a :class:`ControlContext` that spawns the process's actors (after the
-  world, the sensors and the motor);
+  world, the sensors and the motor) and returns the schema models it loaded, if any (the run's
+  summary reports them), or None;
 * ``accept_while_busy``: the motor policy — may a request replace the executing action?
 * ``figures``: optional, a function of the finished run's actor system adding summary figures;
 * ``fused_valuation``: whether its actors value predictions with ``world.reward``'s fused forms.
@@ -28,10 +29,16 @@ import importlib.metadata
 import typing
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from actors.region_grid import DEFAULT_GRID, RegionGrid
-from runtime import ScenarioError
+from actors.motor import MotorListener
+from actors.region_grid import RegionGrid
+from actors.schema_model import SchemaModels
+from runtime import ActorSystem, Scenario, ScenarioError
+from world import ModalReward, WorldParams
+
+if TYPE_CHECKING:  # actors.schema declares its processes with this module's classes
+    from actors.schema import SchemaActor
 
 ENTRY_POINT_GROUP = "schemabot.controllers"
 DEFAULT_KIND = "random"
@@ -67,19 +74,21 @@ class ModelSettings:
 class ControlContext:
     """What a process's ``build`` gets: the scenario's pieces, and where to put its actors."""
 
-    scenario: Any  # runtime.Scenario
-    system: Any  # runtime.ActorSystem: ``system.spawn(cls, name, *args)``
-    settings: Any  # the process's settings dataclass, from the [controller] section
-    params: Any  # world.WorldParams
-    reward: Any  # world.ModalReward: the scenario's [reward]
-    modalities: tuple[str, ...]  # the system's modalities (world.MODALITIES for the robot)
-    motor_listeners: list[Any]  # append an object with action_started(region, value, tick), action_ended(tick)
-    load_models: Callable[[str], Any]  # a [controller] model value -> actors.schema_model.SchemaModels
-    schema_class: Callable[[str], type]  # modality -> the schema actor class of its schemas
-    grid: RegionGrid = DEFAULT_GRID  # the scenario's [schemas] region grid: one schema per (modality, region)
+    scenario: Scenario
+    system: ActorSystem  # ``system.spawn(cls, name, *args)``
+    # The process's own settings dataclass (``ControlProcess.settings``), read from [controller]:
+    # its type is the process's, so a build annotates it (``settings: SchemaSettings = context.settings``).
+    settings: Any
+    params: WorldParams  # the [world]
+    reward: ModalReward  # the scenario's [reward], for the robot's modalities
+    modalities: tuple[str, ...]  # the robot's modalities, in order (actors.modality)
+    grid: RegionGrid  # the scenario's [schemas] region grid: one schema per (modality, region)
+    motor_listeners: list[MotorListener]  # append one to hear what the motor runs
+    load_models: Callable[[str], SchemaModels]  # a [controller] model value -> its models, checked
+    schema_class: Callable[[str], type[SchemaActor]]  # modality -> the schema actor class of its schemas
     missing_schema: str = "zero"  # the scenario's [schemas] missing_schema (actors.competition)
 
-    def models(self) -> Any:
+    def models(self) -> SchemaModels:
         """The schema models named by the settings' ``model`` (checked against the world and the grid)."""
         return self.load_models(self.settings.model)
 
@@ -90,10 +99,10 @@ class ControlProcess:
 
     name: str
     doc: str
-    build: Callable[[ControlContext], None]
+    build: Callable[[ControlContext], SchemaModels | None]  # returns the models it loaded, if any
     settings: type = NoSettings
     accept_while_busy: bool = False
-    figures: Callable[[Any], dict[str, Any]] | None = None
+    figures: Callable[[ActorSystem], dict[str, Any]] | None = None
     fused_valuation: bool = False
 
     @property

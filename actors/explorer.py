@@ -1,10 +1,10 @@
 """Offline learning as actors (paper §4.5): the exploring controller and one recorder per modality.
 
-The training system is the robot system without a control process: the world, the three
-sensors and a serial motor (``accept_while_busy=False``), plus
+The training system is the robot system without a control process: the world, the sensors
+and a serial motor (``accept_while_busy=False``), plus
 
     explorer            ExplorerActor     chooses a random action each time the motor is idle
-    recorder.obstacles  RecorderActor ×3  one per modality: collects (m, p, m_next) samples
+    recorder.obstacles  RecorderActor     one per modality: collects (m, p, m_next) samples
     recorder.prey
     recorder.predator
 
@@ -16,7 +16,7 @@ DMP has converged — is spread over these actors with no central loop:
   holds for learning too) and to ``motor.action``; at "started" it remembers the latest
   percept m and the action p, at "ended" it offers (m, p, m_next = the latest percept) to the
   :class:`~actors.sample_table.SampleTable` of region ``grid.index(p)`` (the scenario's grid).  One executed action
-  thus gives one sample to each of the 3 modalities;
+  thus gives one sample to each modality;
 * the obstacle recorder's target is, by default (``[schemas] obstacle_target = "closest"``), not
   the end percept but, per direction, the closest the robot came to a wall while the action ran:
   the minimum over the action of the percept filtered by the median of three consecutive
@@ -47,9 +47,8 @@ from collections.abc import Sequence
 
 from actors.messages import ActionEvent, ActionRequest, Percept, ResetRobot
 from actors.randomness import actor_generator
-from actors.region_grid import DEFAULT_GRID, OBSTACLE_TARGETS, RegionGrid
+from actors.region_grid import OBSTACLE_TARGETS, RegionGrid
 from actors.sample_table import SampleTable
-from actors.schema_model import MODALITIES
 from runtime import LATEST, Actor, Envelope, fifo, message
 
 HELD_OUT_EVERY = 5  # ours: every 5th kept sample is held out, i.e. N // 4 held out for N training
@@ -122,12 +121,10 @@ class RecorderActor(Actor):
         modality: str,
         bounds,
         samples_per_schema: int,
-        grid: RegionGrid = DEFAULT_GRID,
+        grid: RegionGrid,
         target: str = "end",
         regions: Sequence[int] | None = None,
     ) -> None:
-        if modality not in MODALITIES:
-            raise ValueError(f"unknown modality {modality!r}")
         if samples_per_schema < 1:
             raise ValueError(f"samples_per_schema must be >= 1, got {samples_per_schema}")
         if target not in OBSTACLE_TARGETS or (target == "closest" and modality != "obstacles"):
@@ -223,12 +220,18 @@ class ExplorerActor(Actor):
     kind = "explorer"
 
     def __init__(
-        self, reset_every: int = RESET_EVERY, grid: RegionGrid = DEFAULT_GRID, regions: Sequence[int] | None = None
+        self,
+        grid: RegionGrid,
+        modalities: Sequence[str],
+        reset_every: int = RESET_EVERY,
+        regions: Sequence[int] | None = None,
     ) -> None:
-        """``regions``: the regions to draw actions in until they are full (default: all of the grid's)."""
+        """``modalities``: those recorded (one recorder each); ``regions``: the regions to draw actions in
+        until they are full (default: all of the grid's)."""
         if reset_every < 1:
             raise ValueError(f"reset_every must be >= 1, got {reset_every}")
         self.reset_every = reset_every
+        self.modality_count = len(modalities)
         self.grid = grid
         self.full_modalities_of = [0] * grid.n_regions  # per region: modalities whose schema is full
         self.open_regions = sorted(range(grid.n_regions) if regions is None else regions)  # sorted: reproducible
@@ -240,8 +243,8 @@ class ExplorerActor(Actor):
     def on_start(self) -> None:
         self.rng = actor_generator(self.seed, self.seed_key)
         self.subscribe("motor.action", fifo(EVENT_INBOX))
-        self.subscribe(SCHEMA_FULL_TOPIC, fifo(len(MODALITIES) * self.grid.n_regions))
-        self.subscribe(MODALITY_FULL_TOPIC, fifo(len(MODALITIES)))
+        self.subscribe(SCHEMA_FULL_TOPIC, fifo(self.modality_count * self.grid.n_regions))
+        self.subscribe(MODALITY_FULL_TOPIC, fifo(self.modality_count))
 
     def on_message(self, envelope: Envelope) -> None:
         msg = envelope.message
@@ -250,11 +253,11 @@ class ExplorerActor(Actor):
                 self._request(msg.tick)
         elif isinstance(msg, SchemaFull):
             self.full_modalities_of[msg.region] += 1
-            if self.full_modalities_of[msg.region] == len(MODALITIES):
+            if self.full_modalities_of[msg.region] == self.modality_count:
                 self.open_regions.remove(msg.region)
         elif isinstance(msg, ModalityFull):
             self.full_modalities.add(msg.modality)
-            if len(self.full_modalities) == len(MODALITIES):
+            if len(self.full_modalities) == self.modality_count:
                 self.stopped_at = self.clock.now()
                 self.system.stop()
 

@@ -52,9 +52,10 @@ class Percept:
 class ActionRequest:
     """``motor.request``: a region asks the motor to execute p = (p1, p2) (§4.6).
 
-    ``value`` is the region's summed (instantaneous or leaky-integrated) predicted reward;
-    the motor resolves requests of one tick by highest value, ties by lowest region.
-    ``region`` is −1 for controllers that are not schema-based.
+    ``region`` is the region of the scenario's grid containing p (``RegionGrid.index``), for
+    every controller; ``value`` is the region's summed (instantaneous or leaky-integrated)
+    predicted reward (0 for a controller without values).  The motor resolves requests of one
+    tick by highest value, ties by lowest region.
     """
 
     region: int

@@ -7,7 +7,7 @@ on its own line so two files diff region by region (the comments are not part of
      "created_by": "schemabot train scenarios/train.toml --seed 3",   # who/what wrote it
      "created_with": {"numpy": "2.4.6", "schemabot": "0.1.0", "scipy": "1.17.1"},
      "format": "schemabot-schema-models",                  # identifies the file kind
-     "models": {                                           # exactly these three modalities
+     "models": {                                           # exactly the robot's modalities
       "obstacles": [ W_0, W_1, ..., W_49 ],                # 50 regions, r = i1 * 10 + i2
       "predator":  [ ... ],
       "prey":      [ ... ]
@@ -42,8 +42,8 @@ A version-1 or version-2 file has obstacle schemas that predict the end of the a
 (``"end"``), and a model trained so is still written as version 1 or 2, byte for byte as before.
 
 Each W_r is a list of 4 rows of 7 finite numbers: the weights of m_hat = W @ [m1, m2, m3, m4,
-p1, p2, 1] for region r (see ``actors.schema_model``; regions are numbered by
-``region_index``).  Floats are written with Python's ``repr``, so they read back bit for bit.
+p1, p2, 1] for region r (see ``actors.schema_model``; regions are numbered by the grid's
+``RegionGrid.index``).  Floats are written with Python's ``repr``, so they read back bit for bit.
 
 ``sha256`` is the hex SHA-256 of the UTF-8 canonical JSON of the whole object *without* the
 ``sha256`` key: ``json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)``.
@@ -51,7 +51,8 @@ It is computed on the data, not the text, so re-indenting a file keeps it valid,
 any value is detected.
 
 Readers must reject a file whose ``format`` is not ours, whose ``version`` they do not know,
-whose shapes are not 3 modalities x (the grid's) regions x 4 x 7, that holds a non-finite weight, or whose
+whose shapes are not the robot's modalities (``actors.modality``; the paper's three) x (the
+grid's) regions x 4 x 7, that holds a non-finite weight, or whose
 hash does not match.  ``load_models`` does, raising ``ModelFileError`` (an ``InputError``: one
 line, naming the file and what was expected; the CLI exits with status 2).
 
@@ -71,15 +72,9 @@ from typing import NoReturn
 
 import numpy as np
 
+from actors.modality import PERCEPT_SIZE, modality_names
 from actors.region_grid import DEFAULT_GRID, OBSTACLE_TARGETS, RegionGrid
-from actors.schema_model import (
-    FEATURE_SIZE,
-    FULL_RANK,
-    MODALITIES,
-    PERCEPT_SIZE,
-    LinearSchemaModel,
-    SchemaModels,
-)
+from actors.schema_model import FEATURE_SIZE, FULL_RANK, LinearSchemaModel, SchemaModels
 from runtime.errors import InputError
 from runtime.files import MODEL_LIMIT, atomic_write, read_input
 
@@ -139,9 +134,10 @@ def models_document(models: SchemaModels) -> dict:
         "created_with": _plain(models.created_with, "created_with"),
         "quality": None if models.quality is None else _plain(models.quality, "quality"),
         "models": {
-            modality: [models.model(modality, region).weights.tolist() for region in regions] for modality in MODALITIES
+            modality: [models.model(modality, region).weights.tolist() for region in regions]
+            for modality in models.modalities
         },
-        "ranks": {modality: [models.ranks[(modality, region)] for region in regions] for modality in MODALITIES},
+        "ranks": {modality: [models.ranks[(modality, region)] for region in regions] for modality in models.modalities},
     }
     if models.obstacle_target != "end":
         document["version"] = TARGET_FORMAT_VERSION
@@ -208,8 +204,9 @@ def _is_number(value) -> bool:
 class _Validator:
     """Checks one parsed model document; each failure raises ModelFileError naming the file."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, modalities: tuple[str, ...]) -> None:
         self.name = _shown(path)
+        self.modalities = modalities  # the robot's, which the file must hold exactly
         self.regions = DEFAULT_GRID.n_regions  # until the file's grid is read
 
     def fail(self, what: str) -> NoReturn:
@@ -225,9 +222,9 @@ class _Validator:
 
     def per_modality(self, document: dict, key: str) -> dict:
         table = self.field(document, key, lambda value: isinstance(value, dict), "an object keyed by modality")
-        if set(table) != set(MODALITIES):
-            self.fail(f'"{key}" has modalities {sorted(table)}, expected exactly {sorted(MODALITIES)}')
-        for modality in MODALITIES:
+        if set(table) != set(self.modalities):
+            self.fail(f'"{key}" has modalities {sorted(table)}, expected exactly {sorted(self.modalities)}')
+        for modality in self.modalities:
             regions = table[modality]
             if not isinstance(regions, list):
                 self.fail(f"{key}.{modality} is {_type_name(regions)}, expected a list of {self.regions} regions")
@@ -308,11 +305,11 @@ def load_models(path) -> SchemaModels:
     """Read and validate a model file; raise ModelFileError (one line) if anything is wrong.
 
     Checked in order: the file exists and reads; it is JSON; ``format`` is ours; ``version`` is
-    supported; every field has its type; 3 modalities x the grid's regions (50 by default) x 4x7
-    finite weights and as many ranks each; the content hash matches.
+    supported; every field has its type; the robot's modalities (``actors.modality``) x the grid's
+    regions (50 by default) x 4x7 finite weights and as many ranks each; the content hash matches.
     """
     path = Path(path)
-    check = _Validator(path)
+    check = _Validator(path, modality_names())
     raw = read_input(path, "model file", MODEL_LIMIT, ModelFileError)  # a FIFO, /dev/zero: refused
     try:
         document = json.loads(raw.decode("utf-8"))
@@ -362,7 +359,7 @@ def load_models(path) -> SchemaModels:
     ranks = check.per_modality(document, "ranks")
     models = {}
     rank_of = {}
-    for modality in MODALITIES:
+    for modality in check.modalities:
         for region in range(grid.n_regions):
             matrix = check.weights(modality, region, weights[modality][region])
             models[(modality, region)] = LinearSchemaModel(matrix)
@@ -387,6 +384,7 @@ def load_models(path) -> SchemaModels:
         created_with=created_with,
         quality=quality,
         grid=grid,
+        modalities=check.modalities,
         obstacle_target=obstacle_target,
     )
 

@@ -19,7 +19,7 @@ action is executing: each has ``action_started(region, value, tick)`` and ``acti
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Protocol
 
 from actors.affordance import resolve_requests
 from actors.dmp import DmpTrajectory
@@ -31,6 +31,16 @@ MOTOR_PHASE = 0.5  # ours: half a tick after the world, so a tick's requests are
 REQUEST_INBOX = 256  # ours: room for every region's request of several ticks
 
 
+class MotorListener(Protocol):
+    """What hears which action the motor executes (the region competition of a schema process)."""
+
+    def action_started(self, region: int, value: float, tick: int) -> None:
+        """The motor started (or switched to) ``region``'s action, which won with ``value``."""
+
+    def action_ended(self, tick: int) -> None:
+        """The motor executes nothing from ``tick`` on."""
+
+
 class MotorActor(Actor):
     """``motor``: resolves action requests and drives the robot through a DMP."""
 
@@ -39,7 +49,11 @@ class MotorActor(Actor):
     phase = MOTOR_PHASE
 
     def __init__(
-        self, max_force: float, max_torque: float, accept_while_busy: bool, listeners: list[Any] | None = None
+        self,
+        max_force: float,
+        max_torque: float,
+        accept_while_busy: bool,
+        listeners: list[MotorListener] | None = None,
     ) -> None:
         self.max_force = max_force  # [N]
         self.max_torque = max_torque  # [N·m]

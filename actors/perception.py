@@ -1,7 +1,8 @@
-"""Perception preprocessing and sensor noise (paper §4.2): pure functions, no asyncio.
+"""Perception preprocessing and sensor noise (paper §4.2), and the paper's three modalities.
 
-Three modalities, each a percept of 4 floats in the robot frame (x forward, y left, angles
-counter-clockwise), named as in ``world.reward.MODALITIES``:
+Pure functions, no asyncio.  Each modality's percept is 4 floats in the robot frame (x forward,
+y left, angles counter-clockwise); the three of the paper are declared at the end of this module
+(:data:`OBSTACLES`, :data:`PREY`, :data:`PREDATOR`, registered by ``actors.modality``):
 
 - ``"obstacles"``: (d_N, d_E, d_S, d_W) [m], minima of consecutive rays (``directional_minima``);
 - ``"prey"`` / ``"predator"``: (x, y, vx, vy) [m, m, m/s, m/s] of the closest one
@@ -16,11 +17,12 @@ from statistics import NormalDist
 
 import numpy as np
 
+from actors.messages import RawCreatures, RawObstacles
+from actors.modality import Bounds, Modality, Percept, RawSource
 from world import WorldParams
+from world.reward import OBSTACLE_REWARD, PREDATOR_REWARD, PREY_REWARD
 
-Percept = tuple[float, float, float, float]
 NOISE_BLOCK = 64  # percepts' worth of noise drawn per numpy call (ours: speed only, same stream)
-Bounds = tuple[tuple[float, ...], tuple[float, ...]]  # (low, high) per component
 
 _direction_groups_cache: dict[int, tuple[tuple[int, ...], ...]] = {}
 
@@ -100,20 +102,16 @@ def closest_in_robot_frame(robot_x: float, robot_y: float, heading: float, objec
     )
 
 
-def modality_bounds(params: WorldParams) -> dict[str, Bounds]:
-    """Return (low, high) per component for each modality, from the world's declared ranges.
+def obstacle_bounds(params: WorldParams) -> Bounds:
+    """Each rim-to-wall distance d in [0, ray_range] [m]."""
+    ray_range = params.ray_range
+    return (0.0, 0.0, 0.0, 0.0), (ray_range, ray_range, ray_range, ray_range)
 
-    obstacles: each d in [0, ray_range] [m]; prey and predator: x, y in ±position_range [m],
-    vx, vy in ±velocity_range [m/s]. Percepts are clipped to these, and the noise is scaled by
-    each component's max |bound|.
-    """
-    ray_range, position, velocity = params.ray_range, params.position_range, params.velocity_range
-    creature: Bounds = ((-position, -position, -velocity, -velocity), (position, position, velocity, velocity))
-    return {
-        "obstacles": ((0.0, 0.0, 0.0, 0.0), (ray_range, ray_range, ray_range, ray_range)),
-        "prey": creature,
-        "predator": creature,
-    }
+
+def creature_bounds(params: WorldParams) -> Bounds:
+    """x, y in ±position_range [m], vx, vy in ±velocity_range [m/s] (the closest prey or predator)."""
+    position, velocity = params.position_range, params.velocity_range
+    return (-position, -position, -velocity, -velocity), (position, position, velocity, velocity)
 
 
 def clip_to_bounds(percept, bounds: Bounds) -> Percept:
@@ -129,7 +127,7 @@ def clip_to_bounds(percept, bounds: Bounds) -> Percept:
 
 
 class SensorNoise:
-    """Tamper percepts with sparse white noise, then clip them to the modality's bounds (§4.2).
+    """Tamper one modality's percepts with sparse white noise, then clip them to its bounds (§4.2).
 
     Our reading of "10% of the sensory data is tampered with using white noise with a magnitude
     of 10% of the maximal sensory value": each of a percept's 4 components independently, with
@@ -147,7 +145,8 @@ class SensorNoise:
 
     __slots__ = ("_rng", "_threshold", "_sigmas", "_bounds", "_draws", "_next")
 
-    def __init__(self, params: WorldParams, rng: np.random.Generator) -> None:
+    def __init__(self, bounds: Bounds, params: WorldParams, rng: np.random.Generator) -> None:
+        """``bounds``: the modality's (low, high); ``params``: the noise's fraction and magnitude."""
         self._rng = rng
         fraction = params.noise_fraction
         if fraction <= 0.0:
@@ -156,21 +155,18 @@ class SensorNoise:
             self._threshold = math.inf
         else:
             self._threshold = NormalDist().inv_cdf(fraction)
-        self._bounds = modality_bounds(params)
-        self._sigmas = {
-            modality: tuple(params.noise_magnitude * max(abs(lo), abs(hi)) for lo, hi in zip(*bounds, strict=True))
-            for modality, bounds in self._bounds.items()
-        }
+        self._bounds = bounds
+        self._sigmas = tuple(params.noise_magnitude * max(abs(lo), abs(hi)) for lo, hi in zip(*bounds, strict=True))
         self._draws: list[float] = []
         self._next = 0
 
     @property
-    def bounds(self) -> dict[str, Bounds]:
-        """The (low, high) bounds per modality that percepts are clipped to."""
+    def bounds(self) -> Bounds:
+        """The (low, high) bounds that percepts are clipped to."""
         return self._bounds
 
-    def apply(self, modality: str, percept) -> Percept:
-        """Return ``percept`` of ``modality`` (one of MODALITIES) with noise, clipped to bounds."""
+    def apply(self, percept) -> Percept:
+        """Return ``percept`` with noise, clipped to the bounds."""
         d = self._draws
         k = self._next
         if k == len(d):
@@ -178,7 +174,7 @@ class SensorNoise:
             k = 0
         self._next = k + 8
         threshold = self._threshold
-        s0, s1, s2, s3 = self._sigmas[modality]
+        s0, s1, s2, s3 = self._sigmas
         v0, v1, v2, v3 = percept
         if d[k] < threshold:
             v0 += s0 * d[k + 4]
@@ -188,19 +184,56 @@ class SensorNoise:
             v2 += s2 * d[k + 6]
         if d[k + 3] < threshold:
             v3 += s3 * d[k + 7]
-        return clip_to_bounds((v0, v1, v2, v3), self._bounds[modality])
+        return clip_to_bounds((v0, v1, v2, v3), self._bounds)
 
 
-def true_percepts(rays, pose, prey, predators, bounds) -> tuple[tuple[float, ...], ...]:
-    """The *true* (noise-free) percepts (obstacles, prey, predator), clipped to the ``bounds``.
+# -- The paper's three modalities (§4.2) ----------------------------------------------------------
+#
+# Each reads its own raw topic (constraint 3: no sensor sees another modality's data).  The
+# world publishes them in this order each tick.
 
-    ``rays`` [m], ``pose`` (x, y, heading) and the creatures (x, y, vx, vy) as the ``raw.*``
-    topics carry them; ``bounds`` from :func:`modality_bounds`: the sensors'
-    preprocessing without their noise.
-    """
-    x, y, heading = pose
-    return (
-        clip_to_bounds(directional_minima(rays), bounds["obstacles"]),
-        clip_to_bounds(closest_in_robot_frame(x, y, heading, prey), bounds["prey"]),
-        clip_to_bounds(closest_in_robot_frame(x, y, heading, predators), bounds["predator"]),
-    )
+RAW_OBSTACLES = RawSource(
+    topic="raw.obstacles", message=RawObstacles, sense=lambda world, tick: RawObstacles(tick, world.ray_distances())
+)
+RAW_PREY = RawSource(
+    topic="raw.prey",
+    message=RawCreatures,
+    sense=lambda world, tick: RawCreatures(tick, world.robot_pose(), world.prey_states()),
+)
+RAW_PREDATOR = RawSource(
+    topic="raw.predator",
+    message=RawCreatures,
+    sense=lambda world, tick: RawCreatures(tick, world.robot_pose(), world.predator_states()),
+)
+
+
+def closest_creature(raw: RawCreatures) -> Percept:
+    """A ``raw.prey`` or ``raw.predator`` message's closest creature, in the robot frame."""
+    x, y, heading = raw.robot
+    return closest_in_robot_frame(x, y, heading, raw.creatures)
+
+
+OBSTACLES = Modality(
+    name="obstacles",
+    doc="the walls: the distance to the closest one ahead, right, behind and left of the rim (§4.2)",
+    raw=RAW_OBSTACLES,
+    preprocess=lambda raw: directional_minima(raw.rays),
+    bounds=obstacle_bounds,
+    reward=OBSTACLE_REWARD,
+)
+PREY = Modality(
+    name="prey",
+    doc="the closest prey's position and velocity in the robot frame (§4.2)",
+    raw=RAW_PREY,
+    preprocess=closest_creature,
+    bounds=creature_bounds,
+    reward=PREY_REWARD,
+)
+PREDATOR = Modality(
+    name="predator",
+    doc="the closest predator's position and velocity in the robot frame (§4.2)",
+    raw=RAW_PREDATOR,
+    preprocess=closest_creature,
+    bounds=creature_bounds,
+    reward=PREDATOR_REWARD,
+)

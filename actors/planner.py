@@ -1,12 +1,12 @@
 """The forward-search baseline (§5.1): serial control with random forward search in state space.
 
 At each decision — when the motor is idle — the planner takes the current percepts of all
-three modalities, predicts the state after each of ``width`` random actions with the same
+the modalities, predicts the state after each of ``width`` random actions with the same
 schema models, and, at depth 2 and 3, expands every predicted state with ``width`` more random
 actions (20, 400, 8 000 leaves for width 20).  The first action of the branch whose leaf has
 the best summed modal reward is executed.
 
-This planner reads all three modalities at once: it deliberately breaks constraint 3 (each
+This planner reads all the modalities at once: it deliberately breaks constraint 3 (each
 modality processed separately), as the paper's baseline does — it exists to be compared.
 """
 
@@ -20,13 +20,12 @@ import numpy as np
 
 from actors.control import ControlContext, ControlProcess, ModelSettings
 from actors.messages import ActionRequest, Percept
-from actors.perception import modality_bounds
+from actors.modality import modality_bounds
 from actors.randomness import actor_generator
-from actors.region_grid import DEFAULT_GRID
 from actors.schema_model import SchemaModels
 from runtime import LATEST, Actor, Envelope, fifo
 from runtime.clock import wall_time
-from world import DEFAULT_REWARD, MODALITIES, ModalReward, WorldParams
+from world import ModalReward, WorldParams
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,15 +56,14 @@ class ForwardSearch:
         params: WorldParams,
         depth: int,
         width: int,
-        reward: ModalReward = DEFAULT_REWARD,
-        modalities: Sequence[str] = MODALITIES,
+        reward: ModalReward,
+        modalities: Sequence[str],
     ) -> None:
         self.reward = reward
         self.depth = depth
         self.width = width
         self.modalities = tuple(modalities)
-        # the models' region grid (the scenario's, checked on loading); a container without one is of the default grid
-        self.grid = grid = getattr(models, "grid", DEFAULT_GRID)
+        self.grid = grid = models.grid  # the models' region grid (the scenario's, checked on loading)
         # (modalities, regions, 4, 7): every schema's weights, gathered per leaf at prediction time
         self.weights = np.stack(
             [np.stack([models.model(mod, r).weights for r in range(grid.n_regions)]) for mod in self.modalities]
@@ -124,8 +122,8 @@ class ForwardSearchPlanner(Actor):
         params: WorldParams,
         depth: int,
         width: int,
-        reward: ModalReward = DEFAULT_REWARD,
-        modalities: Sequence[str] = MODALITIES,
+        reward: ModalReward,
+        modalities: Sequence[str],
     ) -> None:
         self.search = ForwardSearch(models, params, depth, width, reward, modalities)
         self.latest: dict[str, tuple[float, ...]] = {}
@@ -154,7 +152,7 @@ class ForwardSearchPlanner(Actor):
         self.predictions += predictions
         self.publish(
             "motor.request",
-            ActionRequest(int(self.search.grid.indices(np.array([[p1, p2]]))[0]), p1, p2, 0.0, msg.tick),
+            ActionRequest(self.search.grid.index(p1, p2), p1, p2, 0.0, msg.tick),
         )
 
     def figures(self) -> dict[str, Any]:
@@ -167,18 +165,20 @@ class ForwardSearchPlanner(Actor):
         }
 
 
-def _spawn_planner(context: ControlContext) -> None:
+def _spawn_planner(context: ControlContext) -> SchemaModels:
     settings: ForwardSearchSettings = context.settings
+    models = context.models()
     context.system.spawn(
         ForwardSearchPlanner,
         "controller.forward-search",
-        context.models(),
+        models,
         context.params,
         settings.search_depth,
         settings.search_width,
         context.reward,
         context.modalities,
     )
+    return models
 
 
 FORWARD_SEARCH = ControlProcess(

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from actors.control import ControlProcess
+from actors.control import ControlContext, ControlProcess
 from actors.messages import ActionRequest
 from actors.randomness import actor_generator
-from actors.region_grid import DEFAULT_GRID, RegionGrid
+from actors.region_grid import RegionGrid
 from runtime import Actor, Envelope, fifo
 
 
@@ -14,7 +14,7 @@ class RandomController(Actor):
 
     kind = "controller.random"
 
-    def __init__(self, grid: RegionGrid = DEFAULT_GRID) -> None:
+    def __init__(self, grid: RegionGrid) -> None:
         self.grid = grid  # the scenario's region grid: it only names the region of each request
 
     def on_start(self) -> None:
@@ -29,9 +29,13 @@ class RandomController(Actor):
             self.publish("motor.request", ActionRequest(self.grid.index(p1, p2), p1, p2, 0.0, event.tick))
 
 
+def _spawn_random(context: ControlContext) -> None:
+    context.system.spawn(RandomController, "controller.random", context.grid)
+
+
 RANDOM = ControlProcess(
     name="random",
     accept_while_busy=False,
     doc="a uniformly random action whenever the motor is idle (§6's floor)",
-    build=lambda context: context.system.spawn(RandomController, "controller.random", context.grid),
+    build=_spawn_random,
 )

@@ -99,8 +99,9 @@ class RegionGrid:
         return f"{self.p1_width:g} x {self.p2_width:g} ({self.p1_bands} x {self.p2_bands} regions)"
 
     def index(self, p1: float, p2: float) -> int:
-        """The region containing the action p.
+        """The region containing the action p: the one answer to "which region is p in" (§4.5).
 
+        Every controller names the region of the action it requests with it (``ActionRequest.region``).
         A value on an inner border belongs to the upper band; p1 = 1 is in the last p1 band,
         p2 = −1 in band 0.  Raises ValueError for p outside [0, 1] x [−1, 1] (or NaN).
         """
@@ -109,10 +110,13 @@ class RegionGrid:
         )
 
     def indices(self, P: np.ndarray) -> np.ndarray:
-        """Vectorised :meth:`index` for actions P (n, 2) inside the domain (the planner's path)."""
+        """Vectorised :meth:`index` for actions P (n, 2) inside the domain (the planner's path).
+
+        The same arithmetic as :meth:`index`, element by element (so the same regions, bit for bit).
+        """
         n1, n2 = self.p1_bands, self.p2_bands
-        i1 = np.clip(np.floor((P[:, 0] - P1_LOW) * (n1 / (P1_HIGH - P1_LOW)) + BORDER_SLACK), 0, n1 - 1)
-        i2 = np.clip(np.floor((P[:, 1] - P2_LOW) * (n2 / (P2_HIGH - P2_LOW)) + BORDER_SLACK), 0, n2 - 1)
+        i1 = np.clip(np.floor((P[:, 0] - P1_LOW) / ((P1_HIGH - P1_LOW) / n1) + BORDER_SLACK), 0, n1 - 1)
+        i2 = np.clip(np.floor((P[:, 1] - P2_LOW) / ((P2_HIGH - P2_LOW) / n2) + BORDER_SLACK), 0, n2 - 1)
         return i1.astype(np.int64) * n2 + i2.astype(np.int64)
 
     def bands(self, region: int) -> tuple[int, int]:

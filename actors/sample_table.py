@@ -10,7 +10,8 @@ SIMILARITY_THRESHOLD.
 Normalisation: each percept component is mapped linearly from the modality's (low, high) range
 to [-1, 1] when its range extends below zero (positions and velocities) and to [0, 1] otherwise
 (distances); p is used as is (p1 in [0, 1], p2 in [-1, 1] already).  Values outside the range
-(sensor noise) are scaled, not clipped.
+(sensor noise) are scaled, not clipped.  A component whose range is a single value (low = high:
+a constant of its modality, e.g. a padding 0) maps to 0: it makes no two samples differ.
 """
 
 from __future__ import annotations
@@ -29,17 +30,19 @@ JOINT_SIZE = PERCEPT_SIZE + ACTION_SIZE + PERCEPT_SIZE
 
 
 def _percept_scaling(low, high) -> tuple[np.ndarray, np.ndarray]:
-    """(scale, offset) such that m * scale + offset maps [low, high] to [-1, 1] or [0, 1]."""
+    """(scale, offset) such that m * scale + offset maps [low, high] to [-1, 1] or [0, 1] (0 if low = high)."""
     low = np.asarray(low, dtype=float)
     high = np.asarray(high, dtype=float)
     if low.shape != (PERCEPT_SIZE,) or high.shape != (PERCEPT_SIZE,):
         raise ValueError(f"percept bounds must be two 4-tuples, got shapes {low.shape} and {high.shape}")
-    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(high > low)):
-        raise ValueError(f"percept bounds need finite low < high, got low={low.tolist()} high={high.tolist()}")
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(high >= low)):
+        raise ValueError(f"percept bounds need finite low <= high, got low={low.tolist()} high={high.tolist()}")
     signed = low < 0.0
     span = high - low
-    scale = np.where(signed, 2.0 / span, 1.0 / span)
-    offset = np.where(signed, -1.0 - low * scale, -low * scale)
+    constant = span == 0.0
+    width = np.where(constant, 1.0, span)  # a constant component: any width, its scale is 0
+    scale = np.where(constant, 0.0, np.where(signed, 2.0 / width, 1.0 / width))
+    offset = np.where(constant, 0.0, np.where(signed, -1.0 - low * scale, -low * scale))
     return scale, offset
 
 

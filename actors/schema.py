@@ -25,9 +25,9 @@ from __future__ import annotations
 from actors.competition import Centre, Gains, RegionCompetition, SchemaSettings
 from actors.control import ControlContext, ControlProcess
 from actors.messages import RegionValue
-from actors.schema_model import LinearSchemaModel
+from actors.schema_model import LinearSchemaModel, SchemaModels
 from runtime import LATEST, Actor, Envelope
-from world import DEFAULT_REWARD, ModalReward
+from world import ModalReward
 from world.reward import affine_action_gains, affine_reward
 
 
@@ -55,7 +55,7 @@ class SchemaActor(Actor):
         model: LinearSchemaModel,
         competition: RegionCompetition,
         settings: SchemaSettings,
-        reward: ModalReward = DEFAULT_REWARD,
+        reward: ModalReward,
     ) -> None:
         self.modality = modality
         self.region = region
@@ -69,7 +69,7 @@ class SchemaActor(Actor):
     def valuation(self, reward: ModalReward) -> tuple[Centre, Gains]:
         """(centre, gains): r(m̂) at the region's centre as a function of the percept m, and the
         gains r(m̂) − r(m) of several candidate actions — the model's prediction fused with the
-        modal reward.  A schema of a modality ``world.reward`` does not know overrides this."""
+        modal reward (a shape without a compiled kernel runs its Python definition)."""
         model = self.model
         centre = self.competition.grid.centre(self.region)  # the action p at the region's centre
         return (
@@ -102,9 +102,9 @@ class SchemaActor(Actor):
             self.publish("motor.request", request)
 
 
-def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> None:
+def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> SchemaModels:
     """One schema per (modality, region) of the scenario's grid, sharing one region competition
-    the motor reports to."""
+    the motor reports to; returns the models they predict with."""
     settings: SchemaSettings = context.settings
     models = context.models()
     competition = RegionCompetition(
@@ -129,6 +129,7 @@ def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> 
                 settings,
                 context.reward,
             )
+    return models
 
 
 SERIAL = ControlProcess(

@@ -3,15 +3,17 @@
 Each sensor subscribes to its own modality's raw topic only and publishes
 ``percept.<modality>`` with the modality's innate reward of the percept (the "now" that the
 schemas' predicted gains are measured against); it never sees another modality (constraint 3).
+What a modality reads and how it preprocesses it is its declaration (:mod:`actors.modality`).
 """
 
 from __future__ import annotations
 
 from actors.messages import Percept
-from actors.perception import SensorNoise, closest_in_robot_frame, directional_minima
+from actors.modality import Modality
+from actors.perception import SensorNoise
 from actors.randomness import actor_generator
 from runtime import LATEST, Actor, Envelope
-from world import DEFAULT_REWARD, MODALITIES, ModalReward, WorldParams
+from world import ModalReward, WorldParams
 
 
 class SensorActor(Actor):
@@ -19,24 +21,20 @@ class SensorActor(Actor):
 
     kind = "sensor"
 
-    def __init__(self, modality: str, params: WorldParams, reward: ModalReward = DEFAULT_REWARD) -> None:
-        if modality not in MODALITIES:
-            raise ValueError(f"unknown modality {modality!r}")
-        self.modality = modality
+    def __init__(self, modality: Modality, params: WorldParams, reward: ModalReward) -> None:
+        self.modality = modality.name
+        self.raw_topic = modality.raw.topic
+        self.preprocess = modality.preprocess
+        self.bounds = modality.check(params)
         self.params = params
-        self.topic = f"percept.{modality}"
-        self.reward = reward[modality]
+        self.topic = f"percept.{modality.name}"
+        self.reward = reward[modality.name]
 
     def on_start(self) -> None:
-        self.noise = SensorNoise(self.params, actor_generator(self.seed, self.seed_key))
-        self.subscribe(f"raw.{self.modality}", LATEST)
+        self.noise = SensorNoise(self.bounds, self.params, actor_generator(self.seed, self.seed_key))
+        self.subscribe(self.raw_topic, LATEST)
 
     def on_message(self, envelope: Envelope) -> None:
         raw = envelope.message
-        if self.modality == "obstacles":
-            clean = directional_minima(raw.rays)
-        else:
-            x, y, heading = raw.robot
-            clean = closest_in_robot_frame(x, y, heading, raw.creatures)
-        values = self.noise.apply(self.modality, clean)
+        values = self.noise.apply(self.preprocess(raw))
         self.publish(self.topic, Percept(self.modality, raw.tick, values, self.reward(*values)))

@@ -41,8 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from actors.explorer import RESET_EVERY, held_out_size
-from actors.region_grid import DEFAULT_GRID, DEFAULT_OBSTACLE_TARGET, RegionGrid
-from actors.schema_model import MODALITIES
+from actors.modality import modality_names
+from actors.region_grid import DEFAULT_OBSTACLE_TARGET, RegionGrid
 from actors.training import (
     CollectedSamples,
     TrainingResult,
@@ -88,11 +88,18 @@ class ShardJob:
     reset_every: int
     grid: RegionGrid
     obstacle_target: str
+    modalities: tuple[str, ...]  # the parent's modalities: a worker finds the same (bundled or entry points)
 
 
 def collect_shard(job: ShardJob, progress=None) -> CollectedSamples:
     """Run one shard on a fresh virtual-clock loop (in a worker process); ``progress``, a queue,
     receives ``(shard, snapshot)`` at most every PROGRESS_EVERY s of wall time."""
+    if modality_names() != job.modalities:  # a modality registered in the parent process only
+        raise InputError(
+            f"a training shard's process has the modalities {', '.join(modality_names())}, the training "
+            f"{', '.join(job.modalities)}: a modality must be installed (the schemabot.modalities entry "
+            "point) to train it in shards"
+        )
     last = [-float("inf")]
 
     def report(snapshot: TrainingSnapshot) -> None:
@@ -126,7 +133,7 @@ def collect_shard(job: ShardJob, progress=None) -> CollectedSamples:
 def shard_target(job: ShardJob) -> int:
     """The samples shard ``job`` keeps in all: its schemas x (N + N // 4)."""
     regions = shard_regions(job.grid, job.shards, job.shard)
-    return len(MODALITIES) * len(regions) * (job.samples_per_schema + held_out_size(job.samples_per_schema))
+    return len(job.modalities) * len(regions) * (job.samples_per_schema + held_out_size(job.samples_per_schema))
 
 
 def final_snapshot(job: ShardJob, collected: CollectedSamples) -> TrainingSnapshot:
@@ -164,14 +171,17 @@ def shard_jobs(
     shards: int,
     *,
     reset_every: int = RESET_EVERY,
-    grid: RegionGrid = DEFAULT_GRID,
+    grid: RegionGrid,
     obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
 ) -> list[ShardJob]:
-    """The ``shards`` jobs of one training in shards (ValueError if ``shards`` is out of range)."""
+    """The ``shards`` jobs of one training in shards of the robot's modalities (ValueError if
+    ``shards`` is out of range)."""
     if shards < 1 or shards > grid.n_regions:
         raise ValueError(f"shards must be from 1 to the grid's {grid.n_regions} regions, got {shards}")
+    names = modality_names()
     return [
-        ShardJob(params, samples_per_schema, seed, shards, k, reset_every, grid, obstacle_target) for k in range(shards)
+        ShardJob(params, samples_per_schema, seed, shards, k, reset_every, grid, obstacle_target, names)
+        for k in range(shards)
     ]
 
 
@@ -242,7 +252,7 @@ def load_checkpoint(path: str, job: ShardJob) -> CollectedSamples:
     samples = {}
     regions = shard_regions(job.grid, job.shards, job.shard)
     try:
-        for modality in MODALITIES:
+        for modality in job.modalities:
             for region in regions:
                 samples[(modality, region)] = tuple(
                     tuple(arrays[f"{modality}/{region}/{part}/{name}"] for name in ("M", "P", "M_next"))
@@ -297,7 +307,7 @@ def train_sharded(
     reset_every: int = RESET_EVERY,
     created_by: str = "",
     on_progress: Callable[[TrainingSnapshot], None] | None = None,
-    grid: RegionGrid = DEFAULT_GRID,
+    grid: RegionGrid,
     obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
     checkpoints: str | None = None,
     finished: dict[int, CollectedSamples] | None = None,

@@ -264,15 +264,16 @@ def _finished_shards(args, world, grid, obstacle_target: str, checkpoints: str) 
 
 
 def train_main(args: argparse.Namespace) -> int:
+    from actors.fitting import format_quality_report
+    from actors.modality import modality_names
     from actors.model_file import save_models
     from actors.region_grid import OBSTACLE_TARGET_TEXT, scenario_grid, scenario_schemas
-    from actors.schema_model import MODALITIES, format_quality_report
     from actors.training import train_models
     from runtime.log import default_log_path, make_logger
 
     scenario = _world_of(args.scenario or _default_scenario(), args.set)
     grid = scenario_grid(scenario)
-    schemas = len(MODALITIES) * grid.n_regions
+    schemas = len(modality_names()) * grid.n_regions
     shards = getattr(args, "shards", 1)
     if shards > grid.n_regions:
         raise InputError(f"--shards {shards}: expected at most the grid's {grid.n_regions} regions (one per shard)")
@@ -405,9 +406,9 @@ def add_models_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def models_main(args: argparse.Namespace) -> int:
+    from actors.fitting import format_quality_report
     from actors.model_file import load_models, world_param_differences
-    from actors.schema_model import format_quality_report
-    from actors.system import bundled_model_names, bundled_model_path
+    from actors.model_lookup import bundled_model_names, bundled_model_path
 
     path = args.file
     bare = not (path.endswith(".json") or "/" in path or os.sep in path)

@@ -1,11 +1,12 @@
-"""The training loop of the 150 schema models (paper §4.5): run the explorer until every schema is
+"""The training loop of the schema models (paper §4.5): run the explorer until every schema is
 full, fit, and measure on held-out samples.
 
-``train_models`` builds an :class:`~runtime.ActorSystem` on the virtual clock with the world, the
-three sensors, a serial motor, the explorer and the three recorders (see :mod:`actors.explorer`),
-runs it until the explorer stops it — the instant the last of the 150 schemas is full — then fits
-each schema with ``fit_linear_schema`` on its N training samples and compares the 150 models with
-the naive predictor m_hat = m on the N // 4 held-out samples of each schema.
+``train_models`` builds an :class:`~runtime.ActorSystem` on the virtual clock with the world, one
+sensor and one recorder per modality (``actors.modality``), a serial motor and the explorer (see
+:mod:`actors.explorer`), runs it until the explorer stops it — the instant the last schema is full
+(150 on the default grid with the paper's three modalities) — then fits each schema with
+``fit_linear_schema`` on its N training samples and compares the models with the naive
+predictor m_hat = m on the N // 4 held-out samples of each schema.
 
 The result is a pure function of (world parameters, N, seed, reset_every): the world, sensor noise
 and explorer draw from generators spawned from ``seed``, and the virtual clock makes the schedule
@@ -27,17 +28,11 @@ from actors.explorer import (
     RecorderProgress,
     held_out_size,
 )
+from actors.fitting import QualityReport, fit_linear_schema, models_from_fits, quality_report
+from actors.modality import modal_reward, modalities, modality_names
 from actors.motor import MotorActor
-from actors.perception import modality_bounds
-from actors.region_grid import DEFAULT_GRID, DEFAULT_OBSTACLE_TARGET, RegionGrid
-from actors.schema_model import (
-    MODALITIES,
-    QualityReport,
-    SchemaKey,
-    SchemaModels,
-    fit_linear_schema,
-    quality_report,
-)
+from actors.region_grid import DEFAULT_OBSTACLE_TARGET, RegionGrid
+from actors.schema_model import SchemaKey, SchemaModels
 from actors.sensor import SensorActor
 from actors.world_actor import WorldActor
 from runtime import Actor, ActorSystem, Envelope, InputError, VirtualClock, fifo
@@ -49,7 +44,7 @@ SAMPLES_PER_SCHEMA = 100  # ours, default N: the paper finds good predictions wi
 DEFAULT_SEED = 2022  # ours: the seed of `schemabot train` and of the bundled default model
 # ours: a guard against a world in which some schema can never fill (a hang): the run gives up
 # after this much simulated time per sample slot.  An action takes ~3.1 s and yields a sample for
-# every slot of its region in the 3 modalities, so a normal run uses ~3.3 s per slot.
+# every slot of its region in every modality, so a normal run uses ~3.3 s per slot.
 MAX_SECONDS_PER_SLOT = 30.0  # [s] simulated
 
 
@@ -62,11 +57,11 @@ class TrainingSnapshot:
     """Where a training run stands: what the progress display shows."""
 
     sim_seconds: float  # [s] simulated so far
-    filled: int  # schemas full, 0..150
-    kept: int  # samples kept, training and held-out, over the 150 schemas
+    filled: int  # schemas full, 0..150 (on the default grid, with the paper's three modalities)
+    kept: int  # samples kept, training and held-out, over the schemas
     rejected: int  # samples refused by the similarity filter
     surplus: int  # samples that arrived for a schema already full
-    target: int  # samples to keep in all: 150 x (N + N // 4)
+    target: int  # samples to keep in all: schemas x (N + N // 4)
 
     @property
     def fraction(self) -> float:
@@ -75,22 +70,23 @@ class TrainingSnapshot:
 
 
 class TrainingMonitor(Actor):
-    """``training.monitor``: sums the recorders' progress and hands it to a callback."""
+    """``training.monitor``: sums the ``recorders`` recorders' progress and hands it to a callback."""
 
     kind = "training.monitor"
 
-    def __init__(self, target: int, on_progress: Callable[[TrainingSnapshot], None] | None) -> None:
+    def __init__(self, target: int, on_progress: Callable[[TrainingSnapshot], None] | None, recorders: int) -> None:
         self.target = target
         self.on_progress = on_progress
+        self.recorders = recorders
         self.latest: dict[str, RecorderProgress] = {}
 
     def on_start(self) -> None:
-        self.subscribe(PROGRESS_TOPIC, fifo(16 * len(MODALITIES)))
+        self.subscribe(PROGRESS_TOPIC, fifo(16 * self.recorders))
 
     def on_message(self, envelope: Envelope) -> None:
         progress: RecorderProgress = envelope.message
         self.latest[progress.modality] = progress
-        if self.on_progress is not None and len(self.latest) == len(MODALITIES):
+        if self.on_progress is not None and len(self.latest) == self.recorders:
             self.on_progress(self.snapshot())
 
     def snapshot(self) -> TrainingSnapshot:
@@ -130,35 +126,41 @@ def spawn_training_actors(
     system: ActorSystem,
     params: WorldParams,
     samples_per_schema: int,
+    *,
+    grid: RegionGrid,
     reset_every: int = RESET_EVERY,
-    grid: RegionGrid = DEFAULT_GRID,
     obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
     regions: Sequence[int] | None = None,
 ) -> dict[str, RecorderActor]:
-    """Spawn the world, sensors, serial motor, explorer and recorders (of ``grid``, the obstacle
-    recorder with ``obstacle_target``; filling ``regions``, default all); return the recorders."""
-    system.spawn(WorldActor, "world", params)
-    for modality in MODALITIES:
-        system.spawn(SensorActor, f"sensor.{modality}", modality, params)
+    """Spawn the world, a sensor per modality, the serial motor, the explorer and a recorder per
+    modality (of ``grid``, the obstacle recorder with ``obstacle_target``; filling ``regions``,
+    default all); return the recorders by modality.
+
+    The sensors value their percepts with the default ``[reward]``: training records percepts,
+    never their reward."""
+    robot = modalities()
+    reward = modal_reward()
+    system.spawn(WorldActor, "world", params, reward, robot)
+    for modality in robot:
+        system.spawn(SensorActor, f"sensor.{modality.name}", modality, params, reward)
     system.spawn(MotorActor, "motor", params.robot_max_force, params.robot_max_torque, False)
-    system.spawn(ExplorerActor, "explorer", reset_every, grid, regions)
-    bounds = modality_bounds(params)
+    system.spawn(ExplorerActor, "explorer", grid, [m.name for m in robot], reset_every, regions)
     return {
-        modality: system.spawn(
+        modality.name: system.spawn(
             RecorderActor,
-            f"recorder.{modality}",
-            modality,
-            bounds[modality],
+            f"recorder.{modality.name}",
+            modality.name,
+            modality.check(params),
             samples_per_schema,
             grid,
-            obstacle_target if modality == "obstacles" else "end",
+            obstacle_target if modality.name == "obstacles" else "end",
             regions,
         )
-        for modality in MODALITIES
+        for modality in robot
     }
 
 
-def time_budget(samples_per_schema: int, grid: RegionGrid = DEFAULT_GRID) -> float:
+def time_budget(samples_per_schema: int, grid: RegionGrid) -> float:
     """[s] simulated after which training gives up (see MAX_SECONDS_PER_SLOT)."""
     return MAX_SECONDS_PER_SLOT * grid.n_regions * (samples_per_schema + held_out_size(samples_per_schema))
 
@@ -191,7 +193,7 @@ async def collect_samples(
     handle_sigint: bool = False,
     log=None,
     on_system: Callable[[ActorSystem], None] | None = None,
-    grid: RegionGrid = DEFAULT_GRID,
+    grid: RegionGrid,
     obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
     regions: Sequence[int] | None = None,
 ) -> CollectedSamples:
@@ -202,9 +204,17 @@ async def collect_samples(
     filling = tuple(range(grid.n_regions)) if regions is None else tuple(sorted(regions))
     loop = asyncio.get_running_loop()
     system = ActorSystem(VirtualClock(loop), seed=seed, log=log)
-    recorders = spawn_training_actors(system, params, samples_per_schema, reset_every, grid, obstacle_target, regions)
-    target = len(MODALITIES) * len(filling) * (samples_per_schema + held_out_size(samples_per_schema))
-    system.spawn(TrainingMonitor, "training.monitor", target, on_progress)
+    recorders = spawn_training_actors(
+        system,
+        params,
+        samples_per_schema,
+        grid=grid,
+        reset_every=reset_every,
+        obstacle_target=obstacle_target,
+        regions=regions,
+    )
+    target = len(recorders) * len(filling) * (samples_per_schema + held_out_size(samples_per_schema))
+    system.spawn(TrainingMonitor, "training.monitor", target, on_progress, len(recorders))
     if on_system is not None:
         on_system(system)
     budget = time_budget(samples_per_schema, grid)
@@ -220,7 +230,7 @@ async def collect_samples(
     if explorer.stopped_at is None:
         filled = sum(recorder.filled for recorder in recorders.values())
         raise TrainingIncomplete(
-            f"training gave up after {budget:.0f} s simulated with {filled}/{len(MODALITIES) * len(filling)} "
+            f"training gave up after {budget:.0f} s simulated with {filled}/{len(recorders) * len(filling)} "
             f"schemas full (rejected {sum(r.rejected for r in recorders.values())} samples as too similar): "
             "this world does not give every region enough distinct samples"
         )
@@ -246,24 +256,27 @@ def fit_samples(
     seed: int,
     *,
     created_by: str = "",
-    grid: RegionGrid = DEFAULT_GRID,
+    grid: RegionGrid,
     obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
 ) -> TrainingResult:
-    """Fit every schema of ``grid`` on its training samples; the quality report on the held-out ones."""
+    """Fit every schema of ``grid`` (of every modality) on its training samples; the quality report
+    on the held-out ones."""
+    names = modality_names()
     fits, held_out = {}, {}
-    for modality in MODALITIES:
+    for modality in names:
         for region in range(grid.n_regions):
             training, held = collected.samples[(modality, region)]
             fits[(modality, region)] = fit_linear_schema(*training)
             if len(held[0]):
                 held_out[(modality, region)] = held
-    models = SchemaModels.from_fits(
+    models = models_from_fits(
         fits,
         seed=seed,
         samples_per_schema=samples_per_schema,
         world=params.to_dict(),
         created_by=created_by,
         grid=grid,
+        modalities=names,
         obstacle_target=obstacle_target,
     )
     report = quality_report(models, held_out)
@@ -293,7 +306,7 @@ async def run_training(
     handle_sigint: bool = False,
     log=None,
     on_system: Callable[[ActorSystem], None] | None = None,
-    grid: RegionGrid = DEFAULT_GRID,
+    grid: RegionGrid,
     obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
 ) -> TrainingResult:
     """Train on the running (looptime) event loop; see the module docstring.
@@ -339,10 +352,11 @@ def train_models(
     handle_sigint: bool = False,
     log=None,
     on_system: Callable[[ActorSystem], None] | None = None,
-    grid: RegionGrid = DEFAULT_GRID,
+    grid: RegionGrid,
     obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
 ) -> TrainingResult:
-    """Train the schema models of ``grid`` (150 by default) on a fresh virtual-clock loop (see ``run_training``)."""
+    """Train the schema models of ``grid`` (150 on the default grid) on a fresh virtual-clock loop
+    (see ``run_training``)."""
     loop = VirtualClock.new_loop()
     try:
         return loop.run_until_complete(

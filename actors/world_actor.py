@@ -1,65 +1,97 @@
 """The world as an actor: steps the physics at 60 Hz and publishes each modality's raw data.
 
 At tick k (t = k/60 s) the actor first applies the latest motor command over the step
-[t_{k-1}, t_k], then senses and publishes ``raw.obstacles``, ``raw.prey`` and ``raw.predator``
-— three topics, so no sensor ever receives another modality's data (constraint 3, §4).
+[t_{k-1}, t_k], then senses and publishes the raw data of every modality (``raw.obstacles``,
+``raw.prey`` and ``raw.predator`` for the paper's three; :mod:`actors.modality`) — one topic
+per source, so no sensor ever receives another modality's data (constraint 3, §4).
 The motor ticks half a period later (phase 0.5), after every schema has reacted to tick k,
 so the command it publishes is the one the world holds over [t_k, t_{k+1}].
 
 It also keeps the episode's figures.  The *accumulated reward* (the paper's measure, §5.1)
 is defined here, once: the time integral of the innate modal reward of the *true*
-(noise-free) percepts, Σ_k r(t_k)·Δt with r = r_obstacles + r_prey + r_predator, in reward·s,
-with the scenario's ``[reward]``.  The same integral is also kept under every obstacle shape
-(``accumulated_reward_contact``, ``accumulated_reward_proximity``: the episode scored by each
-yardstick, behaviour unchanged), with the time the robot spent in contact with a wall.
+(noise-free) percepts, Σ_k r(t_k)·Δt with r the sum over the modalities in their order
+(r_obstacles + r_prey + r_predator), in reward·s, with the scenario's ``[reward]``.  The same
+integral is also kept under every obstacle shape (``accumulated_reward_contact``,
+``accumulated_reward_proximity``: the episode scored by each yardstick, behaviour unchanged),
+with the time the robot spent in contact with a wall.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from functools import reduce
 from operator import add
 from typing import Any
 
-from actors.messages import MotorCommand, RawCreatures, RawObstacles, ResetRobot
-from actors.perception import modality_bounds, true_percepts
+from actors.messages import MotorCommand, ResetRobot
+from actors.modality import Modality, Percept, raw_sources
+from actors.perception import clip_to_bounds
 from actors.randomness import actor_seed_sequence
 from runtime import LATEST, Actor, Envelope, InputError, fifo
-from world import DEFAULT_REWARD, MODALITIES, TICK_HZ, TICK_SECONDS, ModalReward, World, WorldCannotRun, WorldParams
+from world import TICK_HZ, TICK_SECONDS, ModalReward, World, WorldCannotRun, WorldParams
 
 CONTACT_GAP = 0.02  # [m] ours: a true rim-to-wall distance below this counts as contact (wall_contact_seconds)
 
 
-def true_modal_rewards(rays, pose, prey, predators, bounds, reward: ModalReward = DEFAULT_REWARD) -> tuple[float, ...]:
-    """The innate modal rewards [reward] of the *true* percepts, in ``MODALITIES`` order.
+class TrueModalRewards:
+    """The innate modal rewards [reward] of the *true* (noise-free) percepts, in modality order.
 
     The one definition of the episode's reward per tick (``reward`` is the scenario's
-    ``[reward]``): the world actor sums it, the view (which sees only the trace) and the
-    Gymnasium environment recompute it from the same numbers.
+    ``[reward]``): each modality's preprocessing of its raw message without the noise, clipped
+    to its bounds, valued by its reward.  The world actor sums it; the view (which sees only the
+    trace) and the Gymnasium environment recompute it from the same messages.  ``raws`` maps each
+    raw topic to the tick's message (``actors.modality.RawSource``).
     """
-    percepts = true_percepts(rays, pose, prey, predators, bounds)
-    return tuple(reward[modality](*percept) for modality, percept in zip(MODALITIES, percepts, strict=True))
+
+    __slots__ = ("names", "topics", "preprocess", "bounds", "functions")
+
+    def __init__(self, modalities: Sequence[Modality], params: WorldParams, reward: ModalReward) -> None:
+        self.names = tuple(m.name for m in modalities)
+        self.topics = tuple(m.raw.topic for m in modalities)
+        self.preprocess = tuple(m.preprocess for m in modalities)
+        self.bounds = tuple(m.check(params) for m in modalities)
+        self.functions = tuple(reward[m.name] for m in modalities)
+
+    def percepts(self, raws: Mapping[str, Any]) -> list[Percept]:
+        """The true percept of each modality, from the tick's raw messages."""
+        return [
+            clip_to_bounds(preprocess(raws[topic]), bounds)
+            for topic, preprocess, bounds in zip(self.topics, self.preprocess, self.bounds, strict=True)
+        ]
+
+    def __call__(self, raws: Mapping[str, Any]) -> list[float]:
+        """The modal reward of each modality's true percept."""
+        return [function(*percept) for function, percept in zip(self.functions, self.percepts(raws), strict=True)]
 
 
 class WorldActor(Actor):
-    """Owns the :class:`~world.World`; the only actor that sees the global state."""
+    """Owns the :class:`~world.World`; the only actor that sees the global state.
+
+    ``modalities``: the robot's (``actors.modality.modalities()``); the world publishes the raw
+    data they read and scores the episode on their true percepts with ``reward``.
+    """
 
     kind = "world"
     hz = TICK_HZ
     phase = 0.0
 
-    def __init__(self, params: WorldParams, reward: ModalReward = DEFAULT_REWARD) -> None:
+    def __init__(self, params: WorldParams, reward: ModalReward, modalities: Sequence[Modality]) -> None:
         self.params = params
         self.reward = reward
-        self.yardsticks = reward.obstacle_yardsticks()  # obstacle shape -> its function
-        self.yardstick_reward = dict.fromkeys(self.yardsticks, 0.0)  # [reward·s] per obstacle shape
+        self.modalities = tuple(modalities)
+        self.sources = raw_sources(self.modalities)  # what is published each tick, in this order
+        names = [m.name for m in self.modalities]
+        # each yardstick: an obstacle shape (a shape of a modality with a choice of shapes) -> (that modality's
+        # index, the shape's function)
+        self.yardsticks = {shape: (names.index(m), f) for shape, (m, f) in reward.yardsticks().items()}
+        self.yardstick_reward = dict.fromkeys(self.yardsticks, 0.0)  # [reward·s] per yardstick shape
         self.contact_ticks = 0  # ticks with the robot within CONTACT_GAP of a wall
         self.outside_ticks = 0  # ticks with the robot's centre outside the central region (§4.1)
         self.centre_distance = 0.0  # [m] sum over the ticks of the robot's distance from the region's centre
         self.ticks = 0  # ticks seen
         self.accumulated_reward = 0.0  # [reward·s]
-        self.functions = [reward[modality] for modality in MODALITIES]
-        self.modal_reward = [0.0] * len(MODALITIES)  # [reward·s] the same integral, per modality
+        self.modal_reward = [0.0] * len(self.modalities)  # [reward·s] the same integral, per modality
         self.reward_curve: list[float] = []  # accumulated reward at t = 0, 1, 2, ... s
         self.resets = 0
 
@@ -69,7 +101,7 @@ class WorldActor(Actor):
             self.world.reset(actor_seed_sequence(self.seed, self.seed_key))
         except WorldCannotRun as exc:  # bad input: the runtime stops the run with one line, exit 2
             raise InputError(f"[world]: the world cannot be laid out with these parameters: {exc}") from None
-        self._bounds = modality_bounds(self.params)
+        self.true_rewards = TrueModalRewards(self.modalities, self.params, self.reward)
         self._half = self.params.region_half_size  # [m] the central region is [-half, half]² (§4.1)
         self.subscribe("motor.command", LATEST)
         self.subscribe("world.reset_robot", fifo(8))
@@ -86,41 +118,38 @@ class WorldActor(Actor):
         world = self.world
         if tick > 0:
             world.step(TICK_SECONDS)
-        rays = world.ray_distances()
-        pose = world.robot_pose()
-        prey = world.prey_states()
-        predators = world.predator_states()
+        raws = {source.topic: source.sense(world, tick) for source in self.sources}
         # The episode's reward, from what is (not from what is sensed).
-        percepts = true_percepts(rays, pose, prey, predators, self._bounds)
+        percepts = self.true_rewards.percepts(raws)
         if tick % int(TICK_HZ) == 0:  # once a simulated second
             self.reward_curve.append(self.accumulated_reward)
-        rewards = [function(*percept) for function, percept in zip(self.functions, percepts, strict=True)]
+        rewards = [function(*percept) for function, percept in zip(self.true_rewards.functions, percepts, strict=True)]
         modal = self.modal_reward
         for i, r in enumerate(rewards):
             modal[i] += TICK_SECONDS * r
         self.accumulated_reward += TICK_SECONDS * reduce(add, rewards)  # Σ in modality order
-        obstacles = percepts[0]
-        for shape, function in self.yardsticks.items():  # the obstacles' reward by each shape
-            self.yardstick_reward[shape] += TICK_SECONDS * reduce(add, rewards[1:], function(*obstacles))
-        if min(obstacles) < CONTACT_GAP:
+        for shape, (index, function) in self.yardsticks.items():  # the episode's reward by each yardstick
+            scored = list(rewards)
+            scored[index] = function(*percepts[index])
+            self.yardstick_reward[shape] += TICK_SECONDS * reduce(add, scored)
+        if min(world.ray_distances()) < CONTACT_GAP:  # a rim-to-wall distance: what every obstacle percept pools
             self.contact_ticks += 1
-        x, y = pose[0], pose[1]
+        x, y, _heading = world.robot_pose()
         if abs(x) > self._half or abs(y) > self._half:
             self.outside_ticks += 1
         self.centre_distance += math.hypot(x, y)
         self.ticks += 1
         publish = self.publish
-        publish("raw.obstacles", RawObstacles(tick, rays))
-        publish("raw.prey", RawCreatures(tick, pose, prey))
-        publish("raw.predator", RawCreatures(tick, pose, predators))
+        for topic, raw in raws.items():
+            publish(topic, raw)
 
     def figures(self) -> dict[str, Any]:
         world = self.world
         return {
             "accumulated_reward": round(self.accumulated_reward, 6),
             **{
-                f"reward_{modality}": round(value, 6)
-                for modality, value in zip(MODALITIES, self.modal_reward, strict=True)
+                f"reward_{modality.name}": round(value, 6)
+                for modality, value in zip(self.modalities, self.modal_reward, strict=True)
             },
             **{f"accumulated_reward_{shape}": round(value, 6) for shape, value in self.yardstick_reward.items()},
             "wall_contact_seconds": round(self.contact_ticks * TICK_SECONDS, 4),

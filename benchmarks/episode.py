@@ -14,6 +14,7 @@ import os
 import statistics
 import tempfile
 
+from actors.modality import modal_reward
 from benchmarks import require_at_least, require_seconds
 from runtime import RunOptions, load_scenario, run_scenario
 from world.reward import fused_implementation
@@ -67,7 +68,8 @@ def main() -> None:
             f"{name:20}{args.seconds:9.0f}{wall:10.2f}{args.seconds / wall:8.1f}"
             f"{s['accumulated_reward']:10.2f}{s['actions']:9d}{s['messages']:10d}"
         )
-    print(f"(the schemas' fused rewards: {fused_implementation()}; SCHEMABOT_PURE_PYTHON=1 for the Python ones)")
+    valuation = fused_implementation(modal_reward())
+    print(f"(the schemas' fused rewards: {valuation}; SCHEMABOT_PURE_PYTHON=1 for the Python ones)")
 
 
 if __name__ == "__main__":

@@ -82,6 +82,7 @@ _FOLDER: list[tempfile.TemporaryDirectory] = []  # removed when the process ends
 
 def grid_models(widths=WIDTHS) -> dict[float, str]:
     """A model file of untrained models per grid, written once per process to a temporary folder."""
+    from actors.modality import modality_names
     from actors.model_file import save_models
     from actors.region_grid import RegionGrid
     from actors.schema_model import untrained_models
@@ -91,22 +92,22 @@ def grid_models(widths=WIDTHS) -> dict[float, str]:
     for width in widths:
         if width not in _MODELS:
             path = os.path.join(_FOLDER[0].name, f"grid-{width:g}.json")
-            save_models(path, untrained_models(RegionGrid.of_widths(width, width)))
+            save_models(path, untrained_models(RegionGrid.of_widths(width, width), modality_names()))
             _MODELS[width] = path
     return {width: _MODELS[width] for width in widths}
 
 
 def measure_pass(widths, seconds: float) -> tuple[float, list[GridRun]]:
     """One pass: the schema-free run (its wall time [s]) and, per grid, the episode and its floor."""
+    from actors.modality import modality_names
     from actors.region_grid import RegionGrid
-    from actors.schema_model import MODALITIES
 
     paths = grid_models(widths)
     gc.collect()  # the garbage of the previous run is not this run's cost
     alone = run_episode("random", seconds, SEED)
     runs = []
     for width in widths:
-        schemas = len(MODALITIES) * RegionGrid.of_widths(width, width).n_regions
+        schemas = len(modality_names()) * RegionGrid.of_widths(width, width).n_regions
         gc.collect()
         summary = run_episode(SCENARIO, seconds, SEED, overrides=grid_overrides(width, paths[width]))
         gc.collect()

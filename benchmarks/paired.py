@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from actors.modality import modal_reward
 from benchmarks import require_at_least, require_seconds
 from benchmarks.episode import run_episode
 from benchmarks.floor import run_floor
@@ -103,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{args.scenario} / floor, {summary.pairs} pairs of {args.seconds:g} s: median {summary.median:.3f}× "
         f"(95 % CI {summary.low:.3f}–{summary.high:.3f}; pairs {min(ratios):.2f}–{max(ratios):.2f}); "
         f"floor {statistics.median(per_delivery):.2f} µs/delivery "
-        f"({min(per_delivery):.2f}–{max(per_delivery):.2f}); fused rewards {fused_implementation()}"
+        f"({min(per_delivery):.2f}–{max(per_delivery):.2f}); fused rewards {fused_implementation(modal_reward())}"
     )
     return 0
 

@@ -936,13 +936,15 @@ def machine() -> dict[str, str]:
         ).stdout.strip()
         or "unknown"
     )
+    from actors.modality import modal_reward
     from world.reward import fused_implementation
 
     return {
         "cpu": cpu,
         "cores": str(os.cpu_count()),
         "python": platform.python_version(),
-        "versions": ", ".join(f"{k} {v}" for k, v in versions.items()) + f"; fused rewards {fused_implementation()}",
+        "versions": ", ".join(f"{k} {v}" for k, v in versions.items())
+        + f"; fused rewards {fused_implementation(modal_reward())}",
         "platform": platform.platform(),
         "commit": commit,
     }

@@ -38,17 +38,17 @@ import numpy as np
 
 from actors.explorer import ExplorerActor
 from actors.messages import MotorCommand, Percept, RawCreatures, RawObstacles
+from actors.modality import modal_reward, modalities, modality_names, raw_sources
 from actors.motor import MotorActor
-from actors.perception import modality_bounds, true_percepts
 from actors.region_grid import DEFAULT_GRID
 from actors.sensor import SensorActor
 from actors.sharded_training import shard_regions, shard_seed
 from actors.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA, TrainingMonitor, spawn_training_actors, train_models
-from actors.world_actor import WorldActor
+from actors.world_actor import TrueModalRewards, WorldActor
 from benchmarks import require_at_least, require_seconds
 from runtime import LATEST, Actor, ActorSystem, VirtualClock, fifo
 from runtime.clock import cpu_time, wall_time
-from world import DEFAULT_REWARD, MODALITIES, TICK_SECONDS, World, WorldParams
+from world import TICK_SECONDS, World, WorldParams
 from world.chipmunk_access import world_implementation
 from world.reward import fused_implementation
 
@@ -145,30 +145,31 @@ class _SkeletonRecorder(Actor):
 
 def _skeleton(system: ActorSystem, params: WorldParams) -> None:
     system.spawn(_SkeletonWorld, "world")
-    for modality in MODALITIES:
+    for modality in modality_names():
         system.spawn(_SkeletonSensor, f"sensor.{modality}", modality)
         system.spawn(_SkeletonRecorder, f"recorder.{modality}", modality)
     system.spawn(_SkeletonMotor, "motor")
 
 
 def _world(system: ActorSystem, params: WorldParams) -> None:
-    system.spawn(WorldActor, "world", params)
+    system.spawn(WorldActor, "world", params, modal_reward(), modalities())
 
 
 def _sensors(system: ActorSystem, params: WorldParams) -> None:
     _world(system, params)
-    for modality in MODALITIES:
-        system.spawn(SensorActor, f"sensor.{modality}", modality, params)
+    reward = modal_reward()
+    for modality in modalities():
+        system.spawn(SensorActor, f"sensor.{modality.name}", modality, params, reward)
 
 
 def _motor(system: ActorSystem, params: WorldParams) -> None:
     _sensors(system, params)
     system.spawn(MotorActor, "motor", params.robot_max_force, params.robot_max_torque, False)
-    system.spawn(ExplorerActor, "explorer")
+    system.spawn(ExplorerActor, "explorer", DEFAULT_GRID, modality_names())
 
 
 def _recorders(system: ActorSystem, params: WorldParams) -> None:
-    spawn_training_actors(system, params, samples_per_schema=1000)  # never full: runs to the end
+    spawn_training_actors(system, params, samples_per_schema=1000, grid=DEFAULT_GRID)  # never full: runs to the end
 
 
 LAYERS = (
@@ -218,8 +219,8 @@ def time_training_prefix(
 
     async def run() -> tuple[float, float]:
         system = ActorSystem(VirtualClock(asyncio.get_running_loop()), seed=shard_seed(seed, shards, shard))
-        spawn_training_actors(system, WorldParams(), samples_per_schema, regions=regions)
-        system.spawn(TrainingMonitor, "training.monitor", 0, None)
+        spawn_training_actors(system, WorldParams(), samples_per_schema, grid=DEFAULT_GRID, regions=regions)
+        system.spawn(TrainingMonitor, "training.monitor", 0, None, len(modality_names()))
         started = wall_time()
         await system.run(seconds)
         wall = wall_time() - started
@@ -273,8 +274,8 @@ def time_world_parts(seconds: float, seed: int) -> dict[str, float]:
     """
     world = World(WorldParams())
     world.reset(seed)
-    bounds = modality_bounds(world.params)
-    rewards = [DEFAULT_REWARD[modality] for modality in MODALITIES]
+    sources = raw_sources()
+    true_rewards = TrueModalRewards(modalities(), world.params, modal_reward())
     ticks = round(seconds * TICK_HZ)
     commands = iter(np.random.default_rng(seed).uniform(-1.0, 1.0, (ticks // 30 + 1, 2)).tolist())
     step = sensing = reward = 0.0
@@ -285,15 +286,9 @@ def time_world_parts(seconds: float, seed: int) -> dict[str, float]:
         t0 = cpu_time()
         world.step(TICK_SECONDS)
         t1 = cpu_time()
-        rays, pose, prey, predators = (
-            world.ray_distances(),
-            world.robot_pose(),
-            world.prey_states(),
-            world.predator_states(),
-        )
+        raws = {source.topic: source.sense(world, tick) for source in sources}
         t2 = cpu_time()
-        percepts = true_percepts(rays, pose, prey, predators, bounds)
-        [function(*percept) for function, percept in zip(rewards, percepts, strict=True)]
+        true_rewards(raws)
         t3 = cpu_time()
         step, sensing, reward = step + t1 - t0, sensing + t2 - t1, reward + t3 - t2
     micro = 1e6 / ticks
@@ -302,7 +297,7 @@ def time_world_parts(seconds: float, seed: int) -> dict[str, float]:
 
 def breakdown(seed: int) -> None:
     ticks = BREAKDOWN_SECONDS * TICK_HZ
-    print(f"world: {world_implementation()}, rewards: {fused_implementation()}")
+    print(f"world: {world_implementation()}, rewards: {fused_implementation(modal_reward())}")
     print(f"{'actors':20}{'wall [s]':>10}{'x real':>8}{'us/tick':>9}{'cpu us/tick':>13}{'x real (cpu)':>14}")
     for name, build in LAYERS:
         wall, cpu = time_layer(build, BREAKDOWN_SECONDS, seed)
@@ -319,9 +314,9 @@ def common_test_set(seed: int = TEST_SEED, per_schema: int = TEST_SAMPLES) -> di
     """(M, P, M_next) per schema from an independent run: every sample it kept, held out or not."""
     built: list[ActorSystem] = []
     # N + N // 4 = per_schema samples kept per schema
-    train_models(WorldParams(), per_schema - per_schema // 5, seed, on_system=built.append)
+    train_models(WorldParams(), per_schema - per_schema // 5, seed, on_system=built.append, grid=DEFAULT_GRID)
     test = {}
-    for modality in MODALITIES:
+    for modality in modality_names():
         recorder = built[0].actor(f"recorder.{modality}")
         for region, table in enumerate(recorder.tables):
             test[(modality, region)] = table.arrays()
@@ -329,7 +324,7 @@ def common_test_set(seed: int = TEST_SEED, per_schema: int = TEST_SAMPLES) -> di
 
 
 def quality_table(sizes: list[int], seed: int) -> None:
-    from actors.schema_model import quality_report
+    from actors.fitting import quality_report
 
     test = common_test_set()
     print(
@@ -338,10 +333,10 @@ def quality_table(sizes: list[int], seed: int) -> None:
         f"{'sim [s]':>9}{'wall [s]':>10}"
     )
     for n in sizes:
-        result = train_models(WorldParams(), n, seed)
+        result = train_models(WorldParams(), n, seed, grid=DEFAULT_GRID)
         own = {q.modality: q for q in result.report.modalities}
         common = {q.modality: q for q in quality_report(result.models, test).modalities}
-        for modality in MODALITIES:
+        for modality in modality_names():
             h, c = own[modality], common[modality]
             worse = sum(1 for region in range(50) if _region_ratio(result.models, test, modality, region) > 1.0)
             print(
@@ -385,7 +380,7 @@ def main() -> None:
         breakdown(args.seed)
         return
     started = wall_time()
-    result = train_models(WorldParams(), args.samples_per_schema, args.seed)
+    result = train_models(WorldParams(), args.samples_per_schema, args.seed, grid=DEFAULT_GRID)
     total = wall_time() - started
     print(f"{'N':>5}{'sim [s]':>10}{'actions':>9}{'run wall [s]':>14}{'fit+report [s]':>16}{'sim s / wall s':>16}")
     print(

@@ -13,8 +13,8 @@ import time
 
 import numpy as np
 
-from actors.perception import SensorNoise, closest_in_robot_frame, directional_minima
-from world import MODALITIES, TICK_SECONDS, World, WorldParams
+from actors.perception import OBSTACLES, PREDATOR, PREY, SensorNoise, closest_in_robot_frame, directional_minima
+from world import TICK_SECONDS, World, WorldParams
 
 SEED = 2022
 TICKS = 6000  # 100 s of simulated time per run
@@ -32,7 +32,8 @@ def one_run() -> dict[str, float]:
     world = World(WorldParams())
     world.reset(SEED)
     commands = np.random.default_rng(SEED).uniform([0.0, -1.0], [1.0, 1.0], size=(64, 2))
-    noise = SensorNoise(world.params, np.random.default_rng(SEED))
+    rng = np.random.default_rng(SEED)
+    noises = [SensorNoise(m.check(world.params), world.params, rng) for m in (OBSTACLES, PREY, PREDATOR)]
     for tick in range(WARM_UP_TICKS):
         drive(world, commands, tick)
         world.step(TICK_SECONDS)
@@ -54,8 +55,8 @@ def one_run() -> dict[str, float]:
             closest_in_robot_frame(x, y, heading, prey),
             closest_in_robot_frame(x, y, heading, predators),
         )
-        for modality, percept in zip(MODALITIES, percepts, strict=True):
-            noise.apply(modality, percept)
+        for noise, percept in zip(noises, percepts, strict=True):
+            noise.apply(percept)
         preprocessed = clock()
         step_total += stepped - started
         sensing_total += sensed - stepped

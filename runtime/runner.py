@@ -91,7 +91,7 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
         tracer=tracer,
         log=log,
     )
-    spec.build(scenario, system)  # InputError propagates: nothing opened yet
+    built = spec.build(scenario, system)  # InputError propagates: nothing opened yet
     if options.on_system is not None:
         options.on_system(system)
     open_view = getattr(spec, "live_view", None) if options.view else None
@@ -161,7 +161,7 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
             wall = wall_time() - started
             if system.input_error is not None:  # an actor found the input unrunnable (one line, exit 2)
                 raise system.input_error
-            summary = _summary(scenario, spec, system, outcome, wall)
+            summary = _summary(scenario, spec, system, built, outcome, wall)
             summary["cpu_seconds"] = round(cpu_time() - started_cpu, 3)
             if not clock.virtual:  # real time: say how well the pace held (the virtual clock always does)
                 summary["realtime"] = {**clock.pace(), "messages_skipped": summary["skipped"]}  # type: ignore[union-attr]
@@ -205,7 +205,9 @@ def scenario_info(scenario: Scenario) -> dict[str, Any]:
     }
 
 
-def _summary(scenario: Scenario, spec: Any, system: ActorSystem, outcome: str, wall: float) -> dict[str, Any]:
+def _summary(
+    scenario: Scenario, spec: Any, system: ActorSystem, built: Any, outcome: str, wall: float
+) -> dict[str, Any]:
     sim = min(system.clock.now(), scenario.duration)
     summary: dict[str, Any] = {
         "scenario": scenario.name,
@@ -220,7 +222,7 @@ def _summary(scenario: Scenario, spec: Any, system: ActorSystem, outcome: str, w
         summary["faults_injected"] = dict(system.faults.injected)
         summary["lesioned"] = sorted(n for n, c in system.children.items() if c.drop_reason == "lesioned")
     try:
-        summary.update(spec.summary(scenario, system))
+        summary.update(spec.summary(scenario, system, built))
     except Exception:  # noqa: BLE001 — a failed or degraded run's actors may lack figures; a whole one must not
         if outcome != "failed" and not summary.get("degraded"):
             raise

@@ -127,11 +127,16 @@ class SystemSpec(Protocol):
     #: with a ``check_table(table, where)`` classmethod has it called first (raise ScenarioError).
     sections: Mapping[str, type]
 
-    def build(self, scenario: Scenario, system: ActorSystem) -> None:
-        """Spawn the actors of ``scenario`` into ``system``; raise InputError on bad input."""
+    def build(self, scenario: Scenario, system: ActorSystem) -> Any:
+        """Spawn the actors of ``scenario`` into ``system``; raise InputError on bad input.
 
-    def summary(self, scenario: Scenario, system: ActorSystem) -> dict[str, Any]:
-        """Figures of the finished (or interrupted) run, JSON-able, stable keys."""
+        Returns what the run was built with, the system's own record (or None): the runtime
+        hands it back to :meth:`summary` and never looks inside.
+        """
+
+    def summary(self, scenario: Scenario, system: ActorSystem, built: Any) -> dict[str, Any]:
+        """Figures of the finished (or interrupted) run, JSON-able, stable keys; ``built`` is what
+        :meth:`build` returned."""
 
     def format_summary(self, summary: Mapping[str, Any]) -> list[str]:
         """Lines for a person, after the runtime's own."""

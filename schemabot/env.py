@@ -3,18 +3,20 @@
 ``ForageEnv`` (registered as ``schemabot/Forage-v0`` by ``import schemabot`` when Gymnasium
 is installed) puts an agent of yours in the place of the control process.  Nothing is
 re-implemented: the physics is :class:`world.World`, the percepts are the sensors'
-preprocessing and noise (:mod:`actors.perception`), an action is the motor's DMP
+preprocessing and noise (each modality's declaration, :mod:`actors.modality`, and
+:class:`actors.perception.SensorNoise`), an action is the motor's DMP
 (:class:`actors.dmp.DmpTrajectory`) and the reward is the world actor's
-(:func:`actors.world_actor.true_modal_rewards`).  The random streams are those the actor
+(:class:`actors.world_actor.TrueModalRewards`).  The random streams are those the actor
 system gives the world and sensor actors, so the world of ``reset(seed=s)`` is the world of
 ``schemabot run --seed s``.
 
 Observation
-    The three noisy modal percepts of the current tick, as the sensors publish them (§4.2),
-    concatenated into 12 floats (float64): obstacles (d_N, d_E, d_S, d_W) [m] in
-    [0, ray_range]; the closest prey (x, y, vx, vy) and the closest predator (x, y, vx, vy)
-    in the robot's frame, [m] in ±position_range and [m/s] in ±velocity_range
-    (:func:`actors.perception.modality_bounds`; 2 m, 20 m and 3 m/s by default).
+    The noisy modal percepts of the current tick, as the sensors publish them (§4.2), one per
+    modality in the modalities' order, concatenated into 4 floats each (float64; 12 with the
+    paper's three): obstacles (d_N, d_E, d_S, d_W) [m] in [0, ray_range]; the closest prey
+    (x, y, vx, vy) and the closest predator (x, y, vx, vy) in the robot's frame, [m] in
+    ±position_range and [m/s] in ±velocity_range (each modality's bounds,
+    :func:`actors.modality.modality_bounds`; 2 m, 20 m and 3 m/s by default).
     ``info["percepts"]`` has them by modality.
 Action
     p = (p1, p2) ∈ [0, 1] × [−1, 1] (§4.3): the DMP's initial force and torque, as fractions
@@ -52,12 +54,13 @@ import numpy as np
 from gymnasium import spaces
 
 from actors.dmp import DmpTrajectory
-from actors.perception import SensorNoise, closest_in_robot_frame, directional_minima, modality_bounds
+from actors.modality import modal_reward, modalities, raw_sources
+from actors.perception import SensorNoise
 from actors.randomness import actor_generator, actor_seed_sequence
-from actors.world_actor import true_modal_rewards
+from actors.world_actor import TrueModalRewards
 from runtime import load_scenario
 from runtime.actor import seed_key
-from world import DEFAULT_REWARD, MODALITIES, TICK_HZ, TICK_SECONDS, ModalReward, World, WorldParams
+from world import TICK_HZ, TICK_SECONDS, World, WorldParams
 
 ENV_ID = "schemabot/Forage-v0"
 TRAIL_TICKS = 120  # ours: the robot's last 2 s of positions drawn behind it in a frame
@@ -102,16 +105,18 @@ class ForageEnv(gymnasium.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: expected one of {self.metadata['render_modes']} or None")
         self.params: WorldParams = loaded.section("world")
-        # The scenario's [reward], as the robot system gives it to the world actor.
-        self.reward = ModalReward(loaded.section("reward")) if "reward" in loaded.sections else DEFAULT_REWARD
+        # The robot's modalities and the scenario's [reward], as the robot system gives them to the world actor.
+        self.modalities = modalities()
+        self._sources = raw_sources(self.modalities)
+        self.reward = modal_reward(loaded.section("reward") if "reward" in loaded.sections else None)
+        self._true_rewards = TrueModalRewards(self.modalities, self.params, self.reward)
         self.scenario_seed = loaded.seed
         self.duration = loaded.duration  # [s] simulated
         self.ticks_per_step = ticks_per_step
         self.render_mode = render_mode
         self._max_ticks = episode_ticks(self.duration)
-        self._bounds = modality_bounds(self.params)
-        low = np.concatenate([self._bounds[m][0] for m in MODALITIES])
-        high = np.concatenate([self._bounds[m][1] for m in MODALITIES])
+        low = np.concatenate([bounds[0] for bounds in self._true_rewards.bounds])
+        high = np.concatenate([bounds[1] for bounds in self._true_rewards.bounds])
         self.observation_space = spaces.Box(low=low, high=high, dtype=np.float64)
         self.action_space = spaces.Box(low=np.array([0.0, -1.0]), high=np.array([1.0, 1.0]), dtype=np.float64)
         self.world = World(self.params)
@@ -132,7 +137,8 @@ class ForageEnv(gymnasium.Env):
         # The streams the actor system gives the actors named "world" and "sensor.<modality>".
         self.world.reset(actor_seed_sequence(episode_seed, seed_key("world")))
         self._noise = {
-            m: SensorNoise(self.params, actor_generator(episode_seed, seed_key(f"sensor.{m}"))) for m in MODALITIES
+            m.name: SensorNoise(bounds, self.params, actor_generator(episode_seed, seed_key(f"sensor.{m.name}")))
+            for m, bounds in zip(self.modalities, self._true_rewards.bounds, strict=True)
         }
         self.accumulated_reward = 0.0  # [reward·s]
         self._tick = 0
@@ -185,23 +191,15 @@ class ForageEnv(gymnasium.Env):
 
     def _sense(self) -> None:
         world = self.world
-        rays = world.ray_distances()
-        pose = world.robot_pose()
-        prey = world.prey_states()
-        predators = world.predator_states()
-        self._reward_now = sum(true_modal_rewards(rays, pose, prey, predators, self._bounds, self.reward))
-        x, y, heading = pose
-        clean = {
-            "obstacles": directional_minima(rays),
-            "prey": closest_in_robot_frame(x, y, heading, prey),
-            "predator": closest_in_robot_frame(x, y, heading, predators),
-        }
-        self._percepts = {m: self._noise[m].apply(m, clean[m]) for m in MODALITIES}
+        raws = {source.topic: source.sense(world, self._tick) for source in self._sources}
+        self._reward_now = sum(self._true_rewards(raws))
+        self._percepts = {m.name: self._noise[m.name].apply(m.preprocess(raws[m.raw.topic])) for m in self.modalities}
         if self.render_mode is not None:
+            x, y, _heading = world.robot_pose()
             self._trail.append((x, y))
 
     def _observation(self) -> np.ndarray:
-        return np.array([v for m in MODALITIES for v in self._percepts[m]], dtype=np.float64)
+        return np.array([v for m in self.modalities for v in self._percepts[m.name]], dtype=np.float64)
 
     def _info(self, ticks: int) -> dict[str, Any]:
         world = self.world
@@ -211,7 +209,7 @@ class ForageEnv(gymnasium.Env):
             "time": self._tick / TICK_HZ,  # [s] simulated
             "step_ticks": ticks,  # ticks this step lasted
             "accumulated_reward": self.accumulated_reward,  # [reward·s] of the episode so far
-            "percepts": {m: self._percepts[m] for m in MODALITIES},
+            "percepts": {m.name: self._percepts[m.name] for m in self.modalities},
             "prey_eaten": world.prey_eaten,
             "predator_catches": world.predator_catches,
             "wall_contacts": world.wall_contacts,

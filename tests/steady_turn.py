@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 from actors.control import ControlContext, ControlProcess, register_control_process
 from actors.messages import ActionRequest
-from actors.schema_model import region_index
+from actors.region_grid import RegionGrid
 from runtime import Actor, Envelope, fifo
 
 
@@ -40,8 +40,9 @@ class SteadyTurn(Actor):
 
     kind = "controller.steady-turn"
 
-    def __init__(self, settings: SteadyTurnSettings) -> None:
+    def __init__(self, settings: SteadyTurnSettings, grid: RegionGrid) -> None:
         self.settings = settings
+        self.region = grid.index(settings.turn_p1, settings.turn_p2)  # the scenario grid's region of the action
         self.asked = 0
 
     def on_start(self) -> None:
@@ -52,11 +53,11 @@ class SteadyTurn(Actor):
         if event.kind in ("idle", "ended"):
             p1, p2 = self.settings.turn_p1, self.settings.turn_p2
             self.asked += 1
-            self.publish("motor.request", ActionRequest(region_index(p1, p2), p1, p2, 0.0, event.tick))
+            self.publish("motor.request", ActionRequest(self.region, p1, p2, 0.0, event.tick))
 
 
 def spawn(context: ControlContext) -> None:
-    context.system.spawn(SteadyTurn, "controller.steady-turn", context.settings)
+    context.system.spawn(SteadyTurn, "controller.steady-turn", context.settings, context.grid)
 
 
 STEADY_TURN = ControlProcess(

@@ -17,7 +17,7 @@ from importlib.metadata import version
 import pytest
 
 import actors.training
-from actors.schema_model import ModalityQuality, QualityReport
+from actors.fitting import ModalityQuality, QualityReport
 from actors.train_command import quality_warnings
 from runtime import InputError
 from runtime.cli import main

@@ -203,9 +203,9 @@ def test_older_ticks_handed_on_again_complete_the_region_at_each_as_in_order():
 
 def test_the_competition_refuses_repeated_or_missing_modalities():
     with pytest.raises(ValueError, match="distinct modality names"):
-        RegionCompetition(SchemaSettings(), ("a", "a"), seed=1, continuous=True, leaky=False)
+        RegionCompetition(SchemaSettings(), ("a", "a"), seed=1, continuous=True, leaky=False, grid=RegionGrid(1, 2))
     with pytest.raises(ValueError, match="distinct modality names"):
-        RegionCompetition(SchemaSettings(), (), seed=1, continuous=True, leaky=False)
+        RegionCompetition(SchemaSettings(), (), seed=1, continuous=True, leaky=False, grid=RegionGrid(1, 2))
 
 
 # -- schemas gone for good, non-finite values ----------------------------------------------------

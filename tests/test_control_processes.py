@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import json
 from pathlib import Path
 
@@ -10,6 +11,7 @@ import pytest
 
 from actors.competition import SchemaSettings
 from actors.control import (
+    BUNDLED,
     ControlProcess,
     control_process,
     control_processes,
@@ -36,17 +38,24 @@ def steady_turn():
 
 def test_the_bundled_processes_are_found_by_name_with_their_motor_policy():
     processes = control_processes()
-    assert list(processes) == ["random", "serial", "continuous", "continuous-leaky", "forward-search"]
-    assert [p.name for p in processes.values() if p.accept_while_busy] == ["continuous", "continuous-leaky"]
+    bundled = [getattr(importlib.import_module(spec.partition(":")[0]), spec.partition(":")[2]) for spec in BUNDLED]
+    assert list(processes)[: len(BUNDLED)] == [p.name for p in bundled]  # the bundled ones first, in their order
+    assert {"random", "serial", "continuous", "continuous-leaky", "forward-search"} <= set(processes)  # §5.1, §6
+    assert {"continuous", "continuous-leaky"} <= {p.name for p in processes.values() if p.accept_while_busy}
+    assert not {"random", "serial", "forward-search"} & {p.name for p in processes.values() if p.accept_while_busy}
     assert control_process("serial").settings is SchemaSettings
     assert control_process("forward-search").settings is ForwardSearchSettings
-    with pytest.raises(ValueError, match="unknown control process 'nope' \\(known: random, serial"):
+    with pytest.raises(ValueError, match=f"unknown control process 'nope' \\(known: {', '.join(processes)}\\)"):
         control_process("nope")
 
 
 def test_the_controller_section_is_kind_and_each_setting_once_from_the_processes():
     names = [f.name for f in dataclasses.fields(controller_section())]
-    assert names == ["kind", *(f.name for f in dataclasses.fields(SchemaSettings)), "search_depth", "search_width"]
+    settings = [f.name for process in control_processes().values() for f in dataclasses.fields(process.settings)]
+    assert names == ["kind", *dict.fromkeys(settings)]  # each key once, in the order the processes declare them
+    assert names[1 : 1 + len(dataclasses.fields(SchemaSettings))] == [
+        f.name for f in dataclasses.fields(SchemaSettings)
+    ]
     kind = dataclasses.fields(controller_section())[0]
     assert kind.metadata["choices"] == tuple(control_processes())
     assert ROBOT_SYSTEM.sections["controller"] is controller_section()
@@ -63,16 +72,15 @@ def test_the_process_gets_its_own_settings_dataclass_read_from_the_section():
 def test_a_key_of_another_kind_is_one_line_naming_its_kind():
     with pytest.raises(ScenarioError) as caught:
         load_scenario("random", {"controller.tau_leak": 1.0})
+    owners = ", ".join(repr(name) for name, p in control_processes().items() if "tau_leak" in p.keys)
     assert str(caught.value) == (
-        "scenarios/random.toml: [controller] tau_leak: not a setting of kind 'random' (a setting of 'serial', "
-        "'continuous', 'continuous-leaky'; 'random' takes: kind)"
+        f"scenarios/random.toml: [controller] tau_leak: not a setting of kind 'random' (a setting of {owners}; "
+        "'random' takes: kind)"
     )
-    with pytest.raises(
-        ScenarioError,
-        match="search_depth: not a setting of kind 'serial' \\(a setting of "
-        "'forward-search'; 'serial' takes: kind, model, tau_leak",
-    ):
+    assert owners.startswith("'serial', 'continuous', 'continuous-leaky'")  # the schema processes share it
+    with pytest.raises(ScenarioError, match="search_depth: not a setting of kind 'serial' \\(a setting of '") as caught:
         load_scenario("serial", {"controller.search_depth": 2})
+    assert "'forward-search'" in str(caught.value) and "'serial' takes: kind, model, tau_leak" in str(caught.value)
 
 
 def test_the_cli_refuses_a_key_of_another_kind_with_exit_2(capsys):
@@ -123,7 +131,8 @@ def test_a_process_registered_from_outside_runs_from_its_scenario_file(steady_tu
 
 
 def test_an_unregistered_process_is_an_unknown_kind():
-    with pytest.raises(ScenarioError, match="kind = string 'steady-turn': expected one of 'random', 'serial'"):
+    known = ", ".join(repr(name) for name in control_processes())
+    with pytest.raises(ScenarioError, match=f"kind = string 'steady-turn': expected one of {known}$"):
         load_scenario(STEADY_TURN_SCENARIO)
 
 

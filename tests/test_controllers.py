@@ -10,31 +10,39 @@ import pytest
 
 from actors.affordance import counter_uniforms, local_candidates, resolve_requests, splitmix64, trigger_threshold
 from actors.messages import ActionRequest
+from actors.modality import modal_reward, modality_names
 from actors.model_file import save_models
 from actors.motor import MotorActor
-from actors.schema_model import N_REGIONS, SchemaModels, region_bounds, schema_keys
+from actors.region_grid import DEFAULT_GRID
+from actors.schema_model import SchemaModels, schema_keys
 from runtime import Actor, ActorSystem, RunOptions, VirtualClock, load_scenario, run_scenario
 from runtime.cli import main
 from world import WorldParams
 
+GRID = DEFAULT_GRID  # the scenarios' grid, the paper's 0.2 x 0.2
+PAPER_MODALITIES = ("obstacles", "prey", "predator")  # handed to a competition by the tests that craft percepts
+REWARD = modal_reward()  # the default [reward] of every modality
+
 
 def synthetic_models(world: dict | None = None) -> SchemaModels:
-    """150 models that predict 'the percept moves by p': enough to drive the controllers."""
+    """A model per schema that predicts 'the percept moves by p': enough to drive the controllers."""
     rng = np.random.default_rng(0)
     models = {}
     from actors.schema_model import LinearSchemaModel
 
-    for key in schema_keys():
+    for key in schema_keys(GRID, modality_names()):
         w = np.zeros((4, 7))
         w[:4, :4] = np.eye(4)
         w[:, 4:6] = rng.normal(0.0, 0.5, (4, 2))
         models[key] = LinearSchemaModel(w)
     return SchemaModels(
         models=models,
-        ranks={k: 7 for k in schema_keys()},
+        ranks={k: 7 for k in schema_keys(GRID, modality_names())},
         seed=0,
         samples_per_schema=10,
         world=world if world is not None else WorldParams().to_dict(),
+        grid=GRID,
+        modalities=modality_names(),
     )
 
 
@@ -53,11 +61,12 @@ def test_requests_of_one_tick_resolve_by_value_then_lowest_region_whatever_the_o
 
 
 def test_the_three_schemas_of_a_region_derive_identical_candidates_from_seed_region_and_tick():
-    a = local_candidates(3, 17, 1200, (0.3, -0.5), 6, 0.5)
-    assert a == local_candidates(3, 17, 1200, (0.3, -0.5), 6, 0.5)
-    assert a != local_candidates(3, 17, 1201, (0.3, -0.5), 6, 0.5)
-    assert a != local_candidates(3, 18, 1200, (0.3, -0.5), 6, 0.5)
-    lo1, hi1, lo2, hi2 = region_bounds(17)
+    bounds = GRID.bounds(17)
+    a = local_candidates(3, 17, 1200, (0.3, -0.5), 6, 0.5, bounds)
+    assert a == local_candidates(3, 17, 1200, (0.3, -0.5), 6, 0.5, bounds)
+    assert a != local_candidates(3, 17, 1201, (0.3, -0.5), 6, 0.5, bounds)
+    assert a != local_candidates(3, 18, 1200, (0.3, -0.5), 6, 0.5, bounds)
+    lo1, hi1, lo2, hi2 = bounds
     assert all(lo1 <= q1 <= hi1 and lo2 <= q2 <= hi2 for q1, q2 in a)
     u = counter_uniforms(1, 2, 3, 20000)
     assert abs(np.mean(u) - 0.5) < 0.01 and min(u) >= 0.0 and max(u) < 1.0
@@ -149,7 +158,7 @@ def test_no_schema_receives_another_modalitys_percept_and_the_run_is_determinist
         summaries.append({k: v for k, v in result.summary.items() if k not in ("wall_seconds", "cpu_seconds", "speed")})
     system = systems[0]
     schemas = [c for name, c in system.children.items() if name.startswith("schema.")]
-    assert len(schemas) == 3 * N_REGIONS
+    assert len(schemas) == len(modality_names()) * GRID.n_regions
     for child in schemas:
         modality = child.name.split(".")[1]
         assert [inbox.topic for inbox in child.mailbox.inboxes] == [f"percept.{modality}"]
@@ -218,18 +227,16 @@ def test_a_model_trained_among_other_walls_is_warned_about_once_per_process_and_
 
 def test_the_schemas_centre_value_is_the_models_prediction_valued_by_the_innate_reward(model_path):
     from actors.model_file import load_models
-    from actors.schema_model import region_centre
-    from world import DEFAULT_REWARD, MODALITIES
     from world.reward import affine_reward
 
     models = load_models(model_path)
     rng = np.random.default_rng(3)
-    for modality in MODALITIES:
+    for modality in modality_names():
         for region in (0, 9, 24, 49):
             model = models.model(modality, region)
-            fused = affine_reward(modality, *model.affine_at(*region_centre(region)))
+            fused = affine_reward(modality, *model.affine_at(*GRID.centre(region)), reward=REWARD)
             for m in rng.uniform(-4.0, 8.0, (20, 4)).tolist():
-                expected = DEFAULT_REWARD[modality](*model.predict_one(m, *region_centre(region)))
+                expected = REWARD[modality](*model.predict_one(m, *GRID.centre(region)))
                 assert fused(tuple(m)) == pytest.approx(expected, rel=1e-9, abs=1e-12)
 
 
@@ -262,10 +269,9 @@ class PerceptSource(Actor):
 
     def on_tick(self, tick: int) -> None:
         from actors.messages import Percept
-        from world import DEFAULT_REWARD
 
         for modality, values in self.percepts.items():
-            self.publish(f"percept.{modality}", Percept(modality, tick, values, DEFAULT_REWARD[modality](*values)))
+            self.publish(f"percept.{modality}", Percept(modality, tick, values, REWARD[modality](*values)))
 
 
 class Requests(Actor):
@@ -293,7 +299,7 @@ async def test_a_leaky_region_requests_the_motor_at_the_exact_tick_its_value_cro
     from actors.competition import RegionCompetition, SchemaSettings
     from actors.schema import SchemaActor
     from actors.schema_model import LinearSchemaModel
-    from world import DEFAULT_REWARD, MODALITIES, TICK_SECONDS
+    from world import TICK_SECONDS
 
     region, threshold = 23, 0.5
     percepts = {"obstacles": (2.0, 2.0, 2.0, 2.0), "prey": (15.0, 0.0, 0.0, 0.0), "predator": (15.0, 15.0, 0.0, 0.0)}
@@ -306,18 +312,18 @@ async def test_a_leaky_region_requests_the_motor_at_the_exact_tick_its_value_cro
         refined_regions=1,
         local_candidates=0,
     )
-    board = RegionCompetition(settings, MODALITIES, seed=0, continuous=True, leaky=True)
+    board = RegionCompetition(settings, PAPER_MODALITIES, seed=0, continuous=True, leaky=True, grid=GRID)
     system = ActorSystem(VirtualClock(asyncio.get_running_loop()))
-    for modality in MODALITIES:
+    for modality in PAPER_MODALITIES:
         w = np.zeros((4, 7))
         w[:, 6] = predicted[modality]  # a constant prediction: the bias only
         system.spawn(
-            SchemaActor, f"schema.{modality}.{region}", modality, region, LinearSchemaModel(w), board, settings
+            SchemaActor, f"schema.{modality}.{region}", modality, region, LinearSchemaModel(w), board, settings, REWARD
         )
     system.spawn(PerceptSource, "sensors", percepts)
     requests = system.spawn(Requests, "requests")
     await system.run(3.0)
-    gain = sum(DEFAULT_REWARD[m](*predicted[m]) - DEFAULT_REWARD[m](*percepts[m]) for m in MODALITIES)
+    gain = sum(REWARD[m](*predicted[m]) - REWARD[m](*percepts[m]) for m in PAPER_MODALITIES)
     decay = math.exp(-TICK_SECONDS / tau)
     expected = next(k for k in range(1000) if gain * (1.0 - decay ** (k + 1)) >= threshold)
     assert requests.requests, "the region never requested the motor"
@@ -344,13 +350,12 @@ async def test_a_challenger_replaces_the_executing_action_only_by_outbidding_its
     from actors.competition import RegionCompetition, SchemaSettings
     from actors.schema import SchemaActor
     from actors.schema_model import LinearSchemaModel
-    from world import DEFAULT_REWARD, MODALITIES
 
     executing, challenger = 7, 23
     # Constant predictions: only the challenger's prey schema predicts a gain, of exactly `gain`.
     far = (15.0, 15.0, 0.0, 0.0)
     percepts = {"obstacles": (2.0, 2.0, 2.0, 2.0), "prey": far, "predator": far}
-    prey_now = DEFAULT_REWARD["prey"](*far)
+    prey_now = REWARD["prey"](*far)
     distance = -2.0 * math.log(gain + prey_now)  # prey_proximity(d) = exp(-d / 2 m) = gain + now
     predicted = {
         challenger: {**percepts, "prey": (distance, 0.0, 0.0, 0.0)},
@@ -366,11 +371,11 @@ async def test_a_challenger_replaces_the_executing_action_only_by_outbidding_its
         replace_margin=margin,
         min_dwell=0.0,
     )
-    competition = RegionCompetition(settings, MODALITIES, seed=0, continuous=True, leaky=False)
+    competition = RegionCompetition(settings, PAPER_MODALITIES, seed=0, continuous=True, leaky=False, grid=GRID)
     competition.action_started(executing, bid, 0)
     system = ActorSystem(VirtualClock(asyncio.get_running_loop()))
     for region in (executing, challenger):
-        for modality in MODALITIES:
+        for modality in PAPER_MODALITIES:
             w = np.zeros((4, 7))
             w[:, 6] = predicted[region][modality]
             system.spawn(
@@ -381,6 +386,7 @@ async def test_a_challenger_replaces_the_executing_action_only_by_outbidding_its
                 LinearSchemaModel(w),
                 competition,
                 settings,
+                REWARD,
             )
     system.spawn(PerceptSource, "sensors", percepts)
     requests = system.spawn(Requests, "requests")

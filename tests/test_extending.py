@@ -5,13 +5,22 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from types import MappingProxyType
 
+import numpy as np
 import pytest
 
-from runtime import RunOptions, capture_trace, register_system, run_scenario, scenario_from_table, unregister_system
+from actors.modality import register_modality, unregister_modality
+from actors.model_file import load_models, save_models
+from actors.model_lookup import bundled_model_path
+from actors.schema_model import LinearSchemaModel
+from runtime import RunOptions, capture_trace, run_scenario, scenario_from_table
+from runtime.cli import main
 
 DURATION = 4.0  # [s] simulated
+PAPER = ("obstacles", "prey", "predator")  # the bundled modalities (paper §4.2)
 
 
 def _started_actions(scenario):
@@ -23,35 +32,114 @@ def _started_actions(scenario):
 
 
 @pytest.fixture
-def compass_robot():
-    from compass_system import COMPASS_ROBOT
+def compass():
+    """The compass modality (tests/compass_modality.py), registered for one test."""
+    from compass_modality import COMPASS
 
-    register_system(COMPASS_ROBOT)
-    yield COMPASS_ROBOT
-    unregister_system(COMPASS_ROBOT.name)
+    register_modality(COMPASS)
+    yield COMPASS
+    unregister_modality(COMPASS.name)
 
 
-def test_a_fourth_modality_adds_50_schemas_to_the_competition_and_steers_the_robot(compass_robot):
-    table = {"scenario": {"system": "robot-compass", "duration": DURATION}, "controller": {"kind": "continuous-leaky"}}
+COARSE = ["--set", "schemas.region_width_p1=0.5", "--set", "schemas.region_width_p2=0.5"]  # 8 regions: seconds
+
+
+@pytest.fixture(scope="module")
+def compass_model(tmp_path_factory):
+    """``schemabot train`` with the compass registered, on the 0.5 x 0.5 grid, 10 samples per schema."""
+    from compass_modality import COMPASS
+
+    out = tmp_path_factory.mktemp("compass") / "compass.json"
+    register_modality(COMPASS)
+    try:
+        assert main(["train", "--samples-per-schema", "10", "--out", str(out), *COARSE]) == 0
+    finally:
+        unregister_modality(COMPASS.name)
+    return out
+
+
+def test_a_fourth_modality_is_trained_and_its_models_are_in_the_model_file(compass, compass_model, capsys):
+    models = load_models(compass_model)
+    assert models.modalities == (*PAPER, "compass") and len(models) == 4 * 8
+    assert set(models.quality) == {*PAPER, "compass"}  # held out and reported like the others
+    # the zero-width padding components are constants: the fits predict them exactly
+    assert models.quality["compass"]["rmse_model"] < 1.0
+    assert main(["models", str(compass_model), "--scenario", "random"]) == 0
+    assert "\ncompass " in capsys.readouterr().out  # its row of the quality report
+
+
+def test_a_fourth_modality_adds_its_schemas_to_the_competition_of_continuous_leaky(compass, compass_model):
+    table = {
+        "scenario": {"duration": DURATION},
+        "controller": {"kind": "continuous-leaky", "model": str(compass_model)},
+        "schemas": {"region_width_p1": 0.5, "region_width_p2": 0.5},
+    }
     system, result, actions = _started_actions(scenario_from_table(table, name="compass", source="compass"))
     schemas = [name for name in system.children if name.startswith("schema.")]
-    assert len(schemas) == 4 * 50
-    assert {name.split(".")[1] for name in schemas} == {"obstacles", "prey", "predator", "compass"}
+    assert len(schemas) == 4 * 8 == result.summary["schemas"]
+    assert {name.split(".")[1] for name in schemas} == {*PAPER, "compass"}
+    assert "sensor.compass" in system.children
     competition = system.actor("schema.compass.0").competition
-    assert competition.n_modalities == 4 and competition is system.actor("schema.prey.49").competition
-    assert result.summary["actions"] >= 4
-    # Turning left faces north, which the compass rewards: every action chosen turns left,
-    # whereas the three-modality robot, same seed, also turns right.
+    assert competition.n_modalities == 4 and competition is system.actor("schema.prey.7").competition
+    assert result.summary["reward"].endswith(", compass north")
+    assert result.summary["reward_valuation"] in ("compiled+python", "python")  # its shape has no kernel
+    assert "reward_compass" in result.summary and result.summary["actions"] >= 1
+
+
+def test_a_fourth_modality_steers_the_robot(tmp_path):
+    """With the bundled models of the paper's three and a compass model that predicts sin h + 0.5 p2:
+    every action turns left (facing north pays), whereas the three-modality robot also turns right."""
+    from compass_modality import COMPASS
+
+    three = load_models(bundled_model_path("default"))  # before the compass is registered
+    turn = np.zeros((4, 7))
+    turn[:4, :4] = np.eye(4)
+    turn[1, 5] = 0.5  # ŝ = s + 0.5 p2: turning left faces north
+    compass_models = {("compass", region): LinearSchemaModel(turn) for region in range(three.grid.n_regions)}
+    path = tmp_path / "with-compass.json"
+    save_models(
+        path,
+        dataclasses.replace(
+            three,
+            models={**three.models, **compass_models},
+            ranks={**three.ranks, **dict.fromkeys(compass_models, 7)},
+            modalities=(*three.modalities, "compass"),
+            quality=None,
+        ),
+    )
+    table = {"scenario": {"duration": DURATION}, "controller": {"kind": "continuous-leaky", "model": str(path)}}
+    register_modality(COMPASS)
+    try:
+        _, result, actions = _started_actions(scenario_from_table(table, name="compass", source="compass"))
+    finally:
+        unregister_modality(COMPASS.name)
+    assert result.summary["schemas"] == 4 * 50 and len(actions) >= 4
     assert all(a["p2"] > 0.0 for a in actions)
-    three = scenario_from_table({**table, "scenario": {"duration": DURATION}}, name="three", source="three")
-    assert any(a["p2"] < 0.0 for a in _started_actions(three)[2])
+    default = {"scenario": {"duration": DURATION}, "controller": {"kind": "continuous-leaky"}}
+    assert any(a["p2"] < 0.0 for a in _started_actions(scenario_from_table(default, name="three", source="three"))[2])
+
+
+def test_a_fourth_modality_is_observed_by_the_gymnasium_environment(compass):
+    pytest.importorskip("gymnasium")
+    from schemabot.env import ForageEnv
+
+    env = ForageEnv("random", duration=60.0, overrides={"world.noise_fraction": 0.0})
+    assert env.observation_space.shape == (16,)
+    assert env.observation_space.low[12:].tolist() == [-1.0, -1.0, 0.0, 0.0]
+    observation, info = env.reset(seed=3)
+    for _ in range(3):
+        heading = env.world.robot_pose()[2]
+        assert info["percepts"]["compass"] == pytest.approx((math.cos(heading), math.sin(heading), 0.0, 0.0))
+        assert observation[12:].tolist() == list(info["percepts"]["compass"])
+        observation, reward, _terminated, _truncated, info = env.step([0.5, 0.8])
+    assert info["accumulated_reward"] != 0.0
 
 
 def test_a_new_obstacle_shape_is_one_function_chosen_by_the_reward_section(monkeypatch):
     """What adding ``sides`` to world/reward.py does (its function, and its name in
     ``OBSTACLE_SHAPES``, from which the [reward] section's choices come), done at runtime."""
     import world.reward as reward_module
-    from actors.schema_model import region_centre
+    from actors.region_grid import DEFAULT_GRID
     from world import RewardParams
 
     def wall_sides(d_n, d_e, d_s, d_w, *, contact_reach, obstacle_weight):
@@ -78,7 +166,7 @@ def test_a_new_obstacle_shape_is_one_function_chosen_by_the_reward_section(monke
     assert summary["reward_valuation"] in ("compiled+python", "python")
     schema = system.actor("schema.obstacles.7")
     assert "compiled" not in repr(schema.centre_reward)
-    linear, offset = schema.model.affine_at(*region_centre(7))
+    linear, offset = schema.model.affine_at(*DEFAULT_GRID.centre(7))
     for m in [(0.3, 0.2, 0.1, 0.4), (2.0, 0.05, 1.0, 0.0)]:
         predicted = [sum(a * x for a, x in zip(row, m, strict=True)) + b for row, b in zip(linear, offset, strict=True)]
         expected = wall_sides(*predicted, contact_reach=0.5, obstacle_weight=1.0)

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from actors.modality import modality_names
 from actors.model_file import (
     FORMAT_NAME,
     ModelFileError,
@@ -20,8 +21,11 @@ from actors.model_file import (
     save_models,
     world_param_differences,
 )
-from actors.schema_model import MODALITIES, N_REGIONS, LinearSchemaModel, SchemaModels, schema_keys
+from actors.region_grid import DEFAULT_GRID
+from actors.schema_model import LinearSchemaModel, SchemaModels, schema_keys
 from runtime.errors import InputError
+
+GRID = DEFAULT_GRID  # a model of the default grid is written as version 1 (the other grids: test_region_grid.py)
 
 WORLD = {"ray_range": 10.0, "predators": {"count": 3, "speed": 1.5}, "arena_size": (20.0, 20.0)}
 
@@ -29,18 +33,23 @@ WORLD = {"ray_range": 10.0, "predators": {"count": 3, "speed": 1.5}, "arena_size
 @pytest.fixture
 def models() -> SchemaModels:
     rng = np.random.default_rng(11)
-    weights = {key: rng.normal(0.0, 1.0, size=(4, 7)) * 10.0 ** rng.integers(-8, 8) for key in schema_keys()}
+    weights = {
+        key: rng.normal(0.0, 1.0, size=(4, 7)) * 10.0 ** rng.integers(-8, 8)
+        for key in schema_keys(GRID, modality_names())
+    }
     weights[("prey", 0)][0, 0] = 0.1 + 0.2  # 0.30000000000000004: a repr that must survive
-    ranks = {key: 7 for key in schema_keys()}
+    ranks = {key: 7 for key in schema_keys(GRID, modality_names())}
     ranks[("predator", 49)] = 5
     return SchemaModels(
-        models={key: LinearSchemaModel(weights[key]) for key in schema_keys()},
+        models={key: LinearSchemaModel(weights[key]) for key in schema_keys(GRID, modality_names())},
         ranks=ranks,
         seed=42,
         samples_per_schema=80,
         world=WORLD,
         created_by="pytest",
         quality={"prey": {"rmse_model": 0.5, "r2_model": None}},
+        grid=GRID,
+        modalities=modality_names(),
     )
 
 
@@ -70,7 +79,7 @@ def rewrite(path: Path, edit) -> None:
 
 def test_round_trip_is_bitwise_exact(saved, models):
     loaded = load_models(saved)
-    for key in schema_keys():
+    for key in schema_keys(GRID, modality_names()):
         assert loaded[key].weights.tobytes() == models[key].weights.tobytes()
     assert loaded.model("prey", 0).weights[0, 0] == 0.1 + 0.2
     assert loaded.ranks == models.ranks
@@ -95,10 +104,10 @@ def test_file_is_diff_friendly_text_with_one_matrix_row_per_line(saved):
     assert document["format"] == FORMAT_NAME and document["version"] == 3
     assert document["obstacle_target"] == "closest"
     assert document["grid"] == {"region_width_p1": 0.2, "region_width_p2": 0.2}
-    assert sorted(document["models"]) == sorted(MODALITIES)
+    assert sorted(document["models"]) == sorted(modality_names())
     row = document["models"]["obstacles"][3][2]
     assert any(line.strip().rstrip(",") == json.dumps(row) for line in lines)
-    assert len(lines) > 3 * N_REGIONS * 4
+    assert len(lines) > len(modality_names()) * GRID.n_regions * 4
 
 
 def test_hash_is_over_the_canonical_json_without_itself(saved):
@@ -140,9 +149,7 @@ def test_failed_write_keeps_the_old_file_and_leaves_nothing_behind(tmp_path, mod
 
 
 def test_unserialisable_world_fails_before_touching_the_disk(tmp_path, models):
-    bad = SchemaModels(
-        models=models.models, ranks=models.ranks, seed=1, samples_per_schema=1, world={"clock": object()}
-    )
+    bad = dataclasses.replace(models, world={"clock": object()})
     with pytest.raises(TypeError):
         save_models(tmp_path / "models.json", bad)
     assert list(tmp_path.iterdir()) == []

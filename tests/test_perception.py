@@ -6,16 +6,18 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from actors.modality import modal_reward, modalities, modality_bounds, modality_names, raw_sources
 from actors.perception import (
     SensorNoise,
     clip_to_bounds,
     closest_in_robot_frame,
+    creature_bounds,
     direction_ray_groups,
     directional_minima,
-    modality_bounds,
-    true_percepts,
+    obstacle_bounds,
 )
-from world import MODALITIES, World, WorldParams
+from actors.world_actor import TrueModalRewards
+from world import World, WorldParams
 
 
 # ------------------------------------------------------------------ frames
@@ -107,7 +109,7 @@ def test_a_wall_shows_in_the_right_direction_only_with_a_real_world(heading, off
 def test_modality_bounds_follow_the_declared_ranges():
     params = WorldParams(ray_range=7.0, position_range=15.0, velocity_range=2.5)
     bounds = modality_bounds(params)
-    assert tuple(bounds) == MODALITIES
+    assert tuple(bounds) == modality_names()  # one (low, high) per modality, in their order
     assert bounds["obstacles"] == ((0.0,) * 4, (7.0,) * 4)
     for modality in ("prey", "predator"):
         assert bounds[modality] == ((-15.0, -15.0, -2.5, -2.5), (15.0, 15.0, 2.5, 2.5))
@@ -120,32 +122,32 @@ def test_clipping_keeps_values_inside_and_clamps_the_rest():
 
 def test_noise_output_is_always_within_bounds():
     params = WorldParams(noise_fraction=1.0, noise_magnitude=2.0)
-    noise = SensorNoise(params, np.random.default_rng(0))
-    low, high = noise.bounds["obstacles"]
+    noise = SensorNoise(obstacle_bounds(params), params, np.random.default_rng(0))
+    low, high = noise.bounds
     for _ in range(500):
-        out = noise.apply("obstacles", (0.0, 10.0, 12.0, -1.0))
+        out = noise.apply((0.0, 10.0, 12.0, -1.0))
         assert all(lo <= v <= hi for v, lo, hi in zip(out, low, high, strict=True))
 
 
 # ------------------------------------------------------------------ noise statistics
 def test_noise_tampers_the_declared_fraction_of_components():
     params = WorldParams()
-    noise = SensorNoise(params, np.random.default_rng(1))
+    noise = SensorNoise(obstacle_bounds(params), params, np.random.default_rng(1))
     mid = params.ray_range / 2.0
     percept = (mid,) * 4  # mid-range: clipping almost never hides a draw (|noise| > 5 sigma)
     draws = 5000
-    tampered = sum(value != mid for _ in range(draws) for value in noise.apply("obstacles", percept))
+    tampered = sum(value != mid for _ in range(draws) for value in noise.apply(percept))
     result = stats.binomtest(tampered, 4 * draws, params.noise_fraction)
     assert result.pvalue > 1e-3, (tampered, 4 * draws)
 
 
 def test_noise_magnitude_is_the_declared_fraction_of_each_components_range():
     params = WorldParams()
-    noise = SensorNoise(params, np.random.default_rng(2))
+    noise = SensorNoise(creature_bounds(params), params, np.random.default_rng(2))
     percept = (0.0, 0.0, 0.0, 0.0)
     deltas = [[], [], [], []]
     for _ in range(20000):
-        for i, value in enumerate(noise.apply("predator", percept)):
+        for i, value in enumerate(noise.apply(percept)):
             if value != 0.0:
                 deltas[i].append(value)
     sigmas = [params.noise_magnitude * params.position_range] * 2 + [params.noise_magnitude * params.velocity_range] * 2
@@ -163,28 +165,35 @@ def test_noise_consumes_eight_variates_per_call_in_blocks_without_changing_the_s
     from actors.perception import NOISE_BLOCK
 
     params = WorldParams()
-    noise = SensorNoise(params, np.random.default_rng(3))
+    bounds = creature_bounds(params)
+    noise = SensorNoise(bounds, params, np.random.default_rng(3))
     reference = np.random.default_rng(3)
     threshold = NormalDist().inv_cdf(params.noise_fraction)
-    modalities = ("obstacles", "prey", "predator") * (NOISE_BLOCK + 5)  # crosses block boundaries
+    sigmas = [params.noise_magnitude * max(abs(lo), abs(hi)) for lo, hi in zip(*bounds, strict=True)]
+    low, high = bounds
     tampered = 0
-    for index, modality in enumerate(modalities):
-        percept = (1.0 + 0.01 * index, -2.0, 0.5, 0.1) if modality != "obstacles" else (1.0, 0.2, 1.9, 0.7)
+    for index in range(3 * NOISE_BLOCK + 5):  # crosses block boundaries
+        percept = (1.0 + 0.01 * index, -2.0, 0.5, 0.1)
         draws = reference.standard_normal(8).tolist()
-        sigmas = noise._sigmas[modality]
-        low, high = noise.bounds[modality]
         expected = []
         for i in range(4):
             value = percept[i] + sigmas[i] * draws[4 + i] if draws[i] < threshold else percept[i]
             tampered += draws[i] < threshold
             expected.append(min(max(value, low[i]), high[i]))
-        assert noise.apply(modality, percept) == tuple(expected)
+        assert noise.apply(percept) == tuple(expected)
     assert tampered > 0
 
 
 def test_no_noise_when_the_fraction_is_zero():
-    noise = SensorNoise(WorldParams(noise_fraction=0.0), np.random.default_rng(4))
-    assert all(noise.apply("prey", (1.0, -2.0, 0.5, 0.1)) == (1.0, -2.0, 0.5, 0.1) for _ in range(200))
+    params = WorldParams(noise_fraction=0.0)
+    noise = SensorNoise(creature_bounds(params), params, np.random.default_rng(4))
+    assert all(noise.apply((1.0, -2.0, 0.5, 0.1)) == (1.0, -2.0, 0.5, 0.1) for _ in range(200))
+
+
+def test_a_component_of_zero_width_gets_no_noise_and_stays_its_value():
+    params = WorldParams(noise_fraction=1.0)
+    noise = SensorNoise(((-1.0, -1.0, 0.0, 0.0), (1.0, 1.0, 0.0, 0.0)), params, np.random.default_rng(5))
+    assert all(noise.apply((0.5, 0.5, 0.0, 0.0))[2:] == (0.0, 0.0) for _ in range(200))
 
 
 # ------------------------------------------------------------------ true percepts
@@ -192,19 +201,9 @@ def test_true_percepts_match_the_world_and_are_clipped():
     world = World()
     world.reset(9)
     world.place_robot(50.0, 0.0, math.pi)  # far outside: creatures beyond position_range on x
-    percepts = dict(
-        zip(
-            MODALITIES,
-            true_percepts(
-                world.ray_distances(),
-                world.robot_pose(),
-                world.prey_states(),
-                world.predator_states(),
-                modality_bounds(world.params),
-            ),
-            strict=True,
-        )
-    )
+    raws = {source.topic: source.sense(world, 0) for source in raw_sources()}
+    true = TrueModalRewards(modalities(), world.params, modal_reward())
+    percepts = dict(zip(modality_names(), true.percepts(raws), strict=True))
     assert percepts["obstacles"] == (world.params.ray_range,) * 4
     for modality in ("prey", "predator"):
         x, y, vx, vy = percepts[modality]

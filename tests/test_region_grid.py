@@ -16,24 +16,24 @@ import math
 import numpy as np
 import pytest
 
+from actors.modality import modal_reward, modality_names
 from actors.model_file import content_hash, load_models, models_document, save_models, world_param_differences
+from actors.model_lookup import bundled_model_path
 from actors.planner import ForwardSearch
 from actors.region_grid import DEFAULT_GRID, RegionGrid
 from actors.schema_model import (
     FEATURE_SIZE,
-    MODALITIES,
     PERCEPT_SIZE,
     LinearSchemaModel,
     SchemaModels,
     schema_keys,
     untrained_models,
 )
-from actors.system import bundled_model_path
 from actors.view.server import ReplayView
 from actors.view.state import read_trace
 from runtime import RunOptions, load_scenario, run_scenario
 from runtime.cli import main
-from world import DEFAULT_REWARD, WorldParams
+from world import WorldParams
 
 GRIDS = [(0.5, 0.5, 2, 4), (0.2, 0.2, 5, 10), (0.1, 0.1, 10, 20), (0.05, 0.05, 20, 40), (0.25, 0.1, 4, 20)]
 
@@ -118,7 +118,7 @@ def test_a_grid_that_does_not_tile_is_refused_in_one_line(capsys, key, value, ex
 def test_an_end_of_action_default_grid_model_file_is_still_the_version_1_file_byte_for_byte(tmp_path):
     bundled = bundled_model_path("end-of-action")
     models = load_models(bundled)
-    assert models.grid == DEFAULT_GRID and len(models) == 150
+    assert models.grid == DEFAULT_GRID and len(models) == len(modality_names()) * 50
     document = models_document(models)
     assert document["version"] == 1 and "grid" not in document
     save_models(tmp_path / "again.json", models)
@@ -127,7 +127,7 @@ def test_an_end_of_action_default_grid_model_file_is_still_the_version_1_file_by
 
 def test_an_end_of_action_model_of_another_grid_is_written_as_version_2_and_reads_back_with_its_grid(tmp_path):
     grid = RegionGrid.of_widths(0.5, 0.25)
-    models = dataclasses.replace(untrained_models(grid), obstacle_target="end")
+    models = dataclasses.replace(untrained_models(grid, modality_names()), obstacle_target="end")
     assert len(models) == 3 * 2 * 8
     save_models(tmp_path / "m.json", models)
     document = json.loads((tmp_path / "m.json").read_text())
@@ -135,7 +135,7 @@ def test_an_end_of_action_model_of_another_grid_is_written_as_version_2_and_read
     assert "obstacle_target" not in document
     assert len(document["models"]["prey"]) == 16
     again = load_models(tmp_path / "m.json")
-    assert again.grid == grid and all(again[key] == models[key] for key in schema_keys(grid))
+    assert again.grid == grid and all(again[key] == models[key] for key in schema_keys(grid, modality_names()))
 
 
 @pytest.mark.parametrize(
@@ -150,7 +150,7 @@ def test_an_end_of_action_model_of_another_grid_is_written_as_version_2_and_read
 )
 def test_a_version_2_file_with_a_missing_or_wrong_grid_is_refused_in_one_line(tmp_path, capsys, change, expected):
     path = tmp_path / "m.json"
-    save_models(path, untrained_models(RegionGrid(2, 4)))
+    save_models(path, untrained_models(RegionGrid(2, 4), modality_names()))
     document = json.loads(path.read_text())
     change(document)
     document["sha256"] = content_hash(document)
@@ -161,7 +161,7 @@ def test_a_version_2_file_with_a_missing_or_wrong_grid_is_refused_in_one_line(tm
 
 def test_a_model_of_another_grid_is_refused_in_one_line(tmp_path, capsys):
     path = tmp_path / "coarse.json"
-    save_models(path, untrained_models(RegionGrid(2, 4)))
+    save_models(path, untrained_models(RegionGrid(2, 4), modality_names()))
     code, out, err = run_cli(capsys, "run", "continuous-leaky", "--duration", "1", "--set", f"controller.model={path}")
     line = assert_one_line_error(code, err)
     assert "a model of the region grid 0.5 x 0.5 (2 x 4 regions)" in line
@@ -187,7 +187,8 @@ def test_an_end_of_action_model_runs_with_the_end_target_and_the_run_says_so(cap
     overrides = ["--set", 'controller.model="end-of-action"', "--set", 'schemas.obstacle_target="end"']
     code, out, err = run_cli(capsys, "run", "serial", "--duration", "1", *overrides)
     assert code == 0, err
-    assert "schemas 150; obstacle schemas predict the obstacle percept at the end of the action" in out
+    schemas = len(modality_names()) * 50
+    assert f"schemas {schemas}; obstacle schemas predict the obstacle percept at the end of the action" in out
     code, out, err = run_cli(capsys, "run", "serial", "--duration", "1", "--json")
     assert json.loads(out)["obstacle_target"] == "closest"
 
@@ -198,7 +199,7 @@ def test_an_end_of_action_model_runs_with_the_end_target_and_the_run_says_so(cap
 def prey_closer_with_each_region(grid: RegionGrid) -> SchemaModels:
     """Models whose predicted prey is nearer the higher the region index (and nothing else changes)."""
     models, ranks = {}, {}
-    for modality, region in schema_keys(grid):
+    for modality, region in schema_keys(grid, modality_names()):
         weights = np.zeros((PERCEPT_SIZE, FEATURE_SIZE))
         if modality == "prey":
             weights[0, -1] = 8.0 * (1.0 - region / grid.n_regions)  # [m] predicted x of the prey
@@ -206,12 +207,17 @@ def prey_closer_with_each_region(grid: RegionGrid) -> SchemaModels:
             weights[:, :PERCEPT_SIZE] = np.eye(PERCEPT_SIZE)  # the percept stays as it is
         models[modality, region] = LinearSchemaModel(weights)
         ranks[modality, region] = FEATURE_SIZE
-    return SchemaModels(models=models, ranks=ranks, seed=0, samples_per_schema=0, world={}, grid=grid)
+    return SchemaModels(
+        models=models, ranks=ranks, seed=0, samples_per_schema=0, world={}, grid=grid, modalities=modality_names()
+    )
 
 
 @pytest.mark.parametrize("grid", [RegionGrid(2, 4), RegionGrid(10, 20)])
 def test_the_planner_at_another_grid_picks_the_candidate_of_the_best_region(grid):
-    planner = ForwardSearch(prey_closer_with_each_region(grid), WorldParams(), depth=1, width=40, reward=DEFAULT_REWARD)
+    names = ("obstacles", "prey", "predator")  # the planner takes the modalities it plans with
+    planner = ForwardSearch(
+        prey_closer_with_each_region(grid), WorldParams(), depth=1, width=40, reward=modal_reward(), modalities=names
+    )
     percepts = np.array([[2.0, 2.0, 2.0, 2.0], [5.0, 0.0, 0.0, 0.0], [-9.0, 0.0, 0.0, 0.0]])
     for seed in range(5):
         (p1, p2), predictions = planner.decide(percepts, np.random.default_rng(seed))
@@ -222,11 +228,12 @@ def test_the_planner_at_another_grid_picks_the_candidate_of_the_best_region(grid
         assert (p1, p2) == tuple(candidates[best]) and predictions == 3 * 40
 
 
-@pytest.mark.parametrize(("widths", "schemas"), [((0.5, 0.5), 24), ((0.1, 0.1), 600)])
-def test_a_schema_controller_runs_at_another_grid_with_one_schema_per_modality_and_region(tmp_path, widths, schemas):
+@pytest.mark.parametrize("widths", [(0.5, 0.5), (0.1, 0.1)])
+def test_a_schema_controller_runs_at_another_grid_with_one_schema_per_modality_and_region(tmp_path, widths):
     grid = RegionGrid.of_widths(*widths)
+    schemas = len(modality_names()) * grid.n_regions  # 24 and 600 with the paper's three modalities
     path = tmp_path / "models.json"
-    save_models(path, untrained_models(grid))
+    save_models(path, untrained_models(grid, modality_names()))
     overrides = {
         "scenario.duration": 3.0,
         "schemas.region_width_p1": widths[0],
@@ -248,8 +255,8 @@ def test_a_run_reports_its_schema_count_and_its_models_held_out_r2():
         load_scenario("continuous-leaky", {"scenario.duration": 1.0}), RunOptions(handle_sigint=False)
     )
     quality = load_models(bundled_model_path("default")).quality
-    assert result.summary["schemas"] == 150
-    for modality in MODALITIES:
+    assert result.summary["schemas"] == len(modality_names()) * 50
+    for modality in modality_names():
         assert result.summary[f"model_r2_{modality}"] == quality[modality]["r2_model"]
 
 
@@ -259,7 +266,7 @@ def test_a_run_reports_its_schema_count_and_its_models_held_out_r2():
 def test_the_view_heatmap_has_the_recorded_runs_grid(tmp_path):
     grid = RegionGrid(2, 4)
     models = tmp_path / "models.json"
-    save_models(models, untrained_models(grid))
+    save_models(models, untrained_models(grid, modality_names()))
     trace = tmp_path / "run.jsonl"
     scenario = load_scenario(
         "continuous-leaky",
@@ -285,7 +292,7 @@ def test_the_view_of_a_default_grid_run_has_5_by_10_cells():
     scenario = load_scenario("continuous-leaky", {"scenario.duration": 1.0})
     from actors.view.state import Episode
 
-    episode = Episode(scenario.section("world"))
+    episode = Episode(scenario.section("world"), DEFAULT_GRID)
     assert episode.grid_json() == {"p1_bands": 5, "p2_bands": 10} and len(episode.centres) == 50
 
 
@@ -306,27 +313,28 @@ def coarse_model(tmp_path_factory):
 def test_train_with_the_grid_set_trains_one_model_per_region_of_that_grid(coarse_model):
     out, printed, progress = coarse_model
     models = load_models(out)
-    assert models.grid == RegionGrid(2, 4) and len(models) == 24 and models.samples_per_schema == 10
+    schemas = len(modality_names()) * 8
+    assert models.grid == RegionGrid(2, 4) and len(models) == schemas and models.samples_per_schema == 10
     assert models.created_by == (
         f"schemabot train --samples-per-schema 10 --seed 2022 --scenario random --out {out} "
         "--set schemas.region_width_p1=0.5 --set schemas.region_width_p2=0.5 --set 'schemas.obstacle_target=\"end\"'"
     )
     assert models.obstacle_target == "end"
-    assert set(models.quality) == set(MODALITIES)  # the held-out report, per modality
+    assert set(models.quality) == set(modality_names())  # the held-out report, per modality
     assert (
-        "training 24 schemas (region grid 0.5 x 0.5 (2 x 4 regions)), "
+        f"training {schemas} schemas (region grid 0.5 x 0.5 (2 x 4 regions)), "
         "obstacle schemas predicting the obstacle percept at the end"
     ) in progress
     assert [line for line in progress.splitlines() if line.startswith("schemas full")][-1].startswith(
-        "schemas full 24/24"
+        f"schemas full {schemas}/{schemas}"
     )
-    assert "trained 24 schemas in" in printed and "0.0..0.5  -1.0..-0.5" in printed  # the worst regions' bounds
+    assert f"trained {schemas} schemas in" in printed and "0.0..0.5  -1.0..-0.5" in printed  # the worst regions' bounds
 
 
 def refined_copy(models: SchemaModels, grid: RegionGrid) -> SchemaModels:
     """Models of a finer ``grid``: each region takes the model of the coarser region holding its centre."""
     coarse = models.grid
-    keys = schema_keys(grid)
+    keys = schema_keys(grid, modality_names())
     parent = {(m, r): (m, coarse.index(*grid.centre(r))) for m, r in keys}
     return SchemaModels(
         models={key: models[parent[key]] for key in keys},
@@ -337,6 +345,7 @@ def refined_copy(models: SchemaModels, grid: RegionGrid) -> SchemaModels:
         created_by="tests: refined copy of the default model",
         quality=models.quality,
         grid=grid,
+        modalities=models.modalities,
         obstacle_target=models.obstacle_target,
     )
 
@@ -367,7 +376,8 @@ def test_region_size_in_miniature(coarse_model, tmp_path):
     assert result.outcome == "completed" and result.done == 5 * 2
     episodes = read_episodes(out / EPISODES_FILE).episodes
     schemas = {e["condition"]: e["figures"].get("schemas") for e in episodes}
-    assert schemas == {"random": None, "grid-0.5": 24, "grid-0.2": 150, "grid-0.1": 600, "grid-0.05": 2400}
+    n = len(modality_names())  # 24, 150, 600 and 2 400 schemas with the paper's three modalities
+    assert schemas == {"random": None, "grid-0.5": n * 8, "grid-0.2": n * 50, "grid-0.1": n * 200, "grid-0.05": n * 800}
     r2 = {e["condition"]: e["figures"].get("model_r2_prey") for e in episodes}
     assert r2["grid-0.5"] == load_models(coarse_model[0]).quality["prey"]["r2_model"]
     assert r2["grid-0.2"] == r2["grid-0.1"] == default.quality["prey"]["r2_model"]
@@ -414,7 +424,7 @@ def test_each_region_size_model_is_bundled_on_its_conditions_grid_with_the_same_
         width = condition.overrides.get("schemas.region_width_p1", 0.2)
         models = load_models(bundled_model_path(condition.overrides["controller.model"]))
         assert models.grid == RegionGrid.of_widths(width, width), condition.name
-        assert len(models) == 3 * models.grid.n_regions  # 24, 150, 600, 2 400 schemas
+        assert len(models) == len(modality_names()) * models.grid.n_regions  # 24, 150, 600, 2 400 schemas
         assert (models.seed, models.samples_per_schema, models.obstacle_target) == (2022, 100, "end")
         assert models.created_by.startswith(
             "schemabot train --samples-per-schema 100 --seed 2022 --scenario random --out scenarios/models/"

@@ -10,6 +10,7 @@ import sys
 
 import pytest
 
+from actors.control import control_processes
 from runtime import RunOptions, load_scenario, run_scenario
 from runtime.cli import main
 from runtime.trace import read_trace
@@ -98,6 +99,9 @@ def test_recorded_traces_of_a_random_episode_match_across_processes(tmp_path):
     } <= topics
 
 
+KINDS = ", ".join(repr(kind) for kind in control_processes())  # every registered control process, in order
+
+
 @pytest.mark.parametrize(
     "override, expected",
     [
@@ -108,7 +112,7 @@ def test_recorded_traces_of_a_random_episode_match_across_processes(tmp_path):
         ),
         ("world.ray_count=0", "[world] ray_count = 0: expected "),
         ("world.robot_mas=2", "[world]: unknown key 'robot_mas' (did you mean 'robot_mass'?)"),
-        ('controller.kind="clever"', "[controller] kind = string 'clever': expected one of 'random', 'serial'"),
+        ('controller.kind="clever"', f"[controller] kind = string 'clever': expected one of {KINDS}\n"),
     ],
 )
 def test_bad_world_or_controller_parameters_give_the_one_line_error(capsys, override, expected):

@@ -114,7 +114,7 @@ def test_sigterm_is_handled_while_on_start_fails_forever(tmp_path):
         def build(self, scenario, system):
             system.spawn(SignalsThenFails, "broken")
 
-        def summary(self, scenario, system):
+        def summary(self, scenario, system, built):
             return {}
 
     register_system(Spec())

@@ -90,7 +90,19 @@ def test_bad_samples_and_bounds_are_rejected():
         table.offer((1.0, 2.0, 3.0), P, M_NEXT)
     with pytest.raises(ValueError):
         table.offer((np.nan, 2.0, 3.0, 4.0), P, M_NEXT)
-    with pytest.raises(ValueError):
-        SampleTable(4, ((0.0, 0.0, 0.0, 0.0), (10.0, 0.0, 10.0, 10.0)))
+    with pytest.raises(ValueError, match="low <= high"):
+        SampleTable(4, ((0.0, 0.0, 0.0, 0.0), (10.0, -1.0, 10.0, 10.0)))
+    with pytest.raises(ValueError, match="finite"):
+        SampleTable(4, ((0.0, 0.0, 0.0, 0.0), (10.0, np.inf, 10.0, 10.0)))
     with pytest.raises(ValueError):
         SampleTable(0, DISTANCE_BOUNDS)
+
+
+def test_a_component_whose_bounds_are_one_value_is_a_constant_that_never_tells_samples_apart():
+    """A modality may pad its percept with constants (low = high), e.g. the compass's (cos h, sin h, 0, 0)."""
+    table = SampleTable(4, ((0.0, 0.0, 0.0, 0.0), (10.0, 0.0, 10.0, 10.0)), threshold=0.3)
+    assert table.normalised((5.0, 0.0, 5.0, 5.0), (0.5, 0.0), (5.0, 0.0, 5.0, 5.0))[1] == 0.0
+    assert table.normalised((5.0, 3.0, 5.0, 5.0), (0.5, 0.0), (5.0, 0.0, 5.0, 5.0))[1] == 0.0  # scale 0
+    assert table.offer((5.0, 0.0, 5.0, 5.0), (0.5, 0.0), (5.0, 0.0, 5.0, 5.0))
+    assert not table.offer((5.0, 0.0, 5.0, 5.0), (0.5, 0.01), (5.0, 0.0, 5.0, 5.0))  # only p differs, a little
+    assert table.offer((1.0, 0.0, 5.0, 5.0), (0.5, 0.0), (5.0, 0.0, 5.0, 5.0))  # the other components still count

@@ -1,4 +1,4 @@
-"""The schema models of paper §4.4-4.5: regions, least-squares fit, fast path, quality report."""
+"""The schema models of paper §4.4-4.5: the paper's regions, least-squares fit, fast path, quality report."""
 
 from __future__ import annotations
 
@@ -7,21 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from actors.schema_model import (
-    FULL_RANK,
-    MODALITIES,
-    N_REGIONS,
-    LinearSchemaModel,
-    QualityReport,
-    SchemaModels,
-    fit_linear_schema,
-    format_quality_report,
-    quality_report,
-    region_bounds,
-    region_centre,
-    region_index,
-    schema_keys,
-)
+from actors.fitting import QualityReport, fit_linear_schema, format_quality_report, models_from_fits, quality_report
+from actors.modality import modality_names
+from actors.region_grid import DEFAULT_GRID
+from actors.schema_model import FULL_RANK, LinearSchemaModel, SchemaModels, schema_keys
+
+GRID = DEFAULT_GRID  # the paper's 0.2 x 0.2 grid (§4.5): 5 x 10 regions
 
 P1_BORDERS = [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
 P2_BORDERS = [-1.0, -0.8, -0.6, -0.4, -0.2, 0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
@@ -29,25 +20,25 @@ P2_BORDERS = [-1.0, -0.8, -0.6, -0.4, -0.2, 0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
 
 @pytest.mark.parametrize(("band", "p1"), list(enumerate(P1_BORDERS)))
 def test_p1_border_belongs_to_the_upper_band_and_one_to_the_last(band, p1):
-    assert region_index(p1, 0.1) == min(band, 4) * 10 + 5
+    assert GRID.index(p1, 0.1) == min(band, 4) * 10 + 5
 
 
 @pytest.mark.parametrize(("band", "p2"), list(enumerate(P2_BORDERS)))
 def test_p2_border_belongs_to_the_upper_band_and_one_to_the_last(band, p2):
-    assert region_index(0.1, p2) == min(band, 9)
+    assert GRID.index(0.1, p2) == min(band, 9)
 
 
 def test_borders_computed_in_floating_point_land_in_the_upper_band():
-    assert region_index(0.1 + 0.1, -0.6) == 12  # 0.1 + 0.1 and -0.6 are not exact in binary
-    assert region_index(3 * 0.2, 0.3 - 0.5) == 34  # 0.6000000000000001, -0.2
-    assert region_index(1.0 - 1e-12, 1.0 - 1e-12) == 49
+    assert GRID.index(0.1 + 0.1, -0.6) == 12  # 0.1 + 0.1 and -0.6 are not exact in binary
+    assert GRID.index(3 * 0.2, 0.3 - 0.5) == 34  # 0.6000000000000001, -0.2
+    assert GRID.index(1.0 - 1e-12, 1.0 - 1e-12) == 49
 
 
 def test_interior_points_fall_in_their_cell():
-    assert region_index(0.1, -0.9) == 0
-    assert region_index(0.9, 0.9) == 49
-    assert region_index(0.5, -0.05) == 24
-    assert region_index(0.5, 0.05) == 25
+    assert GRID.index(0.1, -0.9) == 0
+    assert GRID.index(0.9, 0.9) == 49
+    assert GRID.index(0.5, -0.05) == 24
+    assert GRID.index(0.5, 0.05) == 25
 
 
 @pytest.mark.parametrize(
@@ -55,23 +46,23 @@ def test_interior_points_fall_in_their_cell():
 )
 def test_out_of_domain_raises(p1, p2):
     with pytest.raises(ValueError):
-        region_index(p1, p2)
+        GRID.index(p1, p2)
 
 
 def test_region_bounds_and_centre_invert_region_index():
-    for region in range(N_REGIONS):
-        p1_lo, p1_hi, p2_lo, p2_hi = region_bounds(region)
+    for region in range(GRID.n_regions):
+        p1_lo, p1_hi, p2_lo, p2_hi = GRID.bounds(region)
         assert p1_hi - p1_lo == pytest.approx(0.2) and p2_hi - p2_lo == pytest.approx(0.2)
-        assert region_index(p1_lo, p2_lo) == region
-        assert region_index(*region_centre(region)) == region
-    assert region_bounds(12) == (0.2, 0.4, -0.6, -0.4)
-    assert region_bounds(49) == (0.8, 1.0, 0.8, 1.0)
+        assert GRID.index(p1_lo, p2_lo) == region
+        assert GRID.index(*GRID.centre(region)) == region
+    assert GRID.bounds(12) == (0.2, 0.4, -0.6, -0.4)
+    assert GRID.bounds(49) == (0.8, 1.0, 0.8, 1.0)
     with pytest.raises(ValueError):
-        region_bounds(50)
+        GRID.bounds(50)
 
 
 def synthetic_samples(rng, weights, region, n, noise):
-    p1_lo, p1_hi, p2_lo, p2_hi = region_bounds(region)
+    p1_lo, p1_hi, p2_lo, p2_hi = GRID.bounds(region)
     M = rng.uniform(-5.0, 5.0, size=(n, 4))
     P = np.column_stack([rng.uniform(p1_lo, p1_hi, n), rng.uniform(p2_lo, p2_hi, n)])
     M_next = np.column_stack([M, P, np.ones(n)]) @ weights.T + rng.normal(0.0, noise, size=(n, 4))
@@ -189,63 +180,77 @@ def identity_weights():
 
 def make_models(weights_for):
     return SchemaModels(
-        models={key: LinearSchemaModel(weights_for(key)) for key in schema_keys()},
-        ranks={key: FULL_RANK for key in schema_keys()},
+        models={key: LinearSchemaModel(weights_for(key)) for key in schema_keys(GRID, modality_names())},
+        ranks={key: FULL_RANK for key in schema_keys(GRID, modality_names())},
         seed=7,
         samples_per_schema=80,
         world={"ray_range": 10.0},
         created_by="test",
+        grid=GRID,
+        modalities=modality_names(),
     )
 
 
-def test_schema_models_need_all_150_schemas():
-    keys = schema_keys()
-    assert len(keys) == 150 and keys[0] == ("obstacles", 0) and keys[-1] == ("predator", 49)
+def test_schema_models_need_one_model_per_modality_and_region():
+    names = modality_names()
+    keys = schema_keys(GRID, names)
+    assert len(keys) == len(names) * 50 and keys[0] == (names[0], 0) and keys[-1] == (names[-1], 49)
     models = make_models(lambda key: identity_weights())
-    assert len(models) == 150 and list(models)[:2] == [("obstacles", 0), ("obstacles", 1)]
+    assert len(models) == len(keys) and list(models)[:2] == [(names[0], 0), (names[0], 1)]
     assert models.model("prey", 3) is models[("prey", 3)]
     assert models.rank_deficient() == []
     assert set(models.created_with) == {"schemabot", "numpy", "scipy"}
-    incomplete = {key: LinearSchemaModel(identity_weights()) for key in schema_keys()[:-1]}
+    incomplete = {key: LinearSchemaModel(identity_weights()) for key in schema_keys(GRID, modality_names())[:-1]}
     with pytest.raises(ValueError):
-        SchemaModels(models=incomplete, ranks={key: 7 for key in schema_keys()}, seed=0, samples_per_schema=0, world={})
+        SchemaModels(
+            models=incomplete,
+            ranks={key: 7 for key in schema_keys(GRID, modality_names())},
+            seed=0,
+            samples_per_schema=0,
+            world={},
+            grid=GRID,
+            modalities=modality_names(),
+        )
 
 
 def test_schema_models_from_fits_keep_the_ranks():
     rng = np.random.default_rng(6)
     fits = {}
-    for key in schema_keys():
+    for key in schema_keys(GRID, modality_names()):
         n = 3 if key == ("prey", 10) else 20
         fits[key] = fit_linear_schema(*synthetic_samples(rng, identity_weights(), key[1], n, 0.0))
-    models = SchemaModels.from_fits(fits, seed=1, samples_per_schema=20, world={})
+    models = models_from_fits(fits, seed=1, samples_per_schema=20, world={}, grid=GRID, modalities=modality_names())
     assert models.rank_deficient() == [("prey", 10)]
     assert models.ranks[("prey", 10)] == 3
 
 
 def test_quality_report_shows_a_perfect_model_beating_naive():
     rng = np.random.default_rng(8)
-    truths = {key: random_weights(rng) * 0.3 + identity_weights() for key in schema_keys()}
+    truths = {key: random_weights(rng) * 0.3 + identity_weights() for key in schema_keys(GRID, modality_names())}
     models = make_models(lambda key: truths[key])
-    held_out = {key: synthetic_samples(rng, truths[key], key[1], 20, 0.0) for key in schema_keys()}
+    held_out = {
+        key: synthetic_samples(rng, truths[key], key[1], 20, 0.0) for key in schema_keys(GRID, modality_names())
+    }
     # one region where the model is wrong, so it must come out worst
     M, P, M_next = held_out[("prey", 17)]
     held_out[("prey", 17)] = (M, P, M_next + 5.0)
     report = quality_report(models, held_out)
-    assert [quality.modality for quality in report.modalities] == list(MODALITIES)
-    obstacles = report.modalities[0]
+    assert [quality.modality for quality in report.modalities] == list(modality_names())
+    by_name = {quality.modality: quality for quality in report.modalities}
+    obstacles = by_name["obstacles"]
     assert obstacles.n_samples == 1000
     assert obstacles.rmse_model < 1e-9 < obstacles.rmse_naive
     assert obstacles.r2_model == pytest.approx(1.0)
     assert obstacles.r2_naive < obstacles.r2_model
     assert len(obstacles.worst_regions) == 5
     assert all(region.ratio < 1e-9 for region in obstacles.worst_regions)
-    prey = report.modalities[1]
+    prey = by_name["prey"]
     assert prey.worst_regions[0].region == 17 and prey.worst_regions[0].ratio > 0.1
-    text = format_quality_report(report)
+    text = format_quality_report(report, GRID)
     lines = text.splitlines()
     assert any(line.startswith("obstacles") for line in lines)
     assert any(line.startswith("prey") and " 17 " in line for line in lines)
-    assert format_quality_report(report.as_dict()) == text
+    assert format_quality_report(report.as_dict(), GRID) == text
     assert QualityReport.from_dict(report.as_dict()) == report
 
 
@@ -260,4 +265,4 @@ def test_quality_report_skips_schemas_without_held_out_data():
     assert predator.worst_regions[0].ratio == 1.0  # both exact
     assert math.isnan(predator.r2_model)  # constant target
     assert report.as_dict()["predator"]["r2_model"] is None
-    assert "n/a" in format_quality_report(report)
+    assert "n/a" in format_quality_report(report, GRID)

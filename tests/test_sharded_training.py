@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import actors.sharded_training
+from actors.modality import modality_names
 from actors.model_file import load_models
 from actors.region_grid import DEFAULT_GRID, RegionGrid
-from actors.schema_model import MODALITIES
 from actors.sharded_training import (
     ShardJob,
     checkpoint_files,
@@ -31,7 +31,7 @@ from runtime.cli import main
 from world import WorldParams
 
 PARAMS = WorldParams()
-COARSE = RegionGrid.of_widths(0.5, 0.5)  # 8 regions, 24 schemas: a training of one sample each takes seconds
+COARSE = RegionGrid.of_widths(0.5, 0.5)  # 8 regions (24 schemas): a training of one sample each takes seconds
 
 
 def weights(models) -> dict:
@@ -61,13 +61,13 @@ def test_one_shard_is_the_training_seed_and_more_draw_independent_seeds():
 
 
 def test_a_shard_fills_exactly_its_regions_and_counts_the_others_as_surplus():
-    job = ShardJob(PARAMS, 1, 5, 3, 1, 10, COARSE, "closest")
+    job = ShardJob(PARAMS, 1, 5, 3, 1, 10, COARSE, "closest", modality_names())
     collected = collect_shard(job)
     assert sorted({region for _, region in collected.samples}) == list(shard_regions(COARSE, 3, 1)) == [1, 4, 7]
-    assert {modality for modality, _ in collected.samples} == set(MODALITIES)
-    assert collected.kept == len(MODALITIES) * 3  # one sample per schema of the shard, nothing else kept
+    assert {modality for modality, _ in collected.samples} == set(modality_names())
+    assert collected.kept == len(modality_names()) * 3  # one sample per schema of the shard, nothing else kept
     # every action that ended gave each modality a sample: kept, refused as too similar, or surplus
-    assert collected.actions * len(MODALITIES) >= collected.kept + collected.rejected + collected.surplus
+    assert collected.actions * len(modality_names()) >= collected.kept + collected.rejected + collected.surplus
 
 
 def test_one_shard_reproduces_the_plain_training_bit_for_bit():
@@ -84,9 +84,9 @@ def test_the_model_depends_on_the_shards_not_on_the_workers():
     assert weights(one.models) == weights(two.models)
     assert one.sim_seconds == two.sim_seconds and one.actions == two.actions
     assert weights(one.models) != weights(train_models(PARAMS, 1, 4, grid=COARSE).models)
-    assert len(one.models.models) == len(MODALITIES) * COARSE.n_regions
+    assert len(one.models.models) == len(modality_names()) * COARSE.n_regions
     # the progress ends with every schema of both shards full
-    assert snapshots[-1].filled == snapshots[-1].target == len(MODALITIES) * COARSE.n_regions
+    assert snapshots[-1].filled == snapshots[-1].target == len(modality_names()) * COARSE.n_regions
     assert snapshots[-1].sim_seconds == pytest.approx(one.sim_seconds)
 
 
@@ -129,7 +129,7 @@ def test_train_refuses_more_shards_than_regions_with_one_line_before_training(tm
 
 
 def test_a_shard_checkpoint_gives_back_its_samples_and_counts_exactly(tmp_path):
-    job = ShardJob(PARAMS, 1, 5, 3, 1, 10, COARSE, "closest")
+    job = ShardJob(PARAMS, 1, 5, 3, 1, 10, COARSE, "closest", modality_names())
     collected = collect_shard(job)
     path = save_checkpoint(str(tmp_path / "out.json.shards"), job, collected)
     assert path.endswith("shard-1-of-3.npz")
@@ -168,7 +168,9 @@ def test_a_resumed_training_loads_the_finished_shards_and_gives_the_same_model(t
     )
     assert weights(resumed.models) == weights(whole.models)
     assert resumed.actions == whole.actions + 1000  # shard 0 was loaded, not run again
-    assert snapshots[0].filled == len(MODALITIES) * len(shard_regions(COARSE, 2, 0))  # the progress starts from it
+    assert snapshots[0].filled == len(modality_names()) * len(
+        shard_regions(COARSE, 2, 0)
+    )  # the progress starts from it
     assert checkpoint_files(folder) == ["shard-0-of-2.npz", "shard-1-of-2.npz"]
     with pytest.raises(
         InputError, match=r"shard-0-of-2.npz: a shard of another training in shards \(this one has 3 shards\)"

@@ -22,12 +22,15 @@ from actors.explorer import (
     is_held_out,
 )
 from actors.messages import ActionEvent, Percept
+from actors.modality import modality_bounds, modality_names
 from actors.model_file import load_models, models_document
-from actors.perception import modality_bounds
-from actors.schema_model import MODALITIES, N_REGIONS, region_bounds, region_index
+from actors.region_grid import DEFAULT_GRID
 from actors.training import TrainingResult, spawn_training_actors, train_models
 from runtime import Actor, ActorSystem, VirtualClock, fifo
 from world import WorldParams
+
+GRID = DEFAULT_GRID  # the paper's 0.2 x 0.2 grid (other grids: test_region_grid.py)
+PAPER_MODALITIES = ("obstacles", "prey", "predator")  # the explorer's tests script their notices by name
 
 PARAMS = WorldParams()
 TICK = 1.0 / 60.0  # [s]
@@ -69,7 +72,7 @@ def _system(seed: int = 1) -> ActorSystem:
 
 
 def _event(kind: str, action: int, p1: float, p2: float, tick: int) -> ActionEvent:
-    return ActionEvent(kind, action, region_index(p1, p2), p1, p2, 0.0, tick, 0.0)
+    return ActionEvent(kind, action, GRID.index(p1, p2), p1, p2, 0.0, tick, 0.0)
 
 
 # --- held-out split --------------------------------------------------------------------------
@@ -84,15 +87,17 @@ def test_every_fifth_kept_sample_is_held_out_leaving_exactly_n_for_training(n):
     assert all(row % HELD_OUT_EVERY == HELD_OUT_EVERY - 1 for row in held)
 
 
-# --- one action, three samples ---------------------------------------------------------------
+# --- one action, one sample per modality ------------------------------------------------------
 
 
 @pytest.mark.parametrize("obstacle_target", ["closest", "end"])
 async def test_one_executed_action_yields_a_sample_for_each_modality(obstacle_target):
     system = _system()
-    recorders = spawn_training_actors(system, PARAMS, samples_per_schema=4, obstacle_target=obstacle_target)
+    recorders = spawn_training_actors(system, PARAMS, samples_per_schema=4, grid=GRID, obstacle_target=obstacle_target)
     record: list = []
-    system.spawn(Probe, "probe", {"motor.action": fifo(64), **{f"percept.{m}": fifo(1024) for m in MODALITIES}}, record)
+    system.spawn(
+        Probe, "probe", {"motor.action": fifo(64), **{f"percept.{m}": fifo(1024) for m in modality_names()}}, record
+    )
     await system.run(3.5)  # the first action starts at 1.5/60 s and lasts at most 200 ticks
     events = [msg for _, topic, msg in record if topic == "motor.action"]
     assert [msg.kind for msg in events][:3] == ["idle", "started", "ended"]
@@ -104,7 +109,7 @@ async def test_one_executed_action_yields_a_sample_for_each_modality(obstacle_ta
         (values,) = [msg.values for _, topic, msg in record if topic == f"percept.{modality}" and msg.tick == tick]
         return values
 
-    region = region_index(started.p1, started.p2)
+    region = GRID.index(started.p1, started.p2)
     for modality, recorder in recorders.items():
         assert recorder.samples == recorder.kept == n_ended  # one sample per ended action
         M, P, M_next = recorder.tables[region].arrays()
@@ -126,7 +131,7 @@ async def test_one_executed_action_yields_a_sample_for_each_modality(obstacle_ta
 
 
 def test_a_single_tampered_reading_does_not_set_the_closest_approach_two_in_a_row_do():
-    recorder = RecorderActor("obstacles", modality_bounds(PARAMS)["obstacles"], 4, target="closest")
+    recorder = RecorderActor("obstacles", modality_bounds(PARAMS)["obstacles"], 4, GRID, target="closest")
     recorder.start = (1, (2.0, 2.0, 2.0, 2.0), 0.5, 0.0)
     recorder.closest = (2.0, 2.0, 2.0, 2.0)
     for values in [(2.0, 1.5, 2.0, 2.0), (2.0, 1.4, 2.0, 2.0), (0.1, 1.3, 2.0, 2.0), (2.0, 1.2, 2.0, 2.0)]:
@@ -140,7 +145,7 @@ def test_a_single_tampered_reading_does_not_set_the_closest_approach_two_in_a_ro
 @pytest.mark.parametrize("modality", ["prey", "predator"])
 def test_only_the_obstacles_can_record_the_closest_approach(modality):
     with pytest.raises(ValueError, match="closest"):
-        RecorderActor(modality, modality_bounds(PARAMS)[modality], 4, target="closest")
+        RecorderActor(modality, modality_bounds(PARAMS)[modality], 4, GRID, target="closest")
 
 
 # --- the similarity filter -------------------------------------------------------------------
@@ -169,11 +174,11 @@ async def test_recorder_rejects_a_near_duplicate_sample_and_reports_it():
         12: [("motor.action", _event("ended", 3, p1, p2, 12))],
     }
     system.spawn(Script, "script", script)
-    recorder = system.spawn(RecorderActor, "recorder.prey", "prey", modality_bounds(PARAMS)["prey"], 10)
+    recorder = system.spawn(RecorderActor, "recorder.prey", "prey", modality_bounds(PARAMS)["prey"], 10, GRID)
     record: list = []
     system.spawn(Probe, "probe", {PROGRESS_TOPIC: fifo(16)}, record)
     await system.run(14 * TICK)
-    table = recorder.tables[region_index(p1, p2)]
+    table = recorder.tables[GRID.index(p1, p2)]
     assert (table.kept, table.rejected) == (2, 1)
     assert [(msg.kept, msg.rejected) for _, _, msg in record] == [(1, 0), (1, 1), (2, 1)]
 
@@ -190,9 +195,9 @@ async def test_recorder_uses_its_own_modality_only():
         4: [("motor.action", _event("ended", 1, 0.3, 0.3, 4))],
     }
     system.spawn(Script, "script", script)
-    recorder = system.spawn(RecorderActor, "recorder.prey", "prey", modality_bounds(PARAMS)["prey"], 10)
+    recorder = system.spawn(RecorderActor, "recorder.prey", "prey", modality_bounds(PARAMS)["prey"], 10, GRID)
     await system.run(6 * TICK)
-    (M, _P, M_next), _ = recorder.split(region_index(0.3, 0.3))
+    (M, _P, M_next), _ = recorder.split(GRID.index(0.3, 0.3))
     assert M.tolist() == [[1.0, 1.0, 0.0, 0.0]]
     assert M_next.tolist() == [[1.0, 1.0, 0.0, 0.0]]  # no prey percept since: it stayed as it was
 
@@ -205,15 +210,15 @@ async def test_explorer_draws_only_open_regions_and_resets_every_ten_actions():
     open_region = 37
     full = [
         (SCHEMA_FULL_TOPIC, SchemaFull(modality, region, 0))
-        for region in range(N_REGIONS)
+        for region in range(GRID.n_regions)
         if region != open_region
-        for modality in MODALITIES
+        for modality in PAPER_MODALITIES
     ]
     # region 12 is full for two modalities only: still open
     full = [entry for entry in full if entry[1].region != 12 or entry[1].modality == "prey"]
     script = {0: full, **{tick: [("motor.action", _event("ended", tick, 0.5, 0.0, tick))] for tick in range(1, 23)}}
     system.spawn(Script, "script", script)
-    explorer = system.spawn(ExplorerActor, "explorer", 10)
+    explorer = system.spawn(ExplorerActor, "explorer", GRID, PAPER_MODALITIES, 10)
     record: list = []
     system.spawn(Probe, "probe", {"motor.request": fifo(64), "world.reset_robot": fifo(8)}, record)
     await system.run(24 * TICK)
@@ -223,23 +228,23 @@ async def test_explorer_draws_only_open_regions_and_resets_every_ten_actions():
     assert {request.region for request in requests} <= {open_region, 12}
     assert {request.region for request in requests} == {open_region, 12}
     for request in requests:
-        p1_lo, p1_hi, p2_lo, p2_hi = region_bounds(request.region)
+        p1_lo, p1_hi, p2_lo, p2_hi = GRID.bounds(request.region)
         assert p1_lo <= request.p1 < p1_hi and p2_lo <= request.p2 < p2_hi
-        assert request.region == region_index(request.p1, request.p2)
+        assert request.region == GRID.index(request.p1, request.p2)
     # a reset before the 11th and the 21st request, nowhere else
     reset_positions = [i for i, topic in enumerate(topics) if topic == "world.reset_robot"]
     assert reset_positions == [10, 21]
     assert explorer.resets == 2 and explorer.stopped_at is None
 
 
-async def test_explorer_stops_the_run_when_all_three_modalities_report_full():
+async def test_explorer_stops_the_run_when_every_modality_reports_full():
     system = _system()
     script = {
         5: [(MODALITY_FULL_TOPIC, ModalityFull("obstacles", 5)), (MODALITY_FULL_TOPIC, ModalityFull("prey", 5))],
         9: [(MODALITY_FULL_TOPIC, ModalityFull("predator", 9))],
     }
     system.spawn(Script, "script", script)
-    explorer = system.spawn(ExplorerActor, "explorer")
+    explorer = system.spawn(ExplorerActor, "explorer", GRID, PAPER_MODALITIES)
     outcome = await system.run(60.0)
     assert outcome == "completed"
     assert explorer.stopped_at == pytest.approx(9 * TICK, abs=1e-6)
@@ -266,7 +271,7 @@ def _train_watched(seed: int) -> Trained:
         built.append(system)
         system.spawn(Probe, "probe", {"motor.action": fifo(64)}, events)
 
-    result = train_models(PARAMS, 1, seed, created_by="a test", on_system=watch)
+    result = train_models(PARAMS, 1, seed, created_by="a test", on_system=watch, grid=GRID)
     return Trained(result, built[0], events)
 
 
@@ -277,9 +282,10 @@ def trained() -> Trained:
 
 def test_training_stops_exactly_when_every_schema_is_full(trained):
     result, system, events = trained.result, trained.system, trained.events
-    recorders = [system.actor(f"recorder.{modality}") for modality in MODALITIES]
+    recorders = [system.actor(f"recorder.{modality}") for modality in modality_names()]
     assert all(table.full for recorder in recorders for table in recorder.tables)
-    assert result.kept == 150 and sum(recorder.filled for recorder in recorders) == 150
+    schemas = len(modality_names()) * GRID.n_regions  # 150 with the paper's three modalities
+    assert result.kept == schemas and sum(recorder.filled for recorder in recorders) == schemas
     # the run ended at the instant of the "ended" event that filled the last schema
     ended = [t for t, _, msg in events if msg.kind == "ended"]
     last_full = max(recorder.full_at for recorder in recorders)
@@ -294,7 +300,7 @@ def test_trained_models_record_their_seed_samples_and_world(trained):
     assert (models.seed, models.samples_per_schema, models.created_by) == (3, 1, "a test")
     assert models.world == PARAMS.to_dict()
     assert models.quality == {}  # N = 1 holds nothing out
-    assert len(models.rank_deficient()) == 150  # one sample cannot determine 7 weights
+    assert len(models.rank_deficient()) == len(models)  # one sample cannot determine 7 weights
 
 
 def test_the_same_seed_gives_the_same_model(trained):
@@ -308,12 +314,12 @@ def test_the_same_seed_gives_the_same_model(trained):
 
 async def _first_samples(seed: int) -> list:
     system = _system(seed)
-    recorders = spawn_training_actors(system, PARAMS, samples_per_schema=4)
+    recorders = spawn_training_actors(system, PARAMS, samples_per_schema=4, grid=GRID)
     await system.run(8.0)
     return [
         recorder.tables[region].arrays()[1].tolist()
         for recorder in recorders.values()
-        for region in range(N_REGIONS)
+        for region in range(GRID.n_regions)
         if len(recorder.tables[region])
     ]
 
@@ -341,7 +347,12 @@ def test_retraining_with_the_recorded_seed_reproduces_the_bundled_model(request)
     path = importlib.resources.files("scenarios") / "models" / "default.json"
     bundled = load_models(path)
     result = train_models(
-        WorldParams.from_dict(bundled.world), bundled.samples_per_schema, bundled.seed, created_by=bundled.created_by
+        WorldParams.from_dict(bundled.world),
+        bundled.samples_per_schema,
+        bundled.seed,
+        created_by=bundled.created_by,
+        grid=bundled.grid,
+        obstacle_target=bundled.obstacle_target,
     )
     # The simulation is bit for bit the same on every host we ran (same samples, same actions);
     # the least squares is not: OpenBLAS picks its kernels for the CPU, and the weights of a

@@ -24,7 +24,7 @@ import urllib.request
 
 import pytest
 
-from actors.schema_model import N_REGIONS
+from actors.region_grid import DEFAULT_GRID
 from actors.view.frame import COLOURS, hex_rgb
 from actors.view.state import read_trace
 from runtime import RunOptions, load_scenario, run_scenario
@@ -169,7 +169,7 @@ def test_the_live_page_draws_the_robot_the_best_region_and_the_last_action_of_th
     assert pixel(browser, "world", *world_pixel(episode.params.region_half_size, x, y)) == hex_rgb(COLOURS["robot"])
     # the competition: the hottest cell is the best region of the trace at that tick
     values = episode.region_values[tick - episode.first]
-    best = max(range(N_REGIONS), key=lambda r: values[r])
+    best = max(range(DEFAULT_GRID.n_regions), key=lambda r: values[r])
     column, row = best % 10, 4 - best // 10  # p2 across, p1 up
     cell = [
         pixel(browser, "heatmap", (column + fx) * 40, (row + fy) * 40)

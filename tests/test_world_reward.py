@@ -7,7 +7,8 @@ import os
 import pytest
 
 import world.reward as reward_module
-from world import MODALITIES, ModalReward, RewardParams
+from actors.modality import modal_reward, modality_names
+from world import RewardParams
 from world.reward import (
     OBSTACLE_SHAPES,
     predator_proximity,
@@ -20,8 +21,8 @@ from world.reward import (
 # CI sets this (.ci/run): there the compiled rewards must have been built, not skipped.
 REQUIRE_COMPILED = os.environ.get("SCHEMABOT_REQUIRE_COMPILED", "") not in ("", "0")
 DEFAULT = RewardParams()
-CONTACT = ModalReward(RewardParams(obstacles="contact"))
-PROXIMITY = ModalReward(RewardParams(obstacles="proximity"))
+CONTACT = modal_reward(RewardParams(obstacles="contact"))
+PROXIMITY = modal_reward(RewardParams(obstacles="proximity"))
 # Constants other than the bundled ones (not unit, not powers of two), for every shape.
 ODD = RewardParams(
     contact_reach=0.37,
@@ -35,8 +36,8 @@ ODD = RewardParams(
 REWARDS = {
     "contact": CONTACT,
     "proximity": PROXIMITY,
-    "odd contact": ModalReward(ODD),
-    "odd proximity": ModalReward(RewardParams(**{**ODD.to_dict(), "obstacles": "proximity"})),
+    "odd contact": modal_reward(ODD),
+    "odd proximity": modal_reward(RewardParams(**{**ODD.to_dict(), "obstacles": "proximity"})),
 }
 
 
@@ -60,9 +61,9 @@ def obstacle_reward(*d):
     return PROXIMITY["obstacles"](*d)
 
 
-def test_modalities_are_the_three_names_and_each_has_a_reward():
-    assert MODALITIES == ("obstacles", "prey", "predator")
-    assert tuple(CONTACT.functions) == MODALITIES
+def test_every_modality_has_a_reward_and_the_papers_three_are_bundled():
+    assert tuple(CONTACT.functions) == tuple(CONTACT.shapes) == modality_names()
+    assert modality_names()[:3] == ("obstacles", "prey", "predator")  # paper §4.2, summed in this order
 
 
 def test_the_default_wall_reward_is_contact_with_a_short_reach():
@@ -125,7 +126,7 @@ def predator_reward(*m):
     return DEFAULT_REWARD["predator"](*m)
 
 
-DEFAULT_REWARD = ModalReward()
+DEFAULT_REWARD = modal_reward()  # every modality's, the default [reward]
 
 
 def test_prey_reward_is_positive_and_better_closer():
@@ -151,7 +152,7 @@ def test_creature_rewards_depend_on_distance_only():
 
 
 def test_the_sections_constants_reach_the_functions_by_name():
-    reward = ModalReward(ODD)
+    reward = modal_reward(ODD)
     assert reward["prey"](3.1, 0.0, 0.0, 0.0) == pytest.approx(2.5 / math.e)
     assert reward["predator"](0.0, 1.7, 0.0, 0.0) == pytest.approx(-0.3 / math.e)
     assert reward["obstacles"](0.0, 5.0, 5.0, 5.0) == pytest.approx(-0.7)
@@ -162,10 +163,11 @@ def test_the_sections_constants_reach_the_functions_by_name():
 
 
 def test_the_yardsticks_are_every_obstacle_shape_with_the_scenarios_constants():
-    yardsticks = ModalReward(ODD).obstacle_yardsticks()
+    yardsticks = modal_reward(ODD).yardsticks()
     assert set(yardsticks) == set(OBSTACLE_SHAPES)
-    assert yardsticks["contact"](0.0, 9.0, 9.0, 9.0) == pytest.approx(-0.7)
-    assert yardsticks["proximity"](0.65, 9.0, 9.0, 9.0) == pytest.approx(-0.7 * 0.25)
+    assert {modality for modality, _ in yardsticks.values()} == {"obstacles"}  # the one modality with a choice
+    assert yardsticks["contact"][1](0.0, 9.0, 9.0, 9.0) == pytest.approx(-0.7)
+    assert yardsticks["proximity"][1](0.65, 9.0, 9.0, 9.0) == pytest.approx(-0.7 * 0.25)
 
 
 def test_the_description_names_the_shape_and_its_constants():
@@ -174,7 +176,7 @@ def test_the_description_names_the_shape_and_its_constants():
 
 
 @pytest.mark.parametrize("name", REWARDS)
-@pytest.mark.parametrize("modality", MODALITIES)
+@pytest.mark.parametrize("modality", modality_names())
 def test_the_fused_affine_reward_is_bitwise_the_reward_of_the_affine_prediction(modality, name, compiled):
     # Bitwise: the fused forms replace "predict, then call the reward" in the schemas, and the
     # episodes (and their traces) must not change by a single bit.  Every shape, odd constants too.
@@ -184,6 +186,8 @@ def test_the_fused_affine_reward_is_bitwise_the_reward_of_the_affine_prediction(
     from world.reward import affine_reward
 
     reward = REWARDS[name]
+    if compiled and reward.kernels[modality] is None:
+        pytest.skip(f"{modality}'s {reward.shapes[modality]} shape has no compiled kernel")
     rng = np.random.default_rng(5)
     for _ in range(100):
         model = LinearSchemaModel(rng.normal(0.0, 1.0, (4, 7)))
@@ -201,11 +205,11 @@ def test_the_fused_affine_reward_refuses_an_unknown_modality(compiled):
     from world.reward import affine_reward
 
     with pytest.raises(ValueError, match="unknown modality 'sound'"):
-        affine_reward("sound", [[0.0] * 4] * 4, [0.0] * 4, compiled=compiled)
+        affine_reward("sound", [[0.0] * 4] * 4, [0.0] * 4, reward=CONTACT, compiled=compiled)
 
 
 @pytest.mark.parametrize("name", REWARDS)
-@pytest.mark.parametrize("modality", MODALITIES)
+@pytest.mark.parametrize("modality", modality_names())
 def test_the_fused_local_pass_is_bitwise_the_models_prediction_valued_by_the_reward(modality, name, compiled):
     import numpy as np
 
@@ -213,6 +217,8 @@ def test_the_fused_local_pass_is_bitwise_the_models_prediction_valued_by_the_rew
     from world.reward import affine_action_gains
 
     reward = REWARDS[name]
+    if compiled and reward.kernels[modality] is None:
+        pytest.skip(f"{modality}'s {reward.shapes[modality]} shape has no compiled kernel")
     rng = np.random.default_rng(6)
     for _ in range(100):
         model = LinearSchemaModel(rng.normal(0.0, 1.0, (4, 7)))
@@ -229,7 +235,7 @@ def test_the_fused_local_pass_refuses_an_unknown_modality(compiled):
     from world.reward import affine_action_gains
 
     with pytest.raises(ValueError, match="unknown modality 'sound'"):
-        affine_action_gains("sound", [[0.0] * 4] * 4, [0.0] * 4, [[0.0] * 2] * 4, compiled=compiled)
+        affine_action_gains("sound", [[0.0] * 4] * 4, [0.0] * 4, [[0.0] * 2] * 4, reward=CONTACT, compiled=compiled)
 
 
 def test_a_shape_without_a_compiled_kernel_runs_its_python_definition(monkeypatch):
@@ -238,7 +244,7 @@ def test_a_shape_without_a_compiled_kernel_runs_its_python_definition(monkeypatc
         return -obstacle_weight * (min(d_n, d_e, d_s, d_w) < contact_reach)
 
     monkeypatch.setitem(OBSTACLE_SHAPES, "dread", wall_dread)
-    reward = ModalReward(RewardParams(obstacles="dread"))
+    reward = modal_reward(RewardParams(obstacles="dread"))
     fused = reward_module.affine_reward(
         "obstacles", [[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, 0], [0, 0, 0, 1.0]], [0.0] * 4, reward=reward
     )
@@ -251,7 +257,7 @@ def test_a_shape_without_a_compiled_kernel_runs_its_python_definition(monkeypatc
 
 
 @pytest.mark.parametrize("name", REWARDS)
-@pytest.mark.parametrize("modality", MODALITIES)
+@pytest.mark.parametrize("modality", [m for m in modality_names() if CONTACT.kernels[m] is not None])
 def test_the_compiled_rewards_give_the_python_ones_bits_at_the_edges(modality, name):
     # Where the reward bends or saturates (contact, the reach, far away, zero), with
     # a percept of ints or a list, and candidates as lists: every result bitwise the Python one.
@@ -302,11 +308,11 @@ def test_the_compiled_rewards_give_the_python_ones_bits_at_the_edges(modality, n
 def test_the_compiled_rewards_refuse_what_the_python_ones_refuse(bad, error):
     _compiled_available()
     for compiled in (False, True):
-        centre = reward_module.affine_reward("prey", [[1.0] * 4] * 4, [0.0] * 4, compiled=compiled)
+        centre = reward_module.affine_reward("prey", [[1.0] * 4] * 4, [0.0] * 4, reward=CONTACT, compiled=compiled)
         with pytest.raises(error):
             centre(bad)
         gains = reward_module.affine_action_gains(
-            "obstacles", [[1.0] * 4] * 4, [0.0] * 4, [[0.5] * 2] * 4, compiled=compiled
+            "obstacles", [[1.0] * 4] * 4, [0.0] * 4, [[0.5] * 2] * 4, reward=CONTACT, compiled=compiled
         )
         with pytest.raises(error):
             gains(bad, [(0.0, 0.0)], 0.0)
@@ -319,26 +325,30 @@ def test_the_compiled_rewards_refuse_what_the_python_ones_refuse(bad, error):
 def test_the_compiled_rewards_refuse_coefficients_that_are_not_finite_or_the_wrong_shape():
     _compiled_available()
     with pytest.raises(ValueError, match="finite"):
-        reward_module.affine_reward("obstacles", [[float("nan")] * 4] * 4, [0.0] * 4, compiled=True)
+        reward_module.affine_reward("obstacles", [[float("nan")] * 4] * 4, [0.0] * 4, reward=CONTACT, compiled=True)
     with pytest.raises(ValueError, match="4 rows of 4"):
-        reward_module.affine_reward("obstacles", [[1.0] * 3] * 4, [0.0] * 4, compiled=True)
+        reward_module.affine_reward("obstacles", [[1.0] * 3] * 4, [0.0] * 4, reward=CONTACT, compiled=True)
     with pytest.raises(ValueError, match="4 rows of 2"):
-        reward_module.affine_action_gains("prey", [[1.0] * 4] * 4, [0.0] * 4, [[1.0] * 2] * 3, compiled=True)
+        reward_module.affine_action_gains(
+            "prey", [[1.0] * 4] * 4, [0.0] * 4, [[1.0] * 2] * 3, reward=CONTACT, compiled=True
+        )
 
 
 def test_the_implementation_is_compiled_when_built_and_python_when_asked_or_not_built(monkeypatch):
     monkeypatch.delenv(reward_module.PURE_PYTHON_VARIABLE, raising=False)
     built = reward_module._fused is not None
-    assert reward_module.fused_implementation() == ("compiled" if built else "python")
-    assert ("compiled" in repr(reward_module.affine_reward("prey", [[0.0] * 4] * 4, [0.0] * 4))) == built
+    assert reward_module.fused_implementation(CONTACT) == ("compiled" if built else "python")
+    assert (
+        "compiled" in repr(reward_module.affine_reward("prey", [[0.0] * 4] * 4, [0.0] * 4, reward=CONTACT))
+    ) == built
     monkeypatch.setenv(reward_module.PURE_PYTHON_VARIABLE, "1")
-    assert reward_module.fused_implementation() == "python"
-    assert "compiled" not in repr(reward_module.affine_reward("prey", [[0.0] * 4] * 4, [0.0] * 4))
+    assert reward_module.fused_implementation(CONTACT) == "python"
+    assert "compiled" not in repr(reward_module.affine_reward("prey", [[0.0] * 4] * 4, [0.0] * 4, reward=CONTACT))
     monkeypatch.setattr(reward_module, "_fused", None)
     monkeypatch.delenv(reward_module.PURE_PYTHON_VARIABLE)
-    assert reward_module.fused_implementation() == "python"
+    assert reward_module.fused_implementation(CONTACT) == "python"
     with pytest.raises(RuntimeError, match="not built"):
-        reward_module.affine_reward("prey", [[0.0] * 4] * 4, [0.0] * 4, compiled=True)
+        reward_module.affine_reward("prey", [[0.0] * 4] * 4, [0.0] * 4, reward=CONTACT, compiled=True)
 
 
 @pytest.mark.parametrize(
@@ -366,7 +376,7 @@ def test_the_run_says_which_reward_scored_it_and_scores_it_by_every_yardstick():
         scenario = load_scenario("random", {"scenario.duration": 20.0, "reward.obstacles": shape})
         summaries[shape] = run_scenario(scenario, RunOptions(handle_sigint=False)).summary
     for shape, summary in summaries.items():
-        assert summary["reward"] == ModalReward(RewardParams(obstacles=shape)).describe()
+        assert summary["reward"] == modal_reward(RewardParams(obstacles=shape)).describe()
         assert summary["accumulated_reward"] == summary[f"accumulated_reward_{shape}"]
     # random actions value nothing: the same episode, scored by the two yardsticks either way
     assert summaries["contact"]["accumulated_reward_proximity"] == summaries["proximity"]["accumulated_reward"]

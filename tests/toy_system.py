@@ -75,7 +75,7 @@ class ToySystem:
             else:
                 system.spawn(Sink, f"toy.sink{j}")
 
-    def summary(self, scenario: Any, system: Any) -> dict[str, Any]:
+    def summary(self, scenario: Any, system: Any, built: Any) -> dict[str, Any]:
         return {"sink0_received": len(system.actor("toy.sink0").received) if "toy.sink0" in system.children else 0}
 
     def format_summary(self, summary: Any) -> list[str]:

@@ -14,14 +14,20 @@ name.  The paper gives only the signs; the shapes and numbers are ours:
   actions; ``proximity``: the same penalty over a 1 m band (kept for comparison);
 - prey: +weight · exp(−distance / length); predator: −weight · exp(−distance / length).
 
+Each modality's reward is one :class:`ModalShapes`: its shapes by name, the ``[reward]`` key
+that chooses one (obstacles: ``obstacles = "contact"``), the compiled kernels of the shapes that
+have one, and how a summary says it.  A modality's declaration (``actors.modality``) names its
+``ModalShapes``; :class:`ModalReward` is the reward of the modalities it is given (the registered
+ones), so nothing here lists the modalities.
+
 The same reward values the schemas' predictions and scores the episode (``actors.world_actor``).
 The schemas evaluate it ~9 000 times per simulated second on *affine predictions*; for that,
 :func:`affine_reward` and :func:`affine_action_gains` return the reward of a prediction fused
-with the prediction.  A shape listed in ``_KERNELS`` is computed by the compiled kernel of
-``world/_fused.c`` when it is built — bit for bit the function below, which the tests check for
-every such shape; any other shape (a new one a researcher adds) runs its Python definition, and
-:func:`fused_implementation` says which.  To add a shape: write its function here, add its
-constants to :class:`RewardParams` and its name to ``OBSTACLE_SHAPES`` (or the creature table).
+with the prediction.  A shape with a kernel in its ``ModalShapes.kernels`` is computed by that
+compiled kernel of ``world/_fused.c`` when it is built — bit for bit the function below, which
+the tests check for every such shape; any other shape (a new one a researcher adds) runs its
+Python definition, and :func:`fused_implementation` says which.  To add an obstacle shape: write
+its function here, add its constants to :class:`RewardParams` and its name to ``OBSTACLE_SHAPES``.
 """
 
 from __future__ import annotations
@@ -29,12 +35,10 @@ from __future__ import annotations
 import inspect
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from functools import partial
 from typing import Any
-
-MODALITIES = ("obstacles", "prey", "predator")  # the modality names used everywhere, paper §4.2
 
 Percept = tuple[float, float, float, float]
 ModalFunction = Callable[[float, float, float, float], float]
@@ -96,7 +100,6 @@ def predator_proximity(
 
 
 OBSTACLE_SHAPES: dict[str, Callable[..., float]] = {"contact": wall_contact, "proximity": wall_proximity}
-CREATURE_SHAPES: dict[str, Callable[..., float]] = {"prey": prey_proximity, "predator": predator_proximity}
 
 
 # -- The [reward] section ----------------------------------------------------------------------
@@ -191,53 +194,128 @@ class RewardParams:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
-def _bound(shape: Callable[..., float], params: RewardParams) -> ModalFunction:
-    """``shape`` with its keyword-only constants read from ``params`` by name."""
-    names = [p.name for p in inspect.signature(shape).parameters.values() if p.kind is p.KEYWORD_ONLY]
-    return partial(shape, **{name: getattr(params, name) for name in names})
+def _bound(shape: Callable[..., float], params: Any) -> ModalFunction:
+    """``shape`` with its keyword-only constants read from ``params`` (the ``[reward]``) by name.
+
+    A keyword-only parameter that the section does not have keeps the function's default (a
+    constant of a modality of yours, fixed in its declaration); without one it is an error.
+    """
+    constants = {}
+    for p in inspect.signature(shape).parameters.values():
+        if p.kind is not p.KEYWORD_ONLY:
+            continue
+        if hasattr(params, p.name):
+            constants[p.name] = getattr(params, p.name)
+        elif p.default is p.empty:
+            raise ValueError(f"reward shape {shape.__name__}: {p.name!r} is not a [reward] key and has no default")
+    return partial(shape, **constants)
+
+
+# A compiled kernel of world/_fused.c and the two constants it takes from the [reward] section.
+# Kernel "band": wall_band(d, reach, weight); kernel "exp": signed weight · exp(−‖(x, y)‖ / length).
+Kernel = tuple[str, Callable[[Any], tuple[float, float]]]
+
+
+@dataclass(frozen=True)
+class ModalShapes:
+    """One modality's innate reward: its shapes, the ``[reward]`` key choosing one, their kernels, its text.
+
+    ``shapes``: name -> a plain function of the modality's percept (4 floats) and keyword-only
+    ``[reward]`` constants; shape names are unique across modalities (a summary names a yardstick
+    by its shape).  ``key``: the :class:`RewardParams` field whose value names the shape (None:
+    the modality has one shape, the first).  ``kernels``: shape name -> its compiled
+    :data:`Kernel`, for the shapes that have one.  ``text(params, shape)``: how a summary says
+    it (default: "<modality> <shape>").
+    """
+
+    shapes: Mapping[str, Callable[..., float]]
+    key: str | None = None
+    kernels: Mapping[str, Kernel] = field(default_factory=dict)
+    text: Callable[[Any, str], str] | None = None
+
+    def chosen(self, params: Any) -> str:
+        """The name of the shape that the ``[reward]`` section ``params`` chooses."""
+        return str(getattr(params, self.key)) if self.key is not None else next(iter(self.shapes))
+
+
+def _walls_text(p: Any, shape: str) -> str:
+    walls = (
+        f"contact (reach {p.contact_reach:g} m)"
+        if shape == "contact"
+        else f"{shape} (band {p.safe_distance:g} m)"
+        if shape == "proximity"
+        else shape
+    )
+    return f"walls {walls} ×{p.obstacle_weight:g}"
+
+
+# The paper's three modalities' rewards (§4.4), named by their declarations in actors/perception.py.
+OBSTACLE_REWARD = ModalShapes(
+    OBSTACLE_SHAPES,
+    key="obstacles",
+    kernels={
+        "contact": ("band", lambda p: (p.contact_reach, p.obstacle_weight)),
+        "proximity": ("band", lambda p: (p.safe_distance, p.obstacle_weight)),
+    },
+    text=_walls_text,
+)
+PREY_REWARD = ModalShapes(
+    {"prey": prey_proximity},
+    kernels={"prey": ("exp", lambda p: (p.prey_length, p.prey_weight))},
+    text=lambda p, shape: f"prey ×{p.prey_weight:g} e^(-d/{p.prey_length:g} m)",
+)
+PREDATOR_REWARD = ModalShapes(
+    {"predator": predator_proximity},
+    kernels={"predator": ("exp", lambda p: (p.predator_length, -p.predator_weight))},
+    text=lambda p, shape: f"predator ×{p.predator_weight:g} e^(-d/{p.predator_length:g} m)",
+)
 
 
 class ModalReward:
     """The innate modal reward of one scenario: a plain function per modality (§4.4).
 
-    ``reward["prey"](x, y, vx, vy)`` is the reward of one percept.
+    ``modalities`` maps each modality's name to its :class:`ModalShapes`, in the order the
+    episode's reward sums them (``actors.modality.modal_reward`` gives the registered ones);
+    ``params`` is the ``[reward]`` section.  ``reward["prey"](x, y, vx, vy)`` is the reward of
+    one percept.
     """
 
-    __slots__ = ("params", "functions", "shapes")
+    __slots__ = ("params", "modalities", "functions", "shapes", "kernels")
 
-    def __init__(self, params: RewardParams = RewardParams()) -> None:
+    def __init__(self, params: RewardParams, modalities: Mapping[str, ModalShapes]) -> None:
         self.params = params
-        self.shapes = {"obstacles": params.obstacles, "prey": "prey", "predator": "predator"}
-        shape_functions = {"obstacles": OBSTACLE_SHAPES[params.obstacles], **CREATURE_SHAPES}
-        self.functions: dict[str, ModalFunction] = {m: _bound(shape_functions[m], params) for m in MODALITIES}
+        self.modalities = dict(modalities)
+        self.shapes = {m: spec.chosen(params) for m, spec in self.modalities.items()}  # modality -> its shape
+        self.functions: dict[str, ModalFunction] = {
+            m: _bound(spec.shapes[self.shapes[m]], params) for m, spec in self.modalities.items()
+        }
+        self.kernels: dict[str, Kernel | None] = {
+            m: spec.kernels.get(self.shapes[m]) for m, spec in self.modalities.items()
+        }
 
     def __getitem__(self, modality: str) -> ModalFunction:
         try:
             return self.functions[modality]
         except KeyError:
-            raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}") from None
+            raise ValueError(f"unknown modality {modality!r}; expected one of {tuple(self.functions)}") from None
 
-    def obstacle_yardsticks(self) -> dict[str, ModalFunction]:
-        """Every obstacle shape with this scenario's constants: each a way to score an episode."""
-        return {name: _bound(shape, self.params) for name, shape in OBSTACLE_SHAPES.items()}
+    def yardsticks(self) -> dict[str, tuple[str, ModalFunction]]:
+        """shape -> (modality, function) for every shape of each modality with a choice of shapes
+        (the obstacles' ``contact`` and ``proximity``), with this scenario's constants: each a way
+        to score an episode, that modality's chosen shape replaced by it."""
+        return {
+            name: (m, _bound(shape, self.params))
+            for m, spec in self.modalities.items()
+            if spec.key is not None
+            for name, shape in spec.shapes.items()
+        }
 
     def describe(self) -> str:
         """One line saying which reward this is, for summaries and reports."""
-        p = self.params
-        walls = (
-            f"contact (reach {p.contact_reach:g} m)"
-            if p.obstacles == "contact"
-            else f"{p.obstacles} (band {p.safe_distance:g} m)"
-            if p.obstacles == "proximity"
-            else p.obstacles
+        return ", ".join(
+            spec.text(self.params, self.shapes[m]) if spec.text is not None else f"{m} {self.shapes[m]}"
+            for m, spec in self.modalities.items()
         )
-        return (
-            f"walls {walls} ×{p.obstacle_weight:g}, prey ×{p.prey_weight:g} e^(-d/{p.prey_length:g} m), "
-            f"predator ×{p.predator_weight:g} e^(-d/{p.predator_length:g} m)"
-        )
-
-
-DEFAULT_REWARD = ModalReward()
 
 
 # -- The reward of an affine prediction ------------------------------------------------------
@@ -252,15 +330,6 @@ DEFAULT_REWARD = ModalReward()
 AffineReward = Callable[[Percept], float]
 ActionGains = Callable[[Percept, list[tuple[float, float]], float], list[float]]
 
-# The shapes a compiled kernel computes: shape name -> (kernel, constants(params)).  Kernel
-# "band": wall_band(d, reach, weight); kernel "exp": signed weight · exp(−‖(x, y)‖ / length).
-_KERNELS: dict[str, tuple[str, Callable[[RewardParams], tuple[float, float]]]] = {
-    "contact": ("band", lambda p: (p.contact_reach, p.obstacle_weight)),
-    "proximity": ("band", lambda p: (p.safe_distance, p.obstacle_weight)),
-    "prey": ("exp", lambda p: (p.prey_length, p.prey_weight)),
-    "predator": ("exp", lambda p: (p.predator_length, -p.predator_weight)),
-}
-
 try:
     from world import _fused
 except ImportError:  # not built: no C compiler when the package was installed
@@ -269,23 +338,26 @@ except ImportError:  # not built: no C compiler when the package was installed
 PURE_PYTHON_VARIABLE = "SCHEMABOT_PURE_PYTHON"
 
 
-def fused_implementation(reward: ModalReward = DEFAULT_REWARD) -> str:
+def fused_implementation(reward: ModalReward) -> str:
     """What the schemas' valuation runs for ``reward``: "compiled", "python", or "compiled+python".
 
     "compiled+python": some modalities' shapes have a compiled kernel and some do not.
     """
-    kinds = {"compiled" if _use_compiled(None, reward.shapes[m]) else "python" for m in MODALITIES}
+    kinds = {"python" if _kernel_to_run(None, reward, m) is None else "compiled" for m in reward.functions}
     return "+".join(sorted(kinds))
 
 
-def _use_compiled(compiled: bool | None, shape: str) -> bool:
+def _kernel_to_run(compiled: bool | None, reward: ModalReward, modality: str) -> Kernel | None:
+    """The compiled kernel to value ``modality``'s predictions with, or None for its Python definition."""
+    kernel = reward.kernels[modality]
     if compiled is None:
-        return _fused is not None and shape in _KERNELS and os.environ.get(PURE_PYTHON_VARIABLE, "") in ("", "0")
+        use = _fused is not None and kernel is not None and os.environ.get(PURE_PYTHON_VARIABLE, "") in ("", "0")
+        return kernel if use else None
     if compiled and _fused is None:
         raise RuntimeError("world._fused is not built (the package was installed without a C compiler)")
-    if compiled and shape not in _KERNELS:
-        raise RuntimeError(f"the reward shape {shape!r} has no compiled kernel")
-    return compiled
+    if compiled and kernel is None:
+        raise RuntimeError(f"the reward shape {reward.shapes[modality]!r} has no compiled kernel")
+    return kernel if compiled else None
 
 
 def _coefficient(value: Any) -> float:
@@ -303,9 +375,9 @@ def _floats(name: str, matrix: Any, rows: int, columns: int) -> tuple[float, ...
     return tuple(_coefficient(value) for row in matrix for value in row)
 
 
-def _check_modality(modality: str) -> None:
-    if modality not in MODALITIES:
-        raise ValueError(f"unknown modality {modality!r}; expected one of {MODALITIES}")
+def _check_modality(modality: str, reward: ModalReward) -> None:
+    if modality not in reward.functions:
+        raise ValueError(f"unknown modality {modality!r}; expected one of {tuple(reward.functions)}")
 
 
 def _python_centre(function: ModalFunction, L: tuple[float, ...], o: tuple[float, ...]) -> AffineReward:
@@ -339,7 +411,7 @@ def _python_gains(
 
 
 def affine_reward(
-    modality: str, linear: Any, offset: Any, *, reward: ModalReward = DEFAULT_REWARD, compiled: bool | None = None
+    modality: str, linear: Any, offset: Any, *, reward: ModalReward, compiled: bool | None = None
 ) -> AffineReward:
     """``f(m) = r(L·m + o)`` for one modality's reward, ``m`` a percept (a tuple of 4 floats).
 
@@ -348,11 +420,12 @@ def affine_reward(
     True for the compiled kernel, False for the Python definition, None for
     :func:`fused_implementation`'s choice; both give the same bits.
     """
-    _check_modality(modality)
+    _check_modality(modality, reward)
     shape = reward.shapes[modality]
     L, o = _floats("linear", linear, 4, 4), _floats("offset", [offset], 1, 4)
-    if _use_compiled(compiled, shape):
-        kernel, constants = _KERNELS[shape]
+    compiled_kernel = _kernel_to_run(compiled, reward, modality)
+    if compiled_kernel is not None:
+        kernel, constants = compiled_kernel
         return _fused.centre(f"centre {modality} {shape}", kernel == "exp", L, o, *constants(reward.params))
     return _python_centre(reward[modality], L, o)
 
@@ -363,7 +436,7 @@ def affine_action_gains(
     offset: Any,
     action: Any,
     *,
-    reward: ModalReward = DEFAULT_REWARD,
+    reward: ModalReward,
     compiled: bool | None = None,
 ) -> ActionGains:
     """``f(m, candidates, now) = [r(L·m + o + C·q) − now for q in candidates]``.
@@ -373,11 +446,12 @@ def affine_action_gains(
     of 2).  L·m + o is computed once; per candidate only C·q is added, as in
     ``LinearSchemaModel.predict_from_base``.  ``compiled`` as for :func:`affine_reward`.
     """
-    _check_modality(modality)
+    _check_modality(modality, reward)
     shape = reward.shapes[modality]
     L, o = _floats("linear", linear, 4, 4), _floats("offset", [offset], 1, 4)
     C = _floats("action", action, 4, 2)
-    if _use_compiled(compiled, shape):
-        kernel, constants = _KERNELS[shape]
+    compiled_kernel = _kernel_to_run(compiled, reward, modality)
+    if compiled_kernel is not None:
+        kernel, constants = compiled_kernel
         return _fused.gains(f"gains {modality} {shape}", kernel == "exp", L, o, C, *constants(reward.params))
     return _python_gains(reward[modality], L, o, C)

@@ -18,6 +18,7 @@ CLIP_FPS = 15.0  # [frames/s] ours: smooth enough for a robot at ~1 m/s, small f
 
 def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
     from actors.competition import RegionCompetition
+    from actors.modality import modal_reward
     from actors.region_grid import scenario_grid
     from actors.view.server import LIVE_WINDOW, LiveView
     from actors.view.state import Episode
@@ -34,10 +35,11 @@ def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | No
     notes = [] if competition is not None else [f"the {controller.kind} controller has no region competition to show"]
     episode = Episode(
         scenario.section("world"),
+        scenario_grid(scenario),
         info,
         window=LIVE_WINDOW,
         world_actor=lambda: system.actor("world"),
-        grid=scenario_grid(scenario),
+        reward=modal_reward(scenario.section("reward")),
     )
     return LiveView(episode, system.tracer, system.clock, gate, port=port, competition=competition, notes=notes)
 

@@ -39,15 +39,13 @@ from websockets.datastructures import Headers
 from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 
-from actors.messages import ActionEvent, RawCreatures, RawObstacles
+from actors.messages import ActionEvent
 from actors.view.frame import COLOURS
-from actors.view.state import MOMENTS, TOPICS, Episode
+from actors.view.state import MOMENTS, Episode
 from runtime.clock import VIRTUAL_RESOLUTION
 from runtime.live import wall_wait
 from runtime.trace import TopicFilter, TraceEvent
 from world import TICK_SECONDS
-
-LIVE_TOPICS = tuple(t for t in TOPICS if t != "blackboard.region")  # live, the competition is read instead
 
 STATIC = {
     "": ("index.html", "text/html; charset=utf-8"),
@@ -252,17 +250,19 @@ class _LiveFeed:
 
     def __init__(self, view: LiveView) -> None:
         self.view = view
-        self.wants = TopicFilter(LIVE_TOPICS)  # the regions are read from the competition instead
+        episode = view.episode
+        # live, the regions are read from the competition instead of blackboard.region
+        self.wants = TopicFilter(tuple(t for t in episode.topics if t != "blackboard.region"))
+        self.first_raw = episode.raw_topics[0]
 
     def emit(self, event: TraceEvent) -> None:
         message = event.envelope.message
         episode = self.view.episode
-        if isinstance(message, RawObstacles):
-            self.view.tick_done(message.tick - 1)  # the previous tick is whole (its regions, its action)
-            episode.obstacles(message.tick, message.rays)
-        elif isinstance(message, RawCreatures):
-            kind = "prey" if event.envelope.topic == "raw.prey" else "predator"
-            episode.creatures(kind, message.tick, message.robot, message.creatures)
+        topic = event.envelope.topic
+        if topic in episode.raw_topics:
+            if topic == self.first_raw:
+                self.view.tick_done(message.tick - 1)  # the previous tick is whole (its regions, its action)
+            episode.raw(topic, message)
         elif isinstance(message, ActionEvent):
             episode.action(
                 message.kind,
@@ -385,6 +385,7 @@ class LiveView:
             "info": self.episode.info,
             "world": self.episode.world_json(),
             "grid": self.episode.grid_json(),
+            "modalities": list(self.episode.true_rewards.names),
             "colours": COLOURS,
             "tick_seconds": TICK_SECONDS,
             "regions": self.competition is not None,
@@ -478,6 +479,7 @@ class ReplayView:
             "info": {k: v for k, v in e.info.items() if k != "table"},
             "world": e.world_json(),
             "grid": e.grid_json(),
+            "modalities": list(e.true_rewards.names),
             "colours": COLOURS,
             "tick_seconds": TICK_SECONDS,
             "regions": e.regions_seen,

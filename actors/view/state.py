@@ -1,15 +1,15 @@
 """Frame states from the trace: what the world looks like at tick k, the competition, the log.
 
-An :class:`Episode` is fed the traced messages of a run in order — ``raw.obstacles``,
-``raw.prey``, ``raw.predator`` (the world at each tick), ``blackboard.region`` (each
-region's summed value, when ``[controller] publish_region_values`` is on) and
-``motor.action`` (the action log) — from a live run (:mod:`actors.view.server`) or from a
-recording (:func:`read_trace`).  It keeps, per tick, what a frame needs and derives what
-the trace does not carry:
+An :class:`Episode` is fed the traced messages of a run in order — the raw data of every
+modality (``raw.obstacles``, ``raw.prey``, ``raw.predator``: the world at each tick;
+``actors.modality``), ``blackboard.region`` (each region's summed value, when ``[controller]
+publish_region_values`` is on) and ``motor.action`` (the action log) — from a live run
+(:mod:`actors.view.server`) or from a recording (:func:`read_trace`).  It keeps, per tick,
+what a frame needs and derives what the trace does not carry:
 
-* the three modal rewards of the true percepts and the accumulated reward, recomputed from
-  the raw data by the world actor's own function (:func:`actors.world_actor.true_modal_rewards`),
-  so the view's total equals the run's ``accumulated_reward``;
+* the modal rewards of the true percepts and the accumulated reward, recomputed from the raw
+  data by the world actor's own definition (:class:`actors.world_actor.TrueModalRewards`, with
+  the run's ``[reward]``), so the view's total equals the run's ``accumulated_reward``;
 * the moments of the episode: a prey eaten or a predator's catch (the creature jumps to its
   respawn point: it moved farther in one tick than it can), a wall contact (a ray reads
   about zero: ``CONTACT_RAY_DISTANCE``; a contact between two rays is missed), an action
@@ -28,18 +28,21 @@ import math
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass
+from functools import reduce
+from operator import add
 from typing import Any
 
 from actors.dmp import DmpTrajectory
-from actors.perception import modality_bounds
-from actors.region_grid import DEFAULT_GRID, RegionGrid, scenario_grid
+from actors.modality import modal_reward, modalities, raw_sources
+from actors.region_grid import RegionGrid, scenario_grid
 from actors.view.frame import FrameEvent, FrameState
-from actors.world_actor import true_modal_rewards
+from actors.world_actor import TrueModalRewards
 from runtime import InputError, Scenario
 from runtime.trace import open_trace
-from world import TICK_HZ, TICK_SECONDS, WorldParams
+from world import TICK_HZ, TICK_SECONDS, ModalReward, WorldParams
 
-TOPICS = ("raw.obstacles", "raw.prey", "raw.predator", "blackboard.region", "motor.action")
+# What the view reads besides each modality's raw data (raw_topics): the region values and the action log.
+OTHER_TOPICS = ("blackboard.region", "motor.action")
 TRAIL_SECONDS = 4.0  # [s] ours: the robot's trail shows its last few seconds
 TRAIL_STRIDE = 3  # [ticks] ours: one trail point every 3 ticks (20 Hz) is smooth enough
 EVENT_SECONDS = 0.6  # [s] ours: how long a moment (eaten, catch, contact) stays ringed
@@ -94,11 +97,13 @@ class Episode:
     def __init__(
         self,
         params: WorldParams,
+        grid: RegionGrid,
         info: dict[str, Any] | None = None,
         window: int | None = None,
         world_actor: Any = None,
-        grid: RegionGrid = DEFAULT_GRID,
+        reward: ModalReward | None = None,
     ) -> None:
+        """``reward``: the run's ``[reward]`` (default: the section's defaults)."""
         self.params = params
         self.grid = grid  # the run's region grid: the heatmap's p1_bands rows x p2_bands columns
         self.centres = [grid.centre(r) for r in range(grid.n_regions)]
@@ -109,20 +114,25 @@ class Episode:
         # cheap; the modal rewards are then computed for the frames drawn only.
         self.world_actor = world_actor
         self._counts = (0, 0, 0)
-        self._bounds = modality_bounds(params)
+        robot = modalities()
+        sources = raw_sources(robot)
+        self.raw_topics = tuple(source.topic for source in sources)  # a tick is whole once each is seen
+        self._raw_messages = {source.topic: source.message for source in sources}
+        self.true_rewards = TrueModalRewards(robot, params, reward if reward is not None else modal_reward())
         self.first = 0  # the tick stored at index 0
         self.poses: list[tuple[float, float, float]] = []
         self.rays: list[tuple[float, ...]] = []
         self.prey: list[tuple] = []
         self.predators: list[tuple] = []
-        self.rewards: list[tuple[float, float, float]] = []
+        self.raws: list[dict[str, Any] | None] = []  # live: each tick's raw messages, for its rewards when drawn
+        self.rewards: list[tuple[float, ...] | None] = []  # each modality's, in the modalities' order
         self.accumulated: list[float] = []  # [reward·s] through each tick
         self.region_values: list[list[float] | None] = []
         self.region_actions: list[list[tuple[float, float]] | None] = []
         self.region_selected: dict[int, tuple[list[int], dict[int, list]]] = {}  # tick -> (selected, candidates)
         self.moments: list[Moment] = []
         self.log: list[LogEntry] = []
-        self.curve: list[tuple[float, float, float, float, float]] = []  # (t, accumulated, r_o, r_p, r_q)
+        self.curve: list[tuple[float, ...]] = []  # (t, accumulated, each modality's reward)
         self.total = 0.0  # [reward·s]
         self.regions_seen = False
         self._pending: dict[str, Any] = {}
@@ -136,15 +146,21 @@ class Episode:
         """One past the last complete tick."""
         return self.first + len(self.poses)
 
-    def obstacles(self, tick: int, rays) -> None:
-        self._pending = {"rays": rays}
-        self._pending_tick = tick
+    @property
+    def topics(self) -> tuple[str, ...]:
+        """What the view reads of the trace."""
+        return (*self.raw_topics, *OTHER_TOPICS)
 
-    def creatures(self, kind: str, tick: int, robot, creatures) -> None:
-        if tick != self._pending_tick:
-            return  # a tick whose rays were not seen (a live page joined mid-tick)
-        self._pending[kind] = (robot, creatures)
-        if "prey" in self._pending and "predator" in self._pending:
+    def raw(self, topic: str, message: Any) -> None:
+        """One modality's raw message of a tick (its ``tick`` field); the first raw topic starts the tick."""
+        tick = message.tick
+        if topic == self.raw_topics[0]:
+            self._pending = {}
+            self._pending_tick = tick
+        elif tick != self._pending_tick:
+            return  # a tick whose first message was not seen (a live page joined mid-tick)
+        self._pending[topic] = message
+        if len(self._pending) == len(self.raw_topics):
             if self.world_actor is not None:
                 self._complete_live(tick)
             else:
@@ -199,29 +215,28 @@ class Episode:
         """One traced message as a dict (``topic``, ``payload``), e.g. a line of a recording."""
         topic = event.get("topic")
         p = event.get("payload")
-        if topic == "raw.obstacles":
-            self.obstacles(p["tick"], p["rays"])
-        elif topic == "raw.prey":
-            self.creatures("prey", p["tick"], p["robot"], p["creatures"])
-        elif topic == "raw.predator":
-            self.creatures("predator", p["tick"], p["robot"], p["creatures"])
+        if topic in self._raw_messages:
+            self.raw(topic, self._raw_messages[topic](**p))
         elif topic == "blackboard.region":
             self.region(p["region"], p["tick"], p["value"], p["p1"], p["p2"])
         elif topic == "motor.action":
             self.action(p["kind"], p["action"], p["region"], p["p1"], p["p2"], p["value"], p["tick"], p["duration"])
 
+    def _world(self, raws: dict[str, Any]) -> tuple[Any, Any, Any, Any]:
+        """(rays, pose, prey, predators) of a tick: what a frame draws of the world."""
+        prey = raws["raw.prey"]
+        return raws["raw.obstacles"].rays, prey.robot, prey.creatures, raws["raw.predator"].creatures
+
     def _complete(self, tick: int) -> None:
-        pending = self._pending
-        pose, prey = pending["prey"]
-        _, predators = pending["predator"]
-        rays = pending["rays"]
+        raws = self._pending
+        rays, pose, prey, predators = self._world(raws)
         self._pending = {}
         if self.poses and tick != self.ticks:  # a gap (dropped messages): start afresh
             self.first = tick
             for column in self._columns():
                 column.clear()
-        rewards = true_modal_rewards(rays, pose, prey, predators, self._bounds)
-        self.total += TICK_SECONDS * (rewards[0] + rewards[1] + rewards[2])  # as the world actor sums it
+        rewards = tuple(self.true_rewards(raws))
+        self.total += TICK_SECONDS * reduce(add, rewards)  # as the world actor sums it
         if self.poses:
             self._detect_moments(tick, pose, prey, predators)
         contact = min(rays) <= CONTACT_RAY_DISTANCE if rays else False
@@ -232,6 +247,7 @@ class Episode:
         self.rays.append(tuple(rays))
         self.prey.append(tuple((c[0], c[1]) for c in prey))
         self.predators.append(tuple((c[0], c[1]) for c in predators))
+        self.raws.append(None)  # the rewards are kept instead
         self.rewards.append(rewards)
         self.accumulated.append(self.total)
         self.region_values.append(None)
@@ -245,9 +261,8 @@ class Episode:
             self.first += cut
 
     def _complete_live(self, tick: int) -> None:
-        pending = self._pending
-        pose, prey = pending["prey"]
-        _, predators = pending["predator"]
+        raws = self._pending
+        rays, pose, prey, predators = self._world(raws)
         self._pending = {}
         actor = self.world_actor()
         if self.poses and tick != self.ticks:  # a gap: start afresh
@@ -271,16 +286,16 @@ class Episode:
             self._trim_lists()
         self.total = actor.accumulated_reward
         self.poses.append(pose)
-        rays = pending["rays"]
         self.rays.append(rays)
         self.prey.append(prey)
         self.predators.append(predators)
+        self.raws.append(raws)
         self.rewards.append(None)
         self.accumulated.append(self.total)
         self.region_values.append(None)
         self.region_actions.append(None)
         if tick % CURVE_STRIDE == 0:
-            rewards = true_modal_rewards(rays, pose, prey, predators, self._bounds)
+            rewards = self.rewards_at(tick)
             self.curve.append((round(tick * TICK_SECONDS, 4), round(self.total, 5), *(round(r, 5) for r in rewards)))
         if self.window is not None and len(self.poses) > 2 * self.window:
             cut = len(self.poses) - self.window
@@ -288,15 +303,12 @@ class Episode:
                 del column[:cut]
             self.first += cut
 
-    def rewards_at(self, tick: int) -> tuple[float, float, float]:
-        """The three modal rewards of the true percepts at ``tick`` [reward]."""
+    def rewards_at(self, tick: int) -> tuple[float, ...]:
+        """Each modality's reward of its true percept at ``tick`` [reward], in the modalities' order."""
         index = tick - self.first
         rewards = self.rewards[index]
         if rewards is None:
-            rewards = true_modal_rewards(
-                self.rays[index], self.poses[index], self.prey[index], self.predators[index], self._bounds
-            )
-            self.rewards[index] = rewards
+            rewards = self.rewards[index] = tuple(self.true_rewards(self.raws[index]))  # type: ignore[arg-type]
         return rewards
 
     def _detect_moments(self, tick: int, pose, prey, predators) -> None:
@@ -323,6 +335,7 @@ class Episode:
             self.rays,
             self.prey,
             self.predators,
+            self.raws,
             self.rewards,
             self.accumulated,
             self.region_values,
@@ -465,9 +478,6 @@ def _lines(path: str) -> Iterator[tuple[int, str]]:
             raise InputError(f"{path}: a damaged or truncated gzip trace ({exc})") from None
 
 
-_WANTED = tuple(f'"topic":"{t}"' for t in TOPICS)
-
-
 def read_trace(path: str | os.PathLike[str]) -> Episode:
     """The episode of a recording (``schemabot run --record FILE``), every tick kept.
 
@@ -489,11 +499,13 @@ def read_trace(path: str | os.PathLike[str]) -> Episode:
     if info.get("system") != "robot":
         raise InputError(f"{path}: a trace of system {info.get('system')!r}; the view draws the robot system's")
     scenario = _scenario(path, info)
-    episode = Episode(scenario.section("world"), info, grid=scenario_grid(scenario))
+    reward = modal_reward(scenario.section("reward"))
+    episode = Episode(scenario.section("world"), scenario_grid(scenario), info, reward=reward)
+    wanted = tuple(f'"topic":"{topic}"' for topic in episode.topics)
     number, last = first
     for number, line in lines:
         last = line
-        if not any(key in line for key in _WANTED):
+        if not any(key in line for key in wanted):
             continue  # percepts, commands, requests: parsed only to be skipped otherwise
         try:
             episode.feed(json.loads(line))
@@ -505,7 +517,7 @@ def read_trace(path: str | os.PathLike[str]) -> Episode:
         raise InputError(f"{path}: line {number}: truncated (the last line is incomplete)")
     if episode.ticks == 0:
         raise InputError(
-            f"{path}: no world messages (raw.obstacles, raw.prey, raw.predator) in the trace; "
+            f"{path}: no world messages ({', '.join(episode.raw_topics)}) in the trace; "
             "was it recorded with --record and no topic filter?"
         )
     return episode

@@ -29,10 +29,11 @@ import sys
 
 import numpy as np
 
+from actors.modality import modality_bounds
 from actors.model_file import load_models
-from actors.perception import directional_minima, modality_bounds
+from actors.model_lookup import bundled_model_path
+from actors.perception import directional_minima
 from actors.region_grid import DEFAULT_GRID
-from actors.system import bundled_model_path
 from actors.world_actor import CONTACT_GAP
 from runtime.errors import InputError
 from runtime.trace import read_trace

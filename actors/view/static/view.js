@@ -187,15 +187,15 @@ function drawRewards(f) {
   };
   series(1, "#222", accLo, accHi, 2, half);  // accumulated (top half)
   ctx.strokeStyle = "#ccc"; ctx.beginPath(); ctx.moveTo(0, H / 2); ctx.lineTo(W, H / 2); ctx.stroke();
-  series(2, hello.colours.wall, -1, 1, H / 2 + 2, half);  // modal rewards (bottom half, -1..1)
-  series(3, hello.colours.prey, -1, 1, H / 2 + 2, half);
-  series(4, hello.colours.predator, -1, 1, H / 2 + 2, half);
+  // modal rewards (bottom half, -1..1), one per modality, in the modalities' order
+  const colour = (name) => hello.colours[name === "obstacles" ? "wall" : name] || hello.colours.text;
+  hello.modalities.forEach((name, i) => series(2 + i, colour(name), -1, 1, H / 2 + 2, half));
   ctx.strokeStyle = "#1f5fbf"; ctx.beginPath(); ctx.moveTo(X(f.t), 0); ctx.lineTo(X(f.t), H); ctx.stroke();
   ctx.fillStyle = "#555"; ctx.font = "11px sans-serif";
   ctx.fillText(`accumulated ${accLo.toFixed(2)} … ${accHi.toFixed(2)}`, 4, 12);
-  ctx.fillText("obstacles · prey · predator (−1 … 1)", 4, H / 2 + 13);
-  const [ro, rp, rq] = f.rewards;
-  $("reward-now").textContent = `now: obstacles ${ro.toFixed(3)}  prey ${rp.toFixed(3)}  predator ${rq.toFixed(3)}   accumulated ${f.accumulated.toFixed(3)} reward·s`;
+  ctx.fillText(`${hello.modalities.join(" · ")} (−1 … 1)`, 4, H / 2 + 13);
+  const now = hello.modalities.map((name, i) => `${name} ${f.rewards[i].toFixed(3)}`).join("  ");
+  $("reward-now").textContent = `now: ${now}   accumulated ${f.accumulated.toFixed(3)} reward·s`;
 }
 
 // -- the action log ----------------------------------------------------------------------------

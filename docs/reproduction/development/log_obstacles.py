@@ -26,10 +26,11 @@ import numpy as np
 from grid import episode  # grid.py beside this script: one episode's figures
 
 from actors import system as actors_system
+from actors.fitting import fit_linear_schema
 from actors.model_file import load_models, save_models
+from actors.model_lookup import bundled_model_path
 from actors.schema import SchemaActor
-from actors.schema_model import SchemaModels, fit_linear_schema
-from actors.system import bundled_model_path
+from actors.schema_model import SchemaModels
 from world.reward import wall_contact
 
 EPS = 0.05  # [m] chosen offline on the samples (obstacle_models.py), before any episode
@@ -56,6 +57,8 @@ def build(cache: str, out: str) -> None:
             samples_per_schema=bundled.samples_per_schema,
             world=bundled.world,
             created_by=f"log_obstacles.py build (obstacles linear in log(d + {EPS:g} m))",
+            grid=bundled.grid,
+            modalities=bundled.modalities,
         ),
     )
 
