@@ -43,7 +43,7 @@ from runtime.messages import Envelope
 
 if TYPE_CHECKING:
     from runtime.clock import Clock
-    from runtime.system import ActorSystem
+    from runtime.system import ActorSystem, Bus
 
 
 def seed_key(name: str, restarts: int = 0) -> tuple[int, ...]:
@@ -77,7 +77,7 @@ class Actor:
     #: this actor and the run goes on degraded (OTP: a temporary child).
     exhaustion: ClassVar[str] = "stop-run"
 
-    # Bound by the system before on_start; instances are built from plain configuration.
+    # Bound by the system before on_start (:func:`bind`); instances are built from plain configuration.
     name: str
     clock: Clock
     mailbox: Mailbox
@@ -85,16 +85,7 @@ class Actor:
     seed: int
     seed_key: tuple[int, ...]
     tick: int
-
-    def _bind(self, system: ActorSystem, name: str, mailbox: Mailbox, restarts: int) -> None:
-        self.system = system
-        self.name = name
-        self.clock = system.clock
-        self.mailbox = mailbox
-        self.seed = system.seed
-        self.seed_key = seed_key(name, restarts)
-        self.tick = -1
-        self._bus = system.bus
+    _bus: Bus  # the system's, bound once: publish is on every actor's hot path
 
     # -- the API an actor uses ------------------------------------------------------
 
@@ -136,50 +127,76 @@ class Actor:
     def __repr__(self) -> str:
         return f"<{type(self).__name__} {self}>"
 
-    # -- the loops (run by the supervisor) --------------------------------------------
 
-    async def _serve(self, end: float) -> None:
-        if self.hz is None:
-            await self._serve_messages()
-        else:
-            await self._serve_ticks(end)
+# -- what the actor system does with an actor -----------------------------------------------
 
-    async def _serve_messages(self) -> None:
-        # Mailbox.get inlined: one future per wait, no coroutine frame per message (the hot
-        # path of every schema, 9 000 times per simulated second).
-        mailbox = self.mailbox
-        get_nowait = mailbox.get_nowait
-        create_future = asyncio.get_running_loop().create_future
-        handle = self.on_message
-        while True:
-            envelope = get_nowait()
-            if envelope is None:
-                mailbox.waiter = waiter = create_future()
-                await waiter
-                continue
+
+def bind(actor: Actor, system: ActorSystem, name: str, mailbox: Mailbox, restarts: int) -> None:
+    """Make ``actor`` the instance of ``system``'s actor ``name`` after ``restarts`` restarts.
+
+    The system calls it on each new instance, before its ``on_start``: the name, clock, mailbox,
+    seed and random-stream key every hook may use.
+    """
+    actor.system = system
+    actor.name = name
+    actor.clock = system.clock
+    actor.mailbox = mailbox
+    actor.seed = system.seed
+    actor.seed_key = seed_key(name, restarts)
+    actor.tick = -1
+    actor._bus = system.bus
+
+
+async def serve(actor: Actor, end: float) -> None:
+    """Run ``actor``'s loop until simulated time ``end`` [s]: its messages, and its ticks if periodic.
+
+    The supervisor awaits it after ``on_start``; an exception from ``on_message`` comes out as
+    :class:`HandlerFailed` naming the envelope.  A message-driven actor's loop never returns (the
+    run ends by cancelling it); a periodic actor's returns at ``end``.
+    """
+    if actor.hz is None:
+        await _serve_messages(actor)
+    else:
+        await _serve_ticks(actor, end)
+
+
+async def _serve_messages(actor: Actor) -> None:
+    # Mailbox.get inlined: one future per wait, no coroutine frame per message (the hot
+    # path of every schema, 9 000 times per simulated second).
+    mailbox = actor.mailbox
+    get_nowait = mailbox.get_nowait
+    create_future = asyncio.get_running_loop().create_future
+    handle = actor.on_message
+    while True:
+        envelope = get_nowait()
+        if envelope is None:
+            mailbox.waiter = waiter = create_future()
+            await waiter
+            continue
+        try:
+            handle(envelope)
+        except Exception as exc:
+            raise HandlerFailed(envelope) from exc
+
+
+async def _serve_ticks(actor: Actor, end: float) -> None:
+    hz = float(actor.hz)  # type: ignore[arg-type]
+    phase = actor.phase
+    clock = actor.clock
+    get_nowait = actor.mailbox.get_nowait
+    handle = actor.on_message
+    # First tick not in the past (a restarted actor resumes on the next instant).
+    tick = max(0, math.ceil(clock.now() * hz - phase - 1e-9))
+    while True:
+        t = (tick + phase) / hz
+        if t >= end:
+            return
+        await clock.sleep_until(t)
+        while (envelope := get_nowait()) is not None:
             try:
                 handle(envelope)
             except Exception as exc:
                 raise HandlerFailed(envelope) from exc
-
-    async def _serve_ticks(self, end: float) -> None:
-        hz = float(self.hz)  # type: ignore[arg-type]
-        phase = self.phase
-        clock = self.clock
-        get_nowait = self.mailbox.get_nowait
-        handle = self.on_message
-        # First tick not in the past (a restarted actor resumes on the next instant).
-        tick = max(0, math.ceil(clock.now() * hz - phase - 1e-9))
-        while True:
-            t = (tick + phase) / hz
-            if t >= end:
-                return
-            await clock.sleep_until(t)
-            while (envelope := get_nowait()) is not None:
-                try:
-                    handle(envelope)
-                except Exception as exc:
-                    raise HandlerFailed(envelope) from exc
-            self.tick = tick
-            self.on_tick(tick)
-            tick += 1
+        actor.tick = tick
+        actor.on_tick(tick)
+        tick += 1

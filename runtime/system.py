@@ -35,7 +35,7 @@ from typing import Any
 
 import structlog
 
-from runtime.actor import Actor, HandlerFailed
+from runtime.actor import Actor, HandlerFailed, bind, serve
 from runtime.clock import Clock
 from runtime.errors import InputError, RunFailed
 from runtime.mailbox import Inbox, Mailbox, MailboxFull, Policy
@@ -268,7 +268,7 @@ class ActorSystem:
 
     def _instantiate(self, child: _Child) -> Actor:
         actor = child.factory()
-        actor._bind(self, child.name, child.mailbox, child.restarts)
+        bind(actor, self, child.name, child.mailbox, child.restarts)
         if self.faults is not None:
             self.faults.arm(actor)
         return actor
@@ -329,7 +329,7 @@ class ActorSystem:
                 actor.on_start()
                 if not self._all_started.is_set():  # type: ignore[union-attr]
                     await self._all_started.wait()  # type: ignore[union-attr]
-                await actor._serve(self.end)
+                await serve(actor, self.end)
                 return  # a periodic actor reached the end of the run
             except asyncio.CancelledError:
                 raise

@@ -150,6 +150,52 @@ def test_the_cycle_finder_finds_a_cycle(tmp_path, monkeypatch):
     assert not cycles(("pkg",), deferred=False)
 
 
+def private_uses_across_modules(package: str) -> list[str]:
+    """``obj._name`` or ``from package.x import _name`` where ``_name`` is defined in another module of
+    ``package`` and not in the using one (a private name of a library, ``parser._actions``, is not)."""
+    trees = {path: ast.parse(path.read_text(encoding="utf-8")) for path in modules(package)}
+
+    def private(name: str) -> bool:
+        return name.startswith("_") and not name.startswith("__")
+
+    defined: dict[Path, set[str]] = {}
+    for path, tree in trees.items():
+        names = set()
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                names.add(node.name)
+            elif isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store):
+                names.add(node.attr)
+            elif isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+                names.add(node.id)
+            elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+                names.add(node.target.id)
+        defined[path] = {name for name in names if private(name)}
+    found = []
+    for path, tree in trees.items():
+        elsewhere = set().union(*(names for other, names in defined.items() if other != path)) - defined[path]
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Attribute) and private(node.attr) and node.attr in elsewhere:
+                if not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")):
+                    found.append(f"{path.relative_to(ROOT)}:{node.lineno}: .{node.attr}")
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == package:
+                found += [f"{path.relative_to(ROOT)}:{node.lineno}: {a.name}" for a in node.names if private(a.name)]
+    return found
+
+
+def test_no_module_of_the_kernel_uses_another_ones_private_names():
+    assert not private_uses_across_modules("runtime")
+
+
+def test_the_private_name_finder_finds_one(tmp_path, monkeypatch):
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "pkg" / "__init__.py").write_text("")
+    (tmp_path / "pkg" / "a.py").write_text("class A:\n    def _bind(self):\n        self._bus = 1\n")
+    (tmp_path / "pkg" / "b.py").write_text("def run(a, parser):\n    a._bind()\n    return parser._actions\n")
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    assert private_uses_across_modules("pkg") == ["pkg/b.py:2: ._bind"]
+
+
 def loaded_after(statement: str) -> set[str]:
     """The top-level packages in ``sys.modules`` after ``statement`` in a fresh interpreter."""
     code = f"import json, sys\n{statement}\nprint(json.dumps(sorted({{m.split('.')[0] for m in sys.modules}})))"
