@@ -57,7 +57,7 @@ from actors.region_grid import MISSING_SCHEMA, RegionGrid
 from world import TICK_SECONDS
 
 Action = tuple[float, float]
-Percept = tuple[float, ...]
+Percept = tuple[float, float, float, float]  # a modal percept, 4 floats (actors.modality)
 SILENT = -2  # the stamp of a cell whose schema is gone for good (never a tick)
 Centre = Callable[[Percept], float]  # m -> r(m̂) at the region's centre [reward]
 Gains = Callable[[Percept, list[Action], float], list[float]]  # (m, candidates, now) -> r(m̂) − now

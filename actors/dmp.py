@@ -43,6 +43,7 @@ import math
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike
 
 from world.params import TICK_SECONDS
 
@@ -91,7 +92,7 @@ def dmp_transition_matrix(dt: float) -> np.ndarray:
     return transition
 
 
-def dmp_step(y, z, dt: float = DT) -> tuple[np.ndarray, np.ndarray]:
+def dmp_step(y: ArrayLike, z: ArrayLike, dt: float = DT) -> tuple[np.ndarray, np.ndarray]:
     """Advance the DMP state (y, z) exactly by dt [s]; y and z hold one value per component.
 
     For users who prefer to drive the DMP as a state machine; iterating it from (p, 0) gives

@@ -13,6 +13,7 @@ maximal sensory value" — see ``SensorNoise`` for how we read it.
 """
 
 import math
+from collections.abc import Iterable, Sequence
 from statistics import NormalDist
 
 import numpy as np
@@ -51,7 +52,7 @@ def direction_ray_groups(ray_count: int) -> tuple[tuple[int, ...], ...]:
     return groups
 
 
-def directional_minima(rays) -> Percept:
+def directional_minima(rays: Sequence[float]) -> Percept:
     """Pool ray distances [m] into (d_N, d_E, d_S, d_W) [m], the paper's order (§4.2).
 
     North is robot-forward, West the robot's left, East its right: each value is the minimum of
@@ -69,7 +70,9 @@ def directional_minima(rays) -> Percept:
     return north, east, south, west
 
 
-def closest_in_robot_frame(robot_x: float, robot_y: float, heading: float, objects) -> Percept:
+def closest_in_robot_frame(
+    robot_x: float, robot_y: float, heading: float, objects: Iterable[Sequence[float]]
+) -> Percept:
     """Return (x, y, vx, vy) of the object closest to the robot, in the robot's frame.
 
     ``objects`` are (x, y, vx, vy) [m, m, m/s, m/s] in the world frame; the robot is at
@@ -114,7 +117,7 @@ def creature_bounds(params: WorldParams) -> Bounds:
     return (-position, -position, -velocity, -velocity), (position, position, velocity, velocity)
 
 
-def clip_to_bounds(percept, bounds: Bounds) -> Percept:
+def clip_to_bounds(percept: Sequence[float], bounds: Bounds) -> Percept:
     """Clip each component of ``percept`` (4 floats) into [low, high] of ``bounds``."""
     (l0, l1, l2, l3), (h0, h1, h2, h3) = bounds
     v0, v1, v2, v3 = percept
@@ -165,7 +168,7 @@ class SensorNoise:
         """The (low, high) bounds that percepts are clipped to."""
         return self._bounds
 
-    def apply(self, percept) -> Percept:
+    def apply(self, percept: Sequence[float]) -> Percept:
         """Return ``percept`` with noise, clipped to the bounds."""
         d = self._draws
         k = self._next

@@ -186,6 +186,6 @@ FORWARD_SEARCH = ControlProcess(
     settings=ForwardSearchSettings,
     accept_while_busy=False,
     build=_spawn_planner,
-    figures=lambda system: system.actor("controller.forward-search").figures(),
+    figures=lambda system: system.actor("controller.forward-search", ForwardSearchPlanner).figures(),
     doc="serial, with random forward search in state space over all modalities at once (§5.1)",
 )

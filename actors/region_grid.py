@@ -17,6 +17,7 @@ grid this module replaced.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -46,8 +47,8 @@ def bands_of(width: float, span: int) -> int | None:
     return bands
 
 
-def _tiles(span: int, name: str):
-    def check(width) -> str | None:
+def _tiles(span: int, name: str) -> Callable[[object], str | None]:
+    def check(width: object) -> str | None:
         if isinstance(width, (int, float)) and not isinstance(width, bool) and bands_of(width, span) is not None:
             return None
         return f"a width that tiles {name} exactly ({span} / width a whole number: 0.5, 0.25, 0.2, 0.1, 0.05, ...)"

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy
+from numpy.typing import ArrayLike
 
 from actors.modality import PERCEPT_SIZE
 from actors.region_grid import DEFAULT_OBSTACLE_TARGET, OBSTACLE_TARGETS, RegionGrid
@@ -58,7 +59,7 @@ class LinearSchemaModel:
 
     __slots__ = ("weights", "_affine", "_action")
 
-    def __init__(self, weights) -> None:
+    def __init__(self, weights: ArrayLike) -> None:
         array = np.array(weights, dtype=float)
         if array.shape != (PERCEPT_SIZE, FEATURE_SIZE):
             raise ValueError(f"schema weights must have shape (4, 7), got {array.shape}")
@@ -71,7 +72,7 @@ class LinearSchemaModel:
         self._affine = tuple(value for row in rows for value in (*row[0:4], row[6]))
         self._action = tuple(value for row in rows for value in row[4:6])
 
-    def base(self, m) -> tuple[float, float, float, float]:
+    def base(self, m: Sequence[float]) -> tuple[float, float, float, float]:
         """A m + b for the percept m (4 floats): the part of the prediction that p does not change."""
         m1, m2, m3, m4 = m
         (a00, a01, a02, a03, b0, a10, a11, a12, a13, b1,
@@ -83,7 +84,7 @@ class LinearSchemaModel:
             a30 * m1 + a31 * m2 + a32 * m3 + a33 * m4 + b3,
         )
 
-    def predict_from_base(self, base, p1: float, p2: float) -> tuple[float, float, float, float]:
+    def predict_from_base(self, base: Sequence[float], p1: float, p2: float) -> tuple[float, float, float, float]:
         """base + B p: the predicted percept at the end of action p, given base = ``base(m)``."""
         b0, b1, b2, b3 = base
         c00, c01, c10, c11, c20, c21, c30, c31 = self._action
@@ -103,11 +104,11 @@ class LinearSchemaModel:
         action = tuple((c[2 * i], c[2 * i + 1]) for i in range(PERCEPT_SIZE))
         return linear, offset, action
 
-    def predict_one(self, m, p1: float, p2: float) -> tuple[float, float, float, float]:
+    def predict_one(self, m: Sequence[float], p1: float, p2: float) -> tuple[float, float, float, float]:
         """The predicted percept for one (m, p), on the pure-Python path."""
         return self.predict_from_base(self.base(m), p1, p2)
 
-    def predict(self, M, P) -> np.ndarray:
+    def predict(self, M: ArrayLike, P: ArrayLike) -> np.ndarray:
         """Vectorised predictions: M of shape (n, 4), P of shape (n, 2) -> (n, 4).
 
         One-dimensional M (4,) and P (2,) give one prediction of shape (4,).

@@ -223,7 +223,7 @@ def save_checkpoint(folder: str, job: ShardJob, collected: CollectedSamples) -> 
                 arrays[f"{modality}/{region}/{part}/{name}"] = array
     path = checkpoint_path(folder, job)
     with replacing(path) as partial:
-        np.savez(partial.stream, **arrays)
+        np.savez(partial.stream, allow_pickle=False, **arrays)
     return path
 
 

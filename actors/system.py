@@ -176,8 +176,8 @@ class RobotSystem:
     def summary(self, scenario: Scenario, system: ActorSystem, built: RobotRun) -> dict[str, Any]:
         """The episode's figures: its reward and what computed it, the world's, the motor's, the
         control process's and its models'."""
-        world: WorldActor = system.actor("world")  # type: ignore[assignment]
-        motor: MotorActor = system.actor("motor")  # type: ignore[assignment]
+        world = system.actor("world", WorldActor)
+        motor = system.actor("motor", MotorActor)
         sim = min(system.clock.now(), scenario.duration)
         process = built.process
         figures: dict[str, Any] = {"controller": process.name}
@@ -210,7 +210,7 @@ class RobotSystem:
 
     def progress(self, system: ActorSystem) -> str:
         """The progress line's figure: the accumulated reward so far [reward·s]."""
-        return f"reward {system.actor('world').accumulated_reward:.2f}"
+        return f"reward {system.actor('world', WorldActor).accumulated_reward:.2f}"
 
     def commands(self) -> list[Command]:
         from actors.train_command import TRAIN_COMMANDS  # only the CLI needs it

@@ -23,13 +23,16 @@ import os
 import shlex
 import sys
 from collections.abc import Callable
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 from actors.region_grid import DEFAULT_GRID
 from runtime import Command, InputError
 from runtime.arguments import format_duration, non_negative_int, positive_int
 from runtime.clock import wall_time
 from runtime.files import check_destination, shown
+
+if TYPE_CHECKING:  # the CLI imports this module to list its commands: training is imported when it runs
+    from actors.training import TrainingSnapshot
 
 SAMPLES_RANGE = (10, 1000)  # accepted --samples-per-schema (the issue: N from 10 to 1000)
 DEFAULT_OUT = "models.json"  # ours: in the current directory, like most tools' outputs
@@ -295,9 +298,9 @@ def train_main(args: argparse.Namespace) -> int:
         flush=True,
     )
     display = ProgressDisplay(sys.stderr, schemas=schemas, resumed=bool(finished))
-    last = []
+    last: list[TrainingSnapshot] = []
 
-    def on_progress(snapshot) -> None:
+    def on_progress(snapshot: TrainingSnapshot) -> None:
         last[:] = [snapshot]
         display(snapshot)
 

@@ -226,7 +226,7 @@ async def collect_samples(
         raise system.failure  # type: ignore[misc]
     if outcome == "interrupted":
         raise KeyboardInterrupt
-    explorer: ExplorerActor = system.actor("explorer")  # type: ignore[assignment]
+    explorer = system.actor("explorer", ExplorerActor)
     if explorer.stopped_at is None:
         filled = sum(recorder.filled for recorder in recorders.values())
         raise TrainingIncomplete(
@@ -234,7 +234,7 @@ async def collect_samples(
             f"schemas full (rejected {sum(r.rejected for r in recorders.values())} samples as too similar): "
             "this world does not give every region enough distinct samples"
         )
-    motor: MotorActor = system.actor("motor")  # type: ignore[assignment]
+    motor = system.actor("motor", MotorActor)
     return CollectedSamples(
         samples={
             (modality, region): recorder.split(region) for modality, recorder in recorders.items() for region in filling

@@ -58,7 +58,7 @@ def record(scenario: str, seconds: float, seed: int = 1) -> list[tuple[Any, Any]
         deliveries.append((actor, envelope))
         handler(actor, envelope)
 
-    SchemaActor.on_message = recording  # type: ignore[method-assign]
+    SchemaActor.on_message = recording  # type: ignore[method-assign, assignment]
     try:
         run_episode(scenario, seconds, seed)
     finally:

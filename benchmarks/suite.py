@@ -69,7 +69,7 @@ import subprocess
 import sys
 import tempfile
 import textwrap
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 from unittest import mock
@@ -679,8 +679,11 @@ def verdicts(results: Results) -> list[Verdict]:
     out: list[Verdict] = []
     r = results
 
-    def add(what: str, target: str, figure: str | None, met: bool | None) -> None:
-        out.append(Verdict(what, target, figure if figure is not None else "not measured", met))
+    def add(what: str, target: str, figure: object, met: object) -> None:
+        """``figure``: the text of what was measured (anything else, e.g. a missing row's None: not measured);
+        ``met``: whether it met the target (anything but a bool: not known)."""
+        text = figure if isinstance(figure, str) else "not measured"
+        out.append(Verdict(what, target, text, met if isinstance(met, bool) else None))
 
     def within(key: str, base: str) -> str:
         spread = r.spread(key, base)
@@ -754,9 +757,10 @@ def verdicts(results: Results) -> list[Verdict]:
     else:
         add("memory, 60 vs 10 simulated minutes", "RSS grows ≤ 10 %", None, None)
     page, figure = tracing("view.page", "view.none", "nobody watching")
-    if page is not None:
+    if page is not None and figure is not None:
         regions = r.ratio("view.page", "view.regions", cpu=True)
-        figure += f"; {_pct(regions)} CPU vs the same run with its region values on and no page"
+        if regions is not None:
+            figure += f"; {_pct(regions)} CPU vs the same run with its region values on and no page"
     add("a connected view page", "≤ 10 % slower than nobody watching", figure, page and page <= 1.10)
     sweep = r.ratio("sweep.1", "sweep.2")
     add(
@@ -904,7 +908,7 @@ def plain_table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines)
 
 
-def markdown_table(header: list[str], rows: list[list[str]], right: set[int] = frozenset()) -> str:
+def markdown_table(header: list[str], rows: list[list[str]], right: Collection[int] = frozenset()) -> str:
     lines = [
         "| " + " | ".join(header) + " |",
         "|" + "|".join("---:" if i in right else "---" for i in range(len(header))) + "|",

@@ -36,7 +36,7 @@ import time
 
 import numpy as np
 
-from actors.explorer import ExplorerActor
+from actors.explorer import ExplorerActor, RecorderActor
 from actors.messages import MotorCommand, Percept, RawCreatures, RawObstacles
 from actors.modality import modal_reward, modalities, modality_names, raw_sources
 from actors.motor import MotorActor
@@ -317,7 +317,7 @@ def common_test_set(seed: int = TEST_SEED, per_schema: int = TEST_SAMPLES) -> di
     train_models(WorldParams(), per_schema - per_schema // 5, seed, on_system=built.append, grid=DEFAULT_GRID)
     test = {}
     for modality in modality_names():
-        recorder = built[0].actor(f"recorder.{modality}")
+        recorder = built[0].actor(f"recorder.{modality}", RecorderActor)
         for region, table in enumerate(recorder.tables):
             test[(modality, region)] = table.arrays()
     return test

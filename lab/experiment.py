@@ -207,7 +207,7 @@ def _check_metrics(spec: ExperimentSpec, figures: Mapping[str, Mapping[str, Any]
             if metric:
                 check(metric, used, f"[[figure]] {i}")
     for i, claim in enumerate(spec.claims, 1):
-        used = claim.conditions if claim.kind == "similar" else (claim.a, claim.b)
+        used = list(claim.conditions) if claim.kind == "similar" else [claim.a, claim.b]
         check(claim.metric or spec.header.metric, used, f"[[claim]] {i}")
 
 

@@ -206,7 +206,7 @@ def _evaluate_claims(data: ExperimentData) -> tuple[list[ClaimResult], int]:
     spec = data.spec
     head = spec.header
     tests = _ClaimTests()
-    prepared = []
+    prepared: list[tuple[ClaimSection, str, tuple[Any, ...]]] = []  # (claim, metric, what _decide reads)
     for claim in spec.claims:
         metric = claim.metric or head.metric
         if claim.kind in ("greater", "less", "not_greater"):
@@ -599,7 +599,7 @@ def _draw_curve(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
         t = [float(i) for i in range(length)]
         ends = [_number(r["figures"].get(spec.end_metric)) for r in records] if spec.end_metric else []
         if ends and all(e is not None for e in ends) and duration > length - 1:
-            curves = [c + [e] for c, e in zip(curves, ends, strict=True)]
+            curves = [c + [e] for c, e in zip(curves, ends, strict=True) if e is not None]
             t.append(duration)
         mean, low, high = describe_curves(curves)
         (line,) = ax.plot(t, mean, label=f"{name} (n = {len(curves)})")
@@ -614,7 +614,7 @@ def _draw_bars(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
         d = describe(values)
         if d.mean is None:
             continue
-        error = None if d.ci_low is None else [[d.mean - d.ci_low], [d.ci_high - d.mean]]
+        error = None if d.ci_low is None or d.ci_high is None else [[d.mean - d.ci_low], [d.ci_high - d.mean]]
         ax.bar(i, d.mean, yerr=error, capsize=4, color=f"C{i}", alpha=0.6)
         offsets = [(k - (len(values) - 1) / 2) * 0.5 / max(len(values), 1) for k in range(len(values))]
         ax.plot([i + o for o in offsets], values, ".", color="black", markersize=3)

@@ -14,6 +14,7 @@ import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.stats
@@ -57,7 +58,7 @@ class SpreadComparison:
     sd_ratio: float | None  # sd(a) / sd(b)
 
 
-def _finite(value: float) -> float | None:
+def _finite(value: Any) -> float | None:
     value = float(value)
     return value if math.isfinite(value) else None
 

@@ -19,7 +19,7 @@ import re
 import signal
 import sys
 from collections.abc import Iterable, Mapping, Sequence
-from typing import Any, NoReturn
+from typing import Any, NoReturn, TextIO
 
 from runtime.arguments import non_negative_int as _non_negative_int
 from runtime.arguments import positive_float as _positive_float
@@ -330,7 +330,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return EXIT_INTERRUPTED if result.outcome == "interrupted" else EXIT_OK
 
 
-def _progress_stream(args: argparse.Namespace):
+def _progress_stream(args: argparse.Namespace) -> TextIO | None:
     """stderr if it is a terminal and the output is for a person (not --json); else None."""
     stream = sys.stderr
     return stream if not args.json and stream.isatty() else None

@@ -14,7 +14,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import shutil
-from collections.abc import Callable
+from collections.abc import AsyncIterator, Callable
 from typing import TextIO
 
 from runtime.clock import Clock, wall_time
@@ -77,7 +77,7 @@ class RunProgress:
             k += 1
 
     @contextlib.asynccontextmanager
-    async def shown(self):
+    async def shown(self) -> AsyncIterator[RunProgress]:
         """Follow the run inside the block; erase the line after it."""
         task = asyncio.get_running_loop().create_task(self.follow(), name="runtime.progress")
         try:

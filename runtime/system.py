@@ -31,7 +31,7 @@ import traceback
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import structlog
 
@@ -111,6 +111,9 @@ class SupervisionPolicy:
 TRACEBACKS_IN_FULL = 3  # per actor: later restarts are logged in one line (the traceback counted)
 RESTARTS_LOGGED = 100  # per actor: later restarts are only counted (stats and the trace say how many)
 EXHAUSTION_POLICIES = ("stop-run", "drop")
+
+
+A = TypeVar("A", bound=Actor)
 
 
 class Bus:
@@ -247,20 +250,24 @@ class ActorSystem:
 
     # -- building -------------------------------------------------------------------
 
-    def spawn(self, cls: type[Actor], name: str, /, *args: Any, **kwargs: Any) -> Actor:
+    def spawn(self, cls: type[A], name: str, /, *args: Any, **kwargs: Any) -> A:
         """Create actor ``name`` as ``cls(*args, **kwargs)``; restarts rebuild it the same way."""
         if name in self.children:
             raise ValueError(f"an actor named {name!r} exists already")
         child = _Child(name, lambda: cls(*args, **kwargs), Mailbox(name))
         self.children[name] = child
-        child.actor = self._instantiate(child)
+        actor = self._instantiate(child)
+        child.actor = actor
         if self._running:
             self._start_child(child)
-        return child.actor
+        return actor  # type: ignore[return-value]  # cls(...) built it: an A
 
-    def actor(self, name: str) -> Actor:
+    def actor(self, name: str, cls: type[A] = Actor) -> A:  # type: ignore[assignment]  # A defaults to Actor
+        """The live instance of actor ``name``; with ``cls``, checked to be one (TypeError if not)."""
         actor = self.children[name].actor
         assert actor is not None
+        if not isinstance(actor, cls):
+            raise TypeError(f"actor {name!r} is a {type(actor).__name__}, not a {cls.__name__}")
         return actor
 
     def actors(self) -> list[Actor]:

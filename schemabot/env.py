@@ -126,7 +126,9 @@ class ForageEnv(gymnasium.Env):
 
     # -- the Gymnasium contract -------------------------------------------------------------
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         if seed is None and self._np_random is None:
             seed = self.scenario_seed  # the first episode is the scenario's, as `schemabot run`
         super().reset(seed=seed)
@@ -146,7 +148,7 @@ class ForageEnv(gymnasium.Env):
         self._sense()
         return self._observation(), self._info(0)
 
-    def step(self, action):
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._tick < 0:
             raise RuntimeError("call reset() before step()")
         if self._tick >= self._max_ticks:
@@ -177,7 +179,7 @@ class ForageEnv(gymnasium.Env):
         truncated = self._tick >= self._max_ticks
         return self._observation(), reward, False, truncated, self._info(ran)
 
-    def render(self):
+    def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
         from actors.view.frame import FrameState, render_frame

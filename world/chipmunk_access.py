@@ -19,10 +19,12 @@ arithmetic in the same order (tests/test_world_compiled.py compares them by ``fl
 """
 
 import os
+from types import ModuleType
 
 import pymunk
 from pymunk._chipmunk_cffi import ffi, lib
 
+_chipmunk_calls: ModuleType | None
 try:
     from world import _chipmunk_calls
 except ImportError:  # not built: no C compiler when the package was installed

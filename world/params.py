@@ -513,7 +513,7 @@ def field_error(name: str, value: Any) -> str | None:
         accepted = (int, float) if annotation is float else annotation
         if not isinstance(value, accepted):
             return f"a {annotation.__name__}"
-        if annotation is float and not math.isfinite(value):
+        if annotation is float and isinstance(value, float) and not math.isfinite(value):  # an int is finite
             return "a finite number"
     meta = spec.metadata
     unit = meta.get("unit", "")

@@ -4,6 +4,7 @@ Synchronous, pure Python on pymunk. See :class:`World` for the contract.
 """
 
 import math
+from typing import Any
 
 import numpy as np
 import pymunk
@@ -146,6 +147,7 @@ class World:
         "_drive",
         "_compiled_rays",
     )
+    _rays: tuple[float, ...]  # the ray cache (ray_distances), set at the first call after each move
 
     def __init__(self, params: WorldParams = WorldParams()) -> None:
         self.params = params
@@ -163,7 +165,7 @@ class World:
         self._motor_force = 0.0  # [N]
         self._motor_torque = 0.0  # [N·m]
         self._drive = None  # the compiled velocity update of the robot, if any (see _build_robot)
-        self._compiled_rays = None  # the compiled ray_distances, if any
+        self._compiled_rays: Any = None  # the compiled ray_distances, if any
 
     # ------------------------------------------------------------------ building and placing
     def reset(self, seed: int | np.random.SeedSequence) -> None:
@@ -370,6 +372,7 @@ class World:
         body.angle = heading
         body.velocity = (0.0, 0.0)
         body.angular_velocity = 0.0
+        assert self._space is not None  # _require_reset
         self._space.reindex_shapes_for_body(body)
         self._version += 1
 
@@ -430,6 +433,7 @@ class World:
         substeps = self.params.physics_substeps
         substep = dt / substeps
         space = self._space
+        assert space is not None  # _require_reset
         for _ in range(substeps):
             space.step(substep)
             _, vx, vy, _ = chipmunk_access.rigid_state(robot)

@@ -27,7 +27,8 @@ def gif_palette() -> list[int]:
     for colour in dict.fromkeys(COLOURS.values()):
         rgb = np.array(hex_rgb(colour), dtype=float)
         for share in (1.0, *BLENDS):
-            colours.append(tuple(int(round(v)) for v in share * rgb + (1.0 - share) * background))
+            red, green, blue = (int(round(v)) for v in share * rgb + (1.0 - share) * background)
+            colours.append((red, green, blue))
     colours.append((0, 0, 0))
     unique = list(dict.fromkeys(colours))
     return [v for rgb in unique for v in rgb]

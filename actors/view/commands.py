@@ -19,6 +19,7 @@ CLIP_FPS = 15.0  # [frames/s] ours: smooth enough for a robot at ~1 m/s, small f
 def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
     from actors.competition import RegionCompetition
     from actors.modality import modal_reward
+    from actors.motor import MotorActor
     from actors.region_grid import scenario_grid
     from actors.view.server import LIVE_WINDOW, LiveView
     from actors.view.state import Episode
@@ -30,7 +31,12 @@ def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | No
     # The heatmap reads the region competition itself, when a page is ready for a frame: no
     # message is added to the run (a recording has the region values only with publish_region_values).
     competition = next(
-        (listener for listener in system.actor("motor").listeners if isinstance(listener, RegionCompetition)), None
+        (
+            listener
+            for listener in system.actor("motor", MotorActor).listeners
+            if isinstance(listener, RegionCompetition)
+        ),
+        None,
     )
     notes = [] if competition is not None else [f"the {controller.kind} controller has no region competition to show"]
     episode = Episode(

@@ -80,7 +80,7 @@ class FrameState:
     def of(
         cls,
         params: WorldParams,
-        robot: tuple[float, float, float],
+        robot: Sequence[float],
         rays: Sequence[float],
         prey: Sequence[Sequence[float]] = (),
         predators: Sequence[Sequence[float]] = (),
@@ -91,7 +91,7 @@ class FrameState:
             region_half_size=params.region_half_size,
             walls=tuple(params.walls),
             wall_radius=params.wall_radius,
-            robot=tuple(robot),
+            robot=(robot[0], robot[1], robot[2]),
             robot_radius=params.robot_radius,
             rays=tuple(rays),
             ray_range=params.ray_range,
@@ -201,8 +201,10 @@ def render_frame(state: FrameState, size: tuple[int, int] = (480, 480)) -> np.nd
         axes.add_collection(LineCollection(segments, colors=COLOURS["ray"], linewidths=0.8, zorder=4))
         met = [(hx_, hy_) for hx_, hy_, hit in hits if hit]
         if met:
+            xs, ys = zip(*met, strict=True)
             axes.scatter(
-                *zip(*met, strict=True),
+                xs,
+                ys,
                 s=max(5.0, 0.2 * points_per_m) ** 2,
                 color=COLOURS["hit"],
                 zorder=5,

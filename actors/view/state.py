@@ -26,7 +26,7 @@ import bisect
 import json
 import math
 import os
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from functools import reduce
 from operator import add
@@ -214,7 +214,7 @@ class Episode:
     def feed(self, event: dict[str, Any]) -> None:
         """One traced message as a dict (``topic``, ``payload``), e.g. a line of a recording."""
         topic = event.get("topic")
-        p = event.get("payload")
+        p: dict[str, Any] = event.get("payload") or {}
         if topic in self._raw_messages:
             self.raw(topic, self._raw_messages[topic](**p))
         elif topic == "blackboard.region":
@@ -356,6 +356,7 @@ class Episode:
     def next_moment(self, tick: int, direction: int, kinds: tuple[str, ...] = MOMENTS) -> Moment | None:
         """The first moment strictly after (direction +1) or before (−1) ``tick``."""
         ticks = [m.tick for m in self.moments]
+        candidates: Iterable[Moment]
         if direction > 0:
             candidates = self.moments[bisect.bisect_right(ticks, tick) :]
         else:
@@ -399,7 +400,7 @@ class Episode:
         text = f"reward {self.accumulated[index]:+7.3f} reward·s" if caption else ""
         return FrameState.of(
             self.params,
-            tuple(self.poses[index]),
+            self.poses[index],
             self.rays[index],
             self.prey[index],
             self.predators[index],
