@@ -110,7 +110,7 @@ class RecorderActor(Actor):
     m_next is: ``"end"``, the latest percept when the action ended, or ``"closest"`` (obstacles
     only), the per-direction minimum of the median-filtered percept while it ran.  ``regions``
     (default: all of the grid's) are the regions this recorder fills, a training shard's
-    (:mod:`actors.sharded_training`): a sample of another region counts as surplus, and the
+    (:mod:`learning.sharded_training`): a sample of another region counts as surplus, and the
     modality is full when these are.
     """
 

@@ -14,7 +14,7 @@ Schema actors evaluate their model at 60 Hz for a few candidate p with the same 
 the hot path is pure Python on float tuples: ``base(m)`` = A m + b once per percept, then
 ``predict_from_base(base, p1, p2)`` = base + B p per candidate.  A numpy call on a 4-vector
 costs more than the arithmetic.  ``predict(M, P)`` is the vectorised path for fitting,
-reporting and the planner baseline.  Fitting them on samples (§4.5) is :mod:`actors.fitting`.
+reporting and the planner baseline.  Fitting them on samples (§4.5) is :mod:`learning.fitting`.
 """
 
 from __future__ import annotations

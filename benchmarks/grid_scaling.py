@@ -83,9 +83,9 @@ _FOLDER: list[tempfile.TemporaryDirectory] = []  # removed when the process ends
 def grid_models(widths=WIDTHS) -> dict[float, str]:
     """A model file of untrained models per grid, written once per process to a temporary folder."""
     from actors.modality import modality_names
-    from actors.model_file import save_models
     from actors.region_grid import RegionGrid
     from actors.schema_model import untrained_models
+    from learning.model_file import save_models
 
     if not _FOLDER:
         _FOLDER.append(tempfile.TemporaryDirectory(prefix="schemabot-grid-scaling-"))

@@ -42,10 +42,10 @@ from actors.modality import modal_reward, modalities, modality_names, raw_source
 from actors.motor import MotorActor
 from actors.region_grid import DEFAULT_GRID
 from actors.sensor import SensorActor
-from actors.sharded_training import shard_regions, shard_seed
-from actors.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA, TrainingMonitor, spawn_training_actors, train_models
 from actors.world_actor import TrueModalRewards, WorldActor
 from benchmarks import require_at_least, require_seconds
+from learning.sharded_training import shard_regions, shard_seed
+from learning.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA, TrainingMonitor, spawn_training_actors, train_models
 from runtime import LATEST, Actor, ActorSystem, VirtualClock, fifo
 from runtime.clock import cpu_time, wall_time
 from world import TICK_SECONDS, World, WorldParams
@@ -234,7 +234,7 @@ def time_training_prefix(
 
 def _warm_worker() -> None:
     """Import what a shard needs and hold the worker a moment, so that every worker starts now."""
-    import actors.training  # noqa: F401
+    import learning.training  # noqa: F401
 
     time.sleep(WARM_HOLD)
 
@@ -324,7 +324,7 @@ def common_test_set(seed: int = TEST_SEED, per_schema: int = TEST_SAMPLES) -> di
 
 
 def quality_table(sizes: list[int], seed: int) -> None:
-    from actors.fitting import quality_report
+    from learning.fitting import quality_report
 
     test = common_test_set()
     print(

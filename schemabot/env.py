@@ -182,7 +182,7 @@ class ForageEnv(gymnasium.Env):
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
-        from actors.view.frame import FrameState, render_frame
+        from view.frame import FrameState, render_frame
 
         state = FrameState.from_world(
             self.world, trail=tuple(self._trail), caption=f"reward {self.accumulated_reward:.2f}"

@@ -9,10 +9,10 @@ import os
 from collections.abc import Mapping
 from typing import Any
 
-from actors.model_file import save_models
 from actors.region_grid import scenario_grid, scenario_schemas
-from actors.train_command import DEFAULT_OUT, TRAINING_SCENARIO, command_line
-from actors.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA, TrainingResult, train_models
+from learning.model_file import save_models
+from learning.train_command import DEFAULT_OUT, TRAINING_SCENARIO, command_line
+from learning.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA, TrainingResult, train_models
 from runtime import InputError, load_scenario
 from schemabot.episode import in_running_loop
 

@@ -16,9 +16,9 @@ from importlib.metadata import version
 
 import pytest
 
-import actors.training
-from actors.fitting import ModalityQuality, QualityReport
-from actors.train_command import quality_warnings
+import learning.training
+from learning.fitting import ModalityQuality, QualityReport
+from learning.train_command import quality_warnings
 from runtime import InputError
 from runtime.cli import main
 from runtime.trace import read_trace
@@ -194,7 +194,7 @@ def test_a_gz_recording_is_gzip_reproducible_and_reads_as_the_plain_one(capsys, 
     assert a == b  # the same bytes, run after run
     assert gzip.decompress(a) == plain
     assert list(read_trace(paths[0])) == list(read_trace(paths[2])) != []
-    from actors.view.state import read_trace as read_episode  # the view's reader takes both too
+    from view.state import read_trace as read_episode  # the view's reader takes both too
 
     compressed, uncompressed = read_episode(paths[0]), read_episode(paths[2])
     assert compressed.ticks == uncompressed.ticks == 300
@@ -210,7 +210,7 @@ def test_a_gz_recording_is_gzip_reproducible_and_reads_as_the_plain_one(capsys, 
 
 
 def test_train_warns_once_per_modality_whose_held_out_r2_is_below_zero(tmp_path, capsys, monkeypatch):
-    real = actors.training.train_models
+    real = learning.training.train_models
 
     def poor_fit(params, samples_per_schema, seed, **options):
         result = real(params, 1, seed, **options)  # one sample per schema: seconds, not a minute
@@ -218,7 +218,7 @@ def test_train_warns_once_per_modality_whose_held_out_r2_is_below_zero(tmp_path,
         fine = ModalityQuality("prey", 40, 0.1, 0.2, 0.5, 0.1, ())
         return dataclasses.replace(result, report=QualityReport((poor, fine)))
 
-    monkeypatch.setattr(actors.training, "train_models", poor_fit)
+    monkeypatch.setattr(learning.training, "train_models", poor_fit)
     monkeypatch.chdir(tmp_path)
     assert main(["train", "--samples-per-schema", "10"]) == 0
     warnings = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 
-from actors.system import ROBOT_SYSTEM
+from robot.wiring import ROBOT_SYSTEM
 from runtime.cli import main
 from world import WorldParams
 

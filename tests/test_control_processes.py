@@ -20,7 +20,7 @@ from actors.control import (
     unregister_control_process,
 )
 from actors.planner import ForwardSearchSettings
-from actors.system import ROBOT_SYSTEM
+from robot.wiring import ROBOT_SYSTEM
 from runtime import RunOptions, ScenarioError, capture_trace, load_scenario, run_scenario
 from runtime.cli import main
 

@@ -11,10 +11,10 @@ import pytest
 from actors.affordance import counter_uniforms, local_candidates, resolve_requests, splitmix64, trigger_threshold
 from actors.messages import ActionRequest
 from actors.modality import modal_reward, modality_names
-from actors.model_file import save_models
 from actors.motor import MotorActor
 from actors.region_grid import DEFAULT_GRID
 from actors.schema_model import SchemaModels, schema_keys
+from learning.model_file import save_models
 from runtime import Actor, ActorSystem, RunOptions, VirtualClock, load_scenario, run_scenario
 from runtime.cli import main
 from world import WorldParams
@@ -226,7 +226,7 @@ def test_a_model_trained_among_other_walls_is_warned_about_once_per_process_and_
 
 
 def test_the_schemas_centre_value_is_the_models_prediction_valued_by_the_innate_reward(model_path):
-    from actors.model_file import load_models
+    from learning.model_file import load_models
     from world.reward import affine_reward
 
     models = load_models(model_path)

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from actors.modality import register_modality, unregister_modality
-from actors.model_file import load_models, save_models
-from actors.model_lookup import bundled_model_path
 from actors.schema_model import LinearSchemaModel
+from learning.model_file import load_models, save_models
+from learning.model_lookup import bundled_model_path
 from runtime import RunOptions, capture_trace, run_scenario, scenario_from_table
 from runtime.cli import main
 

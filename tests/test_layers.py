@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("runtime", "lab", "actors", "world", "schemabot")  # the layers of code (scenarios/ is data)
+PACKAGES = ("runtime", "lab", "actors", "learning", "view", "robot", "world", "schemabot")  # the layers of code (scenarios/ is data)
 HEAVY = ("numpy", "scipy", "matplotlib", "dask", "distributed", "pymunk")
 # DESIGN.md's table: what each layer may import besides the standard library and itself.
 MAY_IMPORT = {
@@ -130,7 +130,7 @@ def cycles(packages, *, deferred: bool) -> list[str]:
 
 
 def test_no_module_imports_itself_through_others_when_imported():
-    assert "actors.schema" in imported(ROOT / "actors" / "system.py", deferred=False)  # the graph is read
+    assert "actors.schema" in imported(ROOT / "robot" / "wiring.py", deferred=False)  # the graph is read
     assert not cycles(PACKAGES, deferred=False)
 
 

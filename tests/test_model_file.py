@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 
 from actors.modality import modality_names
-from actors.model_file import (
+from actors.region_grid import DEFAULT_GRID
+from actors.schema_model import LinearSchemaModel, SchemaModels, schema_keys
+from learning.model_file import (
     FORMAT_NAME,
     ModelFileError,
     canonical_json,
@@ -21,8 +23,6 @@ from actors.model_file import (
     save_models,
     world_param_differences,
 )
-from actors.region_grid import DEFAULT_GRID
-from actors.schema_model import LinearSchemaModel, SchemaModels, schema_keys
 from runtime.errors import InputError
 
 GRID = DEFAULT_GRID  # a model of the default grid is written as version 1 (the other grids: test_region_grid.py)

@@ -17,8 +17,6 @@ import numpy as np
 import pytest
 
 from actors.modality import modal_reward, modality_names
-from actors.model_file import content_hash, load_models, models_document, save_models, world_param_differences
-from actors.model_lookup import bundled_model_path
 from actors.planner import ForwardSearch
 from actors.region_grid import DEFAULT_GRID, RegionGrid
 from actors.schema_model import (
@@ -29,10 +27,12 @@ from actors.schema_model import (
     schema_keys,
     untrained_models,
 )
-from actors.view.server import ReplayView
-from actors.view.state import read_trace
+from learning.model_file import content_hash, load_models, models_document, save_models, world_param_differences
+from learning.model_lookup import bundled_model_path
 from runtime import RunOptions, load_scenario, run_scenario
 from runtime.cli import main
+from view.server import ReplayView
+from view.state import read_trace
 from world import WorldParams
 
 GRIDS = [(0.5, 0.5, 2, 4), (0.2, 0.2, 5, 10), (0.1, 0.1, 10, 20), (0.05, 0.05, 20, 40), (0.25, 0.1, 4, 20)]
@@ -290,7 +290,7 @@ def test_the_view_heatmap_has_the_recorded_runs_grid(tmp_path):
 
 def test_the_view_of_a_default_grid_run_has_5_by_10_cells():
     scenario = load_scenario("continuous-leaky", {"scenario.duration": 1.0})
-    from actors.view.state import Episode
+    from view.state import Episode
 
     episode = Episode(scenario.section("world"), DEFAULT_GRID)
     assert episode.grid_json() == {"p1_bands": 5, "p2_bands": 10} and len(episode.centres) == 50

@@ -123,7 +123,7 @@ def test_bad_world_or_controller_parameters_give_the_one_line_error(capsys, over
 
 
 def test_the_summary_puts_the_reward_beside_the_reference_of_the_same_duration_and_reward():
-    from actors.system import reference_lines
+    from robot.wiring import reference_lines
 
     reference = {
         "label": "random actions",

@@ -18,8 +18,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from actors.model_file import content_hash
-from actors.model_lookup import bundled_model_path
+from learning.model_file import content_hash
+from learning.model_lookup import bundled_model_path
 from runtime.cli import main
 from runtime.errors import InputError, one_line
 from scenarios import __file__ as _scenarios_init

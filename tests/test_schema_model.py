@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from actors.fitting import QualityReport, fit_linear_schema, format_quality_report, models_from_fits, quality_report
 from actors.modality import modality_names
 from actors.region_grid import DEFAULT_GRID
 from actors.schema_model import FULL_RANK, LinearSchemaModel, SchemaModels, schema_keys
+from learning.fitting import QualityReport, fit_linear_schema, format_quality_report, models_from_fits, quality_report
 
 GRID = DEFAULT_GRID  # the paper's 0.2 x 0.2 grid (§4.5): 5 x 10 regions
 

@@ -8,11 +8,11 @@ import os
 import numpy as np
 import pytest
 
-import actors.sharded_training
+import learning.sharded_training
 from actors.modality import modality_names
-from actors.model_file import load_models
 from actors.region_grid import DEFAULT_GRID, RegionGrid
-from actors.sharded_training import (
+from learning.model_file import load_models
+from learning.sharded_training import (
     ShardJob,
     checkpoint_files,
     checkpoint_path,
@@ -25,7 +25,7 @@ from actors.sharded_training import (
     shard_seed,
     train_sharded,
 )
-from actors.training import train_models
+from learning.training import train_models
 from runtime import InputError
 from runtime.cli import main
 from world import WorldParams
@@ -91,12 +91,12 @@ def test_the_model_depends_on_the_shards_not_on_the_workers():
 
 
 def test_train_with_shards_names_them_in_created_by(tmp_path, capsys, monkeypatch):
-    real = actors.sharded_training.train_sharded
+    real = learning.sharded_training.train_sharded
 
     def one_sample_per_schema(params, samples_per_schema, seed, shards, **options):
         return real(params, 1, seed, shards, **options)  # the flag's minimum, 10, takes a minute
 
-    monkeypatch.setattr(actors.sharded_training, "train_sharded", one_sample_per_schema)
+    monkeypatch.setattr(learning.sharded_training, "train_sharded", one_sample_per_schema)
     monkeypatch.chdir(tmp_path)
     grid = ["--set", "schemas.region_width_p1=0.5", "--set", "schemas.region_width_p2=0.5"]
     assert main(["train", "--seed", "3", "--samples-per-schema", "10", "--shards", "2", "--workers", "1", *grid]) == 0
@@ -181,12 +181,12 @@ def test_a_resumed_training_loads_the_finished_shards_and_gives_the_same_model(t
 def test_train_resumes_from_its_shards_removes_them_with_the_model_and_never_restarts_over_them(
     tmp_path, capsys, monkeypatch
 ):
-    real = actors.sharded_training.train_sharded
+    real = learning.sharded_training.train_sharded
 
     def one_sample_per_schema(params, samples_per_schema, seed, shards, **options):
         return real(params, 1, seed, shards, **options)
 
-    monkeypatch.setattr(actors.sharded_training, "train_sharded", one_sample_per_schema)
+    monkeypatch.setattr(learning.sharded_training, "train_sharded", one_sample_per_schema)
     monkeypatch.chdir(tmp_path)
     grid = ["--set", "schemas.region_width_p1=0.5", "--set", "schemas.region_width_p2=0.5"]
     argv = ["train", "--seed", "3", "--samples-per-schema", "10", "--shards", "2", "--workers", "1", *grid]

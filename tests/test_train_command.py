@@ -8,10 +8,10 @@ import json
 
 import pytest
 
-import actors.training
-from actors.model_file import load_models, world_param_differences
-from actors.train_command import ProgressDisplay, command_line
-from actors.training import DEFAULT_SEED, TrainingSnapshot
+import learning.training
+from learning.model_file import load_models, world_param_differences
+from learning.train_command import ProgressDisplay, command_line
+from learning.training import DEFAULT_SEED, TrainingSnapshot
 from runtime.cli import build_parser, main
 from world import WorldParams
 
@@ -70,7 +70,7 @@ def test_train_refuses_a_negative_seed(capsys):
 
 
 def test_train_refuses_an_output_in_a_missing_directory_before_training(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(actors.training, "train_models", lambda *a, **k: pytest.fail("trained anyway"))
+    monkeypatch.setattr(learning.training, "train_models", lambda *a, **k: pytest.fail("trained anyway"))
     out = tmp_path / "missing" / "m.json"
     assert main(["train", "--out", str(out)]) == 2
     assert _error_line(capsys) == f"schemabot train: error: --out {out}: directory {out.parent} does not exist"
@@ -90,12 +90,12 @@ def test_train_refuses_an_unknown_scenario(capsys):
 
 
 def test_train_writes_a_loadable_model_with_its_command_line_and_reports_quality(tmp_path, capsys, monkeypatch):
-    real = actors.training.train_models
+    real = learning.training.train_models
 
     def one_sample_per_schema(params, samples_per_schema, seed, **options):
         return real(params, 1, seed, **options)  # the flag's minimum, 10, takes a minute
 
-    monkeypatch.setattr(actors.training, "train_models", one_sample_per_schema)
+    monkeypatch.setattr(learning.training, "train_models", one_sample_per_schema)
     monkeypatch.chdir(tmp_path)
     assert main(["train", "--seed", "3", "--samples-per-schema", "10"]) == 0
     captured = capsys.readouterr()

@@ -23,9 +23,9 @@ from actors.explorer import (
 )
 from actors.messages import ActionEvent, Percept
 from actors.modality import modality_bounds, modality_names
-from actors.model_file import load_models, models_document
 from actors.region_grid import DEFAULT_GRID
-from actors.training import TrainingResult, spawn_training_actors, train_models
+from learning.model_file import load_models, models_document
+from learning.training import TrainingResult, spawn_training_actors, train_models
 from runtime import Actor, ActorSystem, VirtualClock, fifo
 from world import WorldParams
 

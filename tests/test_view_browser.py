@@ -25,9 +25,9 @@ import urllib.request
 import pytest
 
 from actors.region_grid import DEFAULT_GRID
-from actors.view.frame import COLOURS, hex_rgb
-from actors.view.state import read_trace
 from runtime import RunOptions, load_scenario, run_scenario
+from view.frame import COLOURS, hex_rgb
+from view.state import read_trace
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMEDRIVER = "/usr/bin/chromedriver"

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from actors.view.frame import COLOURS, FrameEvent, FrameState, hex_rgb, render_frame, world_to_pixel
+from view.frame import COLOURS, FrameEvent, FrameState, hex_rgb, render_frame, world_to_pixel
 from world import World, WorldParams
 
 

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from actors.view.frame import COLOURS, hex_rgb, world_to_pixel
-from actors.view.state import read_trace
 from runtime import RunOptions, load_scenario, run_scenario
 from runtime.cli import main
+from view.frame import COLOURS, hex_rgb, world_to_pixel
+from view.state import read_trace
 from world import TICK_SECONDS
 
 DURATION = 4.0  # [s] simulated

@@ -162,7 +162,7 @@ def write_references(results: Path) -> None:
     """scenarios/references.json: random actions' accumulated reward in figure5-left (mean, 95 % CI).
 
     ``schemabot run`` prints it beside an episode of the same duration scored by the same reward
-    (``actors.system.reference_lines``), so a reader knows what a number means.
+    (``robot.wiring.reference_lines``), so a reader knows what a number means.
     """
     from scipy import stats
 

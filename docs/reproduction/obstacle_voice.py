@@ -28,9 +28,9 @@ import sys
 
 import numpy as np
 
-from actors.model_file import load_models
-from actors.model_lookup import bundled_model_path
 from actors.region_grid import DEFAULT_GRID
+from learning.model_file import load_models
+from learning.model_lookup import bundled_model_path
 from runtime.errors import InputError
 from runtime.trace import read_trace
 from world.reward import RewardParams, predator_proximity, prey_proximity, wall_band

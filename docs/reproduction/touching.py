@@ -30,11 +30,11 @@ import sys
 import numpy as np
 
 from actors.modality import modality_bounds
-from actors.model_file import load_models
-from actors.model_lookup import bundled_model_path
 from actors.perception import directional_minima
 from actors.region_grid import DEFAULT_GRID
 from actors.world_actor import CONTACT_GAP
+from learning.model_file import load_models
+from learning.model_lookup import bundled_model_path
 from runtime.errors import InputError
 from runtime.trace import read_trace
 from world import TICK_SECONDS, WorldParams

@@ -25,12 +25,12 @@ from pathlib import Path
 import numpy as np
 from grid import episode  # grid.py beside this script: one episode's figures
 
-from actors import system as actors_system
-from actors.fitting import fit_linear_schema
-from actors.model_file import load_models, save_models
-from actors.model_lookup import bundled_model_path
 from actors.schema import SchemaActor
 from actors.schema_model import SchemaModels
+from learning.fitting import fit_linear_schema
+from learning.model_file import load_models, save_models
+from learning.model_lookup import bundled_model_path
+from robot import wiring as robot_wiring
 from world.reward import wall_contact
 
 EPS = 0.05  # [m] chosen offline on the samples (obstacle_models.py), before any episode
@@ -98,8 +98,8 @@ def main(argv: list[str]) -> int:
         print(__doc__.split("\n\n")[1], file=sys.stderr)
         return 2
     model, first, last, duration, out_path = argv[1:]
-    original = actors_system.RobotSystem.schema_class
-    actors_system.RobotSystem.schema_class = lambda self, modality: (  # type: ignore[method-assign]
+    original = robot_wiring.RobotSystem.schema_class
+    robot_wiring.RobotSystem.schema_class = lambda self, modality: (  # type: ignore[method-assign]
         LogObstacleSchema if modality == "obstacles" else original(self, modality)
     )
     processes = ("serial", "continuous", "continuous-leaky")

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-import actors.training as training
+import learning.training as training
 from runtime import load_scenario
 from world.reward import wall_band
 

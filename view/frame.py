@@ -3,7 +3,7 @@
 :class:`FrameState` is plain data — walls, the robot's pose and its rays' hit points, prey,
 predators, the recent trail and the events of the moment — built from a live
 :class:`~world.World` (:meth:`FrameState.from_world`, e.g. a Gymnasium ``rgb_array``
-render) or from a recorded trace (:mod:`actors.view.state`).  :func:`render_frame` draws it
+render) or from a recorded trace (:mod:`view.state`).  :func:`render_frame` draws it
 as an ``(H, W, 3)`` ``uint8`` array; :func:`world_to_pixel` says where a world point lands,
 so a test (or a caption) can find the robot in a frame.
 

@@ -7,7 +7,7 @@ messages:
 
 * server → page: ``{"type": "hello", ...}`` once (the world's geometry, the colours, the
   run, and for a replay its moments and reward curve), then ``{"type": "frame", ...}``
-  (:meth:`actors.view.state.Episode.frame_json` and the controls' state), and ``{"type":
+  (:meth:`view.state.Episode.frame_json` and the controls' state), and ``{"type":
   "end"}`` when a live run ends;
 * page → server: ``{"cmd": "ack"}`` after drawing a frame, and the controls: ``pause``,
   ``play``, ``step``, ``pace`` (``speed``: simulated s per wall s, 0 for as fast as
@@ -40,11 +40,11 @@ from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 
 from actors.messages import ActionEvent
-from actors.view.frame import COLOURS
-from actors.view.state import MOMENTS, Episode
 from runtime.clock import VIRTUAL_RESOLUTION
 from runtime.live import wall_wait
 from runtime.trace import TopicFilter, TraceEvent
+from view.frame import COLOURS
+from view.state import MOMENTS, Episode
 from world import TICK_SECONDS
 
 STATIC = {
@@ -63,7 +63,7 @@ FRAME_RATE = 30.0  # [frames/s] wall, per page at most (ours: smooth to the eye,
 
 
 def _static(name: str) -> bytes:
-    return (importlib.resources.files("actors.view") / "static" / name).read_bytes()
+    return (importlib.resources.files("view") / "static" / name).read_bytes()
 
 
 class _Page:

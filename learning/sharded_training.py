@@ -8,7 +8,7 @@ world: shard k's root seed is drawn from ``SeedSequence(seed, spawn_key=(K, k))`
 the seed itself).  Each shard's
 explorer draws its actions in its own regions only, until each of them holds N + N // 4 samples
 in every modality; then the samples of all shards are fitted as one training's
-(:func:`actors.training.fit_samples`) and written as one model file.
+(:func:`learning.training.fit_samples`) and written as one model file.
 
 What it changes: the samples of a region come from one shard's world, so a model trained with K
 shards is not the model of one training with the same seed (K = 1 is exactly ``schemabot
@@ -43,7 +43,7 @@ import numpy as np
 from actors.explorer import RESET_EVERY, held_out_size
 from actors.modality import modality_names
 from actors.region_grid import DEFAULT_OBSTACLE_TARGET, RegionGrid
-from actors.training import (
+from learning.training import (
     CollectedSamples,
     TrainingResult,
     TrainingSnapshot,

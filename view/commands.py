@@ -21,9 +21,9 @@ def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | No
     from actors.modality import modal_reward
     from actors.motor import MotorActor
     from actors.region_grid import scenario_grid
-    from actors.view.server import LIVE_WINDOW, LiveView
-    from actors.view.state import Episode
     from runtime.runner import scenario_info
+    from view.server import LIVE_WINDOW, LiveView
+    from view.state import Episode
 
     controller = scenario.section("controller")
     info = {**scenario_info(scenario), "controller": controller.kind}
@@ -68,8 +68,8 @@ def add_view_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def view_main(args: argparse.Namespace) -> int:
-    from actors.view.server import ReplayView
-    from actors.view.state import read_trace
+    from view.server import ReplayView
+    from view.state import read_trace
 
     episode = read_trace(args.trace)
     notes = (
@@ -153,8 +153,8 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def render_main(args: argparse.Namespace) -> int:
-    from actors.view.clip import check_out, clip_ticks, write_clip
-    from actors.view.state import read_trace
+    from view.clip import check_out, clip_ticks, write_clip
+    from view.state import read_trace
 
     if args.fps > 100:
         raise InputError(f"--fps {args.fps:g}: at most 100 frames per second")

@@ -1,7 +1,7 @@
 """Which schema models a scenario names, and whether they fit it: ``[controller] model``.
 
 A bare name (no folder, no ``.json``) is a bundled model, ``scenarios/models/<name>.json``;
-anything else is a path to a model file (:mod:`actors.model_file`).  Loaded models are checked
+anything else is a path to a model file (:mod:`learning.model_file`).  Loaded models are checked
 against the scenario: its world's sensing (a model trained under other sensing parameters is
 refused; other world differences are warned about), its ``[schemas]`` region grid and obstacle
 target.  Each refusal is one line (``InputError``, exit status 2).
@@ -14,9 +14,9 @@ import os
 import sys
 from typing import Any
 
-from actors.model_file import load_models, world_param_differences
 from actors.region_grid import RegionGrid
 from actors.schema_model import SchemaModels
+from learning.model_file import load_models, world_param_differences
 from runtime import InputError
 from world import WorldParams
 

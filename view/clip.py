@@ -1,4 +1,4 @@
-"""Clips of an episode: frames drawn by :mod:`actors.view.frame`, written as a GIF (Pillow) or
+"""Clips of an episode: frames drawn by :mod:`view.frame`, written as a GIF (Pillow) or
 an MP4 (ffmpeg, when it is installed), atomically."""
 
 from __future__ import annotations
@@ -10,10 +10,10 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from actors.view.frame import COLOURS, hex_rgb, render_frame
-from actors.view.state import Episode
 from runtime import InputError
 from runtime.files import check_destination, replacing
+from view.frame import COLOURS, hex_rgb, render_frame
+from view.state import Episode
 from world import TICK_SECONDS
 
 FORMATS = (".gif", ".mp4")

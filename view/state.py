@@ -4,7 +4,7 @@ An :class:`Episode` is fed the traced messages of a run in order — the raw dat
 modality (``raw.obstacles``, ``raw.prey``, ``raw.predator``: the world at each tick;
 ``actors.modality``), ``blackboard.region`` (each region's summed value, when ``[controller]
 publish_region_values`` is on) and ``motor.action`` (the action log) — from a live run
-(:mod:`actors.view.server`) or from a recording (:func:`read_trace`).  It keeps, per tick,
+(:mod:`view.server`) or from a recording (:func:`read_trace`).  It keeps, per tick,
 what a frame needs and derives what the trace does not carry:
 
 * the modal rewards of the true percepts and the accumulated reward, recomputed from the raw
@@ -35,10 +35,10 @@ from typing import Any
 from actors.dmp import DmpTrajectory
 from actors.modality import modal_reward, modalities, raw_sources
 from actors.region_grid import RegionGrid, scenario_grid
-from actors.view.frame import FrameEvent, FrameState
 from actors.world_actor import TrueModalRewards
 from runtime import InputError, Scenario
 from runtime.trace import open_trace
+from view.frame import FrameEvent, FrameState
 from world import TICK_HZ, TICK_SECONDS, ModalReward, WorldParams
 
 # What the view reads besides each modality's raw data (raw_topics): the region values and the action log.
@@ -393,7 +393,7 @@ class Episode:
         return points
 
     def frame_state(self, tick: int, caption: bool = True) -> FrameState:
-        """The world at ``tick`` as :func:`~actors.view.frame.render_frame` draws it."""
+        """The world at ``tick`` as :func:`~view.frame.render_frame` draws it."""
         index = tick - self.first
         recent = self.moments_between(tick - int(EVENT_SECONDS * TICK_HZ), tick)
         events = tuple(FrameEvent(m.kind, m.x, m.y) for m in recent if m.kind != "action")

@@ -1,5 +1,5 @@
-// schemabot's view: draws what the server sends (see actors/view/server.py for the protocol).
-// Plain canvas, no library. The world is drawn as actors/view/frame.py draws it, same colours.
+// schemabot's view: draws what the server sends (see view/server.py for the protocol).
+// Plain canvas, no library. The world is drawn as view/frame.py draws it, same colours.
 "use strict";
 
 const params = new URLSearchParams(location.search);

@@ -28,13 +28,13 @@ from actors.explorer import (
     RecorderProgress,
     held_out_size,
 )
-from actors.fitting import QualityReport, fit_linear_schema, models_from_fits, quality_report
 from actors.modality import modal_reward, modalities, modality_names
 from actors.motor import MotorActor
 from actors.region_grid import DEFAULT_OBSTACLE_TARGET, RegionGrid
 from actors.schema_model import SchemaKey, SchemaModels
 from actors.sensor import SensorActor
 from actors.world_actor import WorldActor
+from learning.fitting import QualityReport, fit_linear_schema, models_from_fits, quality_report
 from runtime import Actor, ActorSystem, Envelope, InputError, VirtualClock, fifo
 from runtime.clock import wall_time
 from runtime.signals import stopping_on_signals

@@ -7,7 +7,7 @@ bundled `random` scenario, changed by any ``--set``), shows its progress on stde
 held-out quality report and writes the model file atomically.  The file records ``created_by``:
 the command line that reproduces it, with every option spelled out (defaults included, and each
 ``--set`` in order), so it does not depend on how it was typed.  ``--shards K [--workers W]
-[--resume]`` trains in K independent shards (:mod:`actors.sharded_training`), each kept in
+[--resume]`` trains in K independent shards (:mod:`learning.sharded_training`), each kept in
 ``OUT.shards`` when it finishes, so that ``--resume`` continues a stopped training.
 
 ``schemabot models FILE [--scenario NAME_OR_PATH]`` prints a model file's metadata, the world
@@ -32,7 +32,7 @@ from runtime.clock import wall_time
 from runtime.files import check_destination, shown
 
 if TYPE_CHECKING:  # the CLI imports this module to list its commands: training is imported when it runs
-    from actors.training import TrainingSnapshot
+    from learning.training import TrainingSnapshot
 
 SAMPLES_RANGE = (10, 1000)  # accepted --samples-per-schema (the issue: N from 10 to 1000)
 DEFAULT_OUT = "models.json"  # ours: in the current directory, like most tools' outputs
@@ -64,7 +64,7 @@ def _default_scenario() -> str:
 class ProgressDisplay:
     """Training progress on a stream: updated in place on a terminal, one line per 10% otherwise.
 
-    Called with a :class:`~actors.training.TrainingSnapshot` after every action; it decides
+    Called with a :class:`~learning.training.TrainingSnapshot` after every action; it decides
     by wall time whether to draw (``now`` is injectable for tests).  The ETA extrapolates the
     wall time spent so far by the samples kept in it.  ``resumed``: the first snapshot is what an
     earlier run did (a ``--resume``), so the speed and the ETA count only what comes after it.
@@ -181,7 +181,7 @@ def _world_of(spec: str, overrides: list[str] | None = None):
 
 
 def add_train_arguments(parser: argparse.ArgumentParser) -> None:
-    from actors.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA
+    from learning.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA
 
     low, high = SAMPLES_RANGE
     parser.add_argument(
@@ -247,7 +247,7 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
 def _finished_shards(args, world, grid, obstacle_target: str, checkpoints: str) -> dict:
     """The shards a ``--resume`` takes from ``checkpoints``, each checked before anything runs;
     InputError if there are some and ``--resume`` is not given, or ``--resume`` without shards."""
-    from actors.sharded_training import checkpoint_files, load_checkpoints, shard_jobs
+    from learning.sharded_training import checkpoint_files, load_checkpoints, shard_jobs
 
     shards, resume = getattr(args, "shards", 1), getattr(args, "resume", False)
     if shards == 1:
@@ -267,11 +267,11 @@ def _finished_shards(args, world, grid, obstacle_target: str, checkpoints: str) 
 
 
 def train_main(args: argparse.Namespace) -> int:
-    from actors.fitting import format_quality_report
     from actors.modality import modality_names
-    from actors.model_file import save_models
     from actors.region_grid import OBSTACLE_TARGET_TEXT, scenario_grid, scenario_schemas
-    from actors.training import train_models
+    from learning.fitting import format_quality_report
+    from learning.model_file import save_models
+    from learning.training import train_models
     from runtime.log import default_log_path, make_logger
 
     scenario = _world_of(args.scenario or _default_scenario(), args.set)
@@ -307,7 +307,7 @@ def train_main(args: argparse.Namespace) -> int:
     log, log_file = make_logger(default_log_path("train"))
     try:
         if shards > 1:
-            from actors.sharded_training import train_sharded
+            from learning.sharded_training import train_sharded
 
             try:
                 result = train_sharded(
@@ -324,7 +324,7 @@ def train_main(args: argparse.Namespace) -> int:
                     finished=finished,
                 )
             except KeyboardInterrupt:
-                from actors.sharded_training import checkpoint_files
+                from learning.sharded_training import checkpoint_files
 
                 kept = len(checkpoint_files(checkpoints))
                 if kept:
@@ -352,7 +352,7 @@ def train_main(args: argparse.Namespace) -> int:
         log_file.close()
     digest = save_models(args.out, result.models)
     if shards > 1:
-        from actors.sharded_training import remove_checkpoints
+        from learning.sharded_training import remove_checkpoints
 
         remove_checkpoints(checkpoints)  # the model holds them now
     timing = (
@@ -409,9 +409,9 @@ def add_models_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def models_main(args: argparse.Namespace) -> int:
-    from actors.fitting import format_quality_report
-    from actors.model_file import load_models, world_param_differences
-    from actors.model_lookup import bundled_model_names, bundled_model_path
+    from learning.fitting import format_quality_report
+    from learning.model_file import load_models, world_param_differences
+    from learning.model_lookup import bundled_model_names, bundled_model_path
 
     path = args.file
     bare = not (path.endswith(".json") or "/" in path or os.sep in path)

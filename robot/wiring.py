@@ -19,13 +19,13 @@ from typing import Any
 
 from actors.control import ControlContext, ControlProcess, control_process, control_processes, controller_section
 from actors.modality import modal_reward, modalities, modality_names
-from actors.model_lookup import check_model_grid, load_controller_models
 from actors.motor import MotorActor, MotorListener
 from actors.region_grid import OBSTACLE_TARGET_TEXT, RegionGrid, SchemasSection, scenario_grid, scenario_schemas
 from actors.schema import SchemaActor
 from actors.schema_model import SchemaModels
 from actors.sensor import SensorActor
 from actors.world_actor import WorldActor
+from learning.model_lookup import check_model_grid, load_controller_models
 from runtime import ActorSystem, Command, InputError, Scenario
 from world import ModalReward, RewardParams, WorldParams
 from world.reward import fused_implementation
@@ -213,14 +213,14 @@ class RobotSystem:
         return f"reward {system.actor('world', WorldActor).accumulated_reward:.2f}"
 
     def commands(self) -> list[Command]:
-        from actors.train_command import TRAIN_COMMANDS  # only the CLI needs it
-        from actors.view.commands import VIEW_COMMANDS
+        from learning.train_command import TRAIN_COMMANDS  # only the CLI needs it
+        from view.commands import VIEW_COMMANDS
 
         return list(TRAIN_COMMANDS) + list(VIEW_COMMANDS)
 
-    # ``schemabot run --view`` (actors/view; runtime/scenario.py says what these return)
+    # ``schemabot run --view`` (view/; runtime/scenario.py says what these return)
     def live_view(self, scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
-        from actors.view.commands import live_view
+        from view.commands import live_view
 
         return live_view(scenario, system, gate, port)
 
