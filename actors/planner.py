@@ -20,7 +20,7 @@ import numpy as np
 
 from actors.control import ControlContext, ControlProcess, ModelSettings
 from actors.messages import ActionRequest, Percept
-from actors.modality import modality_bounds
+from actors.modality import Modality
 from actors.randomness import actor_generator
 from actors.schema_model import SchemaModels
 from runtime import LATEST, Actor, Envelope, fifo
@@ -57,20 +57,21 @@ class ForwardSearch:
         depth: int,
         width: int,
         reward: ModalReward,
-        modalities: Sequence[str],
+        modalities: Sequence[Modality],
     ) -> None:
+        """``modalities``: those the planner predicts all at once, in the order it sums their rewards."""
         self.reward = reward
         self.depth = depth
         self.width = width
-        self.modalities = tuple(modalities)
+        self.modalities = tuple(m.name for m in modalities)
         self.grid = grid = models.grid  # the models' region grid (the scenario's, checked on loading)
         # (modalities, regions, 4, 7): every schema's weights, gathered per leaf at prediction time
         self.weights = np.stack(
             [np.stack([models.model(mod, r).weights for r in range(grid.n_regions)]) for mod in self.modalities]
         )
-        bounds = modality_bounds(params)
-        self.low = np.array([bounds[mod][0] for mod in self.modalities])  # (modalities, 4)
-        self.high = np.array([bounds[mod][1] for mod in self.modalities])
+        bounds = [m.check(params) for m in modalities]
+        self.low = np.array([low for low, _ in bounds])  # (modalities, 4)
+        self.high = np.array([high for _, high in bounds])
 
     def decide(self, percepts: np.ndarray, rng: np.random.Generator) -> tuple[tuple[float, float], int]:
         """Best first action from ``percepts`` (modalities, 4); also returns how many predictions were made."""
@@ -123,7 +124,7 @@ class ForwardSearchPlanner(Actor):
         depth: int,
         width: int,
         reward: ModalReward,
-        modalities: Sequence[str],
+        modalities: Sequence[Modality],
     ) -> None:
         self.search = ForwardSearch(models, params, depth, width, reward, modalities)
         self.latest: dict[str, tuple[float, ...]] = {}

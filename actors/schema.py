@@ -109,7 +109,7 @@ def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> 
     models = context.models()
     competition = RegionCompetition(
         settings,
-        context.modalities,
+        [m.name for m in context.modalities],
         seed=context.system.seed,
         continuous=continuous,
         leaky=leaky,
@@ -117,7 +117,7 @@ def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> 
         missing_schema=context.missing_schema,
     )
     context.motor_listeners.append(competition)
-    for modality in context.modalities:
+    for modality in (m.name for m in context.modalities):
         for region in range(context.grid.n_regions):
             context.system.spawn(
                 context.schema_class(modality),

@@ -68,7 +68,7 @@ class TrueModalRewards:
 class WorldActor(Actor):
     """Owns the :class:`~world.World`; the only actor that sees the global state.
 
-    ``modalities``: the robot's (``actors.modality.modalities()``); the world publishes the raw
+    ``modalities``: the robot's (``actors.registry.modalities()``); the world publishes the raw
     data they read and scores the episode on their true percepts with ``reward``.
     """
 

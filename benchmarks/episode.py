@@ -14,7 +14,7 @@ import os
 import statistics
 import tempfile
 
-from actors.modality import modal_reward
+from actors.registry import modal_reward
 from benchmarks import require_at_least, require_seconds
 from runtime import RunOptions, load_scenario, run_scenario
 from world.reward import fused_implementation

@@ -82,8 +82,8 @@ _FOLDER: list[tempfile.TemporaryDirectory] = []  # removed when the process ends
 
 def grid_models(widths=WIDTHS) -> dict[float, str]:
     """A model file of untrained models per grid, written once per process to a temporary folder."""
-    from actors.modality import modality_names
     from actors.region_grid import RegionGrid
+    from actors.registry import modality_names
     from actors.schema_model import untrained_models
     from learning.model_file import save_models
 
@@ -99,8 +99,8 @@ def grid_models(widths=WIDTHS) -> dict[float, str]:
 
 def measure_pass(widths, seconds: float) -> tuple[float, list[GridRun]]:
     """One pass: the schema-free run (its wall time [s]) and, per grid, the episode and its floor."""
-    from actors.modality import modality_names
     from actors.region_grid import RegionGrid
+    from actors.registry import modality_names
 
     paths = grid_models(widths)
     gc.collect()  # the garbage of the previous run is not this run's cost

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from actors.modality import modal_reward
+from actors.registry import modal_reward
 from benchmarks import require_at_least, require_seconds
 from benchmarks.episode import run_episode
 from benchmarks.floor import run_floor

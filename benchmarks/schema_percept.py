@@ -146,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         refuse(PROG, str(exc))
     from actors.competition import SchemaSettings
-    from actors.control import control_processes
+    from actors.registry import control_processes
 
     schema_kinds = [name for name, p in control_processes().items() if issubclass(p.settings, SchemaSettings)]
     if kind not in schema_kinds:

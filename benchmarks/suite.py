@@ -940,7 +940,7 @@ def machine() -> dict[str, str]:
         ).stdout.strip()
         or "unknown"
     )
-    from actors.modality import modal_reward
+    from actors.registry import modal_reward
     from world.reward import fused_implementation
 
     return {

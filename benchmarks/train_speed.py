@@ -38,9 +38,10 @@ import numpy as np
 
 from actors.explorer import ExplorerActor, RecorderActor
 from actors.messages import MotorCommand, Percept, RawCreatures, RawObstacles
-from actors.modality import modal_reward, modalities, modality_names, raw_sources
+from actors.modality import raw_sources
 from actors.motor import MotorActor
 from actors.region_grid import DEFAULT_GRID
+from actors.registry import modal_reward, modalities, modality_names
 from actors.sensor import SensorActor
 from actors.world_actor import TrueModalRewards, WorldActor
 from benchmarks import require_at_least, require_seconds
@@ -274,7 +275,7 @@ def time_world_parts(seconds: float, seed: int) -> dict[str, float]:
     """
     world = World(WorldParams())
     world.reset(seed)
-    sources = raw_sources()
+    sources = raw_sources(modalities())
     true_rewards = TrueModalRewards(modalities(), world.params, modal_reward())
     ticks = round(seconds * TICK_HZ)
     commands = iter(np.random.default_rng(seed).uniform(-1.0, 1.0, (ticks // 30 + 1, 2)).tolist())

@@ -20,8 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from actors.modality import PERCEPT_SIZE, modality_names
+from actors.modality import PERCEPT_SIZE
 from actors.region_grid import DEFAULT_OBSTACLE_TARGET, RegionGrid
+from actors.registry import modality_names
 from actors.schema_model import ACTION_SIZE, FULL_RANK, LinearSchemaModel, SchemaKey, SchemaModels, design_matrix
 
 # ours: singular values of the design matrix below this fraction of the largest are treated as

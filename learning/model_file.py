@@ -72,8 +72,9 @@ from typing import NoReturn
 
 import numpy as np
 
-from actors.modality import PERCEPT_SIZE, modality_names
+from actors.modality import PERCEPT_SIZE
 from actors.region_grid import DEFAULT_GRID, OBSTACLE_TARGETS, RegionGrid
+from actors.registry import modality_names
 from actors.schema_model import FEATURE_SIZE, FULL_RANK, LinearSchemaModel, SchemaModels
 from runtime.errors import InputError
 from runtime.files import MODEL_LIMIT, atomic_write, read_input

@@ -41,8 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from actors.explorer import RESET_EVERY, held_out_size
-from actors.modality import modality_names
 from actors.region_grid import DEFAULT_OBSTACLE_TARGET, RegionGrid
+from actors.registry import modality_names
 from learning.training import (
     CollectedSamples,
     TrainingResult,

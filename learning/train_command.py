@@ -267,8 +267,8 @@ def _finished_shards(args, world, grid, obstacle_target: str, checkpoints: str) 
 
 
 def train_main(args: argparse.Namespace) -> int:
-    from actors.modality import modality_names
     from actors.region_grid import OBSTACLE_TARGET_TEXT, scenario_grid, scenario_schemas
+    from actors.registry import modality_names
     from learning.fitting import format_quality_report
     from learning.model_file import save_models
     from learning.training import train_models

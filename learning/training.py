@@ -28,9 +28,9 @@ from actors.explorer import (
     RecorderProgress,
     held_out_size,
 )
-from actors.modality import modal_reward, modalities, modality_names
 from actors.motor import MotorActor
 from actors.region_grid import DEFAULT_OBSTACLE_TARGET, RegionGrid
+from actors.registry import modal_reward, modalities, modality_names
 from actors.schema_model import SchemaKey, SchemaModels
 from actors.sensor import SensorActor
 from actors.world_actor import WorldActor

@@ -17,10 +17,17 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from actors.control import ControlContext, ControlProcess, control_process, control_processes, controller_section
-from actors.modality import modal_reward, modalities, modality_names
+from actors.control import ControlContext, ControlProcess
 from actors.motor import MotorActor, MotorListener
 from actors.region_grid import OBSTACLE_TARGET_TEXT, RegionGrid, SchemasSection, scenario_grid, scenario_schemas
+from actors.registry import (
+    control_process,
+    control_processes,
+    controller_section,
+    modal_reward,
+    modalities,
+    modality_names,
+)
 from actors.schema import SchemaActor
 from actors.schema_model import SchemaModels
 from actors.sensor import SensorActor
@@ -98,13 +105,13 @@ def reference_lines(summary: Mapping[str, Any], references: list[dict[str, Any]]
 
 class RobotSystem:
     """The :class:`runtime.SystemSpec` of schemabot's robot: its modalities are the registered ones
-    (:mod:`actors.modality`), its control processes the registered ones (:mod:`actors.control`)."""
+    (:mod:`actors.registry`), and so are its control processes."""
 
     name = "robot"
 
     @property
     def modalities(self) -> tuple[str, ...]:
-        """The names of the robot's modalities (:func:`actors.modality.modality_names`)."""
+        """The names of the robot's modalities (:func:`actors.registry.modality_names`)."""
         return modality_names()
 
     @property
@@ -150,7 +157,7 @@ class RobotSystem:
                 settings=process.settings_from(section),
                 params=params,
                 reward=reward,
-                modalities=self.modalities,
+                modalities=modalities(),
                 grid=grid,
                 motor_listeners=listeners,
                 load_models=load,

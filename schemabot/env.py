@@ -16,7 +16,7 @@ Observation
     paper's three): obstacles (d_N, d_E, d_S, d_W) [m] in [0, ray_range]; the closest prey
     (x, y, vx, vy) and the closest predator (x, y, vx, vy) in the robot's frame, [m] in
     ±position_range and [m/s] in ±velocity_range (each modality's bounds,
-    :func:`actors.modality.modality_bounds`; 2 m, 20 m and 3 m/s by default).
+    :func:`actors.registry.modality_bounds`; 2 m, 20 m and 3 m/s by default).
     ``info["percepts"]`` has them by modality.
 Action
     p = (p1, p2) ∈ [0, 1] × [−1, 1] (§4.3): the DMP's initial force and torque, as fractions
@@ -54,9 +54,10 @@ import numpy as np
 from gymnasium import spaces
 
 from actors.dmp import DmpTrajectory
-from actors.modality import modal_reward, modalities, raw_sources
+from actors.modality import raw_sources
 from actors.perception import SensorNoise
 from actors.randomness import actor_generator, actor_seed_sequence
+from actors.registry import modal_reward, modalities
 from actors.world_actor import TrueModalRewards
 from runtime import load_scenario
 from runtime.actor import seed_key

@@ -10,9 +10,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from actors.control import ControlContext, ControlProcess, register_control_process
+from actors.control import ControlContext, ControlProcess
 from actors.messages import ActionRequest
 from actors.region_grid import RegionGrid
+from actors.registry import register_control_process
 from runtime import Actor, Envelope, fifo
 
 

@@ -1,4 +1,4 @@
-"""The control-process registry (actors/control.py): declared once, found by name, [controller] derived."""
+"""The control processes (actors/control.py, actors/registry.py): declared once, found by name, [controller] derived."""
 
 from __future__ import annotations
 
@@ -10,16 +10,16 @@ from pathlib import Path
 import pytest
 
 from actors.competition import SchemaSettings
-from actors.control import (
-    BUNDLED,
-    ControlProcess,
+from actors.control import ControlProcess
+from actors.planner import ForwardSearchSettings
+from actors.registry import (
+    BUNDLED_PROCESSES,
     control_process,
     control_processes,
     controller_section,
     register_control_process,
     unregister_control_process,
 )
-from actors.planner import ForwardSearchSettings
 from robot.wiring import ROBOT_SYSTEM
 from runtime import RunOptions, ScenarioError, capture_trace, load_scenario, run_scenario
 from runtime.cli import main
@@ -38,8 +38,12 @@ def steady_turn():
 
 def test_the_bundled_processes_are_found_by_name_with_their_motor_policy():
     processes = control_processes()
-    bundled = [getattr(importlib.import_module(spec.partition(":")[0]), spec.partition(":")[2]) for spec in BUNDLED]
-    assert list(processes)[: len(BUNDLED)] == [p.name for p in bundled]  # the bundled ones first, in their order
+    bundled = [
+        getattr(importlib.import_module(spec.partition(":")[0]), spec.partition(":")[2]) for spec in BUNDLED_PROCESSES
+    ]
+    assert list(processes)[: len(BUNDLED_PROCESSES)] == [
+        p.name for p in bundled
+    ]  # the bundled ones first, in their order
     assert {"random", "serial", "continuous", "continuous-leaky", "forward-search"} <= set(processes)  # §5.1, §6
     assert {"continuous", "continuous-leaky"} <= {p.name for p in processes.values() if p.accept_while_busy}
     assert not {"random", "serial", "forward-search"} & {p.name for p in processes.values() if p.accept_while_busy}

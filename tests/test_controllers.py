@@ -10,9 +10,9 @@ import pytest
 
 from actors.affordance import counter_uniforms, local_candidates, resolve_requests, splitmix64, trigger_threshold
 from actors.messages import ActionRequest
-from actors.modality import modal_reward, modality_names
 from actors.motor import MotorActor
 from actors.region_grid import DEFAULT_GRID
+from actors.registry import modal_reward, modality_names
 from actors.schema_model import SchemaModels, schema_keys
 from learning.model_file import save_models
 from runtime import Actor, ActorSystem, RunOptions, VirtualClock, load_scenario, run_scenario

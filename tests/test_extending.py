@@ -12,7 +12,7 @@ from types import MappingProxyType
 import numpy as np
 import pytest
 
-from actors.modality import register_modality, unregister_modality
+from actors.registry import register_modality, unregister_modality
 from actors.schema_model import LinearSchemaModel
 from learning.model_file import load_models, save_models
 from learning.model_lookup import bundled_model_path

@@ -1,7 +1,8 @@
 """DESIGN.md's layers, read from the source: who may import whom, no import cycle, a light kernel.
 
 The import rules are checked on the text of every module (``ast``: every ``import`` statement,
-at module level or inside a function), so an import that only runs on some path counts too.
+at module level or inside a function, and every ``"package.module:NAME"`` string, the way a
+registry names what it loads), so an import that only runs on some path counts too.
 """
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ from __future__ import annotations
 import ast
 import importlib.metadata
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -16,14 +18,21 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("runtime", "lab", "actors", "learning", "view", "robot", "world", "schemabot")  # the layers of code (scenarios/ is data)
+# The layers of code (scenarios/ is data).
+PACKAGES = ("runtime", "world", "actors", "learning", "view", "robot", "lab", "schemabot")
 HEAVY = ("numpy", "scipy", "matplotlib", "dask", "distributed", "pymunk")
 # DESIGN.md's table: what each layer may import besides the standard library and itself.
+# schemabot/ (the public API) may import everything, and nothing inside imports it.
 MAY_IMPORT = {
     "runtime": {"structlog", "looptime"},
     "world": {"numpy", "pymunk"},
+    "actors": {"runtime", "world", "numpy", "scipy"},
+    "learning": {"runtime", "world", "actors", "numpy", "scipy"},
+    "view": {"runtime", "world", "actors", "numpy", "matplotlib", "PIL", "websockets"},
+    "robot": {"runtime", "world", "actors", "learning", "view"},
     "lab": {"runtime", "numpy", "scipy", "matplotlib", "dask", "distributed"},
 }
+SPEC = re.compile(r"^([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*):[A-Za-z_]\w*$")  # "package.module:NAME"
 
 
 def modules(package: str) -> list[Path]:
@@ -58,6 +67,10 @@ def imported(path: Path, *, deferred: bool = True) -> set[str]:
             return
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and not deferred:
             return
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and SPEC.match(node.value):
+            module = SPEC.match(node.value).group(1)  # type: ignore[union-attr]
+            if is_module(module):
+                names.add(module)
         if isinstance(node, ast.Import):
             names.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom):
@@ -71,6 +84,7 @@ def imported(path: Path, *, deferred: bool = True) -> set[str]:
             visit(child)
 
     visit(tree)
+    names.discard(module_name(path))  # a module naming itself ("schemabot.env:ForageEnv") imports nothing
     return names
 
 
@@ -87,6 +101,19 @@ def test_each_layer_imports_only_what_the_design_allows(package):
     assert not found, f"{package}/ may import only {sorted(MAY_IMPORT[package])} and the standard library"
 
 
+def test_every_package_of_code_has_its_rule():
+    assert set(MAY_IMPORT) | {"schemabot"} == set(PACKAGES)
+    assert {path.name for path in ROOT.iterdir() if (path / "__init__.py").exists()} == {
+        *PACKAGES,
+        "scenarios",
+        "benchmarks",
+    }
+
+
+def test_a_registry_names_what_it_loads_and_that_counts_as_an_import():
+    assert {"actors.schema", "actors.perception"} <= imported(ROOT / "actors" / "registry.py")
+
+
 def test_the_kernel_is_found_to_import_nothing_else():
     """The rule above must be able to fail: the kernel's own modules are all read."""
     read = {path.name for path in modules("runtime")}
@@ -97,7 +124,8 @@ def test_the_kernel_is_found_to_import_nothing_else():
 def test_nothing_inside_the_project_imports_the_public_api_package():
     found = [
         f"{path.relative_to(ROOT)}"
-        for package in ("runtime", "lab", "actors", "world")
+        for package in PACKAGES
+        if package != "schemabot"
         for path in modules(package)
         if "schemabot" in top_levels(path)
     ]
@@ -134,8 +162,9 @@ def test_no_module_imports_itself_through_others_when_imported():
     assert not cycles(PACKAGES, deferred=False)
 
 
-def test_the_kernel_the_laboratory_the_world_and_the_api_have_no_cycle_even_through_deferred_imports():
-    assert not cycles(("runtime", "lab", "world", "schemabot"), deferred=True)
+def test_no_module_imports_itself_through_others_even_through_deferred_imports():
+    assert "learning.train_command" in imported(ROOT / "robot" / "wiring.py", deferred=True)  # deferred, read
+    assert not cycles(PACKAGES, deferred=True)
 
 
 def test_the_cycle_finder_finds_a_cycle(tmp_path, monkeypatch):

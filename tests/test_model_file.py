@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from actors.modality import modality_names
 from actors.region_grid import DEFAULT_GRID
+from actors.registry import modality_names
 from actors.schema_model import LinearSchemaModel, SchemaModels, schema_keys
 from learning.model_file import (
     FORMAT_NAME,

@@ -11,18 +11,17 @@ from pathlib import Path
 
 import pytest
 
-from actors.modality import (
-    Modality,
+from actors.modality import Modality, raw_sources
+from actors.perception import OBSTACLES, PREDATOR, PREY, RAW_PREY
+from actors.registry import (
     modal_reward,
     modalities,
     modality,
     modality_bounds,
     modality_names,
-    raw_sources,
     register_modality,
     unregister_modality,
 )
-from actors.perception import OBSTACLES, PREDATOR, PREY, RAW_PREY
 from world import ModalShapes, WorldParams
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -51,7 +50,7 @@ def test_each_raw_source_is_published_once_whoever_reads_it():
     twin = dataclasses.replace(PREY, name="prey-twin", reward=ModalShapes({"twin": lambda x, y, vx, vy: 0.0}))
     register_modality(twin)
     try:
-        assert [source.topic for source in raw_sources()] == ["raw.obstacles", "raw.prey", "raw.predator"]
+        assert [source.topic for source in raw_sources(modalities())] == ["raw.obstacles", "raw.prey", "raw.predator"]
         assert twin.raw is RAW_PREY and modality_names()[-1] == "prey-twin"
         assert set(modal_reward().functions) == set(modality_names())
         assert modality_bounds(WorldParams())["prey-twin"] == modality_bounds(WorldParams())["prey"]
@@ -104,7 +103,7 @@ def _install_outside_process(folder: Path) -> dict[str, str]:
 def test_an_installed_outside_control_process_breaks_no_test(tmp_path):
     env = _install_outside_process(tmp_path)
     found = subprocess.run(
-        [sys.executable, "-c", "from actors.control import control_processes; print(list(control_processes()))"],
+        [sys.executable, "-c", "from actors.registry import control_processes; print(list(control_processes()))"],
         env=env,
         cwd=ROOT,
         capture_output=True,

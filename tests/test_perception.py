@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from actors.modality import modal_reward, modalities, modality_bounds, modality_names, raw_sources
+from actors.modality import raw_sources
 from actors.perception import (
     SensorNoise,
     clip_to_bounds,
@@ -16,6 +16,7 @@ from actors.perception import (
     directional_minima,
     obstacle_bounds,
 )
+from actors.registry import modal_reward, modalities, modality_bounds, modality_names
 from actors.world_actor import TrueModalRewards
 from world import World, WorldParams
 
@@ -201,7 +202,7 @@ def test_true_percepts_match_the_world_and_are_clipped():
     world = World()
     world.reset(9)
     world.place_robot(50.0, 0.0, math.pi)  # far outside: creatures beyond position_range on x
-    raws = {source.topic: source.sense(world, 0) for source in raw_sources()}
+    raws = {source.topic: source.sense(world, 0) for source in raw_sources(modalities())}
     true = TrueModalRewards(modalities(), world.params, modal_reward())
     percepts = dict(zip(modality_names(), true.percepts(raws), strict=True))
     assert percepts["obstacles"] == (world.params.ray_range,) * 4

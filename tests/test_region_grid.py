@@ -16,9 +16,10 @@ import math
 import numpy as np
 import pytest
 
-from actors.modality import modal_reward, modality_names
+from actors.perception import OBSTACLES, PREDATOR, PREY
 from actors.planner import ForwardSearch
 from actors.region_grid import DEFAULT_GRID, RegionGrid
+from actors.registry import modal_reward, modality_names
 from actors.schema_model import (
     FEATURE_SIZE,
     PERCEPT_SIZE,
@@ -214,9 +215,9 @@ def prey_closer_with_each_region(grid: RegionGrid) -> SchemaModels:
 
 @pytest.mark.parametrize("grid", [RegionGrid(2, 4), RegionGrid(10, 20)])
 def test_the_planner_at_another_grid_picks_the_candidate_of_the_best_region(grid):
-    names = ("obstacles", "prey", "predator")  # the planner takes the modalities it plans with
+    paper = (OBSTACLES, PREY, PREDATOR)  # the planner takes the modalities it plans with
     planner = ForwardSearch(
-        prey_closer_with_each_region(grid), WorldParams(), depth=1, width=40, reward=modal_reward(), modalities=names
+        prey_closer_with_each_region(grid), WorldParams(), depth=1, width=40, reward=modal_reward(), modalities=paper
     )
     percepts = np.array([[2.0, 2.0, 2.0, 2.0], [5.0, 0.0, 0.0, 0.0], [-9.0, 0.0, 0.0, 0.0]])
     for seed in range(5):

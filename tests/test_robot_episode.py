@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from actors.control import control_processes
+from actors.registry import control_processes
 from runtime import RunOptions, load_scenario, run_scenario
 from runtime.cli import main
 from runtime.trace import read_trace

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from actors.modality import modality_names
 from actors.region_grid import DEFAULT_GRID
+from actors.registry import modality_names
 from actors.schema_model import FULL_RANK, LinearSchemaModel, SchemaModels, schema_keys
 from learning.fitting import QualityReport, fit_linear_schema, format_quality_report, models_from_fits, quality_report
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import learning.sharded_training
-from actors.modality import modality_names
 from actors.region_grid import DEFAULT_GRID, RegionGrid
+from actors.registry import modality_names
 from learning.model_file import load_models
 from learning.sharded_training import (
     ShardJob,

@@ -22,8 +22,8 @@ from actors.explorer import (
     is_held_out,
 )
 from actors.messages import ActionEvent, Percept
-from actors.modality import modality_bounds, modality_names
 from actors.region_grid import DEFAULT_GRID
+from actors.registry import modality_bounds, modality_names
 from learning.model_file import load_models, models_document
 from learning.training import TrainingResult, spawn_training_actors, train_models
 from runtime import Actor, ActorSystem, VirtualClock, fifo

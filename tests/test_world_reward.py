@@ -7,7 +7,7 @@ import os
 import pytest
 
 import world.reward as reward_module
-from actors.modality import modal_reward, modality_names
+from actors.registry import modal_reward, modality_names
 from world import RewardParams
 from world.reward import (
     OBSTACLE_SHAPES,

@@ -18,9 +18,9 @@ CLIP_FPS = 15.0  # [frames/s] ours: smooth enough for a robot at ~1 m/s, small f
 
 def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
     from actors.competition import RegionCompetition
-    from actors.modality import modal_reward
     from actors.motor import MotorActor
     from actors.region_grid import scenario_grid
+    from actors.registry import modal_reward
     from runtime.runner import scenario_info
     from view.server import LIVE_WINDOW, LiveView
     from view.state import Episode

@@ -33,8 +33,9 @@ from operator import add
 from typing import Any
 
 from actors.dmp import DmpTrajectory
-from actors.modality import modal_reward, modalities, raw_sources
+from actors.modality import raw_sources
 from actors.region_grid import RegionGrid, scenario_grid
+from actors.registry import modal_reward, modalities
 from actors.world_actor import TrueModalRewards
 from runtime import InputError, Scenario
 from runtime.trace import open_trace

@@ -275,7 +275,7 @@ class ModalReward:
     """The innate modal reward of one scenario: a plain function per modality (§4.4).
 
     ``modalities`` maps each modality's name to its :class:`ModalShapes`, in the order the
-    episode's reward sums them (``actors.modality.modal_reward`` gives the registered ones);
+    episode's reward sums them (``actors.registry.modal_reward`` gives the registered ones);
     ``params`` is the ``[reward]`` section.  ``reward["prey"](x, y, vx, vy)`` is the reward of
     one percept.
     """

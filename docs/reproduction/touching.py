@@ -29,9 +29,9 @@ import sys
 
 import numpy as np
 
-from actors.modality import modality_bounds
 from actors.perception import directional_minima
 from actors.region_grid import DEFAULT_GRID
+from actors.registry import modality_bounds
 from actors.world_actor import CONTACT_GAP
 from learning.model_file import load_models
 from learning.model_lookup import bundled_model_path
