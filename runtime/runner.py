@@ -7,12 +7,13 @@ code on both clocks; only the event loop and the :class:`~runtime.clock.Clock` d
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import sys
-from collections.abc import Callable
+from collections.abc import AsyncIterator, Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, TextIO
 
-from runtime.clock import RealtimeClock, VirtualClock, cpu_time, wall_time
+from runtime.clock import Clock, RealtimeClock, VirtualClock, cpu_time, wall_time
 from runtime.errors import InputError, RunFailed
 from runtime.faults import FaultPlan
 from runtime.files import check_destination
@@ -75,122 +76,184 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
 
 
 async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResult:
+    """Build ``scenario``'s actors and run them on the running event loop (see :func:`run_scenario`).
+
+    Orchestration: each resource of the run is one small context manager on an AsyncExitStack
+    — the log, the signal handlers, the recording, the live trace endpoint, the live view —
+    entered in that order and left in reverse whatever happens; each says in its docstring what
+    it does on the way out (the recording is discarded unless the run returns its result).
+    """
     loop = asyncio.get_running_loop()
     spec = get_system(scenario.system)
     clock = RealtimeClock(loop, options.speed) if options.realtime else VirtualClock(loop)
     log_path = options.log_path or default_log_path(scenario.name)
     log, log_file = make_logger(log_path)
-    tracer = Tracer()
-    faults = FaultPlan(scenario.faults, scenario.seed) if scenario.faults.any else None
-    system = ActorSystem(
-        clock,
-        seed=scenario.seed,
-        intensity=scenario.supervision,
-        policy=scenario.policy,
-        faults=faults,
-        tracer=tracer,
-        log=log,
-    )
-    built = spec.build(scenario, system)  # InputError propagates: nothing opened yet
-    if options.on_system is not None:
-        options.on_system(system)
-    open_view = getattr(spec, "live_view", None) if options.view else None
-    if options.view and open_view is None:
-        raise InputError(f"--view: the {scenario.system!r} system has no live view")
+    async with contextlib.AsyncExitStack() as stack:
+        stack.callback(log_file.close)
+        tracer = Tracer()
+        faults = FaultPlan(scenario.faults, scenario.seed) if scenario.faults.any else None
+        system = ActorSystem(
+            clock,
+            seed=scenario.seed,
+            intensity=scenario.supervision,
+            policy=scenario.policy,
+            faults=faults,
+            tracer=tracer,
+            log=log,
+        )
+        built = spec.build(scenario, system)  # InputError propagates: nothing opened yet
+        if options.on_system is not None:
+            options.on_system(system)
+        open_view = getattr(spec, "live_view", None) if options.view else None
+        if options.view and open_view is None:
+            raise InputError(f"--view: the {scenario.system!r} system has no live view")
+        recorder = JsonlRecorder(options.record, header=run_header(scenario_info(scenario))) if options.record else None
+        interrupted = stack.enter_context(_interruptible(system, options.handle_sigint))
+        stack.enter_context(_recording(recorder, tracer))
+        server = await stack.enter_async_context(_live_trace(scenario, options, tracer, clock, interrupted))
+        view = await stack.enter_async_context(_live_view(open_view, scenario, system, options, clock, interrupted))
+        started_cpu = cpu_time()
+        outcome, wall = await _run(system, scenario, spec, options, interrupted)
+        if system.input_error is not None:  # an actor found the input unrunnable (one line, exit 2)
+            raise system.input_error
+        summary = _summary(scenario, spec, system, built, outcome, wall)
+        summary["cpu_seconds"] = round(cpu_time() - started_cpu, 3)
+        if not clock.virtual:  # real time: say how well the pace held (the virtual clock always does)
+            summary["realtime"] = {**clock.pace(), "messages_skipped": summary["skipped"]}  # type: ignore[union-attr]
+        await _close_watchers(summary, outcome, server, view)
+        if recorder is not None:
+            if outcome != "completed":  # a cut recording says so in its last line
+                recorder.end(run_end(system.clock.now(), system.bus.seq + 1, outcome, summary["sim_seconds"]))
+            recorder.close()
+        if system.failure is not None:
+            log.error("run_failed", reason=str(system.failure))
+        return RunResult(outcome, summary, system.failure, log_path if log_file.lines else None, system)
 
-    recorder = JsonlRecorder(options.record, header=run_header(scenario_info(scenario))) if options.record else None
-    server: TraceServer | None = None
-    view: Any = None
-    # Ctrl-C, and SIGTERM (what `kill`, `timeout` and batch schedulers send), stop the run
-    # cleanly: what ran is summarised, the trace endpoint is removed.  Installed before the
-    # endpoint opens, so a signal while --trace-wait waits for a client is handled too.
+
+@contextlib.contextmanager
+def _interruptible(system: ActorSystem, handle_signals: bool) -> Iterator[asyncio.Event]:
+    """Ctrl-C, and SIGTERM (what `kill`, `timeout` and batch schedulers send), stop the run cleanly:
+    what ran is summarised, the trace endpoint is removed.  Yields the event they set; installed
+    before the endpoint opens, so a signal while --trace-wait waits for a client is handled too.
+    The previous handlers come back on the way out."""
     interrupted = asyncio.Event()
 
     def interrupt() -> None:
         interrupted.set()
         system.interrupt()
 
-    with stopping_on_signals(loop, interrupt, enabled=options.handle_sigint):
-        try:
-            if recorder is not None:
-                tracer.add(recorder)
-            if options.trace or options.trace_port is not None:
-                server = TraceServer(
-                    tracer,
-                    port=options.trace_port,
-                    buffer_limit=options.trace_buffer_limit,
-                    info={
-                        "scenario": scenario.name,
-                        "seed": scenario.seed,
-                        "duration": scenario.duration,
-                        "clock": "virtual" if clock.virtual else f"realtime x{options.speed:g}",
-                    },
-                )
-                endpoint = await server.start()
-                if options.on_endpoint is not None:
-                    options.on_endpoint(endpoint)
-                if options.trace_wait:
-                    await server.wait_for_client(unless=interrupted)
-            if open_view is not None:
-                # A live view sees the run through the tracer; on the virtual clock its page
-                # paces the run through a gate on the clock (runtime/pace.py), which decides
-                # only when each simulated instant runs, never what happens in it.
-                gate = None
-                if isinstance(clock, VirtualClock):
-                    gate = PaceGate()
-                    clock.hold_with(gate)
-                view = open_view(scenario, system, gate, options.view_port)
-                url = await view.start()
-                if options.on_view is not None:
-                    options.on_view(url)
-                if clock.virtual:
-                    await view.wait_for_client(unless=interrupted)
-            started = wall_time()
-            started_cpu = cpu_time()
-            if interrupted.is_set():  # before the run: start the actors, then stop at once (t = 0)
-                loop.call_soon(system.interrupt)
-            if options.progress is not None:
-                figure = getattr(spec, "progress", None)
-                progress = RunProgress(
-                    options.progress, clock, scenario.duration, (lambda: figure(system)) if figure is not None else None
-                )
-                async with progress.shown():
-                    outcome = await system.run(scenario.duration)
-            else:
-                outcome = await system.run(scenario.duration)
-            wall = wall_time() - started
-            if system.input_error is not None:  # an actor found the input unrunnable (one line, exit 2)
-                raise system.input_error
-            summary = _summary(scenario, spec, system, built, outcome, wall)
-            summary["cpu_seconds"] = round(cpu_time() - started_cpu, 3)
-            if not clock.virtual:  # real time: say how well the pace held (the virtual clock always does)
-                summary["realtime"] = {**clock.pace(), "messages_skipped": summary["skipped"]}  # type: ignore[union-attr]
-            if server is not None:
-                summary["trace_clients"] = [
-                    {"sent": c.sent, "dropped": c.dropped_total, "peak_buffered": c.peak_buffered}
-                    for c in server.connected
-                ]
-                await server.close({"outcome": outcome, "sim_seconds": summary["sim_seconds"]})
-            if view is not None:
-                summary["view_pages"] = view.figures()
-                await view.close({"outcome": outcome, "sim_seconds": summary["sim_seconds"]})
-            if recorder is not None:
-                if outcome != "completed":  # a cut recording says so in its last line
-                    recorder.end(run_end(system.clock.now(), system.bus.seq + 1, outcome, summary["sim_seconds"]))
-                recorder.close()
-            if system.failure is not None:
-                log.error("run_failed", reason=str(system.failure))
-            return RunResult(outcome, summary, system.failure, log_path if log_file.lines else None, system)
-        except BaseException:
-            if recorder is not None:
-                recorder.discard()
-            raise
-        finally:
-            if server is not None:
-                server.remove_endpoint()  # done by close() on the way out; here for an exception
-            if view is not None:
-                await view.abort()  # idempotent: closed already on the way out
-            log_file.close()
+    with stopping_on_signals(asyncio.get_running_loop(), interrupt, enabled=handle_signals):
+        yield interrupted
+
+
+@contextlib.contextmanager
+def _recording(recorder: JsonlRecorder | None, tracer: Tracer) -> Iterator[None]:
+    """``--record``: the recorder hears every message; on an exception its file is discarded (the
+    destination is left as it was), otherwise the run closes it with its last line."""
+    if recorder is None:
+        yield
+        return
+    tracer.add(recorder)
+    try:
+        yield
+    except BaseException:
+        recorder.discard()
+        raise
+
+
+@contextlib.asynccontextmanager
+async def _live_trace(
+    scenario: Scenario, options: RunOptions, tracer: Tracer, clock: Clock, interrupted: asyncio.Event
+) -> AsyncIterator[TraceServer | None]:
+    """``--trace``/``--trace-port``: the live trace endpoint, listening (and with ``--trace-wait``, once a
+    first client came or the run was interrupted), or None; its endpoint removed on the way out."""
+    if not (options.trace or options.trace_port is not None):
+        yield None
+        return
+    server = TraceServer(
+        tracer,
+        port=options.trace_port,
+        buffer_limit=options.trace_buffer_limit,
+        info={
+            "scenario": scenario.name,
+            "seed": scenario.seed,
+            "duration": scenario.duration,
+            "clock": "virtual" if clock.virtual else f"realtime x{options.speed:g}",
+        },
+    )
+    try:
+        endpoint = await server.start()
+        if options.on_endpoint is not None:
+            options.on_endpoint(endpoint)
+        if options.trace_wait:
+            await server.wait_for_client(unless=interrupted)
+        yield server
+    finally:
+        server.remove_endpoint()  # done by close() on the way out; here for an exception
+
+
+@contextlib.asynccontextmanager
+async def _live_view(
+    open_view: Any,
+    scenario: Scenario,
+    system: ActorSystem,
+    options: RunOptions,
+    clock: Clock,
+    interrupted: asyncio.Event,
+) -> AsyncIterator[Any]:
+    """``--view``: the system's live view, serving (on the virtual clock, once a page came or the run
+    was interrupted), or None; aborted on the way out (idempotent: closed already after a run)."""
+    if open_view is None:
+        yield None
+        return
+    # A live view sees the run through the tracer; on the virtual clock its page paces the run
+    # through a gate on the clock (runtime/pace.py), which decides only when each simulated
+    # instant runs, never what happens in it.
+    gate = None
+    if isinstance(clock, VirtualClock):
+        gate = PaceGate()
+        clock.hold_with(gate)
+    view = open_view(scenario, system, gate, options.view_port)
+    try:
+        url = await view.start()
+        if options.on_view is not None:
+            options.on_view(url)
+        if clock.virtual:
+            await view.wait_for_client(unless=interrupted)
+        yield view
+    finally:
+        await view.abort()
+
+
+async def _run(
+    system: ActorSystem, scenario: Scenario, spec: Any, options: RunOptions, interrupted: asyncio.Event
+) -> tuple[str, float]:
+    """Run the actors to the scenario's duration, with the progress line on a terminal: (outcome, wall [s])."""
+    started = wall_time()
+    if interrupted.is_set():  # before the run: start the actors, then stop at once (t = 0)
+        asyncio.get_running_loop().call_soon(system.interrupt)
+    if options.progress is not None:
+        figure = getattr(spec, "progress", None)
+        progress = RunProgress(
+            options.progress, system.clock, scenario.duration, (lambda: figure(system)) if figure is not None else None
+        )
+        async with progress.shown():
+            outcome = await system.run(scenario.duration)
+    else:
+        outcome = await system.run(scenario.duration)
+    return outcome, wall_time() - started
+
+
+async def _close_watchers(summary: dict[str, Any], outcome: str, server: TraceServer | None, view: Any) -> None:
+    """Tell the live trace's clients and the view's pages how the run ended, and put their figures in ``summary``."""
+    if server is not None:
+        summary["trace_clients"] = [
+            {"sent": c.sent, "dropped": c.dropped_total, "peak_buffered": c.peak_buffered} for c in server.connected
+        ]
+        await server.close({"outcome": outcome, "sim_seconds": summary["sim_seconds"]})
+    if view is not None:
+        summary["view_pages"] = view.figures()
+        await view.close({"outcome": outcome, "sim_seconds": summary["sim_seconds"]})
 
 
 def scenario_info(scenario: Scenario) -> dict[str, Any]:
