@@ -623,116 +623,161 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
     directory = Path(options.out) if options.out is not None else default_out(spec)
     path = directory / EPISODES_FILE
     check_folder("--out", directory)
-    existing: EpisodesFile | None = None
-    if options.resume and not path.exists() and options.progress is not None:
-        print(f"{spec.name}: nothing to resume in {directory}; starting", file=options.progress)
-    if path.exists():
-        if not options.resume:
-            raise InputError(f"{path} exists: add --resume to continue that experiment, or choose another --out")
-        existing = read_episodes(path)
-        old = existing.header.get("fingerprint", {})
-        if existing.header.get("episodes_sha256") != plan.sha256:
-            change, advice = _describe_change(old, plan.fingerprint), _how_to_continue(old, plan.fingerprint)
-            raise InputError(
-                f"--resume {directory}: the experiment changed since its {len(existing.episodes)} finished "
-                f"episodes were run ({change}); {advice}"
-            )
+    existing = _finished_before(spec, plan, directory, options)
     pool = reusable_episodes(options.reuse) if options.reuse else {}
     preflight(plan)
-    done = existing.done() if existing else set()
-    todo = [t for t in plan.tasks if (t.condition, t.seed) not in done]
+    todo = _to_run(plan, existing)
 
     with contextlib.ExitStack() as stack:
         stack.enter_context(engine.started(len(todo)))  # an unreachable cluster stops here: nothing written
         directory.mkdir(parents=True, exist_ok=True)
         stack.enter_context(_exclusive(directory))
-        kept = []
         if existing is not None:
             existing = read_episodes(path)  # again, under the lock
-            kept = existing.episodes + existing.sessions
-            done = existing.done()
-            todo = [t for t in plan.tasks if (t.condition, t.seed) not in done]
+            todo = _to_run(plan, existing)
+        kept = existing.episodes + existing.sessions if existing is not None else []
         header_text = "".join(canonical_json(r) + "\n" for r in [_header(spec, plan), *kept])
         atomic_write(path, header_text)  # new file, or resume: new header, partial tail dropped
-        in_spec = [
-            e
-            for e in (existing.episodes if existing else [])
-            if e["condition"] in spec.condition_names and e["seed"] <= spec.seeds
-        ]
-        progress = ExperimentProgress(
-            options.progress, spec.name, len(plan.tasks), spec.header.metric, spec.condition_names, in_spec
-        )
-        appender = EpisodeAppender(path)
-        ran = reused = 0
-        outcome = "failed"
-        started_at = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
-        started = wall_time()
-
-        def store(record: dict[str, Any]) -> None:
-            nonlocal ran, reused
-            if "failure" in record:
-                where = f" (log: {record['log']})" if record.get("log") else ""
-                raise ExperimentFailed(
-                    f"condition {record['condition']!r} seed {record['seed']} failed: {record['failure']}{where}"
-                )
-            entry = {
-                "type": "episode",
-                "condition": record["condition"],
-                "seed": record["seed"],
-                "figures": record["figures"],
-            }
-            if "reused_from" in record:
-                entry["reused_from"] = record["reused_from"]
-                reused += 1
-            appender.append(entry)
-            ran += 1
-            progress.episode(entry)
-            if options.on_record is not None:
-                options.on_record(entry)
-
+        session = _Session(spec, plan, path, existing, options, todo)
         try:
-            progress.start()
+            session.progress.start()
             if pool:
-                conditions = plan.fingerprint["conditions"]
-                to_run = []
-                for task in todo:
-                    hit = pool.get(_episode_key(conditions[task.condition], spec.duration, task.seed))
-                    if hit is None:
-                        to_run.append(task)
-                    else:
-                        store(
-                            {"condition": task.condition, "seed": task.seed, "figures": hit[0], "reused_from": hit[1]}
-                        )
-                todo = to_run
-                if options.progress is not None:
-                    print(f"{spec.name}: {len(to_run)} to run, {reused} reused", file=options.progress)
-            engine.run(todo, store)
-            outcome = "completed"
+                session.reuse(pool)
+            engine.run(session.todo, session.store)
+            session.outcome = "completed"
         except KeyboardInterrupt:
-            outcome = "interrupted"
+            session.outcome = "interrupted"
             raise
         finally:
-            progress.close()
-            wall = wall_time() - started
-            if todo:
-                appender.append(
-                    {
-                        "type": "session",
-                        "engine": engine.name,
-                        "engine_description": engine.describe(),
-                        "started": started_at,
-                        "wall_seconds": round(wall, 3),
-                        "episodes": ran,
-                        "outcome": outcome,
-                    }
-                )
-            appender.close()
-    result = ExperimentResult(directory, outcome, len(plan.tasks), len(in_spec) + ran, ran, wall, reused)
+            session.close(engine)
+    result = ExperimentResult(
+        directory,
+        session.outcome,
+        len(plan.tasks),
+        len(session.in_spec) + session.ran,
+        session.ran,
+        session.wall,
+        session.reused,
+    )
     if options.report:
         from lab.report import write_report  # numpy, scipy, matplotlib: only now
 
         result.report_files = write_report(directory)
     return result
+
+
+def _finished_before(
+    spec: ExperimentSpec, plan: EpisodePlan, directory: Path, options: ExperimentOptions
+) -> EpisodesFile | None:
+    """The episodes file a ``--resume`` continues (None for a new experiment); InputError if there is
+    one and no ``--resume``, or if the experiment changed since its episodes were run."""
+    path = directory / EPISODES_FILE
+    if options.resume and not path.exists() and options.progress is not None:
+        print(f"{spec.name}: nothing to resume in {directory}; starting", file=options.progress)
+    if not path.exists():
+        return None
+    if not options.resume:
+        raise InputError(f"{path} exists: add --resume to continue that experiment, or choose another --out")
+    existing = read_episodes(path)
+    old = existing.header.get("fingerprint", {})
+    if existing.header.get("episodes_sha256") != plan.sha256:
+        change, advice = _describe_change(old, plan.fingerprint), _how_to_continue(old, plan.fingerprint)
+        raise InputError(
+            f"--resume {directory}: the experiment changed since its {len(existing.episodes)} finished "
+            f"episodes were run ({change}); {advice}"
+        )
+    return existing
+
+
+def _to_run(plan: EpisodePlan, existing: EpisodesFile | None) -> list[EpisodeTask]:
+    """The plan's episodes that ``existing`` does not hold yet."""
+    done = existing.done() if existing else set()
+    return [t for t in plan.tasks if (t.condition, t.seed) not in done]
+
+
+class _Session:
+    """One session of an experiment: stores each finished episode as it comes, and at the end
+    appends what the session did (if it had episodes to run)."""
+
+    def __init__(
+        self,
+        spec: ExperimentSpec,
+        plan: EpisodePlan,
+        path: Path,
+        existing: EpisodesFile | None,
+        options: ExperimentOptions,
+        todo: list[EpisodeTask],
+    ) -> None:
+        self.spec, self.plan, self.options = spec, plan, options
+        self.todo = todo  # what is left to run (the reused ones are taken out)
+        self.in_spec = [
+            e
+            for e in (existing.episodes if existing else [])
+            if e["condition"] in spec.condition_names and e["seed"] <= spec.seeds
+        ]
+        self.progress = ExperimentProgress(
+            options.progress, spec.name, len(plan.tasks), spec.header.metric, spec.condition_names, self.in_spec
+        )
+        self.appender = EpisodeAppender(path)
+        self.ran = self.reused = 0
+        self.outcome = "failed"
+        self.started_at = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+        self.started = wall_time()
+        self.wall = 0.0  # [s] of the session, once closed
+
+    def store(self, record: dict[str, Any]) -> None:
+        """One finished episode (run, or reused): appended to the file at once; a failed one stops the session."""
+        if "failure" in record:
+            where = f" (log: {record['log']})" if record.get("log") else ""
+            raise ExperimentFailed(
+                f"condition {record['condition']!r} seed {record['seed']} failed: {record['failure']}{where}"
+            )
+        entry = {
+            "type": "episode",
+            "condition": record["condition"],
+            "seed": record["seed"],
+            "figures": record["figures"],
+        }
+        if "reused_from" in record:
+            entry["reused_from"] = record["reused_from"]
+            self.reused += 1
+        self.appender.append(entry)
+        self.ran += 1
+        self.progress.episode(entry)
+        if self.options.on_record is not None:
+            self.options.on_record(entry)
+
+    def reuse(self, pool: dict[str, tuple[dict[str, Any], str]]) -> None:
+        """Store the episodes ``pool`` (``--reuse``) holds already; only the others are left to run."""
+        conditions = self.plan.fingerprint["conditions"]
+        to_run = []
+        for task in self.todo:
+            hit = pool.get(_episode_key(conditions[task.condition], self.spec.duration, task.seed))
+            if hit is None:
+                to_run.append(task)
+            else:
+                self.store({"condition": task.condition, "seed": task.seed, "figures": hit[0], "reused_from": hit[1]})
+        self.todo = to_run
+        if self.options.progress is not None:
+            print(f"{self.spec.name}: {len(to_run)} to run, {self.reused} reused", file=self.options.progress)
+
+    def close(self, engine: LocalEngine | DaskEngine) -> None:
+        """The progress line ends; the session record is appended (if there was anything to run)."""
+        self.progress.close()
+        self.wall = wall_time() - self.started
+        if self.todo:
+            self.appender.append(
+                {
+                    "type": "session",
+                    "engine": engine.name,
+                    "engine_description": engine.describe(),
+                    "started": self.started_at,
+                    "wall_seconds": round(self.wall, 3),
+                    "episodes": self.ran,
+                    "outcome": self.outcome,
+                }
+            )
+        self.appender.close()
 
 
 __all__ = [

@@ -240,68 +240,94 @@ def _summary_text(data: ExperimentData, condition: str, metric: str) -> str:
 def _decide(
     data: ExperimentData, claim: ClaimSection, metric: str, item: tuple, adjusted: list[float | None]
 ) -> tuple[str, str, str]:
+    """(verdict, what was measured, why) of one claim; ``item`` is what was prepared for its kind."""
+    return _DECIDERS[item[0]](data, claim, metric, item, adjusted)
+
+
+def _decide_pair(
+    data: ExperimentData, claim: ClaimSection, metric: str, item: tuple, adjusted: list[float | None]
+) -> tuple[str, str, str]:
+    """``greater``, ``less``, ``not_greater``: one pair, one test."""
     head = data.spec.header
     alpha, small = head.alpha, head.small_effect
     test = TEST_NAMES[head.test]
-    if item[0] == "pair":
-        _, a, b, c, index = item
-        p = adjusted[index]
-        measured = (
-            f"{metric}: {_summary_text(data, claim.a, metric)} vs {_summary_text(data, claim.b, metric)}; "
-            f"{test} p {_p_is(c.p)}, Holm p {_p_is(p)}, Cliff's δ({a} vs {b}) = {_signed(c.cliffs_delta)}"
+    _, a, b, c, index = item
+    p = adjusted[index]
+    measured = (
+        f"{metric}: {_summary_text(data, claim.a, metric)} vs {_summary_text(data, claim.b, metric)}; "
+        f"{test} p {_p_is(c.p)}, Holm p {_p_is(p)}, Cliff's δ({a} vs {b}) = {_signed(c.cliffs_delta)}"
+    )
+    verdict, why = _decide_greater(c, p, alpha, small, head.test, a, b)
+    if claim.kind == "not_greater":
+        verdict = {HOLDS: DOES_NOT_HOLD, DOES_NOT_HOLD: HOLDS}.get(verdict, verdict)
+    return verdict, measured, why
+
+
+def _decide_similar(
+    data: ExperimentData, claim: ClaimSection, metric: str, item: tuple, adjusted: list[float | None]
+) -> tuple[str, str, str]:
+    """``similar``: every pair of the conditions, none significantly different and every effect small."""
+    head = data.spec.header
+    alpha, small = head.alpha, head.small_effect
+    members = item[1]
+    means = ", ".join(_summary_text(data, name, metric) for name in claim.conditions)
+    worst = max(members, key=lambda m: abs(m[2].cliffs_delta) if m[2].cliffs_delta is not None else math.inf)
+    largest = abs(worst[2].cliffs_delta) if worst[2].cliffs_delta is not None else None
+    ps = [adjusted[i] for *_, i in members]
+    known = [p for p in ps if p is not None]
+    measured = (
+        f"{metric}: {means}; largest |δ| = {_num2(largest)} ({worst[0]} vs {worst[1]}); "
+        f"smallest Holm p {_p_is(min(known) if known else None)}"
+    )
+    if len(known) < len(ps):
+        return INCONCLUSIVE, measured, "too few episodes for a test"
+    floor = max(c.smallest_p or 0.0 for _a, _b, c, _i in members)
+    if floor >= alpha:
+        return (
+            INCONCLUSIVE,
+            measured,
+            (f"too few episodes: the test cannot reach p < {alpha:g} (smallest p {_p_is(floor)})"),
         )
-        verdict, why = _decide_greater(c, p, alpha, small, head.test, a, b)
-        if claim.kind == "not_greater":
-            verdict = {HOLDS: DOES_NOT_HOLD, DOES_NOT_HOLD: HOLDS}.get(verdict, verdict)
-        return verdict, measured, why
-    if item[0] == "similar":
-        members = item[1]
-        means = ", ".join(_summary_text(data, name, metric) for name in claim.conditions)
-        worst = max(members, key=lambda m: abs(m[2].cliffs_delta) if m[2].cliffs_delta is not None else math.inf)
-        largest = abs(worst[2].cliffs_delta) if worst[2].cliffs_delta is not None else None
-        ps = [adjusted[i] for *_, i in members]
-        known = [p for p in ps if p is not None]
-        measured = (
-            f"{metric}: {means}; largest |δ| = {_num2(largest)} ({worst[0]} vs {worst[1]}); "
-            f"smallest Holm p {_p_is(min(known) if known else None)}"
+    significant = [(a, b) for (a, b, _c, i) in members if adjusted[i] < alpha]
+    if significant:
+        a, b = significant[0]
+        return DOES_NOT_HOLD, measured, f"{a} and {b} differ significantly (Holm p < {alpha:g})"
+    if all(abs(c.cliffs_delta) < small for _a, _b, c, _i in members):
+        return HOLDS, measured, f"no significant difference and every |δ| < {small:g}"
+    return INCONCLUSIVE, measured, f"no significant difference, but |δ| ≥ {small:g} for {worst[0]} vs {worst[1]}"
+
+
+def _decide_spread(
+    data: ExperimentData, claim: ClaimSection, metric: str, item: tuple, adjusted: list[float | None]
+) -> tuple[str, str, str]:
+    """``less_spread``: a smaller standard deviation, tested (Brown–Forsythe)."""
+    alpha = data.spec.header.alpha
+    _, s, index = item
+    p = adjusted[index]
+    da, db = describe(data.values(claim.a, metric)), describe(data.values(claim.b, metric))
+    measured = (
+        f"sd of {metric}: {claim.a} {_num(da.sd)} vs {claim.b} {_num(db.sd)} "
+        f"(ratio {_num2(s.sd_ratio)}); Brown–Forsythe p {_p_is(s.p)}, Holm p {_p_is(p)}"
+    )
+    if p is None or s.sd_ratio is None:
+        return (
+            INCONCLUSIVE,
+            measured,
+            (f"too few episodes (fewer than {MIN_SPREAD_SAMPLE} per condition) or zero spread for a test"),
         )
-        if len(known) < len(ps):
-            return INCONCLUSIVE, measured, "too few episodes for a test"
-        floor = max(c.smallest_p or 0.0 for _a, _b, c, _i in members)
-        if floor >= alpha:
-            return (
-                INCONCLUSIVE,
-                measured,
-                (f"too few episodes: the test cannot reach p < {alpha:g} (smallest p {_p_is(floor)})"),
-            )
-        significant = [(a, b) for (a, b, _c, i) in members if adjusted[i] < alpha]
-        if significant:
-            a, b = significant[0]
-            return DOES_NOT_HOLD, measured, f"{a} and {b} differ significantly (Holm p < {alpha:g})"
-        if all(abs(c.cliffs_delta) < small for _a, _b, c, _i in members):
-            return HOLDS, measured, f"no significant difference and every |δ| < {small:g}"
-        return INCONCLUSIVE, measured, f"no significant difference, but |δ| ≥ {small:g} for {worst[0]} vs {worst[1]}"
-    if item[0] == "spread":
-        _, s, index = item
-        p = adjusted[index]
-        da, db = describe(data.values(claim.a, metric)), describe(data.values(claim.b, metric))
-        measured = (
-            f"sd of {metric}: {claim.a} {_num(da.sd)} vs {claim.b} {_num(db.sd)} "
-            f"(ratio {_num2(s.sd_ratio)}); Brown–Forsythe p {_p_is(s.p)}, Holm p {_p_is(p)}"
-        )
-        if p is None or s.sd_ratio is None:
-            return (
-                INCONCLUSIVE,
-                measured,
-                (f"too few episodes (fewer than {MIN_SPREAD_SAMPLE} per condition) or zero spread for a test"),
-            )
-        if p < alpha:
-            if s.sd_ratio < 1:
-                return HOLDS, measured, f"significantly smaller spread (Holm p < {alpha:g})"
-            return DOES_NOT_HOLD, measured, f"significantly larger spread (Holm p < {alpha:g})"
-        if s.sd_ratio >= 1:
-            return DOES_NOT_HOLD, measured, "not significant, and the spread is not smaller"
-        return INCONCLUSIVE, measured, "smaller spread, not significantly"
+    if p < alpha:
+        if s.sd_ratio < 1:
+            return HOLDS, measured, f"significantly smaller spread (Holm p < {alpha:g})"
+        return DOES_NOT_HOLD, measured, f"significantly larger spread (Holm p < {alpha:g})"
+    if s.sd_ratio >= 1:
+        return DOES_NOT_HOLD, measured, "not significant, and the spread is not smaller"
+    return INCONCLUSIVE, measured, "smaller spread, not significantly"
+
+
+def _decide_ratio(
+    data: ExperimentData, claim: ClaimSection, metric: str, item: tuple, adjusted: list[float | None]
+) -> tuple[str, str, str]:
+    """``ratio``: the ratio of two means within the claim's tolerance of the expected one."""
     ma = describe(data.values(claim.a, metric)).mean
     mb = describe(data.values(claim.b, metric)).mean
     low, high = claim.expected / claim.tolerance, claim.expected * claim.tolerance
@@ -426,7 +452,26 @@ def _obstacle_targets(data: ExperimentData) -> list[str]:
     return [f"The obstacle schemas' target ([schemas] obstacle_target): {shown}.", ""]
 
 
+_DECIDERS = {  # what _decide runs for each kind of prepared claim (render_claims prepares them)
+    "pair": _decide_pair,
+    "similar": _decide_similar,
+    "spread": _decide_spread,
+    "ratio": _decide_ratio,
+}
+
+
 def render_summary(report: Report) -> str:
+    """summary.md: what ran, the metric per condition, the pairwise comparisons, the compute, the figures."""
+    spec = report.data.spec
+    lines = _summary_head(report) + _per_condition(report) + _pairwise(report) + _compute(report)
+    if spec.figures:
+        lines += ["## Figures", ""] + [f"- [{f.file}]({f.file}): {f.title or f.metric}" for f in spec.figures] + [""]
+    if spec.claims:
+        lines += [f"Claims of the paper: [{CLAIMS_FILE}]({CLAIMS_FILE}).", ""]
+    return "\n".join(lines)
+
+
+def _summary_head(report: Report) -> list[str]:
     data, spec = report.data, report.data.spec
     head = spec.header
     total = len(spec.conditions) * spec.seeds
@@ -442,9 +487,13 @@ def render_summary(report: Report) -> str:
         "",
     ]
     lines += [f"*{note}*" for note in report.notes] + ([""] if report.notes else [])
-    lines += _scored_by(data)
+    return lines + _scored_by(data)
 
-    lines += [f"## {_label(spec, head.metric)} per condition", ""]
+
+def _per_condition(report: Report) -> list[str]:
+    spec = report.data.spec
+    head = spec.header
+    lines = [f"## {_label(spec, head.metric)} per condition", ""]
     header = ["condition", "n", "mean", "sd", "95% CI"] + [_label(spec, c) for c in head.columns]
     means, sds = _column([r.metric.mean for r in report.conditions]), _column([r.metric.sd for r in report.conditions])
     extra = {c: _column([r.columns[c].mean for r in report.conditions]) for c in head.columns}
@@ -462,8 +511,12 @@ def render_summary(report: Report) -> str:
     described = [(c.name, c.description) for c in spec.conditions if c.description]
     if described:
         lines += [f"- **{name}**: {text}" for name, text in described] + [""]
+    return lines
 
-    lines += [
+
+def _pairwise(report: Report) -> list[str]:
+    head = report.data.spec.header
+    lines = [
         f"## Pairwise comparisons of {head.metric}",
         "",
         f"{TEST_NAMES[head.test]} test, two-sided; p Holm-corrected over the {len(report.pairs)} pairs "
@@ -490,9 +543,12 @@ def render_summary(report: Report) -> str:
         rows,
         [False, False, True, True, True, True, True, True],
     )
-    lines += ["", "\\* significant at α after Holm's correction.", ""]
+    return lines + ["", "\\* significant at α after Holm's correction.", ""]
 
-    lines += ["## Compute", ""]
+
+def _compute(report: Report) -> list[str]:
+    data, spec = report.data, report.data.spec
+    lines = ["## Compute", ""]
     rows = [
         [
             r.name,
@@ -515,11 +571,7 @@ def render_summary(report: Report) -> str:
             "the episode.",
             "",
         ]
-    if spec.figures:
-        lines += ["## Figures", ""] + [f"- [{f.file}]({f.file}): {f.title or f.metric}" for f in spec.figures] + [""]
-    if spec.claims:
-        lines += [f"Claims of the paper: [{CLAIMS_FILE}]({CLAIMS_FILE}).", ""]
-    return "\n".join(lines)
+    return lines
 
 
 _RULES = {

@@ -299,7 +299,21 @@ def spec_from_table(table: Mapping[str, Any], *, name: str, source: str) -> Expe
                 f"[[metric]], [[figure]], [[claim]])"
             )
     header = build_section(ExperimentSection, table.get("experiment", {}), where=f"{source}: [experiment]")
+    conditions = _conditions(table, source)
+    names = [c.name for c in conditions]
+    return ExperimentSpec(
+        name=name,
+        source=source,
+        header=header,
+        conditions=tuple(conditions),
+        metrics=tuple(_metrics(table, source)),
+        figures=tuple(_figures(table, source, names)),
+        claims=tuple(_claims(table, source, names)),
+        table=table,
+    )
 
+
+def _conditions(table: Mapping[str, Any], source: str) -> list[Condition]:
     conditions: list[Condition] = []
     raw_conditions = _array_of_tables(table, "condition", source)
     if not raw_conditions:
@@ -314,8 +328,10 @@ def spec_from_table(table: Mapping[str, Any], *, name: str, source: str) -> Expe
             raise ScenarioError(f"{where}: the name is used twice (condition names must be unique)")
         overrides = _flatten_overrides(raw.get("set", {}), where)
         conditions.append(Condition(section.name, section.scenario, section.description, overrides))
-    names = [c.name for c in conditions]
+    return conditions
 
+
+def _metrics(table: Mapping[str, Any], source: str) -> list[MetricSection]:
     metrics: list[MetricSection] = []
     for i, raw in enumerate(_array_of_tables(table, "metric", source), 1):
         where = f"{source}: [[metric]] {i}"
@@ -324,7 +340,10 @@ def spec_from_table(table: Mapping[str, Any], *, name: str, source: str) -> Expe
         if metric.name in (m.name for m in metrics):
             raise ScenarioError(f"{where}: metric {metric.name!r} is defined twice")
         metrics.append(metric)
+    return metrics
 
+
+def _figures(table: Mapping[str, Any], source: str, names: list[str]) -> list[FigureSection]:
     figures: list[FigureSection] = []
     for i, raw in enumerate(_array_of_tables(table, "figure", source), 1):
         where = f"{source}: [[figure]] {i}"
@@ -343,7 +362,10 @@ def spec_from_table(table: Mapping[str, Any], *, name: str, source: str) -> Expe
             if figure.xscale == "log" and any(v <= 0 for v in figure.x):
                 raise ScenarioError(f"{where} x: a log scale needs values > 0")
         figures.append(figure)
+    return figures
 
+
+def _claims(table: Mapping[str, Any], source: str, names: list[str]) -> list[ClaimSection]:
     claims: list[ClaimSection] = []
     for i, raw in enumerate(_array_of_tables(table, "claim", source), 1):
         where = f"{source}: [[claim]] {i}"
@@ -361,17 +383,7 @@ def spec_from_table(table: Mapping[str, Any], *, name: str, source: str) -> Expe
         if claim.kind == "ratio" and not claim.expected > 0:
             raise ScenarioError(f"{where}: kind 'ratio' needs expected > 0 (the claimed mean(a)/mean(b))")
         claims.append(claim)
-
-    return ExperimentSpec(
-        name=name,
-        source=source,
-        header=header,
-        conditions=tuple(conditions),
-        metrics=tuple(metrics),
-        figures=tuple(figures),
-        claims=tuple(claims),
-        table=table,
-    )
+    return claims
 
 
 def _require(section: Any, keys: Sequence[str], where: str) -> None:
