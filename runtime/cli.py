@@ -159,7 +159,22 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
     parser.commands = sub.choices
     header = load_scenario(default).header
+    _add_run(sub, default, header.seed, header.duration)
+    _add_trace(sub)
+    _add_listing(sub)
+    _add_params(sub, default)
+    commands = installed_commands()
+    for spec in available_systems().values():
+        commands += spec.commands()
+    for command in commands:
+        p = sub.add_parser(command.name, help=command.help, description=command.help)
+        command.add_arguments(p)
+        p.set_defaults(main=command.main)
+    return parser
 
+
+def _add_run(sub: Any, default: str, seed: int, duration: float) -> None:
+    """``schemabot run``: its flags, with the default scenario's ``seed`` and ``duration`` [s] in their help."""
     run = sub.add_parser(
         "run",
         help="run a scenario and print what happened",
@@ -170,13 +185,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--seed",
         type=_non_negative_int,
-        help=f"root of every random generator (default: the scenario's seed; {header.seed} in {default})",
+        help=f"root of every random generator (default: the scenario's seed; {seed} in {default})",
     )
     run.add_argument(
         "--duration",
         type=_positive_float,
         metavar="SECONDS",
-        help=f"simulated seconds to run (default: the scenario's; {header.duration:g} s in {default}, "
+        help=f"simulated seconds to run (default: the scenario's; {duration:g} s in {default}, "
         "which takes about a minute)",
     )
     run.add_argument(
@@ -194,6 +209,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="inject a fault, repeatable: crash:GLOB@T, crash:GLOB~RATE, nan:GLOB@T, nan:GLOB~RATE, "
         "lesion:GLOB, lesion:GLOB%%FRACTION over actor names (docs/robustness.md)",
     )
+    _add_run_outputs(run)
+    run.set_defaults(main=_cmd_run)
+
+
+def _add_run_outputs(run: argparse.ArgumentParser) -> None:
+    """``schemabot run``'s flags for how it runs and what it shows: the clock, recording, live trace and view."""
     run.add_argument("--realtime", action="store_true", help="pace the run to the wall clock")
     run.add_argument(
         "--speed",
@@ -222,8 +243,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--json", action="store_true", help="print one JSON object instead of the summary (and no progress line)"
     )
-    run.set_defaults(main=_cmd_run)
 
+
+def _add_trace(sub: Any) -> None:
+    """``schemabot trace``: attach to a run's live trace."""
     trace = sub.add_parser(
         "trace",
         help="attach to a running scenario and print its messages",
@@ -245,6 +268,9 @@ def build_parser() -> argparse.ArgumentParser:
     trace.add_argument("--json", action="store_true", help="print JSON lines instead of readable lines")
     trace.set_defaults(main=_cmd_trace)
 
+
+def _add_listing(sub: Any) -> None:
+    """``schemabot scenarios``: the bundled scenarios."""
     listing = sub.add_parser(
         "scenarios",
         help="list the bundled scenarios",
@@ -252,6 +278,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     listing.set_defaults(main=_cmd_scenarios)
 
+
+def _add_params(sub: Any, default: str) -> None:
+    """``schemabot params``: every key of a scenario."""
     params = sub.add_parser(
         "params",
         help="list every scenario key with its value, default, unit and bounds",
@@ -262,15 +291,6 @@ def build_parser() -> argparse.ArgumentParser:
     params.add_argument("scenario", nargs="?", default=None, help=f"bundled name or path (default: {default})")
     params.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     params.set_defaults(main=_cmd_params)
-
-    commands = installed_commands()
-    for spec in available_systems().values():
-        commands += spec.commands()
-    for command in commands:
-        p = sub.add_parser(command.name, help=command.help, description=command.help)
-        command.add_arguments(p)
-        p.set_defaults(main=command.main)
-    return parser
 
 
 def installed_commands() -> list[Command]:
