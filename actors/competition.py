@@ -227,6 +227,12 @@ class RegionCompetition:
         grid: RegionGrid,
         missing_schema: str = "zero",
     ) -> None:
+        """The competition of ``modalities`` x ``grid``'s regions, nothing written yet.
+
+        Long on purpose: it gives each of the slots above its first value, with what it means, in
+        one place (the hot path reads them as plain attributes; a helper per group would only move
+        the meanings away from the values).
+        """
         if missing_schema not in MISSING_SCHEMA:
             raise ValueError(f"missing_schema must be one of {MISSING_SCHEMA}, got {missing_schema!r}")
         if not modalities or len(set(modalities)) != len(modalities):

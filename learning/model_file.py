@@ -305,9 +305,11 @@ class _Validator:
 def load_models(path) -> SchemaModels:
     """Read and validate a model file; raise ModelFileError (one line) if anything is wrong.
 
-    Checked in order: the file exists and reads; it is JSON; ``format`` is ours; ``version`` is
-    supported; every field has its type; the robot's modalities (``actors.modality``) x the grid's
-    regions (50 by default) x 4x7 finite weights and as many ranks each; the content hash matches.
+    Long on purpose: the checks run in the order listed here, each one line of the validator, so
+    the first thing wrong is the one reported.  Checked in order: the file exists and reads; it is
+    JSON; ``format`` is ours; ``version`` is supported; every field has its type; the robot's
+    modalities (``actors.registry``) x the grid's regions (50 by default) x 4x7 finite weights and
+    as many ranks each; the content hash matches.
     """
     path = Path(path)
     check = _Validator(path, modality_names())

@@ -23,6 +23,7 @@ import os
 import shlex
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, TextIO
 
 from actors.region_grid import DEFAULT_GRID
@@ -32,7 +33,9 @@ from runtime.clock import wall_time
 from runtime.files import check_destination, shown
 
 if TYPE_CHECKING:  # the CLI imports this module to list its commands: training is imported when it runs
-    from learning.training import TrainingSnapshot
+    from actors.region_grid import RegionGrid
+    from learning.training import TrainingResult, TrainingSnapshot
+    from runtime import Scenario
 
 SAMPLES_RANGE = (10, 1000)  # accepted --samples-per-schema (the issue: N from 10 to 1000)
 DEFAULT_OUT = "models.json"  # ours: in the current directory, like most tools' outputs
@@ -266,17 +269,36 @@ def _finished_shards(args, world, grid, obstacle_target: str, checkpoints: str) 
     return load_checkpoints(checkpoints, jobs)
 
 
+@dataclass(frozen=True)
+class _Plan:
+    """What a ``train`` command trains, checked before anything runs."""
+
+    scenario: Scenario
+    grid: RegionGrid
+    schemas: int  # one per (modality, region): 150 on the default grid
+    shards: int
+    workers: int
+    obstacle_target: str
+    created_by: str  # the canonical command line, recorded in the model file
+    checkpoints: str  # the folder of the finished shards (--shards)
+    finished: dict  # shard -> its samples, taken from the checkpoints (--resume)
+
+
 def train_main(args: argparse.Namespace) -> int:
-    from actors.region_grid import OBSTACLE_TARGET_TEXT, scenario_grid, scenario_schemas
+    plan = _plan(args)
+    _announce(plan, args)
+    result = _train(plan, args)
+    _write_and_report(plan, args, result)
+    return 0
+
+
+def _plan(args: argparse.Namespace) -> _Plan:
+    """The training ``args`` ask for; InputError (one line) for what cannot run, before anything does."""
+    from actors.region_grid import scenario_grid, scenario_schemas
     from actors.registry import modality_names
-    from learning.fitting import format_quality_report
-    from learning.model_file import save_models
-    from learning.training import train_models
-    from runtime.log import default_log_path, make_logger
 
     scenario = _world_of(args.scenario or _default_scenario(), args.set)
     grid = scenario_grid(scenario)
-    schemas = len(modality_names()) * grid.n_regions
     shards = getattr(args, "shards", 1)
     if shards > grid.n_regions:
         raise InputError(f"--shards {shards}: expected at most the grid's {grid.n_regions} regions (one per shard)")
@@ -286,18 +308,34 @@ def train_main(args: argparse.Namespace) -> int:
     obstacle_target = scenario_schemas(scenario).obstacle_target
     checkpoints = checkpoint_folder(args.out)
     finished = _finished_shards(args, scenario.section("world"), grid, obstacle_target, checkpoints)
-    grid_text = "" if grid == DEFAULT_GRID else f" (region grid {grid.describe()})"
+    schemas = len(modality_names()) * grid.n_regions
+    return _Plan(scenario, grid, schemas, shards, workers, obstacle_target, created_by, checkpoints, finished)
+
+
+def _announce(plan: _Plan, args: argparse.Namespace) -> None:
+    """The line on stderr saying what is about to be trained."""
+    from actors.region_grid import OBSTACLE_TARGET_TEXT
+
+    grid_text = "" if plan.grid == DEFAULT_GRID else f" (region grid {plan.grid.describe()})"
     print(
-        f"training {schemas} schemas{grid_text}, obstacle schemas predicting {OBSTACLE_TARGET_TEXT[obstacle_target]}, "
+        f"training {plan.schemas} schemas{grid_text}, obstacle schemas predicting "
+        f"{OBSTACLE_TARGET_TEXT[plan.obstacle_target]}, "
         f"{args.samples_per_schema} samples each "
         f"(+{args.samples_per_schema // 4} held out), "
-        f"seed {args.seed}, world of {scenario.source}"
-        + (f", in {shards} shards on {workers} processes" if shards > 1 else "")
-        + (f", {len(finished)} of them resumed from {shown(checkpoints)}" if finished else ""),
+        f"seed {args.seed}, world of {plan.scenario.source}"
+        + (f", in {plan.shards} shards on {plan.workers} processes" if plan.shards > 1 else "")
+        + (f", {len(plan.finished)} of them resumed from {shown(plan.checkpoints)}" if plan.finished else ""),
         file=sys.stderr,
         flush=True,
     )
-    display = ProgressDisplay(sys.stderr, schemas=schemas, resumed=bool(finished))
+
+
+def _train(plan: _Plan, args: argparse.Namespace) -> TrainingResult:
+    """Train, in one run or in shards, showing the progress on stderr (the last state drawn whatever happens)."""
+    from learning.training import train_models
+    from runtime.log import default_log_path, make_logger
+
+    display = ProgressDisplay(sys.stderr, schemas=plan.schemas, resumed=bool(plan.finished))
     last: list[TrainingSnapshot] = []
 
     def on_progress(snapshot: TrainingSnapshot) -> None:
@@ -305,63 +343,76 @@ def train_main(args: argparse.Namespace) -> int:
         display(snapshot)
 
     log, log_file = make_logger(default_log_path("train"))
+    world = plan.scenario.section("world")
     try:
-        if shards > 1:
-            from learning.sharded_training import train_sharded
-
-            try:
-                result = train_sharded(
-                    scenario.section("world"),
-                    args.samples_per_schema,
-                    args.seed,
-                    shards,
-                    workers=workers,
-                    created_by=created_by,
-                    on_progress=on_progress,
-                    grid=grid,
-                    obstacle_target=obstacle_target,
-                    checkpoints=checkpoints,
-                    finished=finished,
-                )
-            except KeyboardInterrupt:
-                from learning.sharded_training import checkpoint_files
-
-                kept = len(checkpoint_files(checkpoints))
-                if kept:
-                    print(
-                        f"\nschemabot train: stopped; the {kept} of {shards} shards that finished are kept in "
-                        f"{shown(checkpoints)}: the same command with --resume continues",
-                        file=sys.stderr,
-                    )
-                raise
-        else:
-            result = train_models(
-                scenario.section("world"),
-                args.samples_per_schema,
-                args.seed,
-                created_by=created_by,
-                on_progress=on_progress,
-                handle_sigint=True,
-                log=log,
-                grid=grid,
-                obstacle_target=obstacle_target,
-            )
+        if plan.shards > 1:
+            return _train_in_shards(plan, args, on_progress)
+        return train_models(
+            world,
+            args.samples_per_schema,
+            args.seed,
+            created_by=plan.created_by,
+            on_progress=on_progress,
+            handle_sigint=True,
+            log=log,
+            grid=plan.grid,
+            obstacle_target=plan.obstacle_target,
+        )
     finally:
         if last:
             display.finish(last[0])
         log_file.close()
+
+
+def _train_in_shards(
+    plan: _Plan, args: argparse.Namespace, on_progress: Callable[[TrainingSnapshot], None]
+) -> TrainingResult:
+    """``--shards K``: each finished shard kept in the checkpoint folder; stopped, say how to continue."""
+    from learning.sharded_training import checkpoint_files, train_sharded
+
+    try:
+        return train_sharded(
+            plan.scenario.section("world"),
+            args.samples_per_schema,
+            args.seed,
+            plan.shards,
+            workers=plan.workers,
+            created_by=plan.created_by,
+            on_progress=on_progress,
+            grid=plan.grid,
+            obstacle_target=plan.obstacle_target,
+            checkpoints=plan.checkpoints,
+            finished=plan.finished,
+        )
+    except KeyboardInterrupt:
+        kept = len(checkpoint_files(plan.checkpoints))
+        if kept:
+            print(
+                f"\nschemabot train: stopped; the {kept} of {plan.shards} shards that finished are kept in "
+                f"{shown(plan.checkpoints)}: the same command with --resume continues",
+                file=sys.stderr,
+            )
+        raise
+
+
+def _write_and_report(plan: _Plan, args: argparse.Namespace, result: TrainingResult) -> None:
+    """Write the model file (then drop the shards' checkpoints) and print how the training went."""
+    from learning.fitting import format_quality_report
+    from learning.model_file import save_models
+
     digest = save_models(args.out, result.models)
-    if shards > 1:
+    if plan.shards > 1:
         from learning.sharded_training import remove_checkpoints
 
-        remove_checkpoints(checkpoints)  # the model holds them now
+        remove_checkpoints(plan.checkpoints)  # the model holds them now
     timing = (
         f"{result.wall_seconds:.1f} s wall ({result.speed:.0f}x real time)"
-        if not finished
-        else f"{len(finished)} of the {shards} shards in an earlier run, this run {result.wall_seconds:.1f} s wall"
+        if not plan.finished
+        else f"{len(plan.finished)} of the {plan.shards} shards in an earlier run, this run "
+        f"{result.wall_seconds:.1f} s wall"
     )
     print(
-        f"trained {schemas} schemas in {result.sim_seconds:.0f} s simulated, {timing}: "
+        f"trained {plan.schemas} schemas in {result.sim_seconds:.0f} s simulated, {timing}: "
         f"{result.actions} actions, {result.resets} robot resets, "
         f"{result.kept} samples kept, {result.rejected} rejected as too similar, "
         f"{result.surplus} for schemas already full"
@@ -370,12 +421,11 @@ def train_main(args: argparse.Namespace) -> int:
     if deficient:
         print(f"rank-deficient fits: {len(deficient)} ({', '.join(f'{m}.{r}' for m, r in deficient[:5])}...)")
     print()
-    print(format_quality_report(result.report, grid))
+    print(format_quality_report(result.report, plan.grid))
     print()
     print(f"wrote {args.out} (sha256 {digest})")
     for line in quality_warnings(result.report, args.samples_per_schema):
         print(f"schemabot train: warning: {line}", file=sys.stderr)
-    return 0
 
 
 def quality_warnings(report, samples_per_schema: int) -> list[str]:

@@ -225,6 +225,27 @@ def test_the_private_name_finder_finds_one(tmp_path, monkeypatch):
     assert private_uses_across_modules("pkg") == ["pkg/b.py:2: ._bind"]
 
 
+LONG_FUNCTION = 66  # [lines] ours: "about 60", with a tenth of slack for a signature or a docstring
+
+
+def long_functions(package: str) -> list[str]:
+    """Functions of ``package`` longer than LONG_FUNCTION lines whose docstring does not say why."""
+    found = []
+    for path in modules(package):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                length = (node.end_lineno or node.lineno) - node.lineno + 1
+                reason = ast.get_docstring(node) or ""
+                if length > LONG_FUNCTION and not ("Long on purpose" in reason or "Orchestration" in reason):
+                    found.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name} ({length} lines)")
+    return found
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_no_function_is_long_without_its_docstring_saying_why(package):
+    assert not long_functions(package)
+
+
 def loaded_after(statement: str) -> set[str]:
     """The top-level packages in ``sys.modules`` after ``statement`` in a fresh interpreter."""
     code = f"import json, sys\n{statement}\nprint(json.dumps(sorted({{m.split('.')[0] for m in sys.modules}})))"

@@ -156,7 +156,11 @@ def world_to_pixel(state: FrameState, size: tuple[int, int], x: float, y: float)
 
 
 def render_frame(state: FrameState, size: tuple[int, int] = (480, 480)) -> np.ndarray:
-    """Draw ``state`` as an (H, W, 3) uint8 RGB array of ``size`` = (W, H) pixels."""
+    """Draw ``state`` as an (H, W, 3) uint8 RGB array of ``size`` = (W, H) pixels.
+
+    Long on purpose: one drawing, read top to bottom in the order it is painted (the region, walls,
+    rays, creatures, robot, trail, events, caption), each layer a few lines.
+    """
     from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
     from matplotlib.patches import Circle

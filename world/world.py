@@ -171,7 +171,9 @@ class World:
     def reset(self, seed: int | np.random.SeedSequence) -> None:
         """Rebuild the world and place the robot, prey and predators from ``seed``.
 
-        Counters, time and the motor command go back to zero.
+        Counters, time and the motor command go back to zero.  Long on purpose: the world is built
+        in one place in the order its random streams are drawn, and that order is what makes the
+        world of a seed the same world on every run.
         """
         params = self.params
         placement_seq, respawn_seq, robot_seq, creature_seq = _seed_sequence(seed).spawn(4)
