@@ -44,21 +44,21 @@ class TrueModalRewards:
     raw topic to the tick's message (``actors.modality.RawSource``).
     """
 
-    __slots__ = ("names", "topics", "preprocess", "bounds", "functions")
+    __slots__ = ("names", "bounds", "functions", "_steps")
 
     def __init__(self, modalities: Sequence[Modality], params: WorldParams, reward: ModalReward) -> None:
         self.names = tuple(m.name for m in modalities)
-        self.topics = tuple(m.raw.topic for m in modalities)
-        self.preprocess = tuple(m.preprocess for m in modalities)
         self.bounds = tuple(m.check(params) for m in modalities)
         self.functions = tuple(reward[m.name] for m in modalities)
+        # (raw topic, preprocessing, bounds) per modality: the world actor runs this every tick
+        self._steps = tuple((m.raw.topic, m.preprocess, b) for m, b in zip(modalities, self.bounds, strict=True))
 
     def percepts(self, raws: Mapping[str, Any]) -> list[Percept]:
         """The true percept of each modality, from the tick's raw messages."""
-        return [
-            clip_to_bounds(preprocess(raws[topic]), bounds)
-            for topic, preprocess, bounds in zip(self.topics, self.preprocess, self.bounds, strict=True)
-        ]
+        percepts = []
+        for topic, preprocess, bounds in self._steps:
+            percepts.append(clip_to_bounds(preprocess(raws[topic]), bounds))
+        return percepts
 
     def __call__(self, raws: Mapping[str, Any]) -> list[float]:
         """The modal reward of each modality's true percept."""
@@ -118,12 +118,16 @@ class WorldActor(Actor):
         world = self.world
         if tick > 0:
             world.step(TICK_SECONDS)
-        raws = {source.topic: source.sense(world, tick) for source in self.sources}
+        raws = {}
+        for source in self.sources:
+            raws[source.topic] = source.sense(world, tick)
         # The episode's reward, from what is (not from what is sensed).
         percepts = self.true_rewards.percepts(raws)
         if tick % int(TICK_HZ) == 0:  # once a simulated second
             self.reward_curve.append(self.accumulated_reward)
-        rewards = [function(*percept) for function, percept in zip(self.true_rewards.functions, percepts, strict=True)]
+        rewards = []
+        for function, percept in zip(self.true_rewards.functions, percepts, strict=True):
+            rewards.append(function(*percept))
         modal = self.modal_reward
         for i, r in enumerate(rewards):
             modal[i] += TICK_SECONDS * r
