@@ -4,9 +4,10 @@ Actors: ``WorldActor`` (world_actor), ``SensorActor`` (sensor), ``SchemaActor`` 
 ``MotorActor`` (motor), ``RandomController`` (random_controller), ``ForwardSearchPlanner``
 (planner), the training explorer and recorders (explorer).  Pure cores: ``dmp``,
 ``schema_model``, ``perception``, ``leaky``, ``affordance``, ``competition`` (the region
-competition the schemas share), ``sample_table``, ``model_file``.  The control processes are
-declared beside their actors and found by name through ``control``.  The robot system that
-wires them for a scenario is ``robot.wiring.ROBOT_SYSTEM``.
+competition the schemas share), ``region_grid``, ``sample_table``.  What a modality and a control
+process are: ``modality``, ``control``; the paper's modalities are declared in ``perception``,
+the bundled processes beside their actors, and ``registry`` finds them all by name.  The robot
+system that wires them for a scenario is ``robot.ROBOT_SYSTEM``; training them is ``learning``.
 
 Nothing is imported here, so that importing one module does not pay for all of them.
 """
