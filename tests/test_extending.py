@@ -171,3 +171,34 @@ def test_a_new_obstacle_shape_is_one_function_chosen_by_the_reward_section(monke
         predicted = [sum(a * x for a, x in zip(row, m, strict=True)) + b for row, b in zip(linear, offset, strict=True)]
         expected = wall_sides(*predicted, contact_reach=0.5, obstacle_weight=1.0)
         assert schema.centre_reward(m) == pytest.approx(expected, abs=1e-12)
+
+
+@pytest.fixture
+def odometry():
+    """The odometry modality (tests/odometry_modality.py: new raw data), registered for one test."""
+    from odometry_modality import ODOMETRY
+
+    register_modality(ODOMETRY)
+    yield ODOMETRY
+    unregister_modality(ODOMETRY.name)
+
+
+def test_a_modality_with_new_raw_data_is_published_sensed_scored_recorded_and_replayed(odometry, tmp_path):
+    from view.state import read_trace
+
+    trace = tmp_path / "odometry.jsonl"
+    table = {"scenario": {"duration": DURATION}, "controller": {"kind": "random"}}
+    with capture_trace(["raw.odometry", "percept.odometry"]) as events:
+        result = run_scenario(
+            scenario_from_table(table, name="odometry", source="odometry"),
+            RunOptions(handle_sigint=False, record=str(trace)),
+        )
+    assert result.outcome == "completed"
+    raw = [e for e in events if e["topic"] == "raw.odometry"]
+    percepts = [e for e in events if e["topic"] == "percept.odometry"]
+    assert len(raw) == len(percepts) == DURATION * 60  # every tick, from the world actor to its sensor
+    assert {e["sender"] for e in raw} == {"world"} and {e["sender"] for e in percepts} == {"sensor.odometry"}
+    assert result.summary["reward"].endswith(", odometry forward") and result.summary["reward_odometry"] != 0.0
+    episode = read_trace(trace)  # the view reads every modality's raw data from the recording
+    assert "raw.odometry" in episode.raw_topics and episode.ticks == DURATION * 60
+    assert episode.total == pytest.approx(result.summary["accumulated_reward"], abs=1e-6)
