@@ -224,7 +224,11 @@ class _Validator:
     def per_modality(self, document: dict, key: str) -> dict:
         table = self.field(document, key, lambda value: isinstance(value, dict), "an object keyed by modality")
         if set(table) != set(self.modalities):
-            self.fail(f'"{key}" has modalities {sorted(table)}, expected exactly {sorted(self.modalities)}')
+            self.fail(
+                f'"{key}" has modalities {sorted(table)}, expected exactly the robot\'s {sorted(self.modalities)} '
+                "(a model file holds a table per modality of the robot: train one with `schemabot train`, "
+                "docs/extending.md)"
+            )
         for modality in self.modalities:
             regions = table[modality]
             if not isinstance(regions, list):

@@ -21,7 +21,7 @@ from actors.registry import (
     unregister_control_process,
 )
 from robot.wiring import ROBOT_SYSTEM
-from runtime import RunOptions, ScenarioError, capture_trace, load_scenario, run_scenario
+from runtime import RunOptions, ScenarioError, capture_trace, load_scenario, run_scenario, scenario_from_table
 from runtime.cli import main
 
 STEADY_TURN_SCENARIO = str(Path(__file__).parent / "steady-turn.toml")
@@ -136,8 +136,9 @@ def test_a_process_registered_from_outside_runs_from_its_scenario_file(steady_tu
 
 def test_an_unregistered_process_is_an_unknown_kind():
     known = ", ".join(repr(name) for name in control_processes())
-    with pytest.raises(ScenarioError, match=f"kind = string 'steady-turn': expected one of {known}$"):
-        load_scenario(STEADY_TURN_SCENARIO)
+    table = {"controller": {"kind": "never-registered"}}
+    with pytest.raises(ScenarioError, match=f"kind = string 'never-registered': expected one of {known}$"):
+        scenario_from_table(table, name="unknown", source="unknown.toml")
 
 
 def test_a_setting_that_clashes_with_another_processs_setting_of_that_name_is_refused():

@@ -242,7 +242,9 @@ def test_missing_region(saved):
 
 def test_missing_modality(saved):
     rewrite(saved, lambda document: document["models"].pop("predator"))
-    assert "expected exactly ['obstacles', 'predator', 'prey']" in error_of(saved)
+    message = error_of(saved)
+    assert f"expected exactly the robot's {sorted(modality_names())}" in message
+    assert "train one with `schemabot train`" in message
 
 
 def test_wrong_matrix_shape(saved):
