@@ -184,8 +184,11 @@ def test_the_schema_percept_replay_records_every_schema_percept_in_order_and_rep
     deliveries = record("continuous-leaky", 0.1)  # ticks 0..5
 
     assert SchemaActor.on_message is handler  # the recording hook is gone
-    assert len(deliveries) == 150 * 6
-    assert len({id(actor) for actor, _ in deliveries}) == 150
+    from actors.registry import modality_names
+
+    schemas = len(modality_names()) * 50  # the default grid's
+    assert len(deliveries) == schemas * 6
+    assert len({id(actor) for actor, _ in deliveries}) == schemas
     ticks = [envelope.message.tick for _, envelope in deliveries]
     assert ticks == sorted(ticks) and ticks[0] == 0 and ticks[-1] == 5
     assert all(envelope.topic == f"percept.{actor.modality}" for actor, envelope in deliveries)

@@ -13,6 +13,7 @@ from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 import schemabot  # noqa: E402  (registers schemabot/Forage-v0)
 from actors.dmp import DmpTrajectory  # noqa: E402
+from actors.registry import modality_names  # noqa: E402
 from runtime import RunOptions, load_scenario, run_scenario  # noqa: E402
 from runtime.trace import read_trace  # noqa: E402
 from schemabot.env import ENV_ID, ForageEnv, episode_ticks  # noqa: E402
@@ -55,7 +56,7 @@ def test_replaying_a_recorded_random_run_gives_its_accumulated_reward_and_percep
     assert info["step_ticks"] == 1 and not truncated
     for action in started:
         assert info["tick"] == action["tick"]  # each action starts on the tick the run started it
-        for i, modality in enumerate(("obstacles", "prey", "predator")):
+        for i, modality in enumerate(modality_names()):
             assert obs[4 * i : 4 * i + 4].tolist() == percepts[(modality, action["tick"])]
         obs, reward, terminated, truncated, info = env.step(np.array([action["p1"], action["p2"]]))
         total += reward

@@ -129,7 +129,7 @@ def test_an_end_of_action_default_grid_model_file_is_still_the_version_1_file_by
 def test_an_end_of_action_model_of_another_grid_is_written_as_version_2_and_reads_back_with_its_grid(tmp_path):
     grid = RegionGrid.of_widths(0.5, 0.25)
     models = dataclasses.replace(untrained_models(grid, modality_names()), obstacle_target="end")
-    assert len(models) == 3 * 2 * 8
+    assert len(models) == len(modality_names()) * 2 * 8
     save_models(tmp_path / "m.json", models)
     document = json.loads((tmp_path / "m.json").read_text())
     assert document["version"] == 2 and document["grid"] == {"region_width_p1": 0.5, "region_width_p2": 0.25}

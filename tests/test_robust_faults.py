@@ -69,7 +69,7 @@ def test_a_bad_fault_is_one_line_and_exit_2(capsys):
 
 
 def test_a_seeded_fraction_lesions_the_same_actors_every_time_and_others_for_another_seed():
-    names = [f"schema.{m}.{r}" for m in ("obstacles", "prey", "predator") for r in range(50)]
+    names = [f"schema.{m}.{r}" for m in ("obstacles", "prey", "predator") for r in range(50)]  # any names
     chosen = lesioned(names, ("schema.*%0.1",), seed=1)
     assert len(chosen) == 15
     assert chosen == lesioned(names, ("schema.*%0.1",), seed=1)

@@ -9,6 +9,7 @@ import json
 import pytest
 
 import learning.training
+from actors.registry import modality_names
 from learning.model_file import load_models, world_param_differences
 from learning.train_command import ProgressDisplay, command_line
 from learning.training import DEFAULT_SEED, TrainingSnapshot
@@ -107,7 +108,10 @@ def test_train_writes_a_loadable_model_with_its_command_line_and_reports_quality
     assert [path.name for path in tmp_path.iterdir()] == ["models.json"]  # no temporary left
     # not a terminal: whole lines, the last one at 100%
     progress = [line for line in captured.err.splitlines() if line.startswith("schemas full")]
-    assert progress and progress[-1].startswith("schemas full 150/150, samples kept 150/150 (100%)")
+    schemas = len(modality_names()) * 50  # one sample each, nothing held out
+    assert progress and progress[-1].startswith(
+        f"schemas full {schemas}/{schemas}, samples kept {schemas}/{schemas} (100%)"
+    )
     assert "\r" not in captured.err
 
 
