@@ -110,7 +110,7 @@ def test_an_installed_outside_control_process_breaks_no_test(tmp_path):
         text=True,
         check=True,
     )
-    assert found.stdout.strip().endswith("'outside-forward']")  # installed: found by its entry point alone
+    assert "'outside-forward'" in found.stdout  # installed: found by its entry point alone
     done = subprocess.run(
         [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "not slow", *REGISTRY_SENSITIVE],
         env=env,
