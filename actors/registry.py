@@ -60,16 +60,19 @@ _MODALITIES_LOADED: dict[str, Modality] = {}  # bundled and entry points, loaded
 def register_modality(modality: Modality) -> None:
     """Make ``modality`` one of the robot's modalities in this process (after the others).
 
-    Refused (ValueError) if its name is not a lowercase word, is taken by a bundled modality, or
-    its bounds are not bounds, or a shape name is another modality's.
+    Refused (ValueError, one line) if its name is not a lowercase word or is taken by a bundled or
+    installed modality, if its bounds are not bounds, if a shape needs a constant that is neither a
+    ``[reward]`` key nor given a default, or if a shape name is another modality's.
     """
     if not NAME_PATTERN.fullmatch(modality.name):
         raise ValueError(f"modality name {modality.name!r}: expected a lowercase word (letters, digits, - or _)")
     if modality.name in _bundled_and_installed():
         raise ValueError(f"modality {modality.name!r} is already declared")
     modality.check(WorldParams())
-    if not modality.reward.shapes:
-        raise ValueError(f"modality {modality.name!r}: its reward has no shape")
+    try:
+        modality.reward.check(RewardParams())
+    except ValueError as error:
+        raise ValueError(f"modality {modality.name!r}: {error}") from None
     for other in modalities():
         shared = set(modality.reward.shapes) & set(other.reward.shapes)
         if other.name != modality.name and shared:

@@ -67,6 +67,8 @@ def test_each_raw_source_is_published_once_whoever_reads_it():
         ({"bounds": lambda params: ((0.0,) * 4, (1.0,) * 3)}, "4 numbers each"),
         ({"bounds": lambda params: ((0.0,) * 4, (1.0, 1.0, -1.0, 1.0))}, "finite low <= high"),
         ({"reward": ModalShapes({})}, "its reward has no shape"),
+        ({"reward": ModalShapes({"loud": lambda a, b, c, d, *, loudness: a})}, "'loudness' is not a \\[reward\\] key"),
+        ({"reward": ModalShapes({"loud": lambda a, b, c, d: a}, key="sound")}, "key 'sound' is not a \\[reward\\] key"),
         ({"reward": ModalShapes({"prey": lambda x, y, vx, vy: 0.0})}, "reward shape 'prey' is 'prey''s"),
     ],
 )

@@ -237,6 +237,16 @@ class ModalShapes:
         """The name of the shape that the ``[reward]`` section ``params`` chooses."""
         return str(getattr(params, self.key)) if self.key is not None else next(iter(self.shapes))
 
+    def check(self, params: Any) -> None:
+        """ValueError (one line) unless every shape's constants and the choosing key are in ``params``
+        (a ``[reward]`` section) or have defaults: what a modality is registered with."""
+        if not self.shapes:
+            raise ValueError("its reward has no shape")
+        if self.key is not None and not hasattr(params, self.key):
+            raise ValueError(f"its reward's key {self.key!r} is not a [reward] key")
+        for shape in self.shapes.values():
+            _bound(shape, params)
+
 
 def _walls_text(p: Any, shape: str) -> str:
     walls = (
