@@ -53,11 +53,11 @@ from actors.affordance import argmax, local_candidates, trigger_threshold
 from actors.control import ModelSettings
 from actors.leaky import leak_factor
 from actors.messages import ActionRequest
-from actors.region_grid import DEFAULT_GRID, MISSING_SCHEMA, RegionGrid
+from actors.region_grid import MISSING_SCHEMA, RegionGrid
 from world import TICK_SECONDS
 
 Action = tuple[float, float]
-Percept = tuple[float, ...]
+Percept = tuple[float, float, float, float]  # a modal percept, 4 floats (actors.modality)
 SILENT = -2  # the stamp of a cell whose schema is gone for good (never a tick)
 Centre = Callable[[Percept], float]  # m -> r(m̂) at the region's centre [reward]
 Gains = Callable[[Percept, list[Action], float], list[float]]  # (m, candidates, now) -> r(m̂) − now
@@ -232,9 +232,15 @@ class RegionCompetition:
         seed: int,
         continuous: bool,
         leaky: bool,
-        grid: RegionGrid = DEFAULT_GRID,
+        grid: RegionGrid,
         missing_schema: str = "zero",
     ) -> None:
+        """The competition of ``modalities`` x ``grid``'s regions, nothing written yet.
+
+        Long on purpose: it gives each of the slots above its first value, with what it means, in
+        one place (the hot path reads them as plain attributes; a helper per group would only move
+        the meanings away from the values).
+        """
         if missing_schema not in MISSING_SCHEMA:
             raise ValueError(f"missing_schema must be one of {MISSING_SCHEMA}, got {missing_schema!r}")
         if not modalities or len(set(modalities)) != len(modalities):

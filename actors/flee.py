@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from actors.control import ControlContext, ControlProcess
 from actors.messages import ActionRequest
-from actors.region_grid import DEFAULT_GRID, RegionGrid
+from actors.region_grid import RegionGrid
 from runtime import Actor, Envelope, fifo
 
 FLEE_ACTION = (1.0, 0.0)  # p: full force along the heading, no torque (paper §4.3's largest p1)
@@ -21,7 +21,7 @@ class FleeController(Actor):
 
     kind = "controller.flee"
 
-    def __init__(self, grid: RegionGrid = DEFAULT_GRID) -> None:
+    def __init__(self, grid: RegionGrid) -> None:
         self.grid = grid  # the scenario's region grid: it only names the region of each request
 
     def on_start(self) -> None:
@@ -37,6 +37,7 @@ class FleeController(Actor):
 
 
 def _build(context: ControlContext) -> None:
+    """One controller; it loads no model."""
     context.system.spawn(FleeController, "controller.flee", context.grid)
 
 

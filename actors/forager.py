@@ -30,13 +30,14 @@ choice stage; nothing was tuned on evaluation seeds.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from actors.control import ControlContext, ControlProcess
 from actors.messages import ActionRequest, Percept
-from actors.region_grid import DEFAULT_GRID, RegionGrid
+from actors.region_grid import RegionGrid
 from runtime import RESUMED_LATEST, Actor, Envelope
-from world import MODALITIES, TICK_HZ
+from world import TICK_HZ
 
 CLOSE_FRACTION = 0.4  # ours: within 0.4 x the danger distance (2 m) a predator is fled whatever it does
 ARRIVE_DISTANCE = 2.0  # [m] ours: the forager slows within this of its prey, so it stays on it
@@ -150,30 +151,34 @@ def _unit(x: float, y: float) -> tuple[float, float]:
 class ForagerController(Actor):
     """``controller.forager``: every ``forager_period``, :func:`forager_action` of the latest percepts.
 
-    It decides on the tick whose three percepts have all arrived (one per sensor, latest-wins),
-    so a decision never mixes ticks; with a sensor gone it no longer decides.
+    It decides on the tick whose percepts of every modality of the robot have all arrived (one per
+    sensor, latest-wins), so a decision never mixes ticks; with a sensor gone it no longer decides.
+    Its rules read the paper's three (obstacles, prey, predator).
     """
 
     kind = "controller.forager"
 
-    def __init__(self, settings: ForagerSettings, ray_range: float, grid: RegionGrid = DEFAULT_GRID) -> None:
+    def __init__(
+        self, settings: ForagerSettings, ray_range: float, grid: RegionGrid, modalities: Sequence[str]
+    ) -> None:
         self.settings = settings
         self.ray_range = ray_range  # [m] the obstacle percept's maximum
         self.grid = grid  # the scenario's region grid: it only names the region of each request
+        self.modalities = tuple(modalities)  # the robot's, by name (actors.registry.modality_names)
         self.period_ticks = max(1, round(settings.forager_period * TICK_HZ))
         self.latest: dict[str, Percept] = {}
         self.next_tick = 0  # the first tick at which a decision is due
         self.decisions = 0
 
     def on_start(self) -> None:
-        for modality in MODALITIES:
+        for modality in self.modalities:
             self.subscribe(f"percept.{modality}", RESUMED_LATEST)  # a restart resumes from the last percepts
 
     def on_message(self, envelope: Envelope) -> None:
         percept: Percept = envelope.message
         self.latest[percept.modality] = percept
         tick = percept.tick
-        if tick < self.next_tick or any(m not in self.latest or self.latest[m].tick != tick for m in MODALITIES):
+        if tick < self.next_tick or any(m not in self.latest or self.latest[m].tick != tick for m in self.modalities):
             return
         self.next_tick = tick + self.period_ticks
         latest = self.latest
@@ -185,8 +190,14 @@ class ForagerController(Actor):
 
 
 def _build(context: ControlContext) -> None:
+    """One forager, on the robot's modalities (it loads no model)."""
     context.system.spawn(
-        ForagerController, "controller.forager", context.settings, context.params.ray_range, context.grid
+        ForagerController,
+        "controller.forager",
+        context.settings,
+        context.params.ray_range,
+        context.grid,
+        [m.name for m in context.modalities],
     )
 
 

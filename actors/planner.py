@@ -1,12 +1,12 @@
 """The forward-search baseline (§5.1): serial control with random forward search in state space.
 
 At each decision — when the motor is idle — the planner takes the current percepts of all
-three modalities, predicts the state after each of ``width`` random actions with the same
+the modalities, predicts the state after each of ``width`` random actions with the same
 schema models, and, at depth 2 and 3, expands every predicted state with ``width`` more random
 actions (20, 400, 8 000 leaves for width 20).  The first action of the branch whose leaf has
 the best summed modal reward is executed.
 
-This planner reads all three modalities at once: it deliberately breaks constraint 3 (each
+This planner reads all the modalities at once: it deliberately breaks constraint 3 (each
 modality processed separately), as the paper's baseline does — it exists to be compared.
 """
 
@@ -20,13 +20,12 @@ import numpy as np
 
 from actors.control import ControlContext, ControlProcess, ModelSettings
 from actors.messages import ActionRequest, Percept
-from actors.perception import modality_bounds
+from actors.modality import Modality
 from actors.randomness import actor_generator
-from actors.region_grid import DEFAULT_GRID
 from actors.schema_model import SchemaModels
 from runtime import RESUMED_LATEST, Actor, Envelope, fifo
 from runtime.clock import wall_time
-from world import DEFAULT_REWARD, MODALITIES, ModalReward, WorldParams
+from world import ModalReward, WorldParams
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,22 +56,22 @@ class ForwardSearch:
         params: WorldParams,
         depth: int,
         width: int,
-        reward: ModalReward = DEFAULT_REWARD,
-        modalities: Sequence[str] = MODALITIES,
+        reward: ModalReward,
+        modalities: Sequence[Modality],
     ) -> None:
+        """``modalities``: those the planner predicts all at once, in the order it sums their rewards."""
         self.reward = reward
         self.depth = depth
         self.width = width
-        self.modalities = tuple(modalities)
-        # the models' region grid (the scenario's, checked on loading); a container without one is of the default grid
-        self.grid = grid = getattr(models, "grid", DEFAULT_GRID)
+        self.modalities = tuple(m.name for m in modalities)
+        self.grid = grid = models.grid  # the models' region grid (the scenario's, checked on loading)
         # (modalities, regions, 4, 7): every schema's weights, gathered per leaf at prediction time
         self.weights = np.stack(
             [np.stack([models.model(mod, r).weights for r in range(grid.n_regions)]) for mod in self.modalities]
         )
-        bounds = modality_bounds(params)
-        self.low = np.array([bounds[mod][0] for mod in self.modalities])  # (modalities, 4)
-        self.high = np.array([bounds[mod][1] for mod in self.modalities])
+        bounds = [m.check(params) for m in modalities]
+        self.low = np.array([low for low, _ in bounds])  # (modalities, 4)
+        self.high = np.array([high for _, high in bounds])
 
     def decide(self, percepts: np.ndarray, rng: np.random.Generator) -> tuple[tuple[float, float], int]:
         """Best first action from ``percepts`` (modalities, 4); also returns how many predictions were made."""
@@ -124,8 +123,8 @@ class ForwardSearchPlanner(Actor):
         params: WorldParams,
         depth: int,
         width: int,
-        reward: ModalReward = DEFAULT_REWARD,
-        modalities: Sequence[str] = MODALITIES,
+        reward: ModalReward,
+        modalities: Sequence[Modality],
     ) -> None:
         self.search = ForwardSearch(models, params, depth, width, reward, modalities)
         self.latest: dict[str, tuple[float, ...]] = {}
@@ -156,7 +155,7 @@ class ForwardSearchPlanner(Actor):
         self.predictions += predictions
         self.publish(
             "motor.request",
-            ActionRequest(int(self.search.grid.indices(np.array([[p1, p2]]))[0]), p1, p2, 0.0, msg.tick),
+            ActionRequest(self.search.grid.index(p1, p2), p1, p2, 0.0, msg.tick),
         )
 
     def figures(self) -> dict[str, Any]:
@@ -169,18 +168,20 @@ class ForwardSearchPlanner(Actor):
         }
 
 
-def _spawn_planner(context: ControlContext) -> None:
+def _spawn_planner(context: ControlContext) -> SchemaModels:
     settings: ForwardSearchSettings = context.settings
+    models = context.models()
     context.system.spawn(
         ForwardSearchPlanner,
         "controller.forward-search",
-        context.models(),
+        models,
         context.params,
         settings.search_depth,
         settings.search_width,
         context.reward,
         context.modalities,
     )
+    return models
 
 
 FORWARD_SEARCH = ControlProcess(
@@ -188,6 +189,6 @@ FORWARD_SEARCH = ControlProcess(
     settings=ForwardSearchSettings,
     accept_while_busy=False,
     build=_spawn_planner,
-    figures=lambda system: system.actor("controller.forward-search").figures(),
+    figures=lambda system: system.actor("controller.forward-search", ForwardSearchPlanner).figures(),
     doc="serial, with random forward search in state space over all modalities at once (§5.1)",
 )

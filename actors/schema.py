@@ -28,9 +28,9 @@ from typing import Any
 from actors.competition import Centre, Gains, RegionCompetition, SchemaSettings
 from actors.control import ControlContext, ControlProcess
 from actors.messages import RegionValue
-from actors.schema_model import LinearSchemaModel
+from actors.schema_model import LinearSchemaModel, SchemaModels
 from runtime import LATEST, Actor, Envelope
-from world import DEFAULT_REWARD, ModalReward
+from world import ModalReward
 from world.reward import affine_action_gains, affine_reward
 
 
@@ -58,7 +58,7 @@ class SchemaActor(Actor):
         model: LinearSchemaModel,
         competition: RegionCompetition,
         settings: SchemaSettings,
-        reward: ModalReward = DEFAULT_REWARD,
+        reward: ModalReward,
     ) -> None:
         self.modality = modality
         self.region = region
@@ -72,7 +72,7 @@ class SchemaActor(Actor):
     def valuation(self, reward: ModalReward) -> tuple[Centre, Gains]:
         """(centre, gains): r(m̂) at the region's centre as a function of the percept m, and the
         gains r(m̂) − r(m) of several candidate actions — the model's prediction fused with the
-        modal reward.  A schema of a modality ``world.reward`` does not know overrides this."""
+        modal reward (a shape without a compiled kernel runs its Python definition)."""
         model = self.model
         centre = self.competition.grid.centre(self.region)  # the action p at the region's centre
         return (
@@ -116,14 +116,14 @@ class SchemaActor(Actor):
             self.publish("motor.request", request)
 
 
-def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> None:
+def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> SchemaModels:
     """One schema per (modality, region) of the scenario's grid, sharing one region competition
-    the motor reports to."""
+    the motor reports to; returns the models they predict with."""
     settings: SchemaSettings = context.settings
     models = context.models()
     competition = RegionCompetition(
         settings,
-        context.modalities,
+        [m.name for m in context.modalities],
         seed=context.system.seed,
         continuous=continuous,
         leaky=leaky,
@@ -131,7 +131,7 @@ def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> 
         missing_schema=context.missing_schema,
     )
     context.motor_listeners.append(competition)
-    for modality in context.modalities:
+    for modality in (m.name for m in context.modalities):
         for region in range(context.grid.n_regions):
             context.system.spawn(
                 context.schema_class(modality),
@@ -143,6 +143,7 @@ def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> 
                 settings,
                 context.reward,
             )
+    return models
 
 
 SERIAL = ControlProcess(

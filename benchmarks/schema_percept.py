@@ -58,7 +58,7 @@ def record(scenario: str, seconds: float, seed: int = 1) -> list[tuple[Any, Any]
         deliveries.append((actor, envelope))
         handler(actor, envelope)
 
-    SchemaActor.on_message = recording  # type: ignore[method-assign]
+    SchemaActor.on_message = recording  # type: ignore[method-assign, assignment]
     try:
         run_episode(scenario, seconds, seed)
     finally:
@@ -146,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         refuse(PROG, str(exc))
     from actors.competition import SchemaSettings
-    from actors.control import control_processes
+    from actors.registry import control_processes
 
     schema_kinds = [name for name, p in control_processes().items() if issubclass(p.settings, SchemaSettings)]
     if kind not in schema_kinds:

@@ -127,11 +127,16 @@ class SystemSpec(Protocol):
     #: with a ``check_table(table, where)`` classmethod has it called first (raise ScenarioError).
     sections: Mapping[str, type]
 
-    def build(self, scenario: Scenario, system: ActorSystem) -> None:
-        """Spawn the actors of ``scenario`` into ``system``; raise InputError on bad input."""
+    def build(self, scenario: Scenario, system: ActorSystem) -> Any:
+        """Spawn the actors of ``scenario`` into ``system``; raise InputError on bad input.
 
-    def summary(self, scenario: Scenario, system: ActorSystem) -> dict[str, Any]:
-        """Figures of the finished (or interrupted) run, JSON-able, stable keys."""
+        Returns what the run was built with, the system's own record (or None): the runtime
+        hands it back to :meth:`summary` and never looks inside.
+        """
+
+    def summary(self, scenario: Scenario, system: ActorSystem, built: Any) -> dict[str, Any]:
+        """Figures of the finished (or interrupted) run, JSON-able, stable keys; ``built`` is what
+        :meth:`build` returned."""
 
     def format_summary(self, summary: Mapping[str, Any]) -> list[str]:
         """Lines for a person, after the runtime's own."""
@@ -328,26 +333,10 @@ def scenario_from_table(
     (its ``origins`` entry, e.g. ``--set world.prey_count=abc``), not the file.
     """
     origins = dict(origins or {})
-    if overrides is not None and not isinstance(overrides, Mapping):
-        raise TypeError(f"overrides: expected a mapping of 'section.key' to a value, got {type(overrides).__name__}")
-    for dotted in overrides or {}:
-        if not isinstance(dotted, str):
-            got = f"{type(dotted).__name__} {dotted!r}"
-            raise TypeError(f"overrides: expected 'section.key' strings as keys, got {got}")
+    _check_override_types(overrides)
     if overrides:
         scenario_from_table(table, name=name, source=source)
-    data: dict[str, Any] = copy.deepcopy(dict(table))
-    touched: dict[str, list[str]] = {}  # section -> where its overrides came from
-    for dotted, value in (overrides or {}).items():
-        section, _, key = dotted.partition(".")
-        label = origins.get(dotted) or f"override {dotted}={_shown_value(value)}"
-        if not key:
-            raise ScenarioError(f"{label}: expected section.key")
-        target = data.setdefault(section, {})
-        if not isinstance(target, dict):
-            raise ScenarioError(f"{label}: [{section}] is not a table in {source}")
-        target[key] = value
-        touched.setdefault(section, []).append(label)
+    data, touched = _overridden(table, overrides or {}, origins, source)
 
     def where(section: str) -> str:
         labels = list(dict.fromkeys(touched.get(section, ())))
@@ -380,6 +369,36 @@ def scenario_from_table(
         table=data,
         origins=origins,
     )
+
+
+def _check_override_types(overrides: Any) -> None:
+    """TypeError unless ``overrides`` is None or a mapping with ``"section.key"`` strings as keys."""
+    if overrides is not None and not isinstance(overrides, Mapping):
+        raise TypeError(f"overrides: expected a mapping of 'section.key' to a value, got {type(overrides).__name__}")
+    for dotted in overrides or {}:
+        if not isinstance(dotted, str):
+            got = f"{type(dotted).__name__} {dotted!r}"
+            raise TypeError(f"overrides: expected 'section.key' strings as keys, got {got}")
+
+
+def _overridden(
+    table: Mapping[str, Any], overrides: Mapping[str, Any], origins: Mapping[str, str], source: str
+) -> tuple[dict[str, Any], dict[str, list[str]]]:
+    """A copy of ``table`` with the ``overrides`` applied, and per section where its overrides came
+    from (each override's ``origins`` entry, else ``override KEY=VALUE``)."""
+    data: dict[str, Any] = copy.deepcopy(dict(table))
+    touched: dict[str, list[str]] = {}  # section -> where its overrides came from
+    for dotted, value in overrides.items():
+        section, _, key = dotted.partition(".")
+        label = origins.get(dotted) or f"override {dotted}={_shown_value(value)}"
+        if not key:
+            raise ScenarioError(f"{label}: expected section.key")
+        target = data.setdefault(section, {})
+        if not isinstance(target, dict):
+            raise ScenarioError(f"{label}: [{section}] is not a table in {source}")
+        target[key] = value
+        touched.setdefault(section, []).append(label)
+    return data, touched
 
 
 def _shown_value(value: Any) -> str:

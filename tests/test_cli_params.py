@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from actors.system import ROBOT_SYSTEM
+from robot.wiring import ROBOT_SYSTEM
 from runtime.cli import main
 from world import WorldParams
 

@@ -1,4 +1,4 @@
-"""The control-process registry (actors/control.py): declared once, found by name, [controller] derived."""
+"""The control processes (actors/control.py, actors/registry.py): declared once, found by name, [controller] derived."""
 
 from __future__ import annotations
 
@@ -10,24 +10,20 @@ from pathlib import Path
 import pytest
 
 from actors.competition import SchemaSettings
-from actors.control import (
-    BUNDLED,
-    ControlProcess,
+from actors.control import ControlProcess
+from actors.planner import ForwardSearchSettings
+from actors.registry import (
+    BUNDLED_PROCESSES,
     control_process,
     control_processes,
     controller_section,
     register_control_process,
     unregister_control_process,
 )
-from actors.planner import ForwardSearchSettings
-from actors.system import ROBOT_SYSTEM
-from runtime import RunOptions, ScenarioError, capture_trace, load_scenario, run_scenario
+from robot.wiring import ROBOT_SYSTEM
+from runtime import RunOptions, ScenarioError, capture_trace, load_scenario, run_scenario, scenario_from_table
 from runtime.cli import main
 
-# The processes declared by the package itself (actors/control.py's BUNDLED), by name.
-BUNDLED_NAMES = tuple(
-    getattr(importlib.import_module(spec.partition(":")[0]), spec.partition(":")[2]).name for spec in BUNDLED
-)
 STEADY_TURN_SCENARIO = str(Path(__file__).parent / "steady-turn.toml")
 
 
@@ -42,29 +38,27 @@ def steady_turn():
 
 def test_the_bundled_processes_are_found_by_name_with_their_motor_policy():
     processes = control_processes()
-    bundled = [name for name in processes if name in BUNDLED_NAMES]
-    assert bundled == list(BUNDLED_NAMES)  # the bundled ones first, in their declared order
-    # The motor policy of each paper process (§5.1): only the continuous ones revise an action.
-    assert {n: processes[n].accept_while_busy for n in ("serial", "continuous", "continuous-leaky")} == {
-        "serial": False,
-        "continuous": True,
-        "continuous-leaky": True,
-    }
+    bundled = [
+        getattr(importlib.import_module(spec.partition(":")[0]), spec.partition(":")[2]) for spec in BUNDLED_PROCESSES
+    ]
+    assert list(processes)[: len(BUNDLED_PROCESSES)] == [
+        p.name for p in bundled
+    ]  # the bundled ones first, in their order
+    assert {"random", "serial", "continuous", "continuous-leaky", "forward-search"} <= set(processes)  # §5.1, §6
+    assert {"continuous", "continuous-leaky"} <= {p.name for p in processes.values() if p.accept_while_busy}
+    assert not {"random", "serial", "forward-search"} & {p.name for p in processes.values() if p.accept_while_busy}
     assert control_process("serial").settings is SchemaSettings
     assert control_process("forward-search").settings is ForwardSearchSettings
-    with pytest.raises(ValueError, match="unknown control process 'nope' \\(known: random, serial"):
+    with pytest.raises(ValueError, match=f"unknown control process 'nope' \\(known: {', '.join(processes)}\\)"):
         control_process("nope")
 
 
 def test_the_controller_section_is_kind_and_each_setting_once_from_the_processes():
     names = [f.name for f in dataclasses.fields(controller_section())]
-    expected = ["kind"]
-    for process in control_processes().values():  # each process's keys, first declaration wins
-        expected += [f.name for f in dataclasses.fields(process.settings) if f.name not in expected]
-    assert names == expected
-    assert names[: 1 + len(dataclasses.fields(SchemaSettings))] == [
-        "kind",
-        *(f.name for f in dataclasses.fields(SchemaSettings)),
+    settings = [f.name for process in control_processes().values() for f in dataclasses.fields(process.settings)]
+    assert names == ["kind", *dict.fromkeys(settings)]  # each key once, in the order the processes declare them
+    assert names[1 : 1 + len(dataclasses.fields(SchemaSettings))] == [
+        f.name for f in dataclasses.fields(SchemaSettings)
     ]
     kind = dataclasses.fields(controller_section())[0]
     assert kind.metadata["choices"] == tuple(control_processes())
@@ -82,16 +76,15 @@ def test_the_process_gets_its_own_settings_dataclass_read_from_the_section():
 def test_a_key_of_another_kind_is_one_line_naming_its_kind():
     with pytest.raises(ScenarioError) as caught:
         load_scenario("random", {"controller.tau_leak": 1.0})
+    owners = ", ".join(repr(name) for name, p in control_processes().items() if "tau_leak" in p.keys)
     assert str(caught.value) == (
         "override controller.tau_leak=1.0: [controller] tau_leak: not a setting of kind 'random' "
-        "(a setting of 'serial', 'continuous', 'continuous-leaky'; 'random' takes: kind)"
+        f"(a setting of {owners}; 'random' takes: kind)"
     )
-    with pytest.raises(
-        ScenarioError,
-        match="search_depth: not a setting of kind 'serial' \\(a setting of "
-        "'forward-search'; 'serial' takes: kind, model, tau_leak",
-    ):
+    assert owners.startswith("'serial', 'continuous', 'continuous-leaky'")  # the schema processes share it
+    with pytest.raises(ScenarioError, match="search_depth: not a setting of kind 'serial' \\(a setting of '") as caught:
         load_scenario("serial", {"controller.search_depth": 2})
+    assert "'forward-search'" in str(caught.value) and "'serial' takes: kind, model, tau_leak" in str(caught.value)
 
 
 def test_the_cli_refuses_a_key_of_another_kind_with_exit_2(capsys):
@@ -142,8 +135,10 @@ def test_a_process_registered_from_outside_runs_from_its_scenario_file(steady_tu
 
 
 def test_an_unregistered_process_is_an_unknown_kind():
-    with pytest.raises(ScenarioError, match="kind = string 'steady-turn': expected one of 'random', 'serial'"):
-        load_scenario(STEADY_TURN_SCENARIO)
+    known = ", ".join(repr(name) for name in control_processes())
+    table = {"controller": {"kind": "never-registered"}}
+    with pytest.raises(ScenarioError, match=f"kind = string 'never-registered': expected one of {known}$"):
+        scenario_from_table(table, name="unknown", source="unknown.toml")
 
 
 def test_a_setting_that_clashes_with_another_processs_setting_of_that_name_is_refused():

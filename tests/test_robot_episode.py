@@ -10,6 +10,7 @@ import sys
 
 import pytest
 
+from actors.registry import control_processes
 from runtime import RunOptions, load_scenario, run_scenario
 from runtime.cli import main
 from runtime.trace import read_trace
@@ -17,6 +18,7 @@ from runtime.trace import read_trace
 EPISODE_KEYS = {
     "accumulated_reward",
     "prey_eaten",
+    "prey_touches",
     "predator_catches",
     "wall_contacts",
     "actions",
@@ -98,6 +100,9 @@ def test_recorded_traces_of_a_random_episode_match_across_processes(tmp_path):
     } <= topics
 
 
+KINDS = ", ".join(repr(kind) for kind in control_processes())  # every registered control process, in order
+
+
 @pytest.mark.parametrize(
     "override, expected",
     [
@@ -108,7 +113,7 @@ def test_recorded_traces_of_a_random_episode_match_across_processes(tmp_path):
         ),
         ("world.ray_count=0", "[world] ray_count = 0: expected "),
         ("world.robot_mas=2", "[world]: unknown key 'robot_mas' (did you mean 'robot_mass'?)"),
-        ('controller.kind="clever"', "[controller] kind = string 'clever': expected one of 'random', 'serial'"),
+        ('controller.kind="clever"', f"[controller] kind = string 'clever': expected one of {KINDS}\n"),
     ],
 )
 def test_bad_world_or_controller_parameters_give_the_one_line_error(capsys, override, expected):
@@ -119,7 +124,7 @@ def test_bad_world_or_controller_parameters_give_the_one_line_error(capsys, over
 
 
 def test_the_summary_puts_the_reward_beside_the_reference_of_the_same_duration_and_reward():
-    from actors.system import reference_lines
+    from robot.wiring import reference_lines
 
     reference = {
         "label": "random actions",

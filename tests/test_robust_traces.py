@@ -1,6 +1,6 @@
 """The trace readers take any file: one line and exit status 2, promptly, in bounded memory.
 
-``schemabot render`` and ``schemabot view`` read recordings through ``actors.view.state``,
+``schemabot render`` and ``schemabot view`` read recordings through ``view.state``,
 ``schemabot export`` and scripts through ``runtime.trace.trace_lines`` (``read_trace``), which
 the view's reader uses too.
 A damaged gzip stream, a device (/dev/zero), a FIFO, a folder, a gzip bomb, a line that never
@@ -18,12 +18,12 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from actors.view.state import read_trace as read_episode
 from benchmarks.render_memory import command_peak
 from runtime import RunOptions, load_scenario, run_scenario
 from runtime.cli import main
 from runtime.errors import InputError
 from runtime.trace import read_trace
+from view.state import read_trace as read_episode
 
 WAIT = 120.0  # [s] wall: a backstop for a reader that hangs, not a pace
 READER_RSS_LIMIT = 250 << 20  # [bytes] a refused file costs no more than the reader's imports and a little

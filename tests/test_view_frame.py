@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from actors.view.frame import (
+from view.frame import (
     COLOURS,
     MARKER_INSET,
     FrameEvent,

@@ -162,7 +162,7 @@ def test_idle_and_unfinished_connections_do_not_keep_a_live_run_from_ending_and_
 
 
 def test_a_connection_that_never_asks_is_closed_after_the_request_time(tmp_path, monkeypatch):
-    import actors.view.server as server
+    import view.server as server
 
     monkeypatch.setattr(server, "REQUEST_SECONDS", 0.2)
 

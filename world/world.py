@@ -4,6 +4,7 @@ Synchronous, pure Python on pymunk. See :class:`World` for the contract.
 """
 
 import math
+from typing import Any
 
 import numpy as np
 import pymunk
@@ -149,6 +150,7 @@ class World:
         "_drive",
         "_compiled_rays",
     )
+    _rays: tuple[float, ...]  # the ray cache (ray_distances), set at the first call after each move
 
     def __init__(self, params: WorldParams = WorldParams()) -> None:
         self.params = params
@@ -166,13 +168,15 @@ class World:
         self._motor_force = 0.0  # [N]
         self._motor_torque = 0.0  # [N·m]
         self._drive = None  # the compiled velocity update of the robot, if any (see _build_robot)
-        self._compiled_rays = None  # the compiled ray_distances, if any
+        self._compiled_rays: Any = None  # the compiled ray_distances, if any
 
     # ------------------------------------------------------------------ building and placing
     def reset(self, seed: int | np.random.SeedSequence) -> None:
         """Rebuild the world and place the robot, prey and predators from ``seed``.
 
-        Counters, time and the motor command go back to zero.
+        Counters, time and the motor command go back to zero.  Long on purpose: the world is built
+        in one place in the order its random streams are drawn, and that order is what makes the
+        world of a seed the same world on every run.
         """
         params = self.params
         placement_seq, respawn_seq, robot_seq, creature_seq = _seed_sequence(seed).spawn(4)
@@ -375,6 +379,7 @@ class World:
         body.angle = heading
         body.velocity = (0.0, 0.0)
         body.angular_velocity = 0.0
+        assert self._space is not None  # _require_reset
         self._space.reindex_shapes_for_body(body)
         self._version += 1
 
@@ -435,6 +440,7 @@ class World:
         substeps = self.params.physics_substeps
         substep = dt / substeps
         space = self._space
+        assert space is not None  # _require_reset
         for _ in range(substeps):
             space.step(substep)
             _, vx, vy, _ = chipmunk_access.rigid_state(robot)

@@ -165,7 +165,8 @@ def calibration_section() -> str:
     chosen = json.loads((CALIBRATION / "stage3.json").read_text(encoding="utf-8"))[0]
     reward = round_module.Reward(*(v for v in round_module.DEFAULT_CHOICE))
     lines = [
-        "| seeds | stage | n per policy | random | still | flee | forager | a | b | c (Holm p, largest) | smallest slack |",
+        "| seeds | stage | n per policy | random | still | flee | forager | a | b | c (Holm p, largest) "
+        "| smallest slack |",
         "|---|---|---:|---:|---:|---:|---:|---|---|---|---:|",
     ]
     for name, (first, last), what in CALIBRATION_STAGES:
@@ -203,7 +204,7 @@ def write_references(results: Path) -> None:
     """scenarios/references.json: random actions' accumulated reward in figure5-left (mean, 95 % CI).
 
     ``schemabot run`` prints it beside an episode of the same duration scored by the same reward
-    (``actors.system.reference_lines``), so a reader knows what a number means.
+    (``robot.wiring.reference_lines``), so a reader knows what a number means.
     """
     from scipy import stats
 

@@ -29,11 +29,12 @@ import sys
 
 import numpy as np
 
-from actors.model_file import load_models
-from actors.perception import directional_minima, modality_bounds
+from actors.perception import directional_minima
 from actors.region_grid import DEFAULT_GRID
-from actors.system import bundled_model_path
+from actors.registry import modality_bounds
 from actors.world_actor import CONTACT_GAP
+from learning.model_file import load_models
+from learning.model_lookup import bundled_model_path
 from runtime.errors import InputError
 from runtime.trace import read_trace
 from world import TICK_SECONDS, WorldParams

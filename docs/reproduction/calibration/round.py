@@ -11,7 +11,7 @@ appends one JSON line per episode to OUT.jsonl (an episode already in OUT.jsonl 
 The reference policies do not read the reward, so an episode can be scored under any ``[reward]``
 after the fact.  Beside each policy's own actors runs one passive actor, ``calibration.pieces``,
 that receives the world's raw data (``raw.*``, as the sensors do), computes the *true* percepts
-(``actors.perception.true_percepts``, as the world actor does) and integrates, per tick, the
+(``actors.world_actor.TrueModalRewards``, as the world actor does) and integrates, per tick, the
 pieces the reward is a linear combination of: the wall penalty Σ max(0, 1 − d/reach)² for each
 reach of ``REACHES``, and exp(−d/L) of the closest prey and of the closest predator for each L of
 ``LENGTHS``.  The accumulated reward under obstacle weight w_o, reach ρ, prey length L₁,
@@ -43,13 +43,13 @@ LENGTHS = (0.5, 0.75, 1.0, 1.5, 2.0, 3.0)  # [m] prey and predator decay lengths
 # The reward grid ``score`` searches (prey weight 1: the unit of reward, criteria.md).
 OBSTACLE_WEIGHTS = (0.1, 0.25, 0.5, 1.0)
 PREDATOR_WEIGHTS = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)
-PIECES_TOPICS = ("raw.obstacles", "raw.prey", "raw.predator")
 FIGURES = (
     "accumulated_reward",
     "reward_obstacles",
     "reward_prey",
     "reward_predator",
     "prey_eaten",
+    "prey_touches",
     "predator_catches",
     "wall_contacts",
     "wall_contact_seconds",
@@ -66,7 +66,9 @@ FIGURES = (
 
 def _pieces_actor_class():
     """The passive actor integrating the reward's pieces (defined late: it needs the runtime)."""
-    from actors.perception import modality_bounds, true_percepts
+    from actors.modality import raw_sources
+    from actors.registry import modal_reward, modalities
+    from actors.world_actor import TrueModalRewards
     from runtime import Actor, fifo
     from world import TICK_SECONDS
 
@@ -76,28 +78,24 @@ def _pieces_actor_class():
         kind = "calibration.pieces"
 
         def __init__(self, params) -> None:
-            self.bounds = modality_bounds(params)
+            robot = modalities()
+            self.truth = TrueModalRewards(robot, params, modal_reward())  # its true percepts only
+            self.topics = tuple(source.topic for source in raw_sources(robot))  # in the order the world publishes
+            self.paper = [self.truth.names.index(m) for m in ("obstacles", "prey", "predator")]
             self.walls = [0.0] * len(REACHES)
             self.prey = [0.0] * len(LENGTHS)
             self.predator = [0.0] * len(LENGTHS)
-            self.rays = None
-            self.prey_states = None
+            self.raws: dict = {}
 
         def on_start(self) -> None:
-            for topic in PIECES_TOPICS:
+            for topic in self.topics:
                 self.subscribe(topic, fifo(64))
 
         def on_message(self, envelope) -> None:
-            raw = envelope.message
-            topic = envelope.topic
-            if topic == "raw.obstacles":
-                self.rays = raw.rays
-            elif topic == "raw.prey":
-                self.prey_states = raw.creatures
-            else:  # raw.predator: the tick's last topic (the world publishes them in this order)
-                obstacles, prey, predator = true_percepts(
-                    self.rays, raw.robot, self.prey_states, raw.creatures, self.bounds
-                )
+            self.raws[envelope.topic] = envelope.message
+            if envelope.topic == self.topics[-1]:  # the tick's last raw topic: every one of the tick is in
+                percepts = self.truth.percepts(self.raws)
+                obstacles, prey, predator = (percepts[i] for i in self.paper)
                 for i, reach in enumerate(REACHES):
                     self.walls[i] += TICK_SECONDS * sum(max(0.0, 1.0 - d / reach) ** 2 for d in obstacles)
                 d_prey, d_predator = math.hypot(prey[0], prey[1]), math.hypot(predator[0], predator[1])
@@ -110,15 +108,16 @@ def _pieces_actor_class():
 
 def _register_scored_processes() -> None:
     """``<policy>+pieces``: each reference policy with the pieces actor beside it."""
-    from actors.control import control_process, register_control_process
+    from actors.registry import control_process, register_control_process
 
     pieces = _pieces_actor_class()
     for policy in POLICIES:
         process = control_process(policy)
 
-        def build(context, process=process) -> None:
-            process.build(context)
+        def build(context, process=process):
+            models = process.build(context)  # None: a reference policy loads no model
             context.system.spawn(pieces, "calibration.pieces", context.params)
+            return models
 
         register_control_process(dataclasses.replace(process, name=f"{policy}+pieces", build=build))
 

@@ -1,16 +1,16 @@
 """Frame states from the trace: what the world looks like at tick k, the competition, the log.
 
-An :class:`Episode` is fed the traced messages of a run in order — ``raw.obstacles``,
-``raw.prey``, ``raw.predator`` (the world at each tick), ``recording.regions`` (a recording's
-line per tick of the region values, :mod:`actors.view.record`) or ``blackboard.region`` (each
-region's exact value, when ``[controller] publish_region_values`` is on) and
-``motor.action`` (the action log) — from a live run (:mod:`actors.view.server`) or from a
-recording (:func:`read_trace`).  It keeps, per tick, what a frame needs and derives what
-the trace does not carry:
+An :class:`Episode` is fed the traced messages of a run in order — the raw data of every
+modality (``raw.obstacles``, ``raw.prey``, ``raw.predator``: the world at each tick;
+``actors.modality``), ``recording.regions`` (a recording's line per tick of the region values,
+:mod:`view.record`) or ``blackboard.region`` (each region's exact value, when ``[controller]
+publish_region_values`` is on) and ``motor.action`` (the action log) — from a live run
+(:mod:`view.server`) or from a recording (:func:`read_trace`).  It keeps, per tick, what a
+frame needs and derives what the trace does not carry:
 
-* the three modal rewards of the true percepts and the accumulated reward, recomputed from
-  the raw data by the world actor's own function (:func:`actors.world_actor.true_modal_rewards`),
-  so the view's total equals the run's ``accumulated_reward``;
+* the modal rewards of the true percepts and the accumulated reward, recomputed from the raw
+  data by the world actor's own definition (:class:`actors.world_actor.TrueModalRewards`, with
+  the run's ``[reward]``), so the view's total equals the run's ``accumulated_reward``;
 * the moments of the episode: a prey eaten or a predator's catch (the creature jumps to its
   respawn point: it moved farther in one tick than it can), a wall contact (a ray reads
   about zero: ``CONTACT_RAY_DISTANCE``; a contact between two rays is missed), an action
@@ -27,21 +27,26 @@ import bisect
 import json
 import math
 import os
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
+from functools import reduce
+from operator import add
 from typing import Any
 
 from actors.dmp import DmpTrajectory
-from actors.perception import modality_bounds
-from actors.region_grid import DEFAULT_GRID, RegionGrid, scenario_grid
-from actors.view.frame import FrameEvent, FrameState
-from actors.world_actor import true_modal_rewards
+from actors.modality import raw_sources
+from actors.region_grid import RegionGrid, scenario_grid
+from actors.registry import modal_reward, modalities
+from actors.world_actor import TrueModalRewards
 from runtime import InputError, Scenario
 from runtime.files import shown
 from runtime.trace import RUN_TOPIC, parse_event, trace_lines
-from world import TICK_HZ, TICK_SECONDS, WorldParams
+from view.frame import FrameEvent, FrameState
+from world import TICK_HZ, TICK_SECONDS, ModalReward, WorldParams
 
-TOPICS = ("raw.obstacles", "raw.prey", "raw.predator", "blackboard.region", "recording.regions", "motor.action")
+# What the view reads besides each modality's raw data (raw_topics): the region values (exact, or a
+# recording's line per tick) and the action log.
+OTHER_TOPICS = ("blackboard.region", "recording.regions", "motor.action")
 TRAIL_SECONDS = 4.0  # [s] ours: the robot's trail shows its last few seconds
 TRAIL_STRIDE = 3  # [ticks] ours: one trail point every 3 ticks (20 Hz) is smooth enough
 EVENT_SECONDS = 0.6  # [s] ours: how long a moment (eaten, catch, contact) stays ringed
@@ -96,11 +101,13 @@ class Episode:
     def __init__(
         self,
         params: WorldParams,
+        grid: RegionGrid,
         info: dict[str, Any] | None = None,
         window: int | None = None,
         world_actor: Any = None,
-        grid: RegionGrid = DEFAULT_GRID,
+        reward: ModalReward | None = None,
     ) -> None:
+        """``reward``: the run's ``[reward]`` (default: the section's defaults)."""
         self.params = params
         self.grid = grid  # the run's region grid: the heatmap's p1_bands rows x p2_bands columns
         self.centres = [grid.centre(r) for r in range(grid.n_regions)]
@@ -111,20 +118,25 @@ class Episode:
         # cheap; the modal rewards are then computed for the frames drawn only.
         self.world_actor = world_actor
         self._counts = (0, 0, 0)
-        self._bounds = modality_bounds(params)
+        robot = modalities()
+        sources = raw_sources(robot)
+        self.raw_topics = tuple(source.topic for source in sources)  # a tick is whole once each is seen
+        self._raw_messages = {source.topic: source.message for source in sources}
+        self.true_rewards = TrueModalRewards(robot, params, reward if reward is not None else modal_reward())
         self.first = 0  # the tick stored at index 0
         self.poses: list[tuple[float, float, float]] = []
         self.rays: list[tuple[float, ...]] = []
         self.prey: list[tuple] = []
         self.predators: list[tuple] = []
-        self.rewards: list[tuple[float, float, float]] = []
+        self.raws: list[dict[str, Any] | None] = []  # live: each tick's raw messages, for its rewards when drawn
+        self.rewards: list[tuple[float, ...] | None] = []  # each modality's, in the modalities' order
         self.accumulated: list[float] = []  # [reward·s] through each tick
         self.region_values: list[list[float] | None] = []
         self.region_actions: list[list[tuple[float, float]] | None] = []
         self.region_selected: dict[int, tuple[list[int], dict[int, list]]] = {}  # tick -> (selected, candidates)
         self.moments: list[Moment] = []
         self.log: list[LogEntry] = []
-        self.curve: list[tuple[float, float, float, float, float]] = []  # (t, accumulated, r_o, r_p, r_q)
+        self.curve: list[tuple[float, ...]] = []  # (t, accumulated, each modality's reward)
         self.total = 0.0  # [reward·s]
         self.regions_seen = False
         self._pending: dict[str, Any] = {}
@@ -138,15 +150,21 @@ class Episode:
         """One past the last complete tick."""
         return self.first + len(self.poses)
 
-    def obstacles(self, tick: int, rays) -> None:
-        self._pending = {"rays": rays}
-        self._pending_tick = tick
+    @property
+    def topics(self) -> tuple[str, ...]:
+        """What the view reads of the trace."""
+        return (*self.raw_topics, *OTHER_TOPICS)
 
-    def creatures(self, kind: str, tick: int, robot, creatures) -> None:
-        if tick != self._pending_tick:
-            return  # a tick whose rays were not seen (a live page joined mid-tick)
-        self._pending[kind] = (robot, creatures)
-        if "prey" in self._pending and "predator" in self._pending:
+    def raw(self, topic: str, message: Any) -> None:
+        """One modality's raw message of a tick (its ``tick`` field); the first raw topic starts the tick."""
+        tick = message.tick
+        if topic == self.raw_topics[0]:
+            self._pending = {}
+            self._pending_tick = tick
+        elif tick != self._pending_tick:
+            return  # a tick whose first message was not seen (a live page joined mid-tick)
+        self._pending[topic] = message
+        if len(self._pending) == len(self.raw_topics):
             if self.world_actor is not None:
                 self._complete_live(tick)
             else:
@@ -187,7 +205,7 @@ class Episode:
 
     def snapshot(self, payload: dict[str, Any]) -> None:
         """A recording's ``recording.regions`` line: the competition at the end of its tick."""
-        from actors.view.record import decode_regions
+        from view.record import decode_regions
 
         values, actions, refined = decode_regions(payload, self.centres)
         self.set_regions(int(payload["tick"]), values, actions, refined, {})
@@ -207,13 +225,9 @@ class Episode:
     def feed(self, event: dict[str, Any]) -> None:
         """One traced message as a dict (``topic``, ``payload``), e.g. a line of a recording."""
         topic = event.get("topic")
-        p = event.get("payload")
-        if topic == "raw.obstacles":
-            self.obstacles(p["tick"], p["rays"])
-        elif topic == "raw.prey":
-            self.creatures("prey", p["tick"], p["robot"], p["creatures"])
-        elif topic == "raw.predator":
-            self.creatures("predator", p["tick"], p["robot"], p["creatures"])
+        p: dict[str, Any] = event.get("payload") or {}
+        if topic in self._raw_messages:
+            self.raw(topic, self._raw_messages[topic](**p))
         elif topic == "recording.regions":
             self.snapshot(p)
         elif topic == "blackboard.region":
@@ -221,18 +235,21 @@ class Episode:
         elif topic == "motor.action":
             self.action(p["kind"], p["action"], p["region"], p["p1"], p["p2"], p["value"], p["tick"], p["duration"])
 
+    def _world(self, raws: dict[str, Any]) -> tuple[Any, Any, Any, Any]:
+        """(rays, pose, prey, predators) of a tick: what a frame draws of the world."""
+        prey = raws["raw.prey"]
+        return raws["raw.obstacles"].rays, prey.robot, prey.creatures, raws["raw.predator"].creatures
+
     def _complete(self, tick: int) -> None:
-        pending = self._pending
-        pose, prey = pending["prey"]
-        _, predators = pending["predator"]
-        rays = pending["rays"]
+        raws = self._pending
+        rays, pose, prey, predators = self._world(raws)
         self._pending = {}
         if self.poses and tick != self.ticks:  # a gap (dropped messages): start afresh
             self.first = tick
             for column in self._columns():
                 column.clear()
-        rewards = true_modal_rewards(rays, pose, prey, predators, self._bounds)
-        self.total += TICK_SECONDS * (rewards[0] + rewards[1] + rewards[2])  # as the world actor sums it
+        rewards = tuple(self.true_rewards(raws))
+        self.total += TICK_SECONDS * reduce(add, rewards)  # as the world actor sums it
         if self.poses:
             self._detect_moments(tick, pose, prey, predators)
         contact = min(rays) <= CONTACT_RAY_DISTANCE if rays else False
@@ -243,6 +260,7 @@ class Episode:
         self.rays.append(tuple(rays))
         self.prey.append(tuple((c[0], c[1]) for c in prey))
         self.predators.append(tuple((c[0], c[1]) for c in predators))
+        self.raws.append(None)  # the rewards are kept instead
         self.rewards.append(rewards)
         self.accumulated.append(self.total)
         self.region_values.append(None)
@@ -256,9 +274,8 @@ class Episode:
             self.first += cut
 
     def _complete_live(self, tick: int) -> None:
-        pending = self._pending
-        pose, prey = pending["prey"]
-        _, predators = pending["predator"]
+        raws = self._pending
+        rays, pose, prey, predators = self._world(raws)
         self._pending = {}
         actor = self.world_actor()
         if self.poses and tick != self.ticks:  # a gap: start afresh
@@ -282,16 +299,16 @@ class Episode:
             self._trim_lists()
         self.total = actor.accumulated_reward
         self.poses.append(pose)
-        rays = pending["rays"]
         self.rays.append(rays)
         self.prey.append(prey)
         self.predators.append(predators)
+        self.raws.append(raws)
         self.rewards.append(None)
         self.accumulated.append(self.total)
         self.region_values.append(None)
         self.region_actions.append(None)
         if tick % CURVE_STRIDE == 0:
-            rewards = true_modal_rewards(rays, pose, prey, predators, self._bounds)
+            rewards = self.rewards_at(tick)
             self.curve.append((round(tick * TICK_SECONDS, 4), round(self.total, 5), *(round(r, 5) for r in rewards)))
         if self.window is not None and len(self.poses) > 2 * self.window:
             cut = len(self.poses) - self.window
@@ -299,15 +316,12 @@ class Episode:
                 del column[:cut]
             self.first += cut
 
-    def rewards_at(self, tick: int) -> tuple[float, float, float]:
-        """The three modal rewards of the true percepts at ``tick`` [reward]."""
+    def rewards_at(self, tick: int) -> tuple[float, ...]:
+        """Each modality's reward of its true percept at ``tick`` [reward], in the modalities' order."""
         index = tick - self.first
         rewards = self.rewards[index]
         if rewards is None:
-            rewards = true_modal_rewards(
-                self.rays[index], self.poses[index], self.prey[index], self.predators[index], self._bounds
-            )
-            self.rewards[index] = rewards
+            rewards = self.rewards[index] = tuple(self.true_rewards(self.raws[index]))  # type: ignore[arg-type]
         return rewards
 
     def _detect_moments(self, tick: int, pose, prey, predators) -> None:
@@ -334,6 +348,7 @@ class Episode:
             self.rays,
             self.prey,
             self.predators,
+            self.raws,
             self.rewards,
             self.accumulated,
             self.region_values,
@@ -354,6 +369,7 @@ class Episode:
     def next_moment(self, tick: int, direction: int, kinds: tuple[str, ...] = MOMENTS) -> Moment | None:
         """The first moment strictly after (direction +1) or before (−1) ``tick``."""
         ticks = [m.tick for m in self.moments]
+        candidates: Iterable[Moment]
         if direction > 0:
             candidates = self.moments[bisect.bisect_right(ticks, tick) :]
         else:
@@ -390,15 +406,15 @@ class Episode:
         return points
 
     def frame_state(self, tick: int, caption: bool = True, camera: str = "fit") -> FrameState:
-        """The world at ``tick`` as :func:`~actors.view.frame.render_frame` draws it, through
-        ``camera`` (:data:`actors.view.frame.CAMERAS`)."""
+        """The world at ``tick`` as :func:`~view.frame.render_frame` draws it, through
+        ``camera`` (:data:`view.frame.CAMERAS`)."""
         index = tick - self.first
         recent = self.moments_between(tick - int(EVENT_SECONDS * TICK_HZ), tick)
         events = tuple(FrameEvent(m.kind, m.x, m.y) for m in recent if m.kind != "action")
         text = f"reward {self.accumulated[index]:+7.3f} reward·s" if caption else ""
         return FrameState.of(
             self.params,
-            tuple(self.poses[index]),
+            self.poses[index],
             self.rays[index],
             self.prey[index],
             self.predators[index],
@@ -462,15 +478,11 @@ class Episode:
 # -- recordings ---------------------------------------------------------------------------
 
 
-_WANTED = tuple(f'"topic":"{t}"' for t in TOPICS)
-_OBSTACLES = '"topic":"raw.obstacles"'  # a tick's first message: the previous tick is whole
-
-
 def iter_trace(path: str | os.PathLike[str], window: int | None = None) -> Iterator[tuple[Episode, int]]:
     """Read a recording (``schemabot run --record FILE``) in one pass, yielding ``(episode, tick)``
-    each time a tick is whole (its world, its regions, its actions: when the next tick's rays
-    come, or the file ends).  ``window`` [ticks] keeps only the recent ticks (a clip, drawn as
-    it is read, in memory that does not grow with the recording); None keeps them all.
+    each time a tick is whole (its world, its regions, its actions: when the next tick's first
+    raw message comes, or the file ends).  ``window`` [ticks] keeps only the recent ticks (a clip,
+    drawn as it is read, in memory that does not grow with the recording); None keeps them all.
 
     Raises :class:`InputError` (one line) for a file that is missing, not a regular file, not
     JSON lines, damaged, truncated, a gzip bomb (:func:`runtime.trace.trace_lines`), of another
@@ -493,16 +505,19 @@ def iter_trace(path: str | os.PathLike[str], window: int | None = None) -> Itera
             f"trace {shown(path)}: a trace of system {info.get('system')!r}; the view draws the robot system's"
         )
     scenario = _scenario(path, info)
-    episode = Episode(scenario.section("world"), info, window=window, grid=scenario_grid(scenario))
+    reward = modal_reward(scenario.section("reward"))
+    episode = Episode(scenario.section("world"), scenario_grid(scenario), info, window=window, reward=reward)
+    wanted = tuple(f'"topic":"{topic}"' for topic in episode.topics)
+    first_raw = f'"topic":"{episode.raw_topics[0]}"'  # a tick's first message: the previous tick is whole
     number, last = first
     shown_tick = -1
     for number, line in lines:
         last = line
         if not line.startswith("{"):  # every event is a JSON object: so is what the view skips
             raise InputError(f"trace {shown(path)}: line {number}: not a trace event (a JSON object)")
-        if not any(key in line for key in _WANTED):
+        if not any(key in line for key in wanted):
             continue  # percepts, commands, requests: not parsed, only skipped
-        if _OBSTACLES in line and episode.ticks - 1 > shown_tick:  # the next tick begins
+        if first_raw in line and episode.ticks - 1 > shown_tick:  # the next tick begins
             shown_tick = episode.ticks - 1
             yield episode, shown_tick
         try:
@@ -516,7 +531,7 @@ def iter_trace(path: str | os.PathLike[str], window: int | None = None) -> Itera
         raise InputError(f"trace {shown(path)}: line {number}: truncated (the last line is incomplete)")
     if episode.ticks == 0:
         raise InputError(
-            f"trace {shown(path)}: no world messages (raw.obstacles, raw.prey, raw.predator) in the trace; "
+            f"trace {shown(path)}: no world messages ({', '.join(episode.raw_topics)}) in the trace; "
             "was it recorded with --record and no topic filter?"
         )
     if episode.ticks - 1 > shown_tick:

@@ -7,7 +7,7 @@ bundled `random` scenario, changed by any ``--set``), shows its progress on stde
 held-out quality report and writes the model file atomically.  The file records ``created_by``:
 the command line that reproduces it, with every option spelled out (defaults included, and each
 ``--set`` in order), so it does not depend on how it was typed.  ``--shards K [--workers W]
-[--resume]`` trains in K independent shards (:mod:`actors.sharded_training`), each kept in
+[--resume]`` trains in K independent shards (:mod:`learning.sharded_training`), each kept in
 ``OUT.shards`` when it finishes, so that ``--resume`` continues a stopped training.
 
 ``schemabot models FILE [--scenario NAME_OR_PATH]`` prints a model file's metadata, the world
@@ -23,13 +23,19 @@ import os
 import shlex
 import sys
 from collections.abc import Callable
-from typing import TextIO
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, TextIO
 
 from actors.region_grid import DEFAULT_GRID
 from runtime import Command, InputError
 from runtime.arguments import format_duration, non_negative_int, positive_int
 from runtime.clock import wall_time
 from runtime.files import check_destination, shown
+
+if TYPE_CHECKING:  # the CLI imports this module to list its commands: training is imported when it runs
+    from actors.region_grid import RegionGrid
+    from learning.training import TrainingResult, TrainingSnapshot
+    from runtime import Scenario
 
 SAMPLES_RANGE = (10, 1000)  # accepted --samples-per-schema (the issue: N from 10 to 1000)
 DEFAULT_OUT = "models.json"  # ours: in the current directory, like most tools' outputs
@@ -61,7 +67,7 @@ def _default_scenario() -> str:
 class ProgressDisplay:
     """Training progress on a stream: updated in place on a terminal, one line per 10% otherwise.
 
-    Called with a :class:`~actors.training.TrainingSnapshot` after every action; it decides
+    Called with a :class:`~learning.training.TrainingSnapshot` after every action; it decides
     by wall time whether to draw (``now`` is injectable for tests).  The ETA extrapolates the
     wall time spent so far by the samples kept in it.  ``resumed``: the first snapshot is what an
     earlier run did (a ``--resume``), so the speed and the ETA count only what comes after it.
@@ -159,7 +165,7 @@ def command_line(args: argparse.Namespace) -> str:
 def resume_hint(args: argparse.Namespace, checkpoints: str) -> str:
     """What a stopped training in shards kept, and the command that continues it (verbatim, for a
     POSIX shell, in the same working folder): the canonical command line, the workers, ``--resume``."""
-    from actors.sharded_training import checkpoint_files
+    from learning.sharded_training import checkpoint_files
 
     kept = len(checkpoint_files(checkpoints))
     words = shlex.split(command_line(args))
@@ -196,7 +202,7 @@ def _world_of(spec: str, overrides: list[str] | None = None):
 
 
 def add_train_arguments(parser: argparse.ArgumentParser) -> None:
-    from actors.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA
+    from learning.training import DEFAULT_SEED, SAMPLES_PER_SCHEMA
 
     low, high = SAMPLES_RANGE
     parser.add_argument(
@@ -262,7 +268,7 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
 def _finished_shards(args, world, grid, obstacle_target: str, checkpoints: str) -> dict:
     """The shards a ``--resume`` takes from ``checkpoints``, each checked before anything runs;
     InputError if there are some and ``--resume`` is not given, or ``--resume`` without shards."""
-    from actors.sharded_training import checkpoint_files, load_checkpoints, shard_jobs
+    from learning.sharded_training import checkpoint_files, load_checkpoints, shard_jobs
 
     shards, resume = getattr(args, "shards", 1), getattr(args, "resume", False)
     if shards == 1:
@@ -281,16 +287,38 @@ def _finished_shards(args, world, grid, obstacle_target: str, checkpoints: str) 
     return load_checkpoints(checkpoints, jobs)
 
 
+@dataclass(frozen=True)
+class _Plan:
+    """What a ``train`` command trains, checked before anything runs."""
+
+    scenario: Scenario
+    grid: RegionGrid
+    schemas: int  # one per (modality, region): 150 on the default grid
+    shards: int
+    workers: int
+    obstacle_target: str
+    created_by: str  # the canonical command line, recorded in the model file
+    checkpoints: str  # the folder of the finished shards (--shards)
+    finished: dict  # shard -> its samples, taken from the checkpoints (--resume)
+
+
 def train_main(args: argparse.Namespace) -> int:
-    from actors.model_file import save_models
-    from actors.region_grid import OBSTACLE_TARGET_TEXT, scenario_grid, scenario_schemas
-    from actors.schema_model import MODALITIES, format_quality_report
-    from actors.training import train_models
-    from runtime.log import default_log_path, make_logger
+    plan = _plan(args)
+    _announce(plan, args)
+    result = _train(plan, args)
+    if result is None:  # interrupted in shards: the finished ones are kept, the resume command told
+        return 130
+    _write_and_report(plan, args, result)
+    return 0
+
+
+def _plan(args: argparse.Namespace) -> _Plan:
+    """The training ``args`` ask for; InputError (one line) for what cannot run, before anything does."""
+    from actors.region_grid import scenario_grid, scenario_schemas
+    from actors.registry import modality_names
 
     scenario = _world_of(args.scenario or _default_scenario(), args.set)
     grid = scenario_grid(scenario)
-    schemas = len(MODALITIES) * grid.n_regions
     shards = getattr(args, "shards", 1)
     if shards > grid.n_regions:
         raise InputError(f"--shards {shards}: expected at most the grid's {grid.n_regions} regions (one per shard)")
@@ -300,77 +328,116 @@ def train_main(args: argparse.Namespace) -> int:
     obstacle_target = scenario_schemas(scenario).obstacle_target
     checkpoints = checkpoint_folder(args.out)
     finished = _finished_shards(args, scenario.section("world"), grid, obstacle_target, checkpoints)
-    grid_text = "" if grid == DEFAULT_GRID else f" (region grid {grid.describe()})"
+    schemas = len(modality_names()) * grid.n_regions
+    return _Plan(scenario, grid, schemas, shards, workers, obstacle_target, created_by, checkpoints, finished)
+
+
+def _announce(plan: _Plan, args: argparse.Namespace) -> None:
+    """The line on stderr saying what is about to be trained."""
+    from actors.region_grid import OBSTACLE_TARGET_TEXT
+
+    grid_text = "" if plan.grid == DEFAULT_GRID else f" (region grid {plan.grid.describe()})"
     print(
-        f"training {schemas} schemas{grid_text}, obstacle schemas predicting {OBSTACLE_TARGET_TEXT[obstacle_target]}, "
+        f"training {plan.schemas} schemas{grid_text}, obstacle schemas predicting "
+        f"{OBSTACLE_TARGET_TEXT[plan.obstacle_target]}, "
         f"{args.samples_per_schema} samples each "
         f"(+{args.samples_per_schema // 4} held out), "
-        f"seed {args.seed}, world of {scenario.source}"
-        + (f", in {shards} shards on {workers} processes" if shards > 1 else "")
-        + (f", {len(finished)} of them resumed from {shown(checkpoints)}" if finished else ""),
+        f"seed {args.seed}, world of {plan.scenario.source}"
+        + (f", in {plan.shards} shards on {plan.workers} processes" if plan.shards > 1 else "")
+        + (f", {len(plan.finished)} of them resumed from {shown(plan.checkpoints)}" if plan.finished else ""),
         file=sys.stderr,
         flush=True,
     )
-    display = ProgressDisplay(sys.stderr, schemas=schemas, resumed=bool(finished))
-    last = []
 
-    def on_progress(snapshot) -> None:
+
+def _train(plan: _Plan, args: argparse.Namespace) -> TrainingResult | None:
+    """Train, in one run or in shards, showing the progress on stderr (the last state drawn whatever
+    happens); None if a training in shards was interrupted (Ctrl-C or SIGTERM)."""
+    from learning.training import train_models
+    from runtime.log import default_log_path, make_logger
+
+    display = ProgressDisplay(sys.stderr, schemas=plan.schemas, resumed=bool(plan.finished))
+    last: list[TrainingSnapshot] = []
+
+    def on_progress(snapshot: TrainingSnapshot) -> None:
         last[:] = [snapshot]
         display(snapshot)
 
-    log, log_file = make_logger(default_log_path("train"))
-    try:
-        if shards > 1:
-            from actors.sharded_training import train_sharded
-
-            try:
-                result = train_sharded(
-                    scenario.section("world"),
-                    args.samples_per_schema,
-                    args.seed,
-                    shards,
-                    workers=workers,
-                    created_by=created_by,
-                    on_progress=on_progress,
-                    grid=grid,
-                    obstacle_target=obstacle_target,
-                    checkpoints=checkpoints,
-                    finished=finished,
-                )
-            except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the workers are stopped, the finished shards kept
-                if last:
-                    display.finish(last[0])
-                    last.clear()
-                print(f"\nschemabot train: interrupted; {resume_hint(args, checkpoints)}", file=sys.stderr)
-                return 130
-        else:
-            result = train_models(
-                scenario.section("world"),
-                args.samples_per_schema,
-                args.seed,
-                created_by=created_by,
-                on_progress=on_progress,
-                handle_sigint=True,
-                log=log,
-                grid=grid,
-                obstacle_target=obstacle_target,
-            )
-    finally:
+    def finish_progress() -> None:
         if last:
             display.finish(last[0])
-        log_file.close()
-    digest = save_models(args.out, result.models)
-    if shards > 1:
-        from actors.sharded_training import remove_checkpoints
+            last.clear()
 
-        remove_checkpoints(checkpoints)  # the model holds them now
+    log, log_file = make_logger(default_log_path("train"))
+    world = plan.scenario.section("world")
+    try:
+        if plan.shards > 1:
+            return _train_in_shards(plan, args, on_progress, finish_progress)
+        return train_models(
+            world,
+            args.samples_per_schema,
+            args.seed,
+            created_by=plan.created_by,
+            on_progress=on_progress,
+            handle_sigint=True,
+            log=log,
+            grid=plan.grid,
+            obstacle_target=plan.obstacle_target,
+        )
+    finally:
+        finish_progress()
+        log_file.close()
+
+
+def _train_in_shards(
+    plan: _Plan,
+    args: argparse.Namespace,
+    on_progress: Callable[[TrainingSnapshot], None],
+    finish_progress: Callable[[], None],
+) -> TrainingResult | None:
+    """``--shards K``: each finished shard kept in the checkpoint folder; interrupted (Ctrl-C or
+    SIGTERM: the workers are stopped), the progress's last state drawn, the verbatim command that
+    continues told, and None."""
+    from learning.sharded_training import train_sharded
+
+    try:
+        return train_sharded(
+            plan.scenario.section("world"),
+            args.samples_per_schema,
+            args.seed,
+            plan.shards,
+            workers=plan.workers,
+            created_by=plan.created_by,
+            on_progress=on_progress,
+            grid=plan.grid,
+            obstacle_target=plan.obstacle_target,
+            checkpoints=plan.checkpoints,
+            finished=plan.finished,
+        )
+    except KeyboardInterrupt:
+        finish_progress()
+        print(f"\nschemabot train: interrupted; {resume_hint(args, plan.checkpoints)}", file=sys.stderr)
+        return None
+
+
+def _write_and_report(plan: _Plan, args: argparse.Namespace, result: TrainingResult) -> None:
+    """Write the model file (then drop the shards' checkpoints) and print how the training went."""
+    from learning.fitting import format_quality_report
+    from learning.model_file import save_models
+
+    digest = save_models(args.out, result.models)
+    if plan.shards > 1:
+        from learning.sharded_training import remove_checkpoints
+
+        remove_checkpoints(plan.checkpoints)  # the model holds them now
     timing = (
         f"{result.wall_seconds:.1f} s wall ({result.speed:.0f}x real time)"
-        if not finished
-        else f"{len(finished)} of the {shards} shards in an earlier run, this run {result.wall_seconds:.1f} s wall"
+        if not plan.finished
+        else f"{len(plan.finished)} of the {plan.shards} shards in an earlier run, this run "
+        f"{result.wall_seconds:.1f} s wall"
     )
     print(
-        f"trained {schemas} schemas in {result.sim_seconds:.0f} s simulated, {timing}: "
+        f"trained {plan.schemas} schemas in {result.sim_seconds:.0f} s simulated, {timing}: "
         f"{result.actions} actions, {result.resets} robot resets, "
         f"{result.kept} samples kept, {result.rejected} rejected as too similar, "
         f"{result.surplus} for schemas already full"
@@ -379,12 +446,11 @@ def train_main(args: argparse.Namespace) -> int:
     if deficient:
         print(f"rank-deficient fits: {len(deficient)} ({', '.join(f'{m}.{r}' for m, r in deficient[:5])}...)")
     print()
-    print(format_quality_report(result.report, grid))
+    print(format_quality_report(result.report, plan.grid))
     print()
     print(f"wrote {args.out} (sha256 {digest})")
     for line in quality_warnings(result.report, args.samples_per_schema):
         print(f"schemabot train: warning: {line}", file=sys.stderr)
-    return 0
 
 
 def quality_warnings(report, samples_per_schema: int) -> list[str]:
@@ -418,9 +484,9 @@ def add_models_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def models_main(args: argparse.Namespace) -> int:
-    from actors.model_file import load_models, world_param_differences
-    from actors.schema_model import format_quality_report
-    from actors.system import bundled_model_names, bundled_model_path
+    from learning.fitting import format_quality_report
+    from learning.model_file import load_models, world_param_differences
+    from learning.model_lookup import bundled_model_names, bundled_model_path
 
     path = args.file
     bare = not (path.endswith(".json") or "/" in path or os.sep in path)

@@ -19,17 +19,23 @@ CLIP_FPS = 15.0  # [frames/s] ours: smooth enough for a robot at ~1 m/s, small f
 def region_competition(system: ActorSystem) -> Any:
     """The run's region competition (the schemas' blackboard, a listener of the motor), or None."""
     from actors.competition import RegionCompetition
+    from actors.motor import MotorActor
 
     return next(
-        (listener for listener in system.actor("motor").listeners if isinstance(listener, RegionCompetition)), None
+        (
+            listener
+            for listener in system.actor("motor", MotorActor).listeners
+            if isinstance(listener, RegionCompetition)
+        ),
+        None,
     )
 
 
 def recording_notes(scenario: Scenario, system: ActorSystem, note: Any) -> Any:
-    """The robot's lines for a recording: each tick's region values (actors/view/record.py), when
+    """The robot's lines for a recording: each tick's region values (view/record.py), when
     the controller has a region competition and ``record_region_values`` is on (and the exact
     values are not published already)."""
-    from actors.view.record import RegionNotes
+    from view.record import RegionNotes
 
     settings = scenario.section("controller")
     if not getattr(settings, "record_region_values", False) or getattr(settings, "publish_region_values", False):
@@ -42,9 +48,10 @@ def recording_notes(scenario: Scenario, system: ActorSystem, note: Any) -> Any:
 
 def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
     from actors.region_grid import scenario_grid
-    from actors.view.server import LIVE_WINDOW, LiveView
-    from actors.view.state import Episode
+    from actors.registry import modal_reward
     from runtime.runner import scenario_info
+    from view.server import LIVE_WINDOW, LiveView
+    from view.state import Episode
 
     controller = scenario.section("controller")
     info = {**scenario_info(scenario), "controller": controller.kind}
@@ -55,10 +62,11 @@ def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | No
     notes = [] if competition is not None else [f"the {controller.kind} controller has no region competition to show"]
     episode = Episode(
         scenario.section("world"),
+        scenario_grid(scenario),
         info,
         window=LIVE_WINDOW,
         world_actor=lambda: system.actor("world"),
-        grid=scenario_grid(scenario),
+        reward=modal_reward(scenario.section("reward")),
     )
     return LiveView(episode, system.tracer, system.clock, gate, port=port, competition=competition, notes=notes)
 
@@ -81,8 +89,8 @@ def add_view_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def view_main(args: argparse.Namespace) -> int:
-    from actors.view.server import ReplayView
-    from actors.view.state import read_trace
+    from view.server import ReplayView
+    from view.state import read_trace
 
     episode = read_trace(args.trace)
     notes = (
@@ -176,7 +184,7 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def render_main(args: argparse.Namespace) -> int:
-    from actors.view.clip import check_out, write_clip
+    from view.clip import check_out, write_clip
 
     if args.fps > 100:
         raise InputError(f"--fps {args.fps:g}: at most 100 frames per second")
@@ -198,7 +206,7 @@ def add_export_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def export_main(args: argparse.Namespace) -> int:
-    from actors.view.export import check_out, export_mcap
+    from view.export import check_out, export_mcap
 
     check_out(args.out)  # before reading a long trace
     counts = export_mcap(args.trace, args.out)

@@ -3,7 +3,7 @@
 :class:`FrameState` is plain data — walls, the robot's pose and its rays' hit points, prey,
 predators, the recent trail and the events of the moment — built from a live
 :class:`~world.World` (:meth:`FrameState.from_world`, e.g. a Gymnasium ``rgb_array``
-render) or from a recorded trace (:mod:`actors.view.state`).  :func:`render_frame` draws it
+render) or from a recorded trace (:mod:`view.state`).  :func:`render_frame` draws it
 as an ``(H, W, 3)`` ``uint8`` array; :func:`world_to_pixel` says where a world point lands,
 so a test (or a caption) can find the robot in a frame.
 
@@ -88,7 +88,7 @@ class FrameState:
     def of(
         cls,
         params: WorldParams,
-        robot: tuple[float, float, float],
+        robot: Sequence[float],
         rays: Sequence[float],
         prey: Sequence[Sequence[float]] = (),
         predators: Sequence[Sequence[float]] = (),
@@ -99,7 +99,7 @@ class FrameState:
             region_half_size=params.region_half_size,
             walls=tuple(params.walls),
             wall_radius=params.wall_radius,
-            robot=tuple(robot),
+            robot=(robot[0], robot[1], robot[2]),
             robot_radius=params.robot_radius,
             rays=tuple(rays),
             ray_range=params.ray_range,
@@ -201,7 +201,11 @@ def offscreen_markers(state: FrameState, size: tuple[int, int]) -> list[tuple[st
 
 
 def render_frame(state: FrameState, size: tuple[int, int] = (480, 480)) -> np.ndarray:
-    """Draw ``state`` as an (H, W, 3) uint8 RGB array of ``size`` = (W, H) pixels."""
+    """Draw ``state`` as an (H, W, 3) uint8 RGB array of ``size`` = (W, H) pixels.
+
+    Long on purpose: one drawing, read top to bottom in the order it is painted (the region, walls,
+    rays, creatures, robot, trail, events, caption), each layer a few lines.
+    """
     from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
     from matplotlib.patches import Circle, Polygon
@@ -246,8 +250,10 @@ def render_frame(state: FrameState, size: tuple[int, int] = (480, 480)) -> np.nd
         axes.add_collection(LineCollection(segments, colors=COLOURS["ray"], linewidths=0.8, zorder=4))
         met = [(hx_, hy_) for hx_, hy_, hit in hits if hit]
         if met:
+            xs, ys = zip(*met, strict=True)
             axes.scatter(
-                *zip(*met, strict=True),
+                xs,
+                ys,
                 s=max(5.0, 0.2 * points_per_m) ** 2,
                 color=COLOURS["hit"],
                 zorder=5,

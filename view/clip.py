@@ -1,8 +1,8 @@
-"""Clips of a recording: frames drawn by :mod:`actors.view.frame` as the recording is read, and
+"""Clips of a recording: frames drawn by :mod:`view.frame` as the recording is read, and
 written as they are drawn — a GIF (Pillow) or an MP4 (ffmpeg, when it is installed) — atomically.
 
 Memory does not grow with the clip: the recording is read in one pass keeping a few seconds of
-ticks (:func:`actors.view.state.iter_trace` with a window), each frame is drawn when its tick is
+ticks (:func:`view.state.iter_trace` with a window), each frame is drawn when its tick is
 whole, and the encoder takes it at once.  A GIF is written frame by frame with Pillow's GIF
 encoder (``GifImagePlugin.getheader`` / ``getdata``): one palette of the picture's own colours
 for the whole clip, each frame cropped to what changed since the previous one (an unchanged
@@ -22,10 +22,10 @@ from typing import BinaryIO
 
 import numpy as np
 
-from actors.view.frame import COLOURS, hex_rgb, render_frame
-from actors.view.state import iter_trace
 from runtime import InputError
 from runtime.files import check_destination, replacing
+from view.frame import COLOURS, hex_rgb, render_frame
+from view.state import iter_trace
 from world import TICK_HZ, TICK_SECONDS
 
 FORMATS = (".gif", ".mp4")
@@ -42,7 +42,8 @@ def gif_palette() -> list[int]:
     for colour in dict.fromkeys(COLOURS.values()):
         rgb = np.array(hex_rgb(colour), dtype=float)
         for share in (1.0, *BLENDS):
-            colours.append(tuple(int(round(v)) for v in share * rgb + (1.0 - share) * background))
+            red, green, blue = (int(round(v)) for v in share * rgb + (1.0 - share) * background)
+            colours.append((red, green, blue))
     colours.append((0, 0, 0))
     unique = list(dict.fromkeys(colours))
     return [v for rgb in unique for v in rgb]

@@ -1,5 +1,5 @@
-// schemabot's view: draws what the server sends (see actors/view/server.py for the protocol).
-// Plain canvas, no library. The world is drawn as actors/view/frame.py draws it, same colours.
+// schemabot's view: draws what the server sends (see view/server.py for the protocol).
+// Plain canvas, no library. The world is drawn as view/frame.py draws it, same colours.
 "use strict";
 
 const params = new URLSearchParams(location.search);
@@ -303,16 +303,16 @@ function drawRewards(f) {
     ctx.restore();
   };
   series(1, "#222", accLo, accHi, top1);
-  series(2, hello.colours.wall, modLo, modHi, top2);
-  series(3, hello.colours.prey, modLo, modHi, top2);
-  series(4, hello.colours.predator, modLo, modHi, top2);
+  // the modal rewards, one per modality, in the modalities' order
+  const colour = (name) => hello.colours[name === "obstacles" ? "wall" : name] || hello.colours.text;
+  hello.modalities.forEach((name, i) => series(2 + i, colour(name), modLo, modHi, top2));
   ctx.strokeStyle = "#1f5fbf"; ctx.lineWidth = 1; ctx.beginPath(); ctx.moveTo(X(f.t), top1); ctx.lineTo(X(f.t), top2 + panel); ctx.stroke();
   ctx.textAlign = "left"; ctx.fillStyle = "#555";
   ctx.fillText("accumulated reward [reward·s]", left, top1 - 3);
-  ctx.fillText("modal rewards now: obstacles · prey · predator", left, top2 - 3);
+  ctx.fillText(`modal rewards now: ${hello.modalities.join(" · ")}`, left, top2 - 3);
   Object.assign(canvas.dataset, { t0, t1, ticks: ticks.join(",") });
-  const [ro, rp, rq] = f.rewards;
-  $("reward-now").textContent = `now: obstacles ${ro.toFixed(3)}  prey ${rp.toFixed(3)}  predator ${rq.toFixed(3)}   accumulated ${f.accumulated.toFixed(3)} reward·s`;
+  const now = hello.modalities.map((name, i) => `${name} ${f.rewards[i].toFixed(3)}`).join("  ");
+  $("reward-now").textContent = `now: ${now}   accumulated ${f.accumulated.toFixed(3)} reward·s`;
 }
 
 // -- the action log ----------------------------------------------------------------------------

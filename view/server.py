@@ -7,7 +7,7 @@ messages:
 
 * server → page: ``{"type": "hello", ...}`` once (the world's geometry, the colours, the
   run, and for a replay its moments and reward curve), then ``{"type": "frame", ...}``
-  (:meth:`actors.view.state.Episode.frame_json` and the controls' state), and ``{"type":
+  (:meth:`view.state.Episode.frame_json` and the controls' state), and ``{"type":
   "end"}`` when a live run ends;
 * page → server: ``{"cmd": "ack"}`` after drawing a frame, and the controls: ``pause``,
   ``play``, ``step``, ``pace`` (``speed``: simulated s per wall s, 0 for as fast as
@@ -46,15 +46,13 @@ from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 from websockets.protocol import State
 
-from actors.messages import ActionEvent, RawCreatures, RawObstacles
-from actors.view.frame import COLOURS
-from actors.view.state import MOMENTS, TOPICS, Episode
+from actors.messages import ActionEvent
 from runtime.clock import VIRTUAL_RESOLUTION
 from runtime.live import client_cap, wall_timer, wall_wait
 from runtime.trace import TopicFilter, TraceEvent
+from view.frame import COLOURS
+from view.state import MOMENTS, Episode
 from world import TICK_SECONDS
-
-LIVE_TOPICS = tuple(t for t in TOPICS if t not in ("blackboard.region", "recording.regions"))  # live, read instead
 
 STATIC = {
     "": ("index.html", "text/html; charset=utf-8"),
@@ -75,7 +73,7 @@ CLOSE_SECONDS = 2.0  # [s] wall: how long closing waits for connections to end b
 
 
 def _static(name: str) -> bytes:
-    return (importlib.resources.files("actors.view") / "static" / name).read_bytes()
+    return (importlib.resources.files("view") / "static" / name).read_bytes()
 
 
 class _Page:
@@ -319,17 +317,21 @@ class _LiveFeed:
 
     def __init__(self, view: LiveView) -> None:
         self.view = view
-        self.wants = TopicFilter(LIVE_TOPICS)  # the regions are read from the competition instead
+        episode = view.episode
+        # live, the regions are read from the competition instead of blackboard.region or recording.regions
+        self.wants = TopicFilter(
+            tuple(t for t in episode.topics if t not in ("blackboard.region", "recording.regions"))
+        )
+        self.first_raw = episode.raw_topics[0]
 
     def emit(self, event: TraceEvent) -> None:
         message = event.envelope.message
         episode = self.view.episode
-        if isinstance(message, RawObstacles):
-            self.view.tick_done(message.tick - 1)  # the previous tick is whole (its regions, its action)
-            episode.obstacles(message.tick, message.rays)
-        elif isinstance(message, RawCreatures):
-            kind = "prey" if event.envelope.topic == "raw.prey" else "predator"
-            episode.creatures(kind, message.tick, message.robot, message.creatures)
+        topic = event.envelope.topic
+        if topic in episode.raw_topics:
+            if topic == self.first_raw:
+                self.view.tick_done(message.tick - 1)  # the previous tick is whole (its regions, its action)
+            episode.raw(topic, message)
         elif isinstance(message, ActionEvent):
             episode.action(
                 message.kind,
@@ -452,6 +454,7 @@ class LiveView:
             "info": self.episode.info,
             "world": self.episode.world_json(),
             "grid": self.episode.grid_json(),
+            "modalities": list(self.episode.true_rewards.names),
             "colours": COLOURS,
             "tick_seconds": TICK_SECONDS,
             "regions": self.competition is not None,
@@ -545,6 +548,7 @@ class ReplayView:
             "info": {k: v for k, v in e.info.items() if k != "table"},
             "world": e.world_json(),
             "grid": e.grid_json(),
+            "modalities": list(e.true_rewards.names),
             "colours": COLOURS,
             "tick_seconds": TICK_SECONDS,
             "regions": e.regions_seen,

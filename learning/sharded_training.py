@@ -8,7 +8,7 @@ world: shard k's root seed is drawn from ``SeedSequence(seed, spawn_key=(K, k))`
 the seed itself).  Each shard's
 explorer draws its actions in its own regions only, until each of them holds N + N // 4 samples
 in every modality; then the samples of all shards are fitted as one training's
-(:func:`actors.training.fit_samples`) and written as one model file.
+(:func:`learning.training.fit_samples`) and written as one model file.
 
 What it changes: the samples of a region come from one shard's world, so a model trained with K
 shards is not the model of one training with the same seed (K = 1 is exactly ``schemabot
@@ -42,9 +42,9 @@ from typing import Any
 import numpy as np
 
 from actors.explorer import RESET_EVERY, held_out_size
-from actors.region_grid import DEFAULT_GRID, DEFAULT_OBSTACLE_TARGET, RegionGrid
-from actors.schema_model import MODALITIES
-from actors.training import (
+from actors.region_grid import DEFAULT_OBSTACLE_TARGET, RegionGrid
+from actors.registry import modality_names
+from learning.training import (
     CollectedSamples,
     TrainingResult,
     TrainingSnapshot,
@@ -90,6 +90,7 @@ class ShardJob:
     reset_every: int
     grid: RegionGrid
     obstacle_target: str
+    modalities: tuple[str, ...]  # the parent's modalities: a worker finds the same (bundled or entry points)
 
 
 _PROGRESS: Any = None  # in a worker process: the queue its shards report to (set by _set_progress)
@@ -110,6 +111,12 @@ def collect_worker_shard(job: ShardJob) -> CollectedSamples:
 def collect_shard(job: ShardJob, progress=None) -> CollectedSamples:
     """Run one shard on a fresh virtual-clock loop (in a worker process); ``progress``, a queue,
     receives ``(shard, snapshot)`` at most every PROGRESS_EVERY s of wall time."""
+    if modality_names() != job.modalities:  # a modality registered in the parent process only
+        raise InputError(
+            f"a training shard's process has the modalities {', '.join(modality_names())}, the training "
+            f"{', '.join(job.modalities)}: a modality must be installed (the schemabot.modalities entry "
+            "point) to train it in shards"
+        )
     last = [-float("inf")]
 
     def report(snapshot: TrainingSnapshot) -> None:
@@ -143,7 +150,7 @@ def collect_shard(job: ShardJob, progress=None) -> CollectedSamples:
 def shard_target(job: ShardJob) -> int:
     """The samples shard ``job`` keeps in all: its schemas x (N + N // 4)."""
     regions = shard_regions(job.grid, job.shards, job.shard)
-    return len(MODALITIES) * len(regions) * (job.samples_per_schema + held_out_size(job.samples_per_schema))
+    return len(job.modalities) * len(regions) * (job.samples_per_schema + held_out_size(job.samples_per_schema))
 
 
 def final_snapshot(job: ShardJob, collected: CollectedSamples) -> TrainingSnapshot:
@@ -181,14 +188,17 @@ def shard_jobs(
     shards: int,
     *,
     reset_every: int = RESET_EVERY,
-    grid: RegionGrid = DEFAULT_GRID,
+    grid: RegionGrid,
     obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
 ) -> list[ShardJob]:
-    """The ``shards`` jobs of one training in shards (ValueError if ``shards`` is out of range)."""
+    """The ``shards`` jobs of one training in shards of the robot's modalities (ValueError if
+    ``shards`` is out of range)."""
     if shards < 1 or shards > grid.n_regions:
         raise ValueError(f"shards must be from 1 to the grid's {grid.n_regions} regions, got {shards}")
+    names = modality_names()
     return [
-        ShardJob(params, samples_per_schema, seed, shards, k, reset_every, grid, obstacle_target) for k in range(shards)
+        ShardJob(params, samples_per_schema, seed, shards, k, reset_every, grid, obstacle_target, names)
+        for k in range(shards)
     ]
 
 
@@ -230,7 +240,7 @@ def save_checkpoint(folder: str, job: ShardJob, collected: CollectedSamples) -> 
                 arrays[f"{modality}/{region}/{part}/{name}"] = array
     path = checkpoint_path(folder, job)
     with replacing(path) as partial:
-        np.savez(partial.stream, **arrays)
+        np.savez(partial.stream, allow_pickle=False, **arrays)
     return path
 
 
@@ -259,7 +269,7 @@ def load_checkpoint(path: str, job: ShardJob) -> CollectedSamples:
     samples = {}
     regions = shard_regions(job.grid, job.shards, job.shard)
     try:
-        for modality in MODALITIES:
+        for modality in job.modalities:
             for region in regions:
                 samples[(modality, region)] = tuple(
                     tuple(arrays[f"{modality}/{region}/{part}/{name}"] for name in ("M", "P", "M_next"))
@@ -314,7 +324,7 @@ def train_sharded(
     reset_every: int = RESET_EVERY,
     created_by: str = "",
     on_progress: Callable[[TrainingSnapshot], None] | None = None,
-    grid: RegionGrid = DEFAULT_GRID,
+    grid: RegionGrid,
     obstacle_target: str = DEFAULT_OBSTACLE_TARGET,
     checkpoints: str | None = None,
     finished: dict[int, CollectedSamples] | None = None,
@@ -342,26 +352,7 @@ def train_sharded(
     if finished:  # the progress starts from the shards done earlier
         _report(latest, on_progress, target)
     if to_run:
-        progress = multiprocessing.get_context("spawn").Queue()
-        pool = worker_pool(min(workers, len(to_run)), _set_progress, (progress,))
-        try:
-            futures = {pool.submit(collect_worker_shard, job): job for job in to_run}
-            pending = set(futures)
-            while pending:
-                done, pending = concurrent.futures.wait(pending, timeout=PROGRESS_EVERY)
-                for future in done:
-                    job = futures[future]
-                    finished[job.shard] = future.result()  # a shard's exception is raised here
-                    if checkpoints is not None:
-                        save_checkpoint(checkpoints, job, finished[job.shard])
-                _drain(progress, latest, on_progress, target)
-        except BaseException:
-            terminate_workers(pool)  # now, not when their shards end
-            raise
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)  # reaps them: no process is left behind
-            progress.close()
-            progress.join_thread()
+        _run_shards(to_run, workers, finished, checkpoints, latest, on_progress, target)
     collected = merge([finished[job.shard] for job in jobs], wall_time() - started)
     return fit_samples(
         collected,
@@ -372,6 +363,40 @@ def train_sharded(
         grid=grid,
         obstacle_target=obstacle_target,
     )
+
+
+def _run_shards(
+    to_run: list[ShardJob],
+    workers: int,
+    finished: dict[int, CollectedSamples],
+    checkpoints: str | None,
+    latest: dict[int, TrainingSnapshot],
+    on_progress: Callable[[TrainingSnapshot], None] | None,
+    target: int,
+) -> None:
+    """Collect the shards ``to_run`` on a worker pool into ``finished`` (each saved in ``checkpoints``
+    as it finishes), reporting their summed progress; on any exception (KeyboardInterrupt too) the
+    workers are terminated at once and reaped before it is raised."""
+    progress = multiprocessing.get_context("spawn").Queue()
+    pool = worker_pool(min(workers, len(to_run)), _set_progress, (progress,))
+    try:
+        futures = {pool.submit(collect_worker_shard, job): job for job in to_run}
+        pending = set(futures)
+        while pending:
+            done, pending = concurrent.futures.wait(pending, timeout=PROGRESS_EVERY)
+            for future in done:
+                job = futures[future]
+                finished[job.shard] = future.result()  # a shard's exception is raised here
+                if checkpoints is not None:
+                    save_checkpoint(checkpoints, job, finished[job.shard])
+            _drain(progress, latest, on_progress, target)
+    except BaseException:
+        terminate_workers(pool)  # now, not when their shards end
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)  # reaps them: no process is left behind
+        progress.close()
+        progress.join_thread()
 
 
 def _drain(progress, latest: dict[int, TrainingSnapshot], on_progress, target: int) -> None:

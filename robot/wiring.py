@@ -1,0 +1,242 @@
+"""The robot system: what a scenario's sections mean and which actors they build.
+
+Registered with the runtime through the ``schemabot.systems`` entry point (``robot``).
+Actors built for every scenario::
+
+    world            WorldActor       pymunk world, 60 Hz                  (world_actor.py)
+    sensor.obstacles SensorActor      one per modality (actors.modality)   (sensor.py)
+    sensor.prey
+    sensor.predator
+    motor            MotorActor       DMP, 60 Hz, half a tick later        (motor.py)
+    controller.*     the control process named by [controller] kind (actors/control.py)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from actors.control import ControlContext, ControlProcess
+from actors.motor import MotorActor, MotorListener
+from actors.region_grid import OBSTACLE_TARGET_TEXT, RegionGrid, SchemasSection, scenario_grid, scenario_schemas
+from actors.registry import (
+    control_process,
+    control_processes,
+    controller_section,
+    modal_reward,
+    modalities,
+    modality_names,
+)
+from actors.schema import SchemaActor
+from actors.schema_model import SchemaModels
+from actors.sensor import SensorActor
+from actors.world_actor import WorldActor
+from learning.model_lookup import check_model_grid, load_controller_models
+from runtime import ActorSystem, Command, InputError, Scenario
+from world import ModalReward, RewardParams, WorldParams
+from world.reward import fused_implementation
+
+
+@dataclass(frozen=True)
+class RobotRun:
+    """What one run of the robot was built with (``RobotSystem.build`` returns it, ``summary`` reads it)."""
+
+    process: ControlProcess
+    reward: ModalReward
+    grid: RegionGrid
+    models: SchemaModels | None  # the schema models its control process loaded (None: the random baseline)
+
+
+def model_figures(models: SchemaModels | None, schemas: int) -> dict[str, Any]:
+    """What a run's schema models were: ``schemas`` (their count, 150 on the default grid),
+    ``obstacle_target`` (what their obstacle schemas predict, ``[schemas] obstacle_target``) and
+    ``model_r2_<modality>``, the held-out R² their file records (``actors.schema_model.QualityReport``).
+
+    Empty for a run that loaded no models (the random baseline); no R² for a file without a quality report.
+    """
+    if models is None:
+        return {}
+    figures: dict[str, Any] = {"schemas": schemas, "obstacle_target": models.obstacle_target}
+    quality = models.quality or {}
+    for modality, entry in quality.items():
+        r2 = entry.get("r2_model") if isinstance(entry, Mapping) else None
+        if isinstance(r2, (int, float)) and not isinstance(r2, bool):
+            figures[f"model_r2_{modality}"] = r2
+    return figures
+
+
+def schema_lines(summary: Mapping[str, Any]) -> list[str]:
+    """The summary's line on the schemas, for a run that loaded models."""
+    if "schemas" not in summary:
+        return []
+    target = summary.get("obstacle_target")
+    text = f"; obstacle schemas predict {OBSTACLE_TARGET_TEXT.get(target, target)}" if target else ""
+    return [f"schemas {summary['schemas']}{text}"]
+
+
+REFERENCES_FILE = "references.json"  # scenarios/references.json: what an episode's reward means
+
+
+def reference_lines(summary: Mapping[str, Any], references: list[dict[str, Any]] | None = None) -> list[str]:
+    """Lines putting an episode's accumulated reward beside the bundled reproduction's references.
+
+    ``scenarios/references.json`` (written by ``docs/reproduction/compose.py`` from the bundled
+    experiments) holds, per reference, the mean and 95 % CI of the accumulated reward of a
+    condition over its seeds, with the duration and the reward that scored them; a reference is
+    shown only for an episode of the same duration scored by the same reward.
+    """
+    if references is None:
+        import importlib.resources
+        import json
+
+        path = importlib.resources.files("scenarios") / REFERENCES_FILE
+        references = json.loads(path.read_text(encoding="utf-8"))["references"] if path.is_file() else []
+    lines = []
+    for ref in references:
+        if ref["duration"] == summary.get("sim_seconds") and ref["reward"] == summary.get("reward"):
+            low, high = ref["ci95"]
+            lines.append(
+                f"  beside {ref['label']}: {ref['mean']:.1f} reward·s, 95 % CI [{low:.1f}, {high:.1f}] "
+                f"({ref['source']}, seeds {ref['seeds']}, {ref['duration']:g} s)"
+            )
+    return lines
+
+
+class RobotSystem:
+    """The :class:`runtime.SystemSpec` of schemabot's robot: its modalities are the registered ones
+    (:mod:`actors.registry`), and so are its control processes."""
+
+    name = "robot"
+
+    @property
+    def modalities(self) -> tuple[str, ...]:
+        """The names of the robot's modalities (:func:`actors.registry.modality_names`)."""
+        return modality_names()
+
+    @property
+    def sections(self) -> Mapping[str, type]:
+        """``[world]``, ``[reward]``, ``[controller]`` (derived from the control processes) and
+        ``[schemas]`` (the region grid)."""
+        return {
+            "world": WorldParams,
+            "reward": RewardParams,
+            "controller": controller_section(),
+            "schemas": SchemasSection,
+        }
+
+    def build(self, scenario: Scenario, system: ActorSystem) -> RobotRun:
+        """The world, a sensor per modality, the motor and the control process's actors; returns
+        what the run was built with (:class:`RobotRun`, for :meth:`summary`)."""
+        params: WorldParams = scenario.section("world")
+        section = scenario.section("controller")
+        if "kind" not in scenario.table.get("controller", {}):  # an empty or truncated file never runs silently
+            raise InputError(
+                f"{scenario.source}: [controller] kind is not set (expected one of "
+                f'{", ".join(control_processes())}; write kind = "random" for the random baseline)'
+            )
+        reward = modal_reward(scenario.section("reward"))
+        grid = scenario_grid(scenario)
+        system.spawn(WorldActor, "world", params, reward, modalities())
+        self.spawn_sensors(system, params, reward)
+        process = control_process(section.kind)
+        listeners: list[MotorListener] = []
+        system.spawn(
+            MotorActor, "motor", params.robot_max_force, params.robot_max_torque, process.accept_while_busy, listeners
+        )
+        schemas = scenario_schemas(scenario)
+
+        def load(spec: str) -> SchemaModels:
+            models = self.load_models(spec, params, scenario.source, system.log)
+            return check_model_grid(models, grid, spec, scenario.source, schemas.obstacle_target)
+
+        built = process.build(
+            ControlContext(
+                scenario=scenario,
+                system=system,
+                settings=process.settings_from(section),
+                params=params,
+                reward=reward,
+                modalities=modalities(),
+                grid=grid,
+                motor_listeners=listeners,
+                load_models=load,
+                schema_class=self.schema_class,
+                missing_schema=schemas.missing_schema,
+            )
+        )
+        return RobotRun(process, reward, grid, built if isinstance(built, SchemaModels) else None)
+
+    def spawn_sensors(self, system: ActorSystem, params: WorldParams, reward: ModalReward) -> None:
+        """One sensor actor per modality."""
+        for modality in modalities():
+            system.spawn(SensorActor, f"sensor.{modality.name}", modality, params, reward)
+
+    def load_models(self, spec: str, params: WorldParams, source: str, log: Any) -> SchemaModels:
+        """The schema models of ``[controller] model`` (see :func:`load_controller_models`)."""
+        return load_controller_models(spec, params, source, log)
+
+    def schema_class(self, modality: str) -> type[SchemaActor]:
+        """The schema actor class of ``modality``'s schemas."""
+        return SchemaActor
+
+    def summary(self, scenario: Scenario, system: ActorSystem, built: RobotRun) -> dict[str, Any]:
+        """The episode's figures: its reward and what computed it, the world's, the motor's, the
+        control process's and its models'."""
+        world = system.actor("world", WorldActor)
+        motor = system.actor("motor", MotorActor)
+        sim = min(system.clock.now(), scenario.duration)
+        process = built.process
+        figures: dict[str, Any] = {"controller": process.name}
+        # Which reward scored the episode (and valued the predictions), and what computed it.
+        figures["reward"] = built.reward.describe()
+        figures["reward_valuation"] = fused_implementation(built.reward) if process.fused_valuation else "python"
+        figures.update(world.figures())
+        figures.update(motor.figures(sim))
+        if process.figures is not None:
+            figures.update(process.figures(system))
+        figures.update(model_figures(built.models, len(self.modalities) * built.grid.n_regions))
+        figures["reward_curve"] = [round(v, 6) for v in world.reward_curve]
+        return figures
+
+    def format_summary(self, summary: Mapping[str, Any]) -> list[str]:
+        mean = summary.get("mean_action_duration")
+        mean_text = f"{mean:.2f} s" if mean is not None else "-"
+        return [
+            f"controller {summary['controller']}: accumulated reward {summary['accumulated_reward']:.3f} reward·s",
+            *reference_lines(summary),
+            f"reward: {summary['reward']}",
+            *schema_lines(summary),
+            f"prey eaten {summary['prey_eaten']} (touched {summary['prey_touches']}), "
+            f"predator catches {summary['predator_catches']}, wall contacts {summary['wall_contacts']} "
+            f"({summary['wall_contact_seconds']:.1f} s in contact), "
+            f"distance travelled {summary['distance_travelled']:.1f} m",
+            f"outside the central region {summary['outside_region_seconds']:.1f} s, "
+            f"mean distance from its centre {summary['mean_centre_distance']:.1f} m",
+            f"actions {summary['actions']} (replaced mid-flight {summary['actions_replaced']}, "
+            f"mean duration {mean_text}, {summary['decisions_per_second'] or 0:.3f} decisions/s)",
+        ]
+
+    def progress(self, system: ActorSystem) -> str:
+        """The progress line's figure: the accumulated reward so far [reward·s]."""
+        return f"reward {system.actor('world', WorldActor).accumulated_reward:.2f}"
+
+    def commands(self) -> list[Command]:
+        from learning.train_command import TRAIN_COMMANDS  # only the CLI needs it
+        from view.commands import VIEW_COMMANDS
+
+        return list(TRAIN_COMMANDS) + list(VIEW_COMMANDS)
+
+    # ``schemabot run --view`` (view/; runtime/scenario.py says what these return)
+    def recording_notes(self, scenario: Scenario, system: ActorSystem, note: Any) -> Any:
+        from view.commands import recording_notes
+
+        return recording_notes(scenario, system, note)
+
+    def live_view(self, scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
+        from view.commands import live_view
+
+        return live_view(scenario, system, gate, port)
+
+
+ROBOT_SYSTEM = RobotSystem()
