@@ -204,7 +204,7 @@ class WorldParams:
         metadata={
             "unit": "m",
             "doc": "reset puts the robot at a uniform random point within this distance of the centre",
-            "source": "ours, calibrated on reference policies (docs/reproduction.md): anywhere among the walls; "
+            "source": "ours: calibrated on reference policies (docs/reproduction.md): anywhere among the walls; "
             "started at the centre, where the prey paths cross, a robot that never moved outscored every controller",
             "ge": 0.0,
             "le": 1000.0,
@@ -239,7 +239,7 @@ class WorldParams:
         metadata={
             "unit": "m/s",
             "doc": "speed of a predator in either mode",
-            "source": "ours, calibrated on reference policies (docs/reproduction.md): at 1.5 m/s the "
+            "source": "ours: calibrated on reference policies (docs/reproduction.md): at 1.5 m/s the "
             "hand-written forager spent a third of every episode fleeing outside the region",
             "ge": 0.0,
             "le": 100.0,
@@ -281,7 +281,7 @@ class WorldParams:
         metadata={
             "unit": "1",
             "doc": "number of prey",
-            "source": "ours, calibrated on reference policies (docs/reproduction.md): with 6, a robot that "
+            "source": "ours: calibrated on reference policies (docs/reproduction.md): with 6, a robot that "
             "never moved was visited by enough prey to be paid for nothing",
             "ge": 1,
             "le": 100,
@@ -325,7 +325,7 @@ class WorldParams:
         metadata={
             "unit": "1",
             "doc": "a prey the robot touches is eaten and reappears elsewhere (else the robot passes over it)",
-            "source": "ours, calibrated on reference policies (docs/reproduction.md): the paper's reward is "
+            "source": "ours: calibrated on reference policies (docs/reproduction.md): the paper's reward is "
             "for proximity (§4.4) and §4.1 never says a prey disappears; eaten on contact, touching a prey "
             "ended its reward",
         },

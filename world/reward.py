@@ -146,7 +146,7 @@ class RewardParams:
             "doc": "wall penalty per direction in contact",
             "ge": 0.0,
             "le": 1e6,
-            "source": "ours, calibrated on reference policies (docs/reproduction.md): a tenth of a prey at the "
+            "source": "ours: calibrated on reference policies (docs/reproduction.md): a tenth of a prey at the "
             "robot's centre per direction in contact; at 0.25 and more no reward of the round met its criteria",
         },
     )
@@ -167,7 +167,7 @@ class RewardParams:
             "doc": "decay length of the prey reward",
             "gt": 0.0,
             "le": 1e3,
-            "source": "ours, calibrated on reference policies (docs/reproduction.md): a prey pays when it is "
+            "source": "ours: calibrated on reference policies (docs/reproduction.md): a prey pays when it is "
             "within a metre or so; at 2 m a robot that never moved was paid by prey passing several metres away",
         },
     )
@@ -178,7 +178,7 @@ class RewardParams:
             "doc": "predator penalty with the predator at the robot's centre",
             "ge": 0.0,
             "le": 1e6,
-            "source": "ours, calibrated on reference policies (docs/reproduction.md): by the round's rule, "
+            "source": "ours: calibrated on reference policies (docs/reproduction.md): by the round's rule, "
             "the largest smallest slack over its criteria",
         },
     )
@@ -189,7 +189,7 @@ class RewardParams:
             "doc": "decay length of the predator penalty",
             "gt": 0.0,
             "le": 1e3,
-            "source": "ours, calibrated on reference policies (docs/reproduction.md): by the round's rule, "
+            "source": "ours: calibrated on reference policies (docs/reproduction.md): by the round's rule, "
             "the largest smallest slack over its criteria",
         },
     )
