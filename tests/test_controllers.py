@@ -356,7 +356,8 @@ async def test_a_challenger_replaces_the_executing_action_only_by_outbidding_its
     far = (15.0, 15.0, 0.0, 0.0)
     percepts = {"obstacles": (2.0, 2.0, 2.0, 2.0), "prey": far, "predator": far}
     prey_now = REWARD["prey"](*far)
-    distance = -2.0 * math.log(gain + prey_now)  # prey_proximity(d) = exp(-d / 2 m) = gain + now
+    # prey_proximity(d) = weight · exp(-d / length) = gain + now
+    distance = -REWARD.params.prey_length * math.log((gain + prey_now) / REWARD.params.prey_weight)
     predicted = {
         challenger: {**percepts, "prey": (distance, 0.0, 0.0, 0.0)},
         executing: {**percepts, "prey": (30.0, 30.0, 0.0, 0.0)},

@@ -11,6 +11,7 @@ import pytest
 
 from lab.experiment import ExperimentOptions, plan_episodes, run_experiment
 from lab.spec import bundled_experiment_names, load_experiment
+from learning.model_lookup import bundled_model_names
 from runtime import InputError
 from runtime.cli import main
 
@@ -231,7 +232,8 @@ def test_a_missing_bundled_model_stops_before_anything_is_written(tmp_path, caps
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert "condition 'n7': scenarios/continuous-leaky.toml: [controller] model 'n7': no bundled model" in err
-    assert "bundled: default" in err
+    assert f"bundled: {', '.join(bundled_model_names())};" in err  # every bundled model, named
+    assert "default" in bundled_model_names()
     assert not out.exists()
 
 

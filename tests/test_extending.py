@@ -158,7 +158,7 @@ def test_a_new_obstacle_shape_is_one_function_chosen_by_the_reward_section(monke
     }
     system, result, _ = _started_actions(scenario_from_table(table, name="sides", source="sides"))
     summary = result.summary
-    assert summary["reward"].startswith("walls sides ×1")
+    assert summary["reward"].startswith(f"walls sides ×{RewardParams().obstacle_weight:g}")
     # the episode is scored with it, and by every other shape as a yardstick
     assert summary["accumulated_reward_sides"] == summary["accumulated_reward"]
     assert {"accumulated_reward_contact", "accumulated_reward_proximity"} <= set(summary)
@@ -169,7 +169,7 @@ def test_a_new_obstacle_shape_is_one_function_chosen_by_the_reward_section(monke
     linear, offset = schema.model.affine_at(*DEFAULT_GRID.centre(7))
     for m in [(0.3, 0.2, 0.1, 0.4), (2.0, 0.05, 1.0, 0.0)]:
         predicted = [sum(a * x for a, x in zip(row, m, strict=True)) + b for row, b in zip(linear, offset, strict=True)]
-        expected = wall_sides(*predicted, contact_reach=0.5, obstacle_weight=1.0)
+        expected = wall_sides(*predicted, contact_reach=0.5, obstacle_weight=RewardParams().obstacle_weight)
         assert schema.centre_reward(m) == pytest.approx(expected, abs=1e-12)
 
 

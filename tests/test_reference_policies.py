@@ -123,10 +123,11 @@ def test_the_forager_decides_every_period_on_the_ticks_whose_three_percepts_are_
     assert result.summary["actions_replaced"] >= len(ticks) - 2
 
 
-def test_the_forager_eats_prey_that_random_actions_miss():
+def test_the_forager_reaches_prey_that_random_actions_miss():
     calm = {"world.predator_speed": 0.0}  # predators that stand still: foraging alone is measured
     forager, random = run("forager", 120.0, **calm), run("random", 120.0, **calm)
-    assert forager.summary["prey_eaten"] >= random.summary["prey_eaten"] + 5
+    # The calibrated world passes over prey (prey_eaten_on_contact = false): reaching one is a touch.
+    assert forager.summary["prey_touches"] >= random.summary["prey_touches"] + 5
 
 
 # -- predators that keep pursuing a robot that leaves (§4.1) ----------------------------------

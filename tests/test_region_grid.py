@@ -374,11 +374,12 @@ def test_region_size_in_miniature(coarse_model, tmp_path):
     spec = spec_from_table(table, name="region-size", source="region-size (miniature)")
     out = tmp_path / "out"
     result = run_experiment(spec, ExperimentOptions(out=out, workers=2, progress=None))
-    assert result.outcome == "completed" and result.done == 5 * 2
+    assert result.outcome == "completed" and result.done == len(spec.conditions) * 2
     episodes = read_episodes(out / EPISODES_FILE).episodes
     schemas = {e["condition"]: e["figures"].get("schemas") for e in episodes}
     n = len(modality_names())  # 24, 150, 600 and 2 400 schemas with the paper's three modalities
-    assert schemas == {"random": None, "grid-0.5": n * 8, "grid-0.2": n * 50, "grid-0.1": n * 200, "grid-0.05": n * 800}
+    grids = {"grid-0.5": n * 8, "grid-0.2": n * 50, "grid-0.1": n * 200, "grid-0.05": n * 800}
+    assert schemas == {**{c: None for c in spec.condition_names if c not in grids}, **grids}  # the references: none
     r2 = {e["condition"]: e["figures"].get("model_r2_prey") for e in episodes}
     assert r2["grid-0.5"] == load_models(coarse_model[0]).quality["prey"]["r2_model"]
     assert r2["grid-0.2"] == r2["grid-0.1"] == default.quality["prey"]["r2_model"]

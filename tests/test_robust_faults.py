@@ -239,8 +239,10 @@ def test_the_lesions_experiment_plans_its_conditions_with_their_lesions():
     from lab.experiment import plan_episodes
     from lab.spec import load_experiment
 
-    plan = plan_episodes(load_experiment("lesions", seeds=2, duration=1.0))
-    assert len(plan.tasks) == 22
+    spec = load_experiment("lesions", seeds=2, duration=1.0)
+    plan = plan_episodes(spec)
+    assert len(plan.tasks) == 2 * len(spec.conditions)  # every condition on both seeds
+    assert {"intact", "lesion-10", "lesion-25", "lesion-50", "no-prey", "random"} <= set(plan.scenarios)
     assert plan.scenarios["lesion-25"].faults.lesion == ("schema.*%0.25",)
     assert plan.scenarios["withdraw-25"].faults.lesion == ("schema.*%0.25",)
     assert plan.scenarios["withdraw-25"].section("schemas").missing_schema == "withdraw"

@@ -8,7 +8,7 @@ from world import TICK_SECONDS, World, WorldParams
 
 
 def test_eating_a_prey_counts_it_and_respawns_it_away_from_the_robot():
-    world = World()
+    world = World(WorldParams(prey_eaten_on_contact=True))  # the calibrated default passes over prey
     world.reset(11)
     prey_before = world.prey_states()
     x, y = prey_before[0][:2]

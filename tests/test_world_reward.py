@@ -130,12 +130,13 @@ DEFAULT_REWARD = modal_reward()  # every modality's, the default [reward]
 
 
 def test_prey_reward_is_positive_and_better_closer():
-    distances = [0.0, 0.5, 1.0, 2.0, 4.0, 6.0]
+    length = DEFAULT.prey_length  # [m] the decay length of the default [reward]
+    distances = [0.0, 0.25 * length, 0.5 * length, length, 2.0 * length, 3.0 * length]
     rewards = [prey_reward(d, 0.0, 0.0, 0.0) for d in distances]
     assert all(r > 0.0 for r in rewards)
     assert rewards == sorted(rewards, reverse=True) and len(set(rewards)) == len(rewards)
-    assert prey_reward(6.0, 0.0, 0.0, 0.0) > 0.01  # one action away still tells apart
-    assert prey_reward(20.0, 0.0, 0.0, 0.0) < 1e-3  # near zero far away
+    assert prey_reward(3.0 * length, 0.0, 0.0, 0.0) > 0.01  # a few decay lengths away still tells apart
+    assert prey_reward(20.0 * length, 0.0, 0.0, 0.0) < 1e-3  # near zero far away
 
 
 def test_predator_reward_is_negative_and_worse_closer():
@@ -248,7 +249,7 @@ def test_a_shape_without_a_compiled_kernel_runs_its_python_definition(monkeypatc
     fused = reward_module.affine_reward(
         "obstacles", [[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, 0], [0, 0, 0, 1.0]], [0.0] * 4, reward=reward
     )
-    assert fused((0.1, 1.0, 1.0, 1.0)) == -1.0 and fused((0.5, 1.0, 1.0, 1.0)) == 0.0
+    assert fused((0.1, 1.0, 1.0, 1.0)) == -DEFAULT.obstacle_weight and fused((0.5, 1.0, 1.0, 1.0)) == 0.0
     expected = "python" if reward_module._fused is None else "compiled+python"
     assert reward_module.fused_implementation(reward) == expected
     if reward_module._fused is not None:
