@@ -329,15 +329,28 @@ def test_the_ci_script_installs_the_browser():
 
 # -- the camera, the layers, the colour scale, the plots' axes; a default recording's heatmap ------
 
-OUTSIDE_SECONDS = 50.0  # [s] simulated: in the default run the robot leaves the region at ~22 s, far at ~43 s
+OUTSIDE_SECONDS = 50.0  # [s] simulated: long enough for some seed's robot to leave the region
+
+
+def record_a_run_leaving_the_region(path, beyond: float) -> None:
+    """Record continuous-leaky (a default recording) at the first seed whose robot goes ``beyond``
+    [m] past the region's edge within OUTSIDE_SECONDS: found, not pinned, since which seeds wander
+    depends on the world and the bundled model."""
+    for seed in range(1, 21):
+        scenario = load_scenario("continuous-leaky", {"scenario.duration": OUTSIDE_SECONDS, "scenario.seed": seed})
+        run_scenario(scenario, RunOptions(handle_sigint=False, record=str(path)))
+        episode = read_trace(path)
+        half = episode.params.region_half_size
+        if any(max(abs(v) for v in pose[:2]) > half + beyond for pose in episode.poses):
+            return
+    raise AssertionError(f"no robot of seeds 1-20 goes {beyond} m past the region within {OUTSIDE_SECONDS} s")
 
 
 @pytest.fixture(scope="module")
 def wanderer(tmp_path_factory):
     """A default recording (no publish_region_values) of a run whose robot leaves the region."""
     path = tmp_path_factory.mktemp("wanderer") / "run.jsonl.gz"
-    scenario = load_scenario("continuous-leaky", {"scenario.duration": OUTSIDE_SECONDS})
-    run_scenario(scenario, RunOptions(handle_sigint=False, record=str(path)))
+    record_a_run_leaving_the_region(path, VIEW_MARGIN + 1)
     return path
 
 

@@ -256,11 +256,23 @@ def test_recording_the_regions_can_be_turned_off(tmp_path):
     assert "recording.regions" not in path.read_text() and not read_trace(path).regions_seen
 
 
+def record_a_run_leaving_the_region(path, beyond: float) -> None:
+    """Record 50 s of continuous-leaky at the first seed whose robot goes ``beyond`` [m] past the
+    region's edge: found, not pinned, since which seeds wander depends on the world and the model."""
+    for seed in range(1, 21):
+        scenario = load_scenario("continuous-leaky", {"scenario.duration": 50.0, "scenario.seed": seed})
+        run_scenario(scenario, RunOptions(handle_sigint=False, record=str(path)))
+        episode = read_trace(path)
+        half = episode.params.region_half_size
+        if any(max(abs(v) for v in pose[:2]) > half + beyond for pose in episode.poses):
+            return
+    raise AssertionError(f"no robot of seeds 1-20 goes {beyond} m past the region within 50 s")
+
+
 def test_a_clip_keeps_the_robot_in_the_picture_when_it_leaves_the_region(tmp_path):
     """Before: the clip showed the central region only, and the robot was out of it most of a run."""
     recording = tmp_path / "run.jsonl.gz"
-    scenario = load_scenario("continuous-leaky", {"scenario.duration": 50.0})
-    run_scenario(scenario, RunOptions(handle_sigint=False, record=str(recording)))
+    record_a_run_leaving_the_region(recording, 1.5)
     episode = read_trace(recording)
     half = episode.params.region_half_size
     far = next(k for k in range(episode.ticks) if max(abs(v) for v in episode.poses[k][:2]) > half + 1.5)
