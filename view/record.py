@@ -103,5 +103,10 @@ class RegionNotes:
         self.note(t, seq, TOPIC, "recorder", encode_regions(tick, values, actions, selected))
 
     def close(self) -> None:
-        """The run ended: its last tick is whole now."""
-        self._snapshot(self.seen, self.system.clock.now(), self.system.bus.seq)
+        """The run ended: its last tick is whole now.
+
+        Stamped with the run's end, not the clock's time at close: a live view may hold the
+        virtual clock past the end before the recording closes, and the recording of a run must
+        not depend on whether a page watched it.
+        """
+        self._snapshot(self.seen, min(self.system.clock.now(), self.system.end), self.system.bus.seq)
