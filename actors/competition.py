@@ -161,6 +161,7 @@ class SchemaSettings(ModelSettings):
             "doc": "a recording (--record) carries every region's value each tick in one line, to 256 levels "
             "(recording.regions: a replay's heatmap); it changes nothing in the run",
             "source": "ours: a recording ~18 % larger; the exact values need publish_region_values",
+            "episode": False,  # it changes nothing in an episode: not in an experiment's fingerprint
         },
     )
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import dataclasses
 import datetime
 import hashlib
 import math
@@ -95,6 +96,17 @@ class EpisodePlan:
         return hashlib.sha256(canonical_json(self.fingerprint).encode()).hexdigest()
 
 
+def _episode_defining(section: Any) -> dict[str, Any]:
+    """A section as a plain dict, without the fields that change nothing in an episode.
+
+    A field whose metadata says ``"episode": False`` (what a recording carries, say) neither
+    defines an episode nor enters the fingerprint, so adding one does not refuse a ``--resume``
+    of episodes run before it existed.
+    """
+    ignored = {f.name for f in dataclasses.fields(section) if f.metadata.get("episode") is False}
+    return {key: value for key, value in section_to_dict(section).items() if key not in ignored}
+
+
 def _resolved(scenario: Scenario) -> dict[str, Any]:
     """The validated content of a scenario, defaults included, without its seed."""
     head = section_to_dict(scenario.header)
@@ -104,7 +116,7 @@ def _resolved(scenario: Scenario) -> dict[str, Any]:
         "scenario": head,
         "supervision": section_to_dict(scenario.supervision),
         **{
-            name: section_to_dict(value)
+            name: _episode_defining(value)
             for name, value in scenario.sections.items()
             # a section added later (``[schemas]``) counts only once it differs from what every
             # run did before it existed: older fingerprints hold

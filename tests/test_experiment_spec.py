@@ -72,6 +72,17 @@ def test_the_fingerprint_ignores_seed_count_and_report_tables_but_not_the_durati
     assert plan_episodes(load_experiment("figure5-right", seeds=2, duration=6.0)).sha256 != base
 
 
+def test_a_field_that_changes_nothing_in_an_episode_stays_out_of_the_fingerprint(tmp_path):
+    # record_region_values only shapes a recording: episodes run before it existed stay resumable.
+    on = MINIMAL + '[[condition]]\nname = "leaky"\nscenario = "continuous-leaky"\n'
+    off = on + "set = { controller.record_region_values = false }\n"
+    margin = on + "set = { controller.replace_margin = 0.3 }\n"
+    plans = [plan_episodes(load_experiment(str(write_spec(tmp_path, text)))) for text in (on, off, margin)]
+    assert "record_region_values" not in plans[0].fingerprint["conditions"]["leaky"]["controller"]
+    assert plans[0].sha256 == plans[1].sha256
+    assert plans[0].sha256 != plans[2].sha256  # a field that does define the episode still counts
+
+
 def test_overrides_may_be_nested_or_dotted_tables(tmp_path):
     path = write_spec(
         tmp_path,
