@@ -50,7 +50,11 @@ def _lines(path: Path) -> list[dict]:
 def section(name: str, results: Path) -> str:
     source, dest = results / name, HERE / name
     if not (source / "summary.md").exists():
-        return f"## {name}\n\nNot run yet with the current code: `schemabot experiment {name}` runs it (see above).\n"
+        return (
+            f"## {name}\n\nNot rerun yet in the calibrated world: `schemabot experiment {name}` runs it (see "
+            f"above). Its run in the world of before: [before-calibration](reproduction/before-calibration/"
+            f"README.md#{name}).\n"
+        )
     dest.mkdir(exist_ok=True)
     for file in [*sorted(source.glob("*.png")), source / "episodes.jsonl", source / "summary.md", source / "claims.md"]:
         shutil.copy(file, dest / file.name)
@@ -161,6 +165,7 @@ def calibration_section() -> str:
 
     spec = importlib.util.spec_from_file_location("calibration_round", CALIBRATION / "round.py")
     round_module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = round_module  # its dataclasses look their module up while defined
     spec.loader.exec_module(round_module)  # type: ignore[union-attr]
     chosen = json.loads((CALIBRATION / "stage3.json").read_text(encoding="utf-8"))[0]
     reward = round_module.Reward(*(v for v in round_module.DEFAULT_CHOICE))
