@@ -92,3 +92,20 @@ def test_an_unknown_model_is_one_line_and_exit_2(recording):
     done = script("obstacle_voice.py", str(recording), "no-such-model")
     assert done.returncode == 2
     assert done.stderr.count("\n") == 1 and "no-such-model" in done.stderr
+
+
+def test_the_unseen_seeds_table_is_rebuilt_from_the_committed_episodes(tmp_path):
+    done = script("unseen/score.py")
+    assert done.returncode == 0, done.stderr
+    rows = [line for line in done.stdout.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    assert [row.split(" | ")[0].lstrip("| ") for row in rows] == [
+        "random",
+        "still",
+        "flee",
+        "forager",
+        "serial",
+        "continuous",
+        "continuous-leaky",
+    ]
+    # every schema process beats random actions on the unseen seeds; none matches the forager
+    assert all(row.split(" | ")[3].startswith("**yes**") and row.endswith("| no |") for row in rows[4:])
