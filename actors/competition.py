@@ -319,6 +319,12 @@ class RegionCompetition:
         self._integral[cell] = 0.0
         return cell
 
+    def revalue(self, cell: int, centre: Centre, gains: Gains) -> None:
+        """The schema of ``cell`` values with new valuations from now on (its model learnt,
+        ``actors.learning``); unlike joining again, its integrator keeps its value."""
+        self._centres[cell] = centre
+        self._gains[cell] = gains
+
     def percept(self, region: int, cell: int, tick: int, values: Percept, now: float) -> ActionRequest | None:
         """The schema of ``cell`` (a cell of ``region``) perceived ``values`` at ``tick``; ``now`` is their reward.
 

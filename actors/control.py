@@ -28,7 +28,8 @@ from typing import TYPE_CHECKING, Any
 from actors.modality import Modality
 from actors.motor import MotorListener
 from actors.region_grid import RegionGrid
-from actors.schema_model import SchemaModels
+from actors.learning import SchemaLearner
+from actors.schema_model import SchemaKey, SchemaModels
 from runtime import ActorSystem, Scenario
 from world import ModalReward, WorldParams
 
@@ -71,6 +72,9 @@ class ControlContext:
     load_models: Callable[[str], SchemaModels]  # a [controller] model value -> its models, checked
     schema_class: Callable[[str], type[SchemaActor]]  # modality -> the schema actor class of its schemas
     missing_schema: str = "zero"  # the scenario's [schemas] missing_schema (actors.competition)
+    # the schemas' learners, by (modality, region), filled by a process whose schemas learn
+    # (``[learning]``, actors.learning): what the summary and ``--save-model`` read after the run
+    learners: dict[SchemaKey, SchemaLearner] = field(default_factory=dict)
 
     def models(self) -> SchemaModels:
         """The schema models named by the settings' ``model`` (checked against the world and the grid)."""

@@ -64,6 +64,15 @@ def held_out_size(samples_per_schema: int) -> int:
     return samples_per_schema // (HELD_OUT_EVERY - 1)
 
 
+def fold_closest(closest: tuple[float, ...], older: tuple[float, ...], old: tuple[float, ...], values: tuple[float, ...]) -> tuple[float, ...]:
+    """The running closest approach ``closest`` after the percept ``values``, whose two predecessors are
+    ``older`` and ``old``: per direction, the minimum of it and the median of the three percepts."""
+    return tuple(
+        min(low, max(min(a, b), min(max(a, b), c)))  # the median of a, b and c
+        for low, a, b, c in zip(closest, older, old, values, strict=True)
+    )
+
+
 def is_held_out(row: int) -> bool:
     """Whether the ``row``-th sample kept by a schema's table (from 0) is held out."""
     return row % HELD_OUT_EVERY == HELD_OUT_EVERY - 1
@@ -173,10 +182,7 @@ class RecorderActor(Actor):
         self.recent = (old, values)
         if self.start is None or self.closest is None or older is None or old is None:
             return
-        self.closest = tuple(
-            min(low, max(min(a, b), min(max(a, b), c)))  # the median of a, b and c
-            for low, a, b, c in zip(self.closest, older, old, values, strict=True)
-        )
+        self.closest = fold_closest(self.closest, older, old, values)
 
     def _record(self, m, p1: float, p2: float, m_next, tick: int) -> None:
         region = self.grid.index(p1, p2)

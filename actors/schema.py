@@ -28,8 +28,9 @@ from typing import Any
 from actors.competition import Centre, Gains, RegionCompetition, SchemaSettings
 from actors.control import ControlContext, ControlProcess
 from actors.messages import RegionValue
+from actors.learning import LearningSection, SchemaLearner, scenario_learning
 from actors.schema_model import LinearSchemaModel, SchemaModels
-from runtime import LATEST, Actor, Envelope
+from runtime import LATEST, Actor, Envelope, InputError
 from world import ModalReward
 from world.reward import affine_action_gains, affine_reward
 
@@ -118,9 +119,15 @@ class SchemaActor(Actor):
 
 def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> SchemaModels:
     """One schema per (modality, region) of the scenario's grid, sharing one region competition
-    the motor reports to; returns the models they predict with."""
+    the motor reports to; returns the models they start from.
+
+    With ``[learning]`` mode "online" or "scratch" the schemas learn (:mod:`actors.online`): each
+    gets a learner, kept in ``context.learners``, and in scratch mode an explorer joins them."""
     settings: SchemaSettings = context.settings
     models = context.models()
+    learning = scenario_learning(context.scenario)
+    if learning.learns:
+        return spawn_learning_schemas(context, models, learning, continuous=continuous, leaky=leaky)
     competition = RegionCompetition(
         settings,
         [m.name for m in context.modalities],
@@ -143,6 +150,59 @@ def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> 
                 settings,
                 context.reward,
             )
+    return models
+
+
+def spawn_learning_schemas(
+    context: ControlContext, models: SchemaModels, learning: LearningSection, *, continuous: bool, leaky: bool
+) -> SchemaModels:
+    """:func:`spawn_schemas` for schemas that learn (``[learning]`` mode "online" or "scratch")."""
+    from actors.online import ExplorationActor, LearningSchemaActor  # a shell of this one: imported on use
+
+    settings: SchemaSettings = context.settings
+    competition = RegionCompetition(
+        settings,
+        [m.name for m in context.modalities],
+        seed=context.system.seed,
+        continuous=continuous,
+        leaky=leaky,
+        grid=context.grid,
+        missing_schema=context.missing_schema,
+    )
+    context.motor_listeners.append(competition)
+    closest = models.obstacle_target == "closest"
+    for modality in (m.name for m in context.modalities):
+        if context.schema_class(modality) is not SchemaActor:
+            raise InputError(
+                f"[learning] mode {learning.mode!r}: the {modality} schemas are a {context.schema_class(modality).__name__}, "
+                "and only the robot's own schema actors learn (set learning.mode to 'offline')"
+            )
+        for region in range(context.grid.n_regions):
+            learner = SchemaLearner.for_mode(learning, models.model(modality, region))
+            context.learners[(modality, region)] = learner
+            context.system.spawn(
+                LearningSchemaActor,
+                f"schema.{modality}.{region}",
+                modality,
+                region,
+                learner.model,
+                competition,
+                settings,
+                context.reward,
+                learner,
+                closest_target=closest and modality == "obstacles",
+                truncated=learning.replaced == "truncated",
+            )
+    if learning.mode == "scratch":
+        context.system.spawn(
+            ExplorationActor,
+            "learning.explorer",
+            context.grid,
+            len(context.modalities),
+            learning.min_samples,
+            learning.exploration,
+            learning.exploration_half_life,
+        )
     return models
 
 

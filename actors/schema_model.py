@@ -34,6 +34,13 @@ from world import WorldParams
 ACTION_SIZE = 2  # (p1, p2), paper §4.3
 FEATURE_SIZE = PERCEPT_SIZE + ACTION_SIZE + 1  # the joint vector (m, p) and a bias, paper §4.4
 FULL_RANK = FEATURE_SIZE
+# ours: singular values of the design matrix below this fraction of the largest are treated as
+# zero (the offline fit, learning.fitting, and the online one, actors.learning, share it).  The
+# features span ranges that differ by at most ~1e3 (metres vs a 0.2-wide band of p), so a ratio
+# of 1e-10 is a collinearity, not information.  LAPACK's default (machine epsilon) counts a
+# column that repeats another up to 1e-12 as full rank and returns weights ~1e9 that blow up on
+# new percepts; with this cutoff the fit reports rank 6 and keeps weights ~1.
+RANK_CUTOFF = 1e-10  # [1]
 
 
 def software_versions() -> dict[str, str]:

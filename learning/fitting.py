@@ -23,14 +23,16 @@ import scipy.linalg
 from actors.modality import PERCEPT_SIZE
 from actors.region_grid import DEFAULT_OBSTACLE_TARGET, RegionGrid
 from actors.registry import modality_names
-from actors.schema_model import ACTION_SIZE, FULL_RANK, LinearSchemaModel, SchemaKey, SchemaModels, design_matrix
+from actors.schema_model import (
+    ACTION_SIZE,
+    FULL_RANK,
+    RANK_CUTOFF,
+    LinearSchemaModel,
+    SchemaKey,
+    SchemaModels,
+    design_matrix,
+)
 
-# ours: singular values of the design matrix below this fraction of the largest are treated as
-# zero.  The features span ranges that differ by at most ~1e3 (metres vs a 0.2-wide band of p),
-# so a ratio of 1e-10 is a collinearity, not information.  LAPACK's default (machine epsilon)
-# counts a column that repeats another up to 1e-12 as full rank and returns weights ~1e9 that
-# blow up on new percepts; with this cutoff the fit reports rank 6 and keeps weights ~1.
-RANK_CUTOFF = 1e-10  # [1]
 
 
 @dataclass(frozen=True, slots=True)

@@ -29,11 +29,13 @@ from actors.registry import (
     modality_names,
 )
 from actors.schema import SchemaActor
-from actors.schema_model import SchemaModels
+from actors.learning import LearningSection, SchemaLearner, scenario_learning
+from actors.schema_model import SchemaKey, SchemaModels
 from actors.sensor import SensorActor
 from actors.world_actor import WorldActor
+from learning.learnt_models import learning_figures, learning_lines
 from learning.model_lookup import check_model_grid, load_controller_models
-from runtime import ActorSystem, Command, InputError, Scenario
+from runtime import ActorSystem, Command, InputError, RunOutput, Scenario
 from world import ModalReward, RewardParams, WorldParams
 from world.reward import fused_implementation
 
@@ -46,6 +48,8 @@ class RobotRun:
     reward: ModalReward
     grid: RegionGrid
     models: SchemaModels | None  # the schema models its control process loaded (None: the random baseline)
+    learning: LearningSection  # the scenario's [learning]
+    learners: Mapping[SchemaKey, SchemaLearner]  # the schemas' learners, if they learn (else empty)
 
 
 def model_figures(models: SchemaModels | None, schemas: int) -> dict[str, Any]:
@@ -116,13 +120,14 @@ class RobotSystem:
 
     @property
     def sections(self) -> Mapping[str, type]:
-        """``[world]``, ``[reward]``, ``[controller]`` (derived from the control processes) and
-        ``[schemas]`` (the region grid)."""
+        """``[world]``, ``[reward]``, ``[controller]`` (derived from the control processes),
+        ``[schemas]`` (the region grid) and ``[learning]`` (whether the schemas learn as they act)."""
         return {
             "world": WorldParams,
             "reward": RewardParams,
             "controller": controller_section(),
             "schemas": SchemasSection,
+            "learning": LearningSection,
         }
 
     def build(self, scenario: Scenario, system: ActorSystem) -> RobotRun:
@@ -150,22 +155,29 @@ class RobotSystem:
             models = self.load_models(spec, params, scenario.source, system.log)
             return check_model_grid(models, grid, spec, scenario.source, schemas.obstacle_target)
 
-        built = process.build(
-            ControlContext(
-                scenario=scenario,
-                system=system,
-                settings=process.settings_from(section),
-                params=params,
-                reward=reward,
-                modalities=modalities(),
-                grid=grid,
-                motor_listeners=listeners,
-                load_models=load,
-                schema_class=self.schema_class,
-                missing_schema=schemas.missing_schema,
-            )
+        context = ControlContext(
+            scenario=scenario,
+            system=system,
+            settings=process.settings_from(section),
+            params=params,
+            reward=reward,
+            modalities=modalities(),
+            grid=grid,
+            motor_listeners=listeners,
+            load_models=load,
+            schema_class=self.schema_class,
+            missing_schema=schemas.missing_schema,
         )
-        return RobotRun(process, reward, grid, built if isinstance(built, SchemaModels) else None)
+        built = process.build(context)
+        learning = scenario_learning(scenario)
+        if learning.learns and not context.learners:
+            raise InputError(
+                f"{scenario.origins.get('learning.mode', scenario.source)}: [learning] mode {learning.mode!r} needs "
+                f"schemas that learn, and controller kind {process.name!r} has none (set learning.mode to 'offline', "
+                "or choose a schema-based controller: serial, continuous, continuous-leaky)"
+            )
+        models = built if isinstance(built, SchemaModels) else None
+        return RobotRun(process, reward, grid, models, learning, context.learners)
 
     def spawn_sensors(self, system: ActorSystem, params: WorldParams, reward: ModalReward) -> None:
         """One sensor actor per modality."""
@@ -196,6 +208,8 @@ class RobotSystem:
         if process.figures is not None:
             figures.update(process.figures(system))
         figures.update(model_figures(built.models, len(self.modalities) * built.grid.n_regions))
+        if built.learners:
+            figures.update(learning_figures(built.learners, built.learning, self.modalities))
         figures["reward_curve"] = [round(v, 6) for v in world.reward_curve]
         return figures
 
@@ -207,6 +221,7 @@ class RobotSystem:
             *reference_lines(summary),
             f"reward: {summary['reward']}",
             *schema_lines(summary),
+            *learning_lines(summary, self.modalities),
             f"prey eaten {summary['prey_eaten']} (touched {summary['prey_touches']}), "
             f"predator catches {summary['predator_catches']}, wall contacts {summary['wall_contacts']} "
             f"({summary['wall_contact_seconds']:.1f} s in contact), "
@@ -215,6 +230,19 @@ class RobotSystem:
             f"mean distance from its centre {summary['mean_centre_distance']:.1f} m",
             f"actions {summary['actions']} (replaced mid-flight {summary['actions_replaced']}, "
             f"mean duration {mean_text}, {summary['decisions_per_second'] or 0:.3f} decisions/s)",
+        ]
+
+    def run_outputs(self) -> list[RunOutput]:
+        """``--save-model OUT``: the models the schemas learnt (``[learning]`` mode online or scratch)."""
+        return [
+            RunOutput(
+                flag="--save-model",
+                metavar="OUT",
+                help="write the schema models learnt during the run ([learning] mode 'online' or 'scratch') "
+                "as a model file, atomically, once the run completes (schemabot models OUT reads it)",
+                check=_check_save_model,
+                write=_save_model,
+            )
         ]
 
     def progress(self, system: ActorSystem) -> str:
@@ -237,6 +265,35 @@ class RobotSystem:
         from view.commands import live_view
 
         return live_view(scenario, system, gate, port)
+
+
+def _check_save_model(scenario: Scenario, built: RobotRun) -> None:
+    if not built.learners:
+        raise InputError(
+            f"--save-model: the schemas of this run learn nothing ([learning] mode is {built.learning.mode!r}, "
+            f"controller kind {built.process.name!r}); set learning.mode to 'online' or 'scratch'"
+        )
+
+
+def _save_model(path: str, scenario: Scenario, system: ActorSystem, built: RobotRun) -> str:
+    from learning.learnt_models import learnt_models
+    from learning.model_file import save_models
+    from runtime.files import shown
+
+    overrides = sorted(o for key, o in scenario.origins.items() if key not in ("scenario.seed", "scenario.duration"))
+    command = " ".join(
+        [f"schemabot run {scenario.name} --seed {scenario.seed} --duration {scenario.duration:g}", *overrides]
+    )
+    assert built.models is not None  # learners imply models
+    models = learnt_models(
+        built.learners,
+        built.models,
+        seed=scenario.seed,
+        world=scenario.section("world").to_dict(),
+        created_by=f"{command} --save-model {shown(path)}",
+    )
+    digest = save_models(path, models)
+    return f"learnt models written to {shown(path)} (sha256 {digest})"
 
 
 ROBOT_SYSTEM = RobotSystem()

@@ -15,6 +15,7 @@ from runtime.messages import Envelope, message, payload_of
 from runtime.runner import RunOptions, RunResult, run_scenario
 from runtime.scenario import (
     Command,
+    RunOutput,
     Scenario,
     SystemSpec,
     load_scenario,
@@ -41,6 +42,7 @@ __all__ = [
     "RestartIntensity",
     "RunFailed",
     "RunOptions",
+    "RunOutput",
     "RunResult",
     "Scenario",
     "ScenarioError",

@@ -33,6 +33,7 @@ from runtime.live import attach, newest_endpoint
 from runtime.runner import RunOptions, format_summary, pace_warning, run_scenario
 from runtime.scenario import (
     Command,
+    RunOutput,
     available_systems,
     bundled_names,
     default_scenario,
@@ -270,6 +271,17 @@ def _add_run_outputs(run: argparse.ArgumentParser) -> None:
     run.add_argument(
         "--json", action="store_true", help="print one JSON object instead of the summary (and no progress line)"
     )
+    for output in system_run_outputs():
+        run.add_argument(output.flag, metavar=output.metavar, help=output.help)
+
+
+def system_run_outputs() -> list[RunOutput]:
+    """The files the installed systems can write after a run (``SystemSpec.run_outputs``), one per flag."""
+    outputs: dict[str, RunOutput] = {}
+    for spec in available_systems().values():
+        for output in getattr(spec, "run_outputs", list)():
+            outputs.setdefault(output.flag, output)
+    return list(outputs.values())
 
 
 def _add_trace(sub: Any) -> None:
@@ -355,6 +367,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
             f"view: open {url}" + (" (the run waits for the page)" if not realtime else ""), file=sys.stderr, flush=True
         ),
         on_endpoint=lambda ep: print(f"live trace: schemabot trace {ep}", file=sys.stderr, flush=True),
+        outputs={
+            output.flag: path
+            for output in system_run_outputs()
+            if (path := getattr(args, output.flag.lstrip("-").replace("-", "_"), None)) is not None
+        },
     )
     if args.trace_wait and not (args.trace or args.trace_port is not None):
         raise InputError("--trace-wait needs --trace or --trace-port")
@@ -369,6 +386,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     else:
         figures = None if "figures" in result.summary else spec.format_summary(result.summary)
         print(format_summary(result.summary, figures))
+    for line in result.written:
+        print(f"schemabot run: {line}", file=sys.stderr)
     warning = pace_warning(result.summary)
     if warning is not None:
         print(f"schemabot run: warning: {warning}", file=sys.stderr)

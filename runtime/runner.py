@@ -21,7 +21,7 @@ from runtime.live import BUFFER_LIMIT, TraceServer
 from runtime.log import default_log_path, make_logger
 from runtime.pace import PaceGate
 from runtime.progress import RunProgress
-from runtime.scenario import Scenario, get_system
+from runtime.scenario import RunOutput, Scenario, get_system
 from runtime.signals import stopping_on_signals
 from runtime.system import ActorSystem
 from runtime.trace import JsonlRecorder, Tracer, run_end, run_header
@@ -46,6 +46,9 @@ class RunOptions:
     view: bool = False  # open the system's live view (its ``live_view``); on the virtual clock, wait for a page
     view_port: int | None = None  # 127.0.0.1 port of the view (None or 0: any free port)
     on_view: Callable[[str], None] | None = None  # told the view's URL once listening
+    # files the system writes after a completed run (its ``run_outputs``): flag -> path, e.g.
+    # {"--save-model": "learnt.json"}
+    outputs: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass
@@ -55,6 +58,7 @@ class RunResult:
     failure: RunFailed | None = None
     log_path: str | None = None
     system: ActorSystem | None = field(default=None, repr=False)
+    written: list[str] = field(default_factory=list)  # a line per file of ``RunOptions.outputs`` written
 
 
 def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunResult:
@@ -64,7 +68,7 @@ def run_scenario(scenario: Scenario, options: RunOptions | None = None) -> RunRe
     past the restart intensity returns ``outcome == "failed"`` with ``failure`` set.
     """
     options = options or RunOptions()
-    for flag, path in (("--record", options.record), ("--log", options.log_path)):
+    for flag, path in (("--record", options.record), ("--log", options.log_path), *options.outputs.items()):
         if path:
             check_destination(flag, path)  # before anything runs: no minutes lost to a missing folder
     loop = RealtimeClock.new_loop() if options.realtime else VirtualClock.new_loop()
@@ -102,6 +106,9 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
             log=log,
         )
         built = spec.build(scenario, system)  # InputError propagates: nothing opened yet
+        outputs = _requested_outputs(spec, options)
+        for output, _path in outputs:
+            output.check(scenario, built)
         if faults is not None:
             _check_faults(scenario, system, faults)
         if options.on_system is not None:
@@ -134,7 +141,24 @@ async def run_scenario_async(scenario: Scenario, options: RunOptions) -> RunResu
             recorder.close()
         if system.failure is not None:
             log.error("run_failed", reason=str(system.failure))
-        return RunResult(outcome, summary, system.failure, log_path if log_file.lines else None, system)
+        written = []
+        if outcome == "completed" and system.failure is None:
+            written = [output.write(path, scenario, system, built) for output, path in outputs]
+        return RunResult(outcome, summary, system.failure, log_path if log_file.lines else None, system, written)
+
+
+def _requested_outputs(spec: Any, options: RunOptions) -> list[tuple[RunOutput, str]]:
+    """The system's run outputs ``options.outputs`` asks for, with their paths (InputError for a
+    flag the system has no output for)."""
+    if not options.outputs:
+        return []
+    known = {output.flag: output for output in getattr(spec, "run_outputs", list)()}
+    requested = []
+    for flag, path in options.outputs.items():
+        if flag not in known:
+            raise InputError(f"{flag}: the {spec.name!r} system writes no such file")
+        requested.append((known[flag], path))
+    return requested
 
 
 @contextlib.contextmanager

@@ -119,6 +119,24 @@ class Command:
     main: Callable[[argparse.Namespace], int]
 
 
+@dataclass(frozen=True, slots=True)
+class RunOutput:
+    """A file a system can write after a completed run, asked for with a ``schemabot run`` flag
+    (e.g. ``--save-model OUT``, the robot's learnt models).
+
+    ``check(scenario, built)`` raises InputError if this run has nothing to write (before it
+    starts; ``built`` is what the system's ``build`` returned); ``write(path, scenario, system,
+    built)`` writes the file atomically and returns a line saying what it wrote.  A run that does
+    not complete writes nothing.
+    """
+
+    flag: str  # e.g. "--save-model"
+    metavar: str
+    help: str
+    check: Callable[[Scenario, Any], None]
+    write: Callable[[str, Scenario, Any, Any], str]
+
+
 class SystemSpec(Protocol):
     """What a system provides to the runtime."""
 
@@ -143,6 +161,9 @@ class SystemSpec(Protocol):
 
     def commands(self) -> list[Command]:
         """Extra CLI subcommands."""
+
+    # Optional: ``run_outputs() -> list[RunOutput]``, files ``schemabot run`` can write after the run
+    # (each with its flag; see :class:`RunOutput`).
 
     # Optional: ``progress(system) -> str``, a short figure of the run so far for the progress
     # line of ``schemabot run`` on a terminal (e.g. "reward -3.20"); read, never changes anything.
