@@ -25,10 +25,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+from actors.learning import SchemaLearner
 from actors.modality import Modality
 from actors.motor import MotorListener
 from actors.region_grid import RegionGrid
-from actors.learning import SchemaLearner
 from actors.schema_model import SchemaKey, SchemaModels
 from runtime import ActorSystem, Scenario
 from world import ModalReward, WorldParams

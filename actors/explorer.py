@@ -64,7 +64,9 @@ def held_out_size(samples_per_schema: int) -> int:
     return samples_per_schema // (HELD_OUT_EVERY - 1)
 
 
-def fold_closest(closest: tuple[float, ...], older: tuple[float, ...], old: tuple[float, ...], values: tuple[float, ...]) -> tuple[float, ...]:
+def fold_closest(
+    closest: tuple[float, ...], older: tuple[float, ...], old: tuple[float, ...], values: tuple[float, ...]
+) -> tuple[float, ...]:
     """The running closest approach ``closest`` after the percept ``values``, whose two predecessors are
     ``older`` and ``old``: per direction, the minimum of it and the median of the three percepts."""
     return tuple(

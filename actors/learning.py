@@ -203,7 +203,7 @@ class RecursiveLeastSquares:
             rows[:FEATURE_SIZE] *= self._root_forgetting
         rows[FEATURE_SIZE, :FEATURE_SIZE] = x
         rows[FEATURE_SIZE, FEATURE_SIZE:] = y
-        triangle = np.linalg.qr(rows, mode="r")
+        triangle: np.ndarray = np.linalg.qr(rows, mode="r")  # type: ignore[assignment]  # mode "r": R alone
         self.factor = triangle[:FEATURE_SIZE, :FEATURE_SIZE]
         self.rotated = triangle[:FEATURE_SIZE, FEATURE_SIZE:]
         self.samples += 1

@@ -27,8 +27,8 @@ from typing import Any
 
 from actors.competition import Centre, Gains, RegionCompetition, SchemaSettings
 from actors.control import ControlContext, ControlProcess
-from actors.messages import RegionValue
 from actors.learning import LearningSection, SchemaLearner, scenario_learning
+from actors.messages import RegionValue
 from actors.schema_model import LinearSchemaModel, SchemaModels
 from runtime import LATEST, Actor, Envelope, InputError
 from world import ModalReward
@@ -125,9 +125,6 @@ def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> 
     gets a learner, kept in ``context.learners``, and in scratch mode an explorer joins them."""
     settings: SchemaSettings = context.settings
     models = context.models()
-    learning = scenario_learning(context.scenario)
-    if learning.learns:
-        return spawn_learning_schemas(context, models, learning, continuous=continuous, leaky=leaky)
     competition = RegionCompetition(
         settings,
         [m.name for m in context.modalities],
@@ -138,6 +135,10 @@ def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> 
         missing_schema=context.missing_schema,
     )
     context.motor_listeners.append(competition)
+    learning = scenario_learning(context.scenario)
+    if learning.learns:
+        spawn_learning_schemas(context, models, competition, learning)
+        return models
     for modality in (m.name for m in context.modalities):
         for region in range(context.grid.n_regions):
             context.system.spawn(
@@ -154,28 +155,18 @@ def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> 
 
 
 def spawn_learning_schemas(
-    context: ControlContext, models: SchemaModels, learning: LearningSection, *, continuous: bool, leaky: bool
-) -> SchemaModels:
-    """:func:`spawn_schemas` for schemas that learn (``[learning]`` mode "online" or "scratch")."""
+    context: ControlContext, models: SchemaModels, competition: RegionCompetition, learning: LearningSection
+) -> None:
+    """:func:`spawn_schemas`'s schemas when they learn (``[learning]`` mode "online" or "scratch")."""
     from actors.online import ExplorationActor, LearningSchemaActor  # a shell of this one: imported on use
 
-    settings: SchemaSettings = context.settings
-    competition = RegionCompetition(
-        settings,
-        [m.name for m in context.modalities],
-        seed=context.system.seed,
-        continuous=continuous,
-        leaky=leaky,
-        grid=context.grid,
-        missing_schema=context.missing_schema,
-    )
-    context.motor_listeners.append(competition)
     closest = models.obstacle_target == "closest"
     for modality in (m.name for m in context.modalities):
         if context.schema_class(modality) is not SchemaActor:
+            kind = context.schema_class(modality).__name__
             raise InputError(
-                f"[learning] mode {learning.mode!r}: the {modality} schemas are a {context.schema_class(modality).__name__}, "
-                "and only the robot's own schema actors learn (set learning.mode to 'offline')"
+                f"[learning] mode {learning.mode!r}: the {modality} schemas are a {kind}, and only the robot's "
+                "own schema actors learn (set learning.mode to 'offline')"
             )
         for region in range(context.grid.n_regions):
             learner = SchemaLearner.for_mode(learning, models.model(modality, region))
@@ -187,7 +178,7 @@ def spawn_learning_schemas(
                 region,
                 learner.model,
                 competition,
-                settings,
+                context.settings,
                 context.reward,
                 learner,
                 closest_target=closest and modality == "obstacles",
@@ -203,7 +194,6 @@ def spawn_learning_schemas(
             learning.exploration,
             learning.exploration_half_life,
         )
-    return models
 
 
 SERIAL = ControlProcess(

@@ -34,7 +34,6 @@ from actors.schema_model import (
 )
 
 
-
 @dataclass(frozen=True, slots=True)
 class FitResult:
     """The outcome of fitting one schema: the model, the design-matrix rank (7 = full), the

@@ -34,12 +34,20 @@ def prequential_report(learners: Mapping[SchemaKey, SchemaLearner], modalities: 
             one = pooled_errors([learners[key].errors])
             if one.count:
                 regions.append(
-                    RegionQuality(key[1], one.count, one.rmse_model, one.rmse_naive, _ratio(one.rmse_model, one.rmse_naive))
+                    RegionQuality(
+                        key[1], one.count, one.rmse_model, one.rmse_naive, _ratio(one.rmse_model, one.rmse_naive)
+                    )
                 )
         worst = sorted(regions, key=lambda quality: (-quality.ratio, quality.region))[:WORST_REGIONS_SHOWN]
         qualities.append(
             ModalityQuality(
-                modality, pooled.count, pooled.rmse_model, pooled.rmse_naive, pooled.r2_model, pooled.r2_naive, tuple(worst)
+                modality,
+                pooled.count,
+                pooled.rmse_model,
+                pooled.rmse_naive,
+                pooled.r2_model,
+                pooled.r2_naive,
+                tuple(worst),
             )
         )
     return QualityReport(tuple(qualities))

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from actors.control import ControlContext, ControlProcess
+from actors.learning import LearningSection, SchemaLearner, scenario_learning
 from actors.motor import MotorActor, MotorListener
 from actors.region_grid import OBSTACLE_TARGET_TEXT, RegionGrid, SchemasSection, scenario_grid, scenario_schemas
 from actors.registry import (
@@ -29,7 +30,6 @@ from actors.registry import (
     modality_names,
 )
 from actors.schema import SchemaActor
-from actors.learning import LearningSection, SchemaLearner, scenario_learning
 from actors.schema_model import SchemaKey, SchemaModels
 from actors.sensor import SensorActor
 from actors.world_actor import WorldActor
