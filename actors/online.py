@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from actors.explorer import EVENT_INBOX, fold_closest
 from actors.learning import EXPLORATION_BID, SchemaLearner, exploration_share
-from actors.messages import ActionEvent, ActionRequest, Percept
+from actors.messages import ActionEvent, ActionRequest, Percept, RegionValue
 from actors.randomness import actor_generator
 from actors.region_grid import RegionGrid
 from actors.schema import SchemaActor
@@ -65,18 +65,32 @@ class LearningSchemaActor(SchemaActor):
         self.subscribe("motor.action", fifo(EVENT_INBOX))
 
     def on_message(self, envelope: Envelope) -> None:
+        # SchemaActor.on_message with the latest percept kept, written out: the extra call would
+        # cost more than the learning itself (tests/test_online_learning.py holds the two to the
+        # same decisions)
         msg = envelope.message
-        if isinstance(msg, Percept):
-            values = msg.values
-            if self.closest_target:
-                older, old = self.recent
-                self.recent = (old, values)
-                if self.start is not None and self.closest is not None and older is not None and old is not None:
-                    self.closest = fold_closest(self.closest, older, old, values)
-            self.latest = values
-            super().on_message(envelope)
-        elif isinstance(msg, ActionEvent):
+        if msg.__class__ is not Percept:
             self._action_event(msg)
+            return
+        values = self.latest = msg.values
+        if self.closest_target:
+            self._track_closest(values)
+        tick = msg.tick
+        request = self._percept(self.region, self.cell, tick, values, msg.reward)
+        if self.publish_region_values:
+            completed, region_value = self.competition.region_result(self.region)
+            if completed == tick:  # this percept completed the region
+                q1, q2 = self.competition.action(self.region)
+                self.publish("blackboard.region", RegionValue(self.region, tick, region_value, q1, q2))
+        if request is not None:
+            self.publish("motor.request", request)
+
+    def _track_closest(self, values: tuple[float, ...]) -> None:
+        """Fold the median of the last three percepts into the running action's closest approach."""
+        older, old = self.recent
+        self.recent = (old, values)
+        if self.start is not None and self.closest is not None and older is not None and old is not None:
+            self.closest = fold_closest(self.closest, older, old, values)
 
     def _action_event(self, event: ActionEvent) -> None:
         if event.kind in ("started", "replaced"):

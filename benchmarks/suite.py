@@ -7,8 +7,8 @@
 Defaults: 3 passes; 30 s simulated per episode row; training 300 s; sweep 8 x 10 s; scaling 5 s; memory 60 min.
 
 Rows (``--only`` names): ``floor``; ``random``; the controllers ``serial``, ``continuous``,
-``continuous-leaky``, ``forward-search-1/2/3``; ``training``; ``tracing``; ``view``; ``sweep``;
-``scaling``; ``memory``.
+``continuous-leaky``, ``forward-search-1/2/3``; ``training``; ``tracing``; ``view``; ``learning``;
+``sweep``; ``scaling``; ``memory``.
 
 How it measures, and why:
 
@@ -36,6 +36,8 @@ How it measures, and why:
   the tracing targets are judged: the costs they test are smaller than the wall-time noise
   other jobs add here.  Compiled out and nobody listening alternate ``TRACING_PAIRS`` times
   per pass.
+* ``learning`` runs ``continuous-leaky`` with its schemas learning (``[learning] mode = "online"``)
+  and offline, alternating, judged on CPU time.
 * ``sweep`` runs an experiment (``lab.experiment.run_experiment``) of 8 short
   ``continuous-leaky`` episodes (seeds 1-8) on 1 and on 2 workers of its local engine.
 * ``scaling`` is ``benchmarks.grid_scaling.measure_pass``: continuous-leaky at the region grids
@@ -91,7 +93,7 @@ DEFAULT_OUT = os.path.join(REPO, "docs", "benchmarks.md")
 SEED = 1  # the bundled scenarios' seed
 FLOOR_ACTORS = 150  # as many as the schema actors
 CONTROLLERS = ("serial", "continuous", "continuous-leaky", "forward-search-1", "forward-search-2", "forward-search-3")
-ROWS = ("floor", "random", *CONTROLLERS, "training", "tracing", "view", "sweep", "scaling", "memory")
+ROWS = ("floor", "random", *CONTROLLERS, "training", "tracing", "view", "learning", "sweep", "scaling", "memory")
 NEEDS_FLOOR = ("random", *CONTROLLERS, "training")
 TRAINING_SAMPLES = 100  # [samples per schema] the training target's protocol
 TRAINING_SHARDS = 2  # the sharded training row: one shard per core of this 2-core machine
@@ -100,6 +102,8 @@ SWEEP_SCENARIO = "continuous-leaky"
 SWEEP_EPISODES = 8
 MEMORY_SCENARIO = "continuous-leaky"
 TRACING_PAIRS = 3  # ours: runs of (compiled out, nobody listening) per pass, see bench_tracing
+LEARNING_SCENARIO = "continuous-leaky"  # the learning rows: the default scenario, offline and online
+LEARNING_PAIRS = 2  # ours: runs of (offline, online) per pass, ABBA, see bench_learning
 BUFFER_SLACK = 64 * 1024  # [bytes] one message may go past the per-client limit
 
 
@@ -527,6 +531,33 @@ def bench_view(cfg: Config, results: Results, order: int) -> None:
         variant()
 
 
+def bench_learning(cfg: Config, results: Results, order: int) -> None:
+    """The default scenario with its schemas learning (``[learning] mode = "online"``) and without
+    (offline, the default), judged on the run's CPU time: what learning while acting costs."""
+    name, seconds = LEARNING_SCENARIO, cfg.seconds
+
+    def run(mode: str) -> None:
+        options, probe = probed(RunOptions(handle_sigint=False))
+        gc.collect()
+        summary = run_episode(name, seconds, SEED, options, {"learning.mode": mode})
+        samples = summary.get("learning_samples", 0)
+        what = f"{name}, schemas learning as they act" if mode == "online" else f"{name}, offline (the default)"
+        results.add(
+            f"learning.{mode}",
+            what,
+            seconds,
+            summary["wall_seconds"],
+            order,
+            cpu=probe.cpu_seconds,
+            samples=samples,
+            actions=summary["actions"],
+        )
+
+    modes = [m for k in range(LEARNING_PAIRS) for m in (("offline", "online") if k % 2 == 0 else ("online", "offline"))]
+    for mode in modes if order % 2 == 0 else modes[::-1]:
+        run(mode)
+
+
 def sweep_spec(episodes: int, seconds: float) -> Any:
     """The sweep as an experiment: one condition, ``SWEEP_SCENARIO``, seeds 1..episodes."""
     from lab.spec import spec_from_table
@@ -638,6 +669,7 @@ BENCHES: dict[str, Callable[[Config, Results, int], None]] = {
     "training": bench_training,
     "tracing": bench_tracing,
     "view": bench_view,
+    "learning": bench_learning,
     "sweep": bench_sweep,
     "scaling": bench_scaling,
 }
@@ -762,6 +794,8 @@ def verdicts(results: Results) -> list[Verdict]:
         if regions is not None:
             figure += f"; {_pct(regions)} CPU vs the same run with its region values on and no page"
     add("a connected view page", "≤ 10 % slower than nobody watching", figure, page and page <= 1.10)
+    learning, figure = tracing("learning.online", "learning.offline", "offline")
+    add("schemas learning online", "≤ 10 % more CPU than offline", figure, learning and learning <= 1.10)
     sweep = r.ratio("sweep.1", "sweep.2")
     add(
         "sweep, 2 workers vs 1",
@@ -810,6 +844,7 @@ def _target_of(row: Row, marks: dict[str, Verdict]) -> tuple[str, str]:
         "memory": "memory, 60 vs 10 simulated minutes",
         "sweep.2": "sweep, 2 workers vs 1",
         "view.page": "a connected view page",
+        "learning.online": "schemas learning online",
         "scaling.0.05": "flat cost per schema, 2 400 vs 150 schemas",
     }.get(row.key)
     verdict = marks.get(key) if key else None
@@ -826,6 +861,13 @@ def _note(results: Results, row: Row) -> str:
     i = row.info
     if row.key == "floor":
         return f"{i['deliveries']} deliveries, {row.wall / i['deliveries'] * 1e6:.2f} µs each"
+    if row.key.startswith("learning."):
+        cpu = f"CPU {statistics.median(row.cpus):.2f} s" + (
+            f" ({cpu_ratio:.3f}× offline)"
+            if (cpu_ratio := results.ratio(row.key, "learning.offline", cpu=True)) and row.key != "learning.offline"
+            else ""
+        )
+        return f"{cpu}; {i['actions']} actions" + (f", {i['samples']} samples learnt" if i["samples"] else "")
     if "messages" in i and "actions" in i:
         return f"{i['messages']} messages, {i['actions']} actions"
     if row.key == "training.shards":
@@ -1038,6 +1080,10 @@ within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times a
   live view reads the blackboard); *page*:
   `--view` with one page, another process speaking the page's protocol (`PAGE`) and acking every
   frame at once, so it is sent as many frames as the server gives a page (30 a second).
+- **learning**: `{LEARNING_SCENARIO}` with `[learning] mode = "online"` (each schema refits its model
+  by recursive least squares after each action of its region, docs/learning.md) and with the
+  default, offline, judged on the run's CPU time as tracing is; the two alternate
+  {LEARNING_PAIRS} times per pass (ABBA).
 - **sweep**: `lab.experiment.run_experiment` of one condition, {SWEEP_EPISODES}
   `{SWEEP_SCENARIO}` episodes (seeds 1–{SWEEP_EPISODES}), `workers` 1 and 2 of the local engine
   (a "spawn" process pool); the wall time is the experiment's own `wall_seconds`: the pool's

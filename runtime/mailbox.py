@@ -178,13 +178,14 @@ class Mailbox:
     waits for one.  Only the owning actor reads its mailbox.
     """
 
-    __slots__ = ("owner", "inboxes", "waiter", "_single")
+    __slots__ = ("owner", "inboxes", "waiter", "_single", "_pair")
 
     def __init__(self, owner: str) -> None:
         self.owner = owner
         self.inboxes: list[Inbox] = []
         self.waiter: asyncio.Future[None] | None = None
         self._single: Inbox | None = None
+        self._pair: tuple[Inbox, Inbox] | None = None
 
     def wake(self) -> None:
         """Release the reader waiting in :meth:`get` (inboxes call it on put)."""
@@ -201,12 +202,20 @@ class Mailbox:
             inbox = (ResumedFifoInbox if policy.resume else FifoInbox)(topic, self, policy.maxsize)
         self.inboxes.append(inbox)
         self._single = inbox if len(self.inboxes) == 1 else None
+        self._pair = (self.inboxes[0], self.inboxes[1]) if len(self.inboxes) == 2 else None
         return inbox
 
     def get_nowait(self) -> Envelope | None:
         single = self._single
         if single is not None:  # the common case (a schema): one subscription
             return single.take() if len(single) else None
+        pair = self._pair
+        if pair is not None:  # two subscriptions (the world; a learning schema): the same rule, unrolled
+            first, second = pair
+            a, b = first.head_seq(), second.head_seq()
+            if a is None:
+                return None if b is None else second.take()
+            return first.take() if b is None or a < b else second.take()
         best: Inbox | None = None
         best_seq = 0
         for inbox in self.inboxes:

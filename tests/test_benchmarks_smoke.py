@@ -31,6 +31,8 @@ ROWS = (
     "view.none",
     "view.regions",
     "view.page",
+    "learning.offline",
+    "learning.online",
     "sweep.1",
     "sweep.2",
     "scaling.world",
@@ -50,6 +52,7 @@ TARGETS = (
     "a client that never reads",
     "memory, 60 vs 10 simulated minutes",
     "a connected view page",
+    "schemas learning online",
     "sweep, 2 workers vs 1",
     "flat cost per schema, 2 400 vs 150 schemas",
 )

@@ -28,6 +28,7 @@ from learning.model_lookup import bundled_model_path
 from learning.training import spawn_training_actors
 from runtime import Actor, ActorSystem, RunOptions, VirtualClock, fifo, load_scenario, run_scenario
 from runtime.cli import main
+from runtime.trace import read_trace
 from world import WorldParams
 
 GRID = DEFAULT_GRID
@@ -285,3 +286,22 @@ def test_the_default_mode_is_offline_and_leaves_the_run_as_it_was(tmp_path):
     assert b"learning." not in plain.read_bytes()
     assert not any(key.startswith("learning") for key in summary)
     assert type(system.actor("schema.prey.0")).__name__ == "SchemaActor"
+
+
+def test_online_schemas_that_never_count_decide_exactly_as_offline_ones(tmp_path):
+    """The learning schema's percept path is the plain schema's, written out: the same decisions."""
+    offline, online = tmp_path / "offline.jsonl", tmp_path / "online.jsonl"
+    _run(None, 20.0, record=str(offline))
+    scenario = load_scenario(
+        "continuous-leaky",
+        {"learning.mode": "online", "learning.min_samples": 100000, "scenario.duration": 20.0, "scenario.seed": 2},
+    )
+    run_scenario(scenario, RunOptions(handle_sigint=False, record=str(online)))
+
+    def decisions(path) -> list:
+        events = [e for e in read_trace(path) if e.get("topic") in ("motor.request", "motor.action", "motor.command")]
+        return [(e["t"], e["topic"], e["payload"]) for e in events]
+
+    assert decisions(offline) == decisions(online)
+    assert len(decisions(offline)) > 1000
+    assert any(e.get("topic") == SAMPLE_TOPIC for e in read_trace(online))
