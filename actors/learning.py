@@ -4,7 +4,7 @@ The paper learns offline (§4.5: random actions, then one least-squares fit per 
 learning during behaviour as the next step.  Here every schema actor keeps the information of
 the samples its region's actions gave it and refits its model after each one; nothing central
 learns (the distributed constraint, §4, holds for learning too).  This module is the rule, pure
-(no asyncio, no actor); the schema actors that take the samples are in :mod:`actors.online`.
+(no asyncio, no actor); the schema actors that take the samples are :class:`actors.schema.LearningSchemaActor`.
 
 **The sample.**  An action p that ran in the schema's region gives (m, p, m_next): the schema's
 percept when the action started and its modality's target — the percept when the action ended
@@ -38,7 +38,7 @@ held-out ones, accumulated per schema (:class:`PredictionErrors`).
 
 **Exploration (scratch).**  A robot that knows nothing would only ever try the region that
 happens to win ties.  In scratch mode, each time the motor is free an explorer
-(:class:`actors.online.ExplorationActor`) takes the decision with probability
+(:class:`actors.exploration.ExplorationActor`) takes the decision with probability
 ``exploration · 2^(−k / exploration_half_life)`` (k: the free motors it has seen), and then requests
 a uniform random action in a region some of whose schemas still lack ``min_samples`` (any region
 once all have them), with a bid no schema's value reaches, so it runs to its end.

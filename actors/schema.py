@@ -17,6 +17,15 @@ The schema builds these two valuations once and joins the competition with them;
 the competition runs the one it needs (and, with ``leaky``, each schema's integrator, §4.6),
 so a percept costs a single call into the core.
 
+A :class:`LearningSchemaActor` (``[learning]`` mode "online" or "scratch", the rule in
+:mod:`actors.learning`) is the same schema that also hears the motor's ``motor.action`` events
+and learns from its region's actions: at "started" or "replaced" of an action p in its region
+(``grid.index(p)``, the recorders' rule) it keeps its latest percept m; at that action's "ended"
+it takes (m, p, target) and refits; when that action is itself replaced, ``replaced`` decides (no
+sample, or the percept at the replacement).  A refit model is fused with the reward again and
+handed to the competition (``RegionCompetition.revalue``); the schema then publishes
+``learning.sample``, which scratch mode's explorer (:mod:`actors.exploration`) counts.
+
 The three schema-based control processes (§5.1) are declared at the end of this module.
 """
 
@@ -27,10 +36,13 @@ from typing import Any
 
 from actors.competition import Centre, Gains, RegionCompetition, SchemaSettings
 from actors.control import ControlContext, ControlProcess
+from actors.exploration import SAMPLE_TOPIC, ExplorationActor, SampleTaken
+from actors.explorer import EVENT_INBOX, fold_closest
 from actors.learning import LearningSection, SchemaLearner, scenario_learning
-from actors.messages import RegionValue
+from actors.messages import ActionEvent, Percept, RegionValue
+from actors.region_grid import RegionGrid
 from actors.schema_model import LinearSchemaModel, SchemaModels
-from runtime import LATEST, Actor, Envelope, InputError
+from runtime import LATEST, Actor, Envelope, InputError, fifo
 from world import ModalReward
 from world.reward import affine_action_gains, affine_reward
 
@@ -117,11 +129,102 @@ class SchemaActor(Actor):
             self.publish("motor.request", request)
 
 
+class LearningSchemaActor(SchemaActor):
+    """A schema that learns: as :class:`~actors.schema.SchemaActor`, plus the samples of its region's actions."""
+
+    __slots__ = ("learner", "grid", "closest_target", "truncated", "reward", "latest", "recent", "closest", "start")
+
+    def __init__(
+        self,
+        modality: str,
+        region: int,
+        model: LinearSchemaModel,
+        competition: RegionCompetition,
+        settings: SchemaSettings,
+        reward: ModalReward,
+        learner: SchemaLearner,
+        *,
+        closest_target: bool,
+        truncated: bool,
+    ) -> None:
+        """``learner`` holds the schema's fit (it predicts with ``learner.model``, not ``model``: a
+        restarted schema goes on from what it learnt); ``closest_target``: its target is the closest
+        approach (obstacle schemas); ``truncated``: a replaced action gives a sample."""
+        super().__init__(modality, region, learner.model, competition, settings, reward)
+        self.learner = learner
+        self.reward = reward
+        self.grid: RegionGrid = competition.grid
+        self.closest_target = closest_target
+        self.truncated = truncated
+        self.latest: tuple[float, ...] | None = None
+        self.recent: tuple[tuple[float, ...] | None, tuple[float, ...] | None] = (None, None)
+        self.closest: tuple[float, ...] | None = None
+        self.start: tuple[int, tuple[float, ...], float, float] | None = None  # (action, m, p1, p2)
+
+    def on_start(self) -> None:
+        super().on_start()
+        self.subscribe("motor.action", fifo(EVENT_INBOX))
+
+    def on_message(self, envelope: Envelope) -> None:
+        # SchemaActor.on_message with the latest percept kept, written out: the extra call would
+        # cost more than the learning itself (tests/test_online_learning.py holds the two to the
+        # same decisions)
+        msg = envelope.message
+        if msg.__class__ is not Percept:
+            self._action_event(msg)
+            return
+        values = self.latest = msg.values
+        if self.closest_target:
+            self._track_closest(values)
+        tick = msg.tick
+        request = self._percept(self.region, self.cell, tick, values, msg.reward)
+        if self.publish_region_values:
+            completed, region_value = self.competition.region_result(self.region)
+            if completed == tick:  # this percept completed the region
+                q1, q2 = self.competition.action(self.region)
+                self.publish("blackboard.region", RegionValue(self.region, tick, region_value, q1, q2))
+        if request is not None:
+            self.publish("motor.request", request)
+
+    def _track_closest(self, values: tuple[float, ...]) -> None:
+        """Fold the median of the last three percepts into the running action's closest approach."""
+        older, old = self.recent
+        self.recent = (old, values)
+        if self.start is not None and self.closest is not None and older is not None and old is not None:
+            self.closest = fold_closest(self.closest, older, old, values)
+
+    def _action_event(self, event: ActionEvent) -> None:
+        if event.kind in ("started", "replaced"):
+            if event.kind == "replaced" and self.truncated:
+                self._take_sample(event.tick)  # the replaced action's, if it was this region's
+            latest = self.latest
+            mine = latest is not None and self.grid.index(event.p1, event.p2) == self.region
+            self.start = (event.action, latest, event.p1, event.p2) if mine else None  # type: ignore[assignment]
+            self.closest = latest if mine else None
+        elif event.kind == "ended" and self.start is not None and self.start[0] == event.action:
+            self._take_sample(event.tick)
+
+    def _take_sample(self, tick: int) -> None:
+        start = self.start
+        if start is None:
+            return
+        self.start = None
+        action, m, p1, p2 = start
+        target = self.closest if self.closest_target else self.latest
+        assert target is not None  # a start percept implies a latest one
+        model = self.learner.learn(m, p1, p2, target)
+        if model is not None:
+            self.model = model
+            centre, gains = self.valuation(self.reward)
+            self.competition.revalue(self.cell, centre, gains)
+        self.publish(SAMPLE_TOPIC, SampleTaken(self.modality, self.region, tick, self.learner.samples, action))
+
+
 def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> SchemaModels:
     """One schema per (modality, region) of the scenario's grid, sharing one region competition
     the motor reports to; returns the models they start from.
 
-    With ``[learning]`` mode "online" or "scratch" the schemas learn (:mod:`actors.online`): each
+    With ``[learning]`` mode "online" or "scratch" the schemas learn (:class:`LearningSchemaActor`): each
     gets a learner, kept in ``context.learners``, and in scratch mode an explorer joins them."""
     settings: SchemaSettings = context.settings
     models = context.models()
@@ -158,8 +261,6 @@ def spawn_learning_schemas(
     context: ControlContext, models: SchemaModels, competition: RegionCompetition, learning: LearningSection
 ) -> None:
     """:func:`spawn_schemas`'s schemas when they learn (``[learning]`` mode "online" or "scratch")."""
-    from actors.online import ExplorationActor, LearningSchemaActor  # a shell of this one: imported on use
-
     closest = models.obstacle_target == "closest"
     for modality in (m.name for m in context.modalities):
         if context.schema_class(modality) is not SchemaActor:

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from actors.competition import RegionCompetition, SchemaSettings
+from actors.exploration import SAMPLE_TOPIC
 from actors.learning import (
     LEARNING_MODES,
     LearningSection,
@@ -19,9 +20,9 @@ from actors.learning import (
     naive_model,
 )
 from actors.messages import ActionEvent, Percept
-from actors.online import SAMPLE_TOPIC, LearningSchemaActor
 from actors.region_grid import DEFAULT_GRID
 from actors.registry import modal_reward, modality_names
+from actors.schema import LearningSchemaActor
 from learning.fitting import fit_linear_schema
 from learning.model_file import load_models
 from learning.model_lookup import bundled_model_path
