@@ -539,7 +539,8 @@ def bench_learning(cfg: Config, results: Results, order: int) -> None:
     def run(mode: str) -> None:
         options, probe = probed(RunOptions(handle_sigint=False))
         gc.collect()
-        summary = run_episode(name, seconds, SEED, options, {"learning.mode": mode})
+        # min_samples 0: every sample refits its schema's model from the first, the most learning costs
+        summary = run_episode(name, seconds, SEED, options, {"learning.mode": mode, "learning.min_samples": 0})
         samples = summary.get("learning_samples", 0)
         what = f"{name}, schemas learning as they act" if mode == "online" else f"{name}, offline (the default)"
         results.add(
@@ -1081,9 +1082,9 @@ within each pass; `sweep.2` shows the speed-up of 2 workers over 1. Wall times a
   `--view` with one page, another process speaking the page's protocol (`PAGE`) and acking every
   frame at once, so it is sent as many frames as the server gives a page (30 a second).
 - **learning**: `{LEARNING_SCENARIO}` with `[learning] mode = "online"` (each schema refits its model
-  by recursive least squares after each action of its region, docs/learning.md) and with the
-  default, offline, judged on the run's CPU time as tracing is; the two alternate
-  {LEARNING_PAIRS} times per pass (ABBA).
+  by recursive least squares after each action of its region, docs/learning.md; `min_samples = 0`,
+  so every sample refits from the first, the most learning costs) and with the default, offline,
+  judged on the run's CPU time as tracing is; the two alternate {LEARNING_PAIRS} times per pass (ABBA).
 - **sweep**: `lab.experiment.run_experiment` of one condition, {SWEEP_EPISODES}
   `{SWEEP_SCENARIO}` episodes (seeds 1–{SWEEP_EPISODES}), `workers` 1 and 2 of the local engine
   (a "spawn" process pool); the wall time is the experiment's own `wall_seconds`: the pool's

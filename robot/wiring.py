@@ -13,6 +13,7 @@ Actors built for every scenario::
 
 from __future__ import annotations
 
+import shlex
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -281,8 +282,9 @@ def _save_model(path: str, scenario: Scenario, system: ActorSystem, built: Robot
     from runtime.files import shown
 
     overrides = sorted(o for key, o in scenario.origins.items() if key not in ("scenario.seed", "scenario.duration"))
+    quoted = [" ".join((flag, shlex.quote(value))) for flag, _, value in (o.partition(" ") for o in overrides)]
     command = " ".join(
-        [f"schemabot run {scenario.name} --seed {scenario.seed} --duration {scenario.duration:g}", *overrides]
+        [f"schemabot run {scenario.name} --seed {scenario.seed} --duration {scenario.duration:g}", *quoted]
     )
     assert built.models is not None  # learners imply models
     models = learnt_models(
@@ -290,7 +292,7 @@ def _save_model(path: str, scenario: Scenario, system: ActorSystem, built: Robot
         built.models,
         seed=scenario.seed,
         world=scenario.section("world").to_dict(),
-        created_by=f"{command} --save-model {shown(path)}",
+        created_by=f"{command} --save-model {shlex.quote(path)}",
     )
     digest = save_models(path, models)
     return f"learnt models written to {shown(path)} (sha256 {digest})"

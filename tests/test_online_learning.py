@@ -226,7 +226,8 @@ def test_a_scratch_run_from_the_command_line_writes_a_model_that_models_reads(tm
     assert f"learnt models written to {path}" in err
     models = load_models(path)
     assert (
-        models.created_by.startswith("schemabot run continuous-leaky --seed") and "learning.mode" in models.created_by
+        models.created_by.startswith("schemabot run continuous-leaky --seed")
+        and "--set 'learning.mode=\"scratch\"'" in models.created_by
     )
     assert models.quality is not None and set(models.quality) <= set(modality_names())
     assert main(["models", str(path)]) == 0
@@ -306,3 +307,11 @@ def test_online_schemas_that_never_count_decide_exactly_as_offline_ones(tmp_path
     assert decisions(offline) == decisions(online)
     assert len(decisions(offline)) > 1000
     assert any(e.get("topic") == SAMPLE_TOPIC for e in read_trace(online))
+
+
+def test_an_experiment_at_the_default_mode_keeps_its_fingerprint():
+    """Results of experiments run before [learning] existed resume: the section at its defaults is left out."""
+    from lab.experiment import _resolved
+
+    assert "learning" not in _resolved(load_scenario("continuous-leaky"))
+    assert _resolved(load_scenario("continuous-leaky", {"learning.mode": "online"}))["learning"]["mode"] == "online"
