@@ -53,6 +53,23 @@ def test_a_mailbox_with_several_inboxes_hands_out_the_oldest_publication_first()
     assert [box.get_nowait().seq for _ in range(3)] == [1, 2, 4]
 
 
+@pytest.mark.parametrize("inboxes", [2, 3, 4])
+def test_any_number_of_inboxes_hands_out_by_publication_order(inboxes):
+    """Two inboxes take an unrolled path (the world, a learning schema), more the general loop: one rule."""
+    box = Mailbox("a")
+    kinds = [LATEST, fifo(8)] * inboxes
+    boxes = [box.add_inbox(f"t{i}", kinds[i]) for i in range(inboxes)]
+    order = [(seq, seq % inboxes) for seq in range(1, 13)]
+    for seq, i in order:
+        if kinds[i] is LATEST and len(boxes[i]):  # a latest-wins inbox holds one: take what waits first
+            continue
+        boxes[i].put(env(seq, f"t{i}"))
+    taken = []
+    while (envelope := box.get_nowait()) is not None:
+        taken.append(envelope.seq)
+    assert taken == sorted(taken) and len(taken) > inboxes
+
+
 class Burst(Actor):
     """Publishes `n` messages on `topic` at t = 0 in one go, recording MailboxFull."""
 
