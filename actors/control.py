@@ -11,6 +11,10 @@ A :class:`ControlProcess` says everything the robot system needs to know about o
 * ``figures``: optional, a function of the finished run's actor system adding summary figures;
 * ``fused_valuation``: whether its actors value predictions with ``world.reward``'s fused forms.
 
+While it builds, a process may declare how it acts in units (``context.control``: the schema-based
+ones, one unit per region, lost by their schemas as ``[schemas] missing_schema`` says); one that
+declares none acts through the actors it spawned, as one unit (``runtime.control``).
+
 The bundled processes are declared beside their actors (``actors/random_controller.py``,
 ``actors/schema.py``, ``actors/planner.py``, the reference policies ``actors/still.py``,
 ``actors/flee.py``, ``actors/forager.py``) and found by :mod:`actors.registry`, which also
@@ -29,7 +33,7 @@ from actors.modality import Modality
 from actors.motor import MotorListener
 from actors.region_grid import RegionGrid
 from actors.schema_model import SchemaModels
-from runtime import ActorSystem, Scenario
+from runtime import ActorSystem, ControlDeclaration, Scenario
 from world import ModalReward, WorldParams
 
 if TYPE_CHECKING:  # actors.schema declares its processes with this module's classes
@@ -71,6 +75,8 @@ class ControlContext:
     load_models: Callable[[str], SchemaModels]  # a [controller] model value -> its models, checked
     schema_class: Callable[[str], type[SchemaActor]]  # modality -> the schema actor class of its schemas
     missing_schema: str = "zero"  # the scenario's [schemas] missing_schema (actors.competition)
+    # Fill to declare the units the process acts through (runtime.control); left empty, its actors are one unit.
+    control: ControlDeclaration = field(default_factory=ControlDeclaration)
 
     def models(self) -> SchemaModels:
         """The schema models named by the settings' ``model`` (checked against the world and the grid)."""

@@ -20,6 +20,7 @@ class FleeController(Actor):
     """``controller.flee``: p = (1, 0) whenever an action ends (and at the start)."""
 
     kind = "controller.flee"
+    restart_loses = "nothing it needs: it is handed the last action event again"
 
     def __init__(self, grid: RegionGrid) -> None:
         self.grid = grid  # the scenario's region grid: it only names the region of each request

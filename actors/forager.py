@@ -157,6 +157,8 @@ class ForagerController(Actor):
     """
 
     kind = "controller.forager"
+    kept_on_restart = ("decisions",)  # its figure (runtime.actor.Actor)
+    restart_loses = "its decision timer: it decides on the next tick whose percepts are all in"
 
     def __init__(
         self, settings: ForagerSettings, ray_range: float, grid: RegionGrid, modalities: Sequence[str]

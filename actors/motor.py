@@ -42,11 +42,32 @@ class MotorListener(Protocol):
 
 
 class MotorActor(Actor):
-    """``motor``: resolves action requests and drives the robot through a DMP."""
+    """``motor``: resolves action requests and drives the robot through a DMP.
+
+    Its figures count what it published (each counter moves once its ``motor.action`` event is on
+    the bus) and pass to the fresh instance when it restarts (``kept_on_restart``).  A restart
+    loses the executing action (counted in ``actions_cut``) and the requests of the tick not yet
+    resolved (``requests_lost``); the fresh instance tells the world to stop (a zero command) and
+    says ``idle`` on ``motor.action``, as at the start, so a controller waiting for the action's
+    end asks again.
+    """
 
     kind = "motor"
     hz = TICK_HZ
     phase = MOTOR_PHASE
+    kept_on_restart = (
+        "action_id",
+        "started",
+        "replaced",
+        "ended",
+        "refused",
+        "requests",
+        "requests_lost",
+        "cut",
+        "total_duration",
+        "finished",
+    )
+    restart_loses = "the action it was executing (actions_cut) and the requests not yet resolved (requests_lost)"
 
     def __init__(
         self,
@@ -64,6 +85,7 @@ class MotorActor(Actor):
         self.trajectory: DmpTrajectory | None = None
         self.current: ActionRequest | None = None
         self.step_index = 0
+        self.start_tick = 0
         self.action_id = 0
         # figures
         self.started = 0
@@ -71,17 +93,33 @@ class MotorActor(Actor):
         self.ended = 0
         self.refused = 0
         self.requests = 0
+        self.requests_lost = 0  # received, never resolved: a restart lost them
+        self.cut = 0  # started, neither ended nor replaced: a restart lost them
         self.total_duration = 0.0  # [s] of the actions that ended or were replaced
         self.finished = 0
 
     def on_start(self) -> None:
         self.subscribe("motor.request", fifo(REQUEST_INBOX))
+        tick = max(0, round(self.clock.now() * TICK_HZ))
         for listener in self.listeners:  # a restarted motor executes nothing: say so
-            listener.action_ended(max(0, round(self.clock.now() * TICK_HZ)))
+            listener.action_ended(tick)
+        if self.restarts:  # ... to the world (it holds the last command) and to the controllers
+            self.publish("motor.command", MotorCommand(tick, 0.0, 0.0))
+            self._event("idle", None, tick)
 
     def on_message(self, envelope: Envelope) -> None:
         self.pending.append(envelope.message)
         self.requests += 1
+
+    def on_failure(self, exc: BaseException, envelope: Envelope | None) -> None:
+        """Count what the restart loses: the request being handled and those pending, the executing action."""
+        request = envelope.message if envelope is not None else None
+        if isinstance(request, ActionRequest) and all(r is not request for r in self.pending):
+            self.requests += 1  # received: the failure came before it was counted
+            self.pending.append(request)
+        self.requests_lost += len(self.pending)
+        if self.trajectory is not None:
+            self.cut += 1
 
     @property
     def busy(self) -> bool:
@@ -95,43 +133,47 @@ class MotorActor(Actor):
             losers = len(self.pending) - 1
             self.pending.clear()
             if self.trajectory is None:
+                self.refused += losers
                 self._start(winner, tick, "started")
-                self.refused += losers
             elif self.accept_while_busy:
-                self._close(tick)
-                self.replaced += 1
-                self._start(winner, tick, "replaced")
                 self.refused += losers
+                self._start(winner, tick, "replaced")
             else:
                 self.refused += losers + 1
         trajectory = self.trajectory
         if trajectory is None:
             return
         if trajectory.converged_at(self.step_index):
-            current = self.current
+            self.publish("motor.command", MotorCommand(tick, 0.0, 0.0))
+            self._event("ended", self.current, tick)
             self._close(tick)
             self.ended += 1
             self.trajectory = None
             self.current = None
             for listener in self.listeners:
                 listener.action_ended(tick)
-            self.publish("motor.command", MotorCommand(tick, 0.0, 0.0))
-            self._event("ended", current, tick)
             return
         y1, y2 = trajectory.value_at(self.step_index)
         self.step_index += 1
         self.publish("motor.command", MotorCommand(tick, self.max_force * y1, self.max_torque * y2))
 
     def _start(self, request: ActionRequest, tick: int, kind: str) -> None:
+        """Start ``request``'s action (``kind`` "replaced": in place of the executing one) and say so."""
+        self.action_id += 1
+        self.publish(
+            "motor.action",
+            ActionEvent(kind, self.action_id, request.region, request.p1, request.p2, request.value, tick, 0.0),
+        )
+        if kind == "replaced":
+            self._close(tick)
+            self.replaced += 1
         self.trajectory = DmpTrajectory((request.p1, request.p2))
         self.current = request
         self.step_index = 0
-        self.action_id += 1
         self.started += 1
         self.start_tick = tick
         for listener in self.listeners:
             listener.action_started(request.region, request.value, tick)
-        self._event(kind, request, tick)
 
     def _close(self, tick: int) -> None:
         self.total_duration += (tick - self.start_tick) / TICK_HZ
@@ -152,8 +194,10 @@ class MotorActor(Actor):
             "actions": self.started,
             "actions_replaced": self.replaced,
             "actions_completed": self.ended,
+            "actions_cut": self.cut,
             "requests": self.requests,
             "requests_refused": self.refused,
+            "requests_lost": self.requests_lost,
             "mean_action_duration": round(self.total_duration / self.finished, 4) if self.finished else None,
             "decisions_per_second": round(self.started / sim_seconds, 4) if sim_seconds > 0 else None,
         }

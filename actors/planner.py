@@ -116,6 +116,8 @@ class ForwardSearchPlanner(Actor):
     """``controller.forward-search``: decides when the motor is idle (a serial control process)."""
 
     kind = "controller.forward-search"
+    kept_on_restart = ("decisions", "predictions", "decision_wall")  # its figures (runtime.actor.Actor)
+    restart_loses = "its random stream (a fresh one); it is handed the last percepts and action event again"
 
     def __init__(
         self,

@@ -13,6 +13,7 @@ class RandomController(Actor):
     """``controller.random``: p₁ ~ U[0, 1], p₂ ~ U[−1, 1] whenever an action ends (§6's floor)."""
 
     kind = "controller.random"
+    restart_loses = "its random stream (a fresh one, seeded by its restart count); it is handed the last action event"
 
     def __init__(self, grid: RegionGrid) -> None:
         self.grid = grid  # the scenario's region grid: it only names the region of each request

@@ -160,6 +160,8 @@ def _band(value: float, low: int, high: int, bands: int, name: str) -> int:
 
 DEFAULT_GRID = RegionGrid(5, 10)  # 0.2 x 0.2, paper §4.5
 MISSING_SCHEMA = ("zero", "withdraw")  # what a region does when one of its schemas is gone (actors.competition)
+# ... and so when it stops competing for good (runtime.control): once all its schemas are gone, or any one
+REGION_LOST_WHEN = {"zero": "all", "withdraw": "any"}
 # what the obstacle schemas learn to predict (actors.explorer.RecorderActor): the percept at the
 # end of the action (paper §4.4), or the closest each direction came to a wall while it ran (ours)
 OBSTACLE_TARGETS = ("closest", "end")

@@ -28,6 +28,7 @@ from typing import Any
 from actors.competition import Centre, Gains, RegionCompetition, SchemaSettings
 from actors.control import ControlContext, ControlProcess
 from actors.messages import RegionValue
+from actors.region_grid import REGION_LOST_WHEN
 from actors.schema_model import LinearSchemaModel, SchemaModels
 from runtime import LATEST, Actor, Envelope
 from world import ModalReward
@@ -39,6 +40,7 @@ class SchemaActor(Actor):
 
     kind = "schema"
     exhaustion = "drop"  # one schema of many failing for good leaves its cell silent, not the run dead
+    restart_loses = "its leaky integrator (back to 0) and the percept it was handling (its region skips that tick)"
     __slots__ = (
         "modality",
         "region",
@@ -131,8 +133,12 @@ def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> 
         missing_schema=context.missing_schema,
     )
     context.motor_listeners.append(competition)
+    # The run acts through its regions: each stops competing as [schemas] missing_schema says.
+    context.control.noun = "region"
+    context.control.lost_when = REGION_LOST_WHEN[context.missing_schema]
     for modality in (m.name for m in context.modalities):
         for region in range(context.grid.n_regions):
+            context.control.units.setdefault(f"region {region}", []).append(f"schema.{modality}.{region}")
             context.system.spawn(
                 context.schema_class(modality),
                 f"schema.{modality}.{region}",

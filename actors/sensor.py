@@ -20,6 +20,7 @@ class SensorActor(Actor):
     """``sensor.<modality>``: raw data in, noisy percept m_i out, at the world's 60 Hz."""
 
     kind = "sensor"
+    restart_loses = "its noise stream (a fresh one, seeded by its restart count) and the raw data it was handling"
 
     def __init__(self, modality: Modality, params: WorldParams, reward: ModalReward) -> None:
         self.modality = modality.name

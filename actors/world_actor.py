@@ -32,6 +32,8 @@ from runtime import LATEST, Actor, Envelope, InputError, fifo
 from world import TICK_HZ, TICK_SECONDS, ModalReward, World, WorldCannotRun, WorldParams
 
 CONTACT_GAP = 0.02  # [m] ours: a true rim-to-wall distance below this counts as contact (wall_contact_seconds)
+# What the world itself counts (world.World's properties): a restart folds them into the world actor's figures.
+WORLD_COUNTS = ("prey_eaten", "prey_touches", "predator_catches", "wall_contacts", "distance_travelled")
 
 
 class TrueModalRewards:
@@ -75,6 +77,22 @@ class WorldActor(Actor):
     kind = "world"
     hz = TICK_HZ
     phase = 0.0
+    # Its figures (runtime.actor.Actor.kept_on_restart): a restart starts a new episode; they add up over the episodes.
+    kept_on_restart = (
+        "yardstick_reward",
+        "contact_ticks",
+        "outside_ticks",
+        "centre_distance",
+        "ticks",
+        "accumulated_reward",
+        "modal_reward",
+        "reward_curve",
+        "resets",
+        "earlier",
+    )
+    restart_loses = (
+        "its episode: the arena, creatures and robot laid out anew (a fresh seed); the figures add up over the episodes"
+    )
 
     def __init__(self, params: WorldParams, reward: ModalReward, modalities: Sequence[Modality]) -> None:
         self.params = params
@@ -94,6 +112,7 @@ class WorldActor(Actor):
         self.modal_reward = [0.0] * len(self.modalities)  # [reward·s] the same integral, per modality
         self.reward_curve: list[float] = []  # accumulated reward at t = 0, 1, 2, ... s
         self.resets = 0
+        self.earlier = dict.fromkeys(WORLD_COUNTS, 0)  # what the worlds of the episodes before a restart counted
 
     def on_start(self) -> None:
         self.world = World(self.params)
@@ -105,6 +124,13 @@ class WorldActor(Actor):
         self._half = self.params.region_half_size  # [m] the central region is [-half, half]² (§4.1)
         self.subscribe("motor.command", LATEST)
         self.subscribe("world.reset_robot", fifo(8))
+
+    def on_failure(self, exc: BaseException, envelope: Envelope | None) -> None:
+        """The episode ends with this instance: what its world counted joins the earlier episodes'."""
+        world = getattr(self, "world", None)
+        if world is not None:
+            for key in WORLD_COUNTS:
+                self.earlier[key] += getattr(world, key)
 
     def on_message(self, envelope: Envelope) -> None:
         msg = envelope.message
@@ -149,6 +175,7 @@ class WorldActor(Actor):
 
     def figures(self) -> dict[str, Any]:
         world = self.world
+        counted = {key: self.earlier[key] + getattr(world, key) for key in WORLD_COUNTS}  # over every episode
         return {
             "accumulated_reward": round(self.accumulated_reward, 6),
             **{
@@ -157,11 +184,11 @@ class WorldActor(Actor):
             },
             **{f"accumulated_reward_{shape}": round(value, 6) for shape, value in self.yardstick_reward.items()},
             "wall_contact_seconds": round(self.contact_ticks * TICK_SECONDS, 4),
-            "prey_eaten": world.prey_eaten,
-            "prey_touches": world.prey_touches,
-            "predator_catches": world.predator_catches,
-            "wall_contacts": world.wall_contacts,
-            "distance_travelled": round(world.distance_travelled, 3),
+            "prey_eaten": counted["prey_eaten"],
+            "prey_touches": counted["prey_touches"],
+            "predator_catches": counted["predator_catches"],
+            "wall_contacts": counted["wall_contacts"],
+            "distance_travelled": round(counted["distance_travelled"], 3),
             # Where the robot was: the walls, the prey and the respawns are in the central region.
             "outside_region_seconds": round(self.outside_ticks * TICK_SECONDS, 4),
             "mean_centre_distance": round(self.centre_distance / max(1, self.ticks), 3),

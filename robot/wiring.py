@@ -46,6 +46,7 @@ class RobotRun:
     reward: ModalReward
     grid: RegionGrid
     models: SchemaModels | None  # the schema models its control process loaded (None: the random baseline)
+    by_region: bool = False  # its control process acts through its regions (it declared them, runtime.control)
 
 
 def model_figures(models: SchemaModels | None, schemas: int) -> dict[str, Any]:
@@ -73,6 +74,34 @@ def schema_lines(summary: Mapping[str, Any]) -> list[str]:
     target = summary.get("obstacle_target")
     text = f"; obstacle schemas predict {OBSTACLE_TARGET_TEXT.get(target, target)}" if target else ""
     return [f"schemas {summary['schemas']}{text}"]
+
+
+def competing_figures(system: ActorSystem) -> dict[str, Any]:
+    """``regions_competing``: the regions still competing, and their schemas left, over simulated
+    time — ``{"t", "regions", "schemas"}`` at the start and at each instant a drop changed them —
+    for a process that competes by regions (its declared units, ``runtime.control``)."""
+    control = system.control
+    if control is None:
+        return {}
+    return {
+        "regions_competing": [
+            {"t": round(t, 6), "regions": regions, "schemas": schemas} for t, regions, schemas in control.curve
+        ]
+    }
+
+
+def competing_lines(summary: Mapping[str, Any]) -> list[str]:
+    """The summary's line on the regions lost, for a run in which some stopped competing."""
+    curve = summary.get("regions_competing") or []
+    if len(curve) < 2:
+        return []
+    first, last = curve[0], curve[-1]
+    lost = next((p["t"] for p in curve if p["regions"] < first["regions"]), None)
+    when = f"; the first region lost at t={lost:g} s" if lost is not None else ""
+    return [
+        f"regions competing {first['regions']} at the start, {last['regions']} at the end (schemas "
+        f"{first['schemas']} -> {last['schemas']}){when}"
+    ]
 
 
 REFERENCES_FILE = "references.json"  # scenarios/references.json: what an episode's reward means
@@ -150,22 +179,34 @@ class RobotSystem:
             models = self.load_models(spec, params, scenario.source, system.log)
             return check_model_grid(models, grid, spec, scenario.source, schemas.obstacle_target)
 
-        built = process.build(
-            ControlContext(
-                scenario=scenario,
-                system=system,
-                settings=process.settings_from(section),
-                params=params,
-                reward=reward,
-                modalities=modalities(),
-                grid=grid,
-                motor_listeners=listeners,
-                load_models=load,
-                schema_class=self.schema_class,
-                missing_schema=schemas.missing_schema,
-            )
+        context = ControlContext(
+            scenario=scenario,
+            system=system,
+            settings=process.settings_from(section),
+            params=params,
+            reward=reward,
+            modalities=modalities(),
+            grid=grid,
+            motor_listeners=listeners,
+            load_models=load,
+            schema_class=self.schema_class,
+            missing_schema=schemas.missing_schema,
         )
-        return RobotRun(process, reward, grid, built if isinstance(built, SchemaModels) else None)
+        before = set(system.children)
+        built = process.build(context)
+        self.declare_control(system, context, [name for name in system.children if name not in before])
+        models = built if isinstance(built, SchemaModels) else None
+        return RobotRun(process, reward, grid, models, by_region=bool(context.control.units))
+
+    def declare_control(self, system: ActorSystem, context: ControlContext, spawned: list[str]) -> None:
+        """What the robot acts through (``runtime.control``): the world, the sensors and the motor, which
+        every unit needs, and the control process's units — its regions, if it declared them
+        (``context.control``), else the actors it spawned, as one unit (none: it never acts)."""
+        declared = context.control
+        units = declared.units or ({context.scenario.section("controller").kind: spawned} if spawned else {})
+        required = ["world", *(f"sensor.{m.name}" for m in context.modalities), "motor"]
+        noun = declared.noun if declared.units else "controller"
+        system.declare_control(units, required=required, lost_when=declared.lost_when, noun=noun)
 
     def spawn_sensors(self, system: ActorSystem, params: WorldParams, reward: ModalReward) -> None:
         """One sensor actor per modality."""
@@ -196,6 +237,8 @@ class RobotSystem:
         if process.figures is not None:
             figures.update(process.figures(system))
         figures.update(model_figures(built.models, len(self.modalities) * built.grid.n_regions))
+        if built.by_region:
+            figures.update(competing_figures(system))
         figures["reward_curve"] = [round(v, 6) for v in world.reward_curve]
         return figures
 
@@ -215,6 +258,7 @@ class RobotSystem:
             f"mean distance from its centre {summary['mean_centre_distance']:.1f} m",
             f"actions {summary['actions']} (replaced mid-flight {summary['actions_replaced']}, "
             f"mean duration {mean_text}, {summary['decisions_per_second'] or 0:.3f} decisions/s)",
+            *competing_lines(summary),
         ]
 
     def progress(self, system: ActorSystem) -> str:

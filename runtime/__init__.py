@@ -9,6 +9,7 @@ Experiments live in :mod:`lab`.
 from runtime.actor import Actor
 from runtime.clock import Clock, RealtimeClock, VirtualClock
 from runtime.config import build_section, section_to_dict
+from runtime.control import Control, ControlDeclaration
 from runtime.errors import InputError, RunFailed, ScenarioError
 from runtime.mailbox import LATEST, RESUMED_LATEST, MailboxFull, Policy, fifo
 from runtime.messages import Envelope, message, payload_of
@@ -33,6 +34,8 @@ __all__ = [
     "ActorSystem",
     "Clock",
     "Command",
+    "Control",
+    "ControlDeclaration",
     "Envelope",
     "InputError",
     "MailboxFull",

@@ -28,6 +28,13 @@ Subclass :class:`Actor` and override the hooks you need (Pykka's lifecycle):
 Past its supervisor's restart intensity, an actor's ``exhaustion`` policy applies:
 ``"stop-run"`` (the default) or ``"drop"`` (see :mod:`runtime.system`).
 
+A restart builds a fresh instance, so it loses the actor's state; what the actor *counted* (the
+figures a summary reads) it lists in ``kept_on_restart``: those attributes pass from the failed
+instance to the fresh one before its ``on_start``, as the mailbox does (OTP keeps such counts in
+an ETS table the supervisor owns, so they outlive the process).  ``restart_loses`` says in words
+what a restart loses, for the summary.  ``restarts`` is how many restarts came before this
+instance.
+
 ``str(actor)`` is its name (e.g. ``schema.prey.12``), so a trace and a log read well.
 """
 
@@ -76,6 +83,11 @@ class Actor:
     #: stops the run (OTP: a permanent child whose supervisor gives up), ``"drop"`` removes
     #: this actor and the run goes on degraded (OTP: a temporary child).
     exhaustion: ClassVar[str] = "stop-run"
+    #: Attributes that are the actor's figures, not its state: a restart hands them to the fresh
+    #: instance (set after ``__init__``, before ``on_start``), so a summary counts the whole run.
+    kept_on_restart: ClassVar[tuple[str, ...]] = ()
+    #: What a restart loses, in words (the summary says it per kind of actor restarted).
+    restart_loses: ClassVar[str] = "its state: a fresh instance is built from its arguments"
 
     # Bound by the system before on_start (:func:`bind`); instances are built from plain configuration.
     name: str
@@ -84,6 +96,7 @@ class Actor:
     system: ActorSystem
     seed: int
     seed_key: tuple[int, ...]
+    restarts: int  # restarts before this instance: 0 for the first
     tick: int
     _bus: Bus  # the system's, bound once: publish is on every actor's hot path
 
@@ -143,6 +156,7 @@ def bind(actor: Actor, system: ActorSystem, name: str, mailbox: Mailbox, restart
     actor.mailbox = mailbox
     actor.seed = system.seed
     actor.seed_key = seed_key(name, restarts)
+    actor.restarts = restarts
     actor.tick = -1
     actor._bus = system.bus
 

@@ -8,6 +8,7 @@ scenario's ``[faults]`` section (and ``schemabot run --fault KIND:SPEC``) lists 
     crash = ["schema.prey.*@10", "motor~0.05"]   # GLOB@T: once at t = T s; GLOB~R: R times per s
     nan = ["schema.obstacles.*~0.01"]            # the same, but the actor publishes a NaN instead
     lesion = ["schema.predator.*", "schema.*%0.25"]  # GLOB: every match; GLOB%F: a fraction F of them
+    lesion = ["schema.prey.*@1800"]              # ... GLOB@T, GLOB%F@T: at t = T s, mid-run
     seed = 7                                     # root of the draws (rates, fractions); default: the scenario's
 
 * **crash**: the actor raises :class:`InjectedFault` while handling its first message (or
@@ -19,8 +20,13 @@ scenario's ``[faults]`` section (and ``schemabot run --fault KIND:SPEC``) lists 
   (:class:`~runtime.messages.NonFiniteMessage`).  Either way a failure of the actor, as a
   real NaN would be.
 * **lesion**: the actors are removed before the run starts (``ActorSystem.drop``, reason
-  ``lesioned``): they never start, receive or publish anything.  Only actors the run can go on
-  without (exhaustion policy ``drop``) can be lesioned.
+  ``lesioned``): they never start, receive or publish anything; with ``@T``, at simulated
+  instant T instead, mid-run (they receive and publish nothing from then on).  Only actors the
+  run can go on without (exhaustion policy ``drop``) can be lesioned.
+
+Every injected crash or NaN makes its actor fail, and the supervisor handles each failure (a
+restart, a drop, or the run's stop): it asks the plan which were injected
+(:meth:`FaultPlan.account`), so a summary can hold faults injected against faults accounted for.
 
 A fault whose glob matches no actor of the run is bad input (:meth:`FaultPlan.problems`):
 a misspelt name would otherwise measure an intact controller as a faulty one.
@@ -68,7 +74,7 @@ def _check_timed(value: tuple[str, ...]) -> str | None:
 def _check_lesions(value: tuple[str, ...]) -> str | None:
     for spec in value:
         try:
-            parse_lesion(spec)
+            parse_lesion(lesion_time(spec)[0])
         except ValueError as exc:
             return _expected(exc)
     return None
@@ -91,7 +97,8 @@ class FaultsSection:
     lesion: tuple[str, ...] = field(
         default=(),
         metadata={
-            "doc": "actors removed for good before the run: GLOB, or GLOB%F (a seeded fraction F of the matches)",
+            "doc": "actors removed for good before the run: GLOB, or GLOB%F (a seeded fraction F of the matches); "
+            "with @T (GLOB@T, GLOB%F@T) at T simulated s instead, mid-run",
             "check": _check_lesions,
         },
     )
@@ -128,6 +135,23 @@ def parse_timed(spec: str) -> Timed:
     raise ValueError(f"expected {expected}")
 
 
+def lesion_time(spec: str) -> tuple[str, float | None]:
+    """(the lesion without its time, T) of ``GLOB[%F]@T``; (``spec``, None) without ``@``.
+
+    Raises ValueError unless T is a finite number of seconds >= 0.
+    """
+    rest, sep, number = spec.rpartition("@")
+    if not sep:
+        return spec, None
+    try:
+        at = float(number)
+    except ValueError:
+        at = math.nan
+    if not rest or not math.isfinite(at) or at < 0:
+        raise ValueError(f"expected GLOB, GLOB%F, GLOB@T or GLOB%F@T (T seconds >= 0), got {spec!r}")
+    return rest, at
+
+
 def parse_lesion(spec: str) -> tuple[str, float]:
     """``GLOB`` (fraction 1) or ``GLOB%F`` with F in (0, 1]; raises ValueError."""
     glob, sep, number = spec.rpartition("%")
@@ -150,10 +174,14 @@ def uniform(seed: int, name: str, counter: int) -> float:
     return int.from_bytes(digest[:7], "big") / float(1 << 56)
 
 
-def lesioned(names: list[str], specs: tuple[str, ...], seed: int) -> list[str]:
-    """The actor names the lesions remove, in the order given (spawn order)."""
+def lesioned(names: list[str], specs: tuple[str, ...], seed: int, at: float | None = None) -> list[str]:
+    """The actor names the lesions at ``at`` remove (None: those before the run, without ``@T``),
+    in the order given (spawn order).  Each spec draws its fraction by its index in ``specs``."""
     chosen: set[str] = set()
-    for index, spec in enumerate(specs):
+    for index, timed in enumerate(specs):
+        spec, when = lesion_time(timed)
+        if when != at:
+            continue
         glob, fraction = parse_lesion(spec)
         matches = [n for n in names if fnmatch.fnmatchcase(n, glob)]
         count = round(fraction * len(matches))
@@ -197,9 +225,34 @@ class FaultPlan:
         self.nan = [parse_timed(s) for s in section.nan]
         self._schedules: dict[str, tuple[list[_Schedule], list[_Schedule]]] = {}
         self.injected = {"crash": 0, "nan": 0}
+        self.accounted = {"crash": 0, "nan": 0}  # failures the supervisor handled that an injected fault caused
+        self._nan_pending: set[str] = set()  # actors told to produce a NaN, whose failure has not come yet
 
-    def lesions(self, names: list[str]) -> list[str]:
-        return lesioned(names, self.section.lesion, self.seed)
+    def lesions(self, names: list[str], at: float | None = None) -> list[str]:
+        """The actors lesioned before the run (``at`` None), or at simulated instant ``at`` [s]."""
+        return lesioned(names, self.section.lesion, self.seed, at)
+
+    def lesion_times(self) -> list[float]:
+        """The instants [s] of the mid-run lesions (``@T``), in order."""
+        return sorted({t for t in (lesion_time(s)[1] for s in self.section.lesion) if t is not None})
+
+    def account(self, name: str, exc: BaseException) -> str | None:
+        """The injected fault (``"crash"`` or ``"nan"``) that made actor ``name`` fail with ``exc``, counted
+        in ``accounted``; None for a failure no fault injected.
+
+        A crash raises :class:`InjectedFault`; a NaN is told to the actor (or put in its next
+        message) just before the handler that fails on it, so a failure of an actor with a NaN
+        pending is that NaN's.
+        """
+        if isinstance(exc, InjectedFault):
+            kind = "crash"
+        elif name in self._nan_pending:
+            self._nan_pending.discard(name)
+            kind = "nan"
+        else:
+            return None
+        self.accounted[kind] += 1
+        return kind
 
     def problems(self, names: list[str], droppable: Any) -> list[tuple[str, str, str]]:
         """What is wrong with these faults for a run of actors ``names`` (spawn order), as
@@ -208,7 +261,7 @@ class FaultPlan:
         found = []
         specs = [("crash", s, t.glob) for s, t in zip(self.section.crash, self.crash, strict=True)]
         specs += [("nan", s, t.glob) for s, t in zip(self.section.nan, self.nan, strict=True)]
-        specs += [("lesion", s, parse_lesion(s)[0]) for s in self.section.lesion]
+        specs += [("lesion", s, parse_lesion(lesion_time(s)[0])[0]) for s in self.section.lesion]
         families = ", ".join(actor_families(names))
         for kind, spec, glob in specs:
             matches = [n for n in names if fnmatch.fnmatchcase(n, glob)]
@@ -259,6 +312,7 @@ class FaultPlan:
                 for schedule in injected_into_actor:
                     if schedule.due(now):
                         plan.injected["nan"] += 1
+                        plan._nan_pending.add(actor.name)
                         inject_nan()
 
             _before_handlers(actor, poison)
@@ -287,6 +341,7 @@ class FaultPlan:
                     if poisoned is not message:
                         armed[0] = False
                         plan.injected["nan"] += 1
+                        plan._nan_pending.add(actor.name)
                         message = poisoned
                 publish(topic, message)
 

@@ -307,6 +307,7 @@ def _summary(
     }
     if system.faults is not None:
         summary["faults_injected"] = dict(system.faults.injected)
+        summary["faults_accounted"] = dict(system.faults.accounted)  # failures an injected fault caused
         summary["lesioned"] = sorted(n for n, c in system.children.items() if c.drop_reason == "lesioned")
     try:
         summary.update(spec.summary(scenario, system, built))
@@ -351,8 +352,9 @@ def pace_warning(summary: dict[str, Any]) -> str | None:
 
 
 def supervision_lines(summary: dict[str, Any]) -> list[str]:
-    """What supervision did, for a person: restarts per actor, the span an actor's figures
-    cover after its restart (its state was lost), drops, and whether the run is degraded."""
+    """What supervision did, for a person: restarts per actor, what each kind of actor lost in its
+    restarts (never its figures), drops, faults injected against failures handled, and the
+    instant the run could no longer act."""
     lines = []
     restarts = summary.get("restarts_by_actor") or {}
     if restarts:
@@ -360,18 +362,12 @@ def supervision_lines(summary: dict[str, Any]) -> list[str]:
         text = ", ".join(f"{name} {count}" for name, count in shown[:8])
         more = f" and {len(shown) - 8} more actors" if len(shown) > 8 else ""
         lines.append(f"restarts by actor: {text}{more}")
-    fresh = [
-        (name, t)
-        for name, t in sorted((summary.get("restarted_at") or {}).items())
-        if name not in (summary.get("dropped") or {})
-    ]
-    for name, t in fresh[:5]:
+    for kind, loss in sorted((summary.get("lost_on_restart") or {}).items()):
+        who = kind if loss["actors"] == 1 else f"{loss['actors']} {kind} actors"
         lines.append(
-            f"note: {name} restarted at t={t:g} s with a fresh state: what it counts covers "
-            f"{t:g}-{summary['sim_seconds']:g} s only"
+            f"restarted {who} ({_counted(loss['restarts'], 'restart')}, the last at t={loss['last_at']:g} s): "
+            f"each restart lost {loss['lost']}; the figures count the whole run"
         )
-    if len(fresh) > 5:
-        lines.append(f"note: {len(fresh) - 5} more actors restarted with a fresh state (restarted_at in --json)")
     dropped = summary.get("dropped") or {}
     if dropped:
         names = sorted(dropped)
@@ -379,7 +375,33 @@ def supervision_lines(summary: dict[str, Any]) -> list[str]:
             f"degraded: {len(names)} actors dropped ({', '.join(names[:8])}"
             f"{', ...' if len(names) > 8 else ''}); the run went on without them"
         )
+    lines += _fault_lines(summary)
+    lost = summary.get("control_lost_at")
+    if lost is not None:
+        lines.append(
+            f"control lost at t={lost:g} s: {summary.get('control_lost_reason', '')}; "
+            f"nothing acted for the last {summary['sim_seconds'] - lost:g} s"
+        )
     return lines
+
+
+def _counted(n: int, noun: str, plural: str = "") -> str:
+    return f"{n} {noun}" if n == 1 else f"{n} {plural or noun + 's'}"
+
+
+def _fault_lines(summary: dict[str, Any]) -> list[str]:
+    """Faults injected, and whether each was a failure the supervisor handled (accounted for)."""
+    injected = summary.get("faults_injected")
+    if not injected or not sum(injected.values()):
+        return []
+    accounted = summary.get("faults_accounted") or {}
+    text = f"{_counted(injected['crash'], 'crash', 'crashes')} and {_counted(injected['nan'], 'NaN')}"
+    exhausted = sum(1 for why in (summary.get("dropped") or {}).values() if why != "lesioned")
+    handled = f"{_counted(summary['restarts'], 'restart')}, {_counted(exhausted, 'drop')} past the intensity"
+    if accounted == injected:
+        return [f"faults injected: {text}, each one a failure the supervisor handled ({handled})"]
+    missing = sum(injected.values()) - sum(accounted.values())
+    return [f"faults injected: {text}; {missing} not accounted for as a failure ({handled})"]
 
 
 def print_error(prefix: str, message: str) -> None:

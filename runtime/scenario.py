@@ -11,6 +11,7 @@ A scenario is a TOML file, bundled (``schemabot run random``) or given by path::
     [supervision]           # optional (docs/robustness.md)
     max_restarts = 3
     within = 10.0           # [s] simulated
+    control_lost = "continue"   # or "stop-run": stop when nothing can act any more
 
     [faults]                # optional: faults and lesions on purpose (runtime/faults.py)
     crash = ["schema.prey.*~0.1"]
@@ -38,6 +39,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 from runtime.config import build_section
+from runtime.control import CONTROL_LOST_POLICIES
 from runtime.errors import ScenarioError, one_line
 from runtime.faults import FaultsSection
 from runtime.files import SCENARIO_LIMIT, read_input, shown
@@ -64,7 +66,8 @@ class ScenarioHeader:
 
 @dataclass(frozen=True, slots=True)
 class SupervisionSection:
-    """The ``[supervision]`` section: the restart intensity."""
+    """The ``[supervision]`` section: the restart intensity, its backoff, the exhaustion globs and
+    what the run does when its control is lost."""
 
     max_restarts: int = field(
         default=3,
@@ -106,6 +109,16 @@ class SupervisionSection:
     )
     stop_run: tuple[str, ...] = field(
         default=(), metadata={"doc": "actor-name globs that stop the run past the intensity, whatever their kind says"}
+    )
+    control_lost: str = field(
+        default="continue",
+        metadata={
+            "doc": "when drops leave nothing that can act (for the robot: no region competes any more): "
+            "'continue' to the end (the summary says from when, control_lost_at) or 'stop-run' (the run "
+            "stops there, failed, exit 1)",
+            "choices": CONTROL_LOST_POLICIES,
+            "source": "ours: 'continue' measures the degraded run to its end, as experiments need",
+        },
     )
 
 
@@ -363,7 +376,7 @@ def scenario_from_table(
         source=source,
         header=header,
         supervision=RestartIntensity(sup.max_restarts, sup.within),
-        policy=SupervisionPolicy(sup.backoff_initial, sup.backoff_max, sup.drop, sup.stop_run),
+        policy=SupervisionPolicy(sup.backoff_initial, sup.backoff_max, sup.drop, sup.stop_run, sup.control_lost),
         faults=faults,
         sections=sections,
         table=data,

@@ -13,6 +13,11 @@ always yields to the event loop, so Ctrl-C and SIGTERM are handled even when ``o
 fails forever.  Each restart is published on ``runtime.supervisor`` (so it is in the trace)
 and logged, the first few with their full traceback, then one line each, then only counted.
 
+A restart loses the actor's state (OTP restarts a child from its initial state) but never what it
+counted: the attributes its class lists in :attr:`~runtime.actor.Actor.kept_on_restart` (its
+figures) pass from the failed instance to the fresh one, as the mailbox does; what a restart
+loses is :attr:`~runtime.actor.Actor.restart_loses`, and the stats say it per kind restarted.
+
 Past the restart intensity — more than ``max_restarts`` restarts of one actor within
 ``within`` simulated seconds — the actor's kind's exhaustion policy applies
 (:attr:`Actor.exhaustion`): ``"stop-run"`` stops the whole run with
@@ -21,6 +26,10 @@ handling and the exception (the full traceback is in the log); ``"drop"`` remove
 for good (its subscriptions are cancelled: it receives and publishes nothing more), says so
 on ``runtime.supervisor``, and the run goes on degraded.  An :class:`~runtime.errors.InputError`
 raised by an actor is bad input, not a fault: the run stops at once (the CLI exits 2).
+
+A system may declare its *control* (:meth:`ActorSystem.declare_control`, :mod:`runtime.control`):
+the actors it acts through.  When drops leave none that can act, the stats say from when
+(``control_lost_at``) and ``control_lost`` (``[supervision]``) decides whether the run goes on.
 """
 
 from __future__ import annotations
@@ -37,6 +46,7 @@ import structlog
 
 from runtime.actor import Actor, HandlerFailed, bind, serve
 from runtime.clock import Clock
+from runtime.control import CONTROL_LOST_POLICIES, Control
 from runtime.errors import InputError, RunFailed
 from runtime.mailbox import Inbox, Mailbox, MailboxFull, Policy
 from runtime.messages import Envelope, NonFiniteMessage, message, non_finite_field
@@ -66,6 +76,13 @@ class ActorDropped:
     reason: str
 
 
+@message
+class ControlLost:
+    """Published on ``runtime.supervisor`` when the run can no longer act (:mod:`runtime.control`)."""
+
+    reason: str
+
+
 @dataclass(frozen=True, slots=True)
 class RestartIntensity:
     """At most ``max_restarts`` restarts of one actor within ``within`` simulated seconds
@@ -84,13 +101,20 @@ class SupervisionPolicy:
     backoff_initial · 2^(k-2))`` simulated seconds before the fresh instance starts (the
     first is immediate).  Past the intensity, an actor whose name matches a ``stop_run``
     glob stops the run, one matching a ``drop`` glob is dropped, and any other follows its
-    kind's :attr:`~runtime.actor.Actor.exhaustion`.
+    kind's :attr:`~runtime.actor.Actor.exhaustion`.  When the run's control is lost
+    (:mod:`runtime.control`), ``control_lost`` says whether it goes on (``"continue"``) or stops
+    (``"stop-run"``).
     """
 
     backoff_initial: float = 0.01  # [s] simulated, ours: under a tick, so one crash costs nothing visible
     backoff_max: float = 0.25  # [s] simulated, ours: a motor's request inbox (256) does not fill meanwhile
     drop: tuple[str, ...] = ()  # actor-name globs whose policy is "drop", whatever their kind's
     stop_run: tuple[str, ...] = ()  # actor-name globs whose policy is "stop-run", whatever their kind's
+    control_lost: str = "continue"  # or "stop-run": the run stops when it can no longer act
+
+    def __post_init__(self) -> None:
+        if self.control_lost not in CONTROL_LOST_POLICIES:
+            raise ValueError(f"control_lost must be one of {CONTROL_LOST_POLICIES}, got {self.control_lost!r}")
 
     def backoff(self, restarts_in_window: int) -> float:
         """The wait [s] before the restart that brings the window's count to ``restarts_in_window``."""
@@ -197,6 +221,8 @@ class _Child:
         "dropped",
         "last_restart",
         "drop_reason",
+        "dropped_at",
+        "failures",
     )
 
     def __init__(self, name: str, factory: Callable[[], Actor], mailbox: Mailbox) -> None:
@@ -209,6 +235,8 @@ class _Child:
         self.task: asyncio.Task[None] | None = None
         self.dropped = False
         self.drop_reason = ""
+        self.dropped_at: float | None = None  # [s] simulated
+        self.failures = 0  # every failure its supervisor handled (a restart, a drop, the run's stop)
         self.last_restart: float | None = None  # [s] simulated: the state it holds is from then on
 
 
@@ -244,6 +272,7 @@ class ActorSystem:
         self.outcome: str | None = None
         self.failure: RunFailed | None = None
         self.input_error: InputError | None = None  # an actor found the input unrunnable: the run stops
+        self.control: Control | None = None  # what the run acts through, if the system declared it
         self._done: asyncio.Future[str] | None = None
         self._running = False
         self._all_started: asyncio.Event | None = None
@@ -273,8 +302,33 @@ class ActorSystem:
     def actors(self) -> list[Actor]:
         return [c.actor for c in self.children.values() if c.actor is not None]
 
-    def _instantiate(self, child: _Child) -> Actor:
+    def declare_control(
+        self,
+        units: dict[str, list[str]],
+        *,
+        required: tuple[str, ...] | list[str] = (),
+        lost_when: str = "all",
+        noun: str = "unit",
+    ) -> Control:
+        """The actors the run acts through (:mod:`runtime.control`), declared while it is built.
+
+        ``units`` maps each unit's name to its members' actor names, ``required`` names the
+        actors every unit needs; all must be spawned.  A unit is lost when ``lost_when`` (``"all"``
+        or ``"any"``) of its members are dropped, the control when a required actor is or no unit
+        is left.
+        """
+        unknown = [n for n in [*required, *(m for ms in units.values() for m in ms)] if n not in self.children]
+        if unknown:
+            raise ValueError(f"declare_control: no actor named {unknown[0]!r}")
+        self.control = Control(units, required=required, lost_when=lost_when, noun=noun, t=self.clock.now())
+        return self.control
+
+    def _instantiate(self, child: _Child, previous: Actor | None = None) -> Actor:
         actor = child.factory()
+        if previous is not None:  # a restart: the fresh instance takes over what the failed one counted
+            for name in type(previous).kept_on_restart:
+                if hasattr(previous, name):
+                    setattr(actor, name, getattr(previous, name))
         bind(actor, self, child.name, child.mailbox, child.restarts)
         if self.faults is not None:
             self.faults.arm(actor)
@@ -290,9 +344,12 @@ class ActorSystem:
         self._done = loop.create_future()
         self._running = True
         self._all_started = asyncio.Event()
-        if self.faults is not None:  # lesions: removed before anything starts
+        lesions: list[asyncio.Task[None]] = []
+        if self.faults is not None:  # lesions: removed before anything starts, or at their instant
             for name in self.faults.lesions(list(self.children)):
                 self.drop(name, "lesioned")
+            for t in self.faults.lesion_times():
+                lesions.append(loop.create_task(self._lesion_at(t), name=f"runtime.lesion@{t:g}"))
         for child in list(self.children.values()):
             if not child.dropped:
                 self._start_child(child)
@@ -305,8 +362,17 @@ class ActorSystem:
             self.outcome = await self._done
         finally:
             stopper.cancel()
+            for task in lesions:
+                task.cancel()
             await self._shutdown()
         return self.outcome
+
+    async def _lesion_at(self, t: float) -> None:
+        """The mid-run lesions of instant ``t`` [s]: those actors are dropped then (reason ``lesioned``)."""
+        await self.clock.sleep_until(t)
+        assert self.faults is not None
+        for name in self.faults.lesions(list(self.children), at=t):
+            self.drop(name, "lesioned")
 
     def interrupt(self) -> None:
         """Stop the run now (Ctrl-C); what ran so far is kept."""
@@ -366,7 +432,7 @@ class ActorSystem:
                 await self.clock.sleep_until(self.clock.now() + delay)
             if child.dropped or self._done is None or self._done.done():
                 return
-            child.actor = self._instantiate(child)
+            child.actor = self._instantiate(child, actor)
             restarted = True
 
     def _input_error(self, error: InputError) -> None:
@@ -382,6 +448,9 @@ class ActorSystem:
             actor.on_failure(exc, envelope)
         except Exception as cleanup_error:  # noqa: BLE001 — reported, the restart decision stands
             self.log.error("on_failure_raised", actor=child.name, error=repr(cleanup_error))
+        child.failures += 1
+        if self.faults is not None:
+            self.faults.account(child.name, exc)
         times = child.restart_times
         times.append(now)
         while times and times[0] < now - self.intensity.within:
@@ -443,6 +512,7 @@ class ActorSystem:
             return
         child.dropped = True
         child.drop_reason = reason
+        child.dropped_at = now = self.clock.now()
         self.bus.unsubscribe(child.mailbox)
         if child.actor is not None:
             try:
@@ -455,6 +525,19 @@ class ActorSystem:
         if task is not None and task is not asyncio.current_task() and not task.done():
             task.cancel()
         self.bus.publish(SUPERVISOR_TOPIC, ActorDropped(name, child.restarts, reason), "runtime.supervisor")
+        if self.control is not None and self.control.dropped(name, now):
+            self._control_lost(self.control)
+
+    def _control_lost(self, control: Control) -> None:
+        """The run can no longer act: say so, and stop it if ``[supervision] control_lost`` says so."""
+        t = control.lost_at
+        self.log.error("control_lost", t=t, reason=control.reason, policy=self.policy.control_lost)
+        self.bus.publish(SUPERVISOR_TOPIC, ControlLost(control.reason), "runtime.supervisor")
+        if self.policy.control_lost == "stop-run":
+            self.failure = RunFailed(
+                f'control lost at t={t:.6g} s: {control.reason} ([supervision] control_lost = "stop-run")'
+            )
+            self._finish("failed")
 
     async def _shutdown(self) -> None:
         self._running = False
@@ -479,31 +562,58 @@ class ActorSystem:
     # -- figures --------------------------------------------------------------------
 
     def stats(self) -> dict[str, Any]:
-        """Messages published, delivered and skipped (latest-wins overwrites), restarts.
+        """Messages published, delivered and skipped (latest-wins overwrites), restarts, failures.
 
-        With any restart or drop, also ``restarts_by_actor`` (name -> restarts),
-        ``restarted_at`` (name -> the simulated instant of its last restart: the state that
-        actor holds, and so its figures, cover only the span from then on) and ``dropped``
-        (name -> why), and ``degraded`` is true.
+        ``failures`` counts every failure a supervisor handled (each a restart, a drop past the
+        intensity, or the run's stop).  With any restart or drop, also ``restarts_by_actor``
+        (name -> restarts), ``restarted_at`` (name -> the simulated instant of its last restart:
+        the state that actor holds is from then on; its figures, ``Actor.kept_on_restart``, cover
+        the whole run), ``lost_on_restart`` (per kind of actor restarted: how many actors, restarts,
+        the last one's instant and what a restart lost, :attr:`Actor.restart_loses`), ``dropped``
+        (name -> why) and ``dropped_at`` (name -> when), and ``degraded`` is true if any actor was
+        dropped.  With a declared control (:meth:`declare_control`), ``control_lost_at``: the
+        instant the run could no longer act, or None (and, once lost, ``control_lost_reason``).
         """
         delivered = skipped = 0
         for child in self.children.values():
             for inbox in child.mailbox.inboxes:
                 delivered += inbox.delivered
                 skipped += inbox.skipped
+        children = self.children.values()
         figures: dict[str, Any] = {
             "messages": self.bus.seq,
             "deliveries": delivered,
             "skipped": skipped,
-            "restarts": sum(c.restarts for c in self.children.values()),
+            "restarts": sum(c.restarts for c in children),
+            "failures": sum(c.failures for c in children),
         }
-        restarted = {c.name: c.restarts for c in self.children.values() if c.restarts}
-        dropped = {c.name: c.drop_reason for c in self.children.values() if c.dropped}
+        restarted = {c.name: c.restarts for c in children if c.restarts}
+        dropped = {c.name: c.drop_reason for c in children if c.dropped}
         if restarted or dropped:
             figures["restarts_by_actor"] = restarted
-            figures["restarted_at"] = {
-                c.name: round(c.last_restart, 6) for c in self.children.values() if c.last_restart is not None
-            }
+            figures["restarted_at"] = {c.name: round(c.last_restart, 6) for c in children if c.last_restart is not None}
+            figures["lost_on_restart"] = self._losses()
             figures["dropped"] = dropped
+            figures["dropped_at"] = {c.name: round(c.dropped_at, 6) for c in children if c.dropped_at is not None}
             figures["degraded"] = bool(dropped)
+        if self.control is not None:
+            lost = self.control.lost_at
+            figures["control_lost_at"] = None if lost is None else round(lost, 6)
+            if lost is not None:
+                figures["control_lost_reason"] = self.control.reason
         return figures
+
+    def _losses(self) -> dict[str, dict[str, Any]]:
+        """Per kind of actor restarted: ``actors``, ``restarts``, ``last_at`` [s] and what each restart ``lost``."""
+        losses: dict[str, dict[str, Any]] = {}
+        for child in self.children.values():
+            if not child.restarts or child.actor is None:
+                continue
+            kind = type(child.actor)
+            entry = losses.setdefault(
+                kind.kind, {"actors": 0, "restarts": 0, "last_at": 0.0, "lost": kind.restart_loses}
+            )
+            entry["actors"] += 1
+            entry["restarts"] += child.restarts
+            entry["last_at"] = max(entry["last_at"], round(child.last_restart or 0.0, 6))
+        return losses

@@ -9,6 +9,8 @@ import pytest
 
 from robot.wiring import ROBOT_SYSTEM
 from runtime.cli import main
+from runtime.faults import FaultsSection
+from runtime.scenario import ScenarioHeader, SupervisionSection
 from world import WorldParams
 
 
@@ -64,7 +66,9 @@ def test_the_params_table_has_a_line_per_key(capsys):
     assert mass.split()[:5] == ["robot_mass", "1.0", "1.0", "kg", ">"]
     kind = next(line for line in lines if line.strip().startswith("kind "))
     assert kind.split()[:3] == ["kind", '"random"', "*"]
-    keys = sum(len(dataclasses.fields(cls)) for cls in ROBOT_SYSTEM.sections.values()) + 4 + 6 + 4
+    runtime_sections = (ScenarioHeader, SupervisionSection, FaultsSection)  # the runtime's own, beside the system's
+    sections = (*ROBOT_SYSTEM.sections.values(), *runtime_sections)
+    keys = sum(len(dataclasses.fields(cls)) for cls in sections)
     assert sum(1 for line in lines if line.startswith("  ")) == keys
 
 
