@@ -234,7 +234,8 @@ def _add_run(sub: Any, default: str, seed: int, duration: float) -> None:
         default=[],
         metavar="KIND:SPEC",
         help="inject a fault, repeatable: crash:GLOB@T, crash:GLOB~RATE, nan:GLOB@T, nan:GLOB~RATE, "
-        "lesion:GLOB, lesion:GLOB%%FRACTION over actor names (docs/robustness.md)",
+        "lesion:GLOB, lesion:GLOB%%FRACTION (either with @T: at T s, mid-run) over actor names "
+        "(docs/robustness.md)",
     )
     _add_run_outputs(run)
     run.set_defaults(main=_cmd_run)

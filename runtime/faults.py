@@ -74,7 +74,7 @@ def _check_timed(value: tuple[str, ...]) -> str | None:
 def _check_lesions(value: tuple[str, ...]) -> str | None:
     for spec in value:
         try:
-            parse_lesion(lesion_time(spec)[0])
+            parse_lesion(spec)
         except ValueError as exc:
             return _expected(exc)
     return None
@@ -153,7 +153,9 @@ def lesion_time(spec: str) -> tuple[str, float | None]:
 
 
 def parse_lesion(spec: str) -> tuple[str, float]:
-    """``GLOB`` (fraction 1) or ``GLOB%F`` with F in (0, 1]; raises ValueError."""
+    """``GLOB`` (fraction 1) or ``GLOB%F`` with F in (0, 1], either with an optional ``@T``
+    (:func:`lesion_time`, not returned); raises ValueError."""
+    spec = lesion_time(spec)[0]
     glob, sep, number = spec.rpartition("%")
     if not sep:
         if not spec:
@@ -261,7 +263,7 @@ class FaultPlan:
         found = []
         specs = [("crash", s, t.glob) for s, t in zip(self.section.crash, self.crash, strict=True)]
         specs += [("nan", s, t.glob) for s, t in zip(self.section.nan, self.nan, strict=True)]
-        specs += [("lesion", s, parse_lesion(lesion_time(s)[0])[0]) for s in self.section.lesion]
+        specs += [("lesion", s, parse_lesion(s)[0]) for s in self.section.lesion]
         families = ", ".join(actor_families(names))
         for kind, spec, glob in specs:
             matches = [n for n in names if fnmatch.fnmatchcase(n, glob)]

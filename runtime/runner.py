@@ -378,10 +378,9 @@ def supervision_lines(summary: dict[str, Any]) -> list[str]:
     lines += _fault_lines(summary)
     lost = summary.get("control_lost_at")
     if lost is not None:
-        lines.append(
-            f"control lost at t={lost:g} s: {summary.get('control_lost_reason', '')}; "
-            f"nothing acted for the last {summary['sim_seconds'] - lost:g} s"
-        )
+        after = summary["sim_seconds"] - lost
+        tail = f"; the run went on without control for {after:g} s" if after > 0 else ""
+        lines.append(f"control lost at t={lost:g} s: {summary.get('control_lost_reason', '')}{tail}")
     return lines
 
 
