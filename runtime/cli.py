@@ -374,7 +374,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if warning is not None:
         print(f"schemabot run: warning: {warning}", file=sys.stderr)
     if result.failure is not None:
-        where = f" (traceback in {result.log_path})" if result.log_path else ""
+        what = "traceback" if result.failure.traceback else "log"
+        where = f" ({what} in {result.log_path})" if result.log_path else ""
         print(f"schemabot run: error: {result.failure}{where}", file=sys.stderr)
         return EXIT_FAILED
     return EXIT_INTERRUPTED if result.outcome == "interrupted" else EXIT_OK

@@ -46,11 +46,14 @@ class ScenarioError(InputError):
 
 
 class RunFailed(Exception):
-    """A run stopped because an actor failed past its supervisor's restart intensity.
+    """A run stopped because an actor failed past its supervisor's restart intensity, or
+    because it could no longer act and ``[supervision] control_lost`` says to stop.
 
     ``str()`` is the one line shown to the user: the actor, the message it was handling and
-    the exception.  The full traceback went to the log when the failure happened.
+    the exception.  The full traceback went to the log when the failure happened
+    (``traceback``; False for a stop that no exception caused).
     """
 
-    def __init__(self, message: str) -> None:
+    def __init__(self, message: str, *, traceback: bool = True) -> None:
         super().__init__(one_line(message, 2 * LINE_LIMIT))
+        self.traceback = traceback

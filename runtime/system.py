@@ -535,7 +535,8 @@ class ActorSystem:
         self.bus.publish(SUPERVISOR_TOPIC, ControlLost(control.reason), "runtime.supervisor")
         if self.policy.control_lost == "stop-run":
             self.failure = RunFailed(
-                f'control lost at t={t:.6g} s: {control.reason} ([supervision] control_lost = "stop-run")'
+                f'control lost at t={t:.6g} s: {control.reason} ([supervision] control_lost = "stop-run")',
+                traceback=False,
             )
             self._finish("failed")
 
