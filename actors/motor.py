@@ -19,6 +19,7 @@ action is executing: each has ``action_started(region, value, tick)`` and ``acti
 
 from __future__ import annotations
 
+import math
 from typing import Any, Protocol
 
 from actors.affordance import resolve_requests
@@ -100,7 +101,8 @@ class MotorActor(Actor):
 
     def on_start(self) -> None:
         self.subscribe("motor.request", fifo(REQUEST_INBOX))
-        tick = max(0, round(self.clock.now() * TICK_HZ))
+        # The tick under way: a restart comes in the middle of one (a motor tick is at (k + ½)/60 s).
+        tick = max(0, math.floor(self.clock.now() * TICK_HZ + 1e-6))
         for listener in self.listeners:  # a restarted motor executes nothing: say so
             listener.action_ended(tick)
         if self.restarts:  # ... to the world (it holds the last command) and to the controllers
@@ -131,15 +133,16 @@ class MotorActor(Actor):
         if self.pending:
             winner = self.pending[resolve_requests((r.value, r.region) for r in self.pending)]  # type: ignore[index]
             losers = len(self.pending) - 1
-            self.pending.clear()
+            # Started first: a failure while it says so leaves every request pending (lost, on_failure).
             if self.trajectory is None:
-                self.refused += losers
                 self._start(winner, tick, "started")
-            elif self.accept_while_busy:
                 self.refused += losers
+            elif self.accept_while_busy:
                 self._start(winner, tick, "replaced")
+                self.refused += losers
             else:
                 self.refused += losers + 1
+            self.pending.clear()
         trajectory = self.trajectory
         if trajectory is None:
             return

@@ -232,6 +232,8 @@ def test_every_benchmark_script_refuses_a_bad_duration_or_count_in_one_line():
         ("benchmarks.floor", ["--repeats", "0"], "--repeats must be at least 1, got 0"),
         ("benchmarks.memory", ["--early", "7200"], "--early must be at most --seconds, got 7200 and 3600"),
         ("benchmarks.train_speed", ["--prefix", "inf"], f"--prefix {finite} inf"),
+        ("benchmarks.chaos_soak", ["--seconds", "inf"], f"--seconds {finite} inf"),
+        ("benchmarks.chaos_soak", ["--intensity", "0"], "--intensity must be a finite factor > 0, got 0"),
     ]
     for module, args, problem in cases:
         done = subprocess.run(
@@ -292,3 +294,17 @@ def test_the_render_memory_benchmark_runs_and_reports_its_peak(tmp_path):
     figures = json.loads(done.stdout)
     assert figures["frames"] == 8 and 0 < figures["peak_rss_mib"] and figures["target_mib"] == 300
     assert figures["met"] == (figures["peak_rss_mib"] < 300)
+
+
+def test_the_chaos_soak_runs_each_intensity_in_a_process_of_its_own_and_accounts_for_every_fault(tmp_path):
+    import json
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
+    argv = [sys.executable, "-m", "benchmarks.chaos_soak", "--seconds", "4", "--intensity", "20", "--json"]
+    done = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300, check=False)
+    assert done.returncode == 0, done.stderr
+    (soak,) = json.loads(done.stdout)
+    assert soak["outcome"] == "completed" and soak["sim_seconds"] == 4.0
+    assert soak["accounted_for"] and sum(soak["faults_injected"].values()) > 0
+    assert soak["failures"] == sum(soak["faults_injected"].values())
+    assert [h["hour"] for h in soak["hours"]] == [1] and soak["rss_end_mib"] > 0

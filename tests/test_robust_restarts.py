@@ -51,7 +51,7 @@ async def test_a_motor_restarted_mid_run_counts_every_action_the_trace_shows(fau
         1 if actions[-1]["kind"] in STARTS else 0
     )
     # the fresh motor says it is idle, as at the start, so the competition asks again
-    assert [a["tick"] for a in actions if a["kind"] == "idle"][1:] == [round(restart * 60)]
+    assert [a["tick"] for a in actions if a["kind"] == "idle"] == [0, int(restart * 60)]
     assert summary["lost_on_restart"]["motor"]["restarts"] == 1
     assert summary["faults_injected"] == summary["faults_accounted"] == {"crash": 0, "nan": 0, fault: 1}
 
