@@ -127,6 +127,14 @@ def in_child(intensity: float, seconds: float, seed: int) -> dict[str, Any]:
     return json.loads(done.stdout)
 
 
+def write_atomically(path: str, results: list[dict[str, Any]]) -> None:
+    """``results`` as JSON at ``path``, through a temporary file renamed over it."""
+    partial = f"{path}.partial"
+    with open(partial, "w", encoding="utf-8") as out:
+        json.dump(results, out)
+    os.replace(partial, path)
+
+
 def table(results: list[dict[str, Any]]) -> list[str]:
     """The figures of every intensity, for a person."""
     lines = [
@@ -154,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--intensity", type=float, action="append", help="rate factor, repeatable (default 0.5 1 4)")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--json", action="store_true")
-    parser.add_argument("--out", default=None, help="also write the figures there, as JSON")
+    parser.add_argument("--out", default=None, help="also write the figures there, as JSON, after each intensity")
     parser.add_argument("--one", type=float, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     require_seconds(PROG, seconds=args.seconds)
@@ -170,11 +178,10 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     for factor in intensities:
         results.append(in_child(factor, args.seconds, args.seed))
+        if args.out is not None:  # after each intensity: a soak stopped later keeps what finished
+            write_atomically(args.out, results)
         if not args.json:
             print(f"intensity {factor:g} done: {results[-1]['outcome']}", file=sys.stderr, flush=True)
-    if args.out is not None:
-        with open(args.out, "w", encoding="utf-8") as out:
-            json.dump(results, out)
     if args.json:
         print(json.dumps(results))
         return 0
