@@ -131,6 +131,7 @@ class WorldActor(Actor):
         if world is not None:
             for key in WORLD_COUNTS:
                 self.earlier[key] += getattr(world, key)
+            world.close()  # this instance and its world are done: free them (World.close)
 
     def on_message(self, envelope: Envelope) -> None:
         msg = envelope.message

@@ -421,6 +421,20 @@ class World:
         if self._drive is not None:
             self._drive.set_motor(self._motor_force, self._motor_torque)
 
+    def close(self) -> None:
+        """Let go of this world's space: a world discarded without it stays in memory for good.
+
+        The compiled calls (the robot's drive, the ray caster, the body groups) hold the space and
+        its bodies, and the space's collision handlers hold this world: a cycle through objects
+        the garbage collector cannot look into (about 0.4 MB a world).  A closed world cannot step
+        or sense any more; its counters stay readable.  Nothing calls it on a world still in use.
+        """
+        self._drive = None
+        self._compiled_rays = None
+        self._robot_group = self._predator_group = self._prey_group = self._creature_group = None
+        self._ray_caster = None  # type: ignore[assignment]
+        self._space = None
+
     def step(self, dt: float) -> None:
         """Advance the world by ``dt`` [s] (> 0): creature modes, physics, events, time."""
         self._require_reset()
