@@ -3,6 +3,7 @@ why) it could no longer act, and every injected fault is accounted for as a fail
 
 from __future__ import annotations
 
+import gc
 import json
 
 import pytest
@@ -67,6 +68,21 @@ async def test_a_world_restarted_mid_run_adds_its_episodes_figures_up():
     for count in ("prey_touches", "predator_catches", "wall_contacts"):
         assert summary[count] >= first_episode[count]
     assert "episode" in summary["lost_on_restart"]["world"]["lost"]
+
+
+async def test_a_restarted_world_frees_the_world_it_leaves():
+    # Before: the compiled calls held the space, whose collision handlers held the world, and each
+    # world restart kept ~0.4 MB for good (the chaos soak's RSS grew by a quarter in 6 h).
+    from world import World
+
+    def worlds() -> int:
+        gc.collect()
+        return sum(isinstance(o, World) for o in gc.get_objects())
+
+    before = worlds()
+    summary = await robot(6.0, faults__crash=["world~1"], supervision__max_restarts=100)
+    assert summary["restarts_by_actor"]["world"] >= 3
+    assert worlds() - before <= 1  # at most the run's last world, which nothing discards mid-run
 
 
 # -- when the controller can no longer act ------------------------------------------------------
