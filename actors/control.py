@@ -11,6 +11,10 @@ A :class:`ControlProcess` says everything the robot system needs to know about o
 * ``figures``: optional, a function of the finished run's actor system adding summary figures;
 * ``fused_valuation``: whether its actors value predictions with ``world.reward``'s fused forms.
 
+While it builds, a process may declare how it acts in units (``context.control``: the schema-based
+ones, one unit per region, lost by their schemas as ``[schemas] missing_schema`` says); one that
+declares none acts through the actors it spawned, as one unit (``runtime.control``).
+
 The bundled processes are declared beside their actors (``actors/random_controller.py``,
 ``actors/schema.py``, ``actors/planner.py``, the reference policies ``actors/still.py``,
 ``actors/flee.py``, ``actors/forager.py``) and found by :mod:`actors.registry`, which also
@@ -30,7 +34,7 @@ from actors.modality import Modality
 from actors.motor import MotorListener
 from actors.region_grid import RegionGrid
 from actors.schema_model import SchemaKey, SchemaModels
-from runtime import ActorSystem, Scenario
+from runtime import ActorSystem, ControlDeclaration, Scenario
 from world import ModalReward, WorldParams
 
 if TYPE_CHECKING:  # actors.schema declares its processes with this module's classes
@@ -75,6 +79,8 @@ class ControlContext:
     # the schemas' learners, by (modality, region), filled by a process whose schemas learn
     # (``[learning]``, actors.learning): what the summary and ``--save-model`` read after the run
     learners: dict[SchemaKey, SchemaLearner] = field(default_factory=dict)
+    # Fill to declare the units the process acts through (runtime.control); left empty, its actors are one unit.
+    control: ControlDeclaration = field(default_factory=ControlDeclaration)
 
     def models(self) -> SchemaModels:
         """The schema models named by the settings' ``model`` (checked against the world and the grid)."""

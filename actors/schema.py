@@ -40,7 +40,7 @@ from actors.exploration import SAMPLE_TOPIC, ExplorationActor, SampleTaken
 from actors.explorer import EVENT_INBOX, fold_closest
 from actors.learning import LearningSection, SchemaLearner, scenario_learning
 from actors.messages import ActionEvent, Percept, RegionValue
-from actors.region_grid import RegionGrid
+from actors.region_grid import REGION_LOST_WHEN, RegionGrid
 from actors.schema_model import LinearSchemaModel, SchemaModels
 from runtime import LATEST, Actor, Envelope, InputError, fifo
 from world import ModalReward
@@ -52,6 +52,7 @@ class SchemaActor(Actor):
 
     kind = "schema"
     exhaustion = "drop"  # one schema of many failing for good leaves its cell silent, not the run dead
+    restart_loses = "its leaky integrator (back to 0) and the percept it was handling (its region skips that tick)"
     __slots__ = (
         "modality",
         "region",
@@ -238,12 +239,16 @@ def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> 
         missing_schema=context.missing_schema,
     )
     context.motor_listeners.append(competition)
+    # The run acts through its regions: each stops competing as [schemas] missing_schema says.
+    context.control.noun = "region"
+    context.control.lost_when = REGION_LOST_WHEN[context.missing_schema]
     learning = scenario_learning(context.scenario)
     if learning.learns:
         spawn_learning_schemas(context, models, competition, learning)
         return models
     for modality in (m.name for m in context.modalities):
         for region in range(context.grid.n_regions):
+            context.control.units.setdefault(f"region {region}", []).append(f"schema.{modality}.{region}")
             context.system.spawn(
                 context.schema_class(modality),
                 f"schema.{modality}.{region}",
@@ -272,6 +277,7 @@ def spawn_learning_schemas(
         for region in range(context.grid.n_regions):
             learner = SchemaLearner.for_mode(learning, models.model(modality, region))
             context.learners[(modality, region)] = learner
+            context.control.units.setdefault(f"region {region}", []).append(f"schema.{modality}.{region}")
             context.system.spawn(
                 LearningSchemaActor,
                 f"schema.{modality}.{region}",

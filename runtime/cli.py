@@ -235,7 +235,8 @@ def _add_run(sub: Any, default: str, seed: int, duration: float) -> None:
         default=[],
         metavar="KIND:SPEC",
         help="inject a fault, repeatable: crash:GLOB@T, crash:GLOB~RATE, nan:GLOB@T, nan:GLOB~RATE, "
-        "lesion:GLOB, lesion:GLOB%%FRACTION over actor names (docs/robustness.md)",
+        "lesion:GLOB, lesion:GLOB%%FRACTION (either with @T: at T s, mid-run) over actor names "
+        "(docs/robustness.md)",
     )
     _add_run_outputs(run)
     run.set_defaults(main=_cmd_run)
@@ -392,7 +393,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if warning is not None:
         print(f"schemabot run: warning: {warning}", file=sys.stderr)
     if result.failure is not None:
-        where = f" (traceback in {result.log_path})" if result.log_path else ""
+        what = "traceback" if result.failure.traceback else "log"
+        where = f" ({what} in {result.log_path})" if result.log_path else ""
         print(f"schemabot run: error: {result.failure}{where}", file=sys.stderr)
         return EXIT_FAILED
     return EXIT_INTERRUPTED if result.outcome == "interrupted" else EXIT_OK
