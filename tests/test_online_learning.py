@@ -8,6 +8,7 @@ import json
 
 import numpy as np
 import pytest
+from scripted import Script
 
 from actors.competition import RegionCompetition, SchemaSettings
 from actors.exploration import SAMPLE_TOPIC
@@ -114,20 +115,6 @@ def test_the_share_of_exploring_decisions_halves_every_half_life():
 
 
 # --- the samples a schema takes ---------------------------------------------------------------
-
-
-class Script(Actor):
-    """Publishes ``script[tick]``, a list of (topic, message), at tick/60 s (before the schemas' percepts are read)."""
-
-    kind = "script"
-    hz = 60.0
-
-    def __init__(self, script: dict) -> None:
-        self.script = script
-
-    def on_tick(self, tick: int) -> None:
-        for topic, msg in self.script.get(tick, ()):
-            self.publish(topic, msg)
 
 
 class Probe(Actor):

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from scripted import Script
 
 from actors.explorer import (
     HELD_OUT_EVERY,
@@ -51,20 +52,6 @@ class Probe(Actor):
 
     def on_message(self, envelope) -> None:
         self.record.append((envelope.time, envelope.topic, envelope.message))
-
-
-class Script(Actor):
-    """Publishes scripted messages: ``script[tick]`` is a list of (topic, message) sent at tick/60 s."""
-
-    kind = "script"
-    hz = 60.0
-
-    def __init__(self, script: dict) -> None:
-        self.script = script
-
-    def on_tick(self, tick: int) -> None:
-        for topic, msg in self.script.get(tick, ()):
-            self.publish(topic, msg)
 
 
 def _system(seed: int = 1) -> ActorSystem:
