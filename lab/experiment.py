@@ -33,7 +33,8 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from lab.episodes import EPISODES_FILE, FORMAT, EpisodeAppender, EpisodesFile, read_episodes
-from lab.spec import ExperimentSpec
+from lab.spec import Condition, ExperimentSpec
+from lab.training import TRAINED_FOLDER, Training, TrainingTask, read_training, train_missing, trained_path
 from runtime.arguments import format_duration
 from runtime.clock import wall_time
 from runtime.config import section_to_dict
@@ -90,6 +91,8 @@ class EpisodePlan:
     tasks: tuple[EpisodeTask, ...]
     fingerprint: dict[str, Any]  # what defines the episodes (hashed; resume compares it)
     scenarios: dict[str, Scenario]  # condition -> scenario at seed 1
+    # trained conditions (lab.training): condition -> (task, training, recipe)
+    trainings: dict[str, tuple[TrainingTask, Training, dict[str, Any]]] = field(default_factory=dict)
 
     @property
     def sha256(self) -> str:
@@ -101,10 +104,17 @@ def _episode_defining(section: Any) -> dict[str, Any]:
 
     A field whose metadata says ``"episode": False`` (what a recording carries, say) neither
     defines an episode nor enters the fingerprint, so adding one does not refuse a ``--resume``
-    of episodes run before it existed.
+    of episodes run before it existed.  A field whose metadata names a value
+    ``fingerprint_omitted_when`` is left out while it holds that value: a key added later (a new
+    control process's setting, say) counts only once it is set, so older fingerprints still hold
+    and their episodes can be resumed and reused.
     """
-    ignored = {f.name for f in dataclasses.fields(section) if f.metadata.get("episode") is False}
-    return {key: value for key, value in section_to_dict(section).items() if key not in ignored}
+    content = section_to_dict(section)
+    for f in dataclasses.fields(section):
+        omitted = "fingerprint_omitted_when" in f.metadata and content[f.name] == f.metadata["fingerprint_omitted_when"]
+        if f.metadata.get("episode") is False or omitted:
+            del content[f.name]
+    return content
 
 
 def _resolved(scenario: Scenario) -> dict[str, Any]:
@@ -125,23 +135,44 @@ def _resolved(scenario: Scenario) -> dict[str, Any]:
     }
 
 
-def plan_episodes(spec: ExperimentSpec) -> EpisodePlan:
+def plan_episodes(spec: ExperimentSpec, directory: Path | None = None) -> EpisodePlan:
     """Load every condition's scenario with its overrides (validating them) and list the episodes.
 
     Condition c, seed s runs c's scenario with ``scenario.seed = s`` and the experiment's
     duration.  The fingerprint holds each condition's fully resolved scenario (defaults
     included) and the duration; the seed count and the report tables are not part of it.
+
+    A trained condition (``train``, :mod:`lab.training`) has the path of its trained file in
+    the key its trainer fills: in the fingerprint as ``trained/<condition>.json`` (relative to the
+    output folder, so a moved folder still resumes) with the trainer and its settings beside it;
+    in the episodes, inside ``directory`` (the output folder; without one the plan only describes).
     """
     scenarios: dict[str, Scenario] = {}
+    trainings: dict[str, tuple[TrainingTask, Training, dict[str, Any]]] = {}
     fingerprint: dict[str, Any] = {"format": FORMAT, "duration": spec.duration, "conditions": {}}
+    evaluation_seeds = tuple(range(1, spec.seeds + 1))
     for condition in spec.conditions:
         overrides = {**condition.overrides, "scenario.seed": 1, "scenario.duration": spec.duration}
-        try:
-            scenario = load_scenario(condition.scenario, overrides)
-        except InputError as exc:
-            raise ScenarioError(f"{spec.source}: condition {condition.name!r}: {exc}") from None
+        where = f"{spec.source}: condition {condition.name!r}"
+        training = read_training(condition.train, where, evaluation_seeds) if condition.train else None
+        if training is not None:
+            if training.trainer.fills in condition.overrides:
+                raise ScenarioError(f"{where} set: {training.trainer.fills} is the trained file (its train table sets it)")
+            overrides[training.trainer.fills] = f"{TRAINED_FOLDER}/{condition.name}.json"
+        scenario = _load_condition(condition, overrides, where)
+        resolved = _resolved(scenario)
+        if training is not None:
+            path = trained_path(directory if directory is not None else Path(), condition.name)
+            recipe = {"train": training.recipe(), "scenario": resolved}
+            task = TrainingTask(
+                condition.name, condition.scenario, dict(condition.overrides), training.settings, str(path), evaluation_seeds
+            )
+            trainings[condition.name] = (task, training, recipe)
+            resolved = {**resolved, "train": training.recipe()}
+            if directory is not None:  # the episodes read the file where it is
+                scenario = _load_condition(condition, {**overrides, training.trainer.fills: str(path.resolve())}, where)
         scenarios[condition.name] = scenario
-        fingerprint["conditions"][condition.name] = _resolved(scenario)
+        fingerprint["conditions"][condition.name] = resolved
     tasks = []
     for seed in range(1, spec.seeds + 1):
         for condition in spec.conditions:
@@ -149,7 +180,14 @@ def plan_episodes(spec: ExperimentSpec) -> EpisodePlan:
             table = copy.deepcopy(scenario.table)
             table["scenario"]["seed"] = seed
             tasks.append(EpisodeTask(condition.name, seed, scenario.name, scenario.source, table))
-    return EpisodePlan(spec, tuple(tasks), fingerprint, scenarios)
+    return EpisodePlan(spec, tuple(tasks), fingerprint, scenarios, trainings)
+
+
+def _load_condition(condition: Condition, overrides: Mapping[str, Any], where: str) -> Scenario:
+    try:
+        return load_scenario(condition.scenario, dict(overrides))
+    except InputError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
 
 
 def run_episode(task: EpisodeTask) -> dict[str, Any]:
@@ -170,7 +208,7 @@ def run_episode(task: EpisodeTask) -> dict[str, Any]:
     return {"condition": task.condition, "seed": task.seed, "figures": result.summary}
 
 
-def preflight(plan: EpisodePlan) -> dict[str, dict[str, Any]]:
+def preflight(plan: EpisodePlan, conditions: Iterable[str] | None = None) -> dict[str, dict[str, Any]]:
     """Build and run each condition for two ticks here, before anything is written.
 
     Bad input that only building finds (a missing model file, a model that does not fit the
@@ -178,7 +216,8 @@ def preflight(plan: EpisodePlan) -> dict[str, dict[str, Any]]:
     the episodes will report.  Returns condition -> figures of its short run.
     """
     figures: dict[str, dict[str, Any]] = {}
-    for name, scenario in plan.scenarios.items():
+    chosen = plan.scenarios if conditions is None else {name: plan.scenarios[name] for name in conditions}
+    for name, scenario in chosen.items():
         table = copy.deepcopy(scenario.table)
         table["scenario"]["duration"] = PREFLIGHT_DURATION
         short = scenario_from_table(table, name=scenario.name, source=scenario.source)
@@ -189,17 +228,18 @@ def preflight(plan: EpisodePlan) -> dict[str, dict[str, Any]]:
         if result.outcome != "completed":
             raise ExperimentFailed(f"condition {name!r} fails at once: {result.failure} (log: {result.log_path})")
         figures[name] = result.summary
-    _check_metrics(plan.spec, figures)
+    if conditions is None:
+        _check_metrics(plan.spec, figures)
     return figures
 
 
 def _check_metrics(spec: ExperimentSpec, figures: Mapping[str, Mapping[str, Any]]) -> None:
     """Every figure a spec names exists in the episodes of the conditions it is used for."""
 
-    def check(metric: str, conditions: Iterable[str], where: str) -> None:
+    def check(metric: str, names: Iterable[str], where: str) -> None:
         derived = spec.derived(metric)
         parts = (derived.numerator, derived.denominator) if derived else (metric,)
-        for condition in conditions:
+        for condition in (c for name in names for c in spec.members(name)):  # a group: its conditions
             for part in parts:
                 if part not in figures[condition]:
                     known = ", ".join(sorted(k for k in figures[condition] if k not in ("scenario", "outcome")))
@@ -602,13 +642,19 @@ def run_experiment(spec: ExperimentSpec, options: ExperimentOptions | None = Non
     """
     options = options or ExperimentOptions()
     engine = make_engine(options.engine, options.workers, options.scheduler)
-    plan = plan_episodes(spec)
     directory = Path(options.out) if options.out is not None else default_out(spec)
+    plan = plan_episodes(spec, directory)
     path = directory / EPISODES_FILE
     check_folder("--out", directory)
     existing = _finished_before(spec, plan, directory, options)
     pool = reusable_episodes(options.reuse) if options.reuse else {}
-    preflight(plan)
+    untrained = [name for name in spec.condition_names if name not in plan.trainings]
+    figures = preflight(plan, untrained)
+    if plan.trainings:  # the trained files first (those missing), then their conditions can be built
+        workers = options.workers or os.cpu_count() or 1
+        train_missing(plan.trainings.values(), workers, options.progress)
+        figures.update(preflight(plan, list(plan.trainings)))
+    _check_metrics(spec, figures)
     todo = _to_run(plan, existing)
 
     with contextlib.ExitStack() as stack:
@@ -663,13 +709,23 @@ def _finished_before(
         raise InputError(f"{path} exists: add --resume to continue that experiment, or choose another --out")
     existing = read_episodes(path)
     old = existing.header.get("fingerprint", {})
-    if existing.header.get("episodes_sha256") != plan.sha256:
+    if existing.header.get("episodes_sha256") != plan.sha256 and not _only_added(old, plan.fingerprint):
         change, advice = _describe_change(old, plan.fingerprint), _how_to_continue(old, plan.fingerprint)
         raise InputError(
             f"--resume {directory}: the experiment changed since its {len(existing.episodes)} finished "
             f"episodes were run ({change}); {advice}"
         )
     return existing
+
+
+def _only_added(old: Mapping[str, Any], new: Mapping[str, Any]) -> bool:
+    """Whether ``new`` is ``old`` with conditions added: every stored condition unchanged, the same duration."""
+    before, after = old.get("conditions", {}), new.get("conditions", {})
+    return (
+        old.get("format") == new.get("format")
+        and old.get("duration") == new.get("duration")
+        and all(after.get(name) == content for name, content in before.items())
+    )
 
 
 def _to_run(plan: EpisodePlan, existing: EpisodesFile | None) -> list[EpisodeTask]:

@@ -83,21 +83,47 @@ class ExperimentData:
             return None
         return numerator / denominator
 
-    def values(self, condition: str, metric: str) -> list[float]:
-        """The metric of every episode of ``condition`` that has a value, in seed order."""
-        found = (self.value(e["figures"], metric) for e in self.episodes.get(condition, []))
+    def is_group(self, name: str) -> bool:
+        return any(g.name == name for g in self.spec.groups)
+
+    def values(self, name: str, metric: str) -> list[float]:
+        """The metric of every episode of condition ``name`` that has a value, in seed order.
+
+        Of a ``[[group]]``: one value per member condition that has any, the mean of its
+        episodes — the member (a training seed, say) is the unit, so a group's spread and its
+        tests count its members, not their pooled episodes, which are not independent.
+        """
+        if self.is_group(name):
+            means = (_mean(self.values(c, metric)) for c in self.spec.members(name))
+            return [m for m in means if m is not None]
+        found = (self.value(e["figures"], metric) for e in self.episodes.get(name, []))
         return [v for v in found if v is not None]
 
-    def series(self, condition: str, metric: str) -> list[list[float]]:
-        return [
-            list(e["figures"][metric])
-            for e in self.episodes.get(condition, [])
-            if isinstance(e["figures"].get(metric), list)
-        ]
+    def series(self, name: str, metric: str) -> list[list[float]]:
+        """Per-episode lists of a condition (the longest common length); of a group, each member's mean list."""
+        if self.is_group(name):
+            means = (_mean_series(self.series(c, metric)) for c in self.spec.members(name))
+            return [m for m in means if m]
+        return [list(e["figures"][metric]) for e in self.episodes.get(name, []) if isinstance(e["figures"].get(metric), list)]
+
+    def episode_count(self, name: str) -> int:
+        """How many episodes a condition, or a group's members together, has."""
+        return sum(len(self.episodes.get(c, [])) for c in self.spec.members(name))
 
     @property
     def count(self) -> int:
         return sum(len(v) for v in self.episodes.values())
+
+
+def _mean(values: Sequence[float]) -> float | None:
+    return sum(values) / len(values) if values else None
+
+
+def _mean_series(series: Sequence[Sequence[float]]) -> list[float]:
+    if not series:
+        return []
+    length = min(len(s) for s in series)
+    return [sum(float(s[i]) for s in series) / len(series) for i in range(length)]
 
 
 def load_data(directory: str | Path) -> ExperimentData:
@@ -174,7 +200,7 @@ def build_report(data: ExperimentData) -> Report:
     ]
     pairs = [
         (a, b, compare(data.values(a, head.metric), data.values(b, head.metric), head.test))
-        for a, b in itertools.combinations(spec.condition_names, 2)
+        for a, b in itertools.combinations(spec.units, 2)  # groups pooled, their members not compared
     ]
     adjusted = holm([c.p for _, _, c in pairs])
     pair_rows = [PairRow(a, b, c, p) for (a, b, c), p in zip(pairs, adjusted, strict=True)]
@@ -511,7 +537,32 @@ def _per_condition(report: Report) -> list[str]:
     described = [(c.name, c.description) for c in spec.conditions if c.description]
     if described:
         lines += [f"- **{name}**: {text}" for name, text in described] + [""]
-    return lines
+    return lines + _per_group(report)
+
+
+def _per_group(report: Report) -> list[str]:
+    """The ``[[group]]``s: their pooled episodes, and how far apart their conditions' means lie."""
+    data, spec = report.data, report.data.spec
+    if not spec.groups:
+        return []
+    metric = spec.header.metric
+    lines = [f"## {_label(spec, metric)} per group (one value per condition: the mean of its episodes)", ""]
+    rows = []
+    for group in spec.groups:
+        means = data.values(group.name, metric)
+        d = describe(means)
+        spread = f"{_num(min(means))} to {_num(max(means))}" if means else "—"
+        episodes = str(data.episode_count(group.name))
+        rows.append([group.name, str(len(group.conditions)), episodes, str(d.n), _num(d.mean), _num(d.sd), _ci(d), spread])
+    header = ["group", "conditions", "episodes", "n", "mean", "sd", "95% CI", "conditions' means"]
+    lines += _table(header, rows, [False] + [True] * (len(header) - 1)) + [""]
+    lines += [
+        "A group's unit is its condition (a training seed, say): n counts conditions, and its CI, its "
+        "comparisons and its claims use their means, not the pooled episodes, which are not independent.",
+        "",
+    ]
+    lines += [f"- **{g.name}** ({', '.join(g.conditions)}){': ' + g.description if g.description else ''}" for g in spec.groups]
+    return lines + [""]
 
 
 def _pairwise(report: Report) -> list[str]:
@@ -643,15 +694,15 @@ def _draw_curve(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
     with ``end_metric``, each curve is closed by that figure at t = duration."""
     duration = data.spec.duration
     for name in spec.conditions or data.spec.condition_names:
-        records = [r for r in data.episodes.get(name, []) if isinstance(r["figures"].get(spec.metric), list)]
-        if not records:
+        series = data.series(name, spec.metric)
+        if not series:
             continue
-        length = min(len(r["figures"][spec.metric]) for r in records)
-        curves = [[float(v) for v in r["figures"][spec.metric][:length]] for r in records]
+        length = min(len(s) for s in series)
+        curves = [[float(v) for v in s[:length]] for s in series]
         t = [float(i) for i in range(length)]
-        ends = [_number(r["figures"].get(spec.end_metric)) for r in records] if spec.end_metric else []
-        if ends and all(e is not None for e in ends) and duration > length - 1:
-            curves = [c + [e] for c, e in zip(curves, ends, strict=True) if e is not None]
+        ends = data.values(name, spec.end_metric) if spec.end_metric else []
+        if ends and len(ends) == len(curves) and duration > length - 1:
+            curves = [c + [e] for c, e in zip(curves, ends, strict=True)]
             t.append(duration)
         mean, low, high = describe_curves(curves)
         (line,) = ax.plot(t, mean, label=f"{name} (n = {len(curves)})")
@@ -684,6 +735,58 @@ def _draw_bars(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
 
 
 def _draw_sweep(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
+    if spec.lines:
+        _draw_sweep_lines(data, spec, ax)
+    else:
+        _draw_sweep_line(data, spec, ax)
+    for i, name in enumerate(spec.reference):
+        d = describe(data.values(name, spec.metric))
+        if d.mean is None:
+            continue
+        colour = f"C{i + 1 + len(dict.fromkeys(spec.lines))}"
+        ax.axhline(d.mean, color=colour, linestyle="--", label=f"{name} (n = {d.n})")
+        if d.ci_low is not None:
+            ax.axhspan(d.ci_low, d.ci_high, color=colour, alpha=0.15, linewidth=0)
+    ax.set_xscale(spec.xscale)
+    if spec.x:
+        ticks = sorted(set(spec.x)) if spec.lines else list(spec.x)  # lines share x values
+        ax.set_xticks(ticks, [f"{x:g}" for x in ticks])
+        ax.minorticks_off()
+    ax.set_xlabel(spec.xlabel or "condition")
+
+
+def _draw_sweep_lines(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
+    """One line per label of ``lines``: mean and 95% CI band against x; a group's conditions' own
+    means as small open markers beside it (the spread between, e.g., training seeds)."""
+    for i, label in enumerate(dict.fromkeys(spec.lines)):
+        colour = f"C{i}"
+        points = []
+        for name, x, line in zip(spec.conditions, spec.x, spec.lines, strict=True):
+            d = describe(data.values(name, spec.metric))
+            if line != label or d.mean is None:
+                continue
+            points.append((x, d))
+            members = data.spec.members(name)
+            if len(members) > 1:
+                means = [describe(data.values(c, spec.metric)).mean for c in members]
+                shown = [m for m in means if m is not None]
+                ax.plot([x] * len(shown), shown, "o", mfc="none", color=colour, markersize=4, alpha=0.7)
+        if not points:
+            continue
+        n = ", ".join(str(d.n) for _, d in points)
+        xs, ds = [p[0] for p in points], [p[1] for p in points]
+        means = [d.mean for d in ds]
+        low = [d.ci_low if d.ci_low is not None else d.mean for d in ds]
+        high = [d.ci_high if d.ci_high is not None else d.mean for d in ds]
+        if len(points) > 1:
+            ax.plot(xs, means, "o-", color=colour, label=f"{label} (n = {n})")
+            ax.fill_between(xs, low, high, color=colour, alpha=0.2, linewidth=0)
+        else:
+            error = [[means[0] - low[0]], [high[0] - means[0]]]
+            ax.errorbar(xs, means, yerr=error, fmt="s", capsize=4, color=colour, label=f"{label} (n = {n})")
+
+
+def _draw_sweep_line(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
     xs, means, lows, highs = [], [], [], []
     for name, x in zip(spec.conditions, spec.x, strict=True):
         d = describe(data.values(name, spec.metric))
@@ -697,18 +800,6 @@ def _draw_sweep(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
         ax.plot([x] * len(values), values, ".", color="grey", markersize=3)
     if xs:
         ax.errorbar(xs, means, yerr=[lows, highs], fmt="o-", capsize=4, label="mean, 95% CI")
-    for i, name in enumerate(spec.reference):
-        d = describe(data.values(name, spec.metric))
-        if d.mean is None:
-            continue
-        ax.axhline(d.mean, color=f"C{i + 1}", linestyle="--", label=f"{name} (n = {d.n})")
-        if d.ci_low is not None:
-            ax.axhspan(d.ci_low, d.ci_high, color=f"C{i + 1}", alpha=0.15, linewidth=0)
-    ax.set_xscale(spec.xscale)
-    if spec.x:
-        ax.set_xticks(list(spec.x), [f"{x:g}" for x in spec.x])
-        ax.minorticks_off()
-    ax.set_xlabel(spec.xlabel or "condition")
 
 
 def draw_figure(data: ExperimentData, spec: FigureSection, path: Path) -> Path:

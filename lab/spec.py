@@ -135,6 +135,13 @@ class FigureSection:
     title: str = field(default="", metadata={"doc": "figure title"})
     conditions: tuple[str, ...] = field(default=(), metadata={"doc": "conditions drawn, in order (default: all)"})
     x: tuple[float, ...] = field(default=(), metadata={"doc": "sweep: the x value of each condition"})
+    lines: tuple[str, ...] = field(
+        default=(),
+        metadata={
+            "doc": "sweep: the line each condition belongs to (those of one label are joined, with a 95% CI band; "
+            "default: one line through all)"
+        },
+    )
     xlabel: str = field(default="", metadata={"doc": "x axis label"})
     ylabel: str = field(default="", metadata={"doc": "y axis label (default: the metric)"})
     xscale: str = field(default="linear", metadata={"doc": "sweep: x axis scale", "choices": ("linear", "log")})
@@ -166,12 +173,22 @@ class ClaimSection:
     )
 
 
+@dataclass(frozen=True, slots=True)
+class GroupSection:
+    """One ``[[group]]`` table: conditions whose episodes are pooled under one name."""
+
+    name: str = field(default="", metadata={"doc": "the group's name in claims, figures and reports", "check": _name_check})
+    conditions: tuple[str, ...] = field(default=(), metadata={"doc": "the conditions pooled (every seed of each)"})
+    description: str = field(default="", metadata={"doc": "what the group is, for the report"})
+
+
 @dataclass(frozen=True)
 class Condition:
     name: str
     scenario: str  # bundled name or a path (resolved against the spec's folder)
     description: str
     overrides: dict[str, Any]  # "section.key" -> value
+    train: dict[str, Any] = field(default_factory=dict)  # the ``train`` table (lab.training), if any
 
 
 @dataclass(frozen=True)
@@ -183,6 +200,7 @@ class ExperimentSpec:
     header: ExperimentSection
     conditions: tuple[Condition, ...]
     metrics: tuple[MetricSection, ...]
+    groups: tuple[GroupSection, ...]
     figures: tuple[FigureSection, ...]
     claims: tuple[ClaimSection, ...]
     table: dict[str, Any]  # the TOML after --seeds/--duration: what the episodes file stores
@@ -204,6 +222,17 @@ class ExperimentSpec:
 
     def derived(self, name: str) -> MetricSection | None:
         return next((m for m in self.metrics if m.name == name), None)
+
+    def members(self, name: str) -> tuple[str, ...]:
+        """The conditions whose episodes ``name`` stands for: a group's, or the condition itself."""
+        group = next((g for g in self.groups if g.name == name), None)
+        return group.conditions if group is not None else (name,)
+
+    @property
+    def units(self) -> list[str]:
+        """What the pairwise table compares: every group, and every condition outside the groups."""
+        grouped = {c for g in self.groups for c in g.conditions}
+        return [c for c in self.condition_names if c not in grouped] + [g.name for g in self.groups]
 
 
 def bundled_experiment_names() -> list[str]:
@@ -291,22 +320,24 @@ def _flatten_overrides(value: Any, where: str, prefix: str = "") -> dict[str, An
 def spec_from_table(table: Mapping[str, Any], *, name: str, source: str) -> ExperimentSpec:
     """Validate an already-parsed experiment table (see :func:`load_experiment`)."""
     table = copy.deepcopy(dict(table))
-    allowed = ("experiment", "condition", "metric", "figure", "claim")
+    allowed = ("experiment", "condition", "metric", "group", "figure", "claim")
     for key in table:
         if key not in allowed:
             raise ScenarioError(
                 f"{source}: unknown table {key!r} (expected: [experiment], [[condition]], "
-                f"[[metric]], [[figure]], [[claim]])"
+                f"[[metric]], [[group]], [[figure]], [[claim]])"
             )
     header = build_section(ExperimentSection, table.get("experiment", {}), where=f"{source}: [experiment]")
     conditions = _conditions(table, source)
-    names = [c.name for c in conditions]
+    groups = _groups(table, source, [c.name for c in conditions])
+    names = [c.name for c in conditions] + [g.name for g in groups]  # what claims and figures may name
     return ExperimentSpec(
         name=name,
         source=source,
         header=header,
         conditions=tuple(conditions),
         metrics=tuple(_metrics(table, source)),
+        groups=tuple(groups),
         figures=tuple(_figures(table, source, names)),
         claims=tuple(_claims(table, source, names)),
         table=table,
@@ -320,15 +351,35 @@ def _conditions(table: Mapping[str, Any], source: str) -> list[Condition]:
         raise ScenarioError(f"{source}: no [[condition]] (expected at least one: name, scenario, optional set)")
     for i, raw in enumerate(raw_conditions, 1):
         where = f"{source}: [[condition]] {i}"
-        body = {k: v for k, v in raw.items() if k != "set"}
+        body = {k: v for k, v in raw.items() if k not in ("set", "train")}
         section = build_section(ConditionSection, body, where=where)
         _require(section, ("name", "scenario"), where)
         where = f"{source}: condition {section.name!r}"
         if section.name in (c.name for c in conditions):
             raise ScenarioError(f"{where}: the name is used twice (condition names must be unique)")
         overrides = _flatten_overrides(raw.get("set", {}), where)
-        conditions.append(Condition(section.name, section.scenario, section.description, overrides))
+        train = raw.get("train", {})
+        if not isinstance(train, dict) or (train and not isinstance(train.get("trainer"), str)):
+            raise ScenarioError(
+                f"{where} train: expected a table naming its trainer, e.g. train = {{ trainer = \"ppo\", steps = 15000 }}"
+            )
+        conditions.append(Condition(section.name, section.scenario, section.description, overrides, dict(train)))
     return conditions
+
+
+def _groups(table: Mapping[str, Any], source: str, conditions: Sequence[str]) -> list[GroupSection]:
+    groups: list[GroupSection] = []
+    for i, raw in enumerate(_array_of_tables(table, "group", source), 1):
+        where = f"{source}: [[group]] {i}"
+        group = build_section(GroupSection, raw, where=where)
+        _require(group, ("name", "conditions"), where)
+        if group.name in conditions or group.name in (g.name for g in groups):
+            raise ScenarioError(f"{where}: the name {group.name!r} is taken (by a condition or another group)")
+        _known_conditions(group.conditions, conditions, where)
+        if len(set(group.conditions)) != len(group.conditions):
+            raise ScenarioError(f"{where} conditions: a condition is listed twice")
+        groups.append(group)
+    return groups
 
 
 def _metrics(table: Mapping[str, Any], source: str) -> list[MetricSection]:
@@ -361,6 +412,11 @@ def _figures(table: Mapping[str, Any], source: str, names: list[str]) -> list[Fi
                 )
             if figure.xscale == "log" and any(v <= 0 for v in figure.x):
                 raise ScenarioError(f"{where} x: a log scale needs values > 0")
+            if figure.lines and len(figure.lines) != len(figure.conditions):
+                raise ScenarioError(
+                    f"{where} lines: expected one label per condition ({len(figure.conditions)}), "
+                    f"got {len(figure.lines)}"
+                )
         figures.append(figure)
     return figures
 
