@@ -42,52 +42,49 @@ from baselines.policy import Layer, Policy
 ACTIVATIONS = {"tanh": nn.tanh, "relu": nn.relu}
 
 
-class GaussianPolicy(GaussianMixin, Model):
+def policy_class(hidden: tuple[int, ...], activation: str) -> type:
     """The actor: hidden layers, then the mean action tanh(W x + b) ∈ [−1, 1]² and a learned log σ.
 
-    Samples are clipped to the action space (skrl's ``clip_actions``); the exported policy is the mean.
+    Samples are clipped to the action space (skrl's ``clip_actions``); the exported policy is the
+    mean.  A class per shape: flax rebuilds modules from their dataclass fields, so the shape is
+    a class constant rather than a field.
     """
 
-    hidden: tuple[int, ...] = (64, 64)
-    activation: str = "tanh"
+    class GaussianPolicy(GaussianMixin, Model):
+        def __init__(self, observation_space: Any = None, action_space: Any = None, **kwargs: Any) -> None:
+            Model.__init__(self, observation_space=observation_space, action_space=action_space, **kwargs)
+            GaussianMixin.__init__(self, clip_actions=True, clip_log_std=True, min_log_std=-5.0, max_log_std=2.0)
 
-    def __init__(self, observation_space: Any, action_space: Any, hidden: tuple[int, ...], activation: str) -> None:
-        Model.__init__(self, observation_space=observation_space, action_space=action_space, device="cpu")
-        GaussianMixin.__init__(self, clip_actions=True, clip_log_std=True, min_log_std=-5.0, max_log_std=2.0)
-        self.hidden, self.activation = tuple(hidden), activation
+        @nn.compact
+        def __call__(self, inputs: dict[str, Any], role: str) -> tuple[Any, dict[str, Any]]:
+            x = inputs["observations"]
+            for i, width in enumerate(hidden):
+                x = ACTIVATIONS[activation](nn.Dense(width, name=f"hidden_{i}")(x))
+            mean = nn.tanh(nn.Dense(self.num_actions, name="mean")(x))
+            log_std = self.param("log_std", lambda _: jnp.zeros(self.num_actions))
+            return mean, {"log_std": log_std}
 
-    @nn.compact
-    def __call__(self, inputs: dict[str, Any], role: str) -> tuple[Any, dict[str, Any]]:
-        x = inputs["observations"]
-        for i, width in enumerate(self.hidden):
-            x = ACTIVATIONS[self.activation](nn.Dense(width, name=f"hidden_{i}")(x))
-        mean = nn.tanh(nn.Dense(self.num_actions, name="mean")(x))
-        log_std = self.param("log_std", lambda _: jnp.zeros(self.num_actions))
-        return mean, {"log_std": log_std}
+    return GaussianPolicy
 
 
-class Critic(DeterministicMixin, Model):
+def critic_class(hidden: tuple[int, ...], activation: str, of_action: bool) -> type:
     """A value (PPO: of the observation) or a Q-value (SAC: of the observation and the action)."""
 
-    hidden: tuple[int, ...] = (64, 64)
-    activation: str = "tanh"
-    of_action: bool = False
+    class Critic(DeterministicMixin, Model):
+        def __init__(self, observation_space: Any = None, action_space: Any = None, **kwargs: Any) -> None:
+            Model.__init__(self, observation_space=observation_space, action_space=action_space, **kwargs)
+            DeterministicMixin.__init__(self, clip_actions=False)
 
-    def __init__(
-        self, observation_space: Any, action_space: Any, hidden: tuple[int, ...], activation: str, of_action: bool
-    ) -> None:
-        Model.__init__(self, observation_space=observation_space, action_space=action_space, device="cpu")
-        DeterministicMixin.__init__(self, clip_actions=False)
-        self.hidden, self.activation, self.of_action = tuple(hidden), activation, of_action
+        @nn.compact
+        def __call__(self, inputs: dict[str, Any], role: str) -> tuple[Any, dict[str, Any]]:
+            x = inputs["observations"]
+            if of_action:
+                x = jnp.concatenate([x, inputs["taken_actions"]], axis=-1)
+            for width in hidden:
+                x = ACTIVATIONS[activation](nn.Dense(width)(x))
+            return nn.Dense(1)(x), {}
 
-    @nn.compact
-    def __call__(self, inputs: dict[str, Any], role: str) -> tuple[Any, dict[str, Any]]:
-        x = inputs["observations"]
-        if self.of_action:
-            x = jnp.concatenate([x, inputs["taken_actions"]], axis=-1)
-        for width in self.hidden:
-            x = ACTIVATIONS[self.activation](nn.Dense(width)(x))
-        return nn.Dense(1)(x), {}
+    return Critic
 
 
 def _quiet() -> None:
@@ -140,8 +137,8 @@ def train_ppo(task: Any) -> Policy:
     s = task.settings
     set_seed(s.seed)
     vector, env = _vector_env(task, s.envs)
-    policy = GaussianPolicy(env.observation_space, env.action_space, s.hidden, s.activation)
-    value = Critic(env.observation_space, env.action_space, s.hidden, s.activation, of_action=False)
+    policy = policy_class(s.hidden, s.activation)(env.observation_space, env.action_space)
+    value = critic_class(s.hidden, s.activation, of_action=False)(env.observation_space, env.action_space)
     policy.init_state_dict(role="policy")
     value.init_state_dict(role="value")
     cfg = PPO_CFG(
@@ -177,9 +174,10 @@ def train_sac(task: Any) -> Policy:
     s = task.settings
     set_seed(s.seed)
     vector, env = _vector_env(task, s.envs)
-    policy = GaussianPolicy(env.observation_space, env.action_space, s.hidden, s.activation)
+    policy = policy_class(s.hidden, s.activation)(env.observation_space, env.action_space)
+    critic = critic_class(s.hidden, s.activation, of_action=True)
     critics = {
-        role: Critic(env.observation_space, env.action_space, s.hidden, s.activation, of_action=True)
+        role: critic(env.observation_space, env.action_space)
         for role in ("critic_1", "critic_2", "target_critic_1", "target_critic_2")
     }
     policy.init_state_dict(role="policy")
