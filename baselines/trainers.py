@@ -171,7 +171,7 @@ CMA_ES = Trainer(
     settings=CMAESSettings,
     fills=FILLS,
     train=_train("baselines.cma_es:train_cma_es"),
-    check=_check(("cma",), lambda s: 0),
+    check=_check(("cma",), lambda s: 1),  # its seed seeds the generator of its worlds: kept apart too
 )
 
 __all__ = ["CMA_ES", "PPO", "SAC", "CMAESSettings", "PPOSettings", "SACSettings"]
