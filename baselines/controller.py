@@ -80,7 +80,9 @@ class PolicyController(Actor):
         p1, p2 = self.policy.act(observation)
         self.due = None
         self.decisions += 1
-        self.publish("motor.request", ActionRequest(self.grid.index(p1, p2), p1, p2, 0.0, self.latest[self.modalities[0]].tick))
+        self.publish(
+            "motor.request", ActionRequest(self.grid.index(p1, p2), p1, p2, 0.0, self.latest[self.modalities[0]].tick)
+        )
 
 
 def _build(context: ControlContext) -> None:
@@ -96,7 +98,9 @@ def _build(context: ControlContext) -> None:
     width = sum(len(bounds[0]) for bounds in (m.bounds(context.params) for m in context.modalities))
     if policy.observations != width:
         raise InputError(f"{where}: {path} takes {policy.observations} observations, the robot's percepts are {width}")
-    context.system.spawn(PolicyController, "controller.policy", policy, context.grid, [m.name for m in context.modalities])
+    context.system.spawn(
+        PolicyController, "controller.policy", policy, context.grid, [m.name for m in context.modalities]
+    )
 
 
 POLICY = ControlProcess(

@@ -128,12 +128,19 @@ def policy_from_dict(data: Any, where: str) -> Policy:
     for i, raw in enumerate(data.get("layers") or [], 1):
         if not isinstance(raw, Mapping):
             raise ValueError(f"{where}: layer {i}: expected a table")
-        weight, bias = _decode(raw.get("weight"), f"{where}: layer {i} weight"), _decode(raw.get("bias"), f"{where}: layer {i} bias")
+        weight, bias = (
+            _decode(raw.get("weight"), f"{where}: layer {i} weight"),
+            _decode(raw.get("bias"), f"{where}: layer {i} bias"),
+        )
         activation = raw.get("activation", "identity")
         if activation not in ACTIVATIONS:
-            raise ValueError(f"{where}: layer {i}: activation {activation!r} (expected one of {', '.join(ACTIVATIONS)})")
+            raise ValueError(
+                f"{where}: layer {i}: activation {activation!r} (expected one of {', '.join(ACTIVATIONS)})"
+            )
         if weight.ndim != 2 or weight.shape[1] != width or bias.shape != (weight.shape[0],):
-            raise ValueError(f"{where}: layer {i}: weight {weight.shape} and bias {bias.shape} do not take {width} inputs")
+            raise ValueError(
+                f"{where}: layer {i}: weight {weight.shape} and bias {bias.shape} do not take {width} inputs"
+            )
         if not (np.all(np.isfinite(weight)) and np.all(np.isfinite(bias))):
             raise ValueError(f"{where}: layer {i}: weights must be finite")
         layers.append(Layer(weight, bias, activation))

@@ -48,7 +48,13 @@ def _seed() -> Any:
 def _episode_seconds(default: float, source: str) -> Any:
     return field(
         default=default,
-        metadata={"unit": "s", "doc": "simulated time of each training episode", "gt": 0.0, "le": 1e6, "source": source},
+        metadata={
+            "unit": "s",
+            "doc": "simulated time of each training episode",
+            "gt": 0.0,
+            "le": 1e6,
+            "source": source,
+        },
     )
 
 
@@ -66,14 +72,25 @@ class PPOSettings:
         default=128,
         metadata={"doc": "steps per environment between updates", "ge": 1, "source": "ours: 512 samples per update"},
     )
-    learning_epochs: int = field(default=10, metadata={"doc": "passes over each rollout", "ge": 1, "source": "Schulman et al. 2017"})
-    mini_batches: int = field(default=8, metadata={"doc": "mini-batches per pass", "ge": 1, "source": "ours: 64 samples each"})
-    discount: float = field(
-        default=0.99, metadata={"doc": "discount per step (~3 s of action)", "gt": 0.0, "le": 1.0, "source": "Schulman et al. 2017"}
+    learning_epochs: int = field(
+        default=10, metadata={"doc": "passes over each rollout", "ge": 1, "source": "Schulman et al. 2017"}
     )
-    gae_lambda: float = field(default=0.95, metadata={"doc": "GAE λ", "ge": 0.0, "le": 1.0, "source": "Schulman et al. 2017"})
-    learning_rate: float = field(default=3e-4, metadata={"doc": "Adam's step size", "gt": 0.0, "source": "Schulman et al. 2017"})
-    entropy: float = field(default=0.0, metadata={"doc": "entropy bonus scale", "ge": 0.0, "source": "Schulman et al. 2017 (MuJoCo)"})
+    mini_batches: int = field(
+        default=8, metadata={"doc": "mini-batches per pass", "ge": 1, "source": "ours: 64 samples each"}
+    )
+    discount: float = field(
+        default=0.99,
+        metadata={"doc": "discount per step (~3 s of action)", "gt": 0.0, "le": 1.0, "source": "Schulman et al. 2017"},
+    )
+    gae_lambda: float = field(
+        default=0.95, metadata={"doc": "GAE λ", "ge": 0.0, "le": 1.0, "source": "Schulman et al. 2017"}
+    )
+    learning_rate: float = field(
+        default=3e-4, metadata={"doc": "Adam's step size", "gt": 0.0, "source": "Schulman et al. 2017"}
+    )
+    entropy: float = field(
+        default=0.0, metadata={"doc": "entropy bonus scale", "ge": 0.0, "source": "Schulman et al. 2017 (MuJoCo)"}
+    )
     hidden: tuple[int, ...] = field(
         default=(64, 64), metadata={"doc": "hidden layer widths of actor and critic", "source": "Schulman et al. 2017"}
     )
@@ -88,15 +105,26 @@ class SACSettings:
     seed: int = _seed()
     episode_seconds: float = _episode_seconds(600.0, "paper §5.1: the task's 10-minute episode")
     envs: int = field(default=1, metadata={"doc": "environments stepped together", "ge": 1, "le": 64})
-    batch_size: int = field(default=256, metadata={"doc": "replayed transitions per update", "ge": 1, "source": "Haarnoja et al. 2018"})
+    batch_size: int = field(
+        default=256, metadata={"doc": "replayed transitions per update", "ge": 1, "source": "Haarnoja et al. 2018"}
+    )
     random_steps: int = field(
         default=1000,
-        metadata={"doc": "uniformly random actions before learning starts", "ge": 0, "source": "ours: 1000 (Haarnoja: 10 000 of 1 M)"},
+        metadata={
+            "doc": "uniformly random actions before learning starts",
+            "ge": 0,
+            "source": "ours: 1000 (Haarnoja: 10 000 of 1 M)",
+        },
     )
-    discount: float = field(default=0.99, metadata={"doc": "discount per step", "gt": 0.0, "le": 1.0, "source": "Haarnoja et al. 2018"})
-    learning_rate: float = field(default=3e-4, metadata={"doc": "Adam's step size", "gt": 0.0, "source": "Haarnoja et al. 2018"})
+    discount: float = field(
+        default=0.99, metadata={"doc": "discount per step", "gt": 0.0, "le": 1.0, "source": "Haarnoja et al. 2018"}
+    )
+    learning_rate: float = field(
+        default=3e-4, metadata={"doc": "Adam's step size", "gt": 0.0, "source": "Haarnoja et al. 2018"}
+    )
     hidden: tuple[int, ...] = field(
-        default=(256, 256), metadata={"doc": "hidden layer widths of actor and critics", "source": "Haarnoja et al. 2018"}
+        default=(256, 256),
+        metadata={"doc": "hidden layer widths of actor and critics", "source": "Haarnoja et al. 2018"},
     )
     activation: str = field(default="relu", metadata={"doc": "hidden activation", "choices": ("tanh", "relu")})
 
@@ -113,7 +141,9 @@ class CMAESSettings:
     sigma0: float = field(
         default=0.5, metadata={"doc": "initial step size (the parameters start at 0)", "gt": 0.0, "source": "ours"}
     )
-    popsize: int = field(default=0, metadata={"doc": "candidates per generation (0: cma's default, 4 + 3 ln 26 = 13)", "ge": 0})
+    popsize: int = field(
+        default=0, metadata={"doc": "candidates per generation (0: cma's default, 4 + 3 ln 26 = 13)", "ge": 0}
+    )
 
 
 def _needs(*modules: str) -> None:

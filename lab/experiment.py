@@ -157,7 +157,9 @@ def plan_episodes(spec: ExperimentSpec, directory: Path | None = None) -> Episod
         training = read_training(condition.train, where, evaluation_seeds) if condition.train else None
         if training is not None:
             if training.trainer.fills in condition.overrides:
-                raise ScenarioError(f"{where} set: {training.trainer.fills} is the trained file (its train table sets it)")
+                raise ScenarioError(
+                    f"{where} set: {training.trainer.fills} is the trained file (its train table sets it)"
+                )
             overrides[training.trainer.fills] = f"{TRAINED_FOLDER}/{condition.name}.json"
         scenario = _load_condition(condition, overrides, where)
         resolved = _resolved(scenario)
@@ -165,7 +167,12 @@ def plan_episodes(spec: ExperimentSpec, directory: Path | None = None) -> Episod
             path = trained_path(directory if directory is not None else Path(), condition.name)
             recipe = {"train": training.recipe(), "scenario": resolved}
             task = TrainingTask(
-                condition.name, condition.scenario, dict(condition.overrides), training.settings, str(path), evaluation_seeds
+                condition.name,
+                condition.scenario,
+                dict(condition.overrides),
+                training.settings,
+                str(path),
+                evaluation_seeds,
             )
             trainings[condition.name] = (task, training, recipe)
             resolved = {**resolved, "train": training.recipe()}

@@ -104,7 +104,11 @@ class ExperimentData:
         if self.is_group(name):
             means = (_mean_series(self.series(c, metric)) for c in self.spec.members(name))
             return [m for m in means if m]
-        return [list(e["figures"][metric]) for e in self.episodes.get(name, []) if isinstance(e["figures"].get(metric), list)]
+        return [
+            list(e["figures"][metric])
+            for e in self.episodes.get(name, [])
+            if isinstance(e["figures"].get(metric), list)
+        ]
 
     def episode_count(self, name: str) -> int:
         """How many episodes a condition, or a group's members together, has."""
@@ -553,7 +557,9 @@ def _per_group(report: Report) -> list[str]:
         d = describe(means)
         spread = f"{_num(min(means))} to {_num(max(means))}" if means else "—"
         episodes = str(data.episode_count(group.name))
-        rows.append([group.name, str(len(group.conditions)), episodes, str(d.n), _num(d.mean), _num(d.sd), _ci(d), spread])
+        rows.append(
+            [group.name, str(len(group.conditions)), episodes, str(d.n), _num(d.mean), _num(d.sd), _ci(d), spread]
+        )
     header = ["group", "conditions", "episodes", "n", "mean", "sd", "95% CI", "conditions' means"]
     lines += _table(header, rows, [False] + [True] * (len(header) - 1)) + [""]
     lines += [
@@ -561,7 +567,10 @@ def _per_group(report: Report) -> list[str]:
         "comparisons and its claims use their means, not the pooled episodes, which are not independent.",
         "",
     ]
-    lines += [f"- **{g.name}** ({', '.join(g.conditions)}){': ' + g.description if g.description else ''}" for g in spec.groups]
+    lines += [
+        f"- **{g.name}** ({', '.join(g.conditions)}){': ' + g.description if g.description else ''}"
+        for g in spec.groups
+    ]
     return lines + [""]
 
 

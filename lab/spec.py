@@ -177,7 +177,9 @@ class ClaimSection:
 class GroupSection:
     """One ``[[group]]`` table: conditions whose episodes are pooled under one name."""
 
-    name: str = field(default="", metadata={"doc": "the group's name in claims, figures and reports", "check": _name_check})
+    name: str = field(
+        default="", metadata={"doc": "the group's name in claims, figures and reports", "check": _name_check}
+    )
     conditions: tuple[str, ...] = field(default=(), metadata={"doc": "the conditions pooled (every seed of each)"})
     description: str = field(default="", metadata={"doc": "what the group is, for the report"})
 
@@ -361,7 +363,7 @@ def _conditions(table: Mapping[str, Any], source: str) -> list[Condition]:
         train = raw.get("train", {})
         if not isinstance(train, dict) or (train and not isinstance(train.get("trainer"), str)):
             raise ScenarioError(
-                f"{where} train: expected a table naming its trainer, e.g. train = {{ trainer = \"ppo\", steps = 15000 }}"
+                f'{where} train: expected a table naming its trainer, e.g. train = {{ trainer = "ppo", steps = 15000 }}'
             )
         conditions.append(Condition(section.name, section.scenario, section.description, overrides, dict(train)))
     return conditions

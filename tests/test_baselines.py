@@ -139,7 +139,9 @@ def test_a_policy_episode_is_deterministic(tmp_path: Path) -> None:
 
 def test_a_policy_that_does_not_fit_the_robot_is_refused(tmp_path: Path) -> None:
     policy = random_policy()
-    narrow = Policy(policy.offset[:4], policy.scale[:4], 5.0, (Layer(np.zeros((2, 4), np.float32), np.zeros(2, np.float32)),))
+    narrow = Policy(
+        policy.offset[:4], policy.scale[:4], 5.0, (Layer(np.zeros((2, 4), np.float32), np.zeros(2, np.float32)),)
+    )
     path = save_policy(narrow, tmp_path / "p.json")
     with pytest.raises(InputError, match="takes 4 observations, the robot's percepts are 12"):
         schemabot.run("random", duration=1.0, overrides=policy_overrides(path))
@@ -191,7 +193,9 @@ def test_skrl_trains_a_policy_file_that_evaluates_deterministically(tmp_path: Pa
     policy = load_policy(task.path)
     assert [layer.weight.shape for layer in policy.layers] == [(16, 12), (2, 16)]
     assert policy.created_by["algorithm"] == name and policy.training["samples"]
-    runs = [schemabot.run("random", seed=2, duration=10.0, overrides=policy_overrides(Path(task.path))) for _ in range(2)]
+    runs = [
+        schemabot.run("random", seed=2, duration=10.0, overrides=policy_overrides(Path(task.path))) for _ in range(2)
+    ]
     assert runs[0].accumulated_reward == runs[1].accumulated_reward
     assert runs[0].summary["policy_decisions"] > 0
 
@@ -258,7 +262,9 @@ def test_an_experiment_trains_its_conditions_once_and_resumes_without_training(t
     assert header["fingerprint"]["conditions"]["es-a"]["controller"]["policy"] == "trained/es-a.json"
     assert "policy" not in header["fingerprint"]["conditions"]["random"]["controller"]  # older fingerprints hold
 
-    again = run_experiment(load_experiment(str(spec_path)), ExperimentOptions(out=out, resume=True, workers=1, progress=None))
+    again = run_experiment(
+        load_experiment(str(spec_path)), ExperimentOptions(out=out, resume=True, workers=1, progress=None)
+    )
     assert again.ran == 0 and (recipe.stat().st_mtime_ns, (out / "trained" / "es-a.json").read_bytes()) == stamp
 
 
@@ -276,12 +282,19 @@ def test_a_trained_file_of_another_recipe_is_refused(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("change", "says"),
     [
-        (('trainer = "cma-es", steps = 30, seed = 10000', 'trainer = "dqn", steps = 30, seed = 10000'), "trainer 'dqn' is not a trainer"),
+        (
+            ('trainer = "cma-es", steps = 30, seed = 10000', 'trainer = "dqn", steps = 30, seed = 10000'),
+            "trainer 'dqn' is not a trainer",
+        ),
         (("seed = 10000", "seed = 2"), "include evaluation seed 2"),
         (("steps = 30, seed = 10000", "steps = 0, seed = 10000"), "steps"),
-        (('set = { controller.kind = "policy" }\ntrain = { trainer = "cma-es", steps = 30, seed = 10000',
-          'set = { controller.kind = "policy", controller.policy = "x.json" }\ntrain = { trainer = "cma-es", steps = 30, seed = 10000'),
-         "controller.policy is the trained file"),
+        (
+            (
+                'set = { controller.kind = "policy" }\ntrain',
+                'set = { controller.kind = "policy", controller.policy = "x" }\ntrain',
+            ),
+            "controller.policy is the trained file",
+        ),
     ],
 )
 def test_a_bad_train_table_is_refused_with_one_line_before_anything_is_written(
