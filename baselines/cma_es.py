@@ -19,6 +19,7 @@ from __future__ import annotations
 from typing import Any
 
 import cma
+import gymnasium
 import numpy as np
 
 from baselines.environment import training_env
@@ -54,6 +55,7 @@ def train_cma_es(task: Any) -> Policy:
     s = task.settings
     env = training_env(task.scenario, task.overrides, s.episode_seconds)
     space = env.observation_space
+    assert isinstance(space, gymnasium.spaces.Box)
     offset = (np.asarray(space.high) + np.asarray(space.low)) / 2.0
     scale = (np.asarray(space.high) - np.asarray(space.low)) / 2.0
     created_by = {"algorithm": "cma-es", "library": f"cma {cma.__version__}"}

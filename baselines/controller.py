@@ -3,7 +3,8 @@
 It is how a baseline trained in the Gymnasium environment is scored by ``schemabot run`` and
 ``schemabot experiment`` — the yardstick of every other control process — and how a trained
 policy can be watched (``schemabot run random --set 'controller.kind="policy"' --set
-'controller.policy="PATH"' --view``).
+'controller.policy="PATH"' --view``).  Registered through the ``schemabot.controllers`` entry
+point (pyproject.toml), like any package's process.
 
 Timing, as in the environment.  A step of ``schemabot/Forage-v0`` is one DMP action to
 convergence, and the agent chooses the next action on the percepts of the tick the action
@@ -12,7 +13,7 @@ motor tick k, half a tick after the world), the controller waits for the percept
 k + 1 of every modality and requests the action they give; the motor starts it on its tick
 k + 1, half a tick later.  So the actions, the percepts they were chosen on and the reward are
 those of the environment playing the same policy after one idle tick (the motor's tick 0, on
-which nothing has been requested yet): ``tests/test_baselines.py`` holds this to 1e-9.
+which nothing has been requested yet): ``tests/test_baselines.py`` holds this.
 
 Like the forager and the forward-search planner, a policy sees all modalities at once: outside
 the paper's constraint 3 on purpose, to be compared with.  It acts only when the motor is idle
@@ -38,7 +39,7 @@ class PolicySettings:
     policy: str = field(
         default="",
         metadata={
-            "doc": "policy: a trained policy file (schemabot baselines writes them), a path",
+            "doc": "policy: a trained policy file (an experiment's train table writes one; docs/rl.md), a path",
             "source": "ours",
             # a key added after experiments were run: left out of their fingerprints while unset
             "fingerprint_omitted_when": "",
@@ -50,6 +51,8 @@ class PolicyController(Actor):
     """``controller.policy``: the policy's action on the percepts of the tick after the motor became idle."""
 
     kind = "controller.policy"
+    kept_on_restart = ("decisions",)  # its figure (runtime.actor.Actor)
+    restart_loses = "nothing it needs: it is handed the last action event and percepts again"
 
     def __init__(self, policy: Policy, grid: RegionGrid, modalities: Sequence[str]) -> None:
         self.policy = policy
@@ -90,7 +93,7 @@ def _build(context: ControlContext) -> None:
     where = f"{context.scenario.source}: [controller] policy"
     path = context.settings.policy
     if not path:
-        raise InputError(f"{where}: no policy file given (set controller.policy to a file `schemabot baselines` wrote)")
+        raise InputError(f"{where}: no policy file given (set controller.policy to a trained policy file: docs/rl.md)")
     try:
         policy = load_policy(path)
     except InputError as exc:
@@ -107,7 +110,7 @@ POLICY = ControlProcess(
     name="policy",
     settings=PolicySettings,
     accept_while_busy=False,
-    doc="a trained policy file (PPO, SAC, CMA-ES: schemabot baselines) whenever the motor is idle",
+    doc="a trained policy file (PPO, SAC, CMA-ES: docs/rl.md) whenever the motor is idle",
     build=_build,
     figures=lambda system: {"policy_decisions": system.actor("controller.policy").decisions},
 )

@@ -14,6 +14,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium
+import numpy as np
 
 ENV = "schemabot:schemabot/Forage-v0"  # Gymnasium's "module:id": imports the module that registers the id
 CURVE_LENGTH = 100000  # [episodes] kept per environment: more than any budget here makes
@@ -22,7 +23,7 @@ CURVE_LENGTH = 100000  # [episodes] kept per environment: more than any budget h
 def training_env(scenario: str, overrides: Mapping[str, Any], episode_seconds: float) -> gymnasium.Env:
     """One environment of the condition's world, episodes of ``episode_seconds`` [s], actions in [−1, 1]²."""
     env = gymnasium.make(ENV, scenario=scenario, duration=episode_seconds, overrides=dict(overrides))
-    env = gymnasium.wrappers.RescaleAction(env, -1.0, 1.0)
+    env = gymnasium.wrappers.RescaleAction(env, np.float64(-1.0), np.float64(1.0))
     return gymnasium.wrappers.RecordEpisodeStatistics(env, buffer_length=CURVE_LENGTH)
 
 

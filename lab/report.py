@@ -769,29 +769,26 @@ def _draw_sweep_lines(data: ExperimentData, spec: FigureSection, ax: Any) -> Non
     means as small open markers beside it (the spread between, e.g., training seeds)."""
     for i, label in enumerate(dict.fromkeys(spec.lines)):
         colour = f"C{i}"
-        points = []
+        points: list[tuple[float, float, float, float, int]] = []  # x, mean, CI low, CI high, n
         for name, x, line in zip(spec.conditions, spec.x, spec.lines, strict=True):
-            d = describe(data.values(name, spec.metric))
+            values = data.values(name, spec.metric)
+            d = describe(values)
             if line != label or d.mean is None:
                 continue
-            points.append((x, d))
-            members = data.spec.members(name)
-            if len(members) > 1:
-                means = [describe(data.values(c, spec.metric)).mean for c in members]
-                shown = [m for m in means if m is not None]
-                ax.plot([x] * len(shown), shown, "o", mfc="none", color=colour, markersize=4, alpha=0.7)
+            low, high = (d.ci_low, d.ci_high) if d.ci_low is not None and d.ci_high is not None else (d.mean, d.mean)
+            points.append((x, d.mean, low, high, d.n))
+            if data.is_group(name):  # its members' means (training seeds, say), as small open markers
+                ax.plot([x] * len(values), values, "o", mfc="none", color=colour, markersize=4, alpha=0.7)
         if not points:
             continue
-        n = ", ".join(str(d.n) for _, d in points)
-        xs, ds = [p[0] for p in points], [p[1] for p in points]
-        means = [d.mean for d in ds]
-        low = [d.ci_low if d.ci_low is not None else d.mean for d in ds]
-        high = [d.ci_high if d.ci_high is not None else d.mean for d in ds]
+        n = ", ".join(str(p[4]) for p in points)
+        xs, means = [p[0] for p in points], [p[1] for p in points]
+        lows, highs = [p[2] for p in points], [p[3] for p in points]
         if len(points) > 1:
             ax.plot(xs, means, "o-", color=colour, label=f"{label} (n = {n})")
-            ax.fill_between(xs, low, high, color=colour, alpha=0.2, linewidth=0)
+            ax.fill_between(xs, lows, highs, color=colour, alpha=0.2, linewidth=0)
         else:
-            error = [[means[0] - low[0]], [high[0] - means[0]]]
+            error = [[means[0] - lows[0]], [highs[0] - means[0]]]
             ax.errorbar(xs, means, yerr=error, fmt="s", capsize=4, color=colour, label=f"{label} (n = {n})")
 
 

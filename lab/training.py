@@ -119,7 +119,7 @@ def read_training(table: Mapping[str, Any], where: str, evaluation_seeds: tuple[
         raise ScenarioError(f"{where} train: trainer {name!r} is not a trainer (known: {listed})")
     trainer = known[name]
     body = {key: value for key, value in table.items() if key != "trainer"}
-    settings = build_section(trainer.settings, body, where=f"{where} train")
+    settings: Any = build_section(trainer.settings, body, where=f"{where} train")
     if trainer.check is not None:
         trainer.check(settings, evaluation_seeds)
     return Training(trainer, settings)

@@ -23,6 +23,7 @@ BUNDLED = [
     "no-walls",
     "obstacle-target",
     "region-size",
+    "rl-baselines",
     "training-size",
     "wall-reward",
 ]
