@@ -69,7 +69,8 @@ def test_a_paused_stepped_and_paced_run_is_the_same_run(tmp_path):
     def page(ws, run):
         ws.send('{"cmd": "pause"}')
         held = frames_until(ws, lambda m: m["type"] == "frame" and m["tick"] == 0)
-        assert held["state"]["paused"] and len(held["regions"]) == 50 and held["selected"] == []
+        assert held["state"]["paused"] and held["state"]["stopped"]
+        assert len(held["regions"]) == 50 and held["selected"] == []
         for _ in range(4):
             ws.send('{"cmd": "step"}')
         frames_until(ws, lambda m: m["type"] == "frame" and m["tick"] == 4)
@@ -92,7 +93,10 @@ def test_a_pause_after_running_free_holds_the_run_and_changes_nothing(tmp_path):
         ws.send('{"cmd": "pace", "speed": 0}')
         frames_until(ws, lambda m: m["type"] == "frame" and m["tick"] >= 10)
         ws.send('{"cmd": "pause"}')
-        held = frames_until(ws, lambda m: m["type"] == "frame" and m["state"]["paused"])
+        # the frame the run stopped at: a frame made after the pause arrived but before the run
+        # reached its hold says "paused" and not yet "stopped" (a step counts from the stop)
+        held = frames_until(ws, lambda m: m["type"] == "frame" and m["state"]["stopped"])
+        assert held["state"]["paused"]
         assert not held["state"]["ended"] and held["tick"] < 60 * duration - 1  # held, not run to the end
         ws.send('{"cmd": "step", "ticks": 2}')
         frames_until(ws, lambda m: m["type"] == "frame" and m["tick"] == held["tick"] + 2)

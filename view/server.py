@@ -8,7 +8,9 @@ messages:
 * server → page: ``{"type": "hello", ...}`` once (the world's geometry, the colours, the
   run, and for a replay its moments and reward curve), then ``{"type": "frame", ...}``
   (:meth:`view.state.Episode.frame_json` and the controls' state), and ``{"type":
-  "end"}`` when a live run ends;
+  "end"}`` when a live run ends.  A frame's ``state`` says ``paused`` (a pause or a step was
+  asked: the run will hold) and ``stopped`` (the run has reached the hold and this frame is
+  the tick it stopped at: the one a step counts from);
 * page → server: ``{"cmd": "ack"}`` after drawing a frame, and the controls: ``pause``,
   ``play``, ``step``, ``pace`` (``speed``: simulated s per wall s, 0 for as fast as
   possible), and for a replay ``seek`` (``t`` [s]), ``next`` / ``prev`` (the next or previous
@@ -383,6 +385,7 @@ class LiveView:
         self._cache: tuple[tuple[int, int], str] | None = None
         self.version = 0  # bumped when the shown frame changes (a control)
         self.ended = False
+        self.stopped: int | None = None  # the tick a held run stopped at, until a control moves the gate
         if gate is not None:
             gate.on_wait = self._held
             gate.hold_at(HOLD_PHASE * TICK_SECONDS)  # until a page says how to go: tick 0, whole
@@ -432,8 +435,16 @@ class LiveView:
     def _held(self) -> None:
         """A sleeper waits at the gate: once the motor's half-tick has run, the last tick is whole."""
         last = self.episode.ticks - 1
-        if last > self.shown and self.clock.now() >= (last + 0.5) * TICK_SECONDS - VIRTUAL_RESOLUTION:
+        if self.clock.now() < (last + 0.5) * TICK_SECONDS - VIRTUAL_RESOLUTION:
+            return
+        changed = last > self.shown
+        if self.gate is not None and self.gate.held and self.stopped != last:
+            self.stopped = last  # the run is at its hold (not paced: pacing makes sleepers wait too)
+            self.version += 1
+            changed = True
+        if last > self.shown:
             self._make_frame(last)
+        if changed:
             self.server.offer_all()
 
     def _make_frame(self, tick: int) -> None:
@@ -494,7 +505,8 @@ class LiveView:
         gate = self.gate
         if gate is None:
             return {"paused": False, "speed": getattr(self.clock, "speed", 1.0), "ended": self.ended}
-        return {"paused": gate.hold is not None, "speed": gate.speed, "ended": self.ended}
+        stopped = gate.held and self.stopped is not None and self.stopped == self.shown
+        return {"paused": gate.hold is not None, "stopped": stopped, "speed": gate.speed, "ended": self.ended}
 
     def control(self, page: _Page, message: dict[str, Any]) -> None:
         gate = self.gate
@@ -502,6 +514,7 @@ class LiveView:
             return  # on the real clock the page follows
         cmd = message.get("cmd")
         now = self.clock.now()
+        self.stopped = None  # the gate moves: the run stops again (and says so) where it next holds
         hold = (math.ceil(now / TICK_SECONDS - HOLD_PHASE - 1e-9) + HOLD_PHASE) * TICK_SECONDS
         if cmd == "pause":
             gate.hold_at(hold if gate.hold is None else gate.hold)
