@@ -46,6 +46,7 @@ once all have them), with a bid no schema's value reaches, so it runs to its end
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -273,6 +274,14 @@ def pooled_errors(errors: Sequence[PredictionErrors]) -> PooledErrors:
     return PooledErrors(count, math.sqrt(model / size), math.sqrt(naive / size), r2(model), r2(naive))
 
 
+# ours: the learning curves' bins.  A sample is scored before the schema learns from it, by the model
+# it acted with; the k-th sample of a schema (k = 1, 2, ...) falls in the first bin whose upper
+# edge is ≥ k (the last bin is open), and in the time window [w·ERROR_WINDOW, (w+1)·ERROR_WINDOW) of
+# the instant it was taken.
+SAMPLE_BINS = (10, 25, 50, 100, 200, 400)  # [samples per schema] upper edges
+ERROR_WINDOW = 300.0  # [s] simulated
+
+
 class SchemaLearner:
     """One schema's learning state: its fit, the model it predicts with, its sample count and errors.
 
@@ -280,7 +289,7 @@ class SchemaLearner:
     goes on from what it had learnt, as its integrator's cell in the competition does.
     """
 
-    __slots__ = ("rls", "model", "prior", "min_samples", "rank", "errors")
+    __slots__ = ("rls", "model", "prior", "min_samples", "rank", "errors", "by_samples", "by_window")
 
     def __init__(self, prior: LinearSchemaModel, rls: RecursiveLeastSquares, min_samples: int) -> None:
         self.prior = prior
@@ -289,6 +298,8 @@ class SchemaLearner:
         self.min_samples = min_samples
         self.rank = 0  # of the last fit
         self.errors = PredictionErrors()
+        self.by_samples = [PredictionErrors() for _ in range(len(SAMPLE_BINS) + 1)]  # the same, per SAMPLE_BINS bin
+        self.by_window: dict[int, PredictionErrors] = {}  # the same, per ERROR_WINDOW of simulated time
 
     @classmethod
     def for_mode(cls, section: LearningSection, start: LinearSchemaModel) -> SchemaLearner:
@@ -307,12 +318,22 @@ class SchemaLearner:
         """Whether the schema predicts with its own fit (it has ``min_samples`` samples)."""
         return self.rls.samples >= self.min_samples
 
-    def learn(self, m: Sequence[float], p1: float, p2: float, target: Sequence[float]) -> LinearSchemaModel | None:
-        """Score the sample (m, p, target) against the current prediction, then learn from it.
+    def learn(
+        self, m: Sequence[float], p1: float, p2: float, target: Sequence[float], at: float = 0.0
+    ) -> LinearSchemaModel | None:
+        """Score the sample (m, p, target), taken at simulated time ``at`` [s], against the current
+        prediction, then learn from it.
 
         Returns the new model when the schema's prediction changed (it counts), else None.
         """
-        self.errors.add(self.model.predict_one(m, p1, p2), m, target)
+        predicted = self.model.predict_one(m, p1, p2)
+        self.errors.add(predicted, m, target)
+        self.by_samples[bisect.bisect_left(SAMPLE_BINS, self.rls.samples + 1)].add(predicted, m, target)
+        window = int(at // ERROR_WINDOW)
+        errors = self.by_window.get(window)
+        if errors is None:
+            errors = self.by_window[window] = PredictionErrors()
+        errors.add(predicted, m, target)
         self.rls.update((*m, p1, p2, 1.0), target)
         if not self.counts:
             return None
@@ -327,11 +348,13 @@ def exploration_share(decisions: int, share: float, half_life: float) -> float:
 
 
 __all__ = [
+    "ERROR_WINDOW",
     "EXPLORATION_BID",
     "LEARNING_MODES",
     "LearningSection",
     "PooledErrors",
     "PredictionErrors",
+    "SAMPLE_BINS",
     "RecursiveLeastSquares",
     "SchemaLearner",
     "exploration_share",

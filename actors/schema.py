@@ -43,7 +43,7 @@ from actors.messages import ActionEvent, Percept, RegionValue
 from actors.region_grid import REGION_LOST_WHEN, RegionGrid
 from actors.schema_model import LinearSchemaModel, SchemaModels
 from runtime import LATEST, Actor, Envelope, InputError, fifo
-from world import ModalReward
+from world import TICK_SECONDS, ModalReward
 from world.reward import affine_action_gains, affine_reward
 
 
@@ -213,7 +213,7 @@ class LearningSchemaActor(SchemaActor):
         action, m, p1, p2 = start
         target = self.closest if self.closest_target else self.latest
         assert target is not None  # a start percept implies a latest one
-        model = self.learner.learn(m, p1, p2, target)
+        model = self.learner.learn(m, p1, p2, target, tick * TICK_SECONDS)
         if model is not None:
             self.model = model
             centre, gains = self.valuation(self.reward)

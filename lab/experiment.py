@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from lab.episodes import EPISODES_FILE, FORMAT, EpisodeAppender, EpisodesFile, read_episodes
-from lab.spec import ExperimentSpec
+from lab.spec import ExperimentSpec, figure_name
 from runtime.arguments import format_duration
 from runtime.clock import wall_time
 from runtime.config import section_to_dict
@@ -198,7 +198,7 @@ def _check_metrics(spec: ExperimentSpec, figures: Mapping[str, Mapping[str, Any]
 
     def check(metric: str, conditions: Iterable[str], where: str) -> None:
         derived = spec.derived(metric)
-        parts = (derived.numerator, derived.denominator) if derived else (metric,)
+        parts = derived.parts if derived else (figure_name(metric),)
         for condition in conditions:
             for part in parts:
                 if part not in figures[condition]:

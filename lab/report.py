@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from lab.episodes import EPISODES_FILE, EpisodesFile, read_episodes
-from lab.spec import ClaimSection, ExperimentSpec, FigureSection, spec_from_table
+from lab.spec import ClaimSection, ExperimentSpec, FigureSection, figure_value, spec_from_table
 from lab.stats import (
     MIN_SPREAD_SAMPLE,
     TEST_NAMES,
@@ -76,7 +76,14 @@ class ExperimentData:
     def value(self, figures: dict[str, Any], metric: str) -> float | None:
         derived = self.spec.derived(metric)
         if derived is None:
-            return _number(figures.get(metric))
+            return _number(figure_value(figures, metric))
+        if derived.curve:  # a window: what the series gained from start to end
+            curve = figures.get(derived.curve)
+            first, last = round(derived.start), round(derived.end)
+            if not isinstance(curve, list) or len(curve) <= last:
+                return None
+            a, b = _number(curve[first]), _number(curve[last])
+            return None if a is None or b is None else b - a
         numerator = _number(figures.get(derived.numerator))
         denominator = _number(figures.get(derived.denominator))
         if numerator is None or not denominator:
@@ -413,6 +420,8 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]], right: Sequence
 
 def _label(spec: ExperimentSpec, metric: str) -> str:
     derived = spec.derived(metric)
+    if derived is not None and derived.curve:
+        return f"{metric} ({derived.curve} from {derived.start:g} to {derived.end:g} s)"
     return f"{metric} ({derived.numerator}/{derived.denominator})" if derived else metric
 
 
@@ -647,16 +656,30 @@ def _draw_curve(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
         if not records:
             continue
         length = min(len(r["figures"][spec.metric]) for r in records)
-        curves = [[float(v) for v in r["figures"][spec.metric][:length]] for r in records]
-        t = [float(i) for i in range(length)]
+        if spec.x:
+            length = min(length, len(spec.x))
+        curves = [[_nan_if_none(v) for v in r["figures"][spec.metric][:length]] for r in records]
+        t = list(spec.x[:length]) if spec.x else [float(i) for i in range(length)]
         ends = [_number(r["figures"].get(spec.end_metric)) for r in records] if spec.end_metric else []
-        if ends and all(e is not None for e in ends) and duration > length - 1:
+        if ends and all(e is not None for e in ends) and duration > length - 1 and not spec.x:
             curves = [c + [e] for c, e in zip(curves, ends, strict=True) if e is not None]
             t.append(duration)
+        if spec.per > 0:  # a rate: what each window of `per` seconds gained, drawn at the window's end
+            step = max(1, round(spec.per))
+            curves = [[c[i] - c[i - step] for i in range(step, len(c), step)] for c in curves]
+            t = t[step::step]
         mean, low, high = describe_curves(curves)
-        (line,) = ax.plot(t, mean, label=f"{name} (n = {len(curves)})")
+        (line,) = ax.plot(t, mean, marker="o" if spec.x else None, label=f"{name} (n = {len(curves)})")
         ax.fill_between(t, low, high, color=line.get_color(), alpha=0.2, linewidth=0)
+    if spec.x:
+        ax.set_xscale(spec.xscale)
+        ax.set_xticks(list(spec.x), [f"{x:g}" for x in spec.x])
+        ax.minorticks_off()
     ax.set_xlabel(spec.xlabel or "simulated time [s]")
+
+
+def _nan_if_none(value: Any) -> float:
+    return math.nan if value is None else float(value)
 
 
 def _draw_bars(data: ExperimentData, spec: FigureSection, ax: Any) -> None:

@@ -115,12 +115,23 @@ class ConditionSection:
 
 @dataclass(frozen=True, slots=True)
 class MetricSection:
-    """One ``[[metric]]`` table: a figure derived from two episode figures, numerator / denominator."""
+    """One ``[[metric]]`` table: a figure derived from episode figures — a ratio (numerator /
+    denominator) or a window of a per-second series (what ``curve`` gained from ``start`` to ``end``)."""
 
     name: str = field(default="", metadata={"doc": "name of the derived figure", "check": _name_check})
-    numerator: str = field(default="", metadata={"doc": "episode figure divided"})
-    denominator: str = field(default="", metadata={"doc": "episode figure it is divided by (0 gives no value)"})
+    numerator: str = field(default="", metadata={"doc": "ratio: episode figure divided"})
+    denominator: str = field(default="", metadata={"doc": "ratio: episode figure it is divided by (0 gives no value)"})
+    curve: str = field(
+        default="", metadata={"doc": "window: a per-second series (t = 0, 1, 2, ... s), e.g. reward_curve"}
+    )
+    start: float = field(default=0.0, metadata={"unit": "s", "doc": "window: its first instant", "ge": 0.0})
+    end: float = field(default=0.0, metadata={"unit": "s", "doc": "window: its last instant (> start)", "ge": 0.0})
     doc: str = field(default="", metadata={"doc": "what it means, for the report"})
+
+    @property
+    def parts(self) -> tuple[str, ...]:
+        """The episode figures it is derived from."""
+        return (self.curve,) if self.curve else (self.numerator, self.denominator)
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,7 +145,18 @@ class FigureSection:
     metric: str = field(default="", metadata={"doc": "episode figure drawn (curve: a list sampled every second)"})
     title: str = field(default="", metadata={"doc": "figure title"})
     conditions: tuple[str, ...] = field(default=(), metadata={"doc": "conditions drawn, in order (default: all)"})
-    x: tuple[float, ...] = field(default=(), metadata={"doc": "sweep: the x value of each condition"})
+    x: tuple[float, ...] = field(
+        default=(),
+        metadata={"doc": "sweep: the x value of each condition; curve: of each point of the series (default: t in s)"},
+    )
+    per: float = field(
+        default=0.0,
+        metadata={
+            "unit": "s",
+            "doc": "curve: drawn as what the series gained over each window of this many seconds, a rate (0: as it is)",
+            "ge": 0.0,
+        },
+    )
     xlabel: str = field(default="", metadata={"doc": "x axis label"})
     ylabel: str = field(default="", metadata={"doc": "y axis label (default: the metric)"})
     xscale: str = field(default="linear", metadata={"doc": "sweep: x axis scale", "choices": ("linear", "log")})
@@ -204,6 +226,23 @@ class ExperimentSpec:
 
     def derived(self, name: str) -> MetricSection | None:
         return next((m for m in self.metrics if m.name == name), None)
+
+
+def figure_value(figures: Mapping[str, Any], metric: str) -> Any:
+    """An episode figure by name; ``name[i]`` is the i-th element of a list figure (a learning
+    curve's bin, say), None when it has none."""
+    if metric.endswith("]") and "[" in metric:
+        name, _, index = metric[:-1].partition("[")
+        series = figures.get(name)
+        if isinstance(series, list) and index.isdigit() and int(index) < len(series):
+            return series[int(index)]
+        return None
+    return figures.get(metric)
+
+
+def figure_name(metric: str) -> str:
+    """The episode figure a metric reads: ``name`` for ``name[i]``."""
+    return metric.partition("[")[0] if metric.endswith("]") else metric
 
 
 def bundled_experiment_names() -> list[str]:
@@ -336,7 +375,16 @@ def _metrics(table: Mapping[str, Any], source: str) -> list[MetricSection]:
     for i, raw in enumerate(_array_of_tables(table, "metric", source), 1):
         where = f"{source}: [[metric]] {i}"
         metric = build_section(MetricSection, raw, where=where)
-        _require(metric, ("name", "numerator", "denominator"), where)
+        if metric.curve:  # a window
+            _require(metric, ("name",), where)
+            if metric.numerator or metric.denominator:
+                raise ScenarioError(
+                    f"{where}: a metric is a ratio (numerator, denominator) or a window (curve), not both"
+                )
+            if not metric.end > metric.start:
+                raise ScenarioError(f"{where} end = {metric.end:g}: expected an instant after start = {metric.start:g}")
+        else:
+            _require(metric, ("name", "numerator", "denominator"), where)
         if metric.name in (m.name for m in metrics):
             raise ScenarioError(f"{where}: metric {metric.name!r} is defined twice")
         metrics.append(metric)

@@ -170,15 +170,19 @@ def describe_curves(curves: Sequence[Sequence[float]]) -> tuple[np.ndarray, np.n
     """Pointwise mean and 95% CI of equally sampled curves (truncated to the shortest).
 
     Returns (mean, low, high), each of the shortest curve's length; with one curve the band
-    is the curve itself.
+    is the curve itself.  A point where a curve has no value (nan) is left out of that point's
+    mean and band (a learning curve's bin that an episode never reached).
     """
     length = min((len(c) for c in curves), default=0)
     data = np.asarray([list(c)[:length] for c in curves], dtype=float).reshape(len(curves), length)
-    mean = data.mean(axis=0) if len(curves) else np.zeros(0)
-    if len(curves) < 2:
-        return mean, mean.copy(), mean.copy()
-    sem = data.std(axis=0, ddof=1) / math.sqrt(len(curves))
-    half = scipy.stats.t.ppf(0.5 + CONFIDENCE / 2.0, len(curves) - 1) * sem
+    counts = np.isfinite(data).sum(axis=0)  # a point a curve has no value at (nan) is left out of it
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(counts > 0, np.nansum(data, axis=0) / np.maximum(counts, 1), np.nan)
+        if len(curves) < 2:
+            return mean, mean.copy(), mean.copy()
+        squares = np.nansum((data - mean) ** 2, axis=0)
+        sem = np.sqrt(squares / np.maximum(counts - 1, 1)) / np.sqrt(np.maximum(counts, 1))
+        half = np.where(counts >= 2, scipy.stats.t.ppf(0.5 + CONFIDENCE / 2.0, np.maximum(counts - 1, 1)) * sem, 0.0)
     return mean, mean - half, mean + half
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from actors.learning import LearningSection, PooledErrors, SchemaLearner, pooled_errors
+from actors.learning import ERROR_WINDOW, SAMPLE_BINS, LearningSection, PooledErrors, SchemaLearner, pooled_errors
 from actors.schema_model import SchemaKey, SchemaModels
 from learning.fitting import WORST_REGIONS_SHOWN, ModalityQuality, QualityReport, RegionQuality, _ratio
 
@@ -80,7 +80,10 @@ def learning_figures(
     learners: Mapping[SchemaKey, SchemaLearner], section: LearningSection, modalities: tuple[str, ...]
 ) -> dict[str, Any]:
     """The summary's figures of a run whose schemas learnt: samples taken (in all and per modality),
-    the schemas predicting with their own fit, and per modality the prequential RMSE and R²."""
+    the schemas predicting with their own fit, and per modality the prequential RMSE and R² — over
+    the run, and as learning curves: per bin of samples per schema (``SAMPLE_BINS``: the error of a
+    schema's k-th sample, predicted by the model of its k − 1 before) and per ``ERROR_WINDOW`` of
+    simulated time (None where a bin has no sample or no spread)."""
     figures: dict[str, Any] = {
         "learning_mode": section.mode,
         "learning_samples": sum(learner.samples for learner in learners.values()),
@@ -92,6 +95,18 @@ def learning_figures(
         figures[f"learning_samples_{modality}"] = sum(learner.samples for learner in mine)
         figures[f"learning_rmse_{modality}"] = _rounded(pooled.rmse_model)
         figures[f"learning_r2_{modality}"] = _rounded(pooled.r2_model)
+        # the learning curves: the same pooled errors per bin of samples per schema, and per window of time
+        by_samples = [pooled_errors([learner.by_samples[i] for learner in mine]) for i in range(len(SAMPLE_BINS) + 1)]
+        figures[f"learning_r2_by_samples_{modality}"] = [_rounded(e.r2_model) for e in by_samples]
+        figures[f"learning_rmse_by_samples_{modality}"] = [_rounded(e.rmse_model) for e in by_samples]
+        last = max((max(learner.by_window, default=-1) for learner in mine), default=-1)
+        by_window = [
+            pooled_errors([learner.by_window[w] for learner in mine if w in learner.by_window]) for w in range(last + 1)
+        ]
+        figures[f"learning_r2_by_window_{modality}"] = [_rounded(e.r2_model) for e in by_window]
+        figures[f"learning_rmse_by_window_{modality}"] = [_rounded(e.rmse_model) for e in by_window]
+    figures["learning_sample_bins"] = list(SAMPLE_BINS)  # upper edges; the last bin is open
+    figures["learning_error_window"] = ERROR_WINDOW
     return figures
 
 

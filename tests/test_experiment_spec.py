@@ -22,6 +22,7 @@ BUNDLED = [
     "lesions",
     "no-walls",
     "obstacle-target",
+    "online",
     "region-size",
     "training-size",
     "wall-reward",
