@@ -28,6 +28,8 @@ BUNDLED = [
     "wall-reward",
 ]
 
+LONG_EPISODES = {"online": 3600.0}  # [s]: the issue asks 60-minute episodes of learning
+
 MINIMAL = """
 [experiment]
 seeds = 2
@@ -50,7 +52,8 @@ def test_the_bundled_experiments_load_with_the_paper_protocol():
     for name in BUNDLED:
         spec = load_experiment(name)
         metric = "accumulated_reward_contact" if name == "wall-reward" else "accumulated_reward"
-        assert (spec.seeds, spec.duration, spec.header.metric) == (20, 600.0, metric)
+        duration = LONG_EPISODES.get(name, 600.0)  # [s] the paper's 10 minutes, but where learning needs longer
+        assert (spec.seeds, spec.duration, spec.header.metric) == (20, duration, metric)
         assert spec.claims and spec.figures
 
 
