@@ -198,7 +198,7 @@ def test_an_unknown_experiment_lists_the_bundled_ones(capsys):
     err = capsys.readouterr().err
     assert err == (
         "schemabot experiment: error: no bundled experiment named 'figure6' (bundled: figure5-left, "
-        "figure5-right, leak-tau, lesions, no-walls, obstacle-target, region-size, training-size, wall-reward; "
+        "figure5-right, leak-tau, lesions, no-walls, obstacle-target, online, region-size, training-size, wall-reward; "
         "or give a path to a .toml file)\n"
     )
 
