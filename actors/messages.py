@@ -101,6 +101,16 @@ class ResetRobot:
 
 
 @message
+class WorldChanged:
+    """``world.change``: a scheduled change of the world (a scenario's ``[[event]]``) took effect
+    at ``tick``, before that tick's physics step; ``changes`` are [world] keys and their new values."""
+
+    tick: int
+    changes: tuple[tuple[str, float], ...]
+    description: str
+
+
+@message
 class RegionValue:
     """``blackboard.region`` (verbose, off by default): one region's summed value this tick."""
 

@@ -24,13 +24,14 @@ from functools import reduce
 from operator import add
 from typing import Any
 
-from actors.messages import MotorCommand, ResetRobot
+from actors.messages import MotorCommand, ResetRobot, WorldChanged
 from actors.modality import Modality, Percept, raw_sources
 from actors.perception import clip_to_bounds
 from actors.randomness import actor_seed_sequence
 from runtime import LATEST, Actor, Envelope, InputError, fifo
 from world import TICK_HZ, TICK_SECONDS, ModalReward, World, WorldCannotRun, WorldParams
 
+EVENT_TOLERANCE = 1e-9  # [s] an [[event]] at t = k/60 s is due at tick k, whatever the rounding of k/60
 CONTACT_GAP = 0.02  # [m] ours: a true rim-to-wall distance below this counts as contact (wall_contact_seconds)
 # What the world itself counts (world.World's properties): a restart folds them into the world actor's figures.
 WORLD_COUNTS = ("prey_eaten", "prey_touches", "predator_catches", "wall_contacts", "distance_travelled")
@@ -94,8 +95,16 @@ class WorldActor(Actor):
         "its episode: the arena, creatures and robot laid out anew (a fresh seed); the figures add up over the episodes"
     )
 
-    def __init__(self, params: WorldParams, reward: ModalReward, modalities: Sequence[Modality]) -> None:
+    def __init__(
+        self,
+        params: WorldParams,
+        reward: ModalReward,
+        modalities: Sequence[Modality],
+        events: Sequence[tuple[float, Mapping[str, Any], str]] = (),
+    ) -> None:
         self.params = params
+        # the scheduled changes ([[event]] tables of [world]): (at [s], changes, description), by instant
+        self.events = tuple(sorted(events, key=lambda event: event[0]))
         self.reward = reward
         self.modalities = tuple(modalities)
         self.sources = raw_sources(self.modalities)  # what is published each tick, in this order
@@ -120,6 +129,7 @@ class WorldActor(Actor):
             self.world.reset(actor_seed_sequence(self.seed, self.seed_key))
         except WorldCannotRun as exc:  # bad input: the runtime stops the run with one line, exit 2
             raise InputError(f"[world]: the world cannot be laid out with these parameters: {exc}") from None
+        self.pending = list(self.events)  # a restarted world lays out anew, then takes every change due at once
         self.true_rewards = TrueModalRewards(self.modalities, self.params, self.reward)
         self._half = self.params.region_half_size  # [m] the central region is [-half, half]² (§4.1)
         self.subscribe("motor.command", LATEST)
@@ -143,6 +153,8 @@ class WorldActor(Actor):
 
     def on_tick(self, tick: int) -> None:
         world = self.world
+        if self.pending and self.pending[0][0] <= tick * TICK_SECONDS + EVENT_TOLERANCE:
+            self._change(tick)
         if tick > 0:
             world.step(TICK_SECONDS)
         raws = {}
@@ -173,6 +185,14 @@ class WorldActor(Actor):
         publish = self.publish
         for topic, raw in raws.items():
             publish(topic, raw)
+
+    def _change(self, tick: int) -> None:
+        """Apply the scheduled changes due at ``tick`` (before its step) and say so on the bus."""
+        now = tick * TICK_SECONDS + EVENT_TOLERANCE
+        while self.pending and self.pending[0][0] <= now:
+            _at, changes, description = self.pending.pop(0)
+            self.world.change(**changes)
+            self.publish("world.change", WorldChanged(tick, tuple(changes.items()), description))
 
     def figures(self) -> dict[str, Any]:
         world = self.world

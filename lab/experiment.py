@@ -211,7 +211,7 @@ def _check_metrics(spec: ExperimentSpec, figures: Mapping[str, Mapping[str, Any]
     everything = spec.condition_names
     check(spec.header.metric, everything, "[experiment] metric")
     for column in spec.header.columns:
-        if not any(column in figures[c] or spec.derived(column) for c in everything):
+        if not any(figure_name(column) in figures[c] or spec.derived(column) for c in everything):
             check(column, everything[:1], "[experiment] columns")
     for i, figure in enumerate(spec.figures, 1):
         used = list(figure.conditions or everything) + list(figure.reference)
@@ -220,7 +220,9 @@ def _check_metrics(spec: ExperimentSpec, figures: Mapping[str, Mapping[str, Any]
                 check(metric, used, f"[[figure]] {i}")
     for i, claim in enumerate(spec.claims, 1):
         used = list(claim.conditions) if claim.kind == "similar" else [claim.a, claim.b]
-        check(claim.metric or spec.header.metric, used, f"[[claim]] {i}")
+        check(claim.metric or spec.header.metric, used[:1] if claim.metric_b else used, f"[[claim]] {i}")
+        if claim.metric_b:
+            check(claim.metric_b, [claim.b], f"[[claim]] {i} metric_b")
 
 
 @contextlib.contextmanager

@@ -80,9 +80,14 @@ class ExperimentData:
         if derived.curve:  # a window: what the series gained from start to end
             curve = figures.get(derived.curve)
             first, last = round(derived.start), round(derived.end)
-            if not isinstance(curve, list) or len(curve) <= last:
+            if not isinstance(curve, list) or len(curve) <= first:
                 return None
-            a, b = _number(curve[first]), _number(curve[last])
+            if len(curve) > last:
+                a, b = _number(curve[first]), _number(curve[last])
+            elif derived.end_metric and last == round(self.spec.duration):  # the episode's end: its closing figure
+                a, b = _number(curve[first]), _number(figures.get(derived.end_metric))
+            else:
+                return None
             return None if a is None or b is None else b - a
         numerator = _number(figures.get(derived.numerator))
         denominator = _number(figures.get(derived.denominator))
@@ -216,9 +221,13 @@ def _evaluate_claims(data: ExperimentData) -> tuple[list[ClaimResult], int]:
     prepared: list[tuple[ClaimSection, str, tuple[Any, ...]]] = []  # (claim, metric, what _decide reads)
     for claim in spec.claims:
         metric = claim.metric or head.metric
+        metric_b = claim.metric_b or metric  # b's figure
         if claim.kind in ("greater", "less", "not_greater"):
+            first, second = (data.values(claim.a, metric), data.values(claim.b, metric_b))
             a, b = (claim.b, claim.a) if claim.kind == "less" else (claim.a, claim.b)
-            c = compare(data.values(a, metric), data.values(b, metric), head.test)
+            if claim.kind == "less":
+                first, second = second, first
+            c = compare(first, second, head.test)
             prepared.append((claim, metric, ("pair", a, b, c, tests.add(c.p))))
         elif claim.kind == "similar":
             members = [
@@ -227,7 +236,7 @@ def _evaluate_claims(data: ExperimentData) -> tuple[list[ClaimResult], int]:
             ]
             prepared.append((claim, metric, ("similar", [(a, b, c, tests.add(c.p)) for a, b, c in members])))
         elif claim.kind == "less_spread":
-            s = compare_spread(data.values(claim.a, metric), data.values(claim.b, metric))
+            s = compare_spread(data.values(claim.a, metric), data.values(claim.b, metric_b))
             prepared.append((claim, metric, ("spread", s, tests.add(s.p))))
         else:
             prepared.append((claim, metric, ("ratio",)))
@@ -260,9 +269,18 @@ def _decide_pair(
     test = TEST_NAMES[head.test]
     _, a, b, c, index = item
     p = adjusted[index]
+    metric_b = claim.metric_b or metric
+    if claim.metric_b:  # two figures: each side named with its own
+        label_a, label_b = f"{claim.a} {metric}", f"{claim.b} {metric_b}"
+        a, b = (label_b, label_a) if claim.kind == "less" else (label_a, label_b)
+        compared = (
+            f"{_summary_text(data, claim.a, metric)} ({metric}) vs "
+            f"{_summary_text(data, claim.b, metric_b)} ({metric_b})"
+        )
+    else:
+        compared = f"{metric}: {_summary_text(data, claim.a, metric)} vs {_summary_text(data, claim.b, metric)}"
     measured = (
-        f"{metric}: {_summary_text(data, claim.a, metric)} vs {_summary_text(data, claim.b, metric)}; "
-        f"{test} p {_p_is(c.p)}, Holm p {_p_is(p)}, Cliff's δ({a} vs {b}) = {_signed(c.cliffs_delta)}"
+        f"{compared}; {test} p {_p_is(c.p)}, Holm p {_p_is(p)}, Cliff's δ({a} vs {b}) = {_signed(c.cliffs_delta)}"
     )
     verdict, why = _decide_greater(c, p, alpha, small, head.test, a, b)
     if claim.kind == "not_greater":
@@ -311,9 +329,11 @@ def _decide_spread(
     alpha = data.spec.header.alpha
     _, s, index = item
     p = adjusted[index]
-    da, db = describe(data.values(claim.a, metric)), describe(data.values(claim.b, metric))
+    metric_b = claim.metric_b or metric
+    da, db = describe(data.values(claim.a, metric)), describe(data.values(claim.b, metric_b))
+    shown = metric if metric_b == metric else f"{metric} / {metric_b}"
     measured = (
-        f"sd of {metric}: {claim.a} {_num(da.sd)} vs {claim.b} {_num(db.sd)} "
+        f"sd of {shown}: {claim.a} {_num(da.sd)} vs {claim.b} {_num(db.sd)} "
         f"(ratio {_num2(s.sd_ratio)}); Brown–Forsythe p {_p_is(s.p)}, Holm p {_p_is(p)}"
     )
     if p is None or s.sd_ratio is None:
@@ -335,14 +355,15 @@ def _decide_ratio(
     data: ExperimentData, claim: ClaimSection, metric: str, item: tuple, adjusted: list[float | None]
 ) -> tuple[str, str, str]:
     """``ratio``: the ratio of two means within the claim's tolerance of the expected one."""
+    metric_b = claim.metric_b or metric
     ma = describe(data.values(claim.a, metric)).mean
-    mb = describe(data.values(claim.b, metric)).mean
+    mb = describe(data.values(claim.b, metric_b)).mean
     low, high = claim.expected / claim.tolerance, claim.expected * claim.tolerance
     ratio = ma / mb if ma is not None and mb else None
-    measured = (
-        f"mean {metric}: {claim.a} {_num(ma)} / {claim.b} {_num(mb)} = {_num2(ratio)}x "
-        f"(claimed about {claim.expected:g}x; accepted {low:.3g}x to {high:.3g}x)"
-    )
+    shown = f"{metric}: {claim.a} {_num(ma)} / {claim.b} {_num(mb)}"
+    if metric_b != metric:
+        shown = f"{claim.a} {metric} {_num(ma)} / {claim.b} {metric_b} {_num(mb)}"
+    measured = f"mean {shown} = {_num2(ratio)}x (claimed about {claim.expected:g}x; accepted {low:.3g}x to {high:.3g}x)"
     if ratio is None:
         return INCONCLUSIVE, measured, "no value (no episodes, or a zero denominator)"
     if low <= ratio <= high:

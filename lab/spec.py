@@ -126,12 +126,22 @@ class MetricSection:
     )
     start: float = field(default=0.0, metadata={"unit": "s", "doc": "window: its first instant", "ge": 0.0})
     end: float = field(default=0.0, metadata={"unit": "s", "doc": "window: its last instant (> start)", "ge": 0.0})
+    end_metric: str = field(
+        default="",
+        metadata={
+            "doc": "window: the episode figure that is the series' value at the episode's end, for an `end` "
+            "past the series' last second (reward_curve stops at t = duration − 1 s; accumulated_reward is "
+            "its value at the end)"
+        },
+    )
     doc: str = field(default="", metadata={"doc": "what it means, for the report"})
 
     @property
     def parts(self) -> tuple[str, ...]:
         """The episode figures it is derived from."""
-        return (self.curve,) if self.curve else (self.numerator, self.denominator)
+        if self.curve:
+            return (self.curve, self.end_metric) if self.end_metric else (self.curve,)
+        return (self.numerator, self.denominator)
 
 
 @dataclass(frozen=True, slots=True)
@@ -178,6 +188,13 @@ class ClaimSection:
     source: str = field(default="", metadata={"doc": "where the paper makes it, e.g. §6"})
     kind: str = field(default="", metadata={"doc": "the decision rule", "choices": CLAIM_KINDS})
     metric: str = field(default="", metadata={"doc": "default: [experiment] metric"})
+    metric_b: str = field(
+        default="",
+        metadata={
+            "doc": "the figure of b, when it is not `metric` (a b equal to a then compares one condition's "
+            "two figures, e.g. before and after a change; default: `metric`)"
+        },
+    )
     a: str = field(default="", metadata={"doc": "the condition the claim is about"})
     b: str = field(default="", metadata={"doc": "the condition it is compared with"})
     conditions: tuple[str, ...] = field(default=(), metadata={"doc": "similar: the conditions claimed alike"})
@@ -316,6 +333,9 @@ def _flatten_overrides(value: Any, where: str, prefix: str = "") -> dict[str, An
     flat: dict[str, Any] = {}
     for key, item in value.items():
         dotted = f"{prefix}.{key}" if prefix else key
+        if dotted == "event":  # the scenario's [[event]] tables, as a whole (runtime.scenario)
+            flat[dotted] = item
+            continue
         if isinstance(item, dict):
             flat.update(_flatten_overrides(item, where, dotted))
             continue
@@ -426,8 +446,12 @@ def _claims(table: Mapping[str, Any], source: str, names: list[str]) -> list[Cla
         else:
             _require(claim, ("a", "b"), where)
             _known_conditions((claim.a, claim.b), names, where)
-            if claim.a == claim.b:
-                raise ScenarioError(f"{where}: a and b are the same condition {claim.a!r}")
+            if claim.a == claim.b and claim.metric_b in ("", claim.metric):
+                raise ScenarioError(
+                    f"{where}: a and b are the same condition {claim.a!r} (and the same figure: set metric_b)"
+                )
+        if claim.metric_b and claim.kind == "similar":
+            raise ScenarioError(f"{where}: metric_b is for a claim on a and b, not kind 'similar'")
         if claim.kind == "ratio" and not claim.expected > 0:
             raise ScenarioError(f"{where}: kind 'ratio' needs expected > 0 (the claimed mean(a)/mean(b))")
         claims.append(claim)

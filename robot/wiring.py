@@ -172,7 +172,8 @@ class RobotSystem:
             )
         reward = modal_reward(scenario.section("reward"))
         grid = scenario_grid(scenario)
-        system.spawn(WorldActor, "world", params, reward, modalities())
+        events = [(e.at, e.changes, e.description) for e in scenario.events if e.section == "world"]
+        system.spawn(WorldActor, "world", params, reward, modalities(), events)
         self.spawn_sensors(system, params, reward)
         process = control_process(section.kind)
         listeners: list[MotorListener] = []

@@ -28,6 +28,7 @@ registered in-process with :func:`register_system` (tests do this).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import importlib
 import importlib.metadata
 import importlib.resources
@@ -38,7 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
-from runtime.config import build_section
+from runtime.config import build_section, section_to_dict
 from runtime.control import CONTROL_LOST_POLICIES
 from runtime.errors import ScenarioError, one_line
 from runtime.faults import FaultsSection
@@ -228,6 +229,34 @@ def get_system(name: str, where: str = "") -> SystemSpec:
 
 
 @dataclass(frozen=True)
+class EventSection:
+    """One ``[[event]]`` table (its ``set`` table is read separately): a change of the scenario's
+    values at a simulated instant, while the run goes on."""
+
+    at: float = field(
+        default=0.0,
+        metadata={
+            "unit": "s",
+            "doc": "the simulated instant of the change (applied at the first tick at or after it)",
+            "gt": 0.0,
+            "le": 1e7,
+        },
+    )
+    description: str = field(default="", metadata={"doc": "what changes, for the summary and the trace"})
+
+
+@dataclass(frozen=True)
+class ScheduledChange:
+    """A validated ``[[event]]``: at ``at`` [s], the values of ``changes`` (key -> value, validated
+    and converted as the section's own) replace those of ``section``'s."""
+
+    at: float
+    section: str
+    changes: Mapping[str, Any]
+    description: str
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario; ``sections`` maps each system section to its dataclass instance."""
 
@@ -239,6 +268,7 @@ class Scenario:
     table: dict[str, Any]  # the TOML after overrides (what an experiment records)
     policy: SupervisionPolicy = SupervisionPolicy()  # backoff and exhaustion globs of [supervision]
     faults: FaultsSection = FaultsSection()  # [faults]: none by default
+    events: tuple[ScheduledChange, ...] = ()  # [[event]]: the changes scheduled during the run, by instant
     # Where each override came from, for error lines: "section.key" -> e.g. "--set world.prey_count=abc",
     # and "faults.KIND:SPEC" -> "--fault KIND:SPEC" (what is not here came from ``source``).
     origins: Mapping[str, str] = field(default_factory=dict)
@@ -320,8 +350,8 @@ def parse_toml(text: str, where: str) -> dict[str, Any]:
 def parse_override(text: str) -> tuple[str, Any]:
     """``section.key=value`` with a TOML value (``world.robot_mass=2.0``, ``controller.kind="serial"``)."""
     key, sep, value = text.partition("=")
-    if not sep or "." not in key:
-        raise ScenarioError(f"override {text!r}: expected section.key=value")
+    if not sep or ("." not in key and key.strip() != EVENTS):
+        raise ScenarioError(f"override {text!r}: expected section.key=value (or event=[...], the [[event]] tables)")
     try:
         parsed = tomllib.loads(f"v = {value}")["v"]
     except tomllib.TOMLDecodeError:
@@ -383,7 +413,7 @@ def scenario_from_table(
     faults = build_section(FaultsSection, data.get("faults", {}), where=where("faults"))
     if "faults" in data:  # a section of the scenario's content (an experiment's fingerprint) only when set
         sections["faults"] = faults
-    allowed = {"scenario", "supervision", "faults", *spec.sections}
+    allowed = {"scenario", "supervision", "faults", EVENTS, *spec.sections}
     for key in data:
         if key not in allowed:
             raise ScenarioError(f"{source}: unknown section [{key}] (expected: {', '.join(sorted(allowed))})")
@@ -392,6 +422,7 @@ def scenario_from_table(
         if check is not None:
             check(data.get(section_name, {}), where(section_name))
         sections[section_name] = build_section(cls, data.get(section_name, {}), where=where(section_name))
+    events = _events(data.get(EVENTS, []), spec, sections, ", ".join(dict.fromkeys(touched.get(EVENTS, ()))) or source)
     return Scenario(
         name=name,
         source=source,
@@ -402,7 +433,53 @@ def scenario_from_table(
         sections=sections,
         table=data,
         origins=origins,
+        events=events,
     )
+
+
+EVENTS = "event"  # the scenario's [[event]] tables
+
+
+def live_keys(cls: type) -> list[str]:
+    """The keys of a section class that may change during a run (field metadata ``"live": True``)."""
+    return [f.name for f in dataclasses.fields(cls) if f.metadata.get("live")]
+
+
+def _events(items: Any, spec: SystemSpec, sections: Mapping[str, Any], source: str) -> tuple[ScheduledChange, ...]:
+    """The ``[[event]]`` tables, validated: each changes keys its section marks live, to values the
+    section accepts; in the order of their instants (ties in the file's order)."""
+    if not isinstance(items, list) or not all(isinstance(item, dict) for item in items):
+        raise ScenarioError(f"{source}: event must be written as [[event]] tables (an array of tables)")
+    events = []
+    for i, item in enumerate(items, 1):
+        where = f"{source}: [[event]] {i}"
+        raw = dict(item)
+        changes = raw.pop("set", None)
+        header = build_section(EventSection, raw, where=where)
+        if "at" not in raw:
+            raise ScenarioError(f"{where}: missing key 'at' (the simulated instant of the change, in s)")
+        if not isinstance(changes, dict) or not changes:
+            raise ScenarioError(f"{where}: missing set = {{ section.key = value, ... }} (what changes)")
+        by_section: dict[str, dict[str, Any]] = {}
+        for section_name, value in changes.items():
+            pairs = value.items() if isinstance(value, dict) else [(None, value)]
+            for key, item_value in pairs:
+                dotted = f"{section_name}.{key}" if key is not None else section_name
+                name, _, key_name = dotted.partition(".")
+                if not key_name or "." in key_name:
+                    raise ScenarioError(f"{where} set: key {dotted!r}: expected section.key")
+                cls = spec.sections.get(name)
+                live = live_keys(cls) if cls is not None else []
+                if key_name not in live:
+                    can = ", ".join(f"{s}.{k}" for s, c in spec.sections.items() for k in live_keys(c)) or "none"
+                    raise ScenarioError(f"{where} set: {dotted} cannot change during a run (what can: {can})")
+                by_section.setdefault(name, {})[key_name] = item_value
+        for name, values in by_section.items():
+            table = {**section_to_dict(sections[name]), **values}
+            changed: Any = build_section(spec.sections[name], table, where=f"{where} set: [{name}]")
+            converted = {key: getattr(changed, key) for key in values}
+            events.append(ScheduledChange(header.at, name, converted, header.description))
+    return tuple(sorted(events, key=lambda event: event.at))
 
 
 def _check_override_types(overrides: Any) -> None:
@@ -425,6 +502,10 @@ def _overridden(
     for dotted, value in overrides.items():
         section, _, key = dotted.partition(".")
         label = origins.get(dotted) or f"override {dotted}={_shown_value(value)}"
+        if dotted == EVENTS:  # the [[event]] tables, as a whole
+            data[EVENTS] = copy.deepcopy(value)
+            touched.setdefault(EVENTS, []).append(label)
+            continue
         if not key:
             raise ScenarioError(f"{label}: expected section.key")
         target = data.setdefault(section, {})

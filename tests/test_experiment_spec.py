@@ -16,6 +16,7 @@ from runtime import InputError
 from runtime.cli import main
 
 BUNDLED = [
+    "adaptation",
     "figure5-left",
     "figure5-right",
     "leak-tau",
@@ -28,7 +29,7 @@ BUNDLED = [
     "wall-reward",
 ]
 
-LONG_EPISODES = {"online": 3600.0}  # [s]: the issue asks 60-minute episodes of learning
+LONG_EPISODES = {"online": 3600.0, "adaptation": 1800.0}  # [s]: learning needs longer episodes
 
 MINIMAL = """
 [experiment]
@@ -51,7 +52,9 @@ def test_the_bundled_experiments_load_with_the_paper_protocol():
     assert bundled_experiment_names() == BUNDLED
     for name in BUNDLED:
         spec = load_experiment(name)
-        metric = "accumulated_reward_contact" if name == "wall-reward" else "accumulated_reward"
+        metric = {"wall-reward": "accumulated_reward_contact", "adaptation": "reward_after"}.get(
+            name, "accumulated_reward"
+        )
         duration = LONG_EPISODES.get(name, 600.0)  # [s] the paper's 10 minutes, but where learning needs longer
         assert (spec.seeds, spec.duration, spec.header.metric) == (20, duration, metric)
         assert spec.claims and spec.figures
@@ -197,7 +200,7 @@ def test_an_unknown_experiment_lists_the_bundled_ones(capsys):
     assert main(["experiment", "figure6"]) == 2
     err = capsys.readouterr().err
     assert err == (
-        "schemabot experiment: error: no bundled experiment named 'figure6' (bundled: figure5-left, "
+        "schemabot experiment: error: no bundled experiment named 'figure6' (bundled: adaptation, figure5-left, "
         "figure5-right, leak-tau, lesions, no-walls, obstacle-target, online, region-size, training-size, wall-reward; "
         "or give a path to a .toml file)\n"
     )

@@ -256,3 +256,52 @@ def test_curve_band_is_the_pointwise_t_interval():
     assert low[0] == high[0] == 0.0
     d = describe([1.0, 3.0, 2.0])
     assert (low[1], high[1]) == pytest.approx((d.ci_low, d.ci_high))
+
+
+def test_a_window_metric_is_what_a_series_gained_and_is_closed_by_the_end_figure(tmp_path):
+    # reward_curve = [0, v/2] over a 2-s episode: [0, 1] gains v/2; [1, 2] gains v - v/2, closed by
+    # accumulated_reward (the curve stops at t = duration - 1 s)
+    table = spec_table(["a"])
+    table["metric"] = [
+        {"name": "first", "curve": "reward_curve", "start": 0.0, "end": 1.0},
+        {"name": "second", "curve": "reward_curve", "start": 1.0, "end": 2.0, "end_metric": "accumulated_reward"},
+        {"name": "unclosed", "curve": "reward_curve", "start": 1.0, "end": 2.0},
+    ]
+    write_episodes(tmp_path, table, {"a": [2.0, 4.0, 6.0, 8.0]})
+    data = load_data(tmp_path)
+    assert data.values("a", "first") == [1.0, 2.0, 3.0, 4.0]
+    assert data.values("a", "second") == [1.0, 2.0, 3.0, 4.0]
+    assert data.values("a", "unclosed") == []  # no value past the series without its closing figure
+
+
+def test_an_element_of_a_list_figure_and_a_claim_on_two_figures_of_one_condition(tmp_path):
+    before = [[1.0, 9.0], [2.0, 10.0], [3.0, 11.0], [4.0, 12.0], [5.0, 13.0], [6.0, 14.0]]
+    table = spec_table(["a"])
+    table["experiment"]["seeds"] = 6
+    table["claim"] = [
+        {
+            "text": "later is larger",
+            "kind": "greater",
+            "a": "a",
+            "b": "a",
+            "metric": "curve[1]",
+            "metric_b": "curve[0]",
+        },
+        {
+            "text": "ratio",
+            "kind": "ratio",
+            "a": "a",
+            "b": "a",
+            "metric": "curve[1]",
+            "metric_b": "curve[0]",
+            "expected": 3.2,
+            "tolerance": 1.05,
+        },
+    ]
+    write_episodes(tmp_path, table, {"a": [0.0] * 6}, extra={"a": {"curve": before}})
+    data = load_data(tmp_path)
+    assert data.values("a", "curve[0]") == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    assert data.values("a", "curve[2]") == []  # past the list: no value
+    report = build_report(data)
+    assert [c.verdict for c in report.claims] == ["holds", "holds"]  # 11.5 / 3.5 = 3.29: within 5 % of 3.2
+    assert "a curve[1] vs a curve[0]" in render_claims(report)

@@ -38,7 +38,7 @@ def write(tmp_path, body: str, name: str = "bad.toml") -> str:
         ("[toy]\nsinks = 2.5\n", "[toy] sinks: expected an integer, got 2.5"),
         ("[toy]\nrates = [60.0, -1.0]\n", "[toy] rates = [60.0, -1.0]: expected > 0 [Hz]"),
         ("[toy]\ncrash_always = 1\n", "[toy] crash_always: expected true or false, got 1"),
-        ("[robotz]\n", "unknown section [robotz] (expected: faults, scenario, supervision, toy)"),
+        ("[robotz]\n", "unknown section [robotz] (expected: event, faults, scenario, supervision, toy)"),
         (
             "[supervision]\nmax_restarts = -1\n",
             "[supervision] max_restarts = -1: expected >= 0 and <= 1e+06 "

@@ -169,6 +169,7 @@ class WorldParams:
     robot_max_force: float = field(
         default=_ROBOT_MAX_FORCE,
         metadata={
+            "live": True,  # an [[event]] may change it during a run (World.change)
             "unit": "N",
             "doc": "force along the heading for a motor command y1 = 1 (clip of set_motor)",
             "source": "paper §6 (~6 m per action): F_max = 6 m · m · c / 1 s",
@@ -180,6 +181,7 @@ class WorldParams:
     robot_max_torque: float = field(
         default=_ROBOT_MAX_TORQUE,
         metadata={
+            "live": True,  # an [[event]] may change it during a run (World.change)
             "unit": "N·m",
             "doc": "torque for a motor command y2 = 1 (clip of set_motor)",
             "source": "ours: |p2| = 1 turns ~π rad per action: τ_max = π · I · k / 1 s",
@@ -237,6 +239,7 @@ class WorldParams:
     predator_speed: float = field(
         default=1.0,
         metadata={
+            "live": True,  # an [[event]] may change it during a run (World.change)
             "unit": "m/s",
             "doc": "speed of a predator in either mode",
             "source": "ours: calibrated on reference policies (docs/reproduction.md): at 1.5 m/s the "
@@ -249,6 +252,7 @@ class WorldParams:
     predator_chase_probability: float = field(
         default=0.5,
         metadata={
+            "live": True,  # an [[event]] may change it during a run (World.change)
             "unit": "1",
             "doc": "probability that a new mode is 'chase the robot' rather than 'straight in a random direction'",
             "source": "paper §4.1 (random alternation); value ours",
@@ -302,6 +306,7 @@ class WorldParams:
     prey_speed: float = field(
         default=0.8,
         metadata={
+            "live": True,  # an [[event]] may change it during a run (World.change)
             "unit": "m/s",
             "doc": "speed of a prey in either mode",
             "source": "ours: slow enough to be caught",
@@ -313,6 +318,7 @@ class WorldParams:
     prey_homing_probability: float = field(
         default=0.5,
         metadata={
+            "live": True,  # an [[event]] may change it during a run (World.change)
             "unit": "1",
             "doc": "probability that a new mode is 'toward a random point of the central region' "
             "rather than 'random direction'",
@@ -510,6 +516,8 @@ class WorldParams:
 
 
 _FIELD_SPECS = {spec.name: spec for spec in fields(WorldParams)}
+# What World.change may change while the world runs (a scenario's [[event]]): the fields marked "live".
+LIVE_PARAMS = tuple(spec.name for spec in fields(WorldParams) if spec.metadata.get("live"))
 
 
 def _coerced(annotation: Any, value: Any) -> Any:

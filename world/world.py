@@ -3,6 +3,7 @@
 Synchronous, pure Python on pymunk. See :class:`World` for the contract.
 """
 
+import dataclasses
 import math
 from typing import Any
 
@@ -11,7 +12,7 @@ import pymunk
 
 from world import chipmunk_access
 from world.creatures import CreatureController
-from world.params import TICK_SECONDS, WorldParams
+from world.params import LIVE_PARAMS, TICK_SECONDS, WorldParams
 
 # Collision categories (bit masks) and collision types: walls are the only obstacles of the rays;
 # creatures touch the robot and the walls but never each other.
@@ -434,6 +435,23 @@ class World:
         self._robot_group = self._predator_group = self._prey_group = self._creature_group = None
         self._ray_caster = None  # type: ignore[assignment]
         self._space = None
+
+    def change(self, **changes: Any) -> None:
+        """Change parameters while the world runs (a scenario's ``[[event]]``): only those marked
+        ``"live"`` in :class:`WorldParams` — the creatures' speeds and chase and homing
+        probabilities take effect at the next step, the robot's force and torque limits at the next
+        motor command.  Everything else (the layout, the counts, the bodies) is fixed by reset."""
+        self._require_reset()
+        fixed = sorted(set(changes) - set(LIVE_PARAMS))
+        if fixed:
+            raise ValueError(f"cannot change {', '.join(fixed)} while the world runs (can: {', '.join(LIVE_PARAMS)})")
+        params = self.params = dataclasses.replace(self.params, **changes)
+        for index, controller in enumerate(self._controllers):
+            predator = index < params.predator_count
+            controller.speed = params.predator_speed if predator else params.prey_speed
+            controller.toward_probability = (
+                params.predator_chase_probability if predator else params.prey_homing_probability
+            )
 
     def step(self, dt: float) -> None:
         """Advance the world by ``dt`` [s] (> 0): creature modes, physics, events, time."""
