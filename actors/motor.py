@@ -26,7 +26,7 @@ from actors.affordance import resolve_requests
 from actors.dmp import DmpTrajectory
 from actors.messages import ActionEvent, ActionRequest, MotorCommand
 from runtime import Actor, Envelope, fifo
-from world import TICK_HZ
+from world import TICK_HZ, TICK_SECONDS
 
 MOTOR_PHASE = 0.5  # ours: half a tick after the world, so a tick's requests are all in
 REQUEST_INBOX = 256  # ours: room for every region's request of several ticks
@@ -67,6 +67,7 @@ class MotorActor(Actor):
         "cut",
         "total_duration",
         "finished",
+        "idle_ticks",
     )
     restart_loses = "the action it was executing (actions_cut) and the requests not yet resolved (requests_lost)"
 
@@ -98,6 +99,7 @@ class MotorActor(Actor):
         self.cut = 0  # started, neither ended nor replaced: a restart lost them
         self.total_duration = 0.0  # [s] of the actions that ended or were replaced
         self.finished = 0
+        self.idle_ticks = 0  # ticks with no action running (what a wedged robot does)
 
     def on_start(self) -> None:
         self.subscribe("motor.request", fifo(REQUEST_INBOX))
@@ -145,6 +147,7 @@ class MotorActor(Actor):
             self.pending.clear()
         trajectory = self.trajectory
         if trajectory is None:
+            self.idle_ticks += 1
             return
         if trajectory.converged_at(self.step_index):
             self.publish("motor.command", MotorCommand(tick, 0.0, 0.0))
@@ -203,4 +206,5 @@ class MotorActor(Actor):
             "requests_lost": self.requests_lost,
             "mean_action_duration": round(self.total_duration / self.finished, 4) if self.finished else None,
             "decisions_per_second": round(self.started / sim_seconds, 4) if sim_seconds > 0 else None,
+            "motor_idle_seconds": round(self.idle_ticks * TICK_SECONDS, 4),
         }

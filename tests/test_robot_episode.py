@@ -31,6 +31,7 @@ EPISODE_KEYS = {
     "actions_replaced",
     "mean_action_duration",
     "decisions_per_second",
+    "motor_idle_seconds",
 }
 
 
@@ -46,6 +47,15 @@ def test_a_random_episode_from_the_cli_prints_its_figures_as_json(capsys):
     assert summary["actions"] >= 5  # ~3 s per random action
     assert summary["distance_travelled"] > 5.0
     assert len(summary["reward_curve"]) == 30  # sampled at t = 0, 1, ..., 29 s
+
+
+def test_a_robot_that_never_acts_has_its_motor_idle_the_whole_episode(capsys):
+    assert main(["run", "still", "--duration", "5", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["actions"] == 0 and summary["motor_idle_seconds"] == 5.0  # 300 ticks of 1/60 s
+    assert main(["run", "random", "--duration", "5", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert 0.0 < summary["motor_idle_seconds"] < 1.0  # random acts whenever idle: a tick between actions
 
 
 def test_where_the_robot_was_matches_the_poses_of_its_recording(tmp_path, capsys):
