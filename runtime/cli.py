@@ -449,7 +449,12 @@ def _cmd_params(args: argparse.Namespace) -> int:
             for row in rows
         ]
         widths = [max(len(c[i]) for c in cells) for i in range(5)]
-        abouts = [row["doc"] + (f" ({row['source']})" if row["source"] else "") for row in rows]
+        abouts = [
+            row["doc"]
+            + (f" ({row['source']})" if row["source"] else "")
+            + ("; an [[event]] may change it during a run" if row.get("live") else "")
+            for row in rows
+        ]
         lines = [
             f"  {'  '.join(c.ljust(w) for c, w in zip(cell, widths, strict=True))}  {about}".rstrip()
             for cell, about in zip(cells, abouts, strict=True)

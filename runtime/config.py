@@ -199,7 +199,8 @@ def expectation(meta: Mapping[str, Any]) -> str:
 def describe_section(cls: type, instance: Any = None, given: Mapping[str, Any] | None = None) -> list[dict[str, Any]]:
     """One dict per field of a section dataclass: ``key``, ``value`` (of ``instance``, else the
     default), ``default``, ``unit``, ``bounds`` (see :func:`expectation`), ``doc``, ``source``
-    and ``set`` (whether ``given``, the section's table, sets it).  Values are plain (JSON-able)."""
+    ``set`` (whether ``given``, the section's table, sets it) and ``live`` (whether an ``[[event]]``
+    may change it during a run).  Values are plain (JSON-able)."""
     rows = []
     for f in dataclasses.fields(cls):
         if f.default is not dataclasses.MISSING:
@@ -219,6 +220,7 @@ def describe_section(cls: type, instance: Any = None, given: Mapping[str, Any] |
                 "doc": f.metadata.get("doc", ""),
                 "source": f.metadata.get("source", ""),
                 "set": f.name in (given or {}),
+                "live": bool(f.metadata.get("live")),  # a scenario's [[event]] may change it during a run
             }
         )
     return rows

@@ -40,7 +40,9 @@ def test_params_lists_every_key_of_every_section_with_its_unit(capsys):
         "doc": "",
         "source": WorldParams.__dataclass_fields__["robot_mass"].metadata["source"],
         "set": False,
+        "live": False,
     }
+    assert world["predator_speed"]["live"] and not world["prey_count"]["live"]  # what an [[event]] may change
     assert world["ray_count"]["bounds"].startswith(">= 4")  # bounds and the check's own words
     assert "a multiple of 4 with an odd quotient" in world["ray_count"]["bounds"]
     assert world["predator_chase_probability"]["bounds"] == "a probability in [0, 1]"
