@@ -30,7 +30,15 @@ EXPERIMENTS = (
     "no-walls",
     "lesions",
     "region-size",
+    # learning while acting (ours, not the paper's): the schemas learn as they act ([learning])
+    "online",
+    "adaptation",
+    "wedge",
 )
+# how each experiment is run, where it is not the bundled one of that name
+SPECS = {"wedge": "docs/reproduction/wedge/wedge.toml"}
+LEARNING = ("online", "adaptation", "wedge")  # run for the first time in the calibrated world
+IN_PROGRESS = HERE / "in-progress"  # episodes of an experiment not run to its end yet
 DEVELOPMENT = HERE / "development" / "episodes.jsonl"
 CALIBRATION = HERE / "calibration"
 # The calibration's stages (docs/reproduction/calibration/README.md): file, seeds, what they were.
@@ -49,6 +57,8 @@ def _lines(path: Path) -> list[dict]:
 
 def section(name: str, results: Path) -> str:
     source, dest = results / name, HERE / name
+    if not (source / "summary.md").exists() and name in LEARNING:
+        return in_progress(name)
     if not (source / "summary.md").exists():
         return (
             f"## {name}\n\nNot rerun yet in the calibrated world: `schemabot experiment {name}` runs it (see "
@@ -88,6 +98,25 @@ def section(name: str, results: Path) -> str:
     )
 
 
+def in_progress(name: str) -> str:
+    """The section of an experiment not run to its end: how far it got, and how to continue it."""
+    spec = SPECS.get(name, name)
+    path = IN_PROGRESS / name / "episodes.jsonl"
+    if not path.exists():
+        return f"## {name}\n\nNot run yet: `schemabot experiment {spec} --out results/{name}` runs it.\n"
+    lines = _lines(path)
+    header = next(line for line in lines if line["type"] == "header")
+    planned = header["spec"]["experiment"]["seeds"] * len(header["spec"]["condition"])
+    done = sum(1 for line in lines if line["type"] == "episode")
+    return (
+        f"## {name}\n\nNot run to its end yet: {done} of its {planned} episodes are done, in "
+        f"[reproduction/in-progress/{name}/](reproduction/in-progress/{name}/episodes.jsonl); no figure or "
+        f"claim of it is reported until it is whole. To continue it: `mkdir -p results && cp -r "
+        f"docs/reproduction/in-progress/{name} results/ && schemabot experiment {spec} --out results/{name} "
+        "--resume`.\n"
+    )
+
+
 def obstacle_targets(name: str, results: Path) -> str:
     """What the obstacle schemas of RESULTS/<name>'s schema conditions predicted, from its fingerprint.
 
@@ -111,6 +140,9 @@ def claims_table(results: Path) -> str:
     lines = ["| claim | source | experiment | obstacle schemas | verdict |", "|---|---|---|---|---|"]
     for name in EXPERIMENTS:
         path = results / name / "claims.md"
+        if not path.exists() and name in LEARNING:
+            lines.append(f"| *(not run to its end yet)* | | [{name}](#{name}) | | |")
+            continue
         if not path.exists():
             lines.append(f"| *(not run yet with the current defaults)* | | {name} | | |")
             continue
