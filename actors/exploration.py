@@ -24,13 +24,18 @@ SAMPLE_TOPIC = "learning.sample"
 
 @message
 class SampleTaken:
-    """``learning.sample``: schema (modality, region) learnt from an action's outcome; it now has ``samples``."""
+    """``learning.sample``: schema (modality, region) learnt from an action's outcome; it now has ``samples``.
+
+    ``error`` [percept units]: how far the schema's prediction of this sample was from its target,
+    before it learnt from it (the RMSE over the percept's components, :func:`actors.learning.prediction_rmse`).
+    """
 
     modality: str
     region: int
     tick: int
     samples: int
     action: int
+    error: float
 
 
 class ExplorationActor(Actor):

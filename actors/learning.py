@@ -34,7 +34,9 @@ prior (W₀, or the naive model); from then on with its fit.
 
 **Its error.**  Each sample is first predicted with the model the schema acts with, then learnt
 from (prequential: every error is on a sample the model had not seen), so the errors are
-held-out ones, accumulated per schema (:class:`PredictionErrors`).
+held-out ones, accumulated per schema (:class:`PredictionErrors`).  The last one, the RMSE of
+the prediction over the percept's 4 components (:func:`prediction_rmse`), goes with the schema's
+``learning.sample`` message, so the trace (and the view, :mod:`view.state`) carries it.
 
 **Exploration (scratch).**  A robot that knows nothing would only ever try the region that
 happens to win ties.  In scratch mode, each time the motor is free an explorer
@@ -220,6 +222,12 @@ class RecursiveLeastSquares:
         return solution.T, int(rank)
 
 
+def prediction_rmse(predicted: Sequence[float], target: Sequence[float]) -> float:
+    """The root mean square of (m̂ − m_next) over the percept's components [percept units]."""
+    squares = sum((hat - y) ** 2 for hat, y in zip(predicted, target, strict=True))
+    return math.sqrt(squares / PERCEPT_SIZE)
+
+
 class PredictionErrors:
     """A schema's prequential errors: each sample predicted by the model it acted with, before
     learning from it — and, for reference, by the naive m̂ = m.
@@ -289,7 +297,7 @@ class SchemaLearner:
     goes on from what it had learnt, as its integrator's cell in the competition does.
     """
 
-    __slots__ = ("rls", "model", "prior", "min_samples", "rank", "errors", "by_samples", "by_window")
+    __slots__ = ("rls", "model", "prior", "min_samples", "rank", "errors", "by_samples", "by_window", "last_error")
 
     def __init__(self, prior: LinearSchemaModel, rls: RecursiveLeastSquares, min_samples: int) -> None:
         self.prior = prior
@@ -300,6 +308,7 @@ class SchemaLearner:
         self.errors = PredictionErrors()
         self.by_samples = [PredictionErrors() for _ in range(len(SAMPLE_BINS) + 1)]  # the same, per SAMPLE_BINS bin
         self.by_window: dict[int, PredictionErrors] = {}  # the same, per ERROR_WINDOW of simulated time
+        self.last_error = math.nan  # [percept units] the last sample's prediction_rmse, before learning from it
 
     @classmethod
     def for_mode(cls, section: LearningSection, start: LinearSchemaModel) -> SchemaLearner:
@@ -324,9 +333,11 @@ class SchemaLearner:
         """Score the sample (m, p, target), taken at simulated time ``at`` [s], against the current
         prediction, then learn from it.
 
-        Returns the new model when the schema's prediction changed (it counts), else None.
+        Returns the new model when the schema's prediction changed (it counts), else None; the
+        sample's error is then ``last_error``.
         """
         predicted = self.model.predict_one(m, p1, p2)
+        self.last_error = prediction_rmse(predicted, target)
         self.errors.add(predicted, m, target)
         self.by_samples[bisect.bisect_left(SAMPLE_BINS, self.rls.samples + 1)].add(predicted, m, target)
         window = int(at // ERROR_WINDOW)
@@ -360,5 +371,6 @@ __all__ = [
     "exploration_share",
     "naive_model",
     "pooled_errors",
+    "prediction_rmse",
     "scenario_learning",
 ]

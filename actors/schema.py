@@ -24,7 +24,8 @@ and learns from its region's actions: at "started" or "replaced" of an action p 
 it takes (m, p, target) and refits; when that action is itself replaced, ``replaced`` decides (no
 sample, or the percept at the replacement).  A refit model is fused with the reward again and
 handed to the competition (``RegionCompetition.revalue``); the schema then publishes
-``learning.sample``, which scratch mode's explorer (:mod:`actors.exploration`) counts.
+``learning.sample`` (with the sample's prediction error), which scratch mode's explorer
+(:mod:`actors.exploration`) counts and the view draws.
 
 The three schema-based control processes (§5.1) are declared at the end of this module.
 """
@@ -218,7 +219,10 @@ class LearningSchemaActor(SchemaActor):
             self.model = model
             centre, gains = self.valuation(self.reward)
             self.competition.revalue(self.cell, centre, gains)
-        self.publish(SAMPLE_TOPIC, SampleTaken(self.modality, self.region, tick, self.learner.samples, action))
+        learner = self.learner
+        self.publish(
+            SAMPLE_TOPIC, SampleTaken(self.modality, self.region, tick, learner.samples, action, learner.last_error)
+        )
 
 
 def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> SchemaModels:

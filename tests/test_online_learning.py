@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 
 import numpy as np
 import pytest
@@ -170,6 +171,37 @@ async def test_a_schema_learns_from_the_actions_of_its_region_only(replaced):
         samples.append(((20.0, 1.0, 0.0, 0.0), (0.45, 0.15), (25.0, 1.0, 0.0, 0.0)))
     M, P, M_next = (np.array([s[i] for s in samples]) for i in range(3))
     assert relative_difference(learner.model.weights, fit_linear_schema(M, P, M_next).model.weights) <= RELATIVE
+
+
+async def test_each_sample_message_carries_the_rmse_of_the_prediction_the_schema_made_before_learning():
+    """Two actions of the region: the first predicted naively (m̂ = m), the second by the fit of the first."""
+    region = GRID.index(0.5, 0.1)
+    script: dict = {tick: [_percept(tick, float(tick))] for tick in range(30)}
+    script[2].append(_event("started", 1, 0.5, 0.1, 2))
+    script[9].append(_event("ended", 1, 0.5, 0.1, 9))
+    script[12].append(_event("started", 2, 0.45, 0.15, 12))
+    script[20].append(_event("ended", 2, 0.45, 0.15, 20))
+    system = ActorSystem(VirtualClock(asyncio.get_running_loop()), seed=1)
+    competition = RegionCompetition(
+        SchemaSettings(), list(modality_names()), seed=1, continuous=True, leaky=True, grid=GRID
+    )
+    learner = SchemaLearner.for_mode(LearningSection(mode="scratch", min_samples=1), naive_model())
+    record: list = []
+    system.spawn(Script, "script", script)
+    system.spawn(Probe, "probe", record)
+    system.spawn(
+        LearningSchemaActor, "schema.prey.x", "prey", region, learner.model, competition, SchemaSettings(),
+        modal_reward(), learner, closest_target=False, truncated=False,
+    )  # fmt: skip
+    await system.run(30 / 60)  # end-of-time guard
+    first, second = (msg for _, msg in record)
+    # m = (2, 1, 0, 0), target (9, 1, 0, 0): the naive prediction is 7 off in one component of 4
+    assert first.error == math.sqrt(7.0**2 / 4) == 3.5
+    fitted = fit_linear_schema(np.array([[2.0, 1.0, 0.0, 0.0]]), np.array([[0.5, 0.1]]), np.array([[9.0, 1, 0, 0]]))
+    predicted = fitted.model.weights @ np.array([12.0, 1.0, 0.0, 0.0, 0.45, 0.15, 1.0])
+    by_hand = math.sqrt(float(np.mean((predicted - np.array([20.0, 1.0, 0.0, 0.0])) ** 2)))
+    assert second.error == pytest.approx(by_hand, rel=1e-9) and second.error > 0.1
+    assert (first.samples, second.samples) == (1, 2)
 
 
 # --- the modes end to end ----------------------------------------------------------------------

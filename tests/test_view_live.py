@@ -13,21 +13,27 @@ import threading
 import time
 import urllib.request
 
+import pytest
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
+from actors.registry import modality_names
 from runtime import RunOptions, load_scenario, run_scenario
+from view.server import ReplayView
+from view.state import read_trace
 
 DURATION = 1.0  # [s] simulated
 WAIT = 30.0  # [s] wall: a backstop for a hung run, not a pace
 STOP_SECONDS = 5.0  # [s] wall: Ctrl-C stops a server within this, whatever its clients do
 
 
-def run_with_page(tmp_path, page, duration=DURATION) -> tuple[bytes, dict]:
-    """Run continuous-leaky with --view in a thread; ``page(ws)`` drives it from this thread."""
+def run_with_page(tmp_path, page, duration=DURATION, overrides=None) -> tuple[bytes, dict]:
+    """Run continuous-leaky with --view in a thread; ``page(ws)`` drives it from this thread.
+
+    ``overrides``: more scenario settings (default: none, and then the page has no learning layer)."""
     urls: queue.Queue[str] = queue.Queue()
     trace = tmp_path / "view.jsonl"
-    scenario = load_scenario("continuous-leaky", {"scenario.duration": duration})
+    scenario = load_scenario("continuous-leaky", {"scenario.duration": duration, **(overrides or {})})
     results = []
     options = RunOptions(handle_sigint=False, record=str(trace), view=True, on_view=urls.put)
     thread = threading.Thread(target=lambda: results.append(run_scenario(scenario, options)), daemon=True)
@@ -35,6 +41,7 @@ def run_with_page(tmp_path, page, duration=DURATION) -> tuple[bytes, dict]:
     with connect(urls.get(timeout=WAIT).replace("http", "ws") + "ws", open_timeout=WAIT) as ws:
         hello = json.loads(ws.recv(timeout=WAIT))
         assert hello["type"] == "hello" and hello["clock"] == "virtual" and hello["regions"]
+        assert (hello["learning"] is None) == (overrides is None)  # the schemas learn only when told to
         page(ws, thread)
     thread.join(WAIT)
     assert not thread.is_alive()
@@ -117,6 +124,87 @@ def test_a_page_that_never_acks_is_sent_one_frame_and_the_run_goes_on(tmp_path):
     (stalled,) = summary["view_pages"]
     assert stalled["sent"] <= 2 and stalled["dropped"] > 0
     assert trace == reference(tmp_path)[0]
+
+
+# -- the learning layer ------------------------------------------------------------------------
+
+
+def learning_by_hand(events: list[dict], tick: int) -> tuple[dict, dict]:
+    """Per (modality, region): the samples and the recent error after the trace's ``learning.sample``
+    messages up to ``tick`` — √(Σ λ^(n−i) e_i² / Σ λ^(n−i)), λ = RECENT_ERROR_DECAY, as docs/view.md says."""
+    from view.state import RECENT_ERROR_DECAY
+
+    errors: dict[tuple[str, int], list[float]] = {}
+    samples: dict[tuple[str, int], int] = {}
+    for e in events:
+        p = e["payload"]
+        if p["tick"] <= tick:
+            errors.setdefault((p["modality"], p["region"]), []).append(p["error"])
+            samples[(p["modality"], p["region"])] = p["samples"]
+    recent = {}
+    for key, es in errors.items():
+        weights = [RECENT_ERROR_DECAY ** (len(es) - 1 - i) for i in range(len(es))]
+        recent[key] = (sum(w * e * e for w, e in zip(weights, es, strict=True)) / sum(weights)) ** 0.5
+    return samples, recent
+
+
+def assert_learning_as_in_trace(learning: dict, events: list[dict], tick: int, modalities: list[str]) -> None:
+    samples, recent = learning_by_hand(events, tick)
+    assert learning["modalities"] == modalities
+    for i, modality in enumerate(modalities):
+        for region in range(50):
+            assert learning["samples"][i][region] == samples.get((modality, region), 0), (tick, modality, region)
+            error = learning["error"][i][region]
+            if (modality, region) in recent:
+                assert error == pytest.approx(recent[(modality, region)], abs=1e-5), (tick, modality, region)
+            else:
+                assert error is None
+
+
+def test_a_learning_runs_frames_carry_each_schemas_samples_and_recent_error_as_its_trace_says(tmp_path):
+    duration = 20.0  # [s] simulated: scratch mode's explorer gives a few actions, each 3 samples
+    frames: list[dict] = []
+
+    def kept(message: dict) -> bool:
+        if message["type"] == "frame":
+            frames.append(message)
+        return message["type"] == "end"
+
+    def page(ws, run):
+        ws.send('{"cmd": "pace", "speed": 0}')
+        frames_until(ws, kept)
+
+    trace, summary = run_with_page(tmp_path, page, duration, overrides={"learning.mode": "scratch"})
+    events = [json.loads(line) for line in trace.decode().splitlines()]
+    samples = [e for e in events if e["topic"] == "learning.sample"]
+    assert len(samples) == summary["learning_samples"] > 10
+    assert all(int(e["t"] * 60) == e["payload"]["tick"] for e in samples)  # at the tick it names (its half-tick)
+    modalities = list(modality_names())
+    assert frames[-1]["tick"] == 60 * duration - 1 and frames[-1]["learning"] is not None
+    later = [f for f in frames if f["learning"] is not None]
+    assert later and all(f["learning"] is None for f in frames if f["tick"] < min(e["payload"]["tick"] for e in samples))
+    for frame in later[:: max(1, len(later) // 20)] + [frames[-1]]:
+        assert_learning_as_in_trace(frame["learning"], samples, frame["tick"], modalities)
+
+    # the replay of the recording: the same, at any tick it is scrubbed to
+    path = tmp_path / "view.jsonl"
+    episode = read_trace(path)
+    assert ReplayView(episode).hello(None)["learning"] == {"mode": "scratch", "min_samples": 10, "decay": 0.8}
+    ticks = sorted({e["payload"]["tick"] for e in samples})
+    for tick in (ticks[0] - 1, ticks[0], ticks[len(ticks) // 2], episode.ticks - 1):
+        frame = episode.frame_json(tick)
+        if tick < ticks[0]:
+            assert all(c == 0 for counts in frame["learning"]["samples"] for c in counts)
+        assert_learning_as_in_trace(frame["learning"], samples, tick, modalities)
+
+
+def test_a_recording_without_learning_has_no_learning_layer(tmp_path):
+    path = tmp_path / "offline.jsonl"
+    scenario = load_scenario("continuous-leaky", {"scenario.duration": 1.0})
+    run_scenario(scenario, RunOptions(handle_sigint=False, record=str(path)))
+    episode = read_trace(path)
+    assert ReplayView(episode).hello(None)["learning"] is None
+    assert episode.frame_json(episode.ticks - 1)["learning"] is None
 
 
 # -- connections that never become a page ------------------------------------------------------

@@ -47,6 +47,7 @@ def recording_notes(scenario: Scenario, system: ActorSystem, note: Any) -> Any:
 
 
 def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | None) -> Any:
+    from actors.learning import scenario_learning
     from actors.region_grid import scenario_grid
     from actors.registry import modal_reward
     from runtime.runner import scenario_info
@@ -67,6 +68,7 @@ def live_view(scenario: Scenario, system: ActorSystem, gate: Any, port: int | No
         window=LIVE_WINDOW,
         world_actor=lambda: system.actor("world"),
         reward=modal_reward(scenario.section("reward")),
+        learning=scenario_learning(scenario),
     )
     return LiveView(episode, system.tracer, system.clock, gate, port=port, competition=competition, notes=notes)
 

@@ -7,7 +7,8 @@ messages:
 
 * server → page: ``{"type": "hello", ...}`` once (the world's geometry, the colours, the
   run, and for a replay its moments and reward curve), then ``{"type": "frame", ...}``
-  (:meth:`view.state.Episode.frame_json` and the controls' state), and ``{"type":
+  (:meth:`view.state.Episode.frame_json` and the controls' state; its ``learning``, when the
+  hello's ``learning`` is not null, each schema's sample count and recent error), and ``{"type":
   "end"}`` when a live run ends.  A frame's ``state`` says ``paused`` (a pause or a step was
   asked: the run will hold) and ``stopped`` (the run has reached the hold and this frame is
   the tick it stopped at: the one a step counts from);
@@ -48,6 +49,7 @@ from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 from websockets.protocol import State
 
+from actors.exploration import SampleTaken
 from actors.messages import ActionEvent
 from runtime.clock import VIRTUAL_RESOLUTION
 from runtime.live import client_cap, wall_timer, wall_wait
@@ -345,6 +347,8 @@ class _LiveFeed:
                 message.tick,
                 message.duration,
             )
+        elif isinstance(message, SampleTaken):
+            episode.sample(message.modality, message.region, message.tick, message.samples, message.error)
 
     def close(self) -> None:
         pass
@@ -469,6 +473,7 @@ class LiveView:
             "colours": COLOURS,
             "tick_seconds": TICK_SECONDS,
             "regions": self.competition is not None,
+            "learning": self.episode.learning_json(live=True),
             "notes": self.notes,
             "moment_kinds": list(MOMENTS),
         }
@@ -565,6 +570,7 @@ class ReplayView:
             "colours": COLOURS,
             "tick_seconds": TICK_SECONDS,
             "regions": e.regions_seen,
+            "learning": e.learning_json(live=False),
             "notes": self.notes,
             "first": e.first,
             "ticks": e.ticks,

@@ -4,7 +4,9 @@ An :class:`Episode` is fed the traced messages of a run in order — the raw dat
 modality (``raw.obstacles``, ``raw.prey``, ``raw.predator``: the world at each tick;
 ``actors.modality``), ``recording.regions`` (a recording's line per tick of the region values,
 :mod:`view.record`) or ``blackboard.region`` (each region's exact value, when ``[controller]
-publish_region_values`` is on) and ``motor.action`` (the action log) — from a live run
+publish_region_values`` is on), ``motor.action`` (the action log) and, when the schemas learn
+(``[learning]`` mode "online" or "scratch"), ``learning.sample`` (each sample a schema took, with
+its prediction error) — from a live run
 (:mod:`view.server`) or from a recording (:func:`read_trace`).  It keeps, per tick, what a
 frame needs and derives what the trace does not carry:
 
@@ -16,7 +18,9 @@ frame needs and derives what the trace does not carry:
   about zero: ``CONTACT_RAY_DISTANCE``; a contact between two rays is missed), an action
   started or replaced (``motor.action``);
 * with ``blackboard.region`` only, the regions being refined: a region's action is off its
-  centre only during the local pass (the candidates themselves are not traced).
+  centre only during the local pass (the candidates themselves are not traced);
+* what the schemas have learnt at each tick (:class:`RegionLearning`): each schema's sample count
+  and its *recent* prediction error, an exponentially weighted RMSE of its last samples' errors.
 
 A live episode keeps a ``window`` of recent ticks; a replay keeps them all.
 """
@@ -34,6 +38,8 @@ from operator import add
 from typing import Any
 
 from actors.dmp import DmpTrajectory
+from actors.exploration import SAMPLE_TOPIC
+from actors.learning import LearningSection, scenario_learning
 from actors.modality import raw_sources
 from actors.region_grid import RegionGrid, scenario_grid
 from actors.registry import modal_reward, modalities
@@ -45,8 +51,8 @@ from view.frame import FrameEvent, FrameState
 from world import TICK_HZ, TICK_SECONDS, ModalReward, WorldParams
 
 # What the view reads besides each modality's raw data (raw_topics): the region values (exact, or a
-# recording's line per tick) and the action log.
-OTHER_TOPICS = ("blackboard.region", "recording.regions", "motor.action")
+# recording's line per tick), the action log and the schemas' samples (when they learn).
+OTHER_TOPICS = ("blackboard.region", "recording.regions", "motor.action", SAMPLE_TOPIC)
 TRAIL_SECONDS = 4.0  # [s] ours: the robot's trail shows its last few seconds
 TRAIL_STRIDE = 3  # [ticks] ours: one trail point every 3 ticks (20 Hz) is smooth enough
 EVENT_SECONDS = 0.6  # [s] ours: how long a moment (eaten, catch, contact) stays ringed
@@ -55,6 +61,67 @@ JUMP_DISTANCE = 1.0  # [m] ours: a creature moves < 0.03 m per tick; a respawn m
 CONTACT_RAY_DISTANCE = 0.02  # [m] ours: a ray this short touches the wall (12 rays, r = 0.3 m)
 CURVE_STRIDE = 6  # [ticks] ours: the reward chart's resolution (10 Hz)
 MOMENTS = ("action", "contact", "catch", "eaten")  # what "next event" jumps between
+# ours: the learning layer's recent error weighs a schema's sample k samples old by λ^k, so it
+# follows the last ~1/(1 − λ) = 5 samples; per sample, not per second: a region tried rarely keeps
+# the error of its last tries (what "how well does it predict now" means for a region).
+RECENT_ERROR_DECAY = 0.8  # [1 per sample]
+
+
+class RegionLearning:
+    """Each schema's sample count and recent prediction error, tick by tick, from ``learning.sample``.
+
+    The recent error of a schema after its samples 1…n with errors e_i (``SampleTaken.error``, the
+    RMSE of the prediction over the percept's components, scored before the schema learnt from it)
+    is √(Σ λ^(n−i) e_i² / Σ λ^(n−i)), λ = ``RECENT_ERROR_DECAY``: a weighted RMSE, equal to e_1
+    after one sample (no start-up bias towards 0).  Per schema, the state after each of its
+    samples is kept with the sample's tick, so the state at any tick is one bisection per schema
+    (a replay scrubs back and forth); ``keep`` bounds what is kept per schema (live).
+    """
+
+    def __init__(self, modalities: Iterable[str], n_regions: int, keep: int | None = None) -> None:
+        self.modalities = list(modalities)  # in the view's order; one learning another is added
+        self.n_regions = n_regions
+        self.keep = keep  # [samples per schema] kept, or None: all
+        self._cells: dict[tuple[str, int], tuple[list[int], list[tuple[int, float]], list[float]]] = {}
+        self.seen = 0  # learning.sample messages read
+
+    def sample(self, modality: str, region: int, tick: int, samples: int, error: float) -> None:
+        """Schema (``modality``, ``region``) took its ``samples``-th sample at ``tick``, ``error`` off."""
+        if not 0 <= region < self.n_regions:
+            return
+        if modality not in self.modalities:
+            self.modalities.append(modality)
+        cell = self._cells.get((modality, region))
+        if cell is None:
+            cell = self._cells[(modality, region)] = ([], [], [0.0, 0.0])
+        ticks, states, sums = cell  # sums: Σ λ^(n−i) e_i², Σ λ^(n−i)
+        sums[0] = RECENT_ERROR_DECAY * sums[0] + error * error
+        sums[1] = RECENT_ERROR_DECAY * sums[1] + 1.0
+        ticks.append(tick)
+        states.append((samples, math.sqrt(sums[0] / sums[1])))
+        if self.keep is not None and len(ticks) > 2 * self.keep:
+            del ticks[: -self.keep], states[: -self.keep]
+        self.seen += 1
+
+    def at(self, tick: int) -> dict[str, list]:
+        """Per modality, each region's (samples, recent error) after its samples up to ``tick``:
+        ``samples`` [count] and ``error`` [percept units, None before the first sample]."""
+        samples = {m: [0] * self.n_regions for m in self.modalities}
+        errors: dict[str, list[float | None]] = {m: [None] * self.n_regions for m in self.modalities}
+        for (modality, region), (ticks, states, _) in self._cells.items():
+            k = bisect.bisect_right(ticks, tick)
+            if k:
+                samples[modality][region], errors[modality][region] = states[k - 1]
+        return {"samples": samples, "error": errors}
+
+    def frame_json(self, tick: int) -> dict[str, Any]:
+        """:meth:`at` as a frame carries it: lists in ``modalities``' order, errors rounded."""
+        state = self.at(tick)
+        return {
+            "modalities": self.modalities,
+            "samples": [state["samples"][m] for m in self.modalities],
+            "error": [[None if e is None else round(e, 5) for e in state["error"][m]] for m in self.modalities],
+        }
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,8 +173,10 @@ class Episode:
         window: int | None = None,
         world_actor: Any = None,
         reward: ModalReward | None = None,
+        learning: LearningSection | None = None,
     ) -> None:
-        """``reward``: the run's ``[reward]`` (default: the section's defaults)."""
+        """``reward``: the run's ``[reward]`` (default: the section's defaults); ``learning``: its
+        ``[learning]`` (default: offline)."""
         self.params = params
         self.grid = grid  # the run's region grid: the heatmap's p1_bands rows x p2_bands columns
         self.centres = [grid.centre(r) for r in range(grid.n_regions)]
@@ -123,6 +192,9 @@ class Episode:
         self.raw_topics = tuple(source.topic for source in sources)  # a tick is whole once each is seen
         self._raw_messages = {source.topic: source.message for source in sources}
         self.true_rewards = TrueModalRewards(robot, params, reward if reward is not None else modal_reward())
+        self.learning_section = learning if learning is not None else LearningSection()
+        # live, a few samples per schema are enough: its frames show the last ticks only
+        self.learning = RegionLearning(self.true_rewards.names, grid.n_regions, keep=None if window is None else 16)
         self.first = 0  # the tick stored at index 0
         self.poses: list[tuple[float, float, float]] = []
         self.rays: list[tuple[float, ...]] = []
@@ -222,6 +294,10 @@ class Episode:
             self.moments.append(Moment(tick, "action", x, y, f"{kind} #{action} region {region}"))
         self._trim_lists()
 
+    def sample(self, modality: str, region: int, tick: int, samples: int, error: float) -> None:
+        """A ``learning.sample``: schema (modality, region) learnt its ``samples``-th sample at ``tick``."""
+        self.learning.sample(modality, region, tick, samples, error)
+
     def feed(self, event: dict[str, Any]) -> None:
         """One traced message as a dict (``topic``, ``payload``), e.g. a line of a recording."""
         topic = event.get("topic")
@@ -234,6 +310,8 @@ class Episode:
             self.region(p["region"], p["tick"], p["value"], p["p1"], p["p2"])
         elif topic == "motor.action":
             self.action(p["kind"], p["action"], p["region"], p["p1"], p["p2"], p["value"], p["tick"], p["duration"])
+        elif topic == SAMPLE_TOPIC:
+            self.sample(p["modality"], p["region"], p["tick"], p["samples"], p["error"])
 
     def _world(self, raws: dict[str, Any]) -> tuple[Any, Any, Any, Any]:
         """(rays, pose, prey, predators) of a tick: what a frame draws of the world."""
@@ -455,11 +533,20 @@ class Episode:
             "rewards": [round(r, 5) for r in self.rewards_at(tick)],
             "accumulated": round(self.accumulated[index], 5),
             "log": [e.to_json() for e in self.log_until(tick)],
+            "learning": self.learning.frame_json(tick) if self.learning.seen else None,
         }
 
     def grid_json(self) -> dict[str, int]:
         """The region grid, for the page's heatmap (regions r = i1 * p2_bands + i2)."""
         return {"p1_bands": self.grid.p1_bands, "p2_bands": self.grid.p2_bands}
+
+    def learning_json(self, live: bool) -> dict[str, Any] | None:
+        """The learning layer's settings for the page, or None: no layer (live: the run's schemas do not
+        learn; a replay: its trace has no ``learning.sample``)."""
+        if not (self.learning_section.learns if live else self.learning.seen):
+            return None
+        section = self.learning_section
+        return {"mode": section.mode, "min_samples": section.min_samples, "decay": RECENT_ERROR_DECAY}
 
     def world_json(self) -> dict[str, Any]:
         """The fixed geometry, for the page."""
@@ -506,7 +593,14 @@ def iter_trace(path: str | os.PathLike[str], window: int | None = None) -> Itera
         )
     scenario = _scenario(path, info)
     reward = modal_reward(scenario.section("reward"))
-    episode = Episode(scenario.section("world"), scenario_grid(scenario), info, window=window, reward=reward)
+    episode = Episode(
+        scenario.section("world"),
+        scenario_grid(scenario),
+        info,
+        window=window,
+        reward=reward,
+        learning=scenario_learning(scenario),
+    )
     wanted = tuple(f'"topic":"{topic}"' for topic in episode.topics)
     first_raw = f'"topic":"{episode.raw_topics[0]}"'  # a tick's first message: the previous tick is whole
     number, last = first

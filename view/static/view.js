@@ -14,7 +14,10 @@ let hello = null, socket = null, last = null, curve = [];
 // The camera (frame.py's three, and a free one that zoom and pan leave): fit frames the central
 // region and the robot however far it went; follow centres the robot; region shows the region.
 const camera = { mode: ["fit", "follow", "region"].includes(params.get("camera")) ? params.get("camera") : "fit", zoom: 1, cx: 0, cy: 0 };
-const layers = { rays: true, trail: true, heatmap: true, creatures: true };
+const layers = { rays: true, trail: true, heatmap: true, creatures: true, learning: true };
+// The learning layer exists when the run's schemas learn (the hello's learning is not null).
+const learningShown = () => Boolean(hello && hello.learning && layers.learning);
+const modalityColour = (name) => hello.colours[name === "obstacles" ? "wall" : name] || hello.colours.text;
 
 function connect() {
   const scheme = location.protocol === "https:" ? "wss:" : "ws:";
@@ -47,6 +50,9 @@ function start(msg) {
   if (!msg.regions) $("competition-note").textContent = msg.mode === "live"
     ? "this controller has no region competition to show"
     : "no region values in this recording: its controller has no region competition, or it was recorded with controller.record_region_values=false";
+  $("layer-learning-label").classList.toggle("hidden", !msg.learning);
+  $("layer-learning").disabled = !msg.learning;
+  showCompetitionBoxes();
   if (replay) {
     $("timeline").min = msg.first; $("timeline").max = msg.ticks - 1;
     drawMarks();
@@ -220,6 +226,7 @@ function drawHeatmap(f) {
   const canvas = $("heatmap"), ctx = canvas.getContext("2d");
   const cw = canvas.width / hello.grid.p2_bands, ch = canvas.height / hello.grid.p1_bands;
   ctx.fillStyle = "#ddd"; ctx.fillRect(0, 0, canvas.width, canvas.height);
+  if (!layers.heatmap) return;  // the learning layer alone, on grey
   if (!f.regions) { drawScale(null, null); return; }
   const known = f.regions.filter((v) => v !== null);
   const lo = known.length ? Math.min(...known) : null, hi = known.length ? Math.max(...known) : null;
@@ -244,6 +251,56 @@ function drawHeatmap(f) {
     const [col, row] = cellOf(f.executing.region);
     ctx.strokeStyle = "#ff2d55"; ctx.lineWidth = 3; ctx.strokeRect(col * cw + 1.5, row * ch + 1.5, cw - 3, ch - 3);
   }
+}
+
+// The learning layer, over the heatmap: each region's sample count (the fewest of its schemas':
+// they learn from the same actions), bold once it reaches min_samples (its schemas predict with
+// their own fit), and a bar per modality, its recent prediction error; each modality on its own
+// scale (its highest on the grid: full height), since their percepts have different units and ranges.
+function drawLearning(f) {
+  const canvas = $("heatmap"), ctx = canvas.getContext("2d"), g = hello.grid, L = f.learning;
+  const cw = canvas.width / g.p2_bands, ch = canvas.height / g.p1_bands, n = g.p1_bands * g.p2_bands;
+  const names = L ? L.modalities : hello.modalities, counts = [];
+  const scales = names.map((_, i) => (L ? Math.max(0, ...L.error[i].filter((e) => e !== null)) : 0));
+  const text = cw >= 24 && ch >= 24;  // a finer grid's cells show the bars only
+  const bw = (cw - 6) / names.length;
+  for (let r = 0; r < n; r++) {
+    const [col, row] = cellOf(r), x = col * cw, y = row * ch;
+    const count = L ? Math.min(...L.samples.map((samples) => samples[r])) : 0;
+    counts.push(count);
+    if (L) {
+      names.forEach((name, i) => {
+        const e = L.error[i][r];
+        if (e === null) return;
+        const h = Math.max(1, (scales[i] > 0 ? e / scales[i] : 0) * 0.5 * ch);
+        ctx.fillStyle = modalityColour(name); ctx.fillRect(x + 3 + i * bw, y + ch - 3 - h, bw - 1, h);
+        ctx.strokeStyle = "#000"; ctx.lineWidth = 0.5; ctx.strokeRect(x + 3 + i * bw, y + ch - 3 - h, bw - 1, h);
+      });
+    }
+    if (text) {
+      ctx.font = `${count >= hello.learning.min_samples ? "bold " : ""}11px sans-serif`;
+      ctx.textAlign = "left"; ctx.textBaseline = "top"; ctx.lineJoin = "round";
+      ctx.lineWidth = 3; ctx.strokeStyle = "#000"; ctx.strokeText(String(count), x + 4, y + 3);
+      ctx.fillStyle = "#fff"; ctx.fillText(String(count), x + 4, y + 3);
+    }
+  }
+  ctx.textAlign = "start"; ctx.textBaseline = "alphabetic";
+  Object.assign(canvas.dataset, { samples: counts.join(","), errorScales: scales.join(",") });
+  const full = names.map((name, i) => `${name} ${scales[i] ? scales[i].toPrecision(3) : "–"}`).join(" · ");
+  $("learning-note").textContent = `learning (${hello.learning.mode}): each region's samples (bold: ≥ ${hello.learning.min_samples}, ` +
+    `its own fit); bars: recent prediction RMSE per modality [percept units], full height: ${full}`;
+}
+
+function showCompetitionBoxes() {  // the grid's canvas shows while either of its layers does
+  $("heatmap-box").classList.toggle("hidden", !(layers.heatmap || learningShown()));
+  $("heat-scale").classList.toggle("hidden", !layers.heatmap);
+  $("learning-note").classList.toggle("hidden", !learningShown());
+}
+
+function drawCompetition(f) {
+  if (!layers.heatmap && !learningShown()) return;
+  drawHeatmap(f);
+  if (learningShown()) drawLearning(f);
 }
 
 function drawExecuting(f) {
@@ -304,8 +361,7 @@ function drawRewards(f) {
   };
   series(1, "#222", accLo, accHi, top1);
   // the modal rewards, one per modality, in the modalities' order
-  const colour = (name) => hello.colours[name === "obstacles" ? "wall" : name] || hello.colours.text;
-  hello.modalities.forEach((name, i) => series(2 + i, colour(name), modLo, modHi, top2));
+  hello.modalities.forEach((name, i) => series(2 + i, modalityColour(name), modLo, modHi, top2));
   ctx.strokeStyle = "#1f5fbf"; ctx.lineWidth = 1; ctx.beginPath(); ctx.moveTo(X(f.t), top1); ctx.lineTo(X(f.t), top2 + panel); ctx.stroke();
   ctx.textAlign = "left"; ctx.fillStyle = "#555";
   ctx.fillText("accumulated reward [reward·s]", left, top1 - 3);
@@ -340,7 +396,7 @@ function drawMarks() {
 
 function show(f) {
   last = f;
-  drawWorld(f); if (layers.heatmap) drawHeatmap(f); drawExecuting(f); drawRewards(f); drawLog(f);
+  drawWorld(f); drawCompetition(f); drawExecuting(f); drawRewards(f); drawLog(f);
   const st = f.state || {};
   $("status").textContent = `tick ${f.tick} · t = ${f.t.toFixed(3)} s` + (f.dropped ? ` · ${f.dropped} frames skipped` : "");
   Object.assign($("status").dataset, { tick: f.tick, t: f.t, paused: st.paused ? "1" : "0" });
@@ -386,8 +442,8 @@ window.addEventListener("mousemove", (event) => {
 for (const name of Object.keys(layers)) {
   $(`layer-${name}`).onchange = () => {
     layers[name] = $(`layer-${name}`).checked;
-    $("heatmap-box").classList.toggle("hidden", !layers.heatmap);
-    if (last) { drawWorld(last); if (layers.heatmap) drawHeatmap(last); }
+    showCompetitionBoxes();
+    if (last) { drawWorld(last); drawCompetition(last); }
   };
 }
 setCamera(camera.mode);
