@@ -428,6 +428,7 @@ def test_the_layers_can_be_hidden_one_by_one(browser, wanderer_replay, wanderer)
     wait_until(browser, lambda d: not d.find_element("id", "heatmap").is_displayed(), "the heatmap hidden")
     for layer in ("rays", "trail"):
         assert browser.find_element("id", f"layer-{layer}").is_selected()
+    assert not browser.find_element("id", "layer-learning").is_displayed()  # its schemas do not learn
 
 
 def test_a_default_recordings_replay_shows_the_competition_with_its_colour_scale(browser, wanderer_replay, wanderer):
@@ -466,3 +467,51 @@ def test_the_reward_plots_have_a_time_axis_and_their_titles_do_not_overlap_the_c
     )
     curve = (0x22, 0x22, 0x22)  # the accumulated reward's colour: never in its title's strip
     assert not any(tuple(strip[i : i + 3]) == curve for i in range(0, len(strip), 4))
+
+
+# -- the learning layer ---------------------------------------------------------------------------
+
+LEARNING_SECONDS = 8.0  # [s] simulated: the scratch explorer's first actions give samples
+
+
+@pytest.fixture(scope="module")
+def learner(tmp_path_factory):
+    """A short recording of a run whose schemas learn from scratch."""
+    path = tmp_path_factory.mktemp("learner") / "run.jsonl"
+    scenario = load_scenario("continuous-leaky", {"scenario.duration": LEARNING_SECONDS, "learning.mode": "scratch"})
+    run_scenario(scenario, RunOptions(handle_sigint=False, record=str(path)))
+    return path
+
+
+def test_a_learning_recordings_replay_draws_each_regions_samples_and_errors_and_hides_them(browser, learner):
+    episode = read_trace(learner)
+    last = episode.ticks - 1
+    learning = episode.frame_json(last)["learning"]
+    counts = [min(samples[r] for samples in learning["samples"]) for r in range(DEFAULT_GRID.n_regions)]
+    assert sum(counts) > 0, "the recording has samples"
+    command = [sys.executable, "-m", "runtime.cli", "view", str(learner)]
+    process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
+    try:
+        line = process.stderr.readline()
+        assert line.startswith("view: open http://127.0.0.1:"), line
+        browser.get(line.split()[2])
+        wait_until(browser, lambda d: status(d).get("tick") == "0", "the replay shows tick 0")
+        assert browser.find_element("id", "layer-learning").is_selected()
+        seek(browser, last)
+        data = browser.execute_script("return Object.assign({}, document.getElementById('heatmap').dataset)")
+        assert data["samples"] == ",".join(str(c) for c in counts)
+        # the prey's worst region: its bar is full height (20 px of the 40 px cell), in the prey's colour
+        i = learning["modalities"].index("prey")
+        errors = learning["error"][i]
+        worst = max((r for r in range(DEFAULT_GRID.n_regions) if errors[r] is not None), key=lambda r: errors[r])
+        assert float(data["errorScales"].split(",")[i]) == pytest.approx(errors[worst])
+        column, row = worst % 10, 4 - worst // 10
+        bar = ((column * 40 + 3 + (i + 0.5) * (40 - 6) / 3), row * 40 + 40 - 3 - 10)
+        assert pixel(browser, "heatmap", *bar) == hex_rgb(COLOURS["prey"])
+        screenshot(browser, "view-learning.png")
+        browser.find_element("id", "layer-learning").click()
+        wait_until(browser, lambda d: not d.find_element("id", "learning-note").is_displayed(), "the layer hidden")
+        assert pixel(browser, "heatmap", *bar) != hex_rgb(COLOURS["prey"])
+    finally:
+        process.send_signal(signal.SIGINT)
+        assert process.wait(WAIT) == 0

@@ -182,7 +182,8 @@ def test_a_learning_runs_frames_carry_each_schemas_samples_and_recent_error_as_i
     modalities = list(modality_names())
     assert frames[-1]["tick"] == 60 * duration - 1 and frames[-1]["learning"] is not None
     later = [f for f in frames if f["learning"] is not None]
-    assert later and all(f["learning"] is None for f in frames if f["tick"] < min(e["payload"]["tick"] for e in samples))
+    first = min(e["payload"]["tick"] for e in samples)
+    assert later and all(f["learning"] is None for f in frames if f["tick"] < first)
     for frame in later[:: max(1, len(later) // 20)] + [frames[-1]]:
         assert_learning_as_in_trace(frame["learning"], samples, frame["tick"], modalities)
 

@@ -103,24 +103,24 @@ class RegionLearning:
             del ticks[: -self.keep], states[: -self.keep]
         self.seen += 1
 
-    def at(self, tick: int) -> dict[str, list]:
-        """Per modality, each region's (samples, recent error) after its samples up to ``tick``:
-        ``samples`` [count] and ``error`` [percept units, None before the first sample]."""
+    def at(self, tick: int) -> tuple[dict[str, list[int]], dict[str, list[float | None]]]:
+        """(samples, errors): per modality, each region's sample count and recent error [percept
+        units; None before its first sample] after its samples up to ``tick``."""
         samples = {m: [0] * self.n_regions for m in self.modalities}
         errors: dict[str, list[float | None]] = {m: [None] * self.n_regions for m in self.modalities}
         for (modality, region), (ticks, states, _) in self._cells.items():
             k = bisect.bisect_right(ticks, tick)
             if k:
                 samples[modality][region], errors[modality][region] = states[k - 1]
-        return {"samples": samples, "error": errors}
+        return samples, errors
 
     def frame_json(self, tick: int) -> dict[str, Any]:
         """:meth:`at` as a frame carries it: lists in ``modalities``' order, errors rounded."""
-        state = self.at(tick)
+        samples, errors = self.at(tick)
         return {
             "modalities": self.modalities,
-            "samples": [state["samples"][m] for m in self.modalities],
-            "error": [[None if e is None else round(e, 5) for e in state["error"][m]] for m in self.modalities],
+            "samples": [samples[m] for m in self.modalities],
+            "error": [[None if e is None else round(e, 5) for e in errors[m]] for m in self.modalities],
         }
 
 
