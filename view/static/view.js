@@ -226,7 +226,12 @@ function drawHeatmap(f) {
   const canvas = $("heatmap"), ctx = canvas.getContext("2d");
   const cw = canvas.width / hello.grid.p2_bands, ch = canvas.height / hello.grid.p1_bands;
   ctx.fillStyle = "#ddd"; ctx.fillRect(0, 0, canvas.width, canvas.height);
-  if (!layers.heatmap) return;  // the learning layer alone, on grey
+  if (!layers.heatmap) {  // the learning layer alone: the regions on grey
+    ctx.strokeStyle = "#fff"; ctx.lineWidth = 1;
+    for (let i = 1; i < hello.grid.p2_bands; i++) ctx.strokeRect(i * cw, -1, 0, canvas.height + 2);
+    for (let i = 1; i < hello.grid.p1_bands; i++) ctx.strokeRect(-1, i * ch, canvas.width + 2, 0);
+    return;
+  }
   if (!f.regions) { drawScale(null, null); return; }
   const known = f.regions.filter((v) => v !== null);
   const lo = known.length ? Math.min(...known) : null, hi = known.length ? Math.max(...known) : null;
