@@ -199,6 +199,21 @@ def test_a_learning_runs_frames_carry_each_schemas_samples_and_recent_error_as_i
         assert_learning_as_in_trace(frame["learning"], samples, tick, modalities)
 
 
+def test_a_sample_recorded_before_samples_carried_their_error_counts_and_leaves_the_error_as_it_was():
+    from actors.region_grid import DEFAULT_GRID
+    from view.state import Episode
+    from world import WorldParams
+
+    episode = Episode(WorldParams(), DEFAULT_GRID)
+    old = {"modality": "prey", "region": 3, "samples": 1, "action": 1}
+    episode.feed({"topic": "learning.sample", "payload": {**old, "tick": 10}})
+    episode.feed({"topic": "learning.sample", "payload": {**old, "tick": 20, "samples": 2, "error": 0.5}})
+    episode.feed({"topic": "learning.sample", "payload": {**old, "tick": 30, "samples": 3}})
+    prey = episode.learning.modalities.index("prey")
+    states = [episode.learning.frame_json(tick) for tick in (10, 20, 30)]
+    assert [(f["samples"][prey][3], f["error"][prey][3]) for f in states] == [(1, None), (2, 0.5), (3, 0.5)]
+
+
 def test_a_recording_without_learning_has_no_learning_layer(tmp_path):
     path = tmp_path / "offline.jsonl"
     scenario = load_scenario("continuous-leaky", {"scenario.duration": 1.0})

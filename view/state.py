@@ -75,17 +75,18 @@ class RegionLearning:
     is √(Σ λ^(n−i) e_i² / Σ λ^(n−i)), λ = ``RECENT_ERROR_DECAY``: a weighted RMSE, equal to e_1
     after one sample (no start-up bias towards 0).  Per schema, the state after each of its
     samples is kept with the sample's tick, so the state at any tick is one bisection per schema
-    (a replay scrubs back and forth); ``keep`` bounds what is kept per schema (live).
+    (a replay scrubs back and forth); ``keep`` bounds what is kept per schema (live).  A sample
+    without an error (a recording made before messages carried it) counts, and leaves the error as it was.
     """
 
     def __init__(self, modalities: Iterable[str], n_regions: int, keep: int | None = None) -> None:
-        self.modalities = list(modalities)  # in the view's order; one learning another is added
+        self.modalities = list(modalities)  # in the view's order; a modality not among them is added at the end
         self.n_regions = n_regions
         self.keep = keep  # [samples per schema] kept, or None: all
-        self._cells: dict[tuple[str, int], tuple[list[int], list[tuple[int, float]], list[float]]] = {}
+        self._cells: dict[tuple[str, int], tuple[list[int], list[tuple[int, float | None]], list[float]]] = {}
         self.seen = 0  # learning.sample messages read
 
-    def sample(self, modality: str, region: int, tick: int, samples: int, error: float) -> None:
+    def sample(self, modality: str, region: int, tick: int, samples: int, error: float | None) -> None:
         """Schema (``modality``, ``region``) took its ``samples``-th sample at ``tick``, ``error`` off."""
         if not 0 <= region < self.n_regions:
             return
@@ -95,10 +96,11 @@ class RegionLearning:
         if cell is None:
             cell = self._cells[(modality, region)] = ([], [], [0.0, 0.0])
         ticks, states, sums = cell  # sums: Σ λ^(n−i) e_i², Σ λ^(n−i)
-        sums[0] = RECENT_ERROR_DECAY * sums[0] + error * error
-        sums[1] = RECENT_ERROR_DECAY * sums[1] + 1.0
+        if error is not None and math.isfinite(error):
+            sums[0] = RECENT_ERROR_DECAY * sums[0] + error * error
+            sums[1] = RECENT_ERROR_DECAY * sums[1] + 1.0
         ticks.append(tick)
-        states.append((samples, math.sqrt(sums[0] / sums[1])))
+        states.append((samples, math.sqrt(sums[0] / sums[1]) if sums[1] > 0.0 else None))
         if self.keep is not None and len(ticks) > 2 * self.keep:
             del ticks[: -self.keep], states[: -self.keep]
         self.seen += 1
@@ -294,7 +296,7 @@ class Episode:
             self.moments.append(Moment(tick, "action", x, y, f"{kind} #{action} region {region}"))
         self._trim_lists()
 
-    def sample(self, modality: str, region: int, tick: int, samples: int, error: float) -> None:
+    def sample(self, modality: str, region: int, tick: int, samples: int, error: float | None) -> None:
         """A ``learning.sample``: schema (modality, region) learnt its ``samples``-th sample at ``tick``."""
         self.learning.sample(modality, region, tick, samples, error)
 
@@ -311,7 +313,7 @@ class Episode:
         elif topic == "motor.action":
             self.action(p["kind"], p["action"], p["region"], p["p1"], p["p2"], p["value"], p["tick"], p["duration"])
         elif topic == SAMPLE_TOPIC:
-            self.sample(p["modality"], p["region"], p["tick"], p["samples"], p["error"])
+            self.sample(p["modality"], p["region"], p["tick"], p["samples"], p.get("error"))  # older: no error
 
     def _world(self, raws: dict[str, Any]) -> tuple[Any, Any, Any, Any]:
         """(rays, pose, prey, predators) of a tick: what a frame draws of the world."""
