@@ -35,7 +35,7 @@ import multiprocessing
 import os
 import queue as queue_module
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -379,6 +379,7 @@ def _run_shards(
     workers are terminated at once and reaped before it is raised."""
     progress = multiprocessing.get_context("spawn").Queue()
     pool = worker_pool(min(workers, len(to_run)), _set_progress, (progress,))
+    finals: dict[int, TrainingSnapshot] = {}  # the finished shards' last word, from their results
     try:
         futures = {pool.submit(collect_worker_shard, job): job for job in to_run}
         pending = set(futures)
@@ -387,9 +388,10 @@ def _run_shards(
             for future in done:
                 job = futures[future]
                 finished[job.shard] = future.result()  # a shard's exception is raised here
+                finals[job.shard] = final_snapshot(job, finished[job.shard])
                 if checkpoints is not None:
                     save_checkpoint(checkpoints, job, finished[job.shard])
-            _drain(progress, latest, on_progress, target)
+            _drain(progress, latest, on_progress, target, finals, changed=bool(done))
     except BaseException:
         terminate_workers(pool)  # now, not when their shards end
         raise
@@ -399,16 +401,29 @@ def _run_shards(
         progress.join_thread()
 
 
-def _drain(progress, latest: dict[int, TrainingSnapshot], on_progress, target: int) -> None:
-    """Fold the shards' reports into ``latest``; report the sum if any arrived."""
-    changed = False
+def _drain(
+    progress,
+    latest: dict[int, TrainingSnapshot],
+    on_progress,
+    target: int,
+    finals: Mapping[int, TrainingSnapshot],
+    changed: bool = False,
+) -> None:
+    """Fold the shards' reports into ``latest``; report the sum if any arrived or a shard finished.
+
+    A finished shard's snapshot is the one its result gives (``finals``), never a queued one: the
+    queue's feeder thread may deliver a shard's last report after its result, or not before the
+    parent drains for the last time.
+    """
     while True:
         try:
             shard, snapshot = progress.get_nowait()
         except queue_module.Empty:
             break
-        latest[shard] = snapshot
-        changed = True
+        if shard not in finals:
+            latest[shard] = snapshot
+            changed = True
+    latest.update(finals)
     if changed:
         _report(latest, on_progress, target)
 
