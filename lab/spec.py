@@ -34,7 +34,7 @@ from typing import Any
 
 from runtime.config import build_section
 from runtime.errors import InputError, ScenarioError
-from runtime.scenario import BUNDLED_PACKAGE
+from runtime.scenario import BUNDLED_PACKAGE, EVENTS, flatten_settings
 
 EXPERIMENTS_FOLDER = "experiments"  # inside the bundled scenarios package
 TESTS = ("mann-whitney", "welch")  # the two-sided tests lab.stats implements
@@ -326,24 +326,16 @@ def _array_of_tables(table: Mapping[str, Any], key: str, source: str) -> list[di
     return items
 
 
-def _flatten_overrides(value: Any, where: str, prefix: str = "") -> dict[str, Any]:
-    """``{controller = {tau_leak = 0.1}}`` or ``{"controller.tau_leak" = 0.1}`` -> ``{"controller.tau_leak": 0.1}``."""
+def _flatten_overrides(value: Any, where: str) -> dict[str, Any]:
+    """A condition's ``set`` table as ``"section.key" -> value`` (:func:`runtime.scenario.flatten_settings`)."""
     if not isinstance(value, dict):
         raise ScenarioError(f"{where} set: expected a table of section.key = value, got {type(value).__name__}")
-    flat: dict[str, Any] = {}
-    for key, item in value.items():
-        dotted = f"{prefix}.{key}" if prefix else key
-        if dotted == "event":  # the scenario's [[event]] tables, as a whole (runtime.scenario)
-            flat[dotted] = item
-            continue
-        if isinstance(item, dict):
-            flat.update(_flatten_overrides(item, where, dotted))
-            continue
-        if dotted.count(".") != 1:
+    flat = flatten_settings(value, whole=(EVENTS,))  # the scenario's [[event]] tables, as a whole
+    for dotted in flat:
+        if dotted != EVENTS and dotted.count(".") != 1:
             raise ScenarioError(f"{where} set: key {dotted!r}: expected section.key")
         if dotted in ("scenario.seed", "scenario.duration"):
             raise ScenarioError(f"{where} set: {dotted} is set by the experiment ([experiment] seeds, duration)")
-        flat[dotted] = item
     return flat
 
 

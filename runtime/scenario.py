@@ -34,7 +34,7 @@ import importlib.metadata
 import importlib.resources
 import os
 import tomllib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
@@ -440,6 +440,21 @@ def scenario_from_table(
 EVENTS = "event"  # the scenario's [[event]] tables
 
 
+def flatten_settings(table: Mapping[str, Any], *, whole: Collection[str] = (), prefix: str = "") -> dict[str, Any]:
+    """``{controller = {tau_leak = 0.1}}`` or ``{"controller.tau_leak" = 0.1}`` -> ``{"controller.tau_leak":
+    0.1}``: a TOML table of settings (as ``--set`` takes them), its nested tables joined with dots;
+    the keys in ``whole`` keep their value as it is (``event``: the [[event]] tables).  The caller
+    checks the keys it gets."""
+    flat: dict[str, Any] = {}
+    for key, item in table.items():
+        dotted = f"{prefix}.{key}" if prefix else key
+        if isinstance(item, dict) and dotted not in whole:
+            flat.update(flatten_settings(item, whole=whole, prefix=dotted))
+        else:
+            flat[dotted] = item
+    return flat
+
+
 def live_keys(cls: type) -> list[str]:
     """The keys of a section class that may change during a run (field metadata ``"live": True``)."""
     return [f.name for f in dataclasses.fields(cls) if f.metadata.get("live")]
@@ -461,19 +476,15 @@ def _events(items: Any, spec: SystemSpec, sections: Mapping[str, Any], source: s
         if not isinstance(changes, dict) or not changes:
             raise ScenarioError(f"{where}: missing set = {{ section.key = value, ... }} (what changes)")
         by_section: dict[str, dict[str, Any]] = {}
-        for section_name, value in changes.items():
-            pairs = value.items() if isinstance(value, dict) else [(None, value)]
-            for key, item_value in pairs:
-                dotted = f"{section_name}.{key}" if key is not None else section_name
-                name, _, key_name = dotted.partition(".")
-                if not key_name or "." in key_name:
-                    raise ScenarioError(f"{where} set: key {dotted!r}: expected section.key")
-                cls = spec.sections.get(name)
-                live = live_keys(cls) if cls is not None else []
-                if key_name not in live:
-                    can = ", ".join(f"{s}.{k}" for s, c in spec.sections.items() for k in live_keys(c)) or "none"
-                    raise ScenarioError(f"{where} set: {dotted} cannot change during a run (what can: {can})")
-                by_section.setdefault(name, {})[key_name] = item_value
+        for dotted, item_value in flatten_settings(changes).items():
+            name, _, key_name = dotted.partition(".")
+            if not key_name or "." in key_name:
+                raise ScenarioError(f"{where} set: key {dotted!r}: expected section.key")
+            cls = spec.sections.get(name)
+            if key_name not in (live_keys(cls) if cls is not None else []):
+                can = ", ".join(f"{s}.{k}" for s, c in spec.sections.items() for k in live_keys(c)) or "none"
+                raise ScenarioError(f"{where} set: {dotted} cannot change during a run (what can: {can})")
+            by_section.setdefault(name, {})[key_name] = item_value
         for name, values in by_section.items():
             table = {**section_to_dict(sections[name]), **values}
             changed: Any = build_section(spec.sections[name], table, where=f"{where} set: [{name}]")

@@ -56,6 +56,13 @@ def _seed_sequence(seed: int | np.random.SeedSequence) -> np.random.SeedSequence
     return np.random.SeedSequence(int(seed))
 
 
+def _pace(params: WorldParams, index: int) -> dict[str, float]:
+    """Creature ``index``'s speed and toward-probability (the predators come first, then the prey)."""
+    if index < params.predator_count:
+        return {"speed": params.predator_speed, "toward_probability": params.predator_chase_probability}
+    return {"speed": params.prey_speed, "toward_probability": params.prey_homing_probability}
+
+
 class WorldCannotRun(RuntimeError):
     """The parameters are valid one by one but the world cannot be laid out with them (the walls
     cover the robot's start disc, no free point for a creature): bad input, not a fault."""
@@ -243,10 +250,7 @@ class World:
             self._compiled_rays = None
         self._controllers = [
             CreatureController(
-                speed=params.predator_speed if i < params.predator_count else params.prey_speed,
-                toward_probability=(
-                    params.predator_chase_probability if i < params.predator_count else params.prey_homing_probability
-                ),
+                **_pace(params, i),
                 chases_robot=i < params.predator_count,
                 pursues_beyond_region=i < params.predator_count and params.predator_pursuit_outside,
                 region_half_size=params.region_half_size,
@@ -447,11 +451,8 @@ class World:
             raise ValueError(f"cannot change {', '.join(fixed)} while the world runs (can: {', '.join(LIVE_PARAMS)})")
         params = self.params = dataclasses.replace(self.params, **changes)
         for index, controller in enumerate(self._controllers):
-            predator = index < params.predator_count
-            controller.speed = params.predator_speed if predator else params.prey_speed
-            controller.toward_probability = (
-                params.predator_chase_probability if predator else params.prey_homing_probability
-            )
+            pace = _pace(params, index)
+            controller.speed, controller.toward_probability = pace["speed"], pace["toward_probability"]
 
     def step(self, dt: float) -> None:
         """Advance the world by ``dt`` [s] (> 0): creature modes, physics, events, time."""
