@@ -24,7 +24,8 @@ and learns from its region's actions: at "started" or "replaced" of an action p 
 it takes (m, p, target) and refits; when that action is itself replaced, ``replaced`` decides (no
 sample, or the percept at the replacement).  A refit model is fused with the reward again and
 handed to the competition (``RegionCompetition.revalue``); the schema then publishes
-``learning.sample``, which scratch mode's explorer (:mod:`actors.exploration`) counts.
+``learning.sample`` (with the sample's prediction error), which scratch mode's explorer
+(:mod:`actors.exploration`) counts and the view draws.
 
 The three schema-based control processes (§5.1) are declared at the end of this module.
 """
@@ -43,7 +44,7 @@ from actors.messages import ActionEvent, Percept, RegionValue
 from actors.region_grid import REGION_LOST_WHEN, RegionGrid
 from actors.schema_model import LinearSchemaModel, SchemaModels
 from runtime import LATEST, Actor, Envelope, InputError, fifo
-from world import ModalReward
+from world import TICK_SECONDS, ModalReward
 from world.reward import affine_action_gains, affine_reward
 
 
@@ -213,12 +214,15 @@ class LearningSchemaActor(SchemaActor):
         action, m, p1, p2 = start
         target = self.closest if self.closest_target else self.latest
         assert target is not None  # a start percept implies a latest one
-        model = self.learner.learn(m, p1, p2, target)
+        model = self.learner.learn(m, p1, p2, target, tick * TICK_SECONDS)
         if model is not None:
             self.model = model
             centre, gains = self.valuation(self.reward)
             self.competition.revalue(self.cell, centre, gains)
-        self.publish(SAMPLE_TOPIC, SampleTaken(self.modality, self.region, tick, self.learner.samples, action))
+        learner = self.learner
+        self.publish(
+            SAMPLE_TOPIC, SampleTaken(self.modality, self.region, tick, learner.samples, action, learner.last_error)
+        )
 
 
 def spawn_schemas(context: ControlContext, *, continuous: bool, leaky: bool) -> SchemaModels:

@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from lab.episodes import EPISODES_FILE, FORMAT, EpisodeAppender, EpisodesFile, read_episodes
-from lab.spec import Condition, ExperimentSpec
+from lab.spec import Condition, ExperimentSpec, figure_name
 from lab.training import TRAINED_FOLDER, Training, TrainingTask, read_training, train_missing, trained_path
 from runtime.arguments import format_duration
 from runtime.clock import wall_time
@@ -245,7 +245,7 @@ def _check_metrics(spec: ExperimentSpec, figures: Mapping[str, Mapping[str, Any]
 
     def check(metric: str, names: Iterable[str], where: str) -> None:
         derived = spec.derived(metric)
-        parts = (derived.numerator, derived.denominator) if derived else (metric,)
+        parts = derived.parts if derived else (figure_name(metric),)
         for condition in (c for name in names for c in spec.members(name)):  # a group: its conditions
             for part in parts:
                 if part not in figures[condition]:
@@ -258,7 +258,7 @@ def _check_metrics(spec: ExperimentSpec, figures: Mapping[str, Mapping[str, Any]
     everything = spec.condition_names
     check(spec.header.metric, everything, "[experiment] metric")
     for column in spec.header.columns:
-        if not any(column in figures[c] or spec.derived(column) for c in everything):
+        if not any(figure_name(column) in figures[c] or spec.derived(column) for c in everything):
             check(column, everything[:1], "[experiment] columns")
     for i, figure in enumerate(spec.figures, 1):
         used = list(figure.conditions or everything) + list(figure.reference)
@@ -267,7 +267,9 @@ def _check_metrics(spec: ExperimentSpec, figures: Mapping[str, Mapping[str, Any]
                 check(metric, used, f"[[figure]] {i}")
     for i, claim in enumerate(spec.claims, 1):
         used = list(claim.conditions) if claim.kind == "similar" else [claim.a, claim.b]
-        check(claim.metric or spec.header.metric, used, f"[[claim]] {i}")
+        check(claim.metric or spec.header.metric, used[:1] if claim.metric_b else used, f"[[claim]] {i}")
+        if claim.metric_b:
+            check(claim.metric_b, [claim.b], f"[[claim]] {i} metric_b")
 
 
 @contextlib.contextmanager

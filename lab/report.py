@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from lab.episodes import EPISODES_FILE, EpisodesFile, read_episodes
-from lab.spec import ClaimSection, ExperimentSpec, FigureSection, spec_from_table
+from lab.spec import ClaimSection, ExperimentSpec, FigureSection, figure_value, spec_from_table
 from lab.stats import (
     MIN_SPREAD_SAMPLE,
     TEST_NAMES,
@@ -76,7 +76,19 @@ class ExperimentData:
     def value(self, figures: dict[str, Any], metric: str) -> float | None:
         derived = self.spec.derived(metric)
         if derived is None:
-            return _number(figures.get(metric))
+            return _number(figure_value(figures, metric))
+        if derived.curve:  # a window: what the series gained from start to end
+            curve = figures.get(derived.curve)
+            first, last = round(derived.start), round(derived.end)
+            if not isinstance(curve, list) or len(curve) <= first:
+                return None
+            if len(curve) > last:
+                a, b = _number(curve[first]), _number(curve[last])
+            elif derived.end_metric and last == round(self.spec.duration):  # the episode's end: its closing figure
+                a, b = _number(curve[first]), _number(figures.get(derived.end_metric))
+            else:
+                return None
+            return None if a is None or b is None else b - a
         numerator = _number(figures.get(derived.numerator))
         denominator = _number(figures.get(derived.denominator))
         if numerator is None or not denominator:
@@ -127,7 +139,7 @@ def _mean_series(series: Sequence[Sequence[float]]) -> list[float]:
     if not series:
         return []
     length = min(len(s) for s in series)
-    return [sum(float(s[i]) for s in series) / len(series) for i in range(length)]
+    return [sum(_nan_if_none(s[i]) for s in series) / len(series) for i in range(length)]
 
 
 def load_data(directory: str | Path) -> ExperimentData:
@@ -239,9 +251,13 @@ def _evaluate_claims(data: ExperimentData) -> tuple[list[ClaimResult], int]:
     prepared: list[tuple[ClaimSection, str, tuple[Any, ...]]] = []  # (claim, metric, what _decide reads)
     for claim in spec.claims:
         metric = claim.metric or head.metric
+        metric_b = claim.metric_b or metric  # b's figure
         if claim.kind in ("greater", "less", "not_greater"):
+            first, second = (data.values(claim.a, metric), data.values(claim.b, metric_b))
             a, b = (claim.b, claim.a) if claim.kind == "less" else (claim.a, claim.b)
-            c = compare(data.values(a, metric), data.values(b, metric), head.test)
+            if claim.kind == "less":
+                first, second = second, first
+            c = compare(first, second, head.test)
             prepared.append((claim, metric, ("pair", a, b, c, tests.add(c.p))))
         elif claim.kind == "similar":
             members = [
@@ -250,7 +266,7 @@ def _evaluate_claims(data: ExperimentData) -> tuple[list[ClaimResult], int]:
             ]
             prepared.append((claim, metric, ("similar", [(a, b, c, tests.add(c.p)) for a, b, c in members])))
         elif claim.kind == "less_spread":
-            s = compare_spread(data.values(claim.a, metric), data.values(claim.b, metric))
+            s = compare_spread(data.values(claim.a, metric), data.values(claim.b, metric_b))
             prepared.append((claim, metric, ("spread", s, tests.add(s.p))))
         else:
             prepared.append((claim, metric, ("ratio",)))
@@ -283,9 +299,18 @@ def _decide_pair(
     test = TEST_NAMES[head.test]
     _, a, b, c, index = item
     p = adjusted[index]
+    metric_b = claim.metric_b or metric
+    if claim.metric_b:  # two figures: each side named with its own
+        label_a, label_b = f"{claim.a} {metric}", f"{claim.b} {metric_b}"
+        a, b = (label_b, label_a) if claim.kind == "less" else (label_a, label_b)
+        compared = (
+            f"{_summary_text(data, claim.a, metric)} ({metric}) vs "
+            f"{_summary_text(data, claim.b, metric_b)} ({metric_b})"
+        )
+    else:
+        compared = f"{metric}: {_summary_text(data, claim.a, metric)} vs {_summary_text(data, claim.b, metric)}"
     measured = (
-        f"{metric}: {_summary_text(data, claim.a, metric)} vs {_summary_text(data, claim.b, metric)}; "
-        f"{test} p {_p_is(c.p)}, Holm p {_p_is(p)}, Cliff's δ({a} vs {b}) = {_signed(c.cliffs_delta)}"
+        f"{compared}; {test} p {_p_is(c.p)}, Holm p {_p_is(p)}, Cliff's δ({a} vs {b}) = {_signed(c.cliffs_delta)}"
     )
     verdict, why = _decide_greater(c, p, alpha, small, head.test, a, b)
     if claim.kind == "not_greater":
@@ -334,9 +359,11 @@ def _decide_spread(
     alpha = data.spec.header.alpha
     _, s, index = item
     p = adjusted[index]
-    da, db = describe(data.values(claim.a, metric)), describe(data.values(claim.b, metric))
+    metric_b = claim.metric_b or metric
+    da, db = describe(data.values(claim.a, metric)), describe(data.values(claim.b, metric_b))
+    shown = metric if metric_b == metric else f"{metric} / {metric_b}"
     measured = (
-        f"sd of {metric}: {claim.a} {_num(da.sd)} vs {claim.b} {_num(db.sd)} "
+        f"sd of {shown}: {claim.a} {_num(da.sd)} vs {claim.b} {_num(db.sd)} "
         f"(ratio {_num2(s.sd_ratio)}); Brown–Forsythe p {_p_is(s.p)}, Holm p {_p_is(p)}"
     )
     if p is None or s.sd_ratio is None:
@@ -358,14 +385,15 @@ def _decide_ratio(
     data: ExperimentData, claim: ClaimSection, metric: str, item: tuple, adjusted: list[float | None]
 ) -> tuple[str, str, str]:
     """``ratio``: the ratio of two means within the claim's tolerance of the expected one."""
+    metric_b = claim.metric_b or metric
     ma = describe(data.values(claim.a, metric)).mean
-    mb = describe(data.values(claim.b, metric)).mean
+    mb = describe(data.values(claim.b, metric_b)).mean
     low, high = claim.expected / claim.tolerance, claim.expected * claim.tolerance
     ratio = ma / mb if ma is not None and mb else None
-    measured = (
-        f"mean {metric}: {claim.a} {_num(ma)} / {claim.b} {_num(mb)} = {_num2(ratio)}x "
-        f"(claimed about {claim.expected:g}x; accepted {low:.3g}x to {high:.3g}x)"
-    )
+    shown = f"{metric}: {claim.a} {_num(ma)} / {claim.b} {_num(mb)}"
+    if metric_b != metric:
+        shown = f"{claim.a} {metric} {_num(ma)} / {claim.b} {metric_b} {_num(mb)}"
+    measured = f"mean {shown} = {_num2(ratio)}x (claimed about {claim.expected:g}x; accepted {low:.3g}x to {high:.3g}x)"
     if ratio is None:
         return INCONCLUSIVE, measured, "no value (no episodes, or a zero denominator)"
     if low <= ratio <= high:
@@ -443,6 +471,8 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]], right: Sequence
 
 def _label(spec: ExperimentSpec, metric: str) -> str:
     derived = spec.derived(metric)
+    if derived is not None and derived.curve:
+        return f"{metric} ({derived.curve} from {derived.start:g} to {derived.end:g} s)"
     return f"{metric} ({derived.numerator}/{derived.denominator})" if derived else metric
 
 
@@ -707,16 +737,30 @@ def _draw_curve(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
         if not series:
             continue
         length = min(len(s) for s in series)
-        curves = [[float(v) for v in s[:length]] for s in series]
-        t = [float(i) for i in range(length)]
+        if spec.x:
+            length = min(length, len(spec.x))
+        curves = [[_nan_if_none(v) for v in s[:length]] for s in series]
+        t = list(spec.x[:length]) if spec.x else [float(i) for i in range(length)]
         ends = data.values(name, spec.end_metric) if spec.end_metric else []
-        if ends and len(ends) == len(curves) and duration > length - 1:
+        if ends and len(ends) == len(curves) and duration > length - 1 and not spec.x:
             curves = [c + [e] for c, e in zip(curves, ends, strict=True)]
             t.append(duration)
+        if spec.per > 0:  # a rate: what each window of `per` seconds gained, drawn at the window's end
+            step = max(1, round(spec.per))
+            curves = [[c[i] - c[i - step] for i in range(step, len(c), step)] for c in curves]
+            t = t[step::step]
         mean, low, high = describe_curves(curves)
-        (line,) = ax.plot(t, mean, label=f"{name} (n = {len(curves)})")
+        (line,) = ax.plot(t, mean, marker="o" if spec.x else None, label=f"{name} (n = {len(curves)})")
         ax.fill_between(t, low, high, color=line.get_color(), alpha=0.2, linewidth=0)
+    if spec.x:
+        ax.set_xscale(spec.xscale)
+        ax.set_xticks(list(spec.x), [f"{x:g}" for x in spec.x])
+        ax.minorticks_off()
     ax.set_xlabel(spec.xlabel or "simulated time [s]")
+
+
+def _nan_if_none(value: Any) -> float:
+    return math.nan if value is None else float(value)
 
 
 def _draw_bars(data: ExperimentData, spec: FigureSection, ax: Any) -> None:

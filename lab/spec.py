@@ -34,7 +34,7 @@ from typing import Any
 
 from runtime.config import build_section
 from runtime.errors import InputError, ScenarioError
-from runtime.scenario import BUNDLED_PACKAGE
+from runtime.scenario import BUNDLED_PACKAGE, EVENTS, flatten_settings
 
 EXPERIMENTS_FOLDER = "experiments"  # inside the bundled scenarios package
 TESTS = ("mann-whitney", "welch")  # the two-sided tests lab.stats implements
@@ -115,12 +115,33 @@ class ConditionSection:
 
 @dataclass(frozen=True, slots=True)
 class MetricSection:
-    """One ``[[metric]]`` table: a figure derived from two episode figures, numerator / denominator."""
+    """One ``[[metric]]`` table: a figure derived from episode figures — a ratio (numerator /
+    denominator) or a window of a per-second series (what ``curve`` gained from ``start`` to ``end``)."""
 
     name: str = field(default="", metadata={"doc": "name of the derived figure", "check": _name_check})
-    numerator: str = field(default="", metadata={"doc": "episode figure divided"})
-    denominator: str = field(default="", metadata={"doc": "episode figure it is divided by (0 gives no value)"})
+    numerator: str = field(default="", metadata={"doc": "ratio: episode figure divided"})
+    denominator: str = field(default="", metadata={"doc": "ratio: episode figure it is divided by (0 gives no value)"})
+    curve: str = field(
+        default="", metadata={"doc": "window: a per-second series (t = 0, 1, 2, ... s), e.g. reward_curve"}
+    )
+    start: float = field(default=0.0, metadata={"unit": "s", "doc": "window: its first instant", "ge": 0.0})
+    end: float = field(default=0.0, metadata={"unit": "s", "doc": "window: its last instant (> start)", "ge": 0.0})
+    end_metric: str = field(
+        default="",
+        metadata={
+            "doc": "window: the episode figure that is the series' value at the episode's end, for an `end` "
+            "past the series' last second (reward_curve stops at t = duration − 1 s; accumulated_reward is "
+            "its value at the end)"
+        },
+    )
     doc: str = field(default="", metadata={"doc": "what it means, for the report"})
+
+    @property
+    def parts(self) -> tuple[str, ...]:
+        """The episode figures it is derived from."""
+        if self.curve:
+            return (self.curve, self.end_metric) if self.end_metric else (self.curve,)
+        return (self.numerator, self.denominator)
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,12 +155,23 @@ class FigureSection:
     metric: str = field(default="", metadata={"doc": "episode figure drawn (curve: a list sampled every second)"})
     title: str = field(default="", metadata={"doc": "figure title"})
     conditions: tuple[str, ...] = field(default=(), metadata={"doc": "conditions drawn, in order (default: all)"})
-    x: tuple[float, ...] = field(default=(), metadata={"doc": "sweep: the x value of each condition"})
+    x: tuple[float, ...] = field(
+        default=(),
+        metadata={"doc": "sweep: the x value of each condition; curve: of each point of the series (default: t in s)"},
+    )
     lines: tuple[str, ...] = field(
         default=(),
         metadata={
             "doc": "sweep: the line each condition belongs to (those of one label are joined, with a 95% CI band; "
             "default: one line through all)"
+        },
+    )
+    per: float = field(
+        default=0.0,
+        metadata={
+            "unit": "s",
+            "doc": "curve: drawn as what the series gained over each window of this many seconds, a rate (0: as it is)",
+            "ge": 0.0,
         },
     )
     xlabel: str = field(default="", metadata={"doc": "x axis label"})
@@ -163,6 +195,13 @@ class ClaimSection:
     source: str = field(default="", metadata={"doc": "where the paper makes it, e.g. §6"})
     kind: str = field(default="", metadata={"doc": "the decision rule", "choices": CLAIM_KINDS})
     metric: str = field(default="", metadata={"doc": "default: [experiment] metric"})
+    metric_b: str = field(
+        default="",
+        metadata={
+            "doc": "the figure of b, when it is not `metric` (a b equal to a then compares one condition's "
+            "two figures, e.g. before and after a change; default: `metric`)"
+        },
+    )
     a: str = field(default="", metadata={"doc": "the condition the claim is about"})
     b: str = field(default="", metadata={"doc": "the condition it is compared with"})
     conditions: tuple[str, ...] = field(default=(), metadata={"doc": "similar: the conditions claimed alike"})
@@ -237,6 +276,23 @@ class ExperimentSpec:
         return [c for c in self.condition_names if c not in grouped] + [g.name for g in self.groups]
 
 
+def figure_value(figures: Mapping[str, Any], metric: str) -> Any:
+    """An episode figure by name; ``name[i]`` is the i-th element of a list figure (a learning
+    curve's bin, say), None when it has none."""
+    if metric.endswith("]") and "[" in metric:
+        name, _, index = metric[:-1].partition("[")
+        series = figures.get(name)
+        if isinstance(series, list) and index.isdigit() and int(index) < len(series):
+            return series[int(index)]
+        return None
+    return figures.get(metric)
+
+
+def figure_name(metric: str) -> str:
+    """The episode figure a metric reads: ``name`` for ``name[i]``."""
+    return metric.partition("[")[0] if metric.endswith("]") else metric
+
+
 def bundled_experiment_names() -> list[str]:
     """Names of the bundled experiment specs (``scenarios/experiments/*.toml``), sorted."""
     root = importlib.resources.files(BUNDLED_PACKAGE) / EXPERIMENTS_FOLDER
@@ -301,21 +357,16 @@ def _array_of_tables(table: Mapping[str, Any], key: str, source: str) -> list[di
     return items
 
 
-def _flatten_overrides(value: Any, where: str, prefix: str = "") -> dict[str, Any]:
-    """``{controller = {tau_leak = 0.1}}`` or ``{"controller.tau_leak" = 0.1}`` -> ``{"controller.tau_leak": 0.1}``."""
+def _flatten_overrides(value: Any, where: str) -> dict[str, Any]:
+    """A condition's ``set`` table as ``"section.key" -> value`` (:func:`runtime.scenario.flatten_settings`)."""
     if not isinstance(value, dict):
         raise ScenarioError(f"{where} set: expected a table of section.key = value, got {type(value).__name__}")
-    flat: dict[str, Any] = {}
-    for key, item in value.items():
-        dotted = f"{prefix}.{key}" if prefix else key
-        if isinstance(item, dict):
-            flat.update(_flatten_overrides(item, where, dotted))
-            continue
-        if dotted.count(".") != 1:
+    flat = flatten_settings(value, whole=(EVENTS,))  # the scenario's [[event]] tables, as a whole
+    for dotted in flat:
+        if dotted != EVENTS and dotted.count(".") != 1:
             raise ScenarioError(f"{where} set: key {dotted!r}: expected section.key")
         if dotted in ("scenario.seed", "scenario.duration"):
             raise ScenarioError(f"{where} set: {dotted} is set by the experiment ([experiment] seeds, duration)")
-        flat[dotted] = item
     return flat
 
 
@@ -389,7 +440,16 @@ def _metrics(table: Mapping[str, Any], source: str) -> list[MetricSection]:
     for i, raw in enumerate(_array_of_tables(table, "metric", source), 1):
         where = f"{source}: [[metric]] {i}"
         metric = build_section(MetricSection, raw, where=where)
-        _require(metric, ("name", "numerator", "denominator"), where)
+        if metric.curve:  # a window
+            _require(metric, ("name",), where)
+            if metric.numerator or metric.denominator:
+                raise ScenarioError(
+                    f"{where}: a metric is a ratio (numerator, denominator) or a window (curve), not both"
+                )
+            if not metric.end > metric.start:
+                raise ScenarioError(f"{where} end = {metric.end:g}: expected an instant after start = {metric.start:g}")
+        else:
+            _require(metric, ("name", "numerator", "denominator"), where)
         if metric.name in (m.name for m in metrics):
             raise ScenarioError(f"{where}: metric {metric.name!r} is defined twice")
         metrics.append(metric)
@@ -436,8 +496,12 @@ def _claims(table: Mapping[str, Any], source: str, names: list[str]) -> list[Cla
         else:
             _require(claim, ("a", "b"), where)
             _known_conditions((claim.a, claim.b), names, where)
-            if claim.a == claim.b:
-                raise ScenarioError(f"{where}: a and b are the same condition {claim.a!r}")
+            if claim.a == claim.b and claim.metric_b in ("", claim.metric):
+                raise ScenarioError(
+                    f"{where}: a and b are the same condition {claim.a!r} (and the same figure: set metric_b)"
+                )
+        if claim.metric_b and claim.kind == "similar":
+            raise ScenarioError(f"{where}: metric_b is for a claim on a and b, not kind 'similar'")
         if claim.kind == "ratio" and not claim.expected > 0:
             raise ScenarioError(f"{where}: kind 'ratio' needs expected > 0 (the claimed mean(a)/mean(b))")
         claims.append(claim)

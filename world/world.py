@@ -3,6 +3,7 @@
 Synchronous, pure Python on pymunk. See :class:`World` for the contract.
 """
 
+import dataclasses
 import math
 from typing import Any
 
@@ -11,7 +12,7 @@ import pymunk
 
 from world import chipmunk_access
 from world.creatures import CreatureController
-from world.params import TICK_SECONDS, WorldParams
+from world.params import LIVE_PARAMS, TICK_SECONDS, WorldParams
 
 # Collision categories (bit masks) and collision types: walls are the only obstacles of the rays;
 # creatures touch the robot and the walls but never each other.
@@ -53,6 +54,13 @@ def _seed_sequence(seed: int | np.random.SeedSequence) -> np.random.SeedSequence
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise TypeError(f"seed must be an int or a numpy.random.SeedSequence, not {type(seed).__name__}")
     return np.random.SeedSequence(int(seed))
+
+
+def _pace(params: WorldParams, index: int) -> dict[str, float]:
+    """Creature ``index``'s speed and toward-probability (the predators come first, then the prey)."""
+    if index < params.predator_count:
+        return {"speed": params.predator_speed, "toward_probability": params.predator_chase_probability}
+    return {"speed": params.prey_speed, "toward_probability": params.prey_homing_probability}
 
 
 class WorldCannotRun(RuntimeError):
@@ -242,10 +250,7 @@ class World:
             self._compiled_rays = None
         self._controllers = [
             CreatureController(
-                speed=params.predator_speed if i < params.predator_count else params.prey_speed,
-                toward_probability=(
-                    params.predator_chase_probability if i < params.predator_count else params.prey_homing_probability
-                ),
+                **_pace(params, i),
                 chases_robot=i < params.predator_count,
                 pursues_beyond_region=i < params.predator_count and params.predator_pursuit_outside,
                 region_half_size=params.region_half_size,
@@ -434,6 +439,20 @@ class World:
         self._robot_group = self._predator_group = self._prey_group = self._creature_group = None
         self._ray_caster = None  # type: ignore[assignment]
         self._space = None
+
+    def change(self, **changes: Any) -> None:
+        """Change parameters while the world runs (a scenario's ``[[event]]``): only those marked
+        ``"live"`` in :class:`WorldParams` — the creatures' speeds and chase and homing
+        probabilities take effect at the next step, the robot's force and torque limits at the next
+        motor command.  Everything else (the layout, the counts, the bodies) is fixed by reset."""
+        self._require_reset()
+        fixed = sorted(set(changes) - set(LIVE_PARAMS))
+        if fixed:
+            raise ValueError(f"cannot change {', '.join(fixed)} while the world runs (can: {', '.join(LIVE_PARAMS)})")
+        params = self.params = dataclasses.replace(self.params, **changes)
+        for index, controller in enumerate(self._controllers):
+            pace = _pace(params, index)
+            controller.speed, controller.toward_probability = pace["speed"], pace["toward_probability"]
 
     def step(self, dt: float) -> None:
         """Advance the world by ``dt`` [s] (> 0): creature modes, physics, events, time."""
