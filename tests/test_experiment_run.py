@@ -192,6 +192,25 @@ def test_resume_with_more_seeds_extends_the_experiment(tiny_spec, one_worker, tm
     assert "6 of 6 episodes" in (out / "summary.md").read_text()
 
 
+def test_resume_with_an_added_condition_runs_only_its_episodes(tiny_spec, one_worker, tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / EPISODES_FILE).write_bytes((one_worker / EPISODES_FILE).read_bytes())
+    added = tmp_path / "added.toml"
+    added.write_text(
+        TINY.replace("[[figure]]", '[[condition]]\nname = "still"\nscenario = "still"\n\n[[figure]]', 1),
+        encoding="utf-8",
+    )
+    result = run_experiment(load_experiment(str(added)), ExperimentOptions(out=out, resume=True, progress=None))
+    assert (result.total, result.done, result.ran) == (6, 6, 2)
+    assert sorted(episodes(out)) == sorted([*episodes(one_worker), ("still", 1), ("still", 2)])
+    # Removing a condition is a change: refused, the file untouched.
+    before = (out / EPISODES_FILE).read_bytes()
+    assert main(["experiment", str(tiny_spec), "--out", str(out), "--resume"]) == 2
+    assert "the experiment changed" in capsys.readouterr().err
+    assert (out / EPISODES_FILE).read_bytes() == before
+
+
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
 def test_ctrl_c_or_sigterm_keeps_every_finished_episode_and_says_how_to_resume(tmp_path, signum):
     """A real SIGINT (Ctrl-C) or SIGTERM (`kill`, `timeout`, a batch scheduler) to a running
