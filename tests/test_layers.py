@@ -19,7 +19,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 # The layers of code (scenarios/ is data).
-PACKAGES = ("runtime", "world", "actors", "learning", "view", "robot", "lab", "schemabot")
+PACKAGES = ("runtime", "world", "actors", "learning", "view", "robot", "lab", "baselines", "schemabot")
 HEAVY = ("numpy", "scipy", "matplotlib", "dask", "distributed", "pymunk")
 # DESIGN.md's table: what each layer may import besides the standard library and itself.
 # schemabot/ (the public API) may import everything, and nothing inside imports it.
@@ -31,6 +31,9 @@ MAY_IMPORT = {
     "view": {"runtime", "world", "actors", "numpy", "matplotlib", "PIL", "websockets", "mcap"},
     "robot": {"runtime", "world", "actors", "learning", "view"},
     "lab": {"runtime", "numpy", "scipy", "matplotlib", "dask", "distributed"},
+    # the learned baselines (docs/rl.md): a tool package, found through entry points; it trains in
+    # schemabot/Forage-v0 by its Gymnasium id, as any user of the public environment does
+    "baselines": {"runtime", "actors", "lab", "numpy", "gymnasium", "cma", "skrl", "jax", "flax"},
 }
 SPEC = re.compile(r"^([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*):[A-Za-z_]\w*$")  # "package.module:NAME"
 
