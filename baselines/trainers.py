@@ -179,13 +179,15 @@ def _train(function: str) -> Any:
     return train
 
 
+_SKRL_CHECK = _check(("skrl", "jax", "flax"), lambda s: s.envs)  # one world per vectorised environment
+
 PPO = Trainer(
     name="ppo",
     doc="PPO (skrl, JAX): a Gaussian MLP policy, its mean exported",
     settings=PPOSettings,
     fills=FILLS,
     train=_train("baselines.skrl_agents:train_ppo"),
-    check=_check(("skrl", "jax", "flax"), lambda s: s.envs),
+    check=_SKRL_CHECK,
 )
 SAC = Trainer(
     name="sac",
@@ -193,7 +195,7 @@ SAC = Trainer(
     settings=SACSettings,
     fills=FILLS,
     train=_train("baselines.skrl_agents:train_sac"),
-    check=_check(("skrl", "jax", "flax"), lambda s: s.envs),
+    check=_SKRL_CHECK,
 )
 CMA_ES = Trainer(
     name="cma-es",
