@@ -34,10 +34,13 @@ EXPERIMENTS = (
     "online",
     "adaptation",
     "wedge",
+    # against learned baselines (ours): PPO, SAC and CMA-ES trained in schemabot/Forage-v0 (the [rl] extra)
+    "rl-baselines",
 )
 # how each experiment is run, where it is not the bundled one of that name
 SPECS = {"wedge": "docs/reproduction/wedge/wedge.toml"}
-LEARNING = ("online", "adaptation", "wedge")  # run for the first time in the calibrated world
+LEARNING = ("online", "adaptation", "wedge", "rl-baselines")  # run for the first time in the calibrated world
+TRAINED = ("rl-baselines",)  # experiments whose trained policies (with their training curves) are kept
 IN_PROGRESS = HERE / "in-progress"  # episodes of an experiment not run to its end yet
 DEVELOPMENT = HERE / "development" / "episodes.jsonl"
 CALIBRATION = HERE / "calibration"
@@ -68,6 +71,9 @@ def section(name: str, results: Path) -> str:
     dest.mkdir(exist_ok=True)
     for file in [*sorted(source.glob("*.png")), source / "episodes.jsonl", source / "summary.md", source / "claims.md"]:
         shutil.copy(file, dest / file.name)
+    if name in TRAINED and (source / "trained").is_dir():
+        shutil.copytree(source / "trained", dest / "trained", dirs_exist_ok=True)
+        training_curves(dest / "trained", dest / "training-curves.png")
 
     def demote(text: str) -> str:
         text = re.sub(r"^(#+) ", lambda m: "##" + m.group(1) + " ", text, flags=re.M)
@@ -79,7 +85,8 @@ def section(name: str, results: Path) -> str:
     reused = sorted({Path(e["reused_from"]).name for e in episodes if "reused_from" in e})
     copied = sum(1 for e in episodes if "reused_from" in e)
     engines = sorted({line["engine_description"] for line in lines if line["type"] == "session"})
-    figures = "".join(f"\n![{p.stem}](reproduction/{name}/{p.name})\n" for p in sorted(source.glob("*.png")))
+    pngs = sorted({p.name for p in [*source.glob("*.png"), *dest.glob("training-curves.png")]})
+    figures = "".join(f"\n![{Path(p).stem}](reproduction/{name}/{p})\n" for p in pngs)
     head = (
         f"## {name}\n\n{len(episodes) - copied} episodes run in {wall / 60:.1f} min of wall time "
         + f"({'; '.join(engines) or 'local engine, 2 workers'})"
@@ -96,6 +103,52 @@ def section(name: str, results: Path) -> str:
         + "\n"
         + demote((source / "claims.md").read_text(encoding="utf-8"))
     )
+
+
+def training_curves(trained: Path, out: Path) -> None:
+    """training-curves.png: each algorithm and budget's training episodes' return against samples.
+
+    The return of a training episode is drawn per 10 simulated minutes (CMA-ES's fitness
+    episodes are shorter than PPO's and SAC's), averaged in 15 bins of samples per training,
+    then over training seeds (mean, and the band from the lowest to the highest seed).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    runs: dict[str, list[tuple[np.ndarray, np.ndarray, int]]] = {}
+    for path in sorted(trained.glob("*.json")):
+        if path.name.endswith(".recipe.json"):
+            continue
+        policy = json.loads(path.read_text(encoding="utf-8"))
+        recipe = json.loads(path.with_name(path.stem + ".recipe.json").read_text(encoding="utf-8"))["recipe"]
+        curve, steps = policy["training"], recipe["train"]["steps"]
+        samples = np.array(curve["samples"], dtype=float)
+        returns = np.array(curve["episode_return"], dtype=float) * 600.0 / curve["episode_seconds"]
+        runs.setdefault(f"{recipe['train']['trainer']} {steps // 1000}k", []).append((samples, returns, steps))
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for label, trainings in runs.items():
+        steps = trainings[0][2]
+        edges = np.linspace(0, steps, 16)
+        middles = (edges[:-1] + edges[1:]) / 2
+        per_seed = []
+        for samples, returns, _ in trainings:
+            index = np.digitize(samples, edges[1:-1])
+            per_seed.append([returns[index == i].mean() if np.any(index == i) else np.nan for i in range(15)])
+        values = np.array(per_seed)
+        mean = np.nanmean(values, axis=0)
+        (line,) = ax.plot(middles, mean, marker="o", markersize=3, label=f"{label} ({len(trainings)} seeds)")
+        ax.fill_between(middles, np.nanmin(values, axis=0), np.nanmax(values, axis=0), color=line.get_color(), alpha=0.15)
+    ax.set_xscale("log")
+    ax.set_xlabel("training samples (environment steps)")
+    ax.set_ylabel("training episode return per 600 s [reward·s]")
+    ax.set_title("Training curves (mean over training seeds; band: lowest to highest seed)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
 
 
 def in_progress(name: str) -> str:
