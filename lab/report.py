@@ -31,6 +31,7 @@ from __future__ import annotations
 import io
 import itertools
 import math
+import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -56,6 +57,7 @@ from runtime.files import atomic_write
 SUMMARY_FILE = "summary.md"
 CLAIMS_FILE = "claims.md"
 DPI = 120  # [dots/inch] of the PNG figures (ours: readable on screen, small files)
+TITLE_WIDTH = 80  # [characters] per line of a figure's title: longer ones are wrapped, not cut off
 HOLDS, DOES_NOT_HOLD, INCONCLUSIVE = "holds", "does not hold", "inconclusive"
 
 
@@ -775,7 +777,9 @@ def _draw_bars(data: ExperimentData, spec: FigureSection, ax: Any) -> None:
         offsets = [(k - (len(values) - 1) / 2) * 0.5 / max(len(values), 1) for k in range(len(values))]
         ax.plot([i + o for o in offsets], values, ".", color="black", markersize=3)
     counts = [len(data.values(name, spec.metric)) for name in names]
-    ax.set_xticks(range(len(names)), [f"{name}\n(n = {n})" for name, n in zip(names, counts, strict=True)])
+    many = len(names) > 7  # ours: beyond seven bars the labels would overlap: slanted, on one line
+    labels = [f"{name}{' ' if many else chr(10)}(n = {n})" for name, n in zip(names, counts, strict=True)]
+    ax.set_xticks(range(len(names)), labels, rotation=30 if many else 0, ha="right" if many else "center")
     ax.axhline(0.0, color="grey", linewidth=0.5)
     if spec.secondary:
         twin = ax.twinx()
@@ -857,7 +861,8 @@ def draw_figure(data: ExperimentData, spec: FigureSection, path: Path) -> Path:
     figure, ax = _new_figure()
     {"curve": _draw_curve, "bars": _draw_bars, "sweep": _draw_sweep}[spec.kind](data, spec, ax)
     ax.set_ylabel(spec.ylabel or _label(data.spec, spec.metric))
-    ax.set_title(spec.title or f"{data.spec.name}: {spec.metric}", fontsize="medium")
+    title = spec.title or f"{data.spec.name}: {spec.metric}"
+    ax.set_title(textwrap.fill(title, TITLE_WIDTH), fontsize="medium")
     ax.grid(alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="best", fontsize="small")
