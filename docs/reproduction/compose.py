@@ -108,9 +108,11 @@ def section(name: str, results: Path) -> str:
 def training_curves(trained: Path, out: Path) -> None:
     """training-curves.png: each algorithm and budget's training episodes' return against samples.
 
-    The return of a training episode is drawn per 10 simulated minutes (CMA-ES's fitness
-    episodes are shorter than PPO's and SAC's), averaged in 15 bins of samples per training,
-    then over training seeds (mean, and the band from the lowest to the highest seed).
+    The return of a training episode (of the policy as it explores: PPO's and SAC's sampled
+    actions, CMA-ES's candidates; not the exported mean action) is drawn per 10 simulated minutes
+    (CMA-ES's fitness episodes are shorter than PPO's and SAC's), averaged in 15 log-spaced bins
+    of samples per training, then over training seeds (mean, and the band from the lowest to the
+    highest seed).
     """
     import matplotlib
 
@@ -131,16 +133,18 @@ def training_curves(trained: Path, out: Path) -> None:
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for label, trainings in runs.items():
         steps = trainings[0][2]
-        edges = np.linspace(0, steps, 16)
-        middles = (edges[:-1] + edges[1:]) / 2
+        edges = np.concatenate([[0.0], np.geomspace(250.0, steps, 15)])  # log-spaced, as the axis
+        middles = np.concatenate([[125.0], np.sqrt(edges[1:-1] * edges[2:])])
         per_seed = []
         for samples, returns, _ in trainings:
             index = np.digitize(samples, edges[1:-1])
             per_seed.append([returns[index == i].mean() if np.any(index == i) else np.nan for i in range(15)])
         values = np.array(per_seed)
+        kept = ~np.all(np.isnan(values), axis=0)  # a bin no training episode ended in is left out
+        values, x = values[:, kept], middles[kept]
         mean = np.nanmean(values, axis=0)
-        (line,) = ax.plot(middles, mean, marker="o", markersize=3, label=f"{label} ({len(trainings)} seeds)")
-        ax.fill_between(middles, np.nanmin(values, axis=0), np.nanmax(values, axis=0), color=line.get_color(), alpha=0.15)
+        (line,) = ax.plot(x, mean, marker="o", markersize=3, label=f"{label} ({len(trainings)} seeds)")
+        ax.fill_between(x, np.nanmin(values, axis=0), np.nanmax(values, axis=0), color=line.get_color(), alpha=0.15)
     ax.set_xscale("log")
     ax.set_xlabel("training samples (environment steps)")
     ax.set_ylabel("training episode return per 600 s [reward·s]")
