@@ -7,8 +7,10 @@ bounds and where each value comes from — and a function that trains in the con
 which the ``policy`` control process (:mod:`baselines.controller`) then drives the robot with.
 
 The learning libraries are imported only when a training runs: PPO and SAC need the ``[rl]``
-extra (skrl with JAX), CMA-ES only ``cma`` (in ``[rl]`` and the test extra).  A condition whose
-trainer lacks its library is refused with one line before anything is written.
+extra (skrl with JAX), CMA-ES only ``cma`` (in ``[rl]`` and the test extra).  A condition that
+must be trained and whose trainer lacks its library is refused with one line before anything
+is trained; one whose file is there needs no library (a finished experiment resumes and
+reports without ``[rl]``).
 """
 
 from __future__ import annotations
@@ -146,15 +148,12 @@ class CMAESSettings:
     )
 
 
-def _needs(*modules: str) -> None:
-    missing = [m for m in modules if importlib.util.find_spec(m) is None]
-    if missing:
-        raise ScenarioError(f"training needs {', '.join(missing)}: pip install 'schemabot[rl]'")
+SKRL = ("skrl", "jax", "flax")  # PPO's and SAC's libraries (the [rl] extra)
+INSTALL = "pip install 'schemabot[rl]'"
 
 
-def _check(modules: tuple[str, ...], envs_of: Any) -> Any:
+def _check(envs_of: Any) -> Any:
     def check(settings: Any, evaluation_seeds: tuple[int, ...]) -> None:
-        _needs(*modules)
         first = range(settings.seed, settings.seed + envs_of(settings))
         clash = sorted(set(first) & set(evaluation_seeds))
         if clash:
@@ -179,7 +178,7 @@ def _train(function: str) -> Any:
     return train
 
 
-_SKRL_CHECK = _check(("skrl", "jax", "flax"), lambda s: s.envs)  # one world per vectorised environment
+_SKRL_CHECK = _check(lambda s: s.envs)  # one world per vectorised environment
 
 PPO = Trainer(
     name="ppo",
@@ -188,6 +187,8 @@ PPO = Trainer(
     fills=FILLS,
     train=_train("baselines.skrl_agents:train_ppo"),
     check=_SKRL_CHECK,
+    needs=SKRL,
+    install=INSTALL,
 )
 SAC = Trainer(
     name="sac",
@@ -196,6 +197,8 @@ SAC = Trainer(
     fills=FILLS,
     train=_train("baselines.skrl_agents:train_sac"),
     check=_SKRL_CHECK,
+    needs=SKRL,
+    install=INSTALL,
 )
 CMA_ES = Trainer(
     name="cma-es",
@@ -203,7 +206,9 @@ CMA_ES = Trainer(
     settings=CMAESSettings,
     fills=FILLS,
     train=_train("baselines.cma_es:train_cma_es"),
-    check=_check(("cma",), lambda s: 1),  # its seed seeds the generator of its worlds: kept apart too
+    check=_check(lambda s: 1),  # its seed seeds the generator of its worlds: kept apart too
+    needs=("cma",),
+    install=INSTALL,
 )
 
 __all__ = ["CMA_ES", "PPO", "SAC", "CMAESSettings", "PPOSettings", "SACSettings"]

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib.metadata
+import importlib.util
 import json
 from collections.abc import Callable, Iterable, Mapping
 from concurrent.futures import as_completed
@@ -65,8 +66,9 @@ class Trainer:
     scenario section's) are the keys of the ``train`` table besides ``trainer``; ``fills`` is the
     ``section.key`` of the condition's scenario that receives the trained file's path; ``train``
     writes ``task.path`` and returns a few figures for the recipe (JSON-able); ``check`` refuses
-    (:class:`InputError`, one line) settings or a machine it cannot train with — a missing library
-    — before anything is written.
+    (:class:`InputError`, one line) settings it cannot train with before anything is written;
+    ``needs`` names the modules a training imports, checked (one line) only when a file is
+    missing, before any is trained — a finished experiment resumes and reports without them.
     """
 
     name: str
@@ -75,6 +77,8 @@ class Trainer:
     fills: str
     train: Callable[[TrainingTask], Mapping[str, Any]]
     check: Callable[[Any, tuple[int, ...]], None] | None = None
+    needs: tuple[str, ...] = ()  # the modules a training imports: checked only when one must run
+    install: str = ""  # how to get them, for the one line that says they are missing
 
 
 _REGISTERED: dict[str, Trainer] = {}
@@ -183,7 +187,14 @@ def train_missing(
     """
     todo = [(t, tr, r) for t, tr, r in tasks if not is_trained(t, r)]
     if not todo:
-        return 0
+        return 0  # every file is there: a report or a resume needs none of the learning libraries
+    for task, training, _ in todo:
+        missing = [m for m in training.trainer.needs if importlib.util.find_spec(m) is None]
+        if missing:
+            raise ScenarioError(
+                f"condition {task.condition!r}: training it needs {', '.join(missing)}"
+                + (f": {training.trainer.install}" if training.trainer.install else "")
+            )
     if progress is not None:
         print(f"training {len(todo)} controller{'s' if len(todo) != 1 else ''} ({workers} workers)", file=progress)
     for task, _, _ in todo:

@@ -7,6 +7,7 @@ extra (skrl on JAX) and are skipped without it.  Budgets are a few dozen environ
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 import subprocess
@@ -23,7 +24,7 @@ from lab.episodes import EPISODES_FILE
 from lab.experiment import ExperimentOptions, plan_episodes, run_experiment
 from lab.report import load_data
 from lab.spec import load_experiment
-from lab.training import TrainingTask, trainers
+from lab.training import TrainingTask, register_trainer, trainers, unregister_trainer
 from runtime import InputError
 from runtime.config import build_section
 from schemabot.env import ForageEnv
@@ -277,6 +278,30 @@ def test_a_trained_file_of_another_recipe_is_refused(tmp_path: Path) -> None:
     (out / EPISODES_FILE).unlink()
     with pytest.raises(InputError, match="es-b.json: trained by another recipe"):
         run_experiment(load_experiment(str(spec_path)), ExperimentOptions(out=out, workers=1, progress=None))
+
+
+def test_a_missing_library_is_refused_only_when_a_training_must_run(tmp_path: Path, request) -> None:
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text(SPEC)
+    out = tmp_path / "out"
+    run_experiment(load_experiment(str(spec_path)), ExperimentOptions(out=out, workers=1, progress=None, report=False))
+    # cma-es as if its library were not installed (a registered trainer takes the entry point's place)
+    register_trainer(dataclasses.replace(trainers()["cma-es"], needs=("no_such_library_here",)))
+    request.addfinalizer(lambda: unregister_trainer("cma-es"))
+    # Every file is trained: the finished experiment resumes and reports without the library.
+    again = run_experiment(
+        load_experiment(str(spec_path)), ExperimentOptions(out=out, resume=True, workers=1, progress=None)
+    )
+    assert again.ran == 0 and (out / "summary.md").exists()
+    # One file missing: refused with one line naming the condition and the library, nothing trained.
+    (out / "trained" / "es-b.json").unlink()
+    before = sorted(p.name for p in (out / "trained").iterdir())
+    with pytest.raises(InputError) as error:
+        run_experiment(
+            load_experiment(str(spec_path)), ExperimentOptions(out=out, resume=True, workers=1, progress=None)
+        )
+    assert "condition 'es-b': training it needs no_such_library_here: pip install" in str(error.value)
+    assert "\n" not in str(error.value) and sorted(p.name for p in (out / "trained").iterdir()) == before
 
 
 @pytest.mark.parametrize(
