@@ -16,7 +16,6 @@ reports without ``[rl]``).
 from __future__ import annotations
 
 import importlib
-import importlib.util
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any

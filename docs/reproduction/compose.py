@@ -39,7 +39,9 @@ EXPERIMENTS = (
 )
 # how each experiment is run, where it is not the bundled one of that name
 SPECS = {"wedge": "docs/reproduction/wedge/wedge.toml"}
-LEARNING = ("online", "adaptation", "wedge", "rl-baselines")  # run for the first time in the calibrated world
+# ours, run for the first time in the calibrated world: without results, "not run to its end yet"
+# (the paper's experiments without results are "not rerun yet" there)
+FIRST_RUN_HERE = ("online", "adaptation", "wedge", "rl-baselines")
 TRAINED = ("rl-baselines",)  # experiments whose trained policies (with their training curves) are kept
 IN_PROGRESS = HERE / "in-progress"  # episodes of an experiment not run to its end yet
 DEVELOPMENT = HERE / "development" / "episodes.jsonl"
@@ -60,7 +62,7 @@ def _lines(path: Path) -> list[dict]:
 
 def section(name: str, results: Path) -> str:
     source, dest = results / name, HERE / name
-    if not (source / "summary.md").exists() and name in LEARNING:
+    if not (source / "summary.md").exists() and name in FIRST_RUN_HERE:
         return in_progress(name)
     if not (source / "summary.md").exists():
         return (
@@ -197,7 +199,7 @@ def claims_table(results: Path) -> str:
     lines = ["| claim | source | experiment | obstacle schemas | verdict |", "|---|---|---|---|---|"]
     for name in EXPERIMENTS:
         path = results / name / "claims.md"
-        if not path.exists() and name in LEARNING:
+        if not path.exists() and name in FIRST_RUN_HERE:
             lines.append(f"| *(not run to its end yet)* | | [{name}](#{name}) | | |")
             continue
         if not path.exists():
