@@ -20,6 +20,13 @@ The laboratory stays domain-free: trainers are declared elsewhere (:class:`Train
 name, through the ``schemabot.trainers`` entry points (``name = "package.module:NAME"``) or
 :func:`register_trainer`.  A trainer is a function of a :class:`TrainingTask` (picklable: it runs
 in a worker process, like an episode) that writes ``task.path`` atomically.
+
+**Progress.**  A training can take an hour, so the experiment says how far each one is: the
+trainer calls :func:`count_steps` as it takes environment steps (the bundled ones through their
+environment, :mod:`baselines.environment`), and each time a training passes another tenth of its
+budget (its settings' ``steps``), the worker sends the parent a line for the progress stream —
+``sac-150k-a: 45000/150000 steps (30%) · 14m12s · ETA 33m08s``.  It only reads a
+counter: the training, and so the trained file, is the same with or without it.
 """
 
 from __future__ import annotations
@@ -28,12 +35,15 @@ import hashlib
 import importlib.metadata
 import importlib.util
 import json
+import multiprocessing
+import queue as queue_module
 from collections.abc import Callable, Iterable, Mapping
-from concurrent.futures import as_completed
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+from runtime.arguments import format_duration
 from runtime.clock import cpu_time, wall_time
 from runtime.config import build_section, section_to_dict
 from runtime.errors import InputError, ScenarioError
@@ -44,6 +54,8 @@ from runtime.trace import canonical_json
 TRAINER_GROUP = "schemabot.trainers"
 TRAINED_FOLDER = "trained"  # inside the experiment's output folder
 RECIPE_SUFFIX = ".recipe.json"
+PROGRESS_PARTS = 10  # a progress line each time a training passes another tenth of its budget
+PROGRESS_POLL = 1.0  # [s] wall: how often the parent looks for the workers' progress lines
 
 
 @dataclass(frozen=True)
@@ -163,9 +175,66 @@ def is_trained(task: TrainingTask, recipe: Mapping[str, Any]) -> bool:
     return True
 
 
+class _StepCounter:
+    """A worker's count of the environment steps its current training took (see :func:`count_steps`)."""
+
+    def __init__(self) -> None:
+        self.sink: Any = None  # the parent's queue, in a worker of train_missing; None: count only
+        self.condition = ""
+        self.budget = 0  # [steps]: the settings' ``steps``, 0 if they have none (no fraction to report)
+        self.steps = 0
+        self.next_report = 0  # [steps]: the next tenth of the budget to report at
+        self.started = 0.0  # [s] wall
+
+    def start(self, task: TrainingTask) -> None:
+        steps = getattr(task.settings, "steps", 0)
+        self.condition = task.condition
+        self.budget = steps if isinstance(steps, int) and steps > 0 else 0
+        self.steps = 0
+        self.next_report = self._milestone(1)
+        self.started = wall_time()
+
+    def _milestone(self, part: int) -> int:
+        return -(-self.budget * part // PROGRESS_PARTS) if self.budget and part < PROGRESS_PARTS else 0
+
+    def add(self, count: int) -> None:
+        self.steps += count
+        if self.next_report and self.steps >= self.next_report:
+            part = min(PROGRESS_PARTS - 1, self.steps * PROGRESS_PARTS // self.budget)
+            self.next_report = self._milestone(part + 1)
+            if self.sink is not None:
+                self.sink.put((self.condition, self.line()))
+
+    def line(self) -> str:
+        elapsed = wall_time() - self.started
+        left = elapsed * (self.budget - self.steps) / self.steps
+        share = 100 * self.steps // self.budget
+        return (
+            f"{self.condition}: {self.steps}/{self.budget} steps ({share}%) · "
+            f"{format_duration(elapsed)} · ETA {format_duration(left)}"
+        )
+
+
+_COUNTER = _StepCounter()
+
+
+def count_steps(count: int = 1) -> None:
+    """Trainers call this for every ``count`` environment steps they take: the experiment's progress.
+
+    Cheap (an addition and a comparison per call); it never changes what is trained.
+    """
+    _COUNTER.add(count)
+
+
+def _send_progress_to(sink: Any) -> None:
+    """A worker's initializer: its trainings' progress lines go to the parent's queue ``sink``."""
+    _COUNTER.sink = sink
+
+
 def _run_training(task: TrainingTask, trainer_name: str) -> dict[str, Any]:
     """Train one condition (in a worker process): the trainer's figures, with wall and CPU time."""
     trainer = trainers()[trainer_name]
+    _COUNTER.start(task)
     started, cpu = wall_time(), cpu_time()
     figures = dict(trainer.train(task))
     return {
@@ -173,6 +242,18 @@ def _run_training(task: TrainingTask, trainer_name: str) -> dict[str, Any]:
         "wall_seconds": round(wall_time() - started, 3),
         "cpu_seconds": round(cpu_time() - cpu, 3),
     }
+
+
+def _print_lines(lines: Any, progress: TextIO, finished: set[str]) -> None:
+    """Print what the workers sent so far (each line whole: one write), but for trainings that
+    already finished: the queue's feeder thread may deliver a line after the training's result."""
+    while True:
+        try:
+            condition, line = lines.get_nowait()
+        except queue_module.Empty:
+            return
+        if condition not in finished:
+            progress.write(f"  {line}\n")
 
 
 def train_missing(
@@ -199,25 +280,35 @@ def train_missing(
         print(f"training {len(todo)} controller{'s' if len(todo) != 1 else ''} ({workers} workers)", file=progress)
     for task, _, _ in todo:
         Path(task.path).parent.mkdir(parents=True, exist_ok=True)
-    executor = worker_pool(min(workers, len(todo)))
+    lines = multiprocessing.get_context("spawn").Queue() if progress is not None else None
+    executor = worker_pool(min(workers, len(todo)), _send_progress_to, (lines,))
     try:
         futures = {executor.submit(_run_training, t, tr.trainer.name): (t, r) for t, tr, r in todo}
-        for done, future in enumerate(as_completed(futures), 1):
-            task, recipe = futures[future]
-            figures = future.result()
-            path = Path(task.path)
-            record = {"recipe": recipe, "sha256": _sha256(path), "figures": figures}
-            atomic_write(_recipe_path(path), canonical_json(record) + "\n")
-            if progress is not None:
-                print(
-                    f"trained {task.condition} ({done}/{len(todo)}, {figures['wall_seconds']:.0f} s wall)",
-                    file=progress,
-                )
+        pending = set(futures)
+        trained: set[str] = set()
+        while pending:
+            finished, pending = wait(pending, timeout=PROGRESS_POLL, return_when=FIRST_COMPLETED)
+            if lines is not None and progress is not None:
+                _print_lines(lines, progress, trained)
+            for future in finished:
+                task, recipe = futures[future]
+                figures = future.result()
+                path = Path(task.path)
+                record = {"recipe": recipe, "sha256": _sha256(path), "figures": figures}
+                atomic_write(_recipe_path(path), canonical_json(record) + "\n")
+                trained.add(task.condition)
+                if progress is not None:
+                    progress.write(
+                        f"trained {task.condition} ({len(trained)}/{len(todo)}, {figures['wall_seconds']:.0f} s wall)\n"
+                    )
     except BaseException:
         terminate_workers(executor)
         raise
     finally:
         executor.shutdown(wait=True)
+        if lines is not None:
+            lines.close()
+            lines.join_thread()
     return len(todo)
 
 
@@ -226,6 +317,7 @@ __all__ = [
     "Trainer",
     "Training",
     "TrainingTask",
+    "count_steps",
     "read_training",
     "register_trainer",
     "train_missing",

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
+import io
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -267,6 +269,27 @@ def test_an_experiment_trains_its_conditions_once_and_resumes_without_training(t
         load_experiment(str(spec_path)), ExperimentOptions(out=out, resume=True, workers=1, progress=None)
     )
     assert again.ran == 0 and (recipe.stat().st_mtime_ns, (out / "trained" / "es-a.json").read_bytes()) == stamp
+
+
+def test_an_experiment_tells_how_far_each_training_is_without_changing_it(tmp_path: Path) -> None:
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text(SPEC)
+    quiet, told, stream = tmp_path / "quiet", tmp_path / "told", io.StringIO()
+    for out, workers, progress in ((quiet, 1, None), (told, 2, stream)):
+        options = ExperimentOptions(out=out, workers=workers, progress=progress, report=False)
+        run_experiment(load_experiment(str(spec_path)), options)
+    text = stream.getvalue()
+    assert "training 2 controllers (2 workers)" in text
+    for name in ("es-a", "es-b"):
+        trained = f"trained/{name}.json"
+        assert (told / trained).read_bytes() == (quiet / trained).read_bytes()
+        assert re.search(rf"^trained {name} \([12]/2, \d+ s wall\)$", text, re.M)
+        # a line at each tenth of the budget passed (the last ones may come after the result: dropped)
+        lines = re.findall(rf"^  {name}: (\d+)/30 steps \((\d+)%\) · \S+ · ETA \S+$", text, re.M)
+        assert lines, text
+        shares = [int(share) for _, share in lines]
+        assert shares == sorted(set(shares)) and 10 <= shares[0] and shares[-1] < 100
+        assert all(int(steps) * 100 // 30 == share for (steps, _), share in zip(lines, shares, strict=True))
 
 
 def test_a_trained_file_of_another_recipe_is_refused(tmp_path: Path) -> None:
