@@ -133,6 +133,7 @@ def training_curves(trained: Path, out: Path) -> None:
         returns = np.array(curve["episode_return"], dtype=float) * 600.0 / curve["episode_seconds"]
         runs.setdefault(f"{recipe['train']['trainer']} {steps // 1000}k", []).append((samples, returns, steps))
     fig, ax = plt.subplots(figsize=(8, 4.5))
+    colors: dict[str, str] = {}
     for label, trainings in runs.items():
         steps = trainings[0][2]
         edges = np.concatenate([[0.0], np.geomspace(250.0, steps, 15)])  # log-spaced, as the axis
@@ -145,8 +146,11 @@ def training_curves(trained: Path, out: Path) -> None:
         kept = ~np.all(np.isnan(values), axis=0)  # a bin no training episode ended in is left out
         values, x = values[:, kept], middles[kept]
         mean = np.nanmean(values, axis=0)
-        (line,) = ax.plot(x, mean, marker="o", markersize=3, label=f"{label} ({len(trainings)} seeds)")
-        ax.fill_between(x, np.nanmin(values, axis=0), np.nanmax(values, axis=0), color=line.get_color(), alpha=0.15)
+        trainer = label.split()[0]
+        color = colors.setdefault(trainer, f"C{len(colors)}")  # one colour per algorithm, dashed at the larger budget
+        style = "-" if steps == min(t[2] for k, ts in runs.items() if k.split()[0] == trainer for t in ts) else "--"
+        ax.plot(x, mean, style, color=color, marker="o", markersize=3, label=f"{label} ({len(trainings)} seeds)")
+        ax.fill_between(x, np.nanmin(values, axis=0), np.nanmax(values, axis=0), color=color, alpha=0.12)
     ax.set_xscale("log")
     ax.set_xlabel("training samples (environment steps)")
     ax.set_ylabel("training episode return per 600 s [reward·s]")
