@@ -89,13 +89,21 @@ def section(name: str, results: Path) -> str:
     engines = sorted({line["engine_description"] for line in lines if line["type"] == "session"})
     pngs = sorted({p.name for p in [*source.glob("*.png"), *dest.glob("training-curves.png")]})
     figures = "".join(f"\n![{Path(p).stem}](reproduction/{name}/{p})\n" for p in pngs)
+    recipes = [json.loads(r.read_text(encoding="utf-8"))["figures"] for r in sorted(dest.glob("trained/*.recipe.json"))]
+    trainings = (
+        f" Before them, {len(recipes)} trainings: {sum(r['cpu_seconds'] for r in recipes) / 3600:.1f} h of CPU "
+        f"(the sum of their wall times {sum(r['wall_seconds'] for r in recipes) / 3600:.1f} h; they ran two or three at a "
+        "time), from their recipes in `trained/`."
+        if recipes
+        else ""
+    )
     head = (
         f"## {name}\n\n{len(episodes) - copied} episodes run in {wall / 60:.1f} min of wall time "
         + f"({'; '.join(engines) or 'local engine, 2 workers'})"
         + (f"; {copied} copied from {', '.join(f'`{r}`' for r in reused)} with `--reuse`" if copied else "")
         + f". Raw data: [reproduction/{name}/episodes.jsonl](reproduction/{name}/episodes.jsonl) "
         "(`schemabot report` rebuilds the report from it). Obstacle schemas of its schema conditions "
-        f"(`[schemas] obstacle_target`): {obstacle_targets(name, results)}.\n"
+        f"(`[schemas] obstacle_target`): {obstacle_targets(name, results)}.{trainings}\n"
     )
     return (
         head
@@ -343,7 +351,7 @@ def main(argv: list[str]) -> int:
         + "\n"
         + f"- **Wall time:** {int(total // 60)} h {total % 60:.0f} min in all on the 2 cores ("
         + ", ".join(f"{name} {m:.1f} min" for name, m in minutes.items() if m)
-        + "; episodes copied with `--reuse` cost nothing).\n"
+        + "; episodes copied with `--reuse` cost nothing; trainings are counted in their experiment's section).\n"
     ]
     parts[0] = parts[0].replace("<!-- development table -->", development_section())
     parts[0] = parts[0].replace("<!-- calibration table -->", calibration_section())
