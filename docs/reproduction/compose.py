@@ -90,10 +90,10 @@ def section(name: str, results: Path) -> str:
     pngs = sorted({p.name for p in [*source.glob("*.png"), *dest.glob("training-curves.png")]})
     figures = "".join(f"\n![{Path(p).stem}](reproduction/{name}/{p})\n" for p in pngs)
     recipes = [json.loads(r.read_text(encoding="utf-8"))["figures"] for r in sorted(dest.glob("trained/*.recipe.json"))]
+    cpu, walls = (sum(r[key] for r in recipes) / 3600 for key in ("cpu_seconds", "wall_seconds"))
     trainings = (
-        f" Before them, {len(recipes)} trainings: {sum(r['cpu_seconds'] for r in recipes) / 3600:.1f} h of CPU "
-        f"(the sum of their wall times {sum(r['wall_seconds'] for r in recipes) / 3600:.1f} h; they ran two or three at a "
-        "time), from their recipes in `trained/`."
+        f" Before them, {len(recipes)} trainings: {cpu:.1f} h of CPU (the sum of their wall times "
+        f"{walls:.1f} h; they ran two or three at a time), from their recipes in `trained/`."
         if recipes
         else ""
     )
