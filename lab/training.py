@@ -36,7 +36,6 @@ import importlib.metadata
 import importlib.util
 import json
 import multiprocessing
-import queue as queue_module
 from collections.abc import Callable, Iterable, Mapping
 from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass
@@ -48,7 +47,7 @@ from runtime.clock import cpu_time, wall_time
 from runtime.config import build_section, section_to_dict
 from runtime.errors import InputError, ScenarioError
 from runtime.files import atomic_write
-from runtime.pool import terminate_workers, worker_pool
+from runtime.pool import drained, terminate_workers, worker_pool
 from runtime.trace import canonical_json
 
 TRAINER_GROUP = "schemabot.trainers"
@@ -247,11 +246,7 @@ def _run_training(task: TrainingTask, trainer_name: str) -> dict[str, Any]:
 def _print_lines(lines: Any, progress: TextIO, finished: set[str]) -> None:
     """Print what the workers sent so far (each line whole: one write), but for trainings that
     already finished: the queue's feeder thread may deliver a line after the training's result."""
-    while True:
-        try:
-            condition, line = lines.get_nowait()
-        except queue_module.Empty:
-            return
+    for condition, line in drained(lines):
         if condition not in finished:
             progress.write(f"  {line}\n")
 

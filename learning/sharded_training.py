@@ -33,7 +33,6 @@ import io
 import json
 import multiprocessing
 import os
-import queue as queue_module
 import zipfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -54,7 +53,7 @@ from learning.training import (
 from runtime import InputError, VirtualClock
 from runtime.clock import wall_time
 from runtime.files import read_input, replacing, shown
-from runtime.pool import terminate_workers, worker_pool
+from runtime.pool import drained, terminate_workers, worker_pool
 from world import WorldParams
 
 PROGRESS_EVERY = 0.5  # [s] wall: a shard reports its progress to the parent at most this often
@@ -415,11 +414,7 @@ def _drain(
     queue's feeder thread may deliver a shard's last report after its result, or not before the
     parent drains for the last time.
     """
-    while True:
-        try:
-            shard, snapshot = progress.get_nowait()
-        except queue_module.Empty:
-            break
+    for shard, snapshot in drained(progress):
         if shard not in finals:
             latest[shard] = snapshot
             changed = True

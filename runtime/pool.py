@@ -20,8 +20,9 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import queue
 import signal
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
@@ -64,3 +65,12 @@ def terminate_workers(executor: ProcessPoolExecutor) -> None:
     for process in list(processes.values()):
         with contextlib.suppress(Exception):
             process.terminate()
+
+
+def drained(sink: Any) -> Iterator[Any]:
+    """What the workers put on the ``multiprocessing`` queue ``sink`` so far, without waiting."""
+    while True:
+        try:
+            yield sink.get_nowait()
+        except queue.Empty:
+            return

@@ -142,6 +142,9 @@ def training_curves(trained: Path, out: Path) -> None:
         runs.setdefault(f"{recipe['train']['trainer']} {steps // 1000}k", []).append((samples, returns, steps))
     fig, ax = plt.subplots(figsize=(8, 4.5))
     colors: dict[str, str] = {}
+    smallest: dict[str, int] = {}  # each algorithm's smallest budget: drawn solid, the larger ones dashed
+    for label, trainings in runs.items():
+        smallest[label.split()[0]] = min(smallest.get(label.split()[0], trainings[0][2]), trainings[0][2])
     for label, trainings in runs.items():
         steps = trainings[0][2]
         edges = np.concatenate([[0.0], np.geomspace(250.0, steps, 15)])  # log-spaced, as the axis
@@ -155,8 +158,8 @@ def training_curves(trained: Path, out: Path) -> None:
         values, x = values[:, kept], middles[kept]
         mean = np.nanmean(values, axis=0)
         trainer = label.split()[0]
-        color = colors.setdefault(trainer, f"C{len(colors)}")  # one colour per algorithm, dashed at the larger budget
-        style = "-" if steps == min(t[2] for k, ts in runs.items() if k.split()[0] == trainer for t in ts) else "--"
+        color = colors.setdefault(trainer, f"C{len(colors)}")  # one colour per algorithm
+        style = "-" if steps == smallest[trainer] else "--"
         ax.plot(x, mean, style, color=color, marker="o", markersize=3, label=f"{label} ({len(trainings)} seeds)")
         ax.fill_between(x, np.nanmin(values, axis=0), np.nanmax(values, axis=0), color=color, alpha=0.12)
     ax.set_xscale("log")
