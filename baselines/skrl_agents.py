@@ -20,6 +20,8 @@ Needs the ``[rl]`` extra (skrl, JAX, flax, optax); imported only when a PPO or S
 from __future__ import annotations
 
 import logging
+import multiprocessing
+import threading
 from typing import Any
 
 import flax.linen as nn
@@ -27,6 +29,7 @@ import gymnasium
 import jax.numpy as jnp
 import numpy as np
 import skrl
+import tqdm
 from skrl.agents.jax.ppo import PPO, PPO_CFG
 from skrl.agents.jax.sac import SAC, SAC_CFG
 from skrl.envs.wrappers.jax import wrap_env
@@ -207,6 +210,12 @@ def train_sac(task: Any) -> Policy:
 
 
 def _train(env: Any, agent: Any, timesteps: int) -> None:
+    if multiprocessing.parent_process() is not None:
+        # skrl's trainer makes a tqdm bar even with the bar disabled, and tqdm's first bar in a
+        # process makes a multiprocessing lock. A pool worker stopped by Ctrl-C (SIGTERM) runs
+        # no exit handler, so that semaphore is left to the resource tracker, which warns of it
+        # as "leaked" when the experiment ends. No bar is drawn: a thread lock is enough.
+        tqdm.tqdm.set_lock(threading.RLock())
     trainer = SequentialTrainer(
         env=env, agents=agent, cfg={"timesteps": timesteps, "headless": True, "disable_progressbar": True}
     )
