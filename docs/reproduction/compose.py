@@ -140,6 +140,11 @@ def training_curves(trained: Path, out: Path) -> None:
         samples = np.array(curve["samples"], dtype=float)
         returns = np.array(curve["episode_return"], dtype=float) * 600.0 / curve["episode_seconds"]
         runs.setdefault(f"{recipe['train']['trainer']} {steps // 1000}k", []).append((samples, returns, steps))
+    # The sweep figure's order of lines (scenarios/experiments/rl-baselines.toml), so that an
+    # algorithm has the same colour in both figures; an algorithm it does not name comes after.
+    order = ("ppo", "sac", "cma-es")
+    rank = {name: (order.index(name) if name in order else len(order), name) for name in {k.split()[0] for k in runs}}
+    runs = dict(sorted(runs.items(), key=lambda item: (rank[item[0].split()[0]], item[1][0][2])))
     fig, ax = plt.subplots(figsize=(8, 4.5))
     colors: dict[str, str] = {}
     smallest: dict[str, int] = {}  # each algorithm's smallest budget: drawn solid, the larger ones dashed
