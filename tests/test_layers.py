@@ -32,8 +32,9 @@ MAY_IMPORT = {
     "robot": {"runtime", "world", "actors", "learning", "view"},
     "lab": {"runtime", "numpy", "scipy", "matplotlib", "dask", "distributed"},
     # the learned baselines (docs/rl.md): a tool package, found through entry points; it trains in
-    # schemabot/Forage-v0 by its Gymnasium id, as any user of the public environment does
-    "baselines": {"runtime", "actors", "lab", "numpy", "gymnasium", "cma", "skrl", "jax", "flax"},
+    # schemabot/Forage-v0 by its Gymnasium id, as any user of the public environment does; tqdm only
+    # to give skrl's (hidden) progress bar a thread lock in pool workers
+    "baselines": {"runtime", "actors", "lab", "numpy", "gymnasium", "cma", "skrl", "jax", "flax", "tqdm"},
 }
 SPEC = re.compile(r"^([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*):[A-Za-z_]\w*$")  # "package.module:NAME"
 
