@@ -143,13 +143,15 @@ def training_curves(trained: Path, out: Path) -> None:
     # The sweep figure's order of lines (scenarios/experiments/rl-baselines.toml), so that an
     # algorithm has the same colour in both figures; an algorithm it does not name comes after.
     order = ("ppo", "sac", "cma-es")
-    rank = {name: (order.index(name) if name in order else len(order), name) for name in {k.split()[0] for k in runs}}
-    runs = dict(sorted(runs.items(), key=lambda item: (rank[item[0].split()[0]], item[1][0][2])))
+
+    def place(item: tuple[str, list]) -> tuple[int, str, int]:
+        trainer = item[0].split()[0]
+        return (order.index(trainer) if trainer in order else len(order), trainer, item[1][0][2])
+
+    runs = dict(sorted(runs.items(), key=place))  # each algorithm's budgets in increasing order
     fig, ax = plt.subplots(figsize=(8, 4.5))
     colors: dict[str, str] = {}
-    smallest: dict[str, int] = {}  # each algorithm's smallest budget: drawn solid, the larger ones dashed
-    for label, trainings in runs.items():
-        smallest[label.split()[0]] = min(smallest.get(label.split()[0], trainings[0][2]), trainings[0][2])
+    smallest: dict[str, int] = {}  # each algorithm's smallest (first) budget: drawn solid, the larger ones dashed
     for label, trainings in runs.items():
         steps = trainings[0][2]
         edges = np.concatenate([[0.0], np.geomspace(250.0, steps, 15)])  # log-spaced, as the axis
@@ -164,7 +166,7 @@ def training_curves(trained: Path, out: Path) -> None:
         mean = np.nanmean(values, axis=0)
         trainer = label.split()[0]
         color = colors.setdefault(trainer, f"C{len(colors)}")  # one colour per algorithm
-        style = "-" if steps == smallest[trainer] else "--"
+        style = "-" if steps == smallest.setdefault(trainer, steps) else "--"
         ax.plot(x, mean, style, color=color, marker="o", markersize=3, label=f"{label} ({len(trainings)} seeds)")
         ax.fill_between(x, np.nanmin(values, axis=0), np.nanmax(values, axis=0), color=color, alpha=0.12)
     ax.set_xscale("log")
