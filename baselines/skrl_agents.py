@@ -67,6 +67,15 @@ def policy_class(hidden: tuple[int, ...], activation: str) -> type:
             log_std = self.param("log_std", lambda _: jnp.zeros(self.num_actions))
             return mean, {"log_std": log_std}
 
+        def random_act(self, inputs: dict[str, Any], *args: Any, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+            """Uniform actions from the action space's own generator (seeded by the training).
+
+            skrl's samples ``gymnasium.vector.utils.batch_space(space, n)``, whose generator is a
+            copy of the space's that is never advanced: every call would give the same action.
+            """
+            count = inputs["observations"].shape[0]
+            return np.stack([self.action_space.sample() for _ in range(count)]), {}
+
     return GaussianPolicy
 
 
@@ -177,6 +186,7 @@ def train_sac(task: Any) -> Policy:
     s = task.settings
     set_seed(s.seed)
     vector, env = _vector_env(task, s.envs)
+    env.action_space.seed(s.seed)  # the random first steps (GaussianPolicy.random_act)
     policy = policy_class(s.hidden, s.activation)(env.observation_space, env.action_space)
     critic = critic_class(s.hidden, s.activation, of_action=True)
     critics = {

@@ -198,6 +198,7 @@ SAC = Trainer(
     check=_SKRL_CHECK,
     needs=SKRL,
     install=INSTALL,
+    revision=1,  # its random first steps are drawn from the seeded action space (random_act)
 )
 CMA_ES = Trainer(
     name="cma-es",

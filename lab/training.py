@@ -80,6 +80,8 @@ class Trainer:
     (:class:`InputError`, one line) settings it cannot train with before anything is written;
     ``needs`` names the modules a training imports, checked (one line) only when a file is
     missing, before any is trained — a finished experiment resumes and reports without them.
+    ``revision`` is raised when the trainer makes another file from the same settings (a fix):
+    it enters the recipe, so a file of the earlier revision is refused, not silently kept.
     """
 
     name: str
@@ -90,6 +92,7 @@ class Trainer:
     check: Callable[[Any, tuple[int, ...]], None] | None = None
     needs: tuple[str, ...] = ()  # the modules a training imports: checked only when one must run
     install: str = ""  # how to get them, for the one line that says they are missing
+    revision: int = 0  # 0 is left out of the recipe (the files made before revisions existed)
 
 
 _REGISTERED: dict[str, Trainer] = {}
@@ -122,7 +125,8 @@ class Training:
 
     def recipe(self) -> dict[str, Any]:
         """What defines the trained file (the fingerprint's ``train``, and the recipe's core)."""
-        return {"trainer": self.trainer.name, **section_to_dict(self.settings)}
+        revision = {"revision": self.trainer.revision} if self.trainer.revision else {}
+        return {"trainer": self.trainer.name, **revision, **section_to_dict(self.settings)}
 
 
 def read_training(table: Mapping[str, Any], where: str, evaluation_seeds: tuple[int, ...]) -> Training:

@@ -203,6 +203,26 @@ def test_skrl_trains_a_policy_file_that_evaluates_deterministically(tmp_path: Pa
     assert runs[0].summary["policy_decisions"] > 0
 
 
+@needs_skrl
+def test_sac_trains_the_same_file_twice_from_random_first_steps_that_differ(tmp_path: Path, monkeypatch) -> None:
+    """skrl's own random_act repeats one unseeded action (a copied, never-advanced generator)."""
+    drawn: list[np.ndarray] = []
+    sample = gymnasium.spaces.Box.sample
+
+    def recording(self, *args, **kwargs):
+        action = sample(self, *args, **kwargs)
+        drawn.append(action)
+        return action
+
+    monkeypatch.setattr(gymnasium.spaces.Box, "sample", recording)
+    settings = {"random_steps": 20, "batch_size": 16, "hidden": [16]}
+    first = train("sac", tmp_path / "a.json", steps=40, episode_seconds=10.0, **settings)
+    warm_up = [a for a in drawn if a.shape == (2,)]
+    assert len(warm_up) == 20 and len({tuple(a.round(6)) for a in warm_up}) == 20
+    train("sac", tmp_path / "b.json", steps=40, episode_seconds=10.0, **settings)
+    assert Path(first.path).read_bytes() == (tmp_path / "b.json").read_bytes()
+
+
 # -- trained conditions in an experiment ------------------------------------------------------
 
 SPEC = """
@@ -301,6 +321,21 @@ def test_a_trained_file_of_another_recipe_is_refused(tmp_path: Path) -> None:
     (out / EPISODES_FILE).unlink()
     with pytest.raises(InputError, match="es-b.json: trained by another recipe"):
         run_experiment(load_experiment(str(spec_path)), ExperimentOptions(out=out, workers=1, progress=None))
+
+
+def test_a_file_from_before_its_trainer_was_revised_is_refused(tmp_path: Path) -> None:
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text(SPEC)
+    out = tmp_path / "out"
+    run_experiment(load_experiment(str(spec_path)), ExperimentOptions(out=out, workers=1, progress=None, report=False))
+    assert "revision" not in json.loads((out / "trained" / "es-a.recipe.json").read_text())["recipe"]["train"]
+    (out / EPISODES_FILE).unlink()
+    register_trainer(dataclasses.replace(trainers()["cma-es"], revision=1))  # a fix: same settings, another file
+    try:
+        with pytest.raises(InputError, match="es-a.json: trained by another recipe"):
+            run_experiment(load_experiment(str(spec_path)), ExperimentOptions(out=out, workers=1, progress=None))
+    finally:
+        unregister_trainer("cma-es")
 
 
 def test_a_missing_library_is_refused_only_when_a_training_must_run(tmp_path: Path, request) -> None:
