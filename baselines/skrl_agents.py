@@ -1,6 +1,7 @@
 """PPO and SAC with skrl (JAX), trained in ``schemabot/Forage-v0`` and exported as a policy file.
 
-Everything a library provides is the library's: skrl's agents (``PPO``, ``SAC``), memory,
+Everything a library provides is the library's: skrl's agents (``PPO``, ``SAC``), memory
+(SAC's replay memory is skrl's ``RandomMemory`` made to store and sample in place, the same bits),
 trainer (``SequentialTrainer``), environment wrapper (``wrap_env``) and observation normaliser
 (``RunningStandardScaler`` as the agents' ``observation_preprocessor``; PPO's value
 normaliser too); Gymnasium's ``SyncVectorEnv`` (the vectorised environments, stepped in
@@ -19,6 +20,7 @@ Needs the ``[rl]`` extra (skrl, JAX, flax, optax); imported only when a PPO or S
 
 from __future__ import annotations
 
+import functools
 import logging
 import multiprocessing
 import threading
@@ -26,6 +28,7 @@ from typing import Any
 
 import flax.linen as nn
 import gymnasium
+import jax
 import jax.numpy as jnp
 import numpy as np
 import skrl
@@ -207,7 +210,7 @@ def train_sac(task: Any) -> Policy:
         observation_preprocessor_kwargs={"size": env.observation_space},
     )
     _no_files(cfg)
-    memory = RandomMemory(memory_size=max(1, s.steps // s.envs), num_envs=env.num_envs)
+    memory = ReplayMemory(memory_size=max(1, s.steps // s.envs), num_envs=env.num_envs)
     agent = SAC(
         models={"policy": policy, **critics},
         memory=memory,
@@ -217,6 +220,51 @@ def train_sac(task: Any) -> Policy:
     )
     _train(env, agent, s.steps // s.envs)
     return _export(agent, policy, s, "sac", training_curve(vector.envs, s.episode_seconds))
+
+
+@functools.partial(jax.jit, donate_argnums=0)
+def _store(tensor: jax.Array, rows: jax.Array, index: int) -> jax.Array:
+    return tensor.at[index].set(rows)  # the buffer donated: XLA writes the row in place
+
+
+@jax.jit
+def _gather(tensor: jax.Array, indexes: jax.Array) -> jax.Array:
+    return tensor.reshape(-1, *tensor.shape[2:])[indexes]  # the reshape inside: no copy of the buffer
+
+
+class ReplayMemory(RandomMemory):
+    """skrl's ``RandomMemory`` storing and sampling in place: the same rows, the same batches.
+
+    skrl stores a step with a jitted ``dst.at[i].set(src)`` that returns a copy of the whole
+    buffer (no buffer donation), and samples from an eager ``reshape`` that copies it again: at
+    150 000 rows these copies are most of a SAC step (``python -m benchmarks.replay_memory``).
+    Here the store donates the buffer and the reshape is inside the jitted gather. The indexes
+    are skrl's own (``RandomMemory.sample``, from NumPy's global generator), and the values the
+    same bits (tests/test_baselines.py: the memories side by side, and a SAC training with
+    either). Only what SAC does is taken over — a row of every environment per step, one batch
+    per sample; everything else (several mini-batches, export, other shapes) is skrl's.
+    """
+
+    memory_index: int  # skrl's: the row the next step is stored in
+    filled: bool  # skrl's: whether the buffer has wrapped
+
+    def add_samples(self, **tensors: Any) -> None:
+        first = tensors.get("observations", tensors[next(iter(tensors))])
+        if self.export or first.ndim != 2 or first.shape[0] != self.num_envs:
+            super().add_samples(**tensors)
+            return
+        for name, rows in tensors.items():
+            if name in self.tensors and rows is not None:
+                self.tensors[name] = _store(self.tensors[name], rows, self.memory_index)
+        self.memory_index += 1
+        if self.memory_index >= self.memory_size:  # the circular buffer wraps, as skrl's does
+            self.memory_index = 0
+            self.filled = True
+
+    def sample_by_index(self, names: list[str], *, indexes: Any, mini_batches: int = 1) -> list[list[Any]]:
+        if mini_batches > 1:
+            return super().sample_by_index(names, indexes=indexes, mini_batches=mini_batches)
+        return [[_gather(self.tensors[name], indexes) if name in self.tensors else None for name in names]]
 
 
 def _train(env: Any, agent: Any, timesteps: int) -> None:
@@ -233,4 +281,4 @@ def _train(env: Any, agent: Any, timesteps: int) -> None:
     env.close()
 
 
-__all__ = ["train_ppo", "train_sac"]
+__all__ = ["ReplayMemory", "train_ppo", "train_sac"]

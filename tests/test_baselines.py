@@ -223,6 +223,47 @@ def test_sac_trains_the_same_file_twice_from_random_first_steps_that_differ(tmp_
     assert Path(first.path).read_bytes() == (tmp_path / "b.json").read_bytes()
 
 
+@needs_skrl
+def test_the_in_place_replay_memory_stores_and_samples_what_skrls_does() -> None:
+    import jax.numpy as jnp
+    from skrl.memories.jax import RandomMemory
+
+    from baselines.skrl_agents import ReplayMemory
+
+    memories = [kind(memory_size=50, num_envs=1) for kind in (RandomMemory, ReplayMemory)]
+    for memory in memories:
+        memory.create_tensor(name="observations", size=12, dtype=jnp.float32)
+        memory.create_tensor(name="terminated", size=1, dtype=jnp.int8)
+    rng = np.random.default_rng(0)
+    for step in range(70):  # past the 50 rows: the circular buffer wraps
+        rows = {"observations": rng.normal(size=(1, 12)).astype(np.float32), "terminated": rng.random((1, 1)) < 0.1}
+        for memory in memories:
+            memory.add_samples(**rows)
+        if step >= 5:
+            batches = []
+            for memory in memories:
+                np.random.seed(step)  # skrl draws the indexes from NumPy's global generator
+                batches.append(memory.sample(names=["observations", "terminated"], batch_size=8)[0])
+            (theirs_obs, theirs_end), (ours_obs, ours_end) = batches
+            assert np.asarray(ours_obs).tobytes() == np.asarray(theirs_obs).tobytes()
+            assert np.array_equal(np.asarray(ours_end), np.asarray(theirs_end))
+        assert (len(memories[1]), memories[1].filled) == (len(memories[0]), memories[0].filled)
+    assert memories[1].filled and memories[1].memory_index == 20
+
+
+@needs_skrl
+def test_sac_trains_the_same_file_with_skrls_replay_memory(tmp_path: Path, monkeypatch) -> None:
+    from skrl.memories.jax import RandomMemory
+
+    import baselines.skrl_agents
+
+    settings = {"random_steps": 20, "batch_size": 16, "hidden": [16]}
+    ours = train("sac", tmp_path / "ours.json", steps=60, episode_seconds=10.0, **settings)
+    monkeypatch.setattr(baselines.skrl_agents, "ReplayMemory", RandomMemory)
+    train("sac", tmp_path / "skrl.json", steps=60, episode_seconds=10.0, **settings)
+    assert Path(ours.path).read_bytes() == (tmp_path / "skrl.json").read_bytes()
+
+
 # -- trained conditions in an experiment ------------------------------------------------------
 
 SPEC = """
