@@ -5,9 +5,10 @@ observations and next observations, 12 wide; actions, 2; rewards, 1; terminated,
 samples one batch of 256 (skrl's draw of the indexes, ``np.random.permutation``, then a gather
 per tensor).  Both memories are allocated at a training's size — one row per step of the
 budget — and filled to ``--filled`` of it first.  They are timed in alternated passes of
-``--steps`` steps each, so that both meet the same load; the line per size gives the median ms
-per step of each and their ratio (skrl's over ours), and how much of it is the index draw, which
-both share.
+``--steps`` steps each, so that both meet the same load, and timed in CPU time (the process's,
+all its threads: what a training pays, not the wait for a busy core); the line per size gives
+the median CPU ms per step of each and their ratio (skrl's over ours), and how much of it is the index draw, which
+both share (timed alone in each pass, from as many rows as the memories hold).
 
     python -m benchmarks.replay_memory [--rows 15000 150000] [--steps 300] [--passes 6] [--filled 0.5]
 
@@ -48,24 +49,24 @@ def transition(rng: np.random.Generator) -> dict[str, np.ndarray]:
 
 
 def time_steps(memory: Any, steps: int, rng: np.random.Generator) -> float:
-    """[ms] per step of ``steps`` stores and batch samples, the results waited for."""
+    """[ms] of CPU per step of ``steps`` stores and batch samples, the results waited for."""
     import jax
 
     names = list(WIDTHS)
     samples = [transition(rng) for _ in range(steps)]
-    start = time.perf_counter()
+    start = time.process_time()
     for sample in samples:
         memory.add_samples(**sample)
         jax.block_until_ready(memory.sample(names=names, batch_size=BATCH)[0])
-    return (time.perf_counter() - start) / steps * 1e3
+    return (time.process_time() - start) / steps * 1e3
 
 
 def time_draws(rows: int, steps: int) -> float:
-    """[ms] per step of skrl's index draw alone (``RandomMemory.sample`` without replacement)."""
-    start = time.perf_counter()
+    """[ms] of CPU per step of skrl's index draw alone (``RandomMemory.sample`` without replacement) from ``rows``."""
+    start = time.process_time()
     for _ in range(steps):
         np.random.permutation(rows)[:BATCH]
-    return (time.perf_counter() - start) / steps * 1e3
+    return (time.process_time() - start) / steps * 1e3
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -92,13 +93,15 @@ def main(argv: list[str] | None = None) -> int:
         for memory in memories.values():  # compile the jitted store and gather first
             time_steps(memory, 2, np.random.default_rng(0))
         timings: dict[type, list[float]] = {kind: [] for kind in memories}
+        draws = []
         for i in range(args.passes):
             order = list(memories) if i % 2 == 0 else list(memories)[::-1]
             for kind in order:
                 memories[kind].memory_index = int(rows * args.filled)
                 timings[kind].append(time_steps(memories[kind], args.steps, np.random.default_rng(i)))
+            draws.append(time_draws(len(memories[RandomMemory]), args.steps))
         theirs, ours = (statistics.median(timings[kind]) for kind in (RandomMemory, ReplayMemory))
-        draw = time_draws(rows, args.steps)
+        draw = statistics.median(draws)
         print(f"{rows:>8}  {theirs:>12.2f}  {ours:>12.2f}  {theirs / ours:>10.1f}×  {draw:>13.2f}")
     return 0
 

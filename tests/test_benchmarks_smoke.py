@@ -237,6 +237,8 @@ def test_every_benchmark_script_refuses_a_bad_duration_or_count_in_one_line():
         ("benchmarks.train_speed", ["--prefix", "inf"], f"--prefix {finite} inf"),
         ("benchmarks.chaos_soak", ["--seconds", "inf"], f"--seconds {finite} inf"),
         ("benchmarks.chaos_soak", ["--intensity", "0"], "--intensity must be a finite factor > 0, got 0"),
+        ("benchmarks.replay_memory", ["--steps", "0"], "--steps must be at least 1, got 0"),
+        ("benchmarks.replay_memory", ["--rows", "300"], "--rows must be at least 556, got 300"),
     ]
     for module, args, problem in cases:
         done = subprocess.run(
