@@ -237,7 +237,8 @@ class ReplayMemory(RandomMemory):
 
     skrl stores a step with a jitted ``dst.at[i].set(src)`` that returns a copy of the whole
     buffer (no buffer donation), and samples from an eager ``reshape`` that copies it again: at
-    150 000 rows these copies are most of a SAC step (``python -m benchmarks.replay_memory``).
+    150 000 rows (half filled) the memory costs 12.9 ms of CPU per step against 1.6 here
+    (``python -m benchmarks.replay_memory``), and a 150 000-step SAC training a fifth less CPU.
     Here the store donates the buffer and the reshape is inside the jitted gather. The indexes
     are skrl's own (``RandomMemory.sample``, from NumPy's global generator), and the values the
     same bits (tests/test_baselines.py: the memories side by side, and a SAC training with
