@@ -81,6 +81,50 @@ def test_touching_counts_idle_time_between_an_end_and_the_next_start():
     assert touching.idle_seconds(events, last_tick=159) == pytest.approx((10 + 30 + 30) / 60)
 
 
+@pytest.fixture(scope="module")
+def learning_runs(tmp_path_factory) -> tuple[Path, Path, Path]:
+    """The same 60 s of continuous-leaky on a development seed, offline and learning on (both
+    recorded; the learnt models saved)."""
+    folder = tmp_path_factory.mktemp("learning")
+    offline, online, learnt = folder / "offline.jsonl.gz", folder / "online.jsonl.gz", folder / "learnt.json"
+    run = ["run", "continuous-leaky", "--seed", "104", "--duration", "60"]
+    assert main([*run, "--record", str(offline)]) == 0
+    # min_samples 3: a region's own fit replaces its prior within the minute
+    online_set = ["--set", 'learning.mode="online"', "--set", "learning.forgetting=0.95"]
+    online_set += ["--set", "learning.min_samples=3"]
+    assert main([*run, *online_set, "--record", str(online), "--save-model", str(learnt)]) == 0
+    return offline, online, learnt
+
+
+def test_narrowing_reports_the_refitted_regions_and_the_values_under_each_model(learning_runs):
+    offline, online, learnt = learning_runs
+    done = script("narrowing.py", str(offline), str(online), str(learnt), "0", "60")
+    assert done.returncode == 0, done.stderr
+    shares = re.findall(r"^  (offline|online) +(\d+) actions, +([\d.]+)% with p1", done.stdout, re.MULTILINE)
+    assert [name for name, *_ in shares] == ["offline", "online"] and all(int(n) > 0 for _, n, _ in shares)
+    refitted = re.search(r"refitted by its end: (\d+) of 50", done.stdout)
+    assert refitted and 0 < int(refitted[1]) <= 50  # 60 s of learning refits some region's schemas
+    assert len(re.findall(r"above it at (\d+)% of the actions", done.stdout)) == 2
+
+
+def test_narrowing_with_the_model_it_started_from_changes_nothing(learning_runs):
+    from learning.model_lookup import bundled_model_path
+
+    offline, online, _ = learning_runs
+    done = script("narrowing.py", str(offline), str(online), bundled_model_path("default"), "0", "60")
+    assert done.returncode == 0, done.stderr
+    assert "refitted by its end: 0 of 50" in done.stdout
+    rows = re.findall(r"^  (?:offline|learnt) model +(.*)$", done.stdout, re.MULTILINE)
+    assert len(rows) == 2 and rows[0] == rows[1]  # the same model: the same values
+
+
+def test_narrowing_refuses_a_window_without_actions_in_one_line(learning_runs):
+    offline, online, learnt = learning_runs
+    done = script("narrowing.py", str(offline), str(online), str(learnt), "500", "600")
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1 and "no action started between 500 and 600 s" in done.stderr
+
+
 @pytest.mark.parametrize("name", ["obstacle_voice.py", "actions.py", "touching.py"])
 def test_a_missing_recording_is_one_line_and_exit_2(tmp_path, name):
     done = script(name, str(tmp_path / "nothing.jsonl.gz"))
