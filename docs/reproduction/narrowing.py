@@ -59,24 +59,25 @@ def main(offline_path: str, online_path: str, learnt_path: str, start: float = 1
     models = {"offline": load_models(model_path(scenario.section("controller").model, scenario.source))}
     models["learnt"] = load_models(learnt_path)
     grid, modalities = models["offline"].grid, models["offline"].modalities
-    hard = [r for r in range(grid.p1_bands * grid.p2_bands) if grid.centre(r)[0] >= HARD]
+    regions = grid.p1_bands * grid.p2_bands
+    hard = [r for r in range(regions) if grid.centre(r)[0] >= HARD]
 
     def shown(region: int) -> str:
         return "({:.1f}, {:+.1f})".format(*grid.centre(region))
 
     print(f"actions started in [{start:g}, {end:g}) s:")
-    for name, path in (("offline", offline_path), ("online", online_path)):
-        started, percepts = actions(path, start, end)
+    runs = {name: actions(path, start, end) for name, path in (("offline", offline_path), ("online", online_path))}
+    for name, (started, _) in runs.items():
         used = Counter(a["region"] for a in started)
         pushes = sum(a["p1"] >= HARD for a in started) / len(started)
         top = ", ".join(f"{shown(r)} {n / len(started):.0%}" for r, n in used.most_common(3))
         print(f"  {name:7s} {len(started):5d} actions, {pushes:5.1%} with p1 >= {HARD:g}; most used: {top}")
-    most_used = used.most_common(1)[0][0]  # the online robot's
+    online_actions, percepts = runs["online"]  # from here on, the online robot's
+    mine_most = Counter(a["region"] for a in online_actions).most_common(1)[0][0]
 
     before, after = models["offline"], models["learnt"]
     refitted = sorted({r for (m, r) in before if not np.array_equal(before[m, r].weights, after[m, r].weights)})
     marked = ", ".join(shown(r) + (" (hard)" if r in hard else "") for r in refitted)
-    regions = grid.p1_bands * grid.p2_bands
     print(f"regions whose schemas the online robot refitted by its end: {len(refitted)} of {regions}: {marked}")
 
     def value(which: str, region: int, seen: Percepts) -> float:
@@ -86,16 +87,16 @@ def main(offline_path: str, online_path: str, learnt_path: str, start: float = 1
         )
 
     print(
-        f"on the online robot's percepts at its {len(percepts)} actions, the value of {shown(most_used)} "
+        f"on the online robot's percepts at its {len(percepts)} actions, the value of {shown(mine_most)} "
         f"and of the best hard-driving region (median over the actions):"
     )
     for which in ("offline", "learnt"):
-        mine = [value(which, most_used, seen) for seen in percepts]
+        mine = [value(which, mine_most, seen) for seen in percepts]
         best_hard = [max(value(which, r, seen) for r in hard) for seen in percepts]
         above = sum(a > b for a, b in zip(mine, best_hard, strict=True)) / len(percepts)
         print(
-            f"  {which + ' model':13s} {shown(most_used)} {statistics.median(mine):10.3g}, best hard "
-            f"{statistics.median(best_hard):10.3g}; {shown(most_used)} above it at {above:.0%} of the actions"
+            f"  {which + ' model':13s} {shown(mine_most)} {statistics.median(mine):10.3g}, best hard "
+            f"{statistics.median(best_hard):10.3g}; {shown(mine_most)} above it at {above:.0%} of the actions"
         )
     return 0
 
