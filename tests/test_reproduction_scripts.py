@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from learning.model_lookup import bundled_model_path
 from runtime.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -108,8 +109,6 @@ def test_narrowing_reports_the_refitted_regions_and_the_values_under_each_model(
 
 
 def test_narrowing_with_the_model_it_started_from_changes_nothing(learning_runs):
-    from learning.model_lookup import bundled_model_path
-
     offline, online, _ = learning_runs
     done = script("narrowing.py", str(offline), str(online), bundled_model_path("default"), "0", "60")
     assert done.returncode == 0, done.stderr

@@ -59,8 +59,7 @@ def main(offline_path: str, online_path: str, learnt_path: str, start: float = 1
     models = {"offline": load_models(model_path(scenario.section("controller").model, scenario.source))}
     models["learnt"] = load_models(learnt_path)
     grid, modalities = models["offline"].grid, models["offline"].modalities
-    regions = grid.p1_bands * grid.p2_bands
-    hard = [r for r in range(regions) if grid.centre(r)[0] >= HARD]
+    hard = [r for r in range(grid.n_regions) if grid.centre(r)[0] >= HARD]
 
     def shown(region: int) -> str:
         return "({:.1f}, {:+.1f})".format(*grid.centre(region))
@@ -78,7 +77,7 @@ def main(offline_path: str, online_path: str, learnt_path: str, start: float = 1
     before, after = models["offline"], models["learnt"]
     refitted = sorted({r for (m, r) in before if not np.array_equal(before[m, r].weights, after[m, r].weights)})
     marked = ", ".join(shown(r) + (" (hard)" if r in hard else "") for r in refitted)
-    print(f"regions whose schemas the online robot refitted by its end: {len(refitted)} of {regions}: {marked}")
+    print(f"regions whose schemas the online robot refitted by its end: {len(refitted)} of {grid.n_regions}: {marked}")
 
     def value(which: str, region: int, seen: Percepts) -> float:
         p1, p2 = grid.centre(region)
